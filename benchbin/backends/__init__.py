@@ -1,0 +1,14 @@
+"""Backends: pybullet (default), and later SAPIEN and the physical rig, all behind one contract."""
+
+from .base import Backend, BackendConfig, BackendInfo, ObjectState, SceneState
+
+__all__ = ["Backend", "BackendConfig", "BackendInfo", "ObjectState", "SceneState"]
+
+
+def make_backend(protocol):
+    """The backend the protocol names, with its validated params."""
+    from .. import registry
+
+    cls = registry.backends.load(protocol.backend.name)
+    config = cls.Config.model_validate(protocol.backend.params)
+    return cls(protocol, config)

@@ -1,0 +1,85 @@
+"""The backend contract: simulators and the physical rig implement the same small interface.
+
+    reset(heap, assets) -> Observation      build the heap of a trial (same HeapSpec for every policy)
+    observe() -> Observation                a new (noisy) depth image of the current heap
+    execute(grasp3d) -> Outcome             run one grasp with the protocol's execution model
+    num_objects() -> int                    objects still in the heap
+    state() -> SceneState                   full state, for policies that declare needs_state
+    info() -> BackendInfo                   engine, version, renderer; recorded with the run
+    close()
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import asdict, dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict
+
+from ..types import CameraIntrinsics, Grasp3D, Observation, Outcome
+
+
+class BackendConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+@dataclass
+class BackendInfo:
+    name: str
+    engine: str
+    version: str
+    renderer: str
+    execution: str
+    params: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class ObjectState:
+    key: int  # backend's handle for the object
+    name: str
+    pose: np.ndarray  # world_T_body (the body frame of ObjectAsset.mesh)
+    asset: Any  # ObjectAsset
+
+
+@dataclass
+class SceneState:
+    objects: list[ObjectState]
+    friction: float
+    camera_pose: np.ndarray
+    intrinsics: CameraIntrinsics
+    table_z: float = 0.0
+
+
+class Backend(ABC):
+    Config: ClassVar[type[BackendConfig]] = BackendConfig
+    grants_state: ClassVar[bool] = False
+
+    def __init__(self, protocol, config: BackendConfig):
+        self.protocol = protocol
+        self.config = config
+
+    @abstractmethod
+    def reset(self, heap, assets: list) -> Observation: ...
+
+    @abstractmethod
+    def observe(self) -> Observation: ...
+
+    @abstractmethod
+    def execute(self, grasp: Grasp3D) -> Outcome: ...
+
+    @abstractmethod
+    def num_objects(self) -> int: ...
+
+    def state(self) -> SceneState:
+        raise NotImplementedError(f"{type(self).__name__} does not grant full state")
+
+    @abstractmethod
+    def info(self) -> BackendInfo: ...
+
+    def close(self) -> None:
+        pass

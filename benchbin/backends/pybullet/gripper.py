@@ -1,0 +1,113 @@
+"""A simulated parallel-jaw gripper with the YuMi geometry: a palm and two prismatic box fingers.
+
+Gripper frame: origin at the jaw centre (the grasp centre), x = closing axis, z = approach (into the
+scene), fingertips ``finger_tip_beyond_m`` past the origin along +z, the palm behind the fingers.
+The palm is held by a fixed constraint that the "arm" moves each step with a force limit; the
+fingers close under velocity control limited to the gripper force (constant-force closing).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...transforms import matrix_to_quat
+
+PARK = np.array([0.0, 0.0, 5.0])
+
+
+class Gripper:
+    def __init__(self, world, spec, config):
+        self.world, self.spec, self.config = world, spec, config
+        c, p = world.client, world.p
+        t, b, L = spec.finger_thickness_m, spec.finger_breadth_m, spec.finger_length_m
+        tip = config.finger_tip_beyond_m
+        px, py, pz = spec.palm_size_m
+        self.finger_z = tip - L / 2.0  # finger centre along the approach
+        palm = c.createCollisionShape(p.GEOM_BOX, halfExtents=[px / 2, py / 2, pz / 2],
+                                      collisionFramePosition=[0, 0, tip - L - pz / 2])
+        finger = c.createCollisionShape(p.GEOM_BOX, halfExtents=[t / 2, b / 2, L / 2])
+        x0 = spec.max_width_m / 2 + t / 2
+        self.uid = c.createMultiBody(
+            baseMass=config.palm_mass_kg, baseCollisionShapeIndex=palm, basePosition=list(PARK),
+            linkMasses=[config.finger_mass_kg] * 2, linkCollisionShapeIndices=[finger, finger],
+            linkVisualShapeIndices=[-1, -1],
+            linkPositions=[[-x0, 0, self.finger_z], [x0, 0, self.finger_z]],
+            linkOrientations=[[0, 0, 0, 1]] * 2, linkInertialFramePositions=[[0, 0, 0]] * 2,
+            linkInertialFrameOrientations=[[0, 0, 0, 1]] * 2, linkParentIndices=[0, 0],
+            linkJointTypes=[p.JOINT_PRISMATIC] * 2, linkJointAxis=[[1, 0, 0], [-1, 0, 0]],
+        )
+        for link in (-1, 0, 1):
+            c.changeDynamics(self.uid, link, lateralFriction=world.pair_friction, rollingFriction=0.0,
+                             spinningFriction=0.0, restitution=0.0, linearDamping=0.0, angularDamping=0.0)
+        for j in (0, 1):
+            c.changeDynamics(self.uid, j, jointLowerLimit=0.0, jointUpperLimit=spec.max_width_m / 2)
+        self.cid = c.createConstraint(self.uid, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0], [0, 0, 0], list(PARK))
+        self.park()
+
+    # -- pose control -----------------------------------------------------------------------------
+    def _hold(self, position, quat) -> None:
+        self.world.client.changeConstraint(self.cid, jointChildPivot=list(position),
+                                           jointChildFrameOrientation=list(quat),
+                                           maxForce=self.config.approach_force_n)
+
+    def place(self, T: np.ndarray, opening: float) -> None:
+        """Teleport to pose T (world_T_gripper), jaws open to ``opening``, at rest."""
+        c = self.world.client
+        q = matrix_to_quat(T[:3, :3])
+        c.resetBasePositionAndOrientation(self.uid, list(T[:3, 3]), list(q))
+        c.resetBaseVelocity(self.uid, [0, 0, 0], [0, 0, 0])
+        q0 = max(0.0, (self.spec.max_width_m - opening) / 2.0)
+        for j in (0, 1):
+            c.resetJointState(self.uid, j, q0, 0.0)
+        self.hold_fingers(q0)
+        self._hold(T[:3, 3], q)
+        self.quat = q
+
+    def park(self) -> None:
+        T = np.eye(4)
+        T[:3, 3] = PARK
+        self.place(T, self.spec.max_width_m)
+
+    def hold_fingers(self, q: float) -> None:
+        c, p = self.world.client, self.world.p
+        c.setJointMotorControlArray(self.uid, [0, 1], p.POSITION_CONTROL, targetPositions=[q, q],
+                                    forces=[self.spec.force_n] * 2)
+
+    def close_fingers(self) -> None:
+        c, p = self.world.client, self.world.p
+        v = self.config.close_speed_m_s / 2
+        c.setJointMotorControlArray(self.uid, [0, 1], p.VELOCITY_CONTROL, targetVelocities=[v, v],
+                                    forces=[self.spec.force_n] * 2)
+
+    def move_linear(self, start: np.ndarray, end: np.ndarray, speed: float, on_step=None) -> None:
+        dt = self.config.time_step_s
+        n = max(1, int(np.ceil(np.linalg.norm(end - start) / speed / dt)))
+        for k in range(1, n + 1):
+            self._hold(start + (end - start) * (k / n), self.quat)
+            self.world.step()
+
+    def finger_state(self) -> tuple[np.ndarray, np.ndarray]:
+        states = self.world.client.getJointStates(self.uid, [0, 1])
+        return np.array([s[0] for s in states]), np.array([s[1] for s in states])
+
+    def gap(self) -> float:
+        q, _ = self.finger_state()
+        return float(self.spec.max_width_m - q.sum())
+
+    def touching(self) -> dict[int, set[int]]:
+        """Bodies in contact with the fingers: {body uid: {finger links}}."""
+        out: dict[int, set[int]] = {}
+        for pt in self.world.client.getContactPoints(bodyA=self.uid):
+            if pt[3] in (0, 1) and pt[2] != self.world.table:
+                out.setdefault(pt[2], set()).add(pt[3])
+        return out
+
+    def overlaps(self, margin: float = 0.0) -> list[int]:
+        """Bodies (objects or the table) the gripper penetrates right now (no stepping)."""
+        c = self.world.client
+        c.performCollisionDetection()
+        hits = set()
+        for pt in c.getContactPoints(bodyA=self.uid):
+            if pt[8] < -margin:
+                hits.add(pt[2])
+        return sorted(hits)

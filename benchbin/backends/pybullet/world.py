@@ -1,0 +1,181 @@
+"""A pybullet world holding a table and a heap of ObjectAssets, with the settle-to-rest loop."""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import math
+import os
+import sys
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...transforms import invert, pose_matrix
+
+
+@dataclass
+class Body:
+    uid: int
+    name: str
+    asset: object
+    link_T_com: np.ndarray  # pybullet reports the centre-of-mass frame; the mesh lives in the link frame
+    vertices: np.ndarray  # render mesh vertices in the link frame
+    faces: np.ndarray
+
+
+@contextlib.contextmanager
+def _quiet_stdout():
+    """pybullet's C code prints its build time and argv to stdout; keep stdout clean for --json."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        yield
+    finally:
+        sys.stdout.flush()
+        try:
+            ctypes.CDLL(None).fflush(None)  # C stdio buffers, before fd 1 is restored
+        except (OSError, AttributeError):
+            pass
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(devnull)
+
+
+class World:
+    def __init__(self, config, gravity: float = -9.81):
+        with _quiet_stdout():
+            import pybullet as p
+            from pybullet_utils import bullet_client
+
+            self.client = bullet_client.BulletClient(connection_mode=p.DIRECT)
+        self.p = p
+        self.config = config
+        self.gravity = gravity
+        self.bodies: dict[int, Body] = {}
+        self.friction = 0.5
+        self._shapes: dict[str, int] = {}
+
+    def reset(self, friction: float) -> None:
+        c, cfg = self.client, self.config
+        c.resetSimulation()
+        c.setGravity(0, 0, self.gravity)
+        c.setPhysicsEngineParameter(fixedTimeStep=cfg.time_step_s, numSolverIterations=cfg.solver_iterations,
+                                    deterministicOverlappingPairs=1)
+        self.bodies.clear()
+        self._shapes.clear()
+        self.friction = friction
+        h = cfg.table_half_extent_m
+        col = c.createCollisionShape(self.p.GEOM_BOX, halfExtents=[h, h, 0.025])
+        self.table = c.createMultiBody(0, col, basePosition=[0, 0, -0.025])
+        c.changeDynamics(self.table, -1, lateralFriction=self.pair_friction, restitution=0.0)
+
+    @property
+    def pair_friction(self) -> float:
+        """Bullet multiplies the two bodies' coefficients: sqrt(mu) on every body gives mu per pair."""
+        return math.sqrt(max(self.friction, 0.0))
+
+    # -- bodies ------------------------------------------------------------------------------------
+    def _collision_shape(self, asset) -> int:
+        if asset.name not in self._shapes:
+            files = [str(f) for f in asset.collision_files]
+            self._shapes[asset.name] = self.client.createCollisionShapeArray(
+                shapeTypes=[self.p.GEOM_MESH] * len(files), fileNames=files, meshScales=[[1, 1, 1]] * len(files)
+            )
+        return self._shapes[asset.name]
+
+    def add(self, asset, position, quat) -> int:
+        c, cfg = self.client, self.config
+        if asset.urdf_path is not None:
+            uid = c.loadURDF(str(asset.urdf_path), basePosition=list(position), baseOrientation=list(quat),
+                             globalScaling=asset.urdf_scale, useMaximalCoordinates=cfg.maximal_coordinates)
+            c.changeDynamics(uid, -1, mass=asset.mass_kg)
+        else:
+            uid = c.createMultiBody(asset.mass_kg, self._collision_shape(asset), basePosition=list(position),
+                                    baseOrientation=list(quat), useMaximalCoordinates=cfg.maximal_coordinates)
+        c.changeDynamics(uid, -1, lateralFriction=self.pair_friction, rollingFriction=cfg.rolling_friction,
+                         spinningFriction=cfg.spinning_friction, linearDamping=cfg.linear_damping,
+                         angularDamping=cfg.angular_damping, restitution=0.0)
+        info = c.getDynamicsInfo(uid, -1)
+        link_T_com = pose_matrix(info[3], info[4])
+        mesh = asset.mesh
+        self.bodies[uid] = Body(uid, asset.name, asset, link_T_com, np.asarray(mesh.vertices, dtype=np.float64),
+                                np.asarray(mesh.faces, dtype=np.int32))
+        return uid
+
+    def remove(self, uid: int) -> None:
+        self.client.removeBody(uid)
+        del self.bodies[uid]
+
+    def com_pose(self, uid: int) -> tuple[np.ndarray, np.ndarray]:
+        pos, orn = self.client.getBasePositionAndOrientation(uid)
+        return np.asarray(pos), np.asarray(orn)
+
+    def pose(self, uid: int) -> np.ndarray:
+        """world_T_link of a body (the frame its render mesh is in)."""
+        pos, orn = self.client.getBasePositionAndOrientation(uid)
+        return pose_matrix(pos, orn) @ invert(self.bodies[uid].link_T_com)
+
+    def heap_top(self) -> float:
+        top = 0.0
+        for uid in self.bodies:
+            top = max(top, self.client.getAABB(uid)[1][2])
+        return top
+
+    # -- dynamics ----------------------------------------------------------------------------------
+    def at_rest(self, uids) -> bool:
+        cfg = self.config
+        lv, av = cfg.rest_linear_m_s ** 2, cfg.rest_angular_rad_s ** 2
+        for uid in uids:
+            v, w = self.client.getBaseVelocity(uid)
+            if v[0] * v[0] + v[1] * v[1] + v[2] * v[2] > lv or w[0] * w[0] + w[1] * w[1] + w[2] * w[2] > av:
+                return False
+        return True
+
+    def set_solver_iterations(self, n: int) -> None:
+        self.client.setPhysicsEngineParameter(numSolverIterations=n)
+
+    def step(self, n: int = 1) -> None:
+        for _ in range(n):
+            self.client.stepSimulation()
+
+    def settle(self, min_steps: int | None = None) -> tuple[int, bool]:
+        """Step until every body is at rest (checked every ``settle_check_every`` steps after
+        ``settle_min_steps``) or ``settle_max_s`` passes. Returns (steps, reached rest)."""
+        cfg = self.config
+        min_steps = cfg.settle_min_steps if min_steps is None else min_steps
+        max_steps = int(round(cfg.settle_max_s / cfg.time_step_s))
+        k = cfg.settle_check_every
+        steps = 0
+        while steps < max_steps:
+            self.step(k)
+            steps += k
+            if steps >= min_steps and self.at_rest(list(self.bodies)):
+                return steps, True
+        return steps, False
+
+    def planar_distance(self, uid: int) -> float:
+        pos, _ = self.com_pose(uid)
+        return float(math.hypot(pos[0], pos[1]))
+
+    def outside(self, radius: float) -> list[int]:
+        """Bodies beyond the workspace radius, or fallen below the table."""
+        out = []
+        for uid in self.bodies:
+            pos, _ = self.com_pose(uid)
+            if math.hypot(pos[0], pos[1]) > radius or pos[2] < -0.05:
+                out.append(uid)
+        return out
+
+    def max_penetration(self) -> float:
+        """Largest interpenetration depth among all current contacts (metres, >= 0)."""
+        pts = self.client.getContactPoints()
+        return float(max([-pt[8] for pt in pts] + [0.0]))
+
+    def close(self) -> None:
+        try:
+            self.client.disconnect()
+        except Exception:
+            pass

@@ -1,0 +1,1 @@
+"""The ``benchbin`` command line."""

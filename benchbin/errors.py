@@ -1,0 +1,82 @@
+"""Typed errors. Library code raises these; only the CLI turns them into messages and exit codes.
+
+`InputError` and its subclasses are the user's to fix (bad YAML, unknown names, broken meshes,
+bad depth images): the CLI exits 2. Anything else is an internal failure: exit 1.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+class BenchbinError(Exception):
+    """Base of every error benchbin raises on purpose."""
+
+
+class InputError(BenchbinError):
+    """Something the user gave us is wrong. The message names where and what."""
+
+
+class ProtocolError(InputError):
+    """A protocol file (or an override) fails to load or validate.
+
+    Attributes name the file, the dotted field path and the offending value, so the message reads
+    ``protocols/x.yaml: conditions.0.trials: must be > 0 (got 0)``.
+    """
+
+    def __init__(self, file: str | None, field: str | None, message: str, value: Any = ...):
+        self.file = file
+        self.field = field
+        self.value = value
+        self.reason = message
+        parts = []
+        if file:
+            parts.append(str(file))
+        if field:
+            parts.append(field)
+        text = ": ".join(parts + [message])
+        if value is not ...:
+            text += f" (got {value!r})"
+        super().__init__(text)
+
+
+class UnknownPluginError(InputError):
+    """A name that no registry entry has; the message suggests close names and lists the known ones."""
+
+    def __init__(self, kind: str, name: str, known: list[str], suggestions: list[str]):
+        self.kind, self.name, self.known, self.suggestions = kind, name, known, suggestions
+        hint = f" Did you mean {', '.join(repr(s) for s in suggestions)}?" if suggestions else ""
+        listing = ", ".join(known) if known else "(none registered)"
+        super().__init__(f"unknown {kind} {name!r}.{hint} Known {kind}s: {listing}")
+
+
+class PluginLoadError(BenchbinError):
+    """A registered plugin failed to import or to construct. Names the plugin and its entry point."""
+
+
+class PluginError(BenchbinError):
+    """A plugin misbehaved at run time (e.g. a policy returned something that is not a GraspPlan)."""
+
+
+class MeshError(InputError):
+    """A mesh file is missing, unreadable or fails validation (non-finite, zero volume, bad size)."""
+
+    def __init__(self, path: str, message: str):
+        self.path = path
+        super().__init__(f"{path}: {message}")
+
+
+class ObjectSetError(InputError):
+    """An object set cannot provide what was asked (unknown object name, too few valid objects)."""
+
+
+class DepthImageError(InputError):
+    """A depth image (or its intrinsics / segmask) is unusable: wrong shape, units, NaN-only, ..."""
+
+
+class ResultsError(InputError):
+    """A run directory is missing, belongs to another protocol, or its records are corrupt."""
+
+
+class BackendError(BenchbinError):
+    """A simulator or rig backend failed (engine error, renderer missing)."""

@@ -1,0 +1,1 @@
+"""Grasp geometry and analysis: image antipodal sampling, contacts, wrench-space metrics."""

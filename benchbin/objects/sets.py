@@ -1,0 +1,201 @@
+"""Object sets: pybullet_data's ``random_urdfs``, procedural ``primitives``, and user mesh folders.
+
+An object set turns an ``objects:`` spec into a list of valid object names and, on demand, their
+ObjectAssets. Invalid meshes are skipped with a warning naming them, unless the protocol names them
+in ``objects.names``, in which case they are an error.
+"""
+
+from __future__ import annotations
+
+import difflib
+import logging
+from functools import lru_cache
+from pathlib import Path
+
+import trimesh
+
+from ..errors import MeshError, ObjectSetError
+from .asset import ObjectAsset, asset_from_file, asset_from_mesh, mesh_geometry
+from .mesh import MESH_EXTENSIONS, normalise, read_mesh
+from .primitives import SHAPES, make
+from .urdf import read_urdf_visual
+
+log = logging.getLogger("benchbin.objects")
+
+
+class ObjectSet:
+    """Base class. Subclasses give ``all_names()`` (before the split) and ``_raw(name)``."""
+
+    kind = "objects"
+
+    def __init__(self, spec, base_dir: Path | None = None):
+        self.spec = spec
+        self.base_dir = Path(base_dir) if base_dir else Path.cwd()
+        self._valid: list[str] | None = None
+        self._assets: dict[str, ObjectAsset] = {}
+
+    # subclass hooks ------------------------------------------------------------------------------
+    def all_names(self) -> list[str]:
+        raise NotImplementedError
+
+    def in_split(self, name: str, split: str) -> bool:
+        return True
+
+    def _raw(self, name: str) -> tuple[trimesh.Trimesh, str, float]:
+        """(mesh in file units, source path, base scale) for a mesh-based object."""
+        raise NotImplementedError
+
+    def _asset(self, name: str) -> ObjectAsset:
+        mesh, source, base = self._raw(name)
+        return asset_from_mesh(self.qualified(name), mesh, source, self.spec, base)
+
+    def _check(self, name: str) -> None:
+        mesh, source, base = self._raw(name)
+        mesh_geometry(name, mesh, source, self.spec, base)
+
+    # public ---------------------------------------------------------------------------------------
+    def qualified(self, name: str) -> str:
+        return f"{self.kind}/{name}"
+
+    def candidates(self) -> list[str]:
+        names = self.all_names()
+        if self.spec.names is not None:
+            known = set(names)
+            for n in self.spec.names:
+                if n not in known:
+                    close = difflib.get_close_matches(n, names, n=3)
+                    hint = f"; did you mean {', '.join(close)}?" if close else ""
+                    raise ObjectSetError(f"objects.names: {self.kind} has no object {n!r}{hint}")
+            return list(self.spec.names)
+        return [n for n in names if self.in_split(n, self.spec.split)]
+
+    def valid_names(self) -> list[str]:
+        """Candidates whose meshes pass validation (computed once)."""
+        if self._valid is None:
+            valid = []
+            for name in self.candidates():
+                try:
+                    self._check(name)
+                except MeshError as exc:
+                    if self.spec.names is not None:
+                        raise
+                    log.warning("skipping object %s: %s", self.qualified(name), exc)
+                    continue
+                valid.append(name)
+            if not valid:
+                raise ObjectSetError(f"object set {self.kind!r} (split {self.spec.split!r}) has no valid object")
+            self._valid = valid
+        return self._valid
+
+    def asset(self, name: str) -> ObjectAsset:
+        if name not in self._assets:
+            self._assets[name] = self._asset(name)
+        return self._assets[name]
+
+
+@lru_cache(maxsize=1)
+def random_urdfs_root() -> Path:
+    import pybullet_data
+
+    return Path(pybullet_data.getDataPath()) / "random_urdfs"
+
+
+class RandomUrdfs(ObjectSet):
+    """pybullet_data's 1000 procedural objects. Split: test = ids ending in 0, train = the rest.
+    Meshes are fitted to the gripper (or scaled by ``scale`` relative to the URDF's own scale) and
+    get a convex decomposition for collision."""
+
+    kind = "random_urdfs"
+
+    def all_names(self) -> list[str]:
+        root = random_urdfs_root()
+        if not root.is_dir():
+            raise ObjectSetError(f"pybullet_data has no random_urdfs folder at {root}")
+        return sorted(p.name for p in root.iterdir() if (p / f"{p.name}.urdf").exists())
+
+    def in_split(self, name: str, split: str) -> bool:
+        if split == "all":
+            return True
+        return name.endswith("0") == (split == "test")
+
+    def _raw(self, name: str):
+        path = random_urdfs_root() / name / f"{name}.urdf"
+        mesh, _ = read_urdf_visual(path)
+        return mesh, str(path), 1.0
+
+
+class Primitives(ObjectSet):
+    """Procedural boxes, cylinders, capsules, ellipsoids and rings sized for the 5 cm gripper.
+    No split: every shape is in train and test. Used at their own size unless ``scale`` is given."""
+
+    kind = "primitives"
+
+    def all_names(self) -> list[str]:
+        return list(SHAPES)
+
+    def _raw(self, name: str):
+        return make(name), f"primitive:{name}", 1.0
+
+    def _scale_spec(self):
+        # primitives keep their designed size: scale defaults to 1, not to the gripper fit
+        return self.spec if self.spec.scale is not None else self.spec.model_copy(update={"scale": 1.0})
+
+    def _check(self, name: str) -> None:
+        mesh, source, base = self._raw(name)
+        mesh_geometry(name, mesh, source, self._scale_spec(), base)
+
+    def _asset(self, name: str) -> ObjectAsset:
+        mesh, source, base = self._raw(name)
+        return asset_from_mesh(self.qualified(name), mesh, source, self._scale_spec(), base)
+
+
+class MeshFolder(ObjectSet):
+    """A folder of ``.obj/.stl/.ply/.off/.glb/.urdf`` files (searched recursively). Names are paths
+    relative to the folder without the extension. No split. Meshes are fitted to the gripper unless
+    ``scale`` is given; a ``.urdf`` is loaded as it is (its own collision geometry)."""
+
+    kind = "folder"
+
+    def __init__(self, spec, base_dir: Path | None = None):
+        super().__init__(spec, base_dir)
+        root = Path(spec.path).expanduser()
+        self.root = root if root.is_absolute() else (self.base_dir / root)
+        if not self.root.is_dir():
+            raise ObjectSetError(f"objects.path: folder not found: {self.root}")
+        self._files: dict[str, Path] = {}
+        for p in sorted(self.root.rglob("*")):
+            if p.is_file() and p.suffix.lower() in MESH_EXTENSIONS + (".urdf",):
+                name = str(p.relative_to(self.root).with_suffix(""))
+                if name in self._files and self._files[name].suffix.lower() == ".urdf":
+                    continue  # a URDF wins over the mesh it references
+                self._files[name] = p
+
+    def qualified(self, name: str) -> str:
+        return f"{self.root.name}/{name}"
+
+    def all_names(self) -> list[str]:
+        if not self._files:
+            raise ObjectSetError(f"objects.path: no mesh files ({', '.join(MESH_EXTENSIONS)}, .urdf) in {self.root}")
+        return sorted(self._files)
+
+    def _check(self, name: str) -> None:
+        path = self._files[name]
+        if path.suffix.lower() == ".urdf":
+            visual, _ = read_urdf_visual(path)
+            normalise(visual, str(path), self.spec.scale, self.spec.fit_extent_m, self.spec.max_extent_m, centre=False)
+        else:
+            mesh_geometry(name, read_mesh(path), str(path), self.spec)
+
+    def _asset(self, name: str) -> ObjectAsset:
+        asset = asset_from_file(self.qualified(name), self._files[name], self.spec)
+        return asset
+
+
+def open_object_set(spec, base_dir: Path | None = None) -> ObjectSet:
+    """The object set an ``objects:`` spec names (through the ``benchbin.objectsets`` registry)."""
+    if spec.path is not None:
+        return MeshFolder(spec, base_dir)
+    from .. import registry
+
+    cls = registry.objectsets.load(spec.set)
+    return cls(spec, base_dir)

@@ -1,0 +1,79 @@
+"""The policy contract.
+
+A policy is a class registered under the ``benchbin.policies`` entry-point group::
+
+    class MyPolicy(Policy):
+        name = "mine"
+        class Config(PolicyConfig):      # typed params from the protocol's `params:`
+            width: float = 0.05
+        def plan(self, obs: Observation) -> GraspPlan | None: ...
+
+``plan`` returns a GraspPlan (4-DOF image grasp + confidence q in [0, 1]) or None when it finds no
+grasp; it may set ``self.last_failure`` to say why. ``reset(seed)`` is called before every trial with
+a seed that is the same for every run of that trial. Policies never see simulator state unless they
+set ``needs_state = True`` (only simulator backends grant it; the state arrives as ``obs.state``).
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict
+
+from .types import GraspPlan, Observation
+
+
+class PolicyConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class PolicyContext(BaseModel):
+    """What the harness tells every policy about the hardware: the gripper's geometry."""
+
+    model_config = ConfigDict(arbitrary_types_allowed=True)
+    gripper: object = None
+
+
+class Policy:
+    name: ClassVar[str] = "policy"
+    Config: ClassVar[type[PolicyConfig]] = PolicyConfig
+    needs_state: ClassVar[bool] = False
+
+    def __init__(self, config: PolicyConfig | None = None, gripper=None):
+        self.config = config if config is not None else self.Config()
+        if gripper is None:
+            from .protocol.schema import GripperSpec
+
+            gripper = GripperSpec()
+        self.gripper = gripper
+        self.rng = np.random.default_rng(0)
+        self.last_failure: str | None = None
+
+    def reset(self, seed: int) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def plan(self, obs: Observation) -> GraspPlan | None:
+        raise NotImplementedError
+
+
+def make_policy(name: str, params: dict | None = None, gripper=None) -> Policy:
+    """Load a registered policy by name and build it with validated params."""
+    from pydantic import ValidationError
+
+    from . import registry
+    from .errors import PluginLoadError, ProtocolError
+
+    cls = registry.policies.load(name)
+    if not (isinstance(cls, type) and issubclass(cls, Policy)):
+        raise PluginLoadError(f"policy {name!r} is not a benchbin.policy.Policy subclass: {cls!r}")
+    try:
+        config = cls.Config.model_validate(params or {})
+    except ValidationError as exc:
+        e = exc.errors()[0]
+        field = ".".join(str(p) for p in e["loc"])
+        raise ProtocolError(None, f"policy {name!r} params.{field}", e["msg"], e.get("input", ...)) from None
+    try:
+        return cls(config, gripper)
+    except Exception as exc:
+        raise PluginLoadError(f"policy {name!r} failed to construct: {type(exc).__name__}: {exc}") from exc

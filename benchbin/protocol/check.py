@@ -1,0 +1,80 @@
+"""Second-stage validation: the plugins a protocol names exist, load, and accept their params;
+object sets open and hold enough valid objects for every condition."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pydantic import ValidationError
+
+from .. import registry
+from ..errors import ObjectSetError, ProtocolError, UnknownPluginError
+
+
+def _params_error(file: str, prefix: str, exc: ValidationError) -> ProtocolError:
+    e = exc.errors()[0]
+    field = ".".join([prefix] + [str(p) for p in e["loc"]])
+    msg = "unknown key" if e["type"] == "extra_forbid" or e["type"] == "extra_forbidden" else e["msg"]
+    return ProtocolError(file, field, msg, e.get("input", ...) if e["type"] != "missing" else ...)
+
+
+def check_protocol(protocol, file: str) -> dict:
+    """Raise ProtocolError / UnknownPluginError / PluginLoadError on the first problem; return a summary."""
+    from ..objects import open_object_set
+    from ..policy import Policy
+
+    base_dir = Path(file).resolve().parent
+    try:
+        backend_cls = registry.backends.load(protocol.backend.name)
+    except UnknownPluginError as exc:
+        raise ProtocolError(file, "backend.name", str(exc)) from None
+    try:
+        backend_cls.Config.model_validate(protocol.backend.params)
+    except ValidationError as exc:
+        raise _params_error(file, "backend.params", exc) from None
+    policies = []
+    for i, entry in enumerate(protocol.policy_entries()):
+        try:
+            cls = registry.policies.load(entry.name)
+        except UnknownPluginError as exc:
+            raise ProtocolError(file, f"policies.{i}.name", str(exc)) from None
+        if not (isinstance(cls, type) and issubclass(cls, Policy)):
+            raise ProtocolError(file, f"policies.{i}.name", f"{entry.name!r} is not a benchbin Policy class")
+        try:
+            cls.Config.model_validate(entry.params)
+        except ValidationError as exc:
+            raise _params_error(file, f"policies.{i}.params", exc) from None
+        if cls.needs_state and not backend_cls.grants_state:
+            raise ProtocolError(file, f"policies.{i}.name",
+                                f"{entry.name!r} needs full simulator state, which backend "
+                                f"{protocol.backend.name!r} does not grant")
+        policies.append(entry.key)
+    sets = {}
+    for i, cond in enumerate(protocol.conditions):
+        spec = protocol.objects_for(cond)
+        where = f"conditions.{i}.objects" if cond.objects is not None else "objects"
+        key = spec.model_dump_json()
+        if key not in sets:
+            if spec.set is not None:
+                try:
+                    registry.objectsets.entry(spec.set)
+                except UnknownPluginError as exc:
+                    raise ProtocolError(file, f"{where}.set", str(exc)) from None
+            try:
+                sets[key] = open_object_set(spec, base_dir)
+                sets[key].valid_names()
+            except ObjectSetError as exc:
+                raise ProtocolError(file, where, str(exc)) from None
+        n_valid = len(sets[key].valid_names())
+        if cond.heap.count is not None and cond.heap.count > n_valid:
+            raise ProtocolError(file, f"conditions.{i}.heap.count",
+                                f"needs {cond.heap.count} distinct objects but the object set has {n_valid}",
+                                cond.heap.count)
+    return {
+        "name": protocol.name,
+        "backend": f"{protocol.backend.name} ({protocol.backend.execution})",
+        "policies": policies,
+        "conditions": [(c.name, c.trials) for c in protocol.conditions],
+        "objects": {k: len(s.valid_names()) for k, s in sets.items()},
+        "trials": sum(c.trials for c in protocol.conditions) * len(policies),
+    }

@@ -1,0 +1,221 @@
+"""The typed protocol schema. Defaults are the papers' values (shared/reference/PARAMETERS.md).
+
+Every model forbids unknown keys so that a typo is an error, not a silently ignored setting.
+"""
+
+from __future__ import annotations
+
+import re
+from typing import Any, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+
+SCHEMA_VERSION = 1
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_default=True)
+
+
+def _range(lo_min: float | None = None):
+    def check(v: list[float]) -> list[float]:
+        if len(v) != 2:
+            raise ValueError("must be a [low, high] pair")
+        if v[0] > v[1]:
+            raise ValueError("low must not exceed high")
+        if lo_min is not None and v[0] < lo_min:
+            raise ValueError(f"values must be >= {lo_min}")
+        return v
+
+    return check
+
+
+class BackendSpec(Strict):
+    name: str = "pybullet"
+    execution: Literal["dynamic", "quasi_static"] = "dynamic"
+    params: dict[str, Any] = Field(default_factory=dict, description="backend-specific settings")
+
+
+class ObjectsSpec(Strict):
+    """Either a registered object set (``set``) or a folder of meshes (``path``)."""
+
+    set: str | None = None
+    split: Literal["train", "test", "all"] = "test"
+    path: str | None = None
+    names: list[str] | None = Field(None, description="use only these objects (errors if one is bad)")
+    scale: float | None = Field(None, gt=0, description="uniform scale; None = fit the gripper")
+    fit_extent_m: float = Field(0.04, gt=0, description="smallest extent after fitting to the gripper")
+    max_extent_m: float = Field(0.15, gt=0, description="largest extent after fitting")
+    density_kg_m3: float = Field(400.0, gt=0)
+
+    @model_validator(mode="after")
+    def _one_source(self):
+        if (self.set is None) == (self.path is None):
+            raise ValueError("give exactly one of 'set' (a registered object set) or 'path' (a mesh folder)")
+        return self
+
+
+class HeapSize(Strict):
+    count: int | None = Field(None, gt=0, description="fixed number of objects")
+    poisson: float | None = Field(None, gt=0, description="Poisson mean (resampled until >= 1)")
+
+    @model_validator(mode="after")
+    def _one(self):
+        if (self.count is None) == (self.poisson is None):
+            raise ValueError("give exactly one of 'count' or 'poisson'")
+        return self
+
+
+class Condition(Strict):
+    name: str
+    heap: HeapSize
+    trials: int = Field(gt=0)
+    objects: ObjectsSpec | None = Field(None, description="overrides the protocol's objects")
+
+    @field_validator("name")
+    @classmethod
+    def _slug(cls, v: str) -> str:
+        if not re.fullmatch(r"[A-Za-z0-9_.\-]+", v):
+            raise ValueError("must be letters, digits, '_', '-' or '.'")
+        return v
+
+
+class StopSpec(Strict):
+    consecutive_failures: int = Field(5, gt=0)
+    max_attempts: int = Field(50, gt=0, description="the POMDP's time horizon T")
+
+
+class TimingSpec(Strict):
+    robot_cycle_s: float = Field(
+        7.2, ge=0, description="robot motion time per attempt (7.2 s is what Table 2 implies)"
+    )
+
+
+class CameraSpec(Strict):
+    """Per-episode camera sampling. Defaults: Dex-Net 2.1 benchmark (polar 1-10 deg, f 520-530 px)
+    with the Dex-Net 2.0 camera distance and a Primesense-like 640x480 sensor."""
+
+    distance_m: list[float] = [0.65, 0.75]
+    polar_deg: list[float] = [1.0, 10.0]
+    azimuth_deg: list[float] = [0.0, 360.0]
+    focal_px: list[float] = [520.0, 530.0]
+    width_px: int = Field(640, gt=0)
+    height_px: int = Field(480, gt=0)
+    cx: float | None = None
+    cy: float | None = None
+
+    @field_validator("distance_m", "focal_px")
+    @classmethod
+    def _positive_range(cls, v: list[float]) -> list[float]:
+        return _range(1e-6)(v)
+
+    @field_validator("polar_deg", "azimuth_deg")
+    @classmethod
+    def _angle_range(cls, v: list[float]) -> list[float]:
+        return _range()(v)
+
+
+class NoiseSpec(Strict):
+    """Dex-Net 2.0 depth noise: one Gamma multiplicative factor per image, and with probability
+    ``gp_prob`` a Gaussian-process field (a grid of N(0, gp_sigma_m) upsampled bicubically) added to
+    pixels > 0. ``gp_grid_px`` = 12 px at full resolution matches the 8x8 grid over the 96 px crop
+    that becomes the 32x32 network input (grid upsampled x4 at 32 px)."""
+
+    enabled: bool = True
+    gamma_shape: float = Field(1000.0, gt=0)
+    gamma_scale: float = Field(0.001, gt=0)
+    gp_sigma_m: float = Field(0.005, ge=0)
+    gp_grid_px: int = Field(12, gt=0)
+    gp_prob: float = Field(0.5, ge=0, le=1)
+
+
+class FrictionSpec(Strict):
+    mean: float = 0.5
+    variance: float = Field(0.1, ge=0)
+    low: float = Field(0.0, ge=0)
+    high: float = Field(1.0, ge=0)
+
+
+class SimSpec(Strict):
+    """Initial-state distribution of the heap (Dex-Net 2.1 supplement)."""
+
+    drop_height_m: float = Field(0.2, gt=0)
+    planar_range_m: float = Field(0.1, ge=0, description="objects dropped uniformly in [-r, r]^2")
+    workspace_radius_m: float = Field(0.2, gt=0, description="W: objects beyond it leave or are re-dropped")
+    friction: FrictionSpec = Field(default_factory=FrictionSpec)
+
+
+class GripperSpec(Strict):
+    """ABB YuMi parallel-jaw gripper (``yumi_metal_spline``)."""
+
+    max_width_m: float = Field(0.05, gt=0)
+    min_width_m: float = Field(0.0, ge=0)
+    finger_thickness_m: float = Field(0.02, gt=0, description="along the closing axis")
+    finger_breadth_m: float = Field(0.033, gt=0, description="across the closing axis")
+    finger_length_m: float = Field(0.087, gt=0, description="along the approach")
+    palm_size_m: list[float] = [0.09, 0.075, 0.03]
+    force_n: float = Field(20.0, gt=0)
+    approach_m: float = Field(0.1, gt=0, description="linear approach length")
+    approach_step_m: float = Field(0.005, gt=0)
+    table_offset_m: float = Field(0.005, ge=0)
+    speed_m_s: float = Field(0.5, gt=0)
+    lift_m: float = Field(0.15, gt=0)
+    hold_s: float = Field(0.1, ge=0)
+
+
+class PolicyEntry(Strict):
+    name: str
+    label: str | None = Field(None, description="name in results; defaults to the policy name")
+    params: dict[str, Any] = Field(default_factory=dict)
+
+    @property
+    def key(self) -> str:
+        return self.label or self.name
+
+
+class Protocol(Strict):
+    benchbin: Literal[1] = Field(description="schema version")
+    name: str
+    description: str | None = None
+    seed: int = 0
+    backend: BackendSpec = Field(default_factory=BackendSpec)
+    objects: ObjectsSpec
+    conditions: list[Condition] = Field(min_length=1)
+    stop: StopSpec = Field(default_factory=StopSpec)
+    timing: TimingSpec = Field(default_factory=TimingSpec)
+    policies: list[Union[str, PolicyEntry]] = Field(min_length=1)
+    camera: CameraSpec = Field(default_factory=CameraSpec)
+    noise: NoiseSpec = Field(default_factory=NoiseSpec)
+    sim: SimSpec = Field(default_factory=SimSpec)
+    gripper: GripperSpec = Field(default_factory=GripperSpec)
+
+    @field_validator("name")
+    @classmethod
+    def _slug(cls, v: str) -> str:
+        return Condition._slug(v)
+
+    @field_validator("policies")
+    @classmethod
+    def _normalise(cls, v: list) -> list:
+        out = [PolicyEntry(name=p) if isinstance(p, str) else p for p in v]
+        seen = set()
+        for p in out:
+            if p.key in seen:
+                raise ValueError(f"policy label {p.key!r} appears twice; give one of them a 'label'")
+            seen.add(p.key)
+        return out
+
+    @field_validator("conditions")
+    @classmethod
+    def _unique(cls, v: list[Condition]) -> list[Condition]:
+        names = [c.name for c in v]
+        dup = {n for n in names if names.count(n) > 1}
+        if dup:
+            raise ValueError(f"condition names must be unique; repeated: {sorted(dup)}")
+        return v
+
+    def policy_entries(self) -> list[PolicyEntry]:
+        return list(self.policies)  # normalised by the validator
+
+    def objects_for(self, condition: Condition) -> ObjectsSpec:
+        return condition.objects or self.objects

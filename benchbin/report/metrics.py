@@ -1,0 +1,74 @@
+"""The paper's metrics per (condition, policy): success rate, average precision of q against
+outcomes, percent cleared and picks per hour."""
+
+from __future__ import annotations
+
+from collections import Counter, defaultdict
+
+import numpy as np
+
+
+def average_precision(scores, labels) -> float | None:
+    """Area under the precision-recall curve as a step function over distinct thresholds (the
+    definition of scikit-learn's ``average_precision_score``). None when there is no positive."""
+    s = np.asarray(scores, dtype=float)
+    y = np.asarray(labels, dtype=bool)
+    if len(s) == 0 or not y.any():
+        return None
+    order = np.argsort(-s, kind="mergesort")
+    s, y = s[order], y[order]
+    last_of_group = np.r_[np.flatnonzero(np.diff(s)), len(s) - 1]
+    tp = np.cumsum(y)[last_of_group]
+    n = last_of_group + 1
+    precision = tp / n
+    recall = tp / y.sum()
+    prev = np.r_[0.0, recall[:-1]]
+    return float(np.sum((recall - prev) * precision))
+
+
+def picks_per_hour(success_rate: float, robot_cycle_s: float, mean_plan_time_s: float) -> float:
+    cycle = robot_cycle_s + mean_plan_time_s
+    return 3600.0 / cycle * success_rate if cycle > 0 else float("nan")
+
+
+def summarise(run) -> list[dict]:
+    """One row per (condition, policy) in protocol order."""
+    protocol = run.meta["protocol"]
+    cycle = protocol["timing"]["robot_cycle_s"]
+    cond_order = [c["name"] for c in protocol["conditions"]]
+    pol_order = [p["label"] or p["name"] for p in protocol["policies"]]
+    trials = defaultdict(list)
+    for t in run.trials:
+        trials[(t["condition"], t["policy"])].append(t)
+    attempts = defaultdict(list)
+    for a in run.attempts:
+        attempts[(a["condition"], a["policy"])].append(a)
+    rows = []
+    for c in cond_order:
+        for p in pol_order:
+            ts, ats = trials.get((c, p), []), attempts.get((c, p), [])
+            n_att = len(ats)
+            succ = sum(bool(a["success"]) for a in ats)
+            rate = succ / n_att if n_att else None
+            scored = [a for a in ats if a["q"] is not None]
+            ap = average_precision([a["q"] for a in scored], [a["success"] for a in scored])
+            n0 = sum(t["n_objects_initial"] for t in ts)
+            cleared = sum(t["n_objects_initial"] - t["n_objects_remaining"] for t in ts)
+            plan_times = [a["plan_time_s"] for a in ats if a["plan_time_s"] is not None]
+            mean_plan = float(np.mean(plan_times)) if plan_times else 0.0
+            rows.append({
+                "condition": c,
+                "policy": p,
+                "trials": len(ts),
+                "attempts": n_att,
+                "successes": succ,
+                "success_rate": rate,
+                "ap": ap,
+                "percent_cleared": 100.0 * cleared / n0 if n0 else None,
+                "pph": picks_per_hour(rate, cycle, mean_plan) if rate is not None else None,
+                "mean_plan_time_s": mean_plan if plan_times else None,
+                "trial_errors": sum(1 for t in ts if t["stop_reason"] == "error"),
+                "reasons": dict(Counter(a["reason"] for a in ats)),
+                "stop_reasons": dict(Counter(t["stop_reason"] for t in ts)),
+            })
+    return rows

@@ -1,0 +1,1 @@
+"""Running protocols: expansion into trial jobs, the trial loop, executors, resume."""

@@ -1,0 +1,151 @@
+"""One trial: build the heap, then observe -> plan -> execute until the stop rule fires.
+
+A policy that raises, or returns something that is not a GraspPlan, costs one failed attempt
+(recorded with the message) and the trial goes on. A backend failure ends the trial as an error.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import traceback
+import uuid
+from pathlib import Path
+
+from ..backends import make_backend
+from ..errors import BenchbinError
+from ..objects import open_object_set
+from ..policy import make_policy
+from ..sim.heap import sample_heap
+from ..sim.stop import StopRule
+from ..types import AttemptRecord, GraspPlan, Outcome, TrialRecord
+from .jobs import TrialJob, policy_seed
+
+
+class TrialContext:
+    """Per-process state reused across trials: the backend, the policies and the object sets."""
+
+    def __init__(self, protocol, base_dir: Path):
+        self.protocol = protocol
+        self.base_dir = Path(base_dir)
+        self._backend = None
+        self._policies: dict = {}
+        self._sets: dict = {}
+        self.entries = {p.key: p for p in protocol.policy_entries()}
+        self.conditions = {c.name: c for c in protocol.conditions}
+
+    @property
+    def backend(self):
+        if self._backend is None:
+            self._backend = make_backend(self.protocol)
+        return self._backend
+
+    def drop_backend(self) -> None:
+        if self._backend is not None:
+            try:
+                self._backend.close()
+            finally:
+                self._backend = None
+
+    def policy(self, label: str):
+        if label not in self._policies:
+            e = self.entries[label]
+            self._policies[label] = make_policy(e.name, e.params, self.protocol.gripper)
+        return self._policies[label]
+
+    def object_set(self, condition):
+        spec = self.protocol.objects_for(condition)
+        key = spec.model_dump_json()
+        if key not in self._sets:
+            self._sets[key] = open_object_set(spec, self.base_dir)
+        return self._sets[key]
+
+    def close(self) -> None:
+        self.drop_backend()
+
+
+def _check_plan(plan) -> str | None:
+    if plan is None:
+        return None
+    if not isinstance(plan, GraspPlan):
+        return f"plan() returned {type(plan).__name__}, expected GraspPlan or None"
+    if not isinstance(plan.q, (int, float)) or not math.isfinite(plan.q) or not 0.0 <= plan.q <= 1.0:
+        return f"plan() returned q = {plan.q!r}, expected a number in [0, 1]"
+    return None
+
+
+def run_trial(ctx: TrialContext, job: TrialJob) -> tuple[TrialRecord, list[AttemptRecord]]:
+    t_start = time.perf_counter()
+    protocol = ctx.protocol
+    cond = ctx.conditions[job.condition]
+    uid = uuid.uuid4().hex[:12]
+    objset = ctx.object_set(cond)
+    heap = sample_heap(protocol, cond, objset.valid_names(), job.seed)
+    policy = ctx.policy(job.policy)
+    policy.reset(policy_seed(job.seed, job.policy))
+    stop = StopRule(protocol.stop.consecutive_failures, protocol.stop.max_attempts)
+    attempts: list[AttemptRecord] = []
+    names = [objset.qualified(n) for n in heap.objects]
+
+    def trial_record(reason: str, n0: int, n_now: int, error: str | None = None, info=None) -> TrialRecord:
+        return TrialRecord(job.key, uid, job.condition, job.trial, job.policy, job.seed, names, n0, n_now,
+                           len(attempts), sum(a.success for a in attempts), reason,
+                           time.perf_counter() - t_start, error, info or {})
+
+    try:
+        assets = [objset.asset(n) for n in heap.objects]
+        backend = ctx.backend
+        obs = backend.reset(heap, assets)
+    except BenchbinError as exc:
+        ctx.drop_backend()
+        return trial_record("error", len(heap.objects), len(heap.objects), f"{type(exc).__name__}: {exc}"), attempts
+    except Exception as exc:
+        ctx.drop_backend()
+        return trial_record("error", len(heap.objects), len(heap.objects),
+                            f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=5)}"), attempts
+    n0 = backend.num_objects()
+    info = {"backend": dict(getattr(backend, "stats", {})), "friction": heap.friction}
+    consecutive = 0
+    while True:
+        n_before = backend.num_objects()
+        reason = stop.check(n_before, len(attempts), consecutive)
+        if reason:
+            return trial_record(reason, n0, n_before, info=info), attempts
+        if policy.needs_state:
+            obs.state = backend.state()
+        policy.last_failure = None
+        error = None
+        t0 = time.perf_counter()
+        try:
+            plan = policy.plan(obs)
+        except Exception as exc:
+            plan, error = None, f"{type(exc).__name__}: {exc}"
+        plan_time = time.perf_counter() - t0
+        if error is None:
+            error = _check_plan(plan)
+        t1 = time.perf_counter()
+        try:
+            if error is not None:
+                outcome = Outcome(False, "policy_error")
+            elif plan is None:
+                outcome = Outcome(False, "no_grasp", info={"detail": policy.last_failure or "policy returned no grasp"})
+            else:
+                plan.plan_time_s = plan_time
+                outcome = backend.execute(plan.grasp.to_3d(obs.intrinsics, obs.camera_pose))
+            exec_time = time.perf_counter() - t1
+            n_after = backend.num_objects()
+            next_obs = backend.observe() if n_after else None
+        except Exception as exc:
+            ctx.drop_backend()
+            msg = f"backend failed: {type(exc).__name__}: {exc}"
+            return trial_record("error", n0, n_before, msg, info), attempts
+        ok_plan = plan if error is None else None
+        attempts.append(AttemptRecord(
+            job.key, uid, job.condition, job.trial, job.policy, len(attempts),
+            ok_plan.to_dict() if ok_plan is not None else None,
+            float(ok_plan.q) if ok_plan is not None else None,
+            plan_time, bool(outcome.success), outcome.reason, outcome.n_lifted, n_before, n_after,
+            exec_time, error, {**outcome.info, **({"lifted": outcome.lifted} if outcome.lifted else {})},
+        ))
+        consecutive = 0 if outcome.success else consecutive + 1
+        obs = next_obs

@@ -1,0 +1,90 @@
+"""Depth rendering by ray casting with Embree (``embreex``), all objects in one scene.
+
+Only pixels whose rays can meet an object (inside the projected bounding rectangle of some object)
+are cast; every other pixel sees the table, whose depth is a closed-form ray-plane intersection.
+Depth is the z coordinate in the camera frame; rays pass through pixel centres (u, v).
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+
+from ..types import CameraIntrinsics
+
+
+@lru_cache(maxsize=8)
+def ray_directions(intr: CameraIntrinsics) -> np.ndarray:
+    v, u = np.indices((intr.height, intr.width), dtype=np.float32)
+    d = np.stack([(u - intr.cx) / intr.fx, (v - intr.cy) / intr.fy, np.ones_like(u)], axis=-1)
+    return np.ascontiguousarray(d.reshape(-1, 3).astype(np.float32))
+
+
+def table_depth(intr: CameraIntrinsics, camera_pose: np.ndarray, table_z: float, half_extent: float) -> np.ndarray:
+    """Depth of the plane z = table_z (world) within |x|, |y| <= half_extent; 0 elsewhere."""
+    d = ray_directions(intr)
+    R, c = camera_pose[:3, :3], camera_pose[:3, 3]
+    dw = d @ R.T.astype(np.float32)  # ray directions in the world frame (z-component of d is 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (table_z - c[2]) / dw[:, 2]
+    hit = c[None, :2] + t[:, None] * dw[:, :2]
+    ok = (t > 0) & (np.abs(hit[:, 0]) <= half_extent) & (np.abs(hit[:, 1]) <= half_extent)
+    return np.where(ok, t, 0.0).astype(np.float32).reshape(intr.height, intr.width)
+
+
+def render_depth(
+    meshes_cam: list[tuple[np.ndarray, np.ndarray]],
+    intr: CameraIntrinsics,
+    background: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Ray-cast meshes given in the camera frame over a background depth image.
+
+    Returns (depth (H, W) float32, labels (H, W) int32: index into ``meshes_cam``, -1 = background).
+    """
+    from embreex import rtcore_scene as rtcs
+    from embreex.mesh_construction import TriangleMesh
+
+    H, W = intr.height, intr.width
+    depth = background.copy()
+    labels = np.full((H, W), -1, dtype=np.int32)
+    if not meshes_cam:
+        return depth, labels
+    candidate = np.zeros((H, W), dtype=bool)
+    scene = rtcs.EmbreeScene()
+    geom_ids = []
+    for i, (verts, faces) in enumerate(meshes_cam):
+        z = verts[:, 2]
+        if z.max() <= 1e-4:
+            continue  # entirely behind the camera
+        front = verts[z > 1e-4]
+        if (z <= 1e-4).any():  # straddles the image plane: cast everywhere
+            u0, v0, u1, v1 = 0, 0, W, H
+        else:
+            u = intr.fx * front[:, 0] / front[:, 2] + intr.cx
+            v = intr.fy * front[:, 1] / front[:, 2] + intr.cy
+            u0, u1 = int(max(np.floor(u.min()), 0)), int(min(np.ceil(u.max()) + 1, W))
+            v0, v1 = int(max(np.floor(v.min()), 0)), int(min(np.ceil(v.max()) + 1, H))
+        if u0 >= u1 or v0 >= v1:
+            continue
+        candidate[v0:v1, u0:u1] = True
+        TriangleMesh(scene, np.ascontiguousarray(verts, dtype=np.float32), np.ascontiguousarray(faces, dtype=np.int32))
+        geom_ids.append(i)
+    idx = np.flatnonzero(candidate.ravel())
+    if idx.size == 0:
+        return depth, labels
+    dirs = ray_directions(intr)[idx]
+    origins = np.zeros_like(dirs)
+    res = scene.run(origins, dirs, output=1)
+    gid = res["geomID"]
+    tfar = res["tfar"]
+    hit = gid >= 0
+    flat_depth = depth.reshape(-1)
+    flat_labels = labels.reshape(-1)
+    hit_idx = idx[hit]
+    t = tfar[hit]
+    bg = flat_depth[hit_idx]
+    closer = (bg <= 0) | (t < bg)
+    flat_depth[hit_idx[closer]] = t[closer]
+    flat_labels[hit_idx[closer]] = np.asarray(geom_ids, dtype=np.int32)[gid[hit][closer]]
+    return depth, labels

@@ -1,0 +1,1 @@
+"""Depth-image utilities shared by policies and the CLI: validation, hole filling, table plane."""
