@@ -198,7 +198,28 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _mute_pybullet_exit_banner() -> None:
+    """pybullet writes its build banner to stdout when the interpreter exits; stdout is ours (JSON)."""
+    if "pybullet" in sys.modules and argv_is_cli():
+        sys.stdout.flush()
+        os.dup2(os.open(os.devnull, os.O_WRONLY), 1)
+
+
+def argv_is_cli() -> bool:
+    return _AS_SCRIPT
+
+
+_AS_SCRIPT = False
+
+
 def main(argv: list[str] | None = None) -> int:
+    try:
+        return _main(argv)
+    finally:
+        _mute_pybullet_exit_banner()
+
+
+def _main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="benchbin: %(levelname)s: %(message)s", stream=sys.stderr)
@@ -224,5 +245,12 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_INTERNAL
 
 
-if __name__ == "__main__":
+def console_main() -> None:
+    """The ``benchbin`` console script."""
+    global _AS_SCRIPT
+    _AS_SCRIPT = True
     sys.exit(main())
+
+
+if __name__ == "__main__":
+    console_main()

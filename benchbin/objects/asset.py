@@ -27,6 +27,7 @@ class ObjectAsset:
     collision_files: list[Path] = field(default_factory=list)
     urdf_path: Path | None = None
     urdf_scale: float = 1.0
+    link_T_com: np.ndarray = field(default_factory=lambda: np.eye(4))  # where the engine's body frame is
 
     @property
     def bounding_radius(self) -> float:
@@ -52,10 +53,12 @@ def asset_from_mesh(name: str, mesh: trimesh.Trimesh, source: str, spec, base_sc
 
 def asset_from_file(name: str, path: Path, spec) -> ObjectAsset:
     if path.suffix.lower() == ".urdf":
-        visual, _ = read_urdf_visual(path)
+        visual, inertial = read_urdf_visual(path)
         scaled = normalise(visual, str(path), spec.scale, spec.fit_extent_m, spec.max_extent_m, centre=False)
+        link_T_com = inertial.copy()
+        link_T_com[:3, 3] *= scaled.scale
         return ObjectAsset(
             name, str(path), scaled.mesh, scaled.scale, _mass(scaled, spec.density_kg_m3),
-            urdf_path=path, urdf_scale=scaled.scale,
+            urdf_path=path, urdf_scale=scaled.scale, link_T_com=link_T_com,
         )
     return asset_from_mesh(name, read_mesh(path), str(path), spec)

@@ -45,9 +45,10 @@ def _geometry(geom, base: Path, source: str) -> tuple[trimesh.Trimesh, Path | No
     raise MeshError(source, f"unsupported URDF geometry <{g.tag}>")
 
 
-def read_urdf_visual(path: str | Path) -> tuple[trimesh.Trimesh, list[Path]]:
+def read_urdf_visual(path: str | Path) -> tuple[trimesh.Trimesh, np.ndarray]:
     """All visual geometry of a one-link URDF merged into one mesh in the link frame (URDF units),
-    and the mesh files it uses."""
+    and link_T_inertial, the pose of the link's inertial frame (what pybullet reports as the body
+    pose)."""
     path = Path(path)
     source = str(path)
     try:
@@ -60,12 +61,11 @@ def read_urdf_visual(path: str | Path) -> tuple[trimesh.Trimesh, list[Path]]:
     visuals = links[0].findall("visual") or links[0].findall("collision")
     if not visuals:
         raise MeshError(source, "link has no visual or collision geometry")
-    meshes, files = [], []
+    meshes = []
     for vis in visuals:
-        m, f, scale = _geometry(vis.find("geometry"), path.parent, source)
+        m, _, scale = _geometry(vis.find("geometry"), path.parent, source)
         m = trimesh.Trimesh(np.asarray(m.vertices, dtype=float) * scale, m.faces, process=False)
         m.apply_transform(_origin(vis))
         meshes.append(m)
-        if f is not None:
-            files.append(f)
-    return trimesh.util.concatenate(meshes) if len(meshes) > 1 else meshes[0], files
+    inertial = _origin(links[0].find("inertial"))
+    return (trimesh.util.concatenate(meshes) if len(meshes) > 1 else meshes[0]), inertial

@@ -79,12 +79,15 @@ class Gripper:
         c.setJointMotorControlArray(self.uid, [0, 1], p.VELOCITY_CONTROL, targetVelocities=[v, v],
                                     forces=[self.spec.force_n] * 2)
 
-    def move_linear(self, start: np.ndarray, end: np.ndarray, speed: float, on_step=None) -> None:
+    def move_linear(self, start: np.ndarray, end: np.ndarray, speed: float, settle_steps: int = 12) -> None:
+        """Move the palm target along a line at ``speed``, then hold the end for ``settle_steps``
+        so the palm, which lags the target under the arm's force limit, arrives."""
         dt = self.config.time_step_s
         n = max(1, int(np.ceil(np.linalg.norm(end - start) / speed / dt)))
         for k in range(1, n + 1):
             self._hold(start + (end - start) * (k / n), self.quat)
             self.world.step()
+        self.world.step(settle_steps)
 
     def finger_state(self) -> tuple[np.ndarray, np.ndarray]:
         states = self.world.client.getJointStates(self.uid, [0, 1])

@@ -35,9 +35,9 @@ def _quiet_stdout():
         yield
     finally:
         sys.stdout.flush()
-        try:
-            ctypes.CDLL(None).fflush(None)  # C stdio buffers, before fd 1 is restored
-        except (OSError, AttributeError):
+        try:  # pybullet's banner sits in C's stdio buffer: flush it while fd 1 is /dev/null
+            ctypes.CDLL("libc.so.6").fflush(None)
+        except OSError:
             pass
         os.dup2(saved, 1)
         os.close(saved)
@@ -98,10 +98,9 @@ class World:
         c.changeDynamics(uid, -1, lateralFriction=self.pair_friction, rollingFriction=cfg.rolling_friction,
                          spinningFriction=cfg.spinning_friction, linearDamping=cfg.linear_damping,
                          angularDamping=cfg.angular_damping, restitution=0.0)
-        info = c.getDynamicsInfo(uid, -1)
-        link_T_com = pose_matrix(info[3], info[4])
+        # (getDynamicsInfo's inertial frame is garbage for maximal-coordinate bodies: use the asset's)
         mesh = asset.mesh
-        self.bodies[uid] = Body(uid, asset.name, asset, link_T_com, np.asarray(mesh.vertices, dtype=np.float64),
+        self.bodies[uid] = Body(uid, asset.name, asset, asset.link_T_com, np.asarray(mesh.vertices, dtype=np.float64),
                                 np.asarray(mesh.faces, dtype=np.int32))
         return uid
 
