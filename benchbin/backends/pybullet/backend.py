@@ -129,12 +129,10 @@ class PybulletBackend(Backend):
         return None
 
     def _execute_dynamic(self, g: Grasp3D) -> Outcome:
-        w = self.world
-        w.set_solver_iterations(self.config.grasp_solver_iterations)
         try:
             return self._grasp_dynamic(g)
         finally:
-            w.set_solver_iterations(self.config.solver_iterations)
+            self.world.set_solver_iterations(self.config.solver_iterations)
 
     def _grasp_dynamic(self, g: Grasp3D) -> Outcome:
         spec, cfg, w = self.protocol.gripper, self.config, self.world
@@ -149,6 +147,7 @@ class PybulletBackend(Backend):
             grip.park()
             return Outcome(False, "collision", info={"detail": "gripper overlaps the heap at the start of the approach"})
         grip.move_linear(start[:3, 3], T[:3, 3], spec.speed_m_s)
+        w.set_solver_iterations(cfg.grasp_solver_iterations)  # fingers tunnel through objects at 10
         grip.close_fingers()
         n_close = int(math.ceil(cfg.close_max_s / cfg.time_step_s))
         for k in range(n_close):

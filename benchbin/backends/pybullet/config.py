@@ -13,6 +13,7 @@ class PybulletConfig(BackendConfig):
     solver_iterations: int = Field(10, gt=0, description="while heaps settle")
     grasp_solver_iterations: int = Field(50, gt=0, description="while the gripper acts (fingers tunnel at 10)")
     maximal_coordinates: bool = True
+    contact_erp: float = Field(0.4, gt=0, le=1, description="contact error reduction: keeps rest penetration < 1 mm")
     rolling_friction: float = Field(0.003, ge=0)
     spinning_friction: float = Field(0.003, ge=0)
     linear_damping: float = Field(0.5, ge=0)

@@ -63,7 +63,7 @@ class World:
         c.resetSimulation()
         c.setGravity(0, 0, self.gravity)
         c.setPhysicsEngineParameter(fixedTimeStep=cfg.time_step_s, numSolverIterations=cfg.solver_iterations,
-                                    deterministicOverlappingPairs=1)
+                                    deterministicOverlappingPairs=1, contactERP=cfg.contact_erp)
         self.bodies.clear()
         self._shapes.clear()
         self.friction = friction

@@ -1,0 +1,121 @@
+"""Simulator benchmarks: heap settling, dynamic attempt cost, render + noise.
+
+    python bench/bench_sim.py [--heaps 20] [--objects random_urdfs]
+
+Prints medians (and maxima) per figure; run by hand, figures go in the issue's closing note.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from benchbin.backends import make_backend
+from benchbin.objects import open_object_set
+from benchbin.policy import make_policy
+from benchbin.protocol.schema import Protocol
+from benchbin.sim.heap import sample_heap
+from benchbin.sim.noise import apply_noise
+
+
+def protocol(n: int, objects: str, execution: str = "dynamic", **backend_params) -> Protocol:
+    return Protocol.model_validate({
+        "benchbin": 1, "name": "bench", "objects": {"set": objects},
+        "backend": {"name": "pybullet", "execution": execution, "params": backend_params},
+        "conditions": [{"name": f"heap{n}", "heap": {"count": n}, "trials": 1}], "policies": ["random"],
+    })
+
+
+def bench_settle(args) -> None:
+    p = protocol(10, args.objects)
+    objs = open_object_set(p.objects)
+    names = objs.valid_names()
+    be = make_backend(p)
+    steps, secs, pen = [], [], []
+    for seed in range(args.heaps):
+        heap = sample_heap(p, p.conditions[0], names, 1000 + seed)
+        assets = [objs.asset(n) for n in heap.objects]  # decompositions cached before timing
+        be.reset(heap, assets)
+        steps.append(be.stats["settle_steps"])
+        secs.append(be.stats["settle_wall_s"])
+        pen.append(be.stats["max_penetration_m"])
+    print(f"settle heap of 10 ({args.heaps} heaps): median {np.median(steps):.0f} steps, "
+          f"{np.median(secs):.3f} s (max {np.max(secs):.3f} s); max interpenetration {1000 * np.max(pen):.2f} mm "
+          f"(median {1000 * np.median(pen):.2f} mm)")
+    be.close()
+
+
+def bench_attempts(args, n: int, execution: str = "dynamic", policy: str = "force-closure") -> list[float]:
+    p = protocol(n, args.objects, execution)
+    objs = open_object_set(p.objects)
+    names = objs.valid_names()
+    be = make_backend(p)
+    pol = make_policy(policy, {}, p.gripper)
+    exec_t, obs_t, success = [], [], []
+    for seed in range(args.heaps):
+        heap = sample_heap(p, p.conditions[0], names, 2000 + seed)
+        obs = be.reset(heap, [objs.asset(x) for x in heap.objects])
+        pol.reset(seed)
+        for _ in range(3):
+            if be.num_objects() == 0:
+                break
+            if pol.needs_state:
+                obs.state = be.state()
+            plan = pol.plan(obs)
+            if plan is None:
+                break
+            t0 = time.perf_counter()
+            out = be.execute(plan.grasp.to_3d(obs.intrinsics, obs.camera_pose))
+            t1 = time.perf_counter()
+            obs = be.observe()
+            t2 = time.perf_counter()
+            exec_t.append(t1 - t0)
+            obs_t.append(t2 - t1)
+            success.append(out.success)
+    print(f"{execution} attempt, heap of {n} ({len(exec_t)} attempts of {policy}): execute median "
+          f"{1000 * np.median(exec_t):.1f} ms (p90 {1000 * np.percentile(exec_t, 90):.1f}), + observe "
+          f"{1000 * np.median(obs_t):.1f} ms; success {100 * np.mean(success):.0f}%")
+    be.close()
+    return exec_t
+
+
+def bench_render(args) -> None:
+    p = protocol(10, args.objects)
+    objs = open_object_set(p.objects)
+    be = make_backend(p)
+    heap = sample_heap(p, p.conditions[0], objs.valid_names(), 7)
+    be.reset(heap, [objs.asset(x) for x in heap.objects])
+    rng = np.random.default_rng(0)
+    r, nz = [], []
+    for _ in range(50):
+        t0 = time.perf_counter()
+        depth, _ = be.render()
+        t1 = time.perf_counter()
+        apply_noise(depth, p.noise.model_copy(update={"gp_prob": 1.0}), rng)
+        t2 = time.perf_counter()
+        r.append(t1 - t0)
+        nz.append(t2 - t1)
+    print(f"render 640x480, heap of 10: median {1000 * np.median(r):.1f} ms; noise (Gamma + GP) "
+          f"{1000 * np.median(nz):.2f} ms; total {1000 * (np.median(r) + np.median(nz)):.1f} ms")
+    be.close()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--heaps", type=int, default=20)
+    ap.add_argument("--objects", default="random_urdfs")
+    ap.add_argument("--only", choices=["settle", "attempt", "render"])
+    args = ap.parse_args()
+    if args.only in (None, "settle"):
+        bench_settle(args)
+    if args.only in (None, "attempt"):
+        bench_attempts(args, 5)
+        bench_attempts(args, 10)
+    if args.only in (None, "render"):
+        bench_render(args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,59 @@
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _cache_dir(tmp_path_factory):
+    """A private cache (convex decompositions, grasp databases) for the whole test session."""
+    old = os.environ.get("BENCHBIN_CACHE")
+    os.environ["BENCHBIN_CACHE"] = str(tmp_path_factory.mktemp("cache"))
+    yield
+    if old is None:
+        os.environ.pop("BENCHBIN_CACHE", None)
+    else:
+        os.environ["BENCHBIN_CACHE"] = old
+
+
+@pytest.fixture
+def cli(capsys):
+    """Run the CLI in-process: returns (exit code, stdout, stderr)."""
+    from benchbin.cli.main import main
+
+    def run(*args):
+        code = main([str(a) for a in args])
+        out, err = capsys.readouterr()
+        return code, out, err
+
+    return run
+
+
+@pytest.fixture
+def tiny_protocol():
+    return ROOT / "protocols" / "tiny.yaml"
+
+
+def write(path: Path, text: str) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    return path
+
+
+def box_scene(width=640, height=480, f=525.0, table=0.7, box_half=(0.02, 0.03), box_height=0.04,
+              tilt_deg=0.0):
+    """A synthetic depth image: a table plane (tilted by ``tilt_deg`` about the camera's x axis)
+    with one box on it, and its intrinsics."""
+    from benchbin.types import CameraIntrinsics
+
+    intr = CameraIntrinsics(f, f, (width - 1) / 2, (height - 1) / 2, width, height)
+    v, u = np.indices((height, width))
+    depth = table / (1.0 + np.tan(np.radians(tilt_deg)) * (v - intr.cy) / f)
+    x = (u - intr.cx) * table / f
+    y = (v - intr.cy) * table / f
+    inside = (np.abs(x) < box_half[0]) & (np.abs(y) < box_half[1])
+    depth = np.where(inside, table - box_height, depth).astype(np.float32)
+    return depth, intr, inside

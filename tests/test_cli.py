@@ -1,0 +1,134 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from conftest import box_scene, write
+
+
+@pytest.fixture
+def scene_files(tmp_path):
+    depth, intr, inside = box_scene()
+    np.save(tmp_path / "depth.npy", depth)
+    (tmp_path / "intr.json").write_text(json.dumps(intr.to_dict()))
+    Image.fromarray((inside * 255).astype(np.uint8)).save(tmp_path / "mask.png")
+    return tmp_path
+
+
+def test_help_for_every_command(cli):
+    for cmd in ("list", "validate", "run", "report", "plan"):
+        with pytest.raises(SystemExit) as e:
+            cli(cmd, "--help")
+        assert e.value.code == 0
+
+
+def test_plan_json(cli, scene_files):
+    d = scene_files
+    code, out, err = cli("plan", "--policy", "force-closure", "--depth", d / "depth.npy", "--intrinsics",
+                         d / "intr.json", "--segmask", d / "mask.png", "--json")
+    assert code == 0, err
+    res = json.loads(out)
+    assert set(res) >= {"center_px", "angle_rad", "depth_m", "width_m", "q", "plan_time_s"}
+    u, v = res["center_px"]
+    assert 290 < u < 350 and 200 < v < 280  # on the box
+    # H x W x 1 and NaN holes are accepted
+    depth = np.load(d / "depth.npy")[..., None].copy()
+    depth[0:10, 0:50] = np.nan
+    np.save(d / "d3.npy", depth)
+    code, out, err = cli("plan", "--policy", "random", "--depth", d / "d3.npy", "--intrinsics", d / "intr.json",
+                         "--json")
+    assert code == 0, err
+    assert json.loads(out)["holes_px"] == 500
+
+
+def test_plan_no_grasp_json(cli, scene_files, tmp_path):
+    depth, intr, _ = box_scene(box_height=0.0)
+    np.save(tmp_path / "flat.npy", depth)
+    code, out, err = cli("plan", "--policy", "force-closure", "--depth", tmp_path / "flat.npy", "--intrinsics",
+                         scene_files / "intr.json", "--json")
+    assert code == 0
+    res = json.loads(out)
+    assert res["grasp"] is None and res["reason"]
+
+
+@pytest.mark.parametrize(
+    "array, words",
+    [
+        (np.full((480, 640), np.nan), "no valid pixels"),
+        (np.zeros((480, 640)), "no valid pixels"),
+        (np.ones((240, 320)), "does not match the intrinsics"),
+        (np.ones((480, 640, 3)), "expected an H x W"),
+        (np.full((480, 640), 700.0), "not in metres"),
+        (np.full((480, 640), np.inf), "infinite"),
+        (-np.ones((480, 640)), "negative"),
+    ],
+)
+def test_bad_depth_images_exit_2_with_message(cli, scene_files, array, words):
+    np.save(scene_files / "bad.npy", array)
+    code, out, err = cli("plan", "--policy", "random", "--depth", scene_files / "bad.npy", "--intrinsics",
+                         scene_files / "intr.json")
+    assert code == 2 and words in err and "bad.npy" in err and "Traceback" not in err
+
+
+def test_bad_intrinsics_and_missing_files(cli, scene_files):
+    write(scene_files / "i2.json", '{"fx": 525}')
+    code, _, err = cli("plan", "--policy", "random", "--depth", scene_files / "depth.npy", "--intrinsics",
+                       scene_files / "i2.json")
+    assert code == 2 and "missing" in err and "cy" in err
+    code, _, err = cli("plan", "--policy", "random", "--depth", scene_files / "nope.npy", "--intrinsics",
+                       scene_files / "intr.json")
+    assert code == 2 and "file not found" in err
+    code, _, err = cli("plan", "--policy", "randon", "--depth", scene_files / "depth.npy", "--intrinsics",
+                       scene_files / "intr.json")
+    assert code == 2 and "Did you mean 'random'" in err
+
+
+PROTO = """
+benchbin: 1
+name: v
+objects: {objects}
+conditions: [{{name: c, heap: {{count: {count}}}, trials: 1}}]
+policies: [{policy}]
+"""
+
+
+@pytest.mark.parametrize(
+    "objects, count, policy, words",
+    [
+        ("{set: primitives}", 2, "forceclosure", "policies.0.name"),
+        ("{set: primitive}", 2, "random", "Did you mean 'primitives'"),
+        ("{set: primitives}", 50, "random", "conditions.0.heap.count"),
+        ("{path: no/such/folder}", 2, "random", "folder not found"),
+        ("{set: primitives}", 2, "{name: force-closure, params: {friction: -1}}", "policies.0.params.friction"),
+        ("{set: primitives}", 2, "{name: random, params: {bogus: 1}}", "policies.0.params.bogus"),
+    ],
+)
+def test_validate_errors_exit_2(cli, tmp_path, objects, count, policy, words):
+    f = write(tmp_path / "p.yaml", PROTO.format(objects=objects, count=count, policy=policy))
+    code, out, err = cli("validate", f)
+    assert code == 2, (out, err)
+    assert words in err and "p.yaml" in err and "Traceback" not in err
+
+
+def test_validate_ok_and_missing_mesh_named(cli, tmp_path, tiny_protocol):
+    code, out, err = cli("validate", tiny_protocol)
+    assert code == 0 and "ok" in out
+    (tmp_path / "meshes").mkdir()
+    (tmp_path / "meshes" / "broken.obj").write_text("garbage\n")
+    f = write(tmp_path / "p.yaml", PROTO.format(objects="{path: meshes, names: [broken]}", count=1, policy="random"))
+    code, out, err = cli("validate", f)
+    assert code == 2 and "broken.obj" in err
+
+
+def test_console_script_json_stdout_is_clean(tmp_path, tiny_protocol):
+    """`benchbin run --json` through the real console script: stdout is exactly the JSON rows."""
+    exe = [sys.executable, "-c", "from benchbin.cli.main import console_main; console_main()"]
+    res = subprocess.run(exe + ["run", str(tiny_protocol), "--out", str(tmp_path / "r"), "--workers", "2",
+                                "--no-progress", "--json"], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    text = res.stdout
+    rows = json.loads(text[text.index("["):])
+    assert len(rows) == 2 and "pybullet build time" not in text

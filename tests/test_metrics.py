@@ -1,0 +1,40 @@
+import pytest
+
+from benchbin.report.metrics import average_precision, picks_per_hour, summarise
+from benchbin.results.store import RunData
+
+
+def test_average_precision_known_values():
+    # scikit-learn: average_precision_score([0, 0, 1, 1], [0.1, 0.4, 0.35, 0.8]) == 0.8333...
+    assert average_precision([0.1, 0.4, 0.35, 0.8], [0, 0, 1, 1]) == pytest.approx(0.8333333333)
+    assert average_precision([0.9, 0.8, 0.1], [1, 1, 0]) == pytest.approx(1.0)
+    assert average_precision([0.5, 0.5, 0.5, 0.5], [1, 0, 0, 0]) == pytest.approx(0.25)  # ties: one threshold
+    assert average_precision([0.3, 0.2], [0, 0]) is None
+    assert average_precision([], []) is None
+
+
+def test_picks_per_hour_matches_the_paper_arithmetic():
+    # Table 2: force closure 54 % at ~7.2 s per attempt -> 271 PPH
+    assert picks_per_hour(0.54, 7.17, 0.0) == pytest.approx(271, abs=1)
+    assert picks_per_hour(0.92, 7.2, 0.9) == pytest.approx(3600 / 8.1 * 0.92)
+
+
+def _att(cond, pol, q, ok, plan=0.1, key="c/0/p", uid="u"):
+    return {"condition": cond, "policy": pol, "q": q, "success": ok, "plan_time_s": plan, "reason":
+            "success" if ok else "missed", "trial_uid": uid, "run_key": key}
+
+
+def test_summarise_rows():
+    meta = {"protocol": {"timing": {"robot_cycle_s": 7.0}, "conditions": [{"name": "c"}],
+                         "policies": [{"name": "p", "label": None}]}}
+    trials = [{"condition": "c", "policy": "p", "n_objects_initial": 5, "n_objects_remaining": 1,
+               "stop_reason": "max_attempts", "run_key": "c/0/p", "trial_uid": "u"},
+              {"condition": "c", "policy": "p", "n_objects_initial": 5, "n_objects_remaining": 0,
+               "stop_reason": "cleared", "run_key": "c/1/p", "trial_uid": "v"}]
+    attempts = [_att("c", "p", 0.9, True), _att("c", "p", 0.2, False), _att("c", "p", None, False, None),
+                _att("c", "p", 0.8, True)]
+    (row,) = summarise(RunData(None, meta, trials, attempts))
+    assert row["trials"] == 2 and row["attempts"] == 4 and row["successes"] == 2
+    assert row["success_rate"] == 0.5 and row["percent_cleared"] == pytest.approx(90.0)
+    assert row["ap"] == pytest.approx(1.0)
+    assert row["pph"] == pytest.approx(3600 / 7.1 * 0.5)

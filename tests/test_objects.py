@@ -1,0 +1,93 @@
+import logging
+
+import numpy as np
+import pytest
+import trimesh
+
+from benchbin.errors import MeshError, ObjectSetError
+from benchbin.objects import open_object_set
+from benchbin.objects.mesh import normalise, read_mesh
+from benchbin.protocol.schema import ObjectsSpec
+
+
+def test_random_urdfs_split_is_fixed():
+    test = open_object_set(ObjectsSpec(set="random_urdfs", split="test"))
+    names = test.candidates()
+    assert len(names) == 100 and all(n.endswith("0") for n in names)
+    train = open_object_set(ObjectsSpec(set="random_urdfs", split="train")).candidates()
+    assert len(train) == 900 and not set(train) & set(names)
+
+
+def test_random_urdfs_168_has_nan_vertices():
+    objs = open_object_set(ObjectsSpec(set="random_urdfs", names=["168"]))
+    with pytest.raises(MeshError, match="NaN"):
+        objs.valid_names()
+    # not named explicitly: skipped with a warning that names it
+    objs = open_object_set(ObjectsSpec(set="random_urdfs", split="train", names=None))
+    objs.candidates = lambda: ["167", "168", "169"]
+    assert objs.valid_names() == ["167", "169"]
+
+
+def test_unknown_object_name_suggests():
+    with pytest.raises(ObjectSetError, match="did you mean"):
+        open_object_set(ObjectsSpec(set="primitives", names=["box_30x40x61"])).candidates()
+
+
+def test_fitted_random_urdf_asset_has_decomposition():
+    objs = open_object_set(ObjectsSpec(set="random_urdfs", names=["010"]))
+    a = objs.asset("010")
+    ext = np.sort(a.mesh.bounding_box_oriented.primitive.extents)
+    assert ext[0] == pytest.approx(0.04, rel=1e-3) or ext[-1] == pytest.approx(0.15, rel=1e-3)
+    assert np.allclose(a.mesh.center_mass, 0, atol=1e-6)
+    assert len(a.collision_files) > 1  # concave: several convex parts
+    parts = [trimesh.load(str(f), force="mesh") for f in a.collision_files]
+    lo = np.min([p.bounds[0] for p in parts], axis=0)
+    hi = np.max([p.bounds[1] for p in parts], axis=0)
+    assert np.allclose(lo, a.mesh.bounds[0], atol=0.006) and np.allclose(hi, a.mesh.bounds[1], atol=0.006)
+    # cached: a second set reuses the same files
+    again = open_object_set(ObjectsSpec(set="random_urdfs", names=["010"])).asset("010")
+    assert again.collision_files == a.collision_files
+
+
+def test_folder_of_foreign_meshes(tmp_path, caplog):
+    # millimetre units, concave, open (not watertight), plus one broken file
+    box = trimesh.creation.box(extents=[30, 60, 90])
+    box.export(tmp_path / "mm_box.stl")
+    ring = trimesh.creation.torus(major_radius=40, minor_radius=10)
+    ring.export(tmp_path / "ring.obj")
+    open_cyl = trimesh.creation.cylinder(radius=20, height=50)
+    open_cyl.update_faces(np.abs(open_cyl.face_normals[:, 2]) < 0.9)  # no caps
+    open_cyl.export(tmp_path / "tube.ply")
+    (tmp_path / "junk.obj").write_text("this is not a mesh\nv 1 2\nf 1 2 3\n")
+    objs = open_object_set(ObjectsSpec(path=str(tmp_path)))
+    with caplog.at_level(logging.WARNING, logger="benchbin.objects"):
+        names = objs.valid_names()
+    assert names == ["mm_box", "ring", "tube"]
+    assert "junk" in caplog.text
+    box_asset = objs.asset("mm_box")
+    assert sorted(box_asset.mesh.extents)[0] == pytest.approx(0.04, rel=1e-3)
+    tube = objs.asset("tube")
+    assert not tube.mesh.is_watertight and tube.mass_kg > 0 and tube.collision_files
+
+
+def test_explicit_scale_out_of_range_is_an_error(tmp_path):
+    trimesh.creation.box(extents=[30, 80, 120]).export(tmp_path / "mm_box.stl")
+    objs = open_object_set(ObjectsSpec(path=str(tmp_path), scale=1.0, names=["mm_box"]))
+    with pytest.raises(MeshError, match="wrong units"):
+        objs.valid_names()
+
+
+def test_degenerate_meshes(tmp_path):
+    flat = trimesh.Trimesh([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], [[0, 1, 2], [1, 3, 2]])
+    with pytest.raises(MeshError, match="zero volume"):
+        normalise(flat, "flat", None)
+    zero_area = trimesh.Trimesh([[0, 0, 0], [0, 0, 0], [0, 0, 0]], [[0, 1, 2]], process=False)
+    with pytest.raises(MeshError, match="zero area"):
+        normalise(zero_area, "zero", None)
+    with pytest.raises(MeshError, match="file not found"):
+        read_mesh(tmp_path / "missing.obj")
+
+
+def test_missing_folder_is_an_error(tmp_path):
+    with pytest.raises(ObjectSetError, match="folder not found"):
+        open_object_set(ObjectsSpec(path=str(tmp_path / "nowhere")))

@@ -1,0 +1,100 @@
+import pytest
+
+from benchbin.errors import ProtocolError
+from benchbin.protocol import load_protocol
+from conftest import write
+
+BASE = """
+benchbin: 1
+name: p
+seed: 3
+objects: {set: primitives}
+conditions:
+  - {name: c5, heap: {count: 5}, trials: 2}
+policies: [random, {name: force-closure, params: {friction: 0.8}}]
+"""
+
+
+def test_defaults_are_the_papers(tmp_path):
+    p = load_protocol(write(tmp_path / "p.yaml", BASE))
+    assert p.noise.gamma_shape == 1000 and p.noise.gamma_scale == 0.001
+    assert p.noise.gp_sigma_m == 0.005 and p.noise.gp_prob == 0.5
+    assert p.sim.drop_height_m == 0.2 and p.sim.workspace_radius_m == 0.2
+    assert p.sim.friction.mean == 0.5 and p.sim.friction.variance == 0.1
+    assert p.camera.polar_deg == [1.0, 10.0] and p.camera.focal_px == [520.0, 530.0]
+    assert p.gripper.max_width_m == 0.05 and p.gripper.force_n == 20
+    assert p.stop.consecutive_failures == 5 and p.stop.max_attempts == 50
+    assert [e.key for e in p.policy_entries()] == ["random", "force-closure"]
+
+
+def test_malformed_yaml_names_file_and_line(tmp_path):
+    f = write(tmp_path / "bad.yaml", "benchbin: 1\nname: [unclosed\n")
+    with pytest.raises(ProtocolError) as e:
+        load_protocol(f)
+    assert "bad.yaml" in str(e.value) and "malformed YAML" in str(e.value) and "line" in str(e.value)
+
+
+@pytest.mark.parametrize(
+    "patch, field, words",
+    [
+        ("conditions:\n  - {name: c5, heap: {count: 0}, trials: 2}\n", "conditions.0.heap.count", "greater than 0"),
+        ("conditions:\n  - {name: c5, heap: {count: -3}, trials: 2}\n", "conditions.0.heap.count", "-3"),
+        ("conditions:\n  - {name: c5, heap: {count: 5}, trials: two}\n", "conditions.0.trials", "'two'"),
+        ("stop: {consecutive_failure: 5}\n", "stop.consecutive_failure", "unknown key"),
+        ("noise: {gp_prob: 1.5}\n", "noise.gp_prob", "1.5"),
+        ("camera: {polar_deg: [10, 1]}\n", "camera.polar_deg", "low must not exceed high"),
+        ("conditions:\n  - {name: c5, heap: {count: 5, poisson: 5}, trials: 2}\n", "conditions.0.heap", "exactly one"),
+    ],
+)
+def test_bad_values_name_field_and_value(tmp_path, patch, field, words):
+    f = write(tmp_path / "p.yaml", BASE + patch)
+    with pytest.raises(ProtocolError) as e:
+        load_protocol(f)
+    assert e.value.field == field
+    assert "p.yaml" in str(e.value)
+    assert words in str(e.value)
+
+
+def test_include_inherits_and_blames_the_right_file(tmp_path):
+    write(tmp_path / "base.yaml", BASE + "stop: {max_attempts: 7}\n")
+    child = write(tmp_path / "child.yaml", "include: base.yaml\nname: child\nseed: 9\n")
+    p = load_protocol(child)
+    assert p.name == "child" and p.seed == 9 and p.stop.max_attempts == 7 and p.stop.consecutive_failures == 5
+    write(tmp_path / "base2.yaml", BASE + "timing: {robot_cycle_s: -1}\n")
+    child2 = write(tmp_path / "child2.yaml", "include: base2.yaml\nname: child\n")
+    with pytest.raises(ProtocolError) as e:
+        load_protocol(child2)
+    assert e.value.file.endswith("base2.yaml") and e.value.field == "timing.robot_cycle_s"
+
+
+def test_include_cycle_is_an_error(tmp_path):
+    write(tmp_path / "a.yaml", "include: b.yaml\n" + BASE)
+    write(tmp_path / "b.yaml", "include: a.yaml\n")
+    with pytest.raises(ProtocolError, match="include cycle"):
+        load_protocol(tmp_path / "a.yaml")
+
+
+def test_set_overrides_and_their_errors(tmp_path):
+    f = write(tmp_path / "p.yaml", BASE)
+    p = load_protocol(f, ["conditions.0.trials=4", "noise.enabled=false", "seed=11"])
+    assert p.conditions[0].trials == 4 and p.noise.enabled is False and p.seed == 11
+    with pytest.raises(ProtocolError) as e:
+        load_protocol(f, ["conditions.3.trials=4"])
+    assert "no list item 3" in str(e.value)
+    with pytest.raises(ProtocolError) as e:
+        load_protocol(f, ["conditions.0.trials=0"])
+    assert e.value.file == "--set conditions.0.trials=0" and e.value.field == "conditions.0.trials"
+
+
+def test_duplicate_policy_labels_rejected(tmp_path):
+    f = write(tmp_path / "p.yaml", BASE.replace("policies: [random, {name: force-closure, params: {friction: 0.8}}]",
+                                                "policies: [random, random]"))
+    with pytest.raises(ProtocolError, match="appears twice"):
+        load_protocol(f)
+
+
+def test_missing_file_and_empty_file(tmp_path):
+    with pytest.raises(ProtocolError, match="file not found"):
+        load_protocol(tmp_path / "nope.yaml")
+    with pytest.raises(ProtocolError, match="empty"):
+        load_protocol(write(tmp_path / "e.yaml", ""))

@@ -1,0 +1,139 @@
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from benchbin import registry
+from benchbin.policy import Policy
+from benchbin.results import load_run
+from conftest import write
+
+PROTO = """
+benchbin: 1
+name: {name}
+seed: 4
+objects: {{set: primitives}}
+conditions:
+  - {{name: h3, heap: {{count: 3}}, trials: {trials}}}
+stop: {{consecutive_failures: 2, max_attempts: 3}}
+policies: {policies}
+"""
+
+
+def _jsonl(path: Path) -> list[dict]:
+    return [json.loads(l) for l in path.read_text().splitlines() if l.strip()]
+
+
+def test_tiny_protocol_end_to_end(cli, tiny_protocol, tmp_path):
+    out = tmp_path / "run"
+    code, stdout, err = cli("run", tiny_protocol, "--out", out, "--workers", "1", "--no-progress")
+    assert code == 0, err
+    meta = json.loads((out / "run.json").read_text())
+    for key in ("protocol", "protocol_hash", "versions", "git_commit", "backend", "trial_seeds", "plugins"):
+        assert key in meta
+    assert meta["backend"]["name"] == "pybullet" and "pybullet" in meta["versions"]
+    trials, attempts = _jsonl(out / "trials.jsonl"), _jsonl(out / "attempts.jsonl")
+    assert sorted(t["run_key"] for t in trials) == ["heap3/0/force-closure", "heap3/0/random"]
+    assert sum(t["n_attempts"] for t in trials) == len(attempts)
+    assert all(a["plan_time_s"] is not None and a["plan_time_s"] >= 0 for a in attempts)
+    # both policies met the same heap
+    assert trials[0]["objects"] == trials[1]["objects"] and trials[0]["seed"] == trials[1]["seed"]
+    code, stdout, err = cli("report", out, "--json")
+    rows = json.loads(stdout)
+    assert {r["policy"] for r in rows} == {"random", "force-closure"}
+    for r in rows:
+        for k in ("condition", "policy", "trials", "attempts", "successes", "success_rate", "ap",
+                  "percent_cleared", "pph"):
+            assert k in r
+        assert r["attempts"] == sum(t["n_attempts"] for t in trials if t["policy"] == r["policy"])
+    code, stdout, err = cli("report", out, "--out", tmp_path / "rep")
+    md = (tmp_path / "rep" / "report.md").read_text()
+    assert "heap3 Success %" in md and "| random |" in md and "PPH" in md
+
+
+def _strip(rows, drop=("plan_time_s", "exec_time_s", "trial_uid", "wall_s", "info")):
+    return [{k: v for k, v in r.items() if k not in drop and not (isinstance(v, dict) and "plan_time_s" in v)}
+            for r in rows]
+
+
+def test_same_seed_same_results(cli, tmp_path):
+    proto = write(tmp_path / "p.yaml", PROTO.format(name="det", trials=2, policies="[force-closure]"))
+    for d in ("a", "b"):
+        assert cli("run", proto, "--out", tmp_path / d, "--workers", "1", "--no-progress")[0] == 0
+    a = sorted(_jsonl(tmp_path / "a" / "attempts.jsonl"), key=lambda r: (r["run_key"], r["attempt"]))
+    b = sorted(_jsonl(tmp_path / "b" / "attempts.jsonl"), key=lambda r: (r["run_key"], r["attempt"]))
+    assert _strip(a) == _strip(b)
+    # two workers give the same results as one
+    assert cli("run", proto, "--out", tmp_path / "c", "--workers", "2", "--no-progress")[0] == 0
+    c = sorted(_jsonl(tmp_path / "c" / "attempts.jsonl"), key=lambda r: (r["run_key"], r["attempt"]))
+    assert _strip(a) == _strip(c)
+
+
+class Exploding(Policy):
+    name = "explode"
+
+    def plan(self, obs):
+        raise RuntimeError("kaboom at the policy")
+
+
+def test_policy_that_raises_is_recorded_and_the_run_goes_on(cli, tmp_path):
+    registry.policies.register("explode", Exploding)
+    try:
+        proto = write(tmp_path / "p.yaml", PROTO.format(name="boom", trials=1, policies="[explode, random]"))
+        code, out, err = cli("run", proto, "--out", tmp_path / "r", "--workers", "1", "--no-progress")
+    finally:
+        registry.policies.unregister("explode")
+    assert code == 0, err
+    attempts = _jsonl(tmp_path / "r" / "attempts.jsonl")
+    boom = [a for a in attempts if a["policy"] == "explode"]
+    assert len(boom) == 2 and all(a["reason"] == "policy_error" for a in boom)
+    assert all("kaboom at the policy" in a["error"] for a in boom)
+    assert any(a["policy"] == "random" for a in attempts)
+    trials = {t["policy"]: t for t in _jsonl(tmp_path / "r" / "trials.jsonl")}
+    assert trials["explode"]["stop_reason"] == "consecutive_failures"
+
+
+def test_existing_run_dir_is_not_overwritten(cli, tiny_protocol, tmp_path):
+    out = tmp_path / "run"
+    assert cli("run", tiny_protocol, "--out", out, "--workers", "1", "--no-progress")[0] == 0
+    before = (out / "attempts.jsonl").read_bytes()
+    code, _, err = cli("run", tiny_protocol, "--out", out, "--workers", "1", "--no-progress")
+    assert code == 2 and "--resume" in err
+    assert (out / "attempts.jsonl").read_bytes() == before
+    code, _, err = cli("run", tiny_protocol, "--out", out, "--resume", "--set", "seed=99", "--no-progress")
+    assert code == 2 and "different protocol" in err
+
+
+def test_sigkill_then_resume_loses_and_duplicates_nothing(tmp_path):
+    proto = write(tmp_path / "p.yaml", PROTO.format(name="kill", trials=8, policies="[random, force-closure]"))
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "benchbin.cli.main", "run", str(proto), "--out", str(out), "--workers", "1",
+           "--no-progress"]
+    env = {**os.environ}
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
+    trials_file = out / "trials.jsonl"
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if trials_file.exists() and len(trials_file.read_text().splitlines()) >= 3:
+            break
+        if proc.poll() is not None:
+            pytest.fail(f"run ended before it could be killed: {proc.stderr.read().decode()}")
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    done_before = len(_jsonl(trials_file))
+    assert 3 <= done_before < 16
+    res = subprocess.run(cmd + ["--resume"], capture_output=True, text=True, env=env, timeout=300)
+    assert res.returncode == 0, res.stderr
+    run = load_run(out)
+    keys = [t["run_key"] for t in _jsonl(trials_file)]
+    assert len(keys) == len(set(keys)) == 16
+    assert sum(t["n_attempts"] for t in run.trials) == len(run.attempts)
+    pairs = [(a["run_key"], a["attempt"]) for a in run.attempts]
+    assert len(pairs) == len(set(pairs))
