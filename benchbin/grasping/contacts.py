@@ -1,0 +1,85 @@
+"""Where a parallel jaw grasp touches a mesh.
+
+The jaws start ``width`` apart, centred on the grasp centre, and close along the grasp axis. Each
+jaw's pad is a square of half-size ``pad_half_m`` (the finger radius) sampled by a grid of parallel
+rays; the jaw's contact is the earliest hit of its pad, with that triangle's normal. A grasp has
+contacts only if both jaws touch before they meet. Everything is vectorised over grasps.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from .raycast import Raycaster
+from .wrench import tangent_basis
+
+
+class ContactConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    pad_half_m: float = Field(0.01, ge=0, description="half-size of the jaw pad (YuMi finger radius 0.01 m)")
+    pad_grid: int = Field(3, ge=1, description="rays per pad side")
+    patch_tol_m: float = Field(2e-4, ge=0, description="pad rays this close to the first touch share the contact")
+
+
+@dataclass
+class Contacts:
+    points: np.ndarray  # (b, 2, 3) jaw 0 then jaw 1
+    normals: np.ndarray  # (b, 2, 3) unit inward normals
+    found: np.ndarray  # (b,) both jaws touch
+    back_face: np.ndarray  # (b,) a jaw's first hit faces away: it started inside a closed mesh
+
+
+def pad_offsets(cfg: ContactConfig) -> np.ndarray:
+    if cfg.pad_grid == 1 or cfg.pad_half_m == 0:
+        return np.zeros((1, 2))
+    s = np.linspace(-cfg.pad_half_m, cfg.pad_half_m, cfg.pad_grid)
+    g = np.stack(np.meshgrid(s, s, indexing="ij"), axis=-1).reshape(-1, 2)
+    return g
+
+
+def jaw_contacts(caster: Raycaster, centers: np.ndarray, axes: np.ndarray, width: float,
+                 cfg: ContactConfig, approach: np.ndarray | None = None) -> Contacts:
+    centers = np.asarray(centers, dtype=float).reshape(-1, 3)
+    a = np.asarray(axes, dtype=float).reshape(-1, 3)
+    a = a / np.linalg.norm(a, axis=1, keepdims=True)
+    b = len(centers)
+    if approach is not None:
+        z = np.asarray(approach, dtype=float).reshape(-1, 3)
+        z = z - np.einsum("ij,ij->i", z, a)[:, None] * a
+        z /= np.linalg.norm(z, axis=1, keepdims=True)
+        y = np.cross(z, a)
+    else:
+        y, z = tangent_basis(a)
+    off = pad_offsets(cfg)  # (k, 2)
+    pad = off[None, :, 0, None] * y[:, None, :] + off[None, :, 1, None] * z[:, None, :]  # (b, k, 3)
+    points = np.zeros((b, 2, 3))
+    normals = np.zeros((b, 2, 3))
+    dist = np.zeros((b, 2))
+    back = np.zeros(b, dtype=bool)
+    for j, sign in enumerate((1.0, -1.0)):
+        d = sign * a
+        start = centers - d * (width / 2.0)
+        origins = start[:, None, :] + pad
+        t, tri = caster.first_hits(origins, np.broadcast_to(d[:, None, :], origins.shape))
+        tb = t.min(axis=1)
+        hit = np.isfinite(tb)
+        dist[:, j] = tb
+        # the contact patch: every pad ray that lands within `patch_tol_m` of the first touch
+        # (a flat face touches all at once); its centroid and mean outward normal
+        inpatch = np.isfinite(t) & (t <= tb[:, None] + cfg.patch_tol_m)
+        w = inpatch.astype(float)
+        nw = np.maximum(w.sum(axis=1, keepdims=True), 1.0)
+        hits = origins + d[:, None, :] * np.where(np.isfinite(t), t, 0.0)[..., None]
+        points[:, j] = (hits * w[..., None]).sum(axis=1) / nw
+        fn = caster.face_normals[np.where(tri >= 0, tri, 0)]  # (b, k, 3)
+        facing = np.einsum("ikj,ij->ik", fn, d)
+        back |= hit & ((facing > 0) & inpatch).any(axis=1) & bool(caster.mesh.is_watertight)
+        n_out = np.where((facing > 0)[..., None], -fn, fn)
+        n_mean = (n_out * w[..., None]).sum(axis=1)
+        n_norm = np.linalg.norm(n_mean, axis=1, keepdims=True)
+        normals[:, j] = -n_mean / np.where(n_norm > 0, n_norm, 1.0)
+    found = np.isfinite(dist).all(axis=1) & (dist.sum(axis=1) <= width + 1e-9)
+    return Contacts(points, normals, found, back)
