@@ -14,7 +14,7 @@ import numpy as np
 
 from benchbin.backends import make_backend
 from benchbin.objects import open_object_set
-from benchbin.policy import make_policy
+from benchbin.policy import PolicyContext, make_policy
 from benchbin.protocol.schema import Protocol
 from benchbin.sim.heap import sample_heap
 from benchbin.sim.noise import apply_noise
@@ -52,7 +52,7 @@ def bench_attempts(args, n: int, execution: str = "dynamic", policy: str = "forc
     objs = open_object_set(p.objects)
     names = objs.valid_names()
     be = make_backend(p)
-    pol = make_policy(policy, {}, p.gripper)
+    pol = make_policy(policy, {}, PolicyContext.from_protocol(p))
     exec_t, obs_t, success = [], [], []
     for seed in range(args.heaps):
         heap = sample_heap(p, p.conditions[0], names, 2000 + seed)

@@ -16,6 +16,7 @@ set ``needs_state = True`` (only simulator backends grant it; the state arrives 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
@@ -28,11 +29,26 @@ class PolicyConfig(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
 
-class PolicyContext(BaseModel):
-    """What the harness tells every policy about the hardware: the gripper's geometry."""
+@dataclass(frozen=True)
+class PolicyContext:
+    """What the harness tells every policy about the protocol's hardware and grasp model: the
+    gripper geometry, the wrench-space quality model and the grasp-database sampler."""
 
-    model_config = ConfigDict(arbitrary_types_allowed=True)
-    gripper: object = None
+    gripper: object
+    quality: object
+    sampler: object
+
+    @classmethod
+    def from_protocol(cls, protocol) -> "PolicyContext":
+        return cls(protocol.gripper, protocol.quality, protocol.grasp_sampler)
+
+    @classmethod
+    def default(cls) -> "PolicyContext":
+        from .grasping.mesh_sampler import SamplerConfig
+        from .grasping.robust import QualityConfig
+        from .protocol.schema import GripperSpec
+
+        return cls(GripperSpec(), QualityConfig(), SamplerConfig())
 
 
 class Policy:
@@ -40,13 +56,10 @@ class Policy:
     Config: ClassVar[type[PolicyConfig]] = PolicyConfig
     needs_state: ClassVar[bool] = False
 
-    def __init__(self, config: PolicyConfig | None = None, gripper=None):
+    def __init__(self, config: PolicyConfig | None = None, context: PolicyContext | None = None):
         self.config = config if config is not None else self.Config()
-        if gripper is None:
-            from .protocol.schema import GripperSpec
-
-            gripper = GripperSpec()
-        self.gripper = gripper
+        self.context = context if context is not None else PolicyContext.default()
+        self.gripper = self.context.gripper
         self.rng = np.random.default_rng(0)
         self.last_failure: str | None = None
 
@@ -57,7 +70,7 @@ class Policy:
         raise NotImplementedError
 
 
-def make_policy(name: str, params: dict | None = None, gripper=None) -> Policy:
+def make_policy(name: str, params: dict | None = None, context: PolicyContext | None = None) -> Policy:
     """Load a registered policy by name and build it with validated params."""
     from pydantic import ValidationError
 
@@ -74,6 +87,6 @@ def make_policy(name: str, params: dict | None = None, gripper=None) -> Policy:
         field = ".".join(str(p) for p in e["loc"])
         raise ProtocolError(None, f"policy {name!r} params.{field}", e["msg"], e.get("input", ...)) from None
     try:
-        return cls(config, gripper)
+        return cls(config, context)
     except Exception as exc:
         raise PluginLoadError(f"policy {name!r} failed to construct: {type(exc).__name__}: {exc}") from exc

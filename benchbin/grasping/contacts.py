@@ -29,6 +29,7 @@ class Contacts:
     points: np.ndarray  # (b, 2, 3) jaw 0 then jaw 1
     normals: np.ndarray  # (b, 2, 3) unit inward normals
     found: np.ndarray  # (b,) both jaws touch
+    travel: np.ndarray  # (b, 2) how far each jaw moved before touching (inf: it touched nothing)
     back_face: np.ndarray  # (b,) a jaw's first hit faces away: it started inside a closed mesh
 
 
@@ -82,4 +83,4 @@ def jaw_contacts(caster: Raycaster, centers: np.ndarray, axes: np.ndarray, width
         n_norm = np.linalg.norm(n_mean, axis=1, keepdims=True)
         normals[:, j] = -n_mean / np.where(n_norm > 0, n_norm, 1.0)
     found = np.isfinite(dist).all(axis=1) & (dist.sum(axis=1) <= width + 1e-9)
-    return Contacts(points, normals, found, back)
+    return Contacts(points, normals, found, dist, back)

@@ -30,6 +30,7 @@ class UncertaintyConfig(BaseModel):
     object_translation_sigma_m: float = Field(0.005, ge=0)
     object_rotation_sigma_rad: float = Field(0.01, ge=0)
     friction_sigma: float = Field(0.1, ge=0)
+    seed: int = Field(0, description="judging draws the same perturbations for every grasp (common random numbers)")
 
 
 class QualityConfig(BaseModel):

@@ -29,9 +29,43 @@ class ObjectAsset:
     urdf_scale: float = 1.0
     link_T_com: np.ndarray = field(default_factory=lambda: np.eye(4))  # where the engine's body frame is
 
+    _cache: dict = field(default_factory=dict, repr=False, compare=False)
+
     @property
     def bounding_radius(self) -> float:
         return float(np.linalg.norm(self.mesh.vertices, axis=1).max())
+
+    def raycaster(self):
+        """An Embree ray caster over ``mesh`` (built once per process)."""
+        if "raycaster" not in self._cache:
+            from ..grasping.raycast import Raycaster
+
+            self._cache["raycaster"] = Raycaster(self.mesh)
+        return self._cache["raycaster"]
+
+    def surface_points(self, n: int = 3000) -> np.ndarray:
+        """Vertices plus ``n`` area-uniform surface samples (fixed seed): collision probes."""
+        key = ("surface", n)
+        if key not in self._cache:
+            pts, _ = trimesh.sample.sample_surface(self.mesh, n, seed=0)
+            self._cache[key] = np.vstack([np.asarray(self.mesh.vertices), pts])
+        return self._cache[key]
+
+    def mesh_key(self) -> str:
+        """Content hash of the body-frame mesh (keys grasp databases)."""
+        if "key" not in self._cache:
+            from ..cache import content_key
+
+            self._cache["key"] = content_key(
+                np.ascontiguousarray(self.mesh.vertices, dtype=np.float64).tobytes(),
+                np.ascontiguousarray(self.mesh.faces, dtype=np.int64).tobytes(),
+            )
+        return self._cache["key"]
+
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        state["_cache"] = {}  # Embree scenes do not pickle; rebuilt on demand
+        return state
 
 
 def _mass(scaled: ScaledMesh, density: float) -> float:

@@ -10,6 +10,9 @@ from typing import Any, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from ..grasping.mesh_sampler import SamplerConfig
+from ..grasping.robust import QualityConfig
+
 SCHEMA_VERSION = 1
 
 
@@ -44,8 +47,8 @@ class ObjectsSpec(Strict):
     path: str | None = None
     names: list[str] | None = Field(None, description="use only these objects (errors if one is bad)")
     scale: float | None = Field(None, gt=0, description="uniform scale; None = fit the gripper")
-    fit_extent_m: float = Field(0.04, gt=0, description="smallest extent after fitting to the gripper")
-    max_extent_m: float = Field(0.15, gt=0, description="largest extent after fitting")
+    fit_extent_m: float = Field(0.03, gt=0, description="smallest extent after fitting to the gripper")
+    max_extent_m: float = Field(0.12, gt=0, description="largest extent after fitting")
     density_kg_m3: float = Field(400.0, gt=0)
 
     @model_validator(mode="after")
@@ -157,7 +160,8 @@ class GripperSpec(Strict):
     force_n: float = Field(20.0, gt=0)
     approach_m: float = Field(0.1, gt=0, description="linear approach length")
     approach_step_m: float = Field(0.005, gt=0)
-    table_offset_m: float = Field(0.005, ge=0)
+    table_offset_m: float = Field(0.005, ge=0, description="fingertips must stay this far above the table")
+    finger_tip_beyond_m: float = Field(0.005, ge=0, description="fingertips reach this far past the grasp centre")
     speed_m_s: float = Field(0.5, gt=0)
     lift_m: float = Field(0.15, gt=0)
     hold_s: float = Field(0.1, ge=0)
@@ -188,6 +192,8 @@ class Protocol(Strict):
     noise: NoiseSpec = Field(default_factory=NoiseSpec)
     sim: SimSpec = Field(default_factory=SimSpec)
     gripper: GripperSpec = Field(default_factory=GripperSpec)
+    quality: QualityConfig = Field(default_factory=QualityConfig, description="the wrench-space grasp model")
+    grasp_sampler: SamplerConfig = Field(default_factory=SamplerConfig, description="the grasp database's sampler")
 
     @field_validator("name")
     @classmethod

@@ -15,7 +15,7 @@ from pathlib import Path
 from ..backends import make_backend
 from ..errors import BenchbinError
 from ..objects import open_object_set
-from ..policy import make_policy
+from ..policy import PolicyContext, make_policy
 from ..sim.heap import sample_heap
 from ..sim.stop import StopRule
 from ..types import AttemptRecord, GraspPlan, Outcome, TrialRecord
@@ -50,7 +50,7 @@ class TrialContext:
     def policy(self, label: str):
         if label not in self._policies:
             e = self.entries[label]
-            self._policies[label] = make_policy(e.name, e.params, self.protocol.gripper)
+            self._policies[label] = make_policy(e.name, e.params, PolicyContext.from_protocol(self.protocol))
         return self._policies[label]
 
     def object_set(self, condition):

@@ -27,7 +27,6 @@ class PybulletConfig(BackendConfig):
     approach_force_n: float = Field(100.0, gt=0, description="force limit of the arm moving the palm")
     close_speed_m_s: float = Field(0.2, gt=0, description="both fingers together")
     close_max_s: float = Field(0.4, gt=0)
-    finger_tip_beyond_m: float = Field(0.005, ge=0, description="fingertips reach this far past the grasp centre")
     lift_success_m: float = Field(0.05, gt=0, description="an object counts as lifted when it rose this much")
     finger_mass_kg: float = Field(0.05, gt=0)
     palm_mass_kg: float = Field(0.5, gt=0)

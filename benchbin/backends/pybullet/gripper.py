@@ -20,7 +20,7 @@ class Gripper:
         self.world, self.spec, self.config = world, spec, config
         c, p = world.client, world.p
         t, b, L = spec.finger_thickness_m, spec.finger_breadth_m, spec.finger_length_m
-        tip = config.finger_tip_beyond_m
+        tip = spec.finger_tip_beyond_m
         px, py, pz = spec.palm_size_m
         self.finger_z = tip - L / 2.0  # finger centre along the approach
         palm = c.createCollisionShape(p.GEOM_BOX, halfExtents=[px / 2, py / 2, pz / 2],

@@ -1,0 +1,66 @@
+"""Gripper collision along the linear approach, independent of any physics engine.
+
+The open jaws (YuMi finger boxes at the grasp's opening) and the palm move along the approach axis
+from ``approach_m`` before the grasp pose to it. The volume a box sweeps along its own axis is a
+longer box, so the check is exact and continuous (no 5 mm stepping): an object collides when one of
+its surface probes (vertices plus area-uniform samples) lies inside a swept box; the table
+collides when a fingertip ends below the table plus ``table_offset_m``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class SweptBoxes:
+    centers: np.ndarray  # (k, 3) in the gripper frame
+    halves: np.ndarray  # (k, 3)
+
+
+def swept_boxes(spec, opening: float, tip_beyond: float, approach_m: float) -> SweptBoxes:
+    """Finger and palm boxes swept over the approach, gripper frame (x closing, z approach)."""
+    t, b, L = spec.finger_thickness_m, spec.finger_breadth_m, spec.finger_length_m
+    px, py, pz = spec.palm_size_m
+    x = opening / 2 + t / 2
+    fz_hi, fz_lo = tip_beyond, tip_beyond - L - approach_m
+    pz_hi, pz_lo = tip_beyond - L, tip_beyond - L - pz - approach_m
+    centers = np.array([[-x, 0, (fz_hi + fz_lo) / 2], [x, 0, (fz_hi + fz_lo) / 2], [0, 0, (pz_hi + pz_lo) / 2]])
+    halves = np.array([[t / 2, b / 2, (fz_hi - fz_lo) / 2], [t / 2, b / 2, (fz_hi - fz_lo) / 2],
+                       [px / 2, py / 2, (pz_hi - pz_lo) / 2]])
+    return SweptBoxes(centers, halves)
+
+
+def points_in_boxes(points_g: np.ndarray, boxes: SweptBoxes, margin: float = 0.0) -> bool:
+    d = np.abs(points_g[:, None, :] - boxes.centers[None]) - boxes.halves[None] + margin
+    return bool((d < 0).all(axis=2).any())
+
+
+def fingertip_lowest_z(frame: np.ndarray, spec, opening: float, tip_beyond: float) -> float:
+    """Lowest world z of the finger boxes at the grasp pose."""
+    t, b = spec.finger_thickness_m, spec.finger_breadth_m
+    x0, x1 = opening / 2, opening / 2 + t
+    corners = np.array([[sx * x, sy * b / 2, tip_beyond] for sx in (-1, 1) for x in (x0, x1) for sy in (-1, 1)])
+    return float((corners @ frame[:3, :3].T + frame[:3, 3])[:, 2].min())
+
+
+def approach_collisions(frame: np.ndarray, opening: float, spec, tip_beyond: float, objects,
+                        table_z: float = 0.0) -> list[str]:
+    """Names of what the gripper hits on its way to ``frame`` (world_T_gripper): objects are
+    ObjectStates (pose + asset); "table" when the fingertips end too low."""
+    hits = []
+    if fingertip_lowest_z(frame, spec, opening, tip_beyond) < table_z + spec.table_offset_m:
+        hits.append("table")
+    boxes = swept_boxes(spec, opening, tip_beyond, spec.approach_m)
+    g_T_w = np.linalg.inv(frame)
+    reach = np.linalg.norm(boxes.halves, axis=1).max() + np.linalg.norm(boxes.centers, axis=1).max()
+    for obj in objects:
+        T = g_T_w @ obj.pose
+        if np.linalg.norm(T[:3, 3]) > reach + obj.asset.bounding_radius:
+            continue  # too far to touch
+        pts = obj.asset.surface_points() @ T[:3, :3].T + T[:3, 3]
+        if points_in_boxes(pts, boxes):
+            hits.append(obj.name)
+    return hits

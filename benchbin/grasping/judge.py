@@ -1,0 +1,72 @@
+"""The paper's next-state model of one grasp on a heap (quasi-static).
+
+A grasp succeeds when the gripper does not collide with the table or other objects along its
+linear approach and the robust epsilon of its contacts on the first object the closing jaws touch
+is above delta. The same function judges grasps for the pybullet ``quasi_static`` execution model
+and for the algorithmic supervisor, so the supervisor plans with exactly the model it is judged by.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..types import Grasp3D
+from .collision import approach_collisions
+from .contacts import jaw_contacts
+from .robust import QualityConfig, grasp_quality
+
+
+@dataclass
+class Judgement:
+    success: bool
+    reason: str  # success | collision | missed | epsilon_below_threshold
+    object_key: int | None = None
+    object_name: str | None = None
+    epsilon: float | None = None
+    robust_epsilon: float | None = None
+    info: dict = field(default_factory=dict)
+
+
+def first_contacted(grasp: Grasp3D, objects, quality: QualityConfig):
+    """The object the closing jaws touch first, with its contacts (object frame), or None."""
+    best = None
+    for obj in objects:
+        Ti = np.linalg.inv(obj.pose)
+        c = Ti[:3, :3] @ grasp.center + Ti[:3, 3]
+        a = Ti[:3, :3] @ grasp.axis
+        z = Ti[:3, :3] @ grasp.approach
+        r = obj.asset.bounding_radius
+        # cheap reject: the closing segment passes farther than the radius + pad from the object
+        if np.linalg.norm(np.cross(c, a)) > r + quality.contacts.pad_half_m * 1.5 or abs(c @ a) > r + grasp.width_m:
+            continue
+        con = jaw_contacts(obj.asset.raycaster(), c[None], a[None], grasp.width_m, quality.contacts, z[None])
+        t = con.travel[0]
+        travel = float(t[t <= grasp.width_m].min()) if (t <= grasp.width_m).any() else np.inf
+        if np.isfinite(travel) and (best is None or travel < best[0]):
+            best = (travel, obj, (c, a, z), con)
+    return best
+
+
+def judge_grasp(grasp: Grasp3D, objects, friction: float, gripper, quality: QualityConfig,
+                table_z: float = 0.0) -> Judgement:
+    """Judge one grasp on objects (ObjectStates) at their poses. The Monte-Carlo perturbations come
+    from ``quality.uncertainty.seed`` on every call (common random numbers), so judging the same
+    grasp twice gives the same answer: what the supervisor accepts, the executor accepts."""
+    tip_beyond = gripper.finger_tip_beyond_m
+    rng = np.random.default_rng(quality.uncertainty.seed)
+    frame = grasp.frame()
+    hits = approach_collisions(frame, grasp.width_m, gripper, tip_beyond, objects, table_z)
+    if hits:
+        return Judgement(False, "collision", info={"collides_with": hits})
+    first = first_contacted(grasp, objects, quality)
+    if first is None:
+        return Judgement(False, "missed")
+    _, obj, (c, a, z), con = first
+    if not con.found[0]:
+        return Judgement(False, "missed", obj.key, obj.name, 0.0, 0.0, {"detail": "only one jaw touches"})
+    q = grasp_quality(obj.asset.raycaster(), c[None], a[None], grasp.width_m, friction, quality, rng, z[None])
+    eps, robust = float(q.epsilon[0]), float(q.robust_epsilon[0])
+    ok = robust > quality.metric.threshold
+    return Judgement(ok, "success" if ok else "epsilon_below_threshold", obj.key, obj.name, eps, robust)
