@@ -37,7 +37,8 @@ def test_fitted_random_urdf_asset_has_decomposition():
     objs = open_object_set(ObjectsSpec(set="random_urdfs", names=["010"]))
     a = objs.asset("010")
     ext = np.sort(a.mesh.bounding_box_oriented.primitive.extents)
-    assert ext[0] == pytest.approx(0.04, rel=1e-3) or ext[-1] == pytest.approx(0.15, rel=1e-3)
+    spec = ObjectsSpec(set="random_urdfs")
+    assert ext[0] == pytest.approx(spec.fit_extent_m, rel=1e-3) or ext[-1] == pytest.approx(spec.max_extent_m, rel=1e-3)
     assert np.allclose(a.mesh.center_mass, 0, atol=1e-6)
     assert len(a.collision_files) > 1  # concave: several convex parts
     parts = [trimesh.load(str(f), force="mesh") for f in a.collision_files]
@@ -65,7 +66,7 @@ def test_folder_of_foreign_meshes(tmp_path, caplog):
     assert names == ["mm_box", "ring", "tube"]
     assert "junk" in caplog.text
     box_asset = objs.asset("mm_box")
-    assert sorted(box_asset.mesh.extents)[0] == pytest.approx(0.04, rel=1e-3)
+    assert sorted(box_asset.mesh.extents)[0] == pytest.approx(ObjectsSpec(path=".").fit_extent_m, rel=1e-3)
     tube = objs.asset("tube")
     assert not tube.mesh.is_watertight and tube.mass_kg > 0 and tube.collision_files
 

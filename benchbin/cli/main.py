@@ -195,6 +195,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true", help="print the grasp as JSON")
     p.set_defaults(func=cmd_plan)
+
+    from .grasps import add_parser as add_grasps
+
+    add_grasps(sub, _Parser)
     return ap
 
 

@@ -29,7 +29,7 @@ class Contacts:
     points: np.ndarray  # (b, 2, 3) jaw 0 then jaw 1
     normals: np.ndarray  # (b, 2, 3) unit inward normals
     found: np.ndarray  # (b,) both jaws touch
-    travel: np.ndarray  # (b, 2) how far each jaw moved before touching (inf: it touched nothing)
+    travel: np.ndarray  # (b, 2) how far each jaw moved before touching (inf: nothing between the jaws)
     back_face: np.ndarray  # (b,) a jaw's first hit faces away: it started inside a closed mesh
 
 
@@ -65,6 +65,13 @@ def jaw_contacts(caster: Raycaster, centers: np.ndarray, axes: np.ndarray, width
         start = centers - d * (width / 2.0)
         origins = start[:, None, :] + pad
         t, tri = caster.first_hits(origins, np.broadcast_to(d[:, None, :], origins.shape))
+        # a first hit that faces away (on a closed mesh): this jaw starts inside the object
+        raw_first = np.argmin(t, axis=1)
+        raw_tri = tri[np.arange(b), raw_first]
+        raw_hit = np.isfinite(t[np.arange(b), raw_first])
+        raw_facing = np.einsum("ij,ij->i", caster.face_normals[np.where(raw_hit, raw_tri, 0)], d)
+        back |= raw_hit & (raw_facing > 0) & bool(caster.mesh.is_watertight)
+        t = np.where(t <= width, t, np.inf)  # beyond the other jaw's start: not between the jaws
         tb = t.min(axis=1)
         hit = np.isfinite(tb)
         dist[:, j] = tb
@@ -77,7 +84,6 @@ def jaw_contacts(caster: Raycaster, centers: np.ndarray, axes: np.ndarray, width
         points[:, j] = (hits * w[..., None]).sum(axis=1) / nw
         fn = caster.face_normals[np.where(tri >= 0, tri, 0)]  # (b, k, 3)
         facing = np.einsum("ikj,ij->ik", fn, d)
-        back |= hit & ((facing > 0) & inpatch).any(axis=1) & bool(caster.mesh.is_watertight)
         n_out = np.where((facing > 0)[..., None], -fn, fn)
         n_mean = (n_out * w[..., None]).sum(axis=1)
         n_norm = np.linalg.norm(n_mean, axis=1, keepdims=True)

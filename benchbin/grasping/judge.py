@@ -42,8 +42,7 @@ def first_contacted(grasp: Grasp3D, objects, quality: QualityConfig):
         if np.linalg.norm(np.cross(c, a)) > r + quality.contacts.pad_half_m * 1.5 or abs(c @ a) > r + grasp.width_m:
             continue
         con = jaw_contacts(obj.asset.raycaster(), c[None], a[None], grasp.width_m, quality.contacts, z[None])
-        t = con.travel[0]
-        travel = float(t[t <= grasp.width_m].min()) if (t <= grasp.width_m).any() else np.inf
+        travel = float(con.travel[0].min())
         if np.isfinite(travel) and (best is None or travel < best[0]):
             best = (travel, obj, (c, a, z), con)
     return best

@@ -58,6 +58,9 @@ def grasp_wrenches(points: np.ndarray, normals: np.ndarray, mu: np.ndarray, cfg:
 
 def epsilon_of_wrenches(w: np.ndarray) -> float:
     """Ferrari-Canny epsilon of one wrench set (n, 6): 0 when the origin is not strictly inside."""
+    sv = np.linalg.svd(w, compute_uv=False)
+    if sv[-1] <= 1e-9 * sv[0]:
+        return 0.0  # the wrenches span fewer than 6 dimensions: no 6-D ball fits
     try:
         hull = ConvexHull(w, qhull_options="Q0 Qt")
     except QhullError:

@@ -1,0 +1,128 @@
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+from benchbin.grasping.contacts import ContactConfig, jaw_contacts
+from benchbin.grasping.raycast import Raycaster
+from benchbin.grasping.robust import QualityConfig, UncertaintyConfig, grasp_quality
+from benchbin.grasping.wrench import MetricConfig, epsilon
+from benchbin.transforms import random_quat, quat_to_matrix
+
+ZERO = UncertaintyConfig(gripper_translation_sigma_m=0, gripper_rotation_sigma_rad=0, object_translation_sigma_m=0,
+                         object_rotation_sigma_rad=0, friction_sigma=0, samples=3)
+
+
+def _q(mesh, center, axis, mu, cfg=None, seed=0, width=0.05, approach=None):
+    cfg = cfg or QualityConfig()
+    return grasp_quality(Raycaster(mesh), [center], [axis], width, mu, cfg, np.random.default_rng(seed),
+                         None if approach is None else [approach])
+
+
+def test_cube_values_match_the_reference_prototype():
+    """CALIBRATION.md: a 4 cm cube at opposite face centres, torque scale 50, torsion r = 5 mm."""
+    cfg = MetricConfig(torque_scaling=50)
+    P = np.array([[[-0.02, 0, 0], [0.02, 0, 0]]])
+    N = np.array([[[1.0, 0, 0], [-1.0, 0, 0]]])
+    expected = {0.1: 3.9e-4, 0.3: 1.18e-3, 0.5: 1.96e-3, 0.8: 3.14e-3, 1.0: 3.93e-3}
+    for mu, e in expected.items():
+        assert epsilon(P, N, np.array([mu]), cfg)[0] == pytest.approx(e, rel=0.01)
+    c = np.cos(np.pi / 4)
+    assert epsilon(P, np.array([[[c, c, 0], [-c, c, 0]]]), np.array([0.5]), cfg)[0] == 0.0
+    no_soft = MetricConfig(torque_scaling=50, soft_fingers=False)
+    assert epsilon(P, N, np.array([0.5]), no_soft)[0] == 0.0  # torsion is what closes a 2-contact grasp
+
+
+@pytest.mark.parametrize("mesh", [trimesh.creation.icosphere(subdivisions=4, radius=0.02),
+                                  trimesh.creation.box(extents=[0.04, 0.03, 0.06])], ids=["sphere", "box"])
+def test_epsilon_positive_and_grows_with_friction(mesh):
+    vals = [_q(mesh, [0, 0, 0], [1, 0, 0], mu).epsilon[0] for mu in (0.2, 0.5, 0.8)]
+    assert vals[0] > 0 and vals[0] < vals[1] < vals[2]
+    assert _q(mesh, [0, 0, 0], [1, 0, 0], 0.0).epsilon[0] == 0.0
+
+
+def test_contacts_outside_the_cones_give_zero():
+    # a wedge: the jaws close on faces at 60 degrees to the axis, outside the mu = 0.5 cone (26.6 deg)
+    wedge = trimesh.creation.extrude_polygon(__import__("shapely.geometry", fromlist=["Polygon"]).Polygon(
+        [(-0.02, 0.0), (0.02, 0.0), (0.0, 0.035)]), 0.03) if _has_shapely() else None
+    if wedge is None:
+        pts = np.array([[[-0.01, 0, 0], [0.01, 0, 0]]])
+        n = np.array([[[np.cos(1.0), np.sin(1.0), 0], [-np.cos(1.0), np.sin(1.0), 0]]])
+        assert epsilon(pts, n, np.array([0.5]), MetricConfig())[0] == 0.0
+        return
+    wedge.apply_translation([0, 0, -0.015])
+    q = _q(wedge, [0, 0.03, 0], [1, 0, 0], 0.5)
+    assert q.contacts.found[0] and q.epsilon[0] == 0.0
+
+
+def _has_shapely() -> bool:
+    try:
+        import shapely  # noqa: F401
+        return True
+    except ImportError:
+        return False
+
+
+def test_invariant_to_moving_object_and_grasp_together():
+    """The grasp is a gripper pose (centre, axis, approach): moving it with the object changes nothing.
+    Exactly for epsilon; in distribution for robust epsilon (the perturbations are isotropic)."""
+    mesh = trimesh.creation.capsule(height=0.04, radius=0.015)
+    cfg = QualityConfig(uncertainty=UncertaintyConfig(samples=400))
+    base = _q(mesh, [0.002, 0.001, 0.004], [1, 0.1, 0], 0.5, cfg, seed=3, approach=[0, 0, -1])
+    rng = np.random.default_rng(1)
+    T = np.eye(4)
+    T[:3, :3] = quat_to_matrix(random_quat(rng))
+    # the metric takes torques about the mesh origin (its centre of mass): rotate about it
+    moved = mesh.copy()
+    moved.apply_transform(T)
+    c = T[:3, :3] @ np.array([0.002, 0.001, 0.004])
+    a = T[:3, :3] @ np.array([1, 0.1, 0])
+    other = _q(moved, c, a, 0.5, cfg, seed=4, approach=T[:3, :3] @ np.array([0, 0, -1.0]))
+    assert other.epsilon[0] == pytest.approx(base.epsilon[0], rel=1e-3)
+    assert other.robust_epsilon[0] == pytest.approx(base.robust_epsilon[0], rel=0.1)
+
+
+def test_zero_sigmas_give_the_deterministic_value():
+    mesh = trimesh.creation.icosphere(subdivisions=3, radius=0.02)
+    q = _q(mesh, [0, 0, 0.003], [1, 0, 0], 0.6, QualityConfig(uncertainty=ZERO))
+    assert q.robust_epsilon[0] == pytest.approx(q.epsilon[0], rel=1e-9) and q.epsilon[0] > 0
+
+
+def test_miss_and_one_jaw_give_zero():
+    mesh = trimesh.creation.box(extents=[0.03, 0.03, 0.03])
+    q = _q(mesh, [0.2, 0, 0], [1, 0, 0], 0.5)
+    assert not q.contacts.found[0] and q.epsilon[0] == 0 and q.robust_epsilon[0] == 0
+    assert np.isinf(q.contacts.travel[0]).all()
+    wide = trimesh.creation.box(extents=[0.08, 0.03, 0.03])  # wider than the opening: jaws start inside
+    c = jaw_contacts(Raycaster(wide), [[0, 0, 0]], [[1, 0, 0]], 0.05, ContactConfig())
+    assert c.back_face[0]
+
+
+def test_open_mesh_still_gets_contacts():
+    tube = trimesh.creation.cylinder(radius=0.02, height=0.05)
+    tube.update_faces(np.abs(tube.face_normals[:, 2]) < 0.9)
+    assert not tube.is_watertight
+    q = _q(tube, [0, 0, 0], [1, 0, 0], 0.5)
+    assert q.contacts.found[0] and q.epsilon[0] > 0
+    # normals point into the object
+    assert q.contacts.normals[0, 0, 0] > 0.9 and q.contacts.normals[0, 1, 0] < -0.9
+
+
+def test_score_cli(cli, tmp_path):
+    trimesh.creation.box(extents=[0.04, 0.04, 0.04]).export(tmp_path / "cube.stl")
+    code, out, err = cli("grasps", "score", tmp_path / "cube.stl", "--center", 0, 0, 0, "--axis", 1, 0, 0, "--json")
+    assert code == 0, err
+    res = json.loads(out)
+    assert res["epsilon"] > 0.002 and res["robust_epsilon"] > 0 and len(res["contacts"]) == 2
+    assert res["contacts"][0]["point"][0] == pytest.approx(-0.02, abs=1e-6)
+    code, out, err = cli("grasps", "score", tmp_path / "cube.stl", "--center", 0.3, 0, 0, "--axis", 1, 0, 0, "--json")
+    res = json.loads(out)
+    assert code == 0 and res["contacts"] == [] and res["epsilon"] == 0 and "miss" in res["reason"]
+    for bad, words in [(["--width", "0.08"], "gripper"), (["--friction", "2"], "friction"),
+                       (["--center", "nan", "0", "0"], "finite")]:
+        args = ["grasps", "score", tmp_path / "cube.stl", "--center", 0, 0, 0, "--axis", 1, 0, 0, *bad]
+        code, out, err = cli(*args)
+        assert code == 2 and words in err
+    code, out, err = cli("grasps", "score", tmp_path / "cube.stl", "--center", 0, 0, 0, "--axis", 0, 0, 0)
+    assert code == 2 and "zero-length" in err
