@@ -31,10 +31,15 @@ def test_summarise_rows():
                "stop_reason": "max_attempts", "run_key": "c/0/p", "trial_uid": "u"},
               {"condition": "c", "policy": "p", "n_objects_initial": 5, "n_objects_remaining": 0,
                "stop_reason": "cleared", "run_key": "c/1/p", "trial_uid": "v"}]
-    attempts = [_att("c", "p", 0.9, True), _att("c", "p", 0.2, False), _att("c", "p", None, False, None),
+    attempts = [_att("c", "p", 0.9, True), _att("c", "p", 0.2, False), _att("c", "p", None, False, 0.3),
                 _att("c", "p", 0.8, True)]
     (row,) = summarise(RunData(None, meta, trials, attempts))
-    assert row["trials"] == 2 and row["attempts"] == 4 and row["successes"] == 2
+    assert row["trials"] == 2 and row["attempts"] == 4 and row["successes"] == 2 and row["no_grasp"] == 0
     assert row["success_rate"] == 0.5 and row["percent_cleared"] == pytest.approx(90.0)
     assert row["ap"] == pytest.approx(1.0)
-    assert row["pph"] == pytest.approx(3600 / 7.1 * 0.5)
+    assert row["pph"] == pytest.approx(3600 * 2 / (4 * 7.0 + 0.6))
+    # a call that found no grasp is no attempt: it costs its planning time only
+    nog = dict(_att("c", "p", None, False, 0.5), reason="no_grasp")
+    (row,) = summarise(RunData(None, meta, trials, attempts + [nog]))
+    assert row["attempts"] == 4 and row["no_grasp"] == 1 and row["success_rate"] == 0.5
+    assert row["pph"] == pytest.approx(3600 * 2 / (4 * 7.0 + 1.1))

@@ -56,19 +56,35 @@ def grasp_wrenches(points: np.ndarray, normals: np.ndarray, mu: np.ndarray, cfg:
     return w
 
 
+try:  # scipy's Qhull wrapper without ConvexHull's bookkeeping: ~100 us less per hull
+    from scipy.spatial._qhull import _Qhull
+except ImportError:  # pragma: no cover - a scipy without the private class: same result, slower
+    _Qhull = None
+
+
+def _facet_offsets(w: np.ndarray, options: str) -> np.ndarray:
+    """Offsets of the hull's facet planes (unit normal . x + offset <= 0 inside)."""
+    if _Qhull is None:
+        return ConvexHull(w, qhull_options=options).equations[:, -1]
+    q = _Qhull(b"i", np.ascontiguousarray(w, dtype=np.float64), options.encode(), required_options=b"Qt")
+    try:
+        return q.get_simplex_facet_array()[2][:, -1]
+    finally:
+        q.close()
+
+
 def epsilon_of_wrenches(w: np.ndarray) -> float:
     """Ferrari-Canny epsilon of one wrench set (n, 6): 0 when the origin is not strictly inside."""
-    sv = np.linalg.svd(w, compute_uv=False)
-    if sv[-1] <= 1e-9 * sv[0]:
-        return 0.0  # the wrenches span fewer than 6 dimensions: no 6-D ball fits
     try:
-        hull = ConvexHull(w, qhull_options="Q0 Qt")
+        offsets = _facet_offsets(w, "Q0 Qt")
     except QhullError:
+        sv = np.linalg.svd(w, compute_uv=False)
+        if sv[-1] <= 1e-9 * sv[0]:
+            return 0.0  # the wrenches span fewer than 6 dimensions: no 6-D ball fits
         try:
-            hull = ConvexHull(w, qhull_options="QJ")
+            offsets = _facet_offsets(w, "QJ")  # full-dimensional but nearly degenerate: joggle
         except QhullError:
-            return 0.0  # lower-dimensional: no 6-D ball fits
-    offsets = hull.equations[:, -1]  # normal . x + offset <= 0 inside, unit normals
+            return 0.0
     d = -offsets.max()
     return float(d) if d > 0 else 0.0
 

@@ -27,12 +27,23 @@ def average_precision(scores, labels) -> float | None:
 
 
 def picks_per_hour(success_rate: float, robot_cycle_s: float, mean_plan_time_s: float) -> float:
+    """The paper's PPH: attempts per hour (robot cycle + planning) times the success rate."""
     cycle = robot_cycle_s + mean_plan_time_s
     return 3600.0 / cycle * success_rate if cycle > 0 else float("nan")
 
 
+def picks_per_hour_of(successes: int, executed: int, plan_time_total_s: float, robot_cycle_s: float) -> float | None:
+    """Successes per hour of robot time: every executed attempt costs a robot cycle, every call to
+    the policy (also those that found no grasp) its planning time. Equals ``picks_per_hour`` when
+    the policy always returns a grasp."""
+    total = executed * robot_cycle_s + plan_time_total_s
+    return 3600.0 * successes / total if total > 0 else None
+
+
 def summarise(run) -> list[dict]:
-    """One row per (condition, policy) in protocol order."""
+    """One row per (condition, policy) in protocol order. ``attempts`` counts executed grasps;
+    calls that returned no grasp are counted in ``no_grasp`` (they cost planning time, not a robot
+    cycle, and are not failed grasps)."""
     protocol = run.meta["protocol"]
     cycle = protocol["timing"]["robot_cycle_s"]
     cond_order = [c["name"] for c in protocol["conditions"]]
@@ -46,7 +57,8 @@ def summarise(run) -> list[dict]:
     rows = []
     for c in cond_order:
         for p in pol_order:
-            ts, ats = trials.get((c, p), []), attempts.get((c, p), [])
+            ts, every = trials.get((c, p), []), attempts.get((c, p), [])
+            ats = [a for a in every if a["reason"] != "no_grasp"]  # executed attempts
             n_att = len(ats)
             succ = sum(bool(a["success"]) for a in ats)
             rate = succ / n_att if n_att else None
@@ -54,21 +66,22 @@ def summarise(run) -> list[dict]:
             ap = average_precision([a["q"] for a in scored], [a["success"] for a in scored])
             n0 = sum(t["n_objects_initial"] for t in ts)
             cleared = sum(t["n_objects_initial"] - t["n_objects_remaining"] for t in ts)
-            plan_times = [a["plan_time_s"] for a in ats if a["plan_time_s"] is not None]
+            plan_times = [a["plan_time_s"] for a in every if a["plan_time_s"] is not None]
             mean_plan = float(np.mean(plan_times)) if plan_times else 0.0
             rows.append({
                 "condition": c,
                 "policy": p,
                 "trials": len(ts),
                 "attempts": n_att,
+                "no_grasp": len(every) - n_att,
                 "successes": succ,
                 "success_rate": rate,
                 "ap": ap,
                 "percent_cleared": 100.0 * cleared / n0 if n0 else None,
-                "pph": picks_per_hour(rate, cycle, mean_plan) if rate is not None else None,
+                "pph": picks_per_hour_of(succ, n_att, float(np.sum(plan_times)), cycle) if every else None,
                 "mean_plan_time_s": mean_plan if plan_times else None,
                 "trial_errors": sum(1 for t in ts if t["stop_reason"] == "error"),
-                "reasons": dict(Counter(a["reason"] for a in ats)),
+                "reasons": dict(Counter(a["reason"] for a in every)),
                 "stop_reasons": dict(Counter(t["stop_reason"] for t in ts)),
             })
     return rows

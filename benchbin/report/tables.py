@@ -29,12 +29,13 @@ def paper_table(rows: list[dict]) -> str:
 
 
 def detail_table(rows: list[dict]) -> str:
-    head = ["Condition", "Policy", "Trials", "Attempts", "Successes", "Mean plan s", "Trial errors", "Outcomes"]
+    head = ["Condition", "Policy", "Trials", "Attempts", "No grasp", "Successes", "Mean plan s", "Trial errors",
+            "Outcomes"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         outcomes = ", ".join(f"{k} {v}" for k, v in sorted(r["reasons"].items()))
         lines.append("| " + " | ".join([
-            r["condition"], r["policy"], str(r["trials"]), str(r["attempts"]), str(r["successes"]),
+            r["condition"], r["policy"], str(r["trials"]), str(r["attempts"]), str(r["no_grasp"]), str(r["successes"]),
             _num(r["mean_plan_time_s"], "{:.3f}"), str(r["trial_errors"]), outcomes or "-",
         ]) + " |")
     return "\n".join(lines)
@@ -54,7 +55,9 @@ def report_markdown(run, rows: list[dict]) -> str:
         + (f" / {be.get('engine')} {be.get('version')} / {be.get('renderer')}" if be else ""),
         f"- objects: {p['objects'].get('set') or p['objects'].get('path')} ({p['objects']['split']})",
         f"- seed {m['seed']}; trials done {done} of {n_jobs}",
-        f"- PPH = 3600 / (robot cycle {p['timing']['robot_cycle_s']} s + mean plan time) x success rate",
+        f"- Success % and AP over executed grasps (calls that returned no grasp are counted apart); "
+        f"PPH = successes per hour at {p['timing']['robot_cycle_s']} s of robot motion per attempt plus the "
+        "measured planning time",
         "",
         "## Results",
         "",
