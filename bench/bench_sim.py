@@ -28,8 +28,8 @@ def protocol(n: int, objects: str, execution: str = "dynamic", **backend_params)
     })
 
 
-def bench_settle(args) -> None:
-    p = protocol(10, args.objects)
+def bench_settle(args, **params) -> None:
+    p = protocol(10, args.objects, **params)
     objs = open_object_set(p.objects)
     names = objs.valid_names()
     be = make_backend(p)
@@ -41,7 +41,7 @@ def bench_settle(args) -> None:
         steps.append(be.stats["settle_steps"])
         secs.append(be.stats["settle_wall_s"])
         pen.append(be.stats["max_penetration_m"])
-    print(f"settle heap of 10 ({args.heaps} heaps): median {np.median(steps):.0f} steps, "
+    print(f"settle heap of 10 {params or ''} ({args.heaps} heaps): median {np.median(steps):.0f} steps, "
           f"{np.median(secs):.3f} s (max {np.max(secs):.3f} s); max interpenetration {1000 * np.max(pen):.2f} mm "
           f"(median {1000 * np.median(pen):.2f} mm)")
     be.close()
@@ -110,6 +110,7 @@ def main() -> None:
     args = ap.parse_args()
     if args.only in (None, "settle"):
         bench_settle(args)
+        bench_settle(args, collision="convex_hull")
     if args.only in (None, "attempt"):
         bench_attempts(args, 5)
         bench_attempts(args, 10)

@@ -180,6 +180,7 @@ class PybulletBackend(Backend):
     def _after_attempt(self) -> None:
         """Let the heap settle and re-drop objects that left the workspace."""
         self.world.set_solver_iterations(self.config.solver_iterations)
+        self.world.set_sleeping(False)  # what rested on a removed object must fall
         self.world.settle()
         for uid in self.world.outside(self.protocol.sim.workspace_radius_m):
             asset = self.world.bodies[uid].asset

@@ -3,6 +3,8 @@ shared/reference/CALIBRATION.md found fastest without interpenetration over 1 mm
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import Field
 
 from ..base import BackendConfig
@@ -13,6 +15,8 @@ class PybulletConfig(BackendConfig):
     solver_iterations: int = Field(10, gt=0, description="while heaps settle")
     grasp_solver_iterations: int = Field(50, gt=0, description="while the gripper acts (fingers tunnel at 10)")
     maximal_coordinates: bool = True
+    collision: Literal["decomposition", "convex_hull"] = Field(
+        "decomposition", description="concave objects as V-HACD parts, or (about 2x faster) as their convex hull")
     contact_erp: float = Field(0.4, gt=0, le=1, description="contact error reduction: keeps rest penetration < 1 mm")
     rolling_friction: float = Field(0.003, ge=0)
     spinning_friction: float = Field(0.003, ge=0)
@@ -23,6 +27,7 @@ class PybulletConfig(BackendConfig):
     settle_check_every: int = Field(8, gt=0, description="steps between at-rest checks")
     settle_min_steps: int = Field(24, ge=0, description="steps before the first at-rest check")
     settle_max_s: float = Field(3.0, gt=0)
+    sleep_at_rest: bool = Field(True, description="a settled heap sleeps until touched (faster)")
     table_half_extent_m: float = Field(0.6, gt=0)
     approach_force_n: float = Field(100.0, gt=0, description="force limit of the arm moving the palm")
     close_speed_m_s: float = Field(0.2, gt=0, description="both fingers together")
