@@ -202,18 +202,14 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+_AS_SCRIPT = False  # set by the console script; main() called from Python leaves stdout alone
+
+
 def _mute_pybullet_exit_banner() -> None:
     """pybullet writes its build banner to stdout when the interpreter exits; stdout is ours (JSON)."""
-    if "pybullet" in sys.modules and argv_is_cli():
+    if _AS_SCRIPT and "pybullet" in sys.modules:
         sys.stdout.flush()
         os.dup2(os.open(os.devnull, os.O_WRONLY), 1)
-
-
-def argv_is_cli() -> bool:
-    return _AS_SCRIPT
-
-
-_AS_SCRIPT = False
 
 
 def main(argv: list[str] | None = None) -> int:

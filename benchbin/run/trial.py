@@ -79,13 +79,9 @@ def run_trial(ctx: TrialContext, job: TrialJob) -> tuple[TrialRecord, list[Attem
     protocol = ctx.protocol
     cond = ctx.conditions[job.condition]
     uid = uuid.uuid4().hex[:12]
-    objset = ctx.object_set(cond)
-    heap = sample_heap(protocol, cond, objset.valid_names(), job.seed)
-    policy = ctx.policy(job.policy)
-    policy.reset(policy_seed(job.seed, job.policy))
     stop = StopRule(protocol.stop.consecutive_failures, protocol.stop.max_attempts)
     attempts: list[AttemptRecord] = []
-    names = [objset.qualified(n) for n in heap.objects]
+    names: list[str] = []
 
     def trial_record(reason: str, n0: int, n_now: int, error: str | None = None, info=None) -> TrialRecord:
         return TrialRecord(job.key, uid, job.condition, job.trial, job.policy, job.seed, names, n0, n_now,
@@ -93,15 +89,20 @@ def run_trial(ctx: TrialContext, job: TrialJob) -> tuple[TrialRecord, list[Attem
                            time.perf_counter() - t_start, error, info or {})
 
     try:
+        objset = ctx.object_set(cond)
+        heap = sample_heap(protocol, cond, objset.valid_names(), job.seed)
+        names[:] = [objset.qualified(n) for n in heap.objects]
+        policy = ctx.policy(job.policy)
+        policy.reset(policy_seed(job.seed, job.policy))
         assets = [objset.asset(n) for n in heap.objects]
         backend = ctx.backend
         obs = backend.reset(heap, assets)
     except BenchbinError as exc:
         ctx.drop_backend()
-        return trial_record("error", len(heap.objects), len(heap.objects), f"{type(exc).__name__}: {exc}"), attempts
+        return trial_record("error", len(names), len(names), f"{type(exc).__name__}: {exc}"), attempts
     except Exception as exc:
         ctx.drop_backend()
-        return trial_record("error", len(heap.objects), len(heap.objects),
+        return trial_record("error", len(names), len(names),
                             f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=5)}"), attempts
     n0 = backend.num_objects()
     info = {"backend": dict(getattr(backend, "stats", {})), "friction": heap.friction}
