@@ -104,6 +104,7 @@ policies: [{policy}]
         ("{path: no/such/folder}", 2, "random", "folder not found"),
         ("{set: primitives}", 2, "{name: force-closure, params: {friction: -1}}", "policies.0.params.friction"),
         ("{set: primitives}", 2, "{name: random, params: {bogus: 1}}", "policies.0.params.bogus"),
+        ("{set: primitives}\nbackend: {name: pybulet}", 2, "random", "Did you mean 'pybullet'"),
     ],
 )
 def test_validate_errors_exit_2(cli, tmp_path, objects, count, policy, words):

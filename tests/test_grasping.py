@@ -42,26 +42,31 @@ def test_epsilon_positive_and_grows_with_friction(mesh):
     assert _q(mesh, [0, 0, 0], [1, 0, 0], 0.0).epsilon[0] == 0.0
 
 
+def _prism(profile, depth):
+    """A closed prism: the 2-D convex polygon ``profile`` (x, y) extruded along z by ``depth``."""
+    n = len(profile)
+    v = np.array([[x, y, z] for z in (-depth / 2, depth / 2) for x, y in profile])
+    faces = [[0, i + 1, i] for i in range(1, n - 1)] + [[n, n + i, n + i + 1] for i in range(1, n - 1)]
+    for i in range(n):
+        j = (i + 1) % n
+        faces += [[i, j, n + j], [i, n + j, n + i]]
+    m = trimesh.Trimesh(v, faces, process=True)
+    m.fix_normals()
+    return m
+
+
 def test_contacts_outside_the_cones_give_zero():
-    # a wedge: the jaws close on faces at 60 degrees to the axis, outside the mu = 0.5 cone (26.6 deg)
-    wedge = trimesh.creation.extrude_polygon(__import__("shapely.geometry", fromlist=["Polygon"]).Polygon(
-        [(-0.02, 0.0), (0.02, 0.0), (0.0, 0.035)]), 0.03) if _has_shapely() else None
-    if wedge is None:
-        pts = np.array([[[-0.01, 0, 0], [0.01, 0, 0]]])
-        n = np.array([[[np.cos(1.0), np.sin(1.0), 0], [-np.cos(1.0), np.sin(1.0), 0]]])
-        assert epsilon(pts, n, np.array([0.5]), MetricConfig())[0] == 0.0
-        return
-    wedge.apply_translation([0, 0, -0.015])
-    q = _q(wedge, [0, 0.03, 0], [1, 0, 0], 0.5)
-    assert q.contacts.found[0] and q.epsilon[0] == 0.0
-
-
-def _has_shapely() -> bool:
-    try:
-        import shapely  # noqa: F401
-        return True
-    except ImportError:
-        return False
+    # a flat wedge: the jaws close on faces at 63 degrees to the axis, far outside the mu = 0.5
+    # cone (26.6 degrees) even with friction and pose perturbed
+    wedge = _prism([(-0.02, 0.0), (0.02, 0.0), (0.0, 0.01)], 0.03)
+    assert wedge.is_watertight
+    q = _q(wedge, [0, 0.004, 0], [1, 0, 0], 0.5)
+    assert q.contacts.found[0]
+    assert abs(q.contacts.normals[0, 0] @ np.array([1.0, 0, 0])) < np.cos(np.arctan(0.5))
+    assert q.epsilon[0] == 0.0 and q.robust_epsilon[0] == 0.0
+    # the same jaws on a box (faces square to the axis) are fine
+    assert _q(_prism([(-0.02, 0.0), (0.02, 0.0), (0.02, 0.035), (-0.02, 0.035)], 0.03),
+              [0, 0.004, 0], [1, 0, 0], 0.5).epsilon[0] > 0
 
 
 def test_invariant_to_moving_object_and_grasp_together():
