@@ -133,3 +133,25 @@ def test_console_script_json_stdout_is_clean(tmp_path, tiny_protocol):
     text = res.stdout
     rows = json.loads(text[text.index("["):])
     assert len(rows) == 2 and "pybullet build time" not in text
+
+
+def test_plan_on_a_phoxi_like_tilted_image_with_holes(cli, tmp_path):
+    """516 x 386, other intrinsics, a table 12 degrees off the image plane, sensor holes, no mask."""
+    from conftest import box_scene
+
+    depth, intr, inside = box_scene(width=516, height=386, f=552.5, table=0.9, tilt_deg=12.0,
+                                    box_half=(0.015, 0.03), box_height=0.035)
+    rng = np.random.default_rng(0)
+    depth = depth.copy()
+    depth[rng.random(depth.shape) < 0.02] = np.nan  # speckle holes
+    depth[:30, :] = 0.0  # a dead band
+    np.save(tmp_path / "phoxi.npy", depth)
+    (tmp_path / "phoxi.json").write_text(json.dumps({"fx": 552.5, "fy": 552.5, "cx": 255.5, "cy": 191.75,
+                                                     "width": 516, "height": 386}))
+    for policy in ("force-closure", "random"):
+        code, out, err = cli("plan", "--policy", policy, "--depth", tmp_path / "phoxi.npy", "--intrinsics",
+                             tmp_path / "phoxi.json", "--json")
+        assert code == 0, err
+        res = json.loads(out)
+        u, v = res["center_px"]
+        assert inside[int(round(v)), int(round(u))], (policy, u, v)  # on the box, not the tilted table
