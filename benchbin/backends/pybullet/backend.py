@@ -162,6 +162,7 @@ class PybulletBackend(Backend):
             self._after_attempt()
             return Outcome(False, "missed", info={"gap_m": gap})
         top = T[:3, 3] + np.array([0.0, 0.0, spec.lift_m])
+        w.set_solver_iterations(cfg.lift_solver_iterations)
         grip.move_linear(T[:3, 3], top, spec.speed_m_s)
         w.step(int(round(spec.hold_s / cfg.time_step_s)))
         held = grip.touching()

@@ -13,7 +13,8 @@ from ..base import BackendConfig
 class PybulletConfig(BackendConfig):
     time_step_s: float = Field(1.0 / 240.0, gt=0)
     solver_iterations: int = Field(10, gt=0, description="while heaps settle")
-    grasp_solver_iterations: int = Field(50, gt=0, description="while the gripper acts (fingers tunnel at 10)")
+    grasp_solver_iterations: int = Field(50, gt=0, description="while the fingers close (they tunnel at 10)")
+    lift_solver_iterations: int = Field(50, gt=0, description="while the gripper lifts and holds")
     maximal_coordinates: bool = True
     collision: Literal["decomposition", "convex_hull"] = Field(
         "decomposition", description="concave objects as V-HACD parts, or (about 2x faster) as their convex hull")
