@@ -3,7 +3,7 @@ import pytest
 import trimesh
 from scipy import ndimage
 
-from benchbin.protocol.schema import CameraSpec, HeapSize, NoiseSpec, Protocol
+from benchbin.protocol.schema import CameraSpec, NoiseSpec, Protocol
 from benchbin.sim.camera import camera_pose, sample_camera
 from benchbin.sim.heap import sample_heap, truncated_normal
 from benchbin.sim.noise import apply_noise, gp_field, grid_shape, upsample_operator

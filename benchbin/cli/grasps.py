@@ -51,7 +51,7 @@ def cmd_build(args) -> int:
     cfg = _db_config(args)
     t0 = time.perf_counter()
     rows = []
-    for name, db in build_set(objs, names, cfg, workers=args.workers):
+    for _, db in build_set(objs, names, cfg, workers=args.workers):
         rows.append(_stats(db))
         if not args.json:
             print(f"{db.name:32s} {len(db):4d} grasps  {db.build_s:6.2f} s  "

@@ -73,7 +73,6 @@ def jaw_contacts(caster: Raycaster, centers: np.ndarray, axes: np.ndarray, width
         back |= raw_hit & (raw_facing > 0) & bool(caster.mesh.is_watertight)
         t = np.where(t <= width, t, np.inf)  # beyond the other jaw's start: not between the jaws
         tb = t.min(axis=1)
-        hit = np.isfinite(tb)
         dist[:, j] = tb
         # the contact patch: every pad ray that lands within `patch_tol_m` of the first touch
         # (a flat face touches all at once); its centroid and mean outward normal

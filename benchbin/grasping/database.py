@@ -130,21 +130,15 @@ def _build_one(args):
     return name, load_or_build(asset, cfg)
 
 
-def build_set(objset, names: list[str], cfg: DatabaseConfig, workers: int = 1, progress=None):
-    """Build (or load) the entries of many objects, in a process pool when workers > 1."""
+def build_set(objset, names: list[str], cfg: DatabaseConfig, workers: int = 1):
+    """Build (or load) the entries of many objects, in a process pool when workers > 1; yields
+    (name, ObjectGrasps) as each finishes."""
     jobs = [(objset, n, cfg) for n in names]
     if workers <= 1:
-        for job in jobs:
-            out = _build_one(job)
-            if progress:
-                progress(out)
-            yield out
+        yield from map(_build_one, jobs)
         return
     import multiprocessing as mp
 
     method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
     with mp.get_context(method).Pool(workers) as pool:
-        for out in pool.imap_unordered(_build_one, jobs):
-            if progress:
-                progress(out)
-            yield out
+        yield from pool.imap_unordered(_build_one, jobs)

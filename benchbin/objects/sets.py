@@ -187,8 +187,7 @@ class MeshFolder(ObjectSet):
             mesh_geometry(name, read_mesh(path), str(path), self.spec)
 
     def _asset(self, name: str) -> ObjectAsset:
-        asset = asset_from_file(self.qualified(name), self._files[name], self.spec)
-        return asset
+        return asset_from_file(self.qualified(name), self._files[name], self.spec)
 
 
 def open_object_set(spec, base_dir: Path | None = None) -> ObjectSet:

@@ -12,7 +12,7 @@ from ...errors import BackendError
 from ...sim.heap import HeapSpec, sample_drop
 from ...sim.noise import apply_noise
 from ...sim.render import render_depth, table_depth
-from ...transforms import invert, matrix_to_quat
+from ...transforms import invert
 from ...types import Grasp3D, Observation, Outcome
 from ..base import Backend, BackendInfo, ObjectState, SceneState
 from .config import PybulletConfig
