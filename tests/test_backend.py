@@ -109,3 +109,42 @@ def test_objects_beyond_workspace_are_removed(prims):
     for uid in b.world.bodies:
         assert b.world.planar_distance(uid) <= 0.05
     b.close()
+
+
+URDF = """<robot name="mug">
+  <link name="body">
+    <inertial><origin xyz="0.01 0.0 0.005" rpy="0 0 0"/><mass value="0.2"/>
+      <inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>
+    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="part.obj" scale="0.001 0.001 0.001"/></geometry></visual>
+    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="part.obj" scale="0.001 0.001 0.001"/></geometry></collision>
+  </link>
+</robot>
+"""
+
+
+def test_urdf_object_used_as_it_is_renders_where_it_collides(tmp_path):
+    import trimesh
+
+    from benchbin.protocol.schema import ObjectsSpec
+
+    box = trimesh.creation.box(extents=[30, 40, 50])  # millimetres, scaled by the URDF
+    box.apply_translation([5, -3, 2])  # mesh origin off the centre, inertial origin elsewhere again
+    box.export(tmp_path / "part.obj")
+    (tmp_path / "mug.urdf").write_text(URDF)
+    objs = open_object_set(ObjectsSpec(path=str(tmp_path), scale=1.0))
+    assert objs.valid_names() == ["mug"]
+    asset = objs.asset("mug")
+    assert asset.urdf_path is not None and np.allclose(sorted(asset.mesh.extents), [0.03, 0.04, 0.05])
+    b = make_backend(_protocol())
+    cam = sample_camera(b.protocol.camera, np.random.default_rng(0))
+    heap = HeapSpec(0, ["mug"], [np.array([0.02, 0.01])], [np.array([0.3, 0.1, 0.0, 0.95])], 0.5, cam)
+    b.reset(heap, [asset])
+    st = b.state().objects[0]
+    world_verts = asset.mesh.vertices @ st.pose[:3, :3].T + st.pose[:3, 3]
+    lo, hi = b.world.client.getAABB(st.key)
+    # pybullet pads AABBs by its collision margin (a few mm, the same on every side)
+    centre_render = (world_verts.min(axis=0) + world_verts.max(axis=0)) / 2
+    assert np.allclose(centre_render, (np.array(lo) + np.array(hi)) / 2, atol=1e-3)
+    assert np.allclose(np.ptp(world_verts, axis=0), np.array(hi) - np.array(lo), atol=0.01)
+    assert world_verts[:, 2].min() == pytest.approx(0.0, abs=0.002)  # resting on the table
+    b.close()
