@@ -92,3 +92,19 @@ def test_degenerate_meshes(tmp_path):
 def test_missing_folder_is_an_error(tmp_path):
     with pytest.raises(ObjectSetError, match="folder not found"):
         open_object_set(ObjectsSpec(path=str(tmp_path / "nowhere")))
+
+
+def test_validation_verdicts_are_cached_and_follow_file_changes(tmp_path, monkeypatch, caplog):
+    import benchbin.objects.sets as sets
+
+    trimesh.creation.box(extents=[30, 60, 90]).export(tmp_path / "a.stl")
+    (tmp_path / "bad.obj").write_text("garbage\n")
+    assert open_object_set(ObjectsSpec(path=str(tmp_path))).valid_names() == ["a"]
+    calls = []
+    monkeypatch.setattr(sets.MeshFolder, "_check", lambda self, name: calls.append(name))
+    with caplog.at_level(logging.WARNING, logger="benchbin.objects"):
+        assert open_object_set(ObjectsSpec(path=str(tmp_path))).valid_names() == ["a"]
+    assert calls == [] and "bad" in caplog.text  # from the cache, still warned about
+    trimesh.creation.box(extents=[30, 60, 90]).export(tmp_path / "bad.obj")  # repaired: re-checked
+    assert open_object_set(ObjectsSpec(path=str(tmp_path))).valid_names() == ["a", "bad"]
+    assert calls == ["bad"]

@@ -69,19 +69,69 @@ class ObjectSet:
             return list(self.spec.names)
         return [n for n in names if self.in_split(n, self.spec.split)]
 
+    def source_files(self, name: str) -> list[Path]:
+        """The files an object is made from (their size and mtime key the validation cache)."""
+        return []
+
+    def _verdicts(self) -> tuple[Path | None, dict]:
+        """On-disk cache of validation verdicts for file-based sets: {name: [signature, error]}."""
+        import json
+
+        from ..cache import cache_root, content_key
+
+        if type(self).source_files is ObjectSet.source_files:
+            return None, {}
+        key = content_key(self.kind, str(getattr(self, "root", "")),
+                          self.spec.model_dump_json(exclude={"names", "split"}))
+        path = cache_root() / "validation" / f"{key}.json"
+        try:
+            return path, json.loads(path.read_text())
+        except (OSError, ValueError):
+            return path, {}
+
+    def _signature(self, name: str) -> str:
+        parts = []
+        for f in self.source_files(name):
+            try:
+                st = f.stat()
+                parts.append(f"{f}:{st.st_size}:{st.st_mtime_ns}")
+            except OSError:
+                parts.append(f"{f}:missing")
+        return "|".join(parts)
+
     def valid_names(self) -> list[str]:
-        """Candidates whose meshes pass validation (computed once)."""
+        """Candidates whose meshes pass validation (computed once; verdicts cached on disk by file
+        size and mtime for file-based sets, so a 900-object split is checked once per machine)."""
         if self._valid is None:
+            import json
+
+            from ..cache import atomic_write_text
+
+            cache_path, verdicts = self._verdicts()
+            changed = False
             valid = []
             for name in self.candidates():
-                try:
-                    self._check(name)
-                except MeshError as exc:
-                    if self.spec.names is not None:
-                        raise
-                    log.warning("skipping object %s: %s", self.qualified(name), exc)
+                sig = self._signature(name) if cache_path else None
+                cached = verdicts.get(name) if cache_path else None
+                if cached is not None and cached[0] == sig and not (cached[1] and self.spec.names is not None):
+                    error = cached[1]
+                else:  # check it (again, for a named bad object, so that its own error is raised)
+                    try:
+                        self._check(name)
+                        error = None
+                    except MeshError as exc:
+                        if self.spec.names is not None:
+                            raise
+                        error = str(exc)
+                    if cache_path:
+                        verdicts[name] = [sig, error]
+                        changed = True
+                if error is not None:
+                    log.warning("skipping object %s: %s", self.qualified(name), error)
                     continue
                 valid.append(name)
+            if changed:
+                atomic_write_text(cache_path, json.dumps(verdicts))
             if not valid:
                 raise ObjectSetError(f"object set {self.kind!r} (split {self.spec.split!r}) has no valid object")
             self._valid = valid
@@ -122,6 +172,10 @@ class RandomUrdfs(ObjectSet):
         path = random_urdfs_root() / name / f"{name}.urdf"
         mesh, _ = read_urdf_visual(path)
         return mesh, str(path), 1.0
+
+    def source_files(self, name: str) -> list[Path]:
+        d = random_urdfs_root() / name
+        return [d / f"{name}.urdf", d / f"{name}.obj"]
 
 
 class Primitives(ObjectSet):
@@ -177,6 +231,13 @@ class MeshFolder(ObjectSet):
         if not self._files:
             raise ObjectSetError(f"objects.path: no mesh files ({', '.join(MESH_EXTENSIONS)}, .urdf) in {self.root}")
         return sorted(self._files)
+
+    def source_files(self, name: str) -> list[Path]:
+        path = self._files[name]
+        files = [path]
+        if path.suffix.lower() == ".urdf":  # and the meshes it sits next to
+            files += sorted(p for p in path.parent.iterdir() if p.suffix.lower() in MESH_EXTENSIONS)
+        return files
 
     def _check(self, name: str) -> None:
         path = self._files[name]
