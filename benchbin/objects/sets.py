@@ -81,7 +81,7 @@ class ObjectSet:
 
         if type(self).source_files is ObjectSet.source_files:
             return None, {}
-        key = content_key(self.kind, str(getattr(self, "root", "")),
+        key = content_key("validation-v1", self.kind, str(getattr(self, "root", "")),
                           self.spec.model_dump_json(exclude={"names", "split"}))
         path = cache_root() / "validation" / f"{key}.json"
         try:
