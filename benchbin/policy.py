@@ -9,7 +9,9 @@ A policy is a class registered under the ``benchbin.policies`` entry-point group
         def plan(self, obs: Observation) -> GraspPlan | None: ...
 
 ``plan`` returns a GraspPlan (4-DOF image grasp + confidence q in [0, 1]) or None when it finds no
-grasp; it may set ``self.last_failure`` to say why. ``reset(seed)`` is called before every trial with
+grasp; it may set ``self.last_failure`` to say why. A policy has ``self.config`` (its validated
+params), ``self.rng`` (a numpy Generator, reseeded by ``reset``), ``self.gripper`` (the protocol's
+gripper geometry) and ``self.context`` (gripper, grasp-quality model and grasp-database sampler). ``reset(seed)`` is called before every trial with
 a seed that is the same for every run of that trial. Policies never see simulator state unless they
 set ``needs_state = True`` (only simulator backends grant it; the state arrives as ``obs.state``).
 """

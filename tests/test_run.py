@@ -136,3 +136,17 @@ def test_sigkill_then_resume_loses_and_duplicates_nothing(tmp_path):
     assert sum(t["n_attempts"] for t in run.trials) == len(run.attempts)
     pairs = [(a["run_key"], a["attempt"]) for a in run.attempts]
     assert len(pairs) == len(set(pairs))
+
+
+def test_quasi_static_supervisor_runs_are_deterministic(cli, tmp_path):
+    text = PROTO.format(name="qs", trials=1, policies="[supervisor, force-closure]").replace(
+        "objects:", "backend: {name: pybullet, execution: quasi_static}\nobjects:")
+    proto = write(tmp_path / "p.yaml", text)
+    runs = []
+    for d in ("a", "b"):
+        code, out, err = cli("run", proto, "--out", tmp_path / d, "--workers", "1", "--no-progress")
+        assert code == 0, err
+        runs.append(sorted(_jsonl(tmp_path / d / "attempts.jsonl"), key=lambda r: (r["run_key"], r["attempt"])))
+    assert _strip(runs[0]) == _strip(runs[1])
+    sup = [a for a in runs[0] if a["policy"] == "supervisor"]
+    assert sup and all(a["success"] for a in sup if a["reason"] != "no_grasp")
