@@ -150,3 +150,15 @@ def test_quasi_static_supervisor_runs_are_deterministic(cli, tmp_path):
     assert _strip(runs[0]) == _strip(runs[1])
     sup = [a for a in runs[0] if a["policy"] == "supervisor"]
     assert sup and all(a["success"] for a in sup if a["reason"] != "no_grasp")
+
+
+def test_ray_executor_gives_the_same_results(cli, tmp_path):
+    import ray  # noqa: F401  (in the dev extra the README installs)
+    proto = write(tmp_path / "p.yaml", PROTO.format(name="ray", trials=2, policies="[force-closure, random]"))
+    assert cli("run", proto, "--out", tmp_path / "local", "--workers", "1", "--no-progress")[0] == 0
+    code, out, err = cli("run", proto, "--out", tmp_path / "ray", "--workers", "2", "--executor", "ray",
+                         "--no-progress")
+    assert code == 0, err
+    a = sorted(_jsonl(tmp_path / "local" / "attempts.jsonl"), key=lambda r: (r["run_key"], r["attempt"]))
+    b = sorted(_jsonl(tmp_path / "ray" / "attempts.jsonl"), key=lambda r: (r["run_key"], r["attempt"]))
+    assert _strip(a) == _strip(b) and len(_jsonl(tmp_path / "ray" / "trials.jsonl")) == 4

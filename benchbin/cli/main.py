@@ -68,7 +68,8 @@ def cmd_run(args) -> int:
     workers = args.workers if args.workers else (os.cpu_count() or 1)
     t0 = time.perf_counter()
     run_dir = run_protocol(protocol, args.protocol, out, workers=workers, resume=args.resume,
-                           overrides=args.set or [], progress=not args.no_progress, backend_info=info)
+                           overrides=args.set or [], progress=not args.no_progress, backend_info=info,
+                           executor=args.executor)
     print(f"run written to {run_dir} in {time.perf_counter() - t0:.1f} s")
     return _report(run_dir, None, args.json, quiet_path=False)
 
@@ -171,6 +172,8 @@ def build_parser() -> argparse.ArgumentParser:
     protocol_args(p)
     p.add_argument("--out", help="run directory (default results/<name>-<time>)")
     p.add_argument("--workers", type=int, default=0, help="worker processes (default: CPU count)")
+    p.add_argument("--executor", choices=["local", "ray"], default="local",
+                   help="local process pool, or Ray actors (a cluster if RAY_ADDRESS is set)")
     p.add_argument("--resume", action="store_true", help="finish the missing trials of --out")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summary rows as JSON at the end")

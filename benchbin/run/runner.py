@@ -61,7 +61,8 @@ def _plugins(protocol) -> dict:
 
 
 def run_protocol(protocol, source: str, out_dir: Path, workers: int = 1, resume: bool = False,
-                 overrides: list[str] = (), progress: bool = True, backend_info: dict | None = None) -> Path:
+                 overrides: list[str] = (), progress: bool = True, backend_info: dict | None = None,
+                 executor: str = "local") -> Path:
     """Run (or finish) a protocol into ``out_dir``. Returns the run directory."""
     base_dir = Path(source).resolve().parent
     phash = protocol_hash(protocol)
@@ -97,7 +98,7 @@ def run_protocol(protocol, source: str, out_dir: Path, workers: int = 1, resume:
         bar = tqdm(total=len(jobs), initial=len(jobs) - len(pending), unit="trial", file=sys.stderr,
                    desc=protocol.name, dynamic_ncols=True)
     try:
-        for trial, attempts in run_jobs(protocol, base_dir, pending, workers):
+        for trial, attempts in run_jobs(protocol, base_dir, pending, workers, executor):
             store.append(trial, attempts)
             if trial.get("error"):
                 log.warning("trial %s ended with an error: %s", trial["run_key"], trial["error"].splitlines()[0])
