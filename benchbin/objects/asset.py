@@ -16,20 +16,29 @@ from .urdf import read_urdf_visual
 @dataclass
 class ObjectAsset:
     """``mesh`` is in the body frame, metres. For mesh assets the body frame is the centre of mass
-    and collision is ``collision_files`` (convex parts in that frame). For URDF assets, used as they
-    are, the body frame is the URDF link frame and pybullet loads ``urdf_path`` at ``urdf_scale``."""
+    and collision is ``collision_files`` (convex parts in that frame, decomposed on first use and
+    cached on disk, so that grasp analysis never waits for it). For URDF assets, used as they are,
+    the body frame is the URDF link frame and pybullet loads ``urdf_path`` at ``urdf_scale``."""
 
     name: str
     source: str
     mesh: trimesh.Trimesh
     scale: float
     mass_kg: float
-    collision_files: list[Path] = field(default_factory=list)
+    convexity: float = 0.0  # volume / hull volume (0: not watertight); decides whether to decompose
     urdf_path: Path | None = None
     urdf_scale: float = 1.0
     link_T_com: np.ndarray = field(default_factory=lambda: np.eye(4))  # where the engine's body frame is
 
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
+
+    @property
+    def collision_files(self) -> list[Path]:
+        if self.urdf_path is not None:
+            return []
+        if "collision" not in self._cache:
+            self._cache["collision"] = collision_parts(self.mesh, self.convexity)
+        return self._cache["collision"]
 
     @property
     def bounding_radius(self) -> float:
@@ -79,10 +88,9 @@ def mesh_geometry(name: str, mesh: trimesh.Trimesh, source: str, spec, base_scal
 
 
 def asset_from_mesh(name: str, mesh: trimesh.Trimesh, source: str, spec, base_scale: float = 1.0) -> ObjectAsset:
-    """A mesh asset: validated, scaled (explicit or fitted), centred, with a cached decomposition."""
+    """A mesh asset: validated, scaled (explicit or fitted), centred; decomposed when first simulated."""
     scaled = mesh_geometry(name, mesh, source, spec, base_scale)
-    parts = collision_parts(scaled.mesh, scaled.convexity)
-    return ObjectAsset(name, source, scaled.mesh, scaled.scale, _mass(scaled, spec.density_kg_m3), parts)
+    return ObjectAsset(name, source, scaled.mesh, scaled.scale, _mass(scaled, spec.density_kg_m3), scaled.convexity)
 
 
 def asset_from_file(name: str, path: Path, spec) -> ObjectAsset:
