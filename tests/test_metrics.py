@@ -1,6 +1,6 @@
 import pytest
 
-from benchbin.report.metrics import average_precision, picks_per_hour, summarise
+from benchbin.report.metrics import average_precision, picks_per_hour_of, summarise
 from benchbin.results.store import RunData
 
 
@@ -15,8 +15,8 @@ def test_average_precision_known_values():
 
 def test_picks_per_hour_matches_the_paper_arithmetic():
     # Table 2: force closure 54 % at ~7.2 s per attempt -> 271 PPH
-    assert picks_per_hour(0.54, 7.17, 0.0) == pytest.approx(271, abs=1)
-    assert picks_per_hour(0.92, 7.2, 0.9) == pytest.approx(3600 / 8.1 * 0.92)
+    assert picks_per_hour_of(54, 100, 0.0, 7.17) == pytest.approx(271, abs=1)
+    assert picks_per_hour_of(92, 100, 100 * 0.9, 7.2) == pytest.approx(3600 / 8.1 * 0.92)
 
 
 def _att(cond, pol, q, ok, plan=0.1, key="c/0/p", uid="u"):

@@ -71,10 +71,10 @@ def cmd_run(args) -> int:
                            overrides=args.set or [], progress=not args.no_progress, backend_info=info,
                            executor=args.executor)
     print(f"run written to {run_dir} in {time.perf_counter() - t0:.1f} s")
-    return _report(run_dir, None, args.json, quiet_path=False)
+    return _report(run_dir, None, args.json)
 
 
-def _report(run_dir: Path, out_dir, as_json: bool, quiet_path: bool = False) -> int:
+def _report(run_dir: Path, out_dir, as_json: bool) -> int:
     from ..report.metrics import summarise
     from ..report.tables import paper_table, report_markdown
     from ..results import load_run

@@ -81,7 +81,7 @@ def _mass(scaled: ScaledMesh, density: float) -> float:
     return float(np.clip(scaled.volume_m3 * density, 0.01, 1.0))
 
 
-def mesh_geometry(name: str, mesh: trimesh.Trimesh, source: str, spec, base_scale: float = 1.0) -> ScaledMesh:
+def mesh_geometry(mesh: trimesh.Trimesh, source: str, spec, base_scale: float = 1.0) -> ScaledMesh:
     """Validate and scale only (cheap): what an object set runs over every candidate."""
     scale = None if spec.scale is None else spec.scale * base_scale
     return normalise(mesh, source, scale, spec.fit_extent_m, spec.max_extent_m)
@@ -89,7 +89,7 @@ def mesh_geometry(name: str, mesh: trimesh.Trimesh, source: str, spec, base_scal
 
 def asset_from_mesh(name: str, mesh: trimesh.Trimesh, source: str, spec, base_scale: float = 1.0) -> ObjectAsset:
     """A mesh asset: validated, scaled (explicit or fitted), centred; decomposed when first simulated."""
-    scaled = mesh_geometry(name, mesh, source, spec, base_scale)
+    scaled = mesh_geometry(mesh, source, spec, base_scale)
     return ObjectAsset(name, source, scaled.mesh, scaled.scale, _mass(scaled, spec.density_kg_m3), scaled.convexity)
 
 

@@ -45,13 +45,17 @@ class ObjectSet:
         """(mesh in file units, source path, base scale) for a mesh-based object."""
         raise NotImplementedError
 
+    def _mesh_spec(self):
+        """The spec mesh objects are scaled by (a set may change the default scale)."""
+        return self.spec
+
     def _asset(self, name: str) -> ObjectAsset:
         mesh, source, base = self._raw(name)
-        return asset_from_mesh(self.qualified(name), mesh, source, self.spec, base)
+        return asset_from_mesh(self.qualified(name), mesh, source, self._mesh_spec(), base)
 
     def _check(self, name: str) -> None:
         mesh, source, base = self._raw(name)
-        mesh_geometry(name, mesh, source, self.spec, base)
+        mesh_geometry(mesh, source, self._mesh_spec(), base)
 
     # public ---------------------------------------------------------------------------------------
     def qualified(self, name: str) -> str:
@@ -190,17 +194,9 @@ class Primitives(ObjectSet):
     def _raw(self, name: str):
         return make(name), f"primitive:{name}", 1.0
 
-    def _scale_spec(self):
+    def _mesh_spec(self):
         # primitives keep their designed size: scale defaults to 1, not to the gripper fit
         return self.spec if self.spec.scale is not None else self.spec.model_copy(update={"scale": 1.0})
-
-    def _check(self, name: str) -> None:
-        mesh, source, base = self._raw(name)
-        mesh_geometry(name, mesh, source, self._scale_spec(), base)
-
-    def _asset(self, name: str) -> ObjectAsset:
-        mesh, source, base = self._raw(name)
-        return asset_from_mesh(self.qualified(name), mesh, source, self._scale_spec(), base)
 
 
 class MeshFolder(ObjectSet):
@@ -245,7 +241,7 @@ class MeshFolder(ObjectSet):
             visual, _ = read_urdf_visual(path)
             normalise(visual, str(path), self.spec.scale, self.spec.fit_extent_m, self.spec.max_extent_m, centre=False)
         else:
-            mesh_geometry(name, read_mesh(path), str(path), self.spec)
+            mesh_geometry(read_mesh(path), str(path), self.spec)
 
     def _asset(self, name: str) -> ObjectAsset:
         return asset_from_file(self.qualified(name), self._files[name], self.spec)

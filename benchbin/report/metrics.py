@@ -26,16 +26,10 @@ def average_precision(scores, labels) -> float | None:
     return float(np.sum((recall - prev) * precision))
 
 
-def picks_per_hour(success_rate: float, robot_cycle_s: float, mean_plan_time_s: float) -> float:
-    """The paper's PPH: attempts per hour (robot cycle + planning) times the success rate."""
-    cycle = robot_cycle_s + mean_plan_time_s
-    return 3600.0 / cycle * success_rate if cycle > 0 else float("nan")
-
-
 def picks_per_hour_of(successes: int, executed: int, plan_time_total_s: float, robot_cycle_s: float) -> float | None:
     """Successes per hour of robot time: every executed attempt costs a robot cycle, every call to
-    the policy (also those that found no grasp) its planning time. Equals ``picks_per_hour`` when
-    the policy always returns a grasp."""
+    the policy (also those that found no grasp) its planning time. When the policy always returns a
+    grasp this is the paper's PPH, 3600 / (cycle + mean plan time) x success rate."""
     total = executed * robot_cycle_s + plan_time_total_s
     return 3600.0 * successes / total if total > 0 else None
 

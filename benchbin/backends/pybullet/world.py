@@ -26,7 +26,8 @@ class Body:
 
 @contextlib.contextmanager
 def _quiet_stdout():
-    """pybullet's C code prints its build time and argv to stdout; keep stdout clean for --json."""
+    """pybullet prints ``argv[0]=`` to stdout when it connects; keep stdout clean for --json.
+    (Its build-time banner comes at interpreter exit; the CLI mutes that one.)"""
     sys.stdout.flush()
     saved = os.dup(1)
     devnull = os.open(os.devnull, os.O_WRONLY)
@@ -35,7 +36,7 @@ def _quiet_stdout():
         yield
     finally:
         sys.stdout.flush()
-        try:  # pybullet's banner sits in C's stdio buffer: flush it while fd 1 is /dev/null
+        try:  # what pybullet printed may sit in C's stdio buffer: flush it while fd 1 is /dev/null
             ctypes.CDLL("libc.so.6").fflush(None)
         except OSError:
             pass
