@@ -43,11 +43,12 @@ class ProtocolError(InputError):
 class UnknownPluginError(InputError):
     """A name that no registry entry has; the message suggests close names and lists the known ones."""
 
-    def __init__(self, kind: str, name: str, known: list[str], suggestions: list[str]):
-        self.kind, self.name, self.known, self.suggestions = kind, name, known, suggestions
+    def __init__(self, kind: str, name: str, known: list[str], suggestions: list[str], plural: str):
+        """``kind`` names one entry ("policy"), ``plural`` the listing ("policies")."""
+        self.kind, self.plural, self.name, self.known, self.suggestions = kind, plural, name, known, suggestions
         hint = f" Did you mean {', '.join(repr(s) for s in suggestions)}?" if suggestions else ""
         listing = ", ".join(known) if known else "(none registered)"
-        super().__init__(f"unknown {kind} {name!r}.{hint} Known {kind}s: {listing}")
+        super().__init__(f"unknown {kind} {name!r}.{hint} Known {plural}: {listing}")
 
 
 class PluginLoadError(BenchbinError):
@@ -80,3 +81,13 @@ class ResultsError(InputError):
 
 class BackendError(BenchbinError):
     """A simulator or rig backend failed (engine error, renderer missing)."""
+
+
+class DatasetError(InputError):
+    """A dataset folder is missing, unwritable, of an incompatible format version, or corrupt; or a
+    dataset protocol asks for something impossible (no stable pose, no grasps, eps outside [0, 1])."""
+
+
+class ModelError(InputError):
+    """A trained model (card + weights) is missing, of the wrong shape or version, or its card does not
+    match its weights. The message names the protocol that builds it."""

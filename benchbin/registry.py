@@ -26,8 +26,11 @@ class Entry:
 
 
 class Registry:
-    def __init__(self, kind: str, group: str):
+    """``kind`` names one entry in messages ("policy"), ``plural`` several ("policies")."""
+
+    def __init__(self, kind: str, group: str, plural: str):
         self.kind = kind
+        self.plural = plural
         self.group = group
         self._extra: dict[str, Entry] = {}
         self._loaded: dict[str, object] = {}
@@ -75,7 +78,7 @@ class Registry:
         if name not in entries:
             known = sorted(entries)
             close = difflib.get_close_matches(name, known, n=3, cutoff=0.5)
-            raise UnknownPluginError(self.kind, name, known, close)
+            raise UnknownPluginError(self.kind, name, known, close, self.plural)
         return entries[name]
 
     def load(self, name: str):
@@ -97,6 +100,6 @@ class Registry:
         return obj
 
 
-policies = Registry("policy", "benchbin.policies")
-backends = Registry("backend", "benchbin.backends")
-objectsets = Registry("object set", "benchbin.objectsets")
+policies = Registry("policy", "benchbin.policies", plural="policies")
+backends = Registry("backend", "benchbin.backends", plural="backends")
+objectsets = Registry("object set", "benchbin.objectsets", plural="object sets")

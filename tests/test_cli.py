@@ -19,9 +19,9 @@ def scene_files(tmp_path):
 
 
 def test_help_for_every_command(cli):
-    for cmd in ("list", "validate", "run", "report", "plan"):
+    for cmd in ("list", "validate", "run", "report", "plan", "grasps build", "grasps show", "grasps score"):
         with pytest.raises(SystemExit) as e:
-            cli(cmd, "--help")
+            cli(*cmd.split(), "--help")
         assert e.value.code == 0
 
 
@@ -155,3 +155,110 @@ def test_plan_on_a_phoxi_like_tilted_image_with_holes(cli, tmp_path):
         res = json.loads(out)
         u, v = res["center_px"]
         assert inside[int(round(v)), int(round(u))], (policy, u, v)  # on the box, not the tilted table
+
+
+def test_grasps_show_takes_what_build_takes(cli, tmp_path, monkeypatch):
+    """`grasps show` resolves its argument as `grasps build` does: a set (a table of what is built,
+    never building a set), one object of a set, a mesh file; and says how to build what is missing."""
+    monkeypatch.setenv("BENCHBIN_CACHE", str(tmp_path / "cache"))  # nothing built yet
+    code, out, err = cli("grasps", "show", "primitives", "--samples", "2")
+    assert code == 2 and "primitives: not built yet: run benchbin grasps build primitives --samples 2" in err
+    assert not list((tmp_path / "cache").rglob("*.npz"))  # showing built nothing
+    code, out, err = cli("grasps", "build", "primitives/box_40x40x40", "--samples", "2", "--json")
+    assert code == 0, err
+    (built,) = json.loads(out)["objects"]
+    assert built["object"] == "primitives/box_40x40x40" and built["grasps"] > 0
+    code, out, err = cli("grasps", "show", "primitives", "--samples", "2", "--json")
+    assert code == 0, err
+    res = json.loads(out)
+    assert [r["object"] for r in res["objects"]] == ["primitives/box_40x40x40"]
+    assert res["objects"][0]["grasps"] == built["grasps"]
+    assert res["objects"][0]["fraction_above_delta"] == built["fraction_above_delta"]
+    assert len(res["not_built"]) == 12 and "primitives/ring_R20_r8" in res["not_built"]
+    code, out, err = cli("grasps", "show", "primitives", "--samples", "2")
+    assert code == 0, err
+    header, row = out.splitlines()[:2]
+    assert header.split() == ["object", "grasps", "above", "delta", "build", "s"]
+    assert row.split()[:3] == ["primitives/box_40x40x40", str(built["grasps"]),
+                               f"{100 * built['fraction_above_delta']:.1f}%"]
+    assert "1 of 13 objects built" in out and "run benchbin grasps build primitives --samples 2" in out
+    code, out, err = cli("grasps", "show", "primitives/box_40x40x40", "--samples", "2", "--json")
+    assert code == 0, err
+    one = json.loads(out)
+    assert one["object"] == "primitives/box_40x40x40" and len(one["grasps_detail"]) == built["grasps"]
+    assert "not built" not in err  # it was loaded, not rebuilt
+    # a whole set once built: every object in the table
+    assert cli("grasps", "build", "primitives", "--samples", "2")[0] == 0
+    code, out, err = cli("grasps", "show", "primitives", "--samples", "2", "--json")
+    assert code == 0 and len(json.loads(out)["objects"]) == 13 and json.loads(out)["not_built"] == []
+
+
+@pytest.mark.parametrize(
+    "arg, words",
+    [
+        ("primitives/box_4x4", "primitives/box_4x4: object set 'primitives' has no object 'box_4x4'"),
+        ("primitivs", "primitivs: no such file or folder, and unknown object set 'primitivs'. "
+                      "Did you mean 'primitives'?"),
+        ("primitivs/box_40x40x40", "Did you mean 'primitives'?"),
+        ("nothing.npz", "nothing.npz: file not found"),
+        ("nothing.obj", "nothing.obj: file not found"),
+    ],
+)
+def test_grasps_show_bad_names_exit_2(cli, arg, words):
+    code, out, err = cli("grasps", "show", arg)
+    assert code == 2 and words in err and "Traceback" not in err, err
+
+
+def test_grasps_folder_entry_as_build_prints_it(cli, tmp_path, monkeypatch):
+    """`grasps build FOLDER` prints FOLDER/NAME; `grasps show FOLDER/NAME` finds that mesh file."""
+    import trimesh
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "meshes").mkdir()
+    trimesh.creation.box(extents=[0.03, 0.04, 0.05]).export(tmp_path / "meshes" / "box.stl")
+    code, out, err = cli("grasps", "build", "meshes", "--samples", "2", "--json")
+    assert code == 0, err
+    (built,) = json.loads(out)["objects"]
+    assert built["object"] == "meshes/box"
+    code, out, err = cli("grasps", "show", "meshes/box", "--samples", "2", "--json")
+    assert code == 0 and json.loads(out)["grasps"] == built["grasps"] and "not built" not in err
+    code, out, err = cli("grasps", "show", "meshes", "--samples", "2", "--json")
+    assert code == 0 and [r["object"] for r in json.loads(out)["objects"]] == ["meshes/box"]
+    code, out, err = cli("grasps", "show", "meshes/bx")
+    assert code == 2 and "meshes has no mesh file bx.*" in err
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["run", "PROTO", "--workers", "0"], "argument --workers: expected a whole number >= 1, got '0'"),
+        (["run", "PROTO", "--workers", "-2"], "argument --workers: expected a whole number >= 1, got '-2'"),
+        (["run", "PROTO", "--workers", "two"], "argument --workers: expected a whole number >= 1, got 'two'"),
+        (["grasps", "build", "primitives", "--workers", "0"], "argument --workers: expected a whole number >= 1"),
+        (["grasps", "show", "primitives", "--samples", "0"], "argument --samples: expected a whole number >= 1"),
+        (["grasps", "build", "primitives", "--scale", "-1"], "argument --scale: expected a number > 0, got '-1'"),
+    ],
+)
+def test_counts_below_one_are_refused(cli, capsys, tiny_protocol, argv, words):
+    with pytest.raises(SystemExit) as e:
+        cli(*[tiny_protocol if a == "PROTO" else a for a in argv])
+    assert e.value.code == 2
+    assert words in capsys.readouterr().err
+
+
+def test_run_workers_default_is_the_cpu_count(cli, tiny_protocol, tmp_path, monkeypatch):
+    import os
+
+    from benchbin.run import runner
+
+    seen = []
+
+    def fake_run_protocol(*args, workers, **kwargs):
+        seen.append(workers)
+        raise KeyboardInterrupt  # stop here: only the worker count is under test
+
+    monkeypatch.setattr(runner, "run_protocol", fake_run_protocol)
+    monkeypatch.setattr(os, "cpu_count", lambda: 3)
+    assert cli("run", tiny_protocol, "--out", tmp_path / "a", "--no-progress")[0] == 130
+    assert cli("run", tiny_protocol, "--out", tmp_path / "b", "--no-progress", "--workers", "1")[0] == 130
+    assert seen == [3, 1]

@@ -38,7 +38,11 @@ def test_fitted_random_urdf_asset_has_decomposition():
     a = objs.asset("010")
     ext = np.sort(a.mesh.bounding_box_oriented.primitive.extents)
     spec = ObjectsSpec(set="random_urdfs")
-    assert ext[0] == pytest.approx(spec.fit_extent_m, rel=1e-3) or ext[-1] == pytest.approx(spec.max_extent_m, rel=1e-3)
+    # one of the three fitting rules binds, and none is exceeded
+    assert ext[0] <= spec.fit_extent_m * 1.001 and ext[1] <= spec.fit_middle_max_m * 1.001
+    assert ext[-1] <= spec.max_extent_m * 1.001
+    assert any(np.isclose(e, lim, rtol=1e-3) for e, lim in
+               [(ext[0], spec.fit_extent_m), (ext[1], spec.fit_middle_max_m), (ext[-1], spec.max_extent_m)])
     assert np.allclose(a.mesh.center_mass, 0, atol=1e-6)
     assert len(a.collision_files) > 1  # concave: several convex parts
     parts = [trimesh.load(str(f), force="mesh") for f in a.collision_files]
@@ -66,7 +70,12 @@ def test_folder_of_foreign_meshes(tmp_path, caplog):
     assert names == ["mm_box", "ring", "tube"]
     assert "junk" in caplog.text
     box_asset = objs.asset("mm_box")
-    assert sorted(box_asset.mesh.extents)[0] == pytest.approx(ObjectsSpec(path=".").fit_extent_m, rel=1e-3)
+    # 30 x 60 x 90 mm: the smallest extent would become 3 cm, but the middle one (then 6 cm) is
+    # capped at 4.5 cm so the box lying flat still fits the 5 cm jaws
+    spec = ObjectsSpec(path=".")
+    assert sorted(box_asset.mesh.extents) == pytest.approx([0.0225, spec.fit_middle_max_m, 0.0675], rel=1e-3)
+    uncapped = open_object_set(ObjectsSpec(path=str(tmp_path), fit_middle_max_m=None)).asset("mm_box")
+    assert sorted(uncapped.mesh.extents) == pytest.approx([0.03, 0.06, 0.09], rel=1e-3)
     tube = objs.asset("tube")
     assert not tube.mesh.is_watertight and tube.mass_kg > 0 and tube.collision_files
 

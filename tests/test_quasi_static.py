@@ -55,7 +55,8 @@ def test_low_friction_fails_on_epsilon(prims):
     st, lo, hi = _single(b, prims, "box_30x40x60", friction=0.02)
     x = st.pose[:3, 3]
     out = b.execute(Grasp3D(x.copy(), np.array([1.0, 0, 0]), np.array([0, 0, -1.0]), 0.05))
-    assert out.reason == "epsilon_below_threshold", out and out.info["robust_epsilon"] <= 0.002
+    assert out.reason == "epsilon_below_threshold", out
+    assert 0 <= out.info["robust_epsilon"] <= 0.002, out
     assert b.num_objects() == 1
     b.close()
 

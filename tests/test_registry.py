@@ -24,6 +24,25 @@ def test_unknown_name_suggests_and_lists():
     assert "Did you mean 'force-closure'" in msg and "random" in msg
 
 
+@pytest.mark.parametrize(
+    "reg, singular, plural",
+    [(registry.policies, "policy", "policies"), (registry.backends, "backend", "backends"),
+     (registry.objectsets, "object set", "object sets")],
+)
+def test_unknown_name_message_uses_the_groups_plural(reg, singular, plural):
+    with pytest.raises(UnknownPluginError) as e:
+        reg.entry("zzqx")  # close to nothing: no suggestion
+    assert str(e.value) == f"unknown {singular} 'zzqx'. Known {plural}: {', '.join(reg.names())}"
+    assert (e.value.kind, e.value.plural) == (singular, plural)
+
+
+def test_unknown_name_in_an_empty_group():
+    reg = registry.Registry("widget", "benchbin.no-such-group", plural="widgets")
+    with pytest.raises(UnknownPluginError) as e:
+        reg.entry("w")
+    assert str(e.value) == "unknown widget 'w'. Known widgets: (none registered)"
+
+
 def test_plugin_that_fails_to_import_names_itself():
     registry.policies.register("broken", "no_such_module_xyz:Thing")
     try:

@@ -65,7 +65,7 @@ def cmd_run(args) -> int:
     backend = make_backend(protocol)
     info = backend.info().to_dict()
     backend.close()
-    workers = args.workers if args.workers else (os.cpu_count() or 1)
+    workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
     t0 = time.perf_counter()
     run_dir = run_protocol(protocol, args.protocol, out, workers=workers, resume=args.resume,
                            overrides=args.set or [], progress=not args.no_progress, backend_info=info,
@@ -171,7 +171,10 @@ def build_parser() -> argparse.ArgumentParser:
                                    "directory as they happen. --resume finishes a killed run.")
     protocol_args(p)
     p.add_argument("--out", help="run directory (default results/<name>-<time>)")
-    p.add_argument("--workers", type=int, default=0, help="worker processes (default: CPU count)")
+    from .grasps import positive_int
+
+    p.add_argument("--workers", type=positive_int, default=None,
+                   help=f"worker processes, at least 1 (default: the CPU count, {os.cpu_count() or 1} here)")
     p.add_argument("--executor", choices=["local", "ray"], default="local",
                    help="local process pool, or Ray actors (a cluster if RAY_ADDRESS is set)")
     p.add_argument("--resume", action="store_true", help="finish the missing trials of --out")
@@ -202,6 +205,10 @@ def build_parser() -> argparse.ArgumentParser:
     from .grasps import add_parser as add_grasps
 
     add_grasps(sub, _Parser)
+
+    from .dataset import add_parser as add_dataset
+
+    add_dataset(sub, _Parser)
     return ap
 
 

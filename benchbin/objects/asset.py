@@ -84,7 +84,7 @@ def _mass(scaled: ScaledMesh, density: float) -> float:
 def mesh_geometry(mesh: trimesh.Trimesh, source: str, spec, base_scale: float = 1.0) -> ScaledMesh:
     """Validate and scale only (cheap): what an object set runs over every candidate."""
     scale = None if spec.scale is None else spec.scale * base_scale
-    return normalise(mesh, source, scale, spec.fit_extent_m, spec.max_extent_m)
+    return normalise(mesh, source, scale, spec.fit_extent_m, spec.max_extent_m, max_middle_m=spec.fit_middle_max_m)
 
 
 def asset_from_mesh(name: str, mesh: trimesh.Trimesh, source: str, spec, base_scale: float = 1.0) -> ObjectAsset:
@@ -96,7 +96,8 @@ def asset_from_mesh(name: str, mesh: trimesh.Trimesh, source: str, spec, base_sc
 def asset_from_file(name: str, path: Path, spec) -> ObjectAsset:
     if path.suffix.lower() == ".urdf":
         visual, inertial = read_urdf_visual(path)
-        scaled = normalise(visual, str(path), spec.scale, spec.fit_extent_m, spec.max_extent_m, centre=False)
+        scaled = normalise(visual, str(path), spec.scale, spec.fit_extent_m, spec.max_extent_m, centre=False,
+                           max_middle_m=spec.fit_middle_max_m)
         link_T_com = inertial.copy()
         link_T_com[:3, 3] *= scaled.scale
         return ObjectAsset(

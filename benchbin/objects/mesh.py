@@ -67,9 +67,13 @@ def _hull(mesh: trimesh.Trimesh, source: str) -> trimesh.Trimesh:
     return hull
 
 
-def fit_scale(mesh: trimesh.Trimesh, fit_extent_m: float, max_extent_m: float, source: str) -> float:
+def fit_scale(mesh: trimesh.Trimesh, fit_extent_m: float, max_extent_m: float, source: str,
+              max_middle_m: float | None = None) -> float:
     """Dex-Net-style fit: the smallest extent of the oriented bounding box becomes ``fit_extent_m``
-    (so the object fits the jaws), capped so that the largest extent stays under ``max_extent_m``."""
+    (so the object fits the jaws), capped so that the largest extent stays under ``max_extent_m``
+    and, when ``max_middle_m`` is given, the middle extent under it: then whichever face the object
+    rests on, one of its horizontal extents fits between the jaws of a top-down grasp (a plate
+    lying flat is otherwise wider than the opening both ways)."""
     try:
         extents = np.sort(mesh.bounding_box_oriented.primitive.extents)
     except Exception:
@@ -79,6 +83,8 @@ def fit_scale(mesh: trimesh.Trimesh, fit_extent_m: float, max_extent_m: float, s
     s = fit_extent_m / extents[0]
     if extents[-1] * s > max_extent_m:
         s = max_extent_m / extents[-1]
+    if max_middle_m is not None and extents[1] * s > max_middle_m:
+        s = max_middle_m / extents[1]
     return float(s)
 
 
@@ -89,12 +95,13 @@ def normalise(
     fit_extent_m: float = 0.04,
     max_extent_m: float = 0.15,
     centre: bool = True,
+    max_middle_m: float | None = None,
 ) -> ScaledMesh:
     """Validate, scale (explicit ``scale`` or the gripper fit) and (optionally) centre a mesh on its
     centre of mass."""
     m = check_geometry(mesh, source)
     _hull(m, source)
-    s = float(scale) if scale is not None else fit_scale(m, fit_extent_m, max_extent_m, source)
+    s = float(scale) if scale is not None else fit_scale(m, fit_extent_m, max_extent_m, source, max_middle_m)
     m.apply_scale(s)
     ext = m.extents
     if ext.max() > MAX_EXTENT_M or ext.max() < MIN_EXTENT_M:

@@ -239,7 +239,8 @@ class MeshFolder(ObjectSet):
         path = self._files[name]
         if path.suffix.lower() == ".urdf":
             visual, _ = read_urdf_visual(path)
-            normalise(visual, str(path), self.spec.scale, self.spec.fit_extent_m, self.spec.max_extent_m, centre=False)
+            normalise(visual, str(path), self.spec.scale, self.spec.fit_extent_m, self.spec.max_extent_m, centre=False,
+                      max_middle_m=self.spec.fit_middle_max_m)
         else:
             mesh_geometry(read_mesh(path), str(path), self.spec)
 

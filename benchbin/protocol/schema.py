@@ -49,6 +49,9 @@ class ObjectsSpec(Strict):
     scale: float | None = Field(None, gt=0, description="uniform scale; None = fit the gripper")
     fit_extent_m: float = Field(0.03, gt=0, description="smallest extent after fitting to the gripper")
     max_extent_m: float = Field(0.12, gt=0, description="largest extent after fitting")
+    fit_middle_max_m: float | None = Field(
+        0.045, gt=0, description="middle extent capped here when fitting (null: no cap), so an object "
+        "lying on any face has a horizontal extent that fits the 5 cm jaws")
     density_kg_m3: float = Field(400.0, gt=0)
 
     @model_validator(mode="after")

@@ -1,30 +1,46 @@
 """``supervisor``: the algorithmic supervisor of Dex-Net 2.1 (full-state policy).
 
-It transforms every heap object's database grasps to the object's current pose, keeps those the
-4-DOF action can execute (jaw axis within ``max_axis_tilt_deg`` of the image plane; approach along
-the camera's optical axis), and returns one uniformly at random among those the quasi-static model
-(collision-free approach and robust epsilon > delta at the episode's friction) accepts. Candidates
-are judged in random order and the first accepted one is returned, which is the same distribution
-at a fraction of the cost. With probability ``noise_eps`` it instead returns a random executable
-database grasp (the paper's noise injection). q = robust epsilon / the largest robust epsilon in
-the heap's database entries.
+For every heap object it gathers the grasps a 4-DOF top-down action can execute in the object's
+current pose: the object's database grasps whose jaw axis is within ``max_axis_tilt_deg`` of the
+image plane (the paper's pre-planned database), plus ``pose_grasps`` antipodal grasps sampled for
+that pose with the axis exactly perpendicular to the camera's optical axis (as Dex-Net 2.0 stores
+grasps per stable pose with axes parallel to the table; a heap object rests in a pose no database
+grasp may fit). It returns one uniformly at random among the candidates the quasi-static model
+accepts (collision-free linear approach and robust epsilon > delta at the episode's friction, the
+same ``judge_grasp`` the executor uses): candidates are judged in a uniformly random order and the
+first accepted is returned, which is the same distribution at a fraction of the cost.
+
+Noise injection: with probability ``noise_eps`` it returns a uniformly random candidate instead,
+unjudged (the paper's "random action from the grasp database"; ``noise_eps`` is the probability of
+the random action, so Table 1's "ε = 0.9" is 90 % noise). q = the candidate's robust epsilon (the
+judged value, or the database value for a database grasp) / the largest database robust epsilon of
+the heap, clipped to [0, 1].
+
+Pose grasps are sampled once per object and orientation relative to the camera (cached while the
+object has not turned by more than ``pose_cache_deg``), seeded from the trial seed, so a trial is
+deterministic.
 """
 
 from __future__ import annotations
+
+import zlib
 
 import numpy as np
 from pydantic import Field
 
 from benchbin.grasping.database import DatabaseConfig, load_or_build
 from benchbin.grasping.judge import judge_grasp
+from benchbin.grasping.planar_sampler import sample_planar_grasps
 from benchbin.policy import Policy, PolicyConfig
 from benchbin.types import Grasp3D, GraspPlan, Observation
 
 
 class SupervisorConfig(PolicyConfig):
-    noise_eps: float = Field(0.0, ge=0, le=1, description="probability of a random database grasp")
-    max_axis_tilt_deg: float = Field(15.0, ge=0, le=90, description="jaw axis vs the image plane")
-    max_candidates: int = Field(300, gt=0, description="judge at most this many before giving up")
+    noise_eps: float = Field(0.0, ge=0, le=1, description="probability of a random (unjudged) candidate")
+    max_axis_tilt_deg: float = Field(15.0, ge=0, le=90, description="database grasps: jaw axis vs the image plane")
+    pose_grasps: int = Field(100, ge=0, description="4-DOF grasps sampled per object for its current pose (0: database only)")
+    pose_cache_deg: float = Field(2.0, ge=0, description="reuse an object's pose grasps until it turns this much")
+    max_candidates: int = Field(400, gt=0, description="judge at most this many before giving up")
 
 
 class SupervisorPolicy(Policy):
@@ -37,29 +53,77 @@ class SupervisorPolicy(Policy):
         self.db_config = DatabaseConfig(sampler=self.context.sampler, quality=self.context.quality,
                                         width_m=self.gripper.max_width_m)
         self._dbs: dict = {}
+        self._pose_cache: dict = {}
+        self._verdicts: tuple[bytes, dict] = (b"", {})
+        self._seed = 0
+
+    def reset(self, seed: int) -> None:
+        super().reset(seed)
+        self._seed = int(seed)
+        self._pose_cache = {}
+        self._verdicts = (b"", {})
+
+    @staticmethod
+    def _signature(state) -> bytes:
+        """Identifies a heap state: after a failed quasi-static attempt nothing moves, so the
+        verdicts of the last state are reused instead of judged again."""
+        parts = [np.float64(state.friction).tobytes()]
+        for o in state.objects:
+            parts += [o.name.encode(), np.round(o.pose, 7).tobytes()]
+        return b"|".join(parts)
+
+    def _judge(self, k: int, grasp: Grasp3D, state, memo: dict):
+        if k not in memo:
+            ctx = self.context
+            memo[k] = judge_grasp(grasp, state.objects, state.friction, ctx.gripper, ctx.quality, state.table_z)
+        return memo[k]
 
     def _db(self, asset):
         if asset.name not in self._dbs:
             self._dbs[asset.name] = load_or_build(asset, self.db_config)
         return self._dbs[asset.name]
 
-    def candidates(self, state) -> list[tuple[Grasp3D, float, str]]:
-        """Executable database grasps of every heap object at its current pose."""
+    def _pose_grasps(self, obj, z_obj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """4-DOF grasps (object frame) for the approach ``z_obj`` (object frame), cached per object."""
+        key = obj.name
+        hit = self._pose_cache.get(key)
+        if hit is not None and hit[0] @ z_obj >= np.cos(np.radians(self.config.pose_cache_deg)):
+            return hit[1], hit[2]
+        n = hit[3] + 1 if hit is not None else 0
+        rng = np.random.default_rng([self._seed, zlib.crc32(key.encode()), n])
+        c, a = sample_planar_grasps(obj.asset.mesh, obj.asset.raycaster(), z_obj, self.gripper.max_width_m,
+                                    self.context.sampler, self.context.quality.contacts, rng,
+                                    max_grasps=self.config.pose_grasps)
+        self._pose_cache[key] = (z_obj.copy(), c, a, n)
+        return c, a
+
+    def candidates(self, state) -> list[tuple[Grasp3D, float | None, str]]:
+        """Executable grasps of every heap object at its current pose: (grasp, database robust
+        epsilon or None for a pose grasp, object name)."""
         z = state.camera_pose[:3, 2]
         max_dot = np.sin(np.radians(self.config.max_axis_tilt_deg))
+        w = self.gripper.max_width_m
         out = []
         for obj in state.objects:
-            db = self._db(obj.asset)
-            if len(db) == 0:
-                continue
             R, t = obj.pose[:3, :3], obj.pose[:3, 3]
-            centers = db.centers @ R.T + t
-            axes = db.axes @ R.T
-            ok = np.abs(axes @ z) <= max_dot
-            for c, a, r in zip(centers[ok], axes[ok], db.robust_epsilon[ok]):
-                a = a - (a @ z) * z
-                out.append((Grasp3D(c, a / np.linalg.norm(a), z.copy(), self.gripper.max_width_m), float(r), obj.name))
+            db = self._db(obj.asset)
+            if len(db):
+                centers = db.centers @ R.T + t
+                axes = db.axes @ R.T
+                ok = np.abs(axes @ z) <= max_dot
+                for c, a, r in zip(centers[ok], axes[ok], db.robust_epsilon[ok]):
+                    a = a - (a @ z) * z
+                    out.append((Grasp3D(c, a / np.linalg.norm(a), z.copy(), w), float(r), obj.name))
+            if self.config.pose_grasps:
+                pc, pa = self._pose_grasps(obj, R.T @ z)
+                for c, a in zip(pc @ R.T + t, pa @ R.T):
+                    a = a - (a @ z) * z
+                    out.append((Grasp3D(c, a / np.linalg.norm(a), z.copy(), w), None, obj.name))
         return out
+
+    def _q_scale(self, state) -> float:
+        best = [float(self._db(o.asset).robust_epsilon.max()) for o in state.objects if len(self._db(o.asset))]
+        return max(best + [1e-12])
 
     def plan(self, obs: Observation) -> GraspPlan | None:
         state = obs.state
@@ -68,21 +132,28 @@ class SupervisorPolicy(Policy):
             return None
         cands = self.candidates(state)
         if not cands:
-            self.last_failure = "no executable database grasp on any object"
+            self.last_failure = "no executable grasp on any object (database or pose-sampled)"
             return None
-        q_scale = max(max(r for _, r, _ in cands), 1e-12)
+        q_scale = self._q_scale(state)
         if self.rng.random() < self.config.noise_eps:
             g, r, name = cands[int(self.rng.integers(len(cands)))]
-            return GraspPlan(g.project(obs.intrinsics, state.camera_pose), float(np.clip(r / q_scale, 0, 1)),
-                             info={"object": name, "random": True})
-        ctx = self.context
+            q = 0.0 if r is None else float(np.clip(r / q_scale, 0, 1))
+            return GraspPlan(g.project(obs.intrinsics, state.camera_pose), q,
+                             info={"object": name, "random": True, "source": "database" if r is not None else "pose"})
+        sig = self._signature(state)
+        if self._verdicts[0] != sig:
+            self._verdicts = (sig, {})
+        memo = self._verdicts[1]
         order = self.rng.permutation(len(cands))[: self.config.max_candidates]
-        for k in order:
-            g, _, name = cands[k]
-            j = judge_grasp(g, state.objects, state.friction, ctx.gripper, ctx.quality, state.table_z)
+        for rank, k in enumerate(order):
+            g, r, name = cands[k]
+            j = self._judge(int(k), g, state, memo)
             if j.success:
                 return GraspPlan(g.project(obs.intrinsics, state.camera_pose),
                                  float(np.clip(j.robust_epsilon / q_scale, 0, 1)),
-                                 info={"object": name, "robust_epsilon": j.robust_epsilon, "judged": int(k)})
-        self.last_failure = f"none of {len(order)} executable database grasps passes the quasi-static model"
+                                 info={"object": j.object_name, "robust_epsilon": j.robust_epsilon,
+                                       "judged": rank + 1, "random": False,
+                                       "source": "database" if r is not None else "pose"})
+        self.last_failure = (f"none of {len(order)} executable grasps (of {len(cands)}) passes the "
+                             "quasi-static model")
         return None
