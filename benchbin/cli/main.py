@@ -62,16 +62,36 @@ def cmd_run(args) -> int:
     out = Path(args.out) if args.out else Path("results") / f"{protocol.name}-{time.strftime('%Y%m%d-%H%M%S')}"
     if args.resume and not args.out:
         raise InputError("--resume needs --out DIR (the run directory to finish)")
+    workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
+    t0 = time.perf_counter()
+    if protocol.dataset is not None:
+        return _run_dataset(args, protocol, out, workers, t0)
     backend = make_backend(protocol)
     info = backend.info().to_dict()
     backend.close()
-    workers = args.workers if args.workers is not None else (os.cpu_count() or 1)
-    t0 = time.perf_counter()
     run_dir = run_protocol(protocol, args.protocol, out, workers=workers, resume=args.resume,
                            overrides=args.set or [], progress=not args.no_progress, backend_info=info,
                            executor=args.executor)
     print(f"run written to {run_dir} in {time.perf_counter() - t0:.1f} s")
     return _report(run_dir, None, args.json)
+
+
+def _run_dataset(args, protocol, out: Path, workers: int, t0: float) -> int:
+    from ..cli.dataset import dataset_info
+    from ..dataset.generate import generate_dataset
+    from ..dataset.reader import Dataset
+
+    path = generate_dataset(protocol, args.protocol, out, workers=workers, resume=args.resume,
+                            overrides=args.set or [], progress=not args.no_progress, executor=args.executor)
+    info = dataset_info(Dataset.open(path))
+    if args.json:
+        print(json.dumps(info))
+    else:
+        rate = info["positive_rate"]
+        print(f"dataset written to {path} in {time.perf_counter() - t0:.1f} s: {info['datapoints']} datapoints "
+              f"({info['kind']}), positive rate {'n/a' if rate is None else f'{100 * rate:.1f} %'}, "
+              f"{info['shards']} shards")
+    return EXIT_OK
 
 
 def _report(run_dir: Path, out_dir, as_json: bool) -> int:

@@ -70,6 +70,21 @@ def check_protocol(protocol, file: str) -> dict:
             raise ProtocolError(file, f"conditions.{i}.heap.count",
                                 f"needs {cond.heap.count} distinct objects but the object set has {n_valid}",
                                 cond.heap.count)
+    if protocol.dataset is not None:
+        if protocol.policies:
+            raise ProtocolError(file, "policies", "a dataset protocol runs its own supervisor; remove 'policies'")
+        spec = protocol.objects
+        if spec.set is not None:
+            try:
+                registry.objectsets.entry(spec.set)
+            except UnknownPluginError as exc:
+                raise ProtocolError(file, "objects.set", str(exc)) from None
+        try:
+            objs = open_object_set(spec, base_dir)
+            sets[spec.model_dump_json()] = objs
+            objs.valid_names()
+        except ObjectSetError as exc:
+            raise ProtocolError(file, "objects", str(exc)) from None
     return {
         "name": protocol.name,
         "backend": f"{protocol.backend.name} ({protocol.backend.execution})",

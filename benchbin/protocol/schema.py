@@ -170,6 +170,32 @@ class GripperSpec(Strict):
     hold_s: float = Field(0.1, ge=0)
 
 
+class DatasetSpec(Strict):
+    """What a dataset protocol produces (``benchbin run`` then writes a dataset, not a run).
+
+    ``dexnet-2.0``: singulated objects of the object set in their stable poses on the table, each
+    seen by ``cameras_per_pose`` sampled cameras; every grasp near-parallel to the table and
+    collision-free (table included) becomes a datapoint labelled robust epsilon > delta.
+    ``dexnet-2.1``: ``rollouts`` rollouts of the supervisor in the heap POMDP (Poisson
+    ``heap_poisson`` objects, quasi-static transitions, the protocol's ``stop`` rule as the
+    horizon) with noise injection ``eps`` = the probability of a random action; every executed
+    action becomes a datapoint labelled by its reward."""
+
+    kind: Literal["dexnet-2.0", "dexnet-2.1"]
+    max_datapoints: int | None = Field(None, gt=0, description="stop after exactly this many datapoints")
+    shard_size: int = Field(10000, gt=0, description="datapoints per shard file")
+    # dexnet-2.1
+    eps: float = Field(0.9, ge=0, le=1, description="probability of a random action (Table 1's eps)")
+    rollouts: int = Field(10000, gt=0)
+    heap_poisson: float = Field(5.0, gt=0, description="lambda of the initial heap size")
+    # dexnet-2.0
+    min_pose_probability: float = Field(0.01, ge=0, le=1)
+    max_poses: int = Field(10, gt=0, description="most probable stable poses kept per object")
+    cameras_per_pose: int = Field(10, gt=0)
+    pose_grasps: int = Field(100, ge=0, description="grasps sampled per stable pose with the axis parallel to the table")
+    max_axis_tilt_deg: float = Field(5.0, ge=0, le=90, description="database grasps kept when this near the table plane")
+
+
 class PolicyEntry(Strict):
     name: str
     label: str | None = Field(None, description="name in results; defaults to the policy name")
@@ -187,16 +213,25 @@ class Protocol(Strict):
     seed: int = 0
     backend: BackendSpec = Field(default_factory=BackendSpec)
     objects: ObjectsSpec
-    conditions: list[Condition] = Field(min_length=1)
+    conditions: list[Condition] = Field(default_factory=list, description="at least one unless 'dataset'")
     stop: StopSpec = Field(default_factory=StopSpec)
     timing: TimingSpec = Field(default_factory=TimingSpec)
-    policies: list[Union[str, PolicyEntry]] = Field(min_length=1)
+    policies: list[Union[str, PolicyEntry]] = Field(default_factory=list, description="at least one unless 'dataset'")
     camera: CameraSpec = Field(default_factory=CameraSpec)
     noise: NoiseSpec = Field(default_factory=NoiseSpec)
     sim: SimSpec = Field(default_factory=SimSpec)
     gripper: GripperSpec = Field(default_factory=GripperSpec)
     quality: QualityConfig = Field(default_factory=QualityConfig, description="the wrench-space grasp model")
     grasp_sampler: SamplerConfig = Field(default_factory=SamplerConfig, description="the grasp database's sampler")
+    dataset: DatasetSpec | None = Field(None, description="make a training dataset instead of running trials")
+
+    @model_validator(mode="after")
+    def _trials_or_dataset(self):
+        if self.dataset is None:
+            for key in ("conditions", "policies"):
+                if not getattr(self, key):
+                    raise ValueError(f"'{key}' needs at least one entry (or give 'dataset')")
+        return self
 
     @field_validator("name")
     @classmethod

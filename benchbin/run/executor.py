@@ -2,7 +2,10 @@
 Ray actors (this machine, or a cluster when ``RAY_ADDRESS`` is set).
 
 Each worker keeps one TrialContext (backend, policies, object sets) for all the jobs it gets.
-Results stream back in completion order; the caller writes them as they come.
+Results stream back in completion order (or, with ``ordered=True``, in job order, which datasets
+use so that shards are the same whatever the executor); the caller writes them as they come.
+A job is a ``task(ctx, job)`` call: by default one trial (``trial_task``); dataset generation
+passes its own module-level task.
 """
 
 from __future__ import annotations
@@ -19,23 +22,31 @@ from .trial import TrialContext, run_trial
 _CTX: TrialContext | None = None
 
 
-def _init(protocol, base_dir: str) -> None:
-    global _CTX
+_TASK = None
+
+
+def trial_task(ctx: TrialContext, job: TrialJob):
+    trial, attempts = run_trial(ctx, job)
+    return trial.to_dict(), [a.to_dict() for a in attempts]
+
+
+def _init(protocol, base_dir: str, task) -> None:
+    global _CTX, _TASK
     import logging
 
     logging.getLogger("benchbin").setLevel(logging.ERROR)  # the parent already warned once
     _CTX = TrialContext(protocol, Path(base_dir))
+    _TASK = task
 
 
-def _work(job: TrialJob):
-    trial, attempts = run_trial(_CTX, job)
-    return trial.to_dict(), [a.to_dict() for a in attempts]
+def _work(job):
+    return _TASK(_CTX, job)
 
 
-def run_jobs(protocol, base_dir: Path, jobs: list[TrialJob], workers: int,
-             executor: str = "local") -> Iterator[tuple[dict, list[dict]]]:
+def run_jobs(protocol, base_dir: Path, jobs: list, workers: int, executor: str = "local",
+             task=trial_task, ordered: bool = False) -> Iterator:
     if executor == "ray":
-        yield from _ray_jobs(protocol, base_dir, jobs, workers)
+        yield from _ray_jobs(protocol, base_dir, jobs, workers, task, ordered)
         return
     if executor != "local":
         raise InputError(f"unknown executor {executor!r} (local or ray)")
@@ -43,24 +54,26 @@ def run_jobs(protocol, base_dir: Path, jobs: list[TrialJob], workers: int,
         ctx = TrialContext(protocol, base_dir)
         try:
             for job in jobs:
-                trial, attempts = run_trial(ctx, job)
-                yield trial.to_dict(), [a.to_dict() for a in attempts]
+                yield task(ctx, job)
         finally:
             ctx.close()
         return
     method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
-    pool = mp.get_context(method).Pool(min(workers, len(jobs)), initializer=_init, initargs=(protocol, str(base_dir)))
+    pool = mp.get_context(method).Pool(min(workers, len(jobs)), initializer=_init,
+                                       initargs=(protocol, str(base_dir), task))
     try:
-        yield from pool.imap_unordered(_work, jobs, chunksize=1)
+        mapper = pool.imap if ordered else pool.imap_unordered
+        yield from mapper(_work, jobs, chunksize=1)
         pool.close()
     finally:
         pool.terminate()
         pool.join()
 
 
-def _ray_jobs(protocol, base_dir: Path, jobs: list[TrialJob], workers: int):
+def _ray_jobs(protocol, base_dir: Path, jobs: list, workers: int, task, ordered: bool):
     """One Ray actor per worker, each with its own TrialContext; a new job goes to whichever actor
-    finishes first. Plugins must be installed (entry points) where the actors run."""
+    finishes first. Plugins must be installed (entry points) where the actors run. A job whose
+    actor dies is retried once on a fresh actor; if that dies too, the error propagates."""
     try:
         import ray
     except ImportError:
@@ -75,27 +88,51 @@ def _ray_jobs(protocol, base_dir: Path, jobs: list[TrialJob], workers: int):
 
     @ray.remote(num_cpus=1)
     class TrialWorker:
-        def __init__(self, protocol, base_dir):
+        def __init__(self, protocol, base_dir, task):
             self.ctx = TrialContext(protocol, Path(base_dir))
+            self.task = task
 
         def run(self, job):
-            trial, attempts = run_trial(self.ctx, job)
-            return trial.to_dict(), [a.to_dict() for a in attempts]
+            return self.task(self.ctx, job)
 
-    actors = [TrialWorker.remote(protocol, str(base_dir)) for _ in range(max(1, min(workers, len(jobs))))]
-    queue = list(jobs)
+    def new_actor():
+        return TrialWorker.remote(protocol, str(base_dir), task)
+
+    actors = [new_actor() for _ in range(max(1, min(workers, len(jobs))))]
+    queue = list(enumerate(jobs))
     pending = {}
+    retried: set[int] = set()
+    done: dict[int, object] = {}
+    next_out = 0
     try:
         for actor in actors:
             if queue:
-                pending[actor.run.remote(queue.pop(0))] = actor
+                i, job = queue.pop(0)
+                pending[actor.run.remote(job)] = (actor, i, job)
         while pending:
             (ref,), _ = ray.wait(list(pending), num_returns=1)
-            actor = pending.pop(ref)
-            result = ray.get(ref)
+            actor, i, job = pending.pop(ref)
+            try:
+                result = ray.get(ref)
+            except ray.exceptions.RayActorError:
+                if i in retried:
+                    raise
+                retried.add(i)
+                actors.remove(actor)
+                actor = new_actor()
+                actors.append(actor)
+                pending[actor.run.remote(job)] = (actor, i, job)
+                continue
             if queue:
-                pending[actor.run.remote(queue.pop(0))] = actor
-            yield result
+                j, nxt = queue.pop(0)
+                pending[actor.run.remote(nxt)] = (actor, j, nxt)
+            if not ordered:
+                yield result
+                continue
+            done[i] = result
+            while next_out in done:
+                yield done.pop(next_out)
+                next_out += 1
     finally:
         for actor in actors:
             ray.kill(actor)

@@ -53,8 +53,9 @@ class TrialContext:
             self._policies[label] = make_policy(e.name, e.params, PolicyContext.from_protocol(self.protocol))
         return self._policies[label]
 
-    def object_set(self, condition):
-        spec = self.protocol.objects_for(condition)
+    def object_set(self, condition=None):
+        """The object set of a condition (None: the protocol's own ``objects``)."""
+        spec = self.protocol.objects if condition is None else self.protocol.objects_for(condition)
         key = spec.model_dump_json()
         if key not in self._sets:
             self._sets[key] = open_object_set(spec, self.base_dir)
@@ -74,7 +75,9 @@ def _check_plan(plan) -> str | None:
     return None
 
 
-def run_trial(ctx: TrialContext, job: TrialJob) -> tuple[TrialRecord, list[AttemptRecord]]:
+def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None) -> tuple[TrialRecord, list[AttemptRecord]]:
+    """Run one trial. ``on_attempt(obs, plan, outcome, record)``, when given, sees every attempt
+    with the observation it was planned on (dataset generation records crops from it)."""
     t_start = time.perf_counter()
     protocol = ctx.protocol
     cond = ctx.conditions[job.condition]
@@ -148,5 +151,7 @@ def run_trial(ctx: TrialContext, job: TrialJob) -> tuple[TrialRecord, list[Attem
             plan_time, bool(outcome.success), outcome.reason, outcome.n_lifted, n_before, n_after,
             exec_time, error, {**outcome.info, **({"lifted": outcome.lifted} if outcome.lifted else {})},
         ))
+        if on_attempt is not None:
+            on_attempt(obs, ok_plan, outcome, attempts[-1])
         consecutive = 0 if outcome.success else consecutive + 1
         obs = next_obs

@@ -1,0 +1,79 @@
+"""The Dex-Net 2.1 dataset: rollouts of the noise-injected supervisor in the heap POMDP.
+
+One job per rollout: a trial of the ``supervisor`` policy with ``noise_eps`` = ``dataset.eps`` on
+a heap of Poisson(``heap_poisson``) objects, under the protocol's execution model (quasi-static:
+the paper's transitions) and stop rule (horizon ``stop.max_attempts``, T = 50, and
+``stop.consecutive_failures``). ``eps`` is the probability of a random action, so "eps = 0.9" is
+Table 1's 90 % noise (the paper's Section 4.2 states the complement; Table 1 and the supplement
+use this reading). Every executed action becomes a datapoint: the crop of the noisy observation the
+action was planned on, at the action (``benchbin.vision.crop.grasp_crops``, the policies'
+function), its depth, the reward as the label, and the quasi-static robust epsilon of the grasp
+(0 where the model did not compute one: a collision, or jaws closing on nothing; the ``reason``
+column says which).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..protocol.schema import Condition, HeapSize, PolicyEntry
+from ..run.jobs import TrialJob, trial_seed
+from ..run.trial import run_trial
+from ..vision.crop import grasp_crops
+
+CONDITION = "rollouts"
+POLICY = "supervisor"
+MAX_STEPS_PER_ROLLOUT = 1000
+COLUMNS = ("object", "image_id", "rollout", "step", "random_action", "friction", "reason")
+
+
+def rollout_protocol(protocol):
+    """The trial protocol whose trials are the rollouts."""
+    spec = protocol.dataset
+    cond = Condition(name=CONDITION, heap=HeapSize(poisson=spec.heap_poisson), trials=spec.rollouts)
+    sup = PolicyEntry(name=POLICY, params={"noise_eps": spec.eps})
+    return protocol.model_copy(update={"conditions": [cond], "policies": [sup]})
+
+
+def rollout_jobs(protocol) -> list[TrialJob]:
+    return [TrialJob(CONDITION, r, POLICY, trial_seed(protocol.seed, CONDITION, r))
+            for r in range(protocol.dataset.rollouts)]
+
+
+def rollout_task(ctx, job: TrialJob) -> tuple[str, dict, dict, str | None]:
+    """All datapoints of one rollout: (job key, arrays, index columns, problem)."""
+    crops, depth, eps, labels = [], [], [], []
+    cols = {k: [] for k in COLUMNS}
+    friction = {"mu": math.nan}
+
+    def record(obs, plan, outcome, rec):
+        if plan is None:
+            return
+        g = plan.grasp
+        crops.append(grasp_crops(obs.depth, np.array([g.center_px]), np.array([g.angle_rad]))[0])
+        depth.append(g.depth_m)
+        r = outcome.info.get("robust_epsilon")
+        eps.append(0.0 if r is None else float(r))
+        labels.append(1 if outcome.success else 0)
+        cols["object"].append(str(outcome.info.get("object") or plan.info.get("object") or ""))
+        cols["image_id"].append(job.trial * MAX_STEPS_PER_ROLLOUT + rec.attempt)
+        cols["rollout"].append(job.trial)
+        cols["step"].append(rec.attempt)
+        cols["random_action"].append(bool(plan.info.get("random", False)))
+        cols["reason"].append(outcome.reason)
+
+    trial, _ = run_trial(ctx, job, on_attempt=record)
+    if trial.stop_reason == "error":
+        raise RuntimeError(f"rollout {job.trial}: {trial.error.splitlines()[0] if trial.error else 'error'}")
+    problem = None if labels else "the supervisor executed no action (no executable grasp in the initial heap)"
+    friction["mu"] = float(trial.info.get("friction", math.nan))
+    cols["friction"] = [friction["mu"]] * len(labels)
+    arrays = {
+        "crops": np.asarray(crops, dtype=np.float32).reshape(-1, 32, 32),
+        "depth_m": np.asarray(depth, dtype=np.float32),
+        "robust_epsilon": np.asarray(eps, dtype=np.float32),
+        "label": np.asarray(labels, dtype=np.uint8),
+    }
+    return job.key, arrays, cols, problem

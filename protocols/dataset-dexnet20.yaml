@@ -1,0 +1,17 @@
+# The Dex-Net 2.0 dataset (singulated objects, for pre-training the GQ-CNN): every training object
+# of random_urdfs in each of its stable poses on the table (probability >= 0.01), seen by 10 sampled
+# cameras; the collision-free grasps with axes parallel to the table become 32x32 crops labelled
+# robust epsilon > delta. Size: --set dataset.max_datapoints=N stops at exactly N.
+#   benchbin run protocols/dataset-dexnet20.yaml --out results/dexnet20
+benchbin: 1
+name: dataset-dexnet20
+seed: 20
+objects: {set: random_urdfs, split: train}
+dataset:
+  kind: dexnet-2.0
+  min_pose_probability: 0.01
+  max_poses: 10
+  cameras_per_pose: 10
+  pose_grasps: 100
+  max_axis_tilt_deg: 5
+  shard_size: 10000

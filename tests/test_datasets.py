@@ -1,0 +1,179 @@
+"""Dataset generation: Dex-Net 2.0 (stable poses x cameras) and Dex-Net 2.1 (supervisor rollouts)."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+import yaml
+
+from benchbin.dataset.generate import generate_dataset, retrying_task
+from benchbin.dataset.reader import Dataset
+from benchbin.errors import DatasetError, ProtocolError
+from benchbin.protocol import load_protocol
+
+PRIMS = ["box_30x40x60", "cylinder_r20_h40", "box_40x40x40", "ellipsoid_20x30x45"]
+
+
+def _write(tmp_path: Path, data: dict, name="p.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _p20(tmp_path, **dataset):
+    return _write(tmp_path, {
+        "benchbin": 1, "name": "d20", "seed": 4, "objects": {"set": "primitives", "names": PRIMS[:2]},
+        "dataset": {"kind": "dexnet-2.0", "max_poses": 2, "cameras_per_pose": 2, "pose_grasps": 20, **dataset}})
+
+
+def _p21(tmp_path, **dataset):
+    return _write(tmp_path, {
+        "benchbin": 1, "name": "d21", "seed": 5, "objects": {"set": "primitives", "names": PRIMS},
+        "backend": {"name": "pybullet", "execution": "quasi_static"},
+        "stop": {"consecutive_failures": 3, "max_attempts": 6},
+        "dataset": {"kind": "dexnet-2.1", "eps": 0.5, "rollouts": 3, "heap_poisson": 3, "shard_size": 4, **dataset}})
+
+
+def _gen(path, out, overrides=(), **kw):
+    return Dataset.open(generate_dataset(load_protocol(path, list(overrides)), str(path), out, progress=False, **kw))
+
+
+def test_dexnet20_datapoints_are_labelled_by_robust_epsilon(tmp_path):
+    ds = _gen(_p20(tmp_path), tmp_path / "d")
+    assert ds.kind == "dexnet-2.0" and len(ds) > 20
+    a = ds.arrays(np.arange(len(ds)))
+    assert np.array_equal(a["label"], (a["robust_epsilon"] > 0.002).astype(np.uint8))
+    assert 0 < a["label"].mean() < 1
+    ix = ds.index
+    assert set(ix.object) == {f"primitives/{n}" for n in PRIMS[:2]}
+    assert ix.pose_id.max() <= 1 and ix.camera_id.max() <= 1
+    # crops are depth in metres around the grasp: the centre is the object (nearer than the table)
+    c = a["crops"]
+    assert c.shape[1:] == (32, 32) and np.all(c[:, 16, 16] < c.max(axis=(1, 2)))
+    assert np.all((a["depth_m"] > 0.5) & (a["depth_m"] < 0.9))
+
+
+def test_dexnet20_objects_without_grasps_are_an_error(tmp_path):
+    trimesh.creation.box(extents=[0.09, 0.09, 0.09]).export(tmp_path / "big.stl")  # wider than the jaws
+    p = _write(tmp_path, {"benchbin": 1, "name": "big", "objects": {"path": ".", "scale": 1.0},
+                          "dataset": {"kind": "dexnet-2.0", "max_poses": 1, "cameras_per_pose": 1, "pose_grasps": 10}})
+    with pytest.raises(DatasetError, match="no datapoint.*no collision-free grasp"):
+        _gen(p, tmp_path / "d")
+
+
+def test_dexnet21_same_dataset_for_1_and_2_workers_and_crops_are_the_policy_crop(tmp_path):
+    p = _p21(tmp_path)
+    one = _gen(p, tmp_path / "w1", workers=1)
+    two = _gen(p, tmp_path / "w2", workers=2)
+    assert len(one) > 3
+    a1, a2 = one.arrays(np.arange(len(one))), two.arrays(np.arange(len(two)))
+    for k in a1:
+        assert np.array_equal(a1[k], a2[k]), k
+    cols = ["object", "image_id", "rollout", "step", "random_action", "reason", "label"]
+    assert one.index[cols].equals(two.index[cols])
+    # replay rollout 0: the stored crops are grasp_crops of the observation the action was planned on
+    from benchbin.dataset.dexnet21 import rollout_jobs, rollout_protocol
+    from benchbin.run.trial import TrialContext, run_trial
+    from benchbin.vision.crop import grasp_crops
+
+    protocol = load_protocol(p)
+    ctx = TrialContext(rollout_protocol(protocol), tmp_path)
+    seen = []
+    run_trial(ctx, rollout_jobs(protocol)[0], on_attempt=lambda obs, plan, out, rec: plan and seen.append(
+        grasp_crops(obs.depth, np.array([plan.grasp.center_px]), np.array([plan.grasp.angle_rad]))[0]))
+    ctx.close()
+    rows = one.index.index[one.index.rollout == 0].to_numpy()
+    assert len(seen) == len(rows) and np.array_equal(np.asarray(seen), a1["crops"][rows])
+    # labels are the rewards; noise-free actions of the supervisor are accepted by its model
+    ix = one.index
+    assert (ix.label == (ix.reason == "success")).all()
+    assert ix[~ix.random_action].label.all()
+
+
+def test_dexnet21_resume_after_a_kill_gives_the_straight_dataset(tmp_path, monkeypatch):
+    p = _p21(tmp_path)
+    straight = _gen(p, tmp_path / "a")
+    import benchbin.dataset.dexnet21 as mod
+
+    real = mod.rollout_task
+    calls = {"n": 0}
+
+    def dying(ctx, job):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt  # the process is killed in the third rollout
+        return real(ctx, job)
+
+    monkeypatch.setattr(mod, "rollout_task", dying)
+    with pytest.raises(KeyboardInterrupt):
+        _gen(p, tmp_path / "b")
+    monkeypatch.setattr(mod, "rollout_task", real)
+    resumed = _gen(p, tmp_path / "b", resume=True)
+    assert len(resumed) == len(straight)
+    a, b = straight.arrays(np.arange(len(straight))), resumed.arrays(np.arange(len(resumed)))
+    for k in a:
+        assert np.array_equal(a[k], b[k]), k
+
+
+def test_max_datapoints_stops_exactly(tmp_path):
+    ds = _gen(_p20(tmp_path), tmp_path / "d", ["dataset.max_datapoints=7"])
+    assert len(ds) == 7
+
+
+def test_bad_dataset_protocols(tmp_path):
+    with pytest.raises(ProtocolError, match=r"dataset\.eps.*1\.5"):
+        load_protocol(_p21(tmp_path), ["dataset.eps=1.5"])
+    p = _write(tmp_path, {"benchbin": 1, "name": "x", "objects": {"set": "primitives"}, "policies": ["random"],
+                          "dataset": {"kind": "dexnet-2.1"}}, "q.yaml")
+    with pytest.raises(DatasetError, match="remove 'policies'"):
+        _gen(p, tmp_path / "d")
+
+
+class _Flaky:
+    def __init__(self, fail_times):
+        self.fail_times, self.calls = fail_times, 0
+
+    def __call__(self, ctx, job):
+        self.calls += 1
+        if self.calls <= self.fail_times:
+            raise RuntimeError("engine hiccup")
+        return job.key, {"crops": np.zeros((0, 32, 32), np.float32)}, {}, None
+
+
+class _Ctx:
+    def drop_backend(self):
+        pass
+
+
+class _Job:
+    key = "rollouts/0/supervisor"
+
+
+def test_a_failing_task_is_retried_once_then_recorded():
+    once = _Flaky(1)
+    assert retrying_task(_Ctx(), _Job(), once, ("object",))[4] is False and once.calls == 2
+    twice = _Flaky(2)
+    key, arrays, cols, problem, failed = retrying_task(_Ctx(), _Job(), twice, ("object",))
+    assert failed and "failed twice" in problem and "engine hiccup" in problem and len(arrays["label"]) == 0
+
+
+def test_ray_executor_gives_the_local_dataset(tmp_path):
+    pytest.importorskip("ray")
+    p = _p21(tmp_path, rollouts=2)
+    local = _gen(p, tmp_path / "l", workers=1)
+    ray_ds = _gen(p, tmp_path / "r", workers=2, executor="ray")
+    a, b = local.arrays(np.arange(len(local))), ray_ds.arrays(np.arange(len(ray_ds)))
+    for k in a:
+        assert np.array_equal(a[k], b[k]), k
+
+
+def test_cli_runs_a_dataset_protocol(cli, tmp_path):
+    import json
+
+    code, out, err = cli("run", _p20(tmp_path), "--out", tmp_path / "d", "--workers", 1, "--no-progress", "--json")
+    assert code == 0, err
+    info = json.loads(out.strip().splitlines()[-1])
+    assert info["kind"] == "dexnet-2.0" and info["datapoints"] > 0
+    code, out, err = cli("dataset", "info", tmp_path / "d", "--json")
+    assert code == 0 and json.loads(out)["datapoints"] == info["datapoints"]
