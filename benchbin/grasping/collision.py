@@ -34,7 +34,13 @@ def swept_boxes(spec, opening: float, tip_beyond: float, approach_m: float) -> S
 
 
 def points_in_boxes(points_g: np.ndarray, boxes: SweptBoxes, margin: float = 0.0) -> bool:
-    d = np.abs(points_g[:, None, :] - boxes.centers[None]) - boxes.halves[None] + margin
+    # most probes are far from the gripper: keep those inside the boxes' common bounding box first
+    lo = (boxes.centers - boxes.halves).min(axis=0) - margin
+    hi = (boxes.centers + boxes.halves).max(axis=0) + margin
+    near = points_g[((points_g > lo) & (points_g < hi)).all(axis=1)]
+    if len(near) == 0:
+        return False
+    d = np.abs(near[:, None, :] - boxes.centers[None]) - boxes.halves[None] + margin
     return bool((d < 0).all(axis=2).any())
 
 
