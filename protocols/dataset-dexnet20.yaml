@@ -1,5 +1,5 @@
 # The Dex-Net 2.0 dataset (singulated objects, for pre-training the GQ-CNN): every training object
-# of random_urdfs in each of its stable poses on the table (probability >= 0.01), seen by 10 sampled
+# of random_urdfs in its 5 most probable stable poses on the table (probability >= 0.01), seen by 5 sampled
 # cameras; the collision-free grasps with axes parallel to the table become 32x32 crops labelled
 # robust epsilon > delta. Size: --set dataset.max_datapoints=N stops at exactly N.
 #   benchbin run protocols/dataset-dexnet20.yaml --out results/dexnet20
@@ -10,8 +10,8 @@ objects: {set: random_urdfs, split: train}
 dataset:
   kind: dexnet-2.0
   min_pose_probability: 0.01
-  max_poses: 10
-  cameras_per_pose: 10
-  pose_grasps: 100
+  max_poses: 5
+  cameras_per_pose: 5
+  pose_grasps: 50
   max_axis_tilt_deg: 5
   shard_size: 10000

@@ -30,10 +30,23 @@ def trial_task(ctx: TrialContext, job: TrialJob):
     return trial.to_dict(), [a.to_dict() for a in attempts]
 
 
+def _one_thread_per_worker() -> None:
+    """A worker process is one core's worth of work: BLAS/OpenMP pools of their own would
+    oversubscribe the machine (N workers x N threads)."""
+    import sys
+
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(1)
+    if "torch" in sys.modules:  # a policy may have imported it in the parent (fork)
+        sys.modules["torch"].set_num_threads(1)
+
+
 def _init(protocol, base_dir: str, task) -> None:
     global _CTX, _TASK
     import logging
 
+    _one_thread_per_worker()
     logging.getLogger("benchbin").setLevel(logging.ERROR)  # the parent already warned once
     _CTX = TrialContext(protocol, Path(base_dir))
     _TASK = task
@@ -89,6 +102,7 @@ def _ray_jobs(protocol, base_dir: Path, jobs: list, workers: int, task, ordered:
     @ray.remote(num_cpus=1)
     class TrialWorker:
         def __init__(self, protocol, base_dir, task):
+            _one_thread_per_worker()
             self.ctx = TrialContext(protocol, Path(base_dir))
             self.task = task
 
