@@ -44,6 +44,18 @@ def cmd_validate(args) -> int:
     protocol = _load(args)
     summary = check_protocol(protocol, args.protocol)
     print(f"{args.protocol}: ok")
+    if protocol.dataset is not None:
+        d = protocol.dataset
+        jobs = f"{d.rollouts} rollouts at eps {d.eps}" if d.kind == "dexnet-2.1" else "one job per object"
+        print(f"  name: {summary['name']}, makes a {d.kind} dataset ({jobs}; max datapoints "
+              f"{d.max_datapoints or 'all'}), seed {protocol.seed}")
+        print(f"  valid objects: {', '.join(str(v) for v in summary['objects'].values())}")
+        return EXIT_OK
+    if protocol.train is not None:
+        t = protocol.train
+        print(f"  name: {summary['name']}, trains model {t.model_name!r} (into {t.out_dir}) on the dataset "
+              f"{t.dataset.path}{' from ' + t.init if t.init else ' from scratch'}, seed {protocol.seed}")
+        return EXIT_OK
     print(f"  name: {summary['name']}, backend: {summary['backend']}, seed {protocol.seed}")
     print(f"  policies: {', '.join(summary['policies'])}")
     print(f"  conditions: {', '.join(f'{n} x {t} trials' for n, t in summary['conditions'])}")
@@ -66,6 +78,19 @@ def cmd_run(args) -> int:
     t0 = time.perf_counter()
     if protocol.dataset is not None:
         return _run_dataset(args, protocol, out, workers, t0)
+    if protocol.train is not None:
+        from ..learn.train_protocol import run_training
+
+        card = run_training(protocol, args.protocol, out, workers=workers, resume=args.resume,
+                            progress=not args.no_progress, executor=args.executor)
+        summary = json.loads((out / "train.json").read_text())
+        final = summary["curve"][-1]
+        if args.json:
+            print(json.dumps({"model_card": str(card), "run_dir": str(out), **final}))
+        else:
+            print(f"model written to {card} in {time.perf_counter() - t0:.1f} s (run {out}): validation accuracy "
+                  f"{final['val_accuracy']:.4f}, AP {final['val_ap']}")
+        return EXIT_OK
     backend = make_backend(protocol)
     info = backend.info().to_dict()
     backend.close()

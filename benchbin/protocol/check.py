@@ -70,6 +70,18 @@ def check_protocol(protocol, file: str) -> dict:
             raise ProtocolError(file, f"conditions.{i}.heap.count",
                                 f"needs {cond.heap.count} distinct objects but the object set has {n_valid}",
                                 cond.heap.count)
+    if protocol.train is not None:
+        from ..learn.train import config_from_dict
+
+        config_from_dict(protocol.train.config, f"{file}: train.config")
+        ref = protocol.train.dataset
+        ds = (base_dir / ref.path)
+        if not (ds / "manifest.json").exists() and ref.protocol is None:
+            raise ProtocolError(file, "train.dataset", f"{ds} is not a dataset and no 'protocol' builds it")
+        if ref.protocol is not None and not (base_dir / ref.protocol).is_file():
+            raise ProtocolError(file, "train.dataset.protocol", "file not found", ref.protocol)
+        if protocol.train.init is not None and not (base_dir / protocol.train.init).is_file():
+            raise ProtocolError(file, "train.init", "model card not found (train it first)", protocol.train.init)
     if protocol.dataset is not None:
         if protocol.policies:
             raise ProtocolError(file, "policies", "a dataset protocol runs its own supervisor; remove 'policies'")

@@ -196,6 +196,34 @@ class DatasetSpec(Strict):
     max_axis_tilt_deg: float = Field(5.0, ge=0, le=90, description="database grasps kept when this near the table plane")
 
 
+class TrainDatasetRef(Strict):
+    """The dataset a training protocol reads, and the dataset protocol that builds it if missing."""
+
+    path: str = Field(description="dataset folder, relative to the protocol file")
+    protocol: str | None = Field(None, description="dataset protocol that builds it when the folder is missing")
+    set: list[str] = Field(default_factory=list, description="--set overrides for that protocol")
+
+
+class TrainSpec(Strict):
+    """What a training protocol produces: a GQ-CNN model card + weights (``benchbin run`` then
+    trains, checkpointing into ``--out`` and resuming with ``--resume``)."""
+
+    model_name: str = Field(description="the card's name: <out_dir>/<model_name>.json + .safetensors")
+    out_dir: str = Field("../models", description="where the model goes, relative to the protocol file")
+    dataset: TrainDatasetRef
+    init: str | None = Field(None, description="a model card to start from (fine-tuning), relative to the protocol file")
+    split: Literal["image", "object"] = "image"
+    val_fraction: float = Field(0.2, gt=0, lt=1)
+    max_datapoints: int | None = Field(None, gt=0, description="use only the dataset's first N datapoints")
+    config: dict[str, Any] = Field(default_factory=dict, description="benchbin.learn.train.TrainConfig fields")
+    weights_dtype: Literal["fp16", "bf16"] = "bf16"
+
+    @field_validator("model_name")
+    @classmethod
+    def _slug(cls, v: str) -> str:
+        return Condition._slug(v)
+
+
 class PolicyEntry(Strict):
     name: str
     label: str | None = Field(None, description="name in results; defaults to the policy name")
@@ -212,7 +240,7 @@ class Protocol(Strict):
     description: str | None = None
     seed: int = 0
     backend: BackendSpec = Field(default_factory=BackendSpec)
-    objects: ObjectsSpec
+    objects: ObjectsSpec | None = Field(None, description="required unless 'train'")
     conditions: list[Condition] = Field(default_factory=list, description="at least one unless 'dataset'")
     stop: StopSpec = Field(default_factory=StopSpec)
     timing: TimingSpec = Field(default_factory=TimingSpec)
@@ -224,13 +252,18 @@ class Protocol(Strict):
     quality: QualityConfig = Field(default_factory=QualityConfig, description="the wrench-space grasp model")
     grasp_sampler: SamplerConfig = Field(default_factory=SamplerConfig, description="the grasp database's sampler")
     dataset: DatasetSpec | None = Field(None, description="make a training dataset instead of running trials")
+    train: TrainSpec | None = Field(None, description="train a GQ-CNN instead of running trials")
 
     @model_validator(mode="after")
     def _trials_or_dataset(self):
-        if self.dataset is None:
+        if self.dataset is not None and self.train is not None:
+            raise ValueError("give 'dataset' or 'train', not both")
+        if self.objects is None and self.train is None:
+            raise ValueError("'objects' is required (only a 'train' protocol goes without)")
+        if self.dataset is None and self.train is None:
             for key in ("conditions", "policies"):
                 if not getattr(self, key):
-                    raise ValueError(f"'{key}' needs at least one entry (or give 'dataset')")
+                    raise ValueError(f"'{key}' needs at least one entry (or give 'dataset' or 'train')")
         return self
 
     @field_validator("name")

@@ -1,0 +1,17 @@
+# Train the Dex-Net 2.0 GQ-CNN from scratch on the Dex-Net 2.0 dataset (built first if missing):
+# SGD momentum 0.9, lr 0.01 x0.95 every 0.66 epoch, L2 5e-4, batch 64, online Gamma/GP noise,
+# flips and 180-degree rotations, 80/20 image-wise split. Writes models/dexnet-2.0.json + .safetensors.
+#   benchbin run protocols/train-dexnet20.yaml --out results/train-dexnet20      (--resume continues)
+benchbin: 1
+name: train-dexnet20
+seed: 20
+train:
+  model_name: dexnet-2.0
+  out_dir: ../models
+  dataset:
+    path: ../results/dexnet20-150k
+    protocol: dataset-dexnet20.yaml
+    set: ["dataset.max_datapoints=150000"]
+  split: image
+  val_fraction: 0.2
+  config: {epochs: 8, batch_size: 64, bf16: true, channels_last: true, checkpoint_every_s: 180}

@@ -1,0 +1,18 @@
+# Shared by the Dex-Net 2.1 fine-tuning protocols (train-dexnet21-eps*.yaml): start from the
+# Dex-Net 2.0 model, freeze its conv layers (their features are computed once), train fc3, pc1,
+# fc4 and fc5 for 10 epochs, SGD momentum 0.9, lr 0.01 x0.95 per epoch, 80/20 image-wise split.
+benchbin: 1
+name: train-dexnet21
+seed: 21
+train:
+  model_name: dexnet-2.1-eps0.9
+  out_dir: ../models
+  init: ../models/dexnet-2.0.json
+  dataset:
+    path: ../results/dexnet21-eps0.9
+    protocol: dataset-dexnet21.yaml
+    set: ["dataset.eps=0.9", "dataset.rollouts=2000"]
+  split: image
+  val_fraction: 0.2
+  config: {frozen_conv: true, epochs: 10, decay_epochs: 1.0, feature_copies: 2, batch_size: 64, bf16: true,
+           channels_last: true, checkpoint_every_s: 180}

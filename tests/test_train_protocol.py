@@ -1,0 +1,52 @@
+"""Training protocols: the dataset is built when missing, the model card names what made it."""
+
+import hashlib
+import json
+from pathlib import Path
+
+import yaml
+
+from benchbin.learn.card import load_model, read_card
+
+
+def _protocols(tmp_path: Path) -> Path:
+    (tmp_path / "data.yaml").write_text(yaml.safe_dump({
+        "benchbin": 1, "name": "d20", "seed": 4,
+        "objects": {"set": "primitives", "names": ["box_30x40x60", "cylinder_r20_h40", "box_40x40x40"]},
+        "dataset": {"kind": "dexnet-2.0", "max_poses": 2, "cameras_per_pose": 3, "pose_grasps": 20}}))
+    path = tmp_path / "train.yaml"
+    path.write_text(yaml.safe_dump({
+        "benchbin": 1, "name": "train-tiny", "seed": 3,
+        "train": {"model_name": "tiny", "out_dir": "models",
+                  "dataset": {"path": "data/d20", "protocol": "data.yaml", "set": ["dataset.max_datapoints=400"]},
+                  "config": {"epochs": 1, "batch_size": 32, "augment": None, "checkpoint_every_s": 0}}}))
+    return path
+
+
+def test_train_protocol_builds_its_dataset_and_writes_a_card(cli, tmp_path):
+    path = _protocols(tmp_path)
+    code, out, err = cli("run", path, "--out", tmp_path / "run", "--workers", 1, "--no-progress", "--json")
+    assert code == 0, err
+    res = json.loads(out.strip().splitlines()[-1])
+    card_path = Path(res["model_card"])
+    assert card_path == tmp_path / "models" / "tiny.json"
+    card = read_card(card_path)
+    manifest = tmp_path / "data" / "d20" / "manifest.json"
+    assert card.training.dataset_manifest_hash == hashlib.sha256(manifest.read_bytes()).hexdigest()
+    assert card.training.protocol.endswith("train.yaml") and card.training.protocol_hash
+    assert 0 <= card.validation.accuracy <= 1 and res["val_accuracy"] == card.validation.accuracy
+    load_model(card_path)  # weights match the card
+    summary = json.loads((tmp_path / "run" / "train.json").read_text())
+    assert summary["train_datapoints"] + summary["val_datapoints"] == 400
+    # a second run into the same folder is refused unless resumed
+    code, _, err = cli("run", path, "--out", tmp_path / "run", "--workers", 1, "--no-progress")
+    assert code == 2 and "--resume" in err
+
+
+def test_fine_tuning_needs_its_base_model(cli, tmp_path):
+    path = _protocols(tmp_path)
+    data = yaml.safe_load(path.read_text())
+    data["train"]["init"] = "models/base.json"
+    path.write_text(yaml.safe_dump(data))
+    code, _, err = cli("validate", path)
+    assert code == 2 and "train.init" in err and "models/base.json" in err
