@@ -30,13 +30,13 @@ import hashlib
 import json
 import os
 import shutil
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
+from ..cache import atomic_write, file_sha256  # noqa: F401  (file_sha256 is part of this module's API)
 from ..errors import DatasetError
 
 FORMAT = 1
@@ -69,18 +69,7 @@ def _fsync_dir(path: Path) -> None:
 
 
 def _atomic_write(path: Path, fill: Callable) -> None:
-    """Write ``path`` by calling ``fill(binary_file)`` on a temporary file, fsync, rename."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            fill(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write(path, fill)
 
 
 class _HashingFile:
@@ -118,13 +107,6 @@ def _write_bytes(path: Path, data: bytes) -> dict:
     _atomic_write(path, lambda f: f.write(data))
     return {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
 
-
-def file_sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 22), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 # -- reading the layout (shared with the reader) ---------------------------------------------------
