@@ -51,6 +51,11 @@ def cmd_validate(args) -> int:
               f"{d.max_datapoints or 'all'}), seed {protocol.seed}")
         print(f"  valid objects: {', '.join(str(v) for v in summary['objects'].values())}")
         return EXIT_OK
+    if protocol.classification is not None:
+        c = protocol.classification
+        print(f"  name: {summary['name']}, scores {', '.join(e.label for e in c.classifiers)} on the dataset "
+              f"{c.dataset.path} ({c.split}-wise {1 - c.val_fraction:.0%}/{c.val_fraction:.0%} split), seed {protocol.seed}")
+        return EXIT_OK
     if protocol.train is not None:
         t = protocol.train
         print(f"  name: {summary['name']}, trains model {t.model_name!r} (into {t.out_dir}) on the dataset "
@@ -78,6 +83,13 @@ def cmd_run(args) -> int:
     t0 = time.perf_counter()
     if protocol.dataset is not None:
         return _run_dataset(args, protocol, out, workers, t0)
+    if protocol.classification is not None:
+        from ..learn.classification import run_classification
+
+        run_classification(protocol, args.protocol, out, workers=workers, progress=not args.no_progress,
+                           executor=args.executor)
+        print(f"classification run written to {out} in {time.perf_counter() - t0:.1f} s")
+        return _report(out, None, args.json)
     if protocol.train is not None:
         from ..learn.train_protocol import run_training
 
@@ -124,6 +136,8 @@ def _report(run_dir: Path, out_dir, as_json: bool) -> int:
     from ..report.tables import paper_table, report_markdown
     from ..results import load_run
 
+    if (Path(run_dir) / "classification.json").exists():
+        return _report_classification(Path(run_dir), out_dir, as_json)
     run = load_run(run_dir)
     rows = summarise(run)
     if as_json:
@@ -134,6 +148,21 @@ def _report(run_dir: Path, out_dir, as_json: bool) -> int:
     (out / "report.md").write_text(report_markdown(run, rows))
     (out / "summary.json").write_text(json.dumps(rows, indent=2))
     print(paper_table(rows))
+    print(f"\nreport written to {out / 'report.md'}")
+    return EXIT_OK
+
+
+def _report_classification(run_dir: Path, out_dir, as_json: bool) -> int:
+    from ..learn.classification import classification_markdown, classification_table, read_classification
+
+    res = read_classification(run_dir)
+    if as_json:
+        print(json.dumps(res["rows"], indent=2))
+        return EXIT_OK
+    out = Path(out_dir) if out_dir else Path("reports") / run_dir.resolve().name
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "report.md").write_text(classification_markdown(res["meta"], res["rows"]))
+    print(classification_table(res["rows"]))
     print(f"\nreport written to {out / 'report.md'}")
     return EXIT_OK
 

@@ -59,8 +59,10 @@ def ensure_dataset(spec, base: Path, workers: int, executor: str, progress: bool
 
 
 def split_rows(ds, spec, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """The seeded split of the training protocols (a classification protocol with the same seed,
+    split and fraction scores on the same validation rows)."""
     train, val = ds.split(by=spec.split, val_fraction=spec.val_fraction, seed=seed)
-    if spec.max_datapoints is not None:
+    if getattr(spec, "max_datapoints", None) is not None:
         train, val = train[train < spec.max_datapoints], val[val < spec.max_datapoints]
     return np.sort(train), np.sort(val)
 
@@ -107,10 +109,19 @@ def run_training(protocol, source: str, out_dir: Path, workers: int = 1, resume:
         model = GQCNN(torch.Generator().manual_seed(int(protocol.seed)))
     ckpt.mkdir(parents=True, exist_ok=True)
 
+    last = {"t": time.perf_counter(), "step": 0}
+
     def report(event: dict) -> None:
         if not progress:
             return
-        if event.get("event") == "epoch":
+        if event.get("event") == "step":
+            now = time.perf_counter()
+            if now - last["t"] >= 60:
+                rate = (event["step"] - last["step"]) * config.batch_size / (now - last["t"])
+                print(f"epoch {event['epoch']} step {event['step']}: loss {event['loss']:.4f}, lr {event['lr']:.5f}, "
+                      f"{rate:.0f} crops/s", file=sys.stderr, flush=True)
+                last.update(t=now, step=event["step"])
+        elif event.get("event") == "epoch":
             ap = event.get("val_ap")
             print(f"epoch {event['epoch']}: train loss {event['train_loss']:.4f}, val loss {event['val_loss']:.4f}, "
                   f"accuracy {event['val_accuracy']:.4f}, AP {'n/a' if ap is None else f'{ap:.4f}'} "

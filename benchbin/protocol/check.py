@@ -82,6 +82,18 @@ def check_protocol(protocol, file: str) -> dict:
             raise ProtocolError(file, "train.dataset.protocol", "file not found", ref.protocol)
         if protocol.train.init is not None and not (base_dir / protocol.train.init).is_file():
             raise ProtocolError(file, "train.init", "model card not found (train it first)", protocol.train.init)
+    if protocol.classification is not None:
+        c = protocol.classification
+        ds = base_dir / c.dataset.path
+        if not (ds / "manifest.json").exists() and c.dataset.protocol is None:
+            raise ProtocolError(file, "classification.dataset", f"{ds} is not a dataset and no 'protocol' builds it")
+        for i, e in enumerate(c.classifiers):
+            if not (base_dir / e.model).is_file():
+                if e.build is None:
+                    raise ProtocolError(file, f"classification.classifiers.{i}.model",
+                                        "model card not found and no 'build' protocol trains it", e.model)
+                if not (base_dir / e.build).is_file():
+                    raise ProtocolError(file, f"classification.classifiers.{i}.build", "file not found", e.build)
     if protocol.dataset is not None:
         if protocol.policies:
             raise ProtocolError(file, "policies", "a dataset protocol runs its own supervisor; remove 'policies'")

@@ -224,6 +224,26 @@ class TrainSpec(Strict):
         return Condition._slug(v)
 
 
+class ClassifierEntry(Strict):
+    """One grasp classifier of a classification experiment (Table 1)."""
+
+    label: str
+    kind: Literal["gqcnn", "svm", "rf"] = Field(description="gqcnn: a trained GQ-CNN; svm/rf: fitted here on its features")
+    model: str = Field(description="gqcnn: its card; svm/rf: the card of the GQ-CNN whose fc4 features they use")
+    build: str | None = Field(None, description="training protocol that builds 'model' when it is missing")
+
+
+class ClassificationSpec(Strict):
+    """Accuracy and AP of grasp classifiers on a dataset's validation split (the paper's Table 1)."""
+
+    dataset: TrainDatasetRef
+    split: Literal["image", "object"] = "image"
+    val_fraction: float = Field(0.2, gt=0, lt=1)
+    classifiers: list[ClassifierEntry] = Field(min_length=1)
+    baseline: dict[str, Any] = Field(default_factory=dict, description="SVM/RF settings (benchbin.learn.baselines)")
+    paper: Literal["table1"] | None = Field(None, description="set the paper's numbers beside ours")
+
+
 class PolicyEntry(Strict):
     name: str
     label: str | None = Field(None, description="name in results; defaults to the policy name")
@@ -253,17 +273,20 @@ class Protocol(Strict):
     grasp_sampler: SamplerConfig = Field(default_factory=SamplerConfig, description="the grasp database's sampler")
     dataset: DatasetSpec | None = Field(None, description="make a training dataset instead of running trials")
     train: TrainSpec | None = Field(None, description="train a GQ-CNN instead of running trials")
+    classification: ClassificationSpec | None = Field(None, description="score grasp classifiers on a dataset")
 
     @model_validator(mode="after")
     def _trials_or_dataset(self):
-        if self.dataset is not None and self.train is not None:
-            raise ValueError("give 'dataset' or 'train', not both")
-        if self.objects is None and self.train is None:
-            raise ValueError("'objects' is required (only a 'train' protocol goes without)")
-        if self.dataset is None and self.train is None:
+        kinds = [k for k in ("dataset", "train", "classification") if getattr(self, k) is not None]
+        if len(kinds) > 1:
+            raise ValueError(f"give at most one of 'dataset', 'train' and 'classification' (got {kinds})")
+        if self.objects is None and not (self.train or self.classification):
+            raise ValueError("'objects' is required (only 'train' and 'classification' protocols go without)")
+        if not kinds:
             for key in ("conditions", "policies"):
                 if not getattr(self, key):
-                    raise ValueError(f"'{key}' needs at least one entry (or give 'dataset' or 'train')")
+                    raise ValueError(f"'{key}' needs at least one entry (or give 'dataset', 'train' or "
+                                     "'classification')")
         return self
 
     @field_validator("name")
