@@ -77,7 +77,7 @@ def make_policy(name: str, params: dict | None = None, context: PolicyContext | 
     from pydantic import ValidationError
 
     from . import registry
-    from .errors import PluginLoadError, ProtocolError
+    from .errors import InputError, PluginLoadError, ProtocolError
 
     cls = registry.policies.load(name)
     if not (isinstance(cls, type) and issubclass(cls, Policy)):
@@ -90,5 +90,7 @@ def make_policy(name: str, params: dict | None = None, context: PolicyContext | 
         raise ProtocolError(None, f"policy {name!r} params.{field}", e["msg"], e.get("input", ...)) from None
     try:
         return cls(config, context)
+    except InputError:
+        raise  # the user's to fix (a missing or mismatched model file): exit 2, message unchanged
     except Exception as exc:
         raise PluginLoadError(f"policy {name!r} failed to construct: {type(exc).__name__}: {exc}") from exc

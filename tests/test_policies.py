@@ -18,12 +18,32 @@ def _conformance_policies():
     return out
 
 
+def _params_for(name, tmp_path):
+    """Params that let a policy be built here: a model card for `gqcnn` (an untrained GQ-CNN: the
+    contract, not the quality, is under test); a policy whose shipped model is missing is skipped."""
+    from benchbin.errors import ModelError
+
+    if name == "gqcnn":
+        import torch
+
+        from benchbin.learn.card import save_model
+        from benchbin.learn.gqcnn import GQCNN
+
+        return {"model": str(save_model(GQCNN(torch.Generator().manual_seed(0)), tmp_path, "net")),
+                "seed_samples": 60}
+    try:
+        registry.policies.load(name).Config()
+    except ModelError as exc:
+        pytest.skip(f"{name}: no shipped model here ({exc})")
+    return {}
+
+
 @pytest.mark.parametrize("name", _conformance_policies())
-def test_policy_conformance(name):
+def test_policy_conformance(name, tmp_path):
     """Every registered image policy: returns a GraspPlan with finite values and q in [0, 1] on a
     simple scene, the same plan for the same seed, and works without a segmask."""
     depth, intr, inside = box_scene()
-    pol = make_policy(name)
+    pol = make_policy(name, _params_for(name, tmp_path))
     for mask in (inside, None):
         obs = Observation(depth, intr, None, mask)
         pol.reset(3)

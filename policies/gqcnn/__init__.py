@@ -1,0 +1,231 @@
+"""GQ-CNN grasping policies: Dex-Net 2.0's cross-entropy method over antipodal candidates.
+
+``gqcnn`` scores with a user's trained GQ-CNN (``params: {model: path/to/card.json}``, a card
+written by ``benchbin.learn.card.save_model``; a relative path is read from the current
+directory). ``dexnet-2.0`` and ``dexnet-2.1`` are the same policy with the model taken from the
+shipped registry (``models.py``; 2.1 has ``eps`` in 0.1, 0.5, 0.9, default 0.9).
+
+A plan, on the observation's depth image (metres; 0 and NaN are holes):
+
+1. holes are filled with the nearest valid pixel (``fill_holes``); everything below sees the
+   filled image, the crops included;
+2. the grasp region is the observation's segmask, or, without one, the pixels above the dominant
+   plane of the point cloud (``benchbin.vision.table``, RANSAC, so tilted views work);
+3. antipodal candidates from the shared depth-image sampler (``image_antipodal``; its parameters
+   are this policy's too: friction 0.8, border 45 px, ..., but 300 anchors instead of 1500: that
+   still gives thousands of pairs), the distinct ones as features [p1_u, p1_v, p2_u, p2_v, depth_m]
+   with p1 = c - h a, p2 = c + h a for centre c, axis a at the angle in [0, pi) and half the
+   contact distance h (the contacts, ordered so that a grasp is one point of the feature space),
+   each with a depth uniform in [centre depth + 0.005, + 0.04] m;
+4. the cross-entropy method (``cem.py``: 250 seeds as in the paper's text, the supplement's 100
+   being ``seed_samples: 100``; 3 rounds of 50, elite 25 %, a Gaussian mixture of
+   ceil(0.4 x elite) components, reg_covar 0.01 on standardised features), keeping mixture samples
+   whose rounded centre is an image pixel of the region and whose depth is positive; a round's
+   crops (``benchbin.vision.crop.grasp_crops``, the datasets' crop) go to the network in one
+   ``Scorer.predict`` call;
+5. the best of the final round (``select: all``: of every round), q = its predicted probability;
+   the jaws open to the gripper's width.
+
+No candidate, an empty region, or a round with no accepted mixture sample: ``None``, with
+``last_failure`` saying which. ``dtype``: ``bf16`` (default where the CPU runs it natively;
+probabilities move by about 1e-3) or ``fp32``. The model is loaded when the policy is made; its
+card is checked when the params are validated, so ``benchbin validate`` reports a missing model.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from pydantic import Field, field_validator, model_validator
+
+from benchbin.errors import DepthImageError
+from benchbin.grasping.image_antipodal import AntipodalConfig, Candidates, sample_antipodal
+from benchbin.policy import Policy, PolicyContext
+from benchbin.types import Grasp2D, GraspPlan, Observation
+from benchbin.vision.crop import grasp_crops
+from benchbin.vision.depth import check_depth, fill_holes
+from benchbin.vision.table import heap_mask
+
+from .cem import CEMConfig, CEMError, cross_entropy_method
+from .models import check_card, check_eps, dexnet20, dexnet21
+
+Dtype = Literal["fp32", "bf16"]
+# Scorer settings: the 250 seeds in one pass of 256 rows, a round of 50 in one of 64 (bf16 runs large
+# batches several times faster per crop than 64-row micro-batches; bench/bench_cem.py --scorer-grid)
+CHANNELS_LAST = True
+MICRO_BATCH = 256
+
+
+def _bf16_supported() -> bool:
+    from benchbin.errors import InputError
+    from benchbin.learn.infer import check_bf16_supported
+
+    try:
+        check_bf16_supported()
+    except InputError:
+        return False
+    return True
+
+
+def default_dtype() -> Dtype:
+    return "bf16" if _bf16_supported() else "fp32"
+
+
+class GQCNNBaseConfig(CEMConfig, AntipodalConfig):
+    """The sampler's and the cross-entropy method's params, and the inference dtype."""
+
+    # 300 random edge anchors still give thousands of candidate pairs on a heap (7,000 to 9,000 on
+    # 640 x 480 heaps of 5), far more than the 250 seeds, in a third of the time of 1500
+    max_anchors: int = Field(300, gt=0, description="edge pixels used as first contacts")
+    dtype: Dtype = Field(default_factory=default_dtype,
+                         description="inference precision (default bf16 where the CPU runs it natively)")
+
+    @field_validator("dtype")
+    @classmethod
+    def _dtype_runs_here(cls, v: str) -> str:
+        if v == "bf16" and not _bf16_supported():
+            raise ValueError("bf16 needs a CPU with native bf16 (AVX512-BF16 / AMX); use dtype fp32")
+        return v
+
+    def card(self) -> Path:
+        raise NotImplementedError
+
+
+class GQCNNConfig(GQCNNBaseConfig):
+    model: Path = Field(description="model card (.json) of a trained GQ-CNN; relative to the current directory")
+
+    @field_validator("model")
+    @classmethod
+    def _card_exists(cls, v: Path) -> Path:
+        return check_card(Path.cwd() / Path(v).expanduser())
+
+    def card(self) -> Path:
+        return self.model
+
+
+class DexNet20Config(GQCNNBaseConfig):
+    @model_validator(mode="after")
+    def _shipped(self):
+        check_card(dexnet20().resolve())
+        return self
+
+    def card(self) -> Path:
+        return dexnet20().resolve()
+
+
+class DexNet21Config(GQCNNBaseConfig):
+    eps: float = Field(0.9, description="noise level of the training rollouts: 0.1, 0.5 or 0.9")
+
+    @field_validator("eps")
+    @classmethod
+    def _shipped_eps(cls, v: float) -> float:
+        return check_eps(v)
+
+    @model_validator(mode="after")
+    def _shipped(self):
+        check_card(dexnet21(self.eps).resolve())
+        return self
+
+    def card(self) -> Path:
+        return dexnet21(self.eps).resolve()
+
+
+def candidate_features(c: Candidates, depth: np.ndarray, offset_m: tuple[float, float],
+                       rng: np.random.Generator) -> np.ndarray:
+    """(n, 5) [p1_u, p1_v, p2_u, p2_v, depth_m] of the distinct sampler candidates (the sampler finds
+    a pair from either contact) on the hole-free ``depth``, each with its own random depth."""
+    h, w = depth.shape
+    axis = np.stack([np.cos(c.angle), np.sin(c.angle)], axis=1)
+    half = 0.5 * np.hypot(*(c.p2 - c.p1).T)[:, None]
+    ends = np.concatenate([c.center - half * axis, c.center + half * axis], axis=1)
+    _, first = np.unique(np.round(ends, 6), axis=0, return_index=True)
+    keep = np.sort(first)
+    ends, center = ends[keep], c.center[keep]
+    cu = np.clip(np.round(center[:, 0]).astype(int), 0, w - 1)
+    cv = np.clip(np.round(center[:, 1]).astype(int), 0, h - 1)
+    z = depth[cv, cu].astype(np.float64) + rng.uniform(offset_m[0], offset_m[1], size=len(keep))
+    return np.concatenate([ends, z[:, None]], axis=1)
+
+
+def feature_grasps(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Centres (n, 2) as (u, v), angles (n,) in [0, pi) and depths (n,) of (n, 5) features."""
+    center = 0.5 * (x[:, 0:2] + x[:, 2:4])
+    d = x[:, 2:4] - x[:, 0:2]
+    angle = np.mod(np.arctan2(d[:, 1], d[:, 0]), np.pi)
+    return center, angle, x[:, 4]
+
+
+class GQCNNPolicy(Policy):
+    """The GQ-CNN cross-entropy-method policy with the model of ``params.model``."""
+
+    name = "gqcnn"
+    Config = GQCNNConfig
+
+    def __init__(self, config=None, context: PolicyContext | None = None):
+        super().__init__(config, context)
+        from benchbin.learn.card import load_model
+        from benchbin.learn.infer import Scorer
+
+        self.card_path = self.config.card()
+        self.scorer = Scorer(load_model(self.card_path), dtype=self.config.dtype,
+                             channels_last=CHANNELS_LAST, micro_batch=MICRO_BATCH)
+
+    def score(self, depth: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """Predicted success probability of (n, 5) features on the hole-free ``depth``: one batch."""
+        center, angle, z = feature_grasps(x)
+        return self.scorer.predict(grasp_crops(depth, center, angle), z.astype(np.float32))
+
+    def plan(self, obs: Observation) -> GraspPlan | None:
+        self.last_failure = None
+        depth = check_depth(obs.depth, obs.intrinsics, "observation depth")
+        if obs.segmask is not None and np.shape(obs.segmask) != depth.shape:
+            raise DepthImageError(f"observation segmask: shape {np.shape(obs.segmask)} does not match the "
+                                  f"depth image's {depth.shape}")
+        depth = fill_holes(depth)
+        mask = heap_mask(depth, obs.intrinsics, obs.segmask, self.rng)
+        if not mask.any():
+            self.last_failure = ("the segmentation mask is empty" if obs.segmask is not None
+                                 else "no pixel stands above the table plane")
+            return None
+        cfg = self.config
+        cands = sample_antipodal(depth, mask, obs.intrinsics, self.gripper.max_width_m, cfg, self.rng)
+        if len(cands) == 0:
+            self.last_failure = "no antipodal candidate grasp in the grasp region"
+            return None
+        h, w = depth.shape
+
+        def accept(x: np.ndarray) -> np.ndarray:
+            center, _, z = feature_grasps(x)
+            u, v = np.round(center[:, 0]), np.round(center[:, 1])
+            ok = (u >= 0) & (u < w) & (v >= 0) & (v < h) & np.isfinite(z) & (z > 0)
+            ok[ok] = mask[v[ok].astype(int), u[ok].astype(int)]
+            return ok
+
+        seeds = candidate_features(cands, depth, tuple(cfg.depth_offset_m), self.rng)
+        try:
+            res = cross_entropy_method(seeds, lambda x: self.score(depth, x), accept, cfg, self.rng)
+        except CEMError as exc:
+            self.last_failure = f"cross-entropy method: {exc}"
+            return None
+        center, angle, z = feature_grasps(res.features[None])
+        grasp = Grasp2D((float(center[0, 0]), float(center[0, 1])), float(angle[0]), float(z[0]),
+                        float(self.gripper.max_width_m))
+        info = {"n_candidates": len(seeds), "n_scored": res.evaluated, "dtype": cfg.dtype,
+                "round_best_q": [r.best_q for r in res.rounds]}
+        return GraspPlan(grasp, float(np.clip(res.q, 0.0, 1.0)), info=info)
+
+
+class DexNet20Policy(GQCNNPolicy):
+    """Dex-Net 2.0: the GQ-CNN trained on the Dex-Net 2.0 dataset (``models/dexnet-2.0.json``)."""
+
+    name = "dexnet-2.0"
+    Config = DexNet20Config
+
+
+class DexNet21Policy(GQCNNPolicy):
+    """Dex-Net 2.1: the 2.0 GQ-CNN fine-tuned on supervisor rollouts with noise ``eps``."""
+
+    name = "dexnet-2.1"
+    Config = DexNet21Config
