@@ -22,7 +22,7 @@ import numpy as np
 
 from ..errors import DatasetError
 from ..run.executor import run_jobs
-from ..run.runner import _git_commit, _versions, protocol_hash
+from ..run.runner import _git_commit, _versions, progress_bar, protocol_hash
 from .store import DatasetWriter
 
 log = logging.getLogger("benchbin.dataset")
@@ -93,12 +93,7 @@ def generate_dataset(protocol, source: str, out_dir: Path, workers: int = 1, res
     done = writer.done_jobs()
     pending = [j for j in jobs if j.key not in done]
     log.info("%d of %d jobs to run (%d already done)", len(pending), len(jobs), len(jobs) - len(pending))
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(jobs), initial=len(jobs) - len(pending), unit="job", file=sys.stderr,
-                   desc=protocol.name, dynamic_ncols=True)
+    bar = progress_bar(progress, len(jobs), len(jobs) - len(pending), "job", protocol.name)
     wrapped = functools.partial(retrying_task, task=task, columns=columns)
     problems = []
     results = run_jobs(work_protocol, base_dir, pending, workers, executor, task=wrapped, ordered=True)

@@ -25,7 +25,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Literal
@@ -34,6 +33,7 @@ import torch
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from benchbin import __version__
+from benchbin.cache import atomic_write_bytes, file_sha256
 from benchbin.errors import ModelError
 from benchbin.learn.gqcnn import ARCHITECTURE, ARCHITECTURE_VERSION, GQCNN, NORM_BUFFERS, parameter_shapes
 
@@ -91,22 +91,9 @@ class ModelCard(_Strict):
     benchbin_version: str
 
 
-def sha256_file(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
-def write_atomic(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same folder and a rename."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+# one atomic-write and file-hash implementation for every artifact (benchbin.cache)
+sha256_file = file_sha256
+write_atomic = atomic_write_bytes
 
 
 def _check_name(name: str) -> None:

@@ -60,6 +60,15 @@ def _plugins(protocol) -> dict:
     return out
 
 
+def progress_bar(enabled: bool, total: int, done: int, unit: str, desc: str):
+    """A tqdm bar on stderr (None when disabled), shared by trial runs and dataset generation."""
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=done, unit=unit, file=sys.stderr, desc=desc, dynamic_ncols=True)
+
+
 def run_protocol(protocol, source: str, out_dir: Path, workers: int = 1, resume: bool = False,
                  overrides: list[str] = (), progress: bool = True, backend_info: dict | None = None,
                  executor: str = "local") -> Path:
@@ -91,12 +100,7 @@ def run_protocol(protocol, source: str, out_dir: Path, workers: int = 1, resume:
     done = store.completed()
     pending = [j for j in jobs if j.key not in done]
     log.info("%d of %d trials to run (%d already done)", len(pending), len(jobs), len(jobs) - len(pending))
-    bar = None
-    if progress:
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(jobs), initial=len(jobs) - len(pending), unit="trial", file=sys.stderr,
-                   desc=protocol.name, dynamic_ncols=True)
+    bar = progress_bar(progress, len(jobs), len(jobs) - len(pending), "trial", protocol.name)
     try:
         for trial, attempts in run_jobs(protocol, base_dir, pending, workers, executor):
             store.append(trial, attempts)
