@@ -91,3 +91,12 @@ class DatasetError(InputError):
 class ModelError(InputError):
     """A trained model (card + weights) is missing, of the wrong shape or version, or its card does not
     match its weights. The message names the protocol that builds it."""
+
+
+def first_validation_problem(exc) -> str:
+    """``field.path: message (got value)`` for the first error of a pydantic ValidationError: the
+    wording every config and card loader of benchbin.learn puts after its file or source name."""
+    err = exc.errors()[0]
+    where = ".".join(str(p) for p in err["loc"])
+    got = f" (got {err['input']!r})" if "input" in err and not isinstance(err["input"], dict) else ""
+    return f"{where}: {err['msg']}{got}"

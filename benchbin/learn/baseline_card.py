@@ -37,7 +37,7 @@ from typing import Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from benchbin import __version__
-from benchbin.errors import InputError, ModelError
+from benchbin.errors import InputError, ModelError, first_validation_problem
 from benchbin.learn.baselines import Baseline, BaselineConfig, FitInfo, config_hash
 from benchbin.learn.card import read_card, sha256_file, write_atomic
 from benchbin.learn.features import FEATURE_WIDTH, FeatureExtractor, parameters_sha256
@@ -179,10 +179,7 @@ def read_baseline_card(card_path: str | Path) -> BaselineCard:
     try:
         card = BaselineCard.model_validate(raw)
     except ValidationError as e:
-        err = e.errors()[0]
-        field = ".".join(str(p) for p in err["loc"])
-        value = f" (got {err['input']!r})" if "input" in err and not isinstance(err["input"], dict) else ""
-        raise ModelError(f"{card_path}: {field}: {err['msg']}{value}{hint}") from None
+        raise ModelError(f"{card_path}: {first_validation_problem(e)}{hint}") from None
     if card.config.kind != card.kind:
         raise ModelError(f"{card_path}: config.kind: {card.config.kind!r} differs from kind {card.kind!r}{hint}")
     if config_hash(card.config) != card.config_hash:

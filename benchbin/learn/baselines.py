@@ -43,7 +43,7 @@ from typing import Literal, Protocol
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-from benchbin.errors import InputError
+from benchbin.errors import InputError, first_validation_problem
 from benchbin.learn.data import ArrayData
 from benchbin.learn.features import FEATURE_WIDTH, FeatureExtractor, FeatureModelId
 from benchbin.learn.gqcnn import GQCNN
@@ -70,15 +70,24 @@ class BaselineConfig(BaseModel):
     calibration_cv: int = Field(3, ge=2)
 
 
+def check_features(features, name: str | None = None) -> np.ndarray:
+    """``features`` as an (n, 1024) finite array, or InputError saying what is wrong."""
+    prefix = f"{name}: " if name else ""
+    features = np.asarray(features)
+    if features.ndim != 2 or features.shape[1] != FEATURE_WIDTH:
+        raise InputError(f"{prefix}features must have shape (n, {FEATURE_WIDTH}) (got {features.shape})")
+    if not np.all(np.isfinite(features)):
+        i = int(np.flatnonzero(~np.isfinite(features).all(axis=1))[0])
+        raise InputError(f"{prefix}features must be finite (row {i} is not)")
+    return features
+
+
 def baseline_config(source: str = "baseline config", **values) -> BaselineConfig:
     """A validated config; ``InputError`` naming ``source``, the field and the value."""
     try:
         return BaselineConfig.model_validate(values)
     except ValidationError as e:
-        err = e.errors()[0]
-        where = ".".join(str(p) for p in err["loc"])
-        got = f" (got {err['input']!r})" if "input" in err and not isinstance(err["input"], dict) else ""
-        raise InputError(f"{source}: {where}: {err['msg']}{got}") from None
+        raise InputError(f"{source}: {first_validation_problem(e)}") from None
 
 
 def config_hash(config: BaselineConfig) -> str:
@@ -128,12 +137,7 @@ class Baseline:
         return self.extractor.identity
 
     def predict_features(self, features: np.ndarray) -> np.ndarray:
-        features = np.asarray(features)
-        if features.ndim != 2 or features.shape[1] != FEATURE_WIDTH:
-            raise InputError(f"features must have shape (n, {FEATURE_WIDTH}) (got {features.shape})")
-        if not np.all(np.isfinite(features)):
-            i = int(np.flatnonzero(~np.isfinite(features).all(axis=1))[0])
-            raise InputError(f"features must be finite (row {i} is not)")
+        features = check_features(features)
         if features.shape[0] == 0:
             return np.empty(0, dtype=np.float64)
         z = self.pca.transform(features.astype(np.float32, copy=False))
@@ -198,12 +202,7 @@ def fit_baseline_on_features(config: BaselineConfig, features: np.ndarray, label
         raise InputError(f"config must be a BaselineConfig (got {type(config).__name__})")
     if not isinstance(extractor, FeatureExtractor):
         raise InputError(f"extractor must be a FeatureExtractor (got {type(extractor).__name__})")
-    features = np.asarray(features)
-    if features.ndim != 2 or features.shape[1] != FEATURE_WIDTH:
-        raise InputError(f"{name}: features must have shape (n, {FEATURE_WIDTH}) (got {features.shape})")
-    if not np.all(np.isfinite(features)):
-        i = int(np.flatnonzero(~np.isfinite(features).all(axis=1))[0])
-        raise InputError(f"{name}: features must be finite (row {i} is not)")
+    features = check_features(features, name)
     if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or n_jobs < 1:
         raise InputError(f"n_jobs must be an integer >= 1 (got {n_jobs!r})")
     n = features.shape[0]

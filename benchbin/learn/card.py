@@ -34,7 +34,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from benchbin import __version__
 from benchbin.cache import atomic_write_bytes, file_sha256
-from benchbin.errors import ModelError
+from benchbin.errors import ModelError, first_validation_problem
 from benchbin.learn.gqcnn import ARCHITECTURE, ARCHITECTURE_VERSION, GQCNN, NORM_BUFFERS, parameter_shapes
 
 CARD_FORMAT = "benchbin-model-card"
@@ -167,10 +167,7 @@ def read_card(card_path: str | Path) -> ModelCard:
     try:
         return ModelCard.model_validate(raw)
     except ValidationError as e:
-        err = e.errors()[0]
-        field = ".".join(str(p) for p in err["loc"])
-        value = f" (got {err['input']!r})" if "input" in err and not isinstance(err["input"], dict) else ""
-        raise ModelError(f"{card_path}: {field}: {err['msg']}{value}{hint}") from None
+        raise ModelError(f"{card_path}: {first_validation_problem(e)}{hint}") from None
 
 
 def load_model(card_path: str | Path) -> GQCNN:

@@ -61,7 +61,7 @@ import torch
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from torch.nn import functional as F
 
-from benchbin.errors import InputError
+from benchbin.errors import InputError, first_validation_problem
 from benchbin.learn.augment import AugmentConfig, augment_crops
 from benchbin.learn.checkpoint import has_checkpoint, load_checkpoint, save_checkpoint
 from benchbin.learn.data import ArrayData
@@ -107,10 +107,7 @@ def config_from_dict(values: dict[str, Any], source: str = "train config") -> Tr
     try:
         return TrainConfig.model_validate(values)
     except ValidationError as e:
-        err = e.errors()[0]
-        where = ".".join(str(p) for p in err["loc"])
-        got = f" (got {err['input']!r})" if "input" in err and not isinstance(err["input"], dict) else ""
-        raise InputError(f"{source}: {where}: {err['msg']}{got}") from None
+        raise InputError(f"{source}: {first_validation_problem(e)}") from None
 
 
 def config_hash(config: TrainConfig) -> str:
