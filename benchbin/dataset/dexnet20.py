@@ -66,8 +66,9 @@ def stable_poses(asset, min_probability: float, max_poses: int) -> list[tuple[np
     return out[:max_poses]
 
 
-def _pose_grasps(asset, T: np.ndarray, db, spec, protocol, rng) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """World-frame centres, axes and robust epsilon of the collision-free table-parallel grasps."""
+def _pose_grasps(asset, T: np.ndarray, db, db_cfg, spec, protocol, rng) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """World-frame centres, axes and robust epsilon of the collision-free table-parallel grasps
+    (collisions are checked first: robust epsilon is the costly part and only kept grasps need it)."""
     R, t = T[:3, :3], T[:3, 3]
     z_obj = R.T @ _DOWN
     w = protocol.gripper.max_width_m
@@ -82,17 +83,17 @@ def _pose_grasps(asset, T: np.ndarray, db, spec, protocol, rng) -> tuple[np.ndar
         axes.append(a_db / np.linalg.norm(a_db, axis=1, keepdims=True))
     c = np.concatenate(centers)
     a = np.concatenate(axes)
-    if len(c) == 0:
-        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
-    q = grasp_quality(asset.raycaster(), c, a, w, DatabaseConfig().friction, protocol.quality, rng,
-                      np.broadcast_to(z_obj, a.shape))
     cw, aw = c @ R.T + t, a @ R.T
     obj = [ObjectState(0, asset.name, T, asset)]
-    keep = np.zeros(len(c), dtype=bool)
-    for i in range(len(c)):
-        g = Grasp3D(cw[i], aw[i], _DOWN, w)
-        keep[i] = not approach_collisions(g.frame(), w, protocol.gripper, protocol.gripper.finger_tip_beyond_m, obj, 0.0)
-    return cw[keep], aw[keep], q.robust_epsilon[keep]
+    tip = protocol.gripper.finger_tip_beyond_m
+    keep = np.array([not approach_collisions(Grasp3D(cw[i], aw[i], _DOWN, w).frame(), w, protocol.gripper, tip, obj, 0.0)
+                     for i in range(len(c))], dtype=bool)
+    if not keep.any():
+        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
+    c, a = c[keep], a[keep]
+    q = grasp_quality(asset.raycaster(), c, a, w, db_cfg.friction, protocol.quality, rng,
+                      np.broadcast_to(z_obj, a.shape))
+    return cw[keep], aw[keep], q.robust_epsilon
 
 
 def object_task(ctx, job: ObjectJob) -> tuple[str, dict, dict, str | None]:
@@ -103,13 +104,14 @@ def object_task(ctx, job: ObjectJob) -> tuple[str, dict, dict, str | None]:
     objset = ctx.object_set(None)
     asset = objset.asset(job.name)
     rng = np.random.default_rng(job.seed)
-    db = load_or_build(asset, DatabaseConfig(sampler=protocol.grasp_sampler, quality=protocol.quality,
-                                             width_m=protocol.gripper.max_width_m))
+    db_cfg = DatabaseConfig(sampler=protocol.grasp_sampler, quality=protocol.quality,
+                            width_m=protocol.gripper.max_width_m)
+    db = load_or_build(asset, db_cfg)
     poses = stable_poses(asset, spec.min_pose_probability, spec.max_poses)
     delta = protocol.quality.metric.threshold
     crops, depth, eps, cols = [], [], [], {k: [] for k in ("pose_id", "camera_id", "grasp_id", "image_id", "pose_probability")}
     for pid, (T, prob) in enumerate(poses):
-        cw, aw, reps = _pose_grasps(asset, T, db, spec, protocol, rng)
+        cw, aw, reps = _pose_grasps(asset, T, db, db_cfg, spec, protocol, rng)
         verts = asset.mesh.vertices @ T[:3, :3].T + T[:3, 3]
         for cid in range(spec.cameras_per_pose):
             cam = sample_camera(protocol.camera, rng)

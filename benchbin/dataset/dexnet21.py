@@ -46,7 +46,6 @@ def rollout_task(ctx, job: TrialJob) -> tuple[str, dict, dict, str | None]:
     """All datapoints of one rollout: (job key, arrays, index columns, problem)."""
     crops, depth, eps, labels = [], [], [], []
     cols = {k: [] for k in COLUMNS}
-    friction = {"mu": math.nan}
 
     def record(obs, plan, outcome, rec):
         if plan is None:
@@ -68,8 +67,7 @@ def rollout_task(ctx, job: TrialJob) -> tuple[str, dict, dict, str | None]:
     if trial.stop_reason == "error":
         raise RuntimeError(f"rollout {job.trial}: {trial.error.splitlines()[0] if trial.error else 'error'}")
     problem = None if labels else "the supervisor executed no action (no executable grasp in the initial heap)"
-    friction["mu"] = float(trial.info.get("friction", math.nan))
-    cols["friction"] = [friction["mu"]] * len(labels)
+    cols["friction"] = [float(trial.info.get("friction", math.nan))] * len(labels)
     arrays = {
         "crops": np.asarray(crops, dtype=np.float32).reshape(-1, 32, 32),
         "depth_m": np.asarray(depth, dtype=np.float32),

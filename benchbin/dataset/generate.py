@@ -44,16 +44,15 @@ def empty_result(key: str, columns: tuple[str, ...], problem: str):
 
 def retrying_task(ctx, job, task, columns):
     """Run ``task``; on an exception run it once more; then give up with an empty, failed result."""
-    for attempt in (1, 2):
+    msg = ""
+    for _ in range(2):
         try:
             key, arrays, cols, problem = task(ctx, job)
             return key, arrays, cols, problem, False
-        except Exception as exc:  # noqa: BLE001 - recorded, never swallowed silently
+        except Exception as exc:  # noqa: BLE001 - recorded in failures.jsonl, never swallowed silently
             msg = f"{type(exc).__name__}: {exc}"
             ctx.drop_backend()
-            if attempt == 2:
-                return (*empty_result(job.key, columns, f"failed twice; last: {msg}"), True)
-    raise AssertionError("unreachable")
+    return (*empty_result(job.key, columns, f"failed twice; last: {msg}"), True)
 
 
 def dataset_jobs(protocol, base_dir: Path):

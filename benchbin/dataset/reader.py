@@ -14,7 +14,8 @@ from typing import Iterator
 import numpy as np
 
 from ..errors import DatasetError
-from .store import ARRAYS, INDEX, Shard, counts_of, file_sha256, read_manifest, scan_shards
+from ..cache import file_sha256
+from .store import ARRAYS, INDEX, Shard, counts_of, read_manifest, scan_shards
 
 SPLIT_KEYS = {"image": "image_id", "object": "object"}
 GATHER_ROWS = 16384  # rows gathered at once when batching: ~64 MB of 32 x 32 crops

@@ -36,7 +36,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..cache import atomic_write, file_sha256  # noqa: F401  (file_sha256 is part of this module's API)
+from ..cache import atomic_write
 from ..errors import DatasetError
 
 FORMAT = 1
