@@ -108,9 +108,44 @@ def cmd_run(args) -> int:
     backend.close()
     run_dir = run_protocol(protocol, args.protocol, out, workers=workers, resume=args.resume,
                            overrides=args.set or [], progress=not args.no_progress, backend_info=info,
-                           executor=args.executor)
+                           executor=args.executor, record=args.record)
     print(f"run written to {run_dir} in {time.perf_counter() - t0:.1f} s")
+    _print_sequential(run_dir, as_json=args.json)
     return _report(run_dir, None, args.json)
+
+
+def _print_sequential(run_dir: Path, as_json: bool) -> None:
+    """A sequential run's outcome (stderr when stdout is JSON)."""
+    from ..report.sequential_section import sequential_markdown
+    from ..results.store import read_meta
+
+    text = sequential_markdown(read_meta(run_dir))
+    if text:
+        print(text, file=sys.stderr if as_json else sys.stdout)
+
+
+def cmd_view(args) -> int:
+    from ..replay.files import find_replay, recorded_keys
+    from ..replay.view import has_display, open_in_viewer
+
+    if args.trial is None:
+        from ..results.store import read_meta
+
+        read_meta(args.run_dir)  # a clear error for a folder that is not a run
+        keys = recorded_keys(args.run_dir)
+        if not keys:
+            raise InputError(f"{args.run_dir}: no replays recorded in this run (run it with --record)")
+        print("\n".join(keys))
+        return EXIT_OK
+    path = find_replay(args.run_dir, args.trial)
+    if args.print or not has_display():
+        print(path)
+        if not args.print:
+            print(f"no display to open the viewer on; open the replay with: rerun {path}", file=sys.stderr)
+        return EXIT_OK
+    open_in_viewer(path)
+    print(f"opened {path} in the rerun viewer")
+    return EXIT_OK
 
 
 def _run_dataset(args, protocol, out: Path, workers: int, t0: float) -> int:
@@ -131,44 +166,78 @@ def _run_dataset(args, protocol, out: Path, workers: int, t0: float) -> int:
     return EXIT_OK
 
 
-def _report(run_dir: Path, out_dir, as_json: bool) -> int:
-    from ..report.metrics import summarise
-    from ..report.tables import paper_table, report_markdown
-    from ..results import load_run
+def _report(run_dir: Path, out_dir, as_json: bool, args=None) -> int:
+    """Report one run (after ``run``) or the runs of ``benchbin report`` (``args``)."""
+    from ..report.build import ReportOptions, build_report, write_report
 
-    if (Path(run_dir) / "classification.json").exists():
-        return _report_classification(Path(run_dir), out_dir, as_json)
-    run = load_run(run_dir)
-    rows = summarise(run)
+    dirs = [Path(d) for d in (args.run_dirs if args is not None else [run_dir])]
+    if len(dirs) == 1 and (dirs[0] / "classification.json").exists() and (args is None or not (args.csv or args.parquet)):
+        return _report_classification(dirs[0], out_dir, as_json)
+    opts = ReportOptions() if args is None else ReportOptions(reference=args.reference, bootstrap=args.bootstrap,
+                                                              permutations=args.bootstrap, seed=args.seed)
+    report = build_report(dirs, opts)
+    if args is not None and (args.csv or args.parquet):
+        if not report.trial_runs:
+            raise InputError("--csv/--parquet: no trial run among the folders given (classification runs have no "
+                             "attempt or trial tables)")
+        from ..report.export import export_tables
+
+        names = [r["name"] for r in report.runs]
+        for fmt, where in (("csv", args.csv), ("parquet", args.parquet)):
+            if where:
+                for path in export_tables(report.trial_runs, names, Path(where), fmt):
+                    print(f"wrote {path}", file=sys.stderr)
     if as_json:
-        print(json.dumps(rows, indent=2))
+        print(json.dumps(report.payload(), indent=2))
         return EXIT_OK
-    out = Path(out_dir) if out_dir else Path("reports") / Path(run_dir).resolve().name
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "report.md").write_text(report_markdown(run, rows))
-    (out / "summary.json").write_text(json.dumps(rows, indent=2))
-    print(paper_table(rows))
-    print(f"\nreport written to {out / 'report.md'}")
+    name = "+".join(d.resolve().name for d in dirs)
+    out = Path(out_dir) if out_dir else Path("reports") / name
+    write_report(report, out)
+    for run in report.runs:
+        for problem in run["problems"]:
+            print(f"benchbin: warning: {run['name']}: {problem}", file=sys.stderr)
+    if report.rows:
+        from ..report.tables import results_table, to_markdown
+
+        print(to_markdown(results_table(report.rows)))
+    print(f"\nreport written to {out / 'report.md'} and {out / 'report.html'}")
     return EXIT_OK
 
 
 def _report_classification(run_dir: Path, out_dir, as_json: bool) -> int:
-    from ..learn.classification import classification_markdown, classification_table, read_classification
+    from ..learn.classification import classification_table, read_classification
 
     res = read_classification(run_dir)
     if as_json:
         print(json.dumps(res["rows"], indent=2))
         return EXIT_OK
+    from ..report.build import build_report, write_report
+
     out = Path(out_dir) if out_dir else Path("reports") / run_dir.resolve().name
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "report.md").write_text(classification_markdown(res["meta"], res["rows"]))
+    write_report(build_report([run_dir]), out)  # Table 1 with the paper's numbers: report.md, report.html
     print(classification_table(res["rows"]))
     print(f"\nreport written to {out / 'report.md'}")
     return EXIT_OK
 
 
 def cmd_report(args) -> int:
-    return _report(Path(args.run_dir), args.out, args.json)
+    return _report(None, args.out, args.json, args)
+
+
+def cmd_power(args) -> int:
+    from ..report.power_plan import power_plan, power_text
+
+    protocol = _load(args)
+    if not protocol.conditions or not protocol.policies:
+        raise InputError(f"{args.protocol}: power needs a trial protocol (conditions and policies)")
+    pilot = None
+    if args.pilot:
+        from ..results.frames import load_run
+
+        pilot = load_run(args.pilot)
+    plan = power_plan(protocol, args.delta, pilot, args.reference, args.alpha, args.power, args.rate)
+    print(json.dumps(plan, indent=2) if args.json else power_text(plan))
+    return EXIT_OK
 
 
 def cmd_plan(args) -> int:
@@ -254,15 +323,52 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="finish the missing trials of --out")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summary rows as JSON at the end")
+    p.add_argument("--record", action="store_true",
+                   help="write a rerun replay of every trial to RUN_DIR/replays (needs benchbin[record])")
     p.set_defaults(func=cmd_run)
 
-    p = sub.add_parser("report", help="turn a run into the paper's tables",
-                       description="Compute success rate, AP, percent cleared and PPH per condition and policy; "
-                                   "write report.md (or print JSON rows with --json).")
+    p = sub.add_parser("view", help="open a trial's replay in the rerun viewer",
+                       description="Open the rerun replay of one trial of a run recorded with --record; without "
+                                   "a display (or with --print) print its path. Without --trial, list the "
+                                   "recorded trials.")
     p.add_argument("run_dir")
-    p.add_argument("--out", help="report directory (default reports/<run name>)")
-    p.add_argument("--json", action="store_true", help="print rows as JSON instead of writing files")
+    p.add_argument("--trial", metavar="KEY", help="trial key condition/trial/policy, e.g. heap5/0/random")
+    p.add_argument("--print", action="store_true", help="print the path instead of opening the viewer")
+    p.set_defaults(func=cmd_view)
+
+    p = sub.add_parser("report", help="turn runs into the paper's tables, with intervals and paired tests",
+                       description="Success rate, AP, percent cleared and PPH per condition and policy with 95 % "
+                                   "cluster-bootstrap intervals, paired comparisons against a reference policy (Holm-"
+                                   "corrected), figures; writes report.md, report.html and figures/*.png (or prints "
+                                   "JSON with --json). Several runs line up by condition and policy.")
+    p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR")
+    p.add_argument("--out", help="report directory (default reports/<run name>[+<run name>...])")
+    p.add_argument("--json", action="store_true",
+                   help='print {"rows": [...], "comparisons": [...], "runs": [...]} instead of writing files')
+    p.add_argument("--reference", metavar="NAME",
+                   help="policy the others are compared with (default: the protocol's report.reference, else its "
+                        "first policy)")
+    p.add_argument("--csv", metavar="DIR", help="also write attempts.csv and trials.csv to DIR")
+    p.add_argument("--parquet", metavar="DIR", help="also write attempts.parquet and trials.parquet to DIR")
+    p.add_argument("--bootstrap", type=positive_int, default=2000,
+                   help="bootstrap resamples per interval and permutations per test (default 2000)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the resampling (default 0)")
     p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("power", help="trials needed to detect a difference in success rate",
+                       description="Paired trials per condition for a two-sided test to detect --delta in success rate "
+                                   "between each policy and the reference, from a pilot run's per-trial variance or, "
+                                   "without one, from a stated assumption.")
+    protocol_args(p)
+    p.add_argument("--delta", type=float, required=True, help="difference in success rate, e.g. 0.05")
+    p.add_argument("--pilot", metavar="RUN_DIR", help="a pilot run of this protocol (fewer trials)")
+    p.add_argument("--reference", metavar="NAME", help="reference policy (default as for report)")
+    p.add_argument("--alpha", type=float, default=0.05, help="test level (default 0.05)")
+    p.add_argument("--power", type=float, default=0.8, help="power (default 0.8)")
+    p.add_argument("--rate", type=float, default=0.5,
+                   help="without --pilot: the assumed success rate of both policies (default 0.5)")
+    p.add_argument("--json", action="store_true", help="print the plan as JSON")
+    p.set_defaults(func=cmd_power)
 
     p = sub.add_parser("plan", help="run a policy on one depth image",
                        description="Plan one grasp on a depth image (.npy, metres, HxW or HxWx1; 0 or NaN = "

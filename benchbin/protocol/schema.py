@@ -8,7 +8,7 @@ from __future__ import annotations
 import re
 from typing import Any, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_serializer, model_validator
 
 from ..grasping.mesh_sampler import SamplerConfig
 from ..grasping.robust import QualityConfig
@@ -244,6 +244,33 @@ class ClassificationSpec(Strict):
     paper: Literal["table1"] | None = Field(None, description="set the paper's numbers beside ours")
 
 
+class ReportSpec(Strict):
+    """How ``benchbin report`` reads a trial protocol's run (all optional)."""
+
+    reference: str | None = Field(None, description="policy label the others are compared against "
+                                  "(default: the first policy)")
+    paper: Literal["table2", "table3"] | None = Field(None, description="set the paper's Table 2 or 3 beside "
+                                                      "ours (conditions matched by heap count)")
+    paper_policies: dict[str, str] = Field(default_factory=dict, description="policy label -> the paper's row "
+                                           "name, where the policy's name does not say it")
+
+
+class SequentialSpec(Strict):
+    """Stop a comparison once it is resolved (benchbin/run/sequential.py): trials run in paired
+    rounds of ``round_size`` per condition, each condition's ``trials`` is the most it runs, and a
+    policy stops once its anytime-valid test against ``reference`` is decided at ``alpha`` (shared
+    by every (condition, policy) pair of the run)."""
+
+    reference: str = Field(description="policy label the others are compared against")
+    alpha: float = Field(0.05, gt=0, lt=1, description="family-wise error rate of all the run's decisions")
+    round_size: int = Field(5, gt=0, description="paired trials added per round and condition")
+    metric: Literal["success_rate", "percent_cleared"] = Field(
+        "success_rate", description="per-trial value compared: successes / executed attempts, or the "
+        "fraction of the heap cleared")
+    margin: float | None = Field(None, gt=0, lt=1, description="equivalence margin: also stop when the "
+                                 "difference is shown to lie inside (-margin, margin)")
+
+
 class PolicyEntry(Strict):
     name: str
     label: str | None = Field(None, description="name in results; defaults to the policy name")
@@ -274,6 +301,21 @@ class Protocol(Strict):
     dataset: DatasetSpec | None = Field(None, description="make a training dataset instead of running trials")
     train: TrainSpec | None = Field(None, description="train a GQ-CNN instead of running trials")
     classification: ClassificationSpec | None = Field(None, description="score grasp classifiers on a dataset")
+    sequential: SequentialSpec | None = Field(None, description="stop each comparison once it is resolved")
+    record: bool = Field(False, description="write a rerun replay (.rrd) of every trial (needs benchbin[record])")
+    report: ReportSpec | None = Field(None, description="reference policy and paper table of the report")
+
+    # optional sections left out of the dump while unset, so that adding one changes no existing
+    # protocol's hash (and --resume of runs made before it still works)
+    _OMIT_WHEN_NONE = ("report", "sequential")
+
+    @model_serializer(mode="wrap")
+    def _omit_unset_sections(self, handler):
+        out = handler(self)
+        for key in self._OMIT_WHEN_NONE:
+            if out.get(key, ...) is None:
+                del out[key]
+        return out
 
     @model_validator(mode="after")
     def _trials_or_dataset(self):
@@ -293,6 +335,33 @@ class Protocol(Strict):
     @classmethod
     def _slug(cls, v: str) -> str:
         return Condition._slug(v)
+
+    @model_validator(mode="after")
+    def _report_names_policies(self):
+        if self.report is not None:
+            labels = [p.key for p in self.policy_entries()]
+            for name in [self.report.reference, *self.report.paper_policies]:
+                if name is not None and name not in labels:
+                    raise ValueError(f"report names policy {name!r}, which is not one of {labels}")
+        return self
+
+    @field_validator("sequential")
+    @classmethod
+    def _sequential_fits(cls, v, info):
+        if v is None:
+            return v
+        for kind in ("dataset", "train", "classification"):
+            if info.data.get(kind) is not None:
+                raise ValueError(f"a {kind} protocol runs no policy comparison; remove 'sequential'")
+        if "policies" not in info.data:  # already failed; that error is reported
+            return v
+        labels = [p.key for p in info.data["policies"]]
+        if v.reference not in labels:
+            raise ValueError(f"reference {v.reference!r} is not a policy label of this protocol "
+                             f"(labels: {', '.join(labels) or 'none'})")
+        if len(labels) < 2:
+            raise ValueError(f"needs at least two policies to compare (got {labels})")
+        return v
 
     @field_validator("policies")
     @classmethod

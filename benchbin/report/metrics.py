@@ -26,6 +26,19 @@ def average_precision(scores, labels) -> float | None:
     return float(np.sum((recall - prev) * precision))
 
 
+def ap_undefined_reason(scores, labels) -> str | None:
+    """Why AP means nothing for these executed attempts (None when it is defined): no attempt, no
+    confidence q, one q for every attempt (nothing is ranked: the paper prints N/A), or no success."""
+    s = np.asarray(scores, dtype=float)
+    if len(s) == 0:
+        return "no scored grasp (the policy gives no confidence q, or executed nothing)"
+    if len(s) > 1 and np.all(s == s[0]):
+        return f"q is constant ({s[0]:.3g}): it ranks no grasp above another"
+    if not np.asarray(labels, dtype=bool).any():
+        return "no successful grasp"
+    return None
+
+
 def picks_per_hour_of(successes: int, executed: int, plan_time_total_s: float, robot_cycle_s: float) -> float | None:
     """Successes per hour of robot time: every executed attempt costs a robot cycle, every call to
     the policy (also those that found no grasp) its planning time. When the policy always returns a
@@ -37,7 +50,7 @@ def picks_per_hour_of(successes: int, executed: int, plan_time_total_s: float, r
 def summarise(run) -> list[dict]:
     """One row per (condition, policy) in protocol order. ``attempts`` counts executed grasps;
     calls that returned no grasp are counted in ``no_grasp`` (they cost planning time, not a robot
-    cycle, and are not failed grasps)."""
+    cycle, and are not failed grasps). ``ap`` is None where AP is undefined, ``ap_reason`` says why."""
     protocol = run.meta["protocol"]
     cycle = protocol["timing"]["robot_cycle_s"]
     cond_order = [c["name"] for c in protocol["conditions"]]
@@ -57,7 +70,8 @@ def summarise(run) -> list[dict]:
             succ = sum(bool(a["success"]) for a in ats)
             rate = succ / n_att if n_att else None
             scored = [a for a in ats if a["q"] is not None]
-            ap = average_precision([a["q"] for a in scored], [a["success"] for a in scored])
+            ap_reason = ap_undefined_reason([a["q"] for a in scored], [a["success"] for a in scored])
+            ap = None if ap_reason else average_precision([a["q"] for a in scored], [a["success"] for a in scored])
             n0 = sum(t["n_objects_initial"] for t in ts)
             cleared = sum(t["n_objects_initial"] - t["n_objects_remaining"] for t in ts)
             plan_times = [a["plan_time_s"] for a in every if a["plan_time_s"] is not None]
@@ -71,6 +85,7 @@ def summarise(run) -> list[dict]:
                 "successes": succ,
                 "success_rate": rate,
                 "ap": ap,
+                "ap_reason": ap_reason,
                 "percent_cleared": 100.0 * cleared / n0 if n0 else None,
                 "pph": picks_per_hour_of(succ, n_att, float(np.sum(plan_times)), cycle) if every else None,
                 "mean_plan_time_s": mean_plan if plan_times else None,

@@ -1,6 +1,13 @@
-"""``report.md``: the paper's table layout (Success %, AP %, % Cleared, PPH per condition)."""
+"""The report's tables as pandas DataFrames of formatted cells, and their Markdown.
+
+``results_table`` is the paper's layout (Tables 2-3: per condition Success %, AP %, % Cleared, PPH
+per policy) with 95 % intervals in brackets and, where the protocol names a paper table, the
+paper's row under ours; ``table1`` is Table 1 (accuracy, AP per classifier).
+"""
 
 from __future__ import annotations
+
+METRIC_NAMES = {"success_rate": "Success %", "ap": "AP %", "percent_cleared": "% Cleared", "pph": "PPH"}
 
 
 def _pct(x) -> str:
@@ -11,63 +18,136 @@ def _num(x, fmt="{:.1f}") -> str:
     return "-" if x is None else fmt.format(x)
 
 
-def paper_table(rows: list[dict]) -> str:
+def _fmt(metric: str, x, digits: int = 1) -> str:
+    if x is None:
+        return "-"
+    if metric in ("success_rate", "ap"):
+        return f"{100 * x:.{digits}f}"
+    return f"{x:.0f}" if metric == "pph" else f"{x:.{digits}f}"
+
+
+def value_with_ci(metric: str, x, ci) -> str:
+    """``54.0 [48.1, 60.2]``; ``n/a`` where undefined."""
+    if x is None:
+        return "n/a"
+    text = _fmt(metric, x)
+    return text if ci is None else f"{text} [{_fmt(metric, ci[0])}, {_fmt(metric, ci[1])}]"
+
+
+def to_markdown(df) -> str:
+    """A GitHub Markdown table of a DataFrame of strings (its index left out)."""
+    def cell(v) -> str:
+        return str(v).replace("|", "\\|").replace("\n", " ")
+
+    head = "| " + " | ".join(cell(c) for c in df.columns) + " |"
+    rule = "|" + "---|" * len(df.columns)
+    body = ["| " + " | ".join(cell(v) for v in row) + " |" for row in df.itertuples(index=False)]
+    return "\n".join([head, rule, *body])
+
+
+def results_table(rows: list[dict]):
+    """Rows of the report (``build``): one line per policy, four columns per condition."""
+    import pandas as pd
+
     conds = list(dict.fromkeys(r["condition"] for r in rows))
-    pols = list(dict.fromkeys(r["policy"] for r in rows))
-    by = {(r["condition"], r["policy"]): r for r in rows}
-    head = ["Policy"]
-    for c in conds:
-        head += [f"{c} Success %", f"{c} AP %", f"{c} % Cleared", f"{c} PPH"]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for p in pols:
-        cells = [p]
+    labels = list(dict.fromkeys(r["label"] for r in rows))
+    by = {(r["condition"], r["label"]): r for r in rows}
+    lines = []
+    for lab in labels:
+        ours = {"Policy": lab}
+        paper = {"Policy": None}
         for c in conds:
-            r = by[(c, p)]
-            cells += [_pct(r["success_rate"]), _pct(r["ap"]), _num(r["percent_cleared"]), _num(r["pph"], "{:.0f}")]
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+            r = by.get((c, lab))
+            for m, name in METRIC_NAMES.items():
+                col = f"{c} {name}"
+                ours[col] = "" if r is None else value_with_ci(m, r[m], r[f"{m}_ci"])
+                p = None if r is None else r.get("paper")
+                if p is not None:
+                    paper["Policy"] = f"{r['paper_row']} (paper)"
+                    paper[col] = "N/A" if p[m] is None else _fmt(m, p[m], 0)
+        lines.append(ours)
+        if paper["Policy"] is not None:
+            lines.append({k: paper.get(k, "") for k in ours})
+    return pd.DataFrame(lines)
 
 
-def detail_table(rows: list[dict]) -> str:
-    head = ["Condition", "Policy", "Trials", "Attempts", "No grasp", "Successes", "Mean plan s", "Trial errors",
-            "Outcomes"]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+def comparisons_table(comparisons: list[dict]):
+    import pandas as pd
+
+    out = []
+    for c in comparisons:
+        m = c["metric"]
+        if c["difference"] is None:
+            diff = "n/a"
+        else:
+            scale = 100 if m in ("success_rate", "ap") else 1
+            fmt = "{:+.0f}" if m == "pph" else "{:+.1f}"
+            diff = fmt.format(scale * c["difference"])
+            if c["ci"] is not None:
+                diff += f" [{fmt.format(scale * c['ci'][0])}, {fmt.format(scale * c['ci'][1])}]"
+        out.append({"Condition": c["condition"], "Policy": c["policy"], "Reference": c["reference"],
+                     "Metric": METRIC_NAMES[m], "Difference [95 % CI]": diff,
+                     "p": _p(c["p_value"]) + (" (exact)" if c.get("exact") else ""), "p Holm": _p(c["p_holm"]),
+                     "Pairs": str(c["n_pairs"])})
+    return pd.DataFrame(out, columns=["Condition", "Policy", "Reference", "Metric", "Difference [95 % CI]", "p",
+                                      "p Holm", "Pairs"])
+
+
+def _p(p) -> str:
+    if p is None:
+        return "-"
+    return "< 0.001" if p < 0.001 else f"{p:.3f}"
+
+
+def detail_table(rows: list[dict]):
+    import pandas as pd
+
+    out = []
     for r in rows:
-        outcomes = ", ".join(f"{k} {v}" for k, v in sorted(r["reasons"].items()))
-        lines.append("| " + " | ".join([
-            r["condition"], r["policy"], str(r["trials"]), str(r["attempts"]), str(r["no_grasp"]), str(r["successes"]),
-            _num(r["mean_plan_time_s"], "{:.3f}"), str(r["trial_errors"]), outcomes or "-",
-        ]) + " |")
-    return "\n".join(lines)
+        w = r.get("success_rate_wilson")
+        out.append({
+            "Condition": r["condition"], "Policy": r["label"], "Trials": str(r["trials"]),
+            "Attempts": str(r["attempts"]), "No grasp": str(r["no_grasp"]), "Successes": str(r["successes"]),
+            "Success % (Wilson)": "-" if w is None else f"{_pct(r['success_rate'])} [{_pct(w[0])}, {_pct(w[1])}]",
+            "Mean plan s": _num(r["mean_plan_time_s"], "{:.3f}"), "Trial errors": str(r["trial_errors"]),
+            "Outcomes": ", ".join(f"{k} {v}" for k, v in sorted(r["reasons"].items())) or "-",
+        })
+    return pd.DataFrame(out)
 
 
-def report_markdown(run, rows: list[dict]) -> str:
-    m = run.meta
-    p = m["protocol"]
-    be = m.get("backend") or {}
-    n_jobs = m.get("n_jobs")
-    done = len(run.trials)
-    lines = [
-        f"# {m['name']}",
-        "",
-        f"- run: `{run.path}` (created {m.get('created', '?')}, git {m.get('git_commit') or 'unknown'})",
-        f"- backend: {be.get('name', p['backend']['name'])} / execution `{p['backend']['execution']}`"
-        + (f" / {be.get('engine')} {be.get('version')} / {be.get('renderer')}" if be else ""),
-        f"- objects: {p['objects'].get('set') or p['objects'].get('path')} ({p['objects']['split']})",
-        f"- seed {m['seed']}; trials done {done} of {n_jobs}",
-        f"- Success % and AP over executed grasps (calls that returned no grasp are counted apart); "
-        f"PPH = successes per hour at {p['timing']['robot_cycle_s']} s of robot motion per attempt plus the "
-        "measured planning time",
-        "",
-        "## Results",
-        "",
-        paper_table(rows),
-        "",
-        "## Details",
-        "",
-        detail_table(rows),
-        "",
-    ]
-    if done < (n_jobs or 0):
-        lines.insert(2, f"> incomplete run: {n_jobs - done} trials missing (finish with `benchbin run ... --resume`)\n")
-    return "\n".join(lines)
+def agreement_table(rows: list[dict]):
+    import pandas as pd
+
+    return pd.DataFrame([{
+        "Policy": r["policy"], "Attempts judged": str(r["n"]),
+        "success, model accepts": str(r["success_accept"]), "success, model rejects": str(r["success_reject"]),
+        "failure, model accepts": str(r["failure_accept"]), "failure, model rejects": str(r["failure_reject"]),
+        "Agreement %": _pct(r["agreement"]),
+    } for r in rows])
+
+
+def table1(rows: list[dict]):
+    """Table 1: accuracy and AP per classifier, the paper's numbers beside ours."""
+    import pandas as pd
+
+    def ap(x):
+        return "N/A" if x is None else f"{x:.2f}"
+
+    return pd.DataFrame([{
+        "Model": r["label"], "Accuracy %": _pct(r["accuracy"]) + (
+            "" if r.get("accuracy_wilson") is None else
+            f" [{_pct(r['accuracy_wilson'][0])}, {_pct(r['accuracy_wilson'][1])}]"),
+        "AP": ap(r["ap"]), "paper Accuracy %": _pct(r["paper_accuracy"]), "paper AP": ap(r["paper_ap"]),
+    } for r in rows])
+
+
+def differences_table(diffs: list[tuple[str, list]], run_names: list[str]):
+    import json
+
+    import pandas as pd
+
+    def show(v) -> str:
+        return "(absent)" if v is ... else json.dumps(v, sort_keys=True)
+
+    return pd.DataFrame([{"Field": path, **{n: show(v) for n, v in zip(run_names, vals)}} for path, vals in diffs],
+                        columns=["Field", *run_names])

@@ -1,0 +1,105 @@
+"""Paired comparisons of a policy against a reference on the same heaps.
+
+Trials pair by heap seed (every policy of a protocol meets the same heap for each (condition,
+trial); runs of one protocol seed share them too); unpaired trials are left out. Per metric:
+
+- the difference (policy - reference) of the metric over the paired trials;
+- its 95 % interval by the paired cluster bootstrap (pairs resampled, both arms with the same draw);
+- a two-sided paired permutation p-value: under "no difference" the two trials of a pair are
+  exchangeable, so each pair's arms are swapped or not; every one of the 2^P swaps is enumerated
+  when that is at most the permutation budget (the exact test), otherwise that many random swaps.
+
+Holm's correction over the whole family of a report is applied by the caller (``stats.holm``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .bootstrap import ap_replicates, point_values, ratio_replicates, resample_counts, weighted_average_precision
+from .bootstrap import BLOCK_ELEMENTS
+from .cells import METRICS, RATIO_METRICS, Cell
+from .metrics import ap_undefined_reason
+from .power import detectable_difference, paired_sd, trials_needed
+from .stats import percentile_interval, permutation_p_value
+
+
+def pair_indices(a: Cell, r: Cell) -> tuple[np.ndarray, np.ndarray]:
+    """Indices into ``a`` and ``r`` of the trials that met the same heap, in ``a``'s order."""
+    where = {int(s): i for i, s in enumerate(r.seeds)}
+    ia = [i for i, s in enumerate(a.seeds) if int(s) in where]
+    return np.array(ia, dtype=int), np.array([where[int(a.seeds[i])] for i in ia], dtype=int)
+
+
+def swap_matrix(rng: np.random.Generator, n_pairs: int, budget: int) -> tuple[np.ndarray, bool]:
+    """(S, exact): rows of 0/1 (1 = swap that pair's arms); all 2^n rows when 2^n <= budget."""
+    if n_pairs < 31 and 2 ** n_pairs <= budget:
+        rows = np.arange(2 ** n_pairs)[:, None]
+        return ((rows >> np.arange(n_pairs)) & 1).astype(np.float64), True
+    return rng.integers(0, 2, size=(budget, n_pairs)).astype(np.float64), False
+
+
+def _ratio_null(a: Cell, r: Cell, metric: str, s: np.ndarray) -> np.ndarray:
+    na, da = a.parts(metric)
+    nr, dr = r.parts(metric)
+    num_x, den_x = na.sum() + s @ (nr - na), da.sum() + s @ (dr - da)
+    num_y, den_y = nr.sum() + s @ (na - nr), dr.sum() + s @ (da - dr)
+    ok = (den_x > 0) & (den_y > 0)
+    out = np.full(len(s), np.nan)
+    out[ok] = num_x[ok] / den_x[ok] - num_y[ok] / den_y[ok]
+    return out
+
+
+def _ap_null(a: Cell, r: Cell, s: np.ndarray) -> np.ndarray:
+    q = np.r_[a.q, r.q]
+    y = np.r_[a.y, r.y]
+    step = max(1, BLOCK_ELEMENTS // max(1, len(q)))
+    out = []
+    for i in range(0, len(s), step):
+        blk = s[i:i + step]
+        wx = np.hstack([1.0 - blk[:, a.a_trial], blk[:, r.a_trial]])  # arm X: a's trial unless swapped
+        out.append(weighted_average_precision(q, y, wx) - weighted_average_precision(q, y, 1.0 - wx))
+    return np.concatenate(out) if out else np.zeros(0)
+
+
+def compare_cells(a: Cell, r: Cell, b_boot: int, b_perm: int, rng: np.random.Generator,
+                  alpha: float = 0.05, power: float = 0.8) -> list[dict]:
+    """One comparison per metric of ``a`` against the reference ``r`` (same condition).
+    ``p_holm`` is left None for the caller's family-wide correction."""
+    ia, ir = pair_indices(a, r)
+    base = {"condition": a.condition, "policy": a.label, "reference": r.label, "n_pairs": int(len(ia))}
+    empty = {"difference": None, "ci": None, "p_value": None, "p_holm": None, "exact": None, "sd_per_pair": None,
+             "detectable_difference": None, "trials_needed": None}
+    if len(ia) == 0:
+        note = "no paired trials: the two never met the same heap (different protocol seeds or conditions)"
+        return [{**base, "metric": m, **empty, "note": note} for m in METRICS]
+    pa, pr = a.subset(ia), r.subset(ir)
+    va, vr = point_values(pa), point_values(pr)
+    counts = resample_counts(rng, len(ia), b_boot)
+    swaps, exact = swap_matrix(rng, len(ia), b_perm)
+    out = []
+    for m in METRICS:
+        row = {**base, "metric": m, **empty, "note": None}
+        if va[m] is None or vr[m] is None:
+            who = a.label if va[m] is None else r.label
+            why = ap_undefined_reason((pa if va[m] is None else pr).q, (pa if va[m] is None else pr).y) \
+                if m == "ap" else "no attempt or object to count"
+            row["note"] = f"{m} undefined for {who} on the paired trials: {why}"
+            out.append(row)
+            continue
+        diff = va[m] - vr[m]
+        if m in RATIO_METRICS:
+            boot = ratio_replicates(*pa.parts(m), counts) - ratio_replicates(*pr.parts(m), counts)
+            null = _ratio_null(pa, pr, m, swaps)
+        else:
+            boot = ap_replicates(pa.q, pa.y, pa.a_trial, counts) - ap_replicates(pr.q, pr.y, pr.a_trial, counts)
+            null = _ap_null(pa, pr, swaps)
+        row.update(difference=diff, ci=percentile_interval(boot) if len(ia) >= 2 else None,
+                   p_value=permutation_p_value(diff, null, exact), exact=exact)
+        if m == "success_rate":
+            sd = paired_sd(pa, pr)
+            row["sd_per_pair"] = sd
+            row["detectable_difference"] = None if sd is None else detectable_difference(sd, len(ia), alpha, power)
+            row["trials_needed"] = None if sd is None or diff == 0 else trials_needed(sd, abs(diff), alpha, power)
+        out.append(row)
+    return out

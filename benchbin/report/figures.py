@@ -1,0 +1,173 @@
+"""The report's figures as PNG bytes (matplotlib, Agg; no metadata, so the same run gives the same
+bytes): precision-recall curves, success rate and PPH with intervals, clearance curves, planning
+times, failure reasons."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+
+from .cells import Cell
+
+DPI = 100
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _png(fig) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=DPI, metadata={"Software": None}, bbox_inches="tight")
+    _plt().close(fig)
+    return buf.getvalue()
+
+
+def _colours(labels: list[str]) -> dict[str, tuple]:
+    cmap = _plt().get_cmap("tab10")
+    return {lab: cmap(i % 10) for i, lab in enumerate(labels)}
+
+
+def _axes(n: int, width: float = 4.2, height: float = 3.4):
+    fig, axes = _plt().subplots(1, n, figsize=(width * n, height), squeeze=False, layout="constrained")
+    return fig, list(axes[0])
+
+
+def precision_recall_curve(q: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(recall, precision) at each distinct threshold, highest first (the points AP sums over)."""
+    order = np.argsort(-q, kind="mergesort")
+    q, y = q[order], y[order].astype(float)
+    last = np.r_[np.flatnonzero(np.diff(q)), len(q) - 1]
+    tp = np.cumsum(y)[last]
+    return tp / max(1.0, y.sum()), tp / (last + 1)
+
+
+def pr_figure(cells: list[Cell], defined: set, conditions: list[str], labels: list[str]) -> bytes:
+    colours = _colours(labels)
+    fig, axes = _axes(len(conditions))
+    for ax, cond in zip(axes, conditions):
+        for c in cells:
+            if c.condition != cond or (c.condition, c.label) not in defined:
+                continue
+            rec, prec = precision_recall_curve(c.q, c.y)
+            ax.step(np.r_[0.0, rec], np.r_[prec[0], prec], where="pre", color=colours[c.label], label=c.label)
+        ax.set(title=cond, xlabel="recall", ylabel="precision", xlim=(0, 1), ylim=(0, 1.02))
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8, loc="lower left")
+        else:
+            ax.text(0.5, 0.5, "AP undefined for every policy", ha="center", va="center", fontsize=9)
+    fig.suptitle("Precision-recall of q against the outcome")
+    return _png(fig)
+
+
+def _bars(ax, rows, conditions, labels, metric, scale, colours):
+    width = 0.8 / max(1, len(labels))
+    by = {(r["condition"], r["label"]): r for r in rows}
+    for j, lab in enumerate(labels):
+        xs, ys, lo, hi = [], [], [], []
+        for i, cond in enumerate(conditions):
+            r = by.get((cond, lab))
+            if r is None or r[metric] is None:
+                continue
+            v = scale * r[metric]
+            ci = r[f"{metric}_ci"]
+            xs.append(i - 0.4 + width * (j + 0.5))
+            ys.append(v)
+            lo.append(0.0 if ci is None else v - scale * ci[0])
+            hi.append(0.0 if ci is None else scale * ci[1] - v)
+        ax.bar(xs, ys, width, yerr=[lo, hi], capsize=3, color=colours[lab], label=lab)
+    ax.set_xticks(range(len(conditions)), conditions)
+
+
+def success_pph_figure(rows: list[dict], conditions: list[str], labels: list[str]) -> bytes:
+    colours = _colours(labels)
+    fig, (a, b) = _axes(2, 5.0, 3.6)
+    _bars(a, rows, conditions, labels, "success_rate", 100.0, colours)
+    a.set(ylabel="success %", ylim=(0, 100), title="Success rate (95 % cluster-bootstrap interval)")
+    _bars(b, rows, conditions, labels, "pph", 1.0, colours)
+    b.set(ylabel="picks per hour", title="PPH (95 % cluster-bootstrap interval)")
+    a.legend(fontsize=8)
+    return _png(fig)
+
+
+def clearance_curves(attempts, trials, cond: str, label_of) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Per policy label: (attempt number 0..K, mean fraction of the initial heap removed after
+    that many calls to the policy); a trial that ended keeps its final fraction."""
+    out = {}
+    t = trials[trials["condition"] == cond]
+    a = attempts[attempts["condition"] == cond]
+    horizon = int(a["attempt"].max()) + 1 if len(a) else 0
+    for (run, pol), tt in t.groupby(["run", "policy"], sort=False):
+        frac = np.zeros((len(tt), horizon + 1))
+        aa = a[(a["run"] == run) & (a["policy"] == pol)]
+        after = {u: g.sort_values("attempt")["objects_after"].to_numpy() for u, g in aa.groupby("trial_uid")}
+        for i, (uid, n0, n_end) in enumerate(zip(tt["trial_uid"], tt["n_objects_initial"], tt["n_objects_remaining"])):
+            if n0 <= 0:
+                continue
+            seq = after.get(uid, np.zeros(0))
+            k = len(seq)
+            frac[i, 1:k + 1] = (n0 - seq[:horizon]) / n0
+            frac[i, k + 1:] = (n0 - n_end) / n0
+        out[label_of(run, pol)] = (np.arange(horizon + 1), frac.mean(axis=0))
+    return out
+
+
+def clearance_figure(attempts, trials, conditions: list[str], labels: list[str], label_of) -> bytes:
+    colours = _colours(labels)
+    fig, axes = _axes(len(conditions))
+    for ax, cond in zip(axes, conditions):
+        for lab, (x, f) in clearance_curves(attempts, trials, cond, label_of).items():
+            ax.plot(x, 100 * f, color=colours[lab], label=lab, drawstyle="steps-post")
+        ax.set(title=cond, xlabel="attempt (calls to the policy)", ylabel="% of the heap cleared", ylim=(0, 102))
+        ax.xaxis.get_major_locator().set_params(integer=True)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8, loc="lower right")
+    fig.suptitle("Clearance: mean fraction removed after each attempt")
+    return _png(fig)
+
+
+def plan_time_figure(attempts, labels: list[str], label_of) -> bytes:
+    colours = _colours(labels)
+    fig, (ax,) = _axes(1, max(4.5, 1.2 * len(labels)), 3.6)
+    data, names = [], []
+    keyed = attempts.assign(label=[label_of(r, p) for r, p in zip(attempts["run"], attempts["policy"])])
+    for lab in labels:
+        t = keyed.loc[keyed["label"] == lab, "plan_time_s"].dropna().to_numpy()
+        t = t[t > 0]
+        if len(t):
+            data.append(t)
+            names.append(lab)
+    if data:
+        parts = ax.boxplot(data, patch_artist=True, showfliers=True)
+        ax.set_xticks(range(1, len(names) + 1), names, rotation=20, ha="right")
+        for patch, lab in zip(parts["boxes"], names):
+            patch.set_facecolor(colours[lab])
+        ax.set_yscale("log")
+    else:
+        ax.text(0.5, 0.5, "no planning time recorded", ha="center", va="center")
+    ax.set(ylabel="planning time per call (s)", title="Planning time per call (all conditions)")
+    return _png(fig)
+
+
+def failure_figure(rows: list[dict]) -> bytes:
+    plt = _plt()
+    reasons = sorted({k for r in rows for k in r["reasons"]})
+    cmap = plt.get_cmap("tab10")
+    names = [f"{r['condition']} / {r['label']}" for r in rows]
+    fig, (ax,) = _axes(1, 7.0, 0.45 * len(rows) + 1.4)
+    left = np.zeros(len(rows))
+    totals = np.array([max(1, sum(r["reasons"].values())) for r in rows], dtype=float)
+    for i, reason in enumerate(reasons):
+        share = np.array([r["reasons"].get(reason, 0) for r in rows]) / totals * 100
+        ax.barh(names, share, left=left, color=cmap(i % 10), label=reason)
+        left += share
+    ax.invert_yaxis()
+    ax.set(xlabel="% of calls to the policy", xlim=(0, 100), title="Outcome of every attempt")
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    return _png(fig)
