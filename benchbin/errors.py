@@ -93,6 +93,11 @@ class ModelError(InputError):
     match its weights. The message names the protocol that builds it."""
 
 
+class ReplayError(InputError):
+    """A trial replay cannot be recorded or found: rerun-sdk missing, no replay of that trial in
+    the run folder (the message names the folder and the recorded trials)."""
+
+
 def first_validation_problem(exc) -> str:
     """``field.path: message (got value)`` for the first error of a pydantic ValidationError: the
     wording every config and card loader of benchbin.learn puts after its file or source name."""

@@ -119,7 +119,9 @@ class Grasp3D:
 @dataclass
 class GraspPlan:
     """A policy's answer: the grasp, its confidence q in [0, 1], and free-form info.
-    ``plan_time_s`` is filled in by the harness, which times every call to ``plan``."""
+    ``plan_time_s`` is filled in by the harness, which times every call to ``plan``.
+    ``info["candidates"]``, when a policy gives it, shows the grasps it weighed in replays: a mapping
+    with ``center_px`` (n, 2) pixel (u, v), ``q`` (n,) scores in [0, 1] and optionally ``angle_rad``."""
 
     grasp: Grasp2D
     q: float

@@ -86,6 +86,11 @@ class RunStore:
             _truncate_torn_line(path / name)
         return cls(path, meta)
 
+    def update_meta(self, key: str, value) -> None:
+        """Set one key of run.json (rewritten atomically: a kill leaves the old or the new file)."""
+        self.meta[key] = value
+        atomic_write_text(self.path / "run.json", json.dumps(self.meta, indent=2, default=str))
+
     def completed(self) -> set[str]:
         return {t["run_key"] for t in _read_jsonl(self.path / "trials.jsonl")}
 

@@ -11,11 +11,13 @@ import sys
 import time
 from importlib import metadata
 from pathlib import Path
+from typing import Iterator
 
 from .. import __version__, registry
-from ..results.store import RunStore
-from .executor import run_jobs
+from ..results.store import RunStore, load_run, read_meta
+from .executor import run_jobs, trial_task
 from .jobs import expand
+from .rounds import SequentialPlan, trial_value
 
 log = logging.getLogger("benchbin.run")
 
@@ -23,7 +25,9 @@ _PACKAGES = ("numpy", "scipy", "pybullet", "trimesh", "embreex", "vhacdx", "pyda
 
 
 def protocol_hash(protocol) -> str:
-    return hashlib.sha256(protocol.model_dump_json().encode()).hexdigest()[:16]
+    """What results depend on: the protocol less ``record`` (a replay changes no result, so a
+    recorded run resumes without recording and the other way round)."""
+    return hashlib.sha256(protocol.model_dump_json(exclude={"record"}).encode()).hexdigest()[:16]
 
 
 def _git_commit() -> str | None:
@@ -71,13 +75,23 @@ def progress_bar(enabled: bool, total: int, done: int, unit: str, desc: str):
 
 def run_protocol(protocol, source: str, out_dir: Path, workers: int = 1, resume: bool = False,
                  overrides: list[str] = (), progress: bool = True, backend_info: dict | None = None,
-                 executor: str = "local") -> Path:
-    """Run (or finish) a protocol into ``out_dir``. Returns the run directory."""
+                 executor: str = "local", record: bool = False) -> Path:
+    """Run (or finish) a protocol into ``out_dir``. Returns the run directory. ``record`` (or the
+    protocol's ``record``, or a resumed run that recorded) writes a replay of every trial; a
+    protocol with ``sequential`` runs in rounds until its comparisons are decided."""
     base_dir = Path(source).resolve().parent
     phash = protocol_hash(protocol)
     jobs = expand(protocol)
-    if resume and (Path(out_dir) / "run.json").exists():
+    resuming = resume and (Path(out_dir) / "run.json").exists()
+    record = record or protocol.record or (resuming and bool(read_meta(out_dir).get("record")))
+    if record:
+        from ..replay.recorder import check_rerun
+
+        check_rerun()  # before anything is written
+    if resuming:
         store = RunStore.open_for_resume(out_dir, phash)
+        if record and not store.meta.get("record"):
+            store.update_meta("record", True)
     else:
         meta = {
             "name": protocol.name,
@@ -95,22 +109,65 @@ def run_protocol(protocol, source: str, out_dir: Path, workers: int = 1, resume:
             "command": sys.argv,
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
             "host": platform.node(),
+            "record": record,
         }
         store = RunStore.create(out_dir, meta)
     done = store.completed()
-    pending = [j for j in jobs if j.key not in done]
-    log.info("%d of %d trials to run (%d already done)", len(pending), len(jobs), len(jobs) - len(pending))
-    bar = progress_bar(progress, len(jobs), len(jobs) - len(pending), "trial", protocol.name)
-    try:
-        for trial, attempts in run_jobs(protocol, base_dir, pending, workers, executor):
+    n_done = sum(1 for j in jobs if j.key in done)
+    log.info("%d of %d trials to run (%d already done)", len(jobs) - n_done, len(jobs), n_done)
+    bar = progress_bar(progress, len(jobs), n_done, "trial", protocol.name)
+    task = trial_task
+    if record:
+        from ..replay.task import recording_task
+
+        task = recording_task(out_dir, protocol.name)
+
+    def execute(batch: list) -> Iterator[tuple[dict, list[dict]]]:
+        """Run the jobs of ``batch`` not on disk yet, storing each trial as it finishes."""
+        pending = [j for j in batch if j.key not in done]
+        for trial, attempts in run_jobs(protocol, base_dir, pending, workers, executor, task=task):
             store.append(trial, attempts)
+            done.add(trial["run_key"])
             if trial.get("error"):
                 log.warning("trial %s ended with an error: %s", trial["run_key"], trial["error"].splitlines()[0])
             if bar is not None:
                 bar.update(1)
                 bar.set_postfix_str(f"{trial['run_key']}: {trial['n_successes']}/{trial['n_attempts']}")
+            yield trial, attempts
+
+    try:
+        if protocol.sequential is None:
+            for _ in execute(jobs):
+                pass
+        else:
+            run_rounds(protocol, store, execute)
+            if bar is not None:
+                bar.total = bar.n  # the comparisons were decided before every trial ran
     finally:
         store.close()
         if bar is not None:
             bar.close()
     return Path(out_dir)
+
+
+def run_rounds(protocol, store: RunStore, execute) -> dict:
+    """A sequential run: round after round of paired trials (``rounds.py``) until every comparison
+    is decided or has used its trials; run.json's ``sequential`` is rewritten after every round.
+    Rounds already on disk (a resumed run) are replayed from their records, not rerun."""
+    plan = SequentialPlan(protocol)
+    metric = protocol.sequential.metric
+    run = load_run(store.path)
+    by_uid: dict[str, list] = {}
+    for a in run.attempts:
+        by_uid.setdefault(a["trial_uid"], []).append(a)
+    values = {(t["condition"], t["trial"], t["policy"]): trial_value(t, by_uid.get(t["trial_uid"], []), metric)
+              for t in run.trials}
+    r = 0
+    while batch := plan.round_jobs(r, values):
+        for trial, attempts in execute(batch):
+            values[(trial["condition"], trial["trial"], trial["policy"])] = trial_value(trial, attempts, metric)
+        r += 1
+        store.update_meta("sequential", plan.summary(values, r, finished=False))
+    summary = plan.summary(values, r, finished=True)
+    store.update_meta("sequential", summary)
+    return summary

@@ -75,9 +75,13 @@ def _check_plan(plan) -> str | None:
     return None
 
 
-def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None) -> tuple[TrialRecord, list[AttemptRecord]]:
+def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None,
+              on_observe=None) -> tuple[TrialRecord, list[AttemptRecord]]:
     """Run one trial. ``on_attempt(obs, plan, outcome, record)``, when given, sees every attempt
-    with the observation it was planned on (dataset generation records crops from it)."""
+    with the observation it was planned on (dataset generation records crops from it).
+    ``on_observe(step, obs, backend)``, when given, sees every observation before the policy plans
+    on it, with the backend in that state (a replay recorder reads the heap's poses there); it must
+    not change the backend."""
     t_start = time.perf_counter()
     protocol = ctx.protocol
     cond = ctx.conditions[job.condition]
@@ -117,6 +121,8 @@ def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None) -> tuple[TrialR
             return trial_record(reason, n0, n_before, info=info), attempts
         if policy.needs_state:
             obs.state = backend.state()
+        if on_observe is not None:
+            on_observe(len(attempts), obs, backend)
         policy.last_failure = None
         error = None
         t0 = time.perf_counter()

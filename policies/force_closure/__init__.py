@@ -31,4 +31,5 @@ class ForceClosurePolicy(Policy):
             return None
         k = int(self.rng.integers(len(cands)))
         grasp = to_grasp(cands, k, depth, self.gripper.max_width_m, self.config, self.rng)
-        return GraspPlan(grasp, float(cands.antipodality[k]), info={"n_candidates": len(cands)})
+        shown = {"center_px": cands.center, "angle_rad": cands.angle, "q": cands.antipodality}  # for replays
+        return GraspPlan(grasp, float(cands.antipodality[k]), info={"n_candidates": len(cands), "candidates": shown})
