@@ -19,7 +19,7 @@ def scene_files(tmp_path):
 
 
 def test_help_for_every_command(cli):
-    for cmd in ("list", "validate", "run", "report", "plan", "grasps build", "grasps show", "grasps score"):
+    for cmd in ("list", "validate", "run", "report", "power", "plan", "grasps build", "grasps show", "grasps score"):
         with pytest.raises(SystemExit) as e:
             cli(*cmd.split(), "--help")
         assert e.value.code == 0
@@ -125,13 +125,13 @@ def test_validate_ok_and_missing_mesh_named(cli, tmp_path, tiny_protocol):
 
 
 def test_console_script_json_stdout_is_clean(tmp_path, tiny_protocol):
-    """`benchbin run --json` through the real console script: stdout is exactly the JSON rows."""
+    """`benchbin run --json` through the real console script: stdout ends in exactly the report's JSON."""
     exe = [sys.executable, "-c", "from benchbin.cli.main import console_main; console_main()"]
     res = subprocess.run(exe + ["run", str(tiny_protocol), "--out", str(tmp_path / "r"), "--workers", "2",
                                 "--no-progress", "--json"], capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
     text = res.stdout
-    rows = json.loads(text[text.index("["):])
+    rows = json.loads(text[text.index("{"):])["rows"]
     assert len(rows) == 2 and "pybullet build time" not in text
 
 

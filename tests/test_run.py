@@ -44,7 +44,9 @@ def test_tiny_protocol_end_to_end(cli, tiny_protocol, tmp_path):
     # both policies met the same heap
     assert trials[0]["objects"] == trials[1]["objects"] and trials[0]["seed"] == trials[1]["seed"]
     code, stdout, err = cli("report", out, "--json")
-    rows = json.loads(stdout)
+    payload = json.loads(stdout)
+    rows = payload["rows"]
+    assert [(c["policy"], c["reference"]) for c in payload["comparisons"]][:1] == [("force-closure", "random")]
     assert {r["policy"] for r in rows} == {"random", "force-closure"}
     for r in rows:
         for k in ("condition", "policy", "trials", "attempts", "successes", "success_rate", "ap",
@@ -54,6 +56,7 @@ def test_tiny_protocol_end_to_end(cli, tiny_protocol, tmp_path):
     code, stdout, err = cli("report", out, "--out", tmp_path / "rep")
     md = (tmp_path / "rep" / "report.md").read_text()
     assert "heap3 Success %" in md and "| random |" in md and "PPH" in md
+    assert (tmp_path / "rep" / "report.html").exists() and (tmp_path / "rep" / "figures" / "clearance.png").exists()
 
 
 def _strip(rows, drop=("plan_time_s", "exec_time_s", "trial_uid", "wall_s", "info")):

@@ -316,7 +316,7 @@ def _comparison_notes(comparisons, opt) -> list[str]:
             need = c["trials_needed"]
             lines.append(
                 f"- under-powered: {c['condition']}, {c['policy']} vs {c['reference']}: {c['n_pairs']} paired trials "
-                f"detect a success-rate difference of {100 * mdd:.1f} points at {opt.power:.0%} power "
+                f"detect a success-rate difference of {100 * mdd:.1f} points at {100 * opt.power:.0f} % power "
                 f"(alpha {opt.alpha}); the observed {100 * c['difference']:+.1f} would need "
                 + (f"{need} paired trials" if need else "no finite number (no difference observed)"))
     return lines + [""] if lines else []

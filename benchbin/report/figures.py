@@ -169,5 +169,8 @@ def failure_figure(rows: list[dict]) -> bytes:
         left += share
     ax.invert_yaxis()
     ax.set(xlabel="% of calls to the policy", xlim=(0, 100), title="Outcome of every attempt")
-    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    if reasons:
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    else:
+        ax.text(50, 0, "no attempt recorded", ha="center", va="center")
     return _png(fig)

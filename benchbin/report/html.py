@@ -2,8 +2,8 @@
 base64 ``data:`` URIs; no script, no network), readable from the file system.
 
 It converts the subset of Markdown the report writes: ``#`` headings, paragraphs, ``- `` lists,
-``> `` notes, pipe tables, images ``![alt](path)`` on their own line, and inline `code` and
-**bold**.
+``> `` notes, pipe tables, images ``![alt](path)`` on their own line, and inline `code`,
+**bold** and *italics*.
 """
 
 from __future__ import annotations
@@ -29,7 +29,8 @@ figure { margin: 1em 0; } img { max-width: 100%; }
 def _inline(text: str) -> str:
     out = html.escape(text, quote=False)
     out = re.sub(r"`([^`]+)`", r"<code>\1</code>", out)
-    return re.sub(r"\*\*([^*]+)\*\*", r"<strong>\1</strong>", out)
+    out = re.sub(r"\*\*([^*]+)\*\*", r"<strong>\1</strong>", out)
+    return re.sub(r"(?<![\w*])\*([^*\s][^*]*)\*(?![\w*])", r"<em>\1</em>", out)
 
 
 def _cells(line: str) -> list[str]:

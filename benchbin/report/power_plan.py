@@ -75,7 +75,7 @@ def power_plan(protocol, delta: float, pilot=None, reference: str | None = None,
 
 def power_text(plan: dict) -> str:
     lines = [f"trials per condition to detect a difference of {100 * plan['delta']:.1f} points in success rate "
-             f"against {plan['reference']!r} at {plan['power']:.0%} power (two-sided, alpha {plan['alpha']}), paired "
+             f"against {plan['reference']!r} at {100 * plan['power']:.0f} % power (two-sided, alpha {plan['alpha']}), paired "
              "by heap:"]
     lines.append(f"  from the pilot run {plan['pilot']}" if plan["pilot"] else f"  assumption: {plan['assumption']}")
     for r in plan["rows"]:
