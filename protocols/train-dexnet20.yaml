@@ -1,7 +1,7 @@
 # Train the Dex-Net 2.0 GQ-CNN from scratch on the Dex-Net 2.0 dataset (built first if missing):
 # SGD momentum 0.9, lr 0.01 x0.95 every 0.66 epoch, L2 5e-4, batch 64, online Gamma/GP noise,
-# flips and 180-degree rotations, 80/20 image-wise split, 16 epochs of 120,000 crops (about an hour
-# on 2 cores at 600 crops/s). Writes models/dexnet-2.0.json + .safetensors.
+# flips and 180-degree rotations, 80/20 image-wise split, 10 epochs of 120,000 crops (about 45 minutes
+# on 2 idle cores at ~480 crops/s). Writes models/dexnet-2.0.json + .safetensors.
 #   benchbin run protocols/train-dexnet20.yaml --out results/train-dexnet20      (--resume continues)
 benchbin: 1
 name: train-dexnet20
@@ -15,4 +15,4 @@ train:
     set: ["dataset.max_datapoints=150000"]
   split: image
   val_fraction: 0.2
-  config: {epochs: 16, batch_size: 64, bf16: true, channels_last: true, checkpoint_every_s: 180}
+  config: {epochs: 10, batch_size: 64, bf16: true, channels_last: true, checkpoint_every_s: 180}

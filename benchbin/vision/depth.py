@@ -70,6 +70,8 @@ def load_intrinsics(path: str | Path) -> CameraIntrinsics:
         raise DepthImageError(f"{path}: not valid JSON: {exc}") from None
     if not isinstance(data, dict):
         raise DepthImageError(f"{path}: expected a JSON object with fx, fy, cx, cy, width, height")
+    if "fx" not in data and "_fx" in data:  # autolab_core's .intr files (gqcnn's calib/): "_fx", "_cx", ...
+        data = {k[1:]: v for k, v in data.items() if k.startswith("_")}
     missing = [k for k in ("fx", "fy", "cx", "cy", "width", "height") if k not in data]
     if missing:
         raise DepthImageError(f"{path}: missing {', '.join(missing)}")
