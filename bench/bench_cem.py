@@ -1,7 +1,7 @@
 """Plan time of the GQ-CNN cross-entropy-method policy on 640 x 480 images.
 
     python bench/bench_cem.py [--plans 15] [--heap 5] [--objects primitives] [--threads 2]
-                              [--seed-samples 250] [--dtypes fp32,bf16] [--scorer-grid] [--card C.json]
+                              [--seed-samples 250] [--dtypes fp32,bf16,bf16+compile] [--scorer-grid] [--card C.json]
 
 A randomly initialised GQ-CNN is saved with ``save_model`` (the weights' values do not change the
 work done: the same numbers of candidates, crops and network passes), heaps of ``--heap`` objects
@@ -62,17 +62,18 @@ def observations(args) -> list:
     return out
 
 
-def bench_policy(card: Path, dtype: str, obs_list: list, args) -> None:
+def bench_policy(card: Path, variant: str, obs_list: list, args) -> None:
     import benchbin_policies.gqcnn as gq
     import benchbin_policies.gqcnn.cem as cem
+    dtype, _, comp = variant.partition("+")
     pol = gq.GQCNNPolicy(gq.GQCNNConfig.model_validate(
-        {"model": str(card), "dtype": dtype, "seed_samples": args.seed_samples}))
+        {"model": str(card), "dtype": dtype, "seed_samples": args.seed_samples, "compile": comp == "compile"}))
     net, crops, gmm = [], [], []
     pol.scorer.predict = timed(pol.scorer.predict, net)
     orig_crops, orig_fit = gq.grasp_crops, cem.fit_mixture
     gq.grasp_crops, cem.fit_mixture = timed(orig_crops, crops), timed(orig_fit, gmm)
     try:
-        for i in range(2):  # warm-up: oneDNN primitive caches, first-call allocations
+        for i in range(2):  # warm-up: oneDNN primitive caches, first-call allocations (and compilation)
             pol.reset(i)
             pol.plan(obs_list[i % len(obs_list)])
         net.clear(), crops.clear(), gmm.clear()
@@ -94,7 +95,7 @@ def bench_policy(card: Path, dtype: str, obs_list: list, args) -> None:
     t = np.array(total)
     p = np.array(parts)
     ms = lambda x: f"{1000 * x:.0f}"
-    print(f"{dtype}: plan median {ms(np.median(t))} ms, p95 {ms(np.percentile(t, 95))} ms "
+    print(f"{variant}: plan median {ms(np.median(t))} ms, p95 {ms(np.percentile(t, 95))} ms "
           f"({len(t)} plans, {failed} without a grasp, {int(np.median(scored)) if scored else 0} grasps scored each); "
           f"median split: network {ms(np.median(p[:, 0]))} ms, crops {ms(np.median(p[:, 1]))} ms, "
           f"mixture fits {ms(np.median(p[:, 2]))} ms, rest {ms(np.median(t - p.sum(axis=1)))} ms; "
@@ -151,7 +152,8 @@ def main() -> None:
     ap.add_argument("--objects", default="primitives")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--seed-samples", type=int, default=250)
-    ap.add_argument("--dtypes", default="fp32,bf16")
+    ap.add_argument("--dtypes", default="fp32,bf16,bf16+compile",
+                    help="variants: fp32, bf16, and either with +compile (torch.compile, the policy's compile param)")
     ap.add_argument("--no-segmask", action="store_true")
     ap.add_argument("--scorer-grid", action="store_true")
     ap.add_argument("--card", help="a trained model card instead of a randomly initialised GQ-CNN")
@@ -176,8 +178,8 @@ def main() -> None:
     print(f"GQ-CNN CEM policy, {w}x{h} images, heaps of {args.heap} {args.objects}, "
           f"{'table fit' if args.no_segmask else 'segmask'}, {args.seed_samples} seeds + 3 x 50, "
           f"torch threads {torch.get_num_threads()}")
-    for dtype in args.dtypes.split(","):
-        bench_policy(card, dtype, obs_list, args)
+    for variant in args.dtypes.split(","):
+        bench_policy(card, variant, obs_list, args)
     bf16_cost(card, obs_list[0])
     if args.scorer_grid:
         bench_scorer_grid(model)

@@ -196,6 +196,13 @@ def test_plans_on_the_box_with_and_without_a_segmask(card):
         assert on_box(plan, inside)
         assert plan.info["n_scored"] == n_scored and plan.info["n_candidates"] > 250
         assert plan.grasp.width_m == pol.gripper.max_width_m
+        # the seed round, scored, is shown in replays: one centre and score per seed, all on the box
+        shown = plan.info["candidates"]
+        n_seeds = pol.config.seed_samples
+        assert shown["center_px"].shape == (n_seeds, 2) and shown["q"].shape == (n_seeds,)
+        assert ((shown["q"] >= 0) & (shown["q"] <= 1)).all() and shown["q"].std() > 0
+        u, v = np.round(shown["center_px"]).astype(int).T
+        assert inside[v, u].mean() > 0.9
         # q is the network's probability of the returned grasp, on the image's crop
         g = plan.grasp
         crop = grasp_crops(depth, np.array([g.center_px]), np.array([g.angle_rad]))

@@ -81,6 +81,8 @@ class GQCNNBaseConfig(CEMConfig, AntipodalConfig):
     max_anchors: int = Field(300, gt=0, description="edge pixels used as first contacts")
     dtype: Dtype = Field(default_factory=default_dtype,
                          description="inference precision (default bf16 where the CPU runs it natively)")
+    compile: bool = Field(False, description="torch.compile the network (inductor, frozen weights): faster "
+                          "plans after a one-off compilation of seconds per batch shape, on the first plan")
 
     @field_validator("dtype")
     @classmethod
@@ -170,7 +172,7 @@ class GQCNNPolicy(Policy):
 
         self.card_path = self.config.card()
         self.scorer = Scorer(load_model(self.card_path), dtype=self.config.dtype,
-                             channels_last=CHANNELS_LAST, micro_batch=MICRO_BATCH)
+                             channels_last=CHANNELS_LAST, micro_batch=MICRO_BATCH, compile=self.config.compile)
 
     def score(self, depth: np.ndarray, x: np.ndarray) -> np.ndarray:
         """Predicted success probability of (n, 5) features on the hole-free ``depth``: one batch."""
@@ -212,8 +214,10 @@ class GQCNNPolicy(Policy):
         center, angle, z = feature_grasps(res.features[None])
         grasp = Grasp2D((float(center[0, 0]), float(center[0, 1])), float(angle[0]), float(z[0]),
                         float(self.gripper.max_width_m))
+        s_center, s_angle, _ = feature_grasps(res.seeds)
         info = {"n_candidates": len(seeds), "n_scored": res.evaluated, "dtype": cfg.dtype,
-                "round_best_q": [r.best_q for r in res.rounds]}
+                "round_best_q": [r.best_q for r in res.rounds],
+                "candidates": {"center_px": s_center, "angle_rad": s_angle, "q": res.seed_q}}  # for replays
         return GraspPlan(grasp, float(np.clip(res.q, 0.0, 1.0)), info=info)
 
 

@@ -75,6 +75,8 @@ class CEMResult:
     evaluated: int  # samples scored in all
     rounds: list[RoundStats] = field(default_factory=list)
     last_round: np.ndarray | None = None  # (n, d) the samples of the final round
+    seeds: np.ndarray | None = None  # (m, d) the first round (the accepted seed candidates)
+    seed_q: np.ndarray | None = None  # (m,) their scores
 
 
 def elite_indices(q: np.ndarray, frac: float) -> np.ndarray:
@@ -182,8 +184,11 @@ def cross_entropy_method(candidates: np.ndarray, score: ScoreFn, accept: AcceptF
         cand = cand[np.sort(rng.choice(len(cand), size=cfg.seed_samples, replace=False))]
     x, rounds, evaluated = cand, [], 0
     best_x, best_q = None, -np.inf
+    seed_q = None
     for i in range(cfg.iterations + 1):
         q = _score(score, x)
+        if i == 0:
+            seed_q = q
         evaluated += len(x)
         k = int(np.argmax(q))
         last = i == cfg.iterations or len(x) < 2  # a single sample: nothing to fit a mixture to
@@ -196,4 +201,4 @@ def cross_entropy_method(candidates: np.ndarray, score: ScoreFn, accept: AcceptF
         rounds.append(RoundStats(len(x), float(q[k]), float(q[elite].mean())))
         mix = fit_mixture(x[elite], cfg, rng)
         x = sample_round(mix, cfg.samples_per_round, accept, cfg.resample_tries, rng)
-    return CEMResult(best_x, best_q, evaluated, rounds, x)
+    return CEMResult(best_x, best_q, evaluated, rounds, x, cand, seed_q)
