@@ -194,3 +194,22 @@ def test_trials_needed_from_a_pilot_gives_the_stated_power_with_the_report_test(
         (succ,) = [c for c in compare_cells(a, r, 20, 400, seeded_rng(0, str(i))) if c["metric"] == "success_rate"]
         rejected += succ["p_value"] < 0.05
     assert 0.70 <= rejected / n <= 0.90
+
+
+def test_clearance_curves_and_precision_recall_points():
+    import pandas as pd
+
+    from benchbin.report.figures import clearance_curves, precision_recall_curve
+
+    trials = pd.DataFrame({"run": "r", "condition": "c", "policy": "p", "trial_uid": ["t1", "t2", "t3"],
+                           "n_objects_initial": [2, 2, 4], "n_objects_remaining": [0, 2, 4]})
+    attempts = pd.DataFrame({"run": "r", "condition": "c", "policy": "p", "trial_uid": ["t1", "t1", "t2"],
+                             "attempt": [0, 1, 0], "objects_after": [1, 0, 2]})
+    ((label, (x, f)),) = clearance_curves(attempts, trials, "c", lambda run, pol: f"{pol}@{run}").items()
+    # t1: 0, 1/2, 1; t2: 0, 0, 0 (one failure, then it stopped); t3: no attempt (an error): 0
+    assert label == "p@r" and x.tolist() == [0, 1, 2] and f == pytest.approx([0, 0.5 / 3, 1 / 3])
+    q = np.array([0.9, 0.8, 0.8, 0.3, 0.1])
+    y = np.array([1, 0, 1, 1, 0], bool)
+    rec, prec = precision_recall_curve(q, y)
+    assert rec.tolist() == pytest.approx([1 / 3, 2 / 3, 1, 1]) and prec.tolist() == pytest.approx([1, 2 / 3, 3 / 4, 3 / 5])
+    assert np.sum(np.diff(rec, prepend=0) * prec) == pytest.approx(average_precision(q, y))

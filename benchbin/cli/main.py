@@ -173,8 +173,9 @@ def _report(run_dir: Path, out_dir, as_json: bool, args=None) -> int:
     dirs = [Path(d) for d in (args.run_dirs if args is not None else [run_dir])]
     if len(dirs) == 1 and (dirs[0] / "classification.json").exists() and (args is None or not (args.csv or args.parquet)):
         return _report_classification(dirs[0], out_dir, as_json)
-    opts = ReportOptions() if args is None else ReportOptions(reference=args.reference, bootstrap=args.bootstrap,
-                                                              permutations=args.bootstrap, seed=args.seed)
+    opts = ReportOptions(figures=not as_json) if args is None else ReportOptions(
+        reference=args.reference, bootstrap=args.bootstrap, permutations=args.bootstrap, seed=args.seed,
+        figures=not as_json)
     report = build_report(dirs, opts)
     if args is not None and (args.csv or args.parquet):
         if not report.trial_runs:

@@ -3,8 +3,7 @@
 A replicate draws T trials with replacement; it is stored as a (B, T) matrix of how often each
 trial was drawn (integer draws counted with one ``bincount``), so every ratio metric of every
 replicate is two matrix-vector products and AP is a weighted step-function area computed for all
-replicates at once (attempts weighted by their trial's count; sorted once). Replicates are made in
-blocks to bound memory.
+replicates at once (attempts weighted by their trial's count; sorted once; two matrix products).
 """
 
 from __future__ import annotations
@@ -15,7 +14,7 @@ from .cells import RATIO_METRICS, Cell, ratio
 from .metrics import ap_undefined_reason, average_precision
 from .stats import percentile_interval
 
-BLOCK_ELEMENTS = 4_000_000  # replicates x attempts held at once by the AP replicates
+BLOCK_ELEMENTS = 4_000_000  # replicates x thresholds held at once by the AP replicates
 
 
 def resample_counts(rng: np.random.Generator, n: int, b: int) -> np.ndarray:
@@ -25,35 +24,53 @@ def resample_counts(rng: np.random.Generator, n: int, b: int) -> np.ndarray:
     return np.bincount(flat, minlength=b * n).reshape(b, n).astype(np.float64)
 
 
-def weighted_average_precision(scores: np.ndarray, labels: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """AP (``metrics.average_precision``) of every row of ``weights`` (R, N): each attempt counted
-    ``weights[r, i]`` times. Attempts with equal score form one threshold; a row without a
-    weighted positive gives NaN."""
+def unit_weighted_ap(scores: np.ndarray, labels: np.ndarray, unit: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """AP (``metrics.average_precision``) of every row of ``u`` (R, U): attempt i counted
+    ``u[r, unit[i]]`` times (its trial's bootstrap count, or a permutation's 0/1). Attempts with
+    equal score form one threshold; a row without a weighted positive gives NaN.
+
+    Only thresholds that hold a positive add to AP (recall steps there), so the weighted true
+    positives and attempt counts are needed at those thresholds only: both are ``u`` times a small
+    (units x positive thresholds) matrix of cumulative counts, one matrix product each."""
     s = np.asarray(scores, dtype=float)
-    y = np.asarray(labels, dtype=float)
-    w = np.atleast_2d(np.asarray(weights, dtype=float))
-    if len(s) == 0:
-        return np.full(len(w), np.nan)
+    y = np.asarray(labels, dtype=bool)
+    u = np.atleast_2d(np.asarray(u, dtype=float))
+    if not y.any():
+        return np.full(len(u), np.nan)
     order = np.argsort(-s, kind="mergesort")
-    s, y, w = s[order], y[order], w[:, order]
-    last = np.r_[np.flatnonzero(np.diff(s)), len(s) - 1]
-    tp = np.cumsum(w * y, axis=1)[:, last]
-    n = np.cumsum(w, axis=1)[:, last]
-    pos = tp[:, -1:]
-    precision = np.divide(tp, n, out=np.zeros_like(tp), where=n > 0)
-    recall = np.divide(tp, pos, out=np.zeros_like(tp), where=pos > 0)
-    step = np.diff(recall, axis=1, prepend=0.0)
-    ap = np.sum(step * precision, axis=1)
-    ap[pos[:, 0] <= 0] = np.nan
-    return ap
+    s, y, unit = s[order], y[order], np.asarray(unit, dtype=int)[order]
+    group = np.r_[0, np.cumsum(np.diff(s) != 0)]  # threshold index of each sorted attempt
+    pos_groups = np.unique(group[y])  # thresholds that hold a positive
+    k = np.searchsorted(pos_groups, group)  # first positive threshold at or after each attempt
+    keep = k < len(pos_groups)
+    n_units, g = u.shape[1], len(pos_groups)
+    seen = np.zeros((n_units, g))
+    np.add.at(seen, (unit[keep], k[keep]), 1.0)
+    hits = np.zeros((n_units, g))
+    np.add.at(hits, (unit[y], k[y]), 1.0)
+    seen, hits = np.cumsum(seen, axis=1), np.cumsum(hits, axis=1)
+    step = max(1, BLOCK_ELEMENTS // g)
+    out = []
+    for i in range(0, len(u), step):
+        blk = u[i:i + step]
+        tp, n = blk @ hits, blk @ seen
+        total = tp[:, -1:]
+        gain = np.diff(tp, axis=1, prepend=0.0)
+        precision = np.divide(tp, n, out=np.zeros_like(tp), where=n > 0)
+        ap = np.divide(np.sum(gain * precision, axis=1), total[:, 0], out=np.full(len(blk), np.nan),
+                       where=total[:, 0] > 0)
+        out.append(ap)
+    return np.concatenate(out)
 
 
-def ap_replicates(q: np.ndarray, y: np.ndarray, a_group: np.ndarray, counts: np.ndarray) -> np.ndarray:
-    """AP of each replicate whose (B, G) group counts weight attempts by ``counts[:, a_group]``."""
-    b = len(counts)
-    step = max(1, BLOCK_ELEMENTS // max(1, len(q)))
-    return np.concatenate([weighted_average_precision(q, y, counts[i:i + step][:, a_group])
-                           for i in range(0, b, step)]) if b else np.zeros(0)
+def weighted_average_precision(scores: np.ndarray, labels: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """AP of every row of per-attempt ``weights`` (R, N)."""
+    return unit_weighted_ap(scores, labels, np.arange(len(scores)), weights)
+
+
+def ap_replicates(q: np.ndarray, y: np.ndarray, a_trial: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """AP of each bootstrap replicate: attempts weighted by their trial's count in ``counts`` (B, T)."""
+    return unit_weighted_ap(q, y, a_trial, counts)
 
 
 def ratio_replicates(num: np.ndarray, den: np.ndarray, counts: np.ndarray) -> np.ndarray:

@@ -33,6 +33,7 @@ class ReportOptions:
     seed: int = 0
     alpha: float = 0.05
     power: float = 0.8
+    figures: bool = True  # False: no figures (``report --json`` needs none)
 
 
 @dataclass
@@ -200,7 +201,8 @@ def build_report(paths: list[str | Path], options: ReportOptions | None = None) 
     attempts = pd.concat([r.attempts.assign(run=n) for r, n in zip(runs, names)], ignore_index=True) if runs else None
     trials = pd.concat([r.trials.assign(run=n) for r, n in zip(runs, names)], ignore_index=True) if runs else None
     agreement = agreement_rows(attempts, label_of) if runs else []
-    figures = _figures(rows, cells, conditions, [labels[k] for k in labels], attempts, trials, label_of) if runs else {}
+    figures = _figures(rows, cells, conditions, [labels[k] for k in labels], attempts, trials, label_of) \
+        if runs and opt.figures else {}
     run_info = [{"name": n, "path": str(r.path), "problems": r.problems} for r, n in zip(runs, names)]
     title = " vs ".join(all_names)
     md = _markdown(title, runs, names, rows, comparisons, ref_name, ref_how, agreement, figures, classification,

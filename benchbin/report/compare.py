@@ -16,8 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .bootstrap import ap_replicates, point_values, ratio_replicates, resample_counts, weighted_average_precision
-from .bootstrap import BLOCK_ELEMENTS
+from .bootstrap import ap_replicates, point_values, ratio_replicates, resample_counts, unit_weighted_ap
 from .cells import METRICS, RATIO_METRICS, Cell
 from .metrics import ap_undefined_reason
 from .power import detectable_difference, paired_sd, trials_needed
@@ -51,15 +50,11 @@ def _ratio_null(a: Cell, r: Cell, metric: str, s: np.ndarray) -> np.ndarray:
 
 
 def _ap_null(a: Cell, r: Cell, s: np.ndarray) -> np.ndarray:
-    q = np.r_[a.q, r.q]
-    y = np.r_[a.y, r.y]
-    step = max(1, BLOCK_ELEMENTS // max(1, len(q)))
-    out = []
-    for i in range(0, len(s), step):
-        blk = s[i:i + step]
-        wx = np.hstack([1.0 - blk[:, a.a_trial], blk[:, r.a_trial]])  # arm X: a's trial unless swapped
-        out.append(weighted_average_precision(q, y, wx) - weighted_average_precision(q, y, 1.0 - wx))
-    return np.concatenate(out) if out else np.zeros(0)
+    """AP(X) - AP(Y) per swap row: arm X holds a's trial of a pair unless swapped, Y the other."""
+    q, y = np.r_[a.q, r.q], np.r_[a.y, r.y]
+    unit = np.r_[a.a_trial, len(a.seeds) + r.a_trial]  # units: a's trials, then r's
+    x = np.hstack([1.0 - s, s])
+    return unit_weighted_ap(q, y, unit, x) - unit_weighted_ap(q, y, unit, 1.0 - x)
 
 
 def compare_cells(a: Cell, r: Cell, b_boot: int, b_perm: int, rng: np.random.Generator,

@@ -24,7 +24,7 @@ def _plt():
 
 def _png(fig) -> bytes:
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=DPI, metadata={"Software": None}, bbox_inches="tight")
+    fig.savefig(buf, format="png", dpi=DPI, metadata={"Software": None})
     _plt().close(fig)
     return buf.getvalue()
 
@@ -99,22 +99,25 @@ def success_pph_figure(rows: list[dict], conditions: list[str], labels: list[str
 def clearance_curves(attempts, trials, cond: str, label_of) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Per policy label: (attempt number 0..K, mean fraction of the initial heap removed after
     that many calls to the policy); a trial that ended keeps its final fraction."""
-    out = {}
-    t = trials[trials["condition"] == cond]
+    t = trials[trials["condition"] == cond].reset_index(drop=True)
     a = attempts[attempts["condition"] == cond]
     horizon = int(a["attempt"].max()) + 1 if len(a) else 0
-    for (run, pol), tt in t.groupby(["run", "policy"], sort=False):
-        frac = np.zeros((len(tt), horizon + 1))
-        aa = a[(a["run"] == run) & (a["policy"] == pol)]
-        after = {u: g.sort_values("attempt")["objects_after"].to_numpy() for u, g in aa.groupby("trial_uid")}
-        for i, (uid, n0, n_end) in enumerate(zip(tt["trial_uid"], tt["n_objects_initial"], tt["n_objects_remaining"])):
-            if n0 <= 0:
-                continue
-            seq = after.get(uid, np.zeros(0))
-            k = len(seq)
-            frac[i, 1:k + 1] = (n0 - seq[:horizon]) / n0
-            frac[i, k + 1:] = (n0 - n_end) / n0
-        out[label_of(run, pol)] = (np.arange(horizon + 1), frac.mean(axis=0))
+    row = dict(zip(zip(t["run"], t["trial_uid"]), range(len(t))))
+    n0 = t["n_objects_initial"].to_numpy(float)
+    final = np.divide(n0 - t["n_objects_remaining"].to_numpy(float), n0, out=np.zeros(len(t)), where=n0 > 0)
+    frac = np.zeros((len(t), horizon + 1))
+    length = np.zeros(len(t), dtype=int)
+    if len(a):
+        i = np.array([row[k] for k in zip(a["run"], a["trial_uid"])], dtype=int)
+        k = a["attempt"].to_numpy(int)
+        frac[i, k + 1] = np.divide(n0[i] - a["objects_after"].to_numpy(float), n0[i], out=np.zeros(len(i)),
+                                   where=n0[i] > 0)
+        np.maximum.at(length, i, k + 1)
+    after = np.arange(horizon + 1)[None, :] > length[:, None]  # past the trial's last attempt
+    frac = np.where(after, final[:, None], frac)
+    out = {}
+    for (run, pol), idx in t.groupby(["run", "policy"], sort=False).indices.items():
+        out[label_of(run, pol)] = (np.arange(horizon + 1), frac[idx].mean(axis=0))
     return out
 
 
