@@ -87,7 +87,7 @@ def _reference_pairs(runs, names, labels, requested: str | None):
     name = requested or (first.get("report") or {}).get("reference") or runs[0].policy_labels()[0]
     how = "given with --reference" if requested else (
         "the protocol's report.reference" if (first.get("report") or {}).get("reference") else
-        "the first policy of the protocol (default)")
+        "the default: the first policy of the protocol")
     pairs = []
     if name in by_label:  # one arm by its label in the report (e.g. "random (run-a)"): everyone against it
         ref = by_label[name]
