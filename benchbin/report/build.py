@@ -155,6 +155,8 @@ def build_report(paths: list[str | Path], options: ReportOptions | None = None) 
     names = [n for n, o in zip(all_names, opened) if o[0] == "trials"]
     classification = [row for n, o in zip(all_names, opened) if o[0] == "classification"
                       for row in _classification_rows(o[1], n)]
+    class_lines = [_classification_line(o[1]["meta"], n, p) for n, o, p in zip(all_names, opened, paths)
+                   if o[0] == "classification"]
     labels = {}
     count = Counter(p for r in runs for p in r.policy_labels())
     for i, r in enumerate(runs):
@@ -206,7 +208,7 @@ def build_report(paths: list[str | Path], options: ReportOptions | None = None) 
     run_info = [{"name": n, "path": str(r.path), "problems": r.problems} for r, n in zip(runs, names)]
     title = " vs ".join(all_names)
     md = _markdown(title, runs, names, rows, comparisons, ref_name, ref_how, agreement, figures, classification,
-                   opt, _sequential_sections(runs))
+                   class_lines, opt, _sequential_sections(runs))
     return Report(title, md, figures, rows, comparisons, run_info, classification, runs)
 
 
@@ -246,8 +248,16 @@ def _run_lines(run, name: str) -> list[str]:
     ]
 
 
-def _markdown(title, runs, names, rows, comparisons, ref_name, ref_how, agreement, figures, classification, opt,
-              sequential) -> str:
+def _classification_line(meta: dict, name: str, path: Path) -> str:
+    rate = meta.get("val_positive_rate")
+    return (f"- **{name}**: `{path}`: dataset `{meta.get('dataset')}`, {meta.get('train_datapoints')} training and "
+            f"{meta.get('val_datapoints')} validation datapoints"
+            + (f" ({100 * rate:.1f} % positive)" if rate is not None else "")
+            + f", git {meta.get('git_commit') or 'unknown'}")
+
+
+def _markdown(title, runs, names, rows, comparisons, ref_name, ref_how, agreement, figures, classification,
+              class_lines, opt, sequential) -> str:
     out = [f"# {title}", ""]
     for run, name in zip(runs, names):
         for prob in run.problems:
@@ -300,7 +310,7 @@ def _markdown(title, runs, names, rows, comparisons, ref_name, ref_how, agreemen
             out += [to_markdown(differences_table(diffs, names)), ""] if diffs else \
                 ["The runs' protocols are the same.", ""]
     if classification:
-        out += ["## Table 1: grasp classifiers", "",
+        out += ["## Table 1: grasp classifiers", "", *class_lines, "",
                 "Accuracy at q >= 0.5 (Wilson 95 % interval over the validation datapoints) and AP on the validation "
                 "split; the paper's Table 1 beside ours where the protocol asks for it.", "",
                 to_markdown(table1(classification)), ""]
