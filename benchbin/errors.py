@@ -83,6 +83,21 @@ class BackendError(BenchbinError):
     """A simulator or rig backend failed (engine error, renderer missing)."""
 
 
+class BackendUnavailable(BackendError):
+    """The backend cannot go on now (a rig that stopped answering, was halted, or lost the trial's
+    state). Unlike other backend failures this does not end the trial as an error: the run stops
+    with the trial unfinished, and ``--resume`` continues it once the cause is fixed."""
+
+
+class RigError(BackendError):
+    """A rig server answered something unusable or refused a request; the message names the
+    endpoint and quotes the server."""
+
+
+class RigAuthError(InputError):
+    """A rig server refused the bearer token (HTTP 401)."""
+
+
 class DatasetError(InputError):
     """A dataset folder is missing, unwritable, of an incompatible format version, or corrupt; or a
     dataset protocol asks for something impossible (no stable pose, no grasps, eps outside [0, 1])."""

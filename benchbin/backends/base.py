@@ -7,6 +7,10 @@
     state() -> SceneState                   full state, for policies that declare needs_state
     info() -> BackendInfo                   engine, version, renderer; recorded with the run
     close()
+
+A backend whose attempts cannot be redone (a physical rig) also returns, from
+``begin_trial(job, uid, run_dir)``, a journal that ``run_trial`` writes every attempt to as it
+happens (benchbin/results/journal.py), and sets ``max_workers = 1`` (one cell, one trial at a time).
 """
 
 from __future__ import annotations
@@ -58,10 +62,18 @@ class SceneState:
 class Backend(ABC):
     Config: ClassVar[type[BackendConfig]] = BackendConfig
     grants_state: ClassVar[bool] = False
+    max_workers: ClassVar[int | None] = None  # trials it can run at once (None: any number of workers)
 
     def __init__(self, protocol, config: BackendConfig):
         self.protocol = protocol
         self.config = config
+
+    def begin_trial(self, job, uid: str, run_dir):
+        """Called before ``reset`` with the trial's job, a fresh trial uid and the run folder (None
+        outside a run). Simulators keep nothing: None. A backend that journals its attempts returns
+        its journal (``uid``, ``n0``, ``attempts``, ``consecutive_failures``, ``intend``, ``record``),
+        holding the attempts a resumed trial already made."""
+        return None
 
     @abstractmethod
     def reset(self, heap, assets: list) -> Observation: ...

@@ -390,6 +390,10 @@ def build_parser() -> argparse.ArgumentParser:
     from .dataset import add_parser as add_dataset
 
     add_dataset(sub, _Parser)
+
+    from .rig import add_parser as add_rig
+
+    add_rig(sub, _Parser)
     return ap
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import logging
@@ -17,6 +18,7 @@ from .. import __version__, registry
 from ..results.store import RunStore, load_run, read_meta
 from .executor import run_jobs, trial_task
 from .jobs import expand
+from .trial import in_run_dir
 from .rounds import SequentialPlan, trial_value
 
 log = logging.getLogger("benchbin.run")
@@ -121,6 +123,12 @@ def run_protocol(protocol, source: str, out_dir: Path, workers: int = 1, resume:
         from ..replay.task import recording_task
 
         task = recording_task(out_dir, protocol.name)
+    task = functools.partial(in_run_dir, task=task, run_dir=str(out_dir))
+    limit = registry.backends.load(protocol.backend.name).max_workers
+    if limit is not None and workers > limit:
+        log.warning("backend %r runs %d trial(s) at a time: using %d worker(s), not %d", protocol.backend.name,
+                    limit, limit, workers)
+        workers = limit
 
     def execute(batch: list) -> Iterator[tuple[dict, list[dict]]]:
         """Run the jobs of ``batch`` not on disk yet, storing each trial as it finishes."""

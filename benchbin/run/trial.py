@@ -13,7 +13,7 @@ import uuid
 from pathlib import Path
 
 from ..backends import make_backend
-from ..errors import BenchbinError
+from ..errors import BackendUnavailable, BenchbinError
 from ..objects import open_object_set
 from ..policy import PolicyContext, make_policy
 from ..sim.heap import sample_heap
@@ -28,6 +28,7 @@ class TrialContext:
     def __init__(self, protocol, base_dir: Path):
         self.protocol = protocol
         self.base_dir = Path(base_dir)
+        self.run_dir: Path | None = None  # set by in_run_dir: where journaling backends write
         self._backend = None
         self._policies: dict = {}
         self._sets: dict = {}
@@ -63,6 +64,12 @@ class TrialContext:
 
     def close(self) -> None:
         self.drop_backend()
+
+
+def in_run_dir(ctx: TrialContext, job: TrialJob, task, run_dir: str):
+    """``task(ctx, job)`` with ``ctx.run_dir`` set (the runner binds this with functools.partial)."""
+    ctx.run_dir = Path(run_dir)
+    return task(ctx, job)
 
 
 def _check_plan(plan) -> str | None:
@@ -103,7 +110,11 @@ def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None,
         policy.reset(policy_seed(job.seed, job.policy))
         assets = [objset.asset(n) for n in heap.objects]
         backend = ctx.backend
+        journal = backend.begin_trial(job, uid, ctx.run_dir)  # a rig's: attempts on disk as they happen
         obs = backend.reset(heap, assets)
+    except BackendUnavailable:
+        ctx.drop_backend()
+        raise  # the trial stays unfinished: --resume continues it
     except BenchbinError as exc:
         ctx.drop_backend()
         return trial_record("error", len(names), len(names), f"{type(exc).__name__}: {exc}"), attempts
@@ -114,6 +125,9 @@ def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None,
     n0 = backend.num_objects()
     info = {"backend": dict(getattr(backend, "stats", {})), "friction": heap.friction}
     consecutive = 0
+    if journal is not None:  # a resumed trial goes on from the attempts it already made
+        uid, n0, consecutive = journal.uid, journal.n0, journal.consecutive_failures
+        attempts.extend(journal.attempts)
     while True:
         n_before = backend.num_objects()
         reason = stop.check(n_before, len(attempts), consecutive)
@@ -141,10 +155,15 @@ def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None,
                 outcome = Outcome(False, "no_grasp", info={"detail": policy.last_failure or "policy returned no grasp"})
             else:
                 plan.plan_time_s = plan_time
+                if journal is not None:
+                    journal.intend(len(attempts), plan, plan_time, n_before)
                 outcome = backend.execute(plan.grasp.to_3d(obs.intrinsics, obs.camera_pose))
             exec_time = time.perf_counter() - t1
             n_after = backend.num_objects()
             next_obs = backend.observe() if n_after else None
+        except BackendUnavailable:
+            ctx.drop_backend()
+            raise
         except Exception as exc:
             ctx.drop_backend()
             msg = f"backend failed: {type(exc).__name__}: {exc}"
@@ -157,6 +176,8 @@ def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None,
             plan_time, bool(outcome.success), outcome.reason, outcome.n_lifted, n_before, n_after,
             exec_time, error, {**outcome.info, **({"lifted": outcome.lifted} if outcome.lifted else {})},
         ))
+        if journal is not None:
+            journal.record(attempts[-1])
         if on_attempt is not None:
             on_attempt(obs, ok_plan, outcome, attempts[-1])
         consecutive = 0 if outcome.success else consecutive + 1

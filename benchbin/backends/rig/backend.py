@@ -1,0 +1,277 @@
+"""The ``rig`` backend: the backend contract over the rig wire protocol (benchbin/rig/wire.py).
+
+Policies plan on the rig's depth images; the 4-DOF image grasp becomes a robot-frame pose through
+the rig's calibration (the observation's camera_pose is robot_T_camera), is refused here when a
+waypoint leaves the protocol's workspace box, and is otherwise sent with an execute id. Attempts
+go to the trial's journal (benchbin/results/journal.py) as they happen: the intent before the
+execute is sent, the outcome after; a resumed trial settles an open intent by asking the rig for
+that id's answer and continues at the next attempt.
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+import time
+from pathlib import Path
+from urllib.parse import quote
+
+import numpy as np
+from pydantic import ValidationError
+
+from ...errors import (BackendError, BackendUnavailable, DepthImageError, InputError, ResultsError, RigError,
+                       first_validation_problem)
+from ...results.journal import AttemptJournal
+from ...rig.auth import read_token_file
+from ...rig.wire import (OBSERVATION_TYPE, PREFIX, PROTOCOL_VERSION, ExecuteRequest, GraspPose, ImageGrasp,
+                         ObservationMeta, OutcomeWire, ResetRequest, check_pose, decode_observation, heap_digest)
+from ...rig.workspace import default_box
+from ...types import CameraIntrinsics, Grasp3D, Observation, Outcome
+from ...vision.depth import check_depth
+from ..base import Backend, BackendInfo
+from .client import Answer, RigClient, check
+from .config import RigConfig
+
+
+
+def client_token(config: RigConfig) -> str:
+    if config.token_file is not None:
+        return read_token_file(config.token_file)
+    token = os.environ.get(config.token_env, "").strip()
+    if not token:
+        raise InputError(f"backend.params.token_env: the environment variable {config.token_env} is not set (it "
+                         "must hold the rig server's bearer token)")
+    return token
+
+
+class RigBackend(Backend):
+    """A physical robot cell (or ``rig serve --driver sim``) behind ``benchbin rig serve``."""
+
+    Config = RigConfig
+    grants_state = False
+    max_workers = 1  # one cell: one trial at a time
+    requires_external = "a rig server (benchbin rig serve)"
+
+    def __init__(self, protocol, config: RigConfig):
+        super().__init__(protocol, config)
+        self.client = RigClient(config.url, client_token(config), config.timeout_s, config.retries, config.backoff_s,
+                                config.ca_file)
+        self.box = config.workspace_box_m or default_box(protocol)
+        self.journal: AttemptJournal | None = None
+        self._job = None
+        self._uid: str | None = None
+        self._seq = -1
+        self._n = 0
+        self._attempt = 0
+        self._last_obs: Observation | None = None
+        self.stats: dict = {}
+
+    # -- talking to the rig ------------------------------------------------------------------------
+    def _answer(self, ans: Answer, what: str) -> dict:
+        hint = "backend.params.token_file" if self.config.token_file else f"${self.config.token_env}"
+        return check(ans, self.config.url, what, hint)
+
+    def _json(self, method: str, path: str, payload: dict | None = None, timeout=None, what: str = "") -> dict:
+        return self._answer(self.client.call(method, PREFIX + path, payload, timeout=timeout, what=what), what)
+
+    def status(self) -> dict:
+        st = self._json("GET", "/status", what="status")
+        if st.get("protocol") != PROTOCOL_VERSION:
+            raise RigError(f"rig at {self.config.url} speaks wire protocol {st.get('protocol')!r}; this benchbin "
+                           f"speaks {PROTOCOL_VERSION}")
+        return st
+
+    def info(self) -> BackendInfo:
+        st = self.status()
+        d = st.get("driver", {})
+        return BackendInfo(
+            name="rig", engine=f"rig driver {d.get('name', '?')}", version=str(st.get("benchbin", "?")),
+            renderer=str(d.get("description", "")), execution=str(d.get("execution", "unknown")),
+            params={"url": self.config.url, "wire_protocol": PROTOCOL_VERSION,
+                    "workspace_box_m": self.box.model_dump(), "server_workspace_box_m": st.get("workspace_box_m"),
+                    "driver": d})
+
+    def halt(self) -> None:
+        """POST /v1/stop at once (one try): what a Ctrl-C during an execute sends."""
+        try:
+            self.client.call("POST", PREFIX + "/stop", {}, timeout=2.0, retries=0, what="stop")
+        except BackendError:
+            pass
+
+    # -- a trial -----------------------------------------------------------------------------------
+    def begin_trial(self, job, uid: str, run_dir: Path | None) -> AttemptJournal | None:
+        self._job, self._uid, self._attempt = job, uid, 0
+        if self.journal is not None:
+            self.journal.close()
+        self.journal = None
+        if run_dir is not None:
+            try:
+                self.journal = AttemptJournal.open(run_dir, job, uid)
+            except ResultsError as exc:
+                raise BackendUnavailable(str(exc)) from None
+            self._uid = self.journal.uid
+        return self.journal
+
+    def reset(self, heap, assets: list) -> Observation:
+        if self._job is None:
+            raise BackendError("the rig backend needs begin_trial(job, uid, run_dir) before reset")
+        j = self.journal
+        if j is not None and j.n0 is not None:
+            return self._resume()
+        req = ResetRequest(trial_uid=self._uid, trial_key=self._job.key, condition=self._job.condition,
+                           seed=int(heap.seed), objects=list(heap.objects), heap_digest=heap_digest(heap))
+        ans = self._json("POST", "/reset", req.model_dump(), timeout=self.config.reset_timeout_s,
+                         what=f"reset of trial {self._job.key}")
+        n0 = ans.get("n_objects")
+        if not isinstance(n0, int) or n0 < 0:
+            raise RigError(f"rig at {self.config.url}: reset answered n_objects {n0!r}")
+        if j is not None:
+            j.started(n0)
+        self._n, self._seq = n0, -1
+        self.stats = {"n_objects_confirmed": n0}
+        return self.observe()
+
+    def _resume(self) -> Observation:
+        j, key = self.journal, self._job.key
+        st = self.status()
+        t = st.get("trial")
+        if t is None or t.get("uid") != j.uid:
+            on = "no trial" if t is None else f"trial {t.get('key')} ({t.get('uid')})"
+            raise BackendUnavailable(
+                f"cannot resume trial {key}: the rig at {self.config.url} is on {on}, not this trial ({j.uid}); its "
+                f"{len(j.attempts)} attempts so far are in {j.path} (to start the trial over, move that file away)")
+        if j.pending is not None:
+            self._settle(j)
+            st = self.status()
+            t = st["trial"]
+        mine = j.executed_ids()
+        if list(t.get("executed", [])) != mine:
+            raise BackendUnavailable(f"cannot resume trial {key}: the rig executed {t.get('executed')} but the run's "
+                                     f"journal {j.path} holds {mine}")
+        if st.get("stopped"):
+            raise BackendUnavailable(f"cannot resume trial {key}: the rig at {self.config.url} is stopped (POST "
+                                     "/v1/stop); restart `benchbin rig serve` once the cell is safe")
+        self._n = int(t["n_objects"])
+        self._seq = -1 if t.get("last_seq") is None else int(t["last_seq"])
+        self._attempt = len(j.attempts)
+        self.stats = {"n_objects_confirmed": j.n0, "resumed_at_attempt": len(j.attempts)}
+        return self.observe()
+
+    def _settle(self, j: AttemptJournal) -> None:
+        """The open intent of a resumed trial: did the rig get it, and what came of it?"""
+        eid = j.pending["execute_id"]
+        status, body = self._poll(eid, must_exist=False)
+        if status == 404:
+            j.abandon("the rig never received it")
+            return
+        outcome, n_after, dt = self._outcome(status, body)
+        j.complete_pending(outcome, n_after, dt)
+
+    def observe(self) -> Observation:
+        self._seq += 1
+        what = f"observation {self._seq} of trial {self._job.key if self._job else '?'}"
+        ans = self.client.call("GET", f"{PREFIX}/observe?trial_uid={quote(self._uid)}&seq={self._seq}", what=what)
+        if ans.status != 200:
+            self._answer(ans, what)
+        if ans.content_type.split(";")[0].strip() != OBSERVATION_TYPE:
+            raise RigError(f"rig at {self.config.url}: {what} came as {ans.content_type!r}, not {OBSERVATION_TYPE}")
+        try:
+            meta, depth, mask = decode_observation(ans.body)
+            m = ObservationMeta.model_validate(meta)
+            pose = check_pose(m.camera_pose, "camera_pose")
+        except ValidationError as exc:
+            raise RigError(f"rig at {self.config.url}: {what}: meta.json: {first_validation_problem(exc)}") from None
+        except ValueError as exc:
+            raise RigError(f"rig at {self.config.url}: {what}: {exc}") from None
+        intr = CameraIntrinsics(**m.intrinsics.model_dump())
+        try:
+            depth = check_depth(depth, intr, f"rig {what}")
+        except DepthImageError as exc:
+            raise RigError(str(exc)) from None
+        if m.bin_box_px is not None:
+            u0, v0, u1, v1 = m.bin_box_px
+            box = np.zeros(depth.shape, dtype=bool)
+            box[max(v0, 0):max(v1, 0), max(u0, 0):max(u1, 0)] = True
+            mask = box if mask is None else mask & box
+        self._n = m.n_objects
+        self._last_obs = Observation(depth, intr, pose, mask, info={"n_objects": m.n_objects})
+        return self._last_obs
+
+    def num_objects(self) -> int:
+        return self._n
+
+    def execute(self, grasp: Grasp3D) -> Outcome:
+        vals = np.concatenate([grasp.center, grasp.axis, grasp.approach, [grasp.width_m]])
+        if not np.isfinite(vals).all():
+            return Outcome(False, "invalid_grasp", info={"detail": "grasp has NaN or infinite values"})
+        g = self.protocol.gripper
+        why = self.box.check_motion(grasp.center, grasp.approach, g.approach_m, g.lift_m)
+        if why:
+            return Outcome(False, "invalid_grasp", info={"detail": f"refused before sending: {why}",
+                                                         "refused_by": "client"})
+        j = self.journal
+        attempt = j.pending["attempt"] if j is not None and j.pending is not None else self._attempt
+        image = None
+        if self._last_obs is not None:
+            image = ImageGrasp(**grasp.project(self._last_obs.intrinsics, self._last_obs.camera_pose).to_dict())
+        req = ExecuteRequest(
+            id=f"{self._uid}-a{attempt}-{secrets.token_hex(4)}", trial_uid=self._uid, attempt=attempt,
+            grasp=GraspPose(center=grasp.center.tolist(), axis=grasp.axis.tolist(), approach=grasp.approach.tolist(),
+                            width_m=float(grasp.width_m)),
+            approach_m=g.approach_m, lift_m=g.lift_m, image_grasp=image)
+        if j is not None:
+            j.sent(req.id, req.model_dump())
+        self._attempt = attempt + 1
+        what = f"execute {req.id} (attempt {attempt} of {self._job.key if self._job else '?'})"
+        try:
+            ans = self.client.call("POST", PREFIX + "/execute", req.model_dump(),
+                                   timeout=self.config.execute_timeout_s, what=what)
+            if ans.status == 409 and ans.json(what).get("error") == "in_progress":
+                status, body = self._poll(req.id, must_exist=True)
+            else:
+                status, body = ans.status, ans
+        except KeyboardInterrupt:
+            self.halt()
+            raise
+        outcome, _, _ = self._outcome(status, body, what)
+        return outcome
+
+    def _poll(self, eid: str, must_exist: bool) -> tuple[int, Answer]:
+        """GET /v1/execute/<id> until it is no longer running (202); returns (status, answer)."""
+        deadline = time.monotonic() + self.config.execute_timeout_s
+        wait = max(self.config.backoff_s, 0.05)
+        what = f"result of execute {eid}"
+        while True:
+            ans = self.client.call("GET", f"{PREFIX}/execute/{quote(eid)}", what=what)
+            if ans.status == 202:
+                if time.monotonic() > deadline:
+                    raise BackendUnavailable(f"rig at {self.config.url}: execute {eid} still running after "
+                                             f"{self.config.execute_timeout_s} s; the trial is kept: --resume continues it")
+                time.sleep(wait)
+                wait = min(wait * 2, 5.0)
+                continue
+            if ans.status == 404 and not must_exist:
+                return 404, ans
+            return ans.status, ans
+
+    def _outcome(self, status: int, ans: Answer, what: str = "execute") -> tuple[Outcome, int, float]:
+        """(outcome, objects after, driver seconds) from an execute answer; a workspace refusal by the
+        rig is an invalid grasp that moved nothing."""
+        body = ans.json(what)
+        if status == 422 and body.get("error") == "out_of_workspace":
+            return Outcome(False, "invalid_grasp", info={"detail": body.get("message", ""), "refused_by": "rig"}), \
+                self._n, 0.0
+        body = self._answer(ans, what)
+        try:
+            o = OutcomeWire.model_validate(body.get("outcome"))
+            n_after, dt = int(body["n_objects"]), float(body.get("driver_s") or 0.0)
+        except (ValidationError, KeyError, TypeError, ValueError) as exc:
+            raise RigError(f"rig at {self.config.url}: {what}: unusable answer ({exc})") from None
+        self._n = n_after
+        info = {**o.info, "rig": {"execute_id": body.get("id"), "driver_s": dt, "repeated": bool(body.get("repeated"))}}
+        return Outcome(o.success, o.reason, o.n_lifted, list(o.lifted), info), n_after, dt
+
+    def close(self) -> None:
+        if self.journal is not None:
+            self.journal.close()
+        self.client.close()
