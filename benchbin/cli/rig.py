@@ -42,13 +42,16 @@ def _state_dir(args) -> Path:
 
 
 def cmd_serve(args) -> int:
-    from ..rig.auth import server_token
+    from ..rig.auth import check_bind, server_token
     from ..rig.console import Console
     from ..rig.drivers import make_driver
     from ..rig.server import open_server
     from ..rig.workspace import parse_box
 
     token = server_token(args.token_file)  # before anything else: no token, no server
+    if (args.cert is None) != (args.key is None):
+        raise InputError("--cert and --key go together (TLS needs both)")
+    check_bind(args.host, args.cert is not None, args.allow_insecure_remote)  # before a driver touches hardware
     box = parse_box(args.workspace) if args.workspace else None
     driver = make_driver(args.driver, _params(args), Console(sys.stdin, sys.stderr))
     try:

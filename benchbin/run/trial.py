@@ -160,7 +160,6 @@ def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None,
                 outcome = backend.execute(plan.grasp.to_3d(obs.intrinsics, obs.camera_pose))
             exec_time = time.perf_counter() - t1
             n_after = backend.num_objects()
-            next_obs = backend.observe() if n_after else None
         except BackendUnavailable:
             ctx.drop_backend()
             raise
@@ -181,4 +180,11 @@ def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None,
         if on_attempt is not None:
             on_attempt(obs, ok_plan, outcome, attempts[-1])
         consecutive = 0 if outcome.success else consecutive + 1
-        obs = next_obs
+        try:  # once the attempt is recorded: a camera failing now loses no pick
+            obs = backend.observe() if n_after else None
+        except BackendUnavailable:
+            ctx.drop_backend()
+            raise
+        except Exception as exc:
+            ctx.drop_backend()
+            return trial_record("error", n0, n_after, f"backend failed: {type(exc).__name__}: {exc}", info), attempts

@@ -105,7 +105,8 @@ class RigClient:
                 self._drop()
                 last = exc
         raise BackendUnavailable(f"rig at {self.url}: {what or f'{method} {path}'} got no answer after {tries} "
-                                 f"tries ({type(last).__name__}: {last})")
+                                 f"tries ({type(last).__name__}: {last}); finished trials and every attempt so far "
+                                 "are kept: run again with --resume once the rig answers")
 
     def close(self) -> None:
         self._drop()
