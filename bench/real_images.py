@@ -1,6 +1,6 @@
 """Policies on real depth images: does the grasp land on an object with room for both jaws?
 
-    python bench/real_images.py FOLDER [FOLDER ...] [--policy NAME ...] [--no-segmask] [--json]
+    python bench/real_images.py FOLDER [FOLDER ...] [--policy NAME ...] [--param K=V ...] [--no-segmask] [--json]
 
 Each FOLDER holds ``depth_<i>.npy`` (metres; H x W or H x W x 1; zeros/NaN are holes), optionally
 ``segmask_<i>.png``, and one intrinsics file (``*.intr`` from autolab_core / gqcnn, or a JSON with
@@ -13,7 +13,10 @@ A grasp counts as good when
 - both jaws have room: each jaw's footprint (finger thickness along the axis x finger breadth across
   it, centred ``width/2 + thickness/2`` from the grasp centre, sized in pixels at the grasp depth)
   holds no surface nearer than the fingertips (grasp depth + ``finger_tip_beyond_m``) by more than
-  5 mm in more than 2 % of its valid pixels. Holes in the footprint are not counted either way.
+  5 mm in more than 2 % of its valid pixels (``benchbin.vision.jaw_room``, on the raw image: holes
+  in the footprint are not counted either way). The GQ-CNN policies use the same test, on the
+  hole-filled image, as their collision constraint (``jaw_room``), so for them the figure says how
+  often they find a free grasp at all; ``--param jaw_room=false`` shows the network on its own.
 Prints, per policy: images, on object %, jaws free %, good %, median and p95 plan time.
 """
 
@@ -21,18 +24,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+import yaml
 from scipy import ndimage
 
 from benchbin.policy import make_policy
 from benchbin.protocol.schema import GripperSpec
 from benchbin.types import Observation
 from benchbin.vision.depth import load_depth, load_intrinsics, load_segmask
+from benchbin.vision.jaw_room import obstructed_fractions
 from benchbin.vision.table import above_table_mask
 
 TOLERANCE_M = 0.005
@@ -49,34 +53,15 @@ def find_intrinsics(folder: Path, given: Path | None) -> Path:
     raise SystemExit(f"{folder}: no *.intr or intrinsics.json here or in the two folders above; pass --intrinsics")
 
 
-def jaw_footprint(grasp, intr, gripper: GripperSpec, side: int, shape) -> np.ndarray:
-    """Pixel (v, u) indices of one jaw's footprint at the grasp depth."""
-    px_per_m = intr.fx / grasp.depth_m
-    axis = np.array([math.cos(grasp.angle_rad), math.sin(grasp.angle_rad)])
-    across = np.array([-axis[1], axis[0]])
-    centre = np.asarray(grasp.center_px) + side * axis * (grasp.width_m / 2 + gripper.finger_thickness_m / 2) * px_per_m
-    a = np.linspace(-0.5, 0.5, max(3, int(gripper.finger_thickness_m * px_per_m)))
-    b = np.linspace(-0.5, 0.5, max(3, int(gripper.finger_breadth_m * px_per_m)))
-    A, B = np.meshgrid(a * gripper.finger_thickness_m * px_per_m, b * gripper.finger_breadth_m * px_per_m)
-    pts = centre + A.reshape(-1, 1) * axis + B.reshape(-1, 1) * across
-    u, v = np.round(pts[:, 0]).astype(int), np.round(pts[:, 1]).astype(int)
-    inside = (u >= 0) & (u < shape[1]) & (v >= 0) & (v < shape[0])
-    return v[inside], u[inside]
-
-
 def judge(grasp, depth, intr, object_mask, gripper: GripperSpec) -> dict:
     u, v = int(round(grasp.center_px[0])), int(round(grasp.center_px[1]))
     on_object = bool(0 <= v < depth.shape[0] and 0 <= u < depth.shape[1] and object_mask[v, u])
-    tip = grasp.depth_m + gripper.finger_tip_beyond_m
-    obstructed = []
-    for side in (-1, 1):
-        vv, uu = jaw_footprint(grasp, intr, gripper, side, depth.shape)
-        d = depth[vv, uu]
-        d = d[d > 0]
-        obstructed.append(float(np.mean(d < tip - TOLERANCE_M)) if len(d) else 0.0)
-    jaws_free = all(o <= MAX_OBSTRUCTED for o in obstructed)
+    frac = obstructed_fractions(depth, np.array([grasp.center_px]), np.array([grasp.angle_rad]),
+                                np.array([grasp.depth_m]), grasp.width_m, intr, gripper.finger_thickness_m,
+                                gripper.finger_breadth_m, gripper.finger_tip_beyond_m, TOLERANCE_M)[0]
+    jaws_free = bool((frac <= MAX_OBSTRUCTED).all())
     return {"on_object": on_object, "jaws_free": jaws_free, "good": on_object and jaws_free,
-            "obstructed": obstructed}
+            "obstructed": [float(f) for f in frac]}
 
 
 def images(folder: Path):
@@ -91,13 +76,14 @@ def main(argv=None) -> int:
     ap.add_argument("--policy", action="append", help="policy name (repeatable; default force-closure)")
     ap.add_argument("--intrinsics", type=Path)
     ap.add_argument("--no-segmask", action="store_true", help="ignore segmasks (policies and judge use the table plane)")
+    ap.add_argument("--param", action="append", default=[], help="KEY=VALUE policy param for every policy (YAML value)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     gripper = GripperSpec()
     rows = []
     for name in args.policy or ["force-closure"]:
-        policy = make_policy(name, {})
+        policy = make_policy(name, {k: yaml.safe_load(v) for k, v in (p.split("=", 1) for p in args.param)})
         for folder in args.folders:
             intr = load_intrinsics(find_intrinsics(folder, args.intrinsics))
             for i, (dpath, mpath) in enumerate(images(folder)):

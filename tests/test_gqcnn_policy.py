@@ -356,3 +356,28 @@ def test_a_trial_runs_with_the_gqcnn_policy(cli, card, tmp_path):
     bad = write(tmp_path / "bad.yaml", PROTO.format(model=tmp_path / "gone.json"))
     code, out, err = cli("validate", bad)
     assert code == 2 and str(tmp_path / "gone.json") in err
+
+
+def test_jaw_room_constraint_keeps_only_grasps_whose_jaws_fit(card):
+    from benchbin.vision.jaw_room import jaws_free
+
+    depth, intr, inside = box_scene()
+    v, u = np.indices(depth.shape)
+    x, y = (u - intr.cx) * 0.7 / intr.fx, (v - intr.cy) * 0.7 / intr.fy
+    wall = (x > 0.03) & (x < 0.06) & (y > 0.0) & (y < 0.04)  # a taller neighbour beside half the box
+    depth = np.where(wall, 0.62, depth).astype(np.float32)
+    obs = Observation(depth, intr, None, inside)
+    blocked = []
+    for room in (True, False):
+        pol = make_policy("gqcnn", {"model": str(card), "jaw_room": room, **FAST})
+        plan = plan_ok(pol, obs)
+        shown = plan.info["candidates"]
+        z = np.array([plan.grasp.depth_m])
+        ok = jaws_free(depth, shown["center_px"], shown["angle_rad"], shown["depth_m"], pol.gripper.max_width_m,
+                       intr, pol.gripper)
+        chosen = jaws_free(depth, np.array([plan.grasp.center_px]), np.array([plan.grasp.angle_rad]), z,
+                           pol.gripper.max_width_m, intr, pol.gripper)[0]
+        blocked.append((chosen, ok.mean()))
+    (chosen_on, free_on), (_, free_off) = blocked
+    assert chosen_on and free_on == 1.0  # with the constraint every seed and the grasp have room for both jaws
+    assert free_off < 0.95  # without it, part of the seeds put a jaw on the wall

@@ -16,11 +16,13 @@ A plan, on the observation's depth image (metres; 0 and NaN are holes):
    still gives thousands of pairs), the distinct ones as features [p1_u, p1_v, p2_u, p2_v, depth_m]
    with p1 = c - h a, p2 = c + h a for centre c, axis a at the angle in [0, pi) and half the
    contact distance h (the contacts, ordered so that a grasp is one point of the feature space),
-   each with a depth uniform in [centre depth + 0.005, + 0.04] m;
+   each with a depth uniform in [centre depth + 0.005, + 0.04] m, kept when the jaws have room in
+   the depth image at that depth (``benchbin.vision.jaw_room``; ``jaw_room: false`` turns it off);
 4. the cross-entropy method (``cem.py``: 250 seeds as in the paper's text, the supplement's 100
    being ``seed_samples: 100``; 3 rounds of 50, elite 25 %, a Gaussian mixture of
    ceil(0.4 x elite) components, reg_covar 0.01 on standardised features), keeping mixture samples
-   whose rounded centre is an image pixel of the region and whose depth is positive; a round's
+   whose rounded centre is an image pixel of the region, whose depth is positive and whose jaws
+   have room; a round's
    crops (``benchbin.vision.crop.grasp_crops``, the datasets' crop) go to the network in one
    ``Scorer.predict`` call;
 5. the best of the final round (``select: all``: of every round), q = its predicted probability;
@@ -46,6 +48,7 @@ from benchbin.policy import Policy, PolicyContext
 from benchbin.types import Grasp2D, GraspPlan, Observation
 from benchbin.vision.crop import grasp_crops
 from benchbin.vision.depth import check_depth, fill_holes
+from benchbin.vision.jaw_room import jaws_free
 from benchbin.vision.table import heap_mask
 
 from .cem import CEMConfig, CEMError, cross_entropy_method
@@ -81,6 +84,10 @@ class GQCNNBaseConfig(CEMConfig, AntipodalConfig):
     max_anchors: int = Field(300, gt=0, description="edge pixels used as first contacts")
     dtype: Dtype = Field(default_factory=default_dtype,
                          description="inference precision (default bf16 where the CPU runs it natively)")
+    jaw_room: bool = Field(True, description="keep only grasps whose jaws have room in the depth image "
+                           "(benchbin.vision.jaw_room: the paper's collision constraint on the candidate set)")
+    jaw_tolerance_m: float = Field(0.005, ge=0, description="surfaces this much nearer than a jaw's tip are ignored (noise)")
+    jaw_max_obstructed: float = Field(0.02, ge=0, le=1, description="fraction of a jaw's footprint that may be obstructed")
     compile: bool = Field(False, description="torch.compile the network (inductor, frozen weights): faster "
                           "plans after a one-off compilation of seconds per batch shape, on the first plan")
 
@@ -199,10 +206,13 @@ class GQCNNPolicy(Policy):
         h, w = depth.shape
 
         def accept(x: np.ndarray) -> np.ndarray:
-            center, _, z = feature_grasps(x)
+            center, angle, z = feature_grasps(x)
             u, v = np.round(center[:, 0]), np.round(center[:, 1])
             ok = (u >= 0) & (u < w) & (v >= 0) & (v < h) & np.isfinite(z) & (z > 0)
             ok[ok] = mask[v[ok].astype(int), u[ok].astype(int)]
+            if cfg.jaw_room and ok.any():
+                ok[ok] = jaws_free(depth, center[ok], angle[ok], z[ok], self.gripper.max_width_m, obs.intrinsics,
+                                   self.gripper, cfg.jaw_tolerance_m, cfg.jaw_max_obstructed)
             return ok
 
         seeds = candidate_features(cands, depth, tuple(cfg.depth_offset_m), self.rng)
@@ -214,10 +224,10 @@ class GQCNNPolicy(Policy):
         center, angle, z = feature_grasps(res.features[None])
         grasp = Grasp2D((float(center[0, 0]), float(center[0, 1])), float(angle[0]), float(z[0]),
                         float(self.gripper.max_width_m))
-        s_center, s_angle, _ = feature_grasps(res.seeds)
+        s_center, s_angle, s_depth = feature_grasps(res.seeds)
         info = {"n_candidates": len(seeds), "n_scored": res.evaluated, "dtype": cfg.dtype,
                 "round_best_q": [r.best_q for r in res.rounds],
-                "candidates": {"center_px": s_center, "angle_rad": s_angle, "q": res.seed_q}}  # for replays
+                "candidates": {"center_px": s_center, "angle_rad": s_angle, "depth_m": s_depth, "q": res.seed_q}}  # for replays
         return GraspPlan(grasp, float(np.clip(res.q, 0.0, 1.0)), info=info)
 
 
