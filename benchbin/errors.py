@@ -83,6 +83,11 @@ class BackendError(BenchbinError):
     """A simulator or rig backend failed (engine error, renderer missing)."""
 
 
+class MissingDependencyError(InputError):
+    """An optional package a protocol needs (a backend's engine) is not installed, or is the wrong
+    version; the message names the extra to install."""
+
+
 class BackendUnavailable(BackendError):
     """The backend cannot go on now (a rig that stopped answering, was halted, or lost the trial's
     state). Unlike other backend failures this does not end the trial as an error: the run stops

@@ -1,4 +1,4 @@
-"""Backends: pybullet (default), and later SAPIEN and the physical rig, all behind one contract."""
+"""Backends: pybullet (default), SAPIEN and the physical rig, all behind one contract."""
 
 from .base import Backend, BackendConfig, BackendInfo, ObjectState, SceneState
 
@@ -10,5 +10,6 @@ def make_backend(protocol):
     from .. import registry
 
     cls = registry.backends.load(protocol.backend.name)
+    cls.check_available()
     config = cls.Config.model_validate(protocol.backend.params)
     return cls(protocol, config)

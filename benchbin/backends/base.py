@@ -63,10 +63,18 @@ class Backend(ABC):
     Config: ClassVar[type[BackendConfig]] = BackendConfig
     grants_state: ClassVar[bool] = False
     max_workers: ClassVar[int | None] = None  # trials it can run at once (None: any number of workers)
+    # what outside this process it needs to run ("a rig server"), None when self-contained; the
+    # conformance suite (benchbin.testing) skips backends that name something here
+    requires_external: ClassVar[str | None] = None
 
     def __init__(self, protocol, config: BackendConfig):
         self.protocol = protocol
         self.config = config
+
+    @classmethod
+    def check_available(cls) -> None:
+        """Raise MissingDependencyError when an optional package the backend needs is missing (say
+        which extra installs it). Called before a backend is made and by ``benchbin validate``."""
 
     def begin_trial(self, job, uid: str, run_dir):
         """Called before ``reset`` with the trial's job, a fresh trial uid and the run folder (None

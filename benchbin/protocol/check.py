@@ -8,7 +8,7 @@ from pathlib import Path
 from pydantic import ValidationError
 
 from .. import registry
-from ..errors import ObjectSetError, ProtocolError, UnknownPluginError
+from ..errors import MissingDependencyError, ObjectSetError, ProtocolError, UnknownPluginError
 
 
 def _params_error(file: str, prefix: str, exc: ValidationError) -> ProtocolError:
@@ -28,6 +28,10 @@ def check_protocol(protocol, file: str) -> dict:
         backend_cls = registry.backends.load(protocol.backend.name)
     except UnknownPluginError as exc:
         raise ProtocolError(file, "backend.name", str(exc)) from None
+    try:
+        backend_cls.check_available()
+    except MissingDependencyError as exc:
+        raise ProtocolError(file, "backend.name", str(exc), protocol.backend.name) from None
     try:
         backend_cls.Config.model_validate(protocol.backend.params)
     except ValidationError as exc:

@@ -1,38 +1,16 @@
-"""pybullet backend settings (``backend.params`` in a protocol). Defaults are the settings
-shared/reference/CALIBRATION.md found fastest without interpenetration over 1 mm."""
+"""pybullet backend settings (``backend.params`` in a protocol): the shared heap settings and
+Bullet's own. Defaults are the settings shared/reference/CALIBRATION.md found fastest without
+interpenetration over 1 mm."""
 
 from __future__ import annotations
 
-from typing import Literal
-
 from pydantic import Field
 
-from ..base import BackendConfig
+from ..heap import HeapSimConfig
 
 
-class PybulletConfig(BackendConfig):
-    time_step_s: float = Field(1.0 / 240.0, gt=0)
-    solver_iterations: int = Field(10, gt=0, description="while heaps settle")
-    grasp_solver_iterations: int = Field(50, gt=0, description="while the fingers close (they tunnel at 10)")
-    lift_solver_iterations: int = Field(50, gt=0, description="while the gripper lifts and holds")
+class PybulletConfig(HeapSimConfig):
     maximal_coordinates: bool = True
-    collision: Literal["decomposition", "convex_hull"] = Field(
-        "decomposition", description="concave objects as V-HACD parts, or (about 2x faster) as their convex hull")
     contact_erp: float = Field(0.4, gt=0, le=1, description="contact error reduction: keeps rest penetration < 1 mm")
     rolling_friction: float = Field(0.003, ge=0)
     spinning_friction: float = Field(0.003, ge=0)
-    linear_damping: float = Field(0.5, ge=0)
-    angular_damping: float = Field(0.5, ge=0)
-    rest_linear_m_s: float = Field(0.01, gt=0, description="at rest when every |v| is below this")
-    rest_angular_rad_s: float = Field(0.1, gt=0)
-    settle_check_every: int = Field(8, gt=0, description="steps between at-rest checks")
-    settle_min_steps: int = Field(24, ge=0, description="steps before the first at-rest check")
-    settle_max_s: float = Field(3.0, gt=0)
-    sleep_at_rest: bool = Field(True, description="a settled heap sleeps until touched (faster)")
-    table_half_extent_m: float = Field(0.6, gt=0)
-    approach_force_n: float = Field(100.0, gt=0, description="force limit of the arm moving the palm")
-    close_speed_m_s: float = Field(0.2, gt=0, description="both fingers together")
-    close_max_s: float = Field(0.4, gt=0)
-    lift_success_m: float = Field(0.05, gt=0, description="an object counts as lifted when it rose this much")
-    finger_mass_kg: float = Field(0.05, gt=0)
-    palm_mass_kg: float = Field(0.5, gt=0)

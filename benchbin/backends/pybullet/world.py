@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...transforms import invert, pose_matrix
+from ..heap.settle import settle
 
 
 @dataclass
@@ -147,25 +148,13 @@ class World:
             self.client.stepSimulation()
 
     def settle(self, min_steps: int | None = None) -> tuple[int, bool]:
-        """Step until every body is at rest (checked every ``settle_check_every`` steps after
-        ``settle_min_steps``) or ``settle_max_s`` passes. Returns (steps, reached rest).
+        """Step until every body is at rest or ``settle_max_s`` passes (benchbin/backends/heap/settle.py).
+        Returns (steps, reached rest).
 
         A heap at rest is put to sleep: Bullet then skips it until something touches it (a falling
         object, the gripper), which wakes the touched bodies' whole island. Sleeping bodies cost
         a third of an awake one per step, at any solver iteration count."""
-        cfg = self.config
-        min_steps = cfg.settle_min_steps if min_steps is None else min_steps
-        max_steps = int(round(cfg.settle_max_s / cfg.time_step_s))
-        k = cfg.settle_check_every
-        steps = 0
-        while steps < max_steps:
-            self.step(k)
-            steps += k
-            if steps >= min_steps and self.at_rest(list(self.bodies)):
-                if cfg.sleep_at_rest:
-                    self.set_sleeping(True)
-                return steps, True
-        return steps, False
+        return settle(self, self.config, min_steps)
 
     def set_sleeping(self, asleep: bool) -> None:
         state = self.p.ACTIVATION_STATE_SLEEP if asleep else self.p.ACTIVATION_STATE_WAKE_UP

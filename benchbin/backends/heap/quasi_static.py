@@ -1,8 +1,8 @@
-"""``execution: quasi_static``: the paper's wrench-space next-state model on the pybullet heap.
+"""``execution: quasi_static``: the paper's wrench-space next-state model on a simulated heap.
 
 The grasp is judged by benchbin.grasping.judge on the objects' current poses with the episode's
-friction. On success the grasped object is lifted out (removed) and the rest of the heap settles;
-objects beyond W are re-dropped. Otherwise the state is unchanged.
+friction. On success the grasped object is lifted out (removed) and the rest of the heap settles in
+the backend's engine; objects beyond W are re-dropped. Otherwise the state is unchanged.
 """
 
 from __future__ import annotations
@@ -20,5 +20,5 @@ def execute_quasi_static(backend, grasp: Grasp3D) -> Outcome:
     if not j.success:
         return Outcome(False, j.reason, info=info)
     backend.world.remove(j.object_key)
-    backend._after_attempt()
+    backend.after_attempt()
     return Outcome(True, "success", n_lifted=1, lifted=[j.object_name], info=info)

@@ -1,0 +1,155 @@
+"""HeapBackend: the simulated heap episode, engine-independent.
+
+``reset`` drops the heap spec's objects one by one from h0 (or just above the heap, when it is
+taller), settling each, removes those beyond W and renders the first observation; ``observe``
+ray casts the current heap with Embree and applies the noise model (one generator per trial, seeded
+by the heap seed, shared with re-drops: the same heap gives the same images in every engine);
+``execute`` refuses invalid grasps, then runs the protocol's execution model. A subclass makes the
+engine's ``world`` (in ``__init__``) and its gripper (``make_gripper``, after each world reset).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from importlib import metadata
+
+import numpy as np
+
+from ...errors import BackendError, MeshError
+from ...sim.heap import HeapSpec, sample_drop
+from ...sim.noise import apply_noise
+from ...sim.render import render_depth, table_depth
+from ...transforms import invert
+from ...types import Grasp3D, Observation, Outcome
+from ..base import Backend, ObjectState, SceneState
+from .dynamic import execute_dynamic
+from .quasi_static import execute_quasi_static
+from .validity import invalid_grasp
+
+log = logging.getLogger("benchbin.backends")
+
+
+def dist_version(dist: str) -> str:
+    try:
+        return metadata.version(dist)
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def embree_renderer() -> str:
+    """The renderer string recorded in run.json (and a clear error when embreex is missing)."""
+    try:
+        import embreex
+    except ImportError as exc:
+        raise BackendError(f"the Embree renderer is missing: {exc}") from exc
+    return f"embree ray casting (embreex {getattr(embreex, '__version__', dist_version('embreex'))})"
+
+
+class HeapBackend(Backend):
+    grants_state = True
+
+    def __init__(self, protocol, config, world):
+        super().__init__(protocol, config)
+        self.world = world
+        self.gripper = None
+        self.heap: HeapSpec | None = None
+        self.execution = protocol.backend.execution
+        self.stats: dict = {}
+
+    def make_gripper(self):
+        """The engine's gripper in the freshly reset world."""
+        raise NotImplementedError
+
+    # -- episode ----------------------------------------------------------------------------------
+    def reset(self, heap: HeapSpec, assets: list) -> Observation:
+        self.heap = heap
+        self.rng = np.random.default_rng([heap.seed, 0x0B5E])  # noise and re-drops
+        self.world.reset(heap.friction)
+        self.gripper = self.make_gripper()
+        self.stats = {}
+        t0 = time.perf_counter()
+        steps = 0
+        for asset, xy, quat in zip(assets, heap.drop_xy, heap.drop_quat):
+            steps += self._drop(asset, xy, quat)
+        removed = self.world.outside(self.protocol.sim.workspace_radius_m)
+        for uid in removed:
+            self.world.remove(uid)
+        self.stats = {
+            "settle_steps": steps,
+            "settle_wall_s": time.perf_counter() - t0,
+            "removed_initial": len(removed),
+            "max_penetration_m": self.world.max_penetration(),
+            **self.stats,
+        }
+        cam = heap.camera
+        self._background = table_depth(cam.intrinsics, cam.pose, 0.0, self.config.table_half_extent_m)
+        self._cam_T_world = invert(cam.pose)
+        return self.observe()
+
+    def _drop(self, asset, xy, quat) -> int:
+        """Drop one object from h0 (or just above the heap, if the heap is taller) and settle. An
+        object the engine cannot build (a MeshError from ``world.add``) is left out, with the reason."""
+        z = max(self.protocol.sim.drop_height_m, self.world.heap_top() + asset.bounding_radius + 0.01)
+        try:
+            self.world.add(asset, [float(xy[0]), float(xy[1]), z], quat)
+        except MeshError as exc:
+            log.warning("skipping object %s: %s", asset.name, exc)
+            self.stats.setdefault("skipped_objects", {})[asset.name] = str(exc)
+            return 0
+        steps, _ = self.world.settle()
+        return steps
+
+    def num_objects(self) -> int:
+        return len(self.world.bodies)
+
+    def object_names(self) -> list[str]:
+        return [b.name for b in self.world.bodies.values()]
+
+    # -- sensing ----------------------------------------------------------------------------------
+    def render(self) -> tuple[np.ndarray, np.ndarray]:
+        """Noiseless depth and per-pixel body keys (-1 = table / nothing)."""
+        cam = self.heap.camera
+        meshes, uids = [], []
+        for uid, body in self.world.bodies.items():
+            T = self._cam_T_world @ self.world.pose(uid)
+            meshes.append((body.vertices @ T[:3, :3].T + T[:3, 3], body.faces))
+            uids.append(uid)
+        depth, labels = render_depth(meshes, cam.intrinsics, self._background)
+        lut = np.asarray(uids + [-1], dtype=np.int32)
+        return depth, lut[labels]
+
+    def observe(self) -> Observation:
+        depth, labels = self.render()
+        noisy = apply_noise(depth, self.protocol.noise, self.rng)
+        cam = self.heap.camera
+        return Observation(noisy, cam.intrinsics, cam.pose.copy(), labels >= 0,
+                           info={"n_objects": self.num_objects()})
+
+    def state(self) -> SceneState:
+        cam = self.heap.camera
+        objs = [ObjectState(uid, b.name, self.world.pose(uid), b.asset) for uid, b in self.world.bodies.items()]
+        return SceneState(objs, self.heap.friction, cam.pose.copy(), cam.intrinsics, 0.0)
+
+    # -- acting -----------------------------------------------------------------------------------
+    def execute(self, grasp: Grasp3D) -> Outcome:
+        problem = invalid_grasp(grasp, self.protocol.gripper)
+        if problem:
+            return Outcome(False, "invalid_grasp", info={"detail": problem})
+        if self.execution == "quasi_static":
+            return execute_quasi_static(self, grasp)
+        return execute_dynamic(self, grasp)
+
+    def after_attempt(self) -> None:
+        """Let the heap settle and re-drop objects that left the workspace."""
+        self.world.set_solver_iterations(self.config.solver_iterations)
+        self.world.set_sleeping(False)  # what rested on a removed object must fall
+        self.world.settle()
+        for uid in self.world.outside(self.protocol.sim.workspace_radius_m):
+            asset = self.world.bodies[uid].asset
+            self.world.remove(uid)
+            xy, quat = sample_drop(self.protocol.sim, self.rng)
+            self._drop(asset, xy, quat)
+
+    def close(self) -> None:
+        self.world.close()

@@ -1,0 +1,68 @@
+"""``execution: dynamic``: one physical grasp with the backend's simulated parallel-jaw gripper.
+
+The same procedure for every engine (only the world and gripper differ): the open gripper is placed
+``approach_m`` back along the approach (a ``collision`` if it overlaps the heap there), moves in at
+``speed_m_s``, closes at the gripper force until the fingers stop, lifts ``lift_m`` and holds
+``hold_s``. Success = an object rose at least ``lift_success_m`` and still touches a finger;
+everything that came up with it leaves the heap. Then the rest settles and objects beyond W are
+re-dropped.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ...types import Grasp3D, Outcome
+
+
+def execute_dynamic(backend, g: Grasp3D) -> Outcome:
+    try:
+        return _grasp(backend, g)
+    finally:
+        backend.world.set_solver_iterations(backend.config.solver_iterations)
+
+
+def _grasp(backend, g: Grasp3D) -> Outcome:
+    spec, cfg, w, grip = backend.protocol.gripper, backend.config, backend.world, backend.gripper
+    T = g.frame()
+    approach = T[:3, 2]
+    start = T.copy()
+    start[:3, 3] = T[:3, 3] - approach * spec.approach_m
+    before = {uid: w.com_pose(uid)[0][2] for uid in w.bodies}
+    grip.place(start, spec.max_width_m)
+    if grip.overlaps(margin=1e-4):
+        grip.park()
+        return Outcome(False, "collision", info={"detail": "gripper overlaps the heap at the start of the approach"})
+    grip.move_linear(start[:3, 3], T[:3, 3], spec.speed_m_s)
+    w.set_solver_iterations(cfg.grasp_solver_iterations)  # fingers tunnel through objects at 10
+    grip.close_fingers()
+    n_close = int(math.ceil(cfg.close_max_s / cfg.time_step_s))
+    for k in range(n_close):
+        w.step()
+        if k >= 12 and k % 4 == 0 and np.abs(grip.finger_state()[1]).max() < 1e-3:
+            break
+    touched = grip.touching()
+    touched_names = sorted(w.bodies[u].name for u in touched if u in w.bodies)
+    if not touched:
+        gap = grip.gap()
+        grip.park()
+        backend.after_attempt()
+        return Outcome(False, "missed", info={"gap_m": gap})
+    top = T[:3, 3] + np.array([0.0, 0.0, spec.lift_m])
+    w.set_solver_iterations(cfg.lift_solver_iterations)
+    grip.move_linear(T[:3, 3], top, spec.speed_m_s)
+    w.step(int(round(spec.hold_s / cfg.time_step_s)))
+    held = grip.touching()
+    lifted = [uid for uid in w.bodies if w.com_pose(uid)[0][2] - before.get(uid, 0.0) >= cfg.lift_success_m]
+    success = any(uid in held for uid in lifted)
+    names = [w.bodies[u].name for u in lifted] if success else []
+    gap = grip.gap()
+    if success:
+        for uid in lifted:
+            w.remove(uid)
+    grip.park()
+    backend.after_attempt()
+    info = {"touched": touched_names, "gap_m": gap}
+    return Outcome(success, "success" if success else "slipped", n_lifted=len(names), lifted=names, info=info)

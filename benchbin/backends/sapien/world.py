@@ -1,0 +1,234 @@
+"""A SAPIEN 3 (PhysX, CPU) world holding a table and a heap of ObjectAssets.
+
+Physics only: the scene has no render system (a render scene without a Vulkan device crashes the
+process), so depth comes from the shared Embree renderer. Every ``reset`` builds a fresh PhysX
+system, so a heap never depends on the episodes before it; cooked convex parts are cached by SAPIEN
+by file. Objects collide as the same convex parts pybullet uses (benchbin.objects.decompose) with
+mass properties from their meshes (benchbin.objects.inertia).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...errors import MeshError
+from ...objects.decompose import collision_parts
+from ...objects.inertia import mass_properties
+from ...transforms import matrix_to_quat, pose_matrix
+from ..heap.settle import settle
+from .require import require_sapien
+
+log = logging.getLogger("benchbin.backends.sapien")
+
+# collision groups [g0, g1, g2, g3]: two shapes collide when one's g0 meets the other's g1, unless
+# their g2 share a bit and their g3 are equal: the gripper's parts never collide with each other
+OBJECT_GROUPS = [1, 1, 0, 0]
+GRIPPER_GROUPS = [1, 1, 1, 0]
+
+
+def wxyz(q_xyzw) -> list[float]:
+    return [float(q_xyzw[3]), float(q_xyzw[0]), float(q_xyzw[1]), float(q_xyzw[2])]
+
+
+def to_pose(sapien, T: np.ndarray):
+    return sapien.Pose([float(x) for x in T[:3, 3]], wxyz(matrix_to_quat(T[:3, :3])))
+
+
+def pose_to_matrix(pose) -> np.ndarray:
+    q = pose.q  # (w, x, y, z)
+    return pose_matrix(np.asarray(pose.p, dtype=float), [q[1], q[2], q[3], q[0]])
+
+
+@dataclass
+class Body:
+    key: int
+    name: str
+    asset: object
+    component: object  # PhysxRigidDynamicComponent
+    entity: object
+    vertices: np.ndarray  # render mesh vertices in the body frame
+    faces: np.ndarray
+
+
+class World:
+    def __init__(self, config, gravity: float = -9.81):
+        self.sapien = require_sapien()
+        self.physx = self.sapien.physx
+        self.config = config
+        self.gravity = gravity
+        self.bodies: dict[int, Body] = {}
+        self.friction = 0.5
+        self.scene = None
+        self.system = None
+        self.articulations: list = []  # the gripper's, for solver iterations
+        self._by_component: dict = {}
+        self._iterations = config.solver_iterations
+        self._next_key = 0
+
+    def reset(self, friction: float) -> None:
+        physx, cfg = self.physx, self.config
+        self.close()
+        physx.set_scene_config(gravity=np.array([0.0, 0.0, self.gravity], dtype=np.float32), bounce_threshold=2.0,
+                               enable_pcm=True, enable_tgs=True, enable_ccd=False,
+                               enable_enhanced_determinism=cfg.enhanced_determinism,
+                               enable_friction_every_iteration=True, cpu_workers=0)
+        physx.set_shape_config(contact_offset=cfg.contact_offset_m, rest_offset=0.0)
+        physx.set_body_config(solver_position_iterations=cfg.solver_iterations,
+                              solver_velocity_iterations=cfg.solver_velocity_iterations,
+                              sleep_threshold=cfg.sleep_threshold)
+        self.system = physx.PhysxCpuSystem()
+        self.system.timestep = cfg.time_step_s
+        self.scene = self.sapien.Scene([self.system])
+        self.friction = max(float(friction), 0.0)
+        # PhysX averages the two materials of a contact: one material everywhere gives mu per pair
+        self.material = physx.PhysxMaterial(self.friction, self.friction, 0.0)
+        self._iterations = cfg.solver_iterations
+        h = cfg.table_half_extent_m
+        table = physx.PhysxRigidStaticComponent()
+        shape = physx.PhysxCollisionShapeBox([h, h, 0.025], self.material)
+        shape.set_collision_groups(OBJECT_GROUPS)
+        table.attach(shape)
+        entity = self.sapien.Entity()
+        entity.name = "table"
+        entity.add_component(table)
+        entity.set_pose(self.sapien.Pose([0.0, 0.0, -0.025]))
+        self.scene.add_entity(entity)
+        self.table = table
+
+    # -- bodies ------------------------------------------------------------------------------------
+    def _part_files(self, asset) -> list:
+        if self.config.collision == "convex_hull":
+            return collision_parts(asset.mesh, convexity=1.0)
+        if asset.urdf_path is not None:  # SAPIEN takes no URDF here: the visual mesh, decomposed
+            return collision_parts(asset.mesh, asset.convexity)
+        return asset.collision_files
+
+    def add(self, asset, position, quat) -> int:
+        """Add an object with its body frame at ``position``, ``quat`` (x, y, z, w). A mesh PhysX
+        cannot cook into a convex shape is a MeshError naming it."""
+        physx, sapien = self.physx, self.sapien
+        comp = physx.PhysxRigidDynamicComponent()
+        for f in self._part_files(asset):
+            try:
+                shape = physx.PhysxCollisionShapeConvexMesh(filename=str(f), scale=[1.0, 1.0, 1.0],
+                                                            material=self.material)
+            except RuntimeError as exc:
+                raise MeshError(asset.source, f"SAPIEN cannot make a convex collision shape of part {f.name}: "
+                                              f"{exc}") from None
+            shape.set_collision_groups(OBJECT_GROUPS)
+            comp.attach(shape)
+        mp = mass_properties(asset)
+        comp.mass = mp.mass_kg
+        comp.cmass_local_pose = sapien.Pose([float(x) for x in mp.com], wxyz(matrix_to_quat(mp.principal_axes)))
+        comp.inertia = [float(x) for x in mp.moments]
+        comp.linear_damping = self.config.linear_damping
+        comp.angular_damping = self.config.angular_damping
+        comp.solver_position_iterations = self._iterations
+        entity = sapien.Entity()
+        entity.name = asset.name
+        entity.add_component(comp)
+        entity.set_pose(sapien.Pose([float(x) for x in position], wxyz(quat)))
+        self.scene.add_entity(entity)
+        key = self._next_key
+        self._next_key += 1
+        mesh = asset.mesh
+        self.bodies[key] = Body(key, asset.name, asset, comp, entity, np.asarray(mesh.vertices, dtype=np.float64),
+                                np.asarray(mesh.faces, dtype=np.int32))
+        self._by_component[comp] = key
+        return key
+
+    def remove(self, key: int) -> None:
+        body = self.bodies.pop(key)
+        self._by_component.pop(body.component, None)
+        self.scene.remove_entity(body.entity)
+
+    def key_of(self, component) -> int | None:
+        """The heap key of a rigid body component (None: not a heap object)."""
+        return self._by_component.get(component)
+
+    def pose(self, key: int) -> np.ndarray:
+        """world_T_body (the frame the render mesh is in)."""
+        return pose_to_matrix(self.bodies[key].entity.get_pose())
+
+    def com_pose(self, key: int) -> tuple[np.ndarray, np.ndarray]:
+        body = self.bodies[key]
+        T = pose_to_matrix(body.entity.get_pose() * body.component.cmass_local_pose)
+        return T[:3, 3], matrix_to_quat(T[:3, :3])
+
+    def heap_top(self) -> float:
+        top = 0.0
+        for body in self.bodies.values():
+            top = max(top, float(body.component.compute_global_aabb_tight()[1][2]))
+        return top
+
+    # -- dynamics ----------------------------------------------------------------------------------
+    def at_rest(self, keys) -> bool:
+        cfg = self.config
+        lv, av = cfg.rest_linear_m_s ** 2, cfg.rest_angular_rad_s ** 2
+        for key in keys:
+            c = self.bodies[key].component
+            v, w = c.linear_velocity, c.angular_velocity
+            if float(v @ v) > lv or float(w @ w) > av:
+                return False
+        return True
+
+    def set_solver_iterations(self, n: int) -> None:
+        self._iterations = n
+        for body in self.bodies.values():
+            body.component.solver_position_iterations = n
+        for art in self.articulations:
+            art.set_solver_position_iterations(n)
+
+    def step(self, n: int = 1) -> None:
+        for _ in range(n):
+            self.scene.step()
+
+    def settle(self, min_steps: int | None = None) -> tuple[int, bool]:
+        """Step until every body is at rest or ``settle_max_s`` passes (benchbin/backends/heap/settle.py).
+        A heap at rest is put to sleep; PhysX wakes what is touched."""
+        return settle(self, self.config, min_steps)
+
+    def set_sleeping(self, asleep: bool) -> None:
+        for body in self.bodies.values():
+            if asleep:
+                body.component.put_to_sleep()
+            else:
+                body.component.wake_up()
+
+    def planar_distance(self, key: int) -> float:
+        pos, _ = self.com_pose(key)
+        return float(math.hypot(pos[0], pos[1]))
+
+    def outside(self, radius: float) -> list[int]:
+        """Bodies beyond the workspace radius, or fallen below the table."""
+        out = []
+        for key in self.bodies:
+            pos, _ = self.com_pose(key)
+            if math.hypot(pos[0], pos[1]) > radius or pos[2] < -0.05:
+                out.append(key)
+        return out
+
+    def contacts(self) -> list:
+        return self.system.get_contacts()
+
+    def max_penetration(self) -> float:
+        """Largest interpenetration depth among all current contacts (metres, >= 0)."""
+        deepest = 0.0
+        for contact in self.contacts():
+            for pt in contact.points:
+                deepest = max(deepest, -float(pt.separation))
+        return deepest
+
+    def close(self) -> None:
+        """Drop the scene (and with it every PhysX object of the episode)."""
+        self.bodies.clear()
+        self._by_component.clear()
+        self.articulations.clear()
+        self.table = None
+        self.scene = None
+        self.system = None
+        self._next_key = 0
