@@ -202,7 +202,10 @@ def test_missing_content_length_is_411(cell):
     server, _ = cell
     with socket.create_connection(("127.0.0.1", server.port), timeout=30) as s:
         s.sendall(f"POST /v1/stop HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer {TOKEN}\r\n\r\n".encode())
-        reply = s.recv(4096).decode()
+        reply = b""
+        while chunk := s.recv(4096):  # until the server closes the connection
+            reply += chunk
+        reply = reply.decode()
     assert reply.startswith("HTTP/1.1 411") and "length_required" in reply
 
 
@@ -340,5 +343,81 @@ def test_tls_with_a_self_signed_certificate(tmp_path):
         plain = RigClient(server.url.replace("https", "http"), TOKEN, retries=0)
         with pytest.raises(Exception):  # plain HTTP to a TLS port gets no answer
             plain.call("GET", "/v1/status")
+    finally:
+        server.close()
+
+
+def _backend(server, tiny_protocol, monkeypatch):
+    from benchbin.backends.rig import RigBackend, RigConfig
+    from benchbin.protocol import load_protocol
+    from benchbin.run.jobs import TrialJob
+
+    monkeypatch.setenv("BENCHBIN_RIG_TOKEN", TOKEN)
+    rig = RigBackend(load_protocol(tiny_protocol), RigConfig(url=server.url))
+    rig.begin_trial(TrialJob("heap3", 0, "random", 7), "trial0003", None)
+    return rig
+
+
+class _Heap:
+    seed, objects, drop_xy, drop_quat, friction = 7, ["a"], [], [], 0.5
+
+    class camera:
+        pose = np.eye(4)
+
+        class intrinsics:
+            @staticmethod
+            def to_dict():
+                return {}
+
+
+def test_a_bin_box_limits_the_policy_to_it(tmp_path, tiny_protocol, monkeypatch):
+    class BoxCamera(FakeArm):
+        def capture(self):
+            cap = super().capture()
+            cap.segmask, cap.bin_box_px = None, (100, 50, 300, 200)
+            return cap
+
+    server = serve(BoxCamera(), tmp_path / "state")
+    try:
+        rig = _backend(server, tiny_protocol, monkeypatch)
+        obs = rig.reset(_Heap, [])
+        assert obs.segmask.sum() == 200 * 150 and obs.segmask[50:200, 100:300].all()
+        assert np.allclose(obs.camera_pose[:3, 3], [0, 0, 0.7]) and rig.num_objects() == 3
+        rig.close()
+    finally:
+        server.close()
+
+
+def test_ctrl_c_during_an_execute_stops_the_rig(cell, tiny_protocol, monkeypatch):
+    server, arm = cell
+    rig = _backend(server, tiny_protocol, monkeypatch)
+    rig.reset(_Heap, [])
+    real = rig.client.call
+
+    def interrupted(method, path, *a, **kw):
+        if path == "/v1/execute":
+            raise KeyboardInterrupt
+        return real(method, path, *a, **kw)
+
+    monkeypatch.setattr(rig.client, "call", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        rig.execute(Grasp3D(np.array([0.0, 0.0, 0.02]), np.array([1.0, 0, 0]), np.array([0, 0, -1.0]), 0.05))
+    assert server.service.stopped and arm.motions() == []
+    rig.close()
+
+
+def test_a_driver_outcome_with_an_unknown_reason_is_a_driver_error(tmp_path):
+    from benchbin.types import Outcome
+
+    class Odd(FakeArm):
+        def execute(self, g):
+            return Outcome(True, "grabbed")
+
+    server = serve(Odd(), tmp_path / "state")
+    try:
+        request(server, "POST", "/v1/reset", reset_body())
+        status, _, body = request(server, "POST", "/v1/execute", execute_body())
+        assert status == 500 and body["error"] == "driver_error" and "reason 'grabbed'" in body["message"]
+        assert request(server, "POST", "/v1/execute", execute_body())[0] == 500  # stored under the id
     finally:
         server.close()

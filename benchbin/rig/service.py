@@ -20,7 +20,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import InputError
-from ..types import Outcome
+from ..types import REASONS, Outcome
 from .driver import Capture, Driver, GraspCommand, TrialStart
 from .state import StateLog
 from .wire import PROTOCOL_VERSION, ExecuteRequest, Refused, ResetRequest, check_pose, encode_observation, plain
@@ -95,6 +95,9 @@ class RigService:
             cmd = GraspCommand.from_request(req)
             t0 = time.perf_counter()
             outcome = self.driver.recover(cmd)
+            problem = self._bad_outcome(outcome)
+            if problem:
+                raise InputError(f"recovering execute {req.id}: {problem}")
             outcome.info = {**outcome.info, "recovered_after_restart": True}
             self._finish(req, outcome, time.perf_counter() - t0)
 
@@ -189,9 +192,26 @@ class RigService:
                 self.answers[req.id] = (exc.status, answer)
                 self.running.pop(req.id, None)
             raise
-        if not isinstance(outcome, Outcome):
-            outcome = Outcome(False, "invalid_grasp", info={"detail": f"driver returned {type(outcome).__name__}"})
+        problem = self._bad_outcome(outcome)
+        if problem:
+            with self._lock:
+                answer = {"error": "driver_error", "message": problem}
+                self.state.append({"op": "end", "id": req.id, "status": 500, "answer": answer})
+                self.answers[req.id] = (500, answer)
+                self.running.pop(req.id, None)
+            raise Refused(500, "driver_error", problem)
         return 200, self._finish(req, outcome, dt, t)
+
+    def _bad_outcome(self, o) -> str | None:
+        name = self.driver.name
+        if not isinstance(o, Outcome):
+            return f"driver {name!r} execute() returned {type(o).__name__}, expected an Outcome"
+        if o.reason not in REASONS or bool(o.success) != (o.reason == "success"):
+            return (f"driver {name!r} returned success={o.success!r} with reason {o.reason!r}; reasons are "
+                    f"{', '.join(REASONS)} and only 'success' succeeds")
+        if not isinstance(o.n_lifted, (int, np.integer)) or o.n_lifted < 0:
+            return f"driver {name!r} returned n_lifted={o.n_lifted!r}"
+        return None
 
     def execute_result(self, id: str) -> tuple[int, dict]:
         with self._lock:
