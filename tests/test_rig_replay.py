@@ -52,7 +52,7 @@ def recording(tmp_path):
     return folder, intr
 
 
-def test_replay_run_takes_outcomes_from_the_operator(tmp_path, recording, monkeypatch):
+def test_replay_run_takes_outcomes_from_the_operator(tmp_path, recording, monkeypatch, caplog):
     from benchbin.protocol import load_protocol
     from benchbin.results import load_run
     from benchbin.run.runner import run_protocol
@@ -64,8 +64,9 @@ def test_replay_run_takes_outcomes_from_the_operator(tmp_path, recording, monkey
     monkeypatch.setenv("BENCHBIN_RIG_TOKEN", TOKEN)
     try:
         proto = write(tmp_path / "p.yaml", PROTO.format(url=server.url))
-        run_protocol(load_protocol(proto), str(proto), tmp_path / "run", progress=False)
+        run_protocol(load_protocol(proto), str(proto), tmp_path / "run", workers=2, progress=False)
         log = [json.loads(l) for l in server.service.state.path.read_text().splitlines()]
+    assert "backend 'rig' runs 1 trial(s) at a time: using 1 worker(s), not 2" in caplog.text
     finally:
         server.close()
     run = load_run(tmp_path / "run")

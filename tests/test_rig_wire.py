@@ -9,7 +9,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from benchbin.errors import InputError, RigAuthError, RigError
+from benchbin.errors import BackendUnavailable, InputError, RigAuthError, RigError
 from benchbin.rig.auth import bearer_matches, check_bind, read_token_file, server_token
 from benchbin.rig.console import Console
 from benchbin.rig.driver import ArmDriverConfig
@@ -341,7 +341,7 @@ def test_tls_with_a_self_signed_certificate(tmp_path):
         with pytest.raises(RigError, match="TLS certificate is not trusted"):
             RigClient(server.url, TOKEN, retries=0).call("GET", "/v1/status")
         plain = RigClient(server.url.replace("https", "http"), TOKEN, retries=0)
-        with pytest.raises(Exception):  # plain HTTP to a TLS port gets no answer
+        with pytest.raises(BackendUnavailable, match="got no answer after 1 tries"):  # plain HTTP to a TLS port
             plain.call("GET", "/v1/status")
     finally:
         server.close()
