@@ -66,9 +66,9 @@ def test_replay_run_takes_outcomes_from_the_operator(tmp_path, recording, monkey
         proto = write(tmp_path / "p.yaml", PROTO.format(url=server.url))
         run_protocol(load_protocol(proto), str(proto), tmp_path / "run", workers=2, progress=False)
         log = [json.loads(l) for l in server.service.state.path.read_text().splitlines()]
-    assert "backend 'rig' runs 1 trial(s) at a time: using 1 worker(s), not 2" in caplog.text
     finally:
         server.close()
+    assert "backend 'rig' runs 1 trial(s) at a time: using 1 worker(s), not 2" in caplog.text
     run = load_run(tmp_path / "run")
     (trial,) = run.trials
     a0, a1 = sorted(run.attempts, key=lambda a: a["attempt"])
