@@ -58,7 +58,7 @@ def judge(grasp, depth, intr, object_mask, gripper: GripperSpec) -> dict:
     on_object = bool(0 <= v < depth.shape[0] and 0 <= u < depth.shape[1] and object_mask[v, u])
     frac = obstructed_fractions(depth, np.array([grasp.center_px]), np.array([grasp.angle_rad]),
                                 np.array([grasp.depth_m]), grasp.width_m, intr, gripper.finger_thickness_m,
-                                gripper.finger_breadth_m, gripper.finger_tip_beyond_m, TOLERANCE_M)[0]
+                                gripper.finger_breadth_m, gripper.finger_tip_beyond_m, -TOLERANCE_M)[0]
     jaws_free = bool((frac <= MAX_OBSTRUCTED).all())
     return {"on_object": on_object, "jaws_free": jaws_free, "good": on_object and jaws_free,
             "obstructed": [float(f) for f in frac]}

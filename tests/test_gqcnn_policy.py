@@ -232,19 +232,21 @@ def test_deterministic_under_reset(card):
 
 def test_the_network_decides_the_grasp(tmp_path):
     """With a network that prefers deep (shallow) grasps, the plan's depth goes to the deep (shallow)
-    end of the candidates' range [top + 0.005, top + 0.04]."""
+    end of the candidates' range [top + 0.005, top + 0.04]; with the jaw-room constraint the deep end
+    is where the fingertips (5 mm past the centre) keep 5 mm above the table (0.70 m): 0.69 m."""
     depth, intr, inside = box_scene()  # box top at 0.66 m
     obs = Observation(depth, intr, None, inside)
     got = {}
-    for sign in (1.0, -1.0):
+    for sign, room in ((1.0, True), (1.0, False), (-1.0, True)):
         path = save_model(depth_preferring(sign), tmp_path, f"sign{int(sign)}")
-        pol = make_policy("gqcnn", {"model": str(path), "dtype": "fp32", **FAST})
-        got[sign] = plan_ok(pol, obs)
-        assert on_box(got[sign], inside)
-        z = got[sign].grasp.depth_m
-        assert got[sign].q == pytest.approx(1 / (1 + math.exp(-2 * sign * (z - 0.68) / 0.01)), abs=1e-4)
-    assert got[1.0].grasp.depth_m > 0.66 + 0.03
-    assert got[-1.0].grasp.depth_m < 0.66 + 0.015
+        pol = make_policy("gqcnn", {"model": str(path), "dtype": "fp32", "jaw_room": room, **FAST})
+        got[sign, room] = plan_ok(pol, obs)
+        assert on_box(got[sign, room], inside)
+        z = got[sign, room].grasp.depth_m
+        assert got[sign, room].q == pytest.approx(1 / (1 + math.exp(-2 * sign * (z - 0.68) / 0.01)), abs=1e-4)
+    assert 0.685 < got[1.0, True].grasp.depth_m <= 0.69 + 1e-6
+    assert got[1.0, False].grasp.depth_m > 0.66 + 0.03
+    assert got[-1.0, True].grasp.depth_m < 0.66 + 0.015
 
 
 def test_empty_mask_and_no_candidate_are_no_grasp(card):
@@ -373,10 +375,11 @@ def test_jaw_room_constraint_keeps_only_grasps_whose_jaws_fit(card):
         plan = plan_ok(pol, obs)
         shown = plan.info["candidates"]
         z = np.array([plan.grasp.depth_m])
-        ok = jaws_free(depth, shown["center_px"], shown["angle_rad"], shown["depth_m"], pol.gripper.max_width_m,
-                       intr, pol.gripper)
-        chosen = jaws_free(depth, np.array([plan.grasp.center_px]), np.array([plan.grasp.angle_rad]), z,
-                           pol.gripper.max_width_m, intr, pol.gripper)[0]
+        c = pol.config
+        args = (pol.gripper.max_width_m, intr, pol.gripper, pol.gripper.table_offset_m, c.jaw_max_obstructed,
+                c.jaw_inner_margin_m)  # the policy's settings: 5 mm under the tips, 10 %, 3 mm inside
+        ok = jaws_free(depth, shown["center_px"], shown["angle_rad"], shown["depth_m"], *args)
+        chosen = jaws_free(depth, np.array([plan.grasp.center_px]), np.array([plan.grasp.angle_rad]), z, *args)[0]
         blocked.append((chosen, ok.mean()))
     (chosen_on, free_on), (_, free_off) = blocked
     assert chosen_on and free_on == 1.0  # with the constraint every seed and the grasp have room for both jaws

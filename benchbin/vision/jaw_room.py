@@ -5,9 +5,13 @@ descends along the optical axis with the jaws open. Each jaw is a box of the fin
 (along the grasp axis) by its breadth (across it), its inner face ``opening / 2`` from the centre;
 its tip goes ``finger_tip_beyond_m`` deeper than the grasp centre. A depth image shows the nearest
 surface along each ray, so the jaw's whole path down is free when no pixel of its footprint (sized in
-pixels at the grasp depth) shows a surface nearer than the tip, up to a tolerance for sensor noise.
-A jaw is *obstructed* when more than ``max_fraction`` of the valid footprint pixels are nearer than
-``tip - tolerance_m``; pixels <= 0 (holes) count neither way.
+pixels at the grasp depth) shows a surface nearer than the tip plus a margin: ``margin_m`` > 0 asks
+for that much clearance under the tips (the simulator's judge wants the fingertips 5 mm above the
+table, ``gripper.table_offset_m``), < 0 forgives that much for sensor noise. A jaw is *obstructed*
+when more than ``max_fraction`` of the valid footprint pixels show a surface nearer than
+``tip + margin_m``; pixels <= 0 (holes) count neither way. ``inner_margin_m`` widens the footprint
+toward the grasp centre: the simulator's judge calls a jaw that grazes an object by a tenth of a
+millimetre a collision, and a real robot's calibration error is millimetres.
 
 The paper's policies take the argmax over a constraint set "such as collisions"
 (Dex-Net 2.1, Sec. 3); the GQ-CNN policies use this as that constraint, and ``bench/real_images.py``
@@ -25,19 +29,23 @@ SAMPLES_ALONG = 7  # and along it
 
 
 def jaw_footprints(centers_px: np.ndarray, angles_rad: np.ndarray, depth_m: np.ndarray, opening_m: float,
-                   intr: CameraIntrinsics, thickness_m: float, breadth_m: float) -> tuple[np.ndarray, np.ndarray]:
+                   intr: CameraIntrinsics, thickness_m: float, breadth_m: float,
+                   inner_margin_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Footprint sample points (n, 2, S, 2) as (u, v) for both jaws of n grasps (jaw 0 on the -axis
-    side), S = SAMPLES_ALONG x SAMPLES_ACROSS, and the pixels-per-metre scale (n,) at each grasp's depth."""
+    side), S = SAMPLES_ALONG x SAMPLES_ACROSS, and the pixels-per-metre scale (n,) at each grasp's depth.
+    ``inner_margin_m`` widens each footprint toward the grasp centre (a jaw grazing an object by a
+    fraction of a pixel is a collision to the simulator's judge)."""
     c = np.asarray(centers_px, dtype=np.float64).reshape(-1, 2)
     ang = np.asarray(angles_rad, dtype=np.float64).reshape(-1)
     z = np.asarray(depth_m, dtype=np.float64).reshape(-1)
     px = intr.fx / np.maximum(z, 1e-6)
     axis = np.stack([np.cos(ang), np.sin(ang)], axis=1)
     across = np.stack([-axis[:, 1], axis[:, 0]], axis=1)
-    a = np.linspace(-0.5, 0.5, SAMPLES_ALONG) * thickness_m
+    span = thickness_m + inner_margin_m
+    a = np.linspace(-0.5, 0.5, SAMPLES_ALONG) * span
     b = np.linspace(-0.5, 0.5, SAMPLES_ACROSS) * breadth_m
     A, B = (g.reshape(-1) for g in np.meshgrid(a, b, indexing="ij"))  # (S,)
-    offset = opening_m / 2 + thickness_m / 2
+    offset = opening_m / 2 - inner_margin_m + span / 2
     out = np.empty((len(c), 2, len(A), 2))
     for j, side in enumerate((-1.0, 1.0)):
         along = side * offset + A  # metres along the axis from the centre
@@ -48,10 +56,10 @@ def jaw_footprints(centers_px: np.ndarray, angles_rad: np.ndarray, depth_m: np.n
 
 def obstructed_fractions(depth: np.ndarray, centers_px: np.ndarray, angles_rad: np.ndarray, depth_m: np.ndarray,
                          opening_m: float, intr: CameraIntrinsics, thickness_m: float, breadth_m: float,
-                         tip_beyond_m: float, tolerance_m: float = 0.005) -> np.ndarray:
+                         tip_beyond_m: float, margin_m: float = 0.0, inner_margin_m: float = 0.0) -> np.ndarray:
     """(n, 2) fraction of each jaw's valid footprint pixels that show a surface nearer than the
-    jaw's tip by more than ``tolerance_m``. Footprint samples outside the image count as free."""
-    pts, _ = jaw_footprints(centers_px, angles_rad, depth_m, opening_m, intr, thickness_m, breadth_m)
+    jaw's tip + ``margin_m``. Footprint samples outside the image count as free."""
+    pts, _ = jaw_footprints(centers_px, angles_rad, depth_m, opening_m, intr, thickness_m, breadth_m, inner_margin_m)
     h, w = depth.shape
     u = np.round(pts[..., 0]).astype(np.int64)
     v = np.round(pts[..., 1]).astype(np.int64)
@@ -59,17 +67,17 @@ def obstructed_fractions(depth: np.ndarray, centers_px: np.ndarray, angles_rad: 
     d = np.where(inside, depth[np.clip(v, 0, h - 1), np.clip(u, 0, w - 1)], 0.0)
     valid = np.isfinite(d) & (d > 0)
     tip = np.asarray(depth_m, dtype=np.float64).reshape(-1)[:, None, None] + tip_beyond_m
-    hit = valid & (d < tip - tolerance_m)
+    hit = valid & (d < tip + margin_m)
     n_valid = valid.sum(axis=2)
     return np.where(n_valid > 0, hit.sum(axis=2) / np.maximum(n_valid, 1), 0.0)
 
 
 def jaws_free(depth: np.ndarray, centers_px: np.ndarray, angles_rad: np.ndarray, depth_m: np.ndarray,
-              opening_m: float, intr: CameraIntrinsics, gripper, tolerance_m: float = 0.005,
-              max_fraction: float = 0.02) -> np.ndarray:
+              opening_m: float, intr: CameraIntrinsics, gripper, margin_m: float = 0.0,
+              max_fraction: float = 0.02, inner_margin_m: float = 0.0) -> np.ndarray:
     """(n,) bool: both jaws of each grasp have room (see the module docstring); ``gripper`` is a
     ``GripperSpec`` (finger thickness, breadth and tip)."""
     frac = obstructed_fractions(depth, centers_px, angles_rad, depth_m, opening_m, intr,
                                 gripper.finger_thickness_m, gripper.finger_breadth_m,
-                                gripper.finger_tip_beyond_m, tolerance_m)
+                                gripper.finger_tip_beyond_m, margin_m, inner_margin_m)
     return (frac <= max_fraction).all(axis=1)

@@ -86,8 +86,12 @@ class GQCNNBaseConfig(CEMConfig, AntipodalConfig):
                          description="inference precision (default bf16 where the CPU runs it natively)")
     jaw_room: bool = Field(True, description="keep only grasps whose jaws have room in the depth image "
                            "(benchbin.vision.jaw_room: the paper's collision constraint on the candidate set)")
-    jaw_tolerance_m: float = Field(0.005, ge=0, description="surfaces this much nearer than a jaw's tip are ignored (noise)")
-    jaw_max_obstructed: float = Field(0.02, ge=0, le=1, description="fraction of a jaw's footprint that may be obstructed")
+    jaw_margin_m: float | None = Field(None, description="clearance asked under the jaws' tips (negative: "
+                                       "tolerance for noise); default the gripper's table_offset_m (5 mm)")
+    jaw_inner_margin_m: float = Field(0.003, ge=0, description="each jaw's footprint widened this much toward "
+                                      "the centre (clearance between a jaw and the grasped object's side)")
+    jaw_max_obstructed: float = Field(0.1, ge=0, le=1, description="fraction of a jaw's footprint that may be "
+                                      "obstructed (scattered noisy pixels; a neighbour's edge covers more)")
     compile: bool = Field(False, description="torch.compile the network (inductor, frozen weights): faster "
                           "plans after a one-off compilation of seconds per batch shape, on the first plan")
 
@@ -204,6 +208,7 @@ class GQCNNPolicy(Policy):
             self.last_failure = "no antipodal candidate grasp in the grasp region"
             return None
         h, w = depth.shape
+        margin = self.gripper.table_offset_m if cfg.jaw_margin_m is None else cfg.jaw_margin_m
 
         def accept(x: np.ndarray) -> np.ndarray:
             center, angle, z = feature_grasps(x)
@@ -212,7 +217,7 @@ class GQCNNPolicy(Policy):
             ok[ok] = mask[v[ok].astype(int), u[ok].astype(int)]
             if cfg.jaw_room and ok.any():
                 ok[ok] = jaws_free(depth, center[ok], angle[ok], z[ok], self.gripper.max_width_m, obs.intrinsics,
-                                   self.gripper, cfg.jaw_tolerance_m, cfg.jaw_max_obstructed)
+                                   self.gripper, margin, cfg.jaw_max_obstructed, cfg.jaw_inner_margin_m)
             return ok
 
         seeds = candidate_features(cands, depth, tuple(cfg.depth_offset_m), self.rng)
