@@ -18,7 +18,13 @@ class MassProperties:
 def mass_properties(asset) -> MassProperties:
     """The asset's mass spread uniformly through its mesh (its convex hull when the mesh is not
     watertight), about ``link_T_com``'s origin: the mesh's own centre of mass for mesh assets, the
-    URDF's inertial origin for URDF assets (as pybullet uses them)."""
+    URDF's inertial origin for URDF assets (as pybullet uses them). Computed once per asset."""
+    if "mass_properties" not in asset._cache:
+        asset._cache["mass_properties"] = _compute(asset)
+    return asset._cache["mass_properties"]
+
+
+def _compute(asset) -> MassProperties:
     mesh = asset.mesh if asset.mesh.is_watertight and asset.mesh.volume > 0 else asset.mesh.convex_hull
     com = np.asarray(asset.link_T_com[:3, 3], dtype=float)
     # trimesh's inertia is about the mesh's own centre of mass at density 1: scale to the mass, shift

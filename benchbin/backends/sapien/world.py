@@ -127,6 +127,7 @@ class World:
         comp.inertia = [float(x) for x in mp.moments]
         comp.linear_damping = self.config.linear_damping
         comp.angular_damping = self.config.angular_damping
+        comp.max_depenetration_velocity = self.config.max_depenetration_m_s
         comp.solver_position_iterations = self._iterations
         entity = sapien.Entity()
         entity.name = asset.name

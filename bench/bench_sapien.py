@@ -1,0 +1,102 @@
+"""SAPIEN vs pybullet, side by side on the same heaps: settle time, attempt time per execution model.
+
+    python bench/bench_sapien.py [--heaps 10] [--objects random_urdfs] [--backends pybullet sapien]
+
+For each backend: heaps of 5 and 10 dropped and settled (steps, CPU and wall time, deepest
+interpenetration); then force-closure attempts (3 per heap) under ``dynamic`` and ``quasi_static``
+execution (execute CPU and wall time, success). CPU time (``time.process_time``) is the figure to
+compare on a shared machine; wall time is printed beside it. Each heap is built once untimed first
+(convex decompositions, and the engine's first load of each shape: SAPIEN cooks a convex part once
+per process, pybullet reads the parts again on every reset). Run by hand; the figures go in the README.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from benchbin.backends import make_backend
+from benchbin.objects import open_object_set
+from benchbin.policy import PolicyContext, make_policy
+from benchbin.protocol.schema import Protocol
+from benchbin.sim.heap import sample_heap
+
+
+def protocol(backend: str, n: int, objects: str, execution: str = "dynamic") -> Protocol:
+    return Protocol.model_validate({
+        "benchbin": 1, "name": "bench", "objects": {"set": objects},
+        "backend": {"name": backend, "execution": execution},
+        "conditions": [{"name": f"heap{n}", "heap": {"count": n}, "trials": 1}], "policies": ["random"],
+    })
+
+
+def _ms(x) -> str:
+    return f"{1000 * np.median(x):.0f} ms"
+
+
+def bench_settle(backend: str, n: int, args) -> None:
+    p = protocol(backend, n, args.objects)
+    objs = open_object_set(p.objects)
+    names = objs.valid_names()
+    be = make_backend(p)
+    steps, cpu, wall, pen = [], [], [], []
+    for seed in range(args.heaps):
+        heap = sample_heap(p, p.conditions[0], names, 1000 + seed)
+        assets = [objs.asset(x) for x in heap.objects]
+        be.reset(heap, assets)  # untimed: decompositions, and the engine's first load of each shape
+        c0 = time.process_time()
+        be.reset(heap, assets)
+        cpu.append(time.process_time() - c0)
+        steps.append(be.stats["settle_steps"])
+        wall.append(be.stats["settle_wall_s"])
+        pen.append(be.stats["max_penetration_m"])
+    be.close()
+    print(f"{backend:8s} settle heap of {n:2d} ({args.heaps} heaps): median {np.median(steps):.0f} steps, "
+          f"CPU {_ms(cpu)} (max {1000 * max(cpu):.0f} ms), wall {_ms(wall)}; "
+          f"deepest interpenetration {1000 * max(pen):.2f} mm (median {1000 * np.median(pen):.2f} mm)")
+
+
+def bench_attempts(backend: str, execution: str, args, n: int = 5) -> None:
+    p = protocol(backend, n, args.objects, execution)
+    objs = open_object_set(p.objects)
+    names = objs.valid_names()
+    be = make_backend(p)
+    pol = make_policy("force-closure", {"friction": 0.8}, PolicyContext.from_protocol(p))
+    cpu, wall, ok = [], [], []
+    for seed in range(args.heaps):
+        heap = sample_heap(p, p.conditions[0], names, 2000 + seed)
+        obs = be.reset(heap, [objs.asset(x) for x in heap.objects])
+        pol.reset(seed)
+        for _ in range(3):
+            plan = pol.plan(obs) if be.num_objects() else None
+            if plan is None:
+                break
+            c0, w0 = time.process_time(), time.perf_counter()
+            out = be.execute(plan.grasp.to_3d(obs.intrinsics, obs.camera_pose))
+            cpu.append(time.process_time() - c0)
+            wall.append(time.perf_counter() - w0)
+            ok.append(out.success)
+            obs = be.observe()
+    be.close()
+    print(f"{backend:8s} {execution:12s} attempt, heap of {n} ({len(cpu)} force-closure attempts): CPU "
+          f"{_ms(cpu)} (p90 {1000 * np.percentile(cpu, 90):.0f} ms), wall {_ms(wall)}; success {100 * np.mean(ok):.0f} %")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--heaps", type=int, default=10)
+    ap.add_argument("--objects", default="random_urdfs")
+    ap.add_argument("--backends", nargs="+", default=["pybullet", "sapien"])
+    args = ap.parse_args()
+    for n in (5, 10):
+        for b in args.backends:
+            bench_settle(b, n, args)
+    for execution in ("dynamic", "quasi_static"):
+        for b in args.backends:
+            bench_attempts(b, execution, args)
+
+
+if __name__ == "__main__":
+    main()
