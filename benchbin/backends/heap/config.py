@@ -32,3 +32,5 @@ class HeapSimConfig(BackendConfig):
     lift_success_m: float = Field(0.05, gt=0, description="an object counts as lifted when it rose this much")
     finger_mass_kg: float = Field(0.05, gt=0)
     palm_mass_kg: float = Field(0.5, gt=0)
+    model_verdict: bool = Field(True, description="dynamic attempts also record the quasi-static model's verdict "
+                                "of the same grasp (info.model_verdict, info.quasi_static)")

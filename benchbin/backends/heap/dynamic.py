@@ -6,6 +6,9 @@ The same procedure for every engine (only the world and gripper differ): the ope
 ``hold_s``. Success = an object rose at least ``lift_success_m`` and still touches a finger;
 everything that came up with it leaves the heap. Then the rest settles and objects beyond W are
 re-dropped.
+
+With ``model_verdict`` (default on), the quasi-static model first judges the same grasp on the same
+heap (verdict.py); every outcome then carries ``info["model_verdict"]`` and ``info["quasi_static"]``.
 """
 
 from __future__ import annotations
@@ -15,13 +18,18 @@ import math
 import numpy as np
 
 from ...types import Grasp3D, Outcome
+from .verdict import quasi_static_verdict
 
 
 def execute_dynamic(backend, g: Grasp3D) -> Outcome:
+    verdict = quasi_static_verdict(backend, g) if backend.config.model_verdict else None
     try:
-        return _grasp(backend, g)
+        out = _grasp(backend, g)
     finally:
         backend.world.set_solver_iterations(backend.config.solver_iterations)
+    if verdict is not None:
+        out.info = {**out.info, "model_verdict": verdict["success"], "quasi_static": verdict}
+    return out
 
 
 def _grasp(backend, g: Grasp3D) -> Outcome:

@@ -1,0 +1,23 @@
+"""What the quasi-static model says of a grasp that the dynamic gripper is about to execute.
+
+``quasi_static_verdict`` judges the grasp with benchbin.grasping.judge (collision-free linear
+approach and robust epsilon > delta on the first object the jaws touch) on the heap as it is before
+the gripper moves: the same call, with the same arguments, as ``execution: quasi_static`` makes, so
+the recorded verdict is what that execution model would return on this heap and grasp. The dynamic
+outcome records it as ``info["model_verdict"]`` (bool, the field the report's agreement table reads)
+and ``info["quasi_static"]`` = ``{"success", "reason", "robust_epsilon"}`` (robust epsilon None when
+the model stops before computing it: a collision, or jaws that close on air).
+"""
+
+from __future__ import annotations
+
+from ...grasping.judge import judge_grasp
+from ...types import Grasp3D
+
+
+def quasi_static_verdict(backend, grasp: Grasp3D) -> dict:
+    p = backend.protocol
+    state = backend.state()
+    j = judge_grasp(grasp, state.objects, state.friction, p.gripper, p.quality, state.table_z)
+    robust = None if j.robust_epsilon is None else float(j.robust_epsilon)
+    return {"success": bool(j.success), "reason": j.reason, "robust_epsilon": robust}
