@@ -300,3 +300,20 @@ def test_bf16_without_cpu_support_is_an_error_not_a_fallback(model, monkeypatch)
     monkeypatch.setattr(torch.backends.mkldnn, "is_available", lambda: False)
     with pytest.raises(InputError, match="bf16 was requested, but this CPU has no native bf16 support"):
         Scorer(model, dtype="bf16")
+
+
+@pytest.mark.slow
+def test_compiled_scorer_matches_eager_for_every_batch_size_with_one_shape(model, monkeypatch):
+    """torch.compile (tens of seconds: slow) gives the eager probabilities, and every micro-batch
+    reaches the compiled model padded to the same shape (no recompilation)."""
+    rng = np.random.default_rng(3)
+    crops = (0.7 + 0.01 * rng.standard_normal((11, 32, 32))).astype(np.float32)
+    z = rng.uniform(0.6, 0.75, 11).astype(np.float32)
+    eager = Scorer(model, micro_batch=8)
+    comp = Scorer(model, micro_batch=8, compile=True)
+    shapes = []
+    inner = comp._forward
+    monkeypatch.setattr(comp, "_forward", lambda x, d: (shapes.append(tuple(x.shape)), inner(x, d))[1])
+    for n in (3, 8, 11):
+        assert np.allclose(comp.predict(crops[:n], z[:n]), eager.predict(crops[:n], z[:n]), atol=1e-4)
+    assert set(shapes) == {(8, 1, 32, 32)}

@@ -10,8 +10,9 @@ What makes it fast on a CPU (figures in ``bench/bench_gqcnn.py``):
   (with copies of its first row) up to the next power of two (or ``micro_batch``), so only a few
   distinct shapes ever reach the model. That matters for ``torch.compile`` (one compilation per
   shape, seconds each) and keeps oneDNN's primitive cache warm.
-* optional ``torch.compile`` with inductor's weight freezing (off by default; the first call per
-  shape compiles).
+* optional ``torch.compile`` with inductor's weight freezing (off by default; the first call
+  compiles, and every micro-batch is then padded to ``micro_batch`` rows so that no other shape
+  ever triggers a recompilation).
 
 bf16 changes probabilities by about 1e-3 at most; ``bf16_prob_delta`` measures it on given crops.
 """
@@ -102,7 +103,8 @@ class Scorer:
                 x = x_all[start:start + self.micro_batch]
                 z = z_all[start:start + self.micro_batch]
                 rows = x.shape[0]
-                size = _bucket(rows, self.micro_batch)
+                # compiled: one shape only (a new shape recompiles for seconds); eager: a few buckets
+                size = self.micro_batch if self.compiled else _bucket(rows, self.micro_batch)
                 if size != rows:  # pad with copies of the first row: fixed shapes, finite values
                     x = torch.cat([x, x[:1].expand(size - rows, -1, -1, -1)])
                     z = torch.cat([z, z[:1].expand(size - rows)])

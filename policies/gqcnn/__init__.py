@@ -59,6 +59,7 @@ Dtype = Literal["fp32", "bf16"]
 # batches several times faster per crop than 64-row micro-batches; bench/bench_cem.py --scorer-grid)
 CHANNELS_LAST = True
 MICRO_BATCH = 256
+MICRO_BATCH_COMPILED = 64  # compiled, 64-row passes are fastest: 2,509 vs 2,126 crops/s at 256 (2 threads)
 
 
 def _bf16_supported() -> bool:
@@ -183,7 +184,9 @@ class GQCNNPolicy(Policy):
 
         self.card_path = self.config.card()
         self.scorer = Scorer(load_model(self.card_path), dtype=self.config.dtype,
-                             channels_last=CHANNELS_LAST, micro_batch=MICRO_BATCH, compile=self.config.compile)
+                             channels_last=CHANNELS_LAST,
+                             micro_batch=MICRO_BATCH_COMPILED if self.config.compile else MICRO_BATCH,
+                             compile=self.config.compile)
 
     def score(self, depth: np.ndarray, x: np.ndarray) -> np.ndarray:
         """Predicted success probability of (n, 5) features on the hole-free ``depth``: one batch."""
