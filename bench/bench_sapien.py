@@ -2,9 +2,10 @@
 
     python bench/bench_sapien.py [--heaps 10] [--objects random_urdfs] [--backends pybullet sapien]
 
-For each backend: heaps of 5 and 10 dropped and settled (steps, CPU and wall time, deepest
-interpenetration); then force-closure attempts (3 per heap) under ``dynamic`` and ``quasi_static``
-execution (execute CPU and wall time, success). CPU time (``time.process_time``) is the figure to
+For each backend: heaps of 5 and 10 dropped and settled (steps and wall time of the drops, CPU
+time of the whole reset with its first image, deepest interpenetration); then 3 attempts per heap
+of 5: force-closure under ``dynamic`` execution, the supervisor under ``quasi_static`` (its grasps
+succeed, so each attempt includes the lift-out and resettle): execute CPU and wall time, success. CPU time (``time.process_time``) is the figure to
 compare on a shared machine; wall time is printed beside it. Each heap is built once untimed first
 (convex decompositions, and the engine's first load of each shape: SAPIEN cooks a convex part once
 per process, pybullet reads the parts again on every reset). Run by hand; the figures go in the README.
@@ -53,8 +54,8 @@ def bench_settle(backend: str, n: int, args) -> None:
         wall.append(be.stats["settle_wall_s"])
         pen.append(be.stats["max_penetration_m"])
     be.close()
-    print(f"{backend:8s} settle heap of {n:2d} ({args.heaps} heaps): median {np.median(steps):.0f} steps, "
-          f"CPU {_ms(cpu)} (max {1000 * max(cpu):.0f} ms), wall {_ms(wall)}; "
+    print(f"{backend:8s} heap of {n:2d} ({args.heaps} heaps): settled in median {np.median(steps):.0f} steps, "
+          f"{_ms(wall)} wall; reset with the first image {_ms(cpu)} CPU (max {1000 * max(cpu):.0f} ms); "
           f"deepest interpenetration {1000 * max(pen):.2f} mm (median {1000 * np.median(pen):.2f} mm)")
 
 
@@ -63,13 +64,16 @@ def bench_attempts(backend: str, execution: str, args, n: int = 5) -> None:
     objs = open_object_set(p.objects)
     names = objs.valid_names()
     be = make_backend(p)
-    pol = make_policy("force-closure", {"friction": 0.8}, PolicyContext.from_protocol(p))
+    policy, params = ("force-closure", {"friction": 0.8}) if execution == "dynamic" else ("supervisor", {})
+    pol = make_policy(policy, params, PolicyContext.from_protocol(p))
     cpu, wall, ok = [], [], []
     for seed in range(args.heaps):
         heap = sample_heap(p, p.conditions[0], names, 2000 + seed)
         obs = be.reset(heap, [objs.asset(x) for x in heap.objects])
         pol.reset(seed)
         for _ in range(3):
+            if pol.needs_state:
+                obs.state = be.state()
             plan = pol.plan(obs) if be.num_objects() else None
             if plan is None:
                 break
@@ -79,8 +83,10 @@ def bench_attempts(backend: str, execution: str, args, n: int = 5) -> None:
             wall.append(time.perf_counter() - w0)
             ok.append(out.success)
             obs = be.observe()
+    judged = execution == "dynamic" and getattr(be.config, "model_verdict", False)
+    verdict = " (with the quasi-static verdict of each grasp)" if judged else ""
     be.close()
-    print(f"{backend:8s} {execution:12s} attempt, heap of {n} ({len(cpu)} force-closure attempts): CPU "
+    print(f"{backend:8s} {execution:12s} attempt{verdict}, heap of {n} ({len(cpu)} {policy} attempts): CPU "
           f"{_ms(cpu)} (p90 {1000 * np.percentile(cpu, 90):.0f} ms), wall {_ms(wall)}; success {100 * np.mean(ok):.0f} %")
 
 

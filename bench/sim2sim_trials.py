@@ -6,7 +6,8 @@ Trials pair by (condition, policy, heap seed), so the runs must share the protoc
 conditions (``protocols/sim2sim.yaml`` run with two ``backend.name`` values). For every pair it lists
 successes / executed attempts and objects cleared in each run, and marks the trials whose success
 counts differ; a summary per condition and policy gives both success rates, their difference and
-the share of heaps on which the engines disagree. ``benchbin report A B`` has the statistics
+the share of heaps on which the engines disagree, and the success of each run's grasps by whether
+they put the fingertips below the table top. ``benchbin report A B`` has the statistics
 (intervals, paired tests); this is the trial-by-trial view behind them.
 """
 
@@ -27,6 +28,33 @@ def _per_trial(run) -> dict:
         out[key] = {"trial": int(t.trial), "successes": int(t.n_successes), "executed": int(counts.get(t.trial_uid, 0)),
                     "cleared": int(t.n_objects_initial - t.n_objects_remaining), "n0": int(t.n_objects_initial),
                     "stop": t.stop_reason}
+    return out
+
+
+def _by_fingertip_depth(run) -> dict[str, list[bool]]:
+    """Executed attempts split by where the planned grasp puts the fingertips: below the table
+    (z < 0 at the grasp pose; the heap seed gives the camera the plan was made with) or above it."""
+    import numpy as np
+
+    from benchbin.objects import open_object_set
+    from benchbin.protocol.schema import Protocol
+    from benchbin.sim.heap import sample_heap
+    from benchbin.types import Grasp2D
+
+    p = Protocol.model_validate(run.protocol)
+    conds = {c.name: c for c in p.conditions}
+    sets, cams, out = {}, {}, {"below": [], "above": []}
+    for a in run.attempts.itertuples():
+        if a.reason == "no_grasp" or not np.isfinite(a.depth_m):
+            continue
+        if (a.condition, a.seed) not in cams:
+            spec = p.objects_for(conds[a.condition])
+            objs = sets.setdefault(spec.model_dump_json(), open_object_set(spec))
+            cams[(a.condition, a.seed)] = sample_heap(p, conds[a.condition], objs.valid_names(), int(a.seed)).camera
+        cam = cams[(a.condition, a.seed)]
+        g = Grasp2D((a.center_u_px, a.center_v_px), a.angle_rad, a.depth_m, a.width_m).to_3d(cam.intrinsics, cam.pose)
+        tip_z = g.center[2] + g.approach[2] / np.linalg.norm(g.approach) * p.gripper.finger_tip_beyond_m
+        out["below" if tip_z < 0 else "above"].append(bool(a.success))
     return out
 
 
@@ -53,10 +81,20 @@ def table(path_a: str, path_b: str) -> str:
         differ = sum(ta[k]["successes"] != tb[k]["successes"] for k in ks)
         lines.append(f"| {cond} | {pol} | {len(ks)} | {sa}/{ea} = {ra:.2f} | {sb}/{eb} = {rb:.2f} | {rb - ra:+.2f} | "
                      f"{differ}/{len(ks)} |")
+    lines += ["", "## By where the grasp puts the fingertips", "",
+              "Executed attempts whose planned grasp pose has the fingertips below the table top (the arm "
+              "then presses the fingers onto the table) or above it.", "",
+              "| fingertips | A | B |", "|---|---|---|"]
+    da, db = _by_fingertip_depth(a), _by_fingertip_depth(b)
+    for where in ("below", "above"):
+        cells = [f"{sum(d[where])}/{len(d[where])} = {sum(d[where]) / len(d[where]):.2f}" if d[where] else "-"
+                 for d in (da, db)]
+        lines.append(f"| {where} the table | {cells[0]} | {cells[1]} |")
     lines += ["", "## Trials", "", f"A = {name_a}, B = {name_b}; successes / executed attempts, cleared / initial.", "",
               "| condition | trial | policy | seed | A | B | cleared A | cleared B | differ |",
               "|---|---|---|---|---|---|---|---|---|"]
-    for k in sorted(keys, key=lambda k: (k[0], ta[k]["trial"], k[1])):
+    order = {c: i for i, c in enumerate(a.condition_names())}
+    for k in sorted(keys, key=lambda k: (order.get(k[0], len(order)), ta[k]["trial"], k[1])):
         x, y = ta[k], tb[k]
         mark = "**yes**" if x["successes"] != y["successes"] else ""
         lines.append(f"| {k[0]} | {x['trial']} | {k[1]} | {k[2]} | {x['successes']}/{x['executed']} | "

@@ -158,7 +158,7 @@ backend: {{name: sapien, execution: {execution}}}
 objects: {{set: primitives}}
 camera: {{width_px: 320, height_px: 240, focal_px: [260, 265]}}
 conditions:
-  - {{name: h3, heap: {{count: 3}}, trials: 1}}
+  - {{name: h3, heap: {{count: 3}}, trials: {trials}}}
 stop: {{consecutive_failures: 2, max_attempts: 3}}
 policies: {policies}
 """
@@ -172,16 +172,18 @@ def _attempts(run_dir):
     return sorted(out, key=lambda r: (r["run_key"], r["attempt"]))
 
 
-@pytest.mark.parametrize("execution,policies", [("dynamic", "[force-closure]"),
-                                                ("quasi_static", "[supervisor, force-closure]")])
-def test_runs_are_the_same_in_another_process(cli, tmp_path, execution, policies):
-    """PhysX on the CPU (one thread, enhanced determinism) repeats a run exactly, across processes;
-    the supervisor runs on SAPIEN's state."""
-    proto = write(tmp_path / "p.yaml", RUN.format(execution=execution, policies=policies))
+@pytest.mark.parametrize("execution,policies,trials", [("dynamic", "[force-closure]", 2),
+                                                       ("quasi_static", "[supervisor, force-closure]", 1)])
+def test_runs_are_the_same_in_another_process(cli, tmp_path, execution, policies, trials):
+    """PhysX on the CPU (one thread, enhanced determinism, a fresh system per heap) repeats a run
+    exactly, in another process and with another number of workers; the supervisor runs on
+    SAPIEN's state."""
+    proto = write(tmp_path / "p.yaml", RUN.format(execution=execution, policies=policies, trials=trials))
     code, _, err = cli("run", proto, "--out", tmp_path / "a", "--no-progress")
     assert code == 0, err
     done = subprocess.run([sys.executable, "-m", "benchbin.cli.main", "run", str(proto), "--out", str(tmp_path / "b"),
-                           "--no-progress"], capture_output=True, text=True, cwd=ROOT, timeout=600)
+                           "--no-progress", "--workers", str(trials)], capture_output=True, text=True, cwd=ROOT,
+                          timeout=600)
     assert done.returncode == 0, done.stderr
     a, b = _attempts(tmp_path / "a"), _attempts(tmp_path / "b")
     assert a == b and len(a) >= 2
