@@ -24,6 +24,7 @@ from ...transforms import invert
 from ...types import Grasp3D, Observation, Outcome
 from ..base import Backend, ObjectState, SceneState
 from .dynamic import execute_dynamic
+from .engine import Gripper, World
 from .quasi_static import execute_quasi_static
 from .validity import invalid_grasp
 
@@ -49,15 +50,15 @@ def embree_renderer() -> str:
 class HeapBackend(Backend):
     grants_state = True
 
-    def __init__(self, protocol, config, world):
+    def __init__(self, protocol, config, world: World):
         super().__init__(protocol, config)
         self.world = world
-        self.gripper = None
+        self.gripper: Gripper | None = None
         self.heap: HeapSpec | None = None
         self.execution = protocol.backend.execution
         self.stats: dict = {}
 
-    def make_gripper(self):
+    def make_gripper(self) -> Gripper:
         """The engine's gripper in the freshly reset world."""
         raise NotImplementedError
 
