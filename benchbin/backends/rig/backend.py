@@ -50,6 +50,7 @@ class RigBackend(Backend):
     Config = RigConfig
     grants_state = False
     max_workers = 1  # one cell: one trial at a time
+    requires_external = "a rig server (benchbin rig serve)"  # the conformance suite skips it
     requires_external = "a rig server (benchbin rig serve)"
 
     def __init__(self, protocol, config: RigConfig):
