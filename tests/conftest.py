@@ -20,9 +20,12 @@ def _cache_dir(tmp_path_factory):
 
 
 @pytest.fixture
-def cli(capsys):
-    """Run the CLI in-process: returns (exit code, stdout, stderr)."""
+def cli(capsys, tmp_path_factory, monkeypatch):
+    """Run the CLI in-process: returns (exit code, stdout, stderr). It runs in a scratch working
+    directory, so default outputs (``reports/<run>``) never land in the repository."""
     from benchbin.cli.main import main
+
+    monkeypatch.chdir(tmp_path_factory.mktemp("cwd"))
 
     def run(*args):
         code = main([str(a) for a in args])
