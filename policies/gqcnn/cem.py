@@ -7,7 +7,8 @@ are [p1_u, p1_v, p2_u, p2_v, depth_m]; its score is the GQ-CNN and its accept th
 
 The loop is the public gqcnn implementation's (``CrossEntropyRobustGraspingPolicy``):
 
-1. ``seed_samples`` of the accepted candidates, drawn uniformly without replacement (all when fewer).
+1. ``seed_samples`` of the accepted candidates, drawn uniformly without replacement (all when fewer;
+   the candidates are visited in a random order and tested in chunks until enough are accepted).
 2. ``iterations`` times: score the current samples; the elite are the top
    ``ceil(elite_frac * n)`` (at least 2; a round of one sample ends the method); standardise them (their own mean and standard deviation per feature, a
    zero deviation read as 1); fit a Gaussian mixture of ``ceil(gmm_component_frac * n_elite)``
@@ -168,6 +169,27 @@ def _score(score: ScoreFn, x: np.ndarray) -> np.ndarray:
     return q
 
 
+def _accepted_seeds(cand: np.ndarray, accept: AcceptFn, k: int, rng: np.random.Generator) -> np.ndarray:
+    """``k`` of the accepted candidates uniformly without replacement (all when fewer), in their
+    original order. The candidates are visited in a random order and ``accept`` is called on chunks
+    only until ``k`` are found: the first ``k`` accepted of a uniform permutation are a uniform
+    sample of the accepted ones, and a costly ``accept`` (the jaw-room test) then sees a fraction of
+    thousands of candidates."""
+    order = rng.permutation(len(cand))
+    found: list[np.ndarray] = []
+    n_found, chunk = 0, max(2 * k, 64)
+    for start in range(0, len(order), chunk):
+        idx = order[start:start + chunk]
+        hit = idx[_accept(accept, cand[idx])]
+        found.append(hit)
+        n_found += len(hit)
+        if n_found >= k:
+            break
+    if n_found == 0:
+        raise CEMError(f"none of the {len(cand)} candidates is accepted")
+    return cand[np.sort(np.concatenate(found)[:k])]
+
+
 def cross_entropy_method(candidates: np.ndarray, score: ScoreFn, accept: AcceptFn, cfg: CEMConfig,
                          rng: np.random.Generator) -> CEMResult:
     """Run the method from (m, d) ``candidates`` (m >= 1); see the module docstring.
@@ -176,12 +198,7 @@ def cross_entropy_method(candidates: np.ndarray, score: ScoreFn, accept: AcceptF
     cand = np.asarray(candidates, dtype=np.float64)
     if cand.ndim != 2 or len(cand) == 0:
         raise InputError(f"candidates must be a non-empty (m, d) array (got shape {cand.shape})")
-    ok = _accept(accept, cand)
-    if not ok.any():
-        raise CEMError(f"none of the {len(cand)} candidates is accepted")
-    cand = cand[ok]
-    if len(cand) > cfg.seed_samples:
-        cand = cand[np.sort(rng.choice(len(cand), size=cfg.seed_samples, replace=False))]
+    cand = _accepted_seeds(cand, accept, cfg.seed_samples, rng)
     x, rounds, evaluated = cand, [], 0
     best_x, best_q = None, -np.inf
     seed_q = None
