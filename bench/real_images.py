@@ -29,10 +29,10 @@ import time
 from pathlib import Path
 
 import numpy as np
-import yaml
 from scipy import ndimage
 
 from benchbin.policy import make_policy
+from benchbin.protocol.load import params_from_overrides
 from benchbin.protocol.schema import GripperSpec
 from benchbin.types import Observation
 from benchbin.vision.depth import load_depth, load_intrinsics, load_segmask
@@ -83,7 +83,7 @@ def main(argv=None) -> int:
     gripper = GripperSpec()
     rows = []
     for name in args.policy or ["force-closure"]:
-        policy = make_policy(name, {k: yaml.safe_load(v) for k, v in (p.split("=", 1) for p in args.param)})
+        policy = make_policy(name, params_from_overrides(args.param))
         for folder in args.folders:
             intr = load_intrinsics(find_intrinsics(folder, args.intrinsics))
             for i, (dpath, mpath) in enumerate(images(folder)):

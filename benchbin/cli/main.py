@@ -245,21 +245,14 @@ def cmd_plan(args) -> int:
     import numpy as np
 
     from ..policy import make_policy
-    from ..protocol.load import parse_override
+    from ..protocol.load import params_from_overrides
     from ..types import Observation
     from ..vision.depth import load_depth, load_intrinsics, load_segmask
 
     intr = load_intrinsics(args.intrinsics)
     depth = load_depth(args.depth, intr)
     mask = load_segmask(args.segmask, depth.shape) if args.segmask else None
-    params: dict = {}
-    for text in args.param or []:
-        parts, value = parse_override(text)
-        node = params
-        for p in parts[:-1]:
-            node = node.setdefault(str(p), {})
-        node[str(parts[-1])] = value
-    policy = make_policy(args.policy, params)
+    policy = make_policy(args.policy, params_from_overrides(args.param))
     if policy.needs_state:
         raise InputError(f"policy {args.policy!r} needs full simulator state; it cannot plan on an image")
     policy.reset(args.seed)

@@ -11,15 +11,9 @@ from ..errors import InputError
 
 
 def _params(args) -> dict:
-    from ..protocol.load import parse_override
+    from ..protocol.load import params_from_overrides
 
-    params: dict = {}
-    for text in args.param or []:
-        parts, value = parse_override(text)
-        node = params
-        for p in parts[:-1]:
-            node = node.setdefault(str(p), {})
-        node[str(parts[-1])] = value
+    params = params_from_overrides(args.param)
     if args.protocol is not None:
         params["protocol"] = args.protocol
     if args.set:

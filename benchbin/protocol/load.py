@@ -107,6 +107,18 @@ def parse_override(text: str) -> tuple[list, Any]:
     return parts, value
 
 
+def params_from_overrides(texts) -> dict:
+    """``--param`` style ``KEY.SUB=VALUE`` texts (values read as YAML) as a nested dict."""
+    params: dict = {}
+    for text in texts or []:
+        parts, value = parse_override(text)
+        node = params
+        for p in parts[:-1]:
+            node = node.setdefault(str(p), {})
+        node[str(parts[-1])] = value
+    return params
+
+
 def apply_override(data: dict, parts: list, value: Any, text: str) -> None:
     node: Any = data
     for i, part in enumerate(parts):
