@@ -4,6 +4,11 @@ The jaws start ``width`` apart, centred on the grasp centre, and close along the
 jaw's pad is a square of half-size ``pad_half_m`` (the finger radius) sampled by a grid of parallel
 rays; the jaw's contact is the earliest hit of its pad, with that triangle's normal. A grasp has
 contacts only if both jaws touch before they meet. Everything is vectorised over grasps.
+
+The square is centred on the grasp centre, so it reaches ``pad_half_m`` (10 mm) past it along the
+approach, beyond the simulated YuMi fingertips (``gripper.finger_tip_beyond_m``, 5 mm): the model
+can then hold an object by a part no finger touches. ``pad_tip_m`` (off by default, the paper's
+model) ends the pad there when the approach is known (judging a grasp; the 4-DOF planar sampler).
 """
 
 from __future__ import annotations
@@ -11,7 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_serializer
 
 from .raycast import Raycaster
 from .wrench import tangent_basis
@@ -22,6 +27,18 @@ class ContactConfig(BaseModel):
     pad_half_m: float = Field(0.01, ge=0, description="half-size of the jaw pad (YuMi finger radius 0.01 m)")
     pad_grid: int = Field(3, ge=1, description="rays per pad side")
     patch_tol_m: float = Field(2e-4, ge=0, description="pad rays this close to the first touch share the contact")
+    pad_tip_m: float | None = Field(
+        None, ge=0, description="where the pad ends past the grasp centre along the approach (None: pad_half_m, the "
+        "symmetric pad; the gripper's finger_tip_beyond_m keeps the pad on the finger)")
+
+    @model_serializer(mode="wrap")
+    def _omit_unset(self, handler):
+        """``pad_tip_m`` stays out of the dump while unset: protocol hashes and grasp database keys
+        of configs without it are what they were before it existed."""
+        out = handler(self)
+        if out.get("pad_tip_m", ...) is None:
+            del out["pad_tip_m"]
+        return out
 
 
 @dataclass
@@ -33,11 +50,15 @@ class Contacts:
     back_face: np.ndarray  # (b,) a jaw's first hit faces away: it started inside a closed mesh
 
 
-def pad_offsets(cfg: ContactConfig) -> np.ndarray:
+def pad_offsets(cfg: ContactConfig, along_approach: bool = False) -> np.ndarray:
+    """Pad ray offsets (k, 2): across the jaw (y), then along the approach (z; toward the fingertips
+    when ``along_approach``, where ``pad_tip_m`` ends the pad)."""
     if cfg.pad_grid == 1 or cfg.pad_half_m == 0:
         return np.zeros((1, 2))
     s = np.linspace(-cfg.pad_half_m, cfg.pad_half_m, cfg.pad_grid)
-    g = np.stack(np.meshgrid(s, s, indexing="ij"), axis=-1).reshape(-1, 2)
+    tip = cfg.pad_half_m if cfg.pad_tip_m is None or not along_approach else min(cfg.pad_half_m, cfg.pad_tip_m)
+    sz = np.linspace(-cfg.pad_half_m, tip, cfg.pad_grid)
+    g = np.stack(np.meshgrid(s, sz, indexing="ij"), axis=-1).reshape(-1, 2)
     return g
 
 
@@ -54,7 +75,7 @@ def jaw_contacts(caster: Raycaster, centers: np.ndarray, axes: np.ndarray, width
         y = np.cross(z, a)
     else:
         y, z = tangent_basis(a)
-    off = pad_offsets(cfg)  # (k, 2)
+    off = pad_offsets(cfg, along_approach=approach is not None)  # (k, 2)
     pad = off[None, :, 0, None] * y[:, None, :] + off[None, :, 1, None] * z[:, None, :]  # (b, k, 3)
     points = np.zeros((b, 2, 3))
     normals = np.zeros((b, 2, 3))

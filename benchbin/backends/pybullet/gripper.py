@@ -3,7 +3,9 @@
 Gripper frame: origin at the jaw centre (the grasp centre), x = closing axis, z = approach (into the
 scene), fingertips ``finger_tip_beyond_m`` past the origin along +z, the palm behind the fingers.
 The palm is held by a fixed constraint that the "arm" moves each step with a force limit; the
-fingers close under velocity control limited to the gripper force (constant-force closing).
+fingers close under velocity control limited to the gripper force (constant-force closing). Finger
+contacts have friction anchors (``finger_friction_anchor``): without them a grasp the model calls
+robust creeps out of the jaws (README, "Fidelity of the dynamic gripper").
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...transforms import matrix_to_quat
+from ..heap.motion import path_fractions
 
 PARK = np.array([0.0, 0.0, 5.0])
 
@@ -40,7 +43,10 @@ class Gripper:
             c.changeDynamics(self.uid, link, lateralFriction=world.pair_friction, rollingFriction=0.0,
                              spinningFriction=0.0, restitution=0.0, linearDamping=0.0, angularDamping=0.0)
         for j in (0, 1):
-            c.changeDynamics(self.uid, j, jointLowerLimit=0.0, jointUpperLimit=spec.max_width_m / 2)
+            # friction anchors: a sticking finger contact stays where it is on both bodies (Coulomb
+            # static friction) instead of creeping with Bullet's velocity-level friction
+            c.changeDynamics(self.uid, j, jointLowerLimit=0.0, jointUpperLimit=spec.max_width_m / 2,
+                             frictionAnchor=bool(config.finger_friction_anchor))
         self.cid = c.createConstraint(self.uid, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0], [0, 0, 0], list(PARK))
         self.park()
 
@@ -80,12 +86,13 @@ class Gripper:
                                     forces=[self.spec.force_n] * 2)
 
     def move_linear(self, start: np.ndarray, end: np.ndarray, speed: float, settle_steps: int = 12) -> None:
-        """Move the palm target along a line at ``speed``, then hold the end for ``settle_steps``
-        so the palm, which lags the target under the arm's force limit, arrives."""
-        dt = self.config.time_step_s
-        n = max(1, int(np.ceil(np.linalg.norm(end - start) / speed / dt)))
-        for k in range(1, n + 1):
-            self._hold(start + (end - start) * (k / n), self.quat)
+        """Move the palm target along a line at up to ``speed`` under the arm's acceleration limit
+        (benchbin/backends/heap/motion.py), then hold the end for ``settle_steps`` so the palm, which
+        lags the target under the arm's force limit, arrives."""
+        fractions = path_fractions(float(np.linalg.norm(end - start)), speed, self.config.arm_accel_m_s2,
+                                   self.config.time_step_s)
+        for f in fractions:
+            self._hold(start + (end - start) * f, self.quat)
             self.world.step()
         self.world.step(settle_steps)
 

@@ -14,6 +14,10 @@ import numpy as np
 from ...transforms import invert, pose_matrix
 from ..heap.settle import settle
 
+# pybullet pads a convex mesh shape with this collision margin (a ray meets a mesh box 1 mm outside
+# it; a GEOM_BOX it meets exactly): ``collision: exact`` insets its parts by as much
+MESH_MARGIN_M = 0.001
+
 
 @dataclass
 class Body:
@@ -82,10 +86,13 @@ class World:
     # -- bodies ------------------------------------------------------------------------------------
     def _collision_shape(self, asset) -> int:
         if asset.name not in self._shapes:
-            if self.config.collision == "convex_hull":
+            if self.config.collision in ("convex_hull", "exact"):
                 from ...objects.decompose import collision_parts
 
-                files = [str(f) for f in collision_parts(asset.mesh, convexity=1.0)]
+                hull = self.config.collision == "convex_hull"
+                parts = collision_parts(asset.mesh, 1.0 if hull else asset.convexity, exact=not hull,
+                                        inset_m=0.0 if hull else MESH_MARGIN_M)
+                files = [str(f) for f in parts]
             else:
                 files = [str(f) for f in asset.collision_files]
             self._shapes[asset.name] = self.client.createCollisionShapeArray(

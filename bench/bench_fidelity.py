@@ -1,0 +1,334 @@
+"""Fidelity of the dynamic gripper, and how well the quasi-static model predicts it.
+
+    python bench/bench_fidelity.py shapes  [--objects 100]                  # collision shapes vs the mesh
+    python bench/bench_fidelity.py single  [--objects 100] [--per-object 8]  # lifts of single objects
+    python bench/bench_fidelity.py lowmu                                     # a 50 g box at low friction
+    python bench/bench_fidelity.py heaps   [--heaps 20] [--size 5]           # the supervisor on heaps
+    python bench/bench_fidelity.py cost    [--heaps 10]                      # dynamic attempt cost, heaps of 10
+
+``single``: each object (``random_urdfs`` test split, then the foreign meshes of
+bench/foreign_meshes.py) is dropped alone on the table in a seeded random orientation; among the
+supervisor's executable candidates for its resting pose (database + pose-sampled 4-DOF grasps) that
+the model does not reject for a collision, ``--per-object`` are drawn uniformly and each is executed
+by the dynamic gripper on a fresh copy of that heap. Every grasp is judged by each model variant, so
+one set of physical outcomes scores every model; every physics variant (``--physics``) re-runs them.
+Prints per variant: the lift rate of model-accepted grasps, the failure reasons, the lift rate by
+robust epsilon (the curve) and by friction for accepted and rejected grasps. Figures depend only on
+the seed (``--seed``); times are CPU seconds of this process.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from foreign_meshes import make_folder  # noqa: E402
+
+from benchbin.backends import make_backend  # noqa: E402
+from benchbin.grasping.judge import judge_grasp  # noqa: E402
+from benchbin.objects import open_object_set  # noqa: E402
+from benchbin.policy import PolicyContext, make_policy  # noqa: E402
+from benchbin.protocol.schema import Protocol  # noqa: E402
+from benchbin.sim.camera import sample_camera  # noqa: E402
+from benchbin.sim.heap import HeapSpec, sample_friction, sample_heap  # noqa: E402
+from benchbin.transforms import random_quat  # noqa: E402
+from benchbin.types import Grasp3D  # noqa: E402
+
+# physics variants (pybullet backend params); "before" is the gripper as it was before this benchmark
+PHYSICS = {
+    "before": {"finger_friction_anchor": False, "arm_accel_m_s2": None},
+    "anchors": {"arm_accel_m_s2": None},  # + friction anchors on the fingers
+    "default": {},  # + the arm's acceleration limit
+    "exact": {"collision": "exact"},
+    "exact+erp0.2": {"collision": "exact", "contact_erp": 0.2},
+    "convex_hull": {"collision": "convex_hull"},
+    "close0.05": {"close_speed_m_s": 0.05, "close_max_s": 1.2},
+    "iters150": {"grasp_solver_iterations": 150, "lift_solver_iterations": 150},
+}
+# model variants (protocol quality overrides)
+MODELS = {"paper": {}, "pad_tip": {"contacts": {"pad_tip_m": 0.005}}}
+EPS_BINS = [-1.0, 1e-9, 0.001, 0.002, 0.003, 0.005, 1.0]
+MU_BINS = [0.0, 0.2, 0.35, 0.5, 0.7, 1.01]
+
+
+def protocol(objects: dict, params: dict, quality: dict | None = None, count: int = 1, **extra) -> Protocol:
+    return Protocol.model_validate({
+        "benchbin": 1, "name": "fidelity", "objects": objects, "quality": quality or {},
+        "backend": {"name": "pybullet", "execution": "dynamic", "params": {"model_verdict": False, **params}},
+        "conditions": [{"name": f"heap{count}", "heap": {"count": count}, "trials": 1}], "policies": ["supervisor"],
+        **extra})
+
+
+def object_sets(args) -> list[tuple[str, dict]]:
+    foreign = make_folder(Path(tempfile.gettempdir()) / "benchbin_foreign_meshes")
+    return [("random_urdfs test", {"set": "random_urdfs", "split": "test"}), ("foreign meshes", {"path": str(foreign)})]
+
+
+def single_heap(p: Protocol, name: str, index: int, seed: int) -> HeapSpec:
+    rng = np.random.default_rng([seed, index])
+    friction = sample_friction(p.sim, rng)
+    cam = sample_camera(p.camera, rng)
+    return HeapSpec(seed * 1000 + index, [name], [np.zeros(2)], [random_quat(rng)], friction, cam)
+
+
+def failure_kind(out) -> str:
+    if out.success:
+        return "lifted"
+    if out.reason == "slipped":
+        return "slipped, jaws closed fully" if out.info.get("gap_m", 1.0) < 0.001 else "slipped, jaws on the object"
+    return out.reason
+
+
+# -- collision shapes ---------------------------------------------------------------------------------
+def bench_shapes(args) -> None:
+    import trimesh
+
+    print("collision shape vs the mesh the grasp database uses: rays at 400 surface points per object "
+          "(within 45 deg of the normal), pybullet ray test vs Embree")
+    print(f"{'objects':<18} {'collision':<14} {'|offset| median':>15} {'p90':>6} {'normal angle median':>20} {'p90':>6}")
+    for label, spec in object_sets(args):
+        for mode in ("decomposition", "convex_hull", "exact"):
+            p = protocol(spec, {"collision": mode})
+            objs = open_object_set(p.objects)
+            be = make_backend(p)
+            off, ang = [], []
+            rng = np.random.default_rng(0)
+            for name in objs.valid_names()[: args.objects]:
+                a = objs.asset(name)
+                be.world.reset(0.5)
+                uid = be.world.add(a, [0, 0, 0.5], [0, 0, 0, 1])
+                T = be.world.pose(uid)
+                pts, _ = trimesh.sample.sample_surface(a.mesh, 400, seed=1)
+                d = rng.normal(size=(400, 3))
+                d /= np.linalg.norm(d, axis=1, keepdims=True)
+                o = pts - d * 2 * (a.bounding_radius + 0.02)
+                t_mesh, tri = a.raycaster().first_hits(o, d)
+                n_mesh = a.raycaster().face_normals[np.where(tri >= 0, tri, 0)]
+                ow, dw = o @ T[:3, :3].T + T[:3, 3], d @ T[:3, :3].T
+                L = 4 * (a.bounding_radius + 0.02)
+                hits = be.world.client.rayTestBatch(ow.tolist(), (ow + dw * L).tolist())
+                t_pb = np.array([h[2] * L if h[0] == uid else np.inf for h in hits])
+                n_pb = np.array([h[4] for h in hits]) @ T[:3, :3]
+                cos = np.abs(np.einsum("ij,ij->i", n_mesh, d))
+                ok = np.isfinite(t_mesh) & np.isfinite(t_pb) & (cos > 0.7)
+                off.append(np.median(np.abs(t_mesh - t_pb)[ok] * cos[ok]))
+                ang.append(np.median(np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", n_mesh[ok], n_pb[ok]), -1, 1)))))
+            be.close()
+            off, ang = 1000 * np.asarray(off), np.asarray(ang)
+            print(f"{label:<18} {mode:<14} {np.median(off):>12.2f} mm {np.percentile(off, 90):>6.2f} "
+                  f"{np.median(ang):>17.1f} deg {np.percentile(ang, 90):>6.1f}")
+    print("(per object medians; the offset includes pybullet's 1 mm collision margin around mesh shapes)")
+
+
+# -- single objects -------------------------------------------------------------------------------------
+def run_single(args, spec: dict, physics: dict) -> list[dict]:
+    """Physical outcomes and every model's verdict for the sampled grasps of every object."""
+    p = protocol(spec, physics)
+    objs = open_object_set(p.objects)
+    names = objs.valid_names()[: args.objects]
+    be = make_backend(p)
+    models = {m: protocol(spec, physics, q) for m, q in MODELS.items()}
+    sup = make_policy("supervisor", {}, PolicyContext.from_protocol(p))
+    rows = []
+    for i, name in enumerate(names):
+        heap = single_heap(p, name, i, args.seed)
+        asset = objs.asset(name)
+        be.reset(heap, [asset])
+        sup.reset(i)
+        state = be.state()
+        cands = [c[0] for c in sup.candidates(state)]
+        rng = np.random.default_rng([args.seed, i, 1])
+        picked = []
+        for k in rng.permutation(len(cands)):
+            j = judge_grasp(cands[k], state.objects, state.friction, p.gripper, p.quality, state.table_z)
+            if j.reason != "collision":
+                picked.append(cands[k])
+            if len(picked) >= args.per_object:
+                break
+        for g in picked:
+            row = {"object": name, "mu": heap.friction, "mass": asset.mass_kg}
+            for m, mp in models.items():
+                j = judge_grasp(g, state.objects, state.friction, mp.gripper, mp.quality, state.table_z)
+                row[m] = (j.success, j.robust_epsilon or 0.0, j.reason)
+            be.reset(heap, [asset])
+            t0 = time.process_time()
+            out = be.execute(Grasp3D(g.center, g.axis, g.approach, g.width_m))
+            row["cpu_s"] = time.process_time() - t0
+            row["lifted"], row["kind"] = bool(out.success), failure_kind(out)
+            rows.append(row)
+    be.close()
+    return rows
+
+
+def pct(x) -> str:
+    x = np.asarray(x, dtype=float)
+    return f"{100 * x.mean():5.1f}% ({int(x.sum())}/{len(x)})" if len(x) else "   -   "
+
+
+def report_single(label: str, physics: str, rows: list[dict]) -> None:
+    lifted = np.array([r["lifted"] for r in rows])
+    mu = np.array([r["mu"] for r in rows])
+    print(f"\n[{label}] physics {physics}: {len(rows)} grasps on {len({r['object'] for r in rows})} objects, "
+          f"all lift {pct(lifted)}, CPU {np.mean([r['cpu_s'] for r in rows]):.3f} s/attempt")
+    for m in MODELS:
+        acc = np.array([r[m][0] for r in rows])
+        eps = np.array([r[m][1] for r in rows])
+        kinds = Counter(r["kind"] for r, a in zip(rows, acc) if a and not r["lifted"])
+        print(f"  model {m:<8} accepted lift {pct(lifted[acc])}   rejected lift {pct(lifted[~acc])}   "
+              f"failures of accepted: {dict(kinds)}")
+        curve = []
+        for lo, hi in zip(EPS_BINS[:-1], EPS_BINS[1:]):
+            sel = (eps > lo) & (eps <= hi)
+            name = "0" if hi <= 1e-9 else f"({max(lo, 0):g}, {hi:g}]" if hi < 1 else f"> {lo:g}"
+            curve.append(f"{name}: {100 * lifted[sel].mean():.0f}% n={sel.sum()}" if sel.any() else f"{name}: -")
+        print(f"    lift by robust epsilon: {' | '.join(curve)}")
+        by_mu = []
+        for lo, hi in zip(MU_BINS[:-1], MU_BINS[1:]):
+            sel = (mu >= lo) & (mu < hi)
+            by_mu.append(f"[{lo:g}, {min(hi, 1):g}): accepts {100 * acc[sel].mean():.0f}%, lift acc {pct(lifted[sel & acc])} "
+                         f"rej {pct(lifted[sel & ~acc])}" if sel.any() else f"[{lo:g}, {hi:g}): -")
+        print("    by friction: " + "\n                 ".join(by_mu))
+
+
+def bench_single(args) -> None:
+    for label, spec in object_sets(args):
+        for physics in args.physics.split(","):
+            report_single(label, physics, run_single(args, spec, PHYSICS[physics]))
+
+
+# -- low friction ---------------------------------------------------------------------------------------
+def lift_box(density: float, mu: float, params: dict):
+    """The model's judgement and the dynamic outcome of the box grasped through its centre."""
+    p = protocol({"set": "primitives", "names": ["box_30x40x60"], "density_kg_m3": density}, params)
+    objs = open_object_set(p.objects)
+    be = make_backend(p)
+    cam = sample_camera(p.camera, np.random.default_rng(0))
+    be.reset(HeapSpec(0, ["box_30x40x60"], [np.zeros(2)], [np.array([0, 0, 0, 1.0])], mu, cam),
+             [objs.asset("box_30x40x60")])
+    st = be.state().objects[0]
+    g = Grasp3D(st.pose[:3, 3].copy(), np.array([1.0, 0, 0]), np.array([0, 0, -1.0]), 0.05)
+    j = judge_grasp(g, be.state().objects, mu, p.gripper, p.quality, 0.0)
+    out = be.execute(g)
+    be.close()
+    return objs.asset("box_30x40x60").mass_kg, j, "lifted" if out.success else out.reason
+
+
+def bench_lowmu(args) -> None:
+    """A 30 x 40 x 60 mm box standing on its end, grasped through its centre across the 30 mm side."""
+    print("box 30 x 40 x 60 mm, grasped through its centre across 30 mm, 20 N jaws: dynamic lift vs the model; "
+          "Coulomb holds it while 2 mu 20 N > m (g + a)")
+    print(f"{'mass':>6} {'mu':>5} {'epsilon':>8} {'robust eps':>10} {'model':>7} {'dynamic':>9} {'(no accel limit)':>17}")
+    for mass in (0.05, 0.2):
+        density = mass / (0.03 * 0.04 * 0.06)
+        for mu in (0.05, 0.075, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.5):
+            m, j, limited = lift_box(density, mu, {})
+            _, _, unlimited = lift_box(density, mu, {"arm_accel_m_s2": None})
+            print(f"{1000 * m:>4.0f} g {mu:>5.3g} {j.epsilon:>8.4f} {j.robust_epsilon:>10.4f} "
+                  f"{'accept' if j.success else 'reject':>7} {limited:>9} {unlimited:>17}")
+
+
+# -- heaps ----------------------------------------------------------------------------------------------
+def bench_heaps(args) -> None:
+    print(f"supervisor on heaps of {args.size} (random_urdfs test), dynamic execution, up to {args.attempts} attempts "
+          f"per heap, {args.heaps} heaps")
+    for physics in args.physics.split(","):
+        for model in args.models.split(","):
+            p = protocol({"set": "random_urdfs", "split": "test"}, {**PHYSICS[physics], "model_verdict": True},
+                         MODELS[model], count=args.size)
+            objs = open_object_set(p.objects)
+            names = objs.valid_names()
+            be = make_backend(p)
+            pol = make_policy("supervisor", {}, PolicyContext.from_protocol(p))
+            outs, cpu, streak = [], [], []
+            for h in range(args.heaps):
+                heap = sample_heap(p, p.conditions[0], names, 5000 + h)
+                obs = be.reset(heap, [objs.asset(n) for n in heap.objects])
+                pol.reset(h)
+                run = 0
+                for _ in range(args.attempts):
+                    if be.num_objects() == 0:
+                        break
+                    obs.state = be.state()
+                    plan = pol.plan(obs)
+                    if plan is None:
+                        break
+                    t0 = time.process_time()
+                    out = be.execute(plan.grasp.to_3d(obs.intrinsics, obs.camera_pose))
+                    cpu.append(time.process_time() - t0)
+                    outs.append(out)
+                    run = 0 if out.success else run + 1
+                    streak.append(run)
+                    obs = be.observe()
+            be.close()
+            ok = np.array([o.success for o in outs])
+            verdict = np.array([bool(o.info.get("model_verdict")) for o in outs])
+            kinds = Counter(failure_kind(o) for o in outs if not o.success)
+            print(f"  physics {physics:<8} model {model:<8}: success {pct(ok)}; model accepts {pct(verdict)} of them "
+                  f"(lift {pct(ok[verdict])}); failures {dict(kinds)}; longest failure run {max(streak, default=0)}; "
+                  f"CPU {np.median(cpu):.3f} s/attempt")
+
+
+# -- attempt cost ---------------------------------------------------------------------------------------
+def bench_cost(args) -> None:
+    print(f"dynamic attempt cost on heaps of 10 (random_urdfs test, force-closure grasps, {args.heaps} heaps x 3 "
+          "attempts): CPU seconds of execute()")
+    for label, params in (("model_verdict off", {"model_verdict": False}), ("model_verdict on", {"model_verdict": True}),
+                          ("on, collision exact", {"model_verdict": True, "collision": "exact"})):
+        p = protocol({"set": "random_urdfs", "split": "test"}, params, count=10)
+        objs = open_object_set(p.objects)
+        names = objs.valid_names()
+        be = make_backend(p)
+        pol = make_policy("force-closure", {}, PolicyContext.from_protocol(p))
+        cpu, verdict_cpu = [], []
+        for h in range(args.heaps):
+            heap = sample_heap(p, p.conditions[0], names, 2000 + h)
+            obs = be.reset(heap, [objs.asset(n) for n in heap.objects])
+            pol.reset(h)
+            for _ in range(3):
+                if be.num_objects() == 0:
+                    break
+                plan = pol.plan(obs)
+                if plan is None:
+                    break
+                g = plan.grasp.to_3d(obs.intrinsics, obs.camera_pose)
+                if params["model_verdict"]:
+                    from benchbin.backends.heap.verdict import quasi_static_verdict
+
+                    t0 = time.process_time()
+                    quasi_static_verdict(be, g)
+                    verdict_cpu.append(time.process_time() - t0)
+                t0 = time.process_time()
+                be.execute(g)
+                cpu.append(time.process_time() - t0)
+                obs = be.observe()
+        be.close()
+        extra = f"; of which the verdict {np.median(verdict_cpu):.4f} s" if verdict_cpu else ""
+        print(f"  {label:<22} median {np.median(cpu):.3f} s, p90 {np.percentile(cpu, 90):.3f} s ({len(cpu)} attempts){extra}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("what", choices=["shapes", "single", "lowmu", "heaps", "cost"])
+    ap.add_argument("--objects", type=int, default=100, help="objects per set")
+    ap.add_argument("--per-object", type=int, default=8)
+    ap.add_argument("--physics", default="before,default,exact", help=f"comma-separated, of {list(PHYSICS)}")
+    ap.add_argument("--models", default="paper,pad_tip", help=f"comma-separated, of {list(MODELS)} (heaps)")
+    ap.add_argument("--heaps", type=int, default=20)
+    ap.add_argument("--size", type=int, default=5)
+    ap.add_argument("--attempts", type=int, default=5)
+    ap.add_argument("--seed", type=int, default=7)
+    args = ap.parse_args()
+    {"shapes": bench_shapes, "single": bench_single, "lowmu": bench_lowmu, "heaps": bench_heaps,
+     "cost": bench_cost}[args.what](args)
+
+
+if __name__ == "__main__":
+    main()
