@@ -123,11 +123,11 @@ def test_a_run_through_the_sim_rig_matches_a_direct_run(cli, tmp_path, rig_env):
 def test_server_killed_mid_trial_then_resume_loses_and_doubles_nothing(cli, tmp_path, rig_env, monkeypatch):
     from benchbin.backends.rig import client as rig_client
 
-    proto = write(tmp_path / "p.yaml", PROTO.format(seed=5, trials=1))
+    proto = write(tmp_path / "p.yaml", PROTO.format(seed=3, trials=1))
     code, _, err = cli("run", proto, "--out", tmp_path / "direct", "--workers", "1", "--no-progress")
     assert code == 0, err
     direct = _attempts(tmp_path / "direct")
-    assert len(direct) == 4  # slipped, slipped, success, slipped: the kill lands mid-trial
+    assert len(direct) == 4  # slipped, success, slipped, success: the kill (attempt 1) lands mid-trial
     state = tmp_path / "state"
     server = Server(proto, state)
     real_once = rig_client.RigClient._once
