@@ -128,7 +128,9 @@ def test_decomposition_cache_keys_are_unchanged_without_exact():
                           np.ascontiguousarray(m.faces, dtype=np.int64).tobytes(),
                           {"vhacd": VHACD_PARAMS, "convex": 0.5 >= CONVEX_THRESHOLD, "v": 1})
     assert collision_parts(m, 0.5)[0].parent.name == old_key
-    assert collision_parts(m, 0.5, exact=True)[0].parent.name != old_key
+    assert collision_parts(m, 0.5, exact=True, inset_m=0.001)[0].parent.name == old_key  # no convex pieces
+    ell = _two_blocks()
+    assert collision_parts(ell, 0.5, exact=True)[0].parent != collision_parts(ell, 0.5)[0].parent
 
 
 @pytest.mark.parametrize("mode", ["exact", "convex_hull"])

@@ -9,9 +9,10 @@ directly. (pybullet's own ``p.vhacd`` crashes on this machine; ``vhacdx`` is the
 ``PIECE_CONVEXITY`` of its hull; 93 of the 100 ``random_urdfs`` test objects are such unions) collides
 as exactly those pieces, where V-HACD's parts stray from the surface by a median 1.2 mm and tilt its
 normals by a median 4.7 degrees (bench/bench_fidelity.py). Any other mesh gets the decomposition above.
-``inset_m`` moves every part's faces that far inward, for an engine that pads convex meshes with a
-collision margin (pybullet: 1 mm), so that part + margin is the surface again (edges and corners
-rounded by the margin); a part too thin for it stays as it is.
+``inset_m`` moves those pieces' faces that far inward, for an engine that pads convex meshes with a
+collision margin (pybullet: 1 mm), so that piece + margin is the surface again (edges and corners
+rounded by the margin); a piece too thin for it stays as it is. (V-HACD parts are left as they are:
+inset, they open seams between parts, and foreign meshes lifted less often, 84 % against 96 %.)
 """
 
 from __future__ import annotations
@@ -54,21 +55,19 @@ def inset(part: trimesh.Trimesh, d: float) -> trimesh.Trimesh | None:
     if (-(n @ c + offset)).min() <= d + 1e-5:
         return None
     planes = np.hstack([n, (offset + d)[:, None]])
-    return trimesh.convex.convex_hull(HalfspaceIntersection(planes, c).intersections)
+    # near-coplanar faces (a finely tessellated sphere) meet in clusters of almost equal points: merged
+    # at 0.1 mm (at 1 um a 7,260-face ball keeps 5,832 corners, and Bullet shot it off the table)
+    corners = np.unique(np.round(HalfspaceIntersection(planes, c).intersections, 4), axis=0)
+    shrunk = trimesh.convex.convex_hull(corners)
+    return shrunk if shrunk.is_watertight and shrunk.volume > 0 else None
 
 
-def _parts(mesh: trimesh.Trimesh, convexity: float, exact: bool = False, inset_m: float = 0.0) -> list[trimesh.Trimesh]:
-    parts = _raw_parts(mesh, convexity, exact)
-    if inset_m > 0:
-        parts = [inset(p, inset_m) or p for p in parts]
-    return parts
-
-
-def _raw_parts(mesh: trimesh.Trimesh, convexity: float, exact: bool) -> list[trimesh.Trimesh]:
+def _parts(mesh: trimesh.Trimesh, convexity: float, exact: bool = False,
+           inset_m: float = 0.0) -> list[trimesh.Trimesh]:
     if exact:
         pieces = convex_pieces(mesh)
         if pieces is not None:
-            return pieces
+            return [inset(p, inset_m) or p for p in pieces] if inset_m > 0 else pieces
     if convexity >= CONVEX_THRESHOLD:
         return [mesh.convex_hull]
     from vhacdx import compute_vhacd  # heavy; imported only when a decomposition is computed
@@ -84,13 +83,16 @@ def _raw_parts(mesh: trimesh.Trimesh, convexity: float, exact: bool) -> list[tri
     return parts
 
 
-def collision_parts(mesh: trimesh.Trimesh, convexity: float, exact: bool = False, inset_m: float = 0.0) -> list[Path]:
-    """Paths of ``.obj`` files, one convex part each, in the mesh's frame (cached by content)."""
+def collision_parts(mesh: trimesh.Trimesh, convexity: float, exact: bool = False,
+                    inset_m: float = 0.0) -> list[Path]:
+    """Paths of ``.obj`` files, one convex part each, in the mesh's frame (cached by content).
+    ``exact`` on a mesh that is no union of convex pieces gives its decomposition (the same files)."""
+    if exact and convex_pieces(mesh) is None:
+        exact = False
     params = {"vhacd": VHACD_PARAMS, "convex": convexity >= CONVEX_THRESHOLD, "v": 1}
     if exact:  # (only then: the keys of existing decompositions stay what they were)
-        params["exact"] = {"max_pieces": MAX_EXACT_PIECES, "piece_convexity": PIECE_CONVEXITY}
-    if inset_m > 0:
-        params["inset_m"] = float(inset_m)
+        params["exact"] = {"max_pieces": MAX_EXACT_PIECES, "piece_convexity": PIECE_CONVEXITY,
+                           "inset_m": float(inset_m), "v": 3}
     key = content_key(
         np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes(),
         np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes(),
