@@ -39,7 +39,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from benchbin import __version__
 from benchbin.errors import InputError, ModelError, first_validation_problem
 from benchbin.learn.baselines import Baseline, BaselineConfig, FitInfo, config_hash
-from benchbin.learn.card import read_card, sha256_file, write_atomic
+from benchbin.learn.card import read_card, read_card_json, sha256_file, write_atomic
 from benchbin.learn.features import FEATURE_WIDTH, FeatureExtractor, parameters_sha256
 from benchbin.learn.gqcnn import GQCNN
 
@@ -160,17 +160,8 @@ def save_baseline(baseline: Baseline, folder: str | Path, name: str, *, protocol
 def read_baseline_card(card_path: str | Path) -> BaselineCard:
     """Parse and validate a baseline card (JSON only; the parameter file is not read)."""
     card_path = Path(card_path)
-    if not card_path.is_file():
-        raise ModelError(f"{card_path}: baseline card not found")
-    try:
-        raw = json.loads(card_path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise ModelError(f"{card_path}: not a readable JSON baseline card ({e})") from None
-    if not isinstance(raw, dict):
-        raise ModelError(f"{card_path}: a baseline card must be a JSON object (got {type(raw).__name__})")
-    training = raw.get("training")
-    protocol = training.get("protocol") if isinstance(training, dict) else None
-    hint = _hint(protocol if isinstance(protocol, str) else None)
+    raw, protocol = read_card_json(card_path, "baseline card")
+    hint = _hint(protocol)
     if raw.get("format") != BASELINE_CARD_FORMAT:
         raise ModelError(f"{card_path}: format: not a benchbin baseline card (got {raw.get('format')!r}){hint}")
     if raw.get("format_version") != BASELINE_CARD_FORMAT_VERSION:

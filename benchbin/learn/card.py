@@ -146,19 +146,27 @@ def _rebuild_hint(protocol: str | None) -> str:
     return f"; rebuild it with the training protocol {protocol!r}" if protocol else ""
 
 
-def read_card(card_path: str | Path) -> ModelCard:
-    """Parse and validate a model card (JSON only; the weights are not read)."""
-    card_path = Path(card_path)
+def read_card_json(card_path: Path, what: str) -> tuple[dict, str | None]:
+    """A card file's JSON object and its ``training.protocol`` (None when absent); ModelError naming
+    the file when it is missing, unreadable or not an object. ``what`` names the kind of card."""
     if not card_path.is_file():
-        raise ModelError(f"{card_path}: model card not found")
+        raise ModelError(f"{card_path}: {what} not found")
     try:
         raw = json.loads(card_path.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise ModelError(f"{card_path}: not a readable JSON model card ({e})") from None
+        raise ModelError(f"{card_path}: not a readable JSON {what} ({e})") from None
     if not isinstance(raw, dict):
-        raise ModelError(f"{card_path}: a model card must be a JSON object (got {type(raw).__name__})")
-    protocol = raw.get("training", {}).get("protocol") if isinstance(raw.get("training"), dict) else None
-    hint = _rebuild_hint(protocol if isinstance(protocol, str) else None)
+        raise ModelError(f"{card_path}: a {what} must be a JSON object (got {type(raw).__name__})")
+    training = raw.get("training")
+    protocol = training.get("protocol") if isinstance(training, dict) else None
+    return raw, protocol if isinstance(protocol, str) else None
+
+
+def read_card(card_path: str | Path) -> ModelCard:
+    """Parse and validate a model card (JSON only; the weights are not read)."""
+    card_path = Path(card_path)
+    raw, protocol = read_card_json(card_path, "model card")
+    hint = _rebuild_hint(protocol)
     if raw.get("format") != CARD_FORMAT:
         raise ModelError(f"{card_path}: format: not a benchbin model card (got {raw.get('format')!r}){hint}")
     if raw.get("format_version") != CARD_FORMAT_VERSION:
