@@ -40,10 +40,24 @@ class CameraIntrinsics:
 
 
 @dataclass
+class View:
+    """One depth camera's image: depth in metres (0 = no return), its intrinsics and world_T_camera
+    (None for images from elsewhere)."""
+
+    depth: np.ndarray
+    intrinsics: CameraIntrinsics
+    camera_pose: np.ndarray | None = None
+
+
+@dataclass
 class Observation:
     """What a policy sees. ``depth`` in metres, 0 = no return. ``segmask``: bool (H, W) of the heap
     region or None. ``camera_pose`` (world_T_camera) is None for images from elsewhere. ``state`` is
-    filled only for policies that declare ``needs_state`` on backends that grant it."""
+    filled only for policies that declare ``needs_state`` on backends that grant it.
+
+    ``depth``/``intrinsics``/``camera_pose`` are the primary view, the one a grasp's pixel refers
+    to. ``views``, when a protocol asks for several cameras, holds every view, the primary first;
+    single-view policies ignore it. ``all_views()`` gives the list either way."""
 
     depth: np.ndarray
     intrinsics: CameraIntrinsics
@@ -51,6 +65,10 @@ class Observation:
     segmask: np.ndarray | None = None
     state: Any = None
     info: dict = field(default_factory=dict)
+    views: list[View] | None = None
+
+    def all_views(self) -> list[View]:
+        return list(self.views) if self.views else [View(self.depth, self.intrinsics, self.camera_pose)]
 
 
 @dataclass(frozen=True)

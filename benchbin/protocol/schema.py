@@ -6,7 +6,7 @@ Every model forbids unknown keys so that a typo is an error, not a silently igno
 from __future__ import annotations
 
 import re
-from typing import Any, Literal, Union
+from typing import Any, ClassVar, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_serializer, model_validator
 
@@ -17,7 +17,21 @@ SCHEMA_VERSION = 1
 
 
 class Strict(BaseModel):
+    """Base of every section. A field named in ``_OMIT_WHEN_NONE`` is left out of the dump while it
+    is None, so that adding an optional setting changes no existing protocol's hash (and --resume of
+    runs made before it still works): list every new optional field there."""
+
     model_config = ConfigDict(extra="forbid", validate_default=True)
+    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ()
+
+    @model_serializer(mode="wrap")
+    def _omit_unset(self, handler):
+        out = handler(self)
+        if isinstance(out, dict):
+            for key in self._OMIT_WHEN_NONE:
+                if out.get(key, ...) is None:
+                    del out[key]
+        return out
 
 
 def _range(lo_min: float | None = None):
@@ -305,17 +319,8 @@ class Protocol(Strict):
     record: bool = Field(False, description="write a rerun replay (.rrd) of every trial (needs benchbin[record])")
     report: ReportSpec | None = Field(None, description="reference policy and paper table of the report")
 
-    # optional sections left out of the dump while unset, so that adding one changes no existing
-    # protocol's hash (and --resume of runs made before it still works)
-    _OMIT_WHEN_NONE = ("report", "sequential")
-
-    @model_serializer(mode="wrap")
-    def _omit_unset_sections(self, handler):
-        out = handler(self)
-        for key in self._OMIT_WHEN_NONE:
-            if out.get(key, ...) is None:
-                del out[key]
-        return out
+    # optional sections left out of the dump while unset (see Strict)
+    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("report", "sequential")
 
     @model_validator(mode="after")
     def _trials_or_dataset(self):

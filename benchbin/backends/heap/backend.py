@@ -70,9 +70,7 @@ class HeapBackend(Backend):
         self.gripper = self.make_gripper()
         self.stats = {}
         t0 = time.perf_counter()
-        steps = 0
-        for asset, xy, quat in zip(assets, heap.drop_xy, heap.drop_quat):
-            steps += self._drop(asset, xy, quat)
+        steps = self._build_heap(heap, assets)
         removed = self.world.outside(self.protocol.sim.workspace_radius_m)
         for uid in removed:
             self.world.remove(uid)
@@ -87,6 +85,14 @@ class HeapBackend(Backend):
         self._background = table_depth(cam.intrinsics, cam.pose, 0.0, self.config.table_half_extent_m)
         self._cam_T_world = invert(cam.pose)
         return self.observe()
+
+    def _build_heap(self, heap: HeapSpec, assets: list) -> int:
+        """Put the heap's objects into the freshly reset world; returns the physics steps taken.
+        Default: the Dex-Net 2.1 drop, one object at a time."""
+        steps = 0
+        for asset, xy, quat in zip(assets, heap.drop_xy, heap.drop_quat):
+            steps += self._drop(asset, xy, quat)
+        return steps
 
     def _drop(self, asset, xy, quat) -> int:
         """Drop one object from h0 (or just above the heap, if the heap is taller) and settle. An
