@@ -111,6 +111,23 @@ class TimingSpec(Strict):
     )
 
 
+class ViewPoseSpec(Strict):
+    """One fixed camera on a sphere around ``target_m`` (world frame, table surface z = 0), looking at
+    it with world z up: polar 0 deg = straight down, azimuth from the world x axis toward y."""
+
+    distance_m: float = Field(gt=0)
+    polar_deg: float = Field(ge=0, lt=90, description="tilt from vertical (90 deg and more would look up)")
+    azimuth_deg: float = 0.0
+    target_m: list[float] = Field([0.0, 0.0, 0.0], description="[x, y, z] the camera looks at")
+
+    @field_validator("target_m")
+    @classmethod
+    def _xyz(cls, v: list[float]) -> list[float]:
+        if len(v) != 3:
+            raise ValueError("must be [x, y, z]")
+        return v
+
+
 class CameraSpec(Strict):
     """Per-episode camera sampling. Defaults: Dex-Net 2.1 benchmark (polar 1-10 deg, f 520-530 px)
     with the Dex-Net 2.0 camera distance and a Primesense-like 640x480 sensor."""
@@ -123,6 +140,24 @@ class CameraSpec(Strict):
     height_px: int = Field(480, gt=0)
     cx: float | None = None
     cy: float | None = None
+    views: Union[Literal["giga_side", "vgn_multi"], list[ViewPoseSpec], None] = Field(
+        None, description="several cameras or a fixed one (benchbin/sim/views.py); None: one camera sampled "
+        "per episode as above (Dex-Net). 'giga_side': GIGA's single side view (r = 2 s, theta = 60 deg, "
+        "phi = -90 deg around the point s/3 above the workspace floor, s = sim.workspace_size_m, 0.30 m "
+        "unset); 'vgn_multi': VGN's views on a circle (r = 2 s, theta = 30 deg, phi = 360 deg k/n, "
+        "k = 0..n-1, n = view_count, around the workspace floor's centre); or a list of look-at poses "
+        "(distance_m, polar_deg, azimuth_deg, target_m). Every view looks at its target with world z "
+        "up, uses the episode's sampled intrinsics (focal_px, width_px, height_px, cx, cy) and gets its "
+        "own noise draw; the first view is the primary one (Observation.depth)")
+    view_count: int | None = Field(None, gt=0, description="views of 'vgn_multi' (VGN's n; unset: 6)")
+
+    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("views", "view_count")
+
+    @model_validator(mode="after")
+    def _view_count_needs_vgn_multi(self):
+        if self.view_count is not None and self.views != "vgn_multi":
+            raise ValueError(f"view_count is the number of 'vgn_multi' views; views is {self.views!r}")
+        return self
 
     @field_validator("distance_m", "focal_px")
     @classmethod
@@ -156,6 +191,38 @@ class FrictionSpec(Strict):
     high: float = Field(1.0, ge=0)
 
 
+VGN_WORKSPACE_M = 0.30  # VGN's workspace: 6 finger depths of its Panda hand
+
+
+class BinPoseSpec(Strict):
+    xy_m: list[float] = Field([0.0, 0.0], description="[x, y] of the bin's centre on the table")
+    yaw_deg: float = 0.0
+
+    @field_validator("xy_m")
+    @classmethod
+    def _xy(cls, v: list[float]) -> list[float]:
+        if len(v) != 2:
+            raise ValueError("must be [x, y]")
+        return v
+
+
+class BinSpec(Strict):
+    """A bin: four static walls standing on the table around an inner floor of inner_size_m (the table
+    itself is its floor). Walls have the trial's friction."""
+
+    inner_size_m: list[float] = Field(description="[x, y] inner size (between the walls' inner faces), in the bin frame")
+    wall_height_m: float = Field(gt=0)
+    wall_thickness_m: float = Field(0.01, gt=0)
+    pose: BinPoseSpec = Field(default_factory=BinPoseSpec)
+
+    @field_validator("inner_size_m")
+    @classmethod
+    def _size(cls, v: list[float]) -> list[float]:
+        if len(v) != 2 or min(v) <= 0:
+            raise ValueError("must be [x, y], both > 0")
+        return v
+
+
 class SimSpec(Strict):
     """Initial-state distribution of the heap (Dex-Net 2.1 supplement)."""
 
@@ -163,6 +230,26 @@ class SimSpec(Strict):
     planar_range_m: float = Field(0.1, ge=0, description="objects dropped uniformly in [-r, r]^2")
     workspace_radius_m: float = Field(0.2, gt=0, description="W: objects beyond it leave or are re-dropped")
     friction: FrictionSpec = Field(default_factory=FrictionSpec)
+    scene: Literal["drop", "pile", "packed"] | None = Field(
+        None, description="how the heap is made (benchbin/sim/scenes.py): None or 'drop': the Dex-Net 2.1 drop "
+        "(drop_height_m, planar_range_m); 'pile': VGN's pile (objects dropped one by one at random poses "
+        "into a box that is then removed); 'packed': VGN's packed scene (objects placed upright at random "
+        "xy and yaw, a placement that touches a placed object rejected, 12 placement attempts at most). "
+        "pile and packed use the square workspace of workspace_size_m (0.30 m when unset)")
+    workspace_size_m: float | None = Field(
+        None, gt=0, description="side s of a square workspace [-s/2, s/2]^2 centred on the table origin (VGN: "
+        "0.30 m): an object whose centre leaves it, or rises above s, is removed at reset and re-dropped "
+        "after attempts, in place of the round workspace_radius_m rule. Unset: the round rule (pile/packed: 0.30)")
+    bin: BinSpec | None = Field(None, description="a static bin with walls on the table; objects are dropped "
+                                "inside it; seen by the camera and hit by the gripper (unset: no bin)")
+
+    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("scene", "workspace_size_m", "bin")
+
+    def workspace_square_m(self) -> float | None:
+        """Side of the square workspace in force (None: the round workspace_radius_m rule)."""
+        if self.workspace_size_m is not None:
+            return self.workspace_size_m
+        return VGN_WORKSPACE_M if self.scene in ("pile", "packed") else None
 
 
 class GripperSpec(Strict):
