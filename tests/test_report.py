@@ -219,7 +219,7 @@ def test_model_agreement_table(cli, tmp_path):
         ok, v = j["success"].to_numpy(bool), j["model_verdict"].to_numpy(bool)
         cells = [len(j), (ok & v).sum(), (ok & ~v).sum(), (~ok & v).sum(), (~ok & ~v).sum()]
         agree = 100 * (ok == v).mean()
-        assert f"| {pol} | " + " | ".join(str(int(c)) for c in cells) + f" | {agree:.1f} |" in md
+        assert f"| {pol} | " + " | ".join(str(int(c)) for c in cells) + f" | {agree:.1f} [" in md
     plain = make_run(tmp_path / "p", {"a": 0.5}, conditions=(("heap5", 5, 2),))
     code, out, err = cli("report", plain, "--out", tmp_path / "rep2", "--bootstrap", 200)
     assert "Model agreement" not in (tmp_path / "rep2" / "report.md").read_text()

@@ -122,8 +122,14 @@ def agreement_table(rows: list[dict]):
         "Policy": r["policy"], "Attempts judged": str(r["n"]),
         "success, model accepts": str(r["success_accept"]), "success, model rejects": str(r["success_reject"]),
         "failure, model accepts": str(r["failure_accept"]), "failure, model rejects": str(r["failure_reject"]),
-        "Agreement %": _pct(r["agreement"]),
+        "Agreement %": _pct_ci(r["agreement"], r.get("agreement_wilson")),
+        "Precision %": _pct_ci(r.get("precision"), r.get("precision_wilson")),
+        "Recall %": _pct_ci(r.get("recall"), r.get("recall_wilson")),
     } for r in rows])
+
+
+def _pct_ci(x, ci) -> str:
+    return _pct(x) + ("" if ci is None else f" [{_pct(ci[0])}, {_pct(ci[1])}]")
 
 
 def table1(rows: list[dict]):

@@ -6,7 +6,8 @@ the gripper moves: the same call, with the same arguments, as ``execution: quasi
 the recorded verdict is what that execution model would return on this heap and grasp. The dynamic
 outcome records it as ``info["model_verdict"]`` (bool, the field the report's agreement table reads)
 and ``info["quasi_static"]`` = ``{"success", "reason", "robust_epsilon"}`` (robust epsilon None when
-the model stops before computing it: a collision, or jaws that close on air).
+the model stops before computing it: a collision, or jaws that close on air), plus
+``"collides_with"`` (what the approach hits: "table" or object names) after a collision.
 """
 
 from __future__ import annotations
@@ -20,4 +21,7 @@ def quasi_static_verdict(backend, grasp: Grasp3D) -> dict:
     state = backend.state()
     j = judge_grasp(grasp, state.objects, state.friction, p.gripper, p.quality, state.table_z)
     robust = None if j.robust_epsilon is None else float(j.robust_epsilon)
-    return {"success": bool(j.success), "reason": j.reason, "robust_epsilon": robust}
+    out = {"success": bool(j.success), "reason": j.reason, "robust_epsilon": robust}
+    if j.reason == "collision":
+        out["collides_with"] = list(j.info.get("collides_with", []))
+    return out
