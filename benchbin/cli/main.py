@@ -387,6 +387,10 @@ def build_parser() -> argparse.ArgumentParser:
     from .rig import add_parser as add_rig
 
     add_rig(sub, _Parser)
+
+    from .agreement import add_parser as add_agreement
+
+    add_agreement(sub, _Parser)
     return ap
 
 

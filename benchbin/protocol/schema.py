@@ -67,11 +67,22 @@ class ObjectsSpec(Strict):
         0.045, gt=0, description="middle extent capped here when fitting (null: no cap), so an object "
         "lying on any face has a horizontal extent that fits the 5 cm jaws")
     density_kg_m3: float = Field(400.0, gt=0)
+    layout: Literal["urdf"] | None = Field(
+        None, description="folders only. 'urdf': every object is an X.urdf beside the meshes it names "
+        "(VGN/GIGA's layout); a URDF naming a missing mesh, a mesh no URDF names, or no URDF at all is "
+        "refused. Unset: any mix of meshes and URDFs (a URDF's own meshes are still not objects)")
+    mass_from: Literal["density", "urdf"] | None = Field(
+        None, description="URDF objects' mass: 'density' (unset: density_kg_m3 x volume) or 'urdf' "
+        "(the URDF's <inertial><mass>, unscaled, as pybullet's loadURDF gives it)")
+
+    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("layout", "mass_from")
 
     @model_validator(mode="after")
     def _one_source(self):
         if (self.set is None) == (self.path is None):
             raise ValueError("give exactly one of 'set' (a registered object set) or 'path' (a mesh folder)")
+        if self.layout is not None and self.path is None:
+            raise ValueError("'layout' describes a folder: give it with 'path', not with 'set'")
         return self
 
 
@@ -109,6 +120,12 @@ class TimingSpec(Strict):
     robot_cycle_s: float = Field(
         7.2, ge=0, description="robot motion time per attempt (7.2 s is what Table 2 implies)"
     )
+    plan_timeout_s: float | None = Field(
+        None, gt=0, description="longest a policy's plan may take; a slower plan is a policy_error attempt "
+                                "(None: no limit; see benchbin/run/timeout.py)"
+    )
+
+    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("plan_timeout_s",)
 
 
 class ViewPoseSpec(Strict):
@@ -269,6 +286,12 @@ class GripperSpec(Strict):
     speed_m_s: float = Field(0.5, gt=0)
     lift_m: float = Field(0.15, gt=0)
     hold_s: float = Field(0.1, ge=0)
+    clip_to_table: bool | None = Field(
+        None, description="the cell stops the approach above the table: a grasp whose fingertips would "
+        "end below table + table_offset_m is raised along its approach until they end there (simulator "
+        "backends; off/null by default, the paper's model judges the grasp as planned)")
+
+    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("clip_to_table",)
 
 
 class DatasetSpec(Strict):

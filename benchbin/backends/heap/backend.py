@@ -23,6 +23,7 @@ from ...sim.render import render_depth, table_depth
 from ...transforms import invert
 from ...types import Grasp3D, Observation, Outcome
 from ..base import Backend, ObjectState, SceneState
+from .clip import clip_to_table
 from .dynamic import execute_dynamic
 from .engine import Gripper, World
 from .quasi_static import execute_quasi_static
@@ -143,9 +144,16 @@ class HeapBackend(Backend):
         problem = invalid_grasp(grasp, self.protocol.gripper)
         if problem:
             return Outcome(False, "invalid_grasp", info={"detail": problem})
+        clipped = 0.0
+        if self.protocol.gripper.clip_to_table:
+            grasp, clipped = clip_to_table(grasp, self.protocol.gripper, 0.0)
         if self.execution == "quasi_static":
-            return execute_quasi_static(self, grasp)
-        return execute_dynamic(self, grasp)
+            out = execute_quasi_static(self, grasp)
+        else:
+            out = execute_dynamic(self, grasp)
+        if clipped:
+            out.info = {**out.info, "clipped_to_table_m": clipped}
+        return out
 
     def after_attempt(self) -> None:
         """Let the heap settle and re-drop objects that left the workspace."""

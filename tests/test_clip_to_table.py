@@ -1,0 +1,67 @@
+"""gripper.clip_to_table: the cell stops a too-deep approach above the table (off by default)."""
+
+import numpy as np
+import pytest
+
+from benchbin.backends import make_backend
+from benchbin.backends.heap.clip import clip_to_table
+from benchbin.grasping.collision import fingertip_lowest_z
+from benchbin.objects import open_object_set
+from benchbin.protocol.schema import GripperSpec, Protocol
+from benchbin.run.runner import protocol_hash
+from benchbin.sim.camera import sample_camera
+from benchbin.sim.heap import HeapSpec
+from benchbin.types import Grasp3D
+
+DOWN = np.array([0.0, 0.0, -1.0])
+
+
+def _protocol(execution, clip=None):
+    raw = {"benchbin": 1, "name": "t", "objects": {"set": "primitives"},
+           "backend": {"name": "pybullet", "execution": execution},
+           "conditions": [{"name": "c", "heap": {"count": 1}, "trials": 1}], "policies": ["random"]}
+    if clip is not None:
+        raw["gripper"] = {"clip_to_table": clip}
+    return Protocol.model_validate(raw)
+
+
+def test_clip_raises_the_fingertips_to_the_offset_and_keeps_the_rest():
+    spec = GripperSpec()
+    tilt = np.array([np.sin(0.3), 0.0, -np.cos(0.3)])
+    for approach in (DOWN, tilt):
+        g = Grasp3D(np.array([0.01, 0.02, 0.001]), np.array([0.0, 1.0, 0.0]), approach, 0.04)
+        out, moved = clip_to_table(g, spec)
+        low = fingertip_lowest_z(out.frame(), spec, out.width_m, spec.finger_tip_beyond_m)
+        assert low == pytest.approx(spec.table_offset_m, abs=1e-6) and low >= spec.table_offset_m
+        assert moved > 0 and np.allclose(out.center, g.center - approach * moved)
+        assert np.allclose(out.axis, g.axis) and out.width_m == g.width_m
+        again, moved2 = clip_to_table(out, spec)  # already above: unchanged
+        assert moved2 == 0.0 and again is out
+
+
+def test_option_is_off_by_default_and_leaves_hashes_alone():
+    assert _protocol("quasi_static").gripper.clip_to_table is None
+    assert "clip_to_table" not in _protocol("quasi_static").model_dump_json()
+    assert protocol_hash(_protocol("quasi_static", False)) != protocol_hash(_protocol("quasi_static", True))
+
+
+@pytest.mark.parametrize("execution", ["quasi_static", "dynamic"])
+def test_a_too_deep_grasp_collides_unless_the_cell_clips_it(execution):
+    prims = open_object_set(_protocol(execution).objects)
+    outcomes = {}
+    for clip in (None, True):
+        b = make_backend(_protocol(execution, clip))
+        cam = sample_camera(b.protocol.camera, np.random.default_rng(0))
+        heap = HeapSpec(0, ["box_30x40x60"], [np.zeros(2)], [np.array([0, 0, 0, 1.0])], 0.6, cam)
+        b.reset(heap, [prims.asset("box_30x40x60")])
+        x = b.state().objects[0].pose[:3, 3]
+        # planned 2 mm above the table: the fingertips (5 mm past the centre) end inside it
+        outcomes[clip] = b.execute(Grasp3D(np.array([x[0], x[1], 0.002]), np.array([1.0, 0, 0]), DOWN, 0.05))
+        b.close()
+    plain, clipped = outcomes[None], outcomes[True]
+    assert "clipped_to_table_m" not in plain.info and clipped.info["clipped_to_table_m"] == pytest.approx(0.008, abs=1e-5)
+    if execution == "quasi_static":
+        assert plain.reason == "collision" and clipped.reason != "collision"
+    else:  # the recorded verdict judges the grasp that was executed: the clipped one
+        assert plain.info["quasi_static"]["reason"] == "collision"
+        assert clipped.info["quasi_static"]["reason"] != "collision"
