@@ -59,6 +59,21 @@ class PluginError(BenchbinError):
     """A plugin misbehaved at run time (e.g. a policy returned something that is not a GraspPlan)."""
 
 
+class PlanTimeoutError(PluginError):
+    """A policy's ``plan`` ran past ``timing.plan_timeout_s`` (or an out-of-process policy's own
+    ``timeout_s``). ``abandoned``: the call still runs on a thread the harness stopped waiting for,
+    so the policy object must not be used again."""
+
+    def __init__(self, message: str, abandoned: bool = False):
+        self.abandoned = abandoned
+        super().__init__(message)
+
+
+class PolicyProcessError(PluginError):
+    """An out-of-process policy's child failed: it could not start, exited, hung, wrote something that
+    is not the pipe protocol, or speaks another version. The message quotes the child's stderr tail."""
+
+
 class MeshError(InputError):
     """A mesh file is missing, unreadable or fails validation (non-finite, zero volume, bad size)."""
 

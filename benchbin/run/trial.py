@@ -13,13 +13,14 @@ import uuid
 from pathlib import Path
 
 from ..backends import make_backend
-from ..errors import BackendUnavailable, BenchbinError
+from ..errors import BackendUnavailable, BenchbinError, PlanTimeoutError
 from ..objects import open_object_set
 from ..policy import PolicyContext, make_policy
 from ..sim.heap import sample_heap
 from ..sim.stop import StopRule
 from ..types import AttemptRecord, GraspPlan, Outcome, TrialRecord
 from .jobs import TrialJob, policy_seed
+from .timeout import plan_within, replace_policy
 
 
 class TrialContext:
@@ -54,6 +55,10 @@ class TrialContext:
             self._policies[label] = make_policy(e.name, e.params, PolicyContext.from_protocol(self.protocol))
         return self._policies[label]
 
+    def forget_policy(self, label: str) -> None:
+        """Drop the cached policy object of ``label`` (the next ``policy(label)`` builds a new one)."""
+        self._policies.pop(label, None)
+
     def object_set(self, condition=None):
         """The object set of a condition (None: the protocol's own ``objects``)."""
         spec = self.protocol.objects if condition is None else self.protocol.objects_for(condition)
@@ -63,7 +68,13 @@ class TrialContext:
         return self._sets[key]
 
     def close(self) -> None:
-        self.drop_backend()
+        try:
+            for policy in self._policies.values():  # out-of-process policies stop their children
+                if hasattr(policy, "close"):
+                    policy.close()
+        finally:
+            self._policies.clear()
+            self.drop_backend()
 
 
 def in_run_dir(ctx: TrialContext, job: TrialJob, task, run_dir: str):
@@ -138,12 +149,13 @@ def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None,
         if on_observe is not None:
             on_observe(len(attempts), obs, backend)
         policy.last_failure = None
-        error = None
+        error, abandoned = None, False
         t0 = time.perf_counter()
         try:
-            plan = policy.plan(obs)
+            plan = plan_within(policy, obs, protocol.timing.plan_timeout_s)
         except Exception as exc:
             plan, error = None, f"{type(exc).__name__}: {exc}"
+            abandoned = isinstance(exc, PlanTimeoutError) and exc.abandoned
         plan_time = time.perf_counter() - t0
         if error is None:
             error = _check_plan(plan)
@@ -180,6 +192,12 @@ def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None,
         if on_attempt is not None:
             on_attempt(obs, ok_plan, outcome, attempts[-1])
         consecutive = 0 if outcome.success else consecutive + 1
+        if abandoned:  # its plan still runs on a thread: the next attempt plans with a new policy object
+            try:
+                policy = replace_policy(ctx, job, len(attempts) - 1)
+            except Exception as exc:
+                return trial_record("error", n0, n_after, f"policy could not be rebuilt after a plan timeout: "
+                                    f"{type(exc).__name__}: {exc}", info), attempts
         try:  # once the attempt is recorded: a camera failing now loses no pick
             obs = backend.observe() if n_after else None
         except BackendUnavailable:
