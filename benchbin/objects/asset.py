@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from ..errors import MeshError
 from .decompose import collision_parts
 from .mesh import ScaledMesh, normalise, read_mesh
 from .urdf import read_urdf_visual
@@ -29,6 +30,7 @@ class ObjectAsset:
     urdf_path: Path | None = None
     urdf_scale: float = 1.0
     link_T_com: np.ndarray = field(default_factory=lambda: np.eye(4))  # where the engine's body frame is
+    urdf_collision: trimesh.Trimesh | None = None  # a URDF's <collision> geometry, link frame, metres
 
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
@@ -93,15 +95,49 @@ def asset_from_mesh(name: str, mesh: trimesh.Trimesh, source: str, spec, base_sc
     return ObjectAsset(name, source, scaled.mesh, scaled.scale, _mass(scaled, spec.density_kg_m3), scaled.convexity)
 
 
+def _urdf_visual_scaled(path: Path, spec) -> tuple[ScaledMesh, np.ndarray]:
+    """A URDF object's visual mesh validated and scaled (explicit ``scale`` or the gripper fit), in
+    the link frame, and link_T_inertial. Every mesh the URDF names must exist (MeshError naming it)."""
+    from .urdf import read_urdf_info
+
+    info = read_urdf_info(path)
+    for f in info.mesh_files:
+        if not f.is_file():
+            raise MeshError(str(path), f"names mesh {f.name!r}, which does not exist ({f})")
+    if getattr(spec, "mass_from", None) == "urdf" and info.mass_kg is None:
+        raise MeshError(str(path), "objects.mass_from is 'urdf' but the URDF has no <inertial><mass value=...>")
+    visual, inertial = read_urdf_visual(path)
+    scaled = normalise(visual, str(path), spec.scale, spec.fit_extent_m, spec.max_extent_m, centre=False,
+                       max_middle_m=spec.fit_middle_max_m)
+    return scaled, inertial
+
+
+def check_urdf_object(path: Path, spec) -> None:
+    """Validate a URDF object as the object set does for every candidate (cheap: no decomposition)."""
+    _urdf_visual_scaled(Path(path), spec)
+
+
 def asset_from_file(name: str, path: Path, spec) -> ObjectAsset:
+    """An object from a mesh file, or from a one-link URDF: its <visual> meshes are the asset's mesh
+    (rendering, grasp analysis), its <collision> meshes what the engines collide (pybullet loads the
+    URDF; SAPIEN decomposes ``urdf_collision``); mass from density x volume, or the URDF's <mass>
+    with ``objects.mass_from: urdf``."""
     if path.suffix.lower() == ".urdf":
-        visual, inertial = read_urdf_visual(path)
-        scaled = normalise(visual, str(path), spec.scale, spec.fit_extent_m, spec.max_extent_m, centre=False,
-                           max_middle_m=spec.fit_middle_max_m)
+        from .urdf import read_urdf_collision, read_urdf_info
+
+        scaled, inertial = _urdf_visual_scaled(path, spec)
         link_T_com = inertial.copy()
         link_T_com[:3, 3] *= scaled.scale
+        mass = _mass(scaled, spec.density_kg_m3)
+        if getattr(spec, "mass_from", None) == "urdf":
+            mass = float(read_urdf_info(path).mass_kg)
+        try:
+            col = read_urdf_collision(path)
+            collision = trimesh.Trimesh(np.asarray(col.vertices, dtype=float) * scaled.scale, col.faces, process=False)
+        except MeshError:
+            collision = None  # no <collision>: pybullet collides nothing of it, SAPIEN falls back to the visual
         return ObjectAsset(
-            name, str(path), scaled.mesh, scaled.scale, _mass(scaled, spec.density_kg_m3),
-            urdf_path=path, urdf_scale=scaled.scale, link_T_com=link_T_com,
+            name, str(path), scaled.mesh, scaled.scale, mass,
+            urdf_path=path, urdf_scale=scaled.scale, link_T_com=link_T_com, urdf_collision=collision,
         )
     return asset_from_mesh(name, read_mesh(path), str(path), spec)

@@ -15,10 +15,10 @@ from pathlib import Path
 import trimesh
 
 from ..errors import MeshError, ObjectSetError
-from .asset import ObjectAsset, asset_from_file, asset_from_mesh, mesh_geometry
+from .asset import ObjectAsset, asset_from_file, asset_from_mesh, check_urdf_object, mesh_geometry
 from .mesh import MESH_EXTENSIONS, normalise, read_mesh
 from .primitives import SHAPES, make
-from .urdf import read_urdf_visual
+from .urdf import UrdfInfo, read_urdf_info, read_urdf_visual
 
 log = logging.getLogger("benchbin.objects")
 
@@ -202,7 +202,12 @@ class Primitives(ObjectSet):
 class MeshFolder(ObjectSet):
     """A folder of ``.obj/.stl/.ply/.off/.glb/.urdf`` files (searched recursively). Names are paths
     relative to the folder without the extension. No split. Meshes are fitted to the gripper unless
-    ``scale`` is given; a ``.urdf`` is loaded as it is (its own collision geometry)."""
+    ``scale`` is given; a ``.urdf`` is loaded as it is (its own collision geometry).
+
+    A URDF owns the mesh files its ``filename`` attributes name: they are not objects of their own
+    (VGN's ``X.urdf`` beside ``X_visual.obj`` and ``X_collision.obj`` is one object). With
+    ``layout: urdf`` the folder must be made of such URDFs only: a URDF naming a missing mesh, a mesh
+    no URDF names, or a folder without URDFs is refused with an ObjectSetError naming the file."""
 
     kind = "folder"
 
@@ -212,13 +217,46 @@ class MeshFolder(ObjectSet):
         self.root = root if root.is_absolute() else (self.base_dir / root)
         if not self.root.is_dir():
             raise ObjectSetError(f"objects.path: folder not found: {self.root}")
+        strict = getattr(spec, "layout", None) == "urdf"
+        found = [p for p in sorted(self.root.rglob("*"))
+                 if p.is_file() and p.suffix.lower() in MESH_EXTENSIONS + (".urdf",)]
+        urdfs = [p for p in found if p.suffix.lower() == ".urdf"]
+        self._urdf_info: dict[str, UrdfInfo] = {}
+        owned: set[Path] = set()
+        for u in urdfs:
+            try:
+                info = read_urdf_info(u)
+            except MeshError as exc:
+                if strict:
+                    raise ObjectSetError(f"objects.path (layout: urdf): {exc}") from None
+                continue  # skipped with its reason when the set is validated
+            for f in info.mesh_files:
+                owned.add(f)
+                if strict and not f.is_file():
+                    raise ObjectSetError(f"objects.path (layout: urdf): {u} names mesh {f.name!r}, which does "
+                                         f"not exist ({f})")
+            if strict and not info.visual_files and not info.collision_files:
+                raise ObjectSetError(f"objects.path (layout: urdf): {u} names no mesh file (layout: urdf "
+                                     "expects <visual> and <collision> <mesh filename=...>)")
+            self._urdf_info[str(u.relative_to(self.root).with_suffix(""))] = info
+        loose = [p for p in found if p.suffix.lower() != ".urdf" and p.resolve() not in owned]
+        if strict:
+            if not urdfs:
+                raise ObjectSetError(f"objects.path (layout: urdf): no .urdf file in {self.root} (the layout is "
+                                     "X.urdf beside the X_visual.obj and X_collision.obj it names)")
+            if loose:
+                raise ObjectSetError(f"objects.path (layout: urdf): {loose[0]} is a mesh that no URDF names"
+                                     + (f" (and {len(loose) - 1} more)" if len(loose) > 1 else ""))
         self._files: dict[str, Path] = {}
-        for p in sorted(self.root.rglob("*")):
-            if p.is_file() and p.suffix.lower() in MESH_EXTENSIONS + (".urdf",):
-                name = str(p.relative_to(self.root).with_suffix(""))
-                if name in self._files and self._files[name].suffix.lower() == ".urdf":
-                    continue  # a URDF wins over the mesh it references
-                self._files[name] = p
+        for p in urdfs + loose:
+            name = str(p.relative_to(self.root).with_suffix(""))
+            if name in self._files:  # a loose mesh beside a URDF of the same name: the URDF wins
+                log.warning("objects.path: %s is not an object of its own: %s has its name", p, self._files[name])
+                continue
+            self._files[name] = p
+        self.urdf_notes = _urdf_notes(spec, list(self._urdf_info.values()))
+        if self.urdf_notes:
+            log.warning("objects.path %s: %s", self.root, self.urdf_notes)
 
     def qualified(self, name: str) -> str:
         return f"{self.root.name}/{name}"
@@ -231,21 +269,42 @@ class MeshFolder(ObjectSet):
     def source_files(self, name: str) -> list[Path]:
         path = self._files[name]
         files = [path]
-        if path.suffix.lower() == ".urdf":  # and the meshes it sits next to
-            files += sorted(p for p in path.parent.iterdir() if p.suffix.lower() in MESH_EXTENSIONS)
+        if path.suffix.lower() == ".urdf":  # and the meshes it names (or, unreadable, the ones beside it)
+            info = self._urdf_info.get(name)
+            files += list(info.mesh_files) if info is not None else \
+                sorted(p for p in path.parent.iterdir() if p.suffix.lower() in MESH_EXTENSIONS)
         return files
 
     def _check(self, name: str) -> None:
         path = self._files[name]
         if path.suffix.lower() == ".urdf":
-            visual, _ = read_urdf_visual(path)
-            normalise(visual, str(path), self.spec.scale, self.spec.fit_extent_m, self.spec.max_extent_m, centre=False,
-                      max_middle_m=self.spec.fit_middle_max_m)
+            check_urdf_object(path, self.spec)
         else:
             mesh_geometry(read_mesh(path), str(path), self.spec)
 
     def _asset(self, name: str) -> ObjectAsset:
         return asset_from_file(self.qualified(name), self._files[name], self.spec)
+
+
+def _urdf_notes(spec, infos: list[UrdfInfo]) -> str:
+    """What of a folder's URDFs benchbin uses and what it ignores (logged once per set)."""
+    if not infos:
+        return ""
+    n = len(infos)
+    with_mass = sum(i.mass_kg is not None for i in infos)
+    with_inertia = sum(i.has_inertia for i in infos)
+    contact = sorted({t for i in infos for t in i.contact_tags})
+    scaled = sum(i.scaled for i in infos)
+    mass = ("mass from the URDF's <mass> (objects.mass_from: urdf)" if spec.mass_from == "urdf" else
+            f"mass = density_kg_m3 x volume ({with_mass} of them give a <mass>, ignored; objects.mass_from: urdf "
+            "uses it)")
+    return (f"{n} URDF objects: <collision> meshes for collision in pybullet (SAPIEN: the <collision> meshes, "
+            "decomposed), <visual> meshes for rendering and grasp analysis; " + mass + "; "
+            f"inertia computed by the engine from the collision shapes ({with_inertia} give an <inertia>, ignored); "
+            + (f"<contact> tags {', '.join(contact)} ignored (sim.friction and backend.params apply)" if contact
+               else "no <contact> tags") + "; "
+            + (f"<mesh scale> of {scaled} applied" if scaled else "<mesh scale> all 1")
+            + f"; objects.scale {'%g' % spec.scale if spec.scale is not None else 'unset (fitted to the gripper)'}")
 
 
 def open_object_set(spec, base_dir: Path | None = None) -> ObjectSet:

@@ -1,8 +1,10 @@
-"""A small reader for single-link URDF objects: their visual geometry, in the link frame."""
+"""A small reader for single-link URDF objects: their visual geometry, in the link frame, and what
+they name and declare (``read_urdf_info``: mesh files, mass, inertia and contact tags)."""
 
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -69,3 +71,87 @@ def read_urdf_visual(path: str | Path) -> tuple[trimesh.Trimesh, np.ndarray]:
         meshes.append(m)
     inertial = _origin(links[0].find("inertial"))
     return (trimesh.util.concatenate(meshes) if len(meshes) > 1 else meshes[0]), inertial
+
+
+# -- what a URDF names and declares (object folders with ``layout: urdf``) -------------------------
+
+@dataclass(frozen=True)
+class UrdfInfo:
+    """What a one-link object URDF names and declares, read without loading any mesh.
+
+    ``visual_files`` / ``collision_files``: the mesh files its ``<visual>`` / ``<collision>``
+    elements name, resolved against the URDF's folder (``package://`` stripped), in file order;
+    ``mass_kg``: its ``<inertial><mass value>`` (None when absent); ``has_inertia``: it gives an
+    ``<inertia>`` tensor; ``contact_tags``: the tags inside its ``<contact>`` element (pybullet's
+    friction/stiffness extensions); ``scaled``: some ``<mesh>`` has a ``scale`` other than 1."""
+
+    path: Path
+    visual_files: tuple[Path, ...]
+    collision_files: tuple[Path, ...]
+    mass_kg: float | None
+    has_inertia: bool
+    contact_tags: tuple[str, ...]
+    scaled: bool
+
+    @property
+    def mesh_files(self) -> tuple[Path, ...]:
+        return tuple(dict.fromkeys(self.visual_files + self.collision_files))
+
+
+def _mesh_file(g, base: Path) -> Path:
+    return (base / g.get("filename", "").replace("package://", "")).resolve()
+
+
+def read_urdf_info(path: str | Path) -> UrdfInfo:
+    """Parse a URDF for the files it names and the physical tags it declares (MeshError naming the
+    file when it is not a readable one-link URDF, or a ``<mesh>`` has no filename)."""
+    path = Path(path)
+    source = str(path)
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError) as exc:
+        raise MeshError(source, f"cannot parse URDF: {exc}") from None
+    links = root.findall("link")
+    if len(links) != 1 or root.findall("joint"):
+        raise MeshError(source, f"only single-link URDF objects are supported (found {len(links)} links)")
+    link = links[0]
+    files: dict[str, list[Path]] = {"visual": [], "collision": []}
+    scaled = False
+    for kind in files:
+        for elem in link.findall(kind):
+            for g in elem.iter("mesh"):
+                if not g.get("filename"):
+                    raise MeshError(source, f"a <{kind}> <mesh> has no filename attribute")
+                files[kind].append(_mesh_file(g, path.parent))
+                scale = [float(s) for s in g.get("scale", "1 1 1").split()]
+                scaled = scaled or any(abs(s - 1.0) > 1e-12 for s in scale)
+    inertial = link.find("inertial")
+    mass = inertial.find("mass") if inertial is not None else None
+    mass_kg = None
+    if mass is not None:
+        try:
+            mass_kg = float(mass.get("value", ""))
+        except ValueError:
+            raise MeshError(source, f"<mass value={mass.get('value')!r}> is not a number") from None
+        if not mass_kg > 0:
+            raise MeshError(source, f"<mass value={mass.get('value')!r}> must be > 0")
+    contact = link.find("contact")
+    tags = tuple(sorted({c.tag for c in contact})) if contact is not None else ()
+    return UrdfInfo(path, tuple(files["visual"]), tuple(files["collision"]), mass_kg,
+                    inertial is not None and inertial.find("inertia") is not None, tags, scaled)
+
+
+def read_urdf_collision(path: str | Path) -> trimesh.Trimesh:
+    """All collision geometry of a one-link URDF merged into one mesh in the link frame (URDF units)."""
+    path = Path(path)
+    root = ET.parse(path).getroot()
+    link = root.findall("link")[0]
+    meshes = []
+    for col in link.findall("collision"):
+        m, _, scale = _geometry(col.find("geometry"), path.parent, str(path))
+        m = trimesh.Trimesh(np.asarray(m.vertices, dtype=float) * scale, m.faces, process=False)
+        m.apply_transform(_origin(col))
+        meshes.append(m)
+    if not meshes:
+        raise MeshError(str(path), "link has no collision geometry")
+    return trimesh.util.concatenate(meshes) if len(meshes) > 1 else meshes[0]

@@ -81,8 +81,9 @@ class ObjectsSpec(Strict):
     def _one_source(self):
         if (self.set is None) == (self.path is None):
             raise ValueError("give exactly one of 'set' (a registered object set) or 'path' (a mesh folder)")
-        if self.layout is not None and self.path is None:
-            raise ValueError("'layout' describes a folder: give it with 'path', not with 'set'")
+        for key in ("layout", "mass_from"):
+            if getattr(self, key) is not None and self.path is None:
+                raise ValueError(f"'{key}' applies to a folder's objects: give it with 'path', not with 'set'")
         return self
 
 

@@ -103,7 +103,9 @@ class World:
     def _part_files(self, asset) -> list:
         if self.config.collision == "convex_hull":
             return collision_parts(asset.mesh, convexity=1.0)
-        if asset.urdf_path is not None:  # SAPIEN takes no URDF here: the visual mesh, decomposed
+        if asset.urdf_path is not None:  # SAPIEN takes no URDF here: its <collision> mesh as its convex
+            if asset.urdf_collision is not None:  # pieces (or decomposed), else the visual mesh decomposed
+                return collision_parts(asset.urdf_collision, 0.0, exact=True)
             return collision_parts(asset.mesh, asset.convexity)
         return asset.collision_files
 
