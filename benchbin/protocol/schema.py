@@ -115,6 +115,12 @@ class Condition(Strict):
 class StopSpec(Strict):
     consecutive_failures: int = Field(5, gt=0)
     max_attempts: int = Field(50, gt=0, description="the POMDP's time horizon T")
+    no_grasp: Literal["attempt", "end"] | None = Field(
+        None, description="a call that returns no grasp: 'attempt' (unset: recorded, counted apart from executed "
+        "grasps, and a failure toward consecutive_failures) or 'end' (recorded the same way, then the trial "
+        "ends with stop reason 'no_grasp', as a VGN/GIGA clutter-removal round does)")
+
+    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("no_grasp",)
 
 
 class TimingSpec(Strict):

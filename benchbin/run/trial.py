@@ -104,7 +104,7 @@ def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None,
     protocol = ctx.protocol
     cond = ctx.conditions[job.condition]
     uid = uuid.uuid4().hex[:12]
-    stop = StopRule(protocol.stop.consecutive_failures, protocol.stop.max_attempts)
+    stop = StopRule.from_spec(protocol.stop)
     attempts: list[AttemptRecord] = []
     names: list[str] = []
 
@@ -141,7 +141,7 @@ def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None,
         attempts.extend(journal.attempts)
     while True:
         n_before = backend.num_objects()
-        reason = stop.check(n_before, len(attempts), consecutive)
+        reason = stop.check(n_before, len(attempts), consecutive, attempts[-1].reason if attempts else None)
         if reason:
             return trial_record(reason, n0, n_before, info=info), attempts
         if policy.needs_state:
