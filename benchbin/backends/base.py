@@ -57,6 +57,7 @@ class SceneState:
     camera_pose: np.ndarray
     intrinsics: CameraIntrinsics
     table_z: float = 0.0
+    obstacles: list = field(default_factory=list)  # static boxes (sim.bin walls: benchbin.sim.bins.WallBox)
 
 
 class Backend(ABC):

@@ -49,14 +49,14 @@ def first_contacted(grasp: Grasp3D, objects, quality: QualityConfig):
 
 
 def judge_grasp(grasp: Grasp3D, objects, friction: float, gripper, quality: QualityConfig,
-                table_z: float = 0.0) -> Judgement:
+                table_z: float = 0.0, obstacles=()) -> Judgement:
     """Judge one grasp on objects (ObjectStates) at their poses. The Monte-Carlo perturbations come
     from ``quality.uncertainty.seed`` on every call (common random numbers), so judging the same
     grasp twice gives the same answer: what the supervisor accepts, the executor accepts."""
     tip_beyond = gripper.finger_tip_beyond_m
     rng = np.random.default_rng(quality.uncertainty.seed)
     frame = grasp.frame()
-    hits = approach_collisions(frame, grasp.width_m, gripper, tip_beyond, objects, table_z)
+    hits = approach_collisions(frame, grasp.width_m, gripper, tip_beyond, objects, table_z, obstacles)
     if hits:
         return Judgement(False, "collision", info={"collides_with": hits})
     first = first_contacted(grasp, objects, quality)

@@ -12,7 +12,10 @@ import numpy as np
 
 from ..errors import ObjectSetError
 from ..transforms import random_quat
+from .bins import bin_to_world_xy, clip_to_bin
 from .camera import CameraSample, sample_camera
+from .scenes import sample_packed, sample_pile
+from .views import fixed_views
 
 
 @dataclass
@@ -22,7 +25,12 @@ class HeapSpec:
     drop_xy: list[np.ndarray]
     drop_quat: list[np.ndarray]
     friction: float
-    camera: CameraSample
+    camera: CameraSample  # the primary view
+    # (sim.scene, camera.views: benchbin/sim/scenes.py, benchbin/sim/views.py; None for the Dex-Net drop)
+    scene: str | None = None  # "pile" | "packed"; None: the drop
+    count: int | None = None  # packed: objects wanted (``objects`` are then its placement attempts)
+    scales: list[float] | None = None  # per object (or attempt): factor on the object's size
+    views: list[CameraSample] | None = None  # every view, primary (= camera) first; None: one camera
 
 
 def truncated_normal(rng: np.random.Generator, mean: float, std: float, low: float, high: float) -> float:
@@ -46,8 +54,12 @@ def sample_count(heap, rng: np.random.Generator) -> int:
 
 
 def sample_drop(sim, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """A drop pose: xy uniform in [-r, r]^2, or with a ``sim.bin`` in its frame clipped to its floor."""
     r = sim.planar_range_m
-    return rng.uniform(-r, r, size=2), random_quat(rng)
+    if sim.bin is None:
+        return rng.uniform(-r, r, size=2), random_quat(rng)
+    hx, hy = clip_to_bin(sim.bin, (r, r))
+    return bin_to_world_xy(sim.bin, rng.uniform([-hx, -hy], [hx, hy])), random_quat(rng)
 
 
 def sample_friction(sim, rng: np.random.Generator) -> float:
@@ -58,6 +70,8 @@ def sample_friction(sim, rng: np.random.Generator) -> float:
 def sample_heap(protocol, condition, object_names: list[str], seed: int) -> HeapSpec:
     rng = np.random.default_rng(seed)
     n = sample_count(condition.heap, rng)
+    if protocol.sim.scene in ("pile", "packed"):
+        return _sample_vgn_scene(protocol, object_names, seed, n, rng)
     if n > len(object_names):
         raise ObjectSetError(
             f"condition {condition.name!r}: a heap of {n} objects needs {n} distinct objects, "
@@ -68,4 +82,19 @@ def sample_heap(protocol, condition, object_names: list[str], seed: int) -> Heap
     drops = [sample_drop(protocol.sim, rng) for _ in range(n)]
     friction = sample_friction(protocol.sim, rng)
     camera: CameraSample = sample_camera(protocol.camera, rng)
-    return HeapSpec(seed, objects, [d[0] for d in drops], [d[1] for d in drops], friction, camera)
+    views = fixed_views(protocol.camera, protocol.sim, camera.intrinsics)
+    return HeapSpec(seed, objects, [d[0] for d in drops], [d[1] for d in drops], friction,
+                    views[0] if views else camera, views=views)
+
+
+def _sample_vgn_scene(protocol, object_names: list[str], seed: int, n: int, rng: np.random.Generator) -> HeapSpec:
+    """VGN's pile or packed scene (objects drawn with replacement): draw order count, scene, friction, camera."""
+    if not object_names:
+        raise ObjectSetError("the object set has no valid objects")
+    sim = protocol.sim
+    plan = sample_pile(sim, n, object_names, rng) if sim.scene == "pile" else sample_packed(sim, object_names, rng)
+    friction = sample_friction(sim, rng)
+    camera = sample_camera(protocol.camera, rng)
+    views = fixed_views(protocol.camera, sim, camera.intrinsics)
+    return HeapSpec(seed, plan.objects, plan.xy, plan.quat, friction, views[0] if views else camera,
+                    scene=sim.scene, count=n if sim.scene == "packed" else None, scales=plan.scales, views=views)

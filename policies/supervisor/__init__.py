@@ -75,13 +75,15 @@ class SupervisorPolicy(Policy):
     def _judge(self, k: int, grasp: Grasp3D, state, memo: dict):
         if k not in memo:
             ctx = self.context
-            memo[k] = judge_grasp(grasp, state.objects, state.friction, ctx.gripper, ctx.quality, state.table_z)
+            memo[k] = judge_grasp(grasp, state.objects, state.friction, ctx.gripper, ctx.quality, state.table_z,
+                                  obstacles=state.obstacles)
         return memo[k]
 
     def _db(self, asset):
-        if asset.name not in self._dbs:
-            self._dbs[asset.name] = load_or_build(asset, self.db_config)
-        return self._dbs[asset.name]
+        key = (asset.name, asset.scale)  # a scene kind may scale an object (sim.scene: pile, packed)
+        if key not in self._dbs:
+            self._dbs[key] = load_or_build(asset, self.db_config)
+        return self._dbs[key]
 
     def _pose_grasps(self, obj, z_obj: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """4-DOF grasps (object frame) for the approach ``z_obj`` (object frame), cached per object."""

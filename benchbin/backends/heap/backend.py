@@ -17,16 +17,18 @@ from importlib import metadata
 import numpy as np
 
 from ...errors import BackendError, MeshError
+from ...heaps.place import PlacedHeap, place_heap
 from ...sim.heap import HeapSpec, sample_drop
 from ...sim.noise import apply_noise
 from ...sim.render import render_depth, table_depth
 from ...transforms import invert
-from ...types import Grasp3D, Observation, Outcome
+from ...types import Grasp3D, Observation, Outcome, View
 from ..base import Backend, ObjectState, SceneState
 from .clip import clip_to_table
 from .dynamic import execute_dynamic
 from .engine import Gripper, World
 from .quasi_static import execute_quasi_static
+from .scenes import add_bin, build_scene, outside_workspace, remove_and_wait
 from .validity import invalid_grasp
 
 log = logging.getLogger("benchbin.backends")
@@ -58,6 +60,7 @@ class HeapBackend(Backend):
         self.heap: HeapSpec | None = None
         self.execution = protocol.backend.execution
         self.stats: dict = {}
+        self.walls: list = []  # sim.bin's WallBoxes, from reset on
 
     def make_gripper(self) -> Gripper:
         """The engine's gripper in the freshly reset world."""
@@ -69,10 +72,11 @@ class HeapBackend(Backend):
         self.rng = np.random.default_rng([heap.seed, 0x0B5E])  # noise and re-drops
         self.world.reset(heap.friction)
         self.gripper = self.make_gripper()
+        self.walls = add_bin(self.world, self.protocol.sim)  # sim.bin: static walls (benchbin/sim/bins.py)
         self.stats = {}
         t0 = time.perf_counter()
         steps = self._build_heap(heap, assets)
-        removed = self.world.outside(self.protocol.sim.workspace_radius_m)
+        removed = outside_workspace(self.world, self.protocol.sim)
         for uid in removed:
             self.world.remove(uid)
         self.stats = {
@@ -82,14 +86,27 @@ class HeapBackend(Backend):
             "max_penetration_m": self.world.max_penetration(),
             **self.stats,
         }
-        cam = heap.camera
-        self._background = table_depth(cam.intrinsics, cam.pose, 0.0, self.config.table_half_extent_m)
-        self._cam_T_world = invert(cam.pose)
+        # every view (camera.views; primary first): the table and the bin's walls, cast once per reset
+        wall_meshes = [w.mesh() for w in self.walls]
+        self._views = []
+        for cam in heap.views or [heap.camera]:
+            cam_T_world = invert(cam.pose)
+            background = table_depth(cam.intrinsics, cam.pose, 0.0, self.config.table_half_extent_m)
+            if wall_meshes:
+                background = render_depth([(v @ cam_T_world[:3, :3].T + cam_T_world[:3, 3], f) for v, f in wall_meshes],
+                                          cam.intrinsics, background)[0]
+            self._views.append((cam, background, cam_T_world))
+        _, self._background, self._cam_T_world = self._views[0]
+        self.noise_state = self.rng.bit_generator.state  # at the first observation: heap manifests record it
         return self.observe()
 
     def _build_heap(self, heap: HeapSpec, assets: list) -> int:
         """Put the heap's objects into the freshly reset world; returns the physics steps taken.
         Default: the Dex-Net 2.1 drop, one object at a time."""
+        if isinstance(heap, PlacedHeap):  # a recorded heap: placed by pose and let rest, not dropped
+            return place_heap(self, heap, assets)
+        if heap.scene is not None:  # sim.scene: VGN's pile or packed (benchbin/backends/heap/scenes.py)
+            return build_scene(self, heap, assets)
         steps = 0
         for asset, xy, quat in zip(assets, heap.drop_xy, heap.drop_quat):
             steps += self._drop(asset, xy, quat)
@@ -115,15 +132,16 @@ class HeapBackend(Backend):
         return [b.name for b in self.world.bodies.values()]
 
     # -- sensing ----------------------------------------------------------------------------------
-    def render(self) -> tuple[np.ndarray, np.ndarray]:
-        """Noiseless depth and per-pixel body keys (-1 = table / nothing)."""
-        cam = self.heap.camera
+    def render(self, view: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """Noiseless depth and per-pixel body keys (-1 = table, bin walls / nothing) of a view
+        (0: the primary camera; camera.views: the others by index)."""
+        cam, background, cam_T_world = self._views[view]
         meshes, uids = [], []
         for uid, body in self.world.bodies.items():
-            T = self._cam_T_world @ self.world.pose(uid)
+            T = cam_T_world @ self.world.pose(uid)
             meshes.append((body.vertices @ T[:3, :3].T + T[:3, 3], body.faces))
             uids.append(uid)
-        depth, labels = render_depth(meshes, cam.intrinsics, self._background)
+        depth, labels = render_depth(meshes, cam.intrinsics, background)
         lut = np.asarray(uids + [-1], dtype=np.int32)
         return depth, lut[labels]
 
@@ -131,13 +149,20 @@ class HeapBackend(Backend):
         depth, labels = self.render()
         noisy = apply_noise(depth, self.protocol.noise, self.rng)
         cam = self.heap.camera
+        views = None
+        if self.heap.views:  # camera.views: every view, each with its own noise draw, primary first
+            views = [View(noisy, cam.intrinsics, cam.pose.copy())]
+            for i in range(1, len(self._views)):
+                other = self._views[i][0]
+                views.append(View(apply_noise(self.render(i)[0], self.protocol.noise, self.rng), other.intrinsics,
+                                  other.pose.copy()))
         return Observation(noisy, cam.intrinsics, cam.pose.copy(), labels >= 0,
-                           info={"n_objects": self.num_objects()})
+                           info={"n_objects": self.num_objects()}, views=views)
 
     def state(self) -> SceneState:
         cam = self.heap.camera
         objs = [ObjectState(uid, b.name, self.world.pose(uid), b.asset) for uid, b in self.world.bodies.items()]
-        return SceneState(objs, self.heap.friction, cam.pose.copy(), cam.intrinsics, 0.0)
+        return SceneState(objs, self.heap.friction, cam.pose.copy(), cam.intrinsics, 0.0, obstacles=list(self.walls))
 
     # -- acting -----------------------------------------------------------------------------------
     def execute(self, grasp: Grasp3D) -> Outcome:
@@ -156,11 +181,16 @@ class HeapBackend(Backend):
         return out
 
     def after_attempt(self) -> None:
-        """Let the heap settle and re-drop objects that left the workspace."""
+        """Let the heap settle and re-drop objects that left the workspace (pile and packed scenes:
+        remove them, as VGN does)."""
         self.world.set_solver_iterations(self.config.solver_iterations)
         self.world.set_sleeping(False)  # what rested on a removed object must fall
+        if self.heap.scene is not None:
+            _, out = remove_and_wait(self)
+            self.stats["removed_after_attempts"] = self.stats.get("removed_after_attempts", 0) + out
+            return
         self.world.settle()
-        for uid in self.world.outside(self.protocol.sim.workspace_radius_m):
+        for uid in outside_workspace(self.world, self.protocol.sim):
             asset = self.world.bodies[uid].asset
             self.world.remove(uid)
             xy, quat = sample_drop(self.protocol.sim, self.rng)

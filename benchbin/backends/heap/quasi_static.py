@@ -14,7 +14,7 @@ from ...types import Grasp3D, Outcome
 def execute_quasi_static(backend, grasp: Grasp3D) -> Outcome:
     p = backend.protocol
     state = backend.state()
-    j = judge_grasp(grasp, state.objects, state.friction, p.gripper, p.quality, state.table_z)
+    j = judge_grasp(grasp, state.objects, state.friction, p.gripper, p.quality, state.table_z, state.obstacles)
     info = {k: v for k, v in {"object": j.object_name, "epsilon": j.epsilon, "robust_epsilon": j.robust_epsilon,
                               **j.info}.items() if v is not None}
     if not j.success:

@@ -19,7 +19,7 @@ from ...types import Grasp3D
 def quasi_static_verdict(backend, grasp: Grasp3D) -> dict:
     p = backend.protocol
     state = backend.state()
-    j = judge_grasp(grasp, state.objects, state.friction, p.gripper, p.quality, state.table_z)
+    j = judge_grasp(grasp, state.objects, state.friction, p.gripper, p.quality, state.table_z, state.obstacles)
     robust = None if j.robust_epsilon is None else float(j.robust_epsilon)
     out = {"success": bool(j.success), "reason": j.reason, "robust_epsilon": robust}
     if j.reason == "collision":

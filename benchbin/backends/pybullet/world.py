@@ -62,7 +62,7 @@ class World:
         self.gravity = gravity
         self.bodies: dict[int, Body] = {}
         self.friction = 0.5
-        self._shapes: dict[str, int] = {}
+        self._shapes: dict[tuple, int] = {}
 
     def reset(self, friction: float) -> None:
         c, cfg = self.client, self.config
@@ -85,7 +85,8 @@ class World:
 
     # -- bodies ------------------------------------------------------------------------------------
     def _collision_shape(self, asset) -> int:
-        if asset.name not in self._shapes:
+        key = (asset.name, asset.scale)  # a scene may scale an object (sim.scene: pile, packed)
+        if key not in self._shapes:
             if self.config.collision in ("convex_hull", "exact"):
                 from ...objects.decompose import collision_parts
 
@@ -95,10 +96,10 @@ class World:
                 files = [str(f) for f in parts]
             else:
                 files = [str(f) for f in asset.collision_files]
-            self._shapes[asset.name] = self.client.createCollisionShapeArray(
+            self._shapes[key] = self.client.createCollisionShapeArray(
                 shapeTypes=[self.p.GEOM_MESH] * len(files), fileNames=files, meshScales=[[1, 1, 1]] * len(files)
             )
-        return self._shapes[asset.name]
+        return self._shapes[key]
 
     def add(self, asset, position, quat) -> int:
         c, cfg = self.client, self.config
@@ -121,6 +122,19 @@ class World:
     def remove(self, uid: int) -> None:
         self.client.removeBody(uid)
         del self.bodies[uid]
+
+    def add_static_box(self, box) -> int:
+        """A static box (benchbin.sim.bins.WallBox: bin walls, the pile box) with the trial's friction;
+        not a heap body. Gone at the next ``reset``."""
+        c = self.client
+        col = c.createCollisionShape(self.p.GEOM_BOX, halfExtents=[float(h) for h in box.half])
+        uid = c.createMultiBody(0, col, basePosition=[float(x) for x in box.center],
+                                baseOrientation=[float(q) for q in box.quat()])
+        c.changeDynamics(uid, -1, lateralFriction=self.pair_friction, restitution=0.0)
+        return uid
+
+    def remove_static(self, uid: int) -> None:
+        self.client.removeBody(uid)
 
     def com_pose(self, uid: int) -> tuple[np.ndarray, np.ndarray]:
         pos, orn = self.client.getBasePositionAndOrientation(uid)

@@ -149,6 +149,24 @@ class World:
         self._by_component.pop(body.component, None)
         self.scene.remove_entity(body.entity)
 
+    def add_static_box(self, box) -> object:
+        """A static box (benchbin.sim.bins.WallBox: bin walls, the pile box) with the trial's material;
+        not a heap body. Gone at the next ``reset``."""
+        physx, sapien = self.physx, self.sapien
+        comp = physx.PhysxRigidStaticComponent()
+        shape = physx.PhysxCollisionShapeBox([float(h) for h in box.half], self.material)
+        shape.set_collision_groups(OBJECT_GROUPS)
+        comp.attach(shape)
+        entity = sapien.Entity()
+        entity.name = box.name
+        entity.add_component(comp)
+        entity.set_pose(sapien.Pose([float(x) for x in box.center], wxyz(box.quat())))
+        self.scene.add_entity(entity)
+        return entity
+
+    def remove_static(self, entity) -> None:
+        self.scene.remove_entity(entity)
+
     def key_of(self, component) -> int | None:
         """The heap key of a rigid body component (None: not a heap object)."""
         return self._by_component.get(component)
