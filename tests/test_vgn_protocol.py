@@ -132,3 +132,123 @@ def test_unset_no_grasp_keeps_todays_rule():
     assert attempts[0].reason == "no_grasp" and trial.stop_reason == "cleared"
     trial, attempts, _ = _trial([True], ["none", "none"], consecutive_failures=2)
     assert trial.stop_reason == "consecutive_failures" and len(attempts) == 2
+
+
+# -- GSR and DR as GIGA computes them ------------------------------------------------------------
+
+def _jsonl(path):
+    import json
+
+    return [json.loads(l) for l in Path(path).read_text().splitlines() if l.strip()]
+
+
+def _giga_by_hand(run_dir, policy, seeds, n_trials):
+    """GIGA's clutter_removal.run per seed: success / cnt and success / total_objs, then np.mean and
+    np.std over seeds (sim_grasp_multiple.py), on the attempts and trials of one policy."""
+    trials = [t for t in _jsonl(run_dir / "trials.jsonl") if t["policy"] == policy]
+    attempts = [a for a in _jsonl(run_dir / "attempts.jsonl") if a["policy"] == policy]
+    gsr, dr = [], []
+    per = n_trials // seeds
+    for s in range(seeds):
+        rounds = {t["trial"] for t in trials if s * per <= t["trial"] < (s + 1) * per}
+        cnt = sum(1 for a in attempts if a["trial"] in rounds and a["reason"] != "no_grasp")
+        success = sum(1 for a in attempts if a["trial"] in rounds and a["success"])
+        total_objs = sum(t["n_objects_initial"] for t in trials if t["trial"] in rounds)
+        gsr.append(100.0 * success / cnt)
+        dr.append(100.0 * success / total_objs)
+    return np.mean(gsr), np.std(gsr), np.mean(dr), np.std(dr), gsr
+
+
+@pytest.fixture(scope="module")
+def seeded_run(tmp_path_factory):
+    from synthetic_run import make_run
+
+    return make_run(tmp_path_factory.mktemp("vgn") / "r", {"a": 0.55, "b": 0.8}, conditions=(("pile5", 5, 20),),
+                    consecutive_failures=2, no_grasp_p=0.1, report={"seeds": 4}, gen_seed=3)
+
+
+def test_gsr_dr_mean_std_over_seed_groups_match_gigas_computation(seeded_run):
+    from benchbin.report.build import ReportOptions, build_report
+
+    rep = build_report([seeded_run], ReportOptions(bootstrap=300, figures=False))
+    rows = {r["policy"]: r for r in rep.clutter}
+    assert set(rows) == {"a", "b"}
+    for pol in ("a", "b"):
+        r = rows[pol]
+        gsr_m, gsr_s, dr_m, dr_s, per_seed = _giga_by_hand(seeded_run, pol, 4, 20)
+        assert r["seeds"] == 4 and r["rounds"] == 20
+        assert 100 * r["gsr_mean"] == pytest.approx(gsr_m) and 100 * r["gsr_std"] == pytest.approx(gsr_s)
+        assert 100 * r["dr_mean"] == pytest.approx(dr_m) and 100 * r["dr_std"] == pytest.approx(dr_s)
+        assert [100 * x for x in r["gsr_seeds"]] == pytest.approx(per_seed)
+        lo, hi = r["gsr_ci"]
+        assert lo < r["gsr"] < hi and r["dr_ci"][0] < r["dr"] < r["dr_ci"][1]
+    # no-grasp calls are no grasps: GSR's denominator is the executed grasps only
+    attempts = [a for a in _jsonl(seeded_run / "attempts.jsonl") if a["policy"] == "a"]
+    assert any(a["reason"] == "no_grasp" for a in attempts)
+    assert rows["a"]["grasps"] == sum(a["reason"] != "no_grasp" for a in attempts)
+    assert "## Clutter removal (VGN/GIGA metrics)" in rep.markdown
+    assert rep.payload()["clutter"] == rep.clutter
+
+
+def test_dr_counts_successful_grasps_not_objects_lost(tmp_path):
+    """DR's numerator is the successful grasps (GIGA removes one object per success), whatever the
+    trial says remains: an object pushed out of the workspace is not decluttered."""
+    from synthetic_run import make_run
+
+    from benchbin.report.build import ReportOptions, build_report
+
+    run = make_run(tmp_path / "r", {"a": 0.5}, conditions=(("c", 5, 4),), report={"seeds": 2})
+    path = run / "trials.jsonl"
+    rows = _jsonl(path)
+    import json
+
+    for t in rows:
+        t["n_objects_remaining"] = 0  # as if the rest had been pushed out
+    path.write_text("".join(json.dumps(t) + "\n" for t in rows))
+    rep = build_report([run], ReportOptions(bootstrap=200, figures=False))
+    r = rep.clutter[0]
+    assert r["dr"] == pytest.approx(r["successes"] / r["objects"]) and r["dr"] < 1.0
+    assert rep.rows[0]["percent_cleared"] == pytest.approx(100.0)  # benchbin's % cleared counts them
+
+
+def test_no_clutter_section_unless_asked(tmp_path):
+    from synthetic_run import make_run
+
+    from benchbin.report.build import ReportOptions, build_report
+
+    run = make_run(tmp_path / "r", {"a": 0.5}, conditions=(("c", 5, 3),))
+    rep = build_report([run], ReportOptions(bootstrap=100, figures=False))
+    assert rep.clutter == [] and "clutter" not in rep.payload() and "Clutter removal" not in rep.markdown
+
+
+def test_gigas_table_beside_ours(tmp_path):
+    import json
+
+    from synthetic_run import make_run
+
+    from benchbin.report.build import ReportOptions, build_report
+
+    run = make_run(tmp_path / "r", {"mine": 0.6, "random": 0.2}, conditions=(("packed5", 5, 10),),
+                   report={"paper": "giga", "seeds": 5, "paper_policies": {"mine": "VGN"}})
+    meta = json.loads((run / "run.json").read_text())
+    meta["protocol"]["sim"]["scene"] = "packed"
+    (run / "run.json").write_text(json.dumps(meta))
+    rep = build_report([run], ReportOptions(bootstrap=100, figures=False))
+    rows = {r["policy"]: r for r in rep.clutter}
+    assert rows["mine"]["paper_row"] == "VGN" and rows["mine"]["paper"] == pytest.approx({"gsr": 0.745, "dr": 0.792})
+    assert rows["random"]["paper"] is None
+    assert "| packed5 | VGN (paper) | - | - | 5 | 74.5 | 79.2 |" in rep.markdown
+    assert "GIGA 83.5 / 84.3; VGN 74.5 / 79.2; GPD 35.4 / 30.7" in rep.markdown
+    assert all(r["paper"] is None for r in rep.rows)  # the Dex-Net tables stay out of it
+
+
+def test_report_seeds_needs_enough_trials():
+    with pytest.raises(ValueError, match=r"report.seeds \(5\) needs at least that many trials per condition; "
+                                         r"condition 'c' has 3"):
+        Protocol.model_validate({"benchbin": 1, "name": "x", "objects": {"set": "primitives"},
+                                 "conditions": [{"name": "c", "heap": {"count": 5}, "trials": 3}],
+                                 "policies": ["random"], "report": {"seeds": 5}})
+    assert "seeds" not in Protocol.model_validate(
+        {"benchbin": 1, "name": "x", "objects": {"set": "primitives"}, "report": {"paper": "giga"},
+         "conditions": [{"name": "c", "heap": {"count": 5}, "trials": 3}], "policies": ["random"]}
+    ).model_dump()["report"]

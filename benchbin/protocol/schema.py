@@ -380,10 +380,17 @@ class ReportSpec(Strict):
 
     reference: str | None = Field(None, description="policy label the others are compared against "
                                   "(default: the first policy)")
-    paper: Literal["table2", "table3"] | None = Field(None, description="set the paper's Table 2 or 3 beside "
-                                                      "ours (conditions matched by heap count)")
+    paper: Literal["table2", "table3", "giga"] | None = Field(
+        None, description="set the paper's Table 2 or 3 beside ours (conditions matched by heap count), or 'giga': "
+        "GIGA's Table I (RSS 2021, single view, 5 objects; GSR/DR of GIGA, VGN, GPD for sim.scene pile or packed)")
     paper_policies: dict[str, str] = Field(default_factory=dict, description="policy label -> the paper's row "
-                                           "name, where the policy's name does not say it")
+                                           "name, where the policy's name does not say it (giga: GIGA, VGN or GPD)")
+    seeds: int | None = Field(
+        None, gt=0, description="report GSR/DR as GIGA does, mean and std over this many seeds: each condition's "
+        "trials (rounds) split by index into this many groups (trial t of T in group floor(t * seeds / T)); "
+        "unset: no clutter-removal section unless paper is 'giga' (then one group)")
+
+    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("seeds",)
 
 
 class SequentialSpec(Strict):
@@ -465,6 +472,10 @@ class Protocol(Strict):
             for name in [self.report.reference, *self.report.paper_policies]:
                 if name is not None and name not in labels:
                     raise ValueError(f"report names policy {name!r}, which is not one of {labels}")
+            for c in self.conditions:
+                if self.report.seeds is not None and c.trials < self.report.seeds:
+                    raise ValueError(f"report.seeds ({self.report.seeds}) needs at least that many trials per "
+                                     f"condition; condition {c.name!r} has {c.trials}")
         return self
 
     @field_validator("sequential")

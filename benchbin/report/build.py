@@ -19,7 +19,8 @@ from .bootstrap import cell_intervals
 from .cells import METRICS, build_cells
 from .compare import compare_cells
 from .diff import protocol_differences
-from .paper import PAPER_TITLES, paper_row_name, paper_values
+from .clutter import clutter_markdown, clutter_rows, wants_clutter
+from .paper import PAPER_TABLES, PAPER_TITLES, paper_row_name, paper_values
 from .stats import holm, seeded_rng, wilson
 from .tables import (METRIC_NAMES, agreement_table, comparisons_table, detail_table, differences_table,
                      results_table, table1, to_markdown)
@@ -46,9 +47,12 @@ class Report:
     runs: list[dict]
     classification: list[dict] = field(default_factory=list)
     trial_runs: list = field(default_factory=list, repr=False)  # the frames.Run of each entry of ``runs``
+    clutter: list[dict] = field(default_factory=list)  # GSR/DR rows (benchbin/report/clutter.py)
 
     def payload(self) -> dict:
         out = {"rows": self.rows, "comparisons": self.comparisons, "runs": self.runs}
+        if self.clutter:
+            out["clutter"] = self.clutter
         if self.classification:
             out["classification"] = self.classification
         return out
@@ -112,7 +116,7 @@ def _reference_pairs(runs, names, labels, requested: str | None):
 def _paper(run, row: dict) -> tuple[dict | None, str | None]:
     spec = run.protocol.get("report") or {}
     table = spec.get("paper")
-    if not table:
+    if not table or table not in PAPER_TABLES:  # (GIGA's table is the clutter section's)
         return None, None
     entry = next(p for p in run.protocol["policies"] if (p["label"] or p["name"]) == row["policy"])
     name = paper_row_name(entry, spec.get("paper_policies") or {})
@@ -207,9 +211,15 @@ def build_report(paths: list[str | Path], options: ReportOptions | None = None) 
         if runs and opt.figures else {}
     run_info = [{"name": n, "path": str(r.path), "problems": r.problems} for r, n in zip(runs, names)]
     title = " vs ".join(all_names)
+    clutter = [row for i, r in enumerate(runs) if wants_clutter(r.protocol)
+               for row in clutter_rows(r, names[i], lambda p, i=i: labels[(i, p)], opt.bootstrap, opt.seed)]
+    clutter_md = clutter_markdown(clutter, {
+        names[i]: ((r.protocol.get("sim") or {}).get("scene") or "none")
+        if (r.protocol.get("report") or {}).get("paper") == "giga" else None
+        for i, r in enumerate(runs) if wants_clutter(r.protocol)}) if clutter else None
     md = _markdown(title, runs, names, rows, comparisons, ref_name, ref_how, agreement, figures, classification,
-                   class_lines, opt, _sequential_sections(runs))
-    return Report(title, md, figures, rows, comparisons, run_info, classification, runs)
+                   class_lines, opt, _sequential_sections(runs), clutter_md)
+    return Report(title, md, figures, rows, comparisons, run_info, classification, runs, clutter)
 
 
 def _figures(rows, cells, conditions, labels, attempts, trials, label_of) -> dict[str, bytes]:
@@ -257,7 +267,7 @@ def _classification_line(meta: dict, name: str, path: Path) -> str:
 
 
 def _markdown(title, runs, names, rows, comparisons, ref_name, ref_how, agreement, figures, classification,
-              class_lines, opt, sequential) -> str:
+              class_lines, opt, sequential, clutter_md=None) -> str:
     out = [f"# {title}", ""]
     for run, name in zip(runs, names):
         for prob in run.problems:
@@ -279,12 +289,14 @@ def _markdown(title, runs, names, rows, comparisons, ref_name, ref_how, agreemen
             to_markdown(results_table(rows)),
             "",
         ]
-        papers = sorted({(r.protocol.get("report") or {}).get("paper") for r in runs} - {None})
+        papers = sorted({(r.protocol.get("report") or {}).get("paper") for r in runs} & set(PAPER_TITLES))
         for t in papers:
             out += [f"Rows marked (paper): the paper's {PAPER_TITLES[t]}; N/A where the paper prints it.", ""]
         for r in rows:
             if r["ap"] is None and r["ap_reason"] and r["trials"]:
                 out.append(f"- AP n/a for {r['label']} on {r['condition']}: {r['ap_reason']}")
+        if clutter_md:
+            out += ["", clutter_md.rstrip()]
         out += ["", f"## Comparisons with {ref_name}", "",
                 f"Reference: {ref_name} ({ref_how}). Differences are policy minus reference over the trials on the same "
                 "heap (paired by heap seed), with 95 % paired-bootstrap intervals; p: two-sided paired permutation "
