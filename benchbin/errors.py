@@ -86,6 +86,12 @@ class ObjectSetError(InputError):
     """An object set cannot provide what was asked (unknown object name, too few valid objects)."""
 
 
+class HeapManifestError(InputError):
+    """A heap manifest (benchbin/heaps) is malformed, of another version, names an object file that
+    is missing or whose content hash changed, or its heap cannot be placed; the message names the
+    manifest file, the field or object, and the value."""
+
+
 class DepthImageError(InputError):
     """A depth image (or its intrinsics / segmask) is unusable: wrong shape, units, NaN-only, ..."""
 

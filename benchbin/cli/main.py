@@ -76,6 +76,9 @@ def cmd_run(args) -> int:
 
     protocol = _load(args)
     check_protocol(protocol, args.protocol)
+    from .heap import heap_selection
+
+    heaps = heap_selection(args, protocol)  # --heaps: recorded heaps instead of sampled ones
     out = Path(args.out) if args.out else Path("results") / f"{protocol.name}-{time.strftime('%Y%m%d-%H%M%S')}"
     if args.resume and not args.out:
         raise InputError("--resume needs --out DIR (the run directory to finish)")
@@ -108,7 +111,7 @@ def cmd_run(args) -> int:
     backend.close()
     run_dir = run_protocol(protocol, args.protocol, out, workers=workers, resume=args.resume,
                            overrides=args.set or [], progress=not args.no_progress, backend_info=info,
-                           executor=args.executor, record=args.record)
+                           executor=args.executor, record=args.record, heaps=heaps)
     print(f"run written to {run_dir} in {time.perf_counter() - t0:.1f} s")
     _print_sequential(run_dir, as_json=args.json)
     return _report(run_dir, None, args.json)
@@ -319,6 +322,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the summary rows as JSON at the end")
     p.add_argument("--record", action="store_true",
                    help="write a rerun replay of every trial to RUN_DIR/replays (needs benchbin[record])")
+    from .heap import add_run_args as add_heap_run_args
+
+    add_heap_run_args(p)
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("view", help="open a trial's replay in the rerun viewer",
@@ -387,6 +393,10 @@ def build_parser() -> argparse.ArgumentParser:
     from .rig import add_parser as add_rig
 
     add_rig(sub, _Parser)
+
+    from .heap import add_parser as add_heap
+
+    add_heap(sub, _Parser)
 
     from .agreement import add_parser as add_agreement
 

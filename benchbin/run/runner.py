@@ -77,14 +77,19 @@ def progress_bar(enabled: bool, total: int, done: int, unit: str, desc: str):
 
 def run_protocol(protocol, source: str, out_dir: Path, workers: int = 1, resume: bool = False,
                  overrides: list[str] = (), progress: bool = True, backend_info: dict | None = None,
-                 executor: str = "local", record: bool = False) -> Path:
+                 executor: str = "local", record: bool = False, heaps=None) -> Path:
     """Run (or finish) a protocol into ``out_dir``. Returns the run directory. ``record`` (or the
     protocol's ``record``, or a resumed run that recorded) writes a replay of every trial; a
-    protocol with ``sequential`` runs in rounds until its comparisons are decided."""
+    protocol with ``sequential`` runs in rounds until its comparisons are decided. ``heaps`` (a
+    benchbin.heaps.replay.HeapSelection) runs recorded heaps instead of sampled ones."""
     base_dir = Path(source).resolve().parent
     phash = protocol_hash(protocol)
-    jobs = expand(protocol)
     resuming = resume and (Path(out_dir) / "run.json").exists()
+    if resuming:  # a run from heap manifests resumes on the same manifests
+        from ..heaps.replay import resume_selection
+
+        heaps = resume_selection(read_meta(out_dir), heaps, out_dir)
+    jobs = expand(protocol) if heaps is None else heaps.jobs(protocol)
     record = record or protocol.record or (resuming and bool(read_meta(out_dir).get("record")))
     if record:
         from ..replay.recorder import check_rerun
@@ -113,6 +118,8 @@ def run_protocol(protocol, source: str, out_dir: Path, workers: int = 1, resume:
             "host": platform.node(),
             "record": record,
         }
+        if heaps is not None:
+            meta["heaps"] = heaps.to_meta()
         store = RunStore.create(out_dir, meta)
     done = store.completed()
     n_done = sum(1 for j in jobs if j.key in done)

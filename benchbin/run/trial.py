@@ -14,6 +14,8 @@ from pathlib import Path
 
 from ..backends import make_backend
 from ..errors import BackendUnavailable, BenchbinError, PlanTimeoutError
+from ..heaps.record import record_heap
+from ..heaps.replay import placed_heap
 from ..objects import open_object_set
 from ..policy import PolicyContext, make_policy
 from ..sim.heap import sample_heap
@@ -115,14 +117,21 @@ def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None,
 
     try:
         objset = ctx.object_set(cond)
-        heap = sample_heap(protocol, cond, objset.valid_names(), job.seed)
-        names[:] = [objset.qualified(n) for n in heap.objects]
+        if job.heap_source is not None:  # a recorded heap, placed by pose (benchbin/heaps/replay.py)
+            heap, assets, files = placed_heap(ctx, objset, job)
+            names[:] = [a.name for a in assets]
+        else:
+            heap = sample_heap(protocol, cond, objset.valid_names(), job.seed)
+            names[:] = [objset.qualified(n) for n in heap.objects]
         policy = ctx.policy(job.policy)
         policy.reset(policy_seed(job.seed, job.policy))
-        assets = [objset.asset(n) for n in heap.objects]
+        if job.heap_source is None:
+            assets = [objset.asset(n) for n in heap.objects]
+            files = [objset.source_files(n) for n in heap.objects]
         backend = ctx.backend
         journal = backend.begin_trial(job, uid, ctx.run_dir)  # a rig's: attempts on disk as they happen
         obs = backend.reset(heap, assets)
+        heap_info = record_heap(ctx, job, backend, heap, assets, files)  # RUN_DIR/heaps/<condition>/<trial>.json
     except BackendUnavailable:
         ctx.drop_backend()
         raise  # the trial stays unfinished: --resume continues it
@@ -134,7 +143,7 @@ def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None,
         return trial_record("error", len(names), len(names),
                             f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=5)}"), attempts
     n0 = backend.num_objects()
-    info = {"backend": dict(getattr(backend, "stats", {})), "friction": heap.friction}
+    info = {"backend": dict(getattr(backend, "stats", {})), "friction": heap.friction, **heap_info}
     consecutive = 0
     if journal is not None:  # a resumed trial goes on from the attempts it already made
         uid, n0, consecutive = journal.uid, journal.n0, journal.consecutive_failures

@@ -1,0 +1,121 @@
+"""Rebuilding a manifest's ObjectAssets from their files, checked by content hash.
+
+Each recorded file is looked for, in this order: beside the manifest (``<manifest folder>/<relpath>``,
+relpath = ``<object folder>/<file name>``), at its recorded absolute path, then among the files the
+protocol's object set has for the object's qualified name. The first one found is used; if its
+sha256 is not the recorded one the manifest is refused (naming the object, the file and both
+hashes), and a file found nowhere is an error naming it and the places looked in. The asset is then
+made by the recorded recipe (scale, centring, mass) and its mesh must hash to the recorded
+``mesh_key``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..cache import file_sha256
+from ..errors import HeapManifestError
+from .manifest import HeapManifest, ObjectRecord
+
+_CACHE: dict = {}  # rebuilt assets by (name, recipe, file hashes): content-keyed, per process
+
+
+def _set_files(objset, name: str) -> list[Path]:
+    """The files the protocol's object set has for the qualified ``name`` (none if it has no such object)."""
+    if objset is None:
+        return []
+    try:
+        for n in objset.all_names():
+            if objset.qualified(n) == name:
+                return [Path(f) for f in objset.source_files(n)]
+    except Exception:  # an object set that cannot list its objects offers no files
+        return []
+    return []
+
+
+def resolve_files(source: str, manifest_dir: Path, obj: ObjectRecord, objset=None) -> list[Path]:
+    """The recorded files of ``obj``, found and hash-checked (see the module docstring)."""
+    out = []
+    from_set = _set_files(objset, obj.name)
+    for rec in obj.files:
+        tried = [manifest_dir / rec.relpath, Path(rec.path)]
+        tried += [f for f in from_set if f.name == Path(rec.path).name]
+        found = next((p for p in tried if p.is_file()), None)
+        if found is None:
+            where = ", ".join(str(p) for p in dict.fromkeys(tried))
+            raise HeapManifestError(f"{source}: object {obj.name!r}: file {rec.relpath} not found (looked in {where})")
+        digest = file_sha256(found)
+        if digest != rec.sha256:
+            raise HeapManifestError(
+                f"{source}: object {obj.name!r}: file {found} changed since the heap was recorded (sha256 recorded "
+                f"{rec.sha256}, now {digest}); refusing to run a heap with a different object")
+        out.append(found.resolve())
+    return out
+
+
+def _primary(obj: ObjectRecord, files: list[Path]) -> Path:
+    for rec, f in zip(obj.files, files):
+        if rec.path == obj.asset.source:
+            return f
+    raise HeapManifestError(f"object {obj.name!r}: asset.source {obj.asset.source} is not among its files")
+
+
+def _rebuild(source: str, obj: ObjectRecord, files: list[Path], objset):
+    from ..objects.asset import ObjectAsset
+    from ..objects.mesh import normalise, read_mesh
+    from ..objects.urdf import read_urdf_visual
+
+    rec = obj.asset
+    if rec.kind == "object_set":
+        if objset is None:
+            raise HeapManifestError(f"{source}: object {obj.name!r} was made by an object set from "
+                                    f"{rec.source!r}, not from a file: give a protocol whose object set has it")
+        for n in objset.all_names():
+            if objset.qualified(n) == obj.name:
+                return objset.asset(n)
+        raise HeapManifestError(f"{source}: object {obj.name!r}: the protocol's object set has no such object")
+    if rec.kind == "primitive":
+        from ..objects.primitives import SHAPES, make
+
+        shape = rec.source.split(":", 1)[1]
+        if shape not in SHAPES:
+            raise HeapManifestError(f"{source}: object {obj.name!r}: asset.source: no primitive shape {shape!r}")
+        scaled = normalise(make(shape), rec.source, rec.scale)
+        return ObjectAsset(obj.name, rec.source, scaled.mesh, scaled.scale, rec.mass_kg, scaled.convexity)
+    path = _primary(obj, files)
+    if rec.kind == "urdf":
+        visual, inertial = read_urdf_visual(path)
+        scaled = normalise(visual, str(path), rec.scale, centre=False)
+        link_T_com = inertial.copy()
+        link_T_com[:3, 3] *= scaled.scale
+        return ObjectAsset(obj.name, str(path), scaled.mesh, scaled.scale, rec.mass_kg, urdf_path=path,
+                           urdf_scale=scaled.scale, link_T_com=link_T_com)
+    mesh = read_urdf_visual(path)[0] if path.suffix.lower() == ".urdf" else read_mesh(path)
+    scaled = normalise(mesh, str(path), rec.scale)
+    return ObjectAsset(obj.name, str(path), scaled.mesh, scaled.scale, rec.mass_kg, scaled.convexity)
+
+
+def manifest_assets(manifest: HeapManifest, source: str, manifest_dir: Path, objset=None) -> tuple[list, list, list]:
+    """(assets as placed, files per asset, the object set's assets they were sized from) of a
+    manifest, in its object order."""
+    assets, files, bases = [], [], []
+    for obj in manifest.objects:
+        found = resolve_files(source, manifest_dir, obj, objset)
+        key = (obj.name, obj.asset.model_dump_json(), tuple(r.sha256 for r in obj.files), tuple(map(str, found)))
+        if key not in _CACHE:
+            asset = _rebuild(source, obj, found, objset)
+            if asset.mesh_key() != obj.asset.mesh_key:
+                raise HeapManifestError(
+                    f"{source}: object {obj.name!r}: rebuilt from the recorded files its mesh is not the recorded one "
+                    f"(mesh_key {asset.mesh_key()} vs {obj.asset.mesh_key}): the object set's scaling changed")
+            _CACHE[key] = asset
+        base = _CACHE[key]
+        if obj.asset.size_factor != 1.0:  # a scene kind's size draw, as the scene applied it
+            from ..objects.scaled import scaled_asset
+
+            assets.append(scaled_asset(base, obj.asset.size_factor))
+        else:
+            assets.append(base)
+        bases.append(base)
+        files.append(found)
+    return assets, files, bases

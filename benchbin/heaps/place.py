@@ -1,0 +1,66 @@
+"""A placed heap: a recorded heap put into the engine by pose, not dropped again.
+
+``HeapBackend._build_heap`` calls ``place_heap`` for a ``PlacedHeap``: every object is added at its
+recorded pose (world_T_body of its mesh frame) and the heap is let rest (the engine's settle loop,
+no drop). How far the engine moves each object while it rests is measured as the largest
+displacement of any of its mesh vertices; it goes to the trial's ``info.backend.placed`` and a heap
+whose objects move more than ``tolerance_m`` is refused (a ``HeapManifestError``: the trial ends as
+an error naming the object and the distance). The noise generator is set to the state recorded at
+the first observation, so the same heap gives the same first image.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import HeapManifestError, MeshError
+from ..sim.heap import HeapSpec
+from ..transforms import matrix_to_quat
+
+DEFAULT_TOLERANCE_M = 0.005
+
+
+@dataclass
+class PlacedHeap(HeapSpec):
+    poses: list[np.ndarray] = field(default_factory=list)  # world_T_body per object, in order
+    noise_state: dict | None = None  # the noise generator's state at the first observation
+    tolerance_m: float = DEFAULT_TOLERANCE_M
+    source: str = ""  # the manifest, for messages
+    bases: list = field(default_factory=list)  # the object set's assets (``assets`` may be size-scaled copies)
+
+
+def vertex_shift(vertices: np.ndarray, T0: np.ndarray, T1: np.ndarray) -> float:
+    """Largest distance any vertex moves between poses T0 and T1 (metres)."""
+    d = vertices @ (T1[:3, :3] - T0[:3, :3]).T + (T1[:3, 3] - T0[:3, 3])
+    return float(np.sqrt((d * d).sum(axis=1).max()))
+
+
+def place_heap(backend, heap: PlacedHeap, assets: list) -> int:
+    """Add each asset at its pose, let the heap rest; returns the physics steps taken."""
+    world = backend.world
+    keys = []
+    for asset, T in zip(assets, heap.poses):
+        T = np.asarray(T, dtype=float)
+        try:
+            keys.append(world.add(asset, T[:3, 3].tolist(), matrix_to_quat(T[:3, :3]).tolist()))
+        except MeshError as exc:
+            raise HeapManifestError(f"{heap.source}: object {asset.name!r} cannot be built by this engine: "
+                                    f"{exc}") from None
+    steps, rested = world.settle()
+    shifts = {}
+    for key, asset, T0 in zip(keys, assets, heap.poses):
+        shifts[asset.name] = vertex_shift(np.asarray(asset.mesh.vertices, dtype=float), np.asarray(T0, dtype=float),
+                                          world.pose(key))
+    worst = max(shifts, key=shifts.get)
+    backend.stats["placed"] = {"max_shift_m": shifts[worst], "shift_m": shifts, "rested": bool(rested),
+                               "tolerance_m": heap.tolerance_m}
+    if shifts[worst] > heap.tolerance_m:
+        raise HeapManifestError(
+            f"{heap.source}: object {worst!r} moved {shifts[worst] * 1000:.1f} mm while the placed heap came to "
+            f"rest (tolerance {heap.tolerance_m * 1000:.1f} mm, --heap-tolerance): this engine does not hold the "
+            f"recorded heap where it was")
+    if heap.noise_state is not None:
+        backend.rng.bit_generator.state = heap.noise_state
+    return steps

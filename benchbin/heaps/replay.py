@@ -1,0 +1,166 @@
+"""``benchbin run PROTOCOL --heaps MANIFESTS``: trials from recorded heaps instead of sampled ones.
+
+Each manifest becomes one trial of every policy: its condition is the manifest's recorded condition
+(which the protocol must have), or the one condition ``--heaps-condition`` names for all of them;
+its trial index is the recorded one, or, with ``--heaps-condition``, the manifest's place in the
+sorted list (0, 1, ...). Two manifests that land on the same (condition, trial) are an error. The
+heap seed is the recorded one. The run's ``run.json`` keeps the selection (``heaps``: every
+manifest's path, sha256, condition and trial) and ``--resume`` reruns the same manifests.
+"""
+
+from __future__ import annotations
+
+import glob
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..cache import file_sha256
+from ..errors import HeapManifestError, InputError, ResultsError
+from .manifest import read_manifest
+from .place import DEFAULT_TOLERANCE_M, PlacedHeap
+
+_GLOB = set("*?[")
+
+
+@dataclass(frozen=True)
+class HeapSource:
+    """What a trial job carries: the manifest to place, its hash when the run began, the tolerance."""
+
+    path: str
+    sha256: str
+    tolerance_m: float = DEFAULT_TOLERANCE_M
+
+
+@dataclass(frozen=True)
+class HeapEntry:
+    path: str
+    sha256: str
+    condition: str
+    trial: int
+    seed: int
+
+
+@dataclass
+class HeapSelection:
+    entries: list[HeapEntry]
+    condition: str | None = None  # --heaps-condition
+    tolerance_m: float = DEFAULT_TOLERANCE_M
+
+    def to_meta(self) -> dict:
+        return {"condition": self.condition, "tolerance_m": self.tolerance_m,
+                "manifests": [{"path": e.path, "sha256": e.sha256, "condition": e.condition, "trial": e.trial,
+                               "seed": e.seed} for e in self.entries]}
+
+    def jobs(self, protocol) -> list:
+        from ..run.jobs import TrialJob
+
+        if protocol.sequential is not None:
+            raise InputError("--heaps: a sequential protocol chooses its own trials; run the manifests with a "
+                             "protocol without 'sequential'")
+        names = [c.name for c in protocol.conditions]
+        for e in self.entries:
+            if e.condition not in names:
+                raise InputError(f"{e.path}: condition: the protocol has no condition {e.condition!r} (it has "
+                                 f"{', '.join(names)}); name one with --heaps-condition")
+        order = sorted(self.entries, key=lambda e: (names.index(e.condition), e.trial))
+        return [TrialJob(e.condition, e.trial, pol.key, e.seed, heap_source=HeapSource(e.path, e.sha256,
+                                                                                        self.tolerance_m))
+                for e in order for pol in protocol.policy_entries()]
+
+
+def manifest_paths(specs: list[str]) -> list[Path]:
+    """Files, folders (every ``*.json`` below, mismatch copies left out) or glob patterns, sorted
+    within each, duplicates dropped."""
+    out: list[Path] = []
+    for spec in specs:
+        p = Path(spec)
+        if _GLOB & set(spec):
+            found = sorted(Path(f) for f in glob.glob(spec, recursive=True) if Path(f).is_file())
+            if not found:
+                raise InputError(f"--heaps: the pattern {spec!r} matches no file")
+        elif p.is_dir():
+            found = sorted(f for f in p.rglob("*.json") if not f.name.endswith(".mismatch.json"))
+            if not found:
+                raise InputError(f"--heaps: no heap manifests (*.json) in the folder {p}")
+        elif p.is_file():
+            found = [p]
+        else:
+            raise InputError(f"--heaps: no such file or folder: {p}")
+        out += found
+    return list(dict.fromkeys(f.resolve() for f in out))
+
+
+def select_heaps(specs: list[str], condition: str | None = None,
+                 tolerance_m: float = DEFAULT_TOLERANCE_M) -> HeapSelection:
+    if tolerance_m <= 0:
+        raise InputError(f"--heap-tolerance: must be > 0 metres (got {tolerance_m})")
+    entries, seen = [], {}
+    for i, path in enumerate(manifest_paths(specs)):
+        m = read_manifest(path)
+        key = (condition or m.condition, i if condition else m.trial)
+        if key in seen:
+            raise InputError(f"--heaps: {path} and {seen[key]} are both trial {key[1]} of condition {key[0]!r}; "
+                             f"give one of them, or put all in one condition with --heaps-condition")
+        seen[key] = path
+        entries.append(HeapEntry(str(path), file_sha256(path), key[0], key[1], m.heap_seed))
+    return HeapSelection(entries, condition, tolerance_m)
+
+
+def selection_from_meta(meta: dict) -> HeapSelection | None:
+    h = meta.get("heaps")
+    if not h:
+        return None
+    return HeapSelection([HeapEntry(m["path"], m["sha256"], m["condition"], m["trial"], m["seed"])
+                          for m in h["manifests"]], h.get("condition"), h.get("tolerance_m", DEFAULT_TOLERANCE_M))
+
+
+def resume_selection(meta: dict, given: HeapSelection | None, run_dir) -> HeapSelection | None:
+    """The heaps a resumed run goes on with: the recorded ones; ``--heaps`` given again must name
+    the same manifests with the same content."""
+    recorded = selection_from_meta(meta)
+    if given is None:
+        return recorded
+    if recorded is None:
+        raise ResultsError(f"{run_dir}: this run sampled its heaps; it cannot be resumed with --heaps")
+    if given.to_meta() != recorded.to_meta():
+        raise ResultsError(f"{run_dir}: --heaps names other manifests (or other contents) than the run was started "
+                           f"with; resume without --heaps to go on with the recorded ones")
+    return recorded
+
+
+def placed_heap(ctx, objset, job):
+    """(PlacedHeap, assets, files per asset) of a job made from a manifest."""
+    from ..backends.heap.backend import HeapBackend
+    from ..sim.camera import CameraSample
+    from ..types import CameraIntrinsics
+    from .assets import manifest_assets
+
+    src = job.heap_source
+    path = Path(src.path)
+    digest = file_sha256(path) if path.is_file() else None
+    if digest != src.sha256:
+        raise HeapManifestError(f"{path}: the manifest changed (or went missing) since this run began (sha256 "
+                                f"{src.sha256}, now {digest})")
+    m = read_manifest(path)
+    backend = ctx.backend
+    if not isinstance(backend, HeapBackend):
+        raise InputError(f"{path}: backend {ctx.protocol.backend.name!r} cannot place a recorded heap (only "
+                         f"simulated backends can)")
+    if m.sim.get("bin") != ctx.protocol.sim.model_dump(mode="json").get("bin"):
+        raise HeapManifestError(f"{path}: sim.bin: the heap was recorded with the bin {m.sim.get('bin')!r}, the "
+                                f"protocol has {ctx.protocol.sim.model_dump(mode='json').get('bin')!r}")
+    assets, files, bases = manifest_assets(m, str(path), path.parent, objset)
+    import numpy as np
+
+    def camera(c):
+        return CameraSample(np.asarray(c.world_T_camera, dtype=float), CameraIntrinsics(**c.intrinsics.model_dump()),
+                            c.distance_m, c.polar_rad, c.azimuth_rad)
+
+    cam = camera(m.camera)
+    poses = m.poses()
+    heap = PlacedHeap(m.heap_seed, [a.name for a in assets], [T[:2, 3].copy() for T in poses],
+                      [np.array([0.0, 0.0, 0.0, 1.0]) for _ in poses], m.friction, cam, poses=poses, noise_state=m.noise.state,
+                      tolerance_m=src.tolerance_m, source=str(path), bases=bases,
+                      scales=[o.asset.size_factor for o in m.objects],
+                      views=None if m.views is None else [camera(v) for v in m.views])
+    return heap, assets, files
