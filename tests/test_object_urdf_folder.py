@@ -178,3 +178,16 @@ def test_validate_refuses_a_bad_folder_naming_the_file(tmp_path, run_cli=None):
         check_protocol(load_protocol(p), p)
     (folder / "stray.obj").unlink()
     check_protocol(load_protocol(p), p)
+
+
+def test_scene_scale_draws_scale_the_collision_mesh_and_keep_a_urdf_mass(tmp_path):
+    """pile/packed rescale every object (VGN's U(0.8, 1.0) / U(0.7, 0.9)); pybullet's globalScaling,
+    which VGN uses, leaves a URDF's <mass> as it is, so mass_from: urdf keeps it too."""
+    from benchbin.objects.scaled import scaled_asset
+
+    folder = vgn_folder(tmp_path / "f", n=1, mass=0.25)
+    urdf = scaled_asset(open_object_set(spec(folder, layout="urdf", mass_from="urdf")).asset("obj0"), 0.8)
+    assert urdf.mass_kg == pytest.approx(0.25) and urdf.urdf_scale == pytest.approx(0.8)
+    assert np.allclose(np.sort(urdf.urdf_collision.extents), [0.024, 0.024, 0.048], atol=1e-6)
+    dens = open_object_set(spec(folder, layout="urdf")).asset("obj0")
+    assert scaled_asset(dens, 0.8).mass_kg == pytest.approx(dens.mass_kg * 0.8 ** 3)

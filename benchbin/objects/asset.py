@@ -31,6 +31,7 @@ class ObjectAsset:
     urdf_scale: float = 1.0
     link_T_com: np.ndarray = field(default_factory=lambda: np.eye(4))  # where the engine's body frame is
     urdf_collision: trimesh.Trimesh | None = None  # a URDF's <collision> geometry, link frame, metres
+    mass_scales: bool = True  # False: a URDF's <mass> (mass_from: urdf), kept when a scene rescales the object
 
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
@@ -139,5 +140,6 @@ def asset_from_file(name: str, path: Path, spec) -> ObjectAsset:
         return ObjectAsset(
             name, str(path), scaled.mesh, scaled.scale, mass,
             urdf_path=path, urdf_scale=scaled.scale, link_T_com=link_T_com, urdf_collision=collision,
+            mass_scales=getattr(spec, "mass_from", None) != "urdf",
         )
     return asset_from_mesh(name, read_mesh(path), str(path), spec)
