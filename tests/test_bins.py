@@ -1,0 +1,171 @@
+"""sim.bin: walls in the engines, in the depth image, in the drop range and in the quasi-static model."""
+
+import math
+
+import numpy as np
+import pytest
+
+from benchbin.backends import make_backend
+from benchbin.errors import ProtocolError
+from benchbin.grasping.collision import boxes_overlap
+from benchbin.objects import open_object_set
+from benchbin.protocol.load import load_protocol
+from benchbin.protocol.schema import Protocol
+from benchbin.sim.bins import bin_walls
+from benchbin.sim.heap import HeapSpec, sample_heap
+from benchbin.sim.views import fixed_views
+from benchbin.transforms import rot_z
+from benchbin.types import Grasp3D
+
+BIN = {"inner_size_m": [0.2, 0.16], "wall_height_m": 0.1, "wall_thickness_m": 0.015}
+TOP_VIEW = [{"distance_m": 0.7, "polar_deg": 0.0}]
+
+
+def _protocol(bin=BIN, count=3, execution="dynamic", backend="pybullet", **kw):
+    base = {"benchbin": 1, "name": "t", "objects": {"set": "primitives"},
+            "conditions": [{"name": "c", "heap": {"count": count}, "trials": 1}], "policies": ["random"],
+            "sim": {"bin": bin}, "backend": {"name": backend, "execution": execution}, "noise": {"enabled": False}}
+    base.update(kw)
+    return Protocol.model_validate(base)
+
+
+@pytest.fixture(scope="module")
+def prims():
+    return open_object_set(_protocol().objects)
+
+
+def _one(p, prims, name, xy=(0.0, 0.0)):
+    """A heap of one object dropped at xy, seen by the protocol's first fixed view."""
+    from benchbin.sim.camera import sample_camera
+
+    cam = sample_camera(p.camera, np.random.default_rng(0))
+    views = fixed_views(p.camera, p.sim, cam.intrinsics)
+    heap = HeapSpec(0, [name], [np.asarray(xy, dtype=float)], [np.array([0, 0, 0, 1.0])], 0.5,
+                    views[0] if views else cam, views=views)
+    b = make_backend(p)
+    obs = b.reset(heap, [prims.asset(name)])
+    return b, obs
+
+
+def _pixel(obs, point):
+    T = np.linalg.inv(obs.camera_pose)
+    pc = T[:3, :3] @ np.asarray(point) + T[:3, 3]
+    u, v = obs.intrinsics.project(pc[None])[0]
+    return int(round(v)), int(round(u)), float(pc[2])
+
+
+def test_walls_are_seen_where_they_stand(prims):
+    p = _protocol(camera={"views": TOP_VIEW})
+    b, obs = _one(p, prims, "box_40x40x40")
+    t = BIN["wall_thickness_m"]
+    for point in ([0.1 + t / 2, 0.0, 0.1], [-0.1 - t / 2, 0.03, 0.1], [0.05, 0.08 + t / 2, 0.1], [0.0, -0.08 - t / 2, 0.1]):
+        r, c, z = _pixel(obs, point)
+        assert obs.depth[r, c] == pytest.approx(z, abs=1e-3)  # the wall's top face, 10 cm above the table
+        assert not obs.segmask[r, c]  # walls are not objects
+    for point in ([0.07, 0.05, 0.0], [0.16, 0.0, 0.0]):  # the floor inside the bin, the table outside it
+        r, c, z = _pixel(obs, point)
+        assert obs.depth[r, c] == pytest.approx(z, abs=1e-3)
+    # without a bin, the same pixel over the +x wall sees the table
+    b2, obs2 = _one(_protocol(bin=None, camera={"views": TOP_VIEW}), prims, "box_40x40x40")
+    r, c, _ = _pixel(obs2, [0.1 + t / 2, 0.0, 0.1])
+    assert obs2.depth[r, c] == pytest.approx(0.7, abs=1e-3)
+    b.close()
+    b2.close()
+
+
+@pytest.mark.parametrize("backend", ["pybullet", "sapien"])
+def test_objects_dropped_in_a_bin_stay_inside(prims, backend):
+    if backend == "sapien":
+        pytest.importorskip("sapien")
+    small = {"inner_size_m": [0.15, 0.12], "wall_height_m": 0.1, "pose": {"xy_m": [0.04, -0.03], "yaw_deg": 30.0}}
+    p = _protocol(bin=small, count=4, backend=backend, sim={"bin": small, "planar_range_m": 0.2})
+    heap = sample_heap(p, p.conditions[0], prims.valid_names(), 4)
+    R = rot_z(math.radians(30.0))[:2, :2]
+    local = [R.T @ (xy - np.array([0.04, -0.03])) for xy in heap.drop_xy]
+    assert all(abs(x) <= 0.075 - 0.02 + 1e-12 and abs(y) <= 0.06 - 0.02 + 1e-12 for x, y in local)  # clipped
+    b = make_backend(p)
+    b.reset(heap, [prims.asset(n) for n in heap.objects])
+    state = b.state()
+    assert len(state.objects) == 4
+    for o in state.objects:
+        x, y = R.T @ (o.pose[:2, 3] - np.array([0.04, -0.03]))
+        assert abs(x) < 0.075 and abs(y) < 0.06, (o.name, x, y)
+    # the same heap without the walls spreads beyond them
+    p_open = _protocol(bin=None, count=4, backend=backend, sim={"planar_range_m": 0.2})
+    b_open = make_backend(p_open)
+    b_open.reset(heap, [prims.asset(n) for n in heap.objects])
+    assert b.state().obstacles and not b_open.state().obstacles
+    b.close()
+    b_open.close()
+
+
+def _down_grasp(center, axis=(1.0, 0.0, 0.0), width=0.04):
+    return Grasp3D(np.asarray(center, dtype=float), np.asarray(axis, dtype=float), np.array([0.0, 0.0, -1.0]), width)
+
+
+def test_a_grasp_whose_finger_hits_the_wall_is_a_collision(prims):
+    p = _protocol(execution="quasi_static")
+    b, _ = _one(p, prims, "box_40x40x40")
+    # jaws 5 cm open along x, centred 3 cm inside the +x wall's inner face (x = 0.1): the +x finger
+    # (2 cm thick, from 2.5 to 4.5 cm off the centre) comes down on the wall
+    out = b.execute(_down_grasp([0.07, 0.0, 0.02], width=0.05))
+    assert out.reason == "collision"
+    assert "bin wall +x" in out.info["collides_with"], out.info
+    # turned 90 deg, the fingers close along y, clear of every wall
+    out2 = b.execute(_down_grasp([0.07, 0.0, 0.02], axis=(0.0, 1.0, 0.0), width=0.05))
+    assert not any(h.startswith("bin wall") for h in out2.info.get("collides_with", [])), out2.info
+    # fingers straddling the +y rim (10 cm high): fingertips (0.5 cm below the grasp centre) at 8.5 cm
+    # hit it, at 10.5 cm they pass above it
+    out3 = b.execute(_down_grasp([0.0, 0.0875, 0.09], width=0.05))
+    assert out3.reason == "collision" and out3.info["collides_with"] == ["bin wall +y"], out3.info
+    out4 = b.execute(_down_grasp([0.0, 0.0875, 0.11], width=0.05))
+    assert "collides_with" not in out4.info, out4.info
+    b.close()
+    # the first grasp with no bin meets no wall
+    b3, _ = _one(_protocol(bin=None, execution="quasi_static"), prims, "box_40x40x40")
+    out5 = b3.execute(_down_grasp([0.07, 0.0, 0.02], width=0.05))
+    assert not any(h.startswith("bin wall") for h in out5.info.get("collides_with", []))
+    b3.close()
+
+
+def test_oriented_box_test_matches_sampling():
+    rng = np.random.default_rng(0)
+    agree = 0
+    for _ in range(200):
+        ca, cb = rng.uniform(-0.05, 0.05, 3), rng.uniform(-0.05, 0.05, 3)
+        Ra, Rb = rot_z(rng.uniform(0, 6.3)), rot_z(rng.uniform(0, 6.3)) @ np.eye(3)[[1, 2, 0]]
+        ha, hb = rng.uniform(0.005, 0.04, 3), rng.uniform(0.005, 0.04, 3)
+        pts = cb + (rng.uniform(-1, 1, (4000, 3)) * hb) @ Rb.T  # samples of B, in A's frame
+        local = (pts - ca) @ Ra
+        sampled = bool((np.abs(local) <= ha).all(axis=1).any())
+        exact = boxes_overlap(ca, Ra, ha, cb, Rb, hb)
+        assert exact or not sampled  # a sample of B inside A proves an overlap
+        agree += exact == sampled
+    assert agree >= 190  # sampling misses only thin slivers
+
+
+def test_bin_walls_close_the_corners():
+    walls = bin_walls(_protocol().sim.bin)
+    assert len(walls) == 4 and all(w.name.startswith("bin wall") for w in walls)
+    xs = [w.center[0] + s * w.half[0] for w in walls for s in (-1, 1)]
+    ys = [w.center[1] + s * w.half[1] for w in walls for s in (-1, 1)]
+    t = BIN["wall_thickness_m"]
+    assert max(xs) == pytest.approx(0.1 + t) and min(ys) == pytest.approx(-0.08 - t)
+    assert all(w.center[2] == pytest.approx(0.05) and w.half[2] == pytest.approx(0.05) for w in walls)
+
+
+def test_bad_bin_is_a_protocol_error(tmp_path):
+    f = tmp_path / "p.yaml"
+    f.write_text("benchbin: 1\nname: t\nobjects: {set: primitives}\npolicies: [random]\n"
+                 "conditions: [{name: c, heap: {count: 2}, trials: 1}]\n"
+                 "sim: {bin: {inner_size_m: [0.2, -0.1], wall_height_m: 0.1}}\n")
+    with pytest.raises(ProtocolError) as e:
+        load_protocol(f)
+    assert str(f) in str(e.value) and "sim.bin.inner_size_m" in str(e.value) and "both > 0" in str(e.value)
+
+
+def test_unset_fields_leave_the_dump_unchanged():
+    p = _protocol(bin=None)
+    dump = p.model_dump()
+    assert "bin" not in dump["sim"] and "scene" not in dump["sim"] and "workspace_size_m" not in dump["sim"]
+    assert "views" not in dump["camera"] and "view_count" not in dump["camera"]
