@@ -51,7 +51,10 @@ class HeapSelection:
                 "manifests": [{"path": e.path, "sha256": e.sha256, "condition": e.condition, "trial": e.trial,
                                "seed": e.seed} for e in self.entries]}
 
-    def jobs(self, protocol) -> list:
+    def jobs(self, protocol, base_dir=None) -> list:
+        """One TrialJob per (manifest, policy), after checking every manifest up front: its
+        condition exists and its object files are found with their recorded hashes (a changed or
+        missing file refuses the run before anything is written)."""
         from ..run.jobs import TrialJob
 
         if protocol.sequential is not None:
@@ -62,10 +65,31 @@ class HeapSelection:
             if e.condition not in names:
                 raise InputError(f"{e.path}: condition: the protocol has no condition {e.condition!r} (it has "
                                  f"{', '.join(names)}); name one with --heaps-condition")
+        self.verify(protocol, base_dir)
         order = sorted(self.entries, key=lambda e: (names.index(e.condition), e.trial))
         return [TrialJob(e.condition, e.trial, pol.key, e.seed, heap_source=HeapSource(e.path, e.sha256,
                                                                                         self.tolerance_m))
                 for e in order for pol in protocol.policy_entries()]
+
+
+    def verify(self, protocol, base_dir=None) -> None:
+        from ..objects import open_object_set
+        from .assets import resolve_files
+
+        sets: dict = {}
+        conds = {c.name: c for c in protocol.conditions}
+        for e in self.entries:
+            path = Path(e.path)
+            if file_sha256(path) != e.sha256:
+                raise HeapManifestError(f"{path}: the manifest changed since it was selected (sha256 {e.sha256}, now "
+                                        f"{file_sha256(path)})")
+            m = read_manifest(path)
+            spec = protocol.objects_for(conds[e.condition])
+            key = spec.model_dump_json()
+            if key not in sets:
+                sets[key] = open_object_set(spec, base_dir)
+            for obj in m.objects:
+                resolve_files(str(path), path.parent, obj, sets[key])
 
 
 def manifest_paths(specs: list[str]) -> list[Path]:

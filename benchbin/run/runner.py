@@ -89,7 +89,7 @@ def run_protocol(protocol, source: str, out_dir: Path, workers: int = 1, resume:
         from ..heaps.replay import resume_selection
 
         heaps = resume_selection(read_meta(out_dir), heaps, out_dir)
-    jobs = expand(protocol) if heaps is None else heaps.jobs(protocol)
+    jobs = expand(protocol) if heaps is None else heaps.jobs(protocol, base_dir)
     record = record or protocol.record or (resuming and bool(read_meta(out_dir).get("record")))
     if record:
         from ..replay.recorder import check_rerun
