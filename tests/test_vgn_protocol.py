@@ -252,3 +252,69 @@ def test_report_seeds_needs_enough_trials():
         {"benchbin": 1, "name": "x", "objects": {"set": "primitives"}, "report": {"paper": "giga"},
          "conditions": [{"name": "c", "heap": {"count": 5}, "trials": 3}], "policies": ["random"]}
     ).model_dump()["report"]
+
+
+# -- the shipped protocols -----------------------------------------------------------------------
+
+@pytest.mark.parametrize("scene", ["pile", "packed"])
+def test_shipped_protocols_validate_and_say_what_vgn_says(scene):
+    from benchbin.protocol.check import check_protocol
+    from benchbin.protocol.load import load_protocol
+
+    path = ROOT / "protocols" / f"vgn-{scene}.yaml"
+    p = load_protocol(path)
+    summary = check_protocol(p, str(path))
+    assert summary  # objects open, policies and backend known
+    assert p.sim.scene == scene and p.sim.workspace_square_m() == pytest.approx(0.30)
+    assert [c.heap.count for c in p.conditions] == [5] and p.conditions[0].trials == 500
+    assert (p.stop.consecutive_failures, p.stop.no_grasp) == (2, "end")
+    assert p.camera.views == "giga_side" and p.noise.enabled
+    assert p.gripper.max_width_m == pytest.approx(0.08)  # the Panda hand's opening (vgn Gripper)
+    assert p.report.seeds == 5 and p.report.paper == "giga"
+    assert {e.name for e in p.policy_entries()} >= {"random", "force-closure", "dexnet-2.1"}
+
+
+def test_vgn_layout_folder_runs_a_round_by_the_rules(cli, tmp_path):
+    """vgn-packed on a folder in VGN's layout (--set objects=...), 2 rounds of the random policy:
+    every round ends by a round rule, the report gives GSR/DR with the seeds asked for."""
+    import json
+
+    from test_object_urdf_folder import vgn_folder
+
+    folder = vgn_folder(tmp_path / "urdfs" / "packed" / "test", n=6, mass=0.1)
+    proto = ROOT / "protocols" / "vgn-packed.yaml"
+    sets = ["--set", f"objects={{path: {folder}, layout: urdf, scale: 1.0, mass_from: urdf}}",
+            "--set", "conditions.0.trials=2", "--set", "report.seeds=2", "--set", "policies=[random]"]
+    code, out, err = cli("validate", proto, *sets)
+    assert code == 0, err
+    assert "valid objects: 6" in out
+    code, out, err = cli("run", proto, "--out", tmp_path / "run", "--workers", "1", "--no-progress", *sets)
+    assert code == 0, err
+    trials = _jsonl(tmp_path / "run" / "trials.jsonl")
+    attempts = _jsonl(tmp_path / "run" / "attempts.jsonl")
+    assert len(trials) == 2 and all(t["error"] is None for t in trials)
+    for t in trials:
+        mine = [a for a in attempts if a["trial_uid"] == t["trial_uid"]]
+        assert t["stop_reason"] in ("cleared", "consecutive_failures", "no_grasp")
+        if t["stop_reason"] == "consecutive_failures":
+            assert [a["success"] for a in mine[-2:]] == [False, False]
+        fails = 0
+        for a in mine[:-1]:  # no earlier pair of failures in a row: the round would have ended there
+            fails = 0 if a["success"] else fails + 1
+            assert fails < 2
+    code, out, err = cli("report", tmp_path / "run", "--json")
+    assert code == 0, err
+    rows = json.loads(out)["clutter"]
+    assert len(rows) == 1 and rows[0]["seeds"] == 2 and rows[0]["rounds"] == 2
+    assert rows[0]["dr"] == pytest.approx(rows[0]["successes"] / rows[0]["objects"])
+
+
+def test_validate_refuses_a_folder_that_is_not_vgns_layout(cli, tmp_path):
+    from test_object_urdf_folder import vgn_folder
+
+    folder = vgn_folder(tmp_path / "objs", n=6)
+    (folder / "obj3_visual.obj").unlink()
+    code, out, err = cli("validate", ROOT / "protocols" / "vgn-pile.yaml",
+                         "--set", f"objects={{path: {folder}, layout: urdf, scale: 1.0}}")
+    assert code == 2
+    assert "obj3.urdf names mesh 'obj3_visual.obj', which does not exist" in err
