@@ -262,8 +262,10 @@ class SimSpec(Strict):
         "pile and packed use the square workspace of workspace_size_m (0.30 m when unset)")
     workspace_size_m: float | None = Field(
         None, gt=0, description="side s of a square workspace [-s/2, s/2]^2 centred on the table origin (VGN: "
-        "0.30 m): an object whose centre leaves it, or rises above s, is removed at reset and re-dropped "
-        "after attempts, in place of the round workspace_radius_m rule. Unset: the round rule (pile/packed: 0.30)")
+        "0.30 m): an object whose centre leaves it, sinks 5 cm below the table or rises above s - 5 cm (VGN's "
+        "cube [0, s]^3 with its table 5 cm above the floor) is removed at reset and, after attempts, "
+        "re-dropped (drop) or removed (pile, packed, as VGN does), in place of the round workspace_radius_m "
+        "rule. Unset: the round rule (pile/packed: 0.30)")
     bin: BinSpec | None = Field(None, description="a static bin with walls on the table; objects are dropped "
                                 "inside it; seen by the camera and hit by the gripper (unset: no bin)")
 
