@@ -61,7 +61,19 @@ class _NoisyEverywhere(PybulletBackend):
         return obs
 
 
+class _OneViewOnly(PybulletBackend):
+    """Ignores camera.views: only the primary camera."""
+
+    def observe(self):
+        obs = super().observe()
+        obs.views = None
+        return obs
+
+
 def test_checks_catch_broken_backends(registered):
+    registered("oneview", _OneViewOnly)
+    with pytest.raises(AssertionError, match=r"\[oneview\] views: reset\(\): 1 views, the protocol asks for 2"):
+        run_check("oneview", "views")
     registered("far", _KeepsFarObjects)
     registered("friction", _WrongFriction)
     registered("noisy", _NoisyEverywhere)

@@ -274,6 +274,26 @@ def check_resets_do_not_leak(h: Harness) -> None:
         assert rss1 - rss0 < LEAK_RSS_MB, f"resident memory grew {rss1 - rss0:.1f} MB over {LEAK_RESETS} resets"
 
 
+def check_views(h: Harness) -> None:
+    """``camera.views``: every observation carries each view (depth, intrinsics, pose), primary first,
+    the primary being the observation's own image."""
+    views = [{"distance_m": 0.7, "polar_deg": 0.0}, {"distance_m": 0.6, "polar_deg": 30.0, "azimuth_deg": 120.0}]
+    b = h.backend(camera={**h.protocol().camera.model_dump(exclude_none=True), "views": views})
+    heap, assets = h.heap(b.protocol, 2)
+    assert heap.views is not None and len(heap.views) == 2, "the heap spec does not hold the protocol's views"
+    for where, obs in (("reset()", b.reset(heap, assets)), ("observe()", b.observe())):
+        got = obs.all_views()
+        assert len(got) == 2, f"{where}: {len(got)} views, the protocol asks for 2"
+        assert got[0].depth is obs.depth or np.array_equal(got[0].depth, obs.depth), \
+            f"{where}: the first view is not the observation's own image"
+        for i, (v, spec) in enumerate(zip(got, heap.views)):
+            assert v.camera_pose is not None and np.allclose(v.camera_pose, spec.pose, atol=1e-9), \
+                f"{where}: view {i} is not at the heap spec's pose"
+            shape = (v.intrinsics.height, v.intrinsics.width)
+            assert v.depth.shape == shape and v.depth.dtype == np.float32, f"{where}: view {i} depth is not {shape} float32"
+            assert np.isfinite(v.depth).all() and (v.depth > 0).mean() > 0.5, f"{where}: view {i} sees no table"
+
+
 BACKEND_CHECKS: dict[str, Callable[[Harness], None]] = {
     "contract": check_contract,
     "same_seed_same_heap": check_same_seed_same_heap,
@@ -282,6 +302,7 @@ BACKEND_CHECKS: dict[str, Callable[[Harness], None]] = {
     "box_grasp_succeeds": check_box_grasp_succeeds,
     "depth_matches_state": check_depth_matches_state,
     "resets_do_not_leak": check_resets_do_not_leak,
+    "views": check_views,
 }
 
 
