@@ -169,3 +169,19 @@ def test_unset_fields_leave_the_dump_unchanged():
     dump = p.model_dump()
     assert "bin" not in dump["sim"] and "scene" not in dump["sim"] and "workspace_size_m" not in dump["sim"]
     assert "views" not in dump["camera"] and "view_count" not in dump["camera"]
+
+
+def test_rig_backend_records_the_bin(tmp_path, monkeypatch):
+    """On the physical rig the bin is the cell's own: info() records it as the protocol states it."""
+    from rig_fakes import TOKEN, FakeArm, serve
+
+    from benchbin.backends.rig import RigBackend, RigConfig
+
+    server = serve(FakeArm(), tmp_path / "state")
+    monkeypatch.setenv("BENCHBIN_RIG_TOKEN", TOKEN)
+    try:
+        info = RigBackend(_protocol(backend="rig"), RigConfig(url=server.url)).info()
+        assert info.params["bin"]["inner_size_m"] == [0.2, 0.16] and info.params["bin"]["wall_height_m"] == 0.1
+        assert RigBackend(_protocol(bin=None, backend="rig"), RigConfig(url=server.url)).info().params["bin"] is None
+    finally:
+        server.close()

@@ -90,7 +90,9 @@ class RigBackend(Backend):
             renderer=str(d.get("description", "")), execution=str(d.get("execution", "unknown")),
             params={"url": self.config.url, "wire_protocol": PROTOCOL_VERSION,
                     "workspace_box_m": self.box.model_dump(), "server_workspace_box_m": st.get("workspace_box_m"),
-                    "driver": d})
+                    "driver": d,
+                    # sim.bin is physical here: the cell's own bin, recorded as the protocol states it
+                    "bin": None if self.protocol.sim.bin is None else self.protocol.sim.bin.model_dump()})
 
     def halt(self) -> None:
         """POST /v1/stop at once (one try): what a Ctrl-C during an execute sends."""
