@@ -47,6 +47,7 @@ PHYSICS = {
     "before": {"finger_friction_anchor": False, "arm_accel_m_s2": None},
     "anchors": {"arm_accel_m_s2": None},  # + friction anchors on the fingers
     "default": {},  # + the arm's acceleration limit
+    "step": {"arm_accel_m_s2": None},  # defaults less the acceleration limit (also on SAPIEN)
     "exact": {"collision": "exact"},
     "exact+erp0.2": {"collision": "exact", "contact_erp": 0.2},
     "convex_hull": {"collision": "convex_hull"},
@@ -59,10 +60,13 @@ EPS_BINS = [-1.0, 1e-9, 0.001, 0.002, 0.003, 0.005, 1.0]
 MU_BINS = [0.0, 0.2, 0.35, 0.5, 0.7, 1.01]
 
 
+BACKEND = {"name": "pybullet"}  # --backend
+
+
 def protocol(objects: dict, params: dict, quality: dict | None = None, count: int = 1, **extra) -> Protocol:
     return Protocol.model_validate({
         "benchbin": 1, "name": "fidelity", "objects": objects, "quality": quality or {},
-        "backend": {"name": "pybullet", "execution": "dynamic", "params": {"model_verdict": False, **params}},
+        "backend": {"name": BACKEND["name"], "execution": "dynamic", "params": {"model_verdict": False, **params}},
         "conditions": [{"name": f"heap{count}", "heap": {"count": count}, "trials": 1}], "policies": ["supervisor"],
         **extra})
 
@@ -325,7 +329,10 @@ def main() -> None:
     ap.add_argument("--size", type=int, default=5)
     ap.add_argument("--attempts", type=int, default=5)
     ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--backend", default="pybullet", help="pybullet or sapien (physics variants: only the "
+                    "params that backend has, e.g. default, step, exact)")
     args = ap.parse_args()
+    BACKEND["name"] = args.backend
     {"shapes": bench_shapes, "single": bench_single, "lowmu": bench_lowmu, "heaps": bench_heaps,
      "cost": bench_cost}[args.what](args)
 

@@ -10,9 +10,9 @@ seed: 13
 backend: {name: pybullet, execution: dynamic}
 objects: {set: random_urdfs, split: test}
 conditions:
-  - {name: heap1, heap: {count: 1}, trials: 20}
-  - {name: heap5, heap: {count: 5}, trials: 10}
-  - {name: heap10, heap: {count: 10}, trials: 6}
+  - {name: heap1, heap: {count: 1}, trials: 40}
+  - {name: heap5, heap: {count: 5}, trials: 20}
+  - {name: heap10, heap: {count: 10}, trials: 10}
 stop: {consecutive_failures: 5, max_attempts: 30}
 policies:
   - supervisor

@@ -80,3 +80,11 @@ def test_cli_agreement_matches_the_records(cli, tmp_path):
     assert code == 0 and "Precision %" in out and "| a |" in out
     code, out, err = cli("agreement", tmp_path / "nothing-here")
     assert code == 2 and "nothing-here" in err
+
+
+def test_condition_rows_follow_the_protocol_order():
+    rows = [(p, u, s, v, r, {**i}) for p, u, s, v, r, i in ROWS]
+    df = _attempts(rows)
+    df.loc[df.index[:3], "condition"] = "heap10"
+    out = agreement_rows(df, lambda run, p: p, by="condition", conditions=["heap5", "heap10"])
+    assert [(r["policy"], r["condition"]) for r in out] == [("a", "heap5"), ("b", "heap5"), ("a", "heap10")]

@@ -28,7 +28,8 @@ def agreement_of_runs(paths, by: str = "policy") -> list[dict]:
 
     attempts = pd.concat([r.attempts.assign(run=n) for r, n in zip(runs, names)], ignore_index=True)
     trials = pd.concat([r.trials.assign(run=n) for r, n in zip(runs, names)], ignore_index=True)
-    return agreement_rows(attempts, label_of, by=by, trials=trials)
+    conditions = list(dict.fromkeys(c for r in runs for c in r.condition_names()))
+    return agreement_rows(attempts, label_of, by=by, trials=trials, conditions=conditions)
 
 
 def agreement_text(rows: list[dict], by: str) -> str:

@@ -55,12 +55,12 @@ def _dynamic_reason(reason: str, info: dict) -> str:
     return reason
 
 
-def agreement_rows(attempts, label_of, by: str = "policy", trials=None) -> list[dict]:
+def agreement_rows(attempts, label_of, by: str = "policy", trials=None, conditions=None) -> list[dict]:
     """One row per group with judged attempts, in first-seen order. ``attempts``: a DataFrame with
     ``run``, ``policy``, ``reason``, ``success``, ``model_verdict`` and ``info`` columns (and
     ``condition``, ``trial_uid`` for ``by`` = condition / friction; friction is the trial's
-    ``info.friction`` from ``trials``). ``label_of(run, policy)`` names a policy. Empty when no
-    attempt carries a verdict."""
+    ``info.friction`` from ``trials``; ``conditions``, the order of condition rows, else by name).
+    ``label_of(run, policy)`` names a policy. Empty when no attempt carries a verdict."""
     if by not in BY:
         raise ValueError(f"by must be one of {', '.join(BY)} (got {by!r})")
     judged = attempts[attempts["model_verdict"].notna() & (attempts["reason"] != "no_grasp")]
@@ -104,12 +104,10 @@ def agreement_rows(attempts, label_of, by: str = "policy", trials=None) -> list[
         rows.append(r)
     if by != "policy":  # each group's policies together, groups in order
         order = {p: i for i, p in enumerate(dict.fromkeys(r["policy"] for r in rows))}
-        rows.sort(key=lambda r: (_group_key(by, r[by]), order[r["policy"]]))
+        rows.sort(key=lambda r: (_group_key(by, r[by], conditions), order[r["policy"]]))
     return rows
 
 
-def _group_key(by: str, group):
-    if by == "friction":
-        bins = [friction_bin(e) for e in FRICTION_EDGES]
-        return (bins.index(group) if group in bins else len(bins), "")
-    return (0, str(group))
+def _group_key(by: str, group, conditions):
+    known = [friction_bin(e) for e in FRICTION_EDGES] if by == "friction" else list(conditions or [])
+    return (known.index(group), "") if group in known else (len(known), str(group))

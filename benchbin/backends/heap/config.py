@@ -27,6 +27,9 @@ class HeapSimConfig(BackendConfig):
     sleep_at_rest: bool = Field(True, description="a settled heap sleeps until touched (faster)")
     table_half_extent_m: float = Field(0.6, gt=0)
     approach_force_n: float = Field(100.0, gt=0, description="force limit of the arm moving the palm")
+    arm_accel_m_s2: float | None = Field(
+        5.0, gt=0, description="the arm's acceleration limit on the approach and the lift (None: the speed "
+        "from the first step, as before, a jerk that shakes a 200 g object out of jaws that hold it)")
     close_speed_m_s: float = Field(0.2, gt=0, description="both fingers together")
     close_max_s: float = Field(0.4, gt=0)
     lift_success_m: float = Field(0.05, gt=0, description="an object counts as lifted when it rose this much")

@@ -19,9 +19,6 @@ class PybulletConfig(HeapSimConfig):
     contact_erp: float = Field(0.4, gt=0, le=1, description="contact error reduction: keeps rest penetration < 1 mm")
     rolling_friction: float = Field(0.003, ge=0)
     spinning_friction: float = Field(0.003, ge=0)
-    arm_accel_m_s2: float | None = Field(
-        5.0, gt=0, description="the arm's acceleration limit on the approach and the lift (None: the speed "
-        "from the first step, as before, a jerk that shakes a 200 g object out of jaws that hold it)")
     finger_friction_anchor: bool = Field(
         True, description="finger contacts keep their anchor while they stick (static friction); off: Bullet's "
         "default velocity-level friction, under which 7 % more model-accepted grasps slip out (bench/bench_fidelity.py)")

@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...grasping.collision import points_in_boxes, swept_boxes
+from ..heap.motion import path_fractions
 from .world import GRIPPER_GROUPS, pose_to_matrix, to_pose
 
 PARK = np.array([0.0, 0.0, 5.0])
@@ -115,15 +116,18 @@ class Gripper:
             j.set_drive_velocity_target(v)
 
     def move_linear(self, start: np.ndarray, end: np.ndarray, speed: float, settle_steps: int = 12) -> None:
-        """Move the palm target along a line at ``speed``, then hold the end for ``settle_steps``
-        so the palm, which lags the target under the arm's force limit, arrives."""
+        """Move the palm target along a line at up to ``speed`` under the arm's acceleration limit
+        (benchbin/backends/heap/motion.py, the profile pybullet's gripper follows), the drive's
+        velocity target following the profile, then hold the end for ``settle_steps`` so the palm,
+        which lags the target under the arm's force limit, arrives."""
         dt = self.config.time_step_s
-        n = max(1, int(np.ceil(np.linalg.norm(end - start) / speed / dt)))
-        velocity = (end - start) / (n * dt)
+        fractions = path_fractions(float(np.linalg.norm(end - start)), speed, self.config.arm_accel_m_s2, dt)
         T = self._T.copy()
-        for k in range(1, n + 1):
-            T[:3, 3] = start + (end - start) * (k / n)
-            self._hold(T, velocity)
+        previous = 0.0
+        for f in fractions:
+            T[:3, 3] = start + (end - start) * f
+            self._hold(T, (end - start) * ((f - previous) / dt))
+            previous = f
             self.world.step()
         self._hold(T)
         self.world.step(settle_steps)
