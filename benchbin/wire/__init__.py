@@ -1,0 +1,3 @@
+"""Wire formats between benchbin and processes it does not own: ``policy_pipe`` (the versioned
+stdin/stdout protocol of out-of-process policies), ``child`` (a child process spoken to in frames,
+with deadlines) and ``pipe_client`` (the stdlib-only reference client a user copies)."""

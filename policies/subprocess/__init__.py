@@ -1,0 +1,171 @@
+"""``subprocess``: a policy that runs in a process of its own, in any language or Python stack.
+
+benchbin starts ``command`` once, greets it (``hello``, version negotiation), sends ``reset(seed)``
+before every trial and one ``plan`` request per attempt over the pipe protocol of
+``benchbin.wire.policy_pipe`` (README: "Out-of-process policies"). A child that hangs (past
+``timeout_s`` or ``timing.plan_timeout_s``), exits, or breaks the framing is killed and the attempt is
+a ``policy_error`` quoting its stderr tail; the next attempt starts it again (start, hello, reset with
+the trial's seed), at most once per trial: after a second failure every further plan of that trial
+fails at once with the reason. A well-framed reply that is wrong (q outside [0, 1], a missing field)
+or an ``error`` reply fails that attempt only; the child keeps running.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import time
+from pathlib import Path
+
+from pydantic import Field, field_validator
+
+from benchbin import __version__
+from benchbin.errors import PlanTimeoutError, PolicyProcessError
+from benchbin.policy import Policy, PolicyConfig
+from benchbin.types import GraspPlan, Observation
+from benchbin.wire import policy_pipe as pipe
+from benchbin.wire.child import Child, ChildFailed
+
+
+class SubprocessConfig(PolicyConfig):
+    timeout_s: float = Field(10.0, gt=0, description="longest wait for a reply to reset or plan, in seconds")
+    startup_timeout_s: float = Field(60.0, gt=0, description="longest wait from start to the hello reply")
+    env: dict[str, str] | None = Field(None, description="variables set for the child, on top of benchbin's environment")
+    cwd: str | None = Field(None, description="the child's working directory (default: benchbin's)")
+    command: list[str] = Field(..., min_length=1, description="argv of the child, e.g. [python3, client.py]")
+
+    @field_validator("cwd")
+    @classmethod
+    def _cwd_exists(cls, v: str | None) -> str | None:
+        if v is not None and not Path(v).is_dir():
+            raise ValueError(f"is not a directory: {v}")
+        return v
+
+    @field_validator("command")
+    @classmethod
+    def _executable(cls, v: list[str], info) -> list[str]:
+        exe = v[0]
+        if "/" in exe:
+            path = Path(info.data.get("cwd") or ".") / exe
+            if not (path.is_file() and os.access(path, os.X_OK)):
+                raise ValueError(f"command[0] {exe!r} is not an executable file (resolved to {path.resolve()})")
+        else:
+            env = {**os.environ, **(info.data.get("env") or {})}
+            if shutil.which(exe, path=env.get("PATH", os.defpath)) is None:
+                raise ValueError(f"command[0] {exe!r} is not found on PATH")
+        return v
+
+
+class SubprocessPolicy(Policy):
+    name = "subprocess"
+    Config = SubprocessConfig
+    enforces_plan_timeout = True  # the harness's timing.plan_timeout_s becomes our own limit
+
+    def __init__(self, config=None, context=None):
+        super().__init__(config, context)
+        self._child: Child | None = None
+        self._seed: int | None = None
+        self._ids = 0
+        self._restarts = 0  # in this trial
+        self._given_up: str | None = None  # set after the restarted child failed too
+        self._plan_timeout_s: float | None = None
+        self.child_hello: dict | None = None  # the child's hello reply (its name and info)
+
+    # -- the harness's hooks ------------------------------------------------------------------------
+    def set_plan_timeout(self, seconds: float | None) -> None:
+        self._plan_timeout_s = seconds
+
+    def reset(self, seed: int) -> None:
+        super().reset(seed)
+        self._seed, self._restarts, self._given_up = int(seed), 0, None
+        if self._child is None:
+            self._start()
+        self._roundtrip(pipe.reset_request(self._next_id(), self._seed), "reset", self.config.timeout_s,
+                        "params.timeout_s")
+
+    def plan(self, obs: Observation) -> GraspPlan | None:
+        if self._given_up is not None:
+            raise PolicyProcessError(
+                f"{self._who()}: not started again: the child already failed after its restart in this trial "
+                f"(at most one restart per trial); its last failure: {self._given_up}")
+        if self._child is None:
+            if self._seed is None:  # plan without reset: the seed a fresh Policy has
+                self.reset(0)
+            else:
+                self._restarts += 1
+                self._start()
+                self._roundtrip(pipe.reset_request(self._next_id(), self._seed), "reset", self.config.timeout_s,
+                                "params.timeout_s")
+        limit, source = self.config.timeout_s, "params.timeout_s"
+        if self._plan_timeout_s is not None and self._plan_timeout_s < limit:
+            limit, source = self._plan_timeout_s, "timing.plan_timeout_s"
+        reply = self._roundtrip(pipe.plan_request(self._next_id(), obs), "plan", limit, source)
+        try:
+            grasp, q, info, reason = pipe.parse_plan(reply)
+        except pipe.ReplyError as exc:  # well framed, so the child is still in step: it keeps running
+            raise PolicyProcessError(f"{self._who()}: malformed plan reply: {exc}") from None
+        if grasp is None:
+            self.last_failure = reason
+            return None
+        return GraspPlan(grasp, q, info=info)
+
+    def close(self) -> None:
+        if self._child is not None:
+            self._child.close(pipe.bye_request(self._next_id()))
+            self._child = None
+
+    # -- the child ----------------------------------------------------------------------------------
+    def _next_id(self) -> int:
+        self._ids += 1
+        return self._ids
+
+    def _who(self) -> str:
+        pid = f" (pid {self._child.pid})" if self._child is not None else ""
+        return f"subprocess policy {self.config.command!r}{pid}"
+
+    def _start(self) -> None:
+        env = {**os.environ, **self.config.env} if self.config.env else None
+        try:
+            self._child = Child(self.config.command, env=env, cwd=self.config.cwd)
+        except OSError as exc:
+            self._failed(f"{self._who()}: could not start the child: {type(exc).__name__}: {exc}")
+        reply = self._roundtrip(pipe.hello_request(self._next_id(), __version__), "hello",
+                                self.config.startup_timeout_s, "params.startup_timeout_s")
+        try:
+            pipe.check_hello(reply)
+        except pipe.VersionMismatch as exc:
+            self._kill(f"{self._who()}: {exc}")
+        self.child_hello = reply
+
+    def _roundtrip(self, data: bytes, kind: str, timeout_s: float, source: str) -> dict:
+        req_id = self._ids
+        what = f"{kind} request {req_id}"
+        deadline = time.monotonic() + timeout_s
+        limit = f"{timeout_s:g} s ({source})"
+        try:
+            self._child.send(data, deadline, what, limit)
+            return pipe.check_reply(self._child.recv(deadline, what, limit), kind, req_id)
+        except pipe.ChildReportedError as exc:
+            if kind == "hello":
+                self._kill(f"{self._who()}: the child refused the hello: {exc}")
+            raise PolicyProcessError(f"{self._who()}: the child reported an error for {what}: {exc}") from None
+        except ChildFailed as exc:
+            self._kill(f"{self._who()}: {exc}", timed_out=exc.timed_out)
+        except pipe.ReplyError as exc:  # the stream is out of step: the child cannot be trusted any more
+            self._kill(f"{self._who()}: malformed reply: {exc}")
+
+    def _kill(self, message: str, timed_out: bool = False):
+        """Kill the child and raise ``message`` with its stderr tail."""
+        child, self._child = self._child, None
+        killed = "; benchbin killed it" if child.alive() else ""
+        child.kill()
+        tail = child.stderr_tail(wait_s=1.0)
+        text = f"{message}{killed}" + (f"; its stderr ends:\n{tail}" if tail else "; its stderr was empty")
+        self._failed(text, timed_out)
+
+    def _failed(self, message: str, timed_out: bool = False):
+        if self._restarts >= 1:
+            self._given_up = message
+        if timed_out:
+            raise PlanTimeoutError(message)
+        raise PolicyProcessError(message)
