@@ -191,3 +191,22 @@ def test_scene_scale_draws_scale_the_collision_mesh_and_keep_a_urdf_mass(tmp_pat
     assert np.allclose(np.sort(urdf.urdf_collision.extents), [0.024, 0.024, 0.048], atol=1e-6)
     dens = open_object_set(spec(folder, layout="urdf")).asset("obj0")
     assert scaled_asset(dens, 0.8).mass_kg == pytest.approx(dens.mass_kg * 0.8 ** 3)
+
+
+def test_sapien_collides_the_collision_mesh(tmp_path):
+    """SAPIEN takes no URDF: it builds the body from the <collision> mesh (the 60 mm box), not the
+    50 mm visual cylinder, so the object rests with its link origin 30 mm up as in pybullet."""
+    pytest.importorskip("sapien")
+    from benchbin.backends.sapien.config import SapienConfig
+    from benchbin.backends.sapien.world import World
+
+    folder = vgn_folder(tmp_path / "f", n=1)
+    asset = open_object_set(spec(folder, layout="urdf")).asset("obj0")
+    world = World(SapienConfig())
+    try:
+        world.reset(0.5)
+        key = world.add(asset, [0.0, 0.0, 0.05], [0.0, 0.0, 0.0, 1.0])
+        world.settle()
+        assert world.pose(key)[2, 3] == pytest.approx(0.030, abs=0.002)
+    finally:
+        world.close()
