@@ -221,3 +221,19 @@ def test_view_count_without_vgn_multi_is_an_error(tmp_path):
     with pytest.raises(ProtocolError) as e:
         load_protocol(f)
     assert "sim.scene" in str(e.value)
+
+
+def test_a_packed_trial_records_the_objects_that_stand(cli, tmp_path):
+    import json
+
+    from conftest import write
+
+    f = write(tmp_path / "packed.yaml", "benchbin: 1\nname: packed\nseed: 2\nobjects: {set: primitives}\n"
+              "policies: [random]\nbackend: {name: pybullet, execution: quasi_static}\n"
+              "conditions: [{name: c, heap: {count: 4}, trials: 1}]\nsim: {scene: packed}\n"
+              "stop: {consecutive_failures: 1}\ncamera: {width_px: 160, height_px: 120, focal_px: [130, 130]}\n")
+    code, out, err = cli("run", f, "--out", tmp_path / "run", "--workers", "1", "--no-progress")
+    assert code == 0, err
+    (trial,) = [json.loads(line) for line in (tmp_path / "run" / "trials.jsonl").read_text().splitlines()]
+    assert len(trial["objects"]) == trial["n_objects_initial"] <= 4  # not the 12 placement attempts
+    assert trial["info"]["backend"]["placement_attempts"] <= 12

@@ -131,6 +131,8 @@ def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None,
         backend = ctx.backend
         journal = backend.begin_trial(job, uid, ctx.run_dir)  # a rig's: attempts on disk as they happen
         obs = backend.reset(heap, assets)
+        if getattr(heap, "scene", None) == "packed":  # heap.objects are its placement attempts: keep what stands
+            names[:] = backend.object_names()
         heap_info = record_heap(ctx, job, backend, heap, assets, files)  # RUN_DIR/heaps/<condition>/<trial>.json
     except BackendUnavailable:
         ctx.drop_backend()
