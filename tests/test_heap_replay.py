@@ -89,6 +89,13 @@ def test_a_heap_the_engine_moves_is_refused(setup, tmp_path):
     trial, _, _ = first_look(protocol, root, _placed_job(job, bad), tmp_path / "run")
     assert trial.stop_reason == "error" and "HeapManifestError" in trial.error
     assert f"object {data['objects'][1]['name']!r} moved" in trial.error and "tolerance 5.0 mm" in trial.error
+    # --heap-moved warn: the trial runs on the heap as the engine holds it, the move recorded
+    warned = TrialJob(job.condition, job.trial, job.policy, job.seed,
+                      heap_source=HeapSource(str(bad), file_sha256(bad), 0.005, "warn"))
+    trial, _, poses = first_look(protocol, root, warned, tmp_path / "run2")
+    placed = trial.info["backend"]["placed"]
+    assert trial.error is None and placed["exceeded"] and placed["shift_m"][data["objects"][1]["name"]] > 0.04
+    assert poses[data["objects"][1]["name"]][2, 3] < data["objects"][1]["world_T_body"][2][3] - 0.04  # it fell
 
 
 def test_run_from_manifests_records_them_and_resumes(setup, tmp_path, cli):

@@ -21,6 +21,9 @@ def add_run_args(p) -> None:
     p.add_argument("--heap-tolerance", type=float, default=DEFAULT_TOLERANCE_M, metavar="M",
                    help=f"with --heaps: refuse a heap whose objects move more than M metres while the placed heap "
                         f"comes to rest (default {DEFAULT_TOLERANCE_M})")
+    p.add_argument("--heap-moved", choices=["refuse", "warn"], default="refuse",
+                   help="with --heaps: a heap that moves more than the tolerance ends its trial as an error "
+                        "(refuse, the default) or runs as the engine holds it, with a warning (warn)")
 
 
 def heap_selection(args, protocol):
@@ -33,7 +36,19 @@ def heap_selection(args, protocol):
         raise InputError(f"{args.protocol}: --heaps runs trials; this protocol makes a dataset or trains a model")
     from ..heaps.replay import select_heaps
 
-    return select_heaps(args.heaps, args.heaps_condition, args.heap_tolerance)
+    return select_heaps(args.heaps, args.heaps_condition, args.heap_tolerance, args.heap_moved)
+
+
+def warn_moved(run_dir) -> None:
+    """After a --heaps run: name the trials whose placed heap moved past the tolerance (stderr)."""
+    import sys
+
+    from ..heaps.replay import moved_trials
+
+    moved = moved_trials(run_dir)
+    if moved:
+        print(f"benchbin: warning: {len(moved)} trial(s) ran on a heap the engine moved past --heap-tolerance: "
+              + "; ".join(moved[:5]) + (" ..." if len(moved) > 5 else ""), file=sys.stderr)
 
 
 def _scale(text: str) -> float:

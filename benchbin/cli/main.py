@@ -113,6 +113,10 @@ def cmd_run(args) -> int:
                            overrides=args.set or [], progress=not args.no_progress, backend_info=info,
                            executor=args.executor, record=args.record, heaps=heaps)
     print(f"run written to {run_dir} in {time.perf_counter() - t0:.1f} s")
+    if heaps is not None or args.resume:
+        from .heap import warn_moved
+
+        warn_moved(run_dir)  # trials whose placed heap moved past --heap-tolerance (--heap-moved warn)
     _print_sequential(run_dir, as_json=args.json)
     return _report(run_dir, None, args.json)
 

@@ -60,9 +60,25 @@ def _primary(obj: ObjectRecord, files: list[Path]) -> Path:
     raise HeapManifestError(f"object {obj.name!r}: asset.source {obj.asset.source} is not among its files")
 
 
-def _rebuild(source: str, obj: ObjectRecord, files: list[Path], objset):
-    from ..objects.asset import ObjectAsset
-    from ..objects.mesh import normalise, read_mesh
+def _spec(source: str, manifest: HeapManifest, scale: float):
+    """The recorded objects spec with the recorded scale made explicit (no refit)."""
+    from pydantic import ValidationError
+
+    from ..errors import first_validation_problem
+    from ..protocol.schema import ObjectsSpec
+
+    try:
+        return ObjectsSpec.model_validate({**manifest.objects_spec, "scale": scale})
+    except ValidationError as exc:
+        raise HeapManifestError(f"{source}: objects_spec.{first_validation_problem(exc)}") from None
+
+
+def _rebuild(source: str, manifest: HeapManifest, obj: ObjectRecord, files: list[Path], objset):
+    """The object set's asset, made again the way the object set made it (benchbin/objects/asset.py)
+    at the recorded scale, with the recorded mass."""
+    from dataclasses import replace
+
+    from ..objects.asset import asset_from_file, asset_from_mesh
     from ..objects.urdf import read_urdf_visual
 
     rec = obj.asset
@@ -74,25 +90,21 @@ def _rebuild(source: str, obj: ObjectRecord, files: list[Path], objset):
             if objset.qualified(n) == obj.name:
                 return objset.asset(n)
         raise HeapManifestError(f"{source}: object {obj.name!r}: the protocol's object set has no such object")
+    spec = _spec(source, manifest, rec.scale)
     if rec.kind == "primitive":
         from ..objects.primitives import SHAPES, make
 
         shape = rec.source.split(":", 1)[1]
         if shape not in SHAPES:
             raise HeapManifestError(f"{source}: object {obj.name!r}: asset.source: no primitive shape {shape!r}")
-        scaled = normalise(make(shape), rec.source, rec.scale)
-        return ObjectAsset(obj.name, rec.source, scaled.mesh, scaled.scale, rec.mass_kg, scaled.convexity)
-    path = _primary(obj, files)
-    if rec.kind == "urdf":
-        visual, inertial = read_urdf_visual(path)
-        scaled = normalise(visual, str(path), rec.scale, centre=False)
-        link_T_com = inertial.copy()
-        link_T_com[:3, 3] *= scaled.scale
-        return ObjectAsset(obj.name, str(path), scaled.mesh, scaled.scale, rec.mass_kg, urdf_path=path,
-                           urdf_scale=scaled.scale, link_T_com=link_T_com)
-    mesh = read_urdf_visual(path)[0] if path.suffix.lower() == ".urdf" else read_mesh(path)
-    scaled = normalise(mesh, str(path), rec.scale)
-    return ObjectAsset(obj.name, str(path), scaled.mesh, scaled.scale, rec.mass_kg, scaled.convexity)
+        asset = asset_from_mesh(obj.name, make(shape), rec.source, spec)
+    else:
+        path = _primary(obj, files)
+        if rec.kind == "urdf" or path.suffix.lower() != ".urdf":
+            asset = asset_from_file(obj.name, path, spec)
+        else:  # a URDF's visual mesh used as a mesh asset (random_urdfs)
+            asset = asset_from_mesh(obj.name, read_urdf_visual(path)[0], str(path), spec)
+    return replace(asset, mass_kg=rec.mass_kg, _cache={})
 
 
 def manifest_assets(manifest: HeapManifest, source: str, manifest_dir: Path, objset=None) -> tuple[list, list, list]:
@@ -103,7 +115,7 @@ def manifest_assets(manifest: HeapManifest, source: str, manifest_dir: Path, obj
         found = resolve_files(source, manifest_dir, obj, objset)
         key = (obj.name, obj.asset.model_dump_json(), tuple(r.sha256 for r in obj.files), tuple(map(str, found)))
         if key not in _CACHE:
-            asset = _rebuild(source, obj, found, objset)
+            asset = _rebuild(source, manifest, obj, found, objset)
             if asset.mesh_key() != obj.asset.mesh_key:
                 raise HeapManifestError(
                     f"{source}: object {obj.name!r}: rebuilt from the recorded files its mesh is not the recorded one "

@@ -6,7 +6,8 @@ no drop). How far the engine moves each object while it rests is measured as the
 displacement of any of its mesh vertices; it goes to the trial's ``info.backend.placed`` and a heap
 whose objects move more than ``tolerance_m`` is refused (a ``HeapManifestError``: the trial ends as
 an error naming the object and the distance). The noise generator is set to the state recorded at
-the first observation, so the same heap gives the same first image.
+the first observation, so the same heap gives the same first image. With ``moved="warn"`` a heap
+that moved more is run as the engine holds it (logged, and ``info.backend.placed.exceeded``).
 """
 
 from __future__ import annotations
@@ -15,11 +16,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+import logging
+
 from ..errors import HeapManifestError, MeshError
 from ..sim.heap import HeapSpec
 from ..transforms import matrix_to_quat
 
 DEFAULT_TOLERANCE_M = 0.005
+log = logging.getLogger("benchbin.heaps")
 
 
 @dataclass
@@ -27,6 +31,7 @@ class PlacedHeap(HeapSpec):
     poses: list[np.ndarray] = field(default_factory=list)  # world_T_body per object, in order
     noise_state: dict | None = None  # the noise generator's state at the first observation
     tolerance_m: float = DEFAULT_TOLERANCE_M
+    moved: str = "refuse"  # past the tolerance: "refuse" (HeapManifestError) or "warn" (run it as it rests)
     source: str = ""  # the manifest, for messages
     bases: list = field(default_factory=list)  # the object set's assets (``assets`` may be size-scaled copies)
 
@@ -55,12 +60,14 @@ def place_heap(backend, heap: PlacedHeap, assets: list) -> int:
                                           world.pose(key))
     worst = max(shifts, key=shifts.get)
     backend.stats["placed"] = {"max_shift_m": shifts[worst], "shift_m": shifts, "rested": bool(rested),
-                               "tolerance_m": heap.tolerance_m}
+                               "tolerance_m": heap.tolerance_m, "exceeded": shifts[worst] > heap.tolerance_m}
     if shifts[worst] > heap.tolerance_m:
-        raise HeapManifestError(
-            f"{heap.source}: object {worst!r} moved {shifts[worst] * 1000:.1f} mm while the placed heap came to "
-            f"rest (tolerance {heap.tolerance_m * 1000:.1f} mm, --heap-tolerance): this engine does not hold the "
-            f"recorded heap where it was")
+        msg = (f"{heap.source}: object {worst!r} moved {shifts[worst] * 1000:.1f} mm while the placed heap came to "
+               f"rest (tolerance {heap.tolerance_m * 1000:.1f} mm, --heap-tolerance): this engine does not hold the "
+               f"recorded heap where it was")
+        if heap.moved != "warn":
+            raise HeapManifestError(msg + " (--heap-moved warn runs it as it rests)")
+        log.warning("%s; running it as it rests (--heap-moved warn)", msg)
     if heap.noise_state is not None:
         backend.rng.bit_generator.state = heap.noise_state
     return steps

@@ -29,6 +29,7 @@ class HeapSource:
     path: str
     sha256: str
     tolerance_m: float = DEFAULT_TOLERANCE_M
+    moved: str = "refuse"  # past the tolerance: refuse or warn (benchbin/heaps/place.py)
 
 
 @dataclass(frozen=True)
@@ -45,9 +46,10 @@ class HeapSelection:
     entries: list[HeapEntry]
     condition: str | None = None  # --heaps-condition
     tolerance_m: float = DEFAULT_TOLERANCE_M
+    moved: str = "refuse"  # --heap-moved
 
     def to_meta(self) -> dict:
-        return {"condition": self.condition, "tolerance_m": self.tolerance_m,
+        return {"condition": self.condition, "tolerance_m": self.tolerance_m, "moved": self.moved,
                 "manifests": [{"path": e.path, "sha256": e.sha256, "condition": e.condition, "trial": e.trial,
                                "seed": e.seed} for e in self.entries]}
 
@@ -68,7 +70,7 @@ class HeapSelection:
         self.verify(protocol, base_dir)
         order = sorted(self.entries, key=lambda e: (names.index(e.condition), e.trial))
         return [TrialJob(e.condition, e.trial, pol.key, e.seed, heap_source=HeapSource(e.path, e.sha256,
-                                                                                        self.tolerance_m))
+                                                                                        self.tolerance_m, self.moved))
                 for e in order for pol in protocol.policy_entries()]
 
 
@@ -115,9 +117,11 @@ def manifest_paths(specs: list[str]) -> list[Path]:
 
 
 def select_heaps(specs: list[str], condition: str | None = None,
-                 tolerance_m: float = DEFAULT_TOLERANCE_M) -> HeapSelection:
-    if tolerance_m <= 0:
+                 tolerance_m: float = DEFAULT_TOLERANCE_M, moved: str = "refuse") -> HeapSelection:
+    if not tolerance_m > 0:
         raise InputError(f"--heap-tolerance: must be > 0 metres (got {tolerance_m})")
+    if moved not in ("refuse", "warn"):
+        raise InputError(f"--heap-moved: refuse or warn (got {moved!r})")
     entries, seen = [], {}
     for i, path in enumerate(manifest_paths(specs)):
         m = read_manifest(path)
@@ -127,7 +131,7 @@ def select_heaps(specs: list[str], condition: str | None = None,
                              f"give one of them, or put all in one condition with --heaps-condition")
         seen[key] = path
         entries.append(HeapEntry(str(path), file_sha256(path), key[0], key[1], m.heap_seed))
-    return HeapSelection(entries, condition, tolerance_m)
+    return HeapSelection(entries, condition, tolerance_m, moved)
 
 
 def selection_from_meta(meta: dict) -> HeapSelection | None:
@@ -135,7 +139,8 @@ def selection_from_meta(meta: dict) -> HeapSelection | None:
     if not h:
         return None
     return HeapSelection([HeapEntry(m["path"], m["sha256"], m["condition"], m["trial"], m["seed"])
-                          for m in h["manifests"]], h.get("condition"), h.get("tolerance_m", DEFAULT_TOLERANCE_M))
+                          for m in h["manifests"]], h.get("condition"), h.get("tolerance_m", DEFAULT_TOLERANCE_M),
+                         h.get("moved", "refuse"))
 
 
 def resume_selection(meta: dict, given: HeapSelection | None, run_dir) -> HeapSelection | None:
@@ -150,6 +155,21 @@ def resume_selection(meta: dict, given: HeapSelection | None, run_dir) -> HeapSe
         raise ResultsError(f"{run_dir}: --heaps names other manifests (or other contents) than the run was started "
                            f"with; resume without --heaps to go on with the recorded ones")
     return recorded
+
+
+def moved_trials(run_dir) -> list[str]:
+    """``condition/trial/policy: N mm`` for every trial of a run whose placed heap moved past its
+    tolerance (run with --heap-moved warn)."""
+    import json
+
+    out = []
+    path = Path(run_dir) / "trials.jsonl"
+    for line in path.read_text().splitlines() if path.exists() else []:
+        t = json.loads(line)
+        placed = (t.get("info") or {}).get("backend", {}).get("placed") or {}
+        if placed.get("exceeded"):
+            out.append(f"{t['run_key']}: {placed['max_shift_m'] * 1000:.1f} mm")
+    return out
 
 
 def placed_heap(ctx, objset, job):
@@ -184,7 +204,7 @@ def placed_heap(ctx, objset, job):
     poses = m.poses()
     heap = PlacedHeap(m.heap_seed, [a.name for a in assets], [T[:2, 3].copy() for T in poses],
                       [np.array([0.0, 0.0, 0.0, 1.0]) for _ in poses], m.friction, cam, poses=poses, noise_state=m.noise.state,
-                      tolerance_m=src.tolerance_m, source=str(path), bases=bases,
+                      tolerance_m=src.tolerance_m, moved=src.moved, source=str(path), bases=bases,
                       scales=[o.asset.size_factor for o in m.objects],
                       views=None if m.views is None else [camera(v) for v in m.views])
     return heap, assets, files
