@@ -17,7 +17,11 @@
 # grid of one point per 4 px: GIGA's gp_scale 4). VGN's several views (6 on a circle, r = 0.6 m,
 # theta = 30 deg, around VGN's workspace floor's centre, 5 cm below the table) instead:
 #   --set camera.views=vgn_multi            (and --set camera.view_count=N for N views)
-# Policies plan on the primary (first) view; a multi-view policy reads obs.views.
+# Policies plan on the primary (first) view; a multi-view policy reads obs.views. benchbin's image
+# policies (random, force-closure, dexnet-2.1) approach along the camera ray through the grasp pixel:
+# from the side view that is a 60 deg side approach, and most of random's and force-closure's grasps
+# then hit the table (README: VGN/GIGA clutter removal); --set camera.views=null gives them the
+# Dex-Net camera (sampled 1-10 deg from vertical) instead. VGN and GIGA plan 6-DOF grasps.
 #
 # Objects: by default pybullet_data's random_urdfs test split (100 objects, fitted to the gripper),
 # so that the protocol runs out of the box; it is NOT VGN's object set. VGN's/GIGA's own objects
