@@ -204,3 +204,34 @@ def test_layout_draws_bin_walls_inside_the_extent(recorded, tmp_path):
     info = write_layout(m, tmp_path / "bin.png")
     assert info["width_cm"] == pytest.approx((x1 - x0) * 100)
     assert math.isclose(info["width_px"], (x1 - x0) / INCH_M * 100, abs_tol=1)
+
+
+def test_urdf_objects_travel_beside_the_manifest(tmp_path, cli):
+    """A VGN-layout URDF folder: each object's URDF and the meshes it names are recorded; copied next to
+    the manifest (``<manifest folder>/<relpath>``) with the originals gone, the heap runs from there."""
+    from test_object_urdf_folder import vgn_folder
+
+    folder = vgn_folder(tmp_path / "urdfs" / "test", n=3)
+    proto = write(tmp_path / "u.yaml", PROTOCOL.replace("{path: meshes, scale: 1.0}",
+                                                        f"{{path: {folder}, layout: urdf, scale: 1.0}}"))
+    run = run_protocol(load_protocol(proto), str(proto), tmp_path / "run", workers=1, progress=False)
+    m = read_manifest(run / "heaps/c/0.json")
+    for o in m.objects:
+        assert o.asset.kind == "urdf"
+        assert sorted(f.relpath for f in o.files) == sorted(
+            f"test/{o.name.split('/')[-1]}{s}" for s in (".urdf", "_visual.obj", "_collision.obj"))
+    portable = tmp_path / "portable"
+    portable.mkdir()
+    shutil.copy(run / "heaps/c/0.json", portable / "heap.json")
+    shutil.move(folder, portable / "test")  # the original files are gone
+    other = write(tmp_path / "prims.yaml", PROTOCOL.replace("{path: meshes, scale: 1.0}", "{set: primitives}"))
+    code, _, err = cli("run", other, "--out", tmp_path / "replay", "--no-progress", "--workers", "1",
+                       "--heaps", portable / "heap.json")
+    assert code == 0, err
+    trials = _trials(tmp_path / "replay")
+    assert all(t["error"] is None for t in trials), trials[0]["error"]
+    again = read_manifest(tmp_path / "replay/heaps/c/0.json")
+    assert [o.name for o in again.objects] == [o.name for o in m.objects]
+    for a, b in zip(again.objects, m.objects):
+        assert a.files[0].path.startswith(str(portable))
+        assert np.abs(np.asarray(a.world_T_body)[:3, 3] - np.asarray(b.world_T_body)[:3, 3]).max() < 1e-3
