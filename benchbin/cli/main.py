@@ -405,6 +405,10 @@ def build_parser() -> argparse.ArgumentParser:
     from .agreement import add_parser as add_agreement
 
     add_agreement(sub, _Parser)
+
+    from .audit import add_parser as add_audit
+
+    add_audit(sub, _Parser)
     return ap
 
 
