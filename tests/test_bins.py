@@ -185,3 +185,22 @@ def test_rig_backend_records_the_bin(tmp_path, monkeypatch):
         assert RigBackend(_protocol(bin=None, backend="rig"), RigConfig(url=server.url)).info().params["bin"] is None
     finally:
         server.close()
+
+
+@pytest.mark.parametrize("backend", ["pybullet", "sapien"])
+def test_dynamic_gripper_starting_in_a_wall_is_a_collision(prims, backend):
+    """The open gripper at the start of its approach inside a (tall) wall: `collision` in every engine;
+    the same grasp turned clear of the walls is not."""
+    if backend == "sapien":
+        pytest.importorskip("sapien")
+    tall = {**BIN, "wall_height_m": 0.25}
+    b, _ = _one(_protocol(bin=tall, backend=backend), prims, "box_40x40x40")
+    for key in list(b.world.bodies):  # an empty bin: only the walls are there to hit
+        b.world.remove(key)
+    # centre 4 cm inside the +x wall: jaws along x reach 4.5 cm out (finger, palm), turned along y
+    # 3.75 cm (the palm's half depth)
+    out = b.execute(_down_grasp([0.06, 0.0, 0.02], width=0.05))
+    assert out.reason == "collision", out
+    out2 = b.execute(_down_grasp([0.06, 0.0, 0.02], axis=(0.0, 1.0, 0.0), width=0.05))
+    assert out2.reason != "collision", out2
+    b.close()

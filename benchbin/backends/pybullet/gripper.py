@@ -105,10 +105,10 @@ class Gripper:
         return float(self.spec.max_width_m - q.sum())
 
     def touching(self) -> dict[int, set[int]]:
-        """Bodies in contact with the fingers: {body uid: {finger links}}."""
+        """Heap bodies in contact with the fingers: {body uid: {finger links}}."""
         out: dict[int, set[int]] = {}
         for pt in self.world.client.getContactPoints(bodyA=self.uid):
-            if pt[3] in (0, 1) and pt[2] != self.world.table:
+            if pt[3] in (0, 1) and pt[2] in self.world.bodies:  # heap bodies (not the table, not bin walls)
                 out.setdefault(pt[2], set()).add(pt[3])
         return out
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...grasping.collision import points_in_boxes, swept_boxes
+from ...grasping.collision import SweptBoxes, obstacle_collisions, points_in_boxes, swept_boxes
 from ..heap.motion import path_fractions
 from .world import GRIPPER_GROUPS, pose_to_matrix, to_pose
 
@@ -159,8 +159,8 @@ class Gripper:
         return out
 
     def overlaps(self, margin: float = 0.0) -> list:
-        """Heap bodies (keys) and "table" the open gripper penetrates by more than ``margin`` where
-        it was placed."""
+        """Heap bodies (keys), "table" and bin walls (their names) the open gripper penetrates by more
+        than ``margin`` where it was placed."""
         boxes = swept_boxes(self.spec, self._opening, self.spec.finger_tip_beyond_m, 0.0)
         g_T_w = np.linalg.inv(self._T)
         hits = []
@@ -177,4 +177,6 @@ class Gripper:
             pts = body.asset.surface_points() @ T[:3, :3].T + T[:3, 3]
             if points_in_boxes(pts, boxes, margin):
                 hits.append(key)
+        inner = np.maximum(boxes.halves - margin, 0.0)  # sim.bin's walls: penetrated by more than margin
+        hits += obstacle_collisions(self._T, SweptBoxes(boxes.centers, inner), self.world.static_boxes.values())
         return hits

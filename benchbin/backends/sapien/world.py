@@ -66,6 +66,7 @@ class World:
         self.system = None
         self.articulations: list = []  # the gripper's, for solver iterations
         self._by_component: dict = {}
+        self.static_boxes: dict = {}  # entity -> WallBox (add_static_box)
         self._iterations = config.solver_iterations
         self._next_key = 0
 
@@ -162,9 +163,11 @@ class World:
         entity.add_component(comp)
         entity.set_pose(sapien.Pose([float(x) for x in box.center], wxyz(box.quat())))
         self.scene.add_entity(entity)
+        self.static_boxes[entity] = box
         return entity
 
     def remove_static(self, entity) -> None:
+        self.static_boxes.pop(entity, None)
         self.scene.remove_entity(entity)
 
     def key_of(self, component) -> int | None:
@@ -248,6 +251,7 @@ class World:
         """Drop the scene (and with it every PhysX object of the episode)."""
         self.bodies.clear()
         self._by_component.clear()
+        self.static_boxes.clear()
         self.articulations.clear()
         self.table = None
         self.scene = None
