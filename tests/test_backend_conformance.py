@@ -70,7 +70,22 @@ class _OneViewOnly(PybulletBackend):
         return obs
 
 
+class _WallsUnseen(PybulletBackend):
+    """Builds the bin's walls but renders only the table."""
+
+    def reset(self, heap, assets):
+        from benchbin.sim.render import table_depth
+
+        super().reset(heap, assets)
+        h = self.config.table_half_extent_m
+        self._views = [(cam, table_depth(cam.intrinsics, cam.pose, 0.0, h), T) for cam, _, T in self._views]
+        return self.observe()
+
+
 def test_checks_catch_broken_backends(registered):
+    registered("unseen", _WallsUnseen)
+    with pytest.raises(AssertionError, match=r"\[unseen\] bin: bin wall \+y: depth 0.600 m where its top is 0.520 m"):
+        run_check("unseen", "bin")
     registered("oneview", _OneViewOnly)
     with pytest.raises(AssertionError, match=r"\[oneview\] views: reset\(\): 1 views, the protocol asks for 2"):
         run_check("oneview", "views")

@@ -294,6 +294,39 @@ def check_views(h: Harness) -> None:
             assert np.isfinite(v.depth).all() and (v.depth > 0).mean() > 0.5, f"{where}: view {i} sees no table"
 
 
+def check_bin(h: Harness) -> None:
+    """``sim.bin``: the walls stand where the protocol puts them, in the depth image (not the segmask)
+    and in the world (an object dropped against a wall stays inside)."""
+    from ..sim.bins import bin_walls
+
+    spec = {"inner_size_m": [0.16, 0.12], "wall_height_m": 0.08, "pose": {"xy_m": [0.01, -0.01], "yaw_deg": 10.0}}
+    b = h.backend(sim={"bin": spec}, noise={"enabled": False},
+                  camera={**h.protocol().camera.model_dump(exclude_none=True), "views": [{"distance_m": 0.6, "polar_deg": 0.0}]})
+    walls = bin_walls(b.protocol.sim.bin)
+    inner = walls[2].pose()  # the +x wall's frame: a box dropped 3 cm inside it, falling against it
+    drop = (inner @ np.array([-0.0325, 0.0, 0.0, 1.0]))[:2]
+    heap, assets = h.placed(b.protocol, [BOX], [drop])
+    from ..sim.views import fixed_views
+
+    heap.views = fixed_views(b.protocol.camera, b.protocol.sim, heap.camera.intrinsics)
+    heap.camera = heap.views[0]
+    obs = b.reset(heap, assets)
+    assert b.num_objects() == 1, "the box dropped inside the bin left it"
+    T = np.linalg.inv(obs.camera_pose)
+    for w in walls:
+        top = T[:3, :3] @ (w.center + np.array([0.0, 0.0, w.half[2]])) + T[:3, 3]
+        u, v = (int(round(x)) for x in obs.intrinsics.project(top[None])[0])
+        assert abs(float(obs.depth[v, u]) - top[2]) < 0.002, \
+            f"{w.name}: depth {obs.depth[v, u]:.3f} m where its top is {top[2]:.3f} m from the camera"
+        assert obs.segmask is None or not obs.segmask[v, u], f"{w.name} is in the segmask"
+    if type(b).grants_state:
+        st = b.state()
+        assert len(st.obstacles) == 4, f"state() lists {len(st.obstacles)} obstacles, the bin has 4 walls"
+        R = np.linalg.inv(walls[2].pose())
+        x = (R @ np.append(st.objects[0].pose[:3, 3], 1.0))[0]
+        assert x < -walls[2].half[0], f"the box went into the +x wall ({x:.3f} m from its middle)"
+
+
 BACKEND_CHECKS: dict[str, Callable[[Harness], None]] = {
     "contract": check_contract,
     "same_seed_same_heap": check_same_seed_same_heap,
@@ -303,6 +336,7 @@ BACKEND_CHECKS: dict[str, Callable[[Harness], None]] = {
     "depth_matches_state": check_depth_matches_state,
     "resets_do_not_leak": check_resets_do_not_leak,
     "views": check_views,
+    "bin": check_bin,
 }
 
 
