@@ -7,7 +7,8 @@ sampled heap), to write its manifest (build + atomic write), to read it back and
 (validation, sha256 of every object file, asset recipe, mesh-key check) and to place it (``reset``
 of the placed heap: objects at their poses, rest). Also how far the placed objects move while they
 rest (largest vertex displacement per heap), and with ``--sapien`` the same manifests placed on
-SAPIEN. Medians (and maxima) over the heaps; decompositions are cached before timing.
+SAPIEN. Medians (and maxima) over the heaps of wall and CPU time (this process; on a loaded machine
+compare CPU); decompositions are cached before timing.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from benchbin.backends import make_backend
+from benchbin.cache import file_sha256
 from benchbin.heaps.assets import _CACHE, manifest_assets
 from benchbin.heaps.manifest import read_manifest
 from benchbin.heaps.record import build_manifest, manifest_relpath, store_manifest
@@ -38,6 +40,25 @@ def protocol(n: int, objects: str, backend: str = "pybullet") -> Protocol:
     })
 
 
+class _Timer:
+    """Wall and CPU seconds of each ``with`` block, appended to two lists."""
+
+    def __init__(self):
+        self.wall, self.cpu = [], []
+
+    def __enter__(self):
+        self._w, self._c = time.perf_counter(), time.process_time()
+
+    def __exit__(self, *exc):
+        self.wall.append(time.perf_counter() - self._w)
+        self.cpu.append(time.process_time() - self._c)
+
+    def line(self, label: str, unit: float = 1.0, name: str = "s") -> str:
+        w, c = np.asarray(self.wall) * unit, np.asarray(self.cpu) * unit
+        return (f"  {label:32s} wall median {np.median(w):.3g} {name} (max {w.max():.3g}), "
+                f"CPU median {np.median(c):.3g} {name}")
+
+
 class _Ctx:  # what placed_heap needs of a TrialContext
     def __init__(self, p, backend):
         self.protocol, self.backend = p, backend
@@ -50,7 +71,7 @@ def bench(n: int, args, out: Path) -> None:
     objs = open_object_set(p.objects)
     names = objs.valid_names()
     be = make_backend(p)
-    drop, write, load, place, shift = [], [], [], [], []
+    drop, write, load, place, shift = _Timer(), _Timer(), _Timer(), _Timer(), []
     sap_shift = []
     sapien = make_backend(protocol(n, args.objects, "sapien")) if args.sapien else None
     for i in range(args.heaps):
@@ -58,40 +79,37 @@ def bench(n: int, args, out: Path) -> None:
         assets = [objs.asset(a) for a in heap.objects]
         for a in assets:
             a.collision_files  # decomposition cached before timing
-        t0 = time.perf_counter()
-        be.reset(heap, assets)
-        drop.append(time.perf_counter() - t0)
+        with drop:
+            be.reset(heap, assets)
         job = TrialJob(p.conditions[0].name, i, "random", heap.seed)
-        t0 = time.perf_counter()
-        m = build_manifest(p, job, be, heap, assets, [objs.source_files(a) for a in heap.objects])
-        store_manifest(out, m, "random")
-        write.append(time.perf_counter() - t0)
+        with write:
+            m = build_manifest(p, job, be, heap, assets, [objs.source_files(a) for a in heap.objects])
+            store_manifest(out, m, "random")
         path = out / manifest_relpath(job.condition, i)
         _CACHE.clear()  # rebuild the assets from their files every time (a fresh process)
-        t0 = time.perf_counter()
-        src = HeapSource(str(path), __import__("benchbin.cache", fromlist=["file_sha256"]).file_sha256(path))
-        placed, passets, _ = placed_heap(_Ctx(p, be), objs, TrialJob(job.condition, i, "random", heap.seed, src))
-        load.append(time.perf_counter() - t0)
+        with load:
+            src = HeapSource(str(path), file_sha256(path))
+            placed, passets, _ = placed_heap(_Ctx(p, be), objs, TrialJob(job.condition, i, "random", heap.seed, src))
         for a in passets:
             a.collision_files
-        t0 = time.perf_counter()
-        be.reset(placed, passets)
-        place.append(time.perf_counter() - t0)
+        placed.tolerance_m = 1.0  # measure, do not refuse
+        with place:
+            be.reset(placed, passets)
         shift.append(be.stats["placed"]["max_shift_m"])
         if sapien is not None:
-            placed.tolerance_m = 1.0  # measure, do not refuse
             sapien.reset(placed, passets)
             sap_shift.append(sapien.stats["placed"]["max_shift_m"])
         read_manifest(path)
     be.close()
     size = np.median([f.stat().st_size for f in (out / "heaps").rglob(f"*.json") if f"heap{n}" in str(f)])
     print(f"heap of {n} ({args.objects}, {args.heaps} heaps, pybullet):")
-    print(f"  drop + settle (reset, sampled)   median {np.median(drop):.3f} s (max {np.max(drop):.3f})")
-    print(f"  write manifest                   median {1000 * np.median(write):.1f} ms (max {1000 * np.max(write):.1f}); "
-          f"{size / 1024:.1f} KiB")
-    print(f"  read + rebuild assets            median {1000 * np.median(load):.1f} ms (max {1000 * np.max(load):.1f})")
-    print(f"  place + rest (reset, placed)     median {np.median(place):.3f} s (max {np.max(place):.3f})")
-    print(f"  placed objects' largest move     median {1000 * np.median(shift):.3f} mm (max {1000 * np.max(shift):.3f})")
+    print(drop.line("drop + settle (reset, sampled)"))
+    print(write.line("write manifest", 1000, "ms") + f"; {size / 1024:.1f} KiB")
+    print(load.line("read + rebuild assets", 1000, "ms"))
+    print(place.line("place + rest (reset, placed)"))
+    sh = np.asarray(shift)
+    print(f"  placed objects' largest move     median {1000 * np.median(sh):.3f} mm (max {1000 * sh.max():.3f}); "
+          f"{(sh <= 0.005).sum()}/{len(sh)} heaps within the default 5 mm tolerance")
     if sap_shift:
         s = np.asarray(sap_shift)
         print(f"  same manifests on SAPIEN: move   median {1000 * np.median(s):.2f} mm (max {1000 * s.max():.2f}); "
