@@ -7,7 +7,8 @@ rounds per minute.
    settling, removing what left the workspace, the first render), the objects' convex
    decompositions cached before timing; prints median and maximum seconds per build and the median
    number of objects left.
-2. Runs ``benchbin run protocols/vgn-pile.yaml`` and ``vgn-packed.yaml`` with the ``random`` policy
+2. Times ``observe()`` with one camera, ``giga_side`` and ``vgn_multi`` (6 views).
+3. Runs ``benchbin run protocols/vgn-pile.yaml`` and ``vgn-packed.yaml`` with the ``random`` policy
    only, ``--rounds`` rounds, on ``--workers`` workers, and prints rounds per minute of wall time
    (the whole command: start-up and the workers' first decompositions included).
 Run by hand; figures go in the report.
@@ -67,6 +68,26 @@ def bench_builds(args) -> None:
         print(f"{kind:10s} {np.median(secs):9.3f} {max(secs):7.3f} {np.median(left):8.1f} {np.median(steps):7.0f}")
 
 
+def bench_views(args) -> None:
+    """Milliseconds per observe (render + noise of every view, 640x480) with one camera, GIGA's side
+    view and VGN's 6 views, on a settled pile of 5."""
+    print(f"\nobserve() on a pile of 5 {args.objects} objects, 640x480, median of 20")
+    for views in (None, "giga_side", "vgn_multi"):
+        p = Protocol.model_validate({**protocol(args.objects, {"scene": "pile"}).model_dump(),
+                                     "camera": {"views": views, "focal_px": [540.0, 540.0]}})
+        objs = open_object_set(p.objects)
+        be = make_backend(p)
+        heap = sample_heap(p, p.conditions[0], objs.valid_names(), 500)
+        be.reset(heap, [objs.asset(n) for n in heap.objects])
+        secs = []
+        for _ in range(20):
+            t0 = time.perf_counter()
+            obs = be.observe()
+            secs.append(time.perf_counter() - t0)
+        be.close()
+        print(f"{str(views):10s} {len(obs.all_views())} view(s): {np.median(secs) * 1e3:6.1f} ms")
+
+
 def bench_rounds(args) -> None:
     print(f"\nclutter-removal rounds, policy random, {args.rounds} rounds, --workers {args.workers}")
     for name in ("vgn-pile", "vgn-packed"):
@@ -96,6 +117,7 @@ def main() -> None:
     ap.add_argument("--skip-rounds", action="store_true")
     args = ap.parse_args()
     bench_builds(args)
+    bench_views(args)
     if not args.skip_rounds:
         bench_rounds(args)
 
