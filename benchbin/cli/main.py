@@ -441,6 +441,10 @@ def _main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("benchbin: interrupted; finished trials are saved (continue with --resume)", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # stdout closed early (`benchbin ... | head`): stop quietly, as Unix tools do
+        if _AS_SCRIPT:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
     except BenchbinError as exc:
         print(f"benchbin: error: {exc}", file=sys.stderr)
         return EXIT_INTERNAL
