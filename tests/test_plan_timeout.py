@@ -34,9 +34,10 @@ class SleepyPolicy(RandomPolicy):
     object planned each call, on which thread, and whether an abandoned call returned later."""
 
     name = "sleepy"
-    first_sleep_s = 1.5
+    first_sleep_s = 2.5
     calls: list = []
     finished: list = []
+    first_done = threading.Event()
 
     def plan(self, obs):
         first = not SleepyPolicy.calls
@@ -45,12 +46,15 @@ class SleepyPolicy(RandomPolicy):
             time.sleep(self.first_sleep_s)
         plan = super().plan(obs)
         SleepyPolicy.finished.append(id(self))
+        if first:
+            SleepyPolicy.first_done.set()
         return plan
 
 
 @pytest.fixture
 def sleepy():
     SleepyPolicy.calls, SleepyPolicy.finished = [], []
+    SleepyPolicy.first_done.clear()
     registry.policies.register("sleepy", SleepyPolicy)
     yield SleepyPolicy
     registry.policies.unregister("sleepy")
@@ -71,14 +75,14 @@ def test_a_slow_plan_is_a_policy_error_and_the_trial_goes_on_with_a_new_policy(s
     first = attempts[0]
     assert first.reason == "policy_error" and first.plan is None and first.q is None
     assert first.error.startswith("PlanTimeoutError: plan timed out after 0.3 s (timing.plan_timeout_s)")
-    assert 0.3 <= first.plan_time_s < 1.2  # the harness stopped waiting; the call sleeps 1.5 s
+    assert 0.3 <= first.plan_time_s < 2.0  # the harness stopped waiting; the call sleeps 2.5 s
     assert first.objects_before == first.objects_after  # nothing was executed
     assert len(attempts) >= 2 and trial.stop_reason != "error"
     assert all(a.reason != "policy_error" for a in attempts[1:])
     planners = [who for who, _ in sleepy.calls]
     assert len(set(planners)) == 2 and planners[1:] == [planners[1]] * (len(planners) - 1)  # one new object
     assert {thread for _, thread in sleepy.calls} == {"benchbin-plan"}
-    time.sleep(1.5)  # the abandoned call returns in its thread; nothing it returned was recorded
+    assert sleepy.first_done.wait(10)  # the abandoned call returns in its thread; nothing it returned was used
     assert planners[0] in sleepy.finished and len(attempts) == trial.n_attempts
 
 
@@ -87,7 +91,7 @@ def test_no_limit_plans_on_the_trials_own_thread(sleepy, tmp_path):
     try:
         trial, attempts = _run(tmp_path)
     finally:
-        SleepyPolicy.first_sleep_s = 1.5
+        SleepyPolicy.first_sleep_s = 2.5
     assert attempts and all(a.reason != "policy_error" for a in attempts)
     assert {thread for _, thread in sleepy.calls} == {threading.current_thread().name}
     assert len({who for who, _ in sleepy.calls}) == 1

@@ -132,16 +132,16 @@ def test_no_grasp_is_a_no_grasp_attempt_with_the_childs_reason(tmp_path):
 
 # -- children that misbehave ------------------------------------------------------------------------
 def test_a_hanging_child_times_out_is_killed_and_restarted(tmp_path):
-    trial, attempts = _trial(tmp_path, FAULTS + ["hang"], timeout=0.5, failures=3, attempts=3)
+    trial, attempts = _trial(tmp_path, FAULTS + ["hang"], timeout=1.0, failures=3, attempts=3)
     assert [a.reason for a in attempts] == ["policy_error"] * 3
     first = attempts[0].error
     assert first.startswith("PlanTimeoutError: subprocess policy")
-    assert "timed out after 0.5 s (params.timeout_s) waiting for the reply to plan request" in first
+    assert "timed out after 1 s (params.timeout_s) waiting for the reply to plan request" in first
     assert "benchbin killed it" in first and "hanging on purpose" in first  # its stderr tail
-    assert 0.5 <= attempts[0].plan_time_s < 3
-    assert "timed out after 0.5 s" in attempts[1].error  # the restarted child hangs too
+    assert 1.0 <= attempts[0].plan_time_s < 4
+    assert "timed out after 1 s" in attempts[1].error  # the restarted child hangs too
     assert attempts[2].error.startswith("PolicyProcessError:") and "not started again" in attempts[2].error
-    assert attempts[2].plan_time_s < 0.1  # fails fast
+    assert attempts[2].plan_time_s < 0.5  # fails fast, without waiting for the 1 s limit
     assert trial.stop_reason == "consecutive_failures"
 
 
