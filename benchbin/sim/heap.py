@@ -2,6 +2,9 @@
 
 A HeapSpec is a pure function of (protocol, condition, object names, seed): every policy in a trial
 gets the same heap (paired design). Draw order is fixed: count, objects, drop poses, friction, camera.
+VGN's scene kinds (``sim.scene``: pile, packed; benchbin/sim/scenes.py) draw count, then their
+objects, poses and scales, then friction and camera; ``camera.views`` (benchbin/sim/views.py) adds
+fixed views and no draw; with ``sim.bin`` drop positions are taken in the bin's frame, clipped to it.
 """
 
 from __future__ import annotations
