@@ -57,8 +57,9 @@ def test_scene_specs_are_pure_and_follow_vgn(prims):
     assert other.objects != k.objects or not np.allclose(other.drop_xy, k.drop_xy)
 
 
-def test_pile_same_scene_twice_under_one_seed(prims):
-    p = _protocol("pile")
+@pytest.mark.parametrize("scene", ["pile", "packed"])
+def test_same_scene_twice_under_one_seed(prims, scene):
+    p = _protocol(scene)
     b1, heap, o1 = _build(p, prims, 3)
     first = _poses(b1)
     other = sample_heap(p, p.conditions[0], prims.valid_names(), 4)
@@ -69,9 +70,9 @@ def test_pile_same_scene_twice_under_one_seed(prims):
     for (_, a), (_, b) in zip(first, second):
         assert np.allclose(a, b, atol=1e-9)
     assert np.array_equal(o1.depth, o2.depth)
-    # every object is inside VGN's workspace once the box is gone
+    # every object is inside VGN's workspace once the scene is built
     assert all(not outside_square(T[:3, 3], 0.30) for _, T in second)
-    # the box is gone: nothing static is left (no bin asked for)
+    # the pile's box is gone: nothing static is left (no bin asked for)
     assert b1.state().obstacles == []
     b1.close()
 
