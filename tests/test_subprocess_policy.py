@@ -260,3 +260,19 @@ def test_the_readme_carries_the_reference_client_verbatim():
     readme = (ROOT / "README.md").read_text()
     client = (ROOT / "benchbin" / "wire" / "pipe_client.py").read_text()
     assert f"```python\n{client}```" in readme
+
+
+def test_a_policy_dropped_without_close_takes_its_child_with_it():
+    import gc
+    import time
+
+    p = make_policy("subprocess", {"command": CLIENT})
+    p.reset(0)
+    proc = p._child.proc
+    del p
+    gc.collect()
+    for _ in range(50):
+        if proc.poll() is not None:
+            break
+        time.sleep(0.05)
+    assert proc.returncode == -9  # killed by the finalizer, not left running

@@ -33,6 +33,34 @@ def _kill_session(proc: subprocess.Popen) -> None:
         proc.wait()
 
 
+class _Tail:
+    """The last ~4 KiB of a stream, filled by a daemon thread that holds no reference to the Child
+    (so a Child nobody holds is garbage-collected, and its finalizer kills the process)."""
+
+    def __init__(self, stream, name: str):
+        self._chunks: collections.deque = collections.deque()
+        self._len = 0
+        self._lock = threading.Lock()
+        self.thread = threading.Thread(target=self._drain, args=(stream,), name=name, daemon=True)
+        self.thread.start()
+
+    def _drain(self, stream) -> None:
+        try:
+            for chunk in iter(lambda: stream.read(4096), b""):
+                with self._lock:
+                    self._chunks.append(chunk)
+                    self._len += len(chunk)
+                    while self._len - len(self._chunks[0]) >= _TAIL_BYTES:
+                        self._len -= len(self._chunks.popleft())
+        except (OSError, ValueError):  # the stream was closed under us: the child is being ended
+            pass
+
+    def text(self) -> str:
+        with self._lock:
+            data = b"".join(self._chunks)[-_TAIL_BYTES:]
+        return data.decode("utf-8", "replace").rstrip()
+
+
 class ChildFailed(Exception):
     """The child exited, timed out or broke the framing. ``timed_out`` tells a timeout apart."""
 
@@ -53,30 +81,15 @@ class Child:
         os.set_blocking(self._out, False)
         self._buf = bytearray()
         self._eof = False
-        self._tail: collections.deque = collections.deque()
-        self._tail_len = 0
-        self._tail_lock = threading.Lock()
-        self._reader = threading.Thread(target=self._drain_stderr, name=f"benchbin-child-{self.proc.pid}-stderr",
-                                        daemon=True)
-        self._reader.start()
+        self._tail = _Tail(self.proc.stderr, f"benchbin-child-{self.proc.pid}-stderr")
         weakref.finalize(self, _kill_session, self.proc)  # garbage-collected or at exit: never an orphan
 
     # -- stderr -------------------------------------------------------------------------------------
-    def _drain_stderr(self) -> None:
-        for chunk in iter(lambda: self.proc.stderr.read(4096), b""):
-            with self._tail_lock:
-                self._tail.append(chunk)
-                self._tail_len += len(chunk)
-                while self._tail_len - len(self._tail[0]) >= _TAIL_BYTES:
-                    self._tail_len -= len(self._tail.popleft())
-
     def stderr_tail(self, wait_s: float = 0.0) -> str:
         """The last ~4 KiB the child wrote to stderr (``wait_s``: wait that long for the stream to end)."""
         if wait_s:
-            self._reader.join(wait_s)
-        with self._tail_lock:
-            data = b"".join(self._tail)[-_TAIL_BYTES:]
-        return data.decode("utf-8", "replace").rstrip()
+            self._tail.thread.join(wait_s)
+        return self._tail.text()
 
     # -- state --------------------------------------------------------------------------------------
     @property
@@ -188,7 +201,7 @@ class Child:
                 stream.close()
             except OSError:
                 pass
-        self._reader.join(1.0)
+        self._tail.thread.join(1.0)
         try:
             self.proc.stderr.close()
         except OSError:
