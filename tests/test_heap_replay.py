@@ -114,6 +114,10 @@ def test_run_from_manifests_records_them_and_resumes(setup, tmp_path, cli):
     trials = [json.loads(line) for line in (out / "trials.jsonl").read_text().splitlines()]
     assert sorted(t["run_key"] for t in trials) == ["c/0/random", "c/0/random-b", "c/1/random", "c/1/random-b"]
     assert all(t["error"] is None and t["info"]["backend"]["placed"]["max_shift_m"] < POSE_TOL_M for t in trials)
+    from benchbin.results.frames import load_run
+
+    code, _, err = cli("run", proto, "--out", tmp_path / "one", "--no-progress", "--heaps", src / "heaps/c/1.json")
+    assert code == 0 and load_run(tmp_path / "one").problems == []  # its manifests are its trials: c/0 not missing
     # a killed run: the last trial lost; --resume runs just that one, from the recorded manifests
     lines = (out / "trials.jsonl").read_text().splitlines()
     lost = json.loads(lines[-1])

@@ -103,6 +103,8 @@ def _problems(path: Path, data: RunData, conditions: list[str], policies: list[s
     done = {t["run_key"] for t in data.trials}
     expected = [f"{c['name']}/{i}/{p}" for c in data.meta["protocol"]["conditions"] for i in range(c["trials"])
                 for p in policies]
+    if data.meta.get("heaps"):  # a run of recorded heaps (benchbin/heaps/replay.py): its manifests are its trials
+        expected = [f"{m['condition']}/{m['trial']}/{p}" for m in data.meta["heaps"]["manifests"] for p in policies]
     missing = [k for k in expected if k not in done]
     if missing:
         shown = ", ".join(missing[:8]) + (f" and {len(missing) - 8} more" if len(missing) > 8 else "")
