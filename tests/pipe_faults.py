@@ -63,6 +63,7 @@ def main():
                     sums.append(sum(array.array("f", payload[d["offset"]:d["offset"] + d["nbytes"]])))
                 m = req["segmask"]
                 reply["info"] = {"views": req["views"], "depth_sums": sums, "pid": os.getpid(), "seed": seed,
+                                 "version": req.get("version"),
                                  "mask_sum": sum(payload[m["offset"]:m["offset"] + m["nbytes"]]) if m else None,
                                  "payload_bytes": len(payload)}
             else:

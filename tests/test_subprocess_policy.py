@@ -93,7 +93,7 @@ def test_the_seed_reaches_the_child_and_every_view_arrives_intact():
         plan = p.plan(obs)
         first_angle = plan.grasp.angle_rad
         info = plan.info
-        assert info["seed"] == 1234
+        assert info["seed"] == 1234 and info["version"] == 1
         v0, v1 = info["views"]
         assert v0["intrinsics"] == intr.to_dict() and v1["intrinsics"] == side_intr.to_dict()
         assert v0["camera_pose"] == pose.tolist() and v1["camera_pose"] is None

@@ -4,7 +4,8 @@ Every message, both ways, is a *frame*: a 4-byte little-endian unsigned length N
 UTF-8 JSON holding one object. A ``plan`` request's frame is followed at once by ``payload_bytes``
 raw bytes: each view's depth image (little-endian float32, row-major, metres, 0 = no return), then
 the segmask (uint8, 1 = heap region) when there is one; every array's ``offset`` and ``nbytes`` in
-the header say where it lies in the payload. Every request carries ``type`` and ``id``; every reply
+the header say where it lies in the payload. Every request carries ``type`` and ``id`` (and, after
+the hello, the negotiated ``version``); every reply
 echoes the request's ``id`` and its ``type`` (or ``"error"``). The README's "Out-of-process
 policies" section is the user's copy of this contract; ``pipe_client.py`` beside this module is the
 reference client.
@@ -44,19 +45,19 @@ def hello_request(req_id: int, benchbin_version: str) -> bytes:
                   "benchbin": benchbin_version})
 
 
-def reset_request(req_id: int, seed: int) -> bytes:
-    return frame({"type": "reset", "id": req_id, "seed": int(seed)})
+def reset_request(req_id: int, seed: int, version: int = VERSIONS[-1]) -> bytes:
+    return frame({"type": "reset", "version": version, "id": req_id, "seed": int(seed)})
 
 
-def bye_request(req_id: int) -> bytes:
-    return frame({"type": "bye", "id": req_id})
+def bye_request(req_id: int, version: int = VERSIONS[-1]) -> bytes:
+    return frame({"type": "bye", "version": version, "id": req_id})
 
 
 def _array(arr: np.ndarray, offset: int) -> dict:
     return {"shape": list(arr.shape), "dtype": arr.dtype.str, "offset": offset, "nbytes": arr.nbytes}
 
 
-def plan_request(req_id: int, obs: Observation) -> bytes:
+def plan_request(req_id: int, obs: Observation, version: int = VERSIONS[-1]) -> bytes:
     """The header (every view's intrinsics, camera pose and depth layout; the segmask's) and the
     payload (each view's float32 depth, then the uint8 segmask), as one buffer."""
     chunks, views, offset = [], [], 0
@@ -72,7 +73,8 @@ def plan_request(req_id: int, obs: Observation) -> bytes:
         mask = _array(m, offset)
         chunks.append(m.data.cast("B"))
         offset += m.nbytes
-    header = {"type": "plan", "id": req_id, "payload_bytes": offset, "views": views, "segmask": mask}
+    header = {"type": "plan", "version": version, "id": req_id, "payload_bytes": offset, "views": views,
+              "segmask": mask}
     data = json.dumps(header, separators=(",", ":"), allow_nan=False).encode()
     return b"".join([LENGTH.pack(len(data)), data, *chunks])
 

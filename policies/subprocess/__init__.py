@@ -70,6 +70,7 @@ class SubprocessPolicy(Policy):
         self._given_up: str | None = None  # set after the restarted child failed too
         self._plan_timeout_s: float | None = None
         self.child_hello: dict | None = None  # the child's hello reply (its name and info)
+        self._version = pipe.VERSIONS[-1]  # negotiated in the hello
 
     # -- the harness's hooks ------------------------------------------------------------------------
     def set_plan_timeout(self, seconds: float | None) -> None:
@@ -80,7 +81,7 @@ class SubprocessPolicy(Policy):
         self._seed, self._restarts, self._given_up = int(seed), 0, None
         if self._child is None:
             self._start()
-        self._roundtrip(pipe.reset_request(self._next_id(), self._seed), "reset", self.config.timeout_s,
+        self._roundtrip(pipe.reset_request(self._next_id(), self._seed, self._version), "reset", self.config.timeout_s,
                         "params.timeout_s")
 
     def plan(self, obs: Observation) -> GraspPlan | None:
@@ -94,12 +95,12 @@ class SubprocessPolicy(Policy):
             else:
                 self._restarts += 1
                 self._start()
-                self._roundtrip(pipe.reset_request(self._next_id(), self._seed), "reset", self.config.timeout_s,
+                self._roundtrip(pipe.reset_request(self._next_id(), self._seed, self._version), "reset", self.config.timeout_s,
                                 "params.timeout_s")
         limit, source = self.config.timeout_s, "params.timeout_s"
         if self._plan_timeout_s is not None and self._plan_timeout_s < limit:
             limit, source = self._plan_timeout_s, "timing.plan_timeout_s"
-        reply = self._roundtrip(pipe.plan_request(self._next_id(), obs), "plan", limit, source)
+        reply = self._roundtrip(pipe.plan_request(self._next_id(), obs, self._version), "plan", limit, source)
         try:
             grasp, q, info, reason = pipe.parse_plan(reply)
         except pipe.ReplyError as exc:  # well framed, so the child is still in step: it keeps running
@@ -111,7 +112,7 @@ class SubprocessPolicy(Policy):
 
     def close(self) -> None:
         if self._child is not None:
-            self._child.close(pipe.bye_request(self._next_id()))
+            self._child.close(pipe.bye_request(self._next_id(), self._version))
             self._child = None
 
     # -- the child ----------------------------------------------------------------------------------
@@ -132,7 +133,7 @@ class SubprocessPolicy(Policy):
         reply = self._roundtrip(pipe.hello_request(self._next_id(), __version__), "hello",
                                 self.config.startup_timeout_s, "params.startup_timeout_s")
         try:
-            pipe.check_hello(reply)
+            self._version = pipe.check_hello(reply)
         except pipe.VersionMismatch as exc:
             self._kill(f"{self._who()}: {exc}")
         self.child_hello = reply
