@@ -99,10 +99,11 @@ class CameraRecord(_Strict):
 
 class NoiseRecord(_Strict):
     """The backend's noise generator: ``numpy.random.default_rng(seed)``; ``state`` is its
-    bit-generator state when the first observation was taken (what a placed heap restores)."""
+    bit-generator state when the first observation was taken (what a placed heap restores; null
+    from a backend that does not report it: the generator is then only seeded)."""
 
     seed: list[int]
-    state: dict
+    state: dict | None
 
 
 class BackendRecord(_Strict):

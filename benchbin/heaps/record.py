@@ -124,7 +124,7 @@ def build_manifest(protocol, job, backend, heap, assets: list, files: list[list[
     objects = []
     for i, (uid, body) in enumerate(world.bodies.items()):
         a, f = base.get(body.name, (body.asset, []))
-        objects.append(object_record(i, body, world.pose(uid), f, a, heap.scales))
+        objects.append(object_record(i, body, world.pose(uid), f, a, getattr(heap, "scales", None)))
     info = backend.info()
     stats = {k: v for k, v in backend.stats.items() if isinstance(v, (int, float, str, dict, list))}
     cond = next(c for c in protocol.conditions if c.name == job.condition)
@@ -138,7 +138,7 @@ def build_manifest(protocol, job, backend, heap, assets: list, files: list[list[
         "friction": float(heap.friction),
         "camera": camera_record(heap.camera),
         "views": None if not heap.views else [camera_record(v) for v in heap.views],
-        "noise": {"seed": [int(heap.seed), NOISE_SALT], "state": backend.noise_state},
+        "noise": {"seed": [int(heap.seed), NOISE_SALT], "state": getattr(backend, "noise_state", None)},
         "sim": protocol.sim.model_dump(mode="json"),
         "objects_spec": protocol.objects_for(cond).model_dump(mode="json"),
         "backend": {"name": info.name, "engine": info.engine, "version": info.version,
