@@ -218,10 +218,21 @@ def test_view_count_without_vgn_multi_is_an_error(tmp_path):
     with pytest.raises(ProtocolError) as e:
         load_protocol(f)
     assert str(f) in str(e.value) and "camera" in str(e.value) and "view_count" in str(e.value)
-    f.write_text(f.read_text().replace("camera: {views: giga_side, view_count: 3}", "sim: {scene: heap}"))
+    text = f.read_text()
+    f.write_text(text.replace("camera: {views: giga_side, view_count: 3}", "sim: {scene: heap}"))
     with pytest.raises(ProtocolError) as e:
         load_protocol(f)
     assert "sim.scene" in str(e.value)
+    # a bad named view and a bad pose: each error names its own branch only
+    f.write_text(text.replace("camera: {views: giga_side, view_count: 3}", "camera: {views: side}"))
+    with pytest.raises(ProtocolError) as e:
+        load_protocol(f)
+    assert "camera.views.named: Input should be 'giga_side' or 'vgn_multi' (got 'side')" in str(e.value)
+    f.write_text(text.replace("camera: {views: giga_side, view_count: 3}",
+                              "camera: {views: [{distance_m: 0.5, polar_deg: 95}]}"))
+    with pytest.raises(ProtocolError) as e:
+        load_protocol(f)
+    assert "camera.views.poses.0.polar_deg: Input should be less than 90 (got 95)" in str(e.value)
 
 
 def test_a_packed_trial_records_the_objects_that_stand(cli, tmp_path):

@@ -6,9 +6,10 @@ Every model forbids unknown keys so that a typo is an error, not a silently igno
 from __future__ import annotations
 
 import re
-from typing import Any, ClassVar, Literal, Union
+from typing import Annotated, Any, ClassVar, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_serializer, model_validator
+from pydantic import (BaseModel, ConfigDict, Discriminator, Field, Tag, field_validator, model_serializer,
+                      model_validator)
 
 from ..grasping.mesh_sampler import SamplerConfig
 from ..grasping.robust import QualityConfig
@@ -152,6 +153,13 @@ class ViewPoseSpec(Strict):
         return v
 
 
+# camera.views: a named setting or a list of poses (errors name the branch: camera.views.named / .poses)
+ViewsSetting = Annotated[
+    Union[Annotated[Literal["giga_side", "vgn_multi"], Tag("named")], Annotated[list[ViewPoseSpec], Tag("poses")]],
+    Discriminator(lambda v: "named" if isinstance(v, str) else "poses"),
+]
+
+
 class CameraSpec(Strict):
     """Per-episode camera sampling. Defaults: Dex-Net 2.1 benchmark (polar 1-10 deg, f 520-530 px)
     with the Dex-Net 2.0 camera distance and a Primesense-like 640x480 sensor."""
@@ -164,7 +172,7 @@ class CameraSpec(Strict):
     height_px: int = Field(480, gt=0)
     cx: float | None = None
     cy: float | None = None
-    views: Union[Literal["giga_side", "vgn_multi"], list[ViewPoseSpec], None] = Field(
+    views: ViewsSetting | None = Field(
         None, description="several cameras or a fixed one (benchbin/sim/views.py); None: one camera sampled "
         "per episode as above (Dex-Net). 'giga_side': GIGA's single side view (r = 2 s, theta = 60 deg, "
         "phi = -90 deg around the point s/3 above the workspace floor, s = sim.workspace_size_m, 0.30 m "
