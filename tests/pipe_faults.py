@@ -8,7 +8,6 @@ it got: views, shapes, poses, sums of the arrays, its pid and seed).
 """
 
 import array
-import json
 import os
 import random
 import sys

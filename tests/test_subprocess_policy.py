@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from benchbin.errors import PlanTimeoutError, PolicyProcessError, ProtocolError
+from benchbin.errors import PolicyProcessError, ProtocolError
 from benchbin.policy import make_policy
 from benchbin.protocol import load_protocol
 from benchbin.run.jobs import expand

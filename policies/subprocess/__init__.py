@@ -81,8 +81,7 @@ class SubprocessPolicy(Policy):
         self._seed, self._restarts, self._given_up = int(seed), 0, None
         if self._child is None:
             self._start()
-        self._roundtrip(pipe.reset_request(self._next_id(), self._seed, self._version), "reset", self.config.timeout_s,
-                        "params.timeout_s")
+        self._send_reset()
 
     def plan(self, obs: Observation) -> GraspPlan | None:
         if self._given_up is not None:
@@ -95,8 +94,7 @@ class SubprocessPolicy(Policy):
             else:
                 self._restarts += 1
                 self._start()
-                self._roundtrip(pipe.reset_request(self._next_id(), self._seed, self._version), "reset", self.config.timeout_s,
-                                "params.timeout_s")
+                self._send_reset()
         limit, source = self.config.timeout_s, "params.timeout_s"
         if self._plan_timeout_s is not None and self._plan_timeout_s < limit:
             limit, source = self._plan_timeout_s, "timing.plan_timeout_s"
@@ -137,6 +135,10 @@ class SubprocessPolicy(Policy):
         except pipe.VersionMismatch as exc:
             self._kill(f"{self._who()}: {exc}")
         self.child_hello = reply
+
+    def _send_reset(self) -> None:
+        self._roundtrip(pipe.reset_request(self._next_id(), self._seed, self._version), "reset",
+                        self.config.timeout_s, "params.timeout_s")
 
     def _roundtrip(self, data: bytes, kind: str, timeout_s: float, source: str) -> dict:
         req_id = self._ids
