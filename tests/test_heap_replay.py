@@ -145,6 +145,13 @@ def test_condition_mapping(setup, tmp_path, cli):
     assert [(e.condition, e.trial) for e in sel.entries] == [("d", 0)]
     code, _, err = cli("run", proto, "--out", tmp_path / "o2", "--no-progress", "--heaps", tmp_path / "nothing*.json")
     assert code == 2 and "matches no file" in err
+    binned = json.loads(heaps.read_text())
+    binned["sim"]["bin"] = {"inner_size_m": [0.3, 0.25], "wall_height_m": 0.1, "wall_thickness_m": 0.01,
+                            "pose": {"xy_m": [0.0, 0.0], "yaw_deg": 0.0}}
+    bad = write(tmp_path / "binned.json", json.dumps(binned))
+    code, _, err = cli("run", proto, "--out", tmp_path / "o4", "--no-progress", "--heaps", bad)
+    assert code == 2 and f"{bad}: sim.bin: the heap was recorded with the bin" in err and "the protocol has None" in err
+    assert not (tmp_path / "o4").exists()
     write(tmp_path / "dup" / "a.json", heaps.read_text())
     write(tmp_path / "dup" / "b.json", heaps.read_text())
     code, _, err = cli("run", proto, "--out", tmp_path / "o3", "--no-progress", "--heaps", tmp_path / "dup")

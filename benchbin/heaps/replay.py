@@ -86,6 +86,7 @@ class HeapSelection:
                 raise HeapManifestError(f"{path}: the manifest changed since it was selected (sha256 {e.sha256}, now "
                                         f"{file_sha256(path)})")
             m = read_manifest(path)
+            check_bin(m, protocol, path)
             spec = protocol.objects_for(conds[e.condition])
             key = spec.model_dump_json()
             if key not in sets:
@@ -172,6 +173,14 @@ def moved_trials(run_dir) -> list[str]:
     return out
 
 
+def check_bin(m, protocol, path) -> None:
+    """A heap recorded in a bin needs the same bin (and one recorded without a bin, none)."""
+    ours = protocol.sim.model_dump(mode="json").get("bin")
+    if m.sim.get("bin") != ours:
+        raise HeapManifestError(f"{path}: sim.bin: the heap was recorded with the bin {m.sim.get('bin')!r}, the "
+                                f"protocol has {ours!r}; give the protocol the same sim.bin")
+
+
 def placed_heap(ctx, objset, job):
     """(PlacedHeap, assets, files per asset) of a job made from a manifest."""
     from ..backends.heap.backend import HeapBackend
@@ -190,9 +199,7 @@ def placed_heap(ctx, objset, job):
     if not isinstance(backend, HeapBackend):
         raise InputError(f"{path}: backend {ctx.protocol.backend.name!r} cannot place a recorded heap (only "
                          f"simulated backends can)")
-    if m.sim.get("bin") != ctx.protocol.sim.model_dump(mode="json").get("bin"):
-        raise HeapManifestError(f"{path}: sim.bin: the heap was recorded with the bin {m.sim.get('bin')!r}, the "
-                                f"protocol has {ctx.protocol.sim.model_dump(mode='json').get('bin')!r}")
+    check_bin(m, ctx.protocol, path)
     assets, files, bases = manifest_assets(m, str(path), path.parent, objset)
     import numpy as np
 
