@@ -185,3 +185,14 @@ def test_the_same_manifest_loads_on_sapien_with_the_same_poses(tmp_path_factory)
         assert np.abs(T[:3, 3] - poses0[name][:3, 3]).max() < 0.002
     assert np.array_equal(obs.camera_pose, obs0.camera_pose)
     assert (np.abs(obs.depth - obs0.depth) < 2.5e-3).mean() > 0.99  # same camera, same noise draw
+
+
+def test_an_empty_heap_places_and_clears(setup, tmp_path):
+    """A heap whose objects all left the workspace is a manifest with no objects; it runs (cleared)."""
+    _, protocol, root, job, _ = setup
+    data = json.loads((root / "run" / "heaps" / "c" / "0.json").read_text())
+    data["objects"] = []
+    empty = write(tmp_path / "empty.json", json.dumps(data))
+    trial, _, _ = first_look(protocol, root, _placed_job(job, empty), tmp_path / "run")
+    assert trial.error is None and trial.stop_reason == "cleared" and trial.n_objects_initial == 0
+    assert read_manifest(tmp_path / "run" / "heaps" / "c" / "0.json").objects == []

@@ -128,7 +128,7 @@ class HeapManifest(_Strict):
     sim: dict  # the protocol's sim section as dumped
     objects_spec: dict  # the condition's objects section as dumped
     backend: BackendRecord
-    objects: list[ObjectRecord] = Field(min_length=1)
+    objects: list[ObjectRecord]  # may be empty: every object left the workspace
     settle: dict  # what settling measured (steps, max penetration, objects removed, placed shift)
     placed_from: dict | None = None  # {path, sha256} of the manifest this heap was placed from
     created: str

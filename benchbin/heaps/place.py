@@ -58,10 +58,11 @@ def place_heap(backend, heap: PlacedHeap, assets: list) -> int:
     for key, asset, T0 in zip(keys, assets, heap.poses):
         shifts[asset.name] = vertex_shift(np.asarray(asset.mesh.vertices, dtype=float), np.asarray(T0, dtype=float),
                                           world.pose(key))
-    worst = max(shifts, key=shifts.get)
-    backend.stats["placed"] = {"max_shift_m": shifts[worst], "shift_m": shifts, "rested": bool(rested),
-                               "tolerance_m": heap.tolerance_m, "exceeded": shifts[worst] > heap.tolerance_m}
-    if shifts[worst] > heap.tolerance_m:
+    worst = max(shifts, key=shifts.get, default=None)
+    most = shifts[worst] if worst is not None else 0.0
+    backend.stats["placed"] = {"max_shift_m": most, "shift_m": shifts, "rested": bool(rested),
+                               "tolerance_m": heap.tolerance_m, "exceeded": most > heap.tolerance_m}
+    if most > heap.tolerance_m:
         msg = (f"{heap.source}: object {worst!r} moved {shifts[worst] * 1000:.1f} mm while the placed heap came to "
                f"rest (tolerance {heap.tolerance_m * 1000:.1f} mm, --heap-tolerance): this engine does not hold the "
                f"recorded heap where it was")
