@@ -75,9 +75,14 @@ class HeapSelection:
 
 
     def verify(self, protocol, base_dir=None) -> None:
+        from .. import registry
+        from ..backends.heap.backend import HeapBackend
         from ..objects import open_object_set
         from .assets import resolve_files
 
+        if not issubclass(registry.backends.load(protocol.backend.name), HeapBackend):
+            raise InputError(f"--heaps: backend {protocol.backend.name!r} cannot place a recorded heap (only the "
+                             f"simulated backends can: pybullet, sapien)")
         sets: dict = {}
         conds = {c.name: c for c in protocol.conditions}
         for e in self.entries:
