@@ -14,7 +14,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..cache import file_sha256
-from ..errors import HeapManifestError
+from ..errors import BenchbinError, HeapManifestError
 from .manifest import HeapManifest, ObjectRecord
 
 _CACHE: dict = {}  # rebuilt assets by (name, recipe, file hashes): content-keyed, per process
@@ -28,8 +28,8 @@ def _set_files(objset, name: str) -> list[Path]:
         for n in objset.all_names():
             if objset.qualified(n) == name:
                 return [Path(f) for f in objset.source_files(n)]
-    except Exception:  # an object set that cannot list its objects offers no files
-        return []
+    except (BenchbinError, OSError):  # an object set that cannot list its objects offers no files (the
+        return []  # not-found error then names every place looked in)
     return []
 
 
