@@ -235,3 +235,25 @@ def test_urdf_objects_travel_beside_the_manifest(tmp_path, cli):
     for a, b in zip(again.objects, m.objects):
         assert a.files[0].path.startswith(str(portable))
         assert np.abs(np.asarray(a.world_T_body)[:3, 3] - np.asarray(b.world_T_body)[:3, 3]).max() < 1e-3
+
+
+def test_a_nondeterministic_backend_is_named_after_the_run(tmp_path, cli, monkeypatch):
+    from benchbin.heaps import record
+
+    make_meshes(tmp_path / "meshes")
+    proto = write(tmp_path / "heaps.yaml", PROTOCOL.replace("trials: 2", "trials: 1"))
+    build = record.build_manifest
+
+    def skewed(protocol, job, *args, **kw):  # the second policy's copy of the heap is 1 mm off
+        m = build(protocol, job, *args, **kw)
+        if job.policy == "random-b":
+            m.objects[0].world_T_body[0][3] += 0.001
+        return m
+
+    monkeypatch.setattr(record, "build_manifest", skewed)
+    code, _, err = cli("run", proto, "--out", tmp_path / "run", "--no-progress", "--workers", "1")
+    assert code == 0, err
+    assert "benchbin: warning: the backend built a different heap for c/0 under policy 'random-b'" in err
+    by = {t["policy"]: t for t in _trials(tmp_path / "run")}
+    assert "heap_mismatch" not in by["random"]["info"] and "not deterministic" in by["random-b"]["info"]["heap_mismatch"]
+    assert (tmp_path / "run/heaps/c/0.random-b.mismatch.json").exists()

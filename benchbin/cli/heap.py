@@ -39,13 +39,19 @@ def heap_selection(args, protocol):
     return select_heaps(args.heaps, args.heaps_condition, args.heap_tolerance, args.heap_moved)
 
 
-def warn_moved(run_dir) -> None:
-    """After a --heaps run: name the trials whose placed heap moved past the tolerance (stderr)."""
+def warn_heaps(run_dir) -> None:
+    """After a run (stderr): the trials whose placed heap moved past the tolerance, and those whose
+    backend built another heap than the trial's manifest (a nondeterministic backend)."""
     import sys
 
-    from ..heaps.replay import moved_trials
+    from ..heaps.replay import heap_warnings
 
-    moved = moved_trials(run_dir)
+    moved, mismatched = heap_warnings(run_dir)
+    for msg in mismatched[:5]:
+        print(f"benchbin: warning: {msg}", file=sys.stderr)
+    if len(mismatched) > 5:
+        print(f"benchbin: warning: ... {len(mismatched)} trials in all met another heap than their manifest",
+              file=sys.stderr)
     if moved:
         print(f"benchbin: warning: {len(moved)} trial(s) ran on a heap the engine moved past --heap-tolerance: "
               + "; ".join(moved[:5]) + (" ..." if len(moved) > 5 else ""), file=sys.stderr)

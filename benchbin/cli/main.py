@@ -113,10 +113,9 @@ def cmd_run(args) -> int:
                            overrides=args.set or [], progress=not args.no_progress, backend_info=info,
                            executor=args.executor, record=args.record, heaps=heaps)
     print(f"run written to {run_dir} in {time.perf_counter() - t0:.1f} s")
-    if heaps is not None or args.resume:
-        from .heap import warn_moved
+    from .heap import warn_heaps
 
-        warn_moved(run_dir)  # trials whose placed heap moved past --heap-tolerance (--heap-moved warn)
+    warn_heaps(run_dir)  # heaps a nondeterministic backend built twice differently; placed heaps that moved
     _print_sequential(run_dir, as_json=args.json)
     return _report(run_dir, None, args.json)
 

@@ -163,19 +163,23 @@ def resume_selection(meta: dict, given: HeapSelection | None, run_dir) -> HeapSe
     return recorded
 
 
-def moved_trials(run_dir) -> list[str]:
-    """``condition/trial/policy: N mm`` for every trial of a run whose placed heap moved past its
-    tolerance (run with --heap-moved warn)."""
+def heap_warnings(run_dir) -> tuple[list[str], list[str]]:
+    """What a run's trials say about their heaps: (``condition/trial/policy: N mm`` for every trial
+    whose placed heap moved past its tolerance (--heap-moved warn), the ``heap_mismatch`` message of
+    every trial whose backend built another heap than the trial's manifest)."""
     import json
 
-    out = []
+    moved, mismatched = [], []
     path = Path(run_dir) / "trials.jsonl"
     for line in path.read_text().splitlines() if path.exists() else []:
         t = json.loads(line)
-        placed = (t.get("info") or {}).get("backend", {}).get("placed") or {}
+        info = t.get("info") or {}
+        placed = (info.get("backend") or {}).get("placed") or {}
         if placed.get("exceeded"):
-            out.append(f"{t['run_key']}: {placed['max_shift_m'] * 1000:.1f} mm")
-    return out
+            moved.append(f"{t['run_key']}: {placed['max_shift_m'] * 1000:.1f} mm")
+        if info.get("heap_mismatch"):
+            mismatched.append(info["heap_mismatch"])
+    return moved, mismatched
 
 
 def check_bin(m, protocol, path) -> None:
