@@ -68,6 +68,7 @@ def main() -> None:
     policy = make_policy("subprocess", {"command": [sys.executable, __file__, "--child"], "timeout_s": 10})
     try:
         policy.reset(0)
+        pipe_bytes = policy._child.pipe_bytes
         for _ in range(args.warmup):
             policy.plan(obs)
         walls = []
@@ -83,7 +84,7 @@ def main() -> None:
     finally:
         policy.close()
     w = 1e3 * np.asarray(walls)
-    out = {"calls": args.calls, "views": args.views, "mask": not args.no_mask, "request_bytes": request_bytes,
+    out = {"calls": args.calls, "views": args.views, "mask": not args.no_mask, "request_bytes": request_bytes, "pipe_bytes": pipe_bytes,
            "median_ms": round(float(np.median(w)), 3), "p90_ms": round(float(np.percentile(w, 90)), 3),
            "max_ms": round(float(w.max()), 3), "parent_cpu_ms": round(cpu_ms, 3),
            "child_cpu_ms": round(child_ms, 3), "encode_ms": round(encode_ms, 3)}
@@ -91,7 +92,7 @@ def main() -> None:
         print(json.dumps(out))
     else:
         print(f"{args.calls} calls, {args.views} view(s) 640x480{' + mask' if out['mask'] else ''}, "
-              f"{request_bytes:,} bytes per request: median {out['median_ms']} ms, p90 {out['p90_ms']} ms, "
+              f"{request_bytes:,} bytes per request ({pipe_bytes} B pipe): median {out['median_ms']} ms, p90 {out['p90_ms']} ms, "
               f"max {out['max_ms']} ms; CPU per call: parent {out['parent_cpu_ms']} ms, child {out['child_cpu_ms']} ms "
               f"(encoding alone {out['encode_ms']} ms)")
 

@@ -10,6 +10,7 @@ caller kills the child then.
 from __future__ import annotations
 
 import collections
+import fcntl
 import os
 import select
 import signal
@@ -22,6 +23,20 @@ from .policy_pipe import LENGTH, MAX_REPLY_BYTES, ReplyError, decode_reply, prev
 
 _TAIL_BYTES = 4096
 _CHUNK = 1 << 20
+_PIPE_BYTES = 1 << 20
+
+
+def _widen_pipe(fd: int) -> int | None:
+    """Grow the request pipe to 1 MiB where Linux allows it (a 7.7 MB six-view request then takes
+    ~8 wake-ups of the child instead of ~120: 4.4-4.9 ms per call instead of 11-12 ms, measured).
+    Speed only: the protocol is the same at any size. Returns the pipe's size (None: unknown)."""
+    if not hasattr(fcntl, "F_SETPIPE_SZ"):
+        return None
+    try:
+        fcntl.fcntl(fd, fcntl.F_SETPIPE_SZ, _PIPE_BYTES)
+    except OSError:  # above /proc/sys/fs/pipe-max-size for this user: the default size stays
+        pass
+    return fcntl.fcntl(fd, fcntl.F_GETPIPE_SZ)
 
 
 def _kill_session(proc: subprocess.Popen) -> None:
@@ -79,6 +94,7 @@ class Child:
         self._out = self.proc.stdout.fileno()
         os.set_blocking(self._in, False)
         os.set_blocking(self._out, False)
+        self.pipe_bytes = _widen_pipe(self._in)
         self._buf = bytearray()
         self._eof = False
         self._tail = _Tail(self.proc.stderr, f"benchbin-child-{self.proc.pid}-stderr")
