@@ -162,3 +162,27 @@ def test_the_field_is_optional_positive_and_leaves_hashes_alone(tmp_path):
     assert protocol_hash(load_protocol(path, ["timing.plan_timeout_s=2"])) != protocol_hash(plain)
     with pytest.raises(ProtocolError, match=r"timing.plan_timeout_s: Input should be greater than 0 \(got -1\)"):
         load_protocol(path, ["timing.plan_timeout_s=-1"])
+
+
+class AlwaysSlow(RandomPolicy):
+    def plan(self, obs):
+        time.sleep(1.0)
+        return super().plan(obs)
+
+
+def test_the_limit_holds_in_worker_processes_too(cli, tmp_path):
+    import json
+
+    registry.policies.register("always-slow", AlwaysSlow)
+    try:
+        text = PROTO.format(timing="{plan_timeout_s: 0.2}", policy="always-slow").replace("trials: 1", "trials: 2")
+        proto = write(tmp_path / "p.yaml", text)
+        code, out, err = cli("run", proto, "--out", tmp_path / "r", "--workers", "2", "--no-progress")
+    finally:
+        registry.policies.unregister("always-slow")
+    assert code == 0, err
+    attempts = [json.loads(l) for l in (tmp_path / "r" / "attempts.jsonl").read_text().splitlines()]
+    assert {a["run_key"] for a in attempts} == {"h2/0/always-slow", "h2/1/always-slow"}
+    assert len(attempts) == 6 and all(a["reason"] == "policy_error" for a in attempts)
+    assert all(a["error"].startswith("PlanTimeoutError: plan timed out after 0.2 s") for a in attempts)
+    assert all(0.2 <= a["plan_time_s"] < 0.9 for a in attempts)
