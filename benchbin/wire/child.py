@@ -119,7 +119,7 @@ class Child:
         try:
             rc = self.proc.wait(wait_s)
         except subprocess.TimeoutExpired:
-            return "closed its stdout but is still running"
+            return "closed its end of the pipe but is still running"
         if rc < 0:
             try:
                 return f"was killed by {signal.Signals(-rc).name}"
