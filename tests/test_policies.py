@@ -31,6 +31,10 @@ def _params_for(name, tmp_path):
 
         return {"model": str(save_model(GQCNN(torch.Generator().manual_seed(0)), tmp_path, "net")),
                 "seed_samples": 60}
+    if name == "subprocess":  # the reference client of the stdin/stdout protocol, in a child process
+        import sys
+
+        return {"command": [sys.executable, "-m", "benchbin.wire.pipe_client"]}
     try:
         registry.policies.load(name).Config()
     except ModelError as exc:
@@ -54,6 +58,8 @@ def test_policy_conformance(name, tmp_path):
         assert a.grasp.is_finite() and 0.0 <= a.q <= 1.0
         assert a.grasp.depth_m > 0 and 0 < a.grasp.width_m <= 0.05
         assert a.grasp == b.grasp and a.q == b.q
+    if hasattr(pol, "close"):
+        pol.close()
 
 
 def test_edges_and_normals_point_outward():
