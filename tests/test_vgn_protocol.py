@@ -290,6 +290,7 @@ def test_vgn_layout_folder_runs_a_round_by_the_rules(cli, tmp_path):
     assert "valid objects: 6" in out
     code, out, err = cli("run", proto, "--out", tmp_path / "run", "--workers", "1", "--no-progress", *sets)
     assert code == 0, err
+    assert "## Clutter removal" in out and "| packed5 | random | 2 |" in out  # GSR/DR printed, not only in report.md
     trials = _jsonl(tmp_path / "run" / "trials.jsonl")
     attempts = _jsonl(tmp_path / "run" / "attempts.jsonl")
     assert len(trials) == 2 and all(t["error"] is None for t in trials)

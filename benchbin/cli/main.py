@@ -207,6 +207,8 @@ def _report(run_dir: Path, out_dir, as_json: bool, args=None) -> int:
         from ..report.tables import results_table, to_markdown
 
         print(to_markdown(results_table(report.rows)))
+    if report.clutter_markdown:  # a clutter-removal protocol: GSR/DR as GIGA prints them
+        print("\n" + report.clutter_markdown.rstrip())
     print(f"\nreport written to {out / 'report.md'} and {out / 'report.html'}")
     return EXIT_OK
 

@@ -48,6 +48,7 @@ class Report:
     classification: list[dict] = field(default_factory=list)
     trial_runs: list = field(default_factory=list, repr=False)  # the frames.Run of each entry of ``runs``
     clutter: list[dict] = field(default_factory=list)  # GSR/DR rows (benchbin/report/clutter.py)
+    clutter_markdown: str | None = None  # their section of report.md (None without clutter rows)
 
     def payload(self) -> dict:
         out = {"rows": self.rows, "comparisons": self.comparisons, "runs": self.runs}
@@ -219,7 +220,7 @@ def build_report(paths: list[str | Path], options: ReportOptions | None = None) 
         for i, r in enumerate(runs) if wants_clutter(r.protocol)}) if clutter else None
     md = _markdown(title, runs, names, rows, comparisons, ref_name, ref_how, agreement, figures, classification,
                    class_lines, opt, _sequential_sections(runs), clutter_md)
-    return Report(title, md, figures, rows, comparisons, run_info, classification, runs, clutter)
+    return Report(title, md, figures, rows, comparisons, run_info, classification, runs, clutter, clutter_md)
 
 
 def _figures(rows, cells, conditions, labels, attempts, trials, label_of) -> dict[str, bytes]:
