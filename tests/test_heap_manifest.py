@@ -206,6 +206,23 @@ def test_layout_draws_bin_walls_inside_the_extent(recorded, tmp_path):
     assert math.isclose(info["width_px"], (x1 - x0) / INCH_M * 100, abs_tol=1)
 
 
+def test_a_far_camera_is_an_arrow_on_the_edge_not_a_bigger_sheet(recorded, tmp_path):
+    from benchbin.heaps.layout import camera_on_sheet
+
+    _, run = recorded
+    near = read_manifest(run / "heaps/c/0.json")
+    assert camera_on_sheet(near)  # the Dex-Net camera looks down from above the heap
+    far = near.model_copy(deep=True)
+    T = np.asarray(far.camera.world_T_camera, dtype=float)
+    T[:2, 3] = [0.0, -0.52]  # GIGA's side view stands half a metre away
+    far.camera.world_T_camera = T.tolist()
+    assert not camera_on_sheet(far)
+    x0, x1, y0, y1 = layout_extent(far)
+    assert y0 > -0.52 and (y1 - y0) < 0.4  # the sheet stays the heap's size
+    info = write_layout(far, tmp_path / "far.png")
+    assert info["height_cm"] == pytest.approx((y1 - y0) * 100)
+
+
 def test_urdf_objects_travel_beside_the_manifest(tmp_path, cli):
     """A VGN-layout URDF folder: each object's URDF and the meshes it names are recorded; copied next to
     the manifest (``<manifest folder>/<relpath>``) with the originals gone, the heap runs from there."""

@@ -5,7 +5,9 @@ the PNG's DPI is set so that, printed at 100 %, 1 cm on paper is 1 cm on the tab
 (extent in inches) x DPI pixels. Each object is its footprint (the convex hull of its mesh at its
 pose projected on the table, recorded in the manifest), numbered as in the table, with its name;
 a 5 cm grid with 1 cm ticks, a 10 cm scale bar, the camera's position (a cross, with the point on the
-table it looks at) and the bin's walls, when the heap had a bin.
+table it looks at; a camera farther than ``CAMERA_REACH_M`` beyond the heap, like GIGA's side view,
+is an arrow on the sheet's edge pointing to it, with its coordinates, so the sheet stays the heap's
+size) and the bin's walls, when the heap had a bin.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ INCH_M = 0.0254
 MARGIN_M = 0.03
 GRID_M = 0.05
 BAR_M = 0.10
+CAMERA_REACH_M = 0.10  # a camera farther than this outside the heap's extent is drawn at the edge
 
 
 def yaw_deg(T) -> tuple[float, str]:
@@ -75,16 +78,38 @@ def _camera_target(T: np.ndarray) -> np.ndarray | None:
     return (origin + s * z_axis)[:2]
 
 
-def layout_extent(m: HeapManifest) -> tuple[float, float, float, float]:
+def _heap_box(m: HeapManifest) -> tuple[np.ndarray, np.ndarray]:
     pts = [np.asarray(o.footprint_xy_m) for o in m.objects]
-    cam = np.asarray(m.camera.world_T_camera)
-    pts.append(cam[None, :2, 3])
     pts += bin_walls(m.sim)
     pts.append(np.zeros((1, 2)))  # the table centre
     xy = np.vstack(pts)
-    lo, hi = xy.min(axis=0) - MARGIN_M, xy.max(axis=0) + MARGIN_M
+    return xy.min(axis=0), xy.max(axis=0)
+
+
+def camera_on_sheet(m: HeapManifest) -> bool:
+    """Whether the camera's xy is drawn where it is (near the heap) or as an arrow at the edge."""
+    lo, hi = _heap_box(m)
+    c = np.asarray(m.camera.world_T_camera)[:2, 3]
+    return bool(np.all(c >= lo - CAMERA_REACH_M) and np.all(c <= hi + CAMERA_REACH_M))
+
+
+def layout_extent(m: HeapManifest) -> tuple[float, float, float, float]:
+    lo, hi = _heap_box(m)
+    if camera_on_sheet(m):
+        c = np.asarray(m.camera.world_T_camera)[:2, 3]
+        lo, hi = np.minimum(lo, c), np.maximum(hi, c)
+    lo, hi = lo - MARGIN_M, hi + MARGIN_M
     lo[1] -= 0.02  # room for the scale bar
     return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])
+
+
+def _edge_point(x0, x1, y0, y1, towards: np.ndarray, inset: float = 0.012) -> np.ndarray:
+    """Where the ray from the sheet's centre toward ``towards`` leaves the sheet, ``inset`` inside."""
+    c = np.array([(x0 + x1) / 2, (y0 + y1) / 2])
+    d = towards - c
+    half = np.array([(x1 - x0) / 2 - inset, (y1 - y0) / 2 - inset])
+    s = np.min(np.where(np.abs(d) > 1e-12, half / np.maximum(np.abs(d), 1e-12), np.inf))
+    return c + d * s
 
 
 def write_layout(m: HeapManifest, out: Path, scale: float = 1.0, dpi: float = 100.0) -> dict:
@@ -126,13 +151,22 @@ def write_layout(m: HeapManifest, out: Path, scale: float = 1.0, dpi: float = 10
         ax.text(cx, fp[:, 1].min() - 0.003, f"{o.index + 1}: {o.name} (top {o.top_z_m * 100:.1f} cm)",
                 ha="center", va="top", fontsize=5, zorder=5)
     cam = np.asarray(m.camera.world_T_camera)
-    ax.plot([cam[0, 3]], [cam[1, 3]], marker="x", color="crimson", ms=8, mew=2, zorder=6)
-    ax.annotate(f"camera, {cam[2, 3] * 100:.1f} cm up", (cam[0, 3], cam[1, 3]), xytext=(6, 4),
-                textcoords="offset points", fontsize=6, color="crimson")
     target = _camera_target(cam)
-    if target is not None:
-        ax.annotate("", target, (cam[0, 3], cam[1, 3]), arrowprops={"arrowstyle": "->", "color": "crimson",
-                                                                   "lw": 0.8})
+    if camera_on_sheet(m):
+        ax.plot([cam[0, 3]], [cam[1, 3]], marker="x", color="crimson", ms=8, mew=2, zorder=6)
+        ax.annotate(f"camera, {cam[2, 3] * 100:.1f} cm up", (cam[0, 3], cam[1, 3]), xytext=(6, 4),
+                    textcoords="offset points", fontsize=6, color="crimson")
+        if target is not None:
+            ax.annotate("", target, (cam[0, 3], cam[1, 3]), arrowprops={"arrowstyle": "->", "color": "crimson",
+                                                                       "lw": 0.8})
+    else:  # off the sheet: an arrow at the edge pointing to it
+        edge = _edge_point(x0, x1, y0, y1, cam[:2, 3])
+        back = edge + (np.array([(x0 + x1) / 2, (y0 + y1) / 2]) - edge) * 0.12
+        ax.annotate("", edge, back, arrowprops={"arrowstyle": "->", "color": "crimson", "lw": 1.2}, zorder=6)
+        ax.annotate(f"camera at x {cam[0, 3] * 100:.1f}, y {cam[1, 3] * 100:.1f}, {cam[2, 3] * 100:.1f} cm up",
+                    back, xytext=(4, 4), textcoords="offset points", fontsize=6, color="crimson")
+        if target is not None:
+            ax.plot([target[0]], [target[1]], marker="o", mfc="none", color="crimson", ms=6, zorder=6)
     bx, by = x0 + 0.01, y0 + 0.012
     ax.plot([bx, bx + BAR_M], [by, by], color="black", lw=3, solid_capstyle="butt", zorder=6)
     ax.text(bx + BAR_M / 2, by + 0.003, "10 cm" + ("" if scale == 1.0 else f" (scale {scale:g})"), ha="center",
