@@ -139,15 +139,38 @@ class GraspPlan:
     """A policy's answer: the grasp, its confidence q in [0, 1], and free-form info.
     ``plan_time_s`` is filled in by the harness, which times every call to ``plan``.
     ``info["candidates"]``, when a policy gives it, shows the grasps it weighed in replays: a mapping
-    with ``center_px`` (n, 2) pixel (u, v), ``q`` (n,) scores in [0, 1] and optionally ``angle_rad``."""
+    with ``center_px`` (n, 2) pixel (u, v), ``q`` (n,) scores in [0, 1] and optionally ``angle_rad``.
+
+    ``grasp_world``, when given, is a full 6-DOF grasp in the world frame (VGN/GIGA-style planners
+    approach from any direction, not only along the camera ray): the backend then executes it as
+    it is, and ``grasp`` is its projection into the primary view (``Grasp3D.project``), kept for
+    records and replays. Without it, the backend executes ``grasp`` deprojected along the ray."""
 
     grasp: Grasp2D
     q: float
     info: dict = field(default_factory=dict)
     plan_time_s: float | None = None
+    grasp_world: Grasp3D | None = None
+
+    @classmethod
+    def from_world(cls, grasp: Grasp3D, q: float, intrinsics: CameraIntrinsics, camera_pose: np.ndarray,
+                   info: dict | None = None) -> "GraspPlan":
+        """A plan for a world-frame grasp, with its projection into the view as ``grasp``."""
+        return cls(grasp.project(intrinsics, camera_pose), q, info or {}, grasp_world=grasp)
+
+    def executed(self, intrinsics: CameraIntrinsics, camera_pose: np.ndarray) -> Grasp3D:
+        """The world-frame grasp a backend executes for this plan."""
+        if self.grasp_world is not None:
+            return self.grasp_world
+        return self.grasp.to_3d(intrinsics, camera_pose)
 
     def to_dict(self) -> dict:
-        return {**self.grasp.to_dict(), "q": float(self.q), "plan_time_s": self.plan_time_s}
+        out = {**self.grasp.to_dict(), "q": float(self.q), "plan_time_s": self.plan_time_s}
+        if self.grasp_world is not None:
+            g = self.grasp_world
+            out["world"] = {"center": [float(x) for x in g.center], "axis": [float(x) for x in g.axis],
+                            "approach": [float(x) for x in g.approach], "width_m": float(g.width_m)}
+        return out
 
 
 # Failure reasons an attempt can record. Backends add precise detail in Outcome.info.

@@ -276,3 +276,41 @@ def test_a_policy_dropped_without_close_takes_its_child_with_it():
             break
         time.sleep(0.05)
     assert proc.returncode == -9  # killed by the finalizer, not left running
+
+
+def test_a_6dof_world_grasp_is_executed_as_given(tmp_path, monkeypatch):
+    """A child replying in the world frame (center_m, axis, approach): the backend executes exactly
+    that grasp (a tilted approach, not the camera ray), and the record keeps it beside its projection."""
+    import math
+
+    from benchbin.backends.heap.backend import HeapBackend
+
+    seen = []
+    real = HeapBackend.execute
+    monkeypatch.setattr(HeapBackend, "execute", lambda self, g: (seen.append(g), real(self, g))[1])
+    client = [sys.executable, str(ROOT / "tests" / "world_grasp_client.py")]
+    trial, attempts = _trial(tmp_path, client, attempts=2)
+    assert trial.error is None and attempts and seen
+    t = math.radians(20.0)
+    for a, g in zip(attempts, seen):
+        world = a.plan["world"]
+        assert np.allclose(g.approach, [0.0, math.sin(t), -math.cos(t)]) and np.allclose(g.axis, [1, 0, 0])
+        assert np.allclose(world["center"], g.center) and np.allclose(world["approach"], g.approach)
+        assert a.plan["center_px"] and a.q == pytest.approx(0.7)  # the projection into the view is kept
+    bad = {"grasp": {"center_m": [0, 0, 0.1], "axis": [0, 0, 1.0], "approach": [0, 0, -1.0], "width_m": 0.05},
+           "q": 0.5}
+    with pytest.raises(pipe.ReplyError, match="perpendicular"):
+        pipe.parse_plan(bad)
+    with pytest.raises(pipe.ReplyError, match=r"grasp.axis must be \[x, y, z\]"):
+        pipe.parse_plan({**bad, "grasp": {**bad["grasp"], "axis": [1, 0]}})
+
+
+def test_a_world_grasp_needs_a_camera_pose(tmp_path):
+    depth, intr, inside = box_scene()
+    pol = make_policy("subprocess", {"command": [sys.executable, str(ROOT / "tests" / "world_grasp_client.py")]})
+    try:
+        pol.reset(0)
+        with pytest.raises(PolicyProcessError, match="no camera pose"):
+            pol.plan(Observation(depth, intr, None, inside))
+    finally:
+        pol.close()

@@ -277,7 +277,7 @@ def cmd_plan(args) -> int:
     if plan is None:
         out = {"grasp": None, "reason": policy.last_failure or "policy returned no grasp", "plan_time_s": dt}
     else:
-        out = {**plan.grasp.to_dict(), "q": float(plan.q), "plan_time_s": dt}
+        out = {**plan.to_dict(), "plan_time_s": dt}  # + "world" for a 6-DOF grasp
     out["holes_px"] = holes
     if args.json:
         print(json.dumps(out))

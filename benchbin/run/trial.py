@@ -20,7 +20,7 @@ from ..objects import open_object_set
 from ..policy import PolicyContext, make_policy
 from ..sim.heap import sample_heap
 from ..sim.stop import StopRule
-from ..types import AttemptRecord, GraspPlan, Outcome, TrialRecord
+from ..types import AttemptRecord, Grasp3D, GraspPlan, Outcome, TrialRecord
 from .jobs import TrialJob, policy_seed
 from .timeout import plan_within, replace_policy
 
@@ -92,6 +92,8 @@ def _check_plan(plan) -> str | None:
         return f"plan() returned {type(plan).__name__}, expected GraspPlan or None"
     if not isinstance(plan.q, (int, float)) or not math.isfinite(plan.q) or not 0.0 <= plan.q <= 1.0:
         return f"plan() returned q = {plan.q!r}, expected a number in [0, 1]"
+    if plan.grasp_world is not None and not isinstance(plan.grasp_world, Grasp3D):
+        return f"plan() returned grasp_world = {type(plan.grasp_world).__name__}, expected Grasp3D or None"
     return None
 
 
@@ -180,7 +182,7 @@ def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None,
                 plan.plan_time_s = plan_time
                 if journal is not None:
                     journal.intend(len(attempts), plan, plan_time, n_before)
-                outcome = backend.execute(plan.grasp.to_3d(obs.intrinsics, obs.camera_pose))
+                outcome = backend.execute(plan.executed(obs.intrinsics, obs.camera_pose))
             exec_time = time.perf_counter() - t1
             n_after = backend.num_objects()
         except BackendUnavailable:

@@ -22,7 +22,7 @@ import struct
 
 import numpy as np
 
-from ..types import Grasp2D, Observation
+from ..types import Grasp2D, Grasp3D, Observation
 
 PROTOCOL = "benchbin-policy-pipe"
 VERSIONS = (1,)  # the versions benchbin speaks, offered in the hello
@@ -131,8 +131,10 @@ def _number(d: dict, key: str, where: str) -> float:
     return float(v)
 
 
-def parse_plan(reply: dict) -> tuple[Grasp2D | None, float | None, dict, str | None]:
-    """(grasp, q, info, reason) from a checked plan reply; grasp None means no grasp, with the reason."""
+def parse_plan(reply: dict) -> tuple[Grasp2D | Grasp3D | None, float | None, dict, str | None]:
+    """(grasp, q, info, reason) from a checked plan reply; grasp None means no grasp, with the reason.
+    The grasp is a Grasp2D for an image-space reply (``center_px``...) and a Grasp3D for a world-frame
+    6-DOF one (``center_m``, ``axis``, ``approach``, ``width_m``)."""
     info = reply.get("info", {})
     if not isinstance(info, dict):
         raise ReplyError(f"info must be an object (got {info!r})")
@@ -146,6 +148,8 @@ def parse_plan(reply: dict) -> tuple[Grasp2D | None, float | None, dict, str | N
         return None, None, info, reason
     if not isinstance(g, dict):
         raise ReplyError(f"grasp must be an object or null (got {g!r})")
+    if "center_m" in g:  # a 6-DOF grasp in the world frame
+        return _world_grasp(g), _q(reply), info, None
     c = g.get("center_px")
     if not (isinstance(c, list) and len(c) == 2):
         raise ReplyError(f"grasp.center_px must be [u, v] (got {c!r})")
@@ -153,10 +157,36 @@ def parse_plan(reply: dict) -> tuple[Grasp2D | None, float | None, dict, str | N
     v = _number({"v": c[1]}, "v", "grasp.center_px")
     grasp = Grasp2D((u, v), _number(g, "angle_rad", "grasp"), _number(g, "depth_m", "grasp"),
                     _number(g, "width_m", "grasp"))
+    return grasp, _q(reply), info, None
+
+
+def _q(reply: dict) -> float:
     q = _number(reply, "q", "reply")
     if not 0.0 <= q <= 1.0:
         raise ReplyError(f"q must lie in [0, 1] (got {q!r})")
-    return grasp, q, info, None
+    return q
+
+
+def _vector(g: dict, key: str, unit: bool) -> np.ndarray:
+    v = g.get(key)
+    if not (isinstance(v, list) and len(v) == 3):
+        raise ReplyError(f"grasp.{key} must be [x, y, z] (got {v!r})")
+    out = np.array([_number({"c": x}, "c", f"grasp.{key}") for x in v])
+    if unit:
+        n = float(np.linalg.norm(out))
+        if n < 1e-9:
+            raise ReplyError(f"grasp.{key} must not be zero (got {v!r})")
+        out = out / n
+    return out
+
+
+def _world_grasp(g: dict) -> Grasp3D:
+    """A world-frame grasp: jaw centre (m), closing axis and approach (unit after normalising; the
+    approach points from the gripper into the scene), opening width."""
+    axis, approach = _vector(g, "axis", True), _vector(g, "approach", True)
+    if abs(float(axis @ approach)) > 0.05:
+        raise ReplyError(f"grasp.axis and grasp.approach must be perpendicular (cosine {float(axis @ approach):.3f})")
+    return Grasp3D(_vector(g, "center_m", False), axis, approach, _number(g, "width_m", "grasp"))
 
 
 def _short(reply: dict) -> str:

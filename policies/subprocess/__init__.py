@@ -22,7 +22,7 @@ from pydantic import Field, field_validator
 from benchbin import __version__
 from benchbin.errors import PlanTimeoutError, PolicyProcessError
 from benchbin.policy import Policy, PolicyConfig
-from benchbin.types import GraspPlan, Observation
+from benchbin.types import Grasp3D, GraspPlan, Observation
 from benchbin.wire import policy_pipe as pipe
 from benchbin.wire.child import Child, ChildFailed
 
@@ -106,6 +106,11 @@ class SubprocessPolicy(Policy):
         if grasp is None:
             self.last_failure = reason
             return None
+        if isinstance(grasp, Grasp3D):  # 6-DOF, world frame: executed as given, recorded with its projection
+            if obs.camera_pose is None:
+                raise PolicyProcessError(f"{self._who()}: replied with a world-frame grasp (center_m), but this "
+                                         "observation has no camera pose (an image from elsewhere): reply in pixels")
+            return GraspPlan.from_world(grasp, q, obs.intrinsics, obs.camera_pose, info=info)
         return GraspPlan(grasp, q, info=info)
 
     def close(self) -> None:
