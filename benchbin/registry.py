@@ -72,6 +72,11 @@ class Registry:
     def unregister(self, name: str) -> None:
         self._extra.pop(name, None)
 
+    def runtime_entries(self) -> dict[str, object]:
+        """What ``register`` added: name -> its ``"module:attr"`` string or the object itself."""
+        return {n: self._loaded.get(e.target, e.target) if e.target.startswith("<object ") else e.target
+                for n, e in self._extra.items()}
+
     # -- lookup ----------------------------------------------------------------------------------
     def entry(self, name: str) -> Entry:
         entries = self.entries()
@@ -103,3 +108,17 @@ class Registry:
 policies = Registry("policy", "benchbin.policies", plural="policies")
 backends = Registry("backend", "benchbin.backends", plural="backends")
 objectsets = Registry("object set", "benchbin.objectsets", plural="object sets")
+
+_ALL = {"policies": policies, "backends": backends, "objectsets": objectsets}
+
+
+def runtime_snapshot() -> dict[str, dict[str, object]]:
+    """Every registry's run-time registrations, for worker processes that do not inherit them (a
+    forkserver or spawn start, Ray): ``restore_runtime`` registers them there again."""
+    return {kind: reg.runtime_entries() for kind, reg in _ALL.items()}
+
+
+def restore_runtime(snapshot: dict[str, dict[str, object]]) -> None:
+    for kind, entries in snapshot.items():
+        for name, target in entries.items():
+            _ALL[kind].register(name, target)

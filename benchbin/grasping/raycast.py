@@ -8,12 +8,13 @@ import trimesh
 
 class Raycaster:
     def __init__(self, mesh: trimesh.Trimesh):
-        from embreex import rtcore_scene as rtcs
         from embreex.mesh_construction import TriangleMesh
+
+        from ..embree import new_scene
 
         self.mesh = mesh
         self.face_normals = np.asarray(mesh.face_normals, dtype=float)
-        self._scene = rtcs.EmbreeScene()
+        self._scene = new_scene()
         TriangleMesh(self._scene, np.ascontiguousarray(mesh.vertices, dtype=np.float32),
                      np.ascontiguousarray(mesh.faces, dtype=np.int32))
 

@@ -42,10 +42,46 @@ def _one_thread_per_worker() -> None:
         sys.modules["torch"].set_num_threads(1)
 
 
-def _init(protocol, base_dir: str, task) -> None:
+def start_method() -> str:
+    """How the local pool starts its workers: fork (fast: the parent's imports are inherited) unless
+    this process has used Embree, whose TBB thread pool does not survive a fork (benchbin/embree.py);
+    then a forkserver (or spawn), which starts workers from a fresh process."""
+    from .. import embree
+
+    methods = mp.get_all_start_methods()
+    if "fork" in methods and not embree.used():
+        return "fork"
+    return "forkserver" if "forkserver" in methods else "spawn"
+
+
+def _picklable_snapshot() -> dict:
+    """The registries' run-time registrations, checked to travel to a worker that does not fork."""
+    import pickle
+
+    from .. import registry
+    from ..errors import PluginLoadError
+
+    snap = registry.runtime_snapshot()
+    for kind, entries in snap.items():
+        for name, target in entries.items():
+            try:
+                pickle.dumps(target)
+            except Exception as exc:
+                raise PluginLoadError(
+                    f"{kind[:-1] if kind != 'policies' else 'policy'} {name!r} was registered at run time with an "
+                    f"object worker processes cannot import ({type(exc).__name__}: {exc}); register it by entry "
+                    "point or as a 'module:attr' string, or run with --workers 1") from None
+    return snap
+
+
+def _init(protocol, base_dir: str, task, registrations: dict | None = None) -> None:
     global _CTX, _TASK
     import logging
 
+    if registrations:
+        from .. import registry
+
+        registry.restore_runtime(registrations)
     _one_thread_per_worker()
     logging.getLogger("benchbin").setLevel(logging.ERROR)  # the parent already warned once
     _CTX = TrialContext(protocol, Path(base_dir))
@@ -71,9 +107,10 @@ def run_jobs(protocol, base_dir: Path, jobs: list, workers: int, executor: str =
         finally:
             ctx.close()
         return
-    method = "fork" if "fork" in mp.get_all_start_methods() else "spawn"
+    method = start_method()
+    snapshot = _picklable_snapshot() if method != "fork" else None
     pool = mp.get_context(method).Pool(min(workers, len(jobs)), initializer=_init,
-                                       initargs=(protocol, str(base_dir), task))
+                                       initargs=(protocol, str(base_dir), task, snapshot))
     try:
         mapper = pool.imap if ordered else pool.imap_unordered
         yield from mapper(_work, jobs, chunksize=1)

@@ -42,8 +42,9 @@ def render_depth(
 
     Returns (depth (H, W) float32, labels (H, W) int32: index into ``meshes_cam``, -1 = background).
     """
-    from embreex import rtcore_scene as rtcs
     from embreex.mesh_construction import TriangleMesh
+
+    from ..embree import new_scene
 
     H, W = intr.height, intr.width
     depth = background.copy()
@@ -51,7 +52,7 @@ def render_depth(
     if not meshes_cam:
         return depth, labels
     candidate = np.zeros((H, W), dtype=bool)
-    scene = rtcs.EmbreeScene()
+    scene = new_scene()
     geom_ids = []
     for i, (verts, faces) in enumerate(meshes_cam):
         z = verts[:, 2]
