@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from benchbin.backends import make_backend
-from benchbin.backends.heap.clip import clip_to_table
+from benchbin.grasping.table_clip import clip_to_table
 from benchbin.grasping.collision import fingertip_lowest_z
 from benchbin.objects import open_object_set
 from benchbin.protocol.schema import GripperSpec, Protocol

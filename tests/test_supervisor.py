@@ -81,10 +81,41 @@ def test_pose_grasps_add_executable_candidates(heap_backend):
     both.reset(0)
     n_db = len(db_only.candidates(st))
     cands = both.candidates(st)
-    pose = [g for g, r, _ in cands if r is None]
+    pose = [g for g, r, _, source in cands if source.startswith("pose")]
     assert len(cands) == n_db + len(pose) and len(pose) > 0
     z = st.camera_pose[:3, 2]
     assert max(abs(float(g.axis @ z)) for g in pose) < 1e-9  # exactly 4-DOF executable
+    assert all(r is not None for _, r, _, source in cands if source == "database")
+
+
+def test_candidates_too_low_for_the_table_are_raised(heap_backend):
+    """A grasp whose fingertips would end below the table plus table_offset_m (thin objects lying
+    flat) is raised along its approach to clear it, and judged as raised; without the option it stays
+    as it is and collides with the table."""
+    from benchbin.grasping.collision import fingertip_lowest_z
+    from benchbin.grasping.judge import judge_grasp
+
+    p, b, obs = heap_backend
+    ctx = PolicyContext.from_protocol(p)
+    st = b.state()
+    low, raised = make_policy("supervisor", {"raise_to_table": False}, ctx), make_policy("supervisor", {}, ctx)
+    low.reset(0)
+    raised.reset(0)
+    a, c = low.candidates(st), raised.candidates(st)
+    assert len(a) == len(c)
+    moved = [(x, y) for x, y in zip(a, c) if y[3].endswith(" raised")]
+    assert moved, "the heap has candidates the table stops"
+    spec = p.gripper
+    for (g0, _, _, s0), (g1, r1, _, s1) in moved:
+        assert s1 == s0 + " raised" and r1 is None
+        assert fingertip_lowest_z(g0.frame(), spec, g0.width_m, spec.finger_tip_beyond_m) < spec.table_offset_m
+        assert fingertip_lowest_z(g1.frame(), spec, g1.width_m, spec.finger_tip_beyond_m) >= spec.table_offset_m
+        assert np.allclose(np.cross(g1.center - g0.center, g0.approach), 0, atol=1e-9)  # moved along the approach
+        j0 = judge_grasp(g0, st.objects, st.friction, spec, p.quality, st.table_z)
+        assert j0.reason == "collision" and "table" in j0.info["collides_with"]
+    for (g0, r0, _, s0), (g1, r1, _, s1) in zip(a, c):
+        if not s1.endswith(" raised"):
+            assert np.allclose(g0.center, g1.center) and r0 == r1 and s0 == s1
 
 
 def test_supervisor_is_deterministic_and_reuses_verdicts(heap_backend, monkeypatch):

@@ -1,17 +1,17 @@
-"""``gripper.clip_to_table``: the cell stops the approach above the table, as a real robot cell does.
+"""A grasp moved back along its approach until its fingertips clear the table.
 
-Every robot cell knows its table plane, and its controller would not drive the fingertips into it:
-with the option on, a grasp whose fingertips would end below ``table_z + table_offset_m`` is
-raised back along its approach until they end exactly there (the jaws then close higher on the
-object). Off by default: the paper's model judges the grasp as planned, and a grasp planned too
-deep is its planner's ``collision``. Both execution models apply it to the grasp before anything
-else, so the quasi-static verdict recorded on a dynamic attempt judges the grasp that was executed.
+Every robot cell knows its table plane. Two users: the backends' ``gripper.clip_to_table`` option
+(the cell's controller stops a too-deep approach with the fingertips at ``table_z + table_offset_m``;
+off by default: the paper's model judges a grasp as planned, and a grasp planned too deep is its
+planner's ``collision``; both execution models apply it before anything else, so the quasi-static
+verdict recorded on a dynamic attempt judges the grasp that was executed), and the supervisor, which
+plans its candidates for thin objects lying flat at the lowest height the table allows.
 """
 
 from __future__ import annotations
 
-from ...grasping.collision import fingertip_lowest_z
-from ...types import Grasp3D
+from ..types import Grasp3D
+from .collision import fingertip_lowest_z
 
 
 def clip_to_table(grasp: Grasp3D, gripper, table_z: float = 0.0) -> tuple[Grasp3D, float]:

@@ -31,6 +31,7 @@ from pydantic import Field
 from benchbin.grasping.database import DatabaseConfig, load_or_build
 from benchbin.grasping.judge import judge_grasp
 from benchbin.grasping.planar_sampler import sample_planar_grasps
+from benchbin.grasping.table_clip import clip_to_table
 from benchbin.policy import Policy, PolicyConfig
 from benchbin.types import Grasp3D, GraspPlan, Observation
 
@@ -41,6 +42,9 @@ class SupervisorConfig(PolicyConfig):
     pose_grasps: int = Field(100, ge=0, description="4-DOF grasps sampled per object for its current pose (0: database only)")
     pose_cache_deg: float = Field(2.0, ge=0, description="reuse an object's pose grasps until it turns this much")
     max_candidates: int = Field(400, gt=0, description="judge at most this many before giving up")
+    raise_to_table: bool = Field(
+        True, description="a candidate whose fingertips would end below the table plus gripper.table_offset_m "
+        "(a thin object lying flat) is raised along its approach until they clear it, and judged as raised")
 
 
 class SupervisorPolicy(Policy):
@@ -99,9 +103,10 @@ class SupervisorPolicy(Policy):
         self._pose_cache[key] = (z_obj.copy(), c, a, n)
         return c, a
 
-    def candidates(self, state) -> list[tuple[Grasp3D, float | None, str]]:
+    def candidates(self, state) -> list[tuple[Grasp3D, float | None, str, str]]:
         """Executable grasps of every heap object at its current pose: (grasp, database robust
-        epsilon or None for a pose grasp, object name)."""
+        epsilon or None (a pose grasp, or a raised one), object name, source: "database" or "pose",
+        + " raised" when ``raise_to_table`` moved it)."""
         z = state.camera_pose[:3, 2]
         max_dot = np.sin(np.radians(self.config.max_axis_tilt_deg))
         w = self.gripper.max_width_m
@@ -115,13 +120,23 @@ class SupervisorPolicy(Policy):
                 ok = np.abs(axes @ z) <= max_dot
                 for c, a, r in zip(centers[ok], axes[ok], db.robust_epsilon[ok]):
                     a = a - (a @ z) * z
-                    out.append((Grasp3D(c, a / np.linalg.norm(a), z.copy(), w), float(r), obj.name))
+                    out.append(self._above_table(Grasp3D(c, a / np.linalg.norm(a), z.copy(), w), float(r),
+                                                 obj.name, "database", state.table_z))
             if self.config.pose_grasps:
                 pc, pa = self._pose_grasps(obj, R.T @ z)
                 for c, a in zip(pc @ R.T + t, pa @ R.T):
                     a = a - (a @ z) * z
-                    out.append((Grasp3D(c, a / np.linalg.norm(a), z.copy(), w), None, obj.name))
+                    out.append(self._above_table(Grasp3D(c, a / np.linalg.norm(a), z.copy(), w), None,
+                                                 obj.name, "pose", state.table_z))
         return out
+
+    def _above_table(self, g: Grasp3D, r: float | None, name: str, source: str, table_z: float):
+        """The candidate, raised along its approach when its fingertips would end too low (its
+        database epsilon then no longer applies: None, judged as raised)."""
+        if not self.config.raise_to_table:
+            return g, r, name, source
+        raised, moved = clip_to_table(g, self.gripper, table_z)
+        return (raised, None, name, source + " raised") if moved else (g, r, name, source)
 
     def _q_scale(self, state) -> float:
         best = [float(self._db(o.asset).robust_epsilon.max()) for o in state.objects if len(self._db(o.asset))]
@@ -138,24 +153,24 @@ class SupervisorPolicy(Policy):
             return None
         q_scale = self._q_scale(state)
         if self.rng.random() < self.config.noise_eps:
-            g, r, name = cands[int(self.rng.integers(len(cands)))]
+            g, r, name, source = cands[int(self.rng.integers(len(cands)))]
             q = 0.0 if r is None else float(np.clip(r / q_scale, 0, 1))
             return GraspPlan(g.project(obs.intrinsics, state.camera_pose), q,
-                             info={"object": name, "random": True, "source": "database" if r is not None else "pose"})
+                             info={"object": name, "random": True, "source": source})
         sig = self._signature(state)
         if self._verdicts[0] != sig:
             self._verdicts = (sig, {})
         memo = self._verdicts[1]
         order = self.rng.permutation(len(cands))[: self.config.max_candidates]
         for rank, k in enumerate(order):
-            g, r, name = cands[k]
+            g, r, name, source = cands[k]
             j = self._judge(int(k), g, state, memo)
             if j.success:
                 return GraspPlan(g.project(obs.intrinsics, state.camera_pose),
                                  float(np.clip(j.robust_epsilon / q_scale, 0, 1)),
                                  info={"object": j.object_name, "robust_epsilon": j.robust_epsilon,
                                        "judged": rank + 1, "random": False,
-                                       "source": "database" if r is not None else "pose"})
+                                       "source": source})
         self.last_failure = (f"none of {len(order)} executable grasps (of {len(cands)}) passes the "
                              "quasi-static model")
         return None

@@ -17,6 +17,7 @@ from importlib import metadata
 import numpy as np
 
 from ...errors import BackendError, MeshError
+from ...grasping.table_clip import clip_to_table
 from ...heaps.place import PlacedHeap, place_heap
 from ...sim.heap import HeapSpec, sample_drop
 from ...sim.noise import apply_noise
@@ -24,7 +25,6 @@ from ...sim.render import render_depth, table_depth
 from ...transforms import invert
 from ...types import Grasp3D, Observation, Outcome, View
 from ..base import Backend, ObjectState, SceneState
-from .clip import clip_to_table
 from .dynamic import execute_dynamic
 from .engine import Gripper, World
 from .quasi_static import execute_quasi_static
