@@ -10,6 +10,8 @@ plans its candidates for thin objects lying flat at the lowest height the table 
 
 from __future__ import annotations
 
+import numpy as np
+
 from ..types import Grasp3D
 from .collision import fingertip_lowest_z
 
@@ -26,3 +28,24 @@ def clip_to_table(grasp: Grasp3D, gripper, table_z: float = 0.0) -> tuple[Grasp3
     down = -float(frame[2, 2])  # how fast z falls per metre along the approach
     back = need / down + 1e-7  # a hair more, so the collision check's strict "<" passes
     return Grasp3D(grasp.center - frame[:3, 2] * back, grasp.axis, grasp.approach, grasp.width_m), back
+
+
+def raise_above_table(centers: np.ndarray, axes: np.ndarray, approach: np.ndarray, width_m: float, gripper,
+                      table_z: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """``clip_to_table`` for many grasps sharing one approach and opening (the supervisor's
+    candidates): (n, 3) centres and closing axes (perpendicular to the approach) -> the raised
+    centres and the distance each moved (0 where it already ends above)."""
+    centers = np.asarray(centers, dtype=float)
+    z = np.asarray(approach, dtype=float)
+    z = z / np.linalg.norm(z)
+    x = np.asarray(axes, dtype=float)
+    x = x - (x @ z)[:, None] * z
+    x = x / np.linalg.norm(x, axis=1, keepdims=True)
+    y_z = z[0] * x[:, 1] - z[1] * x[:, 0]  # z component of y = z x x, the frame's breadth axis
+    x1 = width_m / 2 + gripper.finger_thickness_m
+    # the finger boxes' lowest corner: tip along z, the outer faces along x, the breadth along y
+    low = centers[:, 2] + gripper.finger_tip_beyond_m * z[2] - x1 * np.abs(x[:, 2]) \
+        - gripper.finger_breadth_m / 2 * np.abs(y_z)
+    need = table_z + gripper.table_offset_m - low
+    back = np.where(need > 0, need / -z[2] + 1e-7, 0.0)
+    return centers - back[:, None] * z, back

@@ -42,6 +42,11 @@ def _one_thread_per_worker() -> None:
         sys.modules["torch"].set_num_threads(1)
 
 
+# modules a forkserver imports before it forks workers (importing them starts no Embree/TBB pool)
+_FORKSERVER_PRELOAD = ("numpy", "scipy.spatial", "trimesh", "pybullet", "benchbin.run.trial",
+                       "benchbin.backends.pybullet.backend", "benchbin.grasping.judge", "benchbin.dataset.generate")
+
+
 def start_method() -> str:
     """How the local pool starts its workers: fork (fast: the parent's imports are inherited) unless
     this process has used Embree, whose TBB thread pool does not survive a fork (benchbin/embree.py);
@@ -109,8 +114,10 @@ def run_jobs(protocol, base_dir: Path, jobs: list, workers: int, executor: str =
         return
     method = start_method()
     snapshot = _picklable_snapshot() if method != "fork" else None
-    pool = mp.get_context(method).Pool(min(workers, len(jobs)), initializer=_init,
-                                       initargs=(protocol, str(base_dir), task, snapshot))
+    context = mp.get_context(method)
+    if method == "forkserver":  # the server imports these once; its workers fork with them loaded
+        context.set_forkserver_preload(list(_FORKSERVER_PRELOAD))
+    pool = context.Pool(min(workers, len(jobs)), initializer=_init, initargs=(protocol, str(base_dir), task, snapshot))
     try:
         mapper = pool.imap if ordered else pool.imap_unordered
         yield from mapper(_work, jobs, chunksize=1)

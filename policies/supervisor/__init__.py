@@ -31,7 +31,7 @@ from pydantic import Field
 from benchbin.grasping.database import DatabaseConfig, load_or_build
 from benchbin.grasping.judge import judge_grasp
 from benchbin.grasping.planar_sampler import sample_planar_grasps
-from benchbin.grasping.table_clip import clip_to_table
+from benchbin.grasping.table_clip import raise_above_table
 from benchbin.policy import Policy, PolicyConfig
 from benchbin.types import Grasp3D, GraspPlan, Observation
 
@@ -115,28 +115,30 @@ class SupervisorPolicy(Policy):
             R, t = obj.pose[:3, :3], obj.pose[:3, 3]
             db = self._db(obj.asset)
             if len(db):
-                centers = db.centers @ R.T + t
                 axes = db.axes @ R.T
                 ok = np.abs(axes @ z) <= max_dot
-                for c, a, r in zip(centers[ok], axes[ok], db.robust_epsilon[ok]):
-                    a = a - (a @ z) * z
-                    out.append(self._above_table(Grasp3D(c, a / np.linalg.norm(a), z.copy(), w), float(r),
-                                                 obj.name, "database", state.table_z))
+                out += self._candidates_of((db.centers @ R.T + t)[ok], axes[ok], db.robust_epsilon[ok], z, w,
+                                           obj.name, "database", state.table_z)
             if self.config.pose_grasps:
                 pc, pa = self._pose_grasps(obj, R.T @ z)
-                for c, a in zip(pc @ R.T + t, pa @ R.T):
-                    a = a - (a @ z) * z
-                    out.append(self._above_table(Grasp3D(c, a / np.linalg.norm(a), z.copy(), w), None,
-                                                 obj.name, "pose", state.table_z))
+                out += self._candidates_of(pc @ R.T + t, pa @ R.T, [None] * len(pc), z, w, obj.name, "pose",
+                                           state.table_z)
         return out
 
-    def _above_table(self, g: Grasp3D, r: float | None, name: str, source: str, table_z: float):
-        """The candidate, raised along its approach when its fingertips would end too low (its
-        database epsilon then no longer applies: None, judged as raised)."""
-        if not self.config.raise_to_table:
-            return g, r, name, source
-        raised, moved = clip_to_table(g, self.gripper, table_z)
-        return (raised, None, name, source + " raised") if moved else (g, r, name, source)
+    def _candidates_of(self, centers, axes, eps, z, w, name: str, source: str, table_z: float) -> list:
+        """Grasp3Ds along ``z`` with the axes projected into the image plane; with ``raise_to_table``,
+        those whose fingertips would end too low raised along the approach (their database epsilon
+        then no longer applies: None, judged as raised)."""
+        if len(centers) == 0:
+            return []
+        axes = axes - (axes @ z)[:, None] * z
+        axes = axes / np.linalg.norm(axes, axis=1, keepdims=True)
+        moved = np.zeros(len(centers))
+        if self.config.raise_to_table:
+            centers, moved = raise_above_table(centers, axes, z, w, self.gripper, table_z)
+        return [(Grasp3D(c, a, z.copy(), w), None, name, source + " raised") if m > 0 else
+                (Grasp3D(c, a, z.copy(), w), None if r is None else float(r), name, source)
+                for c, a, r, m in zip(centers, axes, eps, moved)]
 
     def _q_scale(self, state) -> float:
         best = [float(self._db(o.asset).robust_epsilon.max()) for o in state.objects if len(self._db(o.asset))]
