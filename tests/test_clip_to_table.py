@@ -65,3 +65,20 @@ def test_a_too_deep_grasp_collides_unless_the_cell_clips_it(execution):
     else:  # the recorded verdict judges the grasp that was executed: the clipped one
         assert plain.info["quasi_static"]["reason"] == "collision"
         assert clipped.info["quasi_static"]["reason"] != "collision"
+
+
+def test_the_vectorised_raise_equals_clip_to_table():
+    from benchbin.grasping.table_clip import raise_above_table
+
+    spec, rng = GripperSpec(), np.random.default_rng(0)
+    z = np.array([0.1, -0.05, -1.0])
+    z /= np.linalg.norm(z)
+    centers = rng.uniform([-0.05, -0.05, 0.0], [0.05, 0.05, 0.03], (300, 3))
+    axes = rng.normal(size=(300, 3))
+    axes -= (axes @ z)[:, None] * z
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    raised, back = raise_above_table(centers, axes, z, 0.04, spec)
+    assert 0 < (back > 0).sum() < 300  # some end too low, some do not
+    for c, a, r, m in zip(centers, axes, raised, back):
+        one, moved = clip_to_table(Grasp3D(c, a, z, 0.04), spec)
+        assert moved == pytest.approx(m, abs=1e-12) and np.allclose(one.center, r, atol=1e-12)
