@@ -2,26 +2,12 @@
 return of the primary view, deprojected with its intrinsics and camera pose, grasped 1 cm below the
 surface along a world approach tilted ``TILT_DEG`` from straight down, jaws across world x."""
 import array
-import json
 import math
-import struct
 import sys
 
+from benchbin.wire.pipe_client import read_frame, write_frame
+
 TILT_DEG = 20.0
-
-
-def read_frame(stream):
-    head = stream.read(4)
-    if len(head) < 4:
-        return None
-    (n,) = struct.unpack("<I", head)
-    return json.loads(stream.read(n))
-
-
-def write_frame(stream, message):
-    data = json.dumps(message).encode()
-    stream.write(struct.pack("<I", len(data)) + data)
-    stream.flush()
 
 
 def plan(request, payload):

@@ -47,20 +47,26 @@ def _geometry(geom, base: Path, source: str) -> tuple[trimesh.Trimesh, Path | No
     raise MeshError(source, f"unsupported URDF geometry <{g.tag}>")
 
 
+def _single_link(path: Path):
+    """The one <link> of a one-link URDF (MeshError naming the file otherwise)."""
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError) as exc:
+        raise MeshError(str(path), f"cannot parse URDF: {exc}") from None
+    links = root.findall("link")
+    if len(links) != 1 or root.findall("joint"):
+        raise MeshError(str(path), f"only single-link URDF objects are supported (found {len(links)} links)")
+    return links[0]
+
+
 def read_urdf_visual(path: str | Path) -> tuple[trimesh.Trimesh, np.ndarray]:
     """All visual geometry of a one-link URDF merged into one mesh in the link frame (URDF units),
     and link_T_inertial, the pose of the link's inertial frame (what pybullet reports as the body
     pose)."""
     path = Path(path)
     source = str(path)
-    try:
-        root = ET.parse(path).getroot()
-    except (ET.ParseError, OSError) as exc:
-        raise MeshError(source, f"cannot parse URDF: {exc}") from None
-    links = root.findall("link")
-    if len(links) != 1 or root.findall("joint"):
-        raise MeshError(source, f"only single-link URDF objects are supported (found {len(links)} links)")
-    visuals = links[0].findall("visual") or links[0].findall("collision")
+    link = _single_link(path)
+    visuals = link.findall("visual") or link.findall("collision")
     if not visuals:
         raise MeshError(source, "link has no visual or collision geometry")
     meshes = []
@@ -69,7 +75,7 @@ def read_urdf_visual(path: str | Path) -> tuple[trimesh.Trimesh, np.ndarray]:
         m = trimesh.Trimesh(np.asarray(m.vertices, dtype=float) * scale, m.faces, process=False)
         m.apply_transform(_origin(vis))
         meshes.append(m)
-    inertial = _origin(links[0].find("inertial"))
+    inertial = _origin(link.find("inertial"))
     return (trimesh.util.concatenate(meshes) if len(meshes) > 1 else meshes[0]), inertial
 
 
@@ -107,14 +113,7 @@ def read_urdf_info(path: str | Path) -> UrdfInfo:
     file when it is not a readable one-link URDF, or a ``<mesh>`` has no filename)."""
     path = Path(path)
     source = str(path)
-    try:
-        root = ET.parse(path).getroot()
-    except (ET.ParseError, OSError) as exc:
-        raise MeshError(source, f"cannot parse URDF: {exc}") from None
-    links = root.findall("link")
-    if len(links) != 1 or root.findall("joint"):
-        raise MeshError(source, f"only single-link URDF objects are supported (found {len(links)} links)")
-    link = links[0]
+    link = _single_link(path)
     files: dict[str, list[Path]] = {"visual": [], "collision": []}
     scaled = False
     for kind in files:
