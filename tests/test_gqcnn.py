@@ -317,3 +317,23 @@ def test_compiled_scorer_matches_eager_for_every_batch_size_with_one_shape(model
     for n in (3, 8, 11):
         assert np.allclose(comp.predict(crops[:n], z[:n]), eager.predict(crops[:n], z[:n]), atol=1e-4)
     assert set(shapes) == {(8, 1, 32, 32)}
+
+
+@pytest.mark.slow
+def test_compiled_lrn_equals_tf_formula():
+    """Under torch.compile the LRN takes d^-3/4 as rsqrt(d) sqrt(rsqrt(d)): the same values as TF's
+    formula (and the eager pow) to float rounding."""
+    import torch
+
+    from benchbin.learn.lrn import TfLocalResponseNorm
+
+    lrn = TfLocalResponseNorm(8)
+    x = torch.randn(3, 8, 5, 5, generator=torch.Generator().manual_seed(0)) * 30
+    sq = x * x
+    sums = torch.stack([sq[:, max(0, c - 2):c + 3].sum(1) for c in range(8)], 1)
+    expected = x / (1.0 + 2e-5 * sums) ** 0.75
+    with torch.no_grad():
+        compiled = torch.compile(lrn)(x)
+        eager = lrn(x)
+    assert torch.allclose(compiled, expected, rtol=1e-5, atol=1e-6)
+    assert torch.allclose(eager, expected, rtol=1e-5, atol=1e-6)

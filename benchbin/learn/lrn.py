@@ -46,6 +46,12 @@ class TfLocalResponseNorm(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         d = F.conv2d(x * x, self.band.to(x.dtype), self.band_bias.to(x.dtype))  # bias + alpha * sqr_sum
+        if self.beta == 0.75 and torch.compiler.is_compiling():
+            # the GQ-CNN's beta: d^-3/4 = rsqrt(d) sqrt(rsqrt(d)), which the compiled (fused) CPU
+            # kernel runs faster than pow (CEM plan 266 -> 236 ms, bench/bench_cem.py); eager torch is
+            # faster with the in-place pow below
+            r = torch.rsqrt(d)
+            return x * r * torch.sqrt(r)
         if torch.is_grad_enabled() and x.requires_grad:
             return x * torch.pow(d, -self.beta)
         return d.pow_(-self.beta).mul_(x)  # no autograd: work in place, two fewer temporaries
