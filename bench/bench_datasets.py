@@ -57,7 +57,9 @@ def main() -> None:
         run(kind, jobs, 2, args.eps, tmp / "warm")
         print(f"{kind}: warm-up (caches) {time.perf_counter() - t0:.1f} s for {jobs} jobs", flush=True)
         rates = {}
-        for w in [int(x) for x in args.workers.split(",")]:
+        # most workers first: a run in this process uses Embree, after which the pool must start its
+        # workers from a forkserver instead of forking (benchbin/embree.py); `benchbin run` forks
+        for w in sorted({int(x) for x in args.workers.split(",")}, reverse=True):
             wall, n, size = run(kind, jobs, w, args.eps, tmp / f"w{w}")
             rates[w] = n / wall
             print(f"{kind} eps={args.eps if kind == 'dexnet-2.1' else '-'} workers={w}: {n} datapoints in {wall:.1f} s "
