@@ -8,6 +8,8 @@ surface). A pair (p1, p2) is a candidate when the line between them lies inside 
 
 from __future__ import annotations
 
+import itertools
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -83,7 +85,7 @@ def sample_antipodal(depth: np.ndarray, mask: np.ndarray, intr: CameraIntrinsics
     if counts.sum() == 0:
         return empty
     i = np.repeat(anchors, counts)
-    j = np.fromiter((k for x in neigh for k in x), dtype=np.int64, count=int(counts.sum()))
+    j = np.fromiter(itertools.chain.from_iterable(neigh), dtype=np.int64, count=int(counts.sum()))
     if len(i) > cfg.max_pairs:
         sel = rng.choice(len(i), size=cfg.max_pairs, replace=False)
         i, j = i[sel], j[sel]
