@@ -59,6 +59,17 @@ def _single_link(path: Path):
     return links[0]
 
 
+def _merged(elems, base: Path, source: str) -> trimesh.Trimesh:
+    """The geometry of <visual> or <collision> elements, scaled and placed, merged into one mesh."""
+    meshes = []
+    for elem in elems:
+        m, _, scale = _geometry(elem.find("geometry"), base, source)
+        m = trimesh.Trimesh(np.asarray(m.vertices, dtype=float) * scale, m.faces, process=False)
+        m.apply_transform(_origin(elem))
+        meshes.append(m)
+    return trimesh.util.concatenate(meshes) if len(meshes) > 1 else meshes[0]
+
+
 def read_urdf_visual(path: str | Path) -> tuple[trimesh.Trimesh, np.ndarray]:
     """All visual geometry of a one-link URDF merged into one mesh in the link frame (URDF units),
     and link_T_inertial, the pose of the link's inertial frame (what pybullet reports as the body
@@ -69,14 +80,7 @@ def read_urdf_visual(path: str | Path) -> tuple[trimesh.Trimesh, np.ndarray]:
     visuals = link.findall("visual") or link.findall("collision")
     if not visuals:
         raise MeshError(source, "link has no visual or collision geometry")
-    meshes = []
-    for vis in visuals:
-        m, _, scale = _geometry(vis.find("geometry"), path.parent, source)
-        m = trimesh.Trimesh(np.asarray(m.vertices, dtype=float) * scale, m.faces, process=False)
-        m.apply_transform(_origin(vis))
-        meshes.append(m)
-    inertial = _origin(link.find("inertial"))
-    return (trimesh.util.concatenate(meshes) if len(meshes) > 1 else meshes[0]), inertial
+    return _merged(visuals, path.parent, source), _origin(link.find("inertial"))
 
 
 # -- what a URDF names and declares (object folders with ``layout: urdf``) -------------------------
@@ -143,14 +147,7 @@ def read_urdf_info(path: str | Path) -> UrdfInfo:
 def read_urdf_collision(path: str | Path) -> trimesh.Trimesh:
     """All collision geometry of a one-link URDF merged into one mesh in the link frame (URDF units)."""
     path = Path(path)
-    root = ET.parse(path).getroot()
-    link = root.findall("link")[0]
-    meshes = []
-    for col in link.findall("collision"):
-        m, _, scale = _geometry(col.find("geometry"), path.parent, str(path))
-        m = trimesh.Trimesh(np.asarray(m.vertices, dtype=float) * scale, m.faces, process=False)
-        m.apply_transform(_origin(col))
-        meshes.append(m)
-    if not meshes:
+    collisions = _single_link(path).findall("collision")
+    if not collisions:
         raise MeshError(str(path), "link has no collision geometry")
-    return trimesh.util.concatenate(meshes) if len(meshes) > 1 else meshes[0]
+    return _merged(collisions, path.parent, str(path))
