@@ -11,7 +11,7 @@ import trimesh
 from ..errors import MeshError
 from .decompose import collision_parts
 from .mesh import ScaledMesh, normalise, read_mesh
-from .urdf import read_urdf_visual
+from .urdf import UrdfInfo, read_urdf_collision, read_urdf_info, read_urdf_visual
 
 
 @dataclass
@@ -96,11 +96,10 @@ def asset_from_mesh(name: str, mesh: trimesh.Trimesh, source: str, spec, base_sc
     return ObjectAsset(name, source, scaled.mesh, scaled.scale, _mass(scaled, spec.density_kg_m3), scaled.convexity)
 
 
-def _urdf_visual_scaled(path: Path, spec) -> tuple[ScaledMesh, np.ndarray]:
+def _urdf_visual_scaled(path: Path, spec) -> tuple[ScaledMesh, np.ndarray, UrdfInfo]:
     """A URDF object's visual mesh validated and scaled (explicit ``scale`` or the gripper fit), in
-    the link frame, and link_T_inertial. Every mesh the URDF names must exist (MeshError naming it)."""
-    from .urdf import read_urdf_info
-
+    the link frame, link_T_inertial and what the URDF declares. Every mesh the URDF names must exist
+    (MeshError naming it)."""
     info = read_urdf_info(path)
     for f in info.mesh_files:
         if not f.is_file():
@@ -110,7 +109,7 @@ def _urdf_visual_scaled(path: Path, spec) -> tuple[ScaledMesh, np.ndarray]:
     visual, inertial = read_urdf_visual(path)
     scaled = normalise(visual, str(path), spec.scale, spec.fit_extent_m, spec.max_extent_m, centre=False,
                        max_middle_m=spec.fit_middle_max_m)
-    return scaled, inertial
+    return scaled, inertial, info
 
 
 def check_urdf_object(path: Path, spec) -> None:
@@ -124,14 +123,11 @@ def asset_from_file(name: str, path: Path, spec) -> ObjectAsset:
     URDF; SAPIEN decomposes ``urdf_collision``); mass from density x volume, or the URDF's <mass>
     with ``objects.mass_from: urdf``."""
     if path.suffix.lower() == ".urdf":
-        from .urdf import read_urdf_collision, read_urdf_info
-
-        scaled, inertial = _urdf_visual_scaled(path, spec)
+        scaled, inertial, info = _urdf_visual_scaled(path, spec)
         link_T_com = inertial.copy()
         link_T_com[:3, 3] *= scaled.scale
-        mass = _mass(scaled, spec.density_kg_m3)
-        if getattr(spec, "mass_from", None) == "urdf":
-            mass = float(read_urdf_info(path).mass_kg)
+        urdf_mass = getattr(spec, "mass_from", None) == "urdf"
+        mass = float(info.mass_kg) if urdf_mass else _mass(scaled, spec.density_kg_m3)
         try:
             col = read_urdf_collision(path)
             collision = trimesh.Trimesh(np.asarray(col.vertices, dtype=float) * scaled.scale, col.faces, process=False)
@@ -140,6 +136,6 @@ def asset_from_file(name: str, path: Path, spec) -> ObjectAsset:
         return ObjectAsset(
             name, str(path), scaled.mesh, scaled.scale, mass,
             urdf_path=path, urdf_scale=scaled.scale, link_T_com=link_T_com, urdf_collision=collision,
-            mass_scales=getattr(spec, "mass_from", None) != "urdf",
+            mass_scales=not urdf_mass,
         )
     return asset_from_mesh(name, read_mesh(path), str(path), spec)
