@@ -7,24 +7,21 @@ import json
 
 
 def agreement_of_runs(paths, by: str = "policy") -> list[dict]:
-    """Agreement rows (benchbin.report.agreement) of one or more run folders; a policy label is
-    suffixed with its run's folder name when several runs have it."""
+    """Agreement rows (benchbin.report.agreement) of one or more run folders, policies labelled as
+    ``benchbin report`` labels them."""
     import pandas as pd
 
     from ..report.agreement import agreement_rows
+    from ..report.build import policy_labels, unique_run_names
     from ..results.frames import load_run
 
     runs = [load_run(p) for p in paths]
-    names = [r.path.name for r in runs]
-    if len(set(names)) < len(names):
-        names = [str(r.path) for r in runs]
-    seen: dict[str, int] = {}
-    for r in runs:
-        for p in r.policy_labels():
-            seen[p] = seen.get(p, 0) + 1
+    names = unique_run_names([r.name for r in runs], [r.path for r in runs])
+    labels = policy_labels(runs, names)
+    index_of = {n: i for i, n in enumerate(names)}
 
     def label_of(run: str, pol: str) -> str:
-        return pol if seen.get(pol, 0) == 1 else f"{pol} ({run})"
+        return labels[(index_of[run], pol)]
 
     attempts = pd.concat([r.attempts.assign(run=n) for r, n in zip(runs, names)], ignore_index=True)
     trials = pd.concat([r.trials.assign(run=n) for r, n in zip(runs, names)], ignore_index=True)

@@ -77,11 +77,19 @@ def _open(path: Path):
     return "trials", load_run(path)
 
 
-def _unique_names(names: list[str], paths: list[Path]) -> list[str]:
+def unique_run_names(names: list[str], paths: list[Path]) -> list[str]:
+    """Run names made unique: a repeated name becomes its folder's name, then gets ``#k``."""
     count = Counter(names)
     out = [n if count[n] == 1 else p.name for n, p in zip(names, paths)]
     count = Counter(out)
     return [n if count[n] == 1 else f"{n} #{i + 1}" for i, n in enumerate(out)]
+
+
+def policy_labels(runs, names: list[str]) -> dict[tuple[int, str], str]:
+    """(run index, policy label) -> the label a report shows: the policy's own, suffixed with its
+    run's name when several runs have a policy of that label."""
+    count = Counter(p for r in runs for p in r.policy_labels())
+    return {(i, p): p if count[p] == 1 else f"{p} ({names[i]})" for i, r in enumerate(runs) for p in r.policy_labels()}
 
 
 def _reference_pairs(runs, names, labels, requested: str | None):
@@ -154,7 +162,7 @@ def build_report(paths: list[str | Path], options: ReportOptions | None = None) 
     if not paths:
         raise InputError("no run folder given")
     opened = [_open(p) for p in paths]
-    all_names = _unique_names([o[1].name if o[0] == "trials" else o[1]["meta"].get("name", p.name)
+    all_names = unique_run_names([o[1].name if o[0] == "trials" else o[1]["meta"].get("name", p.name)
                                for o, p in zip(opened, paths)], paths)
     runs = [o[1] for o in opened if o[0] == "trials"]
     names = [n for n, o in zip(all_names, opened) if o[0] == "trials"]
@@ -162,11 +170,7 @@ def build_report(paths: list[str | Path], options: ReportOptions | None = None) 
                       for row in _classification_rows(o[1], n)]
     class_lines = [_classification_line(o[1]["meta"], n, p) for n, o, p in zip(all_names, opened, paths)
                    if o[0] == "classification"]
-    labels = {}
-    count = Counter(p for r in runs for p in r.policy_labels())
-    for i, r in enumerate(runs):
-        for p in r.policy_labels():
-            labels[(i, p)] = p if count[p] == 1 else f"{p} ({names[i]})"
+    labels = policy_labels(runs, names)
     index_of = {n: i for i, n in enumerate(names)}
 
     def label_of(run_name: str, pol: str) -> str:
