@@ -129,6 +129,18 @@ def test_the_first_difference_is_blamed_on_whoever_owns_it():
     assert (d.what, d.attempt) == ("trial", 1) and d.values[RUNS[2]]["attempts"] == 1
 
 
+def test_a_6dof_plan_differing_only_in_its_approach_is_blamed_on_the_policy():
+    ok = [(10.0, False, "missed", 0, 3, 3)]
+    base, other = _run(ok, ["o1"]), _run(ok, ["o1"])
+    world = {"center": [0.0, 0.0, 0.1], "axis": [1.0, 0.0, 0.0], "approach": [0.0, 0.0, -1.0], "width_m": 0.05}
+    base[1][0]["plan"]["world"] = world
+    other[1][0]["plan"] = {**other[1][0]["plan"], "world": {**world, "approach": [0.0, 0.34202, -0.93969]}}
+    runs = {RUNS[0]: base, RUNS[1]: base, RUNS[2]: other}
+    _, _, d = _first_difference("c/0/p", "policy p", "backend b", runs)
+    assert (d.plugin, d.attempt, d.what) == ("policy p", 0, "plan")  # the same projection, another approach
+    assert d.values[RUNS[2]][-2:] == [0.34202, -0.93969] and d.values[RUNS[0]][-2:] == [0.0, -1.0]
+
+
 def test_the_sample_is_deterministic_per_condition_and_paired(tmp_path):
     path = write(tmp_path / "p.yaml", PROTO.format(trials=10, policies="[random, force-closure]"))
     proto = load_protocol(path, [])

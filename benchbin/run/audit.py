@@ -5,7 +5,7 @@ Per attempt three things are compared, each with its owner:
 
 - the observation the policy got (a hash of every view's float32 depth bytes, intrinsics, pose and
   the segmask): the backend's (heap, rendering, noise);
-- the plan (its grasp and q rounded to 1e-6, hashed): the policy's;
+- the plan (its grasp, and a 6-DOF plan's world grasp, and q rounded to 1e-6, hashed): the policy's;
 - the outcome (success, reason, objects lifted, before and after): the backend's execution.
 
 Within a trial, once something differs the heap diverges and later attempts differ as a matter of
@@ -53,6 +53,9 @@ def plan_values(attempt: dict) -> list | None:
     if p is None:
         return None
     values = [*p["center_px"], p["angle_rad"], p["depth_m"], p["width_m"], attempt["q"]]
+    w = p.get("world")
+    if w is not None:  # a 6-DOF plan: its world grasp too (the projection above drops the approach)
+        values += [*w["center"], *w["axis"], *w["approach"]]
     return [round(float(v), _ROUND) + 0.0 for v in values]  # + 0.0: -0.0 and 0.0 alike
 
 
