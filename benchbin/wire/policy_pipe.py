@@ -34,10 +34,10 @@ class ReplyError(ValueError):
     """A reply breaks the protocol; the message says how."""
 
 
-def frame(message: dict, payload: bytes | memoryview = b"") -> bytes:
-    """One frame (length + JSON), with the payload appended: a single buffer, written in one go."""
+def frame(message: dict, *payload: bytes | memoryview) -> bytes:
+    """One frame (length + JSON), with the payload's chunks appended: a single buffer, written in one go."""
     data = json.dumps(message, separators=(",", ":"), allow_nan=False).encode()
-    return b"".join((LENGTH.pack(len(data)), data, payload))
+    return b"".join((LENGTH.pack(len(data)), data, *payload))
 
 
 def hello_request(req_id: int, benchbin_version: str) -> bytes:
@@ -73,10 +73,8 @@ def plan_request(req_id: int, obs: Observation, version: int = VERSIONS[-1]) -> 
         mask = _array(m, offset)
         chunks.append(m.data.cast("B"))
         offset += m.nbytes
-    header = {"type": "plan", "version": version, "id": req_id, "payload_bytes": offset, "views": views,
-              "segmask": mask}
-    data = json.dumps(header, separators=(",", ":"), allow_nan=False).encode()
-    return b"".join([LENGTH.pack(len(data)), data, *chunks])
+    return frame({"type": "plan", "version": version, "id": req_id, "payload_bytes": offset, "views": views,
+                  "segmask": mask}, *chunks)
 
 
 def decode_reply(data: bytes) -> dict:
