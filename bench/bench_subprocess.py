@@ -1,7 +1,7 @@
 """Overhead of the ``subprocess`` policy per plan call: a 640x480 observation over loopback pipes to a
 child that replies at once (it reads the whole request, then answers a fixed grasp).
 
-    .venv/bin/python bench/bench_subprocess.py [--calls 500] [--views 1] [--no-mask]
+    .venv/bin/python bench/bench_subprocess.py [--calls 500] [--views 1] [--no-mask] [--pipe-bytes N]
 
 Prints the median and p90 wall time per ``policy.plan`` call (request built, written, read by the
 child, reply read and checked), the parent's CPU time per call, and the request's size; the encode
@@ -43,6 +43,8 @@ def main() -> None:
     ap.add_argument("--warmup", type=int, default=20)
     ap.add_argument("--views", type=int, default=1, help="views per observation (VGN: 6)")
     ap.add_argument("--no-mask", action="store_true", help="send no segmask")
+    ap.add_argument("--pipe-bytes", type=int, default=None,
+                    help="resize the request pipe after the start (65536: Linux's default, against the 1 MiB benchbin asks for)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
 
@@ -69,6 +71,12 @@ def main() -> None:
     try:
         policy.reset(0)
         pipe_bytes = policy._child.pipe_bytes
+        if args.pipe_bytes:
+            import fcntl
+
+            fd = policy._child.proc.stdin.fileno()
+            fcntl.fcntl(fd, fcntl.F_SETPIPE_SZ, args.pipe_bytes)
+            pipe_bytes = fcntl.fcntl(fd, fcntl.F_GETPIPE_SZ)
         for _ in range(args.warmup):
             policy.plan(obs)
         walls = []
