@@ -22,8 +22,7 @@ import numpy as np
 
 from benchbin.backends import make_backend
 from benchbin.cache import file_sha256
-from benchbin.heaps.assets import _CACHE, manifest_assets
-from benchbin.heaps.manifest import read_manifest
+from benchbin.heaps.assets import _CACHE
 from benchbin.heaps.record import build_manifest, manifest_relpath, store_manifest
 from benchbin.heaps.replay import HeapSource
 from benchbin.objects import open_object_set
@@ -99,9 +98,8 @@ def bench(n: int, args, out: Path) -> None:
         if sapien is not None:
             sapien.reset(placed, passets)
             sap_shift.append(sapien.stats["placed"]["max_shift_m"])
-        read_manifest(path)
     be.close()
-    size = np.median([f.stat().st_size for f in (out / "heaps").rglob(f"*.json") if f"heap{n}" in str(f)])
+    size = np.median([f.stat().st_size for f in (out / "heaps").rglob("*.json") if f"heap{n}" in str(f)])
     print(f"heap of {n} ({args.objects}, {args.heaps} heaps, pybullet):")
     print(drop.line("drop + settle (reset, sampled)"))
     print(write.line("write manifest", 1000, "ms") + f"; {size / 1024:.1f} KiB")
