@@ -112,10 +112,23 @@ objectsets = Registry("object set", "benchbin.objectsets", plural="object sets")
 _ALL = {"policies": policies, "backends": backends, "objectsets": objectsets}
 
 
-def runtime_snapshot() -> dict[str, dict[str, object]]:
+def runtime_snapshot(portable: bool = False) -> dict[str, dict[str, object]]:
     """Every registry's run-time registrations, for worker processes that do not inherit them (a
-    forkserver or spawn start, Ray): ``restore_runtime`` registers them there again."""
-    return {kind: reg.runtime_entries() for kind, reg in _ALL.items()}
+    forkserver or spawn start, Ray): ``restore_runtime`` registers them there again. ``portable``:
+    check that each can be pickled (sent to another process), else PluginLoadError naming it."""
+    import pickle
+
+    snap = {kind: reg.runtime_entries() for kind, reg in _ALL.items()}
+    for kind, entries in snap.items() if portable else ():
+        for name, target in entries.items():
+            try:
+                pickle.dumps(target)
+            except Exception as exc:
+                raise PluginLoadError(
+                    f"{_ALL[kind].kind} {name!r} was registered at run time with an object worker processes "
+                    f"cannot import ({type(exc).__name__}: {exc}); register it by entry point or as a "
+                    "'module:attr' string, or run with --workers 1") from None
+    return snap
 
 
 def restore_runtime(snapshot: dict[str, dict[str, object]]) -> None:

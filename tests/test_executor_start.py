@@ -8,7 +8,6 @@ import pytest
 
 from benchbin import registry
 from benchbin.errors import PluginLoadError
-from benchbin.run import executor
 
 PROBE = """
 import numpy as np, trimesh
@@ -36,7 +35,7 @@ def test_runtime_registrations_travel_or_are_refused_by_name(monkeypatch):
         snap = registry.runtime_snapshot()
         assert snap["policies"]["here-only"] is Local and snap["policies"]["by-path"].endswith(":RandomPolicy")
         with pytest.raises(PluginLoadError, match="policy 'here-only' was registered at run time"):
-            executor._picklable_snapshot()
+            registry.runtime_snapshot(portable=True)
     finally:
         registry.policies.unregister("here-only")
         registry.policies.unregister("by-path")

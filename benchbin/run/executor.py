@@ -15,6 +15,7 @@ from pathlib import Path
 import os
 from typing import Iterator
 
+from .. import registry
 from ..errors import InputError
 from .jobs import TrialJob
 from .trial import TrialContext, run_trial
@@ -59,33 +60,11 @@ def start_method() -> str:
     return "forkserver" if "forkserver" in methods else "spawn"
 
 
-def _picklable_snapshot() -> dict:
-    """The registries' run-time registrations, checked to travel to a worker that does not fork."""
-    import pickle
-
-    from .. import registry
-    from ..errors import PluginLoadError
-
-    snap = registry.runtime_snapshot()
-    for kind, entries in snap.items():
-        for name, target in entries.items():
-            try:
-                pickle.dumps(target)
-            except Exception as exc:
-                raise PluginLoadError(
-                    f"{kind[:-1] if kind != 'policies' else 'policy'} {name!r} was registered at run time with an "
-                    f"object worker processes cannot import ({type(exc).__name__}: {exc}); register it by entry "
-                    "point or as a 'module:attr' string, or run with --workers 1") from None
-    return snap
-
-
 def _init(protocol, base_dir: str, task, registrations: dict | None = None) -> None:
     global _CTX, _TASK
     import logging
 
     if registrations:
-        from .. import registry
-
         registry.restore_runtime(registrations)
     _one_thread_per_worker()
     logging.getLogger("benchbin").setLevel(logging.ERROR)  # the parent already warned once
@@ -113,7 +92,7 @@ def run_jobs(protocol, base_dir: Path, jobs: list, workers: int, executor: str =
             ctx.close()
         return
     method = start_method()
-    snapshot = _picklable_snapshot() if method != "fork" else None
+    snapshot = registry.runtime_snapshot(portable=True) if method != "fork" else None
     context = mp.get_context(method)
     if method == "forkserver":  # the server imports these once; its workers fork with them loaded
         context.set_forkserver_preload(list(_FORKSERVER_PRELOAD))
