@@ -127,6 +127,11 @@ def test_the_first_difference_is_blamed_on_whoever_owns_it():
     assert blame(_run([ok[0], (11.0000004, True, "success", 1, 3, 2)], ["o1", "o2"]))[2] is None  # below 1e-6
     _, _, d = blame(_run(ok[:1], ["o1"], stop="consecutive_failures"))
     assert (d.what, d.attempt) == ("trial", 1) and d.values[RUNS[2]]["attempts"] == 1
+    # the same attempts, but one run's camera failed after the last one: the backend's, not the policy's
+    failed = ({"stop_reason": "error", "error": "backend failed: RuntimeError: no render"}, *base[1:])
+    _, _, d = blame(failed)
+    assert (d.plugin, d.what, d.attempt) == ("backend b", "trial", None)
+    assert d.values[RUNS[2]]["stop_reason"] == "error" and d.values[RUNS[0]]["stop_reason"] == "max_attempts"
 
 
 def test_a_6dof_plan_differing_only_in_its_approach_is_blamed_on_the_policy():

@@ -155,9 +155,7 @@ def _first_difference(key: str, policy_plugin: str, backend_plugin: str, runs: d
             if any(v is None for v in here.values()):  # one run stopped earlier with nothing else different
                 values = {name: {"attempts": len(runs[name][1]), "stop_reason": runs[name][0]["stop_reason"],
                                  "error": runs[name][0].get("error")} for name in runs}
-                blame = backend_plugin if any((v["error"] or "").startswith("backend failed") for v in values.values()) \
-                    else policy_plugin
-                first = Difference(blame, key, i, "trial", values)
+                first = Difference(_trial_blame(runs, policy_plugin, backend_plugin), key, i, "trial", values)
             else:
                 for what, blame in (("observation", backend_plugin), ("plan", policy_plugin), ("outcome", backend_plugin)):
                     if any(v[what] != here[RUNS[0]][what] for v in here.values()):
@@ -169,8 +167,15 @@ def _first_difference(key: str, policy_plugin: str, backend_plugin: str, runs: d
                         break
     if first is None and len({json.dumps([r[0]["stop_reason"], r[0].get("error")]) for r in runs.values()}) > 1:
         values = {name: {"stop_reason": r[0]["stop_reason"], "error": r[0].get("error")} for name, r in runs.items()}
-        first = Difference(policy_plugin, key, None, "trial", values)
+        first = Difference(_trial_blame(runs, policy_plugin, backend_plugin), key, None, "trial", values)
     return compared, identical, first
+
+
+def _trial_blame(runs: dict, policy_plugin: str, backend_plugin: str) -> str:
+    """Who owns trials that ended differently: the backend when a run ended with its failure, else the policy."""
+    if any((r[0].get("error") or "").startswith("backend failed") for r in runs.values()):
+        return backend_plugin
+    return policy_plugin
 
 
 def sample_jobs(protocol, trials: int) -> list[TrialJob]:
