@@ -67,7 +67,9 @@ def test_a_too_deep_grasp_collides_unless_the_cell_clips_it(execution):
         assert clipped.info["quasi_static"]["reason"] != "collision"
 
 
-def test_the_vectorised_raise_equals_clip_to_table():
+def test_the_vectorised_raise_matches_the_collision_checks_fingertips():
+    """raise_above_table's closed-form lowest corner against collision.fingertip_lowest_z, grasp by
+    grasp, on a tilted approach: raised grasps end exactly at the offset, the others stay put above it."""
     from benchbin.grasping.table_clip import raise_above_table
 
     spec, rng = GripperSpec(), np.random.default_rng(0)
@@ -80,5 +82,9 @@ def test_the_vectorised_raise_equals_clip_to_table():
     raised, back = raise_above_table(centers, axes, z, 0.04, spec)
     assert 0 < (back > 0).sum() < 300  # some end too low, some do not
     for c, a, r, m in zip(centers, axes, raised, back):
-        one, moved = clip_to_table(Grasp3D(c, a, z, 0.04), spec)
-        assert moved == pytest.approx(m, abs=1e-12) and np.allclose(one.center, r, atol=1e-12)
+        low = fingertip_lowest_z(Grasp3D(r, a, z, 0.04).frame(), spec, 0.04, spec.finger_tip_beyond_m)
+        if m > 0:
+            assert low == pytest.approx(spec.table_offset_m, abs=1e-6) and low >= spec.table_offset_m
+            assert np.allclose(r, c - z * m)
+        else:
+            assert low >= spec.table_offset_m and np.array_equal(r, c)

@@ -13,28 +13,26 @@ from __future__ import annotations
 import numpy as np
 
 from ..types import Grasp3D
-from .collision import fingertip_lowest_z
 
 
 def clip_to_table(grasp: Grasp3D, gripper, table_z: float = 0.0) -> tuple[Grasp3D, float]:
     """The grasp moved back along its approach so that its lowest fingertip point ends at
     ``table_z + gripper.table_offset_m``, and the distance moved (0.0 and the grasp itself when it
     already ends above). The approach must point down (``invalid_grasp`` refuses the others)."""
-    frame = grasp.frame()
-    low = fingertip_lowest_z(frame, gripper, grasp.width_m, gripper.finger_tip_beyond_m)
-    need = table_z + gripper.table_offset_m - low
-    if need <= 0:
+    centers, back = raise_above_table(grasp.center[None], grasp.axis[None], grasp.approach, grasp.width_m, gripper,
+                                      table_z)
+    if back[0] <= 0:
         return grasp, 0.0
-    down = -float(frame[2, 2])  # how fast z falls per metre along the approach
-    back = need / down + 1e-7  # a hair more, so the collision check's strict "<" passes
-    return Grasp3D(grasp.center - frame[:3, 2] * back, grasp.axis, grasp.approach, grasp.width_m), back
+    return Grasp3D(centers[0], grasp.axis, grasp.approach, grasp.width_m), float(back[0])
 
 
 def raise_above_table(centers: np.ndarray, axes: np.ndarray, approach: np.ndarray, width_m: float, gripper,
                       table_z: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """``clip_to_table`` for many grasps sharing one approach and opening (the supervisor's
-    candidates): (n, 3) centres and closing axes (perpendicular to the approach) -> the raised
-    centres and the distance each moved (0 where it already ends above)."""
+    """Grasps sharing one approach and opening (the supervisor's candidates, or one grasp for
+    ``clip_to_table``): (n, 3) centres and closing axes -> the centres moved back along the approach
+    until the lowest corner of the finger boxes (``collision.fingertip_lowest_z``'s, in closed form)
+    ends at ``table_z + table_offset_m``, and the distance each moved (0 where it already ends
+    above; a hair more than needed, so the collision check's strict "<" passes)."""
     centers = np.asarray(centers, dtype=float)
     z = np.asarray(approach, dtype=float)
     z = z / np.linalg.norm(z)
