@@ -80,3 +80,12 @@ def clip_to_bin(spec, half_range: tuple[float, float]) -> tuple[float, float]:
 def bin_to_world_xy(spec, xy_bin) -> np.ndarray:
     """A point in the bin frame (centre, turned by yaw) in world xy."""
     return np.asarray(spec.pose.xy_m, dtype=float) + rot_z(math.radians(spec.pose.yaw_deg))[:2, :2] @ np.asarray(xy_bin)
+
+
+def uniform_xy(spec, rng, half: float) -> np.ndarray:
+    """A drop xy uniform in [-half, half]^2 about the origin, or with a bin (``spec`` not None) in its
+    frame, the range clipped to its floor."""
+    if spec is None:
+        return rng.uniform(-half, half, size=2)
+    hx, hy = clip_to_bin(spec, (half, half))
+    return bin_to_world_xy(spec, rng.uniform([-hx, -hy], [hx, hy]))

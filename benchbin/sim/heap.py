@@ -15,7 +15,7 @@ import numpy as np
 
 from ..errors import ObjectSetError
 from ..transforms import random_quat
-from .bins import bin_to_world_xy, clip_to_bin
+from .bins import uniform_xy
 from .camera import CameraSample, sample_camera
 from .scenes import sample_packed, sample_pile
 from .views import fixed_views
@@ -58,11 +58,7 @@ def sample_count(heap, rng: np.random.Generator) -> int:
 
 def sample_drop(sim, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """A drop pose: xy uniform in [-r, r]^2, or with a ``sim.bin`` in its frame clipped to its floor."""
-    r = sim.planar_range_m
-    if sim.bin is None:
-        return rng.uniform(-r, r, size=2), random_quat(rng)
-    hx, hy = clip_to_bin(sim.bin, (r, r))
-    return bin_to_world_xy(sim.bin, rng.uniform([-hx, -hy], [hx, hy])), random_quat(rng)
+    return uniform_xy(sim.bin, rng, sim.planar_range_m), random_quat(rng)
 
 
 def sample_friction(sim, rng: np.random.Generator) -> float:

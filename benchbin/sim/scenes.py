@@ -33,7 +33,7 @@ import numpy as np
 
 from ..protocol.schema import VGN_WORKSPACE_M
 from ..transforms import random_quat
-from .bins import bin_to_world_xy, clip_to_bin, walls
+from .bins import uniform_xy, walls
 
 PILE_DROP_HEIGHT_M = 0.2
 PILE_XY_HALF = 1.0 / 6.0  # of s: VGN's [s/3, 2s/3]
@@ -68,21 +68,13 @@ def yaw_quat(angle: float) -> np.ndarray:
     return np.array([0.0, 0.0, math.sin(angle / 2), math.cos(angle / 2)])
 
 
-def _xy(sim, rng: np.random.Generator, half: float) -> np.ndarray:
-    """xy uniform in [-half, half]^2 around the workspace centre, or in the bin frame clipped to its floor."""
-    if sim.bin is None:
-        return rng.uniform(-half, half, size=2)
-    hx, hy = clip_to_bin(sim.bin, (half, half))
-    return bin_to_world_xy(sim.bin, rng.uniform([-hx, -hy], [hx, hy]))
-
-
 def sample_pile(sim, n: int, names: list[str], rng: np.random.Generator) -> ScenePlan:
     picks = rng.choice(len(names), size=n)  # with replacement, as VGN
     half = PILE_XY_HALF * workspace_side(sim)
     plan = ScenePlan([names[i] for i in picks], [], [], [])
     for _ in range(n):
         plan.quat.append(random_quat(rng))
-        plan.xy.append(_xy(sim, rng, half))
+        plan.xy.append(uniform_xy(sim.bin, rng, half))
         plan.scales.append(float(rng.uniform(*PILE_SCALE)))
     return plan
 
@@ -92,7 +84,7 @@ def sample_packed(sim, names: list[str], rng: np.random.Generator) -> ScenePlan:
     plan = ScenePlan([], [], [], [])
     for _ in range(PACKED_MAX_ATTEMPTS):
         plan.objects.append(names[int(rng.integers(len(names)))])
-        plan.xy.append(_xy(sim, rng, half))
+        plan.xy.append(uniform_xy(sim.bin, rng, half))
         plan.quat.append(yaw_quat(float(rng.uniform(0.0, 2.0 * math.pi))))
         plan.scales.append(float(rng.uniform(*PACKED_SCALE)))
     return plan
