@@ -1,8 +1,8 @@
 """Rounds per minute of the VGN/GIGA clutter-removal protocols, and a short real run's GSR/DR.
 
 Runs ``benchbin run protocols/vgn-<scene>.yaml`` with fewer rounds (``--rounds`` per policy) on
-``--workers`` workers and reports rounds (trials) per minute of wall time, from the start of the
-command to the run's last trial record (process start and the objects' validation included), then
+``--workers`` workers and reports rounds (trials) per minute of wall time, the whole ``benchbin run``
+command (process start, the objects' validation and shutdown included), then
 ``benchbin report --json``'s GSR and DR: mean ± std over the seed groups and the cluster-bootstrap
 95 % intervals over rounds.
 
@@ -18,6 +18,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections import Counter
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -45,14 +46,7 @@ def run_scene(scene: str, policies: list[str], rounds: int, seeds: int, workers:
     clutter = json.loads(rep.stdout)["clutter"]
     errors = sum(t["stop_reason"] == "error" for t in trials)
     return {"scene": scene, "rounds": len(trials), "wall_s": wall, "rounds_per_min": 60 * len(trials) / wall,
-            "trial_errors": errors, "stop_reasons": _count(t["stop_reason"] for t in trials), "clutter": clutter}
-
-
-def _count(xs) -> dict:
-    out: dict = {}
-    for x in xs:
-        out[x] = out.get(x, 0) + 1
-    return out
+            "trial_errors": errors, "stop_reasons": dict(Counter(t["stop_reason"] for t in trials)), "clutter": clutter}
 
 
 def _pct(x) -> str:
