@@ -16,7 +16,7 @@ import trimesh
 
 from ..errors import MeshError, ObjectSetError
 from .asset import ObjectAsset, asset_from_file, asset_from_mesh, check_urdf_object, mesh_geometry
-from .mesh import MESH_EXTENSIONS, normalise, read_mesh
+from .mesh import MESH_EXTENSIONS, read_mesh
 from .primitives import SHAPES, make
 from .urdf import UrdfInfo, read_urdf_info, read_urdf_visual
 
