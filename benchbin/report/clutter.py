@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from .bootstrap import ratio_replicates, resample_counts
+from .cells import ratio
 from .stats import percentile_interval, seeded_rng
 
 # GIGA (Jiang et al., RSS 2021), Table I, single view, 5 objects: (GSR %, DR %)
@@ -37,11 +38,6 @@ def wants_clutter(protocol: dict) -> bool:
 def seed_groups(trials: np.ndarray, n_trials: int, seeds: int) -> np.ndarray:
     """Seed group of each trial index: floor(t S / T), T the condition's trial count."""
     return (np.asarray(trials, dtype=np.int64) * seeds) // max(int(n_trials), 1)
-
-
-def _ratio(num, den) -> float | None:
-    d = float(np.sum(den))
-    return float(np.sum(num)) / d if d > 0 else None
 
 
 def per_round(run) -> dict[tuple[str, str], dict[str, np.ndarray]]:
@@ -89,13 +85,13 @@ def clutter_rows(run, run_name: str, label_of, bootstrap: int = 2000, seed: int 
             m = groups == g
             if not m.any():
                 continue  # an incomplete run: a seed group without rounds yet
-            gsr_g.append(_ratio(r["successes"][m], r["executed"][m]))
-            dr_g.append(_ratio(r["successes"][m], r["objects"][m]))
+            gsr_g.append(ratio(r["successes"][m], r["executed"][m]))
+            dr_g.append(ratio(r["successes"][m], r["objects"][m]))
         defined_gsr = [x for x in gsr_g if x is not None]
         defined_dr = [x for x in dr_g if x is not None]
         cis = {"gsr": None, "dr": None}
+        label = label_of(pol)
         if len(r["trial"]) >= 2:
-            label = label_of(pol)
             counts = resample_counts(seeded_rng(seed, "clutter", cond, label), len(r["trial"]), bootstrap)
             for key, den in (("gsr", r["executed"]), ("dr", r["objects"])):
                 if np.sum(den) > 0:
@@ -104,11 +100,11 @@ def clutter_rows(run, run_name: str, label_of, bootstrap: int = 2000, seed: int 
             if spec.get("paper") == "giga" else None
         paper = GIGA_TABLE.get(scene or "", {}).get(paper_row or "")
         rows.append({
-            "run": run_name, "condition": cond, "policy": pol, "label": label_of(pol), "scene": scene,
+            "run": run_name, "condition": cond, "policy": pol, "label": label, "scene": scene,
             "rounds": int(len(r["trial"])), "grasps": int(r["executed"].sum()),
             "successes": int(r["successes"].sum()), "objects": int(r["objects"].sum()),
-            "gsr": _ratio(r["successes"], r["executed"]), "gsr_ci": None if cis["gsr"] is None else list(cis["gsr"]),
-            "dr": _ratio(r["successes"], r["objects"]), "dr_ci": None if cis["dr"] is None else list(cis["dr"]),
+            "gsr": ratio(r["successes"], r["executed"]), "gsr_ci": None if cis["gsr"] is None else list(cis["gsr"]),
+            "dr": ratio(r["successes"], r["objects"]), "dr_ci": None if cis["dr"] is None else list(cis["dr"]),
             "seeds": len(gsr_g), "gsr_seeds": gsr_g, "dr_seeds": dr_g,
             "gsr_mean": float(np.mean(defined_gsr)) if defined_gsr else None,
             "gsr_std": float(np.std(defined_gsr)) if defined_gsr else None,
