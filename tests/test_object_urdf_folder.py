@@ -107,23 +107,27 @@ def test_visual_mesh_for_analysis_collision_mesh_kept_apart(tmp_path):
     assert np.allclose(np.sort(asset.urdf_collision.extents), [0.03, 0.03, 0.06], atol=1e-6)
 
 
+def _rest_height(tmp_path, make_world) -> float:
+    """Link-origin height of a VGN-layout object (obj0) set down 5 cm up in ``make_world()`` and settled."""
+    folder = vgn_folder(tmp_path / "f", n=1)
+    asset = open_object_set(spec(folder, layout="urdf")).asset("obj0")
+    world = make_world()
+    try:
+        world.reset(0.5)
+        key = world.add(asset, [0.0, 0.0, 0.05], [0.0, 0.0, 0.0, 1.0])
+        world.settle()
+        return float(world.pose(key)[2, 3])
+    finally:
+        world.close()
+
+
 def test_pybullet_collides_the_collision_mesh(tmp_path):
     """The visual cylinder is 50 mm tall, the collision box 60 mm: standing on the table, the body's
     link origin rests 30 mm up, on the collision mesh."""
     from benchbin.backends.pybullet.config import PybulletConfig
     from benchbin.backends.pybullet.world import World
 
-    folder = vgn_folder(tmp_path / "f", n=1)
-    asset = open_object_set(spec(folder, layout="urdf")).asset("obj0")
-    world = World(PybulletConfig())
-    try:
-        world.reset(0.5)
-        uid = world.add(asset, [0.0, 0.0, 0.05], [0.0, 0.0, 0.0, 1.0])
-        world.settle()
-        z = world.pose(uid)[2, 3]
-        assert z == pytest.approx(0.030, abs=0.002)
-    finally:
-        world.client.disconnect()
+    assert _rest_height(tmp_path, lambda: World(PybulletConfig())) == pytest.approx(0.030, abs=0.002)
 
 
 def test_mass_from_density_or_urdf(tmp_path):
@@ -200,13 +204,4 @@ def test_sapien_collides_the_collision_mesh(tmp_path):
     from benchbin.backends.sapien.config import SapienConfig
     from benchbin.backends.sapien.world import World
 
-    folder = vgn_folder(tmp_path / "f", n=1)
-    asset = open_object_set(spec(folder, layout="urdf")).asset("obj0")
-    world = World(SapienConfig())
-    try:
-        world.reset(0.5)
-        key = world.add(asset, [0.0, 0.0, 0.05], [0.0, 0.0, 0.0, 1.0])
-        world.settle()
-        assert world.pose(key)[2, 3] == pytest.approx(0.030, abs=0.002)
-    finally:
-        world.close()
+    assert _rest_height(tmp_path, lambda: World(SapienConfig())) == pytest.approx(0.030, abs=0.002)
