@@ -113,6 +113,10 @@ def test_malformed_manifests_name_file_and_field(recorded, tmp_path, cli):
     bad = _edited(recorded, tmp_path, lambda d: d["objects"][0].update(world_T_body=[[1, 0], [0, 1]]))
     with pytest.raises(HeapManifestError, match=r"objects.0.world_T_body: .*4x4"):
         read_manifest(bad)
+    mirrored = [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, -1, 0.02], [0, 0, 0, 1]]  # orthonormal, determinant -1
+    bad = _edited(recorded, tmp_path, lambda d: d["camera"].update(world_T_camera=mirrored))
+    with pytest.raises(HeapManifestError, match=r"camera.world_T_camera: .*not a rigid transform"):
+        read_manifest(bad)
     bad = _edited(recorded, tmp_path, lambda d: d.update(benchbin_heap=2))
     code, _, err = cli("heap", "show", bad)
     assert code == 2 and f"{bad}: benchbin_heap: unsupported manifest version (got 2)" in err

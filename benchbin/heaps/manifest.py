@@ -20,6 +20,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from ..errors import HeapManifestError
+from ..rig.wire import check_pose
 
 MANIFEST_VERSION = 1
 _NUMBER_LIST = re.compile(r"\[\s*([-+0-9.eE,\s]+?)\s*\]")
@@ -30,14 +31,8 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
 
-def _matrix4(v: list[list[float]]) -> list[list[float]]:
-    a = np.asarray(v, dtype=float)
-    if a.shape != (4, 4):
-        raise ValueError(f"must be a 4x4 matrix, got shape {a.shape}")
-    if not np.isfinite(a).all():
-        raise ValueError("must be finite")
-    if not np.allclose(a[3], [0, 0, 0, 1]) or not np.allclose(a[:3, :3] @ a[:3, :3].T, np.eye(3), atol=1e-6):
-        raise ValueError("must be a rigid transform (orthonormal rotation, last row 0 0 0 1)")
+def _rigid(v: list[list[float]]) -> list[list[float]]:
+    check_pose(v, "the pose")  # the rig's definition of a rigid transform (benchbin/rig/wire.py)
     return v
 
 
@@ -75,7 +70,7 @@ class ObjectRecord(_Strict):
     footprint_xy_m: list[list[float]]  # convex hull of the mesh projected on the table, world x y
     top_z_m: float  # highest point of the object above the table
 
-    _check_pose = field_validator("world_T_body")(_matrix4)
+    _check_pose = field_validator("world_T_body")(_rigid)
 
 
 class IntrinsicsRecord(_Strict):
@@ -94,7 +89,7 @@ class CameraRecord(_Strict):
     polar_rad: float
     azimuth_rad: float
 
-    _check_pose = field_validator("world_T_camera")(_matrix4)
+    _check_pose = field_validator("world_T_camera")(_rigid)
 
 
 class NoiseRecord(_Strict):

@@ -226,10 +226,10 @@ def decode_observation(body: bytes) -> tuple[dict, np.ndarray, np.ndarray | None
 
 
 def check_pose(value, what: str) -> np.ndarray:
-    """A 4 x 4 rigid transform (finite, rotation orthonormal with det +1), or ValueError."""
+    """A 4x4 rigid transform (finite, rotation orthonormal with det +1), or ValueError."""
     T = np.asarray(value, dtype=float)
     if T.shape != (4, 4) or not np.isfinite(T).all():
-        raise ValueError(f"{what} must be a finite 4 x 4 matrix, got shape {T.shape}")
+        raise ValueError(f"{what} must be a finite 4x4 matrix, got shape {T.shape}")
     R = T[:3, :3]
     if np.abs(R.T @ R - np.eye(3)).max() > 1e-4 or np.linalg.det(R) < 0 or np.abs(T[3] - [0, 0, 0, 1]).max() > 1e-9:
         raise ValueError(f"{what} is not a rigid transform (its rotation must be orthonormal with "
