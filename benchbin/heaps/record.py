@@ -21,7 +21,7 @@ import numpy as np
 from .. import __version__
 from ..cache import file_sha256
 from ..transforms import matrix_to_quat
-from .manifest import MANIFEST_VERSION, NOISE_SALT, HeapManifest, manifest_json, parse_manifest
+from .manifest import MANIFEST_VERSION, NOISE_SALT, HeapManifest, manifest_json, parse_manifest, read_manifest
 
 log = logging.getLogger("benchbin.heaps")
 
@@ -165,7 +165,7 @@ def differences(a: HeapManifest, b: HeapManifest) -> list[str]:
         out.append(f"heap seed {a.heap_seed} vs {b.heap_seed}")
     if a.friction != b.friction:
         out.append(f"friction {a.friction} vs {b.friction}")
-    if a.camera.model_dump() != b.camera.model_dump() or a.model_dump()["views"] != b.model_dump()["views"]:
+    if a.camera != b.camera or a.views != b.views:
         out.append("camera differs")
     if a.noise.state != b.noise.state:
         out.append("noise generator state differs")
@@ -198,8 +198,6 @@ def store_manifest(run_dir: Path, manifest: HeapManifest, policy: str) -> dict:
     """Write the manifest of (condition, trial) once; a later copy is compared with it. Returns what
     the trial record notes: ``heap_manifest`` (the path in the run folder) and, when the heaps
     differ, ``heap_mismatch``."""
-    from .manifest import read_manifest
-
     rel = manifest_relpath(manifest.condition, manifest.trial)
     path = Path(run_dir) / rel
     if _write_exclusive(path, manifest_json(manifest)):
