@@ -20,17 +20,20 @@ from .manifest import HeapManifest, ObjectRecord
 _CACHE: dict = {}  # rebuilt assets by (name, recipe, file hashes): content-keyed, per process
 
 
+def _set_name(objset, name: str) -> str | None:
+    """The object set's own name of the qualified ``name`` (None: it has no such object)."""
+    return next((n for n in objset.all_names() if objset.qualified(n) == name), None)
+
+
 def _set_files(objset, name: str) -> list[Path]:
     """The files the protocol's object set has for the qualified ``name`` (none if it has no such object)."""
     if objset is None:
         return []
     try:
-        for n in objset.all_names():
-            if objset.qualified(n) == name:
-                return [Path(f) for f in objset.source_files(n)]
+        n = _set_name(objset, name)
+        return [] if n is None else [Path(f) for f in objset.source_files(n)]
     except (BenchbinError, OSError):  # an object set that cannot list its objects offers no files (the
         return []  # not-found error then names every place looked in)
-    return []
 
 
 def resolve_files(source: str, manifest_dir: Path, obj: ObjectRecord, objset=None) -> list[Path]:
@@ -86,10 +89,10 @@ def _rebuild(source: str, manifest: HeapManifest, obj: ObjectRecord, files: list
         if objset is None:
             raise HeapManifestError(f"{source}: object {obj.name!r} was made by an object set from "
                                     f"{rec.source!r}, not from a file: give a protocol whose object set has it")
-        for n in objset.all_names():
-            if objset.qualified(n) == obj.name:
-                return objset.asset(n)
-        raise HeapManifestError(f"{source}: object {obj.name!r}: the protocol's object set has no such object")
+        n = _set_name(objset, obj.name)
+        if n is None:
+            raise HeapManifestError(f"{source}: object {obj.name!r}: the protocol's object set has no such object")
+        return objset.asset(n)
     spec = _spec(source, manifest, rec.scale)
     if rec.kind == "primitive":
         from ..objects.primitives import SHAPES, make
