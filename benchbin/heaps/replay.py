@@ -167,12 +167,10 @@ def heap_warnings(run_dir) -> tuple[list[str], list[str]]:
     """What a run's trials say about their heaps: (``condition/trial/policy: N mm`` for every trial
     whose placed heap moved past its tolerance (--heap-moved warn), the ``heap_mismatch`` message of
     every trial whose backend built another heap than the trial's manifest)."""
-    import json
+    from ..results.store import _read_jsonl
 
     moved, mismatched = [], []
-    path = Path(run_dir) / "trials.jsonl"
-    for line in path.read_text().splitlines() if path.exists() else []:
-        t = json.loads(line)
+    for t in _read_jsonl(Path(run_dir) / "trials.jsonl"):
         info = t.get("info") or {}
         placed = (info.get("backend") or {}).get("placed") or {}
         if placed.get("exceeded"):
