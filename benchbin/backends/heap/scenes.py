@@ -46,9 +46,10 @@ def wait_for_rest(world, config, timeout_s: float) -> int:
     while steps < max_steps:
         world.step(k)
         steps += k
-        if world.at_rest(list(world.bodies)):
+        rest = world.at_rest(list(world.bodies))
+        if rest:
             break
-    if config.sleep_at_rest and world.at_rest(list(world.bodies)):
+    if config.sleep_at_rest and rest:  # (the loop runs at least once: max_steps >= 1)
         world.set_sleeping(True)
     return steps
 
@@ -133,5 +134,3 @@ def build_scene(backend, heap, assets) -> int:
     if heap.scene == "packed":
         return build_packed(backend, heap, assets)
     raise ValueError(f"unknown scene kind {heap.scene!r}")
-
-
