@@ -69,31 +69,24 @@ def sample_friction(sim, rng: np.random.Generator) -> float:
 def sample_heap(protocol, condition, object_names: list[str], seed: int) -> HeapSpec:
     rng = np.random.default_rng(seed)
     n = sample_count(condition.heap, rng)
-    if protocol.sim.scene in ("pile", "packed"):
-        return _sample_vgn_scene(protocol, object_names, seed, n, rng)
-    if n > len(object_names):
-        raise ObjectSetError(
-            f"condition {condition.name!r}: a heap of {n} objects needs {n} distinct objects, "
-            f"but the object set has only {len(object_names)} valid ones"
-        )
-    picks = rng.choice(len(object_names), size=n, replace=False)
-    objects = [object_names[i] for i in picks]
-    drops = [sample_drop(protocol.sim, rng) for _ in range(n)]
-    friction = sample_friction(protocol.sim, rng)
-    camera: CameraSample = sample_camera(protocol.camera, rng)
-    views = fixed_views(protocol.camera, protocol.sim, camera.intrinsics)
-    return HeapSpec(seed, objects, [d[0] for d in drops], [d[1] for d in drops], friction,
-                    views[0] if views else camera, views=views)
-
-
-def _sample_vgn_scene(protocol, object_names: list[str], seed: int, n: int, rng: np.random.Generator) -> HeapSpec:
-    """VGN's pile or packed scene (objects drawn with replacement): draw order count, scene, friction, camera."""
-    if not object_names:
-        raise ObjectSetError("the object set has no valid objects")
     sim = protocol.sim
-    plan = sample_pile(sim, n, object_names, rng) if sim.scene == "pile" else sample_packed(sim, object_names, rng)
+    if sim.scene in ("pile", "packed"):  # VGN's scenes: objects drawn with replacement
+        if not object_names:
+            raise ObjectSetError("the object set has no valid objects")
+        plan = sample_pile(sim, n, object_names, rng) if sim.scene == "pile" else sample_packed(sim, object_names, rng)
+        objects, xy, quat = plan.objects, plan.xy, plan.quat
+        scene = {"scene": sim.scene, "count": n if sim.scene == "packed" else None, "scales": plan.scales}
+    else:
+        if n > len(object_names):
+            raise ObjectSetError(
+                f"condition {condition.name!r}: a heap of {n} objects needs {n} distinct objects, "
+                f"but the object set has only {len(object_names)} valid ones"
+            )
+        picks = rng.choice(len(object_names), size=n, replace=False)
+        objects = [object_names[i] for i in picks]
+        drops = [sample_drop(sim, rng) for _ in range(n)]
+        xy, quat, scene = [d[0] for d in drops], [d[1] for d in drops], {}
     friction = sample_friction(sim, rng)
-    camera = sample_camera(protocol.camera, rng)
+    camera: CameraSample = sample_camera(protocol.camera, rng)
     views = fixed_views(protocol.camera, sim, camera.intrinsics)
-    return HeapSpec(seed, plan.objects, plan.xy, plan.quat, friction, views[0] if views else camera,
-                    scene=sim.scene, count=n if sim.scene == "packed" else None, scales=plan.scales, views=views)
+    return HeapSpec(seed, objects, xy, quat, friction, views[0] if views else camera, views=views, **scene)
