@@ -18,6 +18,11 @@ from ..transforms import rot_z
 DROP_MARGIN_M = 0.02
 
 
+def yaw_quat(angle: float) -> np.ndarray:
+    """(x, y, z, w) of a turn by ``angle`` about world z."""
+    return np.array([0.0, 0.0, math.sin(angle / 2), math.cos(angle / 2)])
+
+
 @dataclass(frozen=True)
 class WallBox:
     name: str
@@ -33,7 +38,7 @@ class WallBox:
 
     def quat(self) -> np.ndarray:
         """(x, y, z, w) of the box frame."""
-        return np.array([0.0, 0.0, math.sin(self.yaw / 2), math.cos(self.yaw / 2)])
+        return yaw_quat(self.yaw)
 
     def mesh(self) -> tuple[np.ndarray, np.ndarray]:
         """World-frame vertices (8, 3) and triangles (12, 3), outward-facing."""

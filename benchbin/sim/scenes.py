@@ -33,7 +33,7 @@ import numpy as np
 
 from ..protocol.schema import VGN_WORKSPACE_M
 from ..transforms import random_quat
-from .bins import uniform_xy, walls
+from .bins import uniform_xy, walls, yaw_quat
 
 PILE_DROP_HEIGHT_M = 0.2
 PILE_XY_HALF = 1.0 / 6.0  # of s: VGN's [s/3, 2s/3]
@@ -47,6 +47,7 @@ PACKED_SCALE = (0.7, 0.9)
 PACKED_MAX_ATTEMPTS = 12
 PACKED_CLEARANCE_M = 0.002
 SETTLE_WAIT_S = 2.0  # VGN's wait_for_objects_to_rest timeout in remove_and_wait
+VGN_TABLE_HEIGHT_M = 0.05  # VGN's table stands one finger depth (5 cm) above its workspace floor
 
 
 @dataclass
@@ -62,10 +63,6 @@ class ScenePlan:
 
 def workspace_side(sim) -> float:
     return sim.workspace_square_m() or VGN_WORKSPACE_M
-
-
-def yaw_quat(angle: float) -> np.ndarray:
-    return np.array([0.0, 0.0, math.sin(angle / 2), math.cos(angle / 2)])
 
 
 def sample_pile(sim, n: int, names: list[str], rng: np.random.Generator) -> ScenePlan:
@@ -101,4 +98,4 @@ def outside_square(position, side: float) -> bool:
     """VGN's rule: outside when any coordinate leaves its workspace cube [0, s]^3 (here
     [-s/2, s/2]^2 x [-0.05, s - 0.05], the table 5 cm above the cube's floor)."""
     x, y, z = (float(v) for v in position[:3])
-    return abs(x) > side / 2 or abs(y) > side / 2 or z < -0.05 or z > side - 0.05
+    return abs(x) > side / 2 or abs(y) > side / 2 or z < -VGN_TABLE_HEIGHT_M or z > side - VGN_TABLE_HEIGHT_M

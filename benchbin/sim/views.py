@@ -13,10 +13,9 @@ import math
 
 import numpy as np
 
-from ..protocol.schema import VGN_WORKSPACE_M
 from .camera import CameraSample
+from .scenes import VGN_TABLE_HEIGHT_M, workspace_side
 
-VGN_TABLE_HEIGHT_M = 0.05  # VGN's table stands one finger depth (5 cm) above its workspace floor
 VGN_VIEWS = 6  # views in VGN's clutter-removal experiment (n = 6)
 
 
@@ -46,7 +45,7 @@ def on_sphere(target, r: float, theta: float, phi: float) -> np.ndarray:
 
 def view_spheres(camera, sim) -> list[tuple[np.ndarray, float, float, float]]:
     """(target, r, theta, phi) of every view a ``camera.views`` setting names, primary first."""
-    s = sim.workspace_size_m or VGN_WORKSPACE_M
+    s = workspace_side(sim)
     views = camera.views
     if views == "giga_side":
         return [(np.array([0.0, 0.0, s / 3 - VGN_TABLE_HEIGHT_M]), 2 * s, math.pi / 3, -math.pi / 2)]
