@@ -200,7 +200,8 @@ def store_manifest(run_dir: Path, manifest: HeapManifest, policy: str) -> dict:
     differ, ``heap_mismatch``."""
     rel = manifest_relpath(manifest.condition, manifest.trial)
     path = Path(run_dir) / rel
-    if _write_exclusive(path, manifest_json(manifest)):
+    text = manifest_json(manifest)
+    if _write_exclusive(path, text):
         return {"heap_manifest": rel.as_posix()}
     first = read_manifest(path)
     diff = differences(first, manifest)
@@ -208,7 +209,7 @@ def store_manifest(run_dir: Path, manifest: HeapManifest, policy: str) -> dict:
         return {"heap_manifest": rel.as_posix()}
     safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in policy)
     other = path.with_name(f"{manifest.trial}.{safe}.mismatch.json")
-    _write_exclusive(other, manifest_json(manifest))
+    _write_exclusive(other, text)
     msg = (f"the backend built a different heap for {manifest.condition}/{manifest.trial} under policy {policy!r} "
            f"than the one in {rel} ({'; '.join(diff[:3])}): the backend is not deterministic; this copy is "
            f"{other.name}")
