@@ -6,7 +6,8 @@ mass, centring) and the resulting mesh's content key, its settled pose (world_T_
 mesh frame), the friction, the camera (intrinsics and pose), the noise generator's seed and its
 state at the first observation, the heap seed, the protocol's ``sim`` section as dumped, and the
 backend that settled it. ``read_manifest`` validates a file and names the file, field and value of
-the first problem; ``write_manifest`` writes one atomically.
+the first problem; ``manifest_json`` is its text (written, atomically and once per trial, by
+``benchbin/heaps/record.py``'s ``store_manifest``).
 """
 
 from __future__ import annotations
