@@ -117,6 +117,9 @@ def test_malformed_manifests_name_file_and_field(recorded, tmp_path, cli):
     bad = _edited(recorded, tmp_path, lambda d: d["camera"].update(world_T_camera=mirrored))
     with pytest.raises(HeapManifestError, match=r"camera.world_T_camera: .*not a rigid transform"):
         read_manifest(bad)
+    bad = _edited(recorded, tmp_path, lambda d: d["camera"]["intrinsics"].update(fx=float("nan")))
+    with pytest.raises(HeapManifestError, match=r"camera.intrinsics.fx: Input should be a finite number \(got nan\)"):
+        read_manifest(bad)
     bad = _edited(recorded, tmp_path, lambda d: d.update(benchbin_heap=2))
     code, _, err = cli("heap", "show", bad)
     assert code == 2 and f"{bad}: benchbin_heap: unsupported manifest version (got 2)" in err

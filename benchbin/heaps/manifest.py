@@ -29,7 +29,7 @@ NOISE_SALT = 0x0B5E  # HeapBackend seeds its noise generator with [heap seed, NO
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)  # JSON's NaN/Infinity refused, as on the rig wire
 
 
 def _rigid(v: list[list[float]]) -> list[list[float]]:
