@@ -61,22 +61,44 @@ def edges(depth: np.ndarray, cfg: AntipodalConfig) -> tuple[np.ndarray, np.ndarr
     return np.stack([uu * k, vv * k], axis=1).astype(np.float64), normals
 
 
+def _window(region: np.ndarray, cfg: AntipodalConfig) -> tuple[int, int, int, int]:
+    """Rows r0:r1 and columns c0:c1 of the image around ``region`` within which ``edges`` of the
+    window equal ``edges`` of the whole image at every pixel of the region: widened by the smoothing
+    kernel's radius and two downsampled pixels (the gradient's neighbours), starting on the
+    downsampling grid."""
+    k = cfg.downsample
+    radius = int(4.0 * cfg.smoothing_sigma_px + 0.5) if cfg.smoothing_sigma_px > 0 else 0  # scipy's truncate 4
+    margin = radius + 2 * k
+    rows, cols = np.flatnonzero(region.any(axis=1)), np.flatnonzero(region.any(axis=0))
+    r0 = max(0, rows[0] - margin) // k * k
+    c0 = max(0, cols[0] - margin) // k * k
+    return r0, rows[-1] + margin + 1, c0, cols[-1] + margin + 1
+
+
 def sample_antipodal(depth: np.ndarray, mask: np.ndarray, intr: CameraIntrinsics, max_width_m: float,
                      cfg: AntipodalConfig, rng: np.random.Generator) -> Candidates:
-    """All candidate pairs found from up to ``max_anchors`` random edge pixels (hole-free depth)."""
+    """All candidate pairs found from up to ``max_anchors`` random edge pixels (hole-free depth).
+
+    Edges are found in a window around the region (the same edges as on the whole image, in the
+    time of the window), and the pair tests run on 1-D component arrays (tens of thousands of pairs
+    per image)."""
     H, W = depth.shape
-    pts, nrm = edges(depth, cfg)
     empty = Candidates(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros(0))
-    if len(pts) < 2 or not mask.any():
+    if not mask.any():
         return empty
-    # keep edges near the heap: within the mask dilated by the gripper's width in pixels
-    zmin = float(depth[mask].min())
-    max_px = max_width_m * intr.fx / max(zmin, 1e-6)
+    # keep edges near the heap: within the mask dilated by three pixels
     near = ndimage.binary_dilation(mask, iterations=3)
+    r0, r1, c0, c1 = _window(near, cfg)
+    pts, nrm = edges(depth[r0:r1, c0:c1], cfg)
+    if len(pts) < 2:
+        return empty
+    pts += (c0, r0)
     keep = near[pts[:, 1].astype(int), pts[:, 0].astype(int)]
     pts, nrm = pts[keep], nrm[keep]
     if len(pts) < 2:
         return empty
+    zmin = float(depth[mask].min())
+    max_px = max_width_m * intr.fx / max(zmin, 1e-6)
     tree = cKDTree(pts)
     n_anchor = min(cfg.max_anchors, len(pts))
     anchors = rng.choice(len(pts), size=n_anchor, replace=False)
@@ -89,18 +111,21 @@ def sample_antipodal(depth: np.ndarray, mask: np.ndarray, intr: CameraIntrinsics
     if len(i) > cfg.max_pairs:
         sel = rng.choice(len(i), size=cfg.max_pairs, replace=False)
         i, j = i[sel], j[sel]
-    d = pts[j] - pts[i]
-    dist = np.hypot(d[:, 0], d[:, 1])
+    pu, pv, nu, nv = pts[:, 0], pts[:, 1], nrm[:, 0], nrm[:, 1]
+    du, dv = pu[j] - pu[i], pv[j] - pv[i]
+    dist = np.hypot(du, dv)
     ok = dist >= max(cfg.min_width_px, 1e-9)
-    i, j, d, dist = i[ok], j[ok], d[ok], dist[ok]
-    v = d / dist[:, None]
+    i, j, du, dv, dist = i[ok], j[ok], du[ok], dv[ok], dist[ok]
+    vu, vv = du / dist, dv / dist
     cos_a = 1.0 / np.sqrt(1.0 + cfg.friction ** 2)  # cos(arctan mu)
-    c1 = -(v * nrm[i]).sum(axis=1)  # force at p1 along +v vs inward normal -n1
-    c2 = (v * nrm[j]).sum(axis=1)  # force at p2 along -v vs inward normal -n2
-    ok = (c1 >= cos_a) & (c2 >= cos_a)
-    i, j, v, dist, c1, c2 = i[ok], j[ok], v[ok], dist[ok], c1[ok], c2[ok]
-    center = (pts[i] + pts[j]) / 2.0
-    cu, cv = np.round(center[:, 0]).astype(int), np.round(center[:, 1]).astype(int)
+    c1 = -(vu * nu[i] + vv * nv[i])  # force at p1 along +v vs inward normal -n1
+    ok = c1 >= cos_a
+    i, j, vu, vv, dist, c1 = i[ok], j[ok], vu[ok], vv[ok], dist[ok], c1[ok]
+    c2 = vu * nu[j] + vv * nv[j]  # force at p2 along -v vs inward normal -n2
+    ok = c2 >= cos_a
+    i, j, vu, vv, dist, c1, c2 = i[ok], j[ok], vu[ok], vv[ok], dist[ok], c1[ok], c2[ok]
+    cen_u, cen_v = (pu[i] + pu[j]) / 2.0, (pv[i] + pv[j]) / 2.0
+    cu, cv = np.round(cen_u).astype(int), np.round(cen_v).astype(int)
     b = cfg.border_px
     ok = (cu >= b) & (cu < W - b) & (cv >= b) & (cv < H - b)
     cu_c, cv_c = np.clip(cu, 0, W - 1), np.clip(cv, 0, H - 1)
@@ -108,9 +133,10 @@ def sample_antipodal(depth: np.ndarray, mask: np.ndarray, intr: CameraIntrinsics
     width_m = dist * depth[cv_c, cu_c] / intr.fx
     ok &= width_m <= max_width_m
     idx = np.flatnonzero(ok)
-    angle = np.mod(np.arctan2(v[idx, 1], v[idx, 0]), np.pi)
+    angle = np.mod(np.arctan2(vv[idx], vu[idx]), np.pi)
     anti = (np.minimum(c1[idx], c2[idx]) - cos_a) / (1.0 - cos_a)
-    return Candidates(pts[i[idx]], pts[j[idx]], center[idx], angle, width_m[idx], np.clip(anti, 0.0, 1.0))
+    center = np.stack([cen_u[idx], cen_v[idx]], axis=1)
+    return Candidates(pts[i[idx]], pts[j[idx]], center, angle, width_m[idx], np.clip(anti, 0.0, 1.0))
 
 
 def to_grasp(c: Candidates, k: int, depth: np.ndarray, opening_m: float, cfg: AntipodalConfig,

@@ -23,44 +23,49 @@ CROP_PX = 96
 OUT_PX = 32
 
 
-def crop_grid(angles_rad: np.ndarray, out_px: int = OUT_PX, crop_px: int = CROP_PX) -> tuple[np.ndarray, np.ndarray]:
-    """Offsets (n, out, out) in u and v (pixels) of every output pixel from the grasp centre."""
-    s = crop_px / out_px
-    r = (np.arange(out_px) - (out_px - 1) / 2.0) * s
-    jj, ii = np.meshgrid(r, r)  # jj varies along columns (the grasp axis), ii along rows
-    c = np.cos(angles_rad)[:, None, None]
-    n = np.sin(angles_rad)[:, None, None]
-    du = c * jj - n * ii
-    dv = n * jj + c * ii
-    return du, dv
-
-
 def grasp_crops(depth: np.ndarray, centers_px: np.ndarray, angles_rad: np.ndarray, out_px: int = OUT_PX,
                 crop_px: int = CROP_PX) -> np.ndarray:
     """(n, out_px, out_px) float32 crops of ``depth`` (H, W) centred on ``centers_px`` ((n, 2) as
-    (u, v)) with each grasp axis (image angle, radians) along the middle row."""
+    (u, v)) with each grasp axis (image angle, radians) along the middle row.
+
+    (A plan crops hundreds of grasps: the sample coordinates are outer sums of a row and a column
+    term per crop, and the arithmetic runs in place.)"""
     d = np.asarray(depth, dtype=np.float32)
     h, w = d.shape
     centers = np.asarray(centers_px, dtype=np.float64).reshape(-1, 2)
     angles = np.asarray(angles_rad, dtype=np.float64).reshape(-1)
     if len(angles) != len(centers):
         raise ValueError(f"{len(centers)} centres but {len(angles)} angles")
-    if len(centers) == 0:
+    n = len(centers)
+    if n == 0:
         return np.zeros((0, out_px, out_px), np.float32)
-    du, dv = crop_grid(angles, out_px, crop_px)
-    u = np.clip(centers[:, 0, None, None] + du, 0, w - 1)
-    v = np.clip(centers[:, 1, None, None] + dv, 0, h - 1)
-    u0 = np.minimum(np.floor(u).astype(np.int64), w - 2 if w > 1 else 0)
-    v0 = np.minimum(np.floor(v).astype(np.int64), h - 2 if h > 1 else 0)
+    r = (np.arange(out_px) - (out_px - 1) / 2.0) * (crop_px / out_px)
+    c, s = np.cos(angles)[:, None], np.sin(angles)[:, None]
+    # output pixel (i, j) of crop k: u = cu_k + (c_k r_j - s_k r_i), v = cv_k + (s_k r_j + c_k r_i)
+    u = centers[:, 0, None, None] + ((c * r)[:, None, :] - (s * r)[:, :, None])
+    v = centers[:, 1, None, None] + ((s * r)[:, None, :] + (c * r)[:, :, None])
+    np.clip(u, 0, w - 1, out=u)
+    np.clip(v, 0, h - 1, out=v)
+    u0 = np.floor(u)
+    v0 = np.floor(v)
+    np.minimum(u0, w - 2 if w > 1 else 0, out=u0)
+    np.minimum(v0, h - 2 if h > 1 else 0, out=v0)
     fu = (u - u0).astype(np.float32)
     fv = (v - v0).astype(np.float32)
-    u1 = np.minimum(u0 + 1, w - 1)
-    v1 = np.minimum(v0 + 1, h - 1)
+    i00 = v0.astype(np.intp)
+    i00 *= w
+    i00 += u0.astype(np.intp)
+    du, dv = (1 if w > 1 else 0), (w if h > 1 else 0)  # the neighbour's offset (none on a 1-pixel side)
     flat = d.reshape(-1)
-    a = flat[v0 * w + u0]
-    b = flat[v0 * w + u1]
-    c = flat[v1 * w + u0]
-    e = flat[v1 * w + u1]
-    top = a + (b - a) * fu
-    bot = c + (e - c) * fu
-    return (top + (bot - top) * fv).astype(np.float32)
+    top, b = flat[i00], flat[i00 + du]
+    bot, e = flat[i00 + dv], flat[i00 + (du + dv)]
+    b -= top
+    b *= fu
+    top += b  # top = a + (b - a) fu
+    e -= bot
+    e *= fu
+    bot += e
+    bot -= top
+    bot *= fv
+    top += bot
+    return top

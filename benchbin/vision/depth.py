@@ -41,7 +41,11 @@ def check_depth(depth, intrinsics: CameraIntrinsics | None = None, source: str =
     valid = d > 0
     if not valid.any():
         raise DepthImageError(f"{source}: no valid pixels (all zero or NaN)")
-    med = float(np.median(d[valid]))
+    # the units check needs a typical depth, not the exact median: every 4th pixel each way is 16 x
+    # faster (a plan checks its image every time), the whole image when that grid has no valid pixel
+    grid = d[::4, ::4]
+    sub = grid[grid > 0]
+    med = float(np.median(sub if sub.size else d[valid]))
     if med > MAX_DEPTH_M:
         raise DepthImageError(
             f"{source}: median depth {med:.4g} is not in metres (millimetres? divide by 1000)"

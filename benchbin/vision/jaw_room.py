@@ -20,12 +20,43 @@ uses it to judge grasps on real images.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from ..types import CameraIntrinsics
 
 SAMPLES_ACROSS = 11  # footprint samples per jaw across the axis
 SAMPLES_ALONG = 7  # and along it
+
+
+@functools.lru_cache(maxsize=16)
+def footprint_offsets(opening_m: float, thickness_m: float, breadth_m: float,
+                      inner_margin_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Metres along the grasp axis and across it (each (2 S,), read-only: jaw 0's S samples, then
+    jaw 1's) of the footprint sample points of both jaws, S = SAMPLES_ALONG x SAMPLES_ACROSS."""
+    span = thickness_m + inner_margin_m
+    a = np.linspace(-0.5, 0.5, SAMPLES_ALONG) * span
+    b = np.linspace(-0.5, 0.5, SAMPLES_ACROSS) * breadth_m
+    A, B = (g.reshape(-1) for g in np.meshgrid(a, b, indexing="ij"))  # (S,)
+    offset = opening_m / 2 - inner_margin_m + span / 2
+    along, across = np.concatenate([-offset + A, offset + A]), np.concatenate([B, B])
+    along.flags.writeable = across.flags.writeable = False
+    return along, across
+
+
+def _footprint_uv(centers_px, angles_rad, depth_m, opening_m, intr, thickness_m, breadth_m, inner_margin_m):
+    """u, v (n, 2 S) of the footprint samples, the pixels-per-metre scale (n,) and the depths (n,)."""
+    c = np.asarray(centers_px, dtype=np.float64).reshape(-1, 2)
+    ang = np.asarray(angles_rad, dtype=np.float64).reshape(-1)
+    z = np.asarray(depth_m, dtype=np.float64).reshape(-1)
+    px = intr.fx / np.maximum(z, 1e-6)
+    along, across = footprint_offsets(float(opening_m), float(thickness_m), float(breadth_m),
+                                      float(inner_margin_m))
+    pc, ps = (px * np.cos(ang))[:, None], (px * np.sin(ang))[:, None]
+    u = c[:, 0, None] + pc * along - ps * across
+    v = c[:, 1, None] + ps * along + pc * across
+    return u, v, px, z
 
 
 def jaw_footprints(centers_px: np.ndarray, angles_rad: np.ndarray, depth_m: np.ndarray, opening_m: float,
@@ -35,41 +66,35 @@ def jaw_footprints(centers_px: np.ndarray, angles_rad: np.ndarray, depth_m: np.n
     side), S = SAMPLES_ALONG x SAMPLES_ACROSS, and the pixels-per-metre scale (n,) at each grasp's depth.
     ``inner_margin_m`` widens each footprint toward the grasp centre (a jaw grazing an object by a
     fraction of a pixel is a collision to the simulator's judge)."""
-    c = np.asarray(centers_px, dtype=np.float64).reshape(-1, 2)
-    ang = np.asarray(angles_rad, dtype=np.float64).reshape(-1)
-    z = np.asarray(depth_m, dtype=np.float64).reshape(-1)
-    px = intr.fx / np.maximum(z, 1e-6)
-    axis = np.stack([np.cos(ang), np.sin(ang)], axis=1)
-    across = np.stack([-axis[:, 1], axis[:, 0]], axis=1)
-    span = thickness_m + inner_margin_m
-    a = np.linspace(-0.5, 0.5, SAMPLES_ALONG) * span
-    b = np.linspace(-0.5, 0.5, SAMPLES_ACROSS) * breadth_m
-    A, B = (g.reshape(-1) for g in np.meshgrid(a, b, indexing="ij"))  # (S,)
-    offset = opening_m / 2 - inner_margin_m + span / 2
-    out = np.empty((len(c), 2, len(A), 2))
-    for j, side in enumerate((-1.0, 1.0)):
-        along = side * offset + A  # metres along the axis from the centre
-        out[:, j] = (c[:, None, :] + (along[None, :, None] * axis[:, None, :]
-                                      + B[None, :, None] * across[:, None, :]) * px[:, None, None])
-    return out, px
+    u, v, px, _ = _footprint_uv(centers_px, angles_rad, depth_m, opening_m, intr, thickness_m, breadth_m,
+                                inner_margin_m)
+    return np.stack([u, v], axis=-1).reshape(len(px), 2, -1, 2), px
 
 
 def obstructed_fractions(depth: np.ndarray, centers_px: np.ndarray, angles_rad: np.ndarray, depth_m: np.ndarray,
                          opening_m: float, intr: CameraIntrinsics, thickness_m: float, breadth_m: float,
                          tip_beyond_m: float, margin_m: float = 0.0, inner_margin_m: float = 0.0) -> np.ndarray:
     """(n, 2) fraction of each jaw's valid footprint pixels that show a surface nearer than the
-    jaw's tip + ``margin_m``. Footprint samples outside the image count as free."""
-    pts, _ = jaw_footprints(centers_px, angles_rad, depth_m, opening_m, intr, thickness_m, breadth_m, inner_margin_m)
+    jaw's tip + ``margin_m``. Footprint samples outside the image count as free. (Called on
+    hundreds of grasps per plan: the sample points stay flat (n, 2 S) and are rounded in place.)"""
+    u, v, px, z = _footprint_uv(centers_px, angles_rad, depth_m, opening_m, intr, thickness_m, breadth_m,
+                                inner_margin_m)
     h, w = depth.shape
-    u = np.round(pts[..., 0]).astype(np.int64)
-    v = np.round(pts[..., 1]).astype(np.int64)
+    np.rint(u, out=u)
+    np.rint(v, out=v)
     inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)
-    d = np.where(inside, depth[np.clip(v, 0, h - 1), np.clip(u, 0, w - 1)], 0.0)
-    valid = np.isfinite(d) & (d > 0)
-    tip = np.asarray(depth_m, dtype=np.float64).reshape(-1)[:, None, None] + tip_beyond_m
-    hit = valid & (d < tip + margin_m)
-    n_valid = valid.sum(axis=2)
-    return np.where(n_valid > 0, hit.sum(axis=2) / np.maximum(n_valid, 1), 0.0)
+    np.clip(u, 0, w - 1, out=u)
+    np.clip(v, 0, h - 1, out=v)
+    idx = v.astype(np.intp)
+    idx *= w
+    idx += u.astype(np.intp)
+    d = np.asarray(depth, dtype=np.float64).reshape(-1)[idx]
+    valid = inside & np.isfinite(d) & (d > 0)
+    hit = valid & (d < ((z + tip_beyond_m)[:, None] + margin_m))
+    n = len(z)
+    n_valid = valid.reshape(n, 2, -1).sum(axis=2)
+    n_hit = hit.reshape(n, 2, -1).sum(axis=2)
+    return np.where(n_valid > 0, n_hit / np.maximum(n_valid, 1), 0.0)
 
 
 def jaws_free(depth: np.ndarray, centers_px: np.ndarray, angles_rad: np.ndarray, depth_m: np.ndarray,

@@ -55,11 +55,13 @@ from .cem import CEMConfig, CEMError, cross_entropy_method
 from .models import check_card, check_eps, dexnet20, dexnet21
 
 Dtype = Literal["fp32", "bf16"]
-# Scorer settings: the 250 seeds in one pass of 256 rows, a round of 50 in one of 64 (bf16 runs large
-# batches several times faster per crop than 64-row micro-batches; bench/bench_cem.py --scorer-grid)
+# Scorer settings: eager, the 250 seeds in one pass of 256 rows, a round of 50 in one of 64 (bf16 runs
+# large batches several times faster per crop than 64-row micro-batches; bench/bench_cem.py
+# --scorer-grid). Compiled (one fixed shape), passes of 50 rows: a round is one pass and the seeds
+# five, with no padded rows (64-row passes scored 448 rows for 400; 122 vs 129 ms of network a plan)
 CHANNELS_LAST = True
 MICRO_BATCH = 256
-MICRO_BATCH_COMPILED = 64  # compiled, 64-row passes are fastest: 2,509 vs 2,126 crops/s at 256 (2 threads)
+MICRO_BATCH_COMPILED = 50
 
 
 def _bf16_supported() -> bool:
@@ -151,12 +153,16 @@ def candidate_features(c: Candidates, depth: np.ndarray, offset_m: tuple[float, 
     """(n, 5) [p1_u, p1_v, p2_u, p2_v, depth_m] of the distinct sampler candidates (the sampler finds
     a pair from either contact) on the hole-free ``depth``, each with its own random depth."""
     h, w = depth.shape
+    # the same pair of contact pixels, found from either end, is one candidate: keep its first
+    a = np.round(c.p1[:, 1]).astype(np.int64) * w + np.round(c.p1[:, 0]).astype(np.int64)
+    b = np.round(c.p2[:, 1]).astype(np.int64) * w + np.round(c.p2[:, 0]).astype(np.int64)
+    _, first = np.unique(np.minimum(a, b) * (h * w) + np.maximum(a, b), return_index=True)
+    keep = np.sort(first)
+    c = c.take(keep)
     axis = np.stack([np.cos(c.angle), np.sin(c.angle)], axis=1)
     half = 0.5 * np.hypot(*(c.p2 - c.p1).T)[:, None]
-    ends = np.concatenate([c.center - half * axis, c.center + half * axis], axis=1)
-    _, first = np.unique(np.round(ends, 6), axis=0, return_index=True)
-    keep = np.sort(first)
-    ends, center = ends[keep], c.center[keep]
+    center = c.center
+    ends = np.concatenate([center - half * axis, center + half * axis], axis=1)
     cu = np.clip(np.round(center[:, 0]).astype(int), 0, w - 1)
     cv = np.clip(np.round(center[:, 1]).astype(int), 0, h - 1)
     z = depth[cv, cu].astype(np.float64) + rng.uniform(offset_m[0], offset_m[1], size=len(keep))

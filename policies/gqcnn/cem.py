@@ -12,8 +12,9 @@ The loop is the public gqcnn implementation's (``CrossEntropyRobustGraspingPolic
 2. ``iterations`` times: score the current samples; the elite are the top
    ``ceil(elite_frac * n)`` (at least 2; a round of one sample ends the method); standardise them (their own mean and standard deviation per feature, a
    zero deviation read as 1); fit a Gaussian mixture of ``ceil(gmm_component_frac * n_elite)``
-   full-covariance components (scikit-learn, uniform initial weights, ``reg_covar`` added to the
-   diagonals in standardised units); draw ``samples_per_round`` samples and map them back to
+   full-covariance components (scikit-learn's EM, vectorised in ``mixture.py``: k-means
+   initialisation, uniform initial weights, ``reg_covar`` added to the diagonals in standardised
+   units); draw ``samples_per_round`` samples and map them back to
    feature units, keeping only the accepted ones (drawing again, up to ``resample_tries`` draws, until
    the round is full; it may end smaller, and one with none accepted is a failure).
 3. Score the last round and return its argmax, as the reference does (``select: final``); or, with
@@ -28,9 +29,7 @@ with ``rng``) all come from the ``rng`` passed in.
 
 from __future__ import annotations
 
-import functools
 import math
-import warnings
 from dataclasses import dataclass, field
 from typing import Callable, Literal
 
@@ -38,6 +37,8 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from benchbin.errors import BenchbinError, InputError
+
+from .mixture import fit_gaussian_mixture
 
 ScoreFn = Callable[[np.ndarray], np.ndarray]
 AcceptFn = Callable[[np.ndarray], np.ndarray]
@@ -105,36 +106,19 @@ class Mixture:
         return self.mean + self.std * z
 
 
-@functools.lru_cache(maxsize=1)
-def _threadpools():
-    from threadpoolctl import ThreadpoolController
-
-    return ThreadpoolController()
-
-
 def fit_mixture(elite: np.ndarray, cfg: CEMConfig, rng: np.random.Generator) -> Mixture:
     """The mixture of step 2, fitted to the (e, d) elite features."""
-    from sklearn.exceptions import ConvergenceWarning
-    from sklearn.mixture import GaussianMixture
-
     mean = elite.mean(axis=0)
     std = elite.std(axis=0)
     std[std == 0] = 1.0
     z = (elite - mean) / std
     k = max(1, math.ceil(cfg.gmm_component_frac * len(elite)))
-    gmm = GaussianMixture(n_components=k, covariance_type="full", reg_covar=cfg.gmm_reg_covar,
-                          weights_init=np.full(k, 1.0 / k), random_state=int(rng.integers(2**31 - 1)))
-    # One thread: a fit is thousands of LAPACK calls on 5 x 5 matrices, which BLAS / OpenMP thread
-    # pools only slow down (many times over while torch's OpenMP threads are still spinning).
-    with warnings.catch_warnings(), _threadpools().limit(limits=1):
-        # a few elite points per component may not converge to 1e-3 in 100 EM steps; the fit is
-        # used as it stands, as in the reference implementation
-        warnings.simplefilter("ignore", ConvergenceWarning)
-        gmm.fit(z)
-    weights = np.asarray(gmm.weights_, dtype=np.float64)
-    weights = weights / weights.sum()
-    chol = np.linalg.cholesky(gmm.covariances_)
-    return Mixture(weights, np.asarray(gmm.means_), chol, mean, std)
+    # a few elite points per component may not converge to 1e-3 in 100 EM steps; the fit is used as
+    # it stands, as in the reference implementation
+    fit = fit_gaussian_mixture(z, k, reg_covar=cfg.gmm_reg_covar, weights_init=np.full(k, 1.0 / k),
+                               seed=int(rng.integers(2**31 - 1)))
+    chol = np.linalg.cholesky(fit.covariances)
+    return Mixture(fit.weights / fit.weights.sum(), fit.means, chol, mean, std)
 
 
 def sample_round(mix: Mixture, n: int, accept: AcceptFn, tries: int, rng: np.random.Generator) -> np.ndarray:
