@@ -214,6 +214,12 @@ class NoiseSpec(Strict):
     gp_sigma_m: float = Field(0.005, ge=0)
     gp_grid_px: int = Field(12, gt=0)
     gp_prob: float = Field(0.5, ge=0, le=1)
+    table_calibration: bool | None = Field(
+        None, description="the cell divides each observed image by its depth scale measured on the known "
+        "background (table, bin) outside the heap's segmask (benchbin/sim/calibration.py); unset/false: "
+        "the policy sees the Gamma factor, as in the paper's POMDP")
+
+    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("table_calibration",)
 
 
 class FrictionSpec(Strict):

@@ -198,7 +198,8 @@ def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None,
             ok_plan.to_dict() if ok_plan is not None else None,
             float(ok_plan.q) if ok_plan is not None else None,
             plan_time, bool(outcome.success), outcome.reason, outcome.n_lifted, n_before, n_after,
-            exec_time, error, {**outcome.info, **({"lifted": outcome.lifted} if outcome.lifted else {})},
+            exec_time, error, {**outcome.info, **({"lifted": outcome.lifted} if outcome.lifted else {}),
+                               **({"depth_scale": obs.info["depth_scale"]} if "depth_scale" in obs.info else {})},
         ))
         if journal is not None:
             journal.record(attempts[-1])

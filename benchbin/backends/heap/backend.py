@@ -19,6 +19,7 @@ import numpy as np
 from ...errors import BackendError, MeshError
 from ...grasping.table_clip import clip_to_table
 from ...heaps.place import PlacedHeap, place_heap
+from ...sim.calibration import calibrate
 from ...sim.heap import HeapSpec, sample_drop
 from ...sim.noise import apply_noise
 from ...sim.render import render_depth, table_depth
@@ -147,17 +148,27 @@ class HeapBackend(Backend):
 
     def observe(self) -> Observation:
         depth, labels = self.render()
-        noisy = apply_noise(depth, self.protocol.noise, self.rng)
+        info = {"n_objects": self.num_objects()}
+        noisy = self._sensed(0, depth, labels, info)
         cam = self.heap.camera
         views = None
         if self.heap.views:  # camera.views: every view, each with its own noise draw, primary first
             views = [View(noisy, cam.intrinsics, cam.pose.copy())]
             for i in range(1, len(self._views)):
                 other = self._views[i][0]
-                views.append(View(apply_noise(self.render(i)[0], self.protocol.noise, self.rng), other.intrinsics,
-                                  other.pose.copy()))
-        return Observation(noisy, cam.intrinsics, cam.pose.copy(), labels >= 0,
-                           info={"n_objects": self.num_objects()}, views=views)
+                views.append(View(self._sensed(i, *self.render(i), info), other.intrinsics, other.pose.copy()))
+        return Observation(noisy, cam.intrinsics, cam.pose.copy(), labels >= 0, info=info, views=views)
+
+    def _sensed(self, view: int, depth: np.ndarray, labels: np.ndarray, info: dict) -> np.ndarray:
+        """The view's depth as the policy gets it: with the noise model's draw, and with
+        ``noise.table_calibration`` divided by its scale on the known background (the scale, or
+        None where too little background shows, goes to ``info["depth_scale"]``, one per view)."""
+        noisy = apply_noise(depth, self.protocol.noise, self.rng)
+        if not self.protocol.noise.table_calibration:
+            return noisy
+        noisy, scale = calibrate(noisy, self._views[view][1], labels >= 0)
+        info.setdefault("depth_scale", []).append(scale)
+        return noisy
 
     def state(self) -> SceneState:
         cam = self.heap.camera

@@ -21,6 +21,8 @@ class HeapSimConfig(BackendConfig):
     angular_damping: float = Field(0.5, ge=0)
     rest_linear_m_s: float = Field(0.01, gt=0, description="at rest when every |v| is below this")
     rest_angular_rad_s: float = Field(0.1, gt=0)
+    rest_touch_m: float = Field(0.002, gt=0, description="at rest also needs every body within this of another "
+                                "body or the table (a bounce's still apex, in the air, is not rest)")
     settle_check_every: int = Field(8, gt=0, description="steps between at-rest checks")
     settle_min_steps: int = Field(24, ge=0, description="steps before the first at-rest check")
     settle_max_s: float = Field(3.0, gt=0)

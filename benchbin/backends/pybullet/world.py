@@ -153,13 +153,20 @@ class World:
 
     # -- dynamics ----------------------------------------------------------------------------------
     def at_rest(self, uids) -> bool:
+        """Every body slower than the rest thresholds and touching something (within
+        ``rest_touch_m`` of another body or the table): a body at the still apex of a bounce is
+        slow but in the air."""
         cfg = self.config
         lv, av = cfg.rest_linear_m_s ** 2, cfg.rest_angular_rad_s ** 2
         for uid in uids:
             v, w = self.client.getBaseVelocity(uid)
             if v[0] * v[0] + v[1] * v[1] + v[2] * v[2] > lv or w[0] * w[0] + w[1] * w[1] + w[2] * w[2] > av:
                 return False
-        return True
+        return all(self.touching(uid, cfg.rest_touch_m) for uid in uids)
+
+    def touching(self, uid: int, within_m: float) -> bool:
+        """Whether the body has a contact point (from the last step) within ``within_m``."""
+        return any(pt[8] <= within_m for pt in self.client.getContactPoints(bodyA=uid))
 
     def set_solver_iterations(self, n: int) -> None:
         self.client.setPhysicsEngineParameter(numSolverIterations=n)

@@ -198,7 +198,16 @@ class World:
             v, w = c.linear_velocity, c.angular_velocity
             if float(v @ v) > lv or float(w @ w) > av:
                 return False
-        return True
+        return self._all_touching(keys, cfg.rest_touch_m)
+
+    def _all_touching(self, keys, within_m: float) -> bool:
+        """Whether every body has a contact point within ``within_m`` of something (a body at the
+        still apex of a bounce is slow but in the air)."""
+        touching = set()
+        for contact in self.contacts():
+            if any(float(pt.separation) <= within_m for pt in contact.points):
+                touching.update(self._by_component.get(b) for b in contact.bodies)
+        return all(k in touching for k in keys)
 
     def set_solver_iterations(self, n: int) -> None:
         self._iterations = n
