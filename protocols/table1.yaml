@@ -9,9 +9,9 @@ name: table1
 seed: 21
 classification:
   dataset:
-    path: ../results/dexnet21-eps0.9
+    path: ../results/dexnet21-eps0.9-cal8k
     protocol: dataset-dexnet21.yaml
-    set: ["dataset.eps=0.9", "dataset.rollouts=2000"]
+    set: ["dataset.eps=0.9", "dataset.rollouts=8000", "noise.table_calibration=true"]
   split: image
   val_fraction: 0.2
   paper: table1

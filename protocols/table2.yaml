@@ -13,6 +13,10 @@ conditions:
   - {name: heap5, heap: {count: 5}, trials: 20}
   - {name: heap10, heap: {count: 10}, trials: 10}
 stop: {consecutive_failures: 5, max_attempts: 50}
+# The cell measures each image's depth scale on its known table and divides it out (README, "Depth-scale
+# calibration"): without it the noise model's one Gamma factor per image moves every policy's grasps
+# by ~2 cm along the optical axis. --set noise.table_calibration=false for the paper's POMDP as is.
+noise: {table_calibration: true}
 timing: {robot_cycle_s: 7.2}
 policies:
   - {name: force-closure, label: Force Closure, params: {friction: 0.8}}

@@ -9,9 +9,9 @@ train:
   out_dir: ../models
   init: ../models/dexnet-2.0.json
   dataset:
-    path: ../results/dexnet21-eps0.9
+    path: ../results/dexnet21-eps0.9-cal8k
     protocol: dataset-dexnet21.yaml
-    set: ["dataset.eps=0.9", "dataset.rollouts=2000"]
+    set: ["dataset.eps=0.9", "dataset.rollouts=8000", "noise.table_calibration=true"]
   split: image
   val_fraction: 0.2
   config: {frozen_conv: true, epochs: 10, decay_epochs: 1.0, feature_copies: 2, batch_size: 64, bf16: true,
