@@ -34,6 +34,7 @@ def test_same_fit_as_scikit_learn(n, seed):
     np.testing.assert_allclose(ours.weights, ref.weights_, rtol=1e-6, atol=1e-9)
     np.testing.assert_allclose(ours.means, ref.means_, rtol=1e-6, atol=1e-8)
     np.testing.assert_allclose(ours.covariances, ref.covariances_, rtol=1e-6, atol=1e-8)
+    np.testing.assert_allclose(ours.cov_chol @ np.swapaxes(ours.cov_chol, 1, 2), ours.covariances, atol=1e-12)
 
 
 def test_two_separated_clusters_are_found_and_reg_covar_is_on_the_diagonal():

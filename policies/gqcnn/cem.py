@@ -117,8 +117,7 @@ def fit_mixture(elite: np.ndarray, cfg: CEMConfig, rng: np.random.Generator) -> 
     # it stands, as in the reference implementation
     fit = fit_gaussian_mixture(z, k, reg_covar=cfg.gmm_reg_covar, weights_init=np.full(k, 1.0 / k),
                                seed=int(rng.integers(2**31 - 1)))
-    chol = np.linalg.cholesky(fit.covariances)
-    return Mixture(fit.weights / fit.weights.sum(), fit.means, chol, mean, std)
+    return Mixture(fit.weights, fit.means, fit.cov_chol, mean, std)  # weights: n_k / n, summing to 1
 
 
 def sample_round(mix: Mixture, n: int, accept: AcceptFn, tries: int, rng: np.random.Generator) -> np.ndarray:

@@ -32,6 +32,7 @@ class FittedMixture:
     weights: np.ndarray  # (k,) summing to 1
     means: np.ndarray  # (k, d)
     covariances: np.ndarray  # (k, d, d)
+    cov_chol: np.ndarray  # (k, d, d) lower Cholesky factors of the covariances
     n_iter: int
     converged: bool
 
@@ -53,11 +54,12 @@ def _params(x: np.ndarray, resp: np.ndarray, reg_covar: float) -> tuple[np.ndarr
     return nk, means, cov
 
 
-def _precision_cholesky(cov: np.ndarray) -> np.ndarray:
-    """(k, d, d) upper factors U with U U^T = Sigma^-1 (scikit-learn's ``precisions_cholesky_``)."""
-    chol = np.linalg.cholesky(cov)  # lower L, L L^T = Sigma
+def _precision_cholesky(cov: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The lower factors L (L L^T = Sigma) and the (k, d, d) upper factors U with U U^T = Sigma^-1
+    (scikit-learn's ``precisions_cholesky_``)."""
+    chol = np.linalg.cholesky(cov)
     eye = np.broadcast_to(np.eye(cov.shape[1]), cov.shape)
-    return np.swapaxes(np.linalg.solve(chol, eye), 1, 2)  # (L^-1)^T
+    return chol, np.swapaxes(np.linalg.solve(chol, eye), 1, 2)  # (L^-1)^T
 
 
 def _log_resp(x: np.ndarray, weights: np.ndarray, means: np.ndarray, prec_chol: np.ndarray) -> tuple[float, np.ndarray]:
@@ -85,15 +87,15 @@ def fit_gaussian_mixture(x: np.ndarray, k: int, *, reg_covar: float, weights_ini
     resp[np.arange(n), labels] = 1.0
     _, means, cov = _params(x, resp, reg_covar)
     weights = np.asarray(weights_init, dtype=np.float64)
-    prec_chol = _precision_cholesky(cov)
+    chol, prec_chol = _precision_cholesky(cov)
     lower, converged, it = -np.inf, False, 0
     for it in range(1, max_iter + 1):
         prev = lower
         lower, log_resp = _log_resp(x, weights, means, prec_chol)
         nk, means, cov = _params(x, np.exp(log_resp), reg_covar)
         weights = nk / nk.sum()
-        prec_chol = _precision_cholesky(cov)
+        chol, prec_chol = _precision_cholesky(cov)
         if abs(lower - prev) < tol:
             converged = True
             break
-    return FittedMixture(weights, means, cov, it, converged)
+    return FittedMixture(weights, means, cov, chol, it, converged)
