@@ -1,0 +1,136 @@
+"""Where the image policies lose grasps on heaps of 5 (random_urdfs test), one attempt per heap.
+
+    python bench/bench_image_policies.py first [--heaps 30] [--policies P;P...] [--execution quasi_static] [--variants noisy,clean,rescaled]
+    python bench/bench_image_policies.py seeds [--heaps 20] [--params '{"eps": 0.9}']
+
+``first``: each heap is dropped once (seeds 1000 + i, table2's seed 2) and every policy plans its
+first attempt on three versions of the same observation: the noisy image, the noiseless render
+(``clean``), and the noisy image divided by its scale on the background (``rescaled``: what
+``noise.table_calibration`` does; here the scale is taken against the noiseless render, the
+backend takes it against the known background). Each plan is executed on a fresh reset of the
+heap; prints success and failure reasons per policy and variant. A policy is ``name`` or
+``name:{json params}``, separated by ``;``.
+
+``seeds``: Dex-Net 2.1 plans on the rescaled image and each of its 250 CEM seed candidates is
+judged by the quasi-static model with full state: the fraction of seeds the model accepts, the
+heaps with at least one, whether the network's top-ranked seed and the returned plan are
+accepted, and the network's AP over the seeds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from collections import Counter
+
+import numpy as np
+
+from benchbin.backends import make_backend
+from benchbin.grasping.judge import judge_grasp
+from benchbin.objects import open_object_set
+from benchbin.policy import PolicyContext, make_policy
+from benchbin.protocol.schema import Protocol
+from benchbin.sim.heap import sample_heap
+from benchbin.types import Grasp2D, Observation
+
+
+def setup(n: int, execution: str):
+    p = Protocol.model_validate({
+        "benchbin": 1, "name": "bench-image-policies", "seed": 2,
+        "objects": {"set": "random_urdfs", "split": "test"}, "backend": {"name": "pybullet", "execution": execution},
+        "conditions": [{"name": "heap5", "heap": {"count": 5}, "trials": n}], "policies": ["random"]})
+    objs = open_object_set(p.objects)
+    return p, objs, make_backend(p), PolicyContext.from_protocol(p)
+
+
+def heaps(p, objs, be, n: int):
+    """(seed, heap, assets, noisy observation, noiseless depth, the image's scale) per heap."""
+    names = objs.valid_names()
+    for seed in range(n):
+        heap = sample_heap(p, p.conditions[0], names, 1000 + seed)
+        assets = [objs.asset(x) for x in heap.objects]
+        obs = be.reset(heap, assets)
+        clean, labels = be.render()
+        bg = (labels < 0) & (clean > 0) & (obs.depth > 0)
+        yield seed, heap, assets, obs, clean, float(np.median(obs.depth[bg] / clean[bg]))
+
+
+def bench_first(args) -> None:
+    p, objs, be, ctx = setup(args.heaps, args.execution)
+    policies = {}
+    for spec in args.policies.split(";"):
+        name, _, params = spec.partition(":")
+        policies[spec] = make_policy(name, json.loads(params) if params else {}, ctx)
+    variants = args.variants.split(",")
+    res: dict = {}
+    for seed, heap, assets, obs, clean, scale in heaps(p, objs, be, args.heaps):
+        images = {"noisy": obs.depth, "clean": clean.astype(np.float32),
+                  "rescaled": (obs.depth / scale).astype(np.float32)}
+        for v in variants:
+            o = Observation(images[v], obs.intrinsics, obs.camera_pose, obs.segmask)
+            for label, pol in policies.items():
+                pol.reset(seed)
+                plan = pol.plan(o)
+                if plan is None:
+                    reason = "no_grasp"
+                else:
+                    be.reset(heap, assets)
+                    out = be.execute(plan.executed(obs.intrinsics, obs.camera_pose))
+                    reason = "success" if out.success else out.reason
+                res.setdefault((label, v), []).append(reason)
+    be.close()
+    print(f"first attempts on {args.heaps} heaps of 5, {args.execution}:")
+    for (label, v), reasons in res.items():
+        c = Counter(reasons)
+        print(f"  {label:<50} {v:<9} success {c['success']}/{len(reasons)}  {dict(c)}")
+
+
+def bench_seeds(args) -> None:
+    from sklearn.metrics import average_precision_score
+
+    p, objs, be, ctx = setup(args.heaps, "quasi_static")
+    pol = make_policy("dexnet-2.1", json.loads(args.params), ctx)
+    qs, oks, rows = [], [], []
+    for seed, heap, assets, obs, clean, scale in heaps(p, objs, be, args.heaps):
+        o = Observation((obs.depth / scale).astype(np.float32), obs.intrinsics, obs.camera_pose, obs.segmask)
+        pol.reset(seed)
+        plan = pol.plan(o)
+        if plan is None:
+            continue
+        st = be.state()
+        c = plan.info["candidates"]
+
+        def accepted(g3) -> bool:
+            return judge_grasp(g3, st.objects, st.friction, p.gripper, p.quality, st.table_z, st.obstacles).success
+
+        ok = np.array([accepted(Grasp2D(tuple(c["center_px"][k]), float(c["angle_rad"][k]), float(c["depth_m"][k]),
+                                        p.gripper.max_width_m).to_3d(obs.intrinsics, obs.camera_pose))
+                       for k in range(len(c["q"]))])
+        q = np.asarray(c["q"])
+        qs += list(q)
+        oks += list(ok)
+        rows.append((ok.mean(), ok[np.argmax(q)], accepted(plan.executed(obs.intrinsics, obs.camera_pose))))
+        print(f"  heap {seed}: mu {st.friction:.2f}, seeds accepted {ok.mean():.2f}, top-q seed {bool(ok[np.argmax(q)])}, "
+              f"plan {rows[-1][2]}", flush=True)
+    be.close()
+    r = np.array(rows, dtype=float)
+    print(f"{len(rows)} heaps: seeds accepted {np.mean(oks):.3f}, AP of q over seeds "
+          f"{average_precision_score(oks, qs):.3f}; heaps with an accepted seed {np.mean(r[:, 0] > 0):.2f}, "
+          f"top-ranked seed accepted {r[:, 1].mean():.2f}, plan accepted {r[:, 2].mean():.2f}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("what", choices=["first", "seeds"])
+    ap.add_argument("--heaps", type=int, default=None, help="default 30 (first) / 20 (seeds)")
+    ap.add_argument("--policies", default='dexnet-2.1:{"eps": 0.9};force-closure')
+    ap.add_argument("--execution", default="quasi_static", choices=["quasi_static", "dynamic"])
+    ap.add_argument("--variants", default="noisy,clean,rescaled")
+    ap.add_argument("--params", default='{"eps": 0.9}', help="seeds: the dexnet-2.1 policy's params")
+    args = ap.parse_args()
+    args.heaps = args.heaps or (30 if args.what == "first" else 20)
+    (bench_first if args.what == "first" else bench_seeds)(args)
+
+
+if __name__ == "__main__":
+    main()
