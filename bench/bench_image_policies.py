@@ -1,7 +1,7 @@
 """Where the image policies lose grasps on heaps of 5 (random_urdfs test), one attempt per heap.
 
     python bench/bench_image_policies.py first [--heaps 30] [--policies P;P...] [--execution quasi_static] [--variants noisy,clean,rescaled]
-    python bench/bench_image_policies.py seeds [--heaps 20] [--params '{"eps": 0.9}']
+    python bench/bench_image_policies.py seeds [--heaps 20] [--policy dexnet-2.1] [--params '{"eps": 0.9}']
 
 ``first``: each heap is dropped once (seeds 1000 + i, table2's seed 2) and every policy plans its
 first attempt on three versions of the same observation: the noisy image, the noiseless render
@@ -11,7 +11,7 @@ backend takes it against the known background). Each plan is executed on a fresh
 heap; prints success and failure reasons per policy and variant. A policy is ``name`` or
 ``name:{json params}``, separated by ``;``.
 
-``seeds``: Dex-Net 2.1 plans on the rescaled image and each of its 250 CEM seed candidates is
+``seeds``: Dex-Net 2.1 (or ``--policy``) plans on the rescaled image and each of its 250 CEM seed candidates is
 judged by the quasi-static model with full state: the fraction of seeds the model accepts, the
 heaps with at least one, whether the network's top-ranked seed and the returned plan are
 accepted, and the network's AP over the seeds.
@@ -89,7 +89,7 @@ def bench_seeds(args) -> None:
     from sklearn.metrics import average_precision_score
 
     p, objs, be, ctx = setup(args.heaps, "quasi_static")
-    pol = make_policy("dexnet-2.1", json.loads(args.params), ctx)
+    pol = make_policy(args.policy, json.loads(args.params), ctx)
     qs, oks, rows = [], [], []
     for seed, heap, assets, obs, clean, scale in heaps(p, objs, be, args.heaps):
         o = Observation((obs.depth / scale).astype(np.float32), obs.intrinsics, obs.camera_pose, obs.segmask)
@@ -126,7 +126,8 @@ def main() -> None:
     ap.add_argument("--policies", default='dexnet-2.1:{"eps": 0.9};force-closure')
     ap.add_argument("--execution", default="quasi_static", choices=["quasi_static", "dynamic"])
     ap.add_argument("--variants", default="noisy,clean,rescaled")
-    ap.add_argument("--params", default='{"eps": 0.9}', help="seeds: the dexnet-2.1 policy's params")
+    ap.add_argument("--policy", default="dexnet-2.1", help="seeds: a GQ-CNN policy (dexnet-2.0, dexnet-2.1, gqcnn)")
+    ap.add_argument("--params", default='{"eps": 0.9}', help="seeds: the policy's params")
     args = ap.parse_args()
     args.heaps = args.heaps or (30 if args.what == "first" else 20)
     (bench_first if args.what == "first" else bench_seeds)(args)

@@ -124,6 +124,10 @@ def test_max_datapoints_stops_exactly(tmp_path):
 def test_bad_dataset_protocols(tmp_path):
     with pytest.raises(ProtocolError, match=r"dataset\.eps.*1\.5"):
         load_protocol(_p21(tmp_path), ["dataset.eps=1.5"])
+    with pytest.raises(ProtocolError, match=r"image_grasps = 3.*dexnet-2.1.*dexnet-2.0"):
+        load_protocol(_p20(tmp_path), ["dataset.image_grasps=3"])
+    with pytest.raises(ProtocolError, match=r"dataset\.image_grasps.*0"):
+        load_protocol(_p21(tmp_path), ["dataset.image_grasps=0"])
     p = _write(tmp_path, {"benchbin": 1, "name": "x", "objects": {"set": "primitives"}, "policies": ["random"],
                           "dataset": {"kind": "dexnet-2.1"}}, "q.yaml")
     with pytest.raises(DatasetError, match="remove 'policies'"):
@@ -177,3 +181,42 @@ def test_cli_runs_a_dataset_protocol(cli, tmp_path):
     assert info["kind"] == "dexnet-2.0" and info["datapoints"] > 0
     code, out, err = cli("dataset", "info", tmp_path / "d", "--json")
     assert code == 0 and json.loads(out)["datapoints"] == info["datapoints"]
+
+
+def test_dexnet21_image_grasps_are_policy_candidates_labelled_as_quasi_static_execution(tmp_path):
+    from benchbin.backends import make_backend
+    from benchbin.dataset.dexnet21 import rollout_protocol
+    from benchbin.dataset.image_grasps import image_grasp_datapoints
+    from benchbin.objects import open_object_set
+    from benchbin.sim.heap import sample_heap
+
+    plain = _gen(_p21(tmp_path), tmp_path / "plain")
+    p = _p21(tmp_path, image_grasps=4)
+    ds = _gen(p, tmp_path / "img")
+    ix = ds.index
+    assert ix.image_grasp.any() and (~ix.image_grasp).any()
+    assert "image_grasps" not in load_protocol(_p21(tmp_path)).model_dump()["dataset"]  # unset: hash as before
+    # the extra datapoints leave the rollouts alone: the executed actions are the plain dataset's
+    acts = ix.index[~ix.image_grasp].to_numpy()
+    a, b = ds.arrays(acts), plain.arrays(np.arange(len(plain)))
+    assert all(np.array_equal(a[k], b[k]) for k in b)
+    assert (ix[ix.image_grasp].groupby("image_id").size() <= 4).all()
+    assert set(ix[ix.image_grasp].image_id) <= set(ix[~ix.image_grasp].image_id) | set(ix.image_id)
+    # each label is what quasi-static execution of that grasp returns on the same heap
+    protocol = rollout_protocol(load_protocol(p))
+    objs = open_object_set(protocol.objects)
+    be = make_backend(protocol)
+    labels, reasons = [], []
+    for seed in range(4):
+        heap = sample_heap(protocol, protocol.conditions[0], objs.valid_names(), seed)
+        assets = [objs.asset(n) for n in heap.objects]
+        obs = be.reset(heap, assets)
+        pts = image_grasp_datapoints(obs, be, protocol, 6, np.random.default_rng(seed))
+        assert pts is not None and 1 <= len(pts["label"]) <= 6 and len(pts["crops"]) == len(pts["label"])
+        for g, label in zip(pts["grasps"], pts["label"]):
+            be.reset(heap, assets)
+            out = be.execute(g)
+            assert out.success == bool(label)
+            labels.append(label), reasons.append(out.reason)
+    be.close()
+    assert len(set(reasons)) >= 2  # accepted and rejected ones both occur

@@ -9,7 +9,9 @@ use this reading). Every executed action becomes a datapoint: the crop of the no
 action was planned on, at the action (``benchbin.vision.crop.grasp_crops``, the policies'
 function), its depth, the reward as the label, and the quasi-static robust epsilon of the grasp
 (0 where the model did not compute one: a collision, or jaws closing on nothing; the ``reason``
-column says which).
+column says which). With ``dataset.image_grasps: K`` each state also gives K of the image
+policies' own candidates labelled by the model, unexecuted (``image_grasps.py``; column
+``image_grasp`` true), sharing the state's ``image_id``.
 """
 
 from __future__ import annotations
@@ -22,11 +24,13 @@ from ..protocol.schema import Condition, HeapSize, PolicyEntry
 from ..run.jobs import TrialJob, trial_seed
 from ..run.trial import run_trial
 from ..vision.crop import grasp_crops
+from .image_grasps import image_grasp_datapoints
 
 CONDITION = "rollouts"
 POLICY = "supervisor"
 MAX_STEPS_PER_ROLLOUT = 1000
 COLUMNS = ("object", "image_id", "rollout", "step", "random_action", "friction", "reason")
+IMAGE_COLUMN = "image_grasp"  # only in datasets made with dataset.image_grasps
 
 
 def rollout_protocol(protocol):
@@ -45,7 +49,24 @@ def rollout_jobs(protocol) -> list[TrialJob]:
 def rollout_task(ctx, job: TrialJob) -> tuple[str, dict, dict, str | None]:
     """All datapoints of one rollout: (job key, arrays, index columns, problem)."""
     crops, depth, eps, labels = [], [], [], []
-    cols = {k: [] for k in COLUMNS}
+    k_image = ctx.protocol.dataset.image_grasps or 0
+    cols = {k: [] for k in COLUMNS + ((IMAGE_COLUMN,) if k_image else ())}
+
+    def observe(step, obs, backend):
+        rng = np.random.default_rng([job.seed, step, 21])
+        pts = image_grasp_datapoints(obs, backend, ctx.protocol, k_image, rng)
+        if pts is None:
+            return
+        n = len(pts["label"])
+        crops.extend(pts["crops"]), depth.extend(pts["depth_m"]), eps.extend(pts["robust_epsilon"])
+        labels.extend(pts["label"])
+        cols["object"].extend(pts["object"])
+        cols["image_id"].extend([job.trial * MAX_STEPS_PER_ROLLOUT + step] * n)
+        cols["rollout"].extend([job.trial] * n)
+        cols["step"].extend([step] * n)
+        cols["random_action"].extend([False] * n)
+        cols["reason"].extend(pts["reason"])
+        cols[IMAGE_COLUMN].extend([True] * n)
 
     def record(obs, plan, outcome, rec):
         if plan is None:
@@ -62,8 +83,10 @@ def rollout_task(ctx, job: TrialJob) -> tuple[str, dict, dict, str | None]:
         cols["step"].append(rec.attempt)
         cols["random_action"].append(bool(plan.info.get("random", False)))
         cols["reason"].append(outcome.reason)
+        if k_image:
+            cols[IMAGE_COLUMN].append(False)
 
-    trial, _ = run_trial(ctx, job, on_attempt=record)
+    trial, _ = run_trial(ctx, job, on_attempt=record, on_observe=observe if k_image else None)
     if trial.stop_reason == "error":
         raise RuntimeError(f"rollout {job.trial}: {trial.error.splitlines()[0] if trial.error else 'error'}")
     problem = None if labels else "the supervisor executed no action (no executable grasp in the initial heap)"

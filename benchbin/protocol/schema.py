@@ -335,12 +335,24 @@ class DatasetSpec(Strict):
     eps: float = Field(0.9, ge=0, le=1, description="probability of a random action (Table 1's eps)")
     rollouts: int = Field(10000, gt=0)
     heap_poisson: float = Field(5.0, gt=0, description="lambda of the initial heap size")
+    image_grasps: int | None = Field(None, gt=0, description="2.1: also this many of the image policies' own "
+                                     "candidates per state, labelled by the quasi-static model, unexecuted "
+                                     "(unset: the paper's dataset, executed actions only)")
     # dexnet-2.0
     min_pose_probability: float = Field(0.01, ge=0, le=1)
     max_poses: int = Field(10, gt=0, description="most probable stable poses kept per object")
     cameras_per_pose: int = Field(10, gt=0)
     pose_grasps: int = Field(100, ge=0, description="grasps sampled per stable pose with the axis parallel to the table")
     max_axis_tilt_deg: float = Field(5.0, ge=0, le=90, description="database grasps kept when this near the table plane")
+
+    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("image_grasps",)
+
+    @model_validator(mode="after")
+    def _image_grasps_are_rollout_states(self):
+        if self.image_grasps is not None and self.kind != "dexnet-2.1":
+            raise ValueError(f"image_grasps = {self.image_grasps}: only a dexnet-2.1 dataset has rollout states "
+                             f"to draw image candidates from (kind is {self.kind})")
+        return self
 
 
 class TrainDatasetRef(Strict):

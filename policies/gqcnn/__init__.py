@@ -5,7 +5,8 @@ written by ``benchbin.learn.card.save_model``; a relative path is read from the 
 directory). ``dexnet-2.0`` and ``dexnet-2.1`` are the same policy with the model taken from the
 shipped registry (``models.py``; 2.1 has ``eps`` in 0.1, 0.5, 0.9, default 0.9).
 
-A plan, on the observation's depth image (metres; 0 and NaN are holes):
+A plan, on the observation's depth image (metres; 0 and NaN are holes; steps 1-3 are
+``candidates.candidate_space``, which the Dex-Net 2.1 dataset's ``image_grasps`` draws from too):
 
 1. holes are filled with the nearest valid pixel (``fill_holes``); everything below sees the
    filled image, the crops included;
@@ -42,17 +43,15 @@ from typing import Literal
 import numpy as np
 from pydantic import Field, field_validator, model_validator
 
-from benchbin.errors import DepthImageError
-from benchbin.grasping.image_antipodal import AntipodalConfig, Candidates, sample_antipodal
 from benchbin.policy import Policy, PolicyContext
 from benchbin.types import Grasp2D, GraspPlan, Observation
 from benchbin.vision.crop import grasp_crops
-from benchbin.vision.depth import check_depth, fill_holes
-from benchbin.vision.jaw_room import jaws_free
-from benchbin.vision.table import heap_mask
 
+from .candidates import CandidateConfig, candidate_features, candidate_space, feature_grasps
 from .cem import CEMConfig, CEMError, cross_entropy_method
 from .models import check_card, check_eps, dexnet20, dexnet21
+
+__all__ = ["GQCNNPolicy", "DexNet20Policy", "DexNet21Policy", "candidate_features", "feature_grasps"]
 
 Dtype = Literal["fp32", "bf16"]
 # Scorer settings: eager, the 250 seeds in one pass of 256 rows, a round of 50 in one of 64 (bf16 runs
@@ -79,22 +78,11 @@ def default_dtype() -> Dtype:
     return "bf16" if _bf16_supported() else "fp32"
 
 
-class GQCNNBaseConfig(CEMConfig, AntipodalConfig):
+class GQCNNBaseConfig(CEMConfig, CandidateConfig):
     """The sampler's and the cross-entropy method's params, and the inference dtype."""
 
-    # 300 random edge anchors still give thousands of candidate pairs on a heap (7,000 to 9,000 on
-    # 640 x 480 heaps of 5), far more than the 250 seeds, in a third of the time of 1500
-    max_anchors: int = Field(300, gt=0, description="edge pixels used as first contacts")
     dtype: Dtype = Field(default_factory=default_dtype,
                          description="inference precision (default bf16 where the CPU runs it natively)")
-    jaw_room: bool = Field(True, description="keep only grasps whose jaws have room in the depth image "
-                           "(benchbin.vision.jaw_room: the paper's collision constraint on the candidate set)")
-    jaw_margin_m: float | None = Field(None, description="clearance asked under the jaws' tips (negative: "
-                                       "tolerance for noise); default the gripper's table_offset_m (5 mm)")
-    jaw_inner_margin_m: float = Field(0.003, ge=0, description="each jaw's footprint widened this much toward "
-                                      "the centre (clearance between a jaw and the grasped object's side)")
-    jaw_max_obstructed: float = Field(0.1, ge=0, le=1, description="fraction of a jaw's footprint that may be "
-                                      "obstructed (scattered noisy pixels; a neighbour's edge covers more)")
     compile: bool = Field(False, description="torch.compile the network (inductor, frozen weights): faster "
                           "plans after a one-off compilation of seconds per batch shape, on the first plan")
 
@@ -148,35 +136,6 @@ class DexNet21Config(GQCNNBaseConfig):
         return dexnet21(self.eps).resolve()
 
 
-def candidate_features(c: Candidates, depth: np.ndarray, offset_m: tuple[float, float],
-                       rng: np.random.Generator) -> np.ndarray:
-    """(n, 5) [p1_u, p1_v, p2_u, p2_v, depth_m] of the distinct sampler candidates (the sampler finds
-    a pair from either contact) on the hole-free ``depth``, each with its own random depth."""
-    h, w = depth.shape
-    # the same pair of contact pixels, found from either end, is one candidate: keep its first
-    a = np.round(c.p1[:, 1]).astype(np.int64) * w + np.round(c.p1[:, 0]).astype(np.int64)
-    b = np.round(c.p2[:, 1]).astype(np.int64) * w + np.round(c.p2[:, 0]).astype(np.int64)
-    _, first = np.unique(np.minimum(a, b) * (h * w) + np.maximum(a, b), return_index=True)
-    keep = np.sort(first)
-    c = c.take(keep)
-    axis = np.stack([np.cos(c.angle), np.sin(c.angle)], axis=1)
-    half = 0.5 * np.hypot(*(c.p2 - c.p1).T)[:, None]
-    center = c.center
-    ends = np.concatenate([center - half * axis, center + half * axis], axis=1)
-    cu = np.clip(np.round(center[:, 0]).astype(int), 0, w - 1)
-    cv = np.clip(np.round(center[:, 1]).astype(int), 0, h - 1)
-    z = depth[cv, cu].astype(np.float64) + rng.uniform(offset_m[0], offset_m[1], size=len(keep))
-    return np.concatenate([ends, z[:, None]], axis=1)
-
-
-def feature_grasps(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Centres (n, 2) as (u, v), angles (n,) in [0, pi) and depths (n,) of (n, 5) features."""
-    center = 0.5 * (x[:, 0:2] + x[:, 2:4])
-    d = x[:, 2:4] - x[:, 0:2]
-    angle = np.mod(np.arctan2(d[:, 1], d[:, 0]), np.pi)
-    return center, angle, x[:, 4]
-
-
 class GQCNNPolicy(Policy):
     """The GQ-CNN cross-entropy-method policy with the model of ``params.model``."""
 
@@ -201,37 +160,13 @@ class GQCNNPolicy(Policy):
 
     def plan(self, obs: Observation) -> GraspPlan | None:
         self.last_failure = None
-        depth = check_depth(obs.depth, obs.intrinsics, "observation depth")
-        if obs.segmask is not None and np.shape(obs.segmask) != depth.shape:
-            raise DepthImageError(f"observation segmask: shape {np.shape(obs.segmask)} does not match the "
-                                  f"depth image's {depth.shape}")
-        depth = fill_holes(depth)
-        mask = heap_mask(depth, obs.intrinsics, obs.segmask, self.rng)
-        if not mask.any():
-            self.last_failure = ("the segmentation mask is empty" if obs.segmask is not None
-                                 else "no pixel stands above the table plane")
+        space, failure = candidate_space(obs, self.gripper, self.config, self.rng)
+        if space is None:
+            self.last_failure = failure
             return None
-        cfg = self.config
-        cands = sample_antipodal(depth, mask, obs.intrinsics, self.gripper.max_width_m, cfg, self.rng)
-        if len(cands) == 0:
-            self.last_failure = "no antipodal candidate grasp in the grasp region"
-            return None
-        h, w = depth.shape
-        margin = self.gripper.table_offset_m if cfg.jaw_margin_m is None else cfg.jaw_margin_m
-
-        def accept(x: np.ndarray) -> np.ndarray:
-            center, angle, z = feature_grasps(x)
-            u, v = np.round(center[:, 0]), np.round(center[:, 1])
-            ok = (u >= 0) & (u < w) & (v >= 0) & (v < h) & np.isfinite(z) & (z > 0)
-            ok[ok] = mask[v[ok].astype(int), u[ok].astype(int)]
-            if cfg.jaw_room and ok.any():
-                ok[ok] = jaws_free(depth, center[ok], angle[ok], z[ok], self.gripper.max_width_m, obs.intrinsics,
-                                   self.gripper, margin, cfg.jaw_max_obstructed, cfg.jaw_inner_margin_m)
-            return ok
-
-        seeds = candidate_features(cands, depth, tuple(cfg.depth_offset_m), self.rng)
+        depth, seeds, cfg = space.depth, space.seeds, self.config
         try:
-            res = cross_entropy_method(seeds, lambda x: self.score(depth, x), accept, cfg, self.rng)
+            res = cross_entropy_method(seeds, lambda x: self.score(depth, x), space.accept, cfg, self.rng)
         except CEMError as exc:
             self.last_failure = f"cross-entropy method: {exc}"
             return None

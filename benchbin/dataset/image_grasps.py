@@ -1,0 +1,65 @@
+"""Extra Dex-Net 2.1 datapoints: the image policies' own candidates, labelled by the model.
+
+With ``dataset.image_grasps: K`` (unset by default: the paper's dataset holds only the executed
+actions), every state of a rollout also gives K datapoints drawn from the candidates a GQ-CNN
+policy would rank on that observation: the antipodal pairs of the shared depth-image sampler with
+a random grasp depth, kept when their centre is on the heap and their jaws have room
+(``benchbin_policies.gqcnn.candidates``, the very function the policies plan with), K of them
+uniformly at random. Each is labelled by what ``execution: quasi_static`` would return for it on the
+heap as it is before the supervisor acts (the gripper's validity test, the table clip when the
+protocol turns it on, then ``benchbin.grasping.judge``), without executing it. The paper's actions
+come from the supervisor's grasp database, which an image policy never proposes: its network ranks
+image candidates, most of which the model rejects for reasons (jaws on a neighbour, fingertips in
+the table) the database's grasps never show.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..backends.heap.validity import invalid_grasp
+from ..grasping.judge import judge_grasp
+from ..grasping.table_clip import clip_to_table
+from ..types import Grasp2D
+from ..vision.crop import grasp_crops
+
+
+def image_grasp_datapoints(obs, backend, protocol, k: int, rng: np.random.Generator) -> dict | None:
+    """Up to ``k`` labelled image candidates of ``obs``: crops (n, 32, 32), depth_m, robust_epsilon,
+    label, reason, object and the grasps (Grasp3D, as planned); None when the observation has none."""
+    from benchbin_policies.gqcnn.candidates import CandidateConfig, candidate_space, feature_grasps
+
+    gripper = protocol.gripper
+    space, _ = candidate_space(obs, gripper, CandidateConfig(), rng)
+    if space is None:
+        return None
+    x = space.seeds[rng.permutation(len(space.seeds))]
+    chosen = []
+    for start in range(0, len(x), 4 * k):  # accept-test in chunks until k pass (jaw room costs per grasp)
+        chunk = x[start:start + 4 * k]
+        chosen.extend(chunk[space.accept(chunk)])
+        if len(chosen) >= k:
+            break
+    if not chosen:
+        return None
+    x = np.asarray(chosen[:k])
+    center, angle, z = feature_grasps(x)
+    state = backend.state()
+    eps, labels, reasons, objects, grasps = [], [], [], [], []
+    for c, a, d in zip(center, angle, z):
+        g = Grasp2D((float(c[0]), float(c[1])), float(a), float(d), gripper.max_width_m).to_3d(
+            obs.intrinsics, obs.camera_pose)
+        grasps.append(g)
+        if invalid_grasp(g, gripper):
+            eps.append(0.0), labels.append(0), reasons.append("invalid_grasp"), objects.append("")
+            continue
+        if gripper.clip_to_table:
+            g, _ = clip_to_table(g, gripper, state.table_z)
+        j = judge_grasp(g, state.objects, state.friction, gripper, protocol.quality, state.table_z, state.obstacles)
+        eps.append(0.0 if j.robust_epsilon is None else float(j.robust_epsilon))
+        labels.append(int(j.success))
+        reasons.append("success" if j.success else j.reason)
+        objects.append(j.object_name or "")
+    return {"crops": grasp_crops(space.depth, center, angle), "depth_m": z.astype(np.float32),
+            "robust_epsilon": np.asarray(eps, np.float32), "label": np.asarray(labels, np.uint8),
+            "reason": reasons, "object": objects, "grasps": grasps}
