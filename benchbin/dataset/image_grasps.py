@@ -6,8 +6,9 @@ policy would rank on that observation: the antipodal pairs of the shared depth-i
 a random grasp depth, kept when their centre is on the heap and their jaws have room
 (``benchbin_policies.gqcnn.candidates``, the very function the policies plan with), K of them
 uniformly at random. Each is labelled by what ``execution: quasi_static`` would return for it on the
-heap as it is before the supervisor acts (the gripper's validity test, the table clip when the
-protocol turns it on, then ``benchbin.grasping.judge``), without executing it. The paper's actions
+heap as it is before the supervisor acts (``HeapBackend.executable``: the gripper's validity test
+and the table clip when the protocol turns it on, as ``execute`` does; then ``benchbin.grasping.judge``
+on one snapshot of the state), without executing it. The paper's actions
 come from the supervisor's grasp database, which an image policy never proposes: its network ranks
 image candidates, most of which the model rejects for reasons (jaws on a neighbour, fingertips in
 the table) the database's grasps never show.
@@ -17,9 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..backends.heap.validity import invalid_grasp
 from ..grasping.judge import judge_grasp
-from ..grasping.table_clip import clip_to_table
 from ..types import Grasp2D
 from ..vision.crop import grasp_crops
 
@@ -28,33 +27,26 @@ def image_grasp_datapoints(obs, backend, protocol, k: int, rng: np.random.Genera
     """Up to ``k`` labelled image candidates of ``obs``: crops (n, 32, 32), depth_m, robust_epsilon,
     label, reason, object and the grasps (Grasp3D, as planned); None when the observation has none."""
     from benchbin_policies.gqcnn.candidates import CandidateConfig, candidate_space, feature_grasps
+    from benchbin_policies.gqcnn.cem import accepted_in_random_order
 
     gripper = protocol.gripper
     space, _ = candidate_space(obs, gripper, CandidateConfig(), rng)
     if space is None:
         return None
-    x = space.seeds[rng.permutation(len(space.seeds))]
-    chosen = []
-    for start in range(0, len(x), 4 * k):  # accept-test in chunks until k pass (jaw room costs per grasp)
-        chunk = x[start:start + 4 * k]
-        chosen.extend(chunk[space.accept(chunk)])
-        if len(chosen) >= k:
-            break
-    if not chosen:
+    chosen = accepted_in_random_order(space.seeds, space.accept, k, rng)  # as the CEM draws its seeds
+    if len(chosen) == 0:
         return None
-    x = np.asarray(chosen[:k])
-    center, angle, z = feature_grasps(x)
+    center, angle, z = feature_grasps(space.seeds[chosen])
     state = backend.state()
     eps, labels, reasons, objects, grasps = [], [], [], [], []
     for c, a, d in zip(center, angle, z):
         g = Grasp2D((float(c[0]), float(c[1])), float(a), float(d), gripper.max_width_m).to_3d(
             obs.intrinsics, obs.camera_pose)
         grasps.append(g)
-        if invalid_grasp(g, gripper):
+        g, _, problem = backend.executable(g)
+        if problem:
             eps.append(0.0), labels.append(0), reasons.append("invalid_grasp"), objects.append("")
             continue
-        if gripper.clip_to_table:
-            g, _ = clip_to_table(g, gripper, state.table_z)
         j = judge_grasp(g, state.objects, state.friction, gripper, protocol.quality, state.table_z, state.obstacles)
         eps.append(0.0 if j.robust_epsilon is None else float(j.robust_epsilon))
         labels.append(int(j.success))

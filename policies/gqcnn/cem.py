@@ -152,12 +152,11 @@ def _score(score: ScoreFn, x: np.ndarray) -> np.ndarray:
     return q
 
 
-def _accepted_seeds(cand: np.ndarray, accept: AcceptFn, k: int, rng: np.random.Generator) -> np.ndarray:
-    """``k`` of the accepted candidates uniformly without replacement (all when fewer), in their
-    original order. The candidates are visited in a random order and ``accept`` is called on chunks
-    only until ``k`` are found: the first ``k`` accepted of a uniform permutation are a uniform
-    sample of the accepted ones, and a costly ``accept`` (the jaw-room test) then sees a fraction of
-    thousands of candidates."""
+def accepted_in_random_order(cand: np.ndarray, accept: AcceptFn, k: int, rng: np.random.Generator) -> np.ndarray:
+    """Indices of the first ``k`` accepted candidates (all when fewer) of a uniform random order,
+    in that order: a uniform sample without replacement of the accepted ones. ``accept`` is called
+    on chunks only until ``k`` are found, so a costly ``accept`` (the jaw-room test) sees a fraction
+    of thousands of candidates. (The Dex-Net 2.1 dataset's image candidates are drawn with it too.)"""
     order = rng.permutation(len(cand))
     found: list[np.ndarray] = []
     n_found, chunk = 0, max(2 * k, 64)
@@ -168,9 +167,16 @@ def _accepted_seeds(cand: np.ndarray, accept: AcceptFn, k: int, rng: np.random.G
         n_found += len(hit)
         if n_found >= k:
             break
-    if n_found == 0:
+    return np.concatenate(found)[:k] if found else np.zeros(0, dtype=np.intp)
+
+
+def _accepted_seeds(cand: np.ndarray, accept: AcceptFn, k: int, rng: np.random.Generator) -> np.ndarray:
+    """``k`` of the accepted candidates uniformly without replacement (all when fewer), in their
+    original order."""
+    idx = accepted_in_random_order(cand, accept, k, rng)
+    if len(idx) == 0:
         raise CEMError(f"none of the {len(cand)} candidates is accepted")
-    return cand[np.sort(np.concatenate(found)[:k])]
+    return cand[np.sort(idx)]
 
 
 def cross_entropy_method(candidates: np.ndarray, score: ScoreFn, accept: AcceptFn, cfg: CEMConfig,

@@ -176,13 +176,21 @@ class HeapBackend(Backend):
         return SceneState(objs, self.heap.friction, cam.pose.copy(), cam.intrinsics, 0.0, obstacles=list(self.walls))
 
     # -- acting -----------------------------------------------------------------------------------
-    def execute(self, grasp: Grasp3D) -> Outcome:
+    def executable(self, grasp: Grasp3D) -> tuple[Grasp3D, float, str | None]:
+        """The grasp either execution model is given: (grasp, metres clipped, None), the approach
+        clipped at the table when ``gripper.clip_to_table``; or (grasp, 0, why it is invalid)."""
         problem = invalid_grasp(grasp, self.protocol.gripper)
         if problem:
-            return Outcome(False, "invalid_grasp", info={"detail": problem})
-        clipped = 0.0
+            return grasp, 0.0, problem
         if self.protocol.gripper.clip_to_table:
-            grasp, clipped = clip_to_table(grasp, self.protocol.gripper, 0.0)
+            clipped_grasp, clipped = clip_to_table(grasp, self.protocol.gripper, 0.0)
+            return clipped_grasp, clipped, None
+        return grasp, 0.0, None
+
+    def execute(self, grasp: Grasp3D) -> Outcome:
+        grasp, clipped, problem = self.executable(grasp)
+        if problem:
+            return Outcome(False, "invalid_grasp", info={"detail": problem})
         if self.execution == "quasi_static":
             out = execute_quasi_static(self, grasp)
         else:
