@@ -2,6 +2,7 @@
 
     python bench/bench_cem.py [--plans 15] [--heap 5] [--objects primitives] [--threads 2]
                               [--seed-samples 250] [--dtypes fp32,bf16,bf16+compile] [--scorer-grid] [--card C.json]
+                              [--symmetries 1]
 
 A randomly initialised GQ-CNN is saved with ``save_model`` (the weights' values do not change the
 work done: the same numbers of candidates, crops and network passes), heaps of ``--heap`` objects
@@ -67,7 +68,8 @@ def bench_policy(card: Path, variant: str, obs_list: list, args) -> None:
     import benchbin_policies.gqcnn.cem as cem
     dtype, _, comp = variant.partition("+")
     pol = gq.GQCNNPolicy(gq.GQCNNConfig.model_validate(
-        {"model": str(card), "dtype": dtype, "seed_samples": args.seed_samples, "compile": comp == "compile"}))
+        {"model": str(card), "dtype": dtype, "seed_samples": args.seed_samples, "compile": comp == "compile",
+         "symmetries": args.symmetries}))
     net, crops, gmm = [], [], []
     pol.scorer.predict = timed(pol.scorer.predict, net)
     orig_crops, orig_fit = gq.grasp_crops, cem.fit_mixture
@@ -157,6 +159,7 @@ def main() -> None:
     ap.add_argument("--no-segmask", action="store_true")
     ap.add_argument("--scorer-grid", action="store_true")
     ap.add_argument("--card", help="a trained model card instead of a randomly initialised GQ-CNN")
+    ap.add_argument("--symmetries", type=int, default=1, choices=[1, 2, 4], help="the policy's symmetries param")
     args = ap.parse_args()
     import torch
 

@@ -17,6 +17,7 @@ from benchbin.types import GraspPlan, Observation
 from benchbin.vision.crop import grasp_crops
 from benchbin_policies.gqcnn import candidate_features, feature_grasps, models
 from benchbin_policies.gqcnn.cem import CEMConfig, CEMError, cross_entropy_method, elite_indices
+from benchbin_policies.gqcnn.symmetries import symmetric_q, symmetric_views
 from conftest import box_scene, write
 
 torch.set_num_threads(2)
@@ -277,6 +278,66 @@ def test_missing_model_is_a_model_error_naming_the_path(tmp_path, card, monkeypa
     (tmp_path / "w.json").write_text(card.read_text())
     with pytest.raises(ModelError, match=r"weights file .*random-gqcnn\.safetensors not found"):
         make_policy("gqcnn", {"model": str(tmp_path / "w.json")})
+
+
+def test_the_rotated_view_is_the_same_grasp_with_the_jaws_swapped():
+    """The crop of a grasp at angle + pi is its crop turned by 180 degrees, which is why the view
+    ``symmetries: 2`` adds is an exact symmetry of the grasp."""
+    depth, _, _ = box_scene()
+    rng = np.random.default_rng(3)
+    centers = rng.uniform([150, 150], [350, 300], size=(6, 2))
+    angles = rng.uniform(0, np.pi, size=6)
+    a = grasp_crops(depth, centers, angles)
+    b = grasp_crops(depth, centers, angles + np.pi)
+    np.testing.assert_allclose(b, a[:, ::-1, ::-1], atol=1e-6)
+    views = symmetric_views(a, 4)
+    assert views.shape == (24, 32, 32) and views.flags["C_CONTIGUOUS"]
+    np.testing.assert_array_equal(views[6:12], a[:, ::-1, ::-1])
+    np.testing.assert_array_equal(views[12:18], a[:, ::-1, :])
+    np.testing.assert_array_equal(views[18:], a[:, :, ::-1])
+    with pytest.raises(ValueError, match="1, 2 or 4"):
+        symmetric_views(a, 3)
+
+
+class CornerScorer:
+    """q = the crop's top-left pixel, so each view gives a different value."""
+
+    def __init__(self):
+        self.calls = []
+
+    def predict(self, crops, depth_m):
+        self.calls.append((len(crops), np.asarray(depth_m).copy()))
+        return crops[:, 0, 0].astype(np.float32)
+
+
+def test_symmetric_q_is_the_mean_over_the_views_in_one_pass():
+    crops = np.random.default_rng(0).random((5, 32, 32), dtype=np.float32)
+    z = np.arange(5, dtype=np.float32)
+    s = CornerScorer()
+    np.testing.assert_array_equal(symmetric_q(s, crops, z, 1), crops[:, 0, 0])
+    two = (crops[:, 0, 0] + crops[:, -1, -1]) / 2
+    np.testing.assert_allclose(symmetric_q(s, crops, z, 2), two, rtol=1e-6)
+    four = (crops[:, 0, 0] + crops[:, -1, -1] + crops[:, -1, 0] + crops[:, 0, -1]) / 4
+    np.testing.assert_allclose(symmetric_q(s, crops, z, 4), four, rtol=1e-6)
+    assert [n for n, _ in s.calls] == [5, 10, 20]  # one predict call each, every view with its depth
+    np.testing.assert_array_equal(s.calls[2][1], np.tile(z, 4))
+
+
+def test_a_symmetrised_policy_plans_with_the_mean_q(card):
+    depth, intr, inside = box_scene()
+    obs = Observation(depth, intr, None, inside)
+    pol = make_policy("gqcnn", {"model": str(card), "symmetries": 4, **FAST})
+    a, b = plan_ok(pol, obs, 5), plan_ok(pol, obs, 5)
+    assert a.grasp == b.grasp and a.q == b.q
+    g = a.grasp
+    crop = grasp_crops(depth, np.array([g.center_px]), np.array([g.angle_rad]))
+    z = np.array([g.depth_m], np.float32)
+    views = [crop, crop[:, ::-1, ::-1], crop[:, ::-1, :], crop[:, :, ::-1]]
+    mean = np.mean([pol.scorer.predict(np.ascontiguousarray(v), z)[0] for v in views])
+    assert a.q == pytest.approx(float(mean), abs=1e-5)
+    assert a.q != pytest.approx(float(pol.scorer.predict(crop, z)[0]), abs=1e-4)  # the views differ
+    with pytest.raises(ProtocolError, match="params.symmetries"):
+        make_policy("gqcnn", {"model": str(card), "symmetries": 3})
 
 
 def test_bad_params_are_validation_errors(card):

@@ -201,6 +201,23 @@ def test_bf16_channels_last_training_runs(tmp_path):
     assert model.fc3.weight.dtype == torch.float32 and model.conv1_2.weight.is_contiguous()
 
 
+@pytest.mark.slow
+def test_compiled_training_follows_eager_training(tmp_path):
+    """compile: true (the bench's fastest full training) trains the same model as eager: same data
+    order and initial weights give the same step losses to float rounding, and it learns."""
+    results = {}
+    for comp in (False, True):
+        model = fresh_model(3)
+        events = []
+        results[comp] = (train(model, bump_data(128, 1), bump_data(64, 2), cfg(epochs=1, compile=comp),
+                               tmp_path / str(comp), log=events.append),
+                         [e["loss"] for e in events if e["event"] == "step"])
+    (eager, eager_steps), (comp, comp_steps) = results[False], results[True]
+    assert len(eager_steps) == len(comp_steps) == 4
+    np.testing.assert_allclose(comp_steps, eager_steps, rtol=2e-3)
+    assert comp.final.val_accuracy > 0.9 and comp.final.val_loss == pytest.approx(eager.final.val_loss, rel=0.02)
+
+
 # -- configuration and data -------------------------------------------------------------------------
 def test_config_errors_name_the_field():
     with pytest.raises(InputError, match=r"my.yaml: learning_rate: Extra inputs are not permitted"):

@@ -27,7 +27,9 @@ A plan, on the observation's depth image (metres; 0 and NaN are holes; steps 1-3
    crops (``benchbin.vision.crop.grasp_crops``, the datasets' crop) go to the network in one
    ``Scorer.predict`` call;
 5. the best of the final round (``select: all``: of every round), q = its predicted probability;
-   the jaws open to the gripper's width.
+   the jaws open to the gripper's width. With ``symmetries: 2`` or ``4`` every score is the mean
+   probability over the grasp's crop and its 180-degree rotation (and its two mirror images):
+   ``symmetries.py``.
 
 No candidate, an empty region, or a round with no accepted mixture sample: ``None``, with
 ``last_failure`` saying which. ``dtype``: ``bf16`` (default where the CPU runs it natively;
@@ -50,6 +52,7 @@ from benchbin.vision.crop import grasp_crops
 from .candidates import CandidateConfig, candidate_features, candidate_space, feature_grasps
 from .cem import CEMConfig, CEMError, cross_entropy_method
 from .models import check_card, check_eps, dexnet20, dexnet21
+from .symmetries import symmetric_q
 
 __all__ = ["GQCNNPolicy", "DexNet20Policy", "DexNet21Policy", "candidate_features", "feature_grasps"]
 
@@ -85,6 +88,10 @@ class GQCNNBaseConfig(CEMConfig, CandidateConfig):
                          description="inference precision (default bf16 where the CPU runs it natively)")
     compile: bool = Field(False, description="torch.compile the network (inductor, frozen weights): faster "
                           "plans after a one-off compilation of seconds per batch shape, on the first plan")
+    symmetries: Literal[1, 2, 4] = Field(1, description="q is the mean over this many of the grasp's symmetries "
+                                         "of the crop: 1 the crop as is, 2 and its 180-degree rotation (the jaws "
+                                         "swapped: the same grasp), 4 and both mirror images (the flips training "
+                                         "augments with); costs that many times the network")
 
     @field_validator("dtype")
     @classmethod
@@ -156,7 +163,8 @@ class GQCNNPolicy(Policy):
     def score(self, depth: np.ndarray, x: np.ndarray) -> np.ndarray:
         """Predicted success probability of (n, 5) features on the hole-free ``depth``: one batch."""
         center, angle, z = feature_grasps(x)
-        return self.scorer.predict(grasp_crops(depth, center, angle), z.astype(np.float32))
+        return symmetric_q(self.scorer, grasp_crops(depth, center, angle), z.astype(np.float32),
+                           self.config.symmetries)
 
     def plan(self, obs: Observation) -> GraspPlan | None:
         self.last_failure = None
