@@ -34,6 +34,7 @@ from foreign_meshes import make_folder  # noqa: E402
 
 from benchbin.backends import make_backend  # noqa: E402
 from benchbin.grasping.judge import judge_grasp  # noqa: E402
+from benchbin.grasping.robust import QualityConfig  # noqa: E402
 from benchbin.objects import open_object_set  # noqa: E402
 from benchbin.policy import PolicyContext, make_policy  # noqa: E402
 from benchbin.protocol.schema import Protocol  # noqa: E402
@@ -55,7 +56,7 @@ PHYSICS = {
     "iters150": {"grasp_solver_iterations": 150, "lift_solver_iterations": 150},
 }
 # model variants (protocol quality overrides)
-MODELS = {"paper": {}, "pad_tip": {"contacts": {"pad_tip_m": 0.005}}}
+MODELS = {"paper": {}, "pad_tip": {"contacts": {"pad_tip_m": 0.005}}, "resist": {"resistance": {}}}
 EPS_BINS = [-1.0, 1e-9, 0.001, 0.002, 0.003, 0.005, 1.0]
 MU_BINS = [0.0, 0.2, 0.35, 0.5, 0.7, 1.01]
 
@@ -220,23 +221,26 @@ def lift_box(density: float, mu: float, params: dict):
     st = be.state().objects[0]
     g = Grasp3D(st.pose[:3, 3].copy(), np.array([1.0, 0, 0]), np.array([0, 0, -1.0]), 0.05)
     j = judge_grasp(g, be.state().objects, mu, p.gripper, p.quality, 0.0)
+    r = judge_grasp(g, be.state().objects, mu, p.gripper, QualityConfig.model_validate(MODELS["resist"]), 0.0)
     out = be.execute(g)
     be.close()
-    return objs.asset("box_30x40x60").mass_kg, j, "lifted" if out.success else out.reason
+    return objs.asset("box_30x40x60").mass_kg, j, r, "lifted" if out.success else out.reason
 
 
 def bench_lowmu(args) -> None:
     """A 30 x 40 x 60 mm box standing on its end, grasped through its centre across the 30 mm side."""
     print("box 30 x 40 x 60 mm, grasped through its centre across 30 mm, 20 N jaws: dynamic lift vs the model; "
           "Coulomb holds it while 2 mu 20 N > m (g + a)")
-    print(f"{'mass':>6} {'mu':>5} {'epsilon':>8} {'robust eps':>10} {'model':>7} {'dynamic':>9} {'(no accel limit)':>17}")
+    print(f"{'mass':>6} {'mu':>5} {'epsilon':>8} {'robust eps':>10} {'model':>7} {'holds load':>10} {'resist':>7} "
+          f"{'dynamic':>9} {'(no accel limit)':>17}")
     for mass in (0.05, 0.2):
         density = mass / (0.03 * 0.04 * 0.06)
         for mu in (0.05, 0.075, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.5):
-            m, j, limited = lift_box(density, mu, {})
-            _, _, unlimited = lift_box(density, mu, {"arm_accel_m_s2": None})
+            m, j, r, limited = lift_box(density, mu, {})
+            _, _, _, unlimited = lift_box(density, mu, {"arm_accel_m_s2": None})
             print(f"{1000 * m:>4.0f} g {mu:>5.3g} {j.epsilon:>8.4f} {j.robust_epsilon:>10.4f} "
-                  f"{'accept' if j.success else 'reject':>7} {limited:>9} {unlimited:>17}")
+                  f"{'accept' if j.success else 'reject':>7} {r.info['holds_load']:>10.2f} "
+                  f"{'accept' if r.success else 'reject':>7} {limited:>9} {unlimited:>17}")
 
 
 # -- heaps ----------------------------------------------------------------------------------------------

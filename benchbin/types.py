@@ -183,6 +183,7 @@ REASONS = (
     "slipped",  # contact, but nothing came up with the gripper
     "collision",  # quasi-static: gripper collides with table or other objects on approach
     "epsilon_below_threshold",  # quasi-static: robust epsilon <= delta
+    "load_not_held",  # quasi-static with quality.resistance: too few samples hold the object's load
 )
 
 

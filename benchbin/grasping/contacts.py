@@ -14,15 +14,17 @@ model) ends the pad there when the approach is known (judging a grasp; the 4-DOF
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_serializer
+from pydantic import ConfigDict, Field
 
+from ..omit_unset import OmitUnset
 from .raycast import Raycaster
 from .wrench import tangent_basis
 
 
-class ContactConfig(BaseModel):
+class ContactConfig(OmitUnset):
     model_config = ConfigDict(extra="forbid")
     pad_half_m: float = Field(0.01, ge=0, description="half-size of the jaw pad (YuMi finger radius 0.01 m)")
     pad_grid: int = Field(3, ge=1, description="rays per pad side")
@@ -31,14 +33,8 @@ class ContactConfig(BaseModel):
         None, ge=0, description="where the pad ends past the grasp centre along the approach (None: pad_half_m, the "
         "symmetric pad; the gripper's finger_tip_beyond_m keeps the pad on the finger)")
 
-    @model_serializer(mode="wrap")
-    def _omit_unset(self, handler):
-        """``pad_tip_m`` stays out of the dump while unset: protocol hashes and grasp database keys
-        of configs without it are what they were before it existed."""
-        out = handler(self)
-        if out.get("pad_tip_m", ...) is None:
-            del out["pad_tip_m"]
-        return out
+    # unset, pad_tip_m stays out of the dump: hashes and database keys are what they were before it
+    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("pad_tip_m",)
 
 
 @dataclass
@@ -48,6 +44,11 @@ class Contacts:
     found: np.ndarray  # (b,) both jaws touch
     travel: np.ndarray  # (b, 2) how far each jaw moved before touching (inf: nothing between the jaws)
     back_face: np.ndarray  # (b,) a jaw's first hit faces away: it started inside a closed mesh
+    # with ``patches=True``: every pad ray's hit (b, 2, k, 3), inward normal (b, 2, k, 3) and whether
+    # it is in its jaw's contact patch (b, 2, k)
+    patch_points: np.ndarray | None = None
+    patch_normals: np.ndarray | None = None
+    in_patch: np.ndarray | None = None
 
 
 def pad_offsets(cfg: ContactConfig, along_approach: bool = False) -> np.ndarray:
@@ -63,7 +64,7 @@ def pad_offsets(cfg: ContactConfig, along_approach: bool = False) -> np.ndarray:
 
 
 def jaw_contacts(caster: Raycaster, centers: np.ndarray, axes: np.ndarray, width: float,
-                 cfg: ContactConfig, approach: np.ndarray | None = None) -> Contacts:
+                 cfg: ContactConfig, approach: np.ndarray | None = None, patches: bool = False) -> Contacts:
     centers = np.asarray(centers, dtype=float).reshape(-1, 3)
     a = np.asarray(axes, dtype=float).reshape(-1, 3)
     a = a / np.linalg.norm(a, axis=1, keepdims=True)
@@ -81,6 +82,8 @@ def jaw_contacts(caster: Raycaster, centers: np.ndarray, axes: np.ndarray, width
     normals = np.zeros((b, 2, 3))
     dist = np.zeros((b, 2))
     back = np.zeros(b, dtype=bool)
+    k = len(off)
+    p_pts, p_nrm, p_in = np.zeros((b, 2, k, 3)), np.zeros((b, 2, k, 3)), np.zeros((b, 2, k), dtype=bool)
     for j, sign in enumerate((1.0, -1.0)):
         d = sign * a
         start = centers - d * (width / 2.0)
@@ -108,5 +111,9 @@ def jaw_contacts(caster: Raycaster, centers: np.ndarray, axes: np.ndarray, width
         n_mean = (n_out * w[..., None]).sum(axis=1)
         n_norm = np.linalg.norm(n_mean, axis=1, keepdims=True)
         normals[:, j] = -n_mean / np.where(n_norm > 0, n_norm, 1.0)
+        if patches:
+            p_pts[:, j], p_nrm[:, j], p_in[:, j] = hits, -n_out, inpatch
     found = np.isfinite(dist).all(axis=1) & (dist.sum(axis=1) <= width + 1e-9)
+    if patches:
+        return Contacts(points, normals, found, dist, back, p_pts, p_nrm, p_in)
     return Contacts(points, normals, found, dist, back)

@@ -2,7 +2,8 @@
 
 A grasp succeeds when the gripper does not collide with the table or other objects along its
 linear approach and the robust epsilon of its contacts on the first object the closing jaws touch
-is above delta. The same function judges grasps for the pybullet ``quasi_static`` execution model
+is above delta (with ``quality.resistance`` set: when more than its threshold of the Monte-Carlo
+samples hold the object's load, ``resistance.py``; reason ``load_not_held`` otherwise). The same function judges grasps for the pybullet ``quasi_static`` execution model
 and for the algorithmic supervisor, so the supervisor plans with exactly the model it is judged by.
 """
 
@@ -15,13 +16,14 @@ import numpy as np
 from ..types import Grasp3D
 from .collision import approach_collisions
 from .contacts import jaw_contacts
+from .resistance import holds_load, load_in_frame
 from .robust import QualityConfig, grasp_quality
 
 
 @dataclass
 class Judgement:
     success: bool
-    reason: str  # success | collision | missed | epsilon_below_threshold
+    reason: str  # success | collision | missed | epsilon_below_threshold | load_not_held
     object_key: int | None = None
     object_name: str | None = None
     epsilon: float | None = None
@@ -48,6 +50,21 @@ def first_contacted(grasp: Grasp3D, objects, quality: QualityConfig):
     return best
 
 
+def _load_test(obj, gripper, quality: QualityConfig):
+    """``grasp_quality``'s ``holds`` for ``quality.resistance``: the object's load in its frame."""
+    from ..objects.inertia import mass_properties
+
+    res = quality.resistance
+    mp = mass_properties(obj.asset)
+    load = load_in_frame(mp.mass_kg, res.accel_m_s2, obj.pose[:3, :3])
+    radius = quality.metric.contact_radius_m if res.torsion else 0.0
+
+    def holds(points, normals, in_patch, mu, axes):
+        return holds_load(points, normals, in_patch, mu, load, mp.com, axes, gripper.force_n,
+                          quality.metric.cone_edges, radius)
+    return holds
+
+
 def judge_grasp(grasp: Grasp3D, objects, friction: float, gripper, quality: QualityConfig,
                 table_z: float = 0.0, obstacles=()) -> Judgement:
     """Judge one grasp on objects (ObjectStates) at their poses. The Monte-Carlo perturbations come
@@ -65,7 +82,14 @@ def judge_grasp(grasp: Grasp3D, objects, friction: float, gripper, quality: Qual
     _, obj, (c, a, z), con = first
     if not con.found[0]:
         return Judgement(False, "missed", obj.key, obj.name, 0.0, 0.0, {"detail": "only one jaw touches"})
-    q = grasp_quality(obj.asset.raycaster(), c[None], a[None], grasp.width_m, friction, quality, rng, z[None])
+    res = quality.resistance
+    q = grasp_quality(obj.asset.raycaster(), c[None], a[None], grasp.width_m, friction, quality, rng, z[None],
+                      holds=None if res is None else _load_test(obj, gripper, quality))
     eps, robust = float(q.epsilon[0]), float(q.robust_epsilon[0])
-    ok = robust > quality.metric.threshold
-    return Judgement(ok, "success" if ok else "epsilon_below_threshold", obj.key, obj.name, eps, robust)
+    if res is None:
+        ok = robust > quality.metric.threshold
+        return Judgement(ok, "success" if ok else "epsilon_below_threshold", obj.key, obj.name, eps, robust)
+    held = float(q.holds[0])
+    ok = held > res.threshold
+    return Judgement(ok, "success" if ok else "load_not_held", obj.key, obj.name, eps, robust,
+                     {"holds_load": held})

@@ -13,12 +13,15 @@ dex-net example config's larger translations (gripper 5 mm, object 10 mm) are on
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable, ClassVar
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
+from ..omit_unset import OmitUnset
 from .contacts import ContactConfig, Contacts, jaw_contacts
 from .raycast import Raycaster
+from .resistance import ResistanceConfig
 from .wrench import MetricConfig, epsilon
 
 
@@ -33,13 +36,19 @@ class UncertaintyConfig(BaseModel):
     seed: int = Field(0, description="judging draws the same perturbations for every grasp (common random numbers)")
 
 
-class QualityConfig(BaseModel):
+class QualityConfig(OmitUnset):
     """Everything the grasp-quality model needs: contacts, wrench metric, uncertainty."""
 
     model_config = ConfigDict(extra="forbid")
     contacts: ContactConfig = Field(default_factory=ContactConfig)
     metric: MetricConfig = Field(default_factory=MetricConfig)
     uncertainty: UncertaintyConfig = Field(default_factory=UncertaintyConfig)
+    resistance: ResistanceConfig | None = Field(
+        None, description="judge by whether the grasp holds the object's load (resistance.py) instead of robust "
+        "epsilon > delta; unset: the paper's model")
+
+    # unset, resistance stays out of the dump: hashes and database keys are what they were before it
+    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("resistance",)
 
 
 @dataclass
@@ -47,6 +56,7 @@ class Quality:
     epsilon: np.ndarray  # (g,) unperturbed
     robust_epsilon: np.ndarray  # (g,)
     contacts: Contacts  # unperturbed contacts
+    holds: np.ndarray | None = None  # (g,) fraction of the samples that hold the load (``holds`` given)
 
 
 def rotations(omega: np.ndarray) -> np.ndarray:
@@ -96,8 +106,12 @@ def perturbed_grasps(centers, axes, approach, cfg: UncertaintyConfig, rng: np.ra
 
 
 def grasp_quality(caster: Raycaster, centers, axes, width: float, friction: float, cfg: QualityConfig,
-                  rng: np.random.Generator, approach=None) -> Quality:
-    """Epsilon and robust epsilon of grasps given in the mesh frame (metres)."""
+                  rng: np.random.Generator, approach=None,
+                  holds: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] | None = None) -> Quality:
+    """Epsilon and robust epsilon of grasps given in the mesh frame (metres). ``holds`` ((patch
+    points, patch normals, in-patch, mu, closing axes) -> bool per grasp, the patches taken with
+    ``resistance.patch_tol_m``): also the fraction of the same Monte-Carlo samples for which it is
+    true (``Quality.holds``); it draws nothing, so epsilon does not change."""
     centers = np.asarray(centers, dtype=float).reshape(-1, 3)
     axes = np.asarray(axes, dtype=float).reshape(-1, 3)
     approach = None if approach is None else np.asarray(approach, dtype=float).reshape(-1, 3)
@@ -115,4 +129,14 @@ def grasp_quality(caster: Raycaster, centers, axes, width: float, friction: floa
     if pc.found.any():
         se[pc.found] = epsilon(pc.points[pc.found], pc.normals[pc.found], mu[pc.found], cfg.metric)
     robust = se.reshape(g, u.samples).mean(axis=1)
-    return Quality(eps, robust, base)
+    held = None
+    if holds is not None:
+        h = np.zeros(len(c))
+        res = cfg.resistance
+        soft = cfg.contacts if res is None else cfg.contacts.model_copy(update={"patch_tol_m": res.patch_tol_m})
+        pp = jaw_contacts(caster, c, a, width, soft, z, patches=True)
+        if pp.found.any():
+            f = pp.found
+            h[f] = holds(pp.patch_points[f], pp.patch_normals[f], pp.in_patch[f], mu[f], a[f])
+        held = h.reshape(g, u.samples).mean(axis=1)
+    return Quality(eps, robust, base, held)

@@ -8,31 +8,21 @@ from __future__ import annotations
 import re
 from typing import Annotated, Any, ClassVar, Literal, Union
 
-from pydantic import (BaseModel, ConfigDict, Discriminator, Field, Tag, field_validator, model_serializer,
-                      model_validator)
+from pydantic import ConfigDict, Discriminator, Field, Tag, field_validator, model_validator
 
 from ..grasping.mesh_sampler import SamplerConfig
 from ..grasping.robust import QualityConfig
+from ..omit_unset import OmitUnset
 
 SCHEMA_VERSION = 1
 
 
-class Strict(BaseModel):
+class Strict(OmitUnset):
     """Base of every section. A field named in ``_OMIT_WHEN_NONE`` is left out of the dump while it
     is None, so that adding an optional setting changes no existing protocol's hash (and --resume of
     runs made before it still works): list every new optional field there."""
 
     model_config = ConfigDict(extra="forbid", validate_default=True)
-    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ()
-
-    @model_serializer(mode="wrap")
-    def _omit_unset(self, handler):
-        out = handler(self)
-        if isinstance(out, dict):
-            for key in self._OMIT_WHEN_NONE:
-                if out.get(key, ...) is None:
-                    del out[key]
-        return out
 
 
 def _range(lo_min: float | None = None):

@@ -34,7 +34,8 @@ from ..sim.heap import HeapSpec, sample_heap
 from ..types import CameraIntrinsics, Grasp3D, Observation, Outcome
 
 BOX = "box_30x40x60"  # primitives: 30 x 40 mm across, 60 mm tall (stands on its 30 x 40 face)
-OUTCOME_REASONS = {"success", "missed", "slipped", "collision", "invalid_grasp", "epsilon_below_threshold"}
+OUTCOME_REASONS = {"success", "missed", "slipped", "collision", "invalid_grasp", "epsilon_below_threshold",
+                   "load_not_held"}
 LEAK_RESETS = 100
 LEAK_WARMUP = 10
 LEAK_RSS_MB = 25.0  # resident memory growth allowed over LEAK_RESETS resets after the warm-up (a kept PhysX

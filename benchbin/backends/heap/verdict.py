@@ -7,7 +7,8 @@ the recorded verdict is what that execution model would return on this heap and 
 outcome records it as ``info["model_verdict"]`` (bool, the field the report's agreement table reads)
 and ``info["quasi_static"]`` = ``{"success", "reason", "robust_epsilon"}`` (robust epsilon None when
 the model stops before computing it: a collision, or jaws that close on air), plus
-``"collides_with"`` (what the approach hits: "table" or object names) after a collision.
+``"collides_with"`` (what the approach hits: "table" or object names) after a collision, and
+``"holds_load"`` under ``quality.resistance``.
 """
 
 from __future__ import annotations
@@ -24,4 +25,6 @@ def quasi_static_verdict(backend, grasp: Grasp3D) -> dict:
     out = {"success": bool(j.success), "reason": j.reason, "robust_epsilon": robust}
     if j.reason == "collision":
         out["collides_with"] = list(j.info.get("collides_with", []))
+    if "holds_load" in j.info:  # quality.resistance: the fraction of samples that hold the load
+        out["holds_load"] = float(j.info["holds_load"])
     return out
