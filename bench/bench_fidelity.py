@@ -56,7 +56,8 @@ PHYSICS = {
     "iters150": {"grasp_solver_iterations": 150, "lift_solver_iterations": 150},
 }
 # model variants (protocol quality overrides)
-MODELS = {"paper": {}, "pad_tip": {"contacts": {"pad_tip_m": 0.005}}, "resist": {"resistance": {}}}
+MODELS = {"paper": {}, "pad_tip": {"contacts": {"pad_tip_m": 0.005}}, "resist": {"resistance": {}},
+          "resist+pad_tip": {"resistance": {}, "contacts": {"pad_tip_m": 0.005}}}
 EPS_BINS = [-1.0, 1e-9, 0.001, 0.002, 0.003, 0.005, 1.0]
 MU_BINS = [0.0, 0.2, 0.35, 0.5, 0.7, 1.01]
 
@@ -187,7 +188,7 @@ def report_single(label: str, physics: str, rows: list[dict]) -> None:
         acc = np.array([r[m][0] for r in rows])
         eps = np.array([r[m][1] for r in rows])
         kinds = Counter(r["kind"] for r, a in zip(rows, acc) if a and not r["lifted"])
-        print(f"  model {m:<8} accepted lift {pct(lifted[acc])}   rejected lift {pct(lifted[~acc])}   "
+        print(f"  model {m:<14} accepted lift {pct(lifted[acc])}   rejected lift {pct(lifted[~acc])}   "
               f"failures of accepted: {dict(kinds)}")
         curve = []
         for lo, hi in zip(EPS_BINS[:-1], EPS_BINS[1:]):

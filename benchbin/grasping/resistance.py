@@ -4,7 +4,7 @@ The paper's model accepts a grasp when its robust Ferrari-Canny epsilon exceeds 
 contacts resist *every* small disturbance wrench relative to the grip. That refuses low-friction
 grasps a robot lifts (README, "Fidelity": 20 N jaws hold a 50 g box at mu = 0.1). This test asks the
 question a lift asks instead, as Dex-Net's wrench-resistance metric does for a target wrench: can the
-two contacts, each pressed with the gripper's force ``F`` (``gripper.force_n``), supply forces inside
+two contacts, squeezed with the gripper's force ``F`` (``gripper.force_n``), supply forces inside
 their friction cones and torsional friction that cancel the object's load, its weight plus the lift's
 acceleration, ``m (g + a)`` along gravity, with no net torque about the centre of mass?
 
@@ -44,7 +44,7 @@ class ResistanceConfig(BaseModel):
                              "Monte-Carlo samples hold the load")
     accel_m_s2: float = Field(5.0, ge=0, description="the lift's acceleration added to gravity (the pybullet "
                               "arm's arm_accel_m_s2 default)")
-    torsion: bool = Field(True, description="torsional friction of each contact patch, (2/3) mu r F")
+    torsion: bool = Field(True, description="torsional friction of each contact patch, up to (2/3) mu r N")
     patch_tol_m: float = Field(0.001, ge=0, description="pad rays this close to a jaw's first touch share its "
                                "patch (the pad's compliance)")
 
