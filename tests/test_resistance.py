@@ -132,3 +132,16 @@ def test_both_executions_record_the_resistance_verdict():
     assert dyn.info["quasi_static"]["reason"] == "load_not_held"
     assert dyn.info["quasi_static"]["holds_load"] == qs.info["holds_load"]
     assert not dyn.success
+
+
+def test_it_is_refused_for_a_dexnet20_dataset_and_shares_the_supervisors_database():
+    base = {"benchbin": 1, "name": "t", "objects": {"set": "primitives"}, "quality": {"resistance": {}}}
+    with pytest.raises(ValueError, match="quality.resistance: a dexnet-2.0 dataset"):
+        Protocol.model_validate({**base, "dataset": {"kind": "dexnet-2.0"}})
+    from benchbin.policy import PolicyContext, make_policy
+
+    trials = {**base, "conditions": [{"name": "c", "heap": {"count": 1}, "trials": 1}], "policies": ["supervisor"]}
+    with_test = make_policy("supervisor", {}, PolicyContext.from_protocol(Protocol.model_validate(trials)))
+    trials.pop("quality")
+    paper = make_policy("supervisor", {}, PolicyContext.from_protocol(Protocol.model_validate(trials)))
+    assert with_test.db_config == paper.db_config

@@ -478,6 +478,14 @@ class Protocol(Strict):
                                      "'classification')")
         return self
 
+    @model_validator(mode="after")
+    def _load_test_needs_a_heap(self):
+        if self.quality.resistance is not None and self.dataset is not None and self.dataset.kind == "dexnet-2.0":
+            raise ValueError("quality.resistance: a dexnet-2.0 dataset is labelled by robust epsilon on stable "
+                             "poses, without a heap to weigh the object in; the load test judges grasps on a heap "
+                             "(quasi_static execution, the supervisor, dexnet-2.1 datasets)")
+        return self
+
     @field_validator("name")
     @classmethod
     def _slug(cls, v: str) -> str:
