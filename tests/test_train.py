@@ -218,6 +218,36 @@ def test_compiled_training_follows_eager_training(tmp_path):
     assert comp.final.val_accuracy > 0.9 and comp.final.val_loss == pytest.approx(eager.final.val_loss, rel=0.02)
 
 
+def test_keep_best_ends_with_the_best_epochs_weights_and_resumes(tmp_path):
+    """keep_best: val_loss: the model ends with the weights of the epoch of lowest validation loss
+    (its validation loss is that epoch's), also when the run is killed after that epoch and
+    resumed; unset, the dump (and so every config hash) is what it was. The validation labels are
+    the training task's inverted, so learning makes validation worse and the first epoch is best."""
+    assert "keep_best" not in TrainConfig().model_dump()
+    data, v = bump_data(128, 1), bump_data(64, 2)
+    val = ArrayData(v.crops, v.depth_m, (1 - v.label).astype(np.uint8), name="inverted")
+    conf = cfg(epochs=4, keep_best="val_loss", checkpoint_every_s=0)
+    model = fresh_model(5)
+    r = train(model, data, val, conf, tmp_path / "a")
+    losses = [e.val_loss for e in r.curve]
+    assert r.best_epoch == 1 + int(np.argmin(losses)) < 4 and r.chosen.val_loss == min(losses)
+    p = Scorer(model, dtype="fp32").predict(val.crops, val.depth_m).astype(np.float64)
+    loss = -np.mean(np.log(np.where(val.label == 1, p, 1 - p).clip(1e-12)))
+    assert loss == pytest.approx(min(losses), rel=1e-3) and loss < 0.9 * losses[-1]
+    # killed after the best epoch, then resumed: the same ending
+    model2 = fresh_model(5)
+    train(model2, data, val, cfg(epochs=2, keep_best="val_loss", checkpoint_every_s=0), tmp_path / "b")
+    r2 = train(model2, data, val, conf, tmp_path / "b", resume=True)
+    assert r2.best_epoch == r.best_epoch
+    for a, b in zip(model.state_dict().values(), model2.state_dict().values()):
+        assert torch.equal(a, b)
+    # the best weights file is part of the checkpoint: without it, resuming is refused
+    (tmp_path / "b" / "best.safetensors").unlink()
+    with pytest.raises(InputError, match="best.safetensors is missing"):
+        train(fresh_model(5), data, val, cfg(epochs=5, keep_best="val_loss", checkpoint_every_s=0),
+              tmp_path / "b", resume=True)
+
+
 # -- configuration and data -------------------------------------------------------------------------
 def test_config_errors_name_the_field():
     with pytest.raises(InputError, match=r"my.yaml: learning_rate: Extra inputs are not permitted"):

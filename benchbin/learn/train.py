@@ -54,14 +54,15 @@ import math
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Literal
+from typing import Any, Callable, ClassVar, Literal
 
 import numpy as np
 import torch
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import ConfigDict, Field, ValidationError
 from torch.nn import functional as F
 
 from benchbin.errors import InputError, first_validation_problem
+from benchbin.omit_unset import OmitUnset
 from benchbin.learn.augment import AugmentConfig, augment_crops
 from benchbin.learn.checkpoint import has_checkpoint, load_checkpoint, save_checkpoint
 from benchbin.learn.data import ArrayData
@@ -69,10 +70,11 @@ from benchbin.learn.gqcnn import CONV_FEATURES, GQCNN
 from benchbin.learn.card import write_atomic
 
 # config fields that may differ between a run and its resumption (they do not change the trajectory)
+BEST = "best.safetensors"  # keep_best: the best epoch's model weights, in the checkpoint folder
 RESUMABLE_CHANGES = frozenset({"epochs", "checkpoint_every_s", "feature_cache", "eval_batch_size"})
 
 
-class TrainConfig(BaseModel):
+class TrainConfig(OmitUnset):
     """GQ-CNN training parameters; the defaults are the Dex-Net 2.0 training run's (batch 64)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -95,6 +97,11 @@ class TrainConfig(BaseModel):
     seed: int = 0
     checkpoint_every_s: float = Field(180.0, ge=0)
     eval_batch_size: int = Field(256, ge=1)
+    keep_best: Literal["val_ap", "val_loss"] | None = Field(
+        None, description="end with the weights of the epoch with the best validation AP (or loss) instead of "
+        "the last epoch's; unset: the last epoch's, as the papers train")
+
+    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("keep_best",)
 
 
 def fine_tune_config(**overrides: Any) -> TrainConfig:
@@ -134,10 +141,16 @@ class TrainResult:
     normalization: dict[str, float]
     checkpoint_dir: Path
     config: TrainConfig = field(repr=False)
+    best_epoch: int | None = None  # with keep_best: the epoch whose weights the model ends with
 
     @property
     def final(self) -> EpochStats:
         return self.curve[-1]
+
+    @property
+    def chosen(self) -> EpochStats:
+        """The epoch whose weights the model holds: the best one with keep_best, else the last."""
+        return self.curve[self.best_epoch - 1] if self.best_epoch else self.curve[-1]
 
 
 def _seeded(*key: int) -> np.random.Generator:
@@ -231,6 +244,7 @@ class _Run:
         self.step_in_epoch = 0
         self.loss_sum = 0.0
         self.curve: list[EpochStats] = []
+        self.best_epoch: int | None = None
         self.fingerprints = {"train": _data_fingerprint(train_data), "val": _data_fingerprint(val_data)}
 
     # -- schedule and precision ----------------------------------------------------------------
@@ -248,7 +262,7 @@ class _Run:
     # -- checkpoints -----------------------------------------------------------------------------
     def _meta(self) -> dict[str, Any]:
         return {"global_step": self.global_step, "epoch": self.epoch, "step_in_epoch": self.step_in_epoch,
-                "loss_sum": self.loss_sum, "curve": [asdict(e) for e in self.curve],
+                "loss_sum": self.loss_sum, "curve": [asdict(e) for e in self.curve], "best_epoch": self.best_epoch,
                 "config": self.cfg.model_dump(mode="json"), "config_hash": config_hash(self.cfg),
                 "seed": self.cfg.seed, "n_train": self.n, "data": self.fingerprints,
                 "rng": "numpy SeedSequence([seed, 1, epoch]) order, [seed, 2, step] augmentation, "
@@ -290,6 +304,9 @@ class _Run:
         self.step_in_epoch = int(meta["step_in_epoch"])
         self.loss_sum = float(meta["loss_sum"])
         self.curve = [EpochStats(**e) for e in meta["curve"]]
+        self.best_epoch = meta.get("best_epoch")
+        if self.best_epoch is not None and not (self.dir / BEST).is_file():
+            raise InputError(f"{where}: names best epoch {self.best_epoch} but {self.dir / BEST} is missing")
         self.log({"event": "resume", "step": self.global_step, "epoch": self.epoch + 1})
 
     # -- frozen-conv feature caches --------------------------------------------------------------
@@ -383,6 +400,9 @@ class _Run:
                                train_loss=self.loss_sum / self.steps_per_epoch, val_loss=val_loss,
                                val_accuracy=val_acc, val_ap=val_ap, elapsed_s=time.monotonic() - t0)
             self.curve.append(stats)
+            if cfg.keep_best and self._improves(stats):
+                self.best_epoch = stats.epoch
+                self._save_best()
             self.epoch += 1
             self.step_in_epoch = 0
             self.loss_sum = 0.0
@@ -391,6 +411,28 @@ class _Run:
             curve = json.dumps([asdict(e) for e in self.curve], indent=1) + "\n"
             write_atomic(self.dir / "curve.json", curve.encode())
             self.log({"event": "epoch", **asdict(stats)})
+
+    def _improves(self, stats: EpochStats) -> bool:
+        """Is ``stats`` better than the best epoch so far (keep_best's metric; ties keep the earlier)?"""
+        if self.best_epoch is None:
+            return True
+        best = self.curve[self.best_epoch - 1]
+        if self.cfg.keep_best == "val_loss":
+            return stats.val_loss < best.val_loss
+        return (stats.val_ap or 0.0) > (best.val_ap or 0.0)
+
+    def _save_best(self) -> None:
+        from safetensors.torch import save
+
+        tensors = {k: v.detach().contiguous() for k, v in self.model.state_dict().items()}
+        write_atomic(self.dir / BEST, save(tensors))
+
+    def restore_best(self) -> None:
+        """Load the best epoch's weights into the model (keep_best, after the last epoch)."""
+        from safetensors.torch import load_file
+
+        state = load_file(str(self.dir / BEST))
+        self.model.load_state_dict(state)
 
     def close(self) -> None:
         for cache in (self.train_cache, self.val_cache):
@@ -459,6 +501,8 @@ def train(model: GQCNN, train_data: ArrayData, val_data: ArrayData, config: Trai
             if mode == "from_data":
                 model.set_normalization(**data_statistics(train_data))
         run.run()
+        if config.keep_best and run.best_epoch is not None:
+            run.restore_best()
     finally:
         run.close()
         if config.channels_last:
@@ -466,4 +510,5 @@ def train(model: GQCNN, train_data: ArrayData, val_data: ArrayData, config: Trai
         for name, p in model.named_parameters():
             p.requires_grad_(frozen_before[name])
     return TrainResult(curve=list(run.curve), steps=run.global_step, normalization=model.normalization(),
-                       checkpoint_dir=checkpoint_dir, config=config)
+                       checkpoint_dir=checkpoint_dir, config=config,
+                       best_epoch=run.best_epoch if config.keep_best else None)

@@ -131,7 +131,7 @@ def run_training(protocol, source: str, out_dir: Path, workers: int = 1, resume:
                   file=sys.stderr, flush=True)
 
     result = train(model, tr, va, config, ckpt, resume=resume, log=report)
-    final = result.final
+    final = result.chosen  # the epoch whose weights are saved: the last, or the best with keep_best
     manifest_hash = hashlib.sha256((ds_path / "manifest.json").read_bytes()).hexdigest()
     card = save_model(model, _resolve(base, spec.out_dir), spec.model_name, weights_dtype=spec.weights_dtype,
                       protocol=_protocol_label(source), protocol_hash=protocol_hash(protocol),
@@ -143,6 +143,7 @@ def run_training(protocol, source: str, out_dir: Path, workers: int = 1, resume:
         "train_positive_rate": float(tr.label.mean()), "val_positive_rate": float(va.label.mean()),
         "config": json.loads(config.model_dump_json()), "steps": result.steps,
         "curve": [e.__dict__ for e in result.curve],
+        **({"best_epoch": result.best_epoch} if result.best_epoch else {}),
     }
     (out_dir / "train.json").write_text(json.dumps(summary, indent=2) + "\n")
     return card
