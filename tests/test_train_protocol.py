@@ -50,3 +50,18 @@ def test_fine_tuning_needs_its_base_model(cli, tmp_path):
     path.write_text(yaml.safe_dump(data))
     code, _, err = cli("validate", path)
     assert code == 2 and "train.init" in err and "models/base.json" in err
+
+
+def test_keep_best_writes_the_best_epochs_figures_into_the_card(cli, tmp_path):
+    path = _protocols(tmp_path)
+    data = yaml.safe_load(path.read_text())
+    data["train"]["config"].update({"epochs": 3, "keep_best": "val_loss"})
+    path.write_text(yaml.safe_dump(data))
+    code, out, err = cli("run", path, "--out", tmp_path / "run", "--workers", 1, "--no-progress")
+    assert code == 0, err
+    summary = json.loads((tmp_path / "run" / "train.json").read_text())
+    curve, best = summary["curve"], summary["best_epoch"]
+    assert best == 1 + min(range(3), key=lambda i: curve[i]["val_loss"])
+    card = read_card(tmp_path / "models" / "tiny.json")
+    assert card.validation.accuracy == curve[best - 1]["val_accuracy"]
+    assert f"epoch {best} of 3 (keep_best)" in out

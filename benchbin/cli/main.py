@@ -99,12 +99,14 @@ def cmd_run(args) -> int:
         card = run_training(protocol, args.protocol, out, workers=workers, resume=args.resume,
                             progress=not args.no_progress, executor=args.executor)
         summary = json.loads((out / "train.json").read_text())
-        final = summary["curve"][-1]
+        best = summary.get("best_epoch")  # keep_best: the epoch whose weights the card holds
+        final = summary["curve"][(best or len(summary["curve"])) - 1]
         if args.json:
             print(json.dumps({"model_card": str(card), "run_dir": str(out), **final}))
         else:
-            print(f"model written to {card} in {time.perf_counter() - t0:.1f} s (run {out}): validation accuracy "
-                  f"{final['val_accuracy']:.4f}, AP {final['val_ap']}")
+            which = f"epoch {best} of {len(summary['curve'])} (keep_best), " if best else ""
+            print(f"model written to {card} in {time.perf_counter() - t0:.1f} s (run {out}): {which}validation "
+                  f"accuracy {final['val_accuracy']:.4f}, AP {final['val_ap']}")
         return EXIT_OK
     backend = make_backend(protocol)
     info = backend.info().to_dict()
