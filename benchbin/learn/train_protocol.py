@@ -5,7 +5,8 @@ The run folder (``--out``) holds ``checkpoints/`` (resumable with ``--resume``),
 (per-epoch validation loss, accuracy and AP) and ``train.json`` (what was trained on what). The
 model goes to ``train.out_dir/<model_name>.json`` + ``.safetensors``, its card naming the training
 protocol (path relative to the repository when it lies inside it) and its hash, the dataset
-manifest's sha256, and the final validation accuracy and AP.
+manifest's sha256, and the validation accuracy and AP of the epoch it holds (the last, or with
+``keep_best`` the best, whose number ``train.json`` records as ``best_epoch``).
 """
 
 from __future__ import annotations
