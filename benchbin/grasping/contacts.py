@@ -44,11 +44,15 @@ class Contacts:
     found: np.ndarray  # (b,) both jaws touch
     travel: np.ndarray  # (b, 2) how far each jaw moved before touching (inf: nothing between the jaws)
     back_face: np.ndarray  # (b,) a jaw's first hit faces away: it started inside a closed mesh
-    # with ``patches=True``: every pad ray's hit (b, 2, k, 3), inward normal (b, 2, k, 3) and whether
-    # it is in its jaw's contact patch (b, 2, k)
-    patch_points: np.ndarray | None = None
-    patch_normals: np.ndarray | None = None
-    in_patch: np.ndarray | None = None
+    # with ``patches=True``: every pad ray's hit (b, 2, k, 3), inward normal (b, 2, k, 3) and distance
+    # travelled (b, 2, k; inf when it hits nothing between the jaws)
+    ray_points: np.ndarray | None = None
+    ray_normals: np.ndarray | None = None
+    ray_travel: np.ndarray | None = None
+
+    def patch(self, tol_m: float) -> np.ndarray:
+        """(b, 2, k) bool: the pad rays within ``tol_m`` of their jaw's first touch (``patches=True``)."""
+        return np.isfinite(self.ray_travel) & (self.ray_travel <= self.travel[..., None] + tol_m)
 
 
 def pad_offsets(cfg: ContactConfig, along_approach: bool = False) -> np.ndarray:
@@ -82,8 +86,9 @@ def jaw_contacts(caster: Raycaster, centers: np.ndarray, axes: np.ndarray, width
     normals = np.zeros((b, 2, 3))
     dist = np.zeros((b, 2))
     back = np.zeros(b, dtype=bool)
-    k = len(off)
-    p_pts, p_nrm, p_in = np.zeros((b, 2, k, 3)), np.zeros((b, 2, k, 3)), np.zeros((b, 2, k), dtype=bool)
+    if patches:
+        k = len(off)
+        r_pts, r_nrm, r_t = np.zeros((b, 2, k, 3)), np.zeros((b, 2, k, 3)), np.full((b, 2, k), np.inf)
     for j, sign in enumerate((1.0, -1.0)):
         d = sign * a
         start = centers - d * (width / 2.0)
@@ -112,8 +117,8 @@ def jaw_contacts(caster: Raycaster, centers: np.ndarray, axes: np.ndarray, width
         n_norm = np.linalg.norm(n_mean, axis=1, keepdims=True)
         normals[:, j] = -n_mean / np.where(n_norm > 0, n_norm, 1.0)
         if patches:
-            p_pts[:, j], p_nrm[:, j], p_in[:, j] = hits, -n_out, inpatch
+            r_pts[:, j], r_nrm[:, j], r_t[:, j] = hits, -n_out, t
     found = np.isfinite(dist).all(axis=1) & (dist.sum(axis=1) <= width + 1e-9)
     if patches:
-        return Contacts(points, normals, found, dist, back, p_pts, p_nrm, p_in)
+        return Contacts(points, normals, found, dist, back, r_pts, r_nrm, r_t)
     return Contacts(points, normals, found, dist, back)

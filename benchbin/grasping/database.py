@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from ..cache import atomic_write_bytes, cache_root, content_key
 from ..errors import InputError
@@ -36,6 +36,13 @@ class DatabaseConfig(BaseModel):
     quality: QualityConfig = Field(default_factory=QualityConfig)
     width_m: float = Field(0.05, gt=0, description="jaw opening (the gripper's maximum)")
     friction: float = Field(0.5, ge=0, le=1, description="mean friction of the stored robust epsilon")
+
+    @field_validator("quality")
+    @classmethod
+    def _epsilon_model(cls, q: QualityConfig) -> QualityConfig:
+        """A database stores robust epsilon, which ``quality.resistance`` (a test on a posed object)
+        leaves unchanged: it is dropped, so one database and one cache key serve both judges."""
+        return q if q.resistance is None else q.model_copy(update={"resistance": None})
 
 
 @dataclass

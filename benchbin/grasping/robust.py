@@ -107,7 +107,7 @@ def perturbed_grasps(centers, axes, approach, cfg: UncertaintyConfig, rng: np.ra
 
 def grasp_quality(caster: Raycaster, centers, axes, width: float, friction: float, cfg: QualityConfig,
                   rng: np.random.Generator, approach=None,
-                  holds: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray] | None = None) -> Quality:
+                  holds: Callable[..., np.ndarray] | None = None) -> Quality:
     """Epsilon and robust epsilon of grasps given in the mesh frame (metres). ``holds`` ((patch
     points, patch normals, in-patch, mu, closing axes) -> bool per grasp, the patches taken with
     ``resistance.patch_tol_m``): also the fraction of the same Monte-Carlo samples for which it is
@@ -124,19 +124,17 @@ def grasp_quality(caster: Raycaster, centers, axes, width: float, friction: floa
     u = cfg.uncertainty
     c, a, z = perturbed_grasps(centers, axes, approach, u, rng)
     mu = sample_friction(rng, friction, u.friction_sigma, len(c))
-    pc = jaw_contacts(caster, c, a, width, cfg.contacts, z)
+    pc = jaw_contacts(caster, c, a, width, cfg.contacts, z, patches=holds is not None)
     se = np.zeros(len(c))
     if pc.found.any():
         se[pc.found] = epsilon(pc.points[pc.found], pc.normals[pc.found], mu[pc.found], cfg.metric)
     robust = se.reshape(g, u.samples).mean(axis=1)
     held = None
-    if holds is not None:
+    if holds is not None:  # the same ray casts, the patches taken with the load test's tolerance
         h = np.zeros(len(c))
-        res = cfg.resistance
-        soft = cfg.contacts if res is None else cfg.contacts.model_copy(update={"patch_tol_m": res.patch_tol_m})
-        pp = jaw_contacts(caster, c, a, width, soft, z, patches=True)
-        if pp.found.any():
-            f = pp.found
-            h[f] = holds(pp.patch_points[f], pp.patch_normals[f], pp.in_patch[f], mu[f], a[f])
+        tol = cfg.contacts.patch_tol_m if cfg.resistance is None else cfg.resistance.patch_tol_m
+        f = pc.found
+        if f.any():
+            h[f] = holds(pc.ray_points[f], pc.ray_normals[f], pc.patch(tol)[f], mu[f], a[f])
         held = h.reshape(g, u.samples).mean(axis=1)
     return Quality(eps, robust, base, held)

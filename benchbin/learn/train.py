@@ -511,4 +511,4 @@ def train(model: GQCNN, train_data: ArrayData, val_data: ArrayData, config: Trai
             p.requires_grad_(frozen_before[name])
     return TrainResult(curve=list(run.curve), steps=run.global_step, normalization=model.normalization(),
                        checkpoint_dir=checkpoint_dir, config=config,
-                       best_epoch=run.best_epoch if config.keep_best else None)
+                       best_epoch=run.best_epoch)

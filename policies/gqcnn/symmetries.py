@@ -5,8 +5,9 @@ A parallel-jaw grasp's crop has the grasp axis along its middle row and the cent
 the jaws swapped, and each mirror image (rows or columns reversed) is the crop of the mirrored
 scene, whose grasp quality is the same (the gripper is mirror-symmetric and physics is mirror
 invariant). The GQ-CNN is trained with these flips as augmentation, so it should be invariant to
-them, but it is not exactly, and fine-tuning on cached conv features sees no flips at all: the mean
-of its probabilities over the four views is a four-member ensemble that costs four passes. The
+them, but it is not exactly (fine-tuning on cached conv features sees only ``feature_copies``
+augmented draws of each crop): the mean of its probabilities over the four views is a four-member
+ensemble that costs four passes. The
 order of views is fixed, so results are deterministic.
 """
 

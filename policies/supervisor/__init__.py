@@ -54,10 +54,7 @@ class SupervisorPolicy(Policy):
 
     def __init__(self, config=None, context=None):
         super().__init__(config, context)
-        # the database holds robust epsilon, which quality.resistance leaves unchanged: one database
-        # (and one cache key) serves both judges; candidates are judged with the protocol's quality
-        self.db_config = DatabaseConfig(sampler=self.context.sampler,
-                                        quality=self.context.quality.model_copy(update={"resistance": None}),
+        self.db_config = DatabaseConfig(sampler=self.context.sampler, quality=self.context.quality,
                                         width_m=self.gripper.max_width_m)
         self._dbs: dict = {}
         self._pose_cache: dict = {}
