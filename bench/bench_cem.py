@@ -2,7 +2,7 @@
 
     python bench/bench_cem.py [--plans 15] [--heap 5] [--objects primitives] [--threads 2]
                               [--seed-samples 250] [--dtypes fp32,bf16,bf16+compile] [--scorer-grid] [--card C.json]
-                              [--symmetries 1]
+                              [--symmetries 1] [--baseline models/svm.json,models/rf.json]
 
 A randomly initialised GQ-CNN is saved with ``save_model`` (the weights' values do not change the
 work done: the same numbers of candidates, crops and network passes), heaps of ``--heap`` objects
@@ -15,7 +15,8 @@ work, wall time is inflated; CPU time over the thread count bounds what an idle 
 ``--scorer-grid`` also times ``Scorer.predict`` alone for the
 policy's batch sizes (250 and 50) over micro-batch sizes and memory formats. Last, bf16's cost:
 the largest change of a probability against fp32 over one image's candidates (``--card`` for a
-trained model; a random one says little).
+trained model; a random one says little). ``--baseline`` times the ``svm`` / ``rf`` policies with
+those baseline cards instead (network = the baseline's predict: fc4 features, PCA, classifier).
 """
 
 from __future__ import annotations
@@ -63,13 +64,29 @@ def observations(args) -> list:
     return out
 
 
-def bench_policy(card: Path, variant: str, obs_list: list, args) -> None:
+def gqcnn_policy(card: Path, variant: str, args):
     import benchbin_policies.gqcnn as gq
-    import benchbin_policies.gqcnn.cem as cem
+
     dtype, _, comp = variant.partition("+")
-    pol = gq.GQCNNPolicy(gq.GQCNNConfig.model_validate(
+    return gq.GQCNNPolicy(gq.GQCNNConfig.model_validate(
         {"model": str(card), "dtype": dtype, "seed_samples": args.seed_samples, "compile": comp == "compile",
          "symmetries": args.symmetries}))
+
+
+def baseline_policy(card: str, args):
+    """The svm or rf policy (whichever the baseline card is) with that card."""
+    from benchbin.learn.baseline_card import read_baseline_card
+    from benchbin_policies.gqcnn.feature_baselines import RFPolicy, SVMPolicy
+
+    cls = SVMPolicy if read_baseline_card(card).kind == "svm" else RFPolicy
+    return cls(cls.Config.model_validate({"model": str(Path(card).resolve()), "seed_samples": args.seed_samples,
+                                          "symmetries": args.symmetries}))
+
+
+def bench_policy(pol, variant: str, obs_list: list, args) -> None:
+    import benchbin_policies.gqcnn as gq
+    import benchbin_policies.gqcnn.cem as cem
+
     net, crops, gmm = [], [], []
     pol.scorer.predict = timed(pol.scorer.predict, net)
     orig_crops, orig_fit = gq.grasp_crops, cem.fit_mixture
@@ -160,6 +177,7 @@ def main() -> None:
     ap.add_argument("--scorer-grid", action="store_true")
     ap.add_argument("--card", help="a trained model card instead of a randomly initialised GQ-CNN")
     ap.add_argument("--symmetries", type=int, default=1, choices=[1, 2, 4], help="the policy's symmetries param")
+    ap.add_argument("--baseline", help="comma-separated SVM/RF baseline cards: time the svm / rf policies instead")
     args = ap.parse_args()
     import torch
 
@@ -181,8 +199,13 @@ def main() -> None:
     print(f"GQ-CNN CEM policy, {w}x{h} images, heaps of {args.heap} {args.objects}, "
           f"{'table fit' if args.no_segmask else 'segmask'}, {args.seed_samples} seeds + 3 x 50, "
           f"torch threads {torch.get_num_threads()}")
+    if args.baseline:  # the svm / rf policies: "network" is the baseline's predict (fc4 features + PCA + classifier)
+        for b in args.baseline.split(","):
+            pol = baseline_policy(b, args)
+            bench_policy(pol, f"{pol.name} ({b}, features {pol.inference_dtype})", obs_list, args)
+        return
     for variant in args.dtypes.split(","):
-        bench_policy(card, variant, obs_list, args)
+        bench_policy(gqcnn_policy(card, variant, args), variant, obs_list, args)
     bf16_cost(card, obs_list[0])
     if args.scorer_grid:
         bench_scorer_grid(model)

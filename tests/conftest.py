@@ -60,3 +60,14 @@ def box_scene(width=640, height=480, f=525.0, table=0.7, box_half=(0.02, 0.03), 
     inside = (np.abs(x) < box_half[0]) & (np.abs(y) < box_half[1])
     depth = np.where(inside, table - box_height, depth).astype(np.float32)
     return depth, intr, inside
+
+
+def plan_ok(pol, obs, seed=0):
+    """The policy's plan on ``obs`` after ``reset(seed)``, asserted to be a finite GraspPlan with q in [0, 1]."""
+    from benchbin.types import GraspPlan
+
+    pol.reset(seed)
+    plan = pol.plan(obs)
+    assert isinstance(plan, GraspPlan), pol.last_failure
+    assert plan.grasp.is_finite() and 0.0 <= plan.q <= 1.0
+    return plan

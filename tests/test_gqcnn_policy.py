@@ -13,12 +13,12 @@ from benchbin.grasping.image_antipodal import Candidates
 from benchbin.learn.card import save_model
 from benchbin.learn.gqcnn import GQCNN
 from benchbin.policy import make_policy
-from benchbin.types import GraspPlan, Observation
+from benchbin.types import Observation
 from benchbin.vision.crop import grasp_crops
 from benchbin_policies.gqcnn import candidate_features, feature_grasps, models
 from benchbin_policies.gqcnn.cem import CEMConfig, CEMError, cross_entropy_method, elite_indices
 from benchbin_policies.gqcnn.symmetries import symmetric_q, symmetric_views
-from conftest import box_scene, write
+from conftest import box_scene, plan_ok, write
 
 torch.set_num_threads(2)
 
@@ -63,14 +63,6 @@ def depth_preferring(sign: float) -> GQCNN:
         m.fc5.weight[1, 0], m.fc5.bias[1] = 2.0 * sign, -20.0 * sign
     m.set_normalization(0.68, 0.012, 0.68, 0.01)
     return m
-
-
-def plan_ok(pol, obs, seed=0) -> GraspPlan:
-    pol.reset(seed)
-    plan = pol.plan(obs)
-    assert isinstance(plan, GraspPlan), pol.last_failure
-    assert plan.grasp.is_finite() and 0.0 <= plan.q <= 1.0
-    return plan
 
 
 def on_box(plan, inside) -> bool:

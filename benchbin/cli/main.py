@@ -58,6 +58,10 @@ def cmd_validate(args) -> int:
         return EXIT_OK
     if protocol.train is not None:
         t = protocol.train
+        if t.kind is not None:
+            print(f"  name: {summary['name']}, fits the {t.kind} baseline {t.model_name!r} (into {t.out_dir}) on the "
+                  f"fc4 features of {t.init} for the dataset {t.dataset.path}, seed {protocol.seed}")
+            return EXIT_OK
         print(f"  name: {summary['name']}, trains model {t.model_name!r} (into {t.out_dir}) on the dataset "
               f"{t.dataset.path}{' from ' + t.init if t.init else ' from scratch'}, seed {protocol.seed}")
         return EXIT_OK
@@ -100,7 +104,7 @@ def cmd_run(args) -> int:
                             progress=not args.no_progress, executor=args.executor)
         summary = json.loads((out / "train.json").read_text())
         best = summary.get("best_epoch")  # keep_best: the epoch whose weights the card holds
-        final = summary["curve"][(best or len(summary["curve"])) - 1]
+        final = summary["validation"] if "validation" in summary else summary["curve"][(best or len(summary["curve"])) - 1]
         if args.json:
             print(json.dumps({"model_card": str(card), "run_dir": str(out), **final}))
         else:

@@ -30,6 +30,7 @@ import hashlib
 import json
 import math
 import re
+import zipfile
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Literal
@@ -131,7 +132,10 @@ def save_baseline(baseline: Baseline, folder: str | Path, name: str, *, protocol
             raise ModelError(f"{label} must be in [0, 1] (got {v!r})")
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    blob = sio.dumps({"pca": baseline.pca, "classifier": baseline.classifier})
+    # deflated: the SVMs' support vectors are float32 PCA values held as float64, half zero bits
+    # (a shipped 50-SVM baseline takes about 46 % of its stored size)
+    blob = sio.dumps({"pca": baseline.pca, "classifier": baseline.classifier}, compression=zipfile.ZIP_DEFLATED,
+                     compresslevel=6)
     params_path = folder / f"{name}.skops"
     write_atomic(params_path, blob)
     ident, info = baseline.feature_model, baseline.fit_info

@@ -76,24 +76,12 @@ def array_data(ds, rows: np.ndarray, name: str):
                      np.asarray(v.label, dtype=np.uint8), name)
 
 
-def run_training(protocol, source: str, out_dir: Path, workers: int = 1, resume: bool = False,
-                 progress: bool = True, executor: str = "local") -> Path:
-    """Train the protocol's model; returns the model card's path."""
-    import torch
-
+def load_split(protocol, base: Path, workers: int, executor: str, progress: bool):
+    """(dataset folder, training ArrayData, validation ArrayData) of a training protocol: the
+    dataset (built first when missing) split by ``split_rows``; an empty side is a DatasetError."""
     from ..dataset.reader import Dataset
-    from ..run.runner import protocol_hash
-    from .card import load_model, save_model
-    from .gqcnn import GQCNN
-    from .train import config_from_dict, train
 
     spec = protocol.train
-    base = Path(source).resolve().parent
-    out_dir = Path(out_dir)
-    ckpt = out_dir / "checkpoints"
-    if not resume and ckpt.exists() and any(ckpt.iterdir()):
-        raise InputError(f"{out_dir}: holds a training run already; continue it with --resume or pick another --out")
-    config = config_from_dict({"seed": protocol.seed, **spec.config}, f"{source}: train.config")
     ds_path = ensure_dataset(spec, base, workers, executor, progress)
     ds = Dataset.open(ds_path)
     train_rows, val_rows = split_rows(ds, spec, protocol.seed)
@@ -104,6 +92,32 @@ def run_training(protocol, source: str, out_dir: Path, workers: int = 1, resume:
     tr = array_data(ds, train_rows, f"{ds_path} (train)")
     va = array_data(ds, val_rows, f"{ds_path} (validation)")
     log.info("loaded %d training and %d validation datapoints in %.1f s", len(tr), len(va), time.perf_counter() - t0)
+    return ds_path, tr, va
+
+
+def run_training(protocol, source: str, out_dir: Path, workers: int = 1, resume: bool = False,
+                 progress: bool = True, executor: str = "local") -> Path:
+    """Train the protocol's model (or fit its baseline, ``train.kind``); returns the card's path."""
+    import torch
+
+    from ..run.runner import protocol_hash
+    from .card import load_model, save_model
+    from .gqcnn import GQCNN
+    from .train import config_from_dict, train
+
+    spec = protocol.train
+    if spec.kind is not None:  # an SVM/RF baseline on a GQ-CNN's features
+        from .baseline_protocol import run_baseline_fit
+
+        return run_baseline_fit(protocol, source, out_dir, workers=workers, resume=resume, progress=progress,
+                                executor=executor)
+    base = Path(source).resolve().parent
+    out_dir = Path(out_dir)
+    ckpt = out_dir / "checkpoints"
+    if not resume and ckpt.exists() and any(ckpt.iterdir()):
+        raise InputError(f"{out_dir}: holds a training run already; continue it with --resume or pick another --out")
+    config = config_from_dict({"seed": protocol.seed, **spec.config}, f"{source}: train.config")
+    ds_path, tr, va = load_split(protocol, base, workers, executor, progress)
     if spec.init is not None:
         model = load_model(_resolve(base, spec.init))
     else:

@@ -78,6 +78,10 @@ def check_protocol(protocol, file: str) -> dict:
         from ..learn.train import config_from_dict
 
         config_from_dict(protocol.train.config, f"{file}: train.config")
+        if protocol.train.kind is not None:
+            from ..learn.baseline_protocol import baseline_params
+
+            baseline_params(protocol, str(file))
         ref = protocol.train.dataset
         ds = (base_dir / ref.path)
         if not (ds / "manifest.json").exists() and ref.protocol is None:

@@ -355,22 +355,44 @@ class TrainDatasetRef(Strict):
 
 class TrainSpec(Strict):
     """What a training protocol produces: a GQ-CNN model card + weights (``benchbin run`` then
-    trains, checkpointing into ``--out`` and resuming with ``--resume``)."""
+    trains, checkpointing into ``--out`` and resuming with ``--resume``), or, with ``kind: svm`` or
+    ``rf``, a baseline fitted on the fc4 features of the GQ-CNN ``init`` (card + skops parameters)."""
 
-    model_name: str = Field(description="the card's name: <out_dir>/<model_name>.json + .safetensors")
+    model_name: str = Field(description="the card's name: <out_dir>/<model_name>.json + .safetensors (a "
+                            "baseline: + .skops)")
     out_dir: str = Field("../models", description="where the model goes, relative to the protocol file")
     dataset: TrainDatasetRef
-    init: str | None = Field(None, description="a model card to start from (fine-tuning), relative to the protocol file")
+    init: str | None = Field(None, description="a model card to start from (fine-tuning), relative to the protocol "
+                             "file; with kind svm or rf the GQ-CNN whose fc4 features the baseline is fitted on")
     split: Literal["image", "object"] = "image"
     val_fraction: float = Field(0.2, gt=0, lt=1)
     max_datapoints: int | None = Field(None, gt=0, description="use only the dataset's first N datapoints")
     config: dict[str, Any] = Field(default_factory=dict, description="benchbin.learn.train.TrainConfig fields")
     weights_dtype: Literal["fp16", "bf16"] = "bf16"
+    kind: Literal["svm", "rf"] | None = Field(None, description="fit this baseline (PCA + bagged SVMs or a "
+                                              "random forest on init's fc4 features) instead of training a GQ-CNN")
+    baseline: dict[str, Any] | None = Field(None, description="with kind: benchbin.learn.baselines.BaselineConfig "
+                                            "fields (n_components 100, n_estimators 50, max_depth 10, ...)")
+
+    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("kind", "baseline")
 
     @field_validator("model_name")
     @classmethod
     def _slug(cls, v: str) -> str:
         return Condition._slug(v)
+
+    @model_validator(mode="after")
+    def _baseline_fields(self):
+        if self.kind is None:
+            if self.baseline is not None:
+                raise ValueError("baseline: settings of an SVM/RF baseline, but kind is unset (svm or rf)")
+            return self
+        if self.init is None:
+            raise ValueError(f"kind {self.kind}: init must name the GQ-CNN card whose fc4 features it is fitted on")
+        if self.config:
+            raise ValueError(f"kind {self.kind}: config holds GQ-CNN training settings ({', '.join(sorted(self.config))}); "
+                             "a baseline's settings go in 'baseline'")
+        return self
 
 
 class ClassifierEntry(Strict):

@@ -55,6 +55,7 @@ from .models import check_card, check_eps, dexnet20, dexnet21
 from .symmetries import symmetric_q
 
 __all__ = ["GQCNNPolicy", "DexNet20Policy", "DexNet21Policy", "candidate_features", "feature_grasps"]
+# the SVM and RF baselines (``svm``, ``rf``) plan with this policy's CEM: feature_baselines.py
 
 Dtype = Literal["fp32", "bf16"]
 # Scorer settings: eager, the 250 seeds in one pass of 256 rows, a round of 50 in one of 64 (bf16 runs
@@ -151,14 +152,18 @@ class GQCNNPolicy(Policy):
 
     def __init__(self, config=None, context: PolicyContext | None = None):
         super().__init__(config, context)
+        self.card_path = self.config.card()
+        self.scorer, self.inference_dtype = self.make_scorer()
+
+    def make_scorer(self):
+        """(what scores crops: anything with ``predict(crops, depth_m)``, its dtype)."""
         from benchbin.learn.card import load_model
         from benchbin.learn.infer import Scorer
 
-        self.card_path = self.config.card()
-        self.scorer = Scorer(load_model(self.card_path), dtype=self.config.dtype,
-                             channels_last=CHANNELS_LAST,
-                             micro_batch=MICRO_BATCH_COMPILED if self.config.compile else MICRO_BATCH,
-                             compile=self.config.compile)
+        scorer = Scorer(load_model(self.card_path), dtype=self.config.dtype, channels_last=CHANNELS_LAST,
+                        micro_batch=MICRO_BATCH_COMPILED if self.config.compile else MICRO_BATCH,
+                        compile=self.config.compile)
+        return scorer, self.config.dtype
 
     def score(self, depth: np.ndarray, x: np.ndarray) -> np.ndarray:
         """Predicted success probability of (n, 5) features on the hole-free ``depth``: one batch."""
@@ -182,7 +187,7 @@ class GQCNNPolicy(Policy):
         grasp = Grasp2D((float(center[0, 0]), float(center[0, 1])), float(angle[0]), float(z[0]),
                         float(self.gripper.max_width_m))
         s_center, s_angle, s_depth = feature_grasps(res.seeds)
-        info = {"n_candidates": len(seeds), "n_scored": res.evaluated, "dtype": cfg.dtype,
+        info = {"n_candidates": len(seeds), "n_scored": res.evaluated, "dtype": self.inference_dtype,
                 "round_best_q": [r.best_q for r in res.rounds],
                 "candidates": {"center_px": s_center, "angle_rad": s_angle, "depth_m": s_depth, "q": res.seed_q}}  # for replays
         return GraspPlan(grasp, float(np.clip(res.q, 0.0, 1.0)), info=info)

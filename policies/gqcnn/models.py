@@ -3,6 +3,8 @@
     dexnet-2.0             -> models/dexnet-2.0.json           protocols/train-dexnet20.yaml
     dexnet-2.1, eps = E    -> models/dexnet-2.1-epsE.json      protocols/train-dexnet21-epsE.yaml
                               (E in 0.1, 0.5, 0.9: the paper's noise levels; it fine-tunes the 2.0 model)
+    svm, rf                -> models/svm.json, models/rf.json  protocols/train-svm.yaml, train-rf.yaml
+                              (baseline cards + skops parameters, on the 2.0 model's fc4 features)
 
 ``models/`` is the repository's top-level folder, found from this file's location (the policies are
 installed in editable mode, ``pip install -e .``, so the package folder stays inside the checkout).
@@ -83,4 +85,31 @@ def check_card(card_path: Path) -> Path:
     if not weights.is_file():
         hint = f"; rebuild it with the training protocol {card.training.protocol!r}" if card.training.protocol else ""
         raise ModelError(f"{card_path}: weights file {weights} not found{hint}")
+    return card_path
+
+
+BASELINE_PROTOCOL = "protocols/train-{kind}.yaml"  # one per kind: svm, rf
+
+
+def baseline(kind: str) -> ShippedModel:
+    """The shipped SVM or RF baseline (``models/<kind>.json`` + ``.skops``), fitted on the fc4
+    features of the shipped Dex-Net 2.0 model."""
+    return ShippedModel(kind, kind, BASELINE_PROTOCOL.format(kind=kind), "",
+                        f" (it is fitted on the features of {MODELS_DIR / 'dexnet-2.0.json'}, built by "
+                        f"{DEXNET20_PROTOCOL})")
+
+
+def check_baseline_card(card_path: Path, kind: str) -> Path:
+    """``card_path`` when it is a readable baseline card of ``kind`` whose parameter file is next to
+    it; ModelError naming the file otherwise (the parameters and the feature model are checked when
+    the baseline is loaded)."""
+    from benchbin.learn.baseline_card import read_baseline_card
+
+    card = read_baseline_card(card_path)
+    if card.kind != kind:
+        raise ModelError(f"{card_path}: a {card.kind} baseline card; the {kind} policy needs a {kind} one")
+    params = card_path.parent / card.parameters.file
+    if not params.is_file():
+        hint = f"; refit it with the protocol {card.training.protocol!r}" if card.training.protocol else ""
+        raise ModelError(f"{card_path}: parameter file {params} not found{hint}")
     return card_path

@@ -1,0 +1,83 @@
+"""``benchbin run`` of a training protocol with ``train.kind: svm`` or ``rf``: fit the baseline on the
+fc4 features of the GQ-CNN ``train.init`` for the protocol's training split, score it on the
+validation split, and write its card + skops parameters (``benchbin.learn.baseline_card``).
+
+The split is the one GQ-CNN training protocols use (``split_rows``, seeded by the protocol seed), so a
+baseline fitted on a Dex-Net 2.1 dataset is scored on the rows the fine-tuned GQ-CNN was validated
+on. ``train.baseline`` holds ``BaselineConfig`` fields (``seed`` defaults to the protocol seed) and
+``feature_dtype`` (fp32 or bf16: the features it is fitted on and, recorded in the card, the ones
+the policy predicts with). A fit takes minutes and is deterministic, so there are no checkpoints:
+``--resume`` fits again. The run folder (``--out``) gets ``train.json``: what was fitted on what, and
+the validation accuracy and AP.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+import time
+from pathlib import Path
+
+from ..errors import InputError
+
+# fit_baseline's settings a protocol may give in train.baseline
+BASELINE_KEYS = ("seed", "n_components", "n_estimators", "max_depth", "max_samples", "svm_c", "svm_kernel",
+                 "calibration_cv", "feature_dtype", "n_jobs")
+
+
+def baseline_params(protocol, source: str) -> dict:
+    """``fit_baseline``'s keyword arguments from ``train.baseline`` (seed: the protocol's unless
+    given), validated: ``InputError`` naming the file, the field and the value."""
+    from .baselines import baseline_config
+
+    params = {"seed": protocol.seed, **(protocol.train.baseline or {})}
+    unknown = sorted(set(params) - set(BASELINE_KEYS))
+    if unknown:
+        raise InputError(f"{source}: train.baseline: unknown setting {unknown[0]!r} (known: {', '.join(BASELINE_KEYS)})")
+    dtype = params.get("feature_dtype", "fp32")
+    if dtype not in ("fp32", "bf16"):
+        raise InputError(f"{source}: train.baseline.feature_dtype: must be fp32 or bf16 (got {dtype!r})")
+    baseline_config(f"{source}: train.baseline", kind=protocol.train.kind,
+                    **{k: v for k, v in params.items() if k not in ("feature_dtype", "n_jobs")})
+    return params
+
+
+def run_baseline_fit(protocol, source: str, out_dir: Path, workers: int = 1, resume: bool = False,
+                     progress: bool = True, executor: str = "local") -> Path:
+    """Fit the protocol's baseline; returns the baseline card's path."""
+    from ..run.runner import protocol_hash
+    from .baseline_card import save_baseline
+    from .baselines import evaluate, fit_baseline
+    from .train_protocol import _protocol_label, _resolve, load_split
+
+    spec = protocol.train
+    base = Path(source).resolve().parent
+    out_dir = Path(out_dir)
+    if not resume and (out_dir / "train.json").exists():
+        raise InputError(f"{out_dir}: holds a fitted baseline already; fit again with --resume or pick another --out")
+    params = baseline_params(protocol, source)
+    feature_card = _resolve(base, spec.init)
+    ds_path, tr, va = load_split(protocol, base, workers, executor, progress)
+    t0 = time.perf_counter()
+    baseline = fit_baseline(spec.kind, feature_card, tr, **params)
+    fit_s = time.perf_counter() - t0
+    scores = evaluate(baseline, va)
+    if progress:
+        print(f"{spec.kind} fitted on {len(tr)} datapoints in {fit_s:.0f} s: validation accuracy "
+              f"{scores['accuracy']:.4f}, AP {scores['ap']}", file=sys.stderr, flush=True)
+    manifest_hash = hashlib.sha256((ds_path / "manifest.json").read_bytes()).hexdigest()
+    card = save_baseline(baseline, _resolve(base, spec.out_dir), spec.model_name, protocol=_protocol_label(source),
+                         protocol_hash=protocol_hash(protocol), dataset_manifest_hash=manifest_hash,
+                         val_accuracy=scores["accuracy"], val_ap=scores["ap"])
+    out_dir.mkdir(parents=True, exist_ok=True)
+    summary = {
+        "model_card": str(card), "kind": spec.kind, "feature_model": str(feature_card), "dataset": str(ds_path),
+        "dataset_manifest_sha256": manifest_hash, "split": spec.split, "train_datapoints": int(len(tr)),
+        "val_datapoints": int(len(va)), "train_positive_rate": float(tr.label.mean()),
+        "val_positive_rate": float(va.label.mean()), "config": baseline.config.model_dump(mode="json"),
+        "feature_dtype": baseline.extractor.dtype, "fit_s": fit_s,
+        "validation": {"val_accuracy": scores["accuracy"], "val_ap": scores["ap"]},
+    }
+    (out_dir / "train.json").write_text(json.dumps(summary, indent=2) + "\n")
+    return card
