@@ -196,7 +196,7 @@ def main() -> None:
         card = save_model(model, Path(tempfile.mkdtemp(prefix="bench_cem_")), "random-gqcnn")
     obs_list = observations(args)
     h, w = obs_list[0].depth.shape
-    print(f"GQ-CNN CEM policy, {w}x{h} images, heaps of {args.heap} {args.objects}, "
+    print(f"{'svm / rf' if args.baseline else 'GQ-CNN'} CEM policy, {w}x{h} images, heaps of {args.heap} {args.objects}, "
           f"{'table fit' if args.no_segmask else 'segmask'}, {args.seed_samples} seeds + 3 x 50, "
           f"torch threads {torch.get_num_threads()}")
     if args.baseline:  # the svm / rf policies: "network" is the baseline's predict (fc4 features + PCA + classifier)

@@ -71,3 +71,16 @@ def plan_ok(pol, obs, seed=0):
     assert isinstance(plan, GraspPlan), pol.last_failure
     assert plan.grasp.is_finite() and 0.0 <= plan.q <= 1.0
     return plan
+
+
+def registered_policies(targets: dict):
+    """Generator for a fixture: register the policies of ``targets`` (name -> "module:Class") that
+    the registry lacks (entry points in pyproject.toml take effect on reinstall), yield, unregister them."""
+    from benchbin import registry
+
+    added = [n for n in targets if n not in registry.policies.names()]
+    for n in added:
+        registry.policies.register(n, targets[n])
+    yield
+    for n in added:
+        registry.policies.unregister(n)

@@ -9,7 +9,6 @@ import pytest
 import torch
 import yaml
 
-from benchbin import registry
 from benchbin.errors import ModelError, ProtocolError
 from benchbin.learn.baseline_card import load_baseline, read_baseline_card, save_baseline
 from benchbin.learn.baselines import fit_baseline
@@ -20,7 +19,7 @@ from benchbin.policy import make_policy
 from benchbin.types import Observation
 from benchbin.vision.crop import grasp_crops
 from benchbin_policies.gqcnn import models
-from conftest import box_scene, plan_ok
+from conftest import box_scene, plan_ok, registered_policies
 
 torch.set_num_threads(2)
 
@@ -33,13 +32,7 @@ BOX_TOP, DEEP = 0.66, 0.678  # box_scene's box top; the depth the classifiers be
 
 @pytest.fixture(scope="module", autouse=True)
 def _registered():
-    """Entry points take effect on reinstall; until then register the same targets at run time."""
-    added = [n for n in TARGETS if n not in registry.policies.names()]
-    for n in added:
-        registry.policies.register(n, TARGETS[n])
-    yield
-    for n in added:
-        registry.policies.unregister(n)
+    yield from registered_policies(TARGETS)
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -215,6 +208,16 @@ def test_bad_baseline_protocols_name_the_field(cli, tmp_path, train, field):
     path = _protocols(tmp_path, "rf", **train)
     code, _, err = cli("validate", path)
     assert code == 2 and field in err and str(path) in err
+
+
+def test_a_classification_protocols_baseline_settings_are_checked_too(cli, tmp_path):
+    path = tmp_path / "t1.yaml"
+    path.write_text(yaml.safe_dump({
+        "benchbin": 1, "name": "t1", "seed": 3,
+        "classification": {"dataset": {"path": "data/none"}, "baseline": {"n_trees": 3},
+                           "classifiers": [{"label": "RF", "kind": "rf", "model": "models/features.json"}]}}))
+    code, _, err = cli("validate", path)
+    assert code == 2 and "classification.baseline: unknown setting 'n_trees'" in err and str(path) in err
 
 
 def test_baseline_settings_without_a_kind_are_refused(cli, tmp_path):

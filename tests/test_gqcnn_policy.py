@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 import torch
 
-from benchbin import registry
 from benchbin.errors import ModelError, ProtocolError
 from benchbin.grasping.image_antipodal import Candidates
 from benchbin.learn.card import save_model
@@ -18,7 +17,7 @@ from benchbin.vision.crop import grasp_crops
 from benchbin_policies.gqcnn import candidate_features, feature_grasps, models
 from benchbin_policies.gqcnn.cem import CEMConfig, CEMError, cross_entropy_method, elite_indices
 from benchbin_policies.gqcnn.symmetries import symmetric_q, symmetric_views
-from conftest import box_scene, plan_ok, write
+from conftest import box_scene, plan_ok, registered_policies, write
 
 torch.set_num_threads(2)
 
@@ -33,14 +32,7 @@ FAST = {"seed_samples": 60, "samples_per_round": 20}  # 120 grasps scored instea
 
 @pytest.fixture(scope="module", autouse=True)
 def _registered():
-    """The entry points in pyproject.toml take effect on reinstall; until then register the same
-    targets at run time (and only those that are missing)."""
-    added = [n for n in TARGETS if n not in registry.policies.names()]
-    for n in added:
-        registry.policies.register(n, TARGETS[n])
-    yield
-    for n in added:
-        registry.policies.unregister(n)
+    yield from registered_policies(TARGETS)
 
 
 @pytest.fixture(scope="module")

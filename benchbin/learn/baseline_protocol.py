@@ -5,7 +5,7 @@ validation split, and write its card + skops parameters (``benchbin.learn.baseli
 The split is the one GQ-CNN training protocols use (``split_rows``, seeded by the protocol seed), so a
 baseline fitted on a Dex-Net 2.1 dataset is scored on the rows the fine-tuned GQ-CNN was validated
 on. ``train.baseline`` holds ``BaselineConfig`` fields (``seed`` defaults to the protocol seed) and
-``feature_dtype`` (fp32 or bf16: the features it is fitted on and, recorded in the card, the ones
+``feature_dtype`` (``baselines.fit_params`` checks them; fp32 or bf16: the features it is fitted on and, recorded in the card, the ones
 the policy predicts with). A fit takes minutes and is deterministic, so there are no checkpoints:
 ``--resume`` fits again. The run folder (``--out``) gets ``train.json``: what was fitted on what, and
 the validation accuracy and AP.
@@ -21,34 +21,13 @@ from pathlib import Path
 
 from ..errors import InputError
 
-# fit_baseline's settings a protocol may give in train.baseline
-BASELINE_KEYS = ("seed", "n_components", "n_estimators", "max_depth", "max_samples", "svm_c", "svm_kernel",
-                 "calibration_cv", "feature_dtype", "n_jobs")
-
-
-def baseline_params(protocol, source: str) -> dict:
-    """``fit_baseline``'s keyword arguments from ``train.baseline`` (seed: the protocol's unless
-    given), validated: ``InputError`` naming the file, the field and the value."""
-    from .baselines import baseline_config
-
-    params = {"seed": protocol.seed, **(protocol.train.baseline or {})}
-    unknown = sorted(set(params) - set(BASELINE_KEYS))
-    if unknown:
-        raise InputError(f"{source}: train.baseline: unknown setting {unknown[0]!r} (known: {', '.join(BASELINE_KEYS)})")
-    dtype = params.get("feature_dtype", "fp32")
-    if dtype not in ("fp32", "bf16"):
-        raise InputError(f"{source}: train.baseline.feature_dtype: must be fp32 or bf16 (got {dtype!r})")
-    baseline_config(f"{source}: train.baseline", kind=protocol.train.kind,
-                    **{k: v for k, v in params.items() if k not in ("feature_dtype", "n_jobs")})
-    return params
-
 
 def run_baseline_fit(protocol, source: str, out_dir: Path, workers: int = 1, resume: bool = False,
                      progress: bool = True, executor: str = "local") -> Path:
     """Fit the protocol's baseline; returns the baseline card's path."""
     from ..run.runner import protocol_hash
     from .baseline_card import save_baseline
-    from .baselines import evaluate, fit_baseline
+    from .baselines import evaluate, fit_baseline, fit_params
     from .train_protocol import _protocol_label, _resolve, load_split
 
     spec = protocol.train
@@ -56,7 +35,7 @@ def run_baseline_fit(protocol, source: str, out_dir: Path, workers: int = 1, res
     out_dir = Path(out_dir)
     if not resume and (out_dir / "train.json").exists():
         raise InputError(f"{out_dir}: holds a fitted baseline already; fit again with --resume or pick another --out")
-    params = baseline_params(protocol, source)
+    params = fit_params(spec.kind, spec.baseline, protocol.seed, f"{source}: train.baseline")
     feature_card = _resolve(base, spec.init)
     ds_path, tr, va = load_split(protocol, base, workers, executor, progress)
     t0 = time.perf_counter()

@@ -252,6 +252,25 @@ def fit_baseline(kind: Kind, model: GQCNN | FeatureExtractor | str | Path, train
     return fit_baseline_on_features(config, features, train.label, extractor, name=train.name, n_jobs=n_jobs)
 
 
+def fit_params(kind: Kind, values: dict | None, seed: int, where: str) -> dict:
+    """``fit_baseline``'s keyword arguments from a protocol's baseline settings (``values``; seed:
+    ``seed`` unless given), validated for ``kind``: ``InputError`` naming ``where``, the setting and
+    the value. The settings are ``fit_baseline``'s own keyword parameters."""
+    import inspect
+
+    known = [n for n, p in inspect.signature(fit_baseline).parameters.items()
+             if p.default is not inspect.Parameter.empty]
+    params = {"seed": seed, **(values or {})}
+    unknown = sorted(set(params) - set(known))
+    if unknown:
+        raise InputError(f"{where}: unknown setting {unknown[0]!r} (known: {', '.join(known)})")
+    dtype = params.get("feature_dtype", "fp32")
+    if dtype not in ("fp32", "bf16"):
+        raise InputError(f"{where}.feature_dtype: must be fp32 or bf16 (got {dtype!r})")
+    baseline_config(where, kind=kind, **{k: v for k, v in params.items() if k not in ("feature_dtype", "n_jobs")})
+    return params
+
+
 def evaluate(predictor: Predictor, data: ArrayData, *, chunk: int = 8192) -> dict[str, float | None]:
     """``{"accuracy", "ap"}`` of a baseline or a ``Scorer`` (anything with ``predict(crops, depth_m)``)
     on ``data``: accuracy at q >= 0.5; AP = ``sklearn.metrics.average_precision_score`` (None when the

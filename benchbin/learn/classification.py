@@ -55,7 +55,7 @@ def run_classification(protocol, source: str, out_dir: Path, workers: int = 1, p
                        executor: str = "local") -> list[dict]:
     from ..dataset.reader import Dataset
     from ..run.runner import _git_commit, _versions, protocol_hash
-    from .baselines import evaluate, fit_baseline
+    from .baselines import evaluate, fit_baseline, fit_params
     from .card import load_model
     from .infer import Scorer
     from .train_protocol import array_data, ensure_dataset, split_rows
@@ -85,7 +85,7 @@ def run_classification(protocol, source: str, out_dir: Path, workers: int = 1, p
             predictor = Scorer(load_model(card))
             fit_s = 0.0
         else:
-            params = {"seed": protocol.seed, **spec.baseline}
+            params = fit_params(entry.kind, spec.baseline, protocol.seed, f"{source}: classification.baseline")
             predictor = fit_baseline(entry.kind, card, tr, **params)
             fit_s = time.perf_counter() - t0
         t1 = time.perf_counter()

@@ -79,9 +79,9 @@ def check_protocol(protocol, file: str) -> dict:
 
         config_from_dict(protocol.train.config, f"{file}: train.config")
         if protocol.train.kind is not None:
-            from ..learn.baseline_protocol import baseline_params
+            from ..learn.baselines import fit_params
 
-            baseline_params(protocol, str(file))
+            fit_params(protocol.train.kind, protocol.train.baseline, protocol.seed, f"{file}: train.baseline")
         ref = protocol.train.dataset
         ds = (base_dir / ref.path)
         if not (ds / "manifest.json").exists() and ref.protocol is None:
@@ -92,6 +92,10 @@ def check_protocol(protocol, file: str) -> dict:
             raise ProtocolError(file, "train.init", "model card not found (train it first)", protocol.train.init)
     if protocol.classification is not None:
         c = protocol.classification
+        from ..learn.baselines import fit_params
+
+        for kind in sorted({e.kind for e in c.classifiers} - {"gqcnn"}):
+            fit_params(kind, c.baseline, protocol.seed, f"{file}: classification.baseline")
         ds = base_dir / c.dataset.path
         if not (ds / "manifest.json").exists() and c.dataset.protocol is None:
             raise ProtocolError(file, "classification.dataset", f"{ds} is not a dataset and no 'protocol' builds it")
