@@ -15,6 +15,10 @@ one set of physical outcomes scores every model; every physics variant (``--phys
 Prints per variant: the lift rate of model-accepted grasps, the failure reasons, the lift rate by
 robust epsilon (the curve) and by friction for accepted and rejected grasps. Figures depend only on
 the seed (``--seed``); times are CPU seconds of this process.
+
+Physics variants (``--physics``, PHYSICS below) are backend params and, for ``tip10*``, a gripper
+setting: ``flat`` is the flat finger face (the defaults before ``finger_pad_m``), ``default`` the
+current defaults, ``tip10`` fingertips 10 mm past the grasp centre.
 """
 
 from __future__ import annotations
@@ -45,15 +49,23 @@ from benchbin.types import Grasp3D  # noqa: E402
 
 # physics variants (pybullet backend params); "before" is the gripper as it was before this benchmark
 PHYSICS = {
-    "before": {"finger_friction_anchor": False, "arm_accel_m_s2": None},
-    "anchors": {"arm_accel_m_s2": None},  # + friction anchors on the fingers
-    "default": {},  # + the arm's acceleration limit
+    "before": {"finger_friction_anchor": False, "arm_accel_m_s2": None, "finger_pad_m": 0.0},
+    "anchors": {"arm_accel_m_s2": None, "finger_pad_m": 0.0},  # + friction anchors on the fingers
+    "flat": {"finger_pad_m": 0.0},  # + the arm's acceleration limit (the defaults until the finger pad)
+    "default": {},  # + the finger pad (finger_pad_m 0.004)
     "step": {"arm_accel_m_s2": None},  # defaults less the acceleration limit (also on SAPIEN)
     "exact": {"collision": "exact"},
-    "exact+erp0.2": {"collision": "exact", "contact_erp": 0.2},
-    "convex_hull": {"collision": "convex_hull"},
-    "close0.05": {"close_speed_m_s": 0.05, "close_max_s": 1.2},
-    "iters150": {"grasp_solver_iterations": 150, "lift_solver_iterations": 150},
+    "flat+exact": {"collision": "exact", "finger_pad_m": 0.0},
+    "exact+erp0.2": {"collision": "exact", "contact_erp": 0.2, "finger_pad_m": 0.0},
+    "convex_hull": {"collision": "convex_hull", "finger_pad_m": 0.0},
+    "close0.05": {"close_speed_m_s": 0.05, "close_max_s": 1.2, "finger_pad_m": 0.0},
+    "iters150": {"grasp_solver_iterations": 150, "lift_solver_iterations": 150, "finger_pad_m": 0.0},
+    "pad2": {"finger_pad_m": 0.002},  # a shallower pad
+    # fingertips 10 mm past the grasp centre (default 5 mm): the model's whole pad lies on the finger;
+    # a gripper setting, so the model's collision checks (and quasi_static, datasets) change too
+    "tip10": {"gripper": {"finger_tip_beyond_m": 0.01}},
+    "tip10+flat": {"gripper": {"finger_tip_beyond_m": 0.01}, "finger_pad_m": 0.0},
+    "tip10+pad2": {"gripper": {"finger_tip_beyond_m": 0.01}, "finger_pad_m": 0.002},
 }
 # model variants (protocol quality overrides)
 MODELS = {"paper": {}, "pad_tip": {"contacts": {"pad_tip_m": 0.005}}, "resist": {"resistance": {}},
@@ -66,6 +78,9 @@ BACKEND = {"name": "pybullet"}  # --backend
 
 
 def protocol(objects: dict, params: dict, quality: dict | None = None, count: int = 1, **extra) -> Protocol:
+    params = dict(params)
+    if "gripper" in params:  # a physics variant may change the gripper (both judges see it)
+        extra["gripper"] = params.pop("gripper")
     return Protocol.model_validate({
         "benchbin": 1, "name": "fidelity", "objects": objects, "quality": quality or {},
         "backend": {"name": BACKEND["name"], "execution": "dynamic", "params": {"model_verdict": False, **params}},
@@ -290,7 +305,8 @@ def bench_cost(args) -> None:
     print(f"dynamic attempt cost on heaps of 10 (random_urdfs test, force-closure grasps, {args.heaps} heaps x 3 "
           "attempts): CPU seconds of execute()")
     for label, params in (("model_verdict off", {"model_verdict": False}), ("model_verdict on", {"model_verdict": True}),
-                          ("on, collision exact", {"model_verdict": True, "collision": "exact"})):
+                          ("on, collision exact", {"model_verdict": True, "collision": "exact"}),
+                          ("on, flat finger face", {"model_verdict": True, "finger_pad_m": 0.0})):
         p = protocol({"set": "random_urdfs", "split": "test"}, params, count=10)
         objs = open_object_set(p.objects)
         names = objs.valid_names()
@@ -328,7 +344,7 @@ def main() -> None:
     ap.add_argument("what", choices=["shapes", "single", "lowmu", "heaps", "cost"])
     ap.add_argument("--objects", type=int, default=100, help="objects per set")
     ap.add_argument("--per-object", type=int, default=8)
-    ap.add_argument("--physics", default="before,default,exact", help=f"comma-separated, of {list(PHYSICS)}")
+    ap.add_argument("--physics", default="flat,default,tip10", help=f"comma-separated, of {list(PHYSICS)}")
     ap.add_argument("--models", default="paper,pad_tip", help=f"comma-separated, of {list(MODELS)} (heaps)")
     ap.add_argument("--heaps", type=int, default=20)
     ap.add_argument("--size", type=int, default=5)

@@ -112,9 +112,12 @@ def test_gripper_has_the_protocol_geometry(prims):
     for link, i in g.fingers.items():
         centre = T[:3, :3] @ np.array([(-x, x)[i], 0.0, z]) + T[:3, 3]
         assert np.allclose(np.asarray(link.entity.get_pose().p), centre, atol=1e-5)
-        half = np.asarray(link.get_collision_shapes()[0].half_size)
-        assert np.allclose(sorted(2 * half), sorted([spec.finger_thickness_m, spec.finger_breadth_m,
-                                                     spec.finger_length_m]), atol=1e-6)
+        # the finger's boxes (its face set back around the pad, finger_pad_m) fill the finger box
+        shapes = link.get_collision_shapes()
+        lo = np.min([np.asarray(s.local_pose.p) - s.half_size for s in shapes], axis=0)
+        hi = np.max([np.asarray(s.local_pose.p) + s.half_size for s in shapes], axis=0)
+        assert np.allclose(hi - lo, [spec.finger_thickness_m, spec.finger_breadth_m, spec.finger_length_m], atol=1e-6)
+        assert np.allclose((hi + lo) / 2, 0.0, atol=1e-6)
     b.close()
 
 

@@ -33,9 +33,12 @@ def check_protocol(protocol, file: str) -> dict:
     except MissingDependencyError as exc:
         raise ProtocolError(file, "backend.name", str(exc), protocol.backend.name) from None
     try:
-        backend_cls.Config.model_validate(protocol.backend.params)
+        backend_config = backend_cls.Config.model_validate(protocol.backend.params)
     except ValidationError as exc:
         raise _params_error(file, "backend.params", exc) from None
+    from ..backends.heap.finger_shape import check_pad
+
+    check_pad(protocol.gripper, backend_config, file)
     policies = []
     for i, entry in enumerate(protocol.policy_entries()):
         try:

@@ -35,6 +35,11 @@ class HeapSimConfig(BackendConfig):
     close_speed_m_s: float = Field(0.2, gt=0, description="both fingers together")
     close_max_s: float = Field(0.4, gt=0)
     lift_success_m: float = Field(0.05, gt=0, description="an object counts as lifted when it rose this much")
+    finger_pad_m: float = Field(
+        0.004, ge=0, description="the finger face outside a pad of half-size finger_pad_half_m about the "
+        "grasp centre is set back by this much, so the finger touches where the model's pad does (0: a flat "
+        "face, as before; benchbin/backends/heap/finger_shape.py)")
+    finger_pad_half_m: float = Field(0.01, gt=0, description="half-size of that pad (the model's pad_half_m)")
     finger_mass_kg: float = Field(0.05, gt=0)
     palm_mass_kg: float = Field(0.5, gt=0)
     model_verdict: bool = Field(True, description="dynamic attempts also record the quasi-static model's verdict "

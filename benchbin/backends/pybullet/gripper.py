@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...transforms import matrix_to_quat
+from ..heap.finger_shape import finger_boxes
 from ..heap.motion import path_fractions
 
 PARK = np.array([0.0, 0.0, 5.0])
@@ -22,17 +23,17 @@ class Gripper:
     def __init__(self, world, spec, config):
         self.world, self.spec, self.config = world, spec, config
         c, p = world.client, world.p
-        t, b, L = spec.finger_thickness_m, spec.finger_breadth_m, spec.finger_length_m
+        t, L = spec.finger_thickness_m, spec.finger_length_m
         tip = spec.finger_tip_beyond_m
         px, py, pz = spec.palm_size_m
         self.finger_z = tip - L / 2.0  # finger centre along the approach
         palm = c.createCollisionShape(p.GEOM_BOX, halfExtents=[px / 2, py / 2, pz / 2],
                                       collisionFramePosition=[0, 0, tip - L - pz / 2])
-        finger = c.createCollisionShape(p.GEOM_BOX, halfExtents=[t / 2, b / 2, L / 2])
+        fingers = [self._finger_shape(side) for side in (+1, -1)]
         x0 = spec.max_width_m / 2 + t / 2
         self.uid = c.createMultiBody(
             baseMass=config.palm_mass_kg, baseCollisionShapeIndex=palm, basePosition=list(PARK),
-            linkMasses=[config.finger_mass_kg] * 2, linkCollisionShapeIndices=[finger, finger],
+            linkMasses=[config.finger_mass_kg] * 2, linkCollisionShapeIndices=fingers,
             linkVisualShapeIndices=[-1, -1],
             linkPositions=[[-x0, 0, self.finger_z], [x0, 0, self.finger_z]],
             linkOrientations=[[0, 0, 0, 1]] * 2, linkInertialFramePositions=[[0, 0, 0]] * 2,
@@ -49,6 +50,15 @@ class Gripper:
                              frictionAnchor=bool(config.finger_friction_anchor))
         self.cid = c.createConstraint(self.uid, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0], [0, 0, 0], list(PARK))
         self.park()
+
+    def _finger_shape(self, inward: int) -> int:
+        """A finger's collision shape; ``inward``: its closing direction along x."""
+        c, p = self.world.client, self.world.p
+        boxes = finger_boxes(self.spec, self.config, inward)
+        if len(boxes) == 1:  # a flat face: the plain box (a compound of one would collide alike, slower)
+            return c.createCollisionShape(p.GEOM_BOX, halfExtents=list(boxes[0][0]))
+        return c.createCollisionShapeArray([p.GEOM_BOX] * len(boxes), halfExtents=[list(h) for h, _ in boxes],
+                                           collisionFramePositions=[list(o) for _, o in boxes])
 
     # -- pose control -----------------------------------------------------------------------------
     def _hold(self, position, quat) -> None:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...grasping.collision import SweptBoxes, obstacle_collisions, points_in_boxes, swept_boxes
+from ..heap.finger_shape import finger_boxes
 from ..heap.motion import path_fractions
 from .world import GRIPPER_GROUPS, pose_to_matrix, to_pose
 
@@ -51,7 +52,8 @@ class Gripper:
         for i, sign in enumerate((-1.0, 1.0)):  # finger 0 at -x closes along +x, finger 1 at +x along -x
             finger = builder.create_link_builder(palm)
             finger.set_name(f"finger{i}")
-            finger.add_box_collision(sapien.Pose(), [t / 2, b / 2, L / 2], mat)
+            for half, centre in finger_boxes(spec, config, int(-sign)):  # link frame: the gripper's axes
+                finger.add_box_collision(sapien.Pose(list(centre)), list(half), mat)
             finger.set_mass_and_inertia(config.finger_mass_kg, sapien.Pose(),
                                         _box_inertia(config.finger_mass_kg, (t, b, L)))
             finger.collision_groups = list(GRIPPER_GROUPS)
