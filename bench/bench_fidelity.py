@@ -165,17 +165,17 @@ def run_single(args, spec: dict, physics: dict) -> list[dict]:
         be.reset(heap, [asset])
         sup.reset(i)
         state = be.state()
-        cands = [c[0] for c in sup.candidates(state)]
+        cands = sup.candidates(state)
         rng = np.random.default_rng([args.seed, i, 1])
         picked = []
         for k in rng.permutation(len(cands)):
-            j = judge_grasp(cands[k], state.objects, state.friction, p.gripper, p.quality, state.table_z)
+            j = judge_grasp(cands[k][0], state.objects, state.friction, p.gripper, p.quality, state.table_z)
             if j.reason != "collision":
                 picked.append(cands[k])
             if len(picked) >= args.per_object:
                 break
-        for g in picked:
-            row = {"object": name, "mu": heap.friction, "mass": asset.mass_kg}
+        for g, _, _, source in picked:
+            row = {"object": name, "mu": heap.friction, "mass": asset.mass_kg, "source": source}
             for m, mp in models.items():
                 j = judge_grasp(g, state.objects, state.friction, mp.gripper, mp.quality, state.table_z)
                 row[m] = (j.success, j.robust_epsilon or 0.0, j.reason)
@@ -205,6 +205,9 @@ def report_single(label: str, physics: str, rows: list[dict]) -> None:
         kinds = Counter(r["kind"] for r, a in zip(rows, acc) if a and not r["lifted"])
         print(f"  model {m:<14} accepted lift {pct(lifted[acc])}   rejected lift {pct(lifted[~acc])}   "
               f"failures of accepted: {dict(kinds)}")
+        source = np.array([r["source"] for r in rows])
+        print("    accepted lift by candidate source: " + " | ".join(
+            f"{src}: {pct(lifted[acc & (source == src)])}" for src in sorted(set(source))))
         curve = []
         for lo, hi in zip(EPS_BINS[:-1], EPS_BINS[1:]):
             sel = (eps > lo) & (eps <= hi)
