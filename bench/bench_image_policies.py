@@ -1,6 +1,7 @@
 """Where the image policies lose grasps on heaps of 5 (random_urdfs test), one attempt per heap.
 
     python bench/bench_image_policies.py first [--heaps 30] [--policies P;P...] [--execution quasi_static] [--variants noisy,clean,rescaled]
+    python bench/bench_image_policies.py single [--objects 100] [--seed 7] [--policies P;P...]
     python bench/bench_image_policies.py seeds [--heaps 20] [--policy dexnet-2.1] [--params '{"eps": 0.9}']
 
 ``first``: each heap is dropped once (seeds 1000 + i, table2's seed 2) and every policy plans its
@@ -10,6 +11,10 @@ first attempt on three versions of the same observation: the noisy image, the no
 backend takes it against the known background). Each plan is executed on a fresh reset of the
 heap; prints success and failure reasons per policy and variant. A policy is ``name`` or
 ``name:{json params}``, separated by ``;``.
+
+``single``: every ``random_urdfs`` test object is dropped alone on the table (the orientation and
+friction of ``bench_fidelity.py single`` at ``--seed``) and each policy plans once on the cell's
+calibrated observation: which objects get no grasp at all, and how high they rest.
 
 ``seeds``: Dex-Net 2.1 (or ``--policy``) plans on the rescaled image and each of its 250 CEM seed candidates is
 judged by the quasi-static model with full state: the fraction of seeds the model accepts, the
@@ -57,10 +62,7 @@ def heaps(p, objs, be, n: int):
 
 def bench_first(args) -> None:
     p, objs, be, ctx = setup(args.heaps, args.execution)
-    policies = {}
-    for spec in args.policies.split(";"):
-        name, _, params = spec.partition(":")
-        policies[spec] = make_policy(name, json.loads(params) if params else {}, ctx)
+    policies = make_policies(args.policies, ctx)
     variants = args.variants.split(",")
     res: dict = {}
     for seed, heap, assets, obs, clean, scale in heaps(p, objs, be, args.heaps):
@@ -83,6 +85,46 @@ def bench_first(args) -> None:
     for (label, v), reasons in res.items():
         c = Counter(reasons)
         print(f"  {label:<50} {v:<9} success {c['success']}/{len(reasons)}  {dict(c)}")
+
+
+def make_policies(specs: str, ctx) -> dict:
+    """``name`` or ``name:{json params}``, separated by ``;``."""
+    out = {}
+    for spec in specs.split(";"):
+        name, _, params = spec.partition(":")
+        out[spec] = make_policy(name, json.loads(params) if params else {}, ctx)
+    return out
+
+
+def bench_single(args) -> None:
+    from bench_fidelity import single_heap
+
+    p = Protocol.model_validate({
+        "benchbin": 1, "name": "bench-image-policies", "objects": {"set": "random_urdfs", "split": "test"},
+        "backend": {"name": "pybullet", "execution": "quasi_static"}, "noise": {"table_calibration": True},
+        "conditions": [{"name": "heap1", "heap": {"count": 1}, "trials": 1}], "policies": ["random"]})
+    objs = open_object_set(p.objects)
+    be = make_backend(p)
+    policies = make_policies(args.policies, PolicyContext.from_protocol(p))
+    heights, none = [], {label: [] for label in policies}
+    names = objs.valid_names()[: args.objects]
+    for i, name in enumerate(names):
+        obs = be.reset(single_heap(p, name, i, args.seed), [objs.asset(name)])
+        st = be.state().objects[0]
+        v = objs.asset(name).mesh.vertices @ st.pose[:3, :3].T + st.pose[:3, 3]
+        heights.append(float(v[:, 2].max() - be.state().table_z))
+        for label, pol in policies.items():
+            pol.reset(i)
+            if pol.plan(obs) is None:
+                none[label].append(i)
+    be.close()
+    h = 1000 * np.asarray(heights)
+    print(f"{len(names)} random_urdfs test objects alone on the table (seed {args.seed}), one plan each; "
+          f"resting heights {h.min():.0f}-{h.max():.0f} mm, {np.sum(h < 25)} under 25 mm")
+    for label, idx in none.items():
+        hh = h[idx]
+        span = f", {hh.min():.0f}-{hh.max():.0f} mm high" if len(idx) else ""
+        print(f"  {label:<60} no grasp on {len(idx)} objects{span}")
 
 
 def bench_seeds(args) -> None:
@@ -121,7 +163,9 @@ def bench_seeds(args) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", choices=["first", "seeds"])
+    ap.add_argument("what", choices=["first", "single", "seeds"])
+    ap.add_argument("--objects", type=int, default=100, help="single: objects")
+    ap.add_argument("--seed", type=int, default=7, help="single: orientations and frictions")
     ap.add_argument("--heaps", type=int, default=None, help="default 30 (first) / 20 (seeds)")
     ap.add_argument("--policies", default='dexnet-2.1:{"eps": 0.9};force-closure')
     ap.add_argument("--execution", default="quasi_static", choices=["quasi_static", "dynamic"])
@@ -130,7 +174,7 @@ def main() -> None:
     ap.add_argument("--params", default='{"eps": 0.9}', help="seeds: the policy's params")
     args = ap.parse_args()
     args.heaps = args.heaps or (30 if args.what == "first" else 20)
-    (bench_first if args.what == "first" else bench_seeds)(args)
+    {"first": bench_first, "single": bench_single, "seeds": bench_seeds}[args.what](args)
 
 
 if __name__ == "__main__":
