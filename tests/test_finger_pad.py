@@ -17,9 +17,10 @@ from benchbin.sim.heap import HeapSpec
 from benchbin.objects import open_object_set
 
 
-def _protocol(backend="pybullet", gripper=None, **params):
+def _protocol(backend="pybullet", gripper=None, quality=None, **params):
     return Protocol.model_validate({
         "benchbin": 1, "name": "t", "objects": {"set": "primitives"}, "gripper": gripper or {},
+        "quality": quality or {},
         "backend": {"name": backend, "execution": "dynamic", "params": params},
         "conditions": [{"name": "c", "heap": {"count": 1}, "trials": 1}], "policies": ["random"]})
 
@@ -34,13 +35,13 @@ def _bounds(boxes):
 def test_pad_keeps_the_jaw_plane_and_the_envelope(tip):
     spec = GripperSpec(finger_tip_beyond_m=tip)
     cfg0, cfg = HeapSimConfig(finger_pad_m=0.0), HeapSimConfig(finger_pad_m=0.002)
-    flat = finger_boxes(spec, cfg0, +1)
+    flat = finger_boxes(spec, cfg0, 0.01, +1)
     assert len(flat) == 1
     for inward in (+1, -1):
-        body, pad = finger_boxes(spec, cfg, inward)
+        body, pad = finger_boxes(spec, cfg, 0.01, inward)
         # the whole finger still fills exactly the flat box: the judge's swept boxes are unchanged
         lo, hi = _bounds([body, pad])
-        flo, fhi = _bounds(finger_boxes(spec, cfg0, inward))
+        flo, fhi = _bounds(finger_boxes(spec, cfg0, 0.01, inward))
         assert np.allclose(lo, flo) and np.allclose(hi, fhi)
         face = spec.finger_thickness_m / 2 * inward  # the inner face, in the finger's frame
         assert (pad[1] + inward * pad[0])[0] == pytest.approx(face)  # the pad's face is the jaw plane
@@ -66,11 +67,18 @@ def _open_gripper(backend):
     return T
 
 
-@pytest.mark.parametrize("pad", [0.0, 0.002])
-def test_pybullet_finger_faces_where_the_boxes_say(pad):
+@pytest.mark.parametrize("pad, quality, params", [
+    (0.0, None, {}),  # the flat face
+    (0.002, None, {}),  # the model's 10 mm pad
+    (0.002, {"contacts": {"pad_half_m": 0.015}}, {}),  # the pad follows the model's: 14 mm is on it
+    (0.002, {"contacts": {"pad_half_m": 0.015}}, {"finger_pad_half_m": 0.01}),  # unless set
+])
+def test_pybullet_finger_faces_where_the_boxes_say(pad, quality, params):
     """Rays from the jaw centre outward along the closing axis meet the finger at the jaw plane on
-    the pad and ``pad`` farther off beside it (14 mm across the jaw, outside the 10 mm pad)."""
-    b = make_backend(_protocol(finger_pad_m=pad))  # 0: the flat face
+    the pad and ``pad`` farther off beside it (14 mm across the jaw, outside a 10 mm pad)."""
+    b = make_backend(_protocol(quality=quality, finger_pad_m=pad, **params))
+    if quality and not params:
+        pad = 0.0  # 14 mm off the axis is on the model's 15 mm pad
     T = _open_gripper(b)
     c = b.world.client
     c.performCollisionDetection()
@@ -97,7 +105,7 @@ def test_sapien_fingers_hold_the_same_boxes():
     links = b.gripper.articulation.get_links()[1:]
     for link, inward in zip(links, (+1, -1)):
         shapes = link.get_collision_shapes()
-        want = finger_boxes(b.protocol.gripper, b.config, inward)
+        want = finger_boxes(b.protocol.gripper, b.config, 0.01, inward)
         assert len(shapes) == len(want) == 2
         for s, (half, centre) in zip(shapes, want):
             assert np.allclose(s.get_half_size(), half) and np.allclose(s.get_local_pose().p, centre)
@@ -111,7 +119,7 @@ def test_bad_pad_depth_names_the_field():
                        r"gripper.finger_thickness_m \(0.02\) \(got 0.03\)"):
         check_protocol(_protocol(finger_pad_m=0.03), "p.yaml")  # deeper than the finger is thick
     with pytest.raises(ProtocolError, match="finger_pad_m"):  # the engines' grippers ask the same
-        finger_boxes(GripperSpec(finger_thickness_m=0.01), HeapSimConfig(finger_pad_m=0.01), +1)
+        finger_boxes(GripperSpec(finger_thickness_m=0.01), HeapSimConfig(finger_pad_m=0.01), 0.01, +1)
 
 
 @pytest.mark.parametrize("pad, on_pad", [(0.0, False), (0.004, True)])

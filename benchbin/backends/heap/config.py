@@ -39,7 +39,8 @@ class HeapSimConfig(BackendConfig):
         0.004, ge=0, description="the finger face outside a pad of half-size finger_pad_half_m about the "
         "grasp centre is set back by this much, so the finger touches where the model's pad does (0: a flat "
         "face, as before; benchbin/backends/heap/finger_shape.py)")
-    finger_pad_half_m: float = Field(0.01, gt=0, description="half-size of that pad (the model's pad_half_m)")
+    finger_pad_half_m: float | None = Field(
+        None, gt=0, description="half-size of that pad (None: the model's quality.contacts.pad_half_m, 0.01)")
     finger_mass_kg: float = Field(0.05, gt=0)
     palm_mass_kg: float = Field(0.5, gt=0)
     model_verdict: bool = Field(True, description="dynamic attempts also record the quasi-static model's verdict "

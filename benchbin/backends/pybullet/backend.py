@@ -6,6 +6,7 @@ from ..base import BackendInfo
 from ..heap import HeapBackend
 from ..heap.backend import dist_version, embree_renderer
 from .config import PybulletConfig
+from ..heap.finger_shape import pad_half_size
 from .gripper import Gripper
 from .world import World
 
@@ -21,7 +22,8 @@ class PybulletBackend(HeapBackend):
         super().__init__(protocol, config, World(config))
 
     def make_gripper(self) -> Gripper:
-        return Gripper(self.world, self.protocol.gripper, self.config)
+        return Gripper(self.world, self.protocol.gripper, self.config,
+                       pad_half_size(self.config, self.protocol.quality))
 
     def info(self) -> BackendInfo:
         return BackendInfo(

@@ -20,8 +20,9 @@ PARK = np.array([0.0, 0.0, 5.0])
 
 
 class Gripper:
-    def __init__(self, world, spec, config):
+    def __init__(self, world, spec, config, pad_half_m: float):
         self.world, self.spec, self.config = world, spec, config
+        self.pad_half_m = pad_half_m  # the finger pad's half-size (benchbin/backends/heap/finger_shape.py)
         c, p = world.client, world.p
         t, L = spec.finger_thickness_m, spec.finger_length_m
         tip = spec.finger_tip_beyond_m
@@ -54,7 +55,7 @@ class Gripper:
     def _finger_shape(self, inward: int) -> int:
         """A finger's collision shape; ``inward``: its closing direction along x."""
         c, p = self.world.client, self.world.p
-        boxes = finger_boxes(self.spec, self.config, inward)
+        boxes = finger_boxes(self.spec, self.config, self.pad_half_m, inward)
         if len(boxes) == 1:  # a flat face: the plain box (a compound of one would collide alike, slower)
             return c.createCollisionShape(p.GEOM_BOX, halfExtents=list(boxes[0][0]))
         return c.createCollisionShapeArray([p.GEOM_BOX] * len(boxes), halfExtents=[list(h) for h, _ in boxes],

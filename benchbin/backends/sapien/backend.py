@@ -8,6 +8,7 @@ from ..base import BackendInfo
 from ..heap import HeapBackend
 from ..heap.backend import embree_renderer
 from .config import SapienConfig
+from ..heap.finger_shape import pad_half_size
 from .gripper import Gripper
 from .require import require_sapien
 from .world import World
@@ -27,7 +28,8 @@ class SapienBackend(HeapBackend):
         super().__init__(protocol, config, World(config))
 
     def make_gripper(self) -> Gripper:
-        return Gripper(self.world, self.protocol.gripper, self.config)
+        return Gripper(self.world, self.protocol.gripper, self.config,
+                       pad_half_size(self.config, self.protocol.quality))
 
     def info(self) -> BackendInfo:
         sapien = require_sapien()

@@ -33,7 +33,7 @@ def _box_inertia(mass: float, size) -> list[float]:
 
 
 class Gripper:
-    def __init__(self, world, spec, config):
+    def __init__(self, world, spec, config, pad_half_m: float):
         self.world, self.spec, self.config = world, spec, config
         sapien, physx = world.sapien, world.physx
         t, b, L = spec.finger_thickness_m, spec.finger_breadth_m, spec.finger_length_m
@@ -52,7 +52,7 @@ class Gripper:
         for i, sign in enumerate((-1.0, 1.0)):  # finger 0 at -x closes along +x, finger 1 at +x along -x
             finger = builder.create_link_builder(palm)
             finger.set_name(f"finger{i}")
-            for half, centre in finger_boxes(spec, config, int(-sign)):  # link frame: the gripper's axes
+            for half, centre in finger_boxes(spec, config, pad_half_m, int(-sign)):  # link frame: the gripper's axes
                 finger.add_box_collision(sapien.Pose(list(centre)), list(half), mat)
             finger.set_mass_and_inertia(config.finger_mass_kg, sapien.Pose(),
                                         _box_inertia(config.finger_mass_kg, (t, b, L)))
