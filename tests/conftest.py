@@ -84,3 +84,12 @@ def registered_policies(targets: dict):
     yield
     for n in added:
         registry.policies.unregister(n)
+
+
+def one_blas_thread():
+    """Generator for a fixture: BLAS on one thread while it is active (PCA's SVD through a 2-thread
+    OpenBLAS on 2 busy shared cores spins: seconds instead of ms)."""
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1, user_api="blas"):
+        yield

@@ -19,7 +19,7 @@ from benchbin.policy import make_policy
 from benchbin.types import Observation
 from benchbin.vision.crop import grasp_crops
 from benchbin_policies.gqcnn import models
-from conftest import box_scene, plan_ok, registered_policies
+from conftest import box_scene, one_blas_thread, plan_ok, registered_policies
 
 torch.set_num_threads(2)
 
@@ -37,10 +37,7 @@ def _registered():
 
 @pytest.fixture(scope="module", autouse=True)
 def _one_blas_thread():
-    from threadpoolctl import threadpool_limits
-
-    with threadpool_limits(1, user_api="blas"):
-        yield
+    yield from one_blas_thread()
 
 
 @pytest.fixture(scope="module")

@@ -17,6 +17,7 @@ from benchbin.learn.data import ArrayData
 from benchbin.learn.features import FeatureExtractor, parameters_sha256
 from benchbin.learn.gqcnn import GQCNN
 from benchbin.learn.infer import Scorer
+from conftest import one_blas_thread
 
 torch.set_num_threads(2)
 NORM = (0.69, 0.012, 0.68, 0.011)
@@ -41,11 +42,7 @@ def separable(n: int, seed: int, name: str) -> ArrayData:
 
 @pytest.fixture(scope="module", autouse=True)
 def _one_blas_thread():
-    """PCA's SVD through a 2-thread OpenBLAS on 2 busy shared cores spins: seconds instead of ms."""
-    from threadpoolctl import threadpool_limits
-
-    with threadpool_limits(1, user_api="blas"):
-        yield
+    yield from one_blas_thread()
 
 
 @pytest.fixture(scope="module")

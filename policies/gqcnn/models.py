@@ -81,10 +81,16 @@ def check_card(card_path: Path) -> Path:
     from benchbin.learn.card import read_card
 
     card = read_card(card_path)
-    weights = card_path.parent / card.weights.file
-    if not weights.is_file():
-        hint = f"; rebuild it with the training protocol {card.training.protocol!r}" if card.training.protocol else ""
-        raise ModelError(f"{card_path}: weights file {weights} not found{hint}")
+    return _beside(card_path, card.weights.file, "weights", card.training.protocol, "rebuild it with the training")
+
+
+def _beside(card_path: Path, name: str, what: str, protocol: str | None, verb: str) -> Path:
+    """``card_path`` when the card's ``what`` file ``name`` is next to it; ModelError naming the
+    protocol that makes it otherwise."""
+    path = card_path.parent / name
+    if not path.is_file():
+        hint = f"; {verb} protocol {protocol!r}" if protocol else ""
+        raise ModelError(f"{card_path}: {what} file {path} not found{hint}")
     return card_path
 
 
@@ -108,8 +114,4 @@ def check_baseline_card(card_path: Path, kind: str) -> Path:
     card = read_baseline_card(card_path)
     if card.kind != kind:
         raise ModelError(f"{card_path}: a {card.kind} baseline card; the {kind} policy needs a {kind} one")
-    params = card_path.parent / card.parameters.file
-    if not params.is_file():
-        hint = f"; refit it with the protocol {card.training.protocol!r}" if card.training.protocol else ""
-        raise ModelError(f"{card_path}: parameter file {params} not found{hint}")
-    return card_path
+    return _beside(card_path, card.parameters.file, "parameter", card.training.protocol, "refit it with the")

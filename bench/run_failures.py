@@ -1,0 +1,84 @@
+"""Where a run's failed attempts go: streaks, repeats of the same spot, thin objects.
+
+    python bench/run_failures.py RUN_DIR [--policy LABEL] [--near-px 10] [--thin-mm 16,20]
+
+Per policy of a stored run (``benchbin run --out RUN_DIR``): executed attempts and failures, the
+trials' outcome strings (1 success, 0 failure, - no grasp) with the longest failure run, how many
+attempts that follow a failure plan within ``--near-px`` pixels of the failed grasp's centre (a
+quasi-static failure leaves the heap as it was, so a memoryless policy tends to try the same spot
+again), and how many failures touched an object whose smallest extent is under each ``--thin-mm``
+(objects opened from the run's own protocol), with the objects that failed most.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections import Counter, defaultdict
+
+import numpy as np
+
+from benchbin.objects import open_object_set
+from benchbin.protocol.schema import Protocol
+from benchbin.results.store import load_run
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("run_dir")
+    ap.add_argument("--policy", default=None, help="one policy label (default: every policy)")
+    ap.add_argument("--near-px", type=float, default=10.0)
+    ap.add_argument("--thin-mm", default="16,20")
+    args = ap.parse_args()
+    run = load_run(args.run_dir)
+    objs = open_object_set(Protocol.model_validate(run.meta["protocol"]).objects)
+    smallest: dict[str, float] = {}
+
+    def extent_mm(name: str) -> float:
+        if name not in smallest:
+            smallest[name] = 1000 * float(np.sort(objs.asset(name.split("/")[-1]).mesh.extents)[0])
+        return smallest[name]
+
+    thin = [float(x) for x in args.thin_mm.split(",")]
+    by_policy = defaultdict(lambda: defaultdict(list))
+    for a in run.attempts:
+        by_policy[a["policy"]][(a["condition"], a["trial"])].append(a)
+    for policy, trials in sorted(by_policy.items()):
+        if args.policy is not None and policy != args.policy:
+            continue
+        executed = failed = after_failure = repeats = longest = 0
+        touched = Counter()
+        lines = []
+        for key, attempts in sorted(trials.items()):
+            attempts.sort(key=lambda a: a["attempt"])
+            run_len = 0
+            lines.append(f"{key[0]}/{key[1]} " + "".join(
+                "1" if a["success"] else "-" if a["reason"] == "no_grasp" else "0" for a in attempts))
+            for prev, a in zip([None] + attempts[:-1], attempts):
+                if a["reason"] == "no_grasp":
+                    continue
+                executed += 1
+                if prev is not None and not prev["success"] and prev["plan"] and a["plan"]:
+                    after_failure += 1
+                    d = np.subtract(prev["plan"]["center_px"], a["plan"]["center_px"])
+                    repeats += bool(np.linalg.norm(d) < args.near_px)
+                if a["success"]:
+                    run_len = 0
+                    continue
+                failed += 1
+                run_len += 1
+                longest = max(longest, run_len)
+                names = a["info"].get("touched") or []
+                if names:
+                    touched[names[0]] += 1
+        print(f"{policy}: {executed} executed, {failed} failed, longest failure run {longest}; "
+              f"{repeats} of {after_failure} attempts after a failure within {args.near_px:g} px of it")
+        for t in thin:
+            n = sum(k for name, k in touched.items() if extent_mm(name) < t)
+            print(f"  failures touching an object under {t:g} mm (smallest extent): {n} of {sum(touched.values())}")
+        top = ", ".join(f"{name} ({extent_mm(name):.1f} mm) {k}" for name, k in touched.most_common(5))
+        print(f"  objects failed most: {top}")
+        print("  trials: " + "  ".join(lines))
+
+
+if __name__ == "__main__":
+    main()
