@@ -400,6 +400,14 @@ def test_a_trial_runs_with_the_gqcnn_policy(cli, card, tmp_path):
     assert attempts and all(a["policy"] == "gqcnn" and a["reason"] != "policy_error" for a in attempts)
     planned = [a for a in attempts if a["plan"] is not None]
     assert planned and all(0 <= a["q"] <= 1 and a["plan_time_s"] > 0 for a in planned)
+    # the machine-dependent default (bf16 only where the CPU runs it natively) is recorded as resolved
+    from benchbin_policies.gqcnn import default_dtype
+
+    meta = json.loads((tmp_path / "run" / "run.json").read_text())
+    config = meta["plugins"]["gqcnn"]["config"]
+    assert config["dtype"] == default_dtype() and config["seed_samples"] == 40 and config["iterations"] == 3
+    assert config["model"] == str(card)
+    assert meta["machine"]["arch"] and meta["machine"]["cores"] >= 1
     bad = write(tmp_path / "bad.yaml", PROTO.format(model=tmp_path / "gone.json"))
     code, out, err = cli("validate", bad)
     assert code == 2 and str(tmp_path / "gone.json") in err

@@ -103,6 +103,7 @@ def test_third_party_policy_runs_under_a_protocol(third_party, tmp_path, cli):
     meta = json.loads((tmp_path / "run" / "run.json").read_text())
     assert meta["plugins"]["centre"]["distribution"] == "acme-grasp"
     assert meta["plugins"]["centre"]["version"] == "1.2.3"
+    assert meta["plugins"]["centre"]["config"] == {"angle": 0.5}  # the params as the policy resolved them
     attempts = [json.loads(l) for l in (tmp_path / "run" / "attempts.jsonl").read_text().splitlines()]
     assert attempts and all(a["policy"] == "centre" for a in attempts)
     assert all(abs(a["plan"]["angle_rad"] - 0.5) < 1e-12 for a in attempts)

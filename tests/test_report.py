@@ -353,3 +353,17 @@ def test_html_is_one_self_contained_file_that_chromium_renders(cli, run_ab, tmp_
 
     px = np.asarray(Image.open(shot).convert("L"))
     assert px.shape == (2400, 1200) and px.std() > 10  # something was drawn, not a blank page
+
+
+def test_report_names_the_machine_a_run_ran_on(cli, tmp_path):
+    run = make_run(tmp_path / "r", {"a": 0.5, "b": 0.6}, conditions=(("heap5", 5, 4),))
+    meta = json.loads((run / "run.json").read_text())
+    assert "machine" not in meta  # a run from before run.json recorded it reports without the line
+    code, out, err = cli("report", run, "--out", tmp_path / "rep0", "--bootstrap", 100)
+    assert code == 0, err
+    assert "- machine:" not in (tmp_path / "rep0" / "report.md").read_text()
+    meta["machine"] = {"cpu": "AMD EPYC 9B14", "arch": "x86_64", "cores": 2, "isa": ["avx2", "fma"]}
+    (run / "run.json").write_text(json.dumps(meta))
+    code, out, err = cli("report", run, "--out", tmp_path / "rep", "--bootstrap", 100)
+    assert code == 0, err
+    assert "- machine: AMD EPYC 9B14 (x86_64, 2 cores; avx2, fma)" in (tmp_path / "rep" / "report.md").read_text()

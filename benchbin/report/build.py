@@ -260,7 +260,16 @@ def _run_lines(run, name: str) -> list[str]:
         f"- backend: {be.get('name', p.get('backend', {}).get('name'))} / execution "
         f"`{p.get('backend', {}).get('execution')}`{engine}; objects: {objs.get('set') or objs.get('path')} "
         f"({objs.get('split')}); seed {m.get('seed')}; trials done {len(run.trials)} of {m.get('n_jobs', '?')}",
-    ]
+    ] + _machine_line(m.get("machine"))
+
+
+def _machine_line(machine: dict | None) -> list[str]:
+    """The CPU a run ran on (runs before run.json recorded it: nothing)."""
+    if not machine:
+        return []
+    isa = machine.get("isa")
+    return [f"- machine: {machine.get('cpu') or 'unknown CPU'} ({machine.get('arch')}, {machine.get('cores')} cores; "
+            f"{', '.join(isa) if isa else 'instruction sets unknown'})"]
 
 
 def _classification_line(meta: dict, name: str, path: Path) -> str:

@@ -18,6 +18,7 @@ from .. import __version__, registry
 from ..results.store import RunStore, load_run, read_meta
 from .executor import run_jobs, trial_task
 from .jobs import expand
+from .machine import machine_info
 from .trial import in_run_dir
 from .rounds import SequentialPlan, trial_value
 
@@ -55,11 +56,18 @@ def _versions() -> dict:
     return out
 
 
+def _resolved_config(entry) -> dict:
+    """The policy's params with every default filled in, as its plan will use them (a default may
+    depend on the machine: a GQ-CNN's ``dtype``). check_protocol has validated them already."""
+    return registry.policies.load(entry.name).Config.model_validate(entry.params).model_dump(mode="json")
+
+
 def _plugins(protocol) -> dict:
     out = {}
     for p in protocol.policy_entries():
         e = registry.policies.entry(p.name)
-        out[p.key] = {"policy": p.name, "entry_point": e.target, "distribution": e.distribution, "version": e.version}
+        out[p.key] = {"policy": p.name, "entry_point": e.target, "distribution": e.distribution, "version": e.version,
+                      "config": _resolved_config(p)}
     e = registry.backends.entry(protocol.backend.name)
     out["backend"] = {"name": protocol.backend.name, "entry_point": e.target, "distribution": e.distribution,
                       "version": e.version}
@@ -116,6 +124,7 @@ def run_protocol(protocol, source: str, out_dir: Path, workers: int = 1, resume:
             "command": sys.argv,
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
             "host": platform.node(),
+            "machine": machine_info(),
             "record": record,
         }
         if heaps is not None:
