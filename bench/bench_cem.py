@@ -206,7 +206,12 @@ def main() -> None:
         return
     for variant in args.dtypes.split(","):
         bench_policy(gqcnn_policy(card, variant, args), variant, obs_list, args)
-    bf16_cost(card, obs_list[0])
+    from benchbin_policies.gqcnn import default_dtype
+
+    if default_dtype() == "bf16":
+        bf16_cost(card, obs_list[0])
+    else:
+        print("bf16's accuracy cost: not measured, this CPU has no native bf16 (AVX512-BF16 / AMX)")
     if args.scorer_grid:
         bench_scorer_grid(model)
 

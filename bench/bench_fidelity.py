@@ -4,6 +4,7 @@
     python bench/bench_fidelity.py single  [--objects 100] [--per-object 8]  # lifts of single objects
     python bench/bench_fidelity.py lowmu                                     # a 50 g box at low friction
     python bench/bench_fidelity.py heaps   [--heaps 20] [--size 5]           # the supervisor on heaps
+    python bench/bench_fidelity.py pairs   [--heaps 20] [--physics flat,default]  # the same heap grasps per variant
     python bench/bench_fidelity.py cost    [--heaps 10]                      # dynamic attempt cost, heaps of 10
 
 ``single``: each object (``random_urdfs`` test split, then the foreign meshes of
@@ -61,6 +62,9 @@ PHYSICS = {
     "close0.05": {"close_speed_m_s": 0.05, "close_max_s": 1.2, "finger_pad_m": 0.0},
     "iters150": {"grasp_solver_iterations": 150, "lift_solver_iterations": 150, "finger_pad_m": 0.0},
     "pad2": {"finger_pad_m": 0.002},  # a shallower pad
+    # the pad's compound of boxes with the face set back 0.01 mm only: the flat face's geometry, the
+    # pad's collision shapes (does Bullet grip differently with a compound finger?)
+    "padtiny": {"finger_pad_m": 0.00001},
     # fingertips 10 mm past the grasp centre (default 5 mm): the model's whole pad lies on the finger;
     # a gripper setting, so the model's collision checks (and quasi_static, datasets) change too
     "tip10": {"gripper": {"finger_tip_beyond_m": 0.01}},
@@ -70,11 +74,13 @@ PHYSICS = {
 # model variants (protocol quality overrides)
 MODELS = {"paper": {}, "pad_tip": {"contacts": {"pad_tip_m": 0.005}}, "resist": {"resistance": {}},
           "resist+pad_tip": {"resistance": {}, "contacts": {"pad_tip_m": 0.005}}}
+DELTA = QualityConfig().metric.threshold
 EPS_BINS = [-1.0, 1e-9, 0.001, 0.002, 0.003, 0.005, 1.0]
 MU_BINS = [0.0, 0.2, 0.35, 0.5, 0.7, 1.01]
 
 
 BACKEND = {"name": "pybullet"}  # --backend
+LIST_FAILURES = False  # --list-failures
 
 
 def protocol(objects: dict, params: dict, quality: dict | None = None, count: int = 1, **extra) -> Protocol:
@@ -178,7 +184,7 @@ def run_single(args, spec: dict, physics: dict) -> list[dict]:
             row = {"object": name, "mu": heap.friction, "mass": asset.mass_kg, "source": source}
             for m, mp in models.items():
                 j = judge_grasp(g, state.objects, state.friction, mp.gripper, mp.quality, state.table_z)
-                row[m] = (j.success, j.robust_epsilon or 0.0, j.reason)
+                row[m] = (j.success, j.robust_epsilon or 0.0, j.reason, j.epsilon or 0.0)
             be.reset(heap, [asset])
             t0 = time.process_time()
             out = be.execute(Grasp3D(g.center, g.axis, g.approach, g.width_m))
@@ -208,6 +214,10 @@ def report_single(label: str, physics: str, rows: list[dict]) -> None:
         source = np.array([r["source"] for r in rows])
         print("    accepted lift by candidate source: " + " | ".join(
             f"{src}: {pct(lifted[acc & (source == src)])}" for src in sorted(set(source))))
+        # the unperturbed epsilon: the contacts as judged, at the heap's own friction (no Monte-Carlo)
+        nominal = np.array([r[m][3] for r in rows])
+        print(f"    accepted lift by unperturbed epsilon: 0 {pct(lifted[acc & (nominal <= 0)])} | (0, delta] "
+              f"{pct(lifted[acc & (nominal > 0) & (nominal <= DELTA)])} | > delta {pct(lifted[acc & (nominal > DELTA)])}")
         curve = []
         for lo, hi in zip(EPS_BINS[:-1], EPS_BINS[1:]):
             sel = (eps > lo) & (eps <= hi)
@@ -220,6 +230,12 @@ def report_single(label: str, physics: str, rows: list[dict]) -> None:
             by_mu.append(f"[{lo:g}, {min(hi, 1):g}): accepts {100 * acc[sel].mean():.0f}%, lift acc {pct(lifted[sel & acc])} "
                          f"rej {pct(lifted[sel & ~acc])}" if sel.any() else f"[{lo:g}, {hi:g}): -")
         print("    by friction: " + "\n                 ".join(by_mu))
+    if LIST_FAILURES:
+        print("  failures of paper-model-accepted grasps (object, mu, robust eps, unperturbed eps, source, kind):")
+        for r in rows:
+            if r["paper"][0] and not r["lifted"]:
+                print(f"    {r['object']:<28} mu {r['mu']:.2f}  robust {r['paper'][1]:.4f}  unperturbed {r['paper'][3]:.4f}  "
+                      f"{r['source']:<14} {r['kind']}")
 
 
 def bench_single(args) -> None:
@@ -303,6 +319,67 @@ def bench_heaps(args) -> None:
                   f"CPU {np.median(cpu):.3f} s/attempt")
 
 
+def bench_pairs(args) -> None:
+    """The same model-accepted grasps on the same settled heaps, once per physics variant: each grasp
+    is executed on a fresh reset of the heap (which settles alike under every variant: the gripper is
+    parked), so every variant's outcomes are paired grasp by grasp."""
+    variants = args.physics.split(",")
+    print(f"paired: up to {args.per_object} model-accepted supervisor candidates on each of {args.heaps} heaps of "
+          f"{args.size} (random_urdfs test, heaps seeded 5000 + h as `heaps`), each executed on a fresh reset, "
+          f"backend {BACKEND['name']}, physics {variants}")
+    base = protocol({"set": "random_urdfs", "split": "test"}, {}, count=args.size)
+    objs = open_object_set(base.objects)
+    names = objs.valid_names()
+    bes = {v: make_backend(protocol({"set": "random_urdfs", "split": "test"}, dict(PHYSICS[v]), count=args.size))
+           for v in variants}
+    sup = make_policy("supervisor", {}, PolicyContext.from_protocol(base))
+    rows = []
+    for h in range(args.heaps):
+        heap = sample_heap(base, base.conditions[0], names, 5000 + h)
+        assets = [objs.asset(n) for n in heap.objects]
+        first = bes[variants[0]]
+        first.reset(heap, assets)
+        state = first.state()
+        sup.reset(h)
+        cands = sup.candidates(state)
+        rng = np.random.default_rng([args.seed, h, 2])
+        picked = []
+        for k in rng.permutation(len(cands)):
+            j = judge_grasp(cands[k][0], state.objects, state.friction, base.gripper, base.quality, state.table_z)
+            if j.success:
+                picked.append((cands[k][0], j))
+            if len(picked) >= args.per_object:
+                break
+        for g, j in picked:
+            row = {"heap": h, "mu": state.friction, "object": j.object_name}
+            for v, be in bes.items():
+                be.reset(heap, assets)
+                moved = max(float(np.abs(o.pose - o0.pose).max()) for o, o0 in zip(be.state().objects, state.objects))
+                if moved > 1e-6:
+                    raise RuntimeError(f"heap {h} settled differently under physics {v} ({moved:.2e}): not paired")
+                out = be.execute(Grasp3D(g.center, g.axis, g.approach, g.width_m))
+                row[v] = (bool(out.success), failure_kind(out), len(out.info.get("touched", [])))
+            rows.append(row)
+    for be in bes.values():
+        be.close()
+    print(f"  {len(rows)} grasps on {len({r['heap'] for r in rows})} heaps")
+    for v in variants:
+        ok = np.array([r[v][0] for r in rows])
+        multi = np.array([r[v][2] > 1 for r in rows])
+        print(f"  {v:<10} lift {pct(ok)}; fingers touched more than one object in {pct(multi)} "
+              f"(lift {pct(ok[multi])}; one object: {pct(ok[~multi])}); failures "
+              f"{dict(Counter(r[v][1] for r in rows if not r[v][0]))}")
+    if len(variants) >= 2:
+        a, b = variants[:2]
+        both = Counter((r[a][0], r[b][0]) for r in rows)
+        print(f"  paired {a} / {b}: both lift {both[(True, True)]}, only {a} {both[(True, False)]}, only {b} "
+              f"{both[(False, True)]}, neither {both[(False, False)]}")
+        for r in rows:
+            if r[a][0] != r[b][0]:
+                print(f"    heap {r['heap']:>3} mu {r['mu']:.2f} {r['object']:<26} {a}: {r[a][1]} (touched {r[a][2]})"
+                      f"  {b}: {r[b][1]} (touched {r[b][2]})")
+
+
 # -- attempt cost ---------------------------------------------------------------------------------------
 def bench_cost(args) -> None:
     print(f"dynamic attempt cost on heaps of 10 (random_urdfs test, force-closure grasps, {args.heaps} heaps x 3 "
@@ -344,7 +421,7 @@ def bench_cost(args) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("what", choices=["shapes", "single", "lowmu", "heaps", "cost"])
+    ap.add_argument("what", choices=["shapes", "single", "lowmu", "heaps", "pairs", "cost"])
     ap.add_argument("--objects", type=int, default=100, help="objects per set")
     ap.add_argument("--per-object", type=int, default=8)
     ap.add_argument("--physics", default="flat,default,tip10", help=f"comma-separated, of {list(PHYSICS)}")
@@ -355,10 +432,13 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--backend", default="pybullet", help="pybullet or sapien (physics variants: only the "
                     "params that backend has, e.g. default, step, exact)")
+    ap.add_argument("--list-failures", action="store_true", help="single: list every model-accepted grasp that fails")
     args = ap.parse_args()
     BACKEND["name"] = args.backend
+    global LIST_FAILURES
+    LIST_FAILURES = args.list_failures
     {"shapes": bench_shapes, "single": bench_single, "lowmu": bench_lowmu, "heaps": bench_heaps,
-     "cost": bench_cost}[args.what](args)
+     "pairs": bench_pairs, "cost": bench_cost}[args.what](args)
 
 
 if __name__ == "__main__":

@@ -7,7 +7,9 @@ trials' outcome strings (1 success, 0 failure, - no grasp) with the longest fail
 attempts that follow a failure plan within ``--near-px`` pixels of the failed grasp's centre (a
 quasi-static failure leaves the heap as it was, so a memoryless policy tends to try the same spot
 again), and how many failures touched an object whose smallest extent is under each ``--thin-mm``
-(objects opened from the run's own protocol), with the objects that failed most.
+(objects opened from the run's own protocol), with the objects that failed most. For a dynamic run
+(attempts carrying the model's verdict, ``info.quasi_static``): the lift rate by that verdict, for
+grasps touching an object under the largest ``--thin-mm`` and the others.
 """
 
 from __future__ import annotations
@@ -47,6 +49,7 @@ def main() -> None:
             continue
         executed = failed = after_failure = repeats = longest = 0
         touched = Counter()
+        by_verdict = defaultdict(lambda: [0, 0])  # (object class, model verdict) -> [lifts, attempts]
         lines = []
         for key, attempts in sorted(trials.items()):
             attempts.sort(key=lambda a: a["attempt"])
@@ -61,6 +64,13 @@ def main() -> None:
                     after_failure += 1
                     d = np.subtract(prev["plan"]["center_px"], a["plan"]["center_px"])
                     repeats += bool(np.linalg.norm(d) < args.near_px)
+                verdict = verdict_key(a["info"].get("quasi_static"))
+                if verdict is not None:
+                    names = a["info"].get("touched") or []
+                    kind = ("nothing touched" if not names else
+                            f"under {thin[-1]:g} mm" if any(extent_mm(n) < thin[-1] for n in names) else "thicker")
+                    by_verdict[(kind, verdict)][0] += bool(a["success"])
+                    by_verdict[(kind, verdict)][1] += 1
                 if a["success"]:
                     run_len = 0
                     continue
@@ -77,7 +87,20 @@ def main() -> None:
             print(f"  failures touching an object under {t:g} mm (smallest extent): {n} of {sum(touched.values())}")
         top = ", ".join(f"{name} ({extent_mm(name):.1f} mm) {k}" for name, k in touched.most_common(5))
         print(f"  objects failed most: {top}")
+        if by_verdict:
+            print("  dynamic lifts by the model's verdict on the same grasp, by the touched objects' smallest extent:")
+            for (kind, verdict), (k, n) in sorted(by_verdict.items()):
+                print(f"    {kind:<16} {verdict:<26} {k:>4} / {n:<4} lift ({100 * k / n:.1f} %)")
         print("  trials: " + "  ".join(lines))
+
+
+def verdict_key(qs: dict | None) -> str | None:
+    """The model's verdict recorded on a dynamic attempt (info.quasi_static), collisions split by what was hit."""
+    if not qs:
+        return None
+    if qs.get("reason") != "collision":
+        return qs.get("reason")
+    return "collision: table" if "table" in (qs.get("collides_with") or []) else "collision: objects"
 
 
 if __name__ == "__main__":
