@@ -433,7 +433,16 @@ def main() -> None:
     ap.add_argument("--backend", default="pybullet", help="pybullet or sapien (physics variants: only the "
                     "params that backend has, e.g. default, step, exact)")
     ap.add_argument("--list-failures", action="store_true", help="single: list every model-accepted grasp that fails")
+    ap.add_argument("--vhacd", default=None, metavar="HULLS,RESOLUTION,VERTICES",
+                    help="V-HACD settings of the decompositions instead of benchbin.objects.decompose.VHACD_PARAMS "
+                    "(cached under their own key)")
     args = ap.parse_args()
+    if args.vhacd:
+        from benchbin.objects import decompose
+
+        hulls, res, verts = (int(x) for x in args.vhacd.split(","))
+        decompose.VHACD_PARAMS = {"maxConvexHulls": hulls, "resolution": res, "maxNumVerticesPerCH": verts}
+        print(f"V-HACD: {decompose.VHACD_PARAMS}")
     BACKEND["name"] = args.backend
     global LIST_FAILURES
     LIST_FAILURES = args.list_failures
