@@ -31,18 +31,32 @@ class PolicyConfig(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
 
+def judge_table_clearance(protocol) -> float:
+    """The clearance above the table that the protocol's judge asks of the fingertips: none under a
+    simulator's ``dynamic`` execution (the simulated table stops the fingers, which then close:
+    touching it is no failure), else the gripper's ``table_offset_m`` (``quasi_static``: the paper's
+    collision check; a real robot's backend: its safety margin)."""
+    from . import registry
+
+    simulated = registry.backends.load(protocol.backend.name).grants_state
+    return 0.0 if protocol.backend.execution == "dynamic" and simulated else protocol.gripper.table_offset_m
+
+
 @dataclass(frozen=True)
 class PolicyContext:
     """What the harness tells every policy about the protocol's hardware and grasp model: the
-    gripper geometry, the wrench-space quality model and the grasp-database sampler."""
+    gripper geometry, the wrench-space quality model, the grasp-database sampler, and the fingertip
+    clearance above the table the protocol's judge asks (``judge_table_clearance``; None: the
+    gripper's ``table_offset_m``)."""
 
     gripper: object
     quality: object
     sampler: object
+    table_clearance_m: float | None = None
 
     @classmethod
     def from_protocol(cls, protocol) -> "PolicyContext":
-        return cls(protocol.gripper, protocol.quality, protocol.grasp_sampler)
+        return cls(protocol.gripper, protocol.quality, protocol.grasp_sampler, judge_table_clearance(protocol))
 
     @classmethod
     def default(cls) -> "PolicyContext":

@@ -134,6 +134,30 @@ def test_shipped_baselines_name_their_protocol(tmp_path, monkeypatch):
         assert str(tmp_path / "models" / f"{kind}.json") in msg and f"benchbin run protocols/train-{kind}.yaml" in msg
 
 
+def test_feature_dtype_follows_the_card_where_the_cpu_runs_it(monkeypatch):
+    from pydantic import ValidationError
+
+    from benchbin_policies.gqcnn import feature_baselines as fb
+
+    assert read_baseline_card(models.baseline("svm").resolve()).feature_model.dtype == "bf16"  # the shipped fit's
+    monkeypatch.setattr(fb, "_bf16_supported", lambda: True)
+    assert fb.SVMConfig.model_validate({}).dtype == "bf16"
+    monkeypatch.setattr(fb, "_bf16_supported", lambda: False)  # an AVX2-only CPU: fp32, not a failed trial
+    assert fb.SVMConfig.model_validate({}).dtype == "fp32" and fb.RFConfig.model_validate({}).dtype == "fp32"
+    with pytest.raises(ValidationError, match="native bf16"):
+        fb.SVMConfig.model_validate({"dtype": "bf16"})
+    pol = make_policy("rf", FAST)  # the shipped forest plans with fp32 features there
+    depth, intr, inside = box_scene()
+    plan_ok(pol, Observation(depth, intr, None, inside))
+
+
+def test_an_fp32_fitted_card_stays_fp32(cards, monkeypatch):
+    from benchbin_policies.gqcnn import feature_baselines as fb
+
+    monkeypatch.setattr(fb, "_bf16_supported", lambda: True)
+    assert fb.SVMConfig.model_validate({"model": str(cards["svm", True])}).dtype == "fp32"
+
+
 # -- the training protocol that fits one -----------------------------------------------------------
 def _protocols(tmp_path: Path, baseline_kind: str, **train) -> Path:
     (tmp_path / "data.yaml").write_text(yaml.safe_dump({

@@ -165,7 +165,7 @@ def test_predict_equals_the_models_softmax(model):
     np.testing.assert_allclose(scorer.features(crops[:5], z[:5]), f, atol=1e-5)
 
 
-def test_bf16_is_close_to_fp32_and_leaves_the_model_alone(model):
+def test_bf16_is_close_to_fp32_and_leaves_the_model_alone(model, needs_native_bf16):
     crops, z = crops_and_depths(80, seed=3)
     delta = bf16_prob_delta(model, crops, z)
     assert 0 < delta < 0.02

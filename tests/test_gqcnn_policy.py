@@ -408,6 +408,7 @@ def test_a_trial_runs_with_the_gqcnn_policy(cli, card, tmp_path):
     assert config["dtype"] == default_dtype() and config["seed_samples"] == 40 and config["iterations"] == 3
     assert config["model"] == str(card)
     assert meta["machine"]["arch"] and meta["machine"]["cores"] >= 1
+    assert meta["policy_context"] == {"table_clearance_m": 0.005}  # quasi_static: the model's table offset
     bad = write(tmp_path / "bad.yaml", PROTO.format(model=tmp_path / "gone.json"))
     code, out, err = cli("validate", bad)
     assert code == 2 and str(tmp_path / "gone.json") in err

@@ -127,7 +127,9 @@ def test_server_killed_mid_trial_then_resume_loses_and_doubles_nothing(cli, tmp_
     code, _, err = cli("run", proto, "--out", tmp_path / "direct", "--workers", "1", "--no-progress")
     assert code == 0, err
     direct = _attempts(tmp_path / "direct")
-    assert len(direct) == 4  # slipped, success, slipped, success: the kill (attempt 1) lands mid-trial
+    # the kill (attempt 1) lands mid-trial when attempts follow it (4 on the Intel machine the seed was
+    # picked on, 3 on an AVX2-only AMD one: outcomes depend on the CPU, README "Across machines")
+    assert len(direct) >= 3
     state = tmp_path / "state"
     server = Server(proto, state)
     real_once = rig_client.RigClient._once

@@ -193,7 +193,7 @@ def test_frozen_conv_without_augmentation_needs_one_copy(tmp_path):
               fine_tune_config(augment=None, feature_copies=3, batch_size=32), tmp_path)
 
 
-def test_bf16_channels_last_training_runs(tmp_path):
+def test_bf16_channels_last_training_runs(tmp_path, needs_native_bf16):
     model = fresh_model()
     r = train(model, bump_data(64, 1), bump_data(32, 2), cfg(epochs=1, bf16=True, channels_last=True, augment={}),
               tmp_path)

@@ -29,8 +29,10 @@ def image_grasp_datapoints(obs, backend, protocol, k: int, rng: np.random.Genera
     from benchbin_policies.gqcnn.candidates import CandidateConfig, candidate_space, feature_grasps
     from benchbin_policies.gqcnn.cem import accepted_in_random_order
 
-    gripper = protocol.gripper
-    space, _ = candidate_space(obs, gripper, CandidateConfig(), rng)
+    from ..policy import judge_table_clearance
+
+    gripper = protocol.gripper  # the policies' candidates under this protocol's judge (quasi_static: 5 mm)
+    space, _ = candidate_space(obs, gripper, CandidateConfig(), rng, judge_table_clearance(protocol))
     if space is None:
         return None
     chosen = accepted_in_random_order(space.seeds, space.accept, k, rng)  # as the CEM draws its seeds

@@ -18,6 +18,7 @@ from .. import __version__, registry
 from ..results.store import RunStore, load_run, read_meta
 from .executor import run_jobs, trial_task
 from .jobs import expand
+from ..policy import judge_table_clearance
 from .machine import machine_info
 from .trial import in_run_dir
 from .rounds import SequentialPlan, trial_value
@@ -120,6 +121,7 @@ def run_protocol(protocol, source: str, out_dir: Path, workers: int = 1, resume:
             "versions": _versions(),
             "git_commit": _git_commit(),
             "plugins": _plugins(protocol),
+            "policy_context": {"table_clearance_m": judge_table_clearance(protocol)},
             "backend": backend_info or {},
             "command": sys.argv,
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),

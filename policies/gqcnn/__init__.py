@@ -173,7 +173,7 @@ class GQCNNPolicy(Policy):
 
     def plan(self, obs: Observation) -> GraspPlan | None:
         self.last_failure = None
-        space, failure = candidate_space(obs, self.gripper, self.config, self.rng)
+        space, failure = candidate_space(obs, self.gripper, self.config, self.rng, self.context.table_clearance_m)
         if space is None:
             self.last_failure = failure
             return None

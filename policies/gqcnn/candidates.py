@@ -33,7 +33,9 @@ class CandidateConfig(AntipodalConfig):
     jaw_room: bool = Field(True, description="keep only grasps whose jaws have room in the depth image "
                            "(benchbin.vision.jaw_room: the paper's collision constraint on the candidate set)")
     jaw_margin_m: float | None = Field(None, description="clearance asked under the jaws' tips (negative: "
-                                       "tolerance for noise); default the gripper's table_offset_m (5 mm)")
+                                       "tolerance for noise); default the clearance the protocol's judge asks "
+                                       "(benchbin.policy.judge_table_clearance): the gripper's table_offset_m "
+                                       "(5 mm) under quasi_static, 0 under a simulator's dynamic execution")
     jaw_inner_margin_m: float = Field(0.003, ge=0, description="each jaw's footprint widened this much toward "
                                       "the centre (clearance between a jaw and the grasped object's side)")
     jaw_max_obstructed: float = Field(0.1, ge=0, le=1, description="fraction of a jaw's footprint that may be "
@@ -77,9 +79,11 @@ class CandidateSpace:
     accept: Callable[[np.ndarray], np.ndarray]  # (n, 5) -> (n,) bool
 
 
-def candidate_space(obs: Observation, gripper, cfg: CandidateConfig,
-                    rng: np.random.Generator) -> tuple[CandidateSpace | None, str | None]:
-    """The candidates of ``obs`` and the accept test, or (None, why there are none)."""
+def candidate_space(obs: Observation, gripper, cfg: CandidateConfig, rng: np.random.Generator,
+                    table_clearance_m: float | None = None) -> tuple[CandidateSpace | None, str | None]:
+    """The candidates of ``obs`` and the accept test, or (None, why there are none). The jaw-room
+    test asks ``cfg.jaw_margin_m`` under the fingertips, unset ``table_clearance_m`` (the judge's,
+    ``PolicyContext.table_clearance_m``), unset too the gripper's ``table_offset_m``."""
     from benchbin.errors import DepthImageError
 
     depth = check_depth(obs.depth, obs.intrinsics, "observation depth")
@@ -95,7 +99,9 @@ def candidate_space(obs: Observation, gripper, cfg: CandidateConfig,
     if len(cands) == 0:
         return None, "no antipodal candidate grasp in the grasp region"
     h, w = depth.shape
-    margin = gripper.table_offset_m if cfg.jaw_margin_m is None else cfg.jaw_margin_m
+    margin = cfg.jaw_margin_m
+    if margin is None:
+        margin = gripper.table_offset_m if table_clearance_m is None else table_clearance_m
 
     def accept(x: np.ndarray) -> np.ndarray:
         center, angle, z = feature_grasps(x)

@@ -13,7 +13,9 @@ checksum, the scikit-learn version, the stored types and that ``models/dexnet-2.
 model they were fitted on), fitted by ``protocols/train-svm.yaml`` and ``train-rf.yaml`` on the
 Dex-Net 2.1 eps = 0.9 dataset the shipped ``dexnet-2.1`` model fine-tunes on. ``params: {model:
 path/to/card.json}`` plans with a baseline card of your own (relative to the current directory; it
-must be of the policy's kind). The features are computed in the dtype the card records.
+must be of the policy's kind). The features are computed in the dtype the card records (bf16 for
+the shipped cards) where this CPU runs it natively, else in fp32 (``dtype``; the resolved value is
+what run.json records).
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from pydantic import Field, field_validator, model_validator
 
 from .candidates import CandidateConfig
 from .cem import CEMConfig
-from . import GQCNNPolicy
+from . import GQCNNPolicy, _bf16_supported
 from .models import baseline, check_baseline_card
 
 __all__ = ["SVMPolicy", "RFPolicy"]
@@ -39,6 +41,9 @@ class BaselinePolicyConfig(CEMConfig, CandidateConfig):
                                "directory; default the shipped models/<kind>.json")
     symmetries: Literal[1, 2, 4] = Field(1, description="q is the mean over this many of the grasp's symmetric "
                                          "crops (as for the GQ-CNN policies)")
+    dtype: Literal["fp32", "bf16"] | None = Field(
+        None, description="dtype of the fc4 features; default the one the card was fitted with where this CPU runs "
+        "it natively, else fp32 (the features then differ from the fit's by bf16's rounding)")
 
     @field_validator("model")
     @classmethod
@@ -47,7 +52,14 @@ class BaselinePolicyConfig(CEMConfig, CandidateConfig):
 
     @model_validator(mode="after")
     def _card_checks(self):
+        from benchbin.learn.baseline_card import read_baseline_card
+
         check_baseline_card(self.card(), self.KIND)
+        if self.dtype == "bf16" and not _bf16_supported():
+            raise ValueError("dtype bf16 needs a CPU with native bf16 (AVX512-BF16 / AMX); use dtype fp32")
+        if self.dtype is None:  # resolved here, so run.json records what the features are computed in
+            fitted = read_baseline_card(self.card()).feature_model.dtype
+            self.dtype = fitted if fitted == "fp32" or _bf16_supported() else "fp32"
         return self
 
     def card(self) -> Path:
@@ -66,7 +78,7 @@ class _BaselinePolicy(GQCNNPolicy):
     def make_scorer(self):
         from benchbin.learn.baseline_card import load_baseline
 
-        scorer = load_baseline(self.card_path)
+        scorer = load_baseline(self.card_path, dtype=self.config.dtype)
         return scorer, scorer.extractor.dtype
 
 
