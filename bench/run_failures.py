@@ -20,6 +20,7 @@ from collections import Counter, defaultdict
 import numpy as np
 
 from benchbin.objects import open_object_set
+from benchbin.report.agreement import model_reason
 from benchbin.protocol.schema import Protocol
 from benchbin.results.store import load_run
 
@@ -64,7 +65,7 @@ def main() -> None:
                     after_failure += 1
                     d = np.subtract(prev["plan"]["center_px"], a["plan"]["center_px"])
                     repeats += bool(np.linalg.norm(d) < args.near_px)
-                verdict = verdict_key(a["info"].get("quasi_static"))
+                verdict = verdict_key(a["info"])
                 if verdict is not None:
                     names = a["info"].get("touched") or []
                     kind = ("nothing touched" if not names else
@@ -94,13 +95,15 @@ def main() -> None:
         print("  trials: " + "  ".join(lines))
 
 
-def verdict_key(qs: dict | None) -> str | None:
-    """The model's verdict recorded on a dynamic attempt (info.quasi_static), collisions split by what was hit."""
-    if not qs:
+def verdict_key(info: dict) -> str | None:
+    """The model's verdict recorded on a dynamic attempt (``benchbin agreement``'s reasons), a
+    collision counted with the table when the table is among what it hit; None when not recorded."""
+    reason = model_reason(info)
+    if reason == "unknown":
         return None
-    if qs.get("reason") != "collision":
-        return qs.get("reason")
-    return "collision: table" if "table" in (qs.get("collides_with") or []) else "collision: objects"
+    if not reason.startswith("collision"):
+        return reason
+    return "collision: table" if "table" in reason else "collision: objects"
 
 
 if __name__ == "__main__":

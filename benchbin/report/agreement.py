@@ -35,7 +35,8 @@ def friction_bin(mu) -> str:
     return f"[{edges[-1]:g}, 1]"
 
 
-def _model_reason(info: dict) -> str:
+def model_reason(info: dict) -> str:
+    """The recorded quasi-static verdict's reason, a collision naming what it hit (table, bin wall, object)."""
     qs = info.get("quasi_static") if isinstance(info, dict) else None
     if not isinstance(qs, dict):
         return "unknown"
@@ -86,7 +87,7 @@ def agreement_rows(attempts, label_of, by: str = "policy", trials=None, conditio
         r[f"{'success' if ok else 'failure'}_{'accept' if verdict else 'reject'}"] += 1
         info = info if isinstance(info, dict) else {}
         if ok and not verdict:
-            r["lifted_but_rejected"][_model_reason(info)] += 1
+            r["lifted_but_rejected"][model_reason(info)] += 1
         elif verdict and not ok:
             r["accepted_but_failed"][_dynamic_reason(reason, info)] += 1
     rows = []

@@ -78,6 +78,13 @@ def _bf16_supported() -> bool:
     return True
 
 
+def dtype_runs_here(v: str | None) -> str | None:
+    """``v``, or ValueError when it is bf16 and this CPU has no native bf16 (a params validator)."""
+    if v == "bf16" and not _bf16_supported():
+        raise ValueError("bf16 needs a CPU with native bf16 (AVX512-BF16 / AMX); use dtype fp32")
+    return v
+
+
 def default_dtype() -> Dtype:
     return "bf16" if _bf16_supported() else "fp32"
 
@@ -97,9 +104,7 @@ class GQCNNBaseConfig(CEMConfig, CandidateConfig):
     @field_validator("dtype")
     @classmethod
     def _dtype_runs_here(cls, v: str) -> str:
-        if v == "bf16" and not _bf16_supported():
-            raise ValueError("bf16 needs a CPU with native bf16 (AVX512-BF16 / AMX); use dtype fp32")
-        return v
+        return dtype_runs_here(v)
 
     def card(self) -> Path:
         raise NotImplementedError

@@ -27,7 +27,7 @@ from pydantic import Field, field_validator, model_validator
 
 from .candidates import CandidateConfig
 from .cem import CEMConfig
-from . import GQCNNPolicy, _bf16_supported
+from . import GQCNNPolicy, _bf16_supported, dtype_runs_here
 from .models import baseline, check_baseline_card
 
 __all__ = ["SVMPolicy", "RFPolicy"]
@@ -55,8 +55,7 @@ class BaselinePolicyConfig(CEMConfig, CandidateConfig):
         from benchbin.learn.baseline_card import read_baseline_card
 
         check_baseline_card(self.card(), self.KIND)
-        if self.dtype == "bf16" and not _bf16_supported():
-            raise ValueError("dtype bf16 needs a CPU with native bf16 (AVX512-BF16 / AMX); use dtype fp32")
+        dtype_runs_here(self.dtype)
         if self.dtype is None:  # resolved here, so run.json records what the features are computed in
             fitted = read_baseline_card(self.card()).feature_model.dtype
             self.dtype = fitted if fitted == "fp32" or _bf16_supported() else "fp32"
