@@ -6,7 +6,8 @@ Per policy of a stored run (``benchbin run --out RUN_DIR``): executed attempts a
 trials' outcome strings (1 success, 0 failure, - no grasp) with the longest failure run, how many
 attempts that follow a failure plan within ``--near-px`` pixels of the failed grasp's centre (a
 quasi-static failure leaves the heap as it was, so a memoryless policy tends to try the same spot
-again), and how many failures touched an object whose smallest extent is under each ``--thin-mm``
+again) and the success rate of the first attempt, of attempts after a success and after a failure,
+the success rate by the heap's friction, and how many failures touched an object whose smallest extent is under each ``--thin-mm``
 (objects opened from the run's own protocol), with the objects that failed most. For a dynamic run
 (attempts carrying the model's verdict, ``info.quasi_static``): the lift rate by that verdict, for
 grasps touching an object under the largest ``--thin-mm`` and the others.
@@ -43,12 +44,15 @@ def main() -> None:
 
     thin = [float(x) for x in args.thin_mm.split(",")]
     by_policy = defaultdict(lambda: defaultdict(list))
+    frictions = {(t["condition"], t["trial"]): (t.get("info") or {}).get("friction") for t in run.trials}
     for a in run.attempts:
         by_policy[a["policy"]][(a["condition"], a["trial"])].append(a)
     for policy, trials in sorted(by_policy.items()):
         if args.policy is not None and policy != args.policy:
             continue
         executed = failed = after_failure = repeats = longest = 0
+        by_history = defaultdict(lambda: [0, 0])  # first / after a success / after a failure -> [successes, n]
+        by_friction = defaultdict(lambda: [0, 0])  # friction bin -> [successes, n]
         touched = Counter()
         by_verdict = defaultdict(lambda: [0, 0])  # (object class, model verdict) -> [lifts, attempts]
         lines = []
@@ -61,6 +65,15 @@ def main() -> None:
                 if a["reason"] == "no_grasp":
                     continue
                 executed += 1
+                history = ("first" if prev is None else "after a success" if prev["success"] else
+                           "after a no-grasp call" if prev["reason"] == "no_grasp" else "after a failure")
+                by_history[history][0] += bool(a["success"])
+                by_history[history][1] += 1
+                mu = frictions.get(key)
+                if mu is not None:
+                    b = friction_bin(mu)
+                    by_friction[b][0] += bool(a["success"])
+                    by_friction[b][1] += 1
                 if prev is not None and not prev["success"] and prev["plan"] and a["plan"]:
                     after_failure += 1
                     d = np.subtract(prev["plan"]["center_px"], a["plan"]["center_px"])
@@ -78,11 +91,16 @@ def main() -> None:
                 failed += 1
                 run_len += 1
                 longest = max(longest, run_len)
-                names = a["info"].get("touched") or []
+                names = touched_objects(a["info"])
                 if names:
                     touched[names[0]] += 1
         print(f"{policy}: {executed} executed, {failed} failed, longest failure run {longest}; "
               f"{repeats} of {after_failure} attempts after a failure within {args.near_px:g} px of it")
+        print("  success by history: " + ", ".join(
+            f"{h} {k} / {n} ({100 * k / n:.1f} %)" for h, (k, n) in sorted(by_history.items())))
+        if by_friction:
+            print("  success by the heap's friction: " + ", ".join(
+                f"{b} {k} / {n} ({100 * k / n:.1f} %)" for b, (k, n) in sorted(by_friction.items())))
         for t in thin:
             n = sum(k for name, k in touched.items() if extent_mm(name) < t)
             print(f"  failures touching an object under {t:g} mm (smallest extent): {n} of {sum(touched.values())}")
@@ -93,6 +111,22 @@ def main() -> None:
             for (kind, verdict), (k, n) in sorted(by_verdict.items()):
                 print(f"    {kind:<16} {verdict:<26} {k:>4} / {n:<4} lift ({100 * k / n:.1f} %)")
         print("  trials: " + "  ".join(lines))
+
+
+def touched_objects(info: dict) -> list[str]:
+    """The objects an attempt touched: the dynamic gripper's ``touched``, else the object the
+    quasi-static model judged (``object``; none after a collision)."""
+    return list(info.get("touched") or ([info["object"]] if info.get("object") else []))
+
+
+FRICTION_EDGES = (0.2, 0.35, 0.5, 0.7)
+
+
+def friction_bin(mu: float) -> str:
+    """The bin of ``mu`` among the README's friction bins: [0, 0.2), [0.2, 0.35), ..., [0.7, 1]."""
+    edges = (0.0,) + FRICTION_EDGES + (1.0,)
+    i = int(np.searchsorted(FRICTION_EDGES, mu, side="right"))
+    return f"[{edges[i]:g}, {edges[i + 1]:g}{']' if i == len(FRICTION_EDGES) else ')'}"
 
 
 def verdict_key(info: dict) -> str | None:

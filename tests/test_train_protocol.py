@@ -2,8 +2,10 @@
 
 import hashlib
 import json
+import shutil
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 from benchbin.learn.card import load_model, read_card
@@ -65,3 +67,50 @@ def test_keep_best_writes_the_best_epochs_figures_into_the_card(cli, tmp_path):
     card = read_card(tmp_path / "models" / "tiny.json")
     assert card.validation.accuracy == curve[best - 1]["val_accuracy"]
     assert f"epoch {best} of 3 (keep_best)" in out
+
+
+
+def test_an_incomplete_dataset_is_finished_before_training(cli, tmp_path):
+    """A training protocol killed while it built its dataset leaves a manifest and some shards:
+    the next run resumes the build (the same datapoints as an uninterrupted one) before it trains."""
+    path = _protocols(tmp_path)
+    data = yaml.safe_load((tmp_path / "data.yaml").read_text())
+    data["dataset"]["shard_size"] = 100
+    (tmp_path / "data.yaml").write_text(yaml.safe_dump(data))
+    code, _, err = cli("run", tmp_path / "data.yaml", "--out", tmp_path / "whole", "--workers", 1, "--no-progress",
+                       "--set", "dataset.max_datapoints=400")
+    assert code == 0, err
+    # the same build "killed" after its first shard: later shards gone, the manifest not complete
+    killed = tmp_path / "data" / "d20"
+    shutil.copytree(tmp_path / "whole", killed)
+    shards = sorted((killed / "shards").iterdir())
+    assert len(shards) >= 2
+    for s in shards[1:]:
+        shutil.rmtree(s)
+    manifest = json.loads((killed / "manifest.json").read_text())
+    manifest["complete"] = False
+    (killed / "manifest.json").write_text(json.dumps(manifest))
+
+    code, out, err = cli("run", path, "--out", tmp_path / "run", "--workers", 1, "--no-progress")
+    assert code == 0, err
+    summary = json.loads((tmp_path / "run" / "train.json").read_text())
+    assert summary["train_datapoints"] + summary["val_datapoints"] == 400
+    from benchbin.dataset.reader import Dataset
+
+    finished, whole = Dataset.open(killed), Dataset.open(tmp_path / "whole")
+    assert finished.complete and len(sorted((killed / "shards").iterdir())) == len(shards)
+    rows = np.arange(400)
+    assert np.array_equal(finished.arrays(rows)["crops"], whole.arrays(rows)["crops"])
+
+
+def test_an_incomplete_dataset_without_its_protocol_is_refused(cli, tmp_path):
+    path = _protocols(tmp_path)
+    killed = tmp_path / "data" / "d20"
+    killed.mkdir(parents=True)
+    (killed / "manifest.json").write_text(json.dumps({"format": 1, "complete": False}))
+    data = yaml.safe_load(path.read_text())
+    del data["train"]["dataset"]["protocol"]
+    path.write_text(yaml.safe_dump(data))
+    code, _, err = cli("run", path, "--out", tmp_path / "run", "--workers", 1, "--no-progress")
+    assert code == 2 and "incomplete dataset" in err and "--resume" in err and "d20" in err
+    assert not (tmp_path / "run" / "train.json").exists()

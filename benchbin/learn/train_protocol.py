@@ -41,22 +41,38 @@ def _protocol_label(source: str) -> str:
 
 
 def ensure_dataset(spec, base: Path, workers: int, executor: str, progress: bool) -> Path:
-    """The dataset folder; built by its dataset protocol when it does not exist yet."""
+    """The dataset folder; built by its dataset protocol when it does not exist yet, and finished
+    (its generation resumed, the protocol hash checked) when a killed build left it incomplete:
+    a model is never trained on part of a dataset."""
     path = _resolve(base, spec.dataset.path)
-    if (path / "manifest.json").exists():
+    manifest = path / "manifest.json"
+    incomplete = manifest.exists() and not _complete(manifest)
+    if manifest.exists() and not incomplete:
         return path
     if spec.dataset.protocol is None:
+        if incomplete:
+            raise DatasetError(f"train.dataset.path: {path} is an incomplete dataset (its generation was killed "
+                               "or is still running) and train.dataset.protocol names no protocol to finish it: "
+                               f"resume it with `benchbin run DATASET_PROTOCOL --out {path} --resume`")
         raise DatasetError(f"train.dataset.path: {path} is not a dataset and train.dataset.protocol "
                            "names no protocol to build it")
     from ..dataset.generate import generate_dataset
     from ..protocol import load_protocol
 
     src = _resolve(base, spec.dataset.protocol)
-    log.warning("building the dataset %s with %s first", path, src)
+    log.warning("%s the dataset %s with %s first", "finishing the incomplete" if incomplete else "building",
+                path, src)
     dp = load_protocol(src, spec.dataset.set)
-    generate_dataset(dp, str(src), path, workers=workers, progress=progress, executor=executor,
-                     overrides=spec.dataset.set)
+    generate_dataset(dp, str(src), path, workers=workers, resume=incomplete, progress=progress,
+                     executor=executor, overrides=spec.dataset.set)
     return path
+
+
+def _complete(manifest: Path) -> bool:
+    try:
+        return bool(json.loads(manifest.read_text()).get("complete"))
+    except (OSError, ValueError) as exc:
+        raise DatasetError(f"{manifest}: unreadable dataset manifest ({exc})") from exc
 
 
 def split_rows(ds, spec, seed: int) -> tuple[np.ndarray, np.ndarray]:
