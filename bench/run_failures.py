@@ -21,7 +21,7 @@ from collections import Counter, defaultdict
 import numpy as np
 
 from benchbin.objects import open_object_set
-from benchbin.report.agreement import model_reason
+from benchbin.report.agreement import friction_bin, model_reason
 from benchbin.protocol.schema import Protocol
 from benchbin.results.store import load_run
 
@@ -117,16 +117,6 @@ def touched_objects(info: dict) -> list[str]:
     """The objects an attempt touched: the dynamic gripper's ``touched``, else the object the
     quasi-static model judged (``object``; none after a collision)."""
     return list(info.get("touched") or ([info["object"]] if info.get("object") else []))
-
-
-FRICTION_EDGES = (0.2, 0.35, 0.5, 0.7)
-
-
-def friction_bin(mu: float) -> str:
-    """The bin of ``mu`` among the README's friction bins: [0, 0.2), [0.2, 0.35), ..., [0.7, 1]."""
-    edges = (0.0,) + FRICTION_EDGES + (1.0,)
-    i = int(np.searchsorted(FRICTION_EDGES, mu, side="right"))
-    return f"[{edges[i]:g}, {edges[i + 1]:g}{']' if i == len(FRICTION_EDGES) else ')'}"
 
 
 def verdict_key(info: dict) -> str | None:

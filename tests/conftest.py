@@ -86,23 +86,13 @@ def registered_policies(targets: dict):
         registry.policies.unregister(n)
 
 
-def native_bf16() -> bool:
-    """Whether this CPU runs bf16 natively (AVX512-BF16 / AMX): bf16 inference and training are
-    refused elsewhere (tests of that refusal patch the check, so they run everywhere)."""
-    from benchbin.errors import InputError
-    from benchbin.learn.infer import check_bf16_supported
-
-    try:
-        check_bf16_supported()
-    except InputError:
-        return False
-    return True
-
-
 @pytest.fixture
 def needs_native_bf16():
-    """Skips the test where the CPU has no native bf16 (checked when the test runs)."""
-    if not native_bf16():
+    """Skips the test where the CPU has no native bf16 (AVX512-BF16 / AMX), where bf16 inference and
+    training are refused (tests of that refusal patch the check, so they run everywhere)."""
+    from benchbin_policies.gqcnn import _bf16_supported
+
+    if not _bf16_supported():
         pytest.skip("this CPU has no native bf16 (AVX512-BF16 / AMX): bf16 is refused here")
 
 

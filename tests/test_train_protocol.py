@@ -69,7 +69,6 @@ def test_keep_best_writes_the_best_epochs_figures_into_the_card(cli, tmp_path):
     assert f"epoch {best} of 3 (keep_best)" in out
 
 
-
 def test_an_incomplete_dataset_is_finished_before_training(cli, tmp_path):
     """A training protocol killed while it built its dataset leaves a manifest and some shards:
     the next run resumes the build (the same datapoints as an uninterrupted one) before it trains."""
@@ -107,7 +106,8 @@ def test_an_incomplete_dataset_without_its_protocol_is_refused(cli, tmp_path):
     path = _protocols(tmp_path)
     killed = tmp_path / "data" / "d20"
     killed.mkdir(parents=True)
-    (killed / "manifest.json").write_text(json.dumps({"format": 1, "complete": False}))
+    (killed / "manifest.json").write_text(json.dumps({"format": 1, "kind": "dexnet-2.0", "meta": {}, "counts": {},
+                                                      "complete": False}))
     data = yaml.safe_load(path.read_text())
     del data["train"]["dataset"]["protocol"]
     path.write_text(yaml.safe_dump(data))

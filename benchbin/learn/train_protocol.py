@@ -44,10 +44,11 @@ def ensure_dataset(spec, base: Path, workers: int, executor: str, progress: bool
     """The dataset folder; built by its dataset protocol when it does not exist yet, and finished
     (its generation resumed, the protocol hash checked) when a killed build left it incomplete:
     a model is never trained on part of a dataset."""
+    from ..dataset.store import MANIFEST, read_manifest
+
     path = _resolve(base, spec.dataset.path)
-    manifest = path / "manifest.json"
-    incomplete = manifest.exists() and not _complete(manifest)
-    if manifest.exists() and not incomplete:
+    incomplete = (path / MANIFEST).exists() and not read_manifest(path).get("complete")
+    if (path / MANIFEST).exists() and not incomplete:
         return path
     if spec.dataset.protocol is None:
         if incomplete:
@@ -66,13 +67,6 @@ def ensure_dataset(spec, base: Path, workers: int, executor: str, progress: bool
     generate_dataset(dp, str(src), path, workers=workers, resume=incomplete, progress=progress,
                      executor=executor, overrides=spec.dataset.set)
     return path
-
-
-def _complete(manifest: Path) -> bool:
-    try:
-        return bool(json.loads(manifest.read_text()).get("complete"))
-    except (OSError, ValueError) as exc:
-        raise DatasetError(f"{manifest}: unreadable dataset manifest ({exc})") from exc
 
 
 def split_rows(ds, spec, seed: int) -> tuple[np.ndarray, np.ndarray]:
