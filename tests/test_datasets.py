@@ -220,3 +220,56 @@ def test_dexnet21_image_grasps_are_policy_candidates_labelled_as_quasi_static_ex
             labels.append(label), reasons.append(out.reason)
     be.close()
     assert len(set(reasons)) >= 2  # accepted and rejected ones both occur
+
+
+def test_dexnet21_rollout_policy_rolls_out_that_policy_and_labels_its_actions_by_reward(tmp_path):
+    """On-policy data: the rollouts are trials of the named policy, the very trials `benchbin run`
+    makes of it on the same heaps, and each executed action is labelled by its reward."""
+    import json
+
+    from benchbin.run.runner import run_protocol
+
+    fc = {"name": "force-closure", "params": {"friction": 0.8}}
+    p = _write(tmp_path, {
+        "benchbin": 1, "name": "d21", "seed": 5, "objects": {"set": "primitives", "names": PRIMS},
+        "backend": {"name": "pybullet", "execution": "quasi_static"},
+        "stop": {"consecutive_failures": 2, "max_attempts": 4},
+        "dataset": {"kind": "dexnet-2.1", "rollout_policy": fc, "rollouts": 3, "heap_poisson": 3}}, "on.yaml")
+    ds = _gen(p, tmp_path / "on")
+    ix = ds.index
+    assert len(ix) > 3 and not ix.random_action.any()
+    assert (ix.label == (ix.reason == "success")).all()
+    # the same policy run as a trial protocol on the rollouts' heaps (same seed, same condition name)
+    run = _write(tmp_path, {
+        "benchbin": 1, "name": "r", "seed": 5, "objects": {"set": "primitives", "names": PRIMS},
+        "backend": {"name": "pybullet", "execution": "quasi_static"},
+        "stop": {"consecutive_failures": 2, "max_attempts": 4},
+        "conditions": [{"name": "rollouts", "heap": {"poisson": 3}, "trials": 3}], "policies": [fc]}, "run.yaml")
+    out = run_protocol(load_protocol(run), str(run), tmp_path / "run", progress=False)
+    attempts = [json.loads(line) for line in (out / "attempts.jsonl").read_text().splitlines()]
+    for r in range(3):
+        mine = sorted((a for a in attempts if a["trial"] == r and a.get("plan") is not None), key=lambda a: a["attempt"])
+        rows = ix[ix.rollout == r].sort_values("step")
+        assert [a["reason"] for a in mine] == list(rows.reason), r
+        depth = ds.arrays(rows.index.to_numpy())["depth_m"]
+        assert [a["plan"]["depth_m"] for a in mine] == pytest.approx(list(depth), abs=1e-6), r
+    assert "rollout_policy" not in load_protocol(_p21(tmp_path)).model_dump()["dataset"]
+
+
+def test_bad_rollout_policies(tmp_path):
+    from benchbin.protocol.check import check_protocol
+
+    base = {"benchbin": 1, "name": "x", "objects": {"set": "primitives"}}
+    p = _write(tmp_path, {**base, "dataset": {"kind": "dexnet-2.1", "eps": 0.5, "rollout_policy": "random"}}, "a.yaml")
+    with pytest.raises(ProtocolError, match=r"eps = 0\.5.*rollout_policy.*'random'"):
+        load_protocol(p)
+    p = _write(tmp_path, {**base, "dataset": {"kind": "dexnet-2.0", "rollout_policy": "random"}}, "b.yaml")
+    with pytest.raises(ProtocolError, match=r"rollout_policy.*dexnet-2.1.*dexnet-2.0"):
+        load_protocol(p)
+    p = _write(tmp_path, {**base, "dataset": {"kind": "dexnet-2.1", "rollout_policy": "no-such-policy"}}, "c.yaml")
+    with pytest.raises(ProtocolError, match=r"dataset\.rollout_policy\.name.*no-such-policy"):
+        check_protocol(load_protocol(p), str(p))
+    p = _write(tmp_path, {**base, "dataset": {"kind": "dexnet-2.1", "rollout_policy": {
+        "name": "force-closure", "params": {"frictoin": 0.8}}}}, "d.yaml")
+    with pytest.raises(ProtocolError, match=r"dataset\.rollout_policy\.params\.frictoin"):
+        check_protocol(load_protocol(p), str(p))

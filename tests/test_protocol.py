@@ -1,3 +1,5 @@
+from pathlib import Path
+
 import pytest
 
 from benchbin.errors import ProtocolError
@@ -98,3 +100,15 @@ def test_missing_file_and_empty_file(tmp_path):
         load_protocol(tmp_path / "nope.yaml")
     with pytest.raises(ProtocolError, match="empty"):
         load_protocol(write(tmp_path / "e.yaml", ""))
+
+
+SHIPPED = sorted((Path(__file__).resolve().parents[1] / "protocols").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=[p.name for p in SHIPPED])
+def test_every_shipped_protocol_validates(path):
+    """What the README tells a user to run loads and passes the second-stage checks (plugins,
+    params, object sets, the files a training protocol names)."""
+    from benchbin.protocol.check import check_protocol
+
+    check_protocol(load_protocol(path), str(path))

@@ -46,7 +46,8 @@ def cmd_validate(args) -> int:
     print(f"{args.protocol}: ok")
     if protocol.dataset is not None:
         d = protocol.dataset
-        jobs = f"{d.rollouts} rollouts at eps {d.eps}" if d.kind == "dexnet-2.1" else "one job per object"
+        who = f"of {d.rollout_policy.key}" if d.rollout_policy is not None else f"at eps {d.eps}"
+        jobs = f"{d.rollouts} rollouts {who}" if d.kind == "dexnet-2.1" else "one job per object"
         print(f"  name: {summary['name']}, makes a {d.kind} dataset ({jobs}; max datapoints "
               f"{d.max_datapoints or 'all'}), seed {protocol.seed}")
         print(f"  valid objects: {', '.join(str(v) for v in summary['objects'].values())}")

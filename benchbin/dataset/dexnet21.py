@@ -1,7 +1,8 @@
 """The Dex-Net 2.1 dataset: rollouts of the noise-injected supervisor in the heap POMDP.
 
-One job per rollout: a trial of the ``supervisor`` policy with ``noise_eps`` = ``dataset.eps`` on
-a heap of Poisson(``heap_poisson``) objects, under the protocol's execution model (quasi-static:
+One job per rollout: a trial of the ``supervisor`` policy with ``noise_eps`` = ``dataset.eps`` (or
+of ``dataset.rollout_policy``, any registered policy: on-policy data, the learner's own actions
+labelled by their reward, as DAgger collects it) on a heap of Poisson(``heap_poisson``) objects, under the protocol's execution model (quasi-static:
 the paper's transitions) and stop rule (horizon ``stop.max_attempts``, T = 50, and
 ``stop.consecutive_failures``). ``eps`` is the probability of a random action, so "eps = 0.9" is
 Table 1's 90 % noise (the paper's Section 4.2 states the complement; Table 1 and the supplement
@@ -33,16 +34,24 @@ COLUMNS = ("object", "image_id", "rollout", "step", "random_action", "friction",
 IMAGE_COLUMN = "image_grasp"  # only in datasets made with dataset.image_grasps
 
 
+def rollout_policy(spec) -> PolicyEntry:
+    """Who acts in the rollouts: ``dataset.rollout_policy`` (on-policy data), else the supervisor
+    with noise injection ``eps``."""
+    if spec.rollout_policy is not None:
+        return spec.rollout_policy
+    return PolicyEntry(name=POLICY, params={"noise_eps": spec.eps})
+
+
 def rollout_protocol(protocol):
     """The trial protocol whose trials are the rollouts."""
     spec = protocol.dataset
     cond = Condition(name=CONDITION, heap=HeapSize(poisson=spec.heap_poisson), trials=spec.rollouts)
-    sup = PolicyEntry(name=POLICY, params={"noise_eps": spec.eps})
-    return protocol.model_copy(update={"conditions": [cond], "policies": [sup]})
+    return protocol.model_copy(update={"conditions": [cond], "policies": [rollout_policy(spec)]})
 
 
 def rollout_jobs(protocol) -> list[TrialJob]:
-    return [TrialJob(CONDITION, r, POLICY, trial_seed(protocol.seed, CONDITION, r))
+    key = rollout_policy(protocol.dataset).key
+    return [TrialJob(CONDITION, r, key, trial_seed(protocol.seed, CONDITION, r))
             for r in range(protocol.dataset.rollouts)]
 
 
@@ -89,7 +98,7 @@ def rollout_task(ctx, job: TrialJob) -> tuple[str, dict, dict, str | None]:
     trial, _ = run_trial(ctx, job, on_attempt=record, on_observe=observe if k_image else None)
     if trial.stop_reason == "error":
         raise RuntimeError(f"rollout {job.trial}: {trial.error.splitlines()[0] if trial.error else 'error'}")
-    problem = None if labels else "the supervisor executed no action (no executable grasp in the initial heap)"
+    problem = None if labels else f"{job.policy} executed no action (no executable grasp in the initial heap)"
     cols["friction"] = [float(trial.info.get("friction", math.nan))] * len(labels)
     arrays = {
         "crops": np.asarray(crops, dtype=np.float32).reshape(-1, 32, 32),

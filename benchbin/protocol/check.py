@@ -18,10 +18,27 @@ def _params_error(file: str, prefix: str, exc: ValidationError) -> ProtocolError
     return ProtocolError(file, field, msg, e.get("input", ...) if e["type"] != "missing" else ...)
 
 
+def _check_policy(entry, where: str, file: str, backend_name: str, backend_cls) -> None:
+    from ..policy import Policy
+
+    try:
+        cls = registry.policies.load(entry.name)
+    except UnknownPluginError as exc:
+        raise ProtocolError(file, f"{where}.name", str(exc)) from None
+    if not (isinstance(cls, type) and issubclass(cls, Policy)):
+        raise ProtocolError(file, f"{where}.name", f"{entry.name!r} is not a benchbin Policy class")
+    try:
+        cls.Config.model_validate(entry.params)
+    except ValidationError as exc:
+        raise _params_error(file, f"{where}.params", exc) from None
+    if cls.needs_state and not backend_cls.grants_state:
+        raise ProtocolError(file, f"{where}.name",
+                            f"{entry.name!r} needs full simulator state, which backend {backend_name!r} does not grant")
+
+
 def check_protocol(protocol, file: str) -> dict:
     """Raise ProtocolError / UnknownPluginError / PluginLoadError on the first problem; return a summary."""
     from ..objects import open_object_set
-    from ..policy import Policy
 
     base_dir = Path(file).resolve().parent
     try:
@@ -41,21 +58,11 @@ def check_protocol(protocol, file: str) -> dict:
     check_pad(protocol.gripper, backend_config, file)
     policies = []
     for i, entry in enumerate(protocol.policy_entries()):
-        try:
-            cls = registry.policies.load(entry.name)
-        except UnknownPluginError as exc:
-            raise ProtocolError(file, f"policies.{i}.name", str(exc)) from None
-        if not (isinstance(cls, type) and issubclass(cls, Policy)):
-            raise ProtocolError(file, f"policies.{i}.name", f"{entry.name!r} is not a benchbin Policy class")
-        try:
-            cls.Config.model_validate(entry.params)
-        except ValidationError as exc:
-            raise _params_error(file, f"policies.{i}.params", exc) from None
-        if cls.needs_state and not backend_cls.grants_state:
-            raise ProtocolError(file, f"policies.{i}.name",
-                                f"{entry.name!r} needs full simulator state, which backend "
-                                f"{protocol.backend.name!r} does not grant")
+        _check_policy(entry, f"policies.{i}", file, protocol.backend.name, backend_cls)
         policies.append(entry.key)
+    if protocol.dataset is not None and protocol.dataset.rollout_policy is not None:
+        _check_policy(protocol.dataset.rollout_policy, "dataset.rollout_policy", file, protocol.backend.name,
+                      backend_cls)
     sets = {}
     for i, cond in enumerate(protocol.conditions):
         spec = protocol.objects_for(cond)
@@ -111,7 +118,8 @@ def check_protocol(protocol, file: str) -> dict:
                     raise ProtocolError(file, f"classification.classifiers.{i}.build", "file not found", e.build)
     if protocol.dataset is not None:
         if protocol.policies:
-            raise ProtocolError(file, "policies", "a dataset protocol runs its own supervisor; remove 'policies'")
+            raise ProtocolError(file, "policies", "a dataset protocol runs its own supervisor (or its "
+                                "dataset.rollout_policy); remove 'policies'")
         spec = protocol.objects
         if spec.set is not None:
             try:

@@ -328,6 +328,10 @@ class DatasetSpec(Strict):
     image_grasps: int | None = Field(None, gt=0, description="2.1: also this many of the image policies' own "
                                      "candidates per state, labelled by the quasi-static model, unexecuted "
                                      "(unset: the paper's dataset, executed actions only)")
+    rollout_policy: "PolicyEntry | None" = Field(
+        None, description="2.1: roll out this registered policy instead of the noise-injected supervisor "
+        "(on-policy data, as DAgger collects it: the learner's own actions, labelled by their reward; "
+        "unset: the paper's supervisor rollouts). 'eps' does not apply and may not be set with it")
     # dexnet-2.0
     min_pose_probability: float = Field(0.01, ge=0, le=1)
     max_poses: int = Field(10, gt=0, description="most probable stable poses kept per object")
@@ -335,13 +339,25 @@ class DatasetSpec(Strict):
     pose_grasps: int = Field(100, ge=0, description="grasps sampled per stable pose with the axis parallel to the table")
     max_axis_tilt_deg: float = Field(5.0, ge=0, le=90, description="database grasps kept when this near the table plane")
 
-    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("image_grasps",)
+    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("image_grasps", "rollout_policy")
+
+    @field_validator("rollout_policy", mode="before")
+    @classmethod
+    def _policy_by_name(cls, v):
+        return {"name": v} if isinstance(v, str) else v
 
     @model_validator(mode="after")
     def _image_grasps_are_rollout_states(self):
         if self.image_grasps is not None and self.kind != "dexnet-2.1":
             raise ValueError(f"image_grasps = {self.image_grasps}: only a dexnet-2.1 dataset has rollout states "
                              f"to draw image candidates from (kind is {self.kind})")
+        if self.rollout_policy is not None:
+            if self.kind != "dexnet-2.1":
+                raise ValueError(f"rollout_policy: only a dexnet-2.1 dataset has rollouts (kind is {self.kind})")
+            if "eps" in self.model_fields_set:
+                raise ValueError(f"eps = {self.eps}: the noise injection of the supervisor's rollouts; a dataset "
+                                 f"with a rollout_policy ({self.rollout_policy.key!r}) rolls out that policy "
+                                 f"instead: remove one of them")
         return self
 
 
@@ -569,3 +585,6 @@ class Protocol(Strict):
 
     def objects_for(self, condition: Condition) -> ObjectsSpec:
         return condition.objects or self.objects
+
+
+DatasetSpec.model_rebuild()  # its rollout_policy is a PolicyEntry, defined below it

@@ -15,13 +15,13 @@ from pathlib import Path
 from typing import Iterator
 
 from .. import __version__, registry
+from ..policy import judge_table_clearance
 from ..results.store import RunStore, load_run, read_meta
 from .executor import run_jobs, trial_task
 from .jobs import expand
-from ..policy import judge_table_clearance
 from .machine import machine_info
-from .trial import in_run_dir
 from .rounds import SequentialPlan, trial_value
+from .trial import in_run_dir
 
 log = logging.getLogger("benchbin.run")
 

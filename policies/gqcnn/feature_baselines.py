@@ -52,12 +52,10 @@ class BaselinePolicyConfig(CEMConfig, CandidateConfig):
 
     @model_validator(mode="after")
     def _card_checks(self):
-        from benchbin.learn.baseline_card import read_baseline_card
-
-        check_baseline_card(self.card(), self.KIND)
+        card = check_baseline_card(self.card(), self.KIND)
         dtype_runs_here(self.dtype)
         if self.dtype is None:  # resolved here, so run.json records what the features are computed in
-            fitted = read_baseline_card(self.card()).feature_model.dtype
+            fitted = card.feature_model.dtype
             self.dtype = fitted if fitted == "fp32" or _bf16_supported() else "fp32"
         return self
 

@@ -105,13 +105,14 @@ def baseline(kind: str) -> ShippedModel:
                         f"{DEXNET20_PROTOCOL})")
 
 
-def check_baseline_card(card_path: Path, kind: str) -> Path:
-    """``card_path`` when it is a readable baseline card of ``kind`` whose parameter file is next to
-    it; ModelError naming the file otherwise (the parameters and the feature model are checked when
-    the baseline is loaded)."""
+def check_baseline_card(card_path: Path, kind: str):
+    """The card at ``card_path`` (a BaselineCard) when it is a readable baseline card of ``kind``
+    whose parameter file is next to it; ModelError naming the file otherwise (the parameters and the
+    feature model are checked when the baseline is loaded)."""
     from benchbin.learn.baseline_card import read_baseline_card
 
     card = read_baseline_card(card_path)
     if card.kind != kind:
         raise ModelError(f"{card_path}: a {card.kind} baseline card; the {kind} policy needs a {kind} one")
-    return _beside(card_path, card.parameters.file, "parameter", card.training.protocol, "refit it with the")
+    _beside(card_path, card.parameters.file, "parameter", card.training.protocol, "refit it with the")
+    return card
