@@ -248,7 +248,8 @@ def test_dexnet21_rollout_policy_rolls_out_that_policy_and_labels_its_actions_by
     out = run_protocol(load_protocol(run), str(run), tmp_path / "run", progress=False)
     attempts = [json.loads(line) for line in (out / "attempts.jsonl").read_text().splitlines()]
     for r in range(3):
-        mine = sorted((a for a in attempts if a["trial"] == r and a.get("plan") is not None), key=lambda a: a["attempt"])
+        mine = sorted((a for a in attempts if a["trial"] == r and a.get("plan") is not None),
+                      key=lambda a: a["attempt"])
         rows = ix[ix.rollout == r].sort_values("step")
         assert [a["reason"] for a in mine] == list(rows.reason), r
         depth = ds.arrays(rows.index.to_numpy())["depth_m"]

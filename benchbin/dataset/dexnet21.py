@@ -2,9 +2,9 @@
 
 One job per rollout: a trial of the ``supervisor`` policy with ``noise_eps`` = ``dataset.eps`` (or
 of ``dataset.rollout_policy``, any registered policy: on-policy data, the learner's own actions
-labelled by their reward, as DAgger collects it) on a heap of Poisson(``heap_poisson``) objects, under the protocol's execution model (quasi-static:
-the paper's transitions) and stop rule (horizon ``stop.max_attempts``, T = 50, and
-``stop.consecutive_failures``). ``eps`` is the probability of a random action, so "eps = 0.9" is
+labelled by their reward, as DAgger collects it) on a heap of Poisson(``heap_poisson``) objects,
+under the protocol's execution model (quasi-static: the paper's transitions) and stop rule
+(horizon ``stop.max_attempts``, T = 50, and ``stop.consecutive_failures``). ``eps`` is the probability of a random action, so "eps = 0.9" is
 Table 1's 90 % noise (the paper's Section 4.2 states the complement; Table 1 and the supplement
 use this reading). Every executed action becomes a datapoint: the crop of the noisy observation the
 action was planned on, at the action (``benchbin.vision.crop.grasp_crops``, the policies'

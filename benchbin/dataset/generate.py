@@ -73,8 +73,8 @@ def generate_dataset(protocol, source: str, out_dir: Path, workers: int = 1, res
     if spec is None:
         raise DatasetError(f"{source}: not a dataset protocol (no 'dataset' section)")
     if protocol.policies:
-        raise DatasetError(f"{source}: policies: a dataset protocol runs its own supervisor (or its dataset.rollout_policy); "
-                           "remove 'policies'")
+        raise DatasetError(f"{source}: policies: a dataset protocol runs its own supervisor (or its "
+                           "dataset.rollout_policy); remove 'policies'")
     base_dir = Path(source).resolve().parent
     out_dir = Path(out_dir)
     phash = protocol_hash(protocol)
