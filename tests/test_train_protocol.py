@@ -114,3 +114,19 @@ def test_an_incomplete_dataset_without_its_protocol_is_refused(cli, tmp_path):
     code, _, err = cli("run", path, "--out", tmp_path / "run", "--workers", 1, "--no-progress")
     assert code == 2 and "incomplete dataset" in err and "--resume" in err and "d20" in err
     assert not (tmp_path / "run" / "train.json").exists()
+
+
+def test_the_dataset_protocol_it_builds_is_checked_before_any_job(cli, tmp_path):
+    """A dataset protocol built on a training protocol's behalf gets `benchbin run`'s checks: an
+    unknown rollout policy is an error naming the dataset protocol's field, with nothing generated."""
+    path = _protocols(tmp_path)
+    (tmp_path / "data.yaml").write_text(yaml.safe_dump({
+        "benchbin": 1, "name": "d21", "seed": 4, "objects": {"set": "primitives"},
+        "backend": {"name": "pybullet", "execution": "quasi_static"},
+        "dataset": {"kind": "dexnet-2.1", "rollouts": 2, "rollout_policy": "no-such-policy"}}))
+    data = yaml.safe_load(path.read_text())
+    data["train"]["dataset"]["set"] = []
+    path.write_text(yaml.safe_dump(data))
+    code, _, err = cli("run", path, "--out", tmp_path / "run", "--workers", 1, "--no-progress")
+    assert code == 2 and "data.yaml" in err and "dataset.rollout_policy.name" in err and "no-such-policy" in err
+    assert not (tmp_path / "data" / "d20").exists()

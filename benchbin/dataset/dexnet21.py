@@ -4,9 +4,9 @@ One job per rollout: a trial of the ``supervisor`` policy with ``noise_eps`` = `
 of ``dataset.rollout_policy``, any registered policy: on-policy data, the learner's own actions
 labelled by their reward, as DAgger collects it) on a heap of Poisson(``heap_poisson``) objects,
 under the protocol's execution model (quasi-static: the paper's transitions) and stop rule
-(horizon ``stop.max_attempts``, T = 50, and ``stop.consecutive_failures``). ``eps`` is the probability of a random action, so "eps = 0.9" is
-Table 1's 90 % noise (the paper's Section 4.2 states the complement; Table 1 and the supplement
-use this reading). Every executed action becomes a datapoint: the crop of the noisy observation the
+(horizon ``stop.max_attempts``, T = 50, and ``stop.consecutive_failures``). ``eps`` is the
+probability of a random action, so "eps = 0.9" is Table 1's 90 % noise (the paper's Section 4.2
+states the complement; Table 1 and the supplement use this reading). Every executed action becomes a datapoint: the crop of the noisy observation the
 action was planned on, at the action (``benchbin.vision.crop.grasp_crops``, the policies'
 function), its depth, the reward as the label, and the quasi-static robust epsilon of the grasp
 (0 where the model did not compute one: a collision, or jaws closing on nothing; the ``reason``

@@ -59,11 +59,13 @@ def ensure_dataset(spec, base: Path, workers: int, executor: str, progress: bool
                            "names no protocol to build it")
     from ..dataset.generate import generate_dataset
     from ..protocol import load_protocol
+    from ..protocol.check import check_protocol
 
     src = _resolve(base, spec.dataset.protocol)
+    dp = load_protocol(src, spec.dataset.set)
+    check_protocol(dp, str(src))  # as `benchbin run` checks it: its plugins and params, before any job
     log.warning("%s the dataset %s with %s first", "finishing the incomplete" if incomplete else "building",
                 path, src)
-    dp = load_protocol(src, spec.dataset.set)
     generate_dataset(dp, str(src), path, workers=workers, resume=incomplete, progress=progress,
                      executor=executor, overrides=spec.dataset.set)
     return path

@@ -307,6 +307,16 @@ class GripperSpec(Strict):
     _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("clip_to_table",)
 
 
+class PolicyEntry(Strict):
+    name: str
+    label: str | None = Field(None, description="name in results; defaults to the policy name")
+    params: dict[str, Any] = Field(default_factory=dict)
+
+    @property
+    def key(self) -> str:
+        return self.label or self.name
+
+
 class DatasetSpec(Strict):
     """What a dataset protocol produces (``benchbin run`` then writes a dataset, not a run).
 
@@ -328,7 +338,7 @@ class DatasetSpec(Strict):
     image_grasps: int | None = Field(None, gt=0, description="2.1: also this many of the image policies' own "
                                      "candidates per state, labelled by the quasi-static model, unexecuted "
                                      "(unset: the paper's dataset, executed actions only)")
-    rollout_policy: "PolicyEntry | None" = Field(
+    rollout_policy: PolicyEntry | None = Field(
         None, description="2.1: roll out this registered policy instead of the noise-injected supervisor "
         "(on-policy data, as DAgger collects it: the learner's own actions, labelled by their reward; "
         "unset: the paper's supervisor rollouts). 'eps' does not apply and may not be set with it")
@@ -465,16 +475,6 @@ class SequentialSpec(Strict):
                                  "difference is shown to lie inside (-margin, margin)")
 
 
-class PolicyEntry(Strict):
-    name: str
-    label: str | None = Field(None, description="name in results; defaults to the policy name")
-    params: dict[str, Any] = Field(default_factory=dict)
-
-    @property
-    def key(self) -> str:
-        return self.label or self.name
-
-
 class Protocol(Strict):
     benchbin: Literal[1] = Field(description="schema version")
     name: str
@@ -585,6 +585,3 @@ class Protocol(Strict):
 
     def objects_for(self, condition: Condition) -> ObjectsSpec:
         return condition.objects or self.objects
-
-
-DatasetSpec.model_rebuild()  # its rollout_policy is a PolicyEntry, defined below it
