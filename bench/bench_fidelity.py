@@ -17,9 +17,11 @@ Prints per variant: the lift rate of model-accepted grasps, the failure reasons,
 robust epsilon (the curve) and by friction for accepted and rejected grasps. Figures depend only on
 the seed (``--seed``); times are CPU seconds of this process.
 
-Physics variants (``--physics``, PHYSICS below) are backend params and, for ``tip10*``, a gripper
-setting: ``flat`` is the flat finger face (the defaults before ``finger_pad_m``), ``default`` the
-current defaults, ``tip10`` fingertips 10 mm past the grasp centre.
+Physics variants (``--physics``, PHYSICS below) are backend params and a gripper setting (where
+the fingertips end): ``default`` is the current defaults (finger pad, tips 10 mm past the grasp
+centre), ``tip5`` the defaults before December 2026 (tips 5 mm past it), ``flat`` the flat finger
+face with 5 mm tips (the defaults before ``finger_pad_m``); the other variants the README measured
+with 5 mm tips keep them.
 """
 
 from __future__ import annotations
@@ -48,28 +50,36 @@ from benchbin.sim.heap import HeapSpec, sample_friction, sample_heap  # noqa: E4
 from benchbin.transforms import random_quat  # noqa: E402
 from benchbin.types import Grasp3D  # noqa: E402
 
-# physics variants (pybullet backend params); "before" is the gripper as it was before this benchmark
+# physics variants (pybullet backend params, and for some a gripper setting). The fingertips reach
+# 10 mm past the grasp centre by default since December 2026 (5 mm before): the variants the README
+# measured with 5 mm tips pin them (TIP5), so their figures still reproduce; "default" and "tip10"
+# are today's defaults, "tip5" the defaults before (the finger pad with 5 mm tips).
+TIP5 = {"gripper": {"finger_tip_beyond_m": 0.005}}
+TIP10 = {"gripper": {"finger_tip_beyond_m": 0.01}}
 PHYSICS = {
-    "before": {"finger_friction_anchor": False, "arm_accel_m_s2": None, "finger_pad_m": 0.0},
-    "anchors": {"arm_accel_m_s2": None, "finger_pad_m": 0.0},  # + friction anchors on the fingers
-    "flat": {"finger_pad_m": 0.0},  # + the arm's acceleration limit (the defaults until the finger pad)
-    "default": {},  # + the finger pad (finger_pad_m 0.004)
-    "step": {"arm_accel_m_s2": None},  # defaults less the acceleration limit (also on SAPIEN)
-    "exact": {"collision": "exact"},
-    "flat+exact": {"collision": "exact", "finger_pad_m": 0.0},
-    "exact+erp0.2": {"collision": "exact", "contact_erp": 0.2, "finger_pad_m": 0.0},
-    "convex_hull": {"collision": "convex_hull", "finger_pad_m": 0.0},
-    "close0.05": {"close_speed_m_s": 0.05, "close_max_s": 1.2, "finger_pad_m": 0.0},
-    "iters150": {"grasp_solver_iterations": 150, "lift_solver_iterations": 150, "finger_pad_m": 0.0},
-    "pad2": {"finger_pad_m": 0.002},  # a shallower pad
+    # "before" is the gripper as it was before this benchmark
+    "before": {**TIP5, "finger_friction_anchor": False, "arm_accel_m_s2": None, "finger_pad_m": 0.0},
+    "anchors": {**TIP5, "arm_accel_m_s2": None, "finger_pad_m": 0.0},  # + friction anchors on the fingers
+    "flat": {**TIP5, "finger_pad_m": 0.0},  # + the arm's acceleration limit (the defaults until the finger pad)
+    "tip5": {**TIP5},  # + the finger pad (finger_pad_m 0.004): the defaults until the 10 mm tips
+    "default": {},  # the current defaults: the finger pad, fingertips 10 mm past the centre
+    "step": {**TIP5, "arm_accel_m_s2": None},  # tip5 less the acceleration limit (also on SAPIEN)
+    "exact": {**TIP5, "collision": "exact"},
+    "flat+exact": {**TIP5, "collision": "exact", "finger_pad_m": 0.0},
+    "exact+erp0.2": {**TIP5, "collision": "exact", "contact_erp": 0.2, "finger_pad_m": 0.0},
+    "convex_hull": {**TIP5, "collision": "convex_hull", "finger_pad_m": 0.0},
+    "close0.05": {**TIP5, "close_speed_m_s": 0.05, "close_max_s": 1.2, "finger_pad_m": 0.0},
+    "iters150": {**TIP5, "grasp_solver_iterations": 150, "lift_solver_iterations": 150, "finger_pad_m": 0.0},
+    "pad2": {**TIP5, "finger_pad_m": 0.002},  # a shallower pad
     # the pad's compound of boxes with the face set back 0.01 mm only: the flat face's geometry, the
     # pad's collision shapes (does Bullet grip differently with a compound finger?)
-    "padtiny": {"finger_pad_m": 0.00001},
-    # fingertips 10 mm past the grasp centre (default 5 mm): the model's whole pad lies on the finger;
-    # a gripper setting, so the model's collision checks (and quasi_static, datasets) change too
-    "tip10": {"gripper": {"finger_tip_beyond_m": 0.01}},
-    "tip10+flat": {"gripper": {"finger_tip_beyond_m": 0.01}, "finger_pad_m": 0.0},
-    "tip10+pad2": {"gripper": {"finger_tip_beyond_m": 0.01}, "finger_pad_m": 0.002},
+    "padtiny": {**TIP5, "finger_pad_m": 0.00001},
+    # fingertips 10 mm past the grasp centre: the model's whole pad lies on the finger; a gripper
+    # setting, so the model's collision checks (and quasi_static, datasets) change too
+    "tip10": {**TIP10},
+    "tip10+flat": {**TIP10, "finger_pad_m": 0.0},
+    "tip10+pad2": {**TIP10, "finger_pad_m": 0.002},
+    "tip10+exact": {**TIP10, "collision": "exact"},
 }
 # model variants (protocol quality overrides)
 MODELS = {"paper": {}, "pad_tip": {"contacts": {"pad_tip_m": 0.005}}, "resist": {"resistance": {}},
@@ -386,7 +396,8 @@ def bench_cost(args) -> None:
           "attempts): CPU seconds of execute()")
     for label, params in (("model_verdict off", {"model_verdict": False}), ("model_verdict on", {"model_verdict": True}),
                           ("on, collision exact", {"model_verdict": True, "collision": "exact"}),
-                          ("on, flat finger face", {"model_verdict": True, "finger_pad_m": 0.0})):
+                          ("on, flat finger face", {"model_verdict": True, "finger_pad_m": 0.0}),
+                          ("on, 5 mm fingertips", {"model_verdict": True, **TIP5})):
         p = protocol({"set": "random_urdfs", "split": "test"}, params, count=10)
         objs = open_object_set(p.objects)
         names = objs.valid_names()
@@ -424,7 +435,7 @@ def main() -> None:
     ap.add_argument("what", choices=["shapes", "single", "lowmu", "heaps", "pairs", "cost"])
     ap.add_argument("--objects", type=int, default=100, help="objects per set")
     ap.add_argument("--per-object", type=int, default=8)
-    ap.add_argument("--physics", default="flat,default,tip10", help=f"comma-separated, of {list(PHYSICS)}")
+    ap.add_argument("--physics", default="flat,tip5,default", help=f"comma-separated, of {list(PHYSICS)}")
     ap.add_argument("--models", default="paper,pad_tip", help=f"comma-separated, of {list(MODELS)} (heaps)")
     ap.add_argument("--heaps", type=int, default=20)
     ap.add_argument("--size", type=int, default=5)

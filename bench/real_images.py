@@ -23,6 +23,7 @@ Prints, per policy: images, on object %, jaws free %, good %, median and p95 pla
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -31,7 +32,7 @@ from pathlib import Path
 import numpy as np
 from scipy import ndimage
 
-from benchbin.policy import make_policy
+from benchbin.policy import PolicyContext, make_policy
 from benchbin.protocol.load import params_from_overrides
 from benchbin.protocol.schema import GripperSpec
 from benchbin.types import Observation
@@ -78,12 +79,16 @@ def main(argv=None) -> int:
     ap.add_argument("--no-segmask", action="store_true", help="ignore segmasks (policies and judge use the table plane)")
     ap.add_argument("--param", action="append", default=[], help="KEY=VALUE policy param for every policy (YAML value)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--finger-tip-m", type=float, default=None,
+                    help="the gripper's finger_tip_beyond_m for the policies and the judge (default: the "
+                         "protocol default; 0.005 gives the figures measured before the 10 mm default)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
-    gripper = GripperSpec()
+    gripper = GripperSpec() if args.finger_tip_m is None else GripperSpec(finger_tip_beyond_m=args.finger_tip_m)
+    context = dataclasses.replace(PolicyContext.default(), gripper=gripper)
     rows = []
     for name in args.policy or ["force-closure"]:
-        policy = make_policy(name, params_from_overrides(args.param))
+        policy = make_policy(name, params_from_overrides(args.param), context)
         for folder in args.folders:
             intr = load_intrinsics(find_intrinsics(folder, args.intrinsics))
             for i, (dpath, mpath) in enumerate(images(folder)):

@@ -6,6 +6,10 @@
 benchbin: 1
 name: dataset-dexnet20
 seed: 20
+# The fingertips 5 mm past the grasp centre (the default until December 2026), which the shipped
+# models were built with: pinned so this protocol still rebuilds them (README, "Where the fingertips
+# end"). Remove the line to build for the current default, 10 mm.
+gripper: {finger_tip_beyond_m: 0.005}
 objects: {set: random_urdfs, split: train}
 dataset:
   kind: dexnet-2.0

@@ -9,6 +9,10 @@
 benchbin: 1
 name: dataset-dexnet21-onpolicy
 seed: 22
+# The fingertips 5 mm past the grasp centre (the default until December 2026), which the shipped
+# models were built with: pinned so this protocol still rebuilds them (README, "Where the fingertips
+# end"). Remove the line to build for the current default, 10 mm.
+gripper: {finger_tip_beyond_m: 0.005}
 backend: {name: pybullet, execution: quasi_static}
 objects: {set: random_urdfs, split: train}
 stop: {consecutive_failures: 5, max_attempts: 50}

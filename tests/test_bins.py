@@ -111,14 +111,16 @@ def test_a_grasp_whose_finger_hits_the_wall_is_a_collision(prims):
     out = b.execute(_down_grasp([0.07, 0.0, 0.02], width=0.05))
     assert out.reason == "collision"
     assert "bin wall +x" in out.info["collides_with"], out.info
-    # turned 90 deg, the fingers close along y, clear of every wall
-    out2 = b.execute(_down_grasp([0.07, 0.0, 0.02], axis=(0.0, 1.0, 0.0), width=0.05))
+    # turned 90 deg, 1 cm further in (the palm, 75 mm across the jaws, ends 77 mm above the centre,
+    # below the 10 cm rim), the fingers close along y, clear of every wall
+    out2 = b.execute(_down_grasp([0.06, 0.0, 0.02], axis=(0.0, 1.0, 0.0), width=0.05))
     assert not any(h.startswith("bin wall") for h in out2.info.get("collides_with", [])), out2.info
-    # fingers straddling the +y rim (10 cm high): fingertips (0.5 cm below the grasp centre) at 8.5 cm
-    # hit it, at 10.5 cm they pass above it
-    out3 = b.execute(_down_grasp([0.0, 0.0875, 0.09], width=0.05))
+    # fingers straddling the +y rim (10 cm high): fingertips (finger_tip_beyond_m below the grasp
+    # centre) at 8.5 cm hit it, at 10.5 cm they pass above it
+    tip = p.gripper.finger_tip_beyond_m
+    out3 = b.execute(_down_grasp([0.0, 0.0875, 0.085 + tip], width=0.05))
     assert out3.reason == "collision" and out3.info["collides_with"] == ["bin wall +y"], out3.info
-    out4 = b.execute(_down_grasp([0.0, 0.0875, 0.11], width=0.05))
+    out4 = b.execute(_down_grasp([0.0, 0.0875, 0.105 + tip], width=0.05))
     assert "collides_with" not in out4.info, out4.info
     b.close()
     # the first grasp with no bin meets no wall

@@ -55,11 +55,12 @@ def test_a_too_deep_grasp_collides_unless_the_cell_clips_it(execution):
         heap = HeapSpec(0, ["box_30x40x60"], [np.zeros(2)], [np.array([0, 0, 0, 1.0])], 0.6, cam)
         b.reset(heap, [prims.asset("box_30x40x60")])
         x = b.state().objects[0].pose[:3, 3]
-        # planned 2 mm above the table: the fingertips (5 mm past the centre) end inside it
+        # planned 2 mm above the table: the fingertips (finger_tip_beyond_m past the centre) end inside it
         outcomes[clip] = b.execute(Grasp3D(np.array([x[0], x[1], 0.002]), np.array([1.0, 0, 0]), DOWN, 0.05))
         b.close()
-    plain, clipped = outcomes[None], outcomes[True]
-    assert "clipped_to_table_m" not in plain.info and clipped.info["clipped_to_table_m"] == pytest.approx(0.008, abs=1e-5)
+    plain, clipped, spec = outcomes[None], outcomes[True], GripperSpec()
+    assert "clipped_to_table_m" not in plain.info and clipped.info["clipped_to_table_m"] == pytest.approx(
+        spec.finger_tip_beyond_m + spec.table_offset_m - 0.002, abs=1e-5)
     if execution == "quasi_static":
         assert plain.reason == "collision" and clipped.reason != "collision"
     else:  # the recorded verdict judges the grasp that was executed: the clipped one

@@ -23,7 +23,8 @@ from benchbin.types import Grasp3D
 
 DOWN = np.array([0.0, 0.0, -1.0])
 ACROSS = np.array([1.0, 0.0, 0.0])
-PAD_TIP = {"contacts": {"pad_tip_m": 0.005}}  # the pad ends at the simulated fingertips
+PAD_TIP = {"contacts": {"pad_tip_m": 0.005}}  # the pad ends at 5 mm fingertips
+TIP5 = {"finger_tip_beyond_m": 0.005}  # the fingertips of before December 2026
 
 
 @pytest.fixture(scope="module")
@@ -33,16 +34,16 @@ def sphere_dir(tmp_path_factory):
     return d
 
 
-def _protocol(objects, quality=None, **params):
+def _protocol(objects, quality=None, gripper=None, **params):
     return Protocol.model_validate({
-        "benchbin": 1, "name": "t", "objects": objects, "quality": quality or {},
+        "benchbin": 1, "name": "t", "objects": objects, "quality": quality or {}, "gripper": gripper or {},
         "backend": {"name": "pybullet", "execution": "dynamic", "params": params},
         "conditions": [{"name": "c", "heap": {"count": 1}, "trials": 1}], "policies": ["random"]})
 
 
-def _alone(objects, name, friction, quality=None, **params):
+def _alone(objects, name, friction, quality=None, gripper=None, **params):
     """A backend with ``name`` resting alone at the table centre; its state."""
-    p = _protocol(objects, quality, **params)
+    p = _protocol(objects, quality, gripper, **params)
     objs = open_object_set(p.objects)
     b = make_backend(p)
     cam = sample_camera(p.camera, np.random.default_rng(0))
@@ -65,13 +66,14 @@ def test_a_sphere_lifts_through_its_centre(sphere_dir):
 
 
 @pytest.mark.parametrize("above_m, lifts", [(0.008, True), (0.014, False)])
-def test_a_sphere_squeezes_out_when_the_fingertips_touch_above_its_friction_cone(sphere_dir, above_m, lifts):
-    """mu = 0.3: the friction cone's half-angle is 16.7 deg. The fingertips end 5 mm past the grasp
-    centre, so a centre 8 mm above the sphere's centre touches 3 mm above the equator (normal 8.6 deg
-    off the closing axis: holds) and one 14 mm above touches 9 mm above it (26.7 deg: squeezed out,
-    the jaws close fully). The paper's pad reaches 10 mm past the centre, to 4 mm above the equator,
-    and accepts both; the pad that ends at the fingertips (``pad_tip_m``) agrees with the lift."""
-    b, st = _alone({"path": str(sphere_dir), "scale": 1.0}, "sphere", 0.3)
+def test_with_5mm_fingertips_a_sphere_squeezes_out_where_the_papers_pad_still_holds(sphere_dir, above_m, lifts):
+    """mu = 0.3: the friction cone's half-angle is 16.7 deg. Fingertips ending 5 mm past the grasp
+    centre (the default until December 2026): a centre 8 mm above the sphere's centre touches 3 mm
+    above the equator (normal 8.6 deg off the closing axis: holds) and one 14 mm above touches 9 mm
+    above it (26.7 deg: squeezed out, the jaws close fully). The paper's pad reaches 10 mm past the
+    centre, to 4 mm above the equator, and accepts both; the pad that ends at those fingertips
+    (``pad_tip_m`` 0.005) agrees with the lift."""
+    b, st = _alone({"path": str(sphere_dir), "scale": 1.0}, "sphere", 0.3, gripper=TIP5)
     g = Grasp3D(st.objects[0].pose[:3, 3] + np.array([0.0, 0.0, above_m]), ACROSS, DOWN, 0.05)
     assert _judge(b, st, g).success
     assert _judge(b, st, g, PAD_TIP).success is lifts
@@ -82,15 +84,43 @@ def test_a_sphere_squeezes_out_when_the_fingertips_touch_above_its_friction_cone
     b.close()
 
 
+@pytest.mark.parametrize("above_m, lifts", [(0.008, True), (0.014, True), (0.018, False)])
+def test_with_the_default_fingertips_the_papers_pad_and_the_lift_agree_on_a_sphere(sphere_dir, above_m, lifts):
+    """The default fingertips end 10 mm past the grasp centre, where the paper's pad ends: at 14 mm
+    above the centre the finger reaches 4 mm above the equator and holds, as the model says; at 18 mm
+    (8 mm above it, 23.6 deg) both the model and the lift give up."""
+    b, st = _alone({"path": str(sphere_dir), "scale": 1.0}, "sphere", 0.3)
+    assert b.protocol.gripper.finger_tip_beyond_m == 0.01
+    g = Grasp3D(st.objects[0].pose[:3, 3] + np.array([0.0, 0.0, above_m]), ACROSS, DOWN, 0.05)
+    assert _judge(b, st, g).success is lifts
+    out = b.execute(g)
+    assert out.success is lifts
+    if not lifts:
+        assert out.reason == "slipped" and out.info["gap_m"] < 0.001
+    b.close()
+
+
 def test_jaws_above_a_box_close_on_air_and_only_the_fingertip_pad_knows():
-    b, st = _alone({"set": "primitives"}, "box_30x40x60", 0.5)
-    lo, hi = b.world.client.getAABB(st.objects[0].key)
+    """5 mm fingertips: jaws whose tips end 2 mm above a box close on air, but the paper's pad
+    (10 mm past the centre) reaches 3 mm down its sides; ``pad_tip_m`` knows better."""
+    b, st = _alone({"set": "primitives"}, "box_30x40x60", 0.5, gripper=TIP5)
     top = st.objects[0].pose[2, 3] + 0.03  # the box stands 60 mm tall
     g = Grasp3D(np.array([*st.objects[0].pose[:2, 3], top + 0.007]), ACROSS, DOWN, 0.05)  # tips 2 mm above it
     assert _judge(b, st, g).reason != "missed"  # the paper's pad reaches 3 mm down the box's sides
     assert _judge(b, st, g, PAD_TIP).reason == "missed"
     out = b.execute(g)
     assert out.reason == "missed" and out.info["quasi_static"]["reason"] != "missed"
+    b.close()
+
+
+def test_with_the_default_fingertips_the_papers_pad_knows_jaws_above_a_box_close_on_air():
+    b, st = _alone({"set": "primitives"}, "box_30x40x60", 0.5)
+    tip = b.protocol.gripper.finger_tip_beyond_m
+    top = st.objects[0].pose[2, 3] + 0.03
+    above = Grasp3D(np.array([*st.objects[0].pose[:2, 3], top + tip + 0.002]), ACROSS, DOWN, 0.05)
+    assert _judge(b, st, above).reason == "missed"
+    out = b.execute(above)
+    assert out.reason == "missed" and out.info["quasi_static"]["reason"] == "missed"
     b.close()
 
 
@@ -176,9 +206,9 @@ def test_the_arm_ramps_its_speed_within_its_acceleration_limit():
     assert np.allclose(path_fractions(0.15, 0.5, None, dt), np.arange(1, 73) / 72)  # no limit: constant speed
 
 
-def _lift_200g_box(mu, **params):
+def _lift_200g_box(mu, gripper=None, **params):
     objects = {"set": "primitives", "names": ["box_30x40x60"], "density_kg_m3": 0.2 / (0.03 * 0.04 * 0.06)}
-    b, st = _alone(objects, "box_30x40x60", mu, **params)
+    b, st = _alone(objects, "box_30x40x60", mu, gripper=gripper, **params)
     assert st.objects[0].asset.mass_kg == pytest.approx(0.2)
     out = b.execute(Grasp3D(st.objects[0].pose[:3, 3].copy(), ACROSS, DOWN, 0.05))
     b.close()
@@ -186,8 +216,10 @@ def _lift_200g_box(mu, **params):
 
 
 def test_a_held_box_slips_exactly_when_coulomb_friction_says():
-    """20 N jaws hold 2 mu 20 N; lifting 200 g at 5 m/s^2 needs 0.2 (9.81 + 5) = 2.96 N: mu = 0.1 holds
-    (4 N), mu = 0.05 does not (2 N). Without the acceleration limit the palm jerks and mu = 0.1 slips."""
+    """20 N jaws hold 2 mu 20 N; lifting 200 g at 5 m/s^2 needs 0.2 (9.81 + 5) = 2.96 N: mu = 0.1 (4 N)
+    and mu = 0.075 (3 N) hold, mu = 0.05 does not (2 N). Without the acceleration limit the palm jerks
+    and mu = 0.075 slips (with 5 mm fingertips mu = 0.1 slipped too)."""
     assert _lift_200g_box(0.1)
+    assert _lift_200g_box(0.075)
     assert not _lift_200g_box(0.05)
-    assert not _lift_200g_box(0.1, arm_accel_m_s2=None)
+    assert not _lift_200g_box(0.075, arm_accel_m_s2=None)

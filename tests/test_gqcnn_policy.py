@@ -12,6 +12,7 @@ from benchbin.grasping.image_antipodal import Candidates
 from benchbin.learn.card import save_model
 from benchbin.learn.gqcnn import GQCNN
 from benchbin.policy import make_policy
+from benchbin.protocol.schema import GripperSpec
 from benchbin.types import Observation
 from benchbin.vision.crop import grasp_crops
 from benchbin_policies.gqcnn import candidate_features, feature_grasps, models
@@ -218,7 +219,7 @@ def test_deterministic_under_reset(card):
 def test_the_network_decides_the_grasp(tmp_path):
     """With a network that prefers deep (shallow) grasps, the plan's depth goes to the deep (shallow)
     end of the candidates' range [top + 0.005, top + 0.04]; with the jaw-room constraint the deep end
-    is where the fingertips (5 mm past the centre) keep 5 mm above the table (0.70 m): 0.69 m."""
+    is where the fingertips (10 mm past the centre) keep 5 mm above the table (0.70 m): 0.685 m."""
     depth, intr, inside = box_scene()  # box top at 0.66 m
     obs = Observation(depth, intr, None, inside)
     got = {}
@@ -229,7 +230,8 @@ def test_the_network_decides_the_grasp(tmp_path):
         assert on_box(got[sign, room], inside)
         z = got[sign, room].grasp.depth_m
         assert got[sign, room].q == pytest.approx(1 / (1 + math.exp(-2 * sign * (z - 0.68) / 0.01)), abs=1e-4)
-    assert 0.685 < got[1.0, True].grasp.depth_m <= 0.69 + 1e-6
+    deepest = 0.70 - GripperSpec().table_offset_m - GripperSpec().finger_tip_beyond_m
+    assert deepest - 0.005 < got[1.0, True].grasp.depth_m <= deepest + 1e-6
     assert got[1.0, False].grasp.depth_m > 0.66 + 0.03
     assert got[-1.0, True].grasp.depth_m < 0.66 + 0.015
 

@@ -35,16 +35,17 @@ def test_footprints_sit_beside_the_opening_at_the_grasp_depth():
 
 
 def test_a_grasp_on_the_bar_has_room_until_the_tips_reach_the_table():
-    d = scene()
-    assert jaws_free(d, *grasp(0.68), G.max_width_m, INTR, G)[0]  # tips at 0.685: 1.5 cm above the table
-    assert jaws_free(d, *grasp(0.68), G.max_width_m, INTR, G, margin_m=0.01)[0]  # 1 cm clearance asked: there
-    assert not jaws_free(d, *grasp(0.68), G.max_width_m, INTR, G, margin_m=0.02)[0]  # 2 cm: not there
-    assert not jaws_free(d, *grasp(0.697), G.max_width_m, INTR, G)[0]  # tips at 0.702: 2 mm into the table
-    assert jaws_free(d, *grasp(0.697), G.max_width_m, INTR, G, margin_m=-0.005)[0]  # forgiven as noise
-    frac = obstructed_fractions(d, *grasp(0.71), G.max_width_m, INTR, G.finger_thickness_m, G.finger_breadth_m,
-                                G.finger_tip_beyond_m)
+    d, tip = scene(), G.finger_tip_beyond_m  # the table at 0.70 m
+    at = 0.685 - tip  # tips at 0.685: 1.5 cm above the table
+    assert jaws_free(d, *grasp(at), G.max_width_m, INTR, G)[0]
+    assert jaws_free(d, *grasp(at), G.max_width_m, INTR, G, margin_m=0.01)[0]  # 1 cm clearance asked: there
+    assert not jaws_free(d, *grasp(at), G.max_width_m, INTR, G, margin_m=0.02)[0]  # 2 cm: not there
+    assert not jaws_free(d, *grasp(0.702 - tip), G.max_width_m, INTR, G)[0]  # tips at 0.702: 2 mm into the table
+    assert jaws_free(d, *grasp(0.702 - tip), G.max_width_m, INTR, G, margin_m=-0.005)[0]  # forgiven as noise
+    frac = obstructed_fractions(d, *grasp(0.715 - tip), G.max_width_m, INTR, G.finger_thickness_m,
+                                G.finger_breadth_m, tip)
     assert (frac == 1.0).all()  # tips 1.5 cm into the table: both jaws fully obstructed
-    assert not jaws_free(d, *grasp(0.71), G.max_width_m, INTR, G)[0]
+    assert not jaws_free(d, *grasp(0.715 - tip), G.max_width_m, INTR, G)[0]
 
 
 def test_a_neighbour_under_one_jaw_blocks_it_and_turning_the_grasp_clears_it():

@@ -112,3 +112,34 @@ def test_every_shipped_protocol_validates(path):
     from benchbin.protocol.check import check_protocol
 
     check_protocol(load_protocol(path), str(path))
+
+
+CARDS = sorted((Path(__file__).resolve().parents[1] / "models").glob("*.json"))
+
+
+@pytest.mark.parametrize("card_path", CARDS, ids=[p.stem for p in CARDS])
+def test_shipped_models_training_protocols_are_unchanged(card_path):
+    """Each shipped model's card records the hash of the training protocol that built it; the
+    protocol in the repository must still hash the same, so a changed default (like the fingertips'
+    length) cannot silently make `benchbin run protocols/train-*.yaml` build a different model than
+    the one shipped under that name (pin the old value in the protocol instead)."""
+    import json
+
+    from benchbin.run.runner import protocol_hash
+
+    training = json.loads(card_path.read_text())["training"]
+    protocol = Path(__file__).resolve().parents[1] / training["protocol"]
+    assert protocol.is_file(), f"{card_path.name}: training protocol {training['protocol']} is not in the repository"
+    assert protocol_hash(load_protocol(protocol)) == training["protocol_hash"], (
+        f"{protocol.name} no longer hashes as when it built {card_path.name}")
+
+
+def test_dataset_protocols_of_the_shipped_models_pin_their_fingertips():
+    """The shipped models' data were made with 5 mm fingertips (the default before 10 mm): the dataset
+    protocols their training protocols build pin it, and the current default differs."""
+    from benchbin.protocol.schema import GripperSpec
+
+    root = Path(__file__).resolve().parents[1] / "protocols"
+    assert GripperSpec().finger_tip_beyond_m == 0.01
+    for name in ("dataset-dexnet20.yaml", "dataset-dexnet21.yaml"):
+        assert load_protocol(root / name).gripper.finger_tip_beyond_m == 0.005, name

@@ -38,18 +38,18 @@ def test_the_judge_asks_the_table_offset_under_quasi_static_and_nothing_under_dy
     (0.005, 0.0, True),
 ])
 def test_jaw_room_follows_the_judges_clearance(clearance, margin, accepted):
-    depth, intr, inside = box_scene(box_height=0.012)  # a 12 mm part on a table 0.7 m away
+    depth, intr, inside = box_scene(box_height=0.02)  # a 20 mm part on a table 0.7 m away
     gripper = protocol({"name": "pybullet"}).gripper
     cfg = CandidateConfig(jaw_margin_m=margin)
     space, why = candidate_space(Observation(depth, intr, None, inside), gripper, cfg, np.random.default_rng(0),
                                  clearance)
     assert space is not None, why
-    # across the part's 40 mm side through its centre, the grasp centre 7 mm above the table, so the
-    # fingertips (5 mm past it) end 2 mm above the table, beside the part
-    z = 0.7 - 0.007
+    # across the part's 40 mm side through its centre, the grasp centre so low that the fingertips
+    # (finger_tip_beyond_m past it) end 2 mm above the table, beside the part
+    z = 0.7 - 0.002 - gripper.finger_tip_beyond_m
     half_px = 0.02 * intr.fx / z
     x = np.array([[intr.cx - half_px, intr.cy, intr.cx + half_px, intr.cy, z]])
     assert bool(space.accept(x)[0]) is accepted
     x_high = x.copy()
-    x_high[0, 4] = 0.7 - 0.012  # centre at the part's top: the tips 7 mm above the table pass every test
+    x_high[0, 4] = 0.7 - 0.02  # centre at the part's top: the tips 10 mm above the table pass every test
     assert bool(space.accept(x_high)[0])

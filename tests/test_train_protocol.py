@@ -15,7 +15,7 @@ def _protocols(tmp_path: Path) -> Path:
     (tmp_path / "data.yaml").write_text(yaml.safe_dump({
         "benchbin": 1, "name": "d20", "seed": 4,
         "objects": {"set": "primitives", "names": ["box_30x40x60", "cylinder_r20_h40", "box_40x40x40"]},
-        "dataset": {"kind": "dexnet-2.0", "max_poses": 2, "cameras_per_pose": 3, "pose_grasps": 20}}))
+        "dataset": {"kind": "dexnet-2.0", "max_poses": 2, "cameras_per_pose": 3, "pose_grasps": 30}}))
     path = tmp_path / "train.yaml"
     path.write_text(yaml.safe_dump({
         "benchbin": 1, "name": "train-tiny", "seed": 3,

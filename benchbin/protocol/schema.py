@@ -295,7 +295,10 @@ class GripperSpec(Strict):
     approach_m: float = Field(0.1, gt=0, description="linear approach length")
     approach_step_m: float = Field(0.005, gt=0)
     table_offset_m: float = Field(0.005, ge=0, description="fingertips must stay this far above the table")
-    finger_tip_beyond_m: float = Field(0.005, ge=0, description="fingertips reach this far past the grasp centre")
+    finger_tip_beyond_m: float = Field(
+        0.01, ge=0, description="fingertips reach this far past the grasp centre: 0.01 puts the finger under "
+        "the whole of the model's 20 mm pad (the paper's finger radius 0.01 m; 0.005 until December 2026, "
+        "which the shipped models' training protocols pin)")
     speed_m_s: float = Field(0.5, gt=0)
     lift_m: float = Field(0.15, gt=0)
     hold_s: float = Field(0.1, ge=0)
