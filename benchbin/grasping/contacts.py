@@ -6,7 +6,8 @@ rays; the jaw's contact is the earliest hit of its pad, with that triangle's nor
 contacts only if both jaws touch before they meet. Everything is vectorised over grasps.
 
 The square is centred on the grasp centre, so it reaches ``pad_half_m`` (10 mm) past it along the
-approach, beyond the simulated YuMi fingertips (``gripper.finger_tip_beyond_m``, 5 mm): the model
+approach: exactly to the simulated YuMi fingertips at the default ``gripper.finger_tip_beyond_m``
+(10 mm), beyond them with shorter fingers (5 mm, the default until December 2026), where the model
 can then hold an object by a part no finger touches. ``pad_tip_m`` (off by default, the paper's
 model) ends the pad there when the approach is known (judging a grasp; the 4-DOF planar sampler).
 """
