@@ -75,11 +75,11 @@ PHYSICS = {
     # pad's collision shapes (does Bullet grip differently with a compound finger?)
     "padtiny": {**TIP5, "finger_pad_m": 0.00001},
     # fingertips 10 mm past the grasp centre: the model's whole pad lies on the finger; a gripper
-    # setting, so the model's collision checks (and quasi_static, datasets) change too
+    # setting, so the model's collision checks (and quasi_static, datasets) change too. "tip10" is
+    # "default" now, kept (pinned) for the README's commands that name it
     "tip10": {**TIP10},
     "tip10+flat": {**TIP10, "finger_pad_m": 0.0},
     "tip10+pad2": {**TIP10, "finger_pad_m": 0.002},
-    "tip10+exact": {**TIP10, "collision": "exact"},
 }
 # model variants (protocol quality overrides)
 MODELS = {"paper": {}, "pad_tip": {"contacts": {"pad_tip_m": 0.005}}, "resist": {"resistance": {}},

@@ -9,9 +9,9 @@
 benchbin: 1
 name: dataset-dexnet21-onpolicy
 seed: 22
-# The fingertips 5 mm past the grasp centre (the default until December 2026), which the shipped
-# models were built with: pinned so this protocol still rebuilds them (README, "Where the fingertips
-# end"). Remove the line to build for the current default, 10 mm.
+# The fingertips 5 mm past the grasp centre (the default until December 2026), which the README's
+# on-policy figures were measured with (and the rolled-out model trained with): pinned so this
+# protocol still makes that dataset. Remove the line to build for the current default, 10 mm.
 gripper: {finger_tip_beyond_m: 0.005}
 backend: {name: pybullet, execution: quasi_static}
 objects: {set: random_urdfs, split: train}

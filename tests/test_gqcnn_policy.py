@@ -230,7 +230,8 @@ def test_the_network_decides_the_grasp(tmp_path):
         assert on_box(got[sign, room], inside)
         z = got[sign, room].grasp.depth_m
         assert got[sign, room].q == pytest.approx(1 / (1 + math.exp(-2 * sign * (z - 0.68) / 0.01)), abs=1e-4)
-    deepest = 0.70 - GripperSpec().table_offset_m - GripperSpec().finger_tip_beyond_m
+    spec = GripperSpec()
+    deepest = 0.70 - spec.table_offset_m - spec.finger_tip_beyond_m
     assert deepest - 0.005 < got[1.0, True].grasp.depth_m <= deepest + 1e-6
     assert got[1.0, False].grasp.depth_m > 0.66 + 0.03
     assert got[-1.0, True].grasp.depth_m < 0.66 + 0.015
