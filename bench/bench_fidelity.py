@@ -51,18 +51,21 @@ from benchbin.transforms import random_quat  # noqa: E402
 from benchbin.types import Grasp3D  # noqa: E402
 
 # physics variants (pybullet backend params, and for some a gripper setting). The fingertips reach
-# 10 mm past the grasp centre by default since December 2026 (5 mm before): the variants the README
-# measured with 5 mm tips pin them (TIP5), so their figures still reproduce; "default" and "tip10"
-# are today's defaults, "tip5" the defaults before (the finger pad with 5 mm tips).
-TIP5 = {"gripper": {"finger_tip_beyond_m": 0.005}}
-TIP10 = {"gripper": {"finger_tip_beyond_m": 0.01}}
+# 10 mm past the grasp centre by default since December 2026 (5 mm before); since 24 December 2026
+# the table and bin walls are static rigid bodies (fixed multibodies before) and the close ends when
+# the jaw gap stalls (when the joints reported under 1 mm/s before): every variant the README
+# measured before keeps its settings (TIP5, TIP10 pin them), so its figures still reproduce;
+# "default" is today's defaults, "tip10" those of early December 2026, "tip5" those before.
+BULLET_2026 = {"static_maximal_coordinates": False, "close_stop": "joint_velocity"}  # until 24 December 2026
+TIP5 = {"gripper": {"finger_tip_beyond_m": 0.005}, **BULLET_2026}
+TIP10 = {"gripper": {"finger_tip_beyond_m": 0.01}, **BULLET_2026}
 PHYSICS = {
     # "before" is the gripper as it was before this benchmark
     "before": {**TIP5, "finger_friction_anchor": False, "arm_accel_m_s2": None, "finger_pad_m": 0.0},
     "anchors": {**TIP5, "arm_accel_m_s2": None, "finger_pad_m": 0.0},  # + friction anchors on the fingers
     "flat": {**TIP5, "finger_pad_m": 0.0},  # + the arm's acceleration limit (the defaults until the finger pad)
     "tip5": {**TIP5},  # + the finger pad (finger_pad_m 0.004): the defaults until the 10 mm tips
-    "default": {},  # the current defaults: the finger pad, fingertips 10 mm past the centre
+    "default": {},  # the current defaults: the finger pad, fingertips 10 mm past the centre, a rigid-body table
     "step": {**TIP5, "arm_accel_m_s2": None},  # tip5 less the acceleration limit (also on SAPIEN)
     "exact": {**TIP5, "collision": "exact"},
     "flat+exact": {**TIP5, "collision": "exact", "finger_pad_m": 0.0},
@@ -76,7 +79,8 @@ PHYSICS = {
     "padtiny": {**TIP5, "finger_pad_m": 0.00001},
     # fingertips 10 mm past the grasp centre: the model's whole pad lies on the finger; a gripper
     # setting, so the model's collision checks (and quasi_static, datasets) change too. "tip10" is
-    # "default" now, kept (pinned) for the README's commands that name it
+    # the defaults of December 2026 (10 mm tips, the table a fixed multibody), kept for the README's
+    # commands that name it
     "tip10": {**TIP10},
     "tip10+flat": {**TIP10, "finger_pad_m": 0.0},
     "tip10+pad2": {**TIP10, "finger_pad_m": 0.002},
@@ -97,6 +101,8 @@ def protocol(objects: dict, params: dict, quality: dict | None = None, count: in
     params = dict(params)
     if "gripper" in params:  # a physics variant may change the gripper (both judges see it)
         extra["gripper"] = params.pop("gripper")
+    if BACKEND["name"] != "pybullet":  # how Bullet holds the table: no other engine has the setting
+        params.pop("static_maximal_coordinates", None)
     return Protocol.model_validate({
         "benchbin": 1, "name": "fidelity", "objects": objects, "quality": quality or {},
         "backend": {"name": BACKEND["name"], "execution": "dynamic", "params": {"model_verdict": False, **params}},
@@ -397,7 +403,10 @@ def bench_cost(args) -> None:
     for label, params in (("model_verdict off", {"model_verdict": False}), ("model_verdict on", {"model_verdict": True}),
                           ("on, collision exact", {"model_verdict": True, "collision": "exact"}),
                           ("on, flat finger face", {"model_verdict": True, "finger_pad_m": 0.0}),
-                          ("on, 5 mm fingertips", {"model_verdict": True, **TIP5})):
+                          ("on, multibody table", {"model_verdict": True, "static_maximal_coordinates": False}),
+                          ("on, joint-velocity stop", {"model_verdict": True, "close_stop": "joint_velocity"}),
+                          ("on, both as before", {"model_verdict": True, **BULLET_2026}),
+                          ("on, as before, 5 mm tips", {"model_verdict": True, **TIP5})):
         p = protocol({"set": "random_urdfs", "split": "test"}, params, count=10)
         objs = open_object_set(p.objects)
         names = objs.valid_names()
@@ -427,7 +436,7 @@ def bench_cost(args) -> None:
                 obs = be.observe()
         be.close()
         extra = f"; of which the verdict {np.median(verdict_cpu):.4f} s" if verdict_cpu else ""
-        print(f"  {label:<22} median {np.median(cpu):.3f} s, p90 {np.percentile(cpu, 90):.3f} s ({len(cpu)} attempts){extra}")
+        print(f"  {label:<25} median {np.median(cpu):.3f} s, p90 {np.percentile(cpu, 90):.3f} s ({len(cpu)} attempts){extra}")
 
 
 def main() -> None:

@@ -72,7 +72,8 @@ def test_dexnet21_same_dataset_for_1_and_2_workers_and_crops_are_the_policy_crop
         assert np.array_equal(a1[k], a2[k]), k
     cols = ["object", "image_id", "rollout", "step", "random_action", "reason", "label"]
     assert one.index[cols].equals(two.index[cols])
-    # replay rollout 0: the stored crops are grasp_crops of the observation the action was planned on
+    # replay the first rollout that gave datapoints: the stored crops are grasp_crops of the
+    # observation the action was planned on
     from benchbin.dataset.dexnet21 import rollout_jobs, rollout_protocol
     from benchbin.run.trial import TrialContext, run_trial
     from benchbin.vision.crop import grasp_crops
@@ -80,11 +81,13 @@ def test_dexnet21_same_dataset_for_1_and_2_workers_and_crops_are_the_policy_crop
     protocol = load_protocol(p)
     ctx = TrialContext(rollout_protocol(protocol), tmp_path)
     seen = []
-    run_trial(ctx, rollout_jobs(protocol)[0], on_attempt=lambda obs, plan, out, rec: plan and seen.append(
+    r = int(one.index.rollout.min())
+    job = rollout_jobs(protocol)[r]
+    run_trial(ctx, job, on_attempt=lambda obs, plan, out, rec: plan and seen.append(
         grasp_crops(obs.depth, np.array([plan.grasp.center_px]), np.array([plan.grasp.angle_rad]))[0]))
     ctx.close()
-    rows = one.index.index[one.index.rollout == 0].to_numpy()
-    assert len(seen) == len(rows) and np.array_equal(np.asarray(seen), a1["crops"][rows])
+    rows = one.index.index[one.index.rollout == r].to_numpy()
+    assert len(rows) > 0 and len(seen) == len(rows) and np.array_equal(np.asarray(seen), a1["crops"][rows])
     # labels are the rewards; noise-free actions of the supervisor are accepted by its model
     ix = one.index
     assert (ix.label == (ix.reason == "success")).all()

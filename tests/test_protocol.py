@@ -143,3 +143,9 @@ def test_dataset_protocols_of_the_shipped_models_pin_their_fingertips():
     assert GripperSpec().finger_tip_beyond_m == 0.01
     for name in ("dataset-dexnet20.yaml", "dataset-dexnet21.yaml"):
         assert load_protocol(root / name).gripper.finger_tip_beyond_m == 0.005, name
+    # and the heap datasets settle their heaps on the table as it was (a fixed multibody)
+    from benchbin.backends.pybullet.config import PybulletConfig
+
+    assert PybulletConfig().static_maximal_coordinates is True
+    for name in ("dataset-dexnet21.yaml", "dataset-dexnet21-onpolicy.yaml"):
+        assert load_protocol(root / name).backend.params["static_maximal_coordinates"] is False, name

@@ -34,6 +34,13 @@ class HeapSimConfig(BackendConfig):
         "from the first step, as before, a jerk that shakes a 200 g object out of jaws that hold it)")
     close_speed_m_s: float = Field(0.2, gt=0, description="both fingers together")
     close_max_s: float = Field(0.4, gt=0)
+    close_stop: Literal["gap", "joint_velocity"] = Field(
+        "gap", description="when the fingers have stopped: the jaw gap stalls (close_stall_m over "
+        "close_stall_steps), or every finger joint reports under 1 mm/s (until 24 December 2026; in contact the reading "
+        "carries the penetration correction, so most closes ran close_max_s; benchbin/backends/heap/closing.py)")
+    close_stall_steps: int = Field(8, gt=0, description="close_stop gap: the window")
+    close_stall_m: float = Field(1e-4, gt=0, description="close_stop gap: the fingers have stopped when the gap "
+                                 "closed less than this over the window")
     lift_success_m: float = Field(0.05, gt=0, description="an object counts as lifted when it rose this much")
     finger_pad_m: float = Field(
         0.004, ge=0, description="the finger face outside a pad of half-size finger_pad_half_m about the "

@@ -2,7 +2,7 @@
 
 The same procedure for every engine (only the world and gripper differ): the open gripper is placed
 ``approach_m`` back along the approach (a ``collision`` if it overlaps the heap there), moves in at
-``speed_m_s``, closes at the gripper force until the fingers stop, lifts ``lift_m`` and holds
+``speed_m_s``, closes at the gripper force until the fingers stop (closing.py), lifts ``lift_m`` and holds
 ``hold_s``. Success = an object rose at least ``lift_success_m`` and still touches a finger;
 everything that came up with it leaves the heap. Then the rest settles and objects beyond W are
 re-dropped.
@@ -13,11 +13,10 @@ heap (verdict.py); every outcome then carries ``info["model_verdict"]`` and ``in
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from ...types import Grasp3D, Outcome
+from .closing import close_jaws
 from .verdict import quasi_static_verdict
 
 
@@ -45,12 +44,7 @@ def _grasp(backend, g: Grasp3D) -> Outcome:
         return Outcome(False, "collision", info={"detail": "gripper overlaps the heap at the start of the approach"})
     grip.move_linear(start[:3, 3], T[:3, 3], spec.speed_m_s)
     w.set_solver_iterations(cfg.grasp_solver_iterations)  # fingers tunnel through objects at 10
-    grip.close_fingers()
-    n_close = int(math.ceil(cfg.close_max_s / cfg.time_step_s))
-    for k in range(n_close):
-        w.step()
-        if k >= 12 and k % 4 == 0 and np.abs(grip.finger_state()[1]).max() < 1e-3:
-            break
+    close_jaws(w, grip, cfg)
     touched = grip.touching()
     touched_names = sorted(w.bodies[u].name for u in touched if u in w.bodies)
     if not touched:

@@ -75,7 +75,8 @@ class World:
         self.friction = friction
         h = cfg.table_half_extent_m
         col = c.createCollisionShape(self.p.GEOM_BOX, halfExtents=[h, h, 0.025])
-        self.table = c.createMultiBody(0, col, basePosition=[0, 0, -0.025])
+        self.table = c.createMultiBody(0, col, basePosition=[0, 0, -0.025],
+                                       useMaximalCoordinates=cfg.static_maximal_coordinates)
         c.changeDynamics(self.table, -1, lateralFriction=self.pair_friction, restitution=0.0)
 
     @property
@@ -129,7 +130,8 @@ class World:
         c = self.client
         col = c.createCollisionShape(self.p.GEOM_BOX, halfExtents=[float(h) for h in box.half])
         uid = c.createMultiBody(0, col, basePosition=[float(x) for x in box.center],
-                                baseOrientation=[float(q) for q in box.quat()])
+                                baseOrientation=[float(q) for q in box.quat()],
+                                useMaximalCoordinates=self.config.static_maximal_coordinates)
         c.changeDynamics(uid, -1, lateralFriction=self.pair_friction, restitution=0.0)
         return uid
 
