@@ -79,8 +79,8 @@ PHYSICS = {
     "padtiny": {**TIP5, "finger_pad_m": 0.00001},
     # fingertips 10 mm past the grasp centre: the model's whole pad lies on the finger; a gripper
     # setting, so the model's collision checks (and quasi_static, datasets) change too. "tip10" is
-    # the defaults of December 2026 (10 mm tips, the table a fixed multibody), kept for the README's
-    # commands that name it
+    # the defaults of early December 2026 (10 mm tips, the table a fixed multibody, the joint-velocity
+    # stop), kept for the README's commands that name it
     "tip10": {**TIP10},
     "tip10+flat": {**TIP10, "finger_pad_m": 0.0},
     "tip10+pad2": {**TIP10, "finger_pad_m": 0.002},

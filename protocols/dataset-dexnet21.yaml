@@ -10,8 +10,9 @@ seed: 21
 # models were built with: pinned so this protocol still rebuilds them (README, "Where the fingertips
 # end"). Remove the line to build for the current default, 10 mm.
 gripper: {finger_tip_beyond_m: 0.005}
-# The table a fixed multibody (Bullet's setting until 24 December 2026; since then a static rigid
-# body, whose heaps settle alike but differ in detail), which the shipped models were built with: pinned for the same reason.
+# The table a fixed multibody (pybullet's setting until 24 December 2026; since then a static
+# rigid body, on which heaps settle alike but differ in detail), as
+# the shipped models were built with: pinned for the same reason.
 backend: {name: pybullet, execution: quasi_static, params: {static_maximal_coordinates: false}}
 objects: {set: random_urdfs, split: train}
 stop: {consecutive_failures: 5, max_attempts: 50}
