@@ -41,15 +41,17 @@ def box_dir(tmp_path_factory):
     return d
 
 
-def _alone(box_dir, **params):
+def _alone(box_dir, engine="pybullet", **params):
     p = Protocol.model_validate({
         "benchbin": 1, "name": "t", "objects": {"path": str(box_dir), "scale": 1.0},
-        "backend": {"name": "pybullet", "execution": "dynamic", "params": {"model_verdict": False, **params}},
+        "backend": {"name": engine, "execution": "dynamic", "params": {"model_verdict": False, **params}},
         "conditions": [{"name": "c", "heap": {"count": 1}, "trials": 1}], "policies": ["random"]})
     objs = open_object_set(p.objects)
     b = make_backend(p)
     cam = sample_camera(p.camera, np.random.default_rng(0))
     b.reset(HeapSpec(0, ["box"], [np.zeros(2)], [np.array([0, 0, 0, 1.0])], 0.5, cam), [objs.asset("box")])
+    if engine != "pybullet":
+        return b
     # a dropped box bounces onto any face: set it down on its 30 x 50 mm face at the centre, at rest
     (uid,) = b.world.bodies
     b.world.client.resetBasePositionAndOrientation(uid, [0, 0, 0.0215], [0, 0, 0, 1])
@@ -106,3 +108,17 @@ def test_the_box_rests_and_lifts_alike_on_either_table(box_dir):
     # the 40 mm-high box rests with its centre 20 mm up, plus the mesh's 1 mm collision margin
     assert rest[True] == pytest.approx(0.021, abs=0.0003)
     assert rest[True] == pytest.approx(rest[False], abs=0.0001)
+
+
+def test_on_sapien_too_the_close_ends_when_the_jaws_stall(box_dir):
+    """The rule is the engines' shared procedure; PhysX's joints also read over 1 mm/s in contact."""
+    pytest.importorskip("sapien")
+    steps = {}
+    for stop in ("gap", "joint_velocity"):
+        b = _alone(box_dir, "sapien", close_stop=stop)
+        assert abs(b.state().objects[0].pose[2, 3] - 0.02) < 0.001  # PhysX: on its 30 x 50 mm face, no margin
+        steps[stop], gap = _close_on_the_box(b)
+        assert gap == pytest.approx(0.03, abs=0.001)
+        n_max = math.ceil(b.config.close_max_s / b.config.time_step_s)
+        b.close()
+    assert steps["gap"] <= 22 + 8 + 8 < steps["joint_velocity"] == n_max
