@@ -6,6 +6,7 @@
     python bench/bench_fidelity.py heaps   [--heaps 20] [--size 5]           # the supervisor on heaps
     python bench/bench_fidelity.py pairs   [--heaps 20] [--physics flat,default]  # the same heap grasps per variant
     python bench/bench_fidelity.py cost    [--heaps 10]                      # dynamic attempt cost, heaps of 10
+    python bench/bench_fidelity.py profile --physics default,tip10 [--heaps 6] [--bullet-profile]  # where it goes
 
 ``single``: each object (``random_urdfs`` test split, then the foreign meshes of
 bench/foreign_meshes.py) is dropped alone on the table in a seeded random orientation; among the
@@ -82,6 +83,7 @@ PHYSICS = {
     # the defaults of early December 2026 (10 mm tips, the table a fixed multibody, the joint-velocity
     # stop), kept for the README's commands that name it
     "tip10": {**TIP10},
+    "rigid_table": {"close_stop": "joint_velocity"},  # today's defaults less the stall stop: the table's share
     "tip10+flat": {**TIP10, "finger_pad_m": 0.0},
     "tip10+pad2": {**TIP10, "finger_pad_m": 0.002},
 }
@@ -397,6 +399,29 @@ def bench_pairs(args) -> None:
 
 
 # -- attempt cost ---------------------------------------------------------------------------------------
+def cost_attempts(params: dict, heaps: int):
+    """The cost bench's attempts: force-closure on random_urdfs test heaps of 10 (seeds 2000 + h), at most
+    3 per heap. Yields (backend, grasp) before each; the caller executes it."""
+    p = protocol({"set": "random_urdfs", "split": "test"}, params, count=10)
+    objs = open_object_set(p.objects)
+    names = objs.valid_names()
+    be = make_backend(p)
+    pol = make_policy("force-closure", {}, PolicyContext.from_protocol(p))
+    for h in range(heaps):
+        heap = sample_heap(p, p.conditions[0], names, 2000 + h)
+        obs = be.reset(heap, [objs.asset(n) for n in heap.objects])
+        pol.reset(h)
+        for _ in range(3):
+            if be.num_objects() == 0:
+                break
+            plan = pol.plan(obs)
+            if plan is None:
+                break
+            yield be, plan.grasp.to_3d(obs.intrinsics, obs.camera_pose)
+            obs = be.observe()
+    be.close()
+
+
 def bench_cost(args) -> None:
     print(f"dynamic attempt cost on heaps of 10 (random_urdfs test, force-closure grasps, {args.heaps} heaps x 3 "
           "attempts): CPU seconds of execute()")
@@ -407,41 +432,136 @@ def bench_cost(args) -> None:
                           ("on, joint-velocity stop", {"model_verdict": True, "close_stop": "joint_velocity"}),
                           ("on, both as before", {"model_verdict": True, **BULLET_2026}),
                           ("on, as before, 5 mm tips", {"model_verdict": True, **TIP5})):
-        p = protocol({"set": "random_urdfs", "split": "test"}, params, count=10)
-        objs = open_object_set(p.objects)
-        names = objs.valid_names()
-        be = make_backend(p)
-        pol = make_policy("force-closure", {}, PolicyContext.from_protocol(p))
         cpu, verdict_cpu = [], []
-        for h in range(args.heaps):
-            heap = sample_heap(p, p.conditions[0], names, 2000 + h)
-            obs = be.reset(heap, [objs.asset(n) for n in heap.objects])
-            pol.reset(h)
-            for _ in range(3):
-                if be.num_objects() == 0:
-                    break
-                plan = pol.plan(obs)
-                if plan is None:
-                    break
-                g = plan.grasp.to_3d(obs.intrinsics, obs.camera_pose)
-                if params["model_verdict"]:
-                    from benchbin.backends.heap.verdict import quasi_static_verdict
+        for be, g in cost_attempts(params, args.heaps):
+            if params["model_verdict"]:
+                from benchbin.backends.heap.verdict import quasi_static_verdict
 
-                    t0 = time.process_time()
-                    quasi_static_verdict(be, g)
-                    verdict_cpu.append(time.process_time() - t0)
                 t0 = time.process_time()
-                be.execute(g)
-                cpu.append(time.process_time() - t0)
-                obs = be.observe()
-        be.close()
+                quasi_static_verdict(be, g)
+                verdict_cpu.append(time.process_time() - t0)
+            t0 = time.process_time()
+            be.execute(g)
+            cpu.append(time.process_time() - t0)
         extra = f"; of which the verdict {np.median(verdict_cpu):.4f} s" if verdict_cpu else ""
         print(f"  {label:<25} median {np.median(cpu):.3f} s, p90 {np.percentile(cpu, 90):.3f} s ({len(cpu)} attempts){extra}")
 
 
+def bench_profile(args) -> None:
+    """Where a dynamic attempt's time goes (pybullet): the cost bench's attempts per physics variant,
+    split by phase (approach, close, lift, hold, settling after; steps and CPU per attempt, CPU per
+    step); with --bullet-profile also Bullet's own timings (STATE_LOGGING_PROFILE_TIMINGS) summed over
+    the attempts: the solver's and collision detection's shares of the step and the contact rows (the
+    logging slows every step: read the phase times from a run without it)."""
+    import contextlib
+    import json
+    import os
+    import re
+
+    import pybullet
+
+    import benchbin.backends.heap.dynamic as dynamic
+    from benchbin.backends.heap.backend import HeapBackend
+    from benchbin.backends.pybullet.gripper import Gripper
+    from benchbin.backends.pybullet.world import World
+
+    phase = ["other"]
+    cpu, steps = Counter(), Counter()
+
+    @contextlib.contextmanager
+    def patched(obj, name, wrap):
+        real = getattr(obj, name)
+        setattr(obj, name, wrap(real))
+        try:
+            yield
+        finally:
+            setattr(obj, name, real)
+
+    def in_phase(label_of):
+        def wrap(real):
+            def run(*a, **k):
+                before, phase[0] = phase[0], label_of(*a, **k)
+                try:
+                    return real(*a, **k)
+                finally:
+                    phase[0] = {"approach": "close", "lift": "hold"}.get(phase[0], before)
+            return run
+        return wrap
+
+    def counted(real):
+        def step(self, n=1):
+            t0 = time.process_time()
+            real(self, n)
+            cpu[phase[0]] += time.process_time() - t0
+            steps[phase[0]] += n
+        return step
+
+    def timed(label):  # a phase that does not step (the verdict)
+        def wrap(real):
+            def run(*a, **k):
+                t0 = time.process_time()
+                try:
+                    return real(*a, **k)
+                finally:
+                    cpu[label] += time.process_time() - t0
+            return run
+        return wrap
+
+    def bullet_timings(path: str, into: Counter, calls: Counter) -> None:
+        open_ = []
+        for e in json.load(open(path))["traceEvents"]:
+            name = re.sub(r"\d+$", "", e["name"])  # pybullet numbers repeated names
+            if e["ph"] == "B":
+                open_.append((name, e["ts"]))
+            elif e["ph"] == "E":
+                while open_:
+                    n, ts = open_.pop()
+                    if n == name:
+                        into[name] += e["ts"] - ts
+                        calls[name] += 1
+                        break
+
+    lift_or_approach = (lambda self, start, end, *a, **k: "lift" if end[2] > start[2] + 1e-6 else "approach")
+    for variant in args.physics.split(","):
+        cpu.clear()
+        steps.clear()
+        bt, bc = Counter(), Counter()
+        n = 0
+        with patched(World, "step", counted), patched(Gripper, "move_linear", in_phase(lift_or_approach)), \
+                patched(HeapBackend, "after_attempt", in_phase(lambda *a: "settling after")), \
+                patched(dynamic, "quasi_static_verdict", timed("verdict")):
+            for be, g in cost_attempts({"model_verdict": True, **PHYSICS[variant]}, args.heaps):
+                log = None
+                if args.bullet_profile:
+                    path = os.path.join(tempfile.gettempdir(), f"benchbin_profile_{os.getpid()}.json")
+                    log = be.world.client.startStateLogging(pybullet.STATE_LOGGING_PROFILE_TIMINGS, path)
+                phase[0] = "execute"
+                t0 = time.process_time()
+                be.execute(g)
+                cpu["execute"] += time.process_time() - t0
+                phase[0] = "other"
+                n += 1
+                if log is not None:
+                    be.world.client.stopStateLogging(log)
+                    for f in Path(path).parent.glob(Path(path).name + "*"):  # pybullet appends a suffix
+                        bullet_timings(str(f), bt, bc)
+                        f.unlink()
+        print(f"physics {variant}: {n} attempts, execute {1000 * cpu['execute'] / n:.1f} ms CPU per attempt")
+        for ph in ("verdict", "approach", "close", "lift", "hold", "settling after"):
+            per_step = f", {1e6 * cpu[ph] / steps[ph]:.0f} us per step" if steps[ph] else ""
+            print(f"  {ph:<15} {1000 * cpu[ph] / n:6.1f} ms, {steps[ph] / n:6.1f} steps per attempt{per_step}")
+        if bt:
+            total = bt["internalSingleStepSimulation"]
+            print(f"  Bullet: steps {total / 1e3:.0f} ms (profiled), solver (processIslands) "
+                  f"{100 * bt['processIslands'] / total:.0f} %, collision detection "
+                  f"{100 * bt['performDiscreteCollisionDetection'] / total:.0f} %; contact rows: multibody "
+                  f"{bc['setupMultiBodyContactConstraint']:,}, multibody rolling friction "
+                  f"{bc['addMultiBodyRollingFrictionConstraint']:,}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("what", choices=["shapes", "single", "lowmu", "heaps", "pairs", "cost"])
+    ap.add_argument("what", choices=["shapes", "single", "lowmu", "heaps", "pairs", "cost", "profile"])
     ap.add_argument("--objects", type=int, default=100, help="objects per set")
     ap.add_argument("--per-object", type=int, default=8)
     ap.add_argument("--physics", default="flat,tip5,default", help=f"comma-separated, of {list(PHYSICS)}")
@@ -452,6 +572,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--backend", default="pybullet", help="pybullet or sapien (physics variants: only the "
                     "params that backend has, e.g. default, step, exact)")
+    ap.add_argument("--bullet-profile", action="store_true", help="profile: also Bullet's own timings (slow: "
+                    "about 40 MB of trace per attempt, read and deleted)")
     ap.add_argument("--list-failures", action="store_true", help="single: list every model-accepted grasp that fails")
     ap.add_argument("--vhacd", default=None, metavar="HULLS,RESOLUTION,VERTICES",
                     help="V-HACD settings of the decompositions instead of benchbin.objects.decompose.VHACD_PARAMS "
@@ -467,7 +589,7 @@ def main() -> None:
     global LIST_FAILURES
     LIST_FAILURES = args.list_failures
     {"shapes": bench_shapes, "single": bench_single, "lowmu": bench_lowmu, "heaps": bench_heaps,
-     "pairs": bench_pairs, "cost": bench_cost}[args.what](args)
+     "pairs": bench_pairs, "cost": bench_cost, "profile": bench_profile}[args.what](args)
 
 
 if __name__ == "__main__":

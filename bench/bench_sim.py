@@ -1,6 +1,9 @@
 """Simulator benchmarks: heap settling, dynamic attempt cost, render + noise.
 
-    python bench/bench_sim.py [--heaps 20] [--objects random_urdfs]
+    python bench/bench_sim.py [--heaps 20] [--objects random_urdfs] [--param KEY=VALUE ...]
+
+``--param`` sets a pybullet backend param for every figure (e.g. ``static_maximal_coordinates=false``:
+the table as a fixed multibody, as until 24 December 2026); values are read as YAML.
 
 Prints medians (and maxima) per figure; run by hand, figures go in the issue's closing note.
 """
@@ -11,6 +14,7 @@ import argparse
 import time
 
 import numpy as np
+import yaml
 
 from benchbin.backends import make_backend
 from benchbin.objects import open_object_set
@@ -29,6 +33,7 @@ def protocol(n: int, objects: str, execution: str = "dynamic", **backend_params)
 
 
 def bench_settle(args, **params) -> None:
+    params = {**args.params, **params}
     p = protocol(10, args.objects, **params)
     objs = open_object_set(p.objects)
     names = objs.valid_names()
@@ -48,7 +53,7 @@ def bench_settle(args, **params) -> None:
 
 
 def bench_attempts(args, n: int, execution: str = "dynamic", policy: str = "force-closure") -> list[float]:
-    p = protocol(n, args.objects, execution)
+    p = protocol(n, args.objects, execution, **args.params)
     objs = open_object_set(p.objects)
     names = objs.valid_names()
     be = make_backend(p)
@@ -82,7 +87,7 @@ def bench_attempts(args, n: int, execution: str = "dynamic", policy: str = "forc
 
 
 def bench_render(args) -> None:
-    p = protocol(10, args.objects)
+    p = protocol(10, args.objects, **args.params)
     objs = open_object_set(p.objects)
     be = make_backend(p)
     heap = sample_heap(p, p.conditions[0], objs.valid_names(), 7)
@@ -107,7 +112,9 @@ def main() -> None:
     ap.add_argument("--heaps", type=int, default=20)
     ap.add_argument("--objects", default="random_urdfs")
     ap.add_argument("--only", choices=["settle", "attempt", "render"])
+    ap.add_argument("--param", action="append", default=[], metavar="KEY=VALUE", help="a backend param, repeatable")
     args = ap.parse_args()
+    args.params = {k: yaml.safe_load(v) for k, v in (kv.split("=", 1) for kv in args.param)}
     if args.only in (None, "settle"):
         bench_settle(args)
         bench_settle(args, collision="convex_hull")

@@ -8,9 +8,9 @@ When have the fingers stopped? ``close_stop`` (a backend param):
   lift, where the fingers keep their force.
 - ``joint_velocity`` (until 24 December 2026): every finger joint slower than 1 mm/s. In contact the
   engines report a joint velocity that carries the contact's penetration correction (tens of mm/s
-  while the finger stands still: bench/bench_fidelity.py ``cost``), so this rule seldom fired on an
-  object and most closes ran the whole ``close_max_s``: the same grasp, up to 0.2 s of simulated
-  squeezing later.
+  while the finger stands still), so this rule seldom fired on an object and most closes ran the
+  whole ``close_max_s``: on a 30 mm box 96 steps against the stall rule's 33 in both engines
+  (tests/test_closing.py), the same grasp with 0.26 s more squeezing.
 
 Checked every 4 steps after the first 12, as before.
 """

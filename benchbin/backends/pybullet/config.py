@@ -15,7 +15,8 @@ class PybulletConfig(HeapSimConfig):
     collision: Literal["decomposition", "convex_hull", "exact"] = Field(
         "decomposition", description="concave objects as V-HACD parts; as (about 2x faster) their convex hull; or "
         "'exact': a mesh made of convex pieces (random_urdfs) as those pieces, any other as V-HACD parts")
-    maximal_coordinates: bool = Field(True, description="objects as rigid bodies (maximal coordinates), not multibodies: about 2x faster steps")
+    maximal_coordinates: bool = Field(
+        True, description="objects as rigid bodies (maximal coordinates), not multibodies: about 2x faster steps")
     static_maximal_coordinates: bool = Field(
         True, description="the table and bin walls as static rigid bodies too; off: fixed-base multibodies, as "
         "until 24 December 2026, whose every contact goes through Bullet's multibody solver (steps about 35 % slower; "
