@@ -87,9 +87,10 @@ PHYSICS = {
     "tip10+flat": {**TIP10, "finger_pad_m": 0.0},
     "tip10+pad2": {**TIP10, "finger_pad_m": 0.002},
 }
-# model variants (protocol quality overrides)
+# model variants (protocol quality overrides); paper2026: the judge's friction draws until 24 December 2026
 MODELS = {"paper": {}, "pad_tip": {"contacts": {"pad_tip_m": 0.005}}, "resist": {"resistance": {}},
-          "resist+pad_tip": {"resistance": {}, "contacts": {"pad_tip_m": 0.005}}}
+          "resist+pad_tip": {"resistance": {}, "contacts": {"pad_tip_m": 0.005}},
+          "paper2026": {"uncertainty": {"friction_sigma": 0.1, "friction_draw": "truncate"}}}
 DELTA = QualityConfig().metric.threshold
 EPS_BINS = [-1.0, 1e-9, 0.001, 0.002, 0.003, 0.005, 1.0]
 MU_BINS = [0.0, 0.2, 0.35, 0.5, 0.7, 1.01]

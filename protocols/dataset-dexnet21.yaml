@@ -14,6 +14,10 @@ gripper: {finger_tip_beyond_m: 0.005}
 # rigid body, on which heaps settle alike but differ in detail), as
 # the shipped models were built with: pinned for the same reason.
 backend: {name: pybullet, execution: quasi_static, params: {static_maximal_coordinates: false}}
+# The judge's friction draws as they were until 24 December 2026 (sigma 0.1, redrawn outside
+# [0, 1]; since then the supplement's variance 0.1, clipped at zero, as dex-net draws them: README
+# "The judge's friction"), which the shipped models' labels were made with: pinned likewise.
+quality: {uncertainty: {friction_sigma: 0.1, friction_draw: truncate}}
 objects: {set: random_urdfs, split: train}
 stop: {consecutive_failures: 5, max_attempts: 50}
 dataset:

@@ -11,6 +11,10 @@ seed: 21
 # models were built with: pinned so this protocol still rebuilds them (README, "Where the fingertips
 # end"). Remove the line to build for the current default, 10 mm.
 gripper: {finger_tip_beyond_m: 0.005}
+# The judge's friction draws as they were until 24 December 2026 (sigma 0.1, redrawn outside
+# [0, 1]; since then the supplement's variance 0.1, clipped at zero, as dex-net draws them: README
+# "The judge's friction"), which the shipped models' labels were made with: pinned likewise.
+quality: {uncertainty: {friction_sigma: 0.1, friction_draw: truncate}}
 train:
   kind: rf
   model_name: rf

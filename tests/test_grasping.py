@@ -71,9 +71,10 @@ def test_contacts_outside_the_cones_give_zero():
 
 def test_invariant_to_moving_object_and_grasp_together():
     """The grasp is a gripper pose (centre, axis, approach): moving it with the object changes nothing.
-    Exactly for epsilon; in distribution for robust epsilon (the perturbations are isotropic)."""
+    Exactly for epsilon; in distribution for robust epsilon (the pose perturbations are isotropic;
+    the friction draws, which no frame enters, are left out so the pose's part shows)."""
     mesh = trimesh.creation.capsule(height=0.04, radius=0.015)
-    cfg = QualityConfig(uncertainty=UncertaintyConfig(samples=400))
+    cfg = QualityConfig(uncertainty=UncertaintyConfig(samples=400, friction_sigma=0))
     base = _q(mesh, [0.002, 0.001, 0.004], [1, 0.1, 0], 0.5, cfg, seed=3, approach=[0, 0, -1])
     rng = np.random.default_rng(1)
     T = np.eye(4)
@@ -131,3 +132,60 @@ def test_score_cli(cli, tmp_path):
         assert code == 2 and words in err
     code, out, err = cli("grasps", "score", tmp_path / "cube.stl", "--center", 0, 0, 0, "--axis", 0, 0, 0)
     assert code == 2 and "zero-length" in err
+
+
+def test_friction_draws_are_dex_nets_variance_clipped_at_zero():
+    """The supplement's variance 0.1, drawn as dex-net's ParamsGaussianRV draws it (the config's
+    0.1 is a covariance; max(draw, 0), no upper bound); the rule of before stays one setting away."""
+    from benchbin.grasping.robust import sample_friction
+
+    u = UncertaintyConfig()
+    assert u.friction_sigma == pytest.approx(np.sqrt(0.1)) and u.friction_draw == "clip"
+    rng = np.random.default_rng(0)
+    d = sample_friction(rng, 0.5, u.friction_sigma, 200_000, u.friction_draw)
+    assert d.min() == 0.0 and d.max() > 1.0
+    assert (d == 0).mean() == pytest.approx(0.057, abs=0.003)  # P(N(0.5, 0.316) < 0)
+    assert np.percentile(d, 75) == pytest.approx(0.5 + 0.6745 * np.sqrt(0.1), abs=0.005)  # untouched above 0
+    old = sample_friction(rng, 0.5, 0.1, 200_000, "truncate")
+    assert 0 < old.min() and old.max() < 1 and old.std() == pytest.approx(0.1, abs=0.003)
+    assert sample_friction(rng, -0.2, 0.0, 3, "clip").tolist() == [0.0, 0.0, 0.0]
+
+
+def test_robust_epsilon_of_a_face_grasp_follows_the_mean_friction_draw():
+    """On a box's opposite faces epsilon is proportional to mu, so robust epsilon (pose fixed) is
+    epsilon(mu) x E[draw] / mu: E[max(N(mu, 0.316), 0)] now, the mean of N(mu, 0.1) truncated to
+    [0, 1] before. At mu = 0.05 the clipped draws give three times epsilon, the old ones twice."""
+    from math import erf, exp, pi, sqrt
+
+    def phi(x):
+        return exp(-x * x / 2) / sqrt(2 * pi)
+
+    def cdf(x):
+        return 0.5 * (1 + erf(x / sqrt(2)))
+
+    def clipped_mean(m, s):
+        return m * cdf(m / s) + s * phi(m / s)
+
+    def truncated_mean(m, s):
+        a, b = -m / s, (1 - m) / s
+        return m + s * (phi(a) - phi(b)) / (cdf(b) - cdf(a))
+
+    box = trimesh.creation.box(extents=[0.04, 0.03, 0.06])
+    pose = dict(gripper_translation_sigma_m=0, gripper_rotation_sigma_rad=0, object_translation_sigma_m=0,
+                object_rotation_sigma_rad=0, samples=400)
+    new = QualityConfig(uncertainty=UncertaintyConfig(**pose))
+    old = QualityConfig(uncertainty=UncertaintyConfig(**pose, friction_sigma=0.1, friction_draw="truncate"))
+    for mu in (0.05, 0.5, 0.9):
+        q_new, q_old = (_q(box, [0, 0, 0], [1, 0, 0], mu, c) for c in (new, old))
+        slope = q_new.epsilon[0] / mu
+        assert q_new.robust_epsilon[0] == pytest.approx(slope * clipped_mean(mu, np.sqrt(0.1)), rel=0.08), mu
+        assert q_old.robust_epsilon[0] == pytest.approx(slope * truncated_mean(mu, 0.1), rel=0.05), mu
+    assert q_new.epsilon[0] == q_old.epsilon[0]  # the unperturbed value takes mu itself
+
+
+def test_pinning_the_old_friction_draws_leaves_the_dump_as_before():
+    """friction_draw is left out of the dump while it holds the rule of before, so the protocols that
+    pin sigma 0.1 / truncate (the shipped models' data) hash as they did; the new rule is dumped."""
+    old = UncertaintyConfig(friction_sigma=0.1, friction_draw="truncate").model_dump()
+    assert "friction_draw" not in old and old["friction_sigma"] == 0.1
+    assert UncertaintyConfig().model_dump()["friction_draw"] == "clip"

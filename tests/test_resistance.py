@@ -93,7 +93,8 @@ def test_a_light_box_at_low_friction_is_rejected_by_epsilon_and_held_by_resistan
     paper = _judge(b, st, g)
     assert not paper.success and paper.reason == "epsilon_below_threshold"
     held = _judge(b, st, g, {"resistance": {}})
-    assert held.success and held.info["holds_load"] > 0.9
+    # the share of friction draws (sigma 0.316, clipped at 0) above what the load needs: P(N(0.2, 0.316) > 0.02-0.07) ~ 0.66-0.72
+    assert held.success and held.info["holds_load"] > 0.6
     assert held.robust_epsilon == paper.robust_epsilon  # the same Monte-Carlo samples
     assert b.execute(g).success
     b.close()
@@ -101,10 +102,11 @@ def test_a_light_box_at_low_friction_is_rejected_by_epsilon_and_held_by_resistan
 
 def test_a_heavy_box_at_low_friction_is_not_held_by_either():
     """1 kg at 5 m/s^2 is 14.8 N; 20 N jaws need mu >= 0.37 for it: at mu = 0.2 the resistance model
-    refuses it (few friction samples reach 0.37) and the dynamic gripper drops it."""
+    refuses it (under a third of the friction draws, N(0.2, 0.316) clipped at 0, reach 0.37: P = 0.30)
+    and the dynamic gripper drops it."""
     b, st, g = _box(1.0, 0.2)
     low = _judge(b, st, g, {"resistance": {}})
-    assert not low.success and low.reason == "load_not_held" and low.info["holds_load"] < 0.1
+    assert not low.success and low.reason == "load_not_held" and 0.15 < low.info["holds_load"] < 0.45
     assert not b.execute(g).success
     b.close()
 
@@ -128,7 +130,7 @@ def test_both_executions_record_the_resistance_verdict():
         verdicts[execution] = b.execute(Grasp3D(st.objects[0].pose[:3, 3].copy(), ACROSS, DOWN, 0.05))
         b.close()
     qs, dyn = verdicts["quasi_static"], verdicts["dynamic"]
-    assert not qs.success and qs.reason == "load_not_held" and qs.info["holds_load"] < 0.1
+    assert not qs.success and qs.reason == "load_not_held" and qs.info["holds_load"] < 0.45
     assert dyn.info["quasi_static"]["reason"] == "load_not_held"
     assert dyn.info["quasi_static"]["holds_load"] == qs.info["holds_load"]
     assert not dyn.success

@@ -1,22 +1,28 @@
 """Robust epsilon: the Monte-Carlo mean of epsilon over pose and friction uncertainty.
 
 Each sample perturbs the object's pose (about its centre of mass), the gripper's pose (about the
-grasp centre) and the friction coefficient (truncated Gaussian around the mean), recomputes the jaw
+grasp centre) and the friction coefficient (a Gaussian around the mean), recomputes the jaw
 contacts on the perturbed configuration and takes epsilon; the robust value is the mean. All
 samples of all grasps are ray cast in one batch.
 
 Defaults are the Dex-Net 2.1 supplement's "parameters of Dex-Net 2.0" (gripper 1 mm / 0.001 rad,
-object 5 mm / 0.01 rad, friction variance 0.1 -> sigma 0.1 as in the dex-net example config); the
-dex-net example config's larger translations (gripper 5 mm, object 10 mm) are one --set away.
+object 5 mm / 0.01 rad, friction variance 0.1); the dex-net example config's larger translations
+(gripper 5 mm, object 10 mm) are one --set away. The friction: the supplement's "variance 0.1" is
+what dex-net's code draws too. Its config says ``sigma_friction_coef: 0.1``, but
+``ParamsGaussianRV`` passes that number to ``scipy.stats.multivariate_normal`` as the covariance
+(the pose sigmas it squares first), and keeps ``max(sample, 0)``: so sigma = sqrt(0.1) = 0.316,
+clipped at zero with no upper bound (``friction_draw: clip``). Until 24 December 2026 benchbin read
+the config's 0.1 as sigma and resampled draws outside [0, 1] (``friction_sigma: 0.1``,
+``friction_draw: truncate``), which the shipped models' dataset protocols pin.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, ClassVar
+from typing import Callable, ClassVar, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import ConfigDict, Field
 
 from ..omit_unset import OmitUnset
 from .contacts import ContactConfig, Contacts, jaw_contacts
@@ -25,15 +31,24 @@ from .resistance import ResistanceConfig
 from .wrench import MetricConfig, epsilon
 
 
-class UncertaintyConfig(BaseModel):
+FRICTION_SIGMA = float(np.sqrt(0.1))  # the supplement's variance 0.1
+
+
+class UncertaintyConfig(OmitUnset):
     model_config = ConfigDict(extra="forbid")
     samples: int = Field(25, ge=1)
     gripper_translation_sigma_m: float = Field(0.001, ge=0)
     gripper_rotation_sigma_rad: float = Field(0.001, ge=0)
     object_translation_sigma_m: float = Field(0.005, ge=0)
     object_rotation_sigma_rad: float = Field(0.01, ge=0)
-    friction_sigma: float = Field(0.1, ge=0)
+    friction_sigma: float = Field(FRICTION_SIGMA, ge=0, description="sigma of the friction draws: sqrt of the "
+                                  "supplement's variance 0.1 (0.1 until 24 December 2026)")
+    friction_draw: Literal["clip", "truncate"] = Field(
+        "clip", description="clip: max(draw, 0), dex-net's; truncate: redraw outside [0, 1] (before 24 December 2026)")
     seed: int = Field(0, description="judging draws the same perturbations for every grasp (common random numbers)")
+
+    # truncate was the only rule before the field: a protocol pinning it hashes as it did
+    _OMIT_WHEN_LEGACY: ClassVar[dict[str, object]] = {"friction_draw": "truncate"}
 
 
 class QualityConfig(OmitUnset):
@@ -70,7 +85,14 @@ def rotations(omega: np.ndarray) -> np.ndarray:
     return np.eye(3)[None] + s * K + (1 - c) * (K @ K)
 
 
-def sample_friction(rng: np.random.Generator, mean: float, sigma: float, n: int) -> np.ndarray:
+def sample_friction(rng: np.random.Generator, mean: float, sigma: float, n: int,
+                    draw: str = "clip") -> np.ndarray:
+    """``n`` friction coefficients about ``mean``: ``clip`` takes max(N(mean, sigma), 0) (dex-net's
+    ParamsGaussianRV); ``truncate`` redraws values outside [0, 1] (benchbin before 24 December 2026)."""
+    if draw == "clip":
+        if sigma <= 0:
+            return np.full(n, max(float(mean), 0.0))
+        return np.maximum(rng.normal(mean, sigma, n), 0.0)
     if sigma <= 0:
         return np.full(n, float(np.clip(mean, 0.0, 1.0)))
     out = rng.normal(mean, sigma, n)
@@ -123,7 +145,7 @@ def grasp_quality(caster: Raycaster, centers, axes, width: float, friction: floa
                                   np.full(int(base.found.sum()), friction), cfg.metric)
     u = cfg.uncertainty
     c, a, z = perturbed_grasps(centers, axes, approach, u, rng)
-    mu = sample_friction(rng, friction, u.friction_sigma, len(c))
+    mu = sample_friction(rng, friction, u.friction_sigma, len(c), u.friction_draw)
     pc = jaw_contacts(caster, c, a, width, cfg.contacts, z, patches=holds is not None)
     se = np.zeros(len(c))
     if pc.found.any():
