@@ -42,7 +42,7 @@ from foreign_meshes import make_folder  # noqa: E402
 
 from benchbin.backends import make_backend  # noqa: E402
 from benchbin.grasping.judge import judge_grasp  # noqa: E402
-from benchbin.grasping.robust import QualityConfig  # noqa: E402
+from benchbin.grasping.robust import FRICTION_2026, QualityConfig  # noqa: E402
 from benchbin.objects import open_object_set  # noqa: E402
 from benchbin.policy import PolicyContext, make_policy  # noqa: E402
 from benchbin.protocol.schema import Protocol  # noqa: E402
@@ -90,7 +90,7 @@ PHYSICS = {
 # model variants (protocol quality overrides); paper2026: the judge's friction draws until 24 December 2026
 MODELS = {"paper": {}, "pad_tip": {"contacts": {"pad_tip_m": 0.005}}, "resist": {"resistance": {}},
           "resist+pad_tip": {"resistance": {}, "contacts": {"pad_tip_m": 0.005}},
-          "paper2026": {"uncertainty": {"friction_sigma": 0.1, "friction_draw": "truncate"}}}
+          "paper2026": {"uncertainty": dict(FRICTION_2026)}}
 DELTA = QualityConfig().metric.threshold
 EPS_BINS = [-1.0, 1e-9, 0.001, 0.002, 0.003, 0.005, 1.0]
 MU_BINS = [0.0, 0.2, 0.35, 0.5, 0.7, 1.01]

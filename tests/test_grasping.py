@@ -6,7 +6,7 @@ import trimesh
 
 from benchbin.grasping.contacts import ContactConfig, jaw_contacts
 from benchbin.grasping.raycast import Raycaster
-from benchbin.grasping.robust import QualityConfig, UncertaintyConfig, grasp_quality
+from benchbin.grasping.robust import FRICTION_2026, QualityConfig, UncertaintyConfig, grasp_quality
 from benchbin.grasping.wrench import MetricConfig, epsilon
 from benchbin.transforms import random_quat, quat_to_matrix
 
@@ -174,7 +174,7 @@ def test_robust_epsilon_of_a_face_grasp_follows_the_mean_friction_draw():
     pose = dict(gripper_translation_sigma_m=0, gripper_rotation_sigma_rad=0, object_translation_sigma_m=0,
                 object_rotation_sigma_rad=0, samples=400)
     new = QualityConfig(uncertainty=UncertaintyConfig(**pose))
-    old = QualityConfig(uncertainty=UncertaintyConfig(**pose, friction_sigma=0.1, friction_draw="truncate"))
+    old = QualityConfig(uncertainty=UncertaintyConfig(**pose, **FRICTION_2026))
     for mu in (0.05, 0.5, 0.9):
         q_new, q_old = (_q(box, [0, 0, 0], [1, 0, 0], mu, c) for c in (new, old))
         slope = q_new.epsilon[0] / mu
@@ -186,6 +186,6 @@ def test_robust_epsilon_of_a_face_grasp_follows_the_mean_friction_draw():
 def test_pinning_the_old_friction_draws_leaves_the_dump_as_before():
     """friction_draw is left out of the dump while it holds the rule of before, so the protocols that
     pin sigma 0.1 / truncate (the shipped models' data) hash as they did; the new rule is dumped."""
-    old = UncertaintyConfig(friction_sigma=0.1, friction_draw="truncate").model_dump()
+    old = UncertaintyConfig(**FRICTION_2026).model_dump()
     assert "friction_draw" not in old and old["friction_sigma"] == 0.1
     assert UncertaintyConfig().model_dump()["friction_draw"] == "clip"

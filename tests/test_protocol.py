@@ -151,12 +151,15 @@ def test_dataset_protocols_of_the_shipped_models_pin_their_fingertips():
         assert load_protocol(root / name).backend.params["static_maximal_coordinates"] is False, name
     # and label with the judge's friction draws of before (sigma 0.1, truncated to [0, 1]), as does
     # every protocol a shipped model's card names
-    from benchbin.grasping.robust import UncertaintyConfig
-
-    assert (UncertaintyConfig().friction_sigma, UncertaintyConfig().friction_draw) != (0.1, "truncate")
     import json
+
+    from benchbin.grasping.robust import FRICTION_2026, UncertaintyConfig
+
+    def draws(u):
+        return {k: getattr(u, k) for k in FRICTION_2026}
+
+    assert draws(UncertaintyConfig()) != FRICTION_2026
     trained = {json.loads(c.read_text())["training"]["protocol"].split("/")[-1] for c in CARDS}
     for name in sorted({"dataset-dexnet20.yaml", "dataset-dexnet21.yaml", "dataset-dexnet21-onpolicy.yaml",
                         "train-dexnet21-base.yaml"} | trained):
-        u = load_protocol(root / name).quality.uncertainty
-        assert (u.friction_sigma, u.friction_draw) == (0.1, "truncate"), name
+        assert draws(load_protocol(root / name).quality.uncertainty) == FRICTION_2026, name

@@ -32,6 +32,8 @@ from .wrench import MetricConfig, epsilon
 
 
 FRICTION_SIGMA = float(np.sqrt(0.1))  # the supplement's variance 0.1
+# the friction draws until 24 December 2026, which the shipped models' protocols pin
+FRICTION_2026 = {"friction_sigma": 0.1, "friction_draw": "truncate"}
 
 
 class UncertaintyConfig(OmitUnset):
@@ -48,7 +50,7 @@ class UncertaintyConfig(OmitUnset):
     seed: int = Field(0, description="judging draws the same perturbations for every grasp (common random numbers)")
 
     # truncate was the only rule before the field: a protocol pinning it hashes as it did
-    _OMIT_WHEN_LEGACY: ClassVar[dict[str, object]] = {"friction_draw": "truncate"}
+    _OMIT_WHEN_LEGACY: ClassVar[dict[str, object]] = {"friction_draw": FRICTION_2026["friction_draw"]}
 
 
 class QualityConfig(OmitUnset):
@@ -85,8 +87,7 @@ def rotations(omega: np.ndarray) -> np.ndarray:
     return np.eye(3)[None] + s * K + (1 - c) * (K @ K)
 
 
-def sample_friction(rng: np.random.Generator, mean: float, sigma: float, n: int,
-                    draw: str = "clip") -> np.ndarray:
+def sample_friction(rng: np.random.Generator, mean: float, sigma: float, n: int, draw: str) -> np.ndarray:
     """``n`` friction coefficients about ``mean``: ``clip`` takes max(N(mean, sigma), 0) (dex-net's
     ParamsGaussianRV); ``truncate`` redraws values outside [0, 1] (benchbin before 24 December 2026)."""
     if draw == "clip":
