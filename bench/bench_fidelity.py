@@ -39,6 +39,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from foreign_meshes import make_folder  # noqa: E402
+from heap_attempts import heap_attempts  # noqa: E402
 
 from benchbin.backends import make_backend  # noqa: E402
 from benchbin.grasping.judge import judge_grasp  # noqa: E402
@@ -403,24 +404,7 @@ def bench_pairs(args) -> None:
 def cost_attempts(params: dict, heaps: int):
     """The cost bench's attempts: force-closure on random_urdfs test heaps of 10 (seeds 2000 + h), at most
     3 per heap. Yields (backend, grasp) before each; the caller executes it."""
-    p = protocol({"set": "random_urdfs", "split": "test"}, params, count=10)
-    objs = open_object_set(p.objects)
-    names = objs.valid_names()
-    be = make_backend(p)
-    pol = make_policy("force-closure", {}, PolicyContext.from_protocol(p))
-    for h in range(heaps):
-        heap = sample_heap(p, p.conditions[0], names, 2000 + h)
-        obs = be.reset(heap, [objs.asset(n) for n in heap.objects])
-        pol.reset(h)
-        for _ in range(3):
-            if be.num_objects() == 0:
-                break
-            plan = pol.plan(obs)
-            if plan is None:
-                break
-            yield be, plan.grasp.to_3d(obs.intrinsics, obs.camera_pose)
-            obs = be.observe()
-    be.close()
+    return heap_attempts(protocol({"set": "random_urdfs", "split": "test"}, params, count=10), heaps)
 
 
 def bench_cost(args) -> None:

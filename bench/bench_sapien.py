@@ -20,9 +20,9 @@ import numpy as np
 
 from benchbin.backends import make_backend
 from benchbin.objects import open_object_set
-from benchbin.policy import PolicyContext, make_policy
 from benchbin.protocol.schema import Protocol
 from benchbin.sim.heap import sample_heap
+from heap_attempts import heap_attempts
 
 
 def protocol(backend: str, n: int, objects: str, execution: str = "dynamic") -> Protocol:
@@ -61,31 +61,16 @@ def bench_settle(backend: str, n: int, args) -> None:
 
 def bench_attempts(backend: str, execution: str, args, n: int = 5) -> None:
     p = protocol(backend, n, args.objects, execution)
-    objs = open_object_set(p.objects)
-    names = objs.valid_names()
-    be = make_backend(p)
     policy, params = ("force-closure", {"friction": 0.8}) if execution == "dynamic" else ("supervisor", {})
-    pol = make_policy(policy, params, PolicyContext.from_protocol(p))
-    cpu, wall, ok = [], [], []
-    for seed in range(args.heaps):
-        heap = sample_heap(p, p.conditions[0], names, 2000 + seed)
-        obs = be.reset(heap, [objs.asset(x) for x in heap.objects])
-        pol.reset(seed)
-        for _ in range(3):
-            if pol.needs_state:
-                obs.state = be.state()
-            plan = pol.plan(obs) if be.num_objects() else None
-            if plan is None:
-                break
-            c0, w0 = time.process_time(), time.perf_counter()
-            out = be.execute(plan.grasp.to_3d(obs.intrinsics, obs.camera_pose))
-            cpu.append(time.process_time() - c0)
-            wall.append(time.perf_counter() - w0)
-            ok.append(out.success)
-            obs = be.observe()
-    judged = execution == "dynamic" and getattr(be.config, "model_verdict", False)
+    cpu, wall, ok, judged = [], [], [], False
+    for be, grasp in heap_attempts(p, args.heaps, policy, params):
+        judged = execution == "dynamic" and getattr(be.config, "model_verdict", False)
+        c0, w0 = time.process_time(), time.perf_counter()
+        out = be.execute(grasp)
+        cpu.append(time.process_time() - c0)
+        wall.append(time.perf_counter() - w0)
+        ok.append(out.success)
     verdict = " (with the quasi-static verdict of each grasp)" if judged else ""
-    be.close()
     print(f"{backend:8s} {execution:12s} attempt{verdict}, heap of {n} ({len(cpu)} {policy} attempts): CPU "
           f"{_ms(cpu)} (p90 {1000 * np.percentile(cpu, 90):.0f} ms), wall {_ms(wall)}; success {100 * np.mean(ok):.0f} %")
 

@@ -18,9 +18,9 @@ import yaml
 
 from benchbin.backends import make_backend
 from benchbin.objects import open_object_set
-from benchbin.policy import PolicyContext, make_policy
 from benchbin.protocol.schema import Protocol
 from benchbin.sim.heap import sample_heap
+from heap_attempts import heap_attempts
 from benchbin.sim.noise import apply_noise
 
 
@@ -54,31 +54,12 @@ def bench_settle(args, **params) -> None:
 
 def bench_attempts(args, n: int, execution: str = "dynamic", policy: str = "force-closure") -> list[float]:
     p = protocol(n, args.objects, execution, **args.params)
-    objs = open_object_set(p.objects)
-    names = objs.valid_names()
-    be = make_backend(p)
-    pol = make_policy(policy, {}, PolicyContext.from_protocol(p))
     exec_t, obs_t, success = [], [], []
-    for seed in range(args.heaps):
-        heap = sample_heap(p, p.conditions[0], names, 2000 + seed)
-        obs = be.reset(heap, [objs.asset(x) for x in heap.objects])
-        pol.reset(seed)
-        for _ in range(3):
-            if be.num_objects() == 0:
-                break
-            if pol.needs_state:
-                obs.state = be.state()
-            plan = pol.plan(obs)
-            if plan is None:
-                break
-            t0 = time.perf_counter()
-            out = be.execute(plan.grasp.to_3d(obs.intrinsics, obs.camera_pose))
-            t1 = time.perf_counter()
-            obs = be.observe()
-            t2 = time.perf_counter()
-            exec_t.append(t1 - t0)
-            obs_t.append(t2 - t1)
-            success.append(out.success)
+    for be, grasp in heap_attempts(p, args.heaps, policy, observe_s=obs_t):
+        t0 = time.perf_counter()
+        out = be.execute(grasp)
+        exec_t.append(time.perf_counter() - t0)
+        success.append(out.success)
     print(f"{execution} attempt, heap of {n} ({len(exec_t)} attempts of {policy}): execute median "
           f"{1000 * np.median(exec_t):.1f} ms (p90 {1000 * np.percentile(exec_t, 90):.1f}), + observe "
           f"{1000 * np.median(obs_t):.1f} ms; success {100 * np.mean(success):.0f}%")
