@@ -22,7 +22,9 @@ backend: {name: pybullet, execution: quasi_static, params: {static_maximal_coord
 # "The judge's friction"), which the shipped models' labels were made with: pinned likewise.
 quality: {uncertainty: {friction_sigma: 0.1, friction_draw: truncate}}
 objects: {set: random_urdfs, split: train}
-stop: {consecutive_failures: 5, max_attempts: 50}
+# The stop rule as it counted until 24 December 2026 (5 failures in a row on any object; since then
+# per target object, as the paper's benchmark: README "Writing a protocol"): pinned likewise.
+stop: {consecutive_failures: 5, max_attempts: 50, failures_on: any}
 noise: {table_calibration: true}
 dataset:
   kind: dexnet-2.1

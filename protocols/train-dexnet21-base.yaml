@@ -12,6 +12,9 @@ gripper: {finger_tip_beyond_m: 0.005}
 # [0, 1]; since then the supplement's variance 0.1, clipped at zero, as dex-net draws them: README
 # "The judge's friction"), which the shipped models' labels were made with: pinned likewise.
 quality: {uncertainty: {friction_sigma: 0.1, friction_draw: truncate}}
+# The stop rule as it counted until 24 December 2026 (5 failures in a row on any object; since then
+# per target object, as the paper's benchmark: README "Writing a protocol"): pinned likewise.
+stop: {failures_on: any}
 train:
   model_name: dexnet-2.1-eps0.9
   out_dir: ../models

@@ -49,7 +49,7 @@ conditions:
 sim:
   scene: pile
   workspace_size_m: 0.30
-stop: {consecutive_failures: 2, no_grasp: end, max_attempts: 50}
+stop: {consecutive_failures: 2, no_grasp: end, max_attempts: 50, failures_on: any}  # VGN: 2 failures in a row, any object
 camera:
   views: giga_side
   focal_px: [540.0, 540.0]

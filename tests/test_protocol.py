@@ -163,3 +163,10 @@ def test_dataset_protocols_of_the_shipped_models_pin_their_fingertips():
     for name in sorted({"dataset-dexnet20.yaml", "dataset-dexnet21.yaml", "dataset-dexnet21-onpolicy.yaml",
                         "train-dexnet21-base.yaml"} | trained):
         assert draws(load_protocol(root / name).quality.uncertainty) == FRICTION_2026, name
+    # and end their rollouts by the stop rule of before (5 failures in a row on any object)
+    from benchbin.protocol.schema import StopSpec
+
+    assert StopSpec().failures_on == "same_object"
+    for name in sorted({"dataset-dexnet20.yaml", "dataset-dexnet21.yaml", "dataset-dexnet21-onpolicy.yaml",
+                        "train-dexnet21-base.yaml", "vgn-pile.yaml", "vgn-packed.yaml"} | trained):
+        assert load_protocol(root / name).stop.failures_on == "any", name

@@ -7,6 +7,7 @@ import pytest
 from benchbin.errors import ResultsError
 from benchbin.results.journal import AttemptJournal, journal_path
 from benchbin.run.jobs import TrialJob
+from benchbin.sim.stop import StopRule
 from benchbin.types import AttemptRecord, Grasp2D, GraspPlan, Outcome
 
 JOB = TrialJob("heap5", 3, "fc/0.5", 99)
@@ -38,11 +39,12 @@ def test_journal_reads_back_what_a_trial_wrote(tmp_path):
     assert back.resumed and back.uid == "uid0001" and back.n0 == 5
     assert [a.attempt for a in back.attempts] == [0, 1] and back.executed_ids() == ["e1"]
     assert back.pending["execute_id"] == "e2" and back.pending["objects_before"] == 4
-    assert back.consecutive_failures == 0
+    rule = StopRule(5, 50, same_object=True)
+    assert rule.failures(back.attempts) == 0  # what the resumed trial counts toward its stop rule
     rec = back.complete_pending(Outcome(False, "slipped", info={"gap_m": 0.01}), 4, 0.5)
     assert (rec.attempt, rec.reason, rec.q, rec.plan["center_px"], rec.objects_before, rec.objects_after) == \
         (2, "slipped", 0.8, [10.0, 20.0], 4, 4)
-    assert back.pending is None and back.consecutive_failures == 1
+    assert back.pending is None and rule.failures(back.attempts) == 1
     back.close()
     again = AttemptJournal.open(tmp_path, JOB, "x")
     assert [a.reason for a in again.attempts] == ["missed", "success", "slipped"] and again.pending is None

@@ -80,7 +80,7 @@ class Backend(ABC):
     def begin_trial(self, job, uid: str, run_dir):
         """Called before ``reset`` with the trial's job, a fresh trial uid and the run folder (None
         outside a run). Simulators keep nothing: None. A backend that journals its attempts returns
-        its journal (``uid``, ``n0``, ``attempts``, ``consecutive_failures``, ``intend``, ``record``),
+        its journal (``uid``, ``n0``, ``attempts``, ``intend``, ``record``),
         holding the attempts a resumed trial already made."""
         return None
 

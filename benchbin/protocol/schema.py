@@ -110,8 +110,14 @@ class StopSpec(Strict):
         None, description="a call that returns no grasp: 'attempt' (unset: recorded, counted apart from executed "
         "grasps, and a failure toward consecutive_failures) or 'end' (recorded the same way, then the trial "
         "ends with stop reason 'no_grasp', as a VGN/GIGA clutter-removal round does)")
+    failures_on: Literal["same_object", "any"] = Field(
+        "same_object", description="how consecutive_failures counts: 'same_object' (the paper: the failures since "
+        "the last success, per target object; the trial ends when one object has that many) or 'any' (that many "
+        "failed attempts in a row, whatever they target: the rule until 24 December 2026, and VGN's); see "
+        "benchbin/sim/stop.py")
 
     _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("no_grasp",)
+    _OMIT_WHEN_LEGACY: ClassVar[dict[str, object]] = {"failures_on": "any"}
 
 
 class TimingSpec(Strict):

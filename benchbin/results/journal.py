@@ -104,15 +104,6 @@ class AttemptJournal:
         os.fsync(self._f.fileno())
 
     # -- what a trial writes ----------------------------------------------------------------------
-    @property
-    def consecutive_failures(self) -> int:
-        n = 0
-        for a in reversed(self.attempts):
-            if a.success:
-                break
-            n += 1
-        return n
-
     def executed_ids(self) -> list[str]:
         """Execute ids of the recorded attempts the rig carried out, in order."""
         return [a.info["rig"]["execute_id"] for a in self.attempts if isinstance(a.info.get("rig"), dict)]

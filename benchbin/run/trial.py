@@ -148,13 +148,13 @@ def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None,
                             f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=5)}"), attempts
     n0 = backend.num_objects()
     info = {"backend": dict(getattr(backend, "stats", {})), "friction": heap.friction, **heap_info}
-    consecutive = 0
     if journal is not None:  # a resumed trial goes on from the attempts it already made
-        uid, n0, consecutive = journal.uid, journal.n0, journal.consecutive_failures
+        uid, n0 = journal.uid, journal.n0
         attempts.extend(journal.attempts)
     while True:
         n_before = backend.num_objects()
-        reason = stop.check(n_before, len(attempts), consecutive, attempts[-1].reason if attempts else None)
+        reason = stop.check(n_before, len(attempts), stop.failures(attempts),
+                            attempts[-1].reason if attempts else None)
         if reason:
             return trial_record(reason, n0, n_before, info=info), attempts
         if policy.needs_state:
@@ -205,7 +205,6 @@ def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None,
             journal.record(attempts[-1])
         if on_attempt is not None:
             on_attempt(obs, ok_plan, outcome, attempts[-1])
-        consecutive = 0 if outcome.success else consecutive + 1
         if abandoned:  # its plan still runs on a thread: the next attempt plans with a new policy object
             try:
                 policy = replace_policy(ctx, job, len(attempts) - 1)

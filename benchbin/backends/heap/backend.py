@@ -30,6 +30,7 @@ from .dynamic import execute_dynamic
 from .engine import Gripper, World
 from .quasi_static import execute_quasi_static
 from .scenes import add_bin, build_scene, outside_workspace, remove_and_wait
+from .target import grasp_target
 from .validity import invalid_grasp
 
 log = logging.getLogger("benchbin.backends")
@@ -191,12 +192,16 @@ class HeapBackend(Backend):
         grasp, clipped, problem = self.executable(grasp)
         if problem:
             return Outcome(False, "invalid_grasp", info={"detail": problem})
+        target = grasp_target(grasp, self.state().objects, self.heap.camera.pose, self.protocol.quality)
         if self.execution == "quasi_static":
             out = execute_quasi_static(self, grasp)
         else:
             out = execute_dynamic(self, grasp)
-        if clipped:
-            out.info = {**out.info, "clipped_to_table_m": clipped}
+        extra = {"clipped_to_table_m": clipped} if clipped else {}
+        if target is not None:  # what stop.failures_on: same_object counts a failure against
+            extra["target"] = target
+        if extra:
+            out.info = {**out.info, **extra}
         return out
 
     def after_attempt(self) -> None:
