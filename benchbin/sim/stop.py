@@ -27,7 +27,7 @@ class StopRule:
     def from_spec(cls, stop) -> "StopRule":
         """The rule of a protocol's ``stop`` section."""
         return cls(stop.consecutive_failures, stop.max_attempts, getattr(stop, "no_grasp", None) == "end",
-                   getattr(stop, "failures_on", "any") == "same_object")
+                   stop.failures_on == "same_object")
 
     def failures(self, attempts) -> int:
         """The count the rule compares with K after these attempts (AttemptRecords, in order): the
