@@ -145,6 +145,10 @@ def test_several_runs_line_up_and_say_where_their_protocols_differ(cli, tmp_path
     a = make_run(tmp_path / "A", {"a": 0.4, "b": 0.6}, name="one", conditions=CONDS)
     b = make_run(tmp_path / "B", {"a": 0.4, "c": 0.7}, name="two", conditions=CONDS, execution="quasi_static",
                  gen_seed=1)
+    # run A as a run made before stop.failures_on existed: its dump has no value there
+    meta = json.loads((a / "run.json").read_text())
+    assert meta["protocol"]["stop"].pop("failures_on") == "same_object"
+    (a / "run.json").write_text(json.dumps(meta))
     payload = _json(cli, a, b)
     labels = [(r["condition"], r["label"]) for r in payload["rows"]]
     assert labels[:4] == [("heap5", "a (one)"), ("heap5", "b"), ("heap5", "a (two)"), ("heap5", "c")]
@@ -156,6 +160,8 @@ def test_several_runs_line_up_and_say_where_their_protocols_differ(cli, tmp_path
     diff = md[md.index("## Where the protocols differ"):]
     assert '| backend.execution | "dynamic" | "quasi_static" |' in diff
     assert '| policies.1.name | "b" | "c" |' in diff and '| name | "one" | "two" |' in diff
+    # an absent setting reads as what its absence means: the value of before
+    assert '| stop.failures_on | (absent: "any", as before the setting) | "same_object" |' in diff
     # a new policy against a stored run: its heaps pair with the stored run's by seed
     new = make_run(tmp_path / "N", {"d": 0.5}, name="new", conditions=CONDS, gen_seed=2)
     comps = _json(cli, a, new)["comparisons"]
@@ -367,3 +373,13 @@ def test_report_names_the_machine_a_run_ran_on(cli, tmp_path):
     code, out, err = cli("report", run, "--out", tmp_path / "rep", "--bootstrap", 100)
     assert code == 0, err
     assert "- machine: AMD EPYC 9B14 (x86_64, 2 cores; avx2, fma)" in (tmp_path / "rep" / "report.md").read_text()
+
+
+def test_an_absent_setting_reads_as_its_value_of_before():
+    from benchbin.report.diff import MISSING, legacy_value
+
+    assert legacy_value("stop.failures_on") == "any"
+    assert legacy_value("quality.uncertainty.friction_draw") == "truncate"  # through nested sections
+    # settings that have no value of before, free dicts and unknown paths: nothing to say
+    assert all(legacy_value(p) is MISSING for p in ("stop.max_attempts", "backend.params.close_stop",
+                                                     "policies.0.name", "no.such.path"))

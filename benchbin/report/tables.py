@@ -152,8 +152,13 @@ def differences_table(diffs: list[tuple[str, list]], run_names: list[str]):
 
     import pandas as pd
 
-    def show(v) -> str:
-        return "(absent)" if v is ... else json.dumps(v, sort_keys=True)
+    from .diff import MISSING, legacy_value
 
-    return pd.DataFrame([{"Field": path, **{n: show(v) for n, v in zip(run_names, vals)}} for path, vals in diffs],
-                        columns=["Field", *run_names])
+    def show(path, v) -> str:
+        if v is not MISSING:
+            return json.dumps(v, sort_keys=True)
+        legacy = legacy_value(path)
+        return "(absent)" if legacy is MISSING else f"(absent: {json.dumps(legacy)}, as before the setting)"
+
+    return pd.DataFrame([{"Field": path, **{n: show(path, v) for n, v in zip(run_names, vals)}}
+                         for path, vals in diffs], columns=["Field", *run_names])
