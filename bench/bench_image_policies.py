@@ -2,7 +2,7 @@
 
     python bench/bench_image_policies.py first [--heaps 30] [--policies P;P...] [--execution quasi_static] [--variants noisy,clean,rescaled]
     python bench/bench_image_policies.py single [--objects 100] [--seed 7] [--policies P;P...]
-    python bench/bench_image_policies.py seeds [--heaps 20] [--policy dexnet-2.1] [--params '{"eps": 0.9}']
+    python bench/bench_image_policies.py seeds [--heaps 20] [--policy dexnet-2.1] [--params '{"eps": 0.9}'] [--mu-blind K]
 
 ``first``: each heap is dropped once (seeds 1000 + i, table2's seed 2) and every policy plans its
 first attempt on three versions of the same observation: the noisy image, the noiseless render
@@ -19,7 +19,10 @@ calibrated observation: which objects get no grasp at all, and how high they res
 ``seeds``: Dex-Net 2.1 (or ``--policy``) plans on the rescaled image and each of its 250 CEM seed candidates is
 judged by the quasi-static model with full state: the fraction of seeds the model accepts, the
 heaps with at least one, whether the network's top-ranked seed and the returned plan are
-accepted, and the network's AP over the seeds.
+accepted, and the network's AP over the seeds. ``--mu-blind K`` adds an oracle that knows the heap
+but not its friction: each seed scored by its acceptance averaged over K quantiles of the friction
+prior; its AP over the seeds and whether its top seed is accepted at the heap's friction bound
+what any ranking from the image alone (which cannot see friction) could reach on these seeds.
 """
 
 from __future__ import annotations
@@ -127,12 +130,23 @@ def bench_single(args) -> None:
         print(f"  {label:<60} no grasp on {len(idx)} objects{span}")
 
 
+def friction_quantiles(sim, k: int) -> np.ndarray:
+    """The heap friction prior's (truncated normal) quantiles at (2 i + 1) / (2 k), i < k."""
+    from scipy.stats import truncnorm
+
+    f = sim.friction
+    sd = float(np.sqrt(f.variance))
+    return truncnorm.ppf((2 * np.arange(k) + 1) / (2 * k), (f.low - f.mean) / sd, (f.high - f.mean) / sd,
+                         loc=f.mean, scale=sd)
+
+
 def bench_seeds(args) -> None:
     from sklearn.metrics import average_precision_score
 
     p, objs, be, ctx = setup(args.heaps, "quasi_static")
     pol = make_policy(args.policy, json.loads(args.params), ctx)
-    qs, oks, rows = [], [], []
+    qs, oks, rows, blind = [], [], [], []
+    mus = friction_quantiles(p.sim, args.mu_blind) if args.mu_blind else []
     for seed, heap, assets, obs, clean, scale in heaps(p, objs, be, args.heaps):
         o = Observation((obs.depth / scale).astype(np.float32), obs.intrinsics, obs.camera_pose, obs.segmask)
         pol.reset(seed)
@@ -151,14 +165,27 @@ def bench_seeds(args) -> None:
         q = np.asarray(c["q"])
         qs += list(q)
         oks += list(ok)
-        rows.append((ok.mean(), ok[np.argmax(q)], accepted(plan.executed(obs.intrinsics, obs.camera_pose))))
+        blind_top = None
+        if args.mu_blind:  # each seed's acceptance averaged over the prior's friction quantiles
+            grasps = [Grasp2D(tuple(c["center_px"][k]), float(c["angle_rad"][k]), float(c["depth_m"][k]),
+                              p.gripper.max_width_m).to_3d(obs.intrinsics, obs.camera_pose) for k in range(len(q))]
+            score = np.mean([[judge_grasp(g, st.objects, mu, p.gripper, p.quality, st.table_z, st.obstacles).success
+                              for g in grasps] for mu in mus], axis=0)
+            blind += list(score)
+            blind_top = bool(ok[np.lexsort((q, score))[-1]])  # best mean acceptance, ties by the network's q
+        rows.append((ok.mean(), ok[np.argmax(q)], accepted(plan.executed(obs.intrinsics, obs.camera_pose)),
+                     np.nan if blind_top is None else blind_top))
         print(f"  heap {seed}: mu {st.friction:.2f}, seeds accepted {ok.mean():.2f}, top-q seed {bool(ok[np.argmax(q)])}, "
-              f"plan {rows[-1][2]}", flush=True)
+              f"plan {rows[-1][2]}" + ("" if blind_top is None else f", mu-blind top seed {blind_top}"), flush=True)
     be.close()
     r = np.array(rows, dtype=float)
     print(f"{len(rows)} heaps: seeds accepted {np.mean(oks):.3f}, AP of q over seeds "
           f"{average_precision_score(oks, qs):.3f}; heaps with an accepted seed {np.mean(r[:, 0] > 0):.2f}, "
           f"top-ranked seed accepted {r[:, 1].mean():.2f}, plan accepted {r[:, 2].mean():.2f}")
+    if args.mu_blind:
+        print(f"mu-blind oracle (each seed's acceptance over the friction prior's {args.mu_blind} quantiles "
+              f"{', '.join(f'{m:.2f}' for m in mus)}, full state otherwise): AP over seeds "
+              f"{average_precision_score(oks, blind):.3f}, its top seed accepted {r[:, 3].mean():.2f}")
 
 
 def main() -> None:
@@ -172,6 +199,9 @@ def main() -> None:
     ap.add_argument("--variants", default="noisy,clean,rescaled")
     ap.add_argument("--policy", default="dexnet-2.1", help="seeds: a GQ-CNN policy (dexnet-2.0, dexnet-2.1, gqcnn)")
     ap.add_argument("--params", default='{"eps": 0.9}', help="seeds: the policy's params")
+    ap.add_argument("--mu-blind", type=int, default=0, metavar="K",
+                    help="seeds: also rank the seeds by their acceptance averaged over K quantiles of the heap "
+                         "friction prior (an oracle that sees the heap but not its friction)")
     args = ap.parse_args()
     args.heaps = args.heaps or (30 if args.what == "first" else 20)
     {"first": bench_first, "single": bench_single, "seeds": bench_seeds}[args.what](args)
