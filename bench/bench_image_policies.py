@@ -156,21 +156,18 @@ def bench_seeds(args) -> None:
         st = be.state()
         c = plan.info["candidates"]
 
-        def accepted(g3) -> bool:
-            return judge_grasp(g3, st.objects, st.friction, p.gripper, p.quality, st.table_z, st.obstacles).success
+        def accepted(g3, mu=st.friction) -> bool:
+            return judge_grasp(g3, st.objects, mu, p.gripper, p.quality, st.table_z, st.obstacles).success
 
-        ok = np.array([accepted(Grasp2D(tuple(c["center_px"][k]), float(c["angle_rad"][k]), float(c["depth_m"][k]),
-                                        p.gripper.max_width_m).to_3d(obs.intrinsics, obs.camera_pose))
-                       for k in range(len(c["q"]))])
+        grasps = [Grasp2D(tuple(c["center_px"][k]), float(c["angle_rad"][k]), float(c["depth_m"][k]),
+                          p.gripper.max_width_m).to_3d(obs.intrinsics, obs.camera_pose) for k in range(len(c["q"]))]
+        ok = np.array([accepted(g) for g in grasps])
         q = np.asarray(c["q"])
         qs += list(q)
         oks += list(ok)
         blind_top = None
         if args.mu_blind:  # each seed's acceptance averaged over the prior's friction quantiles
-            grasps = [Grasp2D(tuple(c["center_px"][k]), float(c["angle_rad"][k]), float(c["depth_m"][k]),
-                              p.gripper.max_width_m).to_3d(obs.intrinsics, obs.camera_pose) for k in range(len(q))]
-            score = np.mean([[judge_grasp(g, st.objects, mu, p.gripper, p.quality, st.table_z, st.obstacles).success
-                              for g in grasps] for mu in mus], axis=0)
+            score = np.mean([[accepted(g, mu) for g in grasps] for mu in mus], axis=0)
             blind += list(score)
             blind_top = bool(ok[np.lexsort((q, score))[-1]])  # best mean acceptance, ties by the network's q
         rows.append((ok.mean(), ok[np.argmax(q)], accepted(plan.executed(obs.intrinsics, obs.camera_pose)),
