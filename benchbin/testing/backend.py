@@ -184,6 +184,7 @@ def check_empty_grasp_missed(h: Harness) -> None:
         out = b.execute(Grasp3D(np.array([0.12, 0.12, 0.02]), np.array([1.0, 0, 0]), np.array([0, 0, -1.0]), 0.05))
         _check_outcome(out, f"{execution}: execute(an empty-space grasp)")
         assert out.reason == "missed", f"{execution}: a grasp in empty space gave {out.reason!r}, not missed"
+        assert "target" not in out.info, f"{execution}: a grasp in empty space names a target {out.info['target']!r}"
         assert b.num_objects() == 1, f"{execution}: {b.num_objects()} objects after a missed grasp"
 
 
@@ -209,6 +210,9 @@ def check_box_grasp_succeeds(h: Harness) -> None:
         out = b.execute(_box_grasp(obs))
         _check_outcome(out, f"{execution}: execute(a grasp through the box)")
         assert out.success, f"{execution}: a grasp through the centre of an isolated box gave {out.reason!r} {out.info}"
+        # a backend that names the attempt's target (stop.failures_on: same_object) names the box
+        assert out.info.get("target", assets[0].name) == assets[0].name, \
+            f"{execution}: the grasp on the box names the target {out.info['target']!r}"
         assert out.n_lifted == 1 and b.num_objects() == 0, f"{execution}: the box did not leave the heap"
 
 
