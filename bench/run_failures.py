@@ -7,7 +7,10 @@ trials' outcome strings (1 success, 0 failure, - no grasp) with the longest fail
 attempts that follow a failure plan within ``--near-px`` pixels of the failed grasp's centre (a
 quasi-static failure leaves the heap as it was, so a memoryless policy tends to try the same spot
 again) and the success rate of the first attempt, of attempts after a success and after a failure,
-the success rate by the heap's friction, and how many failures touched an object whose smallest extent is under each ``--thin-mm``
+the success rate by the heap's friction, how many objects the last ``stop.consecutive_failures`` attempts
+of each trial that the stop rule ended on failures touched or hit (more than one: a trial the
+per-object count, ``stop.failures_on: same_object``, would have let go on, when the run counted in a row),
+and how many failures touched an object whose smallest extent is under each ``--thin-mm``
 (objects opened from the run's own protocol), with the objects that failed most. For a dynamic run
 (attempts carrying the model's verdict, ``info.quasi_static``): the lift rate by that verdict, for
 grasps touching an object under the largest ``--thin-mm`` and the others.
@@ -34,7 +37,10 @@ def main() -> None:
     ap.add_argument("--thin-mm", default="16,20")
     args = ap.parse_args()
     run = load_run(args.run_dir)
-    objs = open_object_set(Protocol.model_validate(run.meta["protocol"]).objects)
+    protocol = Protocol.model_validate(run.meta["protocol"])
+    objs = open_object_set(protocol.objects)
+    k_stop = protocol.stop.consecutive_failures
+    stop_reasons = {(t["condition"], t["trial"], t["policy"]): t.get("stop_reason") for t in run.trials}
     smallest: dict[str, float] = {}
 
     def extent_mm(name: str) -> float:
@@ -56,8 +62,11 @@ def main() -> None:
         touched = Counter()
         by_verdict = defaultdict(lambda: [0, 0])  # (object class, model verdict) -> [lifts, attempts]
         lines = []
+        ended = Counter()  # trials ended on failures -> distinct objects their last k_stop attempts met
         for key, attempts in sorted(trials.items()):
             attempts.sort(key=lambda a: a["attempt"])
+            if stop_reasons.get((*key, policy)) == "consecutive_failures":
+                ended[len({n for a in attempts[-k_stop:] for n in met_objects(a["info"])})] += 1
             run_len = 0
             lines.append(f"{key[0]}/{key[1]} " + "".join(
                 "1" if a["success"] else "-" if a["reason"] == "no_grasp" else "0" for a in attempts))
@@ -98,6 +107,9 @@ def main() -> None:
               f"{repeats} of {after_failure} attempts after a failure within {args.near_px:g} px of it")
         print("  success by history: " + ", ".join(
             f"{h} {k} / {n} ({100 * k / n:.1f} %)" for h, (k, n) in sorted(by_history.items())))
+        if ended:
+            print(f"  trials the stop rule ended on failures: {sum(ended.values())}; objects their last {k_stop} "
+                  "attempts touched or hit: " + ", ".join(f"{n}: {k}" for n, k in sorted(ended.items())))
         if by_friction:
             print("  success by the heap's friction: " + ", ".join(
                 f"{b} {k} / {n} ({100 * k / n:.1f} %)" for b, (k, n) in sorted(by_friction.items())))
@@ -117,6 +129,11 @@ def touched_objects(info: dict) -> list[str]:
     """The objects an attempt touched: the dynamic gripper's ``touched``, else the object the
     quasi-static model judged (``object``; none after a collision)."""
     return list(info.get("touched") or ([info["object"]] if info.get("object") else []))
+
+
+def met_objects(info: dict) -> list[str]:
+    """The objects an attempt touched (``touched_objects``) or collided with (the table left out)."""
+    return touched_objects(info) + [n for n in info.get("collides_with") or [] if n != "table"]
 
 
 def verdict_key(info: dict) -> str | None:
