@@ -34,7 +34,7 @@ def _json(cli, *args):
 
 def test_json_rows_keep_todays_fields_and_add_intervals(cli, run_ab):
     payload = _json(cli, run_ab)
-    assert set(payload) == {"rows", "comparisons", "runs"}
+    assert set(payload) == {"rows", "comparisons", "runs", "history"}
     rows = payload["rows"]
     today = summarise(load_records(run_ab))
     assert [(r["condition"], r["policy"]) for r in rows] == [(r["condition"], r["policy"]) for r in today]

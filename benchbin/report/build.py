@@ -20,10 +20,11 @@ from .cells import METRICS, build_cells
 from .compare import compare_cells
 from .diff import protocol_differences
 from .clutter import clutter_markdown, clutter_rows, wants_clutter
+from .history import history_rows, wants_history
 from .paper import PAPER_TABLES, PAPER_TITLES, paper_row_name, paper_values
 from .stats import holm, seeded_rng, wilson
 from .tables import (METRIC_NAMES, agreement_table, comparisons_table, detail_table, differences_table,
-                     results_table, table1, to_markdown)
+                     history_table, results_table, table1, to_markdown)
 
 
 @dataclass
@@ -49,9 +50,12 @@ class Report:
     trial_runs: list = field(default_factory=list, repr=False)  # the frames.Run of each entry of ``runs``
     clutter: list[dict] = field(default_factory=list)  # GSR/DR rows (benchbin/report/clutter.py)
     clutter_markdown: str | None = None  # their section of report.md (None without clutter rows)
+    history: list[dict] = field(default_factory=list)  # success by attempt history (benchbin/report/history.py)
 
     def payload(self) -> dict:
         out = {"rows": self.rows, "comparisons": self.comparisons, "runs": self.runs}
+        if self.history:
+            out["history"] = self.history
         if self.clutter:
             out["clutter"] = self.clutter
         if self.classification:
@@ -212,6 +216,7 @@ def build_report(paths: list[str | Path], options: ReportOptions | None = None) 
     attempts = pd.concat([r.attempts.assign(run=n) for r, n in zip(runs, names)], ignore_index=True) if runs else None
     trials = pd.concat([r.trials.assign(run=n) for r, n in zip(runs, names)], ignore_index=True) if runs else None
     agreement = agreement_rows(attempts, label_of) if runs else []
+    history = history_rows(runs, names, label_of, conditions, opt.bootstrap, opt.seed)
     figures = _figures(rows, cells, conditions, [labels[k] for k in labels], attempts, trials, label_of) \
         if runs and opt.figures else {}
     run_info = [{"name": n, "path": str(r.path), "problems": r.problems} for r, n in zip(runs, names)]
@@ -223,8 +228,9 @@ def build_report(paths: list[str | Path], options: ReportOptions | None = None) 
         if (r.protocol.get("report") or {}).get("paper") == "giga" else None
         for i, r in enumerate(runs) if wants_clutter(r.protocol)}) if clutter else None
     md = _markdown(title, runs, names, rows, comparisons, ref_name, ref_how, agreement, figures, classification,
-                   class_lines, opt, _sequential_sections(runs), clutter_md)
-    return Report(title, md, figures, rows, comparisons, run_info, classification, runs, clutter, clutter_md)
+                   class_lines, opt, _sequential_sections(runs), clutter_md, history)
+    return Report(title, md, figures, rows, comparisons, run_info, classification, runs, clutter, clutter_md,
+                  history)
 
 
 def _figures(rows, cells, conditions, labels, attempts, trials, label_of) -> dict[str, bytes]:
@@ -281,7 +287,7 @@ def _classification_line(meta: dict, name: str, path: Path) -> str:
 
 
 def _markdown(title, runs, names, rows, comparisons, ref_name, ref_how, agreement, figures, classification,
-              class_lines, opt, sequential, clutter_md=None) -> str:
+              class_lines, opt, sequential, clutter_md=None, history=()) -> str:
     out = [f"# {title}", ""]
     for run, name in zip(runs, names):
         for prob in run.problems:
@@ -320,6 +326,14 @@ def _markdown(title, runs, names, rows, comparisons, ref_name, ref_how, agreemen
         out += [to_markdown(comparisons_table(comparisons)), ""] if comparisons else ["No comparison to make.", ""]
         out += _comparison_notes(comparisons, opt)
         out += ["## Details", "", to_markdown(detail_table(rows)), ""]
+        if wants_history(history):
+            out += ["## Success by attempt history", "",
+                    "Executed attempts on a fresh heap (the trial's first, or the one after a success) against those "
+                    "right after a failed grasp (calls that found no grasp are skipped). Under `quasi_static` a "
+                    "failed grasp leaves the heap as it was, so a policy's repeats meet the same heap; the overall "
+                    "success rate mixes both kinds in the share of the last column. Brackets: cluster bootstrap "
+                    "over trials, as above.", "",
+                    to_markdown(history_table(history)), ""]
         out += ["## Figures", ""]
         for path in figures:
             out += [f"![{FIGURE_CAPTIONS[path]}]({path})", ""]

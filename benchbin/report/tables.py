@@ -128,6 +128,20 @@ def agreement_table(rows: list[dict]):
     } for r in rows])
 
 
+def history_table(rows: list[dict]):
+    """Success by attempt history (``history.py``): fresh heaps against attempts after a failure."""
+    import pandas as pd
+
+    return pd.DataFrame([{
+        "Condition": r["condition"], "Policy": r["policy"],
+        "Fresh heap: successes / attempts": f"{r['fresh_successes']} / {r['fresh_attempts']}",
+        "Fresh heap success %": _pct_ci(r["fresh_rate"], r["fresh_ci"]),
+        "After a failure: successes / attempts": f"{r['after_failure_successes']} / {r['after_failure_attempts']}",
+        "After a failure success %": _pct_ci(r["after_failure_rate"], r["after_failure_ci"]),
+        "Attempts after a failure %": _pct(r["after_failure_share"]),
+    } for r in rows])
+
+
 def _pct_ci(x, ci) -> str:
     return _pct(x) + ("" if ci is None else f" [{_pct(ci[0])}, {_pct(ci[1])}]")
 
