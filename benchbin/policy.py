@@ -12,7 +12,8 @@ A policy is a class registered under the ``benchbin.policies`` entry-point group
 grasp; it may set ``self.last_failure`` to say why. A policy has ``self.config`` (its validated
 params), ``self.rng`` (a numpy Generator, reseeded by ``reset``), ``self.gripper`` (the protocol's
 gripper geometry) and ``self.context`` (gripper, grasp-quality model and grasp-database sampler). ``reset(seed)`` is called before every trial with
-a seed that is the same for every run of that trial. Policies never see simulator state unless they
+a seed that is the same for every run of that trial, and ``feedback(plan, success)`` after every
+attempt (a no-op unless the policy overrides it). Policies never see simulator state unless they
 set ``needs_state = True`` (only simulator backends grant it; the state arrives as ``obs.state``).
 """
 
@@ -84,6 +85,11 @@ class Policy:
 
     def plan(self, obs: Observation) -> GraspPlan | None:
         raise NotImplementedError
+
+    def feedback(self, plan: GraspPlan | None, success: bool) -> None:
+        """Called by the trial loop after every attempt with the plan it made (None: no grasp, or a
+        policy error) and whether the attempt lifted an object. The paper's policies are memoryless and
+        ignore it (this default); a policy that learns from its outcomes overrides it."""
 
 
 def make_policy(name: str, params: dict | None = None, context: PolicyContext | None = None) -> Policy:

@@ -205,6 +205,11 @@ def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None,
             journal.record(attempts[-1])
         if on_attempt is not None:
             on_attempt(obs, ok_plan, outcome, attempts[-1])
+        try:  # after the attempt is recorded: a failing plugin loses nothing
+            policy.feedback(ok_plan, bool(outcome.success))
+        except Exception as exc:
+            return trial_record("error", n0, n_after, f"policy {job.policy!r} failed in feedback: "
+                                f"{type(exc).__name__}: {exc}", info), attempts
         if abandoned:  # its plan still runs on a thread: the next attempt plans with a new policy object
             try:
                 policy = replace_policy(ctx, job, len(attempts) - 1)

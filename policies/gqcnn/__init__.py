@@ -51,6 +51,7 @@ from benchbin.vision.crop import grasp_crops
 
 from .candidates import CandidateConfig, candidate_features, candidate_space, feature_grasps
 from .cem import CEMConfig, CEMError, cross_entropy_method
+from .memory import FailedGraspMemory, FailedGraspMemoryConfig
 from .models import check_card, check_eps, dexnet20, dexnet21
 from .symmetries import symmetric_q
 
@@ -89,7 +90,7 @@ def default_dtype() -> Dtype:
     return "bf16" if _bf16_supported() else "fp32"
 
 
-class GQCNNBaseConfig(CEMConfig, CandidateConfig):
+class GQCNNBaseConfig(CEMConfig, CandidateConfig, FailedGraspMemoryConfig):
     """The sampler's and the cross-entropy method's params, and the inference dtype."""
 
     dtype: Dtype = Field(default_factory=default_dtype,
@@ -159,6 +160,14 @@ class GQCNNPolicy(Policy):
         super().__init__(config, context)
         self.card_path = self.config.card()
         self.scorer, self.inference_dtype = self.make_scorer()
+        self.memory = FailedGraspMemory(self.config.avoid_failed_px)
+
+    def reset(self, seed: int) -> None:
+        super().reset(seed)
+        self.memory.clear()
+
+    def feedback(self, plan: GraspPlan | None, success: bool) -> None:
+        self.memory.record(plan, success)
 
     def make_scorer(self):
         """(what scores crops: anything with ``predict(crops, depth_m)``, its dtype)."""
@@ -183,10 +192,13 @@ class GQCNNPolicy(Policy):
             self.last_failure = failure
             return None
         depth, seeds, cfg = space.depth, space.seeds, self.config
+        accept = self.memory.wrap(space.accept, lambda x: feature_grasps(x)[0])
         try:
-            res = cross_entropy_method(seeds, lambda x: self.score(depth, x), space.accept, cfg, self.rng)
+            res = cross_entropy_method(seeds, lambda x: self.score(depth, x), accept, cfg, self.rng)
         except CEMError as exc:
-            self.last_failure = f"cross-entropy method: {exc}"
+            self.last_failure = f"cross-entropy method: {exc}" + (
+                f" (avoiding {len(self.memory.centres)} failed grasps by {cfg.avoid_failed_px:g} px)"
+                if self.memory.active else "")
             return None
         center, angle, z = feature_grasps(res.features[None])
         grasp = Grasp2D((float(center[0, 0]), float(center[0, 1])), float(angle[0]), float(z[0]),

@@ -27,13 +27,14 @@ from pydantic import Field, field_validator, model_validator
 
 from .candidates import CandidateConfig
 from .cem import CEMConfig
+from .memory import FailedGraspMemoryConfig
 from . import GQCNNPolicy, _bf16_supported, dtype_runs_here
 from .models import baseline, check_baseline_card
 
 __all__ = ["SVMPolicy", "RFPolicy"]
 
 
-class BaselinePolicyConfig(CEMConfig, CandidateConfig):
+class BaselinePolicyConfig(CEMConfig, CandidateConfig, FailedGraspMemoryConfig):
     """The sampler's and the cross-entropy method's params, and the baseline card."""
 
     KIND: ClassVar[str] = ""
