@@ -84,12 +84,22 @@ def test_the_policy_plans_away_from_its_failed_grasps_until_a_success(card):
     assert plain.plan(obs).grasp == a.grasp == first.grasp
 
 
-def test_when_every_candidate_is_near_a_failure_there_is_no_grasp_saying_why(card):
+def test_when_every_candidate_is_near_a_failure_the_policy_forgets_them_and_says_so(card):
     depth, intr, inside = box_scene()
     pol = make_policy("gqcnn", {"model": str(card), "avoid_failed_px": 1000, **FAST})
     obs = Observation(depth, intr, None, inside)
-    pol.feedback(plan_ok(pol, obs, 1), False)
-    assert pol.plan(obs) is None and "avoiding 1 failed grasps by 1000 px" in pol.last_failure
+    first = plan_ok(pol, obs, 1)
+    assert "memory_forgotten" not in first.info
+    pol.feedback(first, False)
+    pol.feedback(first, False)
+    again = pol.plan(obs)
+    assert again is not None and again.info["memory_forgotten"] == 2 and pol.memory.centres == []
+    assert on_box_centre(again, inside)
+
+
+def on_box_centre(plan, inside):
+    u, v = np.round(plan.grasp.center_px).astype(int)
+    return bool(inside[v, u])
 
 
 def test_bad_radius_is_a_validation_error(card):

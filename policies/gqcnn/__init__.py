@@ -192,20 +192,26 @@ class GQCNNPolicy(Policy):
             self.last_failure = failure
             return None
         depth, seeds, cfg = space.depth, space.seeds, self.config
-        accept = self.memory.wrap(space.accept, lambda x: feature_grasps(x)[0])
-        try:
-            res = cross_entropy_method(seeds, lambda x: self.score(depth, x), accept, cfg, self.rng)
-        except CEMError as exc:
-            self.last_failure = f"cross-entropy method: {exc}" + (
-                f" (avoiding {len(self.memory.centres)} failed grasps by {cfg.avoid_failed_px:g} px)"
-                if self.memory.active else "")
-            return None
+        forgotten = 0
+        while True:
+            accept = self.memory.wrap(space.accept, lambda x: feature_grasps(x)[0])
+            try:
+                res = cross_entropy_method(seeds, lambda x: self.score(depth, x), accept, cfg, self.rng)
+                break
+            except CEMError as exc:
+                if not self.memory.active:
+                    self.last_failure = f"cross-entropy method: {exc}"
+                    return None
+                # every candidate (or every mixture sample) lies near a failed grasp: forget them, plan again
+                forgotten = len(self.memory.centres)
+                self.memory.clear()
         center, angle, z = feature_grasps(res.features[None])
         grasp = Grasp2D((float(center[0, 0]), float(center[0, 1])), float(angle[0]), float(z[0]),
                         float(self.gripper.max_width_m))
         s_center, s_angle, s_depth = feature_grasps(res.seeds)
         info = {"n_candidates": len(seeds), "n_scored": res.evaluated, "dtype": self.inference_dtype,
                 "round_best_q": [r.best_q for r in res.rounds],
+                **({"memory_forgotten": forgotten} if forgotten else {}),
                 "candidates": {"center_px": s_center, "angle_rad": s_angle, "depth_m": s_depth, "q": res.seed_q}}  # for replays
         return GraspPlan(grasp, float(np.clip(res.q, 0.0, 1.0)), info=info)
 

@@ -5,7 +5,10 @@ under ``execution: quasi_static``), its next plan sees the same heap through fre
 picks the same grasp again. With ``avoid_failed_px`` set, the policy remembers the centres of its
 grasps that failed since its last success (or the trial's start) and keeps only candidates, seeds
 and mixture samples alike, whose centre lies at least R pixels from each of them. A success clears
-the memory: the heap has changed. Unset (the default) the policy is the paper's.
+the memory: the heap has changed. When the memory leaves the cross-entropy method nothing (every
+candidate, or every sample of a round, lies near a failed grasp), the policy forgets its failures
+and plans again without them; the plan's ``info["memory_forgotten"]`` says how many it forgot.
+Unset (the default) the policy is the paper's.
 
 The outcome reaches the policy through ``Policy.feedback(plan, success)``, which the trial loop
 calls after every attempt; a policy behind the ``subprocess`` bridge does not get it.
