@@ -25,9 +25,6 @@ from .bootstrap import ratio_replicates, resample_counts
 from .cells import ratio
 from .stats import percentile_interval, seeded_rng
 
-KINDS = ("fresh", "after_failure")
-
-
 @dataclass
 class TrialHistory:
     """Per trial (in trial order) of one (condition, policy): executed attempts and successes of each kind."""

@@ -205,8 +205,9 @@ def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None,
             journal.record(attempts[-1])
         if on_attempt is not None:
             on_attempt(obs, ok_plan, outcome, attempts[-1])
-        try:  # after the attempt is recorded: a failing plugin loses nothing
-            policy.feedback(ok_plan, bool(outcome.success))
+        try:  # after the attempt is recorded: a failing plugin loses nothing (an abandoned policy is replaced)
+            if not abandoned:
+                policy.feedback(ok_plan, bool(outcome.success))
         except Exception as exc:
             return trial_record("error", n0, n_after, f"policy {job.policy!r} failed in feedback: "
                                 f"{type(exc).__name__}: {exc}", info), attempts
