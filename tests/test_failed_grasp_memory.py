@@ -1,13 +1,10 @@
 """Policy.feedback (the trial loop tells a policy each attempt's outcome) and the image policies'
 opt-in memory of failed grasps (``avoid_failed_px``, policies/gqcnn/memory.py)."""
 
-import json
-
 import numpy as np
 import pytest
 import torch
 
-from benchbin import registry
 from benchbin.backends.base import Grasp3D
 from benchbin.errors import ProtocolError
 from benchbin.learn.card import save_model
@@ -15,7 +12,7 @@ from benchbin.learn.gqcnn import GQCNN
 from benchbin.policy import Policy, make_policy
 from benchbin.types import Grasp2D, GraspPlan, Observation
 from benchbin_policies.gqcnn.memory import FailedGraspMemory
-from conftest import box_scene, plan_ok, registered_policies, write
+from conftest import box_scene, plan_ok, registered_policies, run_with_policy
 
 torch.set_num_threads(2)
 FAST = {"seed_samples": 60, "samples_per_round": 20}
@@ -144,15 +141,8 @@ policies: [aim-above]
 @pytest.mark.parametrize("broken", [False, True])
 def test_the_trial_loop_gives_every_attempts_outcome_to_the_policy(cli, tmp_path, broken):
     AimAbove.seen, AimAbove.raise_in_feedback = [], broken
-    registry.policies.register("aim-above", AimAbove)
-    try:
-        proto = write(tmp_path / "p.yaml", PROTO)
-        code, _, err = cli("run", proto, "--out", tmp_path / "r", "--workers", "1", "--no-progress")
-    finally:
-        registry.policies.unregister("aim-above")
+    code, err, attempts, (trial,) = run_with_policy(cli, tmp_path, "aim-above", AimAbove, PROTO)
     assert code == 0, err
-    attempts = [json.loads(l) for l in (tmp_path / "r" / "attempts.jsonl").read_text().splitlines()]
-    (trial,) = [json.loads(l) for l in (tmp_path / "r" / "trials.jsonl").read_text().splitlines()]
     if broken:  # the attempt stays recorded; the trial ends in an error naming the policy and the call
         assert len(attempts) == 1 and trial["stop_reason"] == "error"
         assert "'aim-above' failed in feedback: RuntimeError: feedback broke" in trial["error"]

@@ -13,7 +13,7 @@ from benchbin.run.runner import protocol_hash
 from benchbin.run.timeout import plan_within
 from benchbin.run.trial import TrialContext, run_trial
 from benchbin_policies.random import RandomPolicy
-from conftest import write
+from conftest import run_with_policy, write
 
 PROTO = """
 benchbin: 1
@@ -171,17 +171,9 @@ class AlwaysSlow(RandomPolicy):
 
 
 def test_the_limit_holds_in_worker_processes_too(cli, tmp_path):
-    import json
-
-    registry.policies.register("always-slow", AlwaysSlow)
-    try:
-        text = PROTO.format(timing="{plan_timeout_s: 0.2}", policy="always-slow").replace("trials: 1", "trials: 2")
-        proto = write(tmp_path / "p.yaml", text)
-        code, out, err = cli("run", proto, "--out", tmp_path / "r", "--workers", "2", "--no-progress")
-    finally:
-        registry.policies.unregister("always-slow")
+    text = PROTO.format(timing="{plan_timeout_s: 0.2}", policy="always-slow").replace("trials: 1", "trials: 2")
+    code, err, attempts, _ = run_with_policy(cli, tmp_path, "always-slow", AlwaysSlow, text, workers=2)
     assert code == 0, err
-    attempts = [json.loads(l) for l in (tmp_path / "r" / "attempts.jsonl").read_text().splitlines()]
     assert {a["run_key"] for a in attempts} == {"h2/0/always-slow", "h2/1/always-slow"}
     assert len(attempts) == 6 and all(a["reason"] == "policy_error" for a in attempts)
     assert all(a["error"].startswith("PlanTimeoutError: plan timed out after 0.2 s") for a in attempts)

@@ -2,19 +2,17 @@
 together (the rule before, and VGN's), the target each simulated attempt records, and a trial that
 the two rules end at different attempts."""
 
-import json
 
 import numpy as np
 import pytest
 
-from benchbin import registry
 from benchbin.backends.heap.target import grasp_target
 from benchbin.policy import Policy
 from benchbin.protocol.schema import StopSpec
 from benchbin.sim.stop import StopRule
 from benchbin.testing.backend import BOX, Harness
 from benchbin.types import AttemptRecord, Grasp3D, GraspPlan
-from conftest import write
+from conftest import run_with_policy
 
 
 def _attempts(*outcomes):
@@ -121,15 +119,9 @@ policies: [alternating]
 @pytest.mark.parametrize("failures_on,n_attempts", [("same_object", 5), ("any", 3)])
 def test_a_trial_that_fails_on_two_objects_in_turn_ends_by_the_rule(cli, tmp_path, failures_on, n_attempts):
     extra = "" if failures_on == "same_object" else ", failures_on: any"
-    registry.policies.register("alternating", Alternating)
-    try:
-        proto = write(tmp_path / "p.yaml", PROTO.format(extra=extra))
-        code, _, err = cli("run", proto, "--out", tmp_path / "r", "--workers", "1", "--no-progress")
-    finally:
-        registry.policies.unregister("alternating")
+    code, err, attempts, (trial,) = run_with_policy(cli, tmp_path, "alternating", Alternating,
+                                                    PROTO.format(extra=extra))
     assert code == 0, err
-    attempts = [json.loads(l) for l in (tmp_path / "r" / "attempts.jsonl").read_text().splitlines()]
-    (trial,) = [json.loads(l) for l in (tmp_path / "r" / "trials.jsonl").read_text().splitlines()]
     targets = [a["info"].get("target") for a in attempts]
     assert all(not a["success"] for a in attempts) and len(set(targets)) == 2 and None not in targets
     assert targets[0::2] == [targets[0]] * len(targets[0::2])  # the two objects in turn
