@@ -205,9 +205,12 @@ def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None,
             journal.record(attempts[-1])
         if on_attempt is not None:
             on_attempt(obs, ok_plan, outcome, attempts[-1])
-        try:  # after the attempt is recorded: a failing plugin loses nothing (an abandoned policy is replaced)
-            if not abandoned:
-                policy.feedback(ok_plan, bool(outcome.success))
+        # after the attempt is recorded, so a failing plugin loses nothing; optional (a policy written
+        # before the hook, not derived from Policy, has none); an abandoned policy is replaced below
+        feedback = getattr(policy, "feedback", None)
+        try:
+            if feedback is not None and not abandoned:
+                feedback(ok_plan, bool(outcome.success))
         except Exception as exc:
             return trial_record("error", n0, n_after, f"policy {job.policy!r} failed in feedback: "
                                 f"{type(exc).__name__}: {exc}", info), attempts
