@@ -4,6 +4,7 @@
     .venv/bin/python bench/bench_gqcnn.py --no-compile # skip torch.compile
     .venv/bin/python bench/bench_gqcnn.py --card models/gq.json   # bf16 cost on a trained model
     .venv/bin/python bench/bench_gqcnn.py --threads 1  # one thread: CPU-time figures without waiting
+    .venv/bin/python bench/bench_gqcnn.py --skip inference bf16 training --layers   # fp32 time per layer
 
 Targets (issue): inference >= 2,500 crops/s at batch 512; full training >= 500 crops/s; frozen-conv
 fine-tuning >= 2,000 crops/s. Inputs are synthetic depth crops (a table at ~0.7 m with objects);
@@ -18,6 +19,7 @@ figure much less. The load average is printed at the start and the end.
 from __future__ import annotations
 
 import argparse
+import copy
 import os
 import statistics
 import tempfile
@@ -94,6 +96,45 @@ def bench_inference(model: GQCNN, data: ArrayData, compile_: bool) -> None:
         print(f"{label:42s}{''.join(cells)}{note}", flush=True)
 
 
+def bench_layers(model: GQCNN, data: ArrayData, batch: int = 64) -> None:
+    """fp32 eager, channels-last: median time of each layer of the image stream on one batch, and of the
+    whole forward pass, with each convolution's multiply-accumulate rate (how near the CPU's peak it runs)."""
+    import torch.nn.functional as F
+
+    print(f"\n== fp32 time per layer, channels-last, batch {batch} (median of 20) ==")
+    m = copy.deepcopy(model).eval().requires_grad_(False).to(memory_format=torch.channels_last)
+    x = torch.from_numpy(data.crops[:batch]).unsqueeze(1).contiguous(memory_format=torch.channels_last)
+    z = torch.from_numpy(data.depth_m[:batch])
+
+    def median_ms(fn, *a):
+        for _ in range(3):
+            fn(*a)
+        ts = []
+        for _ in range(20):
+            t = time.perf_counter()
+            fn(*a)
+            ts.append(time.perf_counter() - t)
+        return 1000 * statistics.median(ts)
+
+    with torch.inference_mode():
+        a = F.relu(m.conv1_1((x - m.im_mean) / m.im_std))
+        b = F.relu(m.conv1_2(a))
+        c = F.max_pool2d(m.lrn1(b), 2, 2)
+        d = F.relu(m.conv2_1(c))
+        e = F.relu(m.conv2_2(d))
+        flat = m.flatten_conv(m.lrn2(e))
+        layers = [("conv1_1", m.conv1_1, x, 7 * 7 * 1 * 64 * 32 * 32), ("conv1_2", m.conv1_2, a, 5 * 5 * 64 * 64 * 32 * 32),
+                  ("lrn1", m.lrn1, b, None), ("conv2_1", m.conv2_1, c, 3 * 3 * 64 * 64 * 16 * 16),
+                  ("conv2_2", m.conv2_2, d, 3 * 3 * 64 * 64 * 16 * 16), ("lrn2", m.lrn2, e, None),
+                  ("fc3", m.fc3, flat, 16384 * 1024)]
+        for name, layer, inp, macs in layers:
+            ms = median_ms(layer, inp)
+            rate = "" if macs is None else f"   {macs * batch / ms / 1e6:6.1f} GMAC/s"
+            print(f"{name:10s}{ms:8.1f} ms{rate}")
+        ms = median_ms(m, x, z)
+        print(f"{'forward':10s}{ms:8.1f} ms   ({batch / ms * 1000:,.0f} crops/s)")
+
+
 def bench_bf16_cost(model: GQCNN, data: ArrayData, which: str) -> None:
     print(f"\n== bf16 accuracy cost ({which}) ==")
     d = bf16_prob_delta(model, data.crops, data.depth_m)
@@ -156,6 +197,7 @@ def main() -> None:
     ap.add_argument("--skip", nargs="*", default=[], choices=["inference", "bf16", "training"])
     ap.add_argument("--threads", type=int, default=2, choices=[1, 2],
                     help="torch threads (2, the project's budget; 1 gives CPU-time figures free of OpenMP waiting)")
+    ap.add_argument("--layers", action="store_true", help="also time each fp32 layer (profile of a forward pass)")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, "
@@ -175,6 +217,12 @@ def main() -> None:
         bench_bf16_cost(model, ArrayData(data.crops[:2048], data.depth_m[:2048], data.label[:2048]), which)
     if "training" not in args.skip:
         bench_training(data, synthetic(64, seed=1), compile_=not args.no_compile)
+    if args.layers:
+        if args.card:
+            from benchbin.learn.card import load_model
+
+            model = load_model(args.card)
+        bench_layers(model, data)
     print(f"\nload average at the end: {os.getloadavg()[0]:.1f}")
 
 

@@ -48,7 +48,7 @@ def write(path: Path, text: str) -> Path:
 
 def run_with_policy(cli, tmp_path: Path, name: str, cls, protocol_text: str, workers: int = 1):
     """Register the policy class ``cls`` as ``name``, run ``protocol_text`` through the CLI into
-    ``tmp_path / "r"`` and unregister it: (exit code, stderr, attempt records, trial records)."""
+    ``tmp_path / "r"`` and unregister it; the run must succeed: (attempt records, trial records)."""
     import json
 
     from benchbin import registry
@@ -59,8 +59,9 @@ def run_with_policy(cli, tmp_path: Path, name: str, cls, protocol_text: str, wor
         code, _, err = cli("run", proto, "--out", tmp_path / "r", "--workers", workers, "--no-progress")
     finally:
         registry.policies.unregister(name)
-    read = lambda f: [json.loads(l) for l in (tmp_path / "r" / f).read_text().splitlines()]  # noqa: E731
-    return code, err, read("attempts.jsonl") if code == 0 else [], read("trials.jsonl") if code == 0 else []
+    assert code == 0, err
+    return tuple([json.loads(line) for line in (tmp_path / "r" / f).read_text().splitlines()]
+                 for f in ("attempts.jsonl", "trials.jsonl"))
 
 
 def box_scene(width=640, height=480, f=525.0, table=0.7, box_half=(0.02, 0.03), box_height=0.04,

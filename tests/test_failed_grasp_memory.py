@@ -141,8 +141,7 @@ policies: [aim-above]
 @pytest.mark.parametrize("broken", [False, True])
 def test_the_trial_loop_gives_every_attempts_outcome_to_the_policy(cli, tmp_path, broken):
     AimAbove.seen, AimAbove.raise_in_feedback = [], broken
-    code, err, attempts, (trial,) = run_with_policy(cli, tmp_path, "aim-above", AimAbove, PROTO)
-    assert code == 0, err
+    attempts, (trial,) = run_with_policy(cli, tmp_path, "aim-above", AimAbove, PROTO)
     if broken:  # the attempt stays recorded; the trial ends in an error naming the policy and the call
         assert len(attempts) == 1 and trial["stop_reason"] == "error"
         assert "'aim-above' failed in feedback: RuntimeError: feedback broke" in trial["error"]

@@ -172,8 +172,7 @@ class AlwaysSlow(RandomPolicy):
 
 def test_the_limit_holds_in_worker_processes_too(cli, tmp_path):
     text = PROTO.format(timing="{plan_timeout_s: 0.2}", policy="always-slow").replace("trials: 1", "trials: 2")
-    code, err, attempts, _ = run_with_policy(cli, tmp_path, "always-slow", AlwaysSlow, text, workers=2)
-    assert code == 0, err
+    attempts, _ = run_with_policy(cli, tmp_path, "always-slow", AlwaysSlow, text, workers=2)
     assert {a["run_key"] for a in attempts} == {"h2/0/always-slow", "h2/1/always-slow"}
     assert len(attempts) == 6 and all(a["reason"] == "policy_error" for a in attempts)
     assert all(a["error"].startswith("PlanTimeoutError: plan timed out after 0.2 s") for a in attempts)

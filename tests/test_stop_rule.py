@@ -2,7 +2,6 @@
 together (the rule before, and VGN's), the target each simulated attempt records, and a trial that
 the two rules end at different attempts."""
 
-
 import numpy as np
 import pytest
 
@@ -119,9 +118,7 @@ policies: [alternating]
 @pytest.mark.parametrize("failures_on,n_attempts", [("same_object", 5), ("any", 3)])
 def test_a_trial_that_fails_on_two_objects_in_turn_ends_by_the_rule(cli, tmp_path, failures_on, n_attempts):
     extra = "" if failures_on == "same_object" else ", failures_on: any"
-    code, err, attempts, (trial,) = run_with_policy(cli, tmp_path, "alternating", Alternating,
-                                                    PROTO.format(extra=extra))
-    assert code == 0, err
+    attempts, (trial,) = run_with_policy(cli, tmp_path, "alternating", Alternating, PROTO.format(extra=extra))
     targets = [a["info"].get("target") for a in attempts]
     assert all(not a["success"] for a in attempts) and len(set(targets)) == 2 and None not in targets
     assert targets[0::2] == [targets[0]] * len(targets[0::2])  # the two objects in turn
