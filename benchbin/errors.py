@@ -6,6 +6,7 @@ bad depth images): the CLI exits 2. Anything else is an internal failure: exit 1
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 
@@ -36,8 +37,17 @@ class ProtocolError(InputError):
             parts.append(field)
         text = ": ".join(parts + [message])
         if value is not ...:
-            text += f" (got {value!r})"
+            text += f" (got {redact_credentials(repr(value))})"
         super().__init__(text)
+
+
+_URL_USERINFO = re.compile(r"(?i)\b([a-z][a-z0-9+.-]*://)[^/@\s'\"]*@")
+
+
+def redact_credentials(text: str) -> str:
+    """``text`` with the user and password of any URL in it replaced (``http://[redacted]@host``):
+    error messages quote what a user typed, and a URL may carry a token."""
+    return _URL_USERINFO.sub(r"\1[redacted]@", text)
 
 
 class UnknownPluginError(InputError):
@@ -144,5 +154,5 @@ def first_validation_problem(exc) -> str:
     wording every config and card loader of benchbin.learn puts after its file or source name."""
     err = exc.errors()[0]
     where = ".".join(str(p) for p in err["loc"])
-    got = f" (got {err['input']!r})" if "input" in err and not isinstance(err["input"], dict) else ""
+    got = f" (got {redact_credentials(repr(err['input']))})" if "input" in err and not isinstance(err["input"], dict) else ""
     return f"{where}: {err['msg']}{got}"

@@ -83,6 +83,16 @@ class Policy:
     def reset(self, seed: int) -> None:
         self.rng = np.random.default_rng(seed)
 
+    def random_state(self) -> dict | None:
+        """The state of the policy's random draws (JSON), recorded with each attempt of a journaled
+        (rig) trial, so that a resumed trial plans as an uninterrupted one would. A policy with
+        draws of its own beyond ``self.rng`` overrides this and ``set_random_state``."""
+        return self.rng.bit_generator.state
+
+    def set_random_state(self, state: dict) -> None:
+        """Continue the draws from ``state`` (what ``random_state`` returned)."""
+        self.rng.bit_generator.state = state
+
     def plan(self, obs: Observation) -> GraspPlan | None:
         raise NotImplementedError
 

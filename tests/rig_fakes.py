@@ -68,17 +68,31 @@ class FakeArm(ArmDriver):
         return [c for c in self.calls if c[0] != "capture"]
 
 
-def serve(driver, state_dir, box=BOX, **kwargs):
+WIDTHS = (0.0, 0.1)
+AUTO = object()
+_leases: dict[int, str] = {}  # server port -> the lease of the last reset answered through request()
+
+
+def serve(driver, state_dir, box=BOX, gripper_width_m=WIDTHS, **kwargs):
     """A started server on 127.0.0.1, any free port."""
-    return open_server(driver, TOKEN, state_dir, box, host="127.0.0.1", port=0, **kwargs).start()
+    server = open_server(driver, TOKEN, state_dir, box, gripper_width_m=gripper_width_m, host="127.0.0.1", port=0,
+                         **kwargs).start()
+    _leases.pop(server.port, None)
+    return server
 
 
-def request(server, method, path, body=None, token=TOKEN, headers=None, raw: bytes | None = None):
-    """(status, headers, parsed JSON or raw bytes) of one request on a fresh connection."""
+def request(server, method, path, body=None, token=TOKEN, headers=None, raw: bytes | None = None, lease=AUTO):
+    """(status, headers, parsed JSON or raw bytes) of one request on a fresh connection. ``lease``:
+    by default the lease of the last reset this helper saw answered by ``server`` (the test plays
+    the owning run); None sends no lease (an intruder); a string sends that one."""
     conn = http.client.HTTPConnection("127.0.0.1", server.port, timeout=30)
     h = dict(headers or {})
     if token is not None:
         h["Authorization"] = f"Bearer {token}"
+    if lease is AUTO:
+        lease = _leases.get(server.port)
+    if lease is not None:
+        h["Benchbin-Lease"] = lease
     data = raw if raw is not None else (json.dumps(body).encode() if body is not None else None)
     if data is not None:
         h.setdefault("Content-Type", "application/json")
@@ -87,13 +101,17 @@ def request(server, method, path, body=None, token=TOKEN, headers=None, raw: byt
         resp = conn.getresponse()
         payload = resp.read()
         ctype = resp.getheader("Content-Type", "")
-        return resp.status, dict(resp.getheaders()), json.loads(payload) if ctype == "application/json" else payload
+        out = json.loads(payload) if ctype == "application/json" and payload else payload
+        if path.endswith("/reset") and resp.status == 200 and isinstance(out, dict) and "lease" in out:
+            _leases[server.port] = out["lease"]
+        return resp.status, dict(resp.getheaders()), out
     finally:
         conn.close()
 
 
-def reset_body(uid="trial0001", key="h3/0/random", objects=("a", "b", "c")):
-    return {"trial_uid": uid, "trial_key": key, "condition": "h3", "seed": 1, "objects": list(objects)}
+def reset_body(uid="trial0001", key="h3/0/random", objects=("a", "b", "c"), request_id=None):
+    return {"request_id": request_id or f"r-{uid}", "trial_uid": uid, "trial_key": key, "condition": "h3", "seed": 1,
+            "objects": list(objects)}
 
 
 def execute_body(id="x-1", uid="trial0001", center=(0.0, 0.0, 0.02), attempt=0):
@@ -108,5 +126,5 @@ def robot_point(intr, u, v, depth):
     return T[:3, :3] @ intr.deproject_pixel(u, v, depth) + T[:3, 3]
 
 
-__all__ = ["TOKEN", "BOX", "FakeArm", "serve", "request", "reset_body", "execute_body", "camera_pose", "invert",
+__all__ = ["TOKEN", "BOX", "WIDTHS", "FakeArm", "serve", "request", "reset_body", "execute_body", "camera_pose", "invert",
            "robot_point"]

@@ -22,7 +22,7 @@ def test_token_is_fresh_and_long(cli):
 
 def test_status_and_stop(cli, cell, monkeypatch):
     monkeypatch.setenv("BENCHBIN_RIG_TOKEN", TOKEN)
-    request(cell, "POST", "/v1/reset", reset_body())
+    request(cell, "POST", "/v2/reset", reset_body())
     code, out, err = cli("rig", "status", "--url", cell.url)
     assert code == 0, err
     assert "driver fake" in out and "trial h3/0/random (trial0001): 3 objects, 0 executes" in out
@@ -31,13 +31,13 @@ def test_status_and_stop(cli, cell, monkeypatch):
     assert "STOPPED" in cli("rig", "status", "--url", cell.url)[1]
     monkeypatch.setenv("BENCHBIN_RIG_TOKEN", "wrong-wrong-wrong-wrong")
     code, _, err = cli("rig", "status", "--url", cell.url)
-    assert code == 2 and "refused the token on /v1/status (401)" in err
+    assert code == 2 and "refused the token on /v2/status (401)" in err
 
 
 def test_status_of_nothing_is_a_clear_error(cli, monkeypatch):
     monkeypatch.setenv("BENCHBIN_RIG_TOKEN", TOKEN)
     code, _, err = cli("rig", "status", "--url", "http://127.0.0.1:9")
-    assert code == 1 and "rig at http://127.0.0.1:9: /v1/status got no answer after 2 tries" in err
+    assert code == 1 and "rig at http://127.0.0.1:9: /v2/status got no answer after 2 tries" in err
 
 
 @pytest.mark.parametrize("args,says", [

@@ -135,9 +135,9 @@ def test_server_killed_mid_trial_then_resume_loses_and_doubles_nothing(cli, tmp_
     real_once = rig_client.RigClient._once
     executes = []
 
-    def once(self, method, path, body, timeout):
-        ans = real_once(self, method, path, body, timeout)
-        if path == "/v1/execute":
+    def once(self, method, path, body, timeout, extra=None):
+        ans = real_once(self, method, path, body, timeout, extra)
+        if path == "/v2/execute":
             executes.append(json.loads(body)["id"])
             if len(executes) == 2:  # the rig carried out attempt 1, then died before its answer arrived
                 server.kill()
@@ -147,7 +147,7 @@ def test_server_killed_mid_trial_then_resume_loses_and_doubles_nothing(cli, tmp_
     monkeypatch.setattr(rig_client.RigClient, "_once", once)
     run = tmp_path / "rig"
     code, _, err = cli("run", proto, "--out", run, "--workers", "1", "--no-progress", *_rig_sets(server.url))
-    assert code == 1 and "got no answer after 2 tries" in err and "/v1/observe" not in err, err
+    assert code == 1 and "got no answer after 2 tries" in err and "/v2/observe" not in err, err
     assert not (run / "trials.jsonl").read_text()  # the trial is unfinished, not an error trial
     journal = _jsonl(next((run / "journal").glob("*.jsonl")))
     assert [r["kind"] for r in journal] == ["start", "reset", "intent", "done", "intent"]

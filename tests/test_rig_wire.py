@@ -32,53 +32,53 @@ def _journal(server):
 
 def test_status_needs_the_token(cell):
     server, _ = cell
-    status, headers, body = request(server, "GET", "/v1/status", token=None)
+    status, headers, body = request(server, "GET", "/v2/status", token=None)
     assert status == 401 and body["error"] == "unauthorized" and "Bearer" in headers["WWW-Authenticate"]
-    assert request(server, "GET", "/v1/status", token=TOKEN[:-1] + "x")[0] == 401
-    assert request(server, "GET", "/v1/status", token=None, headers={"Authorization": TOKEN})[0] == 401  # no "Bearer"
-    status, headers, body = request(server, "GET", "/v1/status")
-    assert status == 200 and body["protocol"] == 1 and headers["Benchbin-Rig-Protocol"] == "1"
+    assert request(server, "GET", "/v2/status", token=TOKEN[:-1] + "x")[0] == 401
+    assert request(server, "GET", "/v2/status", token=None, headers={"Authorization": TOKEN})[0] == 401  # no "Bearer"
+    status, headers, body = request(server, "GET", "/v2/status")
+    assert status == 200 and body["protocol"] == 2 and headers["Benchbin-Rig-Protocol"] == "2"
     assert body["driver"]["name"] == "fake" and body["trial"] is None
 
 
 def test_wrong_or_missing_token_moves_nothing(cell):
     server, arm = cell
     for token in (None, "not-the-token-at-all-1234"):
-        assert request(server, "POST", "/v1/reset", reset_body(), token=token)[0] == 401
-        assert request(server, "POST", "/v1/execute", execute_body(), token=token)[0] == 401
-        assert request(server, "POST", "/v1/stop", {}, token=token)[0] == 401
-        assert request(server, "GET", "/v1/observe?trial_uid=trial0001&seq=0", token=token)[0] == 401
+        assert request(server, "POST", "/v2/reset", reset_body(), token=token)[0] == 401
+        assert request(server, "POST", "/v2/execute", execute_body(), token=token)[0] == 401
+        assert request(server, "POST", "/v2/stop", {}, token=token)[0] == 401
+        assert request(server, "GET", "/v2/observe?trial_uid=trial0001&seq=0", token=token)[0] == 401
     assert arm.calls == [] and not server.service.stopped
-    assert server.service.state.path.read_text() == ""
-    assert request(server, "GET", "/v1/execute/x-1")[0] == 404  # nothing was stored under the id either
+    assert [r["op"] for r in _journal(server)] == ["server"]  # the journal's header, nothing else
+    assert request(server, "GET", "/v2/execute/x-1")[0] == 404  # nothing was stored under the id either
 
 
 def test_observe_is_a_zip_of_npy_arrays(cell):
     server, arm = cell
-    assert request(server, "POST", "/v1/reset", reset_body())[2]["n_objects"] == 3
-    status, headers, body = request(server, "GET", "/v1/observe?trial_uid=trial0001&seq=0")
+    assert request(server, "POST", "/v2/reset", reset_body())[2]["n_objects"] == 3
+    status, headers, body = request(server, "GET", "/v2/observe?trial_uid=trial0001&seq=0")
     assert status == 200 and headers["Content-Type"] == "application/zip"
     meta, depth, mask = decode_observation(body)
     assert depth.dtype == np.float32 and np.array_equal(depth, arm.depth) and np.array_equal(mask, arm.inside)
     assert meta["intrinsics"]["width"] == 640 and np.allclose(meta["camera_pose"][2], [0, 0, -1, 0.7])
-    again = request(server, "GET", "/v1/observe?trial_uid=trial0001&seq=0")[2]
+    again = request(server, "GET", "/v2/observe?trial_uid=trial0001&seq=0")[2]
     assert again == body and [c[0] for c in arm.calls] == ["capture"]  # a repeated seq is served from memory
-    assert request(server, "GET", "/v1/observe?trial_uid=other0001&seq=1")[2]["error"] == "wrong_trial"
+    assert request(server, "GET", "/v2/observe?trial_uid=other0001&seq=1")[2]["error"] == "wrong_trial"
 
 
 def test_a_repeated_execute_id_returns_the_stored_outcome(cell):
     server, arm = cell
-    request(server, "POST", "/v1/reset", reset_body())
-    status, _, first = request(server, "POST", "/v1/execute", execute_body("x-1"))
+    request(server, "POST", "/v2/reset", reset_body())
+    status, _, first = request(server, "POST", "/v2/execute", execute_body("x-1"))
     assert status == 200 and first["outcome"]["success"] and first["n_objects"] == 2 and not first["repeated"]
     moves = arm.motions()
     assert [m[0] for m in moves] == ["open", "move", "move", "grasp", "lift", "place", "home"]
     assert moves[1] == ("move", [0.0, 0.0, 0.12], False) and moves[2] == ("move", [0.0, 0.0, 0.02], True)
-    status, _, again = request(server, "POST", "/v1/execute", execute_body("x-1"))
+    status, _, again = request(server, "POST", "/v2/execute", execute_body("x-1"))
     assert status == 200 and again["repeated"] and again["outcome"] == first["outcome"] and again["n_objects"] == 2
     assert arm.motions() == moves  # executed once
-    assert request(server, "GET", "/v1/execute/x-1")[2]["outcome"] == first["outcome"]
-    st = request(server, "GET", "/v1/status")[2]
+    assert request(server, "GET", "/v2/execute/x-1")[2]["outcome"] == first["outcome"]
+    st = request(server, "GET", "/v2/status")[2]
     assert st["trial"]["executed"] == ["x-1"] and st["trial"]["n_objects"] == 2
 
 
@@ -86,8 +86,8 @@ def test_jaw_width_failure_is_a_miss_and_places_nothing(tmp_path):
     arm = FakeArm(held_width=0.0)
     server = serve(arm, tmp_path / "state")
     try:
-        request(server, "POST", "/v1/reset", reset_body())
-        out = request(server, "POST", "/v1/execute", execute_body())[2]
+        request(server, "POST", "/v2/reset", reset_body())
+        out = request(server, "POST", "/v2/execute", execute_body())[2]
         assert out["outcome"]["reason"] == "missed" and not out["outcome"]["success"] and out["n_objects"] == 3
         assert "place" not in [m[0] for m in arm.motions()]
     finally:
@@ -96,13 +96,13 @@ def test_jaw_width_failure_is_a_miss_and_places_nothing(tmp_path):
 
 def test_server_refuses_a_pose_outside_its_workspace(cell):
     server, arm = cell
-    request(server, "POST", "/v1/reset", reset_body())
-    status, _, body = request(server, "POST", "/v1/execute", execute_body("x-out", center=(0.0, 0.0, 0.4)))
+    request(server, "POST", "/v2/reset", reset_body())
+    status, _, body = request(server, "POST", "/v2/execute", execute_body("x-out", center=(0.0, 0.0, 0.4)))
     assert status == 422 and body["error"] == "out_of_workspace"
     assert "lift top (0.0000, 0.0000, 0.5500) m is outside" in body["message"] and "z 0.5500 > 0.5000" in body["message"]
     assert arm.motions() == []
-    assert request(server, "POST", "/v1/execute", execute_body("x-out", center=(0.0, 0.0, 0.4)))[0] == 422
-    assert arm.motions() == [] and request(server, "GET", "/v1/status")[2]["trial"]["executed"] == []
+    assert request(server, "POST", "/v2/execute", execute_body("x-out", center=(0.0, 0.0, 0.4)))[0] == 422
+    assert arm.motions() == [] and request(server, "GET", "/v2/status")[2]["trial"]["executed"] == []
 
 
 def test_client_refuses_a_pose_outside_the_protocol_box(cell, monkeypatch, tiny_protocol):
@@ -161,12 +161,12 @@ GOOD = execute_body()
 ])
 def test_malformed_execute_is_refused_with_a_message(cell, raw, headers, status, code, says):
     server, arm = cell
-    request(server, "POST", "/v1/reset", reset_body())
+    request(server, "POST", "/v2/reset", reset_body())
     if "Content-Length" in headers:  # the header alone: the server must answer without reading a body
         import http.client
 
         conn = http.client.HTTPConnection("127.0.0.1", server.port, timeout=30)
-        conn.putrequest("POST", "/v1/execute")
+        conn.putrequest("POST", "/v2/execute")
         conn.putheader("Authorization", f"Bearer {TOKEN}")
         conn.putheader("Content-Type", "application/json")
         conn.putheader("Content-Length", headers["Content-Length"])
@@ -175,20 +175,20 @@ def test_malformed_execute_is_refused_with_a_message(cell, raw, headers, status,
         got_status, body = resp.status, json.loads(resp.read())
         conn.close()
     else:
-        got_status, _, body = request(server, "POST", "/v1/execute", raw=raw, headers=headers)
+        got_status, _, body = request(server, "POST", "/v2/execute", raw=raw, headers=headers)
     assert (got_status, body["error"]) == (status, code) and says in body["message"], body
     assert arm.motions() == []
 
 
 @pytest.mark.parametrize("method,path,status,code", [
-    ("GET", "/v1/nothing", 404, "not_found"),
+    ("GET", "/v2/nothing", 404, "not_found"),
     ("GET", "/etc/passwd", 404, "not_found"),
-    ("DELETE", "/v1/status", 405, "method_not_allowed"),
-    ("GET", "/v1/execute", 405, "method_not_allowed"),
-    ("GET", "/v1/observe?trial_uid=t&seq=-1", 400, "bad_request"),
-    ("GET", "/v1/observe?trial_uid=t", 400, "bad_request"),
-    ("GET", "/v1/observe?trial_uid=trial0001&seq=0&path=/x", 400, "bad_request"),
-    ("GET", "/v1/execute/bad%20id", 400, "bad_request"),
+    ("DELETE", "/v2/status", 405, "method_not_allowed"),
+    ("GET", "/v2/execute", 405, "method_not_allowed"),
+    ("GET", "/v2/observe?trial_uid=t&seq=-1", 400, "bad_request"),
+    ("GET", "/v2/observe?trial_uid=t", 400, "bad_request"),
+    ("GET", "/v2/observe?trial_uid=trial0001&seq=0&path=/x", 400, "bad_request"),
+    ("GET", "/v2/execute/bad%20id", 400, "bad_request"),
 ])
 def test_bad_paths_and_queries(cell, method, path, status, code):
     server, _ = cell
@@ -201,7 +201,7 @@ def test_missing_content_length_is_411(cell):
 
     server, _ = cell
     with socket.create_connection(("127.0.0.1", server.port), timeout=30) as s:
-        s.sendall(f"POST /v1/stop HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer {TOKEN}\r\n\r\n".encode())
+        s.sendall(f"POST /v2/stop HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer {TOKEN}\r\n\r\n".encode())
         reply = b""
         while chunk := s.recv(4096):  # until the server closes the connection
             reply += chunk
@@ -211,32 +211,32 @@ def test_missing_content_length_is_411(cell):
 
 def test_reset_is_idempotent_until_the_first_execute(cell):
     server, arm = cell
-    first = request(server, "POST", "/v1/reset", reset_body())[2]
-    assert request(server, "POST", "/v1/reset", reset_body())[2] == first  # the operator was asked once
+    first = request(server, "POST", "/v2/reset", reset_body())[2]
+    assert request(server, "POST", "/v2/reset", reset_body())[2] == first  # the operator was asked once
     assert arm.console.input.read() == ""  # the one answer ("3") was used, nothing else read
-    request(server, "POST", "/v1/execute", execute_body())
-    status, _, body = request(server, "POST", "/v1/reset", reset_body())
+    request(server, "POST", "/v2/execute", execute_body())
+    status, _, body = request(server, "POST", "/v2/reset", reset_body())
     assert status == 409 and body["error"] == "trial_under_way"
 
 
 def test_stop_halts_until_the_next_reset(cell):
     server, arm = cell
-    request(server, "POST", "/v1/reset", reset_body())
-    assert request(server, "POST", "/v1/stop", {})[2] == {"stopped": True}
-    status, _, body = request(server, "POST", "/v1/execute", execute_body())
+    request(server, "POST", "/v2/reset", reset_body())
+    assert request(server, "POST", "/v2/stop", {})[2] == {"stopped": True}
+    status, _, body = request(server, "POST", "/v2/execute", execute_body())
     assert status == 409 and body["error"] == "stopped" and arm.motions() == []
-    assert request(server, "GET", "/v1/status")[2]["stopped"]
-    assert request(server, "POST", "/v1/stop", {"why": "x"})[0] == 422  # stop takes an empty object
+    assert request(server, "GET", "/v2/status")[2]["stopped"]
+    assert request(server, "POST", "/v2/stop", {"why": "x"})[0] == 422  # stop takes an empty object
     arm.console.input = io.StringIO("2\n")
-    request(server, "POST", "/v1/reset", reset_body(uid="trial0009"))
-    assert request(server, "POST", "/v1/execute", execute_body(uid="trial0009"))[0] == 200
+    request(server, "POST", "/v2/reset", reset_body(uid="trial0009"))
+    assert request(server, "POST", "/v2/execute", execute_body(uid="trial0009"))[0] == 200
 
 
 def test_a_restarted_server_keeps_answers_and_settles_an_interrupted_execute(tmp_path):
     state = tmp_path / "state"
     server = serve(FakeArm(), state)
-    request(server, "POST", "/v1/reset", reset_body())
-    done = request(server, "POST", "/v1/execute", execute_body("x-1"))[2]
+    request(server, "POST", "/v2/reset", reset_body())
+    done = request(server, "POST", "/v2/execute", execute_body("x-1"))[2]
     server.close()
     with open(state / "state.jsonl", "a") as f:  # as if the server died while x-2 moved
         f.write(json.dumps({"op": "begin", "request": execute_body("x-2", attempt=1)}) + "\n")
@@ -245,11 +245,11 @@ def test_a_restarted_server_keeps_answers_and_settles_an_interrupted_execute(tmp
     arm = FakeArm(console=Console(io.StringIO("y\n2\n"), console_out))
     server = serve(arm, state)
     try:
-        assert request(server, "POST", "/v1/execute", execute_body("x-1"))[2]["outcome"] == done["outcome"]
-        x2 = request(server, "GET", "/v1/execute/x-2")[2]
+        assert request(server, "POST", "/v2/execute", execute_body("x-1"))[2]["outcome"] == done["outcome"]
+        x2 = request(server, "GET", "/v2/execute/x-2")[2]
         assert x2["outcome"]["success"] and x2["outcome"]["n_lifted"] == 2
         assert x2["outcome"]["info"]["recovered_after_restart"] and "attempt 1 (x-2)" in console_out.getvalue()
-        st = request(server, "GET", "/v1/status")[2]["trial"]
+        st = request(server, "GET", "/v2/status")[2]["trial"]
         assert st["executed"] == ["x-1", "x-2"] and st["uid"] == "trial0001"
         assert arm.motions() == []  # nothing moved again
     finally:
@@ -310,8 +310,8 @@ def test_operator_labelled_arm(tmp_path):
     arm = FakeArm(config=ArmDriverConfig(success="operator"), console=Console(io.StringIO("3\nn\ncollision\n"), io.StringIO()))
     server = serve(arm, tmp_path / "state")
     try:
-        request(server, "POST", "/v1/reset", reset_body())
-        out = request(server, "POST", "/v1/execute", execute_body())[2]
+        request(server, "POST", "/v2/reset", reset_body())
+        out = request(server, "POST", "/v2/execute", execute_body())[2]
         assert out["outcome"]["reason"] == "collision" and out["outcome"]["info"]["labelled_by"] == "operator"
     finally:
         server.close()
@@ -334,15 +334,15 @@ def test_tls_with_a_self_signed_certificate(tmp_path):
     try:
         assert server.url.startswith("https://127.0.0.1:")
         client = RigClient(server.url, TOKEN, ca_file=str(cert), retries=0)
-        ans = client.call("GET", "/v1/status")
-        assert ans.status == 200 and json.loads(ans.body)["protocol"] == 1
+        ans = client.call("GET", "/v2/status")
+        assert ans.status == 200 and json.loads(ans.body)["protocol"] == 2
         assert RigClient(server.url, "wrong-token-wrong-token", ca_file=str(cert), retries=0).call(
-            "GET", "/v1/status").status == 401
+            "GET", "/v2/status").status == 401
         with pytest.raises(RigError, match="TLS certificate is not trusted"):
-            RigClient(server.url, TOKEN, retries=0).call("GET", "/v1/status")
+            RigClient(server.url, TOKEN, retries=0).call("GET", "/v2/status")
         plain = RigClient(server.url.replace("https", "http"), TOKEN, retries=0)
         with pytest.raises(BackendUnavailable, match="got no answer after 1 tries"):  # plain HTTP to a TLS port
-            plain.call("GET", "/v1/status")
+            plain.call("GET", "/v2/status")
     finally:
         server.close()
 
@@ -395,7 +395,7 @@ def test_ctrl_c_during_an_execute_stops_the_rig(cell, tiny_protocol, monkeypatch
     real = rig.client.call
 
     def interrupted(method, path, *a, **kw):
-        if path == "/v1/execute":
+        if path == "/v2/execute":
             raise KeyboardInterrupt
         return real(method, path, *a, **kw)
 
@@ -415,9 +415,9 @@ def test_a_driver_outcome_with_an_unknown_reason_is_a_driver_error(tmp_path):
 
     server = serve(Odd(), tmp_path / "state")
     try:
-        request(server, "POST", "/v1/reset", reset_body())
-        status, _, body = request(server, "POST", "/v1/execute", execute_body())
+        request(server, "POST", "/v2/reset", reset_body())
+        status, _, body = request(server, "POST", "/v2/execute", execute_body())
         assert status == 500 and body["error"] == "driver_error" and "reason 'grabbed'" in body["message"]
-        assert request(server, "POST", "/v1/execute", execute_body())[0] == 500  # stored under the id
+        assert request(server, "POST", "/v2/execute", execute_body())[0] == 500  # stored under the id
     finally:
         server.close()

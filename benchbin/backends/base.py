@@ -10,7 +10,8 @@
 
 A backend whose attempts cannot be redone (a physical rig) also returns, from
 ``begin_trial(job, uid, run_dir)``, a journal that ``run_trial`` writes every attempt to as it
-happens (benchbin/results/journal.py), and sets ``max_workers = 1`` (one cell, one trial at a time).
+happens (benchbin/results/journal.py), sets ``max_workers = 1`` (one cell, one trial at a time),
+and gives the cell back in ``end_trial()`` once the trial's record is made.
 """
 
 from __future__ import annotations
@@ -83,6 +84,10 @@ class Backend(ABC):
         its journal (``uid``, ``n0``, ``attempts``, ``intend``, ``record``),
         holding the attempts a resumed trial already made."""
         return None
+
+    def end_trial(self) -> None:
+        """Called once a begun trial's record is made (not when it stops unfinished for
+        ``--resume``). Simulators keep nothing; a rig gives its cell back."""
 
     @abstractmethod
     def reset(self, heap, assets: list) -> Observation: ...

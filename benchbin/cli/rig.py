@@ -1,4 +1,5 @@
-"""``benchbin rig serve|status|stop|token``: the rig server and a few calls to one."""
+"""``benchbin rig serve|status|stop|release|token``: the rig server, a few calls to one, and the
+operator's release of a trial."""
 
 from __future__ import annotations
 
@@ -24,9 +25,7 @@ def _params(args) -> dict:
 
 
 def _state_dir(args) -> Path:
-    from ..cache import cache_root
-
-    folder = Path(args.state_dir) if args.state_dir else cache_root() / "rig" / args.driver
+    folder = Path(args.state_dir) if args.state_dir else _default_state_dir(args.driver)
     state = folder / "state.jsonl"
     if args.fresh and state.exists():
         kept = state.with_name(f"state-{time.strftime('%Y%m%d-%H%M%S')}.jsonl")
@@ -40,6 +39,7 @@ def cmd_serve(args) -> int:
     from ..rig.console import Console
     from ..rig.drivers import make_driver
     from ..rig.server import open_server
+    from ..rig.pose_limits import parse_width_range
     from ..rig.workspace import parse_box
 
     token = server_token(args.token_file)  # before anything else: no token, no server
@@ -47,16 +47,20 @@ def cmd_serve(args) -> int:
         raise InputError("--cert and --key go together (TLS needs both)")
     check_bind(args.host, args.cert is not None, args.allow_insecure_remote)  # before a driver touches hardware
     box = parse_box(args.workspace) if args.workspace else None
+    widths = parse_width_range(args.gripper_width_m) if args.gripper_width_m else None
     driver = make_driver(args.driver, _params(args), Console(sys.stdin, sys.stderr))
     try:
-        server = open_server(driver, token, _state_dir(args), box, host=args.host, port=args.port,
-                             cert=args.cert, key=args.key, allow_insecure_remote=args.allow_insecure_remote,
-                             max_request_bytes=args.max_request_bytes)
+        server = open_server(driver, token, _state_dir(args), box, gripper_width_m=widths,
+                             max_tilt_deg=args.max_tilt_deg, lease_idle_s=args.lease_idle_s, host=args.host,
+                             port=args.port, cert=args.cert, key=args.key,
+                             allow_insecure_remote=args.allow_insecure_remote,
+                             max_request_bytes=args.max_request_bytes, request_timeout_s=args.request_timeout_s,
+                             max_connections=args.max_connections)
     except BaseException:
         driver.close()
         raise
     print(f"benchbin rig: driver {args.driver} serving on {server.url} (state in {server.service.state.folder}, "
-          f"workspace box {server.service.workspace.describe()})",
+          f"workspace box {server.service.workspace.describe()}, {server.service.limits.describe()})",
           file=sys.stderr, flush=True)
     try:
         server.serve_forever()
@@ -67,11 +71,34 @@ def cmd_serve(args) -> int:
     return 0
 
 
+def cmd_release(args) -> int:
+    from ..rig.release import request_release
+
+    folder = Path(args.state_dir) if args.state_dir else _default_state_dir(args.driver)
+    out = request_release(folder, args.reason or "")
+    r = out.get("released")
+    if r is None:
+        print(f"benchbin rig release: {out.get('message', 'nothing to release')} ({folder})")
+    else:
+        print(f"benchbin rig release: trial {r['key']} ({r['uid']}) released; its run cannot continue it "
+              f"(logged in {folder / 'state.jsonl'})")
+    return 0
+
+
+def _default_state_dir(driver: str | None) -> Path:
+    from ..cache import cache_root
+
+    if driver is None:
+        raise InputError("give --state-dir DIR or --driver NAME (the server's default state folder)")
+    return cache_root() / "rig" / driver
+
+
 def _call(args, method: str, path: str) -> dict:
     from ..backends.rig.backend import client_token
     from ..backends.rig.client import RigClient, check
     from ..backends.rig.config import RigConfig
     from ..errors import first_validation_problem
+    from ..rig.wire import PREFIX
 
     try:
         config = RigConfig(url=args.url, token_env=args.token_env, token_file=args.token_file, ca_file=args.ca_file)
@@ -79,14 +106,14 @@ def _call(args, method: str, path: str) -> dict:
         raise InputError(f"--url: {first_validation_problem(exc)}") from None
     client = RigClient(config.url, client_token(config), ca_file=config.ca_file, retries=1)
     try:
-        ans = client.call(method, path, {} if method == "POST" else None, what=path)
+        ans = client.call(method, PREFIX + path, {} if method == "POST" else None, what=PREFIX + path)
     finally:
         client.close()
-    return check(ans, config.url, path, args.token_file or f"${args.token_env}")
+    return check(ans, config.url, PREFIX + path, args.token_file or f"${args.token_env}")
 
 
 def cmd_status(args) -> int:
-    st = _call(args, "GET", "/v1/status")
+    st = _call(args, "GET", "/status")
     if args.json:
         print(json.dumps(st, indent=2))
         return 0
@@ -96,13 +123,15 @@ def cmd_status(args) -> int:
     if t is None:
         print("  no trial under way")
     else:
-        print(f"  trial {t['key']} ({t['uid']}): {t['n_objects']} objects, {len(t['executed'])} executes"
+        held = ("ended by " + t["ended"]["by"]) if t.get("ended") else ("held by its run" if t.get("held") else
+                                                                          "its lease expired (free to take)")
+        print(f"  trial {t['key']} ({t['uid']}): {t['n_objects']} objects, {len(t['executed'])} executes, {held}"
               + (f", running {t['running']}" if t.get("running") else ""))
     return 0
 
 
 def cmd_stop(args) -> int:
-    _call(args, "POST", "/v1/stop")
+    _call(args, "POST", "/stop")
     print(f"rig at {args.url}: stopped")
     return 0
 
@@ -116,8 +145,11 @@ def cmd_token(args) -> int:
 
 def add_parser(sub, parser_class) -> None:
     from ..rig.auth import TOKEN_ENV
+    from ..rig.lease import DEFAULT_IDLE_S
+    from ..rig.pose_limits import DEFAULT_MAX_TILT_DEG
+    from ..rig.server import MAX_CONNECTIONS, REQUEST_TIMEOUT_S
     from ..rig.wire import MAX_REQUEST_BYTES
-    from .grasps import positive_int
+    from .grasps import positive_float, positive_int
 
     r = sub.add_parser("rig", help="serve a robot cell (or a simulator) to `backend: rig` runs",
                        description="The physical-rig adapter: `rig serve` puts a driver behind the authenticated "
@@ -145,7 +177,28 @@ def add_parser(sub, parser_class) -> None:
                    help="allow a non-loopback --host without TLS (trusted networks only)")
     s.add_argument("--max-request-bytes", type=positive_int, default=MAX_REQUEST_BYTES,
                    help=f"largest request body accepted (default {MAX_REQUEST_BYTES})")
+    s.add_argument("--gripper-width-m", metavar="LO,HI",
+                   help="jaw openings (m) a grasp may ask for (default: the driver's; sim: 0 to the protocol's "
+                        "gripper.max_width_m)")
+    s.add_argument("--max-tilt-deg", type=positive_float, default=DEFAULT_MAX_TILT_DEG,
+                   help=f"largest angle between a grasp's approach and the robot frame's -z (default "
+                        f"{DEFAULT_MAX_TILT_DEG:g})")
+    s.add_argument("--lease-idle-s", type=positive_float, default=DEFAULT_IDLE_S,
+                   help=f"a trial's lease stops holding the cell after this long without a call (default "
+                        f"{DEFAULT_IDLE_S:g}; never while a call runs, e.g. while the console waits)")
+    s.add_argument("--request-timeout-s", type=positive_float, default=REQUEST_TIMEOUT_S,
+                   help=f"a request must arrive whole within this (default {REQUEST_TIMEOUT_S:g})")
+    s.add_argument("--max-connections", type=positive_int, default=MAX_CONNECTIONS,
+                   help=f"connections served at once; more get 503 (default {MAX_CONNECTIONS})")
     s.set_defaults(func=cmd_serve)
+    rel = rs.add_parser("release", help="end the cell's current trial (the operator, on the cell's machine)",
+                        description="End the trial that holds the cell, through the server's state folder (a "
+                                    "running server carries it out at once; logged in its journal). The trial's "
+                                    "run cannot continue it.")
+    rel.add_argument("--state-dir", help="the server's state folder")
+    rel.add_argument("--driver", help="or the driver, for the default folder (the benchbin cache's rig/<driver>)")
+    rel.add_argument("--reason", help="why (logged)")
+    rel.set_defaults(func=cmd_release)
     for name, fn, text in (("status", cmd_status, "the rig's driver and current trial"),
                            ("stop", cmd_stop, "halt the rig's motion now")):
         p = rs.add_parser(name, help=text, description=text[0].upper() + text[1:] + ".")

@@ -6,10 +6,15 @@ backend opens a journal when the trial starts, and every attempt goes to disk (f
 happens:
 
     {"kind": "start", "trial_uid": u, "run_key": k}              before the heap is asked for
-    {"kind": "reset", "n0": n}                                    the heap the rig confirmed
+    {"kind": "reset", "n0": n, "lease": L}                        the heap the rig confirmed, the trial's lease
     {"kind": "intent", "attempt": i, "execute_id": e, ...}        before the grasp is sent
-    {"kind": "done", "record": {AttemptRecord}}                   after its outcome came back
+    {"kind": "done", "record": {AttemptRecord}, "policy_state": s} after its outcome came back
     {"kind": "abandoned", "attempt": i, "why": ...}               an intent the rig never received
+
+``policy_state`` (in intents and done records) is the policy's random state after it planned that
+attempt (``Policy.random_state``): a resumed trial restores the last one, so its next plan draws
+what an uninterrupted trial's would. The lease lets a resumed run continue its own trial on the
+rig; it holds the cell for that trial only, and only until the trial ends.
 
 A trial interrupted anywhere leaves its journal; ``--resume`` reopens it, settles an open intent
 by asking the rig what came of that execute id (so a pick is counted once, never lost, never
@@ -42,6 +47,8 @@ class AttemptJournal:
         self.n0: int | None = None
         self.attempts: list[AttemptRecord] = []
         self.pending: dict | None = None  # the open intent (on disk once it has an execute_id)
+        self.lease: str | None = None
+        self.policy_state: dict | None = None  # the policy's random state after the last recorded plan
         self.resumed = False
         self._f = None
 
@@ -83,6 +90,7 @@ class AttemptJournal:
             self.uid, self.resumed = rec["trial_uid"], True
         elif kind == "reset":
             self.n0 = int(rec["n0"])
+            self.lease = rec.get("lease")
         elif kind == "intent":
             if rec["attempt"] != len(self.attempts):
                 raise ValueError(f"intent for attempt {rec['attempt']} after {len(self.attempts)} attempts")
@@ -93,6 +101,8 @@ class AttemptJournal:
                 raise ValueError(f"attempt {r.attempt} recorded after {len(self.attempts)} attempts")
             self.attempts.append(r)
             self.pending = None
+            if rec.get("policy_state") is not None:
+                self.policy_state = rec["policy_state"]
         elif kind == "abandoned":
             self.pending = None
         else:
@@ -108,16 +118,18 @@ class AttemptJournal:
         """Execute ids of the recorded attempts the rig carried out, in order."""
         return [a.info["rig"]["execute_id"] for a in self.attempts if isinstance(a.info.get("rig"), dict)]
 
-    def started(self, n0: int) -> None:
-        self.n0 = int(n0)
-        self._write({"kind": "reset", "n0": self.n0})
+    def started(self, n0: int, lease: str | None = None) -> None:
+        self.n0, self.lease = int(n0), lease
+        self._write({"kind": "reset", "n0": self.n0, "lease": lease})
 
-    def intend(self, attempt: int, plan, plan_time_s: float, objects_before: int) -> None:
+    def intend(self, attempt: int, plan, plan_time_s: float, objects_before: int,
+               policy_state: dict | None = None) -> None:
         """The attempt about to be executed (kept in memory until the backend sends it)."""
         if attempt != len(self.attempts):
             raise ResultsError(f"{self.path}: attempt {attempt} intended after {len(self.attempts)} attempts")
         self.pending = {"kind": "intent", "attempt": attempt, "plan": plan.to_dict(), "q": float(plan.q),
-                        "plan_time_s": plan_time_s, "objects_before": int(objects_before)}
+                        "plan_time_s": plan_time_s, "objects_before": int(objects_before),
+                        "policy_state": policy_state}
 
     def sent(self, execute_id: str, request: dict) -> None:
         """On disk before the request leaves: the attempt, its execute id and what was asked."""
@@ -126,12 +138,16 @@ class AttemptJournal:
         self.pending = {**self.pending, "execute_id": execute_id, "request": request}
         self._write(self.pending)
 
-    def record(self, rec: AttemptRecord) -> None:
+    def record(self, rec: AttemptRecord, policy_state: dict | None = None) -> None:
         if rec.attempt != len(self.attempts):
             raise ResultsError(f"{self.path}: attempt {rec.attempt} recorded after {len(self.attempts)} attempts")
-        self._write({"kind": "done", "record": rec.to_dict()})
+        if policy_state is None and self.pending is not None:
+            policy_state = self.pending.get("policy_state")
+        self._write({"kind": "done", "record": rec.to_dict(), "policy_state": policy_state})
         self.attempts.append(rec)
         self.pending = None
+        if policy_state is not None:
+            self.policy_state = policy_state
 
     def complete_pending(self, outcome: Outcome, objects_after: int, exec_time_s: float) -> AttemptRecord:
         """The open intent's attempt with the outcome the rig stored for it (a resumed trial)."""

@@ -8,6 +8,7 @@ it comes from another thread while a grasp runs, and must return at once):
     execute(grasp) -> Outcome     one grasp in the robot frame; the outcome as sensed or labelled
     num_objects() -> int          objects left in the heap
     stop()                        halt motion now (any thread)
+    workspace(), gripper_width_m() the cell's defaults for the server's box and gripper range
     restore(start, ops, n)        a restarted server's current trial (the heap is still there)
     recover(grasp) -> Outcome     a grasp that was running when the server stopped
 
@@ -138,6 +139,11 @@ class Driver(ABC):
     def workspace(self) -> WorkspaceBox | None:
         """The box the server refuses grasps outside of, when ``rig serve --workspace`` is not
         given; None makes ``--workspace`` required."""
+        return None
+
+    def gripper_width_m(self) -> tuple[float, float] | None:
+        """The jaw openings (low, high, metres) the server lets a grasp ask for, when ``rig serve
+        --gripper-width-m`` is not given; None makes ``--gripper-width-m`` required."""
         return None
 
     def restore(self, start: TrialStart, ops: list[tuple], n_objects: int) -> None:

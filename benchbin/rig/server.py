@@ -1,5 +1,11 @@
-"""The rig server's HTTP side (standard library only): routing under ``/v1/``, the bearer token
+"""The rig server's HTTP side (standard library only): routing under ``/v2/``, the bearer token
 on every request before anything else happens, request limits, strict JSON, TLS.
+
+Connections are bounded: at most ``max_connections`` are served at once (one thread each; the
+next gets 503 ``busy`` and is closed at once). Each request must arrive whole, from the moment the
+connection waits for it to the last byte of its body, within ``request_timeout_s``, however slowly
+its bytes trickle in; a watchdog closes a connection that overruns. Every answer is JSON, the
+server's own HTTP errors (a malformed request line, an unknown method) included.
 
 Nothing a client sends names a file or code: the driver, its folder or protocol, the state folder
 and the workspace box are fixed on the server's command line.
@@ -12,6 +18,7 @@ import re
 import socket
 import ssl
 import threading
+import time
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from urllib.parse import parse_qs, urlsplit
 
@@ -19,9 +26,11 @@ from pydantic import ValidationError
 
 from ..errors import InputError, first_validation_problem
 from .auth import bearer_matches, check_bind
-from .service import RigService
-from .wire import (ID_RE, JSON_TYPE, MAX_REQUEST_BYTES, OBSERVATION_TYPE, PREFIX, PROTOCOL_VERSION, VERSION_HEADER,
-                   ExecuteRequest, Refused, ResetRequest, dumps, loads)
+from .lease import DEFAULT_IDLE_S
+from .pose_limits import DEFAULT_MAX_TILT_DEG, PoseLimits
+from .service import RigService, poll_release
+from .wire import (ID_RE, JSON_TYPE, LEASE_HEADER, MAX_REQUEST_BYTES, OBSERVATION_TYPE, PREFIX, PROTOCOL_VERSION,
+                   VERSION_HEADER, EndRequest, ExecuteRequest, Refused, ResetRequest, dumps, loads)
 
 log = logging.getLogger("benchbin.rig")
 
@@ -30,14 +39,91 @@ _ROUTES = {  # path -> allowed methods
     f"{PREFIX}/reset": ("POST",),
     f"{PREFIX}/observe": ("GET",),
     f"{PREFIX}/execute": ("POST",),
+    f"{PREFIX}/end": ("POST",),
     f"{PREFIX}/stop": ("POST",),
 }
+MAX_CONNECTIONS = 16
+REQUEST_TIMEOUT_S = 60.0
+_BUSY = (b"HTTP/1.1 503 Service Unavailable\r\nContent-Type: application/json\r\nConnection: close\r\n"
+         b"Benchbin-Rig-Protocol: " + str(PROTOCOL_VERSION).encode() + b"\r\nContent-Length: ")
 _EXECUTE_ID = re.compile(rf"{PREFIX}/execute/(?P<id>[^/]+)")
+
+
+class _Watchdog:
+    """Closes connections whose request is overdue (one thread for all of them)."""
+
+    def __init__(self):
+        self._due: dict[socket.socket, float] = {}
+        self._lock = threading.Lock()
+        self._thread = threading.Thread(target=self._run, name="rig-watchdog", daemon=True)
+        self._closed = threading.Event()
+        self._thread.start()
+
+    def arm(self, sock: socket.socket, seconds: float) -> None:
+        with self._lock:
+            self._due[sock] = time.monotonic() + seconds
+
+    def disarm(self, sock: socket.socket) -> None:
+        with self._lock:
+            self._due.pop(sock, None)
+
+    def _run(self) -> None:
+        while not self._closed.wait(0.1):
+            now = time.monotonic()
+            with self._lock:
+                late = [s for s, due in self._due.items() if due < now]
+                for s in late:
+                    del self._due[s]
+            for s in late:
+                log.info("closing a connection whose request did not arrive in time")
+                try:
+                    s.shutdown(socket.SHUT_RDWR)
+                except OSError:
+                    pass
+
+    def close(self) -> None:
+        self._closed.set()
 
 
 class _HTTPServer(ThreadingHTTPServer):
     daemon_threads = True
     rig: "RigServer"
+
+    def __init__(self, *args, max_connections: int = MAX_CONNECTIONS, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.slots = threading.BoundedSemaphore(max_connections)
+        self.watchdog = _Watchdog()
+
+    def process_request(self, request, client_address):
+        if not self.slots.acquire(blocking=False):  # full: answered and closed here, no thread made
+            body = dumps({"error": "busy", "message": "the rig server is serving its maximum of connections; "
+                          "retry shortly"})
+            try:
+                request.settimeout(0.5)
+                if not isinstance(request, ssl.SSLSocket):  # a TLS socket has not shaken hands yet
+                    request.sendall(_BUSY + str(len(body)).encode() + b"\r\n\r\n" + body)
+            except OSError:
+                pass
+            self.shutdown_request(request)
+            return
+        try:
+            super().process_request(request, client_address)
+        except BaseException:
+            self.slots.release()
+            raise
+
+    def process_request_thread(self, request, client_address):
+        try:
+            super().process_request_thread(request, client_address)
+        finally:
+            self.watchdog.disarm(request)
+            self.slots.release()
+
+    def service_actions(self):
+        try:
+            poll_release(self.rig.service)
+        except Exception:  # an operator's request that cannot be carried out must not stop the server
+            log.exception("operator release failed")
 
     def handle_error(self, request, client_address):  # a client that hangs up or fails TLS is no traceback
         import sys
@@ -54,8 +140,30 @@ class _Handler(BaseHTTPRequestHandler):
         self.request.settimeout(self.server.rig.request_timeout_s)  # a silent client cannot hold a thread
         self.request.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)  # headers and body go out at once
         if isinstance(self.request, ssl.SSLSocket):
+            self.server.watchdog.arm(self.request, self.server.rig.request_timeout_s)
             self.request.do_handshake()  # here, in the connection's thread, not in the accept loop
         super().setup()
+
+    def handle_one_request(self):
+        # the whole request (waiting for it, its line, headers and body) within request_timeout_s;
+        # disarmed in _serve once the body is read (an execute may then run for minutes)
+        self.server.watchdog.arm(self.request, self.server.rig.request_timeout_s)
+        try:
+            super().handle_one_request()
+        finally:
+            self.server.watchdog.disarm(self.request)
+
+    def send_error(self, code, message=None, explain=None):
+        """The standard library's own errors (bad request line, unknown method, headers too long) as
+        JSON, the auth check first: an unknown method with no token is 401, with one 405."""
+        self.close_connection = True
+        if code == 501:  # no do_<METHOD>
+            headers = getattr(self, "headers", None)
+            if not bearer_matches(headers.get("Authorization") if headers else None, self.server.rig.token):
+                return self._error(401, "unauthorized", "missing or wrong bearer token",
+                                   {"WWW-Authenticate": 'Bearer realm="benchbin-rig"'})
+            return self._error(405, "method_not_allowed", f"method {str(self.command)[:20]!r} is not served")
+        self._error(code, "bad_request", str(message or explain or "bad request")[:200])
 
     def log_message(self, format, *args):
         log.info("%s %s", self.address_string(), format % args)
@@ -75,6 +183,18 @@ class _Handler(BaseHTTPRequestHandler):
     def do_PATCH(self):
         self._serve("PATCH")
 
+    def do_HEAD(self):
+        self._serve("HEAD")
+
+    def do_OPTIONS(self):
+        self._serve("OPTIONS")
+
+    def do_TRACE(self):
+        self._serve("TRACE")
+
+    def do_CONNECT(self):
+        self._serve("CONNECT")
+
     # --------------------------------------------------------------------------------------------
     def _send(self, status: int, body: bytes, ctype: str, headers: dict | None = None) -> None:
         self.send_response(status)
@@ -87,7 +207,8 @@ class _Handler(BaseHTTPRequestHandler):
         if self.close_connection:
             self.send_header("Connection", "close")
         self.end_headers()
-        self.wfile.write(body)
+        if self.command != "HEAD":
+            self.wfile.write(body)
 
     def _error(self, status: int, code: str, message: str, headers: dict | None = None) -> None:
         self._send(status, dumps({"error": code, "message": message}), JSON_TYPE, headers)
@@ -96,6 +217,10 @@ class _Handler(BaseHTTPRequestHandler):
         if "chunked" in self.headers.get("Transfer-Encoding", "").lower():
             self.close_connection = True
             raise Refused(411, "length_required", "chunked bodies are not accepted: send Content-Length")
+        lengths = self.headers.get_all("Content-Length") or []
+        if len(lengths) > 1:
+            self.close_connection = True
+            raise Refused(400, "bad_request", f"{len(lengths)} Content-Length headers: send one")
         length = self.headers.get("Content-Length")
         if length is None:
             self.close_connection = True
@@ -113,6 +238,7 @@ class _Handler(BaseHTTPRequestHandler):
             raise Refused(413, "too_large", f"request body of {n} bytes exceeds the limit of {limit} bytes")
         data = self.rfile.read(n)
         self._consumed = True
+        self.server.watchdog.disarm(self.request)
         if len(data) != n:
             self.close_connection = True
             raise Refused(400, "bad_request", f"body ended after {len(data)} of {n} bytes")
@@ -145,7 +271,7 @@ class _Handler(BaseHTTPRequestHandler):
             return
         self._consumed = True
         length = self.headers.get("Content-Length", "0")
-        if "chunked" in self.headers.get("Transfer-Encoding", "").lower() or not length.isdigit() \
+        if len(self.headers.get_all("Content-Length") or []) > 1 or "chunked" in self.headers.get("Transfer-Encoding", "").lower() or not length.isdigit() \
                 or int(length) > self.server.rig.max_request_bytes:
             self.close_connection = True
             return
@@ -168,9 +294,19 @@ class _Handler(BaseHTTPRequestHandler):
             raise Refused(400, "bad_request", f"seq {seq[:20]!r} is not a whole number >= 0")
         return uid, int(seq)
 
+    def _lease(self) -> str | None:
+        values = self.headers.get_all(LEASE_HEADER) or []
+        if len(values) > 1:
+            raise Refused(400, "bad_request", f"{len(values)} {LEASE_HEADER} headers: send one")
+        if values and not ID_RE.fullmatch(values[0].strip()):
+            raise Refused(400, "bad_request", f"the {LEASE_HEADER} header is not a lease")
+        return values[0].strip() if values else None
+
     def _serve(self, method: str) -> None:
         rig = self.server.rig
         self._consumed = method not in ("POST", "PUT", "PATCH")
+        if self._consumed:
+            self.server.watchdog.disarm(self.request)
         try:
             if not bearer_matches(self.headers.get("Authorization"), rig.token):
                 self._drain()  # read and dropped at most: nothing else happens
@@ -189,16 +325,19 @@ class _Handler(BaseHTTPRequestHandler):
                 raise Refused(404, "not_found", f"no endpoint {path[:200]} (this server speaks {PREFIX}/)")
             if method not in allowed:
                 raise Refused(405, "method_not_allowed", f"{path} takes {', '.join(allowed)}, not {method}")
+            lease = self._lease()
             if path.endswith("/status"):
                 return self._send(200, dumps(service.status()), JSON_TYPE)
             if path.endswith("/observe"):
-                body = service.observe(*self._query(url.query))
+                body = service.observe(*self._query(url.query), lease)
                 return self._send(200, body, OBSERVATION_TYPE)
             if path.endswith("/reset"):
-                return self._send(200, dumps(service.reset(self._json(ResetRequest))), JSON_TYPE)
+                return self._send(200, dumps(service.reset(self._json(ResetRequest), lease)), JSON_TYPE)
             if path.endswith("/execute"):
-                status, answer = service.execute(self._json(ExecuteRequest))
+                status, answer = service.execute(self._json(ExecuteRequest), lease)
                 return self._send(status, dumps(answer), JSON_TYPE)
+            if path.endswith("/end"):
+                return self._send(200, dumps(service.end(self._json(EndRequest), lease)), JSON_TYPE)
             self._json(None)
             return self._send(200, dumps(service.stop()), JSON_TYPE)
         except Refused as exc:
@@ -221,7 +360,8 @@ class RigServer:
 
     def __init__(self, service: RigService, token: str, host: str = "127.0.0.1", port: int = 8765,
                  cert: str | None = None, key: str | None = None, allow_insecure_remote: bool = False,
-                 max_request_bytes: int = MAX_REQUEST_BYTES, request_timeout_s: float = 60.0):
+                 max_request_bytes: int = MAX_REQUEST_BYTES, request_timeout_s: float = REQUEST_TIMEOUT_S,
+                 max_connections: int = MAX_CONNECTIONS):
         if (cert is None) != (key is None):
             raise InputError("--cert and --key go together (TLS needs both)")
         check_bind(host, cert is not None, allow_insecure_remote)
@@ -229,7 +369,7 @@ class RigServer:
         self.max_request_bytes, self.request_timeout_s = max_request_bytes, request_timeout_s
         self.tls = cert is not None
         try:
-            self.httpd = _HTTPServer((host, port), _Handler)
+            self.httpd = _HTTPServer((host, port), _Handler, max_connections=max_connections)
         except OSError as exc:
             raise InputError(f"--host {host} --port {port}: cannot listen there ({exc.strerror or exc})") from None
         self.httpd.rig = self
@@ -263,23 +403,37 @@ class RigServer:
         if self._thread is not None:
             self.httpd.shutdown()
             self._thread.join()
+        self.httpd.watchdog.close()
         self.httpd.server_close()
         self.service.state.close()
         self.service.driver.close()
 
 
-def open_server(driver, token: str, state_dir, workspace=None, **kwargs) -> RigServer:
-    """A RigServer for ``driver`` with its journal in ``state_dir`` (restoring the trial it holds)
-    and ``workspace`` (default: the driver's own box; a driver without one needs it given)."""
+def open_server(driver, token: str, state_dir, workspace=None, gripper_width_m: tuple[float, float] | None = None,
+                max_tilt_deg: float = DEFAULT_MAX_TILT_DEG, lease_idle_s: float = DEFAULT_IDLE_S,
+                **kwargs) -> RigServer:
+    """A RigServer for ``driver`` with its journal in ``state_dir`` (restoring the trial it holds),
+    ``workspace`` (default: the driver's own box), ``gripper_width_m`` (default: the driver's
+    range) and ``max_tilt_deg``; a driver without a default box or range needs it given."""
     from .state import StateLog
 
     box = workspace or driver.workspace()
     if box is None:
         raise InputError(f"rig driver {driver.name!r} has no default workspace box: pass --workspace "
                          "x0,y0,z0,x1,y1,z1 (robot frame, metres)")
+    widths = gripper_width_m or driver.gripper_width_m()
+    if widths is None:
+        raise InputError(f"rig driver {driver.name!r} has no default gripper range: pass --gripper-width-m LO,HI "
+                         "(the jaw openings, metres, the gripper may be sent)")
+    try:
+        limits = PoseLimits(max_tilt_deg=max_tilt_deg, min_width_m=widths[0], max_width_m=widths[1])
+    except ValueError as exc:
+        raise InputError(f"--max-tilt-deg / --gripper-width-m: {first_validation_problem(exc)}") from None
+    if not lease_idle_s > 0:
+        raise InputError(f"--lease-idle-s {lease_idle_s}: must be > 0 seconds")
     state = StateLog(state_dir)
     try:
-        return RigServer(RigService(driver, state, box), token, **kwargs)
+        return RigServer(RigService(driver, state, box, limits, lease_idle_s), token, **kwargs)
     except BaseException:
         state.close()
         raise

@@ -1,13 +1,21 @@
-"""What the rig server's endpoints do, apart from HTTP: one trial at a time, one motion at a time,
-every step journaled (``state.py``) before it is answered.
+"""What the rig server's endpoints do, apart from HTTP. One trial at a time, owned by one run
+(``lease.py``), and one motion at a time. Every step is journaled (``state.py``) before it is
+answered.
 
-- ``reset`` starts a trial (a repeated reset of the current trial, before any execute, gets the
-  same answer without rebuilding the heap).
-- ``observe`` captures; ``seq`` numbers the captures of a trial, and a repeated ``seq`` gets the
+- ``reset`` starts a trial and answers with its lease. It is refused (409 ``cell_held``) while
+  another trial's lease holds the cell, unless it carries that lease (the owner moving on). A
+  retried reset (the same request id) gets the same answer, and the heap is not rebuilt.
+- ``observe`` captures. ``seq`` numbers the captures of a trial, and a repeated ``seq`` gets the
   same bytes.
-- ``execute`` refuses a grasp outside the server's workspace box unmoved, journals ``begin``,
-  moves, journals ``end``; a repeated id gets the stored answer (409 ``in_progress`` while it runs).
-- ``stop`` halts the driver at once (no lock) and refuses executes until the next reset.
+- ``execute``: the lease, the attempt number (one id per attempt) and the pose
+  (``pose_limits.py``) are checked first, then the workspace box; a refused grasp moves nothing.
+  Then it waits for the arm. Once the arm is its own it checks again that its trial is still the
+  current one, in the same critical section, so a reset that ran meanwhile gets it refused 409
+  with nothing moved. It journals ``begin``, moves, journals ``end``. A repeated id gets the
+  stored answer (409 ``in_progress`` while it runs); the same id with another request gets 409
+  ``id_conflict``.
+- ``end`` (client) and ``release`` (operator) end the trial; ``stop`` halts the driver at once
+  (no lock) and refuses executes until the next reset.
 """
 
 from __future__ import annotations
@@ -23,7 +31,10 @@ from ..errors import InputError
 from ..types import REASONS, Outcome
 from .driver import Capture, Driver, GraspCommand, TrialStart
 from .state import StateLog
-from .wire import PROTOCOL_VERSION, ExecuteRequest, Refused, ResetRequest, check_pose, encode_observation, plain
+from .lease import DEFAULT_IDLE_S, LeaseClock, lease_matches, new_lease
+from .pose_limits import PoseLimits, check_grasp_pose
+from .wire import (PREFIX, PROTOCOL_VERSION, EndRequest, ExecuteRequest, Refused, ResetRequest, check_pose,
+                   encode_observation, plain)
 from .workspace import WorkspaceBox
 
 log = logging.getLogger("benchbin.rig")
@@ -35,24 +46,34 @@ def outcome_dict(o: Outcome) -> dict:
 
 
 class _Trial:
-    def __init__(self, start: TrialStart, answer: dict):
+    def __init__(self, start: TrialStart, answer: dict, request_id: str, lease: str, idle_s: float):
         self.start = start
-        self.answer = answer
+        self.answer = answer  # the reset's answer, lease included (a retried reset gets it again)
+        self.request_id = request_id
+        self.lease = lease
+        self.clock = LeaseClock(idle_s)
         self.n_objects = int(answer["n_objects"])
         self.executed: list[str] = []  # ids the driver carried out, in order
+        self.attempts: dict[int, str] = {}  # attempt number -> the execute id that holds it
         self.last_seq: int | None = None
         self.ops: list[tuple] = []  # ("observe", seq) / ("execute", GraspCommand, outcome dict)
+        self.ended: dict | None = None  # {"by": client|operator|next_trial|expired, "reason": ...}
 
 
 class RigService:
-    def __init__(self, driver: Driver, state: StateLog, workspace: WorkspaceBox):
+    def __init__(self, driver: Driver, state: StateLog, workspace: WorkspaceBox, limits: PoseLimits,
+                 lease_idle_s: float = DEFAULT_IDLE_S):
         self.driver = driver
         self.state = state
         self.workspace = workspace
+        self.limits = limits
+        self.lease_idle_s = float(lease_idle_s)
         self.trial: _Trial | None = None
         self.answers: dict[str, tuple[int, dict]] = {}
-        self.running: dict[str, ExecuteRequest] = {}
+        self.requests: dict[str, dict] = {}  # id -> the execute request stored under it
+        self.running: dict[str, ExecuteRequest] = {}  # ids admitted, waiting for or holding the motion
         self.stopped = False
+        self._resetting: str | None = None  # request id of a reset waiting for the operator
         self._lock = threading.Lock()  # the state above
         self._motion = threading.Lock()  # one driver call at a time (stop excepted)
         self._obs_cache: tuple[str, int, bytes] | None = None
@@ -61,32 +82,55 @@ class RigService:
 
     # -- restart -----------------------------------------------------------------------------------
     def _restore(self) -> None:
+        records = self.state.records
+        if not records:
+            self.state.append({"op": "server", "protocol": PROTOCOL_VERSION})
+            return
+        head = records[0]
+        if head.get("op") != "server" or head.get("protocol") != PROTOCOL_VERSION:
+            raise InputError(f"{self.state.path}: this journal was written by a rig server of another wire protocol "
+                             f"(its first record is {head.get('op')!r}, protocol {head.get('protocol')!r}; this server "
+                             f"speaks {PROTOCOL_VERSION}): finish its trial with that benchbin, or start with --fresh")
         begun: dict[str, ExecuteRequest] = {}
-        for rec in self.state.records:
+        for rec in records[1:]:
             op = rec.get("op")
+            t = self.trial
             if op == "reset":
                 req = ResetRequest.model_validate(rec["request"])
-                self.trial = _Trial(TrialStart.from_request(req), {"trial_uid": req.trial_uid,
-                                                                   "n_objects": rec["n_objects"],
-                                                                   "info": rec.get("info", {})})
-            elif op == "observe" and self.trial is not None and rec["trial_uid"] == self.trial.start.uid:
-                self.trial.last_seq = rec["seq"]
-                self.trial.ops.append(("observe", rec["seq"]))
+                answer = {"trial_uid": req.trial_uid, "n_objects": rec["n_objects"], "info": rec.get("info", {}),
+                          "lease": rec["lease"]}
+                self.trial = _Trial(TrialStart.from_request(req), answer, req.request_id, rec["lease"],
+                                    self.lease_idle_s)
+                self.stopped = False
+            elif op == "end_trial" and t is not None and rec["trial_uid"] == t.start.uid:
+                t.ended = {"by": rec["by"], "reason": rec.get("reason", "")}
+            elif op == "stop":
+                self.stopped = True
+            elif op == "observe" and t is not None and rec["trial_uid"] == t.start.uid:
+                t.last_seq = rec["seq"]
+                t.ops.append(("observe", rec["seq"]))
             elif op == "begin":
                 req = ExecuteRequest.model_validate(rec["request"])
                 begun[req.id] = req
+                self.requests[req.id] = rec["request"]
+                if t is not None and req.trial_uid == t.start.uid:
+                    t.attempts[req.attempt] = req.id
             elif op in ("end", "refused"):
                 self.answers[rec["id"]] = (rec["status"], rec["answer"])
+                if op == "refused":
+                    self.requests[rec["id"]] = rec["request"]
+                    if t is not None and rec["request"]["trial_uid"] == t.start.uid:
+                        t.attempts[rec["request"]["attempt"]] = rec["id"]
                 req = begun.pop(rec["id"], None)
-                if op == "end" and rec["status"] == 200 and req is not None and self.trial is not None \
-                        and req.trial_uid == self.trial.start.uid:
-                    self.trial.executed.append(req.id)
-                    self.trial.n_objects = rec["answer"]["n_objects"]
-                    self.trial.ops.append(("execute", GraspCommand.from_request(req), rec["answer"]["outcome"]))
+                if op == "end" and rec["status"] == 200 and req is not None and t is not None \
+                        and req.trial_uid == t.start.uid:
+                    t.executed.append(req.id)
+                    t.n_objects = rec["answer"]["n_objects"]
+                    t.ops.append(("execute", GraspCommand.from_request(req), rec["answer"]["outcome"]))
         if self.trial is None:
             return
-        log.warning("restoring trial %s (%d executes) from %s", self.trial.start.key, len(self.trial.executed),
-                    self.state.path)
+        log.warning("restoring trial %s (%d executes%s) from %s", self.trial.start.key, len(self.trial.executed),
+                    ", ended" if self.trial.ended else "", self.state.path)
         self.driver.restore(self.trial.start, list(self.trial.ops), self.trial.n_objects)
         for req in begun.values():
             if self.trial is None or req.trial_uid != self.trial.start.uid:
@@ -107,46 +151,87 @@ class RigService:
             t = self.trial
             trial = None if t is None else {
                 "uid": t.start.uid, "key": t.start.key, "n_objects": t.n_objects, "executed": list(t.executed),
-                "last_seq": t.last_seq, "running": next(iter(self.running), None),
+                "last_seq": t.last_seq, "running": next(iter(self.running), None), "ended": t.ended,
+                "held": self._holds(t), "idle_s": round(t.clock.idle_for(), 3),
             }
             return {"protocol": PROTOCOL_VERSION, "server": "benchbin-rig", "benchbin": __version__,
                     "driver": self._driver_info, "stopped": self.stopped, "trial": trial,
-                    "workspace_box_m": self.workspace.model_dump()}
+                    "workspace_box_m": self.workspace.model_dump(), "pose_limits": self.limits.model_dump(),
+                    "lease_idle_s": self.lease_idle_s}
 
-    def reset(self, req: ResetRequest) -> dict:
+    def reset(self, req: ResetRequest, lease: str | None) -> dict:
+        with self._lock:
+            answer = self._admit_reset(req, lease)
+            if answer is not None:
+                return answer
+            self._resetting = req.request_id
+        try:
+            with self._motion:
+                with self._lock:
+                    answer = self._admit_reset(req, lease, waited=True)
+                    if answer is not None:
+                        return answer
+                start = TrialStart.from_request(req)
+                n = self._call(self.driver.start_trial, start)
+                if not isinstance(n, (int, np.integer)) or n < 0:
+                    raise Refused(500, "driver_error", f"driver {self.driver.name!r} start_trial returned {n!r}, "
+                                  "expected an object count >= 0")
+                lease_id = new_lease()
+                answer = {"trial_uid": req.trial_uid, "n_objects": int(n), "info": {}, "lease": lease_id}
+                with self._lock:
+                    old = self.trial
+                    if old is not None and old.ended is None:
+                        by = "expired" if old.clock.expired() else "next_trial"
+                        self._end_trial(old, by, f"reset of trial {req.trial_key} ({req.trial_uid})")
+                    self.state.append({"op": "reset", "request": req.model_dump(), "n_objects": int(n), "info": {},
+                                       "lease": lease_id})
+                    self.trial = _Trial(start, answer, req.request_id, lease_id, self.lease_idle_s)
+                    self.stopped = False
+                    self._obs_cache = None
+                return answer
+        finally:
+            with self._lock:
+                if self._resetting == req.request_id:
+                    self._resetting = None
+
+    def _admit_reset(self, req: ResetRequest, lease: str | None, waited: bool = False) -> dict | None:
+        """Under the lock: the stored answer of a retried reset, None when this reset may build a
+        heap, or Refused (the cell is held by another trial, or this trial is under way)."""
+        t = self.trial
+        if t is not None and t.start.uid == req.trial_uid:
+            if t.request_id != req.request_id:
+                raise Refused(409, "trial_under_way", f"trial {t.start.key} ({t.start.uid}) was started by another "
+                              "reset request: one reset per trial")
+            if t.ended is not None:
+                raise Refused(409, "trial_ended", self._ended_text(t))
+            if t.executed or any(r.trial_uid == t.start.uid for r in self.running.values()):
+                raise Refused(409, "trial_under_way", f"trial {t.start.key} ({t.start.uid}) has "
+                              f"{len(t.executed)} executes on this rig: resume it, do not reset it")
+            return t.answer
+        if self._resetting is not None and self._resetting != req.request_id and not waited:
+            raise Refused(409, "cell_held", "another reset is waiting for the operator to build its heap; one trial "
+                          "at a time (run rig protocols with --workers 1)")
+        if t is not None and self._holds(t) and not lease_matches(lease, t.lease):
+            raise Refused(409, "cell_held", self._held_text(t))
+        return None
+
+    def observe(self, trial_uid: str, seq: int, lease: str | None) -> bytes:
         with self._motion:
             with self._lock:
-                t = self.trial
-                if t is not None and t.start.uid == req.trial_uid:
-                    if t.executed or self.running:
-                        raise Refused(409, "trial_under_way", f"trial {t.start.key} ({t.start.uid}) has "
-                                      f"{len(t.executed)} executes on this rig: resume it, do not reset it")
-                    return t.answer
-            start = TrialStart.from_request(req)
-            n = self._call(self.driver.start_trial, start)
-            if not isinstance(n, (int, np.integer)) or n < 0:
-                raise Refused(500, "driver_error", f"driver {self.driver.name!r} start_trial returned {n!r}, "
-                              "expected an object count >= 0")
-            answer = {"trial_uid": req.trial_uid, "n_objects": int(n), "info": {}}
-            with self._lock:
-                self.state.append({"op": "reset", "request": req.model_dump(), "n_objects": int(n), "info": {}})
-                self.trial = _Trial(start, answer)
-                self.stopped = False
-                self._obs_cache = None
-            return answer
-
-    def observe(self, trial_uid: str, seq: int) -> bytes:
-        with self._motion:
-            with self._lock:
-                t = self._current(trial_uid)
+                t = self._owned(trial_uid, lease)
                 cache = self._obs_cache
                 if cache is not None and cache[0] == trial_uid and cache[1] == seq:
                     return cache[2]
                 if t.last_seq is not None and seq < t.last_seq:
                     raise Refused(409, "stale_seq", f"observation {seq} of trial {t.start.key} is older than the "
                                   f"last one served ({t.last_seq})")
-            cap = self._call(self.driver.capture)
-            body = self._encode(cap, trial_uid, seq)
+                t.clock.enter()
+            try:
+                cap = self._call(self.driver.capture)
+                body = self._encode(cap, trial_uid, seq)
+            finally:
+                with self._lock:
+                    t.clock.leave()
             with self._lock:
                 self.state.append({"op": "observe", "trial_uid": trial_uid, "seq": seq})
                 t.last_seq = seq
@@ -154,28 +239,70 @@ class RigService:
                 self._obs_cache = (trial_uid, seq, body)
             return body
 
-    def execute(self, req: ExecuteRequest) -> tuple[int, dict]:
+    def execute(self, req: ExecuteRequest, lease: str | None) -> tuple[int, dict]:
+        asked = req.model_dump()
         with self._lock:
-            if req.id in self.answers:
+            if req.id in self.answers or req.id in self.running:
+                stored = self.requests.get(req.id)
+                if stored is not None and stored != asked:
+                    raise Refused(409, "id_conflict", f"execute id {req.id} was used for another request (trial "
+                                  f"{stored['trial_uid']}, attempt {stored['attempt']}); a retry must repeat the request "
+                                  "exactly, a new grasp needs a new id")
+                if req.id in self.running:
+                    raise Refused(409, "in_progress", f"execute {req.id} is running; ask GET {PREFIX}/execute/{req.id}")
                 status, answer = self.answers[req.id]
                 return status, {**answer, "repeated": True} if status == 200 else answer
-            if req.id in self.running:
-                raise Refused(409, "in_progress", f"execute {req.id} is running; ask GET /v1/execute/{req.id}")
-            t = self._current(req.trial_uid)
+            t = self._owned(req.trial_uid, lease)
             if self.stopped:
-                raise Refused(409, "stopped", "the rig was halted by POST /v1/stop; the next reset releases it")
-            why = self.workspace.check_motion(req.grasp.center, req.grasp.approach, req.approach_m, req.lift_m)
+                raise Refused(409, "stopped", f"the rig was halted by POST {PREFIX}/stop; the next reset releases it")
+            other = t.attempts.get(req.attempt)
+            if other is not None:
+                raise Refused(409, "attempt_taken", f"attempt {req.attempt} of trial {t.start.key} is execute {other}; "
+                              "one execute per attempt (a retry repeats that id)")
+            g = req.grasp
+            why = check_grasp_pose(g.axis, g.approach, g.width_m, self.limits, require_unit=True)
+            code = "unsafe_pose"
+            if why is None:
+                why = self.workspace.check_motion(g.center, g.approach, req.approach_m, req.lift_m)
+                code = "out_of_workspace"
             if why:
-                answer = {"error": "out_of_workspace", "message": f"refused by the rig, nothing moved: {why}"}
-                self.state.append({"op": "refused", "id": req.id, "status": 422, "answer": answer})
+                answer = {"error": code, "message": f"refused by the rig, nothing moved: {why}"}
+                self.state.append({"op": "refused", "id": req.id, "status": 422, "answer": answer, "request": asked})
                 self.answers[req.id] = (422, answer)
+                self.requests[req.id] = asked
+                t.attempts[req.attempt] = req.id
                 return 422, answer
-            self.state.append({"op": "begin", "request": req.model_dump()})
             self.running[req.id] = req
-        cmd = GraspCommand.from_request(req)
+            self.requests[req.id] = asked
+            t.attempts[req.attempt] = req.id
+            t.clock.enter()
         try:
-            with self._motion:
-                t0 = time.perf_counter()
+            return self._move(req, t, lease)
+        finally:
+            with self._lock:
+                t.clock.leave()
+
+    def _move(self, req: ExecuteRequest, t: "_Trial", lease: str | None) -> tuple[int, dict]:
+        """The motion of an admitted execute: its trial checked again once the motion is ours, so a
+        reset that ran meanwhile makes it 409 with nothing moved."""
+        with self._motion:
+            with self._lock:
+                try:
+                    if self._owned(req.trial_uid, lease) is not t:
+                        raise Refused(409, "wrong_trial", f"trial {req.trial_uid} was replaced while execute "
+                                      f"{req.id} waited for the arm; nothing moved")
+                    if self.stopped:
+                        raise Refused(409, "stopped", f"the rig was halted by POST {PREFIX}/stop; nothing moved")
+                except Refused:
+                    self.running.pop(req.id, None)
+                    self.requests.pop(req.id, None)
+                    if t.attempts.get(req.attempt) == req.id:
+                        del t.attempts[req.attempt]
+                    raise
+                self.state.append({"op": "begin", "request": req.model_dump()})
+            cmd = GraspCommand.from_request(req)
+            t0 = time.perf_counter()
+            try:
                 try:
                     outcome = self._call(self.driver.execute, cmd)
                 except Refused as exc:
@@ -184,23 +311,99 @@ class RigService:
                     # halted part-way: only the operator can say what came of it
                     outcome = self.driver.recover(cmd)
                     outcome.info = {**outcome.info, "halted": True}
-                dt = time.perf_counter() - t0
-        except Refused as exc:
-            with self._lock:
-                answer = {"error": exc.code, "message": exc.message}
-                self.state.append({"op": "end", "id": req.id, "status": exc.status, "answer": answer})
-                self.answers[req.id] = (exc.status, answer)
-                self.running.pop(req.id, None)
+            except Refused as exc:
+                with self._lock:
+                    answer = {"error": exc.code, "message": exc.message}
+                    self.state.append({"op": "end", "id": req.id, "status": exc.status, "answer": answer})
+                    self.answers[req.id] = (exc.status, answer)
+                    self.running.pop(req.id, None)
+                raise
+            dt = time.perf_counter() - t0
+            problem = self._bad_outcome(outcome)
+            if problem:
+                with self._lock:
+                    answer = {"error": "driver_error", "message": problem}
+                    self.state.append({"op": "end", "id": req.id, "status": 500, "answer": answer})
+                    self.answers[req.id] = (500, answer)
+                    self.running.pop(req.id, None)
+                raise Refused(500, "driver_error", problem)
+            return 200, self._finish(req, outcome, dt, t)
+
+    def end(self, req: EndRequest, lease: str | None) -> dict:
+        """The owner says its trial is over; repeated, the same answer."""
+        with self._lock:
+            t = self.trial
+            if t is not None and t.start.uid == req.trial_uid and t.ended is not None \
+                    and t.ended["by"] == "client" and lease_matches(lease, t.lease):
+                return {"trial_uid": t.start.uid, "ended": t.ended}
+            t = self._owned(req.trial_uid, lease)
+            if any(r.trial_uid == t.start.uid for r in self.running.values()):
+                raise Refused(409, "in_progress", f"trial {t.start.key} has an execute running; end it afterwards")
+            self._end_trial(t, "client", req.reason)
+            return {"trial_uid": t.start.uid, "ended": t.ended}
+
+    def release(self, by: str, reason: str) -> dict:
+        """The operator ends the current trial (``benchbin rig release``)."""
+        with self._lock:
+            t = self.trial
+            if t is None or t.ended is not None:
+                return {"released": None, "message": "no trial holds the cell"}
+            self._end_trial(t, "operator", f"{reason} ({by})" if reason else f"released by {by}")
+            log.warning("trial %s (%s) released by the operator %s: %s", t.start.key, t.start.uid, by, reason)
+            return {"released": {"uid": t.start.uid, "key": t.start.key}, "ended": t.ended}
+
+    def stop(self) -> dict:
+        self.driver.stop()  # first, and without waiting for any lock
+        with self._lock:
+            self.stopped = True
+            self.state.append({"op": "stop"})
+        log.warning("stopped by POST %s/stop", PREFIX)
+        return {"stopped": True}
+
+    # -- helpers -----------------------------------------------------------------------------------
+    def _holds(self, t: "_Trial") -> bool:
+        return t.ended is None and not t.clock.expired()
+
+    def _held_text(self, t: "_Trial") -> str:
+        left = max(0.0, t.clock.idle_s - t.clock.idle_for())
+        return (f"the cell is held by trial {t.start.key} ({t.start.uid}): its run owns it until it ends the trial, "
+                f"the operator releases it (benchbin rig release), or its lease sits idle {t.clock.idle_s:g} s "
+                f"({left:.0f} s from now at the earliest)")
+
+    def _ended_text(self, t: "_Trial") -> str:
+        e = t.ended or {}
+        return f"trial {t.start.key} ({t.start.uid}) was ended ({e.get('by')}: {e.get('reason', '')})"
+
+    def _end_trial(self, t: "_Trial", by: str, reason: str) -> None:
+        t.ended = {"by": by, "reason": reason}
+        self.state.append({"op": "end_trial", "trial_uid": t.start.uid, "by": by, "reason": reason})
+
+    def _owned(self, trial_uid: str, lease: str | None) -> "_Trial":
+        """Under the lock: the current trial, when it is ``trial_uid``, not ended, and ``lease`` is its lease."""
+        t = self.trial
+        if t is None:
+            raise Refused(409, "no_trial", f"this rig has no trial under way: POST {PREFIX}/reset first")
+        if t.start.uid != trial_uid:
+            raise Refused(409, "wrong_trial", f"this rig is on trial {t.start.key} ({t.start.uid}), not "
+                          f"{trial_uid}: one trial at a time (run rig protocols with --workers 1)")
+        if t.ended is not None:
+            raise Refused(409, "trial_ended", self._ended_text(t))
+        if not lease_matches(lease, t.lease):
+            raise Refused(409, "cell_held", ("no Benchbin-Lease header: " if lease is None else "wrong lease: ")
+                          + self._held_text(t))
+        return t
+
+    def _call(self, fn, *args):
+        """A driver call; a driver's input error is a refusal (409), anything else a 500."""
+        try:
+            return fn(*args)
+        except Refused:
             raise
-        problem = self._bad_outcome(outcome)
-        if problem:
-            with self._lock:
-                answer = {"error": "driver_error", "message": problem}
-                self.state.append({"op": "end", "id": req.id, "status": 500, "answer": answer})
-                self.answers[req.id] = (500, answer)
-                self.running.pop(req.id, None)
-            raise Refused(500, "driver_error", problem)
-        return 200, self._finish(req, outcome, dt, t)
+        except InputError as exc:
+            raise Refused(409, "driver_refused", f"{self.driver.name}: {exc}") from None
+        except Exception as exc:
+            log.exception("driver %s failed", self.driver.name)
+            raise Refused(500, "driver_error", f"{self.driver.name}: {type(exc).__name__}: {exc}") from None
 
     def _bad_outcome(self, o) -> str | None:
         name = self.driver.name
@@ -221,36 +424,6 @@ class RigService:
             if id in self.running:
                 return 202, {"id": id, "state": "running"}
         raise Refused(404, "unknown_execute", f"this rig has no execute {id}")
-
-    def stop(self) -> dict:
-        self.driver.stop()  # first, and without waiting for any lock
-        with self._lock:
-            self.stopped = True
-            self.state.append({"op": "stop"})
-        log.warning("stopped by POST /v1/stop")
-        return {"stopped": True}
-
-    # -- helpers -----------------------------------------------------------------------------------
-    def _current(self, trial_uid: str) -> _Trial:
-        t = self.trial
-        if t is None:
-            raise Refused(409, "no_trial", "this rig has no trial under way: POST /v1/reset first")
-        if t.start.uid != trial_uid:
-            raise Refused(409, "wrong_trial", f"this rig is running trial {t.start.key} ({t.start.uid}), not "
-                          f"{trial_uid}: one trial at a time (run rig protocols with --workers 1)")
-        return t
-
-    def _call(self, fn, *args):
-        """A driver call; a driver's input error is a refusal (409), anything else a 500."""
-        try:
-            return fn(*args)
-        except Refused:
-            raise
-        except InputError as exc:
-            raise Refused(409, "driver_refused", f"{self.driver.name}: {exc}") from None
-        except Exception as exc:
-            log.exception("driver %s failed", self.driver.name)
-            raise Refused(500, "driver_error", f"{self.driver.name}: {type(exc).__name__}: {exc}") from None
 
     def _finish(self, req: ExecuteRequest, outcome: Outcome, dt: float, t: _Trial | None = None) -> dict:
         with self._lock:
@@ -294,3 +467,33 @@ class RigService:
             return encode_observation(meta, depth, mask)
         except (TypeError, ValueError) as exc:
             raise bad(f"capture info is not JSON ({exc})") from None
+
+
+def poll_release(service: RigService) -> None:
+    """Carry out a pending ``benchbin rig release`` of the service's state folder (the server
+    calls this between requests)."""
+    from . import release
+
+    doc = release.take_request(service.state.folder)
+    if doc is not None:
+        release.answer(service.state.folder, service.release(doc["by"], doc["reason"]))
+
+
+def release_offline(folder, doc: dict) -> dict:
+    """``benchbin rig release`` with no server running: the end_trial record appended to the journal."""
+    state = StateLog(folder)
+    try:
+        trial = ended = None
+        for rec in state.records:
+            if rec.get("op") == "reset":
+                trial, ended = rec["request"], None
+            elif rec.get("op") == "end_trial" and trial is not None and rec.get("trial_uid") == trial["trial_uid"]:
+                ended = rec
+        if trial is None or ended is not None:
+            return {"released": None, "message": "no trial holds the cell"}
+        reason = f"{doc['reason']} ({doc['by']})" if doc.get("reason") else f"released by {doc['by']}"
+        state.append({"op": "end_trial", "trial_uid": trial["trial_uid"], "by": "operator", "reason": reason})
+        return {"released": {"uid": trial["trial_uid"], "key": trial["trial_key"]},
+                "ended": {"by": "operator", "reason": reason}}
+    finally:
+        state.close()

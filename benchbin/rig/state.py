@@ -1,10 +1,17 @@
-"""The rig server's own journal: ``STATE_DIR/state.jsonl``, one fsync'd JSON line per step.
+"""The rig server's own journal: ``STATE_DIR/state.jsonl``, one fsync'd JSON line per step (mode
+600: it holds the trials' leases).
 
-    {"op": "reset",   "request": {...}, "n_objects": n, "info": {...}}     a trial started
+    {"op": "server",  "protocol": 2}                                       the first line: its wire protocol
+    {"op": "reset",   "request": {...}, "n_objects": n, "info": {...},
+                      "lease": L}                                          a trial started, owned by lease L
+    {"op": "end_trial", "trial_uid": u, "by": b, "reason": r}              it ended (by client, operator,
+                                                                           next_trial or expired)
+    {"op": "stop"}                                                         halted by POST /v2/stop
     {"op": "observe", "trial_uid": u, "seq": k}                            a capture was served
     {"op": "begin",   "request": {...}}                                    an execute is about to move
     {"op": "end",     "id": i, "status": s, "answer": {...}}               ...and what came of it
-    {"op": "refused", "id": i, "status": s, "answer": {...}}               an execute refused unmoved
+    {"op": "refused", "id": i, "status": s, "answer": {...},
+                      "request": {...}}                                    an execute refused unmoved
 
 A restarted server reads it back: the current trial, the answer to every execute id it has seen
 (a repeated id is answered from here, never executed twice), and any execute that began but
@@ -42,6 +49,7 @@ class StateLog:
         self.path = self.folder / STATE_FILE
         self.records = self._read()
         self._f = open(self.path, "ab")
+        os.chmod(self.path, 0o600)
 
     def _read(self) -> list[dict]:
         if not self.path.exists():

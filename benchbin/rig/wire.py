@@ -1,15 +1,19 @@
-"""The rig wire protocol, version 1: endpoints, the schemas of requests and answers, and the
+"""The rig wire protocol, version 2: endpoints, the schemas of requests and answers, and the
 observation bundle. The README's "Running on a real robot" section is the reference; this module
 is what both ends import, so they cannot drift apart.
 
-    GET  /v1/status                          the rig, its driver, the current trial
-    POST /v1/reset                           start a trial: the operator (or the sim) builds the heap
-    GET  /v1/observe?trial_uid=U&seq=N       one capture, as a zip of meta.json + depth.npy [+ segmask.npy]
-    POST /v1/execute                         one grasp, with an id; a repeated id gets the stored answer
-    GET  /v1/execute/<id>                    the stored answer of an id (202 while it runs, 404 unknown)
-    POST /v1/stop                            halt motion now
+    GET  /v2/status                          the rig, its driver, its limits, the current trial
+    POST /v2/reset                           start a trial: the operator (or the sim) builds the heap;
+                                             the answer holds the trial's lease
+    GET  /v2/observe?trial_uid=U&seq=N       one capture, as a zip of meta.json + depth.npy [+ segmask.npy]
+    POST /v2/execute                         one grasp, with an id; a repeated id gets the stored answer
+    GET  /v2/execute/<id>                    the stored answer of an id (202 while it runs, 404 unknown)
+    POST /v2/end                             the trial is over: its lease no longer holds the cell
+    POST /v2/stop                            halt motion now
 
-Every request carries ``Authorization: Bearer <token>``; every answer ``Benchbin-Rig-Protocol: 1``.
+Every request carries ``Authorization: Bearer <token>``; every answer ``Benchbin-Rig-Protocol: 2``.
+Every call about a trial after its reset (observe, execute, end, and a reset that moves the owner
+on to its next trial) also carries ``Benchbin-Lease: <lease>``: one run owns a trial.
 Control messages are JSON (UTF-8; NaN and infinities are refused); errors are
 ``{"error": code, "message": text}``. Depth images travel as ``.npy`` bytes, never as JSON lists.
 """
@@ -27,9 +31,10 @@ from typing import Annotated, Any
 import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 PREFIX = f"/v{PROTOCOL_VERSION}"
 VERSION_HEADER = "Benchbin-Rig-Protocol"
+LEASE_HEADER = "Benchbin-Lease"
 JSON_TYPE = "application/json"
 OBSERVATION_TYPE = "application/zip"
 MAX_REQUEST_BYTES = 1 << 20  # control messages are a few hundred bytes; an execute is under 1 KiB
@@ -54,7 +59,10 @@ def _reject_constant(name: str):
 
 def loads(data: bytes) -> Any:
     """Strict JSON: UTF-8, no NaN or infinities (ValueError says where it broke)."""
-    return json.loads(data.decode("utf-8"), parse_constant=_reject_constant)
+    try:
+        return json.loads(data.decode("utf-8"), parse_constant=_reject_constant)
+    except RecursionError:
+        raise ValueError("nested too deeply") from None
 
 
 def _plain(o):
@@ -124,6 +132,7 @@ class ImageGrasp(Wire):
 
 
 class ResetRequest(Wire):
+    request_id: Id = Field(description="the client's random id of this reset: a retry carries the same one")
     trial_uid: Id
     trial_key: Name
     condition: Name
@@ -140,6 +149,11 @@ class ExecuteRequest(Wire):
     approach_m: Finite = Field(ge=0.0, le=1.0, description="linear approach length along 'approach'")
     lift_m: Finite = Field(ge=0.0, le=1.0, description="lift height after closing (robot z up)")
     image_grasp: ImageGrasp | None = None
+
+
+class EndRequest(Wire):
+    trial_uid: Id
+    reason: Annotated[str, Field(max_length=256)] = ""
 
 
 class OutcomeWire(Wire):

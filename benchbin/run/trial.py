@@ -97,8 +97,30 @@ def _check_plan(plan) -> str | None:
     return None
 
 
+def _random_state(policy) -> dict | None:
+    get = getattr(policy, "random_state", None)  # a policy class not derived from Policy may have none
+    return get() if get is not None else None
+
+
 def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None,
               on_observe=None) -> tuple[TrialRecord, list[AttemptRecord]]:
+    """Run one trial, and then tell the backend it ended (``end_trial``: a rig gives its cell back)
+    once its record is made; not when the trial stops unfinished (BackendUnavailable), so that
+    ``--resume`` continues it."""
+    began: list = []
+    record, attempts = _run_trial(ctx, job, on_attempt, on_observe, began)
+    for backend in began:
+        end = getattr(backend, "end_trial", None)
+        if end is not None:
+            try:
+                end()
+            except BenchbinError as exc:  # the record stands; the rig's lease expires by itself
+                record.info = {**record.info, "end_trial_error": f"{type(exc).__name__}: {exc}"}
+    return record, attempts
+
+
+def _run_trial(ctx: TrialContext, job: TrialJob, on_attempt, on_observe,
+               began: list) -> tuple[TrialRecord, list[AttemptRecord]]:
     """Run one trial. ``on_attempt(obs, plan, outcome, record)``, when given, sees every attempt
     with the observation it was planned on (dataset generation records crops from it).
     ``on_observe(step, obs, backend)``, when given, sees every observation before the policy plans
@@ -132,6 +154,7 @@ def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None,
             files = [objset.source_files(n) for n in heap.objects]
         backend = ctx.backend
         journal = backend.begin_trial(job, uid, ctx.run_dir)  # a rig's: attempts on disk as they happen
+        began.append(backend)
         obs = backend.reset(heap, assets)
         if getattr(heap, "scene", None) == "packed":  # heap.objects are its placement attempts: keep what stands
             names[:] = backend.object_names()
@@ -151,6 +174,8 @@ def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None,
     if journal is not None:  # a resumed trial goes on from the attempts it already made
         uid, n0 = journal.uid, journal.n0
         attempts.extend(journal.attempts)
+        if journal.policy_state is not None and hasattr(policy, "set_random_state"):
+            policy.set_random_state(journal.policy_state)  # its draws go on where they stopped
     while True:
         n_before = backend.num_objects()
         reason = stop.check(n_before, len(attempts), stop.failures(attempts),
@@ -181,7 +206,7 @@ def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None,
             else:
                 plan.plan_time_s = plan_time
                 if journal is not None:
-                    journal.intend(len(attempts), plan, plan_time, n_before)
+                    journal.intend(len(attempts), plan, plan_time, n_before, _random_state(policy))
                 outcome = backend.execute(plan.executed(obs.intrinsics, obs.camera_pose))
             exec_time = time.perf_counter() - t1
             n_after = backend.num_objects()
@@ -202,7 +227,7 @@ def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None,
                                **({"depth_scale": obs.info["depth_scale"]} if "depth_scale" in obs.info else {})},
         ))
         if journal is not None:
-            journal.record(attempts[-1])
+            journal.record(attempts[-1], _random_state(policy))
         if on_attempt is not None:
             on_attempt(obs, ok_plan, outcome, attempts[-1])
         # after the attempt is recorded, so a failing plugin loses nothing; optional (a policy written

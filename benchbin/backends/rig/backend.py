@@ -1,11 +1,14 @@
 """The ``rig`` backend: the backend contract over the rig wire protocol (benchbin/rig/wire.py).
 
 Policies plan on the rig's depth images; the 4-DOF image grasp becomes a robot-frame pose through
-the rig's calibration (the observation's camera_pose is robot_T_camera), is refused here when a
-waypoint leaves the protocol's workspace box, and is otherwise sent with an execute id. Attempts
-go to the trial's journal (benchbin/results/journal.py) as they happen: the intent before the
-execute is sent, the outcome after; a resumed trial settles an open intent by asking the rig for
-that id's answer and continues at the next attempt.
+the rig's calibration (the observation's camera_pose is robot_T_camera). The grasp is refused here
+when its pose breaks the pose limits (benchbin/rig/pose_limits.py: the stricter of this config's
+and the server's) or a waypoint leaves the protocol's workspace box, and is otherwise sent with an
+execute id. The reset's lease goes with every later call of the trial, and ``end_trial`` gives the
+cell back when the trial's record is made. Attempts go to the trial's journal
+(benchbin/results/journal.py) as they happen: the intent before the execute is sent, the outcome
+after; a resumed trial settles an open intent by asking the rig for that id's answer and continues
+at the next attempt, with the lease from its journal.
 """
 
 from __future__ import annotations
@@ -23,8 +26,10 @@ from ...errors import (BackendError, BackendUnavailable, DepthImageError, InputE
                        first_validation_problem)
 from ...results.journal import AttemptJournal
 from ...rig.auth import read_token_file
-from ...rig.wire import (OBSERVATION_TYPE, PREFIX, PROTOCOL_VERSION, ExecuteRequest, GraspPose, ImageGrasp,
-                         ObservationMeta, OutcomeWire, ResetRequest, check_pose, decode_observation, heap_digest)
+from ...rig.pose_limits import UNIT_TOL, PoseLimits, check_grasp_pose, unit_or_problem
+from ...rig.wire import (LEASE_HEADER, OBSERVATION_TYPE, PREFIX, PROTOCOL_VERSION, EndRequest, ExecuteRequest,
+                         GraspPose, ImageGrasp, ObservationMeta, OutcomeWire, ResetRequest, check_pose,
+                         decode_observation, heap_digest)
 from ...rig.workspace import default_box
 from ...types import CameraIntrinsics, Grasp3D, Observation, Outcome
 from ...vision.depth import check_depth
@@ -44,6 +49,13 @@ def client_token(config: RigConfig) -> str:
     return token
 
 
+def _wire_unit(given, unit: np.ndarray) -> list[float]:
+    """The policy's vector as it is when it is unit length within the server's tolerance (so a rig
+    run computes what a direct run does, bit for bit), else normalised."""
+    g = np.asarray(given, dtype=float)
+    return (g if abs(float(np.linalg.norm(g)) - 1.0) <= UNIT_TOL / 10 else unit).tolist()
+
+
 class RigBackend(Backend):
     """A physical robot cell (or ``rig serve --driver sim``) behind ``benchbin rig serve``."""
 
@@ -51,7 +63,6 @@ class RigBackend(Backend):
     grants_state = False
     max_workers = 1  # one cell: one trial at a time
     requires_external = "a rig server (benchbin rig serve)"  # the conformance suite skips it
-    requires_external = "a rig server (benchbin rig serve)"
 
     def __init__(self, protocol, config: RigConfig):
         super().__init__(protocol, config)
@@ -65,6 +76,8 @@ class RigBackend(Backend):
         self._n = 0
         self._attempt = 0
         self._last_obs: Observation | None = None
+        self._lease: str | None = None  # the current trial's
+        self._limits: PoseLimits | None = None  # the stricter of ours and the server's, once known
         self.stats: dict = {}
 
     # -- talking to the rig ------------------------------------------------------------------------
@@ -72,15 +85,36 @@ class RigBackend(Backend):
         hint = "backend.params.token_file" if self.config.token_file else f"${self.config.token_env}"
         return check(ans, self.config.url, what, hint)
 
-    def _json(self, method: str, path: str, payload: dict | None = None, timeout=None, what: str = "") -> dict:
-        return self._answer(self.client.call(method, PREFIX + path, payload, timeout=timeout, what=what), what)
+    def _json(self, method: str, path: str, payload: dict | None = None, timeout=None, what: str = "",
+              lease: str | None = None) -> dict:
+        headers = {LEASE_HEADER: lease} if lease else None
+        return self._answer(self.client.call(method, PREFIX + path, payload, timeout=timeout, what=what,
+                                             headers=headers), what)
 
     def status(self) -> dict:
-        st = self._json("GET", "/status", what="status")
+        ans = self.client.call("GET", PREFIX + "/status", what="status")
+        if ans.status == 404:
+            raise RigError(f"rig at {self.config.url} has no {PREFIX}/status: it speaks another wire protocol than "
+                           f"this benchbin ({PROTOCOL_VERSION}); run the same benchbin version on both sides")
+        st = self._answer(ans, "status")
         if st.get("protocol") != PROTOCOL_VERSION:
             raise RigError(f"rig at {self.config.url} speaks wire protocol {st.get('protocol')!r}; this benchbin "
                            f"speaks {PROTOCOL_VERSION}")
+        if self._limits is None:
+            self._limits = self._pose_limits(st)
         return st
+
+    def _pose_limits(self, st: dict) -> PoseLimits:
+        """The stricter of this config's limits (and the protocol's gripper) and the server's."""
+        server = st.get("pose_limits") or {}
+        try:
+            return PoseLimits(
+                max_tilt_deg=min(self.config.max_tilt_deg, float(server.get("max_tilt_deg", 90.0))),
+                min_width_m=max(0.0, float(server.get("min_width_m", 0.0))),
+                max_width_m=min(float(self.protocol.gripper.max_width_m), float(server.get("max_width_m", 1.0))))
+        except (ValueError, TypeError) as exc:
+            raise RigError(f"rig at {self.config.url}: its pose limits {server} and this protocol's gripper "
+                           f"(max_width_m {self.protocol.gripper.max_width_m}) leave no grasp possible ({exc})") from None
 
     def info(self) -> BackendInfo:
         st = self.status()
@@ -121,21 +155,32 @@ class RigBackend(Backend):
         j = self.journal
         if j is not None and j.n0 is not None:
             return self._resume()
-        req = ResetRequest(trial_uid=self._uid, trial_key=self._job.key, condition=self._job.condition,
-                           seed=int(heap.seed), objects=list(heap.objects), heap_digest=heap_digest(heap))
+        if self._limits is None:
+            self.status()
+        req = ResetRequest(request_id=secrets.token_hex(8), trial_uid=self._uid, trial_key=self._job.key,
+                           condition=self._job.condition, seed=int(heap.seed), objects=list(heap.objects),
+                           heap_digest=heap_digest(heap))
+        # the lease of this run's previous trial, if it still holds the cell (an end that got no answer)
         ans = self._json("POST", "/reset", req.model_dump(), timeout=self.config.reset_timeout_s,
-                         what=f"reset of trial {self._job.key}")
-        n0 = ans.get("n_objects")
+                         what=f"reset of trial {self._job.key}", lease=self._lease)
+        n0, lease = ans.get("n_objects"), ans.get("lease")
         if not isinstance(n0, int) or n0 < 0:
             raise RigError(f"rig at {self.config.url}: reset answered n_objects {n0!r}")
+        if not isinstance(lease, str) or not lease:
+            raise RigError(f"rig at {self.config.url}: reset answered no lease")
+        self._lease = lease
         if j is not None:
-            j.started(n0)
+            j.started(n0, lease)
         self._n, self._seq = n0, -1
         self.stats = {"n_objects_confirmed": n0}
         return self.observe()
 
     def _resume(self) -> Observation:
         j, key = self.journal, self._job.key
+        if j.lease is None:
+            raise BackendUnavailable(f"cannot resume trial {key}: its journal {j.path} holds no lease (it was written "
+                                     "by a benchbin of wire protocol 1); move it away to start the trial over")
+        self._lease = j.lease
         st = self.status()
         t = st.get("trial")
         if t is None or t.get("uid") != j.uid:
@@ -151,6 +196,11 @@ class RigBackend(Backend):
         if list(t.get("executed", [])) != mine:
             raise BackendUnavailable(f"cannot resume trial {key}: the rig executed {t.get('executed')} but the run's "
                                      f"journal {j.path} holds {mine}")
+        if t.get("ended"):
+            e = t["ended"]
+            raise BackendUnavailable(f"cannot resume trial {key}: the rig ended it ({e.get('by')}: {e.get('reason')}); its "
+                                     f"{len(j.attempts)} attempts are in {j.path} (to start the trial over, move that file "
+                                     "away)")
         if st.get("stopped"):
             raise BackendUnavailable(f"cannot resume trial {key}: the rig at {self.config.url} is stopped (POST "
                                      "/v1/stop); restart `benchbin rig serve` once the cell is safe")
@@ -173,7 +223,8 @@ class RigBackend(Backend):
     def observe(self) -> Observation:
         self._seq += 1
         what = f"observation {self._seq} of trial {self._job.key if self._job else '?'}"
-        ans = self.client.call("GET", f"{PREFIX}/observe?trial_uid={quote(self._uid)}&seq={self._seq}", what=what)
+        ans = self.client.call("GET", f"{PREFIX}/observe?trial_uid={quote(self._uid)}&seq={self._seq}", what=what,
+                               headers={LEASE_HEADER: self._lease} if self._lease else None)
         if ans.status != 200:
             self._answer(ans, what)
         if ans.content_type.split(";")[0].strip() != OBSERVATION_TYPE:
@@ -208,7 +259,15 @@ class RigBackend(Backend):
         if not np.isfinite(vals).all():
             return Outcome(False, "invalid_grasp", info={"detail": "grasp has NaN or infinite values"})
         g = self.protocol.gripper
-        why = self.box.check_motion(grasp.center, grasp.approach, g.approach_m, g.lift_m)
+        axis, why = unit_or_problem(grasp.axis, "grasp.axis")
+        approach, why2 = unit_or_problem(grasp.approach, "grasp.approach")
+        why = why or why2
+        if why is None:
+            if self._limits is None:
+                self.status()
+            why = check_grasp_pose(axis, approach, grasp.width_m, self._limits, require_unit=False)
+        if why is None:
+            why = self.box.check_motion(grasp.center, approach, g.approach_m, g.lift_m)
         if why:
             return Outcome(False, "invalid_grasp", info={"detail": f"refused before sending: {why}",
                                                          "refused_by": "client"})
@@ -219,8 +278,8 @@ class RigBackend(Backend):
             image = ImageGrasp(**grasp.project(self._last_obs.intrinsics, self._last_obs.camera_pose).to_dict())
         req = ExecuteRequest(
             id=f"{self._uid}-a{attempt}-{secrets.token_hex(4)}", trial_uid=self._uid, attempt=attempt,
-            grasp=GraspPose(center=grasp.center.tolist(), axis=grasp.axis.tolist(), approach=grasp.approach.tolist(),
-                            width_m=float(grasp.width_m)),
+            grasp=GraspPose(center=grasp.center.tolist(), axis=_wire_unit(grasp.axis, axis),
+                            approach=_wire_unit(grasp.approach, approach), width_m=float(grasp.width_m)),
             approach_m=g.approach_m, lift_m=g.lift_m, image_grasp=image)
         if j is not None:
             j.sent(req.id, req.model_dump())
@@ -228,7 +287,8 @@ class RigBackend(Backend):
         what = f"execute {req.id} (attempt {attempt} of {self._job.key if self._job else '?'})"
         try:
             ans = self.client.call("POST", PREFIX + "/execute", req.model_dump(),
-                                   timeout=self.config.execute_timeout_s, what=what)
+                                   timeout=self.config.execute_timeout_s, what=what,
+                                   headers={LEASE_HEADER: self._lease} if self._lease else None)
             if ans.status == 409 and ans.json(what).get("error") == "in_progress":
                 status, body = self._poll(req.id, must_exist=True)
             else:
@@ -261,7 +321,7 @@ class RigBackend(Backend):
         """(outcome, objects after, driver seconds) from an execute answer; a workspace refusal by the
         rig is an invalid grasp that moved nothing."""
         body = ans.json(what)
-        if status == 422 and body.get("error") == "out_of_workspace":
+        if status == 422 and body.get("error") in ("out_of_workspace", "unsafe_pose"):
             return Outcome(False, "invalid_grasp", info={"detail": body.get("message", ""), "refused_by": "rig"}), \
                 self._n, 0.0
         body = self._answer(ans, what)
@@ -273,6 +333,18 @@ class RigBackend(Backend):
         self._n = n_after
         info = {**o.info, "rig": {"execute_id": body.get("id"), "driver_s": dt, "repeated": bool(body.get("repeated"))}}
         return Outcome(o.success, o.reason, o.n_lifted, list(o.lifted), info), n_after, dt
+
+    def end_trial(self) -> None:
+        """The trial's record is made: give the cell back (``POST /v2/end`` with the lease)."""
+        if self._lease is None or self._uid is None:
+            return
+        lease, self._lease = self._lease, None
+        try:
+            self._json("POST", "/end", EndRequest(trial_uid=self._uid, reason="the trial's record is made").model_dump(),
+                       what=f"end of trial {self._job.key if self._job else self._uid}", lease=lease)
+        except (RigError, BackendUnavailable):
+            self._lease = lease  # the next reset carries it: the cell moves on to this run's next trial
+            raise
 
     def close(self) -> None:
         if self.journal is not None:

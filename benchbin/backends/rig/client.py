@@ -21,7 +21,8 @@ from ...rig.wire import JSON_TYPE, PROTOCOL_VERSION, VERSION_HEADER, dumps, load
 
 MAX_ANSWER_BYTES = 256 << 20
 # error codes after which the run cannot go on now but can later (--resume): not the trial's fault
-UNAVAILABLE = {"stopped", "wrong_trial", "no_trial", "operator_unavailable", "trial_under_way"}
+UNAVAILABLE = {"stopped", "wrong_trial", "no_trial", "operator_unavailable", "trial_under_way", "cell_held",
+               "trial_ended", "busy"}
 
 
 @dataclass
@@ -69,9 +70,9 @@ class RigClient:
             self._conn.close()
             self._conn = None
 
-    def _once(self, method: str, path: str, body: bytes | None, timeout: float) -> Answer:
+    def _once(self, method: str, path: str, body: bytes | None, timeout: float, extra: dict | None) -> Answer:
         conn = self._connection(timeout)
-        headers = dict(self._headers)
+        headers = {**self._headers, **(extra or {})}
         if body is not None:
             headers["Content-Type"] = JSON_TYPE
         conn.request(method, path, body=body, headers=headers)
@@ -87,7 +88,7 @@ class RigClient:
         return Answer(resp.status, data, resp.getheader("Content-Type", ""))
 
     def call(self, method: str, path: str, payload: dict | None = None, *, timeout: float | None = None,
-             what: str = "", retries: int | None = None) -> Answer:
+             what: str = "", retries: int | None = None, headers: dict | None = None) -> Answer:
         """One request, retried (after backoff_s, 2 x backoff_s, ...) while no answer comes."""
         body = dumps(payload) if payload is not None else (b"{}" if method == "POST" else None)
         tries = 1 + (self.retries if retries is None else retries)
@@ -96,7 +97,11 @@ class RigClient:
             if k:
                 time.sleep(self.backoff_s * 2 ** (k - 1))
             try:
-                return self._once(method, path, body, timeout or self.timeout_s)
+                ans = self._once(method, path, body, timeout or self.timeout_s, headers)
+                if ans.status == 503 and ans.body.startswith(b'{"error":"busy"') and k + 1 < tries:
+                    last = RigError("the server was serving its maximum of connections (503 busy)")
+                    continue  # a full server answered before reading anything: try again
+                return ans
             except ssl.SSLCertVerificationError as exc:
                 self._drop()
                 raise RigError(f"rig at {self.url}: its TLS certificate is not trusted ({exc.verify_message}); give "

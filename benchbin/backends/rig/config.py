@@ -7,6 +7,7 @@ from urllib.parse import urlsplit
 from pydantic import Field, field_validator
 
 from ...rig.auth import TOKEN_ENV
+from ...rig.pose_limits import DEFAULT_MAX_TILT_DEG
 from ...rig.workspace import WorkspaceBox
 from ..base import BackendConfig
 
@@ -21,6 +22,9 @@ class RigConfig(BackendConfig):
     reset_timeout_s: float = Field(900.0, gt=0, description="a reset waits for the operator to build the heap")
     retries: int = Field(3, ge=0, description="retries of a call that got no answer (every v1 call is idempotent)")
     backoff_s: float = Field(0.5, ge=0, description="wait before the first retry; doubled for each next one")
+    max_tilt_deg: float = Field(DEFAULT_MAX_TILT_DEG, gt=0, le=90,
+                                description="largest angle between a grasp's approach and the robot frame's -z; a "
+                                "grasp beyond it (or beyond the server's own limit) is refused before it is sent")
     workspace_box_m: WorkspaceBox | None = Field(
         None, description="robot-frame box every grasp waypoint must lie in (default: from the protocol's sim "
         "section, x, y in [-0.3, 0.3] m and z in [-0.05, 0.5] m with the defaults)")

@@ -91,6 +91,9 @@ class SimDriver(Driver):
     def workspace(self) -> WorkspaceBox:
         return default_box(self.protocol)
 
+    def gripper_width_m(self) -> tuple[float, float]:
+        return 0.0, float(self.protocol.gripper.max_width_m)
+
     def restore(self, start: TrialStart, ops: list[tuple], n_objects: int) -> None:
         """Rebuild the heap by replaying the trial on a fresh simulator."""
         self.ctx.drop_backend()
