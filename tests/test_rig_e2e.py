@@ -102,8 +102,14 @@ def test_a_run_through_the_sim_rig_matches_a_direct_run(cli, tmp_path, rig_env):
         code, _, err = cli("run", proto, "--out", tmp_path / "rig", "--workers", "1", "--no-progress",
                            *_rig_sets(server.url))
         assert code == 0, err
+        from benchbin.backends.rig.client import RigClient
+
+        st = json.loads(RigClient(server.url, TOKEN).call("GET", "/v2/status").body)
+        assert st["trial"]["ended"]["by"] == "client" and not st["trial"]["held"]  # the run gave the cell back
     finally:
         server.kill()
+    ends = [r for r in _jsonl(tmp_path / "state" / "state.jsonl") if r["op"] == "end_trial"]
+    assert [e["by"] for e in ends] == ["client", "client"]  # each trial ended once its record was made
     direct, rig = _attempts(tmp_path / "direct"), _attempts(tmp_path / "rig")
     assert rig == direct
     assert "success" in [a["reason"] for a in rig] and len({a["run_key"] for a in rig}) == 2
@@ -166,6 +172,9 @@ def test_server_killed_mid_trial_then_resume_loses_and_doubles_nothing(cli, tmp_
     (trial,) = _trials(run)
     assert [a["attempt"] for a in attempts] == list(range(len(attempts))) == list(range(trial["n_attempts"]))
     assert attempts[:2] == direct[:2]  # the attempt whose answer was lost has the outcome the rig stored
+    # the resumed trial planned as the uninterrupted one did: the policy's random draws went on where
+    # they stopped (its state is in the journal), so every later attempt is the direct run's too
+    assert attempts == direct
     assert raw[1]["info"]["rig"] == {**raw[1]["info"]["rig"], "execute_id": executes[1], "repeated": True}
     for a, b in zip(attempts, attempts[1:]):
         assert b["objects_before"] == a["objects_after"]

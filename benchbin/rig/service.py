@@ -181,7 +181,7 @@ class RigService:
                 with self._lock:
                     old = self.trial
                     if old is not None and old.ended is None:
-                        by = "expired" if old.clock.expired() else "next_trial"
+                        by = "next_trial" if lease_matches(lease, old.lease) else "expired"
                         self._end_trial(old, by, f"reset of trial {req.trial_key} ({req.trial_uid})")
                     self.state.append({"op": "reset", "request": req.model_dump(), "n_objects": int(n), "info": {},
                                        "lease": lease_id})
@@ -289,16 +289,16 @@ class RigService:
             with self._lock:
                 try:
                     if self._owned(req.trial_uid, lease) is not t:
-                        raise Refused(409, "wrong_trial", f"trial {req.trial_uid} was replaced while execute "
-                                      f"{req.id} waited for the arm; nothing moved")
+                        raise Refused(409, "wrong_trial", f"trial {req.trial_uid} was replaced")
                     if self.stopped:
-                        raise Refused(409, "stopped", f"the rig was halted by POST {PREFIX}/stop; nothing moved")
-                except Refused:
+                        raise Refused(409, "stopped", f"the rig was halted by POST {PREFIX}/stop")
+                except Refused as exc:
                     self.running.pop(req.id, None)
                     self.requests.pop(req.id, None)
                     if t.attempts.get(req.attempt) == req.id:
                         del t.attempts[req.attempt]
-                    raise
+                    raise Refused(exc.status, exc.code, f"{exc.message}; execute {req.id} waited for the arm "
+                                  "meanwhile, and nothing moved") from None
                 self.state.append({"op": "begin", "request": req.model_dump()})
             cmd = GraspCommand.from_request(req)
             t0 = time.perf_counter()
