@@ -4,7 +4,13 @@ Modes: ``hang`` (never answers a plan), ``exit-after N`` (answers N plans per pr
 ``garbage`` (writes text instead of a frame), ``not-json`` (a frame holding text), ``bad-q`` (q = 2),
 ``error`` (an error reply), ``version V`` (answers the hello with version V), ``print`` (prints to
 stdout before its hello), ``no-grasp`` (a null grasp with a reason), ``echo`` (describes the request
-it got: views, shapes, poses, sums of the arrays, its pid and seed).
+it got: views, shapes, poses, sums of the arrays, its pid and seed), ``env`` (a grasp whose info holds
+the child's whole environment), ``leak WHERE SECRET`` (writes ``$BENCHBIN_RIG_TOKEN``, ``$MY_API_TOKEN``
+and SECRET to stderr at its first plan, then puts SECRET where WHERE says: ``crash`` exits 3, ``hang``
+never answers, ``stdout`` writes it as text instead of a frame, ``info`` / ``reason`` / ``error`` / ``q``
+put it in a grasp's info, a null grasp's reason, an error reply's message, the reply's q),
+``orphans PIDFILE`` (at its first plan starts two processes that sleep 30 s holding its stdout and
+stderr, writes its pid and theirs to PIDFILE, and exits 0).
 """
 
 import array
@@ -18,6 +24,7 @@ from benchbin.wire.pipe_client import plan, read_frame, write_frame
 
 def main():
     mode, arg = sys.argv[1], (sys.argv[2] if len(sys.argv) > 2 else None)
+    secret = sys.argv[3] if len(sys.argv) > 3 else None
     inp, out = sys.stdin.buffer, sys.stdout.buffer
     if mode == "print":
         print("loading my model...", flush=True)
@@ -42,6 +49,31 @@ def main():
             if mode == "exit-after" and plans > int(arg):
                 sys.stderr.write(f"dying on purpose at plan {plans} of pid {os.getpid()}\n")
                 sys.exit(3)
+            if mode == "leak":
+                sys.stderr.write(f"rig token {os.environ.get('BENCHBIN_RIG_TOKEN')}, api token "
+                                 f"{os.environ.get('MY_API_TOKEN')}, told {secret}\n")
+                sys.stderr.flush()
+                if arg == "crash":
+                    sys.exit(3)
+                if arg == "hang":
+                    time.sleep(3600)
+                if arg == "stdout":
+                    out.write(f"my token is {secret}\n".encode())
+                    out.flush()
+                    time.sleep(3600)
+            if mode == "orphans":
+                pids = [os.getpid()]
+                for _ in range(2):
+                    pid = os.fork()
+                    if pid == 0:  # holds the inherited stdout and stderr open while it sleeps
+                        time.sleep(30)
+                        os._exit(0)
+                    pids.append(pid)
+                with open(arg, "w") as f:
+                    f.write(" ".join(map(str, pids)))
+                sys.stderr.write("left 2 processes behind\n")
+                sys.stderr.flush()
+                os._exit(0)
             if mode == "garbage":
                 out.write(b"this is not a frame\n")
                 out.flush()
@@ -52,6 +84,10 @@ def main():
                 continue
             if mode == "error":
                 reply = {"type": "error", "id": req["id"], "message": "CUDA out of memory (on purpose)"}
+            elif mode == "leak" and arg == "error":
+                reply = {"type": "error", "id": req["id"], "message": f"failed holding {secret}"}
+            elif mode == "leak" and arg == "reason":
+                reply.update(grasp=None, reason=f"nothing graspable; my token is {secret}")
             elif mode == "no-grasp":
                 reply.update(grasp=None, reason="nothing graspable (on purpose)")
             elif mode == "echo":
@@ -69,6 +105,12 @@ def main():
                 reply.update(plan(req, payload, rng))
                 if mode == "bad-q":
                     reply["q"] = 2.0
+                if mode == "env":
+                    reply["info"] = {"env": dict(os.environ)}
+                if mode == "leak" and arg == "info":
+                    reply["info"] = {"debug": {"token": secret, "notes": [f"token={secret};", 7]}, secret: "a key"}
+                if mode == "leak" and arg == "q":
+                    reply["q"] = secret
         write_frame(out, reply)
 
 

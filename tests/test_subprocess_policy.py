@@ -2,7 +2,10 @@
 children that hang, die, write garbage or speak another version."""
 
 import json
+import os
+import signal
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -143,6 +146,49 @@ def test_a_hanging_child_times_out_is_killed_and_restarted(tmp_path):
     assert attempts[2].error.startswith("PolicyProcessError:") and "not started again" in attempts[2].error
     assert attempts[2].plan_time_s < 0.5  # fails fast, without waiting for the 1 s limit
     assert trial.stop_reason == "consecutive_failures"
+
+
+def _running_in_group(pgid: int) -> list[int]:
+    """The pids of group ``pgid`` that still run (a zombie waiting for its reaper has ended)."""
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+        except OSError:  # ended meanwhile
+            continue
+        state, _, pgrp = stat[stat.rindex(")") + 2:].split()[:3]
+        if int(pgrp) == pgid and state not in "ZX":
+            pids.append(int(entry.name))
+    return pids
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads the process table from /proc")
+def test_a_child_that_exits_leaving_its_stdout_open_is_ended_whole_within_the_limit(tmp_path):
+    """The child starts two processes that hold its stdout and exits 0: the plan times out at the
+    limit, the whole process group is killed (no orphans) and the call takes the limit, not more."""
+    pids_file = tmp_path / "pids"
+    try:
+        _, attempts = _trial(tmp_path, FAULTS + ["orphans", str(pids_file)], timing="{plan_timeout_s: 1.5}",
+                             failures=1, attempts=1)
+        leader = int(pids_file.read_text().split()[0])
+        err = attempts[0].error
+        assert err.startswith("PlanTimeoutError:") and "timed out after 1.5 s (timing.plan_timeout_s)" in err
+        assert "the child exited with code 0 but a process it started kept its stdout open" in err
+        assert "benchbin killed what it had started" in err and "left 2 processes behind" in err
+        assert attempts[0].plan_time_s < 1.5 + 0.5
+        for _ in range(40):  # SIGKILL was sent to the group; give the kernel a moment to end them
+            if not _running_in_group(leader):
+                break
+            time.sleep(0.05)
+        assert _running_in_group(leader) == []
+    finally:  # on failure, leave nothing sleeping behind
+        for pid in map(int, pids_file.read_text().split()[1:] if pids_file.exists() else []):
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
 
 
 def test_plan_timeout_s_is_the_subprocess_policys_limit_when_shorter(tmp_path):

@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import math
 import struct
+from collections.abc import Callable
 
 import numpy as np
 
@@ -77,17 +78,23 @@ def plan_request(req_id: int, obs: Observation, version: int = VERSIONS[-1]) -> 
                   "segmask": mask}, *chunks)
 
 
-def decode_reply(data: bytes) -> dict:
+def decode_reply(data: bytes, redact: Callable[[bytes], bytes] | None = None) -> dict:
+    """The frame's JSON object; ``redact`` cleans the frame before an error message quotes it."""
     try:
         reply = json.loads(data)
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ReplyError(f"a {len(data)}-byte frame that is not JSON ({exc}): {preview(data)}") from None
+        raise ReplyError(f"a {len(data)}-byte frame that is not JSON ({exc}): {preview(data, redact=redact)}") from None
     if not isinstance(reply, dict):
-        raise ReplyError(f"a frame holding a JSON {type(reply).__name__}, not an object: {preview(data)}")
+        raise ReplyError(f"a frame holding a JSON {type(reply).__name__}, not an object: "
+                         f"{preview(data, redact=redact)}")
     return reply
 
 
-def preview(data: bytes, n: int = 120) -> str:
+def preview(data: bytes, n: int = 120, redact: Callable[[bytes], bytes] | None = None) -> str:
+    """The first ``n`` bytes of ``data`` as a bytes literal; ``redact`` is applied to the whole of
+    ``data`` first (so a secret that straddles byte ``n`` is still redacted whole)."""
+    if redact is not None:
+        data = redact(bytes(data))
     return repr(bytes(data[:n])) + ("..." if len(data) > n else "")
 
 

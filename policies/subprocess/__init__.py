@@ -8,6 +8,14 @@ a ``policy_error`` quoting its stderr tail; the next attempt starts it again (st
 the trial's seed), at most once per trial: after a second failure every further plan of that trial
 fails at once with the reason. A well-framed reply that is wrong (q outside [0, 1], a missing field)
 or an ``error`` reply fails that attempt only; the child keeps running.
+
+The child gets benchbin's environment less its secrets (``benchbin.wire.child_env``: always
+``BENCHBIN_RIG_TOKEN``, and every variable whose name holds TOKEN, SECRET, PASSWORD, AUTH...), then
+``env`` on top; ``env_pass`` names withheld variables to pass anyway (never the rig token). Every
+text taken from the child (its stderr tail, a malformed reply, an ``error`` reply's message, a null
+grasp's reason, the strings of a plan's ``info``) has the withheld values redacted before it reaches
+a record or a message. Killing the child kills its whole process group, and a failed call ends
+within its limit and a fraction of a second (``benchbin.wire.child``).
 """
 
 from __future__ import annotations
@@ -20,19 +28,44 @@ from pathlib import Path
 from pydantic import Field, field_validator
 
 from benchbin import __version__
-from benchbin.errors import PlanTimeoutError, PolicyProcessError
+from benchbin.errors import InputError, PlanTimeoutError, PolicyProcessError
 from benchbin.policy import Policy, PolicyConfig
 from benchbin.types import Grasp3D, GraspPlan, Observation
 from benchbin.wire import policy_pipe as pipe
 from benchbin.wire.child import Child, ChildFailed
+from benchbin.wire.child_env import DENY_PATTERNS, RIG_TOKEN_ENV, Redactor, child_environment, unpassable
 
 
 class SubprocessConfig(PolicyConfig):
     timeout_s: float = Field(10.0, gt=0, description="longest wait for a reply to reset or plan, in seconds")
     startup_timeout_s: float = Field(60.0, gt=0, description="longest wait from start to the hello reply")
-    env: dict[str, str] | None = Field(None, description="variables set for the child, on top of benchbin's environment")
+    env: dict[str, str] | None = Field(None, description=(
+        "variables set for the child, on top of benchbin's environment less its secrets (see env_pass); "
+        "never BENCHBIN_RIG_TOKEN"))
+    env_pass: list[str] = Field(default_factory=list, description=(
+        f"variables benchbin withholds from the child as secrets ({RIG_TOKEN_ENV}, and any whose name holds "
+        f"{', '.join(DENY_PATTERNS)}, in any case) to pass to it anyway, e.g. [HF_TOKEN]; their values may then "
+        "appear unredacted in what the child says. A name not set in benchbin's environment is simply not "
+        f"passed. {RIG_TOKEN_ENV} cannot be passed"))
     cwd: str | None = Field(None, description="the child's working directory (default: benchbin's)")
     command: list[str] = Field(..., min_length=1, description="argv of the child, e.g. [python3, client.py]")
+
+    @field_validator("env_pass")
+    @classmethod
+    def _not_the_rig_token(cls, v: list[str]) -> list[str]:
+        for name in v:
+            if unpassable(name):
+                raise ValueError(f"{name!r} cannot be passed to a child: it is the rig server's bearer token")
+        return v
+
+    @field_validator("env")
+    @classmethod
+    def _rig_token_not_set(cls, v: dict[str, str] | None) -> dict[str, str] | None:
+        for name in v or {}:
+            if unpassable(name):
+                raise ValueError(f"{name!r} cannot be set for a child: {RIG_TOKEN_ENV} is the rig server's "
+                                 "bearer token, which no child gets")
+        return v
 
     @field_validator("cwd")
     @classmethod
@@ -71,6 +104,7 @@ class SubprocessPolicy(Policy):
         self._plan_timeout_s: float | None = None
         self.child_hello: dict | None = None  # the child's hello reply (its name and info)
         self._version = pipe.VERSIONS[-1]  # negotiated in the hello
+        self._redactor = Redactor()  # the running child's secrets, set at every start
 
     # -- the harness's hooks ------------------------------------------------------------------------
     def set_plan_timeout(self, seconds: float | None) -> None:
@@ -85,7 +119,7 @@ class SubprocessPolicy(Policy):
 
     def plan(self, obs: Observation) -> GraspPlan | None:
         if self._given_up is not None:
-            raise PolicyProcessError(
+            raise self._error(
                 f"{self._who()}: not started again: the child already failed after its restart in this trial "
                 f"(at most one restart per trial); its last failure: {self._given_up}")
         if self._child is None:
@@ -102,14 +136,15 @@ class SubprocessPolicy(Policy):
         try:
             grasp, q, info, reason = pipe.parse_plan(reply)
         except pipe.ReplyError as exc:  # well framed, so the child is still in step: it keeps running
-            raise PolicyProcessError(f"{self._who()}: malformed plan reply: {exc}") from None
+            raise self._error(f"{self._who()}: malformed plan reply: {exc}") from None
+        info = self._redactor.value(info)  # it goes on with the plan (replays, on_attempt hooks)
         if grasp is None:
-            self.last_failure = reason
+            self.last_failure = self._redactor.text(reason)
             return None
         if isinstance(grasp, Grasp3D):  # 6-DOF, world frame: executed as given, recorded with its projection
             if obs.camera_pose is None:
-                raise PolicyProcessError(f"{self._who()}: replied with a world-frame grasp (center_m), but this "
-                                         "observation has no camera pose (an image from elsewhere): reply in pixels")
+                raise self._error(f"{self._who()}: replied with a world-frame grasp (center_m), but this "
+                                  "observation has no camera pose (an image from elsewhere): reply in pixels")
             return GraspPlan.from_world(grasp, q, obs.intrinsics, obs.camera_pose, info=info)
         return GraspPlan(grasp, q, info=info)
 
@@ -128,9 +163,13 @@ class SubprocessPolicy(Policy):
         return f"subprocess policy {self.config.command!r}{pid}"
 
     def _start(self) -> None:
-        env = {**os.environ, **self.config.env} if self.config.env else None
         try:
-            self._child = Child(self.config.command, env=env, cwd=self.config.cwd)
+            env, secrets = child_environment(os.environ, self.config.env, self.config.env_pass)
+        except InputError as exc:  # the config's validators refuse this already
+            self._failed(f"{self._who()}: params.{exc}")
+        self._redactor = Redactor(secrets)
+        try:
+            self._child = Child(self.config.command, env=env, cwd=self.config.cwd, redactor=self._redactor)
         except OSError as exc:
             self._failed(f"{self._who()}: could not start the child: {type(exc).__name__}: {exc}")
         reply = self._roundtrip(pipe.hello_request(self._next_id(), __version__), "hello",
@@ -139,7 +178,7 @@ class SubprocessPolicy(Policy):
             self._version = pipe.check_hello(reply)
         except pipe.VersionMismatch as exc:
             self._kill(f"{self._who()}: {exc}")
-        self.child_hello = reply
+        self.child_hello = self._redactor.value(reply)
 
     def _send_reset(self) -> None:
         self._roundtrip(pipe.reset_request(self._next_id(), self._seed, self._version), "reset",
@@ -155,23 +194,31 @@ class SubprocessPolicy(Policy):
             return pipe.check_reply(self._child.recv(deadline, what, limit), kind, req_id)
         except pipe.ChildReportedError as exc:
             if kind == "hello":
-                self._kill(f"{self._who()}: the child refused the hello: {exc}")
-            raise PolicyProcessError(f"{self._who()}: the child reported an error for {what}: {exc}") from None
+                self._kill(f"{self._who()}: the child refused the hello: {exc}", until=deadline)
+            raise self._error(f"{self._who()}: the child reported an error for {what}: {exc}") from None
         except ChildFailed as exc:
-            self._kill(f"{self._who()}: {exc}", timed_out=exc.timed_out)
+            self._kill(f"{self._who()}: {exc}", timed_out=exc.timed_out, until=deadline)
         except pipe.ReplyError as exc:  # the stream is out of step: the child cannot be trusted any more
-            self._kill(f"{self._who()}: malformed reply: {exc}")
+            self._kill(f"{self._who()}: malformed reply: {exc}", until=deadline)
 
-    def _kill(self, message: str, timed_out: bool = False):
-        """Kill the child and raise ``message`` with its stderr tail."""
+    def _kill(self, message: str, timed_out: bool = False, until: float | None = None):
+        """Kill the child's process group and raise ``message`` with its stderr tail; the waits end
+        by ``until`` (the failed call's deadline) or soon after it (``Child.kill``)."""
         child, self._child = self._child, None
-        killed = "; benchbin killed it" if child.alive() else ""
-        child.kill()
-        tail = child.stderr_tail(wait_s=1.0)
+        alive = child.alive()
+        hit = child.kill(until)
+        killed = ("; benchbin killed it" if alive else
+                  "; benchbin killed what it had started, which still ran" if hit else "")
+        tail = child.stderr_tail()
         text = f"{message}{killed}" + (f"; its stderr ends:\n{tail}" if tail else "; its stderr was empty")
         self._failed(text, timed_out)
 
+    def _error(self, message: str) -> PolicyProcessError:
+        """The error for ``message``, with the child's secrets redacted."""
+        return PolicyProcessError(self._redactor.text(message))
+
     def _failed(self, message: str, timed_out: bool = False):
+        message = self._redactor.text(message)
         if self._restarts >= 1:
             self._given_up = message
         if timed_out:
