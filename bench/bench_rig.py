@@ -5,7 +5,7 @@ driver, and the bytes per observation.
 
 A null driver (a fixed 640 x 480 float32 depth image with a heap mask; grasps that take no time)
 runs behind ``RigServer`` in its own process; this process is the client, the ``rig`` backend.
-Each attempt is one ``GET /v1/observe`` and one ``POST /v1/execute``; the driver's own time (the
+Each attempt is one ``GET /v2/observe`` and one ``POST /v2/execute``; the driver's own time (the
 server measures it) is subtracted. Printed: wall time per attempt (median, p90; wall time varies on
 a loaded machine), CPU time per attempt of the client and of the server (the figure to trust on a
 loaded machine), where the client's time goes (decoding the observation), and the bytes of one
@@ -71,7 +71,7 @@ def serve(state: str, cert: str | None, key: str | None) -> None:
     """The server process: print the port, serve until killed."""
     from benchbin.rig.server import open_server
 
-    server = open_server(null_driver(), TOKEN, state, port=0, cert=cert, key=key)
+    server = open_server(null_driver(), TOKEN, state, gripper_width_m=(0.0, 0.1), port=0, cert=cert, key=key)
     print(server.port, flush=True)
     server.serve_forever()
 
@@ -138,7 +138,8 @@ def main() -> None:
         rig.reset(Heap, [])
         grasp = Grasp3D(np.array([0.0, 0.0, 0.02]), np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, -1.0]), 0.05)
         plan = GraspPlan(Grasp2D((320.0, 240.0), 0.0, 0.68, 0.05), q=0.5, plan_time_s=0.0)
-        body = rig.client.call("GET", f"/v1/observe?trial_uid=benchtrial01&seq={rig._seq}").body
+        body = rig.client.call("GET", f"/v2/observe?trial_uid=benchtrial01&seq={rig._seq}",
+                               headers={"Benchbin-Lease": rig._lease}).body
         from benchbin.vision.depth import check_depth
 
         t_dec = time.process_time()

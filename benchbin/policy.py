@@ -48,16 +48,20 @@ class PolicyContext:
     """What the harness tells every policy about the protocol's hardware and grasp model: the
     gripper geometry, the wrench-space quality model, the grasp-database sampler, and the fingertip
     clearance above the table the protocol's judge asks (``judge_table_clearance``; None: the
-    gripper's ``table_offset_m``)."""
+    gripper's ``table_offset_m``), and the variables that hold the rig's token (``token_env``)."""
 
     gripper: object
     quality: object
     sampler: object
     table_clearance_m: float | None = None
+    token_env: tuple[str, ...] = ()  # variables holding a rig token: never given to a policy's child process
 
     @classmethod
     def from_protocol(cls, protocol) -> "PolicyContext":
-        return cls(protocol.gripper, protocol.quality, protocol.grasp_sampler, judge_table_clearance(protocol))
+        params = protocol.backend.params if protocol.backend.name == "rig" else {}
+        token_env = tuple(str(params[k]) for k in ("token_env",) if isinstance(params.get(k), str))
+        return cls(protocol.gripper, protocol.quality, protocol.grasp_sampler, judge_table_clearance(protocol),
+                   token_env)
 
     @classmethod
     def default(cls) -> "PolicyContext":

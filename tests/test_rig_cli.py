@@ -34,6 +34,26 @@ def test_status_and_stop(cli, cell, monkeypatch):
     assert code == 2 and "refused the token on /v2/status (401)" in err
 
 
+def test_a_token_in_the_url_is_not_printed(cli, monkeypatch, tmp_path):
+    monkeypatch.setenv("BENCHBIN_RIG_TOKEN", TOKEN)
+    code, out, err = cli("rig", "status", "--url", "http://user:s3cret-token-in-url@127.0.0.1:9")
+    assert code == 2 and "token goes in token_env" in err and "http://[redacted]@127.0.0.1:9" in err
+    assert "s3cret-token-in-url" not in out + err
+    proto = write(tmp_path / "p.yaml", "benchbin: 1\nname: t\nseed: 1\nobjects: {set: primitives}\npolicies: [random]\n"
+                  "conditions: [{name: a, heap: {count: 2}, trials: 1}]\n"
+                  "backend: {name: rig, params: {url: 'https://:s3cret-token-in-url@cell.lan:8765'}}\n")
+    code, out, err = cli("validate", proto)
+    assert code == 2 and "backend.params.url" in err and "s3cret-token-in-url" not in out + err
+
+
+def test_status_shows_who_holds_the_cell(cli, cell, monkeypatch):
+    monkeypatch.setenv("BENCHBIN_RIG_TOKEN", TOKEN)
+    request(cell, "POST", "/v2/reset", reset_body())
+    assert "held by its run" in cli("rig", "status", "--url", cell.url)[1]
+    request(cell, "POST", "/v2/end", {"trial_uid": "trial0001"})
+    assert "ended by client" in cli("rig", "status", "--url", cell.url)[1]
+
+
 def test_status_of_nothing_is_a_clear_error(cli, monkeypatch):
     monkeypatch.setenv("BENCHBIN_RIG_TOKEN", TOKEN)
     code, _, err = cli("rig", "status", "--url", "http://127.0.0.1:9")

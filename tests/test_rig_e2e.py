@@ -156,7 +156,7 @@ def test_server_killed_mid_trial_then_resume_loses_and_doubles_nothing(cli, tmp_
     assert code == 1 and "got no answer after 2 tries" in err and "/v2/observe" not in err, err
     assert not (run / "trials.jsonl").read_text()  # the trial is unfinished, not an error trial
     journal = _jsonl(next((run / "journal").glob("*.jsonl")))
-    assert [r["kind"] for r in journal] == ["start", "reset", "intent", "done", "intent"]
+    assert [r["kind"] for r in journal] == ["start", "resetting", "reset", "intent", "done", "intent"]
     assert journal[-1]["execute_id"] == executes[1]
 
     monkeypatch.setattr(rig_client.RigClient, "_once", real_once)

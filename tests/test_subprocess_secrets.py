@@ -112,3 +112,20 @@ def test_a_secret_in_a_plans_info_is_redacted(secrets_env):
         p.close()
     mark = "[redacted BENCHBIN_RIG_TOKEN]"
     assert info == {"debug": {"token": mark, "notes": [f"token={mark};", 7]}, mark: "a key"}
+
+
+def test_a_rig_token_under_another_name_is_withheld_too(tmp_path):
+    from benchbin.policy import PolicyContext
+    from benchbin.protocol import load_protocol
+    from benchbin.wire.child_env import child_environment
+
+    proto = tmp_path / "p.yaml"
+    proto.write_text("benchbin: 1\nname: t\nseed: 1\nobjects: {set: primitives}\npolicies: [random]\n"
+                     "conditions: [{name: a, heap: {count: 2}, trials: 1}]\n"
+                     "backend: {name: rig, params: {url: 'http://127.0.0.1:9', token_env: CELL_KEY}}\n")
+    ctx = PolicyContext.from_protocol(load_protocol(proto))
+    assert ctx.token_env == ("CELL_KEY",)
+    env, secrets = child_environment({"CELL_KEY": "k", "PATH": "/bin"}, tokens=ctx.token_env)
+    assert "CELL_KEY" not in env and secrets == {"CELL_KEY": "k"} and env["PATH"] == "/bin"
+    with pytest.raises(InputError, match="CELL_KEY"):
+        child_environment({"CELL_KEY": "k"}, env_pass=["CELL_KEY"], tokens=ctx.token_env)

@@ -6,10 +6,13 @@ backend opens a journal when the trial starts, and every attempt goes to disk (f
 happens:
 
     {"kind": "start", "trial_uid": u, "run_key": k}              before the heap is asked for
+    {"kind": "resetting", "request_id": r}                        the reset's id, before it is sent (a
+                                                                  resumed trial retries it with this id)
     {"kind": "reset", "n0": n, "lease": L}                        the heap the rig confirmed, the trial's lease
     {"kind": "intent", "attempt": i, "execute_id": e, ...}        before the grasp is sent
     {"kind": "done", "record": {AttemptRecord}, "policy_state": s} after its outcome came back
     {"kind": "abandoned", "attempt": i, "why": ...}               an intent the rig never received
+    {"kind": "ending"}                                            the trial's record is made; the rig is told
 
 ``policy_state`` (in intents and done records) is the policy's random state after it planned that
 attempt (``Policy.random_state``): a resumed trial restores the last one, so its next plan draws
@@ -48,6 +51,8 @@ class AttemptJournal:
         self.attempts: list[AttemptRecord] = []
         self.pending: dict | None = None  # the open intent (on disk once it has an execute_id)
         self.lease: str | None = None
+        self.reset_request_id: str | None = None
+        self.ending = False  # the trial's record was made before the run stopped
         self.policy_state: dict | None = None  # the policy's random state after the last recorded plan
         self.resumed = False
         self._f = None
@@ -88,6 +93,10 @@ class AttemptJournal:
             if rec["run_key"] != self.job.key:
                 raise ValueError(f"it belongs to trial {rec['run_key']}, not {self.job.key}")
             self.uid, self.resumed = rec["trial_uid"], True
+        elif kind == "resetting":
+            self.reset_request_id = str(rec["request_id"])
+        elif kind == "ending":
+            self.ending = True
         elif kind == "reset":
             self.n0 = int(rec["n0"])
             self.lease = rec.get("lease")
@@ -117,6 +126,22 @@ class AttemptJournal:
     def executed_ids(self) -> list[str]:
         """Execute ids of the recorded attempts the rig carried out, in order."""
         return [a.info["rig"]["execute_id"] for a in self.attempts if isinstance(a.info.get("rig"), dict)]
+
+    def resetting(self, request_id: str) -> None:
+        self.reset_request_id = request_id
+        self._write({"kind": "resetting", "request_id": request_id})
+
+    def ended(self) -> None:
+        """The trial's record is made (written also after ``close``: a trial that ended as an error
+        dropped its backend first)."""
+        self.ending = True
+        if self._f is None:
+            with open(self.path, "ab") as f:
+                f.write(json.dumps({"kind": "ending"}).encode() + b"\n")
+                f.flush()
+                os.fsync(f.fileno())
+            return
+        self._write({"kind": "ending"})
 
     def started(self, n0: int, lease: str | None = None) -> None:
         self.n0, self.lease = int(n0), lease

@@ -47,22 +47,24 @@ def unpassable(name: str) -> bool:
 
 
 def child_environment(environ: Mapping[str, str], env: Mapping[str, str] | None = None,
-                      env_pass: Iterable[str] = ()) -> tuple[dict[str, str], dict[str, str]]:
+                      env_pass: Iterable[str] = (), tokens: Iterable[str] = ()) -> tuple[dict[str, str], dict[str, str]]:
     """(the child's environment, its secrets): ``environ`` less the withheld variables that
     ``env_pass`` does not name, with ``env`` on top; the secrets map each withheld variable's name to
     its value (only values of ``MIN_SECRET_CHARS`` or more; the rig token's at any length). A name in
-    ``env_pass`` that ``environ`` lacks passes nothing."""
+    ``env_pass`` that ``environ`` lacks passes nothing. ``tokens`` names more variables treated as the
+    rig token (the protocol's ``backend.params.token_env``): always withheld, never passable."""
+    tokens = set(tokens)
     passed = set(env_pass)
     for where, names in (("env_pass", passed), ("env", env or {})):
         for name in names:
-            if unpassable(name):
+            if unpassable(name) or name in tokens:
                 raise InputError(f"{where}: {name!r} cannot be passed to a child: it is the rig server's "
                                  "bearer token")
     child: dict[str, str] = {}
     secrets: dict[str, str] = {}
     for name, value in environ.items():
-        if withheld(name) and name not in passed:
-            if len(value) >= MIN_SECRET_CHARS or (unpassable(name) and value):
+        if (withheld(name) and name not in passed) or name in tokens:
+            if len(value) >= MIN_SECRET_CHARS or ((unpassable(name) or name in tokens) and value):
                 secrets[name] = value
         else:
             child[name] = value

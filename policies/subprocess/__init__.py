@@ -164,7 +164,8 @@ class SubprocessPolicy(Policy):
 
     def _start(self) -> None:
         try:
-            env, secrets = child_environment(os.environ, self.config.env, self.config.env_pass)
+            env, secrets = child_environment(os.environ, self.config.env, self.config.env_pass,
+                                             getattr(self.context, "token_env", ()))
         except InputError as exc:  # the config's validators refuse this already
             self._failed(f"{self._who()}: params.{exc}")
         self._redactor = Redactor(secrets)

@@ -77,6 +77,7 @@ class RigBackend(Backend):
         self._attempt = 0
         self._last_obs: Observation | None = None
         self._lease: str | None = None  # the current trial's
+        self._ended_on_rig = False  # a resumed trial the rig already ended at our request
         self._limits: PoseLimits | None = None  # the stricter of ours and the server's, once known
         self.stats: dict = {}
 
@@ -153,11 +154,15 @@ class RigBackend(Backend):
         if self._job is None:
             raise BackendError("the rig backend needs begin_trial(job, uid, run_dir) before reset")
         j = self.journal
+        self._ended_on_rig = False
         if j is not None and j.n0 is not None:
-            return self._resume()
+            return self._resume(heap)
         if self._limits is None:
             self.status()
-        req = ResetRequest(request_id=secrets.token_hex(8), trial_uid=self._uid, trial_key=self._job.key,
+        rid = j.reset_request_id if j is not None and j.reset_request_id else secrets.token_hex(8)
+        if j is not None and j.reset_request_id is None:
+            j.resetting(rid)  # a run killed before the answer arrives retries this very reset
+        req = ResetRequest(request_id=rid, trial_uid=self._uid, trial_key=self._job.key,
                            condition=self._job.condition, seed=int(heap.seed), objects=list(heap.objects),
                            heap_digest=heap_digest(heap))
         # the lease of this run's previous trial, if it still holds the cell (an end that got no answer)
@@ -175,7 +180,7 @@ class RigBackend(Backend):
         self.stats = {"n_objects_confirmed": n0}
         return self.observe()
 
-    def _resume(self) -> Observation:
+    def _resume(self, heap) -> Observation:
         j, key = self.journal, self._job.key
         if j.lease is None:
             raise BackendUnavailable(f"cannot resume trial {key}: its journal {j.path} holds no lease (it was written "
@@ -196,6 +201,15 @@ class RigBackend(Backend):
         if list(t.get("executed", [])) != mine:
             raise BackendUnavailable(f"cannot resume trial {key}: the rig executed {t.get('executed')} but the run's "
                                      f"journal {j.path} holds {mine}")
+        if t.get("ended") and t["ended"].get("by") == "client" and (j.ending or not t.get("running")):
+            # the trial's record was made and the rig told, but the run stopped before storing it: the
+            # stop rule ends the resumed trial at once, with no call to the rig but the (repeated) end
+            self._ended_on_rig = True
+            self._n = int(t["n_objects"])
+            self.stats = {"n_objects_confirmed": j.n0, "resumed_at_attempt": len(j.attempts), "ended_on_rig": True}
+            cam = heap.camera
+            return Observation(np.zeros((cam.intrinsics.height, cam.intrinsics.width), dtype=np.float32),
+                               cam.intrinsics, np.asarray(cam.pose, dtype=float), None, info={"ended_on_rig": True})
         if t.get("ended"):
             e = t["ended"]
             raise BackendUnavailable(f"cannot resume trial {key}: the rig ended it ({e.get('by')}: {e.get('reason')}); its "
@@ -220,7 +234,15 @@ class RigBackend(Backend):
         outcome, n_after, dt = self._outcome(status, body)
         j.complete_pending(outcome, n_after, dt)
 
+    def _check_open(self) -> None:
+        if self._ended_on_rig:
+            raise BackendUnavailable(
+                f"cannot continue trial {self._job.key if self._job else self._uid}: the rig ended it at this run's "
+                f"request, yet its journal {self.journal.path if self.journal else ''} holds no finished trial; move "
+                "that file away to start the trial over")
+
     def observe(self) -> Observation:
+        self._check_open()
         self._seq += 1
         what = f"observation {self._seq} of trial {self._job.key if self._job else '?'}"
         ans = self.client.call("GET", f"{PREFIX}/observe?trial_uid={quote(self._uid)}&seq={self._seq}", what=what,
@@ -255,6 +277,7 @@ class RigBackend(Backend):
         return self._n
 
     def execute(self, grasp: Grasp3D) -> Outcome:
+        self._check_open()
         vals = np.concatenate([grasp.center, grasp.axis, grasp.approach, [grasp.width_m]])
         if not np.isfinite(vals).all():
             return Outcome(False, "invalid_grasp", info={"detail": "grasp has NaN or infinite values"})
@@ -339,6 +362,8 @@ class RigBackend(Backend):
         if self._lease is None or self._uid is None:
             return
         lease, self._lease = self._lease, None
+        if self.journal is not None and not self.journal.ending:
+            self.journal.ended()
         try:
             self._json("POST", "/end", EndRequest(trial_uid=self._uid, reason="the trial's record is made").model_dump(),
                        what=f"end of trial {self._job.key if self._job else self._uid}", lease=lease)
