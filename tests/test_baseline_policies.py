@@ -140,9 +140,15 @@ def test_feature_dtype_follows_the_card_where_the_cpu_runs_it(monkeypatch):
     from benchbin_policies.gqcnn import feature_baselines as fb
 
     assert read_baseline_card(models.baseline("svm").resolve()).feature_model.dtype == "bf16"  # the shipped fit's
-    monkeypatch.setattr(fb, "_bf16_supported", lambda: True)
+    import benchbin_policies.gqcnn as gq
+
+    def cpu(bf16: bool) -> None:  # the check where the card's dtype is read and where a dtype is validated
+        monkeypatch.setattr(fb, "_bf16_supported", lambda: bf16)
+        monkeypatch.setattr(gq, "_bf16_supported", lambda: bf16)
+
+    cpu(True)
     assert fb.SVMConfig.model_validate({}).dtype == "bf16"
-    monkeypatch.setattr(fb, "_bf16_supported", lambda: False)  # an AVX2-only CPU: fp32, not a failed trial
+    cpu(False)  # an AVX2-only CPU: fp32, not a failed trial
     assert fb.SVMConfig.model_validate({}).dtype == "fp32" and fb.RFConfig.model_validate({}).dtype == "fp32"
     with pytest.raises(ValidationError, match="native bf16"):
         fb.SVMConfig.model_validate({"dtype": "bf16"})

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from ..cache import atomic_write_text
 from ..errors import InputError
-from .state import LOCK_FILE, STATE_FILE
+from .state import LOCK_FILE, STATE_FILE, StateLog
 
 REQUEST_FILE = "release.json"
 ANSWER_FILE = "release.answer.json"
@@ -56,8 +56,6 @@ def request_release(folder: str | Path, reason: str, wait_s: float = 10.0) -> di
         raise InputError(f"--state-dir {folder}: no rig server journal ({STATE_FILE}) there")
     doc = {"reason": reason, "by": _who(), "time": round(time.time(), 3)}
     if not server_running(folder):
-        from .service import release_offline
-
         return release_offline(folder, doc)
     answer = folder / ANSWER_FILE
     answer.unlink(missing_ok=True)
@@ -94,3 +92,31 @@ def take_request(folder: Path) -> dict | None:
 
 def answer(folder: Path, doc: dict) -> None:
     atomic_write_text(folder / ANSWER_FILE, json.dumps(doc))
+
+
+def poll(service) -> None:
+    """Carry out a pending release of ``service``'s state folder (the server calls this between
+    requests)."""
+    doc = take_request(service.state.folder)
+    if doc is not None:
+        answer(service.state.folder, service.release(doc["by"], doc["reason"]))
+
+
+def release_offline(folder, doc: dict) -> dict:
+    """With no server running: the end_trial record appended to the journal."""
+    state = StateLog(folder)
+    try:
+        trial = ended = None
+        for rec in state.records:
+            if rec.get("op") == "reset":
+                trial, ended = rec["request"], None
+            elif rec.get("op") == "end_trial" and trial is not None and rec.get("trial_uid") == trial["trial_uid"]:
+                ended = rec
+        if trial is None or ended is not None:
+            return {"released": None, "message": "no trial holds the cell"}
+        reason = f"{doc['reason']} ({doc['by']})" if doc.get("reason") else f"released by {doc['by']}"
+        state.append({"op": "end_trial", "trial_uid": trial["trial_uid"], "by": "operator", "reason": reason})
+        return {"released": {"uid": trial["trial_uid"], "key": trial["trial_key"]},
+                "ended": {"by": "operator", "reason": reason}}
+    finally:
+        state.close()

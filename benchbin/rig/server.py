@@ -28,7 +28,8 @@ from ..errors import InputError, first_validation_problem
 from .auth import bearer_matches, check_bind
 from .lease import DEFAULT_IDLE_S
 from .pose_limits import DEFAULT_MAX_TILT_DEG, PoseLimits
-from .service import RigService, poll_release
+from . import release
+from .service import RigService
 from .wire import (ID_RE, JSON_TYPE, LEASE_HEADER, MAX_REQUEST_BYTES, OBSERVATION_TYPE, PREFIX, PROTOCOL_VERSION,
                    VERSION_HEADER, EndRequest, ExecuteRequest, Refused, ResetRequest, dumps, loads)
 
@@ -121,7 +122,7 @@ class _HTTPServer(ThreadingHTTPServer):
 
     def service_actions(self):
         try:
-            poll_release(self.rig.service)
+            release.poll(self.rig.service)
         except Exception:  # an operator's request that cannot be carried out must not stop the server
             log.exception("operator release failed")
 

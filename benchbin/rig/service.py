@@ -104,8 +104,7 @@ class RigService:
                 self.stopped = False
             elif op == "end_trial" and t is not None and rec["trial_uid"] == t.start.uid:
                 t.ended = {"by": rec["by"], "reason": rec.get("reason", "")}
-            elif op == "stop":
-                self.stopped = True
+            # a "stop" is not restored: restarting the server is the operator's word that the cell is safe
             elif op == "observe" and t is not None and rec["trial_uid"] == t.start.uid:
                 t.last_seq = rec["seq"]
                 t.ops.append(("observe", rec["seq"]))
@@ -468,32 +467,3 @@ class RigService:
         except (TypeError, ValueError) as exc:
             raise bad(f"capture info is not JSON ({exc})") from None
 
-
-def poll_release(service: RigService) -> None:
-    """Carry out a pending ``benchbin rig release`` of the service's state folder (the server
-    calls this between requests)."""
-    from . import release
-
-    doc = release.take_request(service.state.folder)
-    if doc is not None:
-        release.answer(service.state.folder, service.release(doc["by"], doc["reason"]))
-
-
-def release_offline(folder, doc: dict) -> dict:
-    """``benchbin rig release`` with no server running: the end_trial record appended to the journal."""
-    state = StateLog(folder)
-    try:
-        trial = ended = None
-        for rec in state.records:
-            if rec.get("op") == "reset":
-                trial, ended = rec["request"], None
-            elif rec.get("op") == "end_trial" and trial is not None and rec.get("trial_uid") == trial["trial_uid"]:
-                ended = rec
-        if trial is None or ended is not None:
-            return {"released": None, "message": "no trial holds the cell"}
-        reason = f"{doc['reason']} ({doc['by']})" if doc.get("reason") else f"released by {doc['by']}"
-        state.append({"op": "end_trial", "trial_uid": trial["trial_uid"], "by": "operator", "reason": reason})
-        return {"released": {"uid": trial["trial_uid"], "key": trial["trial_key"]},
-                "ended": {"by": "operator", "reason": reason}}
-    finally:
-        state.close()
