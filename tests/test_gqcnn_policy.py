@@ -358,8 +358,11 @@ def test_shipped_models(tmp_path, monkeypatch):
 
 
 def test_registry_points_at_the_repository_models_folder():
-    assert models.MODELS_DIR == models.REPO_ROOT / "models"
-    assert (models.REPO_ROOT / "pyproject.toml").is_file() and (models.REPO_ROOT / "policies" / "gqcnn").is_dir()
+    from benchbin.shipped import CHECKOUT, models_dir
+
+    # in a checkout (editable install) the shipped cards are its models/ folder
+    assert models.MODELS_DIR == models_dir() == CHECKOUT / "models"
+    assert (CHECKOUT / "pyproject.toml").is_file() and (CHECKOUT / "policies" / "gqcnn").is_dir()
 
 
 # -- through the command line and a protocol ------------------------------------------------------

@@ -31,6 +31,12 @@ def _load(args):
 def cmd_list(args) -> int:
     from .. import registry
 
+    if args.what == "protocols":  # the shipped ones: package data, run them by path
+        from ..shipped import protocols_dir
+
+        for path in sorted(protocols_dir().glob("*.yaml")):
+            print(f"{path.stem:32s} {path}")
+        return EXIT_OK
     reg = {"policies": registry.policies, "backends": registry.backends, "objectsets": registry.objectsets}[args.what]
     for name, e in sorted(reg.entries().items()):
         dist = f"{e.distribution} {e.version}" if e.distribution else "registered at run time"
@@ -303,9 +309,10 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("-v", "--verbose", action="store_true", help="log more")
     sub = ap.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
 
-    p = sub.add_parser("list", help="list registered policies, backends or object sets",
-                       description="List the plugins registered through entry points.")
-    p.add_argument("what", choices=["policies", "backends", "objectsets"])
+    p = sub.add_parser("list", help="list registered policies, backends or object sets, or the shipped protocols",
+                       description="List the plugins registered through entry points, or the protocols benchbin "
+                                   "ships (with the path to run each by).")
+    p.add_argument("what", choices=["policies", "backends", "objectsets", "protocols"])
     p.set_defaults(func=cmd_list)
 
     def protocol_args(p):

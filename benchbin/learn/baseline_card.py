@@ -40,6 +40,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from benchbin import __version__
 from benchbin.errors import InputError, ModelError, first_validation_problem
 from benchbin.learn.baselines import Baseline, BaselineConfig, FitInfo, config_hash
+from benchbin.shipped import weights_file
 from benchbin.learn.card import read_card, read_card_json, sha256_file, write_atomic
 from benchbin.learn.features import FEATURE_WIDTH, FeatureExtractor, parameters_sha256
 from benchbin.learn.gqcnn import GQCNN
@@ -272,7 +273,7 @@ def load_baseline(card_path: str | Path, feature_model: GQCNN | FeatureExtractor
     if Path(card.parameters.file).name != card.parameters.file:
         raise ModelError(f"{card_path}: parameters.file must be a file name next to the card "
                          f"(got {card.parameters.file!r})")
-    params_path = card_path.parent / card.parameters.file
+    params_path = weights_file(card_path, card.parameters.file)
     if not params_path.is_file():
         raise ModelError(f"{card_path}: parameter file {params_path} not found{hint}")
     digest = sha256_file(params_path)

@@ -33,6 +33,7 @@ import torch
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from benchbin import __version__
+from benchbin.shipped import weights_file
 from benchbin.cache import atomic_write_bytes, file_sha256
 from benchbin.errors import ModelError, first_validation_problem
 from benchbin.learn.gqcnn import ARCHITECTURE, ARCHITECTURE_VERSION, GQCNN, NORM_BUFFERS, parameter_shapes
@@ -193,11 +194,12 @@ def load_model(card_path: str | Path) -> GQCNN:
     declared = {k: tuple(v) for k, v in arch.layers.items()}
     if declared != expected:
         raise ModelError(f"{card_path}: architecture.layers: {_shape_diff(expected, declared)}{hint}")
-    weights_path = card_path.parent / card.weights.file
     if Path(card.weights.file).name != card.weights.file:
         raise ModelError(f"{card_path}: weights.file must be a file name next to the card (got {card.weights.file!r})")
+    weights_path = weights_file(card_path, card.weights.file)
     if not weights_path.is_file():
-        raise ModelError(f"{card_path}: weights file {weights_path} not found{hint}")
+        raise ModelError(f"{card_path}: weights file {weights_path} not found (next to the card, or from an installed "
+                         f"companion wheel of benchbin's weights){hint}")
     digest = sha256_file(weights_path)
     if digest != card.weights.sha256:
         raise ModelError(f"{weights_path}: sha256 {digest} does not match the card {card_path} "

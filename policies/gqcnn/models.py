@@ -6,8 +6,9 @@
     svm, rf                -> models/svm.json, models/rf.json  protocols/train-svm.yaml, train-rf.yaml
                               (baseline cards + skops parameters, on the 2.0 model's fc4 features)
 
-``models/`` is the repository's top-level folder, found from this file's location (the policies are
-installed in editable mode, ``pip install -e .``, so the package folder stays inside the checkout).
+The cards are the package data of ``benchbin_models`` (``benchbin/shipped.py``): the checkout's
+``models/`` folder in an editable install, site-packages in a wheel's, where the weights come from
+companion wheels.
 A card that is not there is a ``ModelError`` naming the card's path, the protocol that builds it
 and, for 2.1, the shipped eps values.
 """
@@ -18,9 +19,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from benchbin.errors import ModelError
+from benchbin.shipped import models_dir, weights_file
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-MODELS_DIR = REPO_ROOT / "models"
+MODELS_DIR = models_dir()  # the checkout's models/ (editable install), or the wheel's benchbin_models
 DEXNET20_PROTOCOL = "protocols/train-dexnet20.yaml"
 DEXNET21_PROTOCOL = "protocols/train-dexnet21-eps{eps}.yaml"  # one protocol per noise level
 DEXNET21_EPS = (0.1, 0.5, 0.9)
@@ -75,7 +76,7 @@ def dexnet21(eps: float) -> ShippedModel:
 
 
 def check_card(card_path: Path) -> Path:
-    """``card_path`` when it is a readable benchbin model card whose weights file is next to it;
+    """``card_path`` when it is a readable benchbin model card whose weights file is found;
     ModelError naming the file otherwise. The weights are read (and their checksum and shapes
     checked) only when the model is loaded."""
     from benchbin.learn.card import read_card
@@ -85,12 +86,13 @@ def check_card(card_path: Path) -> Path:
 
 
 def _beside(card_path: Path, name: str, what: str, protocol: str | None, verb: str) -> Path:
-    """``card_path`` when the card's ``what`` file ``name`` is next to it; ModelError naming the
-    protocol that makes it otherwise."""
-    path = card_path.parent / name
+    """``card_path`` when the card's ``what`` file ``name`` is next to it or comes from a companion
+    wheel (``benchbin.shipped.weights_file``); ModelError naming the protocol that makes it otherwise."""
+    path = weights_file(card_path, name)
     if not path.is_file():
         hint = f"; {verb} protocol {protocol!r}" if protocol else ""
-        raise ModelError(f"{card_path}: {what} file {path} not found{hint}")
+        raise ModelError(f"{card_path}: {what} file {path} not found (next to the card, or from an installed "
+                         f"companion wheel of benchbin's weights){hint}")
     return card_path
 
 
