@@ -159,6 +159,7 @@ def test_the_sample_is_deterministic_per_condition_and_paired(tmp_path):
     assert len(sample_jobs(proto, 50)) == 20  # a condition with fewer trials gives all of them
 
 
+@pytest.mark.slow
 def test_bad_input_exits_2(cli, tmp_path):
     proto = write(tmp_path / "p.yaml", PROTO.format(trials=1, policies="[random]"))
     code, _, err = cli("audit", proto, "--workers", "1")

@@ -184,6 +184,7 @@ def _protocols(tmp_path: Path, baseline_kind: str, **train) -> Path:
 
 
 @pytest.mark.parametrize("kind", ["svm", "rf"])
+@pytest.mark.train
 def test_a_training_protocol_fits_the_baseline_and_writes_its_card(cli, tmp_path, kind):
     path = _protocols(tmp_path, kind)
     code, out, err = cli("validate", path)

@@ -10,6 +10,7 @@ from benchbin.learn.card import save_model
 from benchbin.learn.gqcnn import GQCNN
 
 
+@pytest.mark.train
 def test_classification_protocol_scores_every_classifier(cli, tmp_path):
     (tmp_path / "data.yaml").write_text(yaml.safe_dump({
         "benchbin": 1, "name": "d20", "seed": 4,

@@ -18,6 +18,7 @@ def scene_files(tmp_path):
     return tmp_path
 
 
+@pytest.mark.smoke
 def test_help_for_every_command(cli):
     for cmd in ("list", "validate", "run", "report", "power", "plan", "grasps build", "grasps show", "grasps score"):
         with pytest.raises(SystemExit) as e:
@@ -114,6 +115,7 @@ def test_validate_errors_exit_2(cli, tmp_path, objects, count, policy, words):
     assert words in err and "p.yaml" in err and "Traceback" not in err
 
 
+@pytest.mark.smoke
 def test_validate_ok_and_missing_mesh_named(cli, tmp_path, tiny_protocol):
     code, out, err = cli("validate", tiny_protocol)
     assert code == 0 and "ok" in out

@@ -165,6 +165,7 @@ def test_a_failing_task_is_retried_once_then_recorded():
     assert failed and "failed twice" in problem and "engine hiccup" in problem and len(arrays["label"]) == 0
 
 
+@pytest.mark.slow
 def test_ray_executor_gives_the_local_dataset(tmp_path):
     pytest.importorskip("ray")
     p = _p21(tmp_path, rollouts=2)

@@ -238,7 +238,8 @@ def _edit_card(path, fn):
 
 def test_missing_weights_file_names_it_and_the_protocol(saved):
     (saved.parent / "gq.safetensors").unlink()
-    with pytest.raises(ModelError, match=r"gq\.json: weights file .*gq\.safetensors not found; rebuild it with "
+    with pytest.raises(ModelError, match=r"gq\.json: weights file .*gq\.safetensors not found \(next to the card, or "
+                                         r"from an installed companion wheel of benchbin's weights\); rebuild it with "
                                          r"the training protocol 'train-gqcnn'"):
         load_model(saved)
 
@@ -303,6 +304,7 @@ def test_bf16_without_cpu_support_is_an_error_not_a_fallback(model, monkeypatch)
 
 
 @pytest.mark.slow
+@pytest.mark.train
 def test_compiled_scorer_matches_eager_for_every_batch_size_with_one_shape(model, monkeypatch):
     """torch.compile (tens of seconds: slow) gives the eager probabilities, and every micro-batch
     reaches the compiled model padded to the same shape (no recompilation)."""

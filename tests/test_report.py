@@ -60,6 +60,7 @@ def test_json_rows_keep_todays_fields_and_add_intervals(cli, run_ab):
     assert succ["n_pairs"] == 8 and succ["difference"] > 0.15 and succ["p_value"] < 0.05  # 0.4 vs 0.7 is found
 
 
+@pytest.mark.smoke
 def test_report_files_are_byte_identical_for_the_same_run(cli, run_ab, tmp_path):
     for out in ("one", "two"):
         code, stdout, err = cli("report", run_ab, "--out", tmp_path / out, "--bootstrap", 300)

@@ -3,6 +3,8 @@ clients, server and client kills; no pick duplicated or lost and no unsafe pose 
 
 import importlib.util
 
+import pytest
+
 from conftest import ROOT
 
 
@@ -13,6 +15,7 @@ def _soak_module():
     return mod
 
 
+@pytest.mark.slow
 def test_a_short_soak_loses_and_doubles_no_pick(tmp_path):
     soak = _soak_module()
     report = soak.soak(12.0, seed=3, folder=tmp_path / "soak", trials=3, kill_every_s=(3.0, 6.0))

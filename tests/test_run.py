@@ -29,6 +29,7 @@ def _jsonl(path: Path) -> list[dict]:
     return [json.loads(l) for l in path.read_text().splitlines() if l.strip()]
 
 
+@pytest.mark.smoke
 def test_tiny_protocol_end_to_end(cli, tiny_protocol, tmp_path):
     out = tmp_path / "run"
     code, stdout, err = cli("run", tiny_protocol, "--out", out, "--workers", "1", "--no-progress")
@@ -155,6 +156,7 @@ def test_quasi_static_supervisor_runs_are_deterministic(cli, tmp_path):
     assert sup and all(a["success"] for a in sup if a["reason"] != "no_grasp")
 
 
+@pytest.mark.slow
 def test_ray_executor_gives_the_same_results(cli, tmp_path):
     import ray  # noqa: F401  (in the dev extra the README installs)
     proto = write(tmp_path / "p.yaml", PROTO.format(name="ray", trials=2, policies="[force-closure, random]"))

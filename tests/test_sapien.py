@@ -177,6 +177,7 @@ def _attempts(run_dir):
 
 @pytest.mark.parametrize("execution,policies,trials", [("dynamic", "[force-closure]", 2),
                                                        ("quasi_static", "[supervisor, force-closure]", 1)])
+@pytest.mark.slow
 def test_runs_are_the_same_in_another_process(cli, tmp_path, execution, policies, trials):
     """PhysX on the CPU (one thread, enhanced determinism, a fresh system per heap) repeats a run
     exactly, in another process and with another number of workers; the supervisor runs on

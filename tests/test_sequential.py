@@ -275,6 +275,7 @@ def _records(path):
     return sorted(rows, key=lambda r: (r["run_key"], r.get("attempt", -1)))
 
 
+@pytest.mark.slow
 def test_sequential_run_stops_early_resumes_and_is_the_same_on_two_workers(tmp_path, monkeypatch):
     from benchbin.run import runner
 

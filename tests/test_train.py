@@ -50,6 +50,7 @@ def trained(tmp_path_factory):
     return model, result, events, train_data, val_data
 
 
+@pytest.mark.train
 def test_training_learns_a_separable_task(trained):
     model, result, _, _, val_data = trained
     assert [e.epoch for e in result.curve] == [1, 2, 3]
@@ -108,6 +109,7 @@ class Interrupt(Exception):
     pass
 
 
+@pytest.mark.train
 def test_resume_equals_uninterrupted_training_bit_for_bit(tmp_path):
     train_data, val_data = bump_data(32, 5), bump_data(16, 6)
     config = cfg(epochs=2, batch_size=16, augment={})  # with augmentation: its random stream must resume too
@@ -157,6 +159,7 @@ def test_resume_refusals(tmp_path):
 
 
 # -- frozen-conv fine-tuning ------------------------------------------------------------------------
+@pytest.mark.train
 def test_frozen_conv_fine_tuning_trains_only_the_head(trained, tmp_path):
     base, _, _, _, _ = trained
     model = GQCNN()
@@ -202,6 +205,7 @@ def test_bf16_channels_last_training_runs(tmp_path, needs_native_bf16):
 
 
 @pytest.mark.slow
+@pytest.mark.train
 def test_compiled_training_follows_eager_training(tmp_path):
     """compile: true (the bench's fastest full training) trains the same model as eager: same data
     order and initial weights give the same step losses to float rounding, and it learns."""
@@ -218,6 +222,7 @@ def test_compiled_training_follows_eager_training(tmp_path):
     assert comp.final.val_accuracy > 0.9 and comp.final.val_loss == pytest.approx(eager.final.val_loss, rel=0.02)
 
 
+@pytest.mark.train
 def test_keep_best_ends_with_the_best_epochs_weights_and_resumes(tmp_path):
     """keep_best: val_loss: the model ends with the weights of the epoch of lowest validation loss
     (its validation loss is that epoch's), also when the run is killed after that epoch and

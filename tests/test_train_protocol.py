@@ -6,6 +6,7 @@ import shutil
 from pathlib import Path
 
 import numpy as np
+import pytest
 import yaml
 
 from benchbin.learn.card import load_model, read_card
@@ -25,6 +26,7 @@ def _protocols(tmp_path: Path) -> Path:
     return path
 
 
+@pytest.mark.train
 def test_train_protocol_builds_its_dataset_and_writes_a_card(cli, tmp_path):
     path = _protocols(tmp_path)
     code, out, err = cli("run", path, "--out", tmp_path / "run", "--workers", 1, "--no-progress", "--json")
@@ -54,6 +56,7 @@ def test_fine_tuning_needs_its_base_model(cli, tmp_path):
     assert code == 2 and "train.init" in err and "models/base.json" in err
 
 
+@pytest.mark.train
 def test_keep_best_writes_the_best_epochs_figures_into_the_card(cli, tmp_path):
     path = _protocols(tmp_path)
     data = yaml.safe_load(path.read_text())
@@ -69,6 +72,7 @@ def test_keep_best_writes_the_best_epochs_figures_into_the_card(cli, tmp_path):
     assert f"epoch {best} of 3 (keep_best)" in out
 
 
+@pytest.mark.train
 def test_an_incomplete_dataset_is_finished_before_training(cli, tmp_path):
     """A training protocol killed while it built its dataset leaves a manifest and some shards:
     the next run resumes the build (the same datapoints as an uninterrupted one) before it trains."""
