@@ -61,8 +61,9 @@ class UnknownPluginError(InputError):
         super().__init__(f"unknown {kind} {name!r}.{hint} Known {plural}: {listing}")
 
 
-class PluginLoadError(BenchbinError):
-    """A registered plugin failed to import or to construct. Names the plugin and its entry point."""
+class PluginLoadError(InputError):
+    """A registered plugin failed to import or to construct. Names the plugin and its entry point.
+    The user's to fix (an installed package is broken or missing a dependency): the CLI exits 2."""
 
 
 class PluginError(BenchbinError):

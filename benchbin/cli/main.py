@@ -37,10 +37,22 @@ def cmd_list(args) -> int:
         for path in sorted(protocols_dir().glob("*.yaml")):
             print(f"{path.stem:32s} {path}")
         return EXIT_OK
+    from ..errors import PluginLoadError
+
     reg = {"policies": registry.policies, "backends": registry.backends, "objectsets": registry.objectsets}[args.what]
+    broken = 0
     for name, e in sorted(reg.entries().items()):
         dist = f"{e.distribution} {e.version}" if e.distribution else "registered at run time"
-        print(f"{name:20s} {e.target:50s} [{dist}]")
+        try:
+            reg.load(name)
+            state = ""
+        except PluginLoadError as exc:  # listed, and marked: `validate`/`run` would refuse it
+            broken += 1
+            cause = exc.__cause__
+            state = f"  BROKEN: {type(cause).__name__}: {cause}" if cause is not None else f"  BROKEN: {exc}"
+        print(f"{name:20s} {e.target:50s} [{dist}]{state}")
+    if broken:
+        print(f"benchbin list: {broken} of the {args.what} above fail to load", file=sys.stderr)
     return EXIT_OK
 
 
@@ -129,8 +141,23 @@ def cmd_run(args) -> int:
     from .heap import warn_heaps
 
     warn_heaps(run_dir)  # heaps a nondeterministic backend built twice differently; placed heaps that moved
+    _warn_failing_policies(run_dir)
     _print_sequential(run_dir, as_json=args.json)
     return _report(run_dir, None, args.json)
+
+
+def _warn_failing_policies(run_dir: Path) -> None:
+    """A warning naming each policy whose every plan call raised (its row would read 0.0 silently)."""
+    from ..results.store import load_run
+
+    calls: dict[str, list] = {}
+    for a in load_run(run_dir).attempts:
+        calls.setdefault(a["policy"], []).append(a)
+    for policy, rows in sorted(calls.items()):
+        if rows and all(r.get("error") for r in rows):
+            first = str(rows[0]["error"]).splitlines()[0][:300]
+            print(f"benchbin: warning: policy {policy!r} raised on every one of its {len(rows)} plan calls, so its "
+                  f"results measure nothing; the first error: {first}", file=sys.stderr)
 
 
 def _print_sequential(run_dir: Path, as_json: bool) -> None:
@@ -212,6 +239,7 @@ def _report(run_dir: Path, out_dir, as_json: bool, args=None) -> int:
         return EXIT_OK
     name = "+".join(d.resolve().name for d in dirs)
     out = Path(out_dir) if out_dir else Path("reports") / name
+    replaced = _existing_report(out)
     write_report(report, out)
     for run in report.runs:
         for problem in run["problems"]:
@@ -222,8 +250,20 @@ def _report(run_dir: Path, out_dir, as_json: bool, args=None) -> int:
         print(to_markdown(results_table(report.rows)))
     if report.clutter_markdown:  # a clutter-removal protocol: GSR/DR as GIGA prints them
         print("\n" + report.clutter_markdown.rstrip())
-    print(f"\nreport written to {out / 'report.md'} and {out / 'report.html'}")
+    print(f"\nreport written to {out.resolve() / 'report.md'} and {out.resolve() / 'report.html'}"
+          + (f" (replacing the report that was there: {replaced})" if replaced else ""))
     return EXIT_OK
+
+
+def _existing_report(out: Path) -> str:
+    """What of an earlier report ``out`` holds (written over by the new one), in words; '' for none."""
+    if not out.is_dir():
+        return ""
+    files = sorted(p.name for p in out.iterdir() if p.is_file())
+    if not files:
+        return ""
+    shown = ", ".join(files[:4]) + (f" and {len(files) - 4} more" if len(files) > 4 else "")
+    return f"{len(files)} file{'s' if len(files) != 1 else ''} ({shown})"
 
 
 def _report_classification(run_dir: Path, out_dir, as_json: bool) -> int:

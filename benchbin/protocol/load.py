@@ -140,6 +140,40 @@ def apply_override(data: dict, parts: list, value: Any, text: str) -> None:
             node = node[part]
 
 
+def _models_in(annotation) -> list[type]:
+    """The pydantic models an annotation holds (through Optional, list, dict, unions, Annotated)."""
+    import typing
+
+    from pydantic import BaseModel
+
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return [annotation]
+    return [m for a in typing.get_args(annotation) for m in _models_in(a)]
+
+
+def _did_you_mean(loc: tuple) -> str:
+    """`` (did you mean 'conditions'?)`` for an unknown key at ``loc``, from the schema's fields there."""
+    import difflib
+
+    from .schema import Protocol
+
+    models = [Protocol]
+    for part in loc[:-1]:
+        if isinstance(part, int) or (isinstance(part, str) and part.isdigit()):
+            continue  # a list item: the same models
+        nxt = []
+        for m in models:
+            f = m.model_fields.get(part)
+            if f is not None:
+                nxt += _models_in(f.annotation)
+        models = nxt
+        if not models:
+            return ""
+    keys = sorted({k for m in models for k in m.model_fields})
+    close = difflib.get_close_matches(str(loc[-1]), keys, n=1, cutoff=0.6) if loc else []
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
 def _validation_error(exc: ValidationError, origins: Origins, default_file: str) -> ProtocolError:
     err = exc.errors()[0]
     loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and p in ("PolicyEntry", "str")))
@@ -152,7 +186,7 @@ def _validation_error(exc: ValidationError, origins: Origins, default_file: str)
     field = ".".join(str(p) for p in loc) or None
     msg = err["msg"]
     if err["type"] == "extra_forbidden":
-        msg = "unknown key"
+        msg = "unknown key" + _did_you_mean(loc)
     elif err["type"] == "missing":
         msg = "required field is missing"
     value = err.get("input", ...)
@@ -170,9 +204,32 @@ def load_protocol_dict(path: str | Path, overrides: list[str] = ()) -> tuple[dic
     data, origins = _load_tree(Path(path), ())
     for text in overrides:
         parts, value = parse_override(text)
+        made = _missing_prefixes(data, parts)
         apply_override(data, parts, value, text)
+        for prefix in made:  # the mappings the override made are its own: their errors name it
+            origins[prefix] = f"--set {text}"
         _record(value, f"--set {text}", tuple(parts), origins)
     return data, origins
+
+
+def _missing_prefixes(data: dict, parts: list) -> list[tuple]:
+    """The prefixes of ``parts`` that do not exist in ``data`` yet (keys as the mapping holds them)."""
+    out, node, key = [], data, ()
+    for part in parts[:-1]:
+        if isinstance(node, dict):
+            part = str(part) if isinstance(part, int) else part
+            key += (part,)
+            if part not in node:
+                out.append(key)
+                node = {}
+                continue
+            node = node[part]
+        elif isinstance(node, list) and isinstance(part, int) and -len(node) <= part < len(node):
+            key += (part,)
+            node = node[part]
+        else:
+            break
+    return out
 
 
 def load_protocol(path: str | Path, overrides: list[str] = ()) -> Protocol:

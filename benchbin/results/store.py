@@ -230,6 +230,10 @@ class RunStore:
 
 def read_meta(path: Path) -> dict:
     f = Path(path) / "run.json"
+    if not Path(path).exists():
+        raise ResultsError(f"{path}: no such folder")
+    if not Path(path).is_dir():
+        raise ResultsError(f"{path}: not a folder (a run is a folder holding run.json)")
     if not f.exists():
         raise ResultsError(f"{path}: not a run directory (no run.json)")
     try:
