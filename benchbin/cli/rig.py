@@ -153,7 +153,7 @@ def add_parser(sub, parser_class) -> None:
 
     r = sub.add_parser("rig", help="serve a robot cell (or a simulator) to `backend: rig` runs",
                        description="The physical-rig adapter: `rig serve` puts a driver behind the authenticated "
-                                   "wire protocol (/v1/); `status` and `stop` talk to a running server.")
+                                   "wire protocol (/v2/); `status` and `stop` talk to a running server, `release` ends a trial at the cell.")
     rs = r.add_subparsers(dest="rig_cmd", required=True, parser_class=parser_class)
     s = rs.add_parser("serve", help="serve a driver over HTTP(S)",
                       description=f"Serve a rig driver. The bearer token comes from ${TOKEN_ENV} or --token-file "

@@ -231,7 +231,7 @@ class ArmDriver(Driver):
         if self._halt.is_set():
             from .wire import Refused
 
-            raise Refused(409, "stopped", "motion halted by POST /v1/stop")
+            raise Refused(409, "stopped", "motion halted by POST /v2/stop")
         return fn(*args)
 
     def execute(self, g: GraspCommand) -> Outcome:

@@ -130,7 +130,7 @@ class RigBackend(Backend):
                     "bin": None if self.protocol.sim.bin is None else self.protocol.sim.bin.model_dump()})
 
     def halt(self) -> None:
-        """POST /v1/stop at once (one try): what a Ctrl-C during an execute sends."""
+        """POST /v2/stop at once (one try): what a Ctrl-C during an execute sends."""
         try:
             self.client.call("POST", PREFIX + "/stop", {}, timeout=2.0, retries=0, what="stop")
         except BackendError:
@@ -217,7 +217,7 @@ class RigBackend(Backend):
                                      "away)")
         if st.get("stopped"):
             raise BackendUnavailable(f"cannot resume trial {key}: the rig at {self.config.url} is stopped (POST "
-                                     "/v1/stop); restart `benchbin rig serve` once the cell is safe")
+                                     "/v2/stop); restart `benchbin rig serve` once the cell is safe")
         self._n = int(t["n_objects"])
         self._seq = -1 if t.get("last_seq") is None else int(t["last_seq"])
         self._attempt = len(j.attempts)
@@ -323,7 +323,7 @@ class RigBackend(Backend):
         return outcome
 
     def _poll(self, eid: str, must_exist: bool) -> tuple[int, Answer]:
-        """GET /v1/execute/<id> until it is no longer running (202); returns (status, answer)."""
+        """GET /v2/execute/<id> until it is no longer running (202); returns (status, answer)."""
         deadline = time.monotonic() + self.config.execute_timeout_s
         wait = max(self.config.backoff_s, 0.05)
         what = f"result of execute {eid}"
