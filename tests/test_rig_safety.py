@@ -13,7 +13,6 @@ import numpy as np
 import pytest
 
 from benchbin.rig.console import Console
-from benchbin.rig.driver import ArmDriverConfig
 from benchbin.types import Grasp3D
 from rig_fakes import TOKEN, FakeArm, execute_body, request, reset_body, serve
 

@@ -15,7 +15,7 @@ from benchbin.rig.console import Console
 from benchbin.rig.driver import ArmDriverConfig
 from benchbin.rig.wire import Refused, decode_observation
 from benchbin.types import Grasp3D
-from rig_fakes import BOX, TOKEN, FakeArm, execute_body, request, reset_body, serve
+from rig_fakes import TOKEN, FakeArm, execute_body, request, reset_body, serve
 
 
 @pytest.fixture

@@ -1,6 +1,5 @@
 """At rest means slow *and* touching something: a still body in the air (a bounce's apex) is not at rest."""
 
-import numpy as np
 import pytest
 
 from benchbin.objects import open_object_set

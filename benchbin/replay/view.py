@@ -22,7 +22,7 @@ def viewer_command(path: Path) -> list[str]:
     """The rerun viewer's command line for ``path`` (the ``rerun`` script rerun-sdk installs)."""
     exe = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
     if not Path(exe).exists():
-        raise ReplayError(f"the rerun viewer is not installed (no 'rerun' command): pip install 'benchbin[record]'")
+        raise ReplayError("the rerun viewer is not installed (no 'rerun' command): pip install 'benchbin[record]'")
     return [exe, str(path)]
 
 
