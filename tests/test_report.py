@@ -68,7 +68,7 @@ def test_report_files_are_byte_identical_for_the_same_run(cli, run_ab, tmp_path)
     files = sorted(p.relative_to(tmp_path / "one") for p in (tmp_path / "one").rglob("*") if p.is_file())
     assert {str(f) for f in files} >= {"report.md", "report.html", "summary.json", "figures/success_pph.png",
                                        "figures/precision_recall.png", "figures/clearance.png",
-                                       "figures/plan_times.png", "figures/failures.png"}
+                                       "figures/plan_times.png", "figures/outcomes.png"}
     for f in files:
         assert (tmp_path / "one" / f).read_bytes() == (tmp_path / "two" / f).read_bytes(), f
     md = (tmp_path / "one" / "report.md").read_text()

@@ -242,7 +242,7 @@ def _figures(rows, cells, conditions, labels, attempts, trials, label_of) -> dic
         "figures/precision_recall.png": f.pr_figure(list(cells.values()), defined, conditions, labels),
         "figures/clearance.png": f.clearance_figure(attempts, trials, conditions, labels, label_of),
         "figures/plan_times.png": f.plan_time_figure(attempts, labels, label_of),
-        "figures/failures.png": f.failure_figure(rows),
+        "figures/outcomes.png": f.outcome_figure(rows),
     }
 
 
@@ -251,7 +251,8 @@ FIGURE_CAPTIONS = {
     "figures/precision_recall.png": "Precision-recall curves of q per policy (where AP is defined)",
     "figures/clearance.png": "Clearance curves: fraction of the heap removed against attempt number",
     "figures/plan_times.png": "Planning time per call, per policy",
-    "figures/failures.png": "Failure reasons per condition and policy",
+    "figures/outcomes.png": "Outcomes by condition and policy: the share of calls to the policy that ended in "
+                            "success or in each failure reason",
 }
 
 

@@ -1,16 +1,51 @@
 """The report's figures as PNG bytes (matplotlib, Agg; no metadata, so the same run gives the same
 bytes): precision-recall curves, success rate and PPH with intervals, clearance curves, planning
-times, failure reasons."""
+times, outcomes (success and each failure reason) by condition and policy."""
 
 from __future__ import annotations
 
 import io
+import textwrap
+import zlib
 
 import numpy as np
 
 from .cells import Cell
 
 DPI = 100
+
+# One colour per outcome (benchbin.types.REASONS), the same in every report whatever outcomes occur:
+# success is always green, each failure reason has its own colour and none of them is green.
+OUTCOME_COLOURS: dict[str, str] = {
+    "success": "#2ca02c",  # green
+    "no_grasp": "#7f7f7f",  # grey: the policy returned no grasp
+    "policy_error": "#8c564b",  # brown
+    "invalid_grasp": "#e377c2",  # pink
+    "missed": "#1f77b4",  # blue
+    "slipped": "#ff7f0e",  # orange
+    "collision": "#d62728",  # red
+    "epsilon_below_threshold": "#9467bd",  # purple
+    "load_not_held": "#17becf",  # cyan
+}
+# An outcome outside that list (a backend's own reason) gets one of these, picked by a checksum of
+# its name: fixed per name, so it too keeps its colour from one report to the next.
+OTHER_OUTCOME_COLOURS = ("#393b79", "#ad494a", "#8c6d31", "#7b4173", "#637939", "#e7969c", "#6b6ecf", "#ce6dbd")
+
+OUTCOME_TITLE = "Outcomes by condition and policy"  # the outcome figure's title; its caption starts with it
+
+
+def outcome_colour(reason: str) -> str:
+    """The colour every figure gives the outcome ``reason`` (see ``OUTCOME_COLOURS``)."""
+    if reason in OUTCOME_COLOURS:
+        return OUTCOME_COLOURS[reason]
+    return OTHER_OUTCOME_COLOURS[zlib.crc32(reason.encode("utf-8")) % len(OTHER_OUTCOME_COLOURS)]
+
+
+def outcome_order(reasons) -> list[str]:
+    """Outcomes in a fixed order: those of ``OUTCOME_COLOURS`` (success first) in its order, then
+    any other by name."""
+    known = [r for r in OUTCOME_COLOURS if r in reasons]
+    return known + sorted(set(reasons) - set(OUTCOME_COLOURS))
 
 
 def _plt():
@@ -35,8 +70,29 @@ def _colours(labels: list[str]) -> dict[str, tuple]:
 
 
 def _axes(n: int, width: float = 4.2, height: float = 3.4):
-    fig, axes = _plt().subplots(1, n, figsize=(width * n, height), squeeze=False, layout="constrained")
+    fig, axes = _plt().subplots(1, n, figsize=(width * n, height), squeeze=False, layout="constrained", dpi=DPI)
     return fig, list(axes[0])
+
+
+def _suptitle(fig, text: str, margin: float = 0.96) -> None:
+    """``fig.suptitle(text)``, wrapped onto more lines where one line is wider than the figure (a
+    figure of one panel); the constrained layout then makes room above the panels for all of them."""
+    title = fig.suptitle(text)
+    renderer = fig.canvas.get_renderer()
+    room = margin * fig.bbox.width
+    width = len(text)
+    while width > 10 and title.get_window_extent(renderer).width > room:
+        width -= 1
+        title.set_text("\n".join(textwrap.wrap(text, width)))
+
+
+def _median_colour(face) -> str:
+    """Black or white, whichever stands out more against ``face`` (WCAG contrast ratio)."""
+    from matplotlib.colors import to_rgb
+
+    lin = [c / 12.92 if c <= 0.04045 else ((c + 0.055) / 1.055) ** 2.4 for c in to_rgb(face)]
+    lum = 0.2126 * lin[0] + 0.7152 * lin[1] + 0.0722 * lin[2]
+    return "black" if (lum + 0.05) / 0.05 >= 1.05 / (lum + 0.05) else "white"
 
 
 def precision_recall_curve(q: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -62,7 +118,7 @@ def pr_figure(cells: list[Cell], defined: set, conditions: list[str], labels: li
             ax.legend(fontsize=8, loc="lower left")
         else:
             ax.text(0.5, 0.5, "AP undefined for every policy", ha="center", va="center", fontsize=9)
-    fig.suptitle("Precision-recall of q against the outcome")
+    _suptitle(fig, "Precision-recall of q against the outcome")
     return _png(fig)
 
 
@@ -131,7 +187,7 @@ def clearance_figure(attempts, trials, conditions: list[str], labels: list[str],
         ax.xaxis.get_major_locator().set_params(integer=True)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=8, loc="lower right")
-    fig.suptitle("Clearance: mean fraction removed after each attempt")
+    _suptitle(fig, "Clearance: mean fraction removed after each attempt")
     return _png(fig)
 
 
@@ -149,8 +205,14 @@ def plan_time_figure(attempts, labels: list[str], label_of) -> bytes:
     if data:
         parts = ax.boxplot(data, patch_artist=True, showfliers=True)
         ax.set_xticks(range(1, len(names) + 1), names, rotation=20, ha="right")
-        for patch, lab in zip(parts["boxes"], names):
+        for patch, median, lab in zip(parts["boxes"], parts["medians"], names):
             patch.set_facecolor(colours[lab])
+            line = _median_colour(colours[lab])  # never the box's own colour
+            median.set(color=line, linewidth=2.0, solid_capstyle="butt")
+            if line == "white":  # edged, so that it also shows where it meets the box's border
+                from matplotlib import patheffects
+
+                median.set_path_effects([patheffects.withStroke(linewidth=3.0, foreground="black")])
         ax.set_yscale("log")
     else:
         ax.text(0.5, 0.5, "no planning time recorded", ha="center", va="center")
@@ -158,20 +220,20 @@ def plan_time_figure(attempts, labels: list[str], label_of) -> bytes:
     return _png(fig)
 
 
-def failure_figure(rows: list[dict]) -> bytes:
-    plt = _plt()
-    reasons = sorted({k for r in rows for k in r["reasons"]})
-    cmap = plt.get_cmap("tab10")
+def outcome_figure(rows: list[dict]) -> bytes:
+    """Outcomes by condition and policy: per row of the report, the share of its calls to the
+    policy that ended in success or in each failure reason (colours: ``OUTCOME_COLOURS``)."""
+    reasons = outcome_order({k for r in rows for k in r["reasons"]})
     names = [f"{r['condition']} / {r['label']}" for r in rows]
     fig, (ax,) = _axes(1, 7.0, 0.45 * len(rows) + 1.4)
     left = np.zeros(len(rows))
     totals = np.array([max(1, sum(r["reasons"].values())) for r in rows], dtype=float)
-    for i, reason in enumerate(reasons):
+    for reason in reasons:
         share = np.array([r["reasons"].get(reason, 0) for r in rows]) / totals * 100
-        ax.barh(names, share, left=left, color=cmap(i % 10), label=reason)
+        ax.barh(names, share, left=left, color=outcome_colour(reason), label=reason)
         left += share
     ax.invert_yaxis()
-    ax.set(xlabel="% of calls to the policy", xlim=(0, 100), title="Outcome of every attempt")
+    ax.set(xlabel="% of calls to the policy", xlim=(0, 100), title=OUTCOME_TITLE)
     if reasons:
         ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     else:

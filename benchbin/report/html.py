@@ -3,7 +3,11 @@ base64 ``data:`` URIs; no script, no network), readable from the file system.
 
 It converts the subset of Markdown the report writes: ``#`` headings, paragraphs, ``- `` lists,
 ``> `` notes, pipe tables, images ``![alt](path)`` on their own line, and inline `code`,
-**bold** and *italics*.
+**bold** and *italics*. A table sits in a ``div.table-scroll`` that scrolls sideways where the
+table is wider than the window; its numeric cells (``td.num``: ``37.5 [18.5, 61.4]``,
+``0.500 (exact)``, ``3 / 8``, ``n/a``) and short ones (``td.short``: a policy's or condition's name)
+do not wrap, and longer text (``td.long``) keeps a readable width, so a narrow window keeps every
+value on one line.
 """
 
 from __future__ import annotations
@@ -16,8 +20,11 @@ CSS = """
 body { font-family: system-ui, -apple-system, "Segoe UI", sans-serif; margin: 2em auto; max-width: 80em;
        padding: 0 1em; color: #1b1b1b; line-height: 1.4; }
 h1, h2, h3 { border-bottom: 1px solid #ddd; padding-bottom: .2em; }
-table { border-collapse: collapse; margin: 1em 0; font-size: 0.9em; }
+.table-scroll { overflow-x: auto; max-width: 100%; margin: 1em 0; }
+table { border-collapse: collapse; font-size: 0.9em; }
 th, td { border: 1px solid #ccc; padding: .25em .6em; text-align: left; vertical-align: top; }
+td.num { white-space: nowrap; font-variant-numeric: tabular-nums; }
+td.short { white-space: nowrap; } td.long { min-width: 16em; }
 th { background: #f3f3f3; }
 tr:nth-child(even) td { background: #fafafa; }
 code { background: #f3f3f3; padding: 0 .2em; }
@@ -31,6 +38,21 @@ def _inline(text: str) -> str:
     out = re.sub(r"`([^`]+)`", r"<code>\1</code>", out)
     out = re.sub(r"\*\*([^*]+)\*\*", r"<strong>\1</strong>", out)
     return re.sub(r"(?<![\w*])\*([^*\s][^*]*)\*(?![\w*])", r"<em>\1</em>", out)
+
+
+# A value the report's tables write: a number (with %, sign, an interval in brackets or a note in
+# parentheses), a count "k / n", or "-" / "n/a" for none.
+_NUMERIC = re.compile(r"(?:[-+]?(?:\d[\d.,]*(?:e[-+]?\d+)?|n/a|-)(?: ?%)?(?: \[[^\]]*\])?(?: \([^)]*\))?"
+                      r"|\d+ / \d+)")
+
+
+SHORT = 24  # a cell of text up to this long (a policy or condition name) stays on one line
+
+
+def _td(cell: str) -> str:
+    cls = "num" if _NUMERIC.fullmatch(cell) else "short" if len(cell) <= SHORT else "long"
+    return f'<td class="{cls}">{_inline(cell)}</td>'
+
 
 
 def _cells(line: str) -> list[str]:
@@ -69,9 +91,10 @@ def markdown_to_html(md: str, images: dict[str, bytes], title: str) -> str:
                 block.append(lines[i])
                 i += 1
             head, rows = _cells(block[0]), [_cells(r) for r in block[2:]]
-            out.append("<table><thead><tr>" + "".join(f"<th>{_inline(c)}</th>" for c in head) + "</tr></thead><tbody>"
-                       + "".join("<tr>" + "".join(f"<td>{_inline(c)}</td>" for c in r) + "</tr>" for r in rows)
-                       + "</tbody></table>")
+            out.append('<div class="table-scroll"><table><thead><tr>'
+                       + "".join(f"<th>{_inline(c)}</th>" for c in head) + "</tr></thead><tbody>"
+                       + "".join("<tr>" + "".join(_td(c) for c in r) + "</tr>" for r in rows)
+                       + "</tbody></table></div>")
         elif line.startswith("- "):
             items = []
             while i < len(lines) and lines[i].startswith("- "):
