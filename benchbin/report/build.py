@@ -23,7 +23,7 @@ from .clutter import clutter_markdown, clutter_rows, wants_clutter
 from .history import history_rows, wants_history
 from .paper import PAPER_TABLES, PAPER_TITLES, paper_row_name, paper_values
 from .stats import holm, seeded_rng, wilson
-from .tables import (METRIC_NAMES, agreement_table, comparisons_table, detail_table, differences_table,
+from .tables import (agreement_table, comparisons_table, detail_table, differences_table,
                      history_table, results_table, table1, to_markdown)
 
 
