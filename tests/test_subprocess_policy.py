@@ -302,10 +302,10 @@ def test_reply_parsing_names_the_bad_field():
     assert grasp.center_px == (1.0, 2.0) and q == 0.25 and info == {} and reason is None
 
 
-def test_the_readme_carries_the_reference_client_verbatim():
-    readme = (ROOT / "README.md").read_text()
+def test_the_docs_carry_the_reference_client_verbatim():
+    page = (ROOT / "docs" / "subprocess-policies.md").read_text()
     client = (ROOT / "benchbin" / "wire" / "pipe_client.py").read_text()
-    assert f"```python\n{client}```" in readme
+    assert f"```python\n{client}```" in page
 
 
 def test_a_policy_dropped_without_close_takes_its_child_with_it():
