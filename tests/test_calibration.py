@@ -77,7 +77,8 @@ def test_attempts_record_the_scale(cli, tmp_path):
                   "backend: {name: pybullet, execution: quasi_static}\nnoise: {table_calibration: true}\n"
                   "conditions: [{name: c, heap: {count: 2}, trials: 1}]\npolicies: [random]\n"
                   "stop: {max_attempts: 2}\n")
-    cli("run", str(proto), "--out", str(tmp_path / "run"), "--workers", "1")
+    code, out, err = cli("run", str(proto), "--out", str(tmp_path / "run"), "--workers", "1")
+    assert code == 0, err
     df = benchbin.load_run(tmp_path / "run").attempts
     scales = [info["depth_scale"] for info in df["info"]]
     assert scales and all(len(s) == 1 and 0.8 < s[0] < 1.2 for s in scales)

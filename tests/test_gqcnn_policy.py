@@ -267,6 +267,19 @@ def test_missing_model_is_a_model_error_naming_the_path(tmp_path, card, monkeypa
         make_policy("gqcnn", {"model": str(tmp_path / "w.json")})
 
 
+def reference_crops(depth, centers, angles, out_px=32, crop_px=96):
+    """The crop as its docstring defines it, by scipy: output pixel (i, j) samples the image
+    bilinearly (the nearest border pixel outside) at centre + R(angle) @ (3 (j - 15.5), 3 (i - 15.5))."""
+    from scipy import ndimage
+
+    t = (np.arange(out_px) - (out_px - 1) / 2.0) * (crop_px / out_px)
+    y, x = np.meshgrid(t, t, indexing="ij")
+    img = np.asarray(depth, np.float64)
+    return np.asarray([ndimage.map_coordinates(img, [cv + np.sin(a) * x + np.cos(a) * y,
+                                                     cu + np.cos(a) * x - np.sin(a) * y], order=1, mode="nearest")
+                       for (cu, cv), a in zip(centers, angles)])
+
+
 def test_the_rotated_view_is_the_same_grasp_with_the_jaws_swapped():
     """The crop of a grasp at angle + pi is its crop turned by 180 degrees, which is why the view
     ``symmetries: 2`` adds is an exact symmetry of the grasp."""
@@ -276,6 +289,8 @@ def test_the_rotated_view_is_the_same_grasp_with_the_jaws_swapped():
     angles = rng.uniform(0, np.pi, size=6)
     a = grasp_crops(depth, centers, angles)
     b = grasp_crops(depth, centers, angles + np.pi)
+    np.testing.assert_allclose(a, reference_crops(depth, centers, angles), atol=1e-5)
+    np.testing.assert_allclose(b, reference_crops(depth, centers, angles + np.pi), atol=1e-5)
     np.testing.assert_allclose(b, a[:, ::-1, ::-1], atol=1e-6)
     views = symmetric_views(a, 4)
     assert views.shape == (24, 32, 32) and views.flags["C_CONTIGUOUS"]

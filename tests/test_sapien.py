@@ -8,6 +8,7 @@ import types
 
 import numpy as np
 import pytest
+from scipy import ndimage
 
 from benchbin.backends import make_backend
 from benchbin.errors import MissingDependencyError
@@ -15,7 +16,6 @@ from benchbin.objects import open_object_set
 from benchbin.protocol.schema import Protocol
 from benchbin.sim.camera import sample_camera
 from benchbin.sim.heap import HeapSpec, sample_heap
-from benchbin.sim.noise import apply_noise
 from benchbin.sim.render import render_depth, table_depth
 from benchbin.transforms import invert
 from benchbin.types import Grasp3D
@@ -82,8 +82,10 @@ def test_same_heap_spec_as_pybullet(prims):
 
 def test_observation_is_the_shared_renderer_and_noise_on_the_state(prims):
     """SAPIEN's depth is the Embree image of its own state with the noise model drawn from the heap
-    seed's generator, exactly as pybullet's: the same heap gives the same image in both."""
-    b = make_backend(_protocol())
+    seed's generator, exactly as pybullet's. The noise is rebuilt here from its definition (one
+    Gamma factor, then a N(0, sigma) grid every gp_grid_px pixels upsampled bicubically by
+    scipy's zoom and added to the pixels > 0, clamped at 0), not with ``apply_noise``."""
+    b = make_backend(_protocol(noise={"gp_prob": 1.0}))  # the field on every image
     heap = sample_heap(b.protocol, b.protocol.conditions[0], prims.valid_names(), 4)
     obs = b.reset(heap, [prims.asset(n) for n in heap.objects])
     cam_T_world = invert(heap.camera.pose)
@@ -93,8 +95,17 @@ def test_observation_is_the_shared_renderer_and_noise_on_the_state(prims):
         meshes.append((np.asarray(o.asset.mesh.vertices) @ T[:3, :3].T + T[:3, 3], np.asarray(o.asset.mesh.faces)))
     background = table_depth(heap.camera.intrinsics, heap.camera.pose, 0.0, b.config.table_half_extent_m)
     depth, labels = render_depth(meshes, heap.camera.intrinsics, background)
-    expected = apply_noise(depth, b.protocol.noise, np.random.default_rng([heap.seed, 0x0B5E]))
-    assert np.array_equal(obs.depth, expected)
+    spec, rng = b.protocol.noise, np.random.default_rng([heap.seed, 0x0B5E])
+    g = rng.gamma(spec.gamma_shape, spec.gamma_scale)
+    assert rng.random() < spec.gp_prob
+    h, w = depth.shape
+    gh, gw = -(-h // spec.gp_grid_px), -(-w // spec.gp_grid_px)
+    field = ndimage.zoom(rng.normal(0.0, spec.gp_sigma_m, (gh, gw)), (h / gh, w / gw), order=3, mode="reflect")
+    clean = depth.astype(np.float64)
+    expected = np.where(clean > 0, np.maximum(clean * g + field, 0.0), 0.0)
+    assert obs.depth.dtype == np.float32 and obs.depth.shape == (h, w)
+    np.testing.assert_allclose(obs.depth, expected, rtol=0, atol=2e-6)
+    assert np.abs(obs.depth - clean * g).max() > 1e-3  # the field is there
     assert np.array_equal(obs.segmask, labels >= 0)
     b.close()
 

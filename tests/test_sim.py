@@ -75,7 +75,11 @@ def test_tilted_table_depth_matches_geometry():
     T = camera_pose(0.7, np.radians(10), 0.0)
     bg = table_depth(INTR, T, 0.0, 0.6)
     assert bg[240, 320] == pytest.approx(0.7, abs=2e-3)  # optical axis meets the table at 0.7 m
-    assert bg.min() > 0 and abs(bg[0, 320] - bg[479, 320]) > 0.02 or abs(bg[240, 0] - bg[240, 639]) > 0.02
+    assert bg.min() > 0 and (abs(bg[0, 320] - bg[479, 320]) > 0.02 or abs(bg[240, 0] - bg[240, 639]) > 0.02)
+    # the tilt (polar angle 10 deg, azimuth 0) slopes the table across the columns: along the middle
+    # row (v - cy = 0.5 px, no slope that way) depth = d cos(t) / (cos(t) + sin(t) (u - cx) / f)
+    t, x = np.radians(10), (np.arange(640) - INTR.cx) / INTR.fx
+    assert np.allclose(bg[240], 0.7 * np.cos(t) / (np.cos(t) + np.sin(t) * x), rtol=1e-4)
 
 
 def _proto(**heap):

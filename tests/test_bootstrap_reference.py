@@ -1,0 +1,106 @@
+"""The report's cluster bootstrap (benchbin/report/bootstrap.py) against a brute-force one.
+
+The reference resamples trials with ``rng.integers`` exactly as the project documents it (a
+replicate draws T trials with replacement), expands every drawn trial into its attempts with
+``np.repeat`` and recomputes each metric from the resampled attempts and trials: a ratio of sums
+(successes / executed attempts, not the mean of the trials' success rates). The trials have very
+different attempt counts, so a mean of per-trial ratios differs from the ratio of sums.
+"""
+
+import numpy as np
+import pytest
+
+from benchbin.report.bootstrap import cell_intervals, point_values, ratio_replicates, resample_counts
+from benchbin.report.cells import RATIO_METRICS, Cell
+from benchbin.report.metrics import average_precision
+from benchbin.report.stats import percentile_interval
+
+CYCLE = 7.0
+
+
+EXECUTED = ([1, 20, 2, 15, 3, 18, 1, 12, 4], [2, 19, 1, 1, 14, 3, 20, 5, 1, 9, 2, 16])
+SUCCESSES = ([0, 17, 0, 12, 1, 15, 0, 9, 1], [0, 16, 1, 0, 11, 0, 18, 2, 1, 7, 0, 13])
+
+
+def unequal_cell(variant=0) -> Cell:
+    """Trials with 1..20 executed attempts: the long ones mostly succeed, the short ones mostly
+    fail, so the mean of the trials' rates is far below the ratio of sums."""
+    executed = np.array(EXECUTED[variant], float)
+    successes = np.array(SUCCESSES[variant], float)
+    trials = len(executed)
+    rng = np.random.default_rng(variant)
+    n0 = rng.integers(3, 11, trials).astype(float)
+    removed = np.minimum(successes, n0)
+    plan_s = rng.uniform(0.5, 30.0, trials)
+    # scored attempts: every executed attempt, q random, y = its trial's successes first
+    a_trial = np.repeat(np.arange(trials), executed.astype(int))
+    y = np.concatenate([np.arange(int(n)) < s for n, s in zip(executed, successes)])
+    q = rng.random(len(a_trial))
+    return Cell("run", "c", "p", "p", np.arange(trials), executed, successes, plan_s, n0, removed, CYCLE,
+                q, y, a_trial)
+
+
+def brute_force(cell: Cell, draws: np.ndarray) -> dict[str, np.ndarray]:
+    """Every metric of every replicate; row r of ``draws`` holds the trial indices drawn."""
+    att_trial = np.repeat(np.arange(cell.n_trials), cell.executed.astype(int))  # attempt -> its trial
+    att_success = np.concatenate([np.arange(int(n)) < s for n, s in zip(cell.executed, cell.successes)])
+    out = {m: [] for m in (*RATIO_METRICS, "ap")}
+    for idx in draws:
+        # the resampled attempts: each drawn trial's attempts, as often as it was drawn
+        attempts = np.concatenate([np.flatnonzero(att_trial == t) for t in idx])
+        succ, n_exec = att_success[attempts].sum(), len(attempts)
+        out["success_rate"].append(succ / n_exec)
+        out["percent_cleared"].append(100.0 * cell.removed[idx].sum() / cell.n0[idx].sum())
+        out["pph"].append(3600.0 * succ / (n_exec * CYCLE + cell.plan_s[idx].sum()))
+        scored = np.concatenate([np.flatnonzero(cell.a_trial == t) for t in idx])
+        ap = average_precision(cell.q[scored], cell.y[scored])
+        out["ap"].append(np.nan if ap is None else ap)
+    return {m: np.asarray(v, float) for m, v in out.items()}
+
+
+def test_the_point_values_are_ratios_of_sums():
+    c = unequal_cell()
+    pv = point_values(c)
+    assert pv["success_rate"] == pytest.approx(c.successes.sum() / c.executed.sum(), rel=1e-12)
+    assert pv["percent_cleared"] == pytest.approx(100 * c.removed.sum() / c.n0.sum(), rel=1e-12)
+    assert pv["pph"] == pytest.approx(3600 * c.successes.sum() / (CYCLE * c.executed.sum() + c.plan_s.sum()),
+                                      rel=1e-12)
+    # the data are such that a mean of per-trial ratios is far from it
+    assert abs(np.mean(c.successes / c.executed) - pv["success_rate"]) > 0.2
+
+
+def test_replicates_equal_the_brute_force_bootstrap_with_the_same_draws():
+    c = unequal_cell()
+    b = 300
+    draws = np.random.default_rng(42).integers(0, c.n_trials, size=(b, c.n_trials))
+    want = brute_force(c, draws)
+    counts = resample_counts(np.random.default_rng(42), c.n_trials, b)
+    assert counts.shape == (b, c.n_trials)
+    for m in RATIO_METRICS:
+        np.testing.assert_allclose(ratio_replicates(*c.parts(m), counts), want[m], rtol=1e-12, err_msg=m)
+    # and the replicates really differ from a mean of ratios
+    mean_of_ratios = np.array([np.mean(c.successes[idx] / c.executed[idx]) for idx in draws])
+    assert np.abs(mean_of_ratios - want["success_rate"]).max() > 0.05
+
+
+def test_cell_intervals_are_the_percentiles_of_the_brute_force_replicates():
+    c = unequal_cell(1)
+    b = 400
+    draws = np.random.default_rng(9).integers(0, c.n_trials, size=(b, c.n_trials))
+    want = brute_force(c, draws)
+    got = cell_intervals(c, b, np.random.default_rng(9))
+    for m in (*RATIO_METRICS, "ap"):
+        lo, hi = percentile_interval(want[m])
+        assert got[m] == pytest.approx((lo, hi), rel=1e-9), m
+        assert lo < point_values(c)[m] < hi, m
+
+
+def test_a_two_trial_cell_by_hand():
+    """Trials (1 of 1) and (2 of 10): the four equally likely resamples give 1, 3/11, 3/11, 4/20,
+    never the mean-of-ratios values 1, 0.6, 0.6, 0.2."""
+    c = Cell("run", "c", "p", "p", np.arange(2), np.array([1.0, 10.0]), np.array([1.0, 2.0]), np.zeros(2),
+             np.full(2, 5.0), np.array([1.0, 2.0]), CYCLE, np.zeros(0), np.zeros(0, bool), np.zeros(0, int))
+    counts = np.array([[2.0, 0.0], [1.0, 1.0], [0.0, 2.0]])
+    np.testing.assert_allclose(ratio_replicates(*c.parts("success_rate"), counts), [1.0, 3 / 11, 4 / 20],
+                               rtol=1e-12)
+    assert point_values(c)["success_rate"] == pytest.approx(3 / 11, rel=1e-12)
