@@ -74,6 +74,7 @@ def cards(feature_card):
 
 
 @pytest.mark.parametrize("kind", ["svm", "rf"])
+@pytest.mark.slow
 def test_the_classifier_decides_the_grasp(cards, kind):
     """Fitted to like deep (shallow) grasps, the policy plans deep (shallow) ones on the box, and q
     is the baseline's probability of the returned grasp's crop."""

@@ -52,6 +52,7 @@ def test_memory_keeps_failures_until_a_success():
     assert off.wrap(accept, lambda x: x) is accept
 
 
+@pytest.mark.slow
 def test_the_policy_plans_away_from_its_failed_grasps_until_a_success(card):
     depth, intr, inside = box_scene()
     obs = Observation(depth, intr, None, inside)

@@ -92,6 +92,7 @@ def _trials(run: Path) -> list[dict]:
     return sorted(({k: t[k] for k in keep} for t in _jsonl(run / "trials.jsonl")), key=lambda t: t["run_key"])
 
 
+@pytest.mark.slow
 def test_a_run_through_the_sim_rig_matches_a_direct_run(cli, tmp_path, rig_env):
     proto = write(tmp_path / "p.yaml", PROTO.format(seed=0, trials=2))
     code, _, err = cli("run", proto, "--out", tmp_path / "direct", "--workers", "1", "--no-progress")
@@ -125,6 +126,7 @@ def test_a_run_through_the_sim_rig_matches_a_direct_run(cli, tmp_path, rig_env):
     assert all(a["info"]["rig"]["execute_id"].startswith(a["trial_uid"]) for a in raw if "rig" in a["info"])
 
 
+@pytest.mark.slow
 def test_server_killed_mid_trial_then_resume_loses_and_doubles_nothing(cli, tmp_path, rig_env, monkeypatch):
     from benchbin.backends.rig import client as rig_client
 

@@ -113,6 +113,7 @@ def test_existing_run_dir_is_not_overwritten(cli, tiny_protocol, tmp_path):
     assert code == 2 and "different protocol" in err
 
 
+@pytest.mark.slow
 def test_sigkill_then_resume_loses_and_duplicates_nothing(tmp_path):
     proto = write(tmp_path / "p.yaml", PROTO.format(name="kill", trials=8, policies="[random, force-closure]"))
     out = tmp_path / "run"
