@@ -1,11 +1,10 @@
 """Small things a first user trips on: --set errors that name --set and the nearest key, broken
-plugins (exit 2, marked in `list`), a policy that raised on every call, a missing run folder, and
-a report written over another."""
+plugins (exit 2, marked in `list`), a missing run folder, and a report written over another (a
+policy that raised on every call: tests/test_run.py)."""
 
 import pytest
 
 from benchbin import registry
-from benchbin.policy import Policy
 from conftest import write
 
 TINY = """
@@ -41,25 +40,6 @@ def test_a_plugin_that_fails_to_load_exits_2_and_is_marked_in_list(cli, tmp_path
         assert "BROKEN" not in next(l for l in out.splitlines() if l.startswith("random "))
     finally:
         registry.policies.unregister("broken-plugin")
-
-
-class AlwaysRaises(Policy):
-    name = "always-raises"
-
-    def plan(self, obs):
-        raise RuntimeError("my model file is missing")
-
-
-def test_a_policy_that_raised_on_every_call_is_named_in_a_warning(cli, tmp_path):
-    registry.policies.register("always-raises", AlwaysRaises)
-    try:
-        proto = write(tmp_path / "p.yaml", TINY.replace("POLICY", "always-raises"))
-        code, _, err = cli("run", proto, "--out", tmp_path / "r", "--workers", 1, "--no-progress")
-    finally:
-        registry.policies.unregister("always-raises")
-    assert code == 0
-    assert "policy 'always-raises' raised on every one of its 2 plan calls" in err
-    assert "RuntimeError: my model file is missing" in err
 
 
 def test_reports_say_no_such_folder_and_what_they_replaced(cli, tmp_path, tiny_protocol):

@@ -16,21 +16,12 @@ def _generate(out: Path) -> None:
     assert done.returncode == 0, f"tools/gen_docs.py failed:\n{done.stdout}\n{done.stderr}"
 
 
-def test_reference_pages_are_up_to_date(tmp_path):
-    _generate(tmp_path)
-    generated = {p.name: p.read_text(encoding="utf-8") for p in sorted(tmp_path.iterdir())}
-    assert generated, "tools/gen_docs.py wrote no pages"
-    stale = []
-    for name, text in generated.items():
-        committed = REFERENCE / name
-        if not committed.is_file():
-            stale.append(f"docs/reference/{name} (missing)")
-        elif committed.read_text(encoding="utf-8") != text:
-            stale.append(f"docs/reference/{name} (out of date)")
-    stale += [f"docs/reference/{p.name} (not generated)" for p in sorted(REFERENCE.iterdir())
-              if p.is_file() and p.name not in generated]
-    assert not stale, ("stale generated docs: " + ", ".join(stale) +
-                       "; run `python tools/gen_docs.py` to regenerate them and commit the result")
+def test_reference_pages_are_up_to_date():
+    """The committed pages are what the generator writes now (its --check, which the next test
+    shows names a stale page)."""
+    done = subprocess.run([sys.executable, str(ROOT / "tools" / "gen_docs.py"), "--check"], cwd=ROOT,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
 
 
 def test_generation_is_deterministic(tmp_path):

@@ -100,6 +100,9 @@ def test_policy_that_raises_is_recorded_and_the_run_goes_on(cli, tmp_path):
     assert any(a["policy"] == "random" for a in attempts)
     trials = {t["policy"]: t for t in _jsonl(tmp_path / "r" / "trials.jsonl")}
     assert trials["explode"]["stop_reason"] == "consecutive_failures"
+    # the run says so, naming the policy (its row alone would read 0.0 silently)
+    assert "policy 'explode' raised on every one of its 2 plan calls" in err
+    assert "RuntimeError: kaboom at the policy" in err and "policy 'random'" not in err
 
 
 def test_existing_run_dir_is_not_overwritten(cli, tiny_protocol, tmp_path):

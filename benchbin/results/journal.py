@@ -118,6 +118,14 @@ class AttemptJournal:
             raise ValueError(f"unknown kind {kind!r}")
 
     def _write(self, rec: dict) -> None:
+        """One fsync'd line; after ``close`` (a trial that ended as an error dropped its backend
+        before its ending record) the file is opened for that line alone."""
+        if self._f is None:
+            with open(self.path, "ab") as f:
+                f.write(json.dumps(rec, default=float).encode() + b"\n")
+                f.flush()
+                os.fsync(f.fileno())
+            return
         self._f.write(json.dumps(rec, default=float).encode() + b"\n")
         self._f.flush()
         os.fsync(self._f.fileno())
@@ -132,15 +140,8 @@ class AttemptJournal:
         self._write({"kind": "resetting", "request_id": request_id})
 
     def ended(self) -> None:
-        """The trial's record is made (written also after ``close``: a trial that ended as an error
-        dropped its backend first)."""
+        """The trial's record is made."""
         self.ending = True
-        if self._f is None:
-            with open(self.path, "ab") as f:
-                f.write(json.dumps({"kind": "ending"}).encode() + b"\n")
-                f.flush()
-                os.fsync(f.fileno())
-            return
         self._write({"kind": "ending"})
 
     def started(self, n0: int, lease: str | None = None) -> None:
