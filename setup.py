@@ -6,11 +6,15 @@ companion wheels from the same tree. Everything else is in pyproject.toml."""
 
 from setuptools import find_packages, setup
 
-policies = ["benchbin_policies" + p[len("policies"):] for p in find_packages(include=["policies", "policies.*"])]
+policies = ["benchbin_policies" + p[len("policies") :] for p in find_packages(include=["policies", "policies.*"])]
 
 setup(
-    package_dir={"benchbin": "benchbin", "benchbin_policies": "policies", "benchbin_protocols": "protocols",
-                 "benchbin_models": "models"},
+    package_dir={
+        "benchbin": "benchbin",
+        "benchbin_policies": "policies",
+        "benchbin_protocols": "protocols",
+        "benchbin_models": "models",
+    },
     packages=find_packages(include=["benchbin", "benchbin.*"]) + policies + ["benchbin_protocols", "benchbin_models"],
     package_data={"benchbin_protocols": ["*.yaml"], "benchbin_models": ["*.json"]},
     include_package_data=False,

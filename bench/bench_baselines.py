@@ -74,8 +74,13 @@ def features_for(extractor: FeatureExtractor, n: int, seed: int) -> tuple[np.nda
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--sizes", type=int, nargs="+", default=[10_000, 50_000], help="training feature counts")
-    ap.add_argument("--kinds", nargs="+", default=["svm", "svm-linear", "rf"], choices=["svm", "svm-linear", "rf"],
-                    help="svm-linear: the svm baseline with svm_kernel='linear'")
+    ap.add_argument(
+        "--kinds",
+        nargs="+",
+        default=["svm", "svm-linear", "rf"],
+        choices=["svm", "svm-linear", "rf"],
+        help="svm-linear: the svm baseline with svm_kernel='linear'",
+    )
     ap.add_argument("--holdout", type=int, default=2048, help="held-out rows for predict figures")
     ap.add_argument("--threads", type=int, default=2, help="torch threads")
     ap.add_argument("--blas-threads", type=int, default=1)
@@ -83,9 +88,11 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     bf16 = bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
-    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, BLAS threads {args.blas_threads}, "
-          f"n_jobs {args.n_jobs}, bf16 native: {bf16}, {os.cpu_count()} CPUs, load average "
-          f"{os.getloadavg()[0]:.1f}")
+    print(
+        f"torch {torch.__version__}, {torch.get_num_threads()} threads, BLAS threads {args.blas_threads}, "
+        f"n_jobs {args.n_jobs}, bf16 native: {bf16}, {os.cpu_count()} CPUs, load average "
+        f"{os.getloadavg()[0]:.1f}"
+    )
     model = GQCNN(torch.Generator().manual_seed(0))
     model.set_normalization(0.69, 0.015, 0.68, 0.011)
     with threadpool_limits(args.blas_threads, user_api="blas"):
@@ -110,8 +117,11 @@ def run(args, model: GQCNN, bf16: bool) -> None:
     feats, labels = features_for(fit_ex, n_max + args.holdout, seed=0)
     f_hold, y_hold = feats[n_max:], labels[n_max:] == 1
     print("\n== baselines: fit (features given), predict rows/s on features, crops/s with features ==")
-    print(f"{'kind':10s} {'n':>7s} {'fit s':>7s} {'feat rows/s':>12s} "
-          + " ".join(f"{'crops/s ' + dt:>13s}" for dt in dtypes) + f" {'acc':>6s} {'AP':>6s}")
+    print(
+        f"{'kind':10s} {'n':>7s} {'fit s':>7s} {'feat rows/s':>12s} "
+        + " ".join(f"{'crops/s ' + dt:>13s}" for dt in dtypes)
+        + f" {'acc':>6s} {'AP':>6s}"
+    )
     from sklearn.metrics import average_precision_score
 
     for kind in args.kinds:
@@ -119,20 +129,26 @@ def run(args, model: GQCNN, bf16: bool) -> None:
             linear = kind == "svm-linear"
             cfg = baseline_config(kind="svm", svm_kernel="linear") if linear else baseline_config(kind=kind)
             t = time.perf_counter()
-            b = fit_baseline_on_features(cfg, feats[:n], labels[:n], fit_ex, name=f"synthetic[:{n}]",
-                                         n_jobs=args.n_jobs)
+            b = fit_baseline_on_features(
+                cfg, feats[:n], labels[:n], fit_ex, name=f"synthetic[:{n}]", n_jobs=args.n_jobs
+            )
             fit_s = time.perf_counter() - t
             q = b.predict_features(f_hold)
             rows = median_rate(lambda: b.predict_features(f_hold[:1024]), 1024)
             e2e = []
             for dt, ex in extractors.items():
                 with_ex = Baseline(b.config, b.pca, b.classifier, ex, b.fit_info)
-                e2e.append(median_rate(lambda: with_ex.predict(probe.crops[:512], probe.depth_m[:512]), 512,
-                                       min_time_s=0.5))
+                e2e.append(
+                    median_rate(lambda: with_ex.predict(probe.crops[:512], probe.depth_m[:512]), 512, min_time_s=0.5)
+                )
             acc = float(np.mean((q >= 0.5) == y_hold))
             apv = float(average_precision_score(y_hold, q))
-            print(f"{kind:10s} {n:7d} {fit_s:7.1f} {rows:12.0f} " + " ".join(f"{r:13.0f}" for r in e2e)
-                  + f" {acc:6.3f} {apv:6.3f}", flush=True)
+            print(
+                f"{kind:10s} {n:7d} {fit_s:7.1f} {rows:12.0f} "
+                + " ".join(f"{r:13.0f}" for r in e2e)
+                + f" {acc:6.3f} {apv:6.3f}",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":

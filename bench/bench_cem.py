@@ -36,6 +36,7 @@ def timed(fn, sink: list):
             return fn(*a, **k)
         finally:
             sink.append(time.perf_counter() - t0)
+
     return wrapper
 
 
@@ -45,11 +46,16 @@ def observations(args) -> list:
     from benchbin.protocol.schema import Protocol
     from benchbin.sim.heap import sample_heap
 
-    p = Protocol.model_validate({
-        "benchbin": 1, "name": "bench-cem", "objects": {"set": args.objects},
-        "backend": {"name": "pybullet", "execution": "quasi_static"},
-        "conditions": [{"name": "h", "heap": {"count": args.heap}, "trials": 1}], "policies": ["random"],
-    })
+    p = Protocol.model_validate(
+        {
+            "benchbin": 1,
+            "name": "bench-cem",
+            "objects": {"set": args.objects},
+            "backend": {"name": "pybullet", "execution": "quasi_static"},
+            "conditions": [{"name": "h", "heap": {"count": args.heap}, "trials": 1}],
+            "policies": ["random"],
+        }
+    )
     objs = open_object_set(p.objects)
     names = objs.valid_names()
     be = make_backend(p)
@@ -68,9 +74,17 @@ def gqcnn_policy(card: Path, variant: str, args):
     import benchbin_policies.gqcnn as gq
 
     dtype, _, comp = variant.partition("+")
-    return gq.GQCNNPolicy(gq.GQCNNConfig.model_validate(
-        {"model": str(card), "dtype": dtype, "seed_samples": args.seed_samples, "compile": comp == "compile",
-         "symmetries": args.symmetries}))
+    return gq.GQCNNPolicy(
+        gq.GQCNNConfig.model_validate(
+            {
+                "model": str(card),
+                "dtype": dtype,
+                "seed_samples": args.seed_samples,
+                "compile": comp == "compile",
+                "symmetries": args.symmetries,
+            }
+        )
+    )
 
 
 def baseline_policy(card: str, args):
@@ -79,8 +93,11 @@ def baseline_policy(card: str, args):
     from benchbin_policies.gqcnn.feature_baselines import RFPolicy, SVMPolicy
 
     cls = SVMPolicy if read_baseline_card(card).kind == "svm" else RFPolicy
-    return cls(cls.Config.model_validate({"model": str(Path(card).resolve()), "seed_samples": args.seed_samples,
-                                          "symmetries": args.symmetries}))
+    return cls(
+        cls.Config.model_validate(
+            {"model": str(Path(card).resolve()), "seed_samples": args.seed_samples, "symmetries": args.symmetries}
+        )
+    )
 
 
 def bench_policy(pol, variant: str, obs_list: list, args) -> None:
@@ -114,11 +131,13 @@ def bench_policy(pol, variant: str, obs_list: list, args) -> None:
     t = np.array(total)
     p = np.array(parts)
     ms = lambda x: f"{1000 * x:.0f}"
-    print(f"{variant}: plan median {ms(np.median(t))} ms, p95 {ms(np.percentile(t, 95))} ms "
-          f"({len(t)} plans, {failed} without a grasp, {int(np.median(scored)) if scored else 0} grasps scored each); "
-          f"median split: network {ms(np.median(p[:, 0]))} ms, crops {ms(np.median(p[:, 1]))} ms, "
-          f"mixture fits {ms(np.median(p[:, 2]))} ms, rest {ms(np.median(t - p.sum(axis=1)))} ms; "
-          f"CPU time median {ms(np.median(cpu))} ms (both cores)")
+    print(
+        f"{variant}: plan median {ms(np.median(t))} ms, p95 {ms(np.percentile(t, 95))} ms "
+        f"({len(t)} plans, {failed} without a grasp, {int(np.median(scored)) if scored else 0} grasps scored each); "
+        f"median split: network {ms(np.median(p[:, 0]))} ms, crops {ms(np.median(p[:, 1]))} ms, "
+        f"mixture fits {ms(np.median(p[:, 2]))} ms, rest {ms(np.median(t - p.sum(axis=1)))} ms; "
+        f"CPU time median {ms(np.median(cpu))} ms (both cores)"
+    )
 
 
 def bf16_cost(card: Path, obs) -> None:
@@ -134,11 +153,17 @@ def bf16_cost(card: Path, obs) -> None:
     rng = np.random.default_rng(0)
     depth = fill_holes(check_depth(obs.depth, obs.intrinsics))
     mask = heap_mask(depth, obs.intrinsics, obs.segmask, rng)
-    x = gq.candidate_features(sample_antipodal(depth, mask, obs.intrinsics, 0.05, cfg, rng), depth,
-                              tuple(cfg.depth_offset_m), rng)
+    x = gq.candidate_features(
+        sample_antipodal(depth, mask, obs.intrinsics, 0.05, cfg, rng), depth, tuple(cfg.depth_offset_m), rng
+    )
     center, angle, z = gq.feature_grasps(x)
-    d = bf16_prob_delta(load_model(card), gq.grasp_crops(depth, center, angle), z.astype(np.float32),
-                        channels_last=gq.CHANNELS_LAST, micro_batch=gq.MICRO_BATCH)
+    d = bf16_prob_delta(
+        load_model(card),
+        gq.grasp_crops(depth, center, angle),
+        z.astype(np.float32),
+        channels_last=gq.CHANNELS_LAST,
+        micro_batch=gq.MICRO_BATCH,
+    )
     print(f"bf16 vs fp32 on {len(x)} candidates of one image: max |delta p| = {d:.2e}")
 
 
@@ -171,8 +196,11 @@ def main() -> None:
     ap.add_argument("--objects", default="primitives")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--seed-samples", type=int, default=250)
-    ap.add_argument("--dtypes", default="fp32,bf16,bf16+compile",
-                    help="variants: fp32, bf16, and either with +compile (torch.compile, the policy's compile param)")
+    ap.add_argument(
+        "--dtypes",
+        default="fp32,bf16,bf16+compile",
+        help="variants: fp32, bf16, and either with +compile (torch.compile, the policy's compile param)",
+    )
     ap.add_argument("--no-segmask", action="store_true")
     ap.add_argument("--scorer-grid", action="store_true")
     ap.add_argument("--card", help="a trained model card instead of a randomly initialised GQ-CNN")
@@ -196,9 +224,11 @@ def main() -> None:
         card = save_model(model, Path(tempfile.mkdtemp(prefix="bench_cem_")), "random-gqcnn")
     obs_list = observations(args)
     h, w = obs_list[0].depth.shape
-    print(f"{'svm / rf' if args.baseline else 'GQ-CNN'} CEM policy, {w}x{h} images, heaps of {args.heap} {args.objects}, "
-          f"{'table fit' if args.no_segmask else 'segmask'}, {args.seed_samples} seeds + 3 x 50, "
-          f"torch threads {torch.get_num_threads()}")
+    print(
+        f"{'svm / rf' if args.baseline else 'GQ-CNN'} CEM policy, {w}x{h} images, heaps of {args.heap} {args.objects}, "
+        f"{'table fit' if args.no_segmask else 'segmask'}, {args.seed_samples} seeds + 3 x 50, "
+        f"torch threads {torch.get_num_threads()}"
+    )
     if args.baseline:  # the svm / rf policies: "network" is the baseline's predict (fc4 features + PCA + classifier)
         for b in args.baseline.split(","):
             pol = baseline_policy(b, args)

@@ -38,11 +38,21 @@ def synthetic_jobs(n_jobs: int, per_job: int, rng: np.random.Generator):
     for k in range(8):
         crops = (0.7 - 0.05 * rng.random((per_job, 32, 32))).astype(np.float32)
         eps = rng.gamma(1.0, 0.002, per_job).astype(np.float32)
-        pool.append({"crops": crops, "depth_m": rng.uniform(0.6, 0.7, per_job).astype(np.float32),
-                     "robust_epsilon": eps, "label": (eps > 0.002).astype(np.uint8)})
+        pool.append(
+            {
+                "crops": crops,
+                "depth_m": rng.uniform(0.6, 0.7, per_job).astype(np.float32),
+                "robust_epsilon": eps,
+                "label": (eps > 0.002).astype(np.uint8),
+            }
+        )
     for j in range(n_jobs):
-        cols = {"object": [f"obj{j % 50}"] * per_job, "image_id": j * 1000 + np.arange(per_job) // 10,
-                "pose_id": np.full(per_job, j % 7), "friction": np.full(per_job, 0.5)}
+        cols = {
+            "object": [f"obj{j % 50}"] * per_job,
+            "image_id": j * 1000 + np.arange(per_job) // 10,
+            "pose_id": np.full(per_job, j % 7),
+            "friction": np.full(per_job, 0.5),
+        }
         yield f"job{j:06d}", pool[j % len(pool)], cols
 
 
@@ -64,13 +74,18 @@ def bench_write(path: Path, n: int, per_job: int, shard: int) -> None:
     w.close()
     dt = time.perf_counter() - t0
     size = sum(f.stat().st_size for f in path.rglob("*") if f.is_file())
-    print(f"write: {n:,} datapoints in {dt:.2f} s = {n / dt:,.0f} datapoints/s ({size / dt / 2**20:,.0f} MB/s), "
-          f"{w.counts['shards']} shards of {shard:,}, jobs of {per_job}")
-    print(f"size: {size / 2**20:,.1f} MB on disk = {size / n:,.0f} bytes per datapoint "
-          f"(crop alone {32 * 32 * 4} bytes)")
-    print(f"memory while writing: RSS {base:,.0f} MB before (libraries + the benchmark's jobs), after each shard "
-          f"{' '.join(f'{x:,.0f}' for x in curve)} MB; peak {peak_mb():,.0f} MB "
-          f"(one shard's buffer = {shard * 32 * 32 * 4 / 2**20:,.0f} MB of crops)")
+    print(
+        f"write: {n:,} datapoints in {dt:.2f} s = {n / dt:,.0f} datapoints/s ({size / dt / 2**20:,.0f} MB/s), "
+        f"{w.counts['shards']} shards of {shard:,}, jobs of {per_job}"
+    )
+    print(
+        f"size: {size / 2**20:,.1f} MB on disk = {size / n:,.0f} bytes per datapoint (crop alone {32 * 32 * 4} bytes)"
+    )
+    print(
+        f"memory while writing: RSS {base:,.0f} MB before (libraries + the benchmark's jobs), after each shard "
+        f"{' '.join(f'{x:,.0f}' for x in curve)} MB; peak {peak_mb():,.0f} MB "
+        f"(one shard's buffer = {shard * 32 * 32 * 4 / 2**20:,.0f} MB of crops)"
+    )
 
 
 def bench_read(path: Path, batch: int) -> None:
@@ -80,8 +95,10 @@ def bench_read(path: Path, batch: int) -> None:
     t0 = time.perf_counter()
     train, val = ds.split("image")
     t_split = time.perf_counter() - t0
-    print(f"open: {t_open:.2f} s ({len(ds):,} rows, index {ds.index.memory_usage(deep=True).sum() / 2**20:,.1f} MB); "
-          f"image-wise split {t_split:.2f} s ({len(train):,} / {len(val):,})")
+    print(
+        f"open: {t_open:.2f} s ({len(ds):,} rows, index {ds.index.memory_usage(deep=True).sum() / 2**20:,.1f} MB); "
+        f"image-wise split {t_split:.2f} s ({len(train):,} / {len(val):,})"
+    )
     rows = np.arange(len(ds))
     for shuffle in (False, True):
         for _ in range(2):  # the second pass is the figure: the first one warms the memory maps
@@ -90,8 +107,10 @@ def bench_read(path: Path, batch: int) -> None:
             for b in ds.batches(rows, batch, shuffle=shuffle, seed=1):
                 seen += len(b["label"])
             dt = time.perf_counter() - t0
-        print(f"batches ({'shuffled, full permutation gathered from memory maps' if shuffle else 'sequential'}), "
-              f"batch {batch}: {seen / dt:,.0f} datapoints/s ({seen / batch / dt:,.0f} batches/s)")
+        print(
+            f"batches ({'shuffled, full permutation gathered from memory maps' if shuffle else 'sequential'}), "
+            f"batch {batch}: {seen / dt:,.0f} datapoints/s ({seen / batch / dt:,.0f} batches/s)"
+        )
     # the alternative to a full permutation: shuffle within a window of consecutive rows
     window = 16384
     rng = np.random.default_rng(1)
@@ -99,7 +118,7 @@ def bench_read(path: Path, batch: int) -> None:
     seen = 0
     starts = rng.permutation(np.arange(0, len(ds), window))
     for s in starts:
-        part = rows[s:s + window]
+        part = rows[s : s + window]
         for b in ds.batches(part, batch, shuffle=True, seed=int(rng.integers(1 << 31))):
             seen += len(b["label"])
     dt = time.perf_counter() - t0

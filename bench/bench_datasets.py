@@ -62,8 +62,11 @@ def main() -> None:
         for w in sorted({int(x) for x in args.workers.split(",")}, reverse=True):
             wall, n, size = run(kind, jobs, w, args.eps, tmp / f"w{w}")
             rates[w] = n / wall
-            print(f"{kind} eps={args.eps if kind == 'dexnet-2.1' else '-'} workers={w}: {n} datapoints in {wall:.1f} s "
-                  f"= {n / wall:.1f} datapoints/s, {size / max(n, 1):.0f} bytes/datapoint", flush=True)
+            print(
+                f"{kind} eps={args.eps if kind == 'dexnet-2.1' else '-'} workers={w}: {n} datapoints in {wall:.1f} s "
+                f"= {n / wall:.1f} datapoints/s, {size / max(n, 1):.0f} bytes/datapoint",
+                flush=True,
+            )
         if 1 in rates and 2 in rates:
             print(f"{kind}: speed-up 1 -> 2 workers {rates[2] / rates[1]:.2f}x")
     peak_self = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024

@@ -89,9 +89,13 @@ PHYSICS = {
     "tip10+pad2": {**TIP10, "finger_pad_m": 0.002},
 }
 # model variants (protocol quality overrides); paper2026: the judge's friction draws until 24 December 2026
-MODELS = {"paper": {}, "pad_tip": {"contacts": {"pad_tip_m": 0.005}}, "resist": {"resistance": {}},
-          "resist+pad_tip": {"resistance": {}, "contacts": {"pad_tip_m": 0.005}},
-          "paper2026": {"uncertainty": dict(FRICTION_2026)}}
+MODELS = {
+    "paper": {},
+    "pad_tip": {"contacts": {"pad_tip_m": 0.005}},
+    "resist": {"resistance": {}},
+    "resist+pad_tip": {"resistance": {}, "contacts": {"pad_tip_m": 0.005}},
+    "paper2026": {"uncertainty": dict(FRICTION_2026)},
+}
 DELTA = QualityConfig().metric.threshold
 EPS_BINS = [-1.0, 1e-9, 0.001, 0.002, 0.003, 0.005, 1.0]
 MU_BINS = [0.0, 0.2, 0.35, 0.5, 0.7, 1.01]
@@ -107,11 +111,18 @@ def protocol(objects: dict, params: dict, quality: dict | None = None, count: in
         extra["gripper"] = params.pop("gripper")
     if BACKEND["name"] != "pybullet":  # how Bullet holds the table: no other engine has the setting
         params.pop("static_maximal_coordinates", None)
-    return Protocol.model_validate({
-        "benchbin": 1, "name": "fidelity", "objects": objects, "quality": quality or {},
-        "backend": {"name": BACKEND["name"], "execution": "dynamic", "params": {"model_verdict": False, **params}},
-        "conditions": [{"name": f"heap{count}", "heap": {"count": count}, "trials": 1}], "policies": ["supervisor"],
-        **extra})
+    return Protocol.model_validate(
+        {
+            "benchbin": 1,
+            "name": "fidelity",
+            "objects": objects,
+            "quality": quality or {},
+            "backend": {"name": BACKEND["name"], "execution": "dynamic", "params": {"model_verdict": False, **params}},
+            "conditions": [{"name": f"heap{count}", "heap": {"count": count}, "trials": 1}],
+            "policies": ["supervisor"],
+            **extra,
+        }
+    )
 
 
 def object_sets(args) -> list[tuple[str, dict]]:
@@ -138,9 +149,13 @@ def failure_kind(out) -> str:
 def bench_shapes(args) -> None:
     import trimesh
 
-    print("collision shape vs the mesh the grasp database uses: rays at 400 surface points per object "
-          "(within 45 deg of the normal), pybullet ray test vs Embree")
-    print(f"{'objects':<18} {'collision':<14} {'|offset| median':>15} {'p90':>6} {'normal angle median':>20} {'p90':>6}")
+    print(
+        "collision shape vs the mesh the grasp database uses: rays at 400 surface points per object "
+        "(within 45 deg of the normal), pybullet ray test vs Embree"
+    )
+    print(
+        f"{'objects':<18} {'collision':<14} {'|offset| median':>15} {'p90':>6} {'normal angle median':>20} {'p90':>6}"
+    )
     for label, spec in object_sets(args):
         for mode in ("decomposition", "convex_hull", "exact"):
             p = protocol(spec, {"collision": mode})
@@ -167,11 +182,15 @@ def bench_shapes(args) -> None:
                 cos = np.abs(np.einsum("ij,ij->i", n_mesh, d))
                 ok = np.isfinite(t_mesh) & np.isfinite(t_pb) & (cos > 0.7)
                 off.append(np.median(np.abs(t_mesh - t_pb)[ok] * cos[ok]))
-                ang.append(np.median(np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", n_mesh[ok], n_pb[ok]), -1, 1)))))
+                ang.append(
+                    np.median(np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", n_mesh[ok], n_pb[ok]), -1, 1))))
+                )
             be.close()
             off, ang = 1000 * np.asarray(off), np.asarray(ang)
-            print(f"{label:<18} {mode:<14} {np.median(off):>12.2f} mm {np.percentile(off, 90):>6.2f} "
-                  f"{np.median(ang):>17.1f} deg {np.percentile(ang, 90):>6.1f}")
+            print(
+                f"{label:<18} {mode:<14} {np.median(off):>12.2f} mm {np.percentile(off, 90):>6.2f} "
+                f"{np.median(ang):>17.1f} deg {np.percentile(ang, 90):>6.1f}"
+            )
     print("(per object medians; the offset includes pybullet's 1 mm collision margin around mesh shapes)")
 
 
@@ -223,21 +242,29 @@ def pct(x) -> str:
 def report_single(label: str, physics: str, rows: list[dict]) -> None:
     lifted = np.array([r["lifted"] for r in rows])
     mu = np.array([r["mu"] for r in rows])
-    print(f"\n[{label}] physics {physics}: {len(rows)} grasps on {len({r['object'] for r in rows})} objects, "
-          f"all lift {pct(lifted)}, CPU {np.mean([r['cpu_s'] for r in rows]):.3f} s/attempt")
+    print(
+        f"\n[{label}] physics {physics}: {len(rows)} grasps on {len({r['object'] for r in rows})} objects, "
+        f"all lift {pct(lifted)}, CPU {np.mean([r['cpu_s'] for r in rows]):.3f} s/attempt"
+    )
     for m in MODELS:
         acc = np.array([r[m][0] for r in rows])
         eps = np.array([r[m][1] for r in rows])
         kinds = Counter(r["kind"] for r, a in zip(rows, acc) if a and not r["lifted"])
-        print(f"  model {m:<14} accepted lift {pct(lifted[acc])}   rejected lift {pct(lifted[~acc])}   "
-              f"failures of accepted: {dict(kinds)}")
+        print(
+            f"  model {m:<14} accepted lift {pct(lifted[acc])}   rejected lift {pct(lifted[~acc])}   "
+            f"failures of accepted: {dict(kinds)}"
+        )
         source = np.array([r["source"] for r in rows])
-        print("    accepted lift by candidate source: " + " | ".join(
-            f"{src}: {pct(lifted[acc & (source == src)])}" for src in sorted(set(source))))
+        print(
+            "    accepted lift by candidate source: "
+            + " | ".join(f"{src}: {pct(lifted[acc & (source == src)])}" for src in sorted(set(source)))
+        )
         # the unperturbed epsilon: the contacts as judged, at the heap's own friction (no Monte-Carlo)
         nominal = np.array([r[m][3] for r in rows])
-        print(f"    accepted lift by unperturbed epsilon: 0 {pct(lifted[acc & (nominal <= 0)])} | (0, delta] "
-              f"{pct(lifted[acc & (nominal > 0) & (nominal <= DELTA)])} | > delta {pct(lifted[acc & (nominal > DELTA)])}")
+        print(
+            f"    accepted lift by unperturbed epsilon: 0 {pct(lifted[acc & (nominal <= 0)])} | (0, delta] "
+            f"{pct(lifted[acc & (nominal > 0) & (nominal <= DELTA)])} | > delta {pct(lifted[acc & (nominal > DELTA)])}"
+        )
         curve = []
         for lo, hi in zip(EPS_BINS[:-1], EPS_BINS[1:]):
             sel = (eps > lo) & (eps <= hi)
@@ -247,15 +274,21 @@ def report_single(label: str, physics: str, rows: list[dict]) -> None:
         by_mu = []
         for lo, hi in zip(MU_BINS[:-1], MU_BINS[1:]):
             sel = (mu >= lo) & (mu < hi)
-            by_mu.append(f"[{lo:g}, {min(hi, 1):g}): accepts {100 * acc[sel].mean():.0f}%, lift acc {pct(lifted[sel & acc])} "
-                         f"rej {pct(lifted[sel & ~acc])}" if sel.any() else f"[{lo:g}, {hi:g}): -")
+            by_mu.append(
+                f"[{lo:g}, {min(hi, 1):g}): accepts {100 * acc[sel].mean():.0f}%, lift acc {pct(lifted[sel & acc])} "
+                f"rej {pct(lifted[sel & ~acc])}"
+                if sel.any()
+                else f"[{lo:g}, {hi:g}): -"
+            )
         print("    by friction: " + "\n                 ".join(by_mu))
     if LIST_FAILURES:
         print("  failures of paper-model-accepted grasps (object, mu, robust eps, unperturbed eps, source, kind):")
         for r in rows:
             if r["paper"][0] and not r["lifted"]:
-                print(f"    {r['object']:<28} mu {r['mu']:.2f}  robust {r['paper'][1]:.4f}  unperturbed {r['paper'][3]:.4f}  "
-                      f"{r['source']:<14} {r['kind']}")
+                print(
+                    f"    {r['object']:<28} mu {r['mu']:.2f}  robust {r['paper'][1]:.4f}  unperturbed "
+                    f"{r['paper'][3]:.4f}  {r['source']:<14} {r['kind']}"
+                )
 
 
 def bench_single(args) -> None:
@@ -271,8 +304,9 @@ def lift_box(density: float, mu: float, params: dict):
     objs = open_object_set(p.objects)
     be = make_backend(p)
     cam = sample_camera(p.camera, np.random.default_rng(0))
-    be.reset(HeapSpec(0, ["box_30x40x60"], [np.zeros(2)], [np.array([0, 0, 0, 1.0])], mu, cam),
-             [objs.asset("box_30x40x60")])
+    be.reset(
+        HeapSpec(0, ["box_30x40x60"], [np.zeros(2)], [np.array([0, 0, 0, 1.0])], mu, cam), [objs.asset("box_30x40x60")]
+    )
     st = be.state().objects[0]
     g = Grasp3D(st.pose[:3, 3].copy(), np.array([1.0, 0, 0]), np.array([0, 0, -1.0]), 0.05)
     j = judge_grasp(g, be.state().objects, mu, p.gripper, p.quality, 0.0)
@@ -284,28 +318,40 @@ def lift_box(density: float, mu: float, params: dict):
 
 def bench_lowmu(args) -> None:
     """A 30 x 40 x 60 mm box standing on its end, grasped through its centre across the 30 mm side."""
-    print("box 30 x 40 x 60 mm, grasped through its centre across 30 mm, 20 N jaws: dynamic lift vs the model; "
-          "Coulomb holds it while 2 mu 20 N > m (g + a)")
-    print(f"{'mass':>6} {'mu':>5} {'epsilon':>8} {'robust eps':>10} {'model':>7} {'holds load':>10} {'resist':>7} "
-          f"{'dynamic':>9} {'(no accel limit)':>17}")
+    print(
+        "box 30 x 40 x 60 mm, grasped through its centre across 30 mm, 20 N jaws: dynamic lift vs the model; "
+        "Coulomb holds it while 2 mu 20 N > m (g + a)"
+    )
+    print(
+        f"{'mass':>6} {'mu':>5} {'epsilon':>8} {'robust eps':>10} {'model':>7} {'holds load':>10} {'resist':>7} "
+        f"{'dynamic':>9} {'(no accel limit)':>17}"
+    )
     for mass in (0.05, 0.2):
         density = mass / (0.03 * 0.04 * 0.06)
         for mu in (0.05, 0.075, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.5):
             m, j, r, limited = lift_box(density, mu, {})
             _, _, _, unlimited = lift_box(density, mu, {"arm_accel_m_s2": None})
-            print(f"{1000 * m:>4.0f} g {mu:>5.3g} {j.epsilon:>8.4f} {j.robust_epsilon:>10.4f} "
-                  f"{'accept' if j.success else 'reject':>7} {r.info['holds_load']:>10.2f} "
-                  f"{'accept' if r.success else 'reject':>7} {limited:>9} {unlimited:>17}")
+            print(
+                f"{1000 * m:>4.0f} g {mu:>5.3g} {j.epsilon:>8.4f} {j.robust_epsilon:>10.4f} "
+                f"{'accept' if j.success else 'reject':>7} {r.info['holds_load']:>10.2f} "
+                f"{'accept' if r.success else 'reject':>7} {limited:>9} {unlimited:>17}"
+            )
 
 
 # -- heaps ----------------------------------------------------------------------------------------------
 def bench_heaps(args) -> None:
-    print(f"supervisor on heaps of {args.size} (random_urdfs test), dynamic execution, up to {args.attempts} attempts "
-          f"per heap, {args.heaps} heaps")
+    print(
+        f"supervisor on heaps of {args.size} (random_urdfs test), dynamic execution, up to {args.attempts} attempts "
+        f"per heap, {args.heaps} heaps"
+    )
     for physics in args.physics.split(","):
         for model in args.models.split(","):
-            p = protocol({"set": "random_urdfs", "split": "test"}, {**PHYSICS[physics], "model_verdict": True},
-                         MODELS[model], count=args.size)
+            p = protocol(
+                {"set": "random_urdfs", "split": "test"},
+                {**PHYSICS[physics], "model_verdict": True},
+                MODELS[model],
+                count=args.size,
+            )
             objs = open_object_set(p.objects)
             names = objs.valid_names()
             be = make_backend(p)
@@ -334,9 +380,11 @@ def bench_heaps(args) -> None:
             ok = np.array([o.success for o in outs])
             verdict = np.array([bool(o.info.get("model_verdict")) for o in outs])
             kinds = Counter(failure_kind(o) for o in outs if not o.success)
-            print(f"  physics {physics:<8} model {model:<8}: success {pct(ok)}; model accepts {pct(verdict)} of them "
-                  f"(lift {pct(ok[verdict])}); failures {dict(kinds)}; longest failure run {max(streak, default=0)}; "
-                  f"CPU {np.median(cpu):.3f} s/attempt")
+            print(
+                f"  physics {physics:<8} model {model:<8}: success {pct(ok)}; model accepts {pct(verdict)} of them "
+                f"(lift {pct(ok[verdict])}); failures {dict(kinds)}; longest failure run {max(streak, default=0)}; "
+                f"CPU {np.median(cpu):.3f} s/attempt"
+            )
 
 
 def bench_pairs(args) -> None:
@@ -344,14 +392,18 @@ def bench_pairs(args) -> None:
     is executed on a fresh reset of the heap (which settles alike under every variant: the gripper is
     parked), so every variant's outcomes are paired grasp by grasp."""
     variants = args.physics.split(",")
-    print(f"paired: up to {args.per_object} model-accepted supervisor candidates on each of {args.heaps} heaps of "
-          f"{args.size} (random_urdfs test, heaps seeded 5000 + h as `heaps`), each executed on a fresh reset, "
-          f"backend {BACKEND['name']}, physics {variants}")
+    print(
+        f"paired: up to {args.per_object} model-accepted supervisor candidates on each of {args.heaps} heaps of "
+        f"{args.size} (random_urdfs test, heaps seeded 5000 + h as `heaps`), each executed on a fresh reset, "
+        f"backend {BACKEND['name']}, physics {variants}"
+    )
     base = protocol({"set": "random_urdfs", "split": "test"}, {}, count=args.size)
     objs = open_object_set(base.objects)
     names = objs.valid_names()
-    bes = {v: make_backend(protocol({"set": "random_urdfs", "split": "test"}, dict(PHYSICS[v]), count=args.size))
-           for v in variants}
+    bes = {
+        v: make_backend(protocol({"set": "random_urdfs", "split": "test"}, dict(PHYSICS[v]), count=args.size))
+        for v in variants
+    }
     sup = make_policy("supervisor", {}, PolicyContext.from_protocol(base))
     rows = []
     for h in range(args.heaps):
@@ -386,18 +438,24 @@ def bench_pairs(args) -> None:
     for v in variants:
         ok = np.array([r[v][0] for r in rows])
         multi = np.array([r[v][2] > 1 for r in rows])
-        print(f"  {v:<10} lift {pct(ok)}; fingers touched more than one object in {pct(multi)} "
-              f"(lift {pct(ok[multi])}; one object: {pct(ok[~multi])}); failures "
-              f"{dict(Counter(r[v][1] for r in rows if not r[v][0]))}")
+        print(
+            f"  {v:<10} lift {pct(ok)}; fingers touched more than one object in {pct(multi)} "
+            f"(lift {pct(ok[multi])}; one object: {pct(ok[~multi])}); failures "
+            f"{dict(Counter(r[v][1] for r in rows if not r[v][0]))}"
+        )
     if len(variants) >= 2:
         a, b = variants[:2]
         both = Counter((r[a][0], r[b][0]) for r in rows)
-        print(f"  paired {a} / {b}: both lift {both[(True, True)]}, only {a} {both[(True, False)]}, only {b} "
-              f"{both[(False, True)]}, neither {both[(False, False)]}")
+        print(
+            f"  paired {a} / {b}: both lift {both[(True, True)]}, only {a} {both[(True, False)]}, only {b} "
+            f"{both[(False, True)]}, neither {both[(False, False)]}"
+        )
         for r in rows:
             if r[a][0] != r[b][0]:
-                print(f"    heap {r['heap']:>3} mu {r['mu']:.2f} {r['object']:<26} {a}: {r[a][1]} (touched {r[a][2]})"
-                      f"  {b}: {r[b][1]} (touched {r[b][2]})")
+                print(
+                    f"    heap {r['heap']:>3} mu {r['mu']:.2f} {r['object']:<26} {a}: {r[a][1]} (touched {r[a][2]})"
+                    f"  {b}: {r[b][1]} (touched {r[b][2]})"
+                )
 
 
 # -- attempt cost ---------------------------------------------------------------------------------------
@@ -408,15 +466,20 @@ def cost_attempts(params: dict, heaps: int):
 
 
 def bench_cost(args) -> None:
-    print(f"dynamic attempt cost on heaps of 10 (random_urdfs test, force-closure grasps, {args.heaps} heaps x 3 "
-          "attempts): CPU seconds of execute()")
-    for label, params in (("model_verdict off", {"model_verdict": False}), ("model_verdict on", {"model_verdict": True}),
-                          ("on, collision exact", {"model_verdict": True, "collision": "exact"}),
-                          ("on, flat finger face", {"model_verdict": True, "finger_pad_m": 0.0}),
-                          ("on, multibody table", {"model_verdict": True, "static_maximal_coordinates": False}),
-                          ("on, joint-velocity stop", {"model_verdict": True, "close_stop": "joint_velocity"}),
-                          ("on, both as before", {"model_verdict": True, **BULLET_2026}),
-                          ("on, as before, 5 mm tips", {"model_verdict": True, **TIP5})):
+    print(
+        f"dynamic attempt cost on heaps of 10 (random_urdfs test, force-closure grasps, {args.heaps} heaps x 3 "
+        "attempts): CPU seconds of execute()"
+    )
+    for label, params in (
+        ("model_verdict off", {"model_verdict": False}),
+        ("model_verdict on", {"model_verdict": True}),
+        ("on, collision exact", {"model_verdict": True, "collision": "exact"}),
+        ("on, flat finger face", {"model_verdict": True, "finger_pad_m": 0.0}),
+        ("on, multibody table", {"model_verdict": True, "static_maximal_coordinates": False}),
+        ("on, joint-velocity stop", {"model_verdict": True, "close_stop": "joint_velocity"}),
+        ("on, both as before", {"model_verdict": True, **BULLET_2026}),
+        ("on, as before, 5 mm tips", {"model_verdict": True, **TIP5}),
+    ):
         cpu, verdict_cpu = [], []
         for be, g in cost_attempts(params, args.heaps):
             if params["model_verdict"]:
@@ -429,7 +492,10 @@ def bench_cost(args) -> None:
             be.execute(g)
             cpu.append(time.process_time() - t0)
         extra = f"; of which the verdict {np.median(verdict_cpu):.4f} s" if verdict_cpu else ""
-        print(f"  {label:<25} median {np.median(cpu):.3f} s, p90 {np.percentile(cpu, 90):.3f} s ({len(cpu)} attempts){extra}")
+        print(
+            f"  {label:<25} median {np.median(cpu):.3f} s, p90 {np.percentile(cpu, 90):.3f} s ({len(cpu)} "
+            f"attempts){extra}"
+        )
 
 
 def bench_profile(args) -> None:
@@ -470,7 +536,9 @@ def bench_profile(args) -> None:
                     return real(*a, **k)
                 finally:
                     phase[0] = {"approach": "close", "lift": "hold"}.get(phase[0], before)
+
             return run
+
         return wrap
 
     def counted(real):
@@ -479,6 +547,7 @@ def bench_profile(args) -> None:
             real(self, n)
             cpu[phase[0]] += time.process_time() - t0
             steps[phase[0]] += n
+
         return step
 
     def timed(label):  # a phase that does not step (the verdict)
@@ -489,7 +558,9 @@ def bench_profile(args) -> None:
                     return real(*a, **k)
                 finally:
                     cpu[label] += time.process_time() - t0
+
             return run
+
         return wrap
 
     def bullet_timings(path: str, into: Counter, calls: Counter) -> None:
@@ -506,15 +577,18 @@ def bench_profile(args) -> None:
                         calls[name] += 1
                         break
 
-    lift_or_approach = (lambda self, start, end, *a, **k: "lift" if end[2] > start[2] + 1e-6 else "approach")
+    lift_or_approach = lambda self, start, end, *a, **k: "lift" if end[2] > start[2] + 1e-6 else "approach"
     for variant in args.physics.split(","):
         cpu.clear()
         steps.clear()
         bt, bc = Counter(), Counter()
         n = 0
-        with patched(World, "step", counted), patched(Gripper, "move_linear", in_phase(lift_or_approach)), \
-                patched(HeapBackend, "after_attempt", in_phase(lambda *a: "settling after")), \
-                patched(dynamic, "quasi_static_verdict", timed("verdict")):
+        with (
+            patched(World, "step", counted),
+            patched(Gripper, "move_linear", in_phase(lift_or_approach)),
+            patched(HeapBackend, "after_attempt", in_phase(lambda *a: "settling after")),
+            patched(dynamic, "quasi_static_verdict", timed("verdict")),
+        ):
             for be, g in cost_attempts({"model_verdict": True, **PHYSICS[variant]}, args.heaps):
                 log = None
                 if args.bullet_profile:
@@ -537,11 +611,13 @@ def bench_profile(args) -> None:
             print(f"  {ph:<15} {1000 * cpu[ph] / n:6.1f} ms, {steps[ph] / n:6.1f} steps per attempt{per_step}")
         if bt:
             total = bt["internalSingleStepSimulation"]
-            print(f"  Bullet: steps {total / 1e3:.0f} ms (profiled), solver (processIslands) "
-                  f"{100 * bt['processIslands'] / total:.0f} %, collision detection "
-                  f"{100 * bt['performDiscreteCollisionDetection'] / total:.0f} %; contact rows: multibody "
-                  f"{bc['setupMultiBodyContactConstraint']:,}, multibody rolling friction "
-                  f"{bc['addMultiBodyRollingFrictionConstraint']:,}")
+            print(
+                f"  Bullet: steps {total / 1e3:.0f} ms (profiled), solver (processIslands) "
+                f"{100 * bt['processIslands'] / total:.0f} %, collision detection "
+                f"{100 * bt['performDiscreteCollisionDetection'] / total:.0f} %; contact rows: multibody "
+                f"{bc['setupMultiBodyContactConstraint']:,}, multibody rolling friction "
+                f"{bc['addMultiBodyRollingFrictionConstraint']:,}"
+            )
 
 
 def main() -> None:
@@ -555,14 +631,24 @@ def main() -> None:
     ap.add_argument("--size", type=int, default=5)
     ap.add_argument("--attempts", type=int, default=5)
     ap.add_argument("--seed", type=int, default=7)
-    ap.add_argument("--backend", default="pybullet", help="pybullet or sapien (physics variants: only the "
-                    "params that backend has, e.g. default, step, exact)")
-    ap.add_argument("--bullet-profile", action="store_true", help="profile: also Bullet's own timings (slow: "
-                    "about 40 MB of trace per attempt, read and deleted)")
+    ap.add_argument(
+        "--backend",
+        default="pybullet",
+        help="pybullet or sapien (physics variants: only the params that backend has, e.g. default, step, exact)",
+    )
+    ap.add_argument(
+        "--bullet-profile",
+        action="store_true",
+        help="profile: also Bullet's own timings (slow: about 40 MB of trace per attempt, read and deleted)",
+    )
     ap.add_argument("--list-failures", action="store_true", help="single: list every model-accepted grasp that fails")
-    ap.add_argument("--vhacd", default=None, metavar="HULLS,RESOLUTION,VERTICES",
-                    help="V-HACD settings of the decompositions instead of benchbin.objects.decompose.VHACD_PARAMS "
-                    "(cached under their own key)")
+    ap.add_argument(
+        "--vhacd",
+        default=None,
+        metavar="HULLS,RESOLUTION,VERTICES",
+        help="V-HACD settings of the decompositions instead of benchbin.objects.decompose.VHACD_PARAMS "
+        "(cached under their own key)",
+    )
     args = ap.parse_args()
     if args.vhacd:
         from benchbin.objects import decompose
@@ -573,8 +659,15 @@ def main() -> None:
     BACKEND["name"] = args.backend
     global LIST_FAILURES
     LIST_FAILURES = args.list_failures
-    {"shapes": bench_shapes, "single": bench_single, "lowmu": bench_lowmu, "heaps": bench_heaps,
-     "pairs": bench_pairs, "cost": bench_cost, "profile": bench_profile}[args.what](args)
+    {
+        "shapes": bench_shapes,
+        "single": bench_single,
+        "lowmu": bench_lowmu,
+        "heaps": bench_heaps,
+        "pairs": bench_pairs,
+        "cost": bench_cost,
+        "profile": bench_profile,
+    }[args.what](args)
 
 
 if __name__ == "__main__":

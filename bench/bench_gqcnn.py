@@ -78,8 +78,10 @@ def bench_inference(model: GQCNN, data: ArrayData, compile_: bool) -> None:
         ("bf16 + channels_last, one pass per batch", dict(dtype="bf16", channels_last=True), None),
     ]
     if compile_:
-        variants += [("bf16 + channels_last + compile", dict(dtype="bf16", channels_last=True, compile=True), 64),
-                     ("fp32 + channels_last + compile", dict(dtype="fp32", channels_last=True, compile=True), 64)]
+        variants += [
+            ("bf16 + channels_last + compile", dict(dtype="bf16", channels_last=True, compile=True), 64),
+            ("fp32 + channels_last + compile", dict(dtype="fp32", channels_last=True, compile=True), 64),
+        ]
     batches = (1, 64, 512)
     print(f"{'variant':42s}" + "".join(f"{'batch ' + str(b):>26s}" for b in batches) + "   (micro-batch)")
     for label, kw, micro in variants:
@@ -123,10 +125,15 @@ def bench_layers(model: GQCNN, data: ArrayData, batch: int = 64) -> None:
         d = F.relu(m.conv2_1(c))
         e = F.relu(m.conv2_2(d))
         flat = m.flatten_conv(m.lrn2(e))
-        layers = [("conv1_1", m.conv1_1, x, 7 * 7 * 1 * 64 * 32 * 32), ("conv1_2", m.conv1_2, a, 5 * 5 * 64 * 64 * 32 * 32),
-                  ("lrn1", m.lrn1, b, None), ("conv2_1", m.conv2_1, c, 3 * 3 * 64 * 64 * 16 * 16),
-                  ("conv2_2", m.conv2_2, d, 3 * 3 * 64 * 64 * 16 * 16), ("lrn2", m.lrn2, e, None),
-                  ("fc3", m.fc3, flat, 16384 * 1024)]
+        layers = [
+            ("conv1_1", m.conv1_1, x, 7 * 7 * 1 * 64 * 32 * 32),
+            ("conv1_2", m.conv1_2, a, 5 * 5 * 64 * 64 * 32 * 32),
+            ("lrn1", m.lrn1, b, None),
+            ("conv2_1", m.conv2_1, c, 3 * 3 * 64 * 64 * 16 * 16),
+            ("conv2_2", m.conv2_2, d, 3 * 3 * 64 * 64 * 16 * 16),
+            ("lrn2", m.lrn2, e, None),
+            ("fc3", m.fc3, flat, 16384 * 1024),
+        ]
         for name, layer, inp, macs in layers:
             ms = median_ms(layer, inp)
             rate = "" if macs is None else f"   {macs * batch / ms / 1e6:6.1f} GMAC/s"
@@ -139,8 +146,10 @@ def bench_bf16_cost(model: GQCNN, data: ArrayData, which: str) -> None:
     print(f"\n== bf16 accuracy cost ({which}) ==")
     d = bf16_prob_delta(model, data.crops, data.depth_m)
     p = Scorer(model).predict(data.crops, data.depth_m)
-    print(f"max |P_bf16 - P_fp32| over {len(data)} crops: {d:.2e} (fp32 probabilities span "
-          f"[{p.min():.3f}, {p.max():.3f}], mean {p.mean():.3f})")
+    print(
+        f"max |P_bf16 - P_fp32| over {len(data)} crops: {d:.2e} (fp32 probabilities span "
+        f"[{p.min():.3f}, {p.max():.3f}], mean {p.mean():.3f})"
+    )
 
 
 def bench_training(data: ArrayData, val: ArrayData, compile_: bool) -> None:
@@ -150,8 +159,18 @@ def bench_training(data: ArrayData, val: ArrayData, compile_: bool) -> None:
         ("full fp32", dict(), 64, 14),
         ("full bf16 autocast + channels_last", dict(bf16=True, channels_last=True), 64, 14),
         ("full bf16 autocast", dict(bf16=True), 64, 14),
-        *([("full bf16 autocast + channels_last + compile", dict(bf16=True, channels_last=True, compile=True), 64, 14)]
-          if compile_ else []),
+        *(
+            [
+                (
+                    "full bf16 autocast + channels_last + compile",
+                    dict(bf16=True, channels_last=True, compile=True),
+                    64,
+                    14,
+                )
+            ]
+            if compile_
+            else []
+        ),
         # channels_last only speeds up computing the feature cache here
         ("frozen conv, cached bf16 features, fp32 head", dict(frozen, bf16=False), 64, 40),
         ("frozen conv, cached bf16 features, bf16 head", frozen, 64, 40),
@@ -161,8 +180,9 @@ def bench_training(data: ArrayData, val: ArrayData, compile_: bool) -> None:
     for label, kw, batch, steps in runs:
         n = batch * steps
         sub = ArrayData(data.crops[:n], data.depth_m[:n], data.label[:n], name="synthetic")
-        config = config_from_dict({"epochs": 1, "batch_size": batch, "checkpoint_every_s": 1e9,
-                                   "decay_epochs": 1.0, **kw})
+        config = config_from_dict(
+            {"epochs": 1, "batch_size": batch, "checkpoint_every_s": 1e9, "decay_epochs": 1.0, **kw}
+        )
         stamps, cpu_stamps, cache_times = [], [], []
         t0 = [time.perf_counter()]
 
@@ -195,14 +215,21 @@ def main() -> None:
     ap.add_argument("--no-compile", action="store_true", help="skip the torch.compile variants")
     ap.add_argument("--card", help="a model card: measure the bf16 accuracy cost on that model")
     ap.add_argument("--skip", nargs="*", default=[], choices=["inference", "bf16", "training"])
-    ap.add_argument("--threads", type=int, default=2, choices=[1, 2],
-                    help="torch threads (2, the project's budget; 1 gives CPU-time figures free of OpenMP waiting)")
+    ap.add_argument(
+        "--threads",
+        type=int,
+        default=2,
+        choices=[1, 2],
+        help="torch threads (2, the project's budget; 1 gives CPU-time figures free of OpenMP waiting)",
+    )
     ap.add_argument("--layers", action="store_true", help="also time each fp32 layer (profile of a forward pass)")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
-    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, "
-          f"bf16 native: {torch.ops.mkldnn._is_mkldnn_bf16_supported()}, {os.cpu_count()} CPUs, "
-          f"load average {os.getloadavg()[0]:.1f} (other work on the CPUs slows every figure)")
+    print(
+        f"torch {torch.__version__}, {torch.get_num_threads()} threads, "
+        f"bf16 native: {torch.ops.mkldnn._is_mkldnn_bf16_supported()}, {os.cpu_count()} CPUs, "
+        f"load average {os.getloadavg()[0]:.1f} (other work on the CPUs slows every figure)"
+    )
     data = synthetic(8192)
     model = GQCNN(torch.Generator().manual_seed(0))
     model.set_normalization(0.69, 0.015, 0.68, 0.011)

@@ -33,8 +33,10 @@ def bench_epsilon(n: int = 20000) -> None:
     t0 = time.perf_counter()
     e = epsilon(pts, nrm, mu, cfg)
     dt = time.perf_counter() - t0
-    print(f"epsilon, force-closure pairs (every one a 6-D hull): {n / dt:,.0f} evaluations/s on one core "
-          f"({100 * (e > 0).mean():.0f}% > 0)")
+    print(
+        f"epsilon, force-closure pairs (every one a 6-D hull): {n / dt:,.0f} evaluations/s on one core "
+        f"({100 * (e > 0).mean():.0f}% > 0)"
+    )
     mixed = nrm.copy()
     flip = rng.random(n) < 0.5
     mixed[flip, 1] = -mixed[flip, 1]  # half of them outside the cones
@@ -58,13 +60,18 @@ def bench_robust_and_db(n_objects: int) -> None:
         counts.append(len(db))
         if len(db):
             t0 = time.perf_counter()
-            grasp_quality(a.raycaster(), db.centers, db.axes, cfg.width_m, 0.5, QualityConfig(),
-                          np.random.default_rng(1))
+            grasp_quality(
+                a.raycaster(), db.centers, db.axes, cfg.width_m, 0.5, QualityConfig(), np.random.default_rng(1)
+            )
             robust_rates.append(len(db) / (time.perf_counter() - t0))
-    print(f"grasp database, {len(names)} random_urdfs objects: median {np.median(times):.2f} s per object "
-          f"(max {np.max(times):.2f} s) for a median of {np.median(counts):.0f} grasps")
-    print(f"robust epsilon (25 samples, contacts + wrench hulls): median {np.median(robust_rates):,.0f} grasps/s "
-          f"= {25 * np.median(robust_rates):,.0f} sample evaluations/s on one core")
+    print(
+        f"grasp database, {len(names)} random_urdfs objects: median {np.median(times):.2f} s per object "
+        f"(max {np.max(times):.2f} s) for a median of {np.median(counts):.0f} grasps"
+    )
+    print(
+        f"robust epsilon (25 samples, contacts + wrench hulls): median {np.median(robust_rates):,.0f} grasps/s "
+        f"= {25 * np.median(robust_rates):,.0f} sample evaluations/s on one core"
+    )
 
 
 def bench_quasi_static(heaps: int) -> None:

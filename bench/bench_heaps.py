@@ -32,11 +32,16 @@ from benchbin.sim.heap import sample_heap
 
 
 def protocol(n: int, objects: str, backend: str = "pybullet") -> Protocol:
-    return Protocol.model_validate({
-        "benchbin": 1, "name": "bench-heaps", "objects": {"set": objects},
-        "backend": {"name": backend, "execution": "quasi_static"},
-        "conditions": [{"name": f"heap{n}", "heap": {"count": n}, "trials": 1}], "policies": ["random"],
-    })
+    return Protocol.model_validate(
+        {
+            "benchbin": 1,
+            "name": "bench-heaps",
+            "objects": {"set": objects},
+            "backend": {"name": backend, "execution": "quasi_static"},
+            "conditions": [{"name": f"heap{n}", "heap": {"count": n}, "trials": 1}],
+            "policies": ["random"],
+        }
+    )
 
 
 class _Timer:
@@ -54,8 +59,10 @@ class _Timer:
 
     def line(self, label: str, unit: float = 1.0, name: str = "s") -> str:
         w, c = np.asarray(self.wall) * unit, np.asarray(self.cpu) * unit
-        return (f"  {label:32s} wall median {np.median(w):.3g} {name} (max {w.max():.3g}), "
-                f"CPU median {np.median(c):.3g} {name}")
+        return (
+            f"  {label:32s} wall median {np.median(w):.3g} {name} (max {w.max():.3g}), "
+            f"CPU median {np.median(c):.3g} {name}"
+        )
 
 
 class _Ctx:  # what placed_heap needs of a TrialContext
@@ -106,12 +113,16 @@ def bench(n: int, args, out: Path) -> None:
     print(load.line("read + rebuild assets", 1000, "ms"))
     print(place.line("place + rest (reset, placed)"))
     sh = np.asarray(shift)
-    print(f"  placed objects' largest move     median {1000 * np.median(sh):.3f} mm (max {1000 * sh.max():.3f}); "
-          f"{(sh <= 0.005).sum()}/{len(sh)} heaps within the default 5 mm tolerance")
+    print(
+        f"  placed objects' largest move     median {1000 * np.median(sh):.3f} mm (max {1000 * sh.max():.3f}); "
+        f"{(sh <= 0.005).sum()}/{len(sh)} heaps within the default 5 mm tolerance"
+    )
     if sap_shift:
         s = np.asarray(sap_shift)
-        print(f"  same manifests on SAPIEN: move   median {1000 * np.median(s):.2f} mm (max {1000 * s.max():.2f}); "
-              f"{(s <= 0.005).sum()}/{len(s)} heaps within the default 5 mm tolerance")
+        print(
+            f"  same manifests on SAPIEN: move   median {1000 * np.median(s):.2f} mm (max {1000 * s.max():.2f}); "
+            f"{(s <= 0.005).sum()}/{len(s)} heaps within the default 5 mm tolerance"
+        )
         sapien.close()
 
 

@@ -1,8 +1,10 @@
 """Where the image policies lose grasps on heaps of 5 (random_urdfs test), one attempt per heap.
 
-    python bench/bench_image_policies.py first [--heaps 30] [--policies P;P...] [--execution quasi_static] [--variants noisy,clean,rescaled]
+    python bench/bench_image_policies.py first [--heaps 30] [--policies P;P...] [--execution quasi_static]
+        [--variants noisy,clean,rescaled]
     python bench/bench_image_policies.py single [--objects 100] [--seed 7] [--policies P;P...]
-    python bench/bench_image_policies.py seeds [--heaps 20] [--policy dexnet-2.1] [--params '{"eps": 0.9}'] [--mu-blind K]
+    python bench/bench_image_policies.py seeds [--heaps 20] [--policy dexnet-2.1] [--params '{"eps": 0.9}']
+        [--mu-blind K]
 
 ``first``: each heap is dropped once (seeds 1000 + i, table2's seed 2) and every policy plans its
 first attempt on three versions of the same observation: the noisy image, the noiseless render
@@ -43,10 +45,17 @@ from benchbin.types import Grasp2D, Observation
 
 
 def setup(n: int, execution: str):
-    p = Protocol.model_validate({
-        "benchbin": 1, "name": "bench-image-policies", "seed": 2,
-        "objects": {"set": "random_urdfs", "split": "test"}, "backend": {"name": "pybullet", "execution": execution},
-        "conditions": [{"name": "heap5", "heap": {"count": 5}, "trials": n}], "policies": ["random"]})
+    p = Protocol.model_validate(
+        {
+            "benchbin": 1,
+            "name": "bench-image-policies",
+            "seed": 2,
+            "objects": {"set": "random_urdfs", "split": "test"},
+            "backend": {"name": "pybullet", "execution": execution},
+            "conditions": [{"name": "heap5", "heap": {"count": 5}, "trials": n}],
+            "policies": ["random"],
+        }
+    )
     objs = open_object_set(p.objects)
     return p, objs, make_backend(p), PolicyContext.from_protocol(p)
 
@@ -69,8 +78,11 @@ def bench_first(args) -> None:
     variants = args.variants.split(",")
     res: dict = {}
     for seed, heap, assets, obs, clean, scale in heaps(p, objs, be, args.heaps):
-        images = {"noisy": obs.depth, "clean": clean.astype(np.float32),
-                  "rescaled": (obs.depth / scale).astype(np.float32)}
+        images = {
+            "noisy": obs.depth,
+            "clean": clean.astype(np.float32),
+            "rescaled": (obs.depth / scale).astype(np.float32),
+        }
         for v in variants:
             o = Observation(images[v], obs.intrinsics, obs.camera_pose, obs.segmask)
             for label, pol in policies.items():
@@ -102,10 +114,17 @@ def make_policies(specs: str, ctx) -> dict:
 def bench_single(args) -> None:
     from bench_fidelity import single_heap
 
-    p = Protocol.model_validate({
-        "benchbin": 1, "name": "bench-image-policies", "objects": {"set": "random_urdfs", "split": "test"},
-        "backend": {"name": "pybullet", "execution": "quasi_static"}, "noise": {"table_calibration": True},
-        "conditions": [{"name": "heap1", "heap": {"count": 1}, "trials": 1}], "policies": ["random"]})
+    p = Protocol.model_validate(
+        {
+            "benchbin": 1,
+            "name": "bench-image-policies",
+            "objects": {"set": "random_urdfs", "split": "test"},
+            "backend": {"name": "pybullet", "execution": "quasi_static"},
+            "noise": {"table_calibration": True},
+            "conditions": [{"name": "heap1", "heap": {"count": 1}, "trials": 1}],
+            "policies": ["random"],
+        }
+    )
     objs = open_object_set(p.objects)
     be = make_backend(p)
     policies = make_policies(args.policies, PolicyContext.from_protocol(p))
@@ -122,8 +141,10 @@ def bench_single(args) -> None:
                 none[label].append(i)
     be.close()
     h = 1000 * np.asarray(heights)
-    print(f"{len(names)} random_urdfs test objects alone on the table (seed {args.seed}), one plan each; "
-          f"resting heights {h.min():.0f}-{h.max():.0f} mm, {np.sum(h < 25)} under 25 mm")
+    print(
+        f"{len(names)} random_urdfs test objects alone on the table (seed {args.seed}), one plan each; "
+        f"resting heights {h.min():.0f}-{h.max():.0f} mm, {np.sum(h < 25)} under 25 mm"
+    )
     for label, idx in none.items():
         hh = h[idx]
         span = f", {hh.min():.0f}-{hh.max():.0f} mm high" if len(idx) else ""
@@ -136,8 +157,9 @@ def friction_quantiles(sim, k: int) -> np.ndarray:
 
     f = sim.friction
     sd = float(np.sqrt(f.variance))
-    return truncnorm.ppf((2 * np.arange(k) + 1) / (2 * k), (f.low - f.mean) / sd, (f.high - f.mean) / sd,
-                         loc=f.mean, scale=sd)
+    return truncnorm.ppf(
+        (2 * np.arange(k) + 1) / (2 * k), (f.low - f.mean) / sd, (f.high - f.mean) / sd, loc=f.mean, scale=sd
+    )
 
 
 def bench_seeds(args) -> None:
@@ -159,8 +181,12 @@ def bench_seeds(args) -> None:
         def accepted(g3, mu=st.friction) -> bool:
             return judge_grasp(g3, st.objects, mu, p.gripper, p.quality, st.table_z, st.obstacles).success
 
-        grasps = [Grasp2D(tuple(c["center_px"][k]), float(c["angle_rad"][k]), float(c["depth_m"][k]),
-                          p.gripper.max_width_m).to_3d(obs.intrinsics, obs.camera_pose) for k in range(len(c["q"]))]
+        grasps = [
+            Grasp2D(
+                tuple(c["center_px"][k]), float(c["angle_rad"][k]), float(c["depth_m"][k]), p.gripper.max_width_m
+            ).to_3d(obs.intrinsics, obs.camera_pose)
+            for k in range(len(c["q"]))
+        ]
         ok = np.array([accepted(g) for g in grasps])
         q = np.asarray(c["q"])
         qs += list(q)
@@ -170,19 +196,33 @@ def bench_seeds(args) -> None:
             score = np.mean([[accepted(g, mu) for g in grasps] for mu in mus], axis=0)
             blind += list(score)
             blind_top = bool(ok[np.lexsort((q, score))[-1]])  # best mean acceptance, ties by the network's q
-        rows.append((ok.mean(), ok[np.argmax(q)], accepted(plan.executed(obs.intrinsics, obs.camera_pose)),
-                     np.nan if blind_top is None else blind_top))
-        print(f"  heap {seed}: mu {st.friction:.2f}, seeds accepted {ok.mean():.2f}, top-q seed {bool(ok[np.argmax(q)])}, "
-              f"plan {rows[-1][2]}" + ("" if blind_top is None else f", mu-blind top seed {blind_top}"), flush=True)
+        rows.append(
+            (
+                ok.mean(),
+                ok[np.argmax(q)],
+                accepted(plan.executed(obs.intrinsics, obs.camera_pose)),
+                np.nan if blind_top is None else blind_top,
+            )
+        )
+        print(
+            f"  heap {seed}: mu {st.friction:.2f}, seeds accepted {ok.mean():.2f}, top-q seed "
+            f"{bool(ok[np.argmax(q)])}, "
+            f"plan {rows[-1][2]}" + ("" if blind_top is None else f", mu-blind top seed {blind_top}"),
+            flush=True,
+        )
     be.close()
     r = np.array(rows, dtype=float)
-    print(f"{len(rows)} heaps: seeds accepted {np.mean(oks):.3f}, AP of q over seeds "
-          f"{average_precision_score(oks, qs):.3f}; heaps with an accepted seed {np.mean(r[:, 0] > 0):.2f}, "
-          f"top-ranked seed accepted {r[:, 1].mean():.2f}, plan accepted {r[:, 2].mean():.2f}")
+    print(
+        f"{len(rows)} heaps: seeds accepted {np.mean(oks):.3f}, AP of q over seeds "
+        f"{average_precision_score(oks, qs):.3f}; heaps with an accepted seed {np.mean(r[:, 0] > 0):.2f}, "
+        f"top-ranked seed accepted {r[:, 1].mean():.2f}, plan accepted {r[:, 2].mean():.2f}"
+    )
     if args.mu_blind:
-        print(f"mu-blind oracle (each seed's acceptance over the friction prior's {args.mu_blind} quantiles "
-              f"{', '.join(f'{m:.2f}' for m in mus)}, full state otherwise): AP over seeds "
-              f"{average_precision_score(oks, blind):.3f}, its top seed accepted {r[:, 3].mean():.2f}")
+        print(
+            f"mu-blind oracle (each seed's acceptance over the friction prior's {args.mu_blind} quantiles "
+            f"{', '.join(f'{m:.2f}' for m in mus)}, full state otherwise): AP over seeds "
+            f"{average_precision_score(oks, blind):.3f}, its top seed accepted {r[:, 3].mean():.2f}"
+        )
 
 
 def main() -> None:
@@ -196,9 +236,14 @@ def main() -> None:
     ap.add_argument("--variants", default="noisy,clean,rescaled")
     ap.add_argument("--policy", default="dexnet-2.1", help="seeds: a GQ-CNN policy (dexnet-2.0, dexnet-2.1, gqcnn)")
     ap.add_argument("--params", default='{"eps": 0.9}', help="seeds: the policy's params")
-    ap.add_argument("--mu-blind", type=int, default=0, metavar="K",
-                    help="seeds: also rank the seeds by their acceptance averaged over K quantiles of the heap "
-                         "friction prior (an oracle that sees the heap but not its friction)")
+    ap.add_argument(
+        "--mu-blind",
+        type=int,
+        default=0,
+        metavar="K",
+        help="seeds: also rank the seeds by their acceptance averaged over K quantiles of the heap "
+        "friction prior (an oracle that sees the heap but not its friction)",
+    )
     args = ap.parse_args()
     args.heaps = args.heaps or (30 if args.what == "first" else 20)
     {"first": bench_first, "single": bench_single, "seeds": bench_seeds}[args.what](args)

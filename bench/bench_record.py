@@ -27,11 +27,17 @@ from benchbin.run.trial import TrialContext
 
 
 def protocol(args) -> Protocol:
-    return Protocol.model_validate({
-        "benchbin": 1, "name": "bench-record", "seed": 5, "objects": {"set": args.objects},
-        "conditions": [{"name": f"heap{args.heap}", "heap": {"count": args.heap}, "trials": args.trials}],
-        "policies": ["force-closure", "random"], "stop": {"consecutive_failures": 3, "max_attempts": 10},
-    })
+    return Protocol.model_validate(
+        {
+            "benchbin": 1,
+            "name": "bench-record",
+            "seed": 5,
+            "objects": {"set": args.objects},
+            "conditions": [{"name": f"heap{args.heap}", "heap": {"count": args.heap}, "trials": args.trials}],
+            "policies": ["force-closure", "random"],
+            "stop": {"consecutive_failures": 3, "max_attempts": 10},
+        }
+    )
 
 
 class HookClock:
@@ -50,6 +56,7 @@ class HookClock:
                 return fn(*a, **kw)
             finally:
                 self.seconds += time.perf_counter() - t0
+
         return wrapper
 
 
@@ -58,7 +65,7 @@ def run(ctx, jobs, out: Path | None) -> tuple[float, float, int]:
     t0, c0 = time.perf_counter(), time.process_time()
     n = 0
     for job in jobs:
-        trial, attempts = (trial_task(ctx, job) if out is None else record_trial(ctx, job, str(out), "bench"))
+        trial, attempts = trial_task(ctx, job) if out is None else record_trial(ctx, job, str(out), "bench")
         n += len(attempts)
     return time.perf_counter() - t0, time.process_time() - c0, n
 
@@ -93,14 +100,22 @@ def main() -> None:
         n_att = n
     ctx.close()
     ms = lambda xs: f"{1000 * np.median(xs):.1f} ms"  # noqa: E731
-    print(f"{len(jobs)} trials, {n_att} attempts per pass ({args.objects}, heaps of {args.heap}, dynamic), "
-          f"{args.repeats} passes each")
-    print(f"per attempt without --record: {ms(plain)}; with: {ms(recorded)}; wall difference "
-          f"{ms(np.subtract(recorded, plain))}")
-    print(f"CPU per attempt without --record: {ms(plain_cpu)}; with: {ms(recorded_cpu)}; difference "
-          f"{ms(np.subtract(recorded_cpu, plain_cpu))}")
-    print(f"per attempt inside the recorder (log + write): {ms(hooks)}; replay size "
-          f"{np.median(sizes) / 1e6:.2f} MB per attempt")
+    print(
+        f"{len(jobs)} trials, {n_att} attempts per pass ({args.objects}, heaps of {args.heap}, dynamic), "
+        f"{args.repeats} passes each"
+    )
+    print(
+        f"per attempt without --record: {ms(plain)}; with: {ms(recorded)}; wall difference "
+        f"{ms(np.subtract(recorded, plain))}"
+    )
+    print(
+        f"CPU per attempt without --record: {ms(plain_cpu)}; with: {ms(recorded_cpu)}; difference "
+        f"{ms(np.subtract(recorded_cpu, plain_cpu))}"
+    )
+    print(
+        f"per attempt inside the recorder (log + write): {ms(hooks)}; replay size "
+        f"{np.median(sizes) / 1e6:.2f} MB per attempt"
+    )
 
 
 if __name__ == "__main__":

@@ -56,8 +56,10 @@ def main() -> None:
         else:
             run = synthetic(args.run or tmp, args.attempts)
         n = _count(run)
-        print(f"synthetic run: {n} attempt records in {sum(1 for _ in (run / 'trials.jsonl').open())} trials "
-              f"(written in {time.perf_counter() - t0:.1f} s); load average {os.getloadavg()[0]:.2f}")
+        print(
+            f"synthetic run: {n} attempt records in {sum(1 for _ in (run / 'trials.jsonl').open())} trials "
+            f"(written in {time.perf_counter() - t0:.1f} s); load average {os.getloadavg()[0]:.2f}"
+        )
         opts = ReportOptions(bootstrap=args.bootstrap, permutations=args.bootstrap)
         best = None
         for i in range(args.repeat):
@@ -66,15 +68,20 @@ def main() -> None:
             t1 = time.perf_counter()
             write_report(report, tmp / f"rep{i}")
             t2, c2 = time.perf_counter(), time.process_time()
-            print(f"  report {i + 1}: {t2 - t0:.2f} s wall, {c2 - c0:.2f} s CPU (build {t1 - t0:.2f} s incl. figures, "
-                  f"write {t2 - t1:.2f} s); {len(report.rows)} rows, {len(report.comparisons)} comparisons")
+            print(
+                f"  report {i + 1}: {t2 - t0:.2f} s wall, {c2 - c0:.2f} s CPU (build {t1 - t0:.2f} s incl. figures, "
+                f"write {t2 - t1:.2f} s); {len(report.rows)} rows, {len(report.comparisons)} comparisons"
+            )
             best = t2 - t0 if best is None else min(best, t2 - t0)
         t0, c0 = time.perf_counter(), time.process_time()
-        build_report([run], ReportOptions(bootstrap=args.bootstrap, permutations=args.bootstrap,
-                                          figures=False)).payload()
+        build_report(
+            [run], ReportOptions(bootstrap=args.bootstrap, permutations=args.bootstrap, figures=False)
+        ).payload()
         stats_only, stats_cpu = time.perf_counter() - t0, time.process_time() - c0
-        print(f"report of {n} attempts: {best:.2f} s (best of {args.repeat}; target <= 20 s); without figures "
-              f"(report --json) {stats_only:.2f} s wall, {stats_cpu:.2f} s CPU; load average now {os.getloadavg()[0]:.2f}")
+        print(
+            f"report of {n} attempts: {best:.2f} s (best of {args.repeat}; target <= 20 s); without figures "
+            f"(report --json) {stats_only:.2f} s wall, {stats_cpu:.2f} s CPU; load average now {os.getloadavg()[0]:.2f}"
+        )
         if args.profile:
             import cProfile
             import pstats

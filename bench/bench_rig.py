@@ -83,9 +83,28 @@ def cpu_s(pid: int) -> float:
 
 def self_signed(folder: Path) -> tuple[str, str]:
     cert, key = folder / "cert.pem", folder / "key.pem"
-    subprocess.run(["openssl", "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "1", "-subj", "/CN=127.0.0.1",
-                    "-addext", "subjectAltName=IP:127.0.0.1", "-keyout", str(key), "-out", str(cert)],
-                   check=True, capture_output=True)
+    subprocess.run(
+        [
+            "openssl",
+            "req",
+            "-x509",
+            "-newkey",
+            "rsa:2048",
+            "-nodes",
+            "-days",
+            "1",
+            "-subj",
+            "/CN=127.0.0.1",
+            "-addext",
+            "subjectAltName=IP:127.0.0.1",
+            "-keyout",
+            str(key),
+            "-out",
+            str(cert),
+        ],
+        check=True,
+        capture_output=True,
+    )
     return str(cert), str(key)
 
 
@@ -110,17 +129,26 @@ def main() -> None:
     cert = key = "-"
     if args.tls:
         cert, key = self_signed(tmp)
-    proc = subprocess.Popen([sys.executable, __file__, "--serve", str(tmp / "state"), cert, key],
-                            stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, __file__, "--serve", str(tmp / "state"), cert, key], stdout=subprocess.PIPE, text=True
+    )
     try:
         port = int(proc.stdout.readline())
         scheme = "https" if args.tls else "http"
         os.environ["BENCHBIN_RIG_TOKEN"] = TOKEN
-        protocol = Protocol.model_validate({
-            "benchbin": 1, "name": "bench-rig", "objects": {"set": "primitives"},
-            "conditions": [{"name": "h", "heap": {"count": 1}, "trials": 1}], "policies": ["random"],
-            "backend": {"name": "rig", "params": {"url": f"{scheme}://127.0.0.1:{port}",
-                                                  **({"ca_file": cert} if args.tls else {})}}})
+        protocol = Protocol.model_validate(
+            {
+                "benchbin": 1,
+                "name": "bench-rig",
+                "objects": {"set": "primitives"},
+                "conditions": [{"name": "h", "heap": {"count": 1}, "trials": 1}],
+                "policies": ["random"],
+                "backend": {
+                    "name": "rig",
+                    "params": {"url": f"{scheme}://127.0.0.1:{port}", **({"ca_file": cert} if args.tls else {})},
+                },
+            }
+        )
         rig = RigBackend(protocol, RigConfig.model_validate(protocol.backend.params))
         job = TrialJob("h", 0, "random", 1)
         journal = rig.begin_trial(job, "benchtrial01", tmp / "run" if args.journal else None)
@@ -138,8 +166,9 @@ def main() -> None:
         rig.reset(Heap, [])
         grasp = Grasp3D(np.array([0.0, 0.0, 0.02]), np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, -1.0]), 0.05)
         plan = GraspPlan(Grasp2D((320.0, 240.0), 0.0, 0.68, 0.05), q=0.5, plan_time_s=0.0)
-        body = rig.client.call("GET", f"/v2/observe?trial_uid=benchtrial01&seq={rig._seq}",
-                               headers={"Benchbin-Lease": rig._lease}).body
+        body = rig.client.call(
+            "GET", f"/v2/observe?trial_uid=benchtrial01&seq={rig._seq}", headers={"Benchbin-Lease": rig._lease}
+        ).body
         from benchbin.vision.depth import check_depth
 
         t_dec = time.process_time()
@@ -164,8 +193,27 @@ def main() -> None:
             if journal is not None:
                 from benchbin.types import AttemptRecord
 
-                journal.record(AttemptRecord(job.key, journal.uid, "h", 0, "random", k, None, None, 0.0, False,
-                                             out.reason, 0, 10, 10, t2 - t1, None, out.info))
+                journal.record(
+                    AttemptRecord(
+                        job.key,
+                        journal.uid,
+                        "h",
+                        0,
+                        "random",
+                        k,
+                        None,
+                        None,
+                        0.0,
+                        False,
+                        out.reason,
+                        0,
+                        10,
+                        10,
+                        t2 - t1,
+                        None,
+                        out.info,
+                    )
+                )
             t3 = time.perf_counter()
             obs_ms.append((t1 - t0) * 1e3)
             drv_ms.append(out.info["rig"]["driver_s"] * 1e3)
@@ -177,16 +225,26 @@ def main() -> None:
         proc.wait()
     per = np.array(obs_ms) + np.array(exe_ms)
     n = args.attempts
-    print(f"rig wire overhead over loopback ({scheme}{', client journal' if args.journal else ''}), {n} attempts, "
-          f"640x480 float32 depth + mask:")
-    print(f"  per attempt (observe + execute, driver excluded): median {np.median(per):.2f} ms, "
-          f"p90 {np.percentile(per, 90):.2f} ms")
-    print(f"    observe median {np.median(obs_ms):.2f} ms, execute median {np.median(exe_ms):.2f} ms (driver "
-          f"{np.median(drv_ms):.3f} ms, subtracted)")
-    print(f"  CPU per attempt: client {(c1 - c0) / n * 1e3:.2f} ms (of which decoding and checking the observation "
-          f"{dec_ms:.2f} ms), server {(s1 - s0) / n * 1e3:.2f} ms")
-    print(f"  bytes per observation: {len(body):,} (depth.npy {480 * 640 * 4 + 128:,} stored, segmask deflated, "
-          "meta.json)")
+    print(
+        f"rig wire overhead over loopback ({scheme}{', client journal' if args.journal else ''}), {n} attempts, "
+        f"640x480 float32 depth + mask:"
+    )
+    print(
+        f"  per attempt (observe + execute, driver excluded): median {np.median(per):.2f} ms, "
+        f"p90 {np.percentile(per, 90):.2f} ms"
+    )
+    print(
+        f"    observe median {np.median(obs_ms):.2f} ms, execute median {np.median(exe_ms):.2f} ms (driver "
+        f"{np.median(drv_ms):.3f} ms, subtracted)"
+    )
+    print(
+        f"  CPU per attempt: client {(c1 - c0) / n * 1e3:.2f} ms (of which decoding and checking the observation "
+        f"{dec_ms:.2f} ms), server {(s1 - s0) / n * 1e3:.2f} ms"
+    )
+    print(
+        f"  bytes per observation: {len(body):,} (depth.npy {480 * 640 * 4 + 128:,} stored, segmask deflated, "
+        "meta.json)"
+    )
 
 
 if __name__ == "__main__":

@@ -5,7 +5,8 @@
 For each backend: heaps of 5 and 10 dropped and settled (steps and wall time of the drops, CPU
 time of the whole reset with its first image, deepest interpenetration); then 3 attempts per heap
 of 5: force-closure under ``dynamic`` execution, the supervisor under ``quasi_static`` (its grasps
-succeed, so each attempt includes the lift-out and resettle): execute CPU and wall time, success. CPU time (``time.process_time``) is the figure to
+succeed, so each attempt includes the lift-out and resettle): execute CPU and wall time, success. CPU time
+(``time.process_time``) is the figure to
 compare on a shared machine; wall time is printed beside it. Each heap is built once untimed first
 (convex decompositions, and the engine's first load of each shape: SAPIEN cooks a convex part once
 per process, pybullet reads the parts again on every reset). Run by hand; the figures go in the README.
@@ -26,11 +27,16 @@ from heap_attempts import heap_attempts
 
 
 def protocol(backend: str, n: int, objects: str, execution: str = "dynamic") -> Protocol:
-    return Protocol.model_validate({
-        "benchbin": 1, "name": "bench", "objects": {"set": objects},
-        "backend": {"name": backend, "execution": execution},
-        "conditions": [{"name": f"heap{n}", "heap": {"count": n}, "trials": 1}], "policies": ["random"],
-    })
+    return Protocol.model_validate(
+        {
+            "benchbin": 1,
+            "name": "bench",
+            "objects": {"set": objects},
+            "backend": {"name": backend, "execution": execution},
+            "conditions": [{"name": f"heap{n}", "heap": {"count": n}, "trials": 1}],
+            "policies": ["random"],
+        }
+    )
 
 
 def _ms(x) -> str:
@@ -54,9 +60,11 @@ def bench_settle(backend: str, n: int, args) -> None:
         wall.append(be.stats["settle_wall_s"])
         pen.append(be.stats["max_penetration_m"])
     be.close()
-    print(f"{backend:8s} heap of {n:2d} ({args.heaps} heaps): settled in median {np.median(steps):.0f} steps, "
-          f"{_ms(wall)} wall; reset with the first image {_ms(cpu)} CPU (max {1000 * max(cpu):.0f} ms); "
-          f"deepest interpenetration {1000 * max(pen):.2f} mm (median {1000 * np.median(pen):.2f} mm)")
+    print(
+        f"{backend:8s} heap of {n:2d} ({args.heaps} heaps): settled in median {np.median(steps):.0f} steps, "
+        f"{_ms(wall)} wall; reset with the first image {_ms(cpu)} CPU (max {1000 * max(cpu):.0f} ms); "
+        f"deepest interpenetration {1000 * max(pen):.2f} mm (median {1000 * np.median(pen):.2f} mm)"
+    )
 
 
 def bench_attempts(backend: str, execution: str, args, n: int = 5) -> None:
@@ -71,8 +79,10 @@ def bench_attempts(backend: str, execution: str, args, n: int = 5) -> None:
         wall.append(time.perf_counter() - w0)
         ok.append(out.success)
     verdict = " (with the quasi-static verdict of each grasp)" if judged else ""
-    print(f"{backend:8s} {execution:12s} attempt{verdict}, heap of {n} ({len(cpu)} {policy} attempts): CPU "
-          f"{_ms(cpu)} (p90 {1000 * np.percentile(cpu, 90):.0f} ms), wall {_ms(wall)}; success {100 * np.mean(ok):.0f} %")
+    print(
+        f"{backend:8s} {execution:12s} attempt{verdict}, heap of {n} ({len(cpu)} {policy} attempts): CPU "
+        f"{_ms(cpu)} (p90 {1000 * np.percentile(cpu, 90):.0f} ms), wall {_ms(wall)}; success {100 * np.mean(ok):.0f} %"
+    )
 
 
 def main() -> None:

@@ -33,16 +33,27 @@ from benchbin.sim.heap import sample_heap
 
 ROOT = Path(__file__).resolve().parents[1]
 BIN = {"inner_size_m": [0.3, 0.25], "wall_height_m": 0.1, "wall_thickness_m": 0.01}
-KINDS = {"drop": {}, "drop+bin": {"bin": BIN}, "pile": {"scene": "pile"}, "packed": {"scene": "packed"},
-         "pile+bin": {"scene": "pile", "bin": BIN}}
+KINDS = {
+    "drop": {},
+    "drop+bin": {"bin": BIN},
+    "pile": {"scene": "pile"},
+    "packed": {"scene": "packed"},
+    "pile+bin": {"scene": "pile", "bin": BIN},
+}
 
 
 def protocol(objects: str, sim: dict) -> Protocol:
-    return Protocol.model_validate({
-        "benchbin": 1, "name": "bench", "objects": {"set": objects, "split": "test"},
-        "backend": {"name": "pybullet", "execution": "dynamic"}, "sim": sim,
-        "conditions": [{"name": "heap5", "heap": {"count": 5}, "trials": 1}], "policies": ["random"],
-    })
+    return Protocol.model_validate(
+        {
+            "benchbin": 1,
+            "name": "bench",
+            "objects": {"set": objects, "split": "test"},
+            "backend": {"name": "pybullet", "execution": "dynamic"},
+            "sim": sim,
+            "conditions": [{"name": "heap5", "heap": {"count": 5}, "trials": 1}],
+            "policies": ["random"],
+        }
+    )
 
 
 def bench_builds(args) -> None:
@@ -73,8 +84,12 @@ def bench_views(args) -> None:
     view and VGN's 6 views, on a settled pile of 5."""
     print(f"\nobserve() on a pile of 5 {args.objects} objects, 640x480, median of 20")
     for views in (None, "giga_side", "vgn_multi"):
-        p = Protocol.model_validate({**protocol(args.objects, {"scene": "pile"}).model_dump(),
-                                     "camera": {"views": views, "focal_px": [540.0, 540.0]}})
+        p = Protocol.model_validate(
+            {
+                **protocol(args.objects, {"scene": "pile"}).model_dump(),
+                "camera": {"views": views, "focal_px": [540.0, 540.0]},
+            }
+        )
         objs = open_object_set(p.objects)
         be = make_backend(p)
         heap = sample_heap(p, p.conditions[0], objs.valid_names(), 500)
@@ -92,10 +107,23 @@ def bench_rounds(args) -> None:
     print(f"\nclutter-removal rounds, policy random, {args.rounds} rounds, --workers {args.workers}")
     for name in ("vgn-pile", "vgn-packed"):
         with tempfile.TemporaryDirectory() as out:
-            cmd = [str(Path(sys.executable).parent / "benchbin"), "run", str(ROOT / "protocols" / f"{name}.yaml"),
-                   "--set", "policies=[random]", "--set", f"conditions.0.trials={args.rounds}",
-                   "--set", "report=null", "--workers", str(args.workers), "--out", str(Path(out) / "run"),
-                   "--no-progress", "--json"]
+            cmd = [
+                str(Path(sys.executable).parent / "benchbin"),
+                "run",
+                str(ROOT / "protocols" / f"{name}.yaml"),
+                "--set",
+                "policies=[random]",
+                "--set",
+                f"conditions.0.trials={args.rounds}",
+                "--set",
+                "report=null",
+                "--workers",
+                str(args.workers),
+                "--out",
+                str(Path(out) / "run"),
+                "--no-progress",
+                "--json",
+            ]
             t0 = time.perf_counter()
             done = subprocess.run(cmd, capture_output=True, text=True)
             wall = time.perf_counter() - t0
@@ -103,9 +131,11 @@ def bench_rounds(args) -> None:
                 print(f"{name}: benchbin run failed ({done.returncode}): {done.stderr.strip()[-800:]}")
                 continue
             text = done.stdout
-            row = json.loads(text[text.index("{"):])["rows"][0]  # (a line before the JSON says where the run went)
-            print(f"{name:11s} {args.rounds / wall * 60:6.1f} rounds/min ({wall:.1f} s wall): {row['attempts']} "
-                  f"attempts, {row['successes']} successes, reasons {row['reasons']}, stops {row['stop_reasons']}")
+            row = json.loads(text[text.index("{") :])["rows"][0]  # (a line before the JSON says where the run went)
+            print(
+                f"{name:11s} {args.rounds / wall * 60:6.1f} rounds/min ({wall:.1f} s wall): {row['attempts']} "
+                f"attempts, {row['successes']} successes, reasons {row['reasons']}, stops {row['stop_reasons']}"
+            )
 
 
 def main() -> None:

@@ -25,11 +25,16 @@ from benchbin.sim.noise import apply_noise
 
 
 def protocol(n: int, objects: str, execution: str = "dynamic", **backend_params) -> Protocol:
-    return Protocol.model_validate({
-        "benchbin": 1, "name": "bench", "objects": {"set": objects},
-        "backend": {"name": "pybullet", "execution": execution, "params": backend_params},
-        "conditions": [{"name": f"heap{n}", "heap": {"count": n}, "trials": 1}], "policies": ["random"],
-    })
+    return Protocol.model_validate(
+        {
+            "benchbin": 1,
+            "name": "bench",
+            "objects": {"set": objects},
+            "backend": {"name": "pybullet", "execution": execution, "params": backend_params},
+            "conditions": [{"name": f"heap{n}", "heap": {"count": n}, "trials": 1}],
+            "policies": ["random"],
+        }
+    )
 
 
 def bench_settle(args, **params) -> None:
@@ -46,9 +51,11 @@ def bench_settle(args, **params) -> None:
         steps.append(be.stats["settle_steps"])
         secs.append(be.stats["settle_wall_s"])
         pen.append(be.stats["max_penetration_m"])
-    print(f"settle heap of 10 {params or ''} ({args.heaps} heaps): median {np.median(steps):.0f} steps, "
-          f"{np.median(secs):.3f} s (max {np.max(secs):.3f} s); max interpenetration {1000 * np.max(pen):.2f} mm "
-          f"(median {1000 * np.median(pen):.2f} mm)")
+    print(
+        f"settle heap of 10 {params or ''} ({args.heaps} heaps): median {np.median(steps):.0f} steps, "
+        f"{np.median(secs):.3f} s (max {np.max(secs):.3f} s); max interpenetration {1000 * np.max(pen):.2f} mm "
+        f"(median {1000 * np.median(pen):.2f} mm)"
+    )
     be.close()
 
 
@@ -60,9 +67,11 @@ def bench_attempts(args, n: int, execution: str = "dynamic", policy: str = "forc
         out = be.execute(grasp)
         exec_t.append(time.perf_counter() - t0)
         success.append(out.success)
-    print(f"{execution} attempt, heap of {n} ({len(exec_t)} attempts of {policy}): execute median "
-          f"{1000 * np.median(exec_t):.1f} ms (p90 {1000 * np.percentile(exec_t, 90):.1f}), + observe "
-          f"{1000 * np.median(obs_t):.1f} ms; success {100 * np.mean(success):.0f}%")
+    print(
+        f"{execution} attempt, heap of {n} ({len(exec_t)} attempts of {policy}): execute median "
+        f"{1000 * np.median(exec_t):.1f} ms (p90 {1000 * np.percentile(exec_t, 90):.1f}), + observe "
+        f"{1000 * np.median(obs_t):.1f} ms; success {100 * np.mean(success):.0f}%"
+    )
     be.close()
     return exec_t
 
@@ -83,8 +92,10 @@ def bench_render(args) -> None:
         t2 = time.perf_counter()
         r.append(t1 - t0)
         nz.append(t2 - t1)
-    print(f"render 640x480, heap of 10: median {1000 * np.median(r):.1f} ms; noise (Gamma + GP) "
-          f"{1000 * np.median(nz):.2f} ms; total {1000 * (np.median(r) + np.median(nz)):.1f} ms")
+    print(
+        f"render 640x480, heap of 10: median {1000 * np.median(r):.1f} ms; noise (Gamma + GP) "
+        f"{1000 * np.median(nz):.2f} ms; total {1000 * (np.median(r) + np.median(nz)):.1f} ms"
+    )
     be.close()
 
 

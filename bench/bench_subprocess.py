@@ -32,8 +32,11 @@ def child() -> None:
             reply["version"] = 1
         elif req["type"] == "plan":
             inp.read(req["payload_bytes"])
-            reply.update(grasp={"center_px": [320, 240], "angle_rad": 0.0, "depth_m": 0.7, "width_m": 0.05}, q=0.5,
-                         info={"cpu_s": time.process_time()})
+            reply.update(
+                grasp={"center_px": [320, 240], "angle_rad": 0.0, "depth_m": 0.7, "width_m": 0.05},
+                q=0.5,
+                info={"cpu_s": time.process_time()},
+            )
         write_frame(out, reply)
 
 
@@ -43,8 +46,12 @@ def main() -> None:
     ap.add_argument("--warmup", type=int, default=20)
     ap.add_argument("--views", type=int, default=1, help="views per observation (VGN: 6)")
     ap.add_argument("--no-mask", action="store_true", help="send no segmask")
-    ap.add_argument("--pipe-bytes", type=int, default=None,
-                    help="resize the request pipe after the start (65536: Linux's default, against the 1 MiB benchbin asks for)")
+    ap.add_argument(
+        "--pipe-bytes",
+        type=int,
+        default=None,
+        help="resize the request pipe after the start (65536: Linux's default, against the 1 MiB benchbin asks for)",
+    )
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
 
@@ -57,7 +64,9 @@ def main() -> None:
     depths = [rng.uniform(0.6, 0.75, (480, 640)).astype(np.float32) for _ in range(args.views)]
     mask = None if args.no_mask else rng.random((480, 640)) < 0.3
     pose = np.eye(4)
-    obs = Observation(depths[0], intr, pose, mask, views=[View(d, intr, pose) for d in depths] if args.views > 1 else None)
+    obs = Observation(
+        depths[0], intr, pose, mask, views=[View(d, intr, pose) for d in depths] if args.views > 1 else None
+    )
     request_bytes = len(plan_request(1, obs))
 
     t = []
@@ -92,17 +101,29 @@ def main() -> None:
     finally:
         policy.close()
     w = 1e3 * np.asarray(walls)
-    out = {"calls": args.calls, "views": args.views, "mask": not args.no_mask, "request_bytes": request_bytes, "pipe_bytes": pipe_bytes,
-           "median_ms": round(float(np.median(w)), 3), "p90_ms": round(float(np.percentile(w, 90)), 3),
-           "max_ms": round(float(w.max()), 3), "parent_cpu_ms": round(cpu_ms, 3),
-           "child_cpu_ms": round(child_ms, 3), "encode_ms": round(encode_ms, 3)}
+    out = {
+        "calls": args.calls,
+        "views": args.views,
+        "mask": not args.no_mask,
+        "request_bytes": request_bytes,
+        "pipe_bytes": pipe_bytes,
+        "median_ms": round(float(np.median(w)), 3),
+        "p90_ms": round(float(np.percentile(w, 90)), 3),
+        "max_ms": round(float(w.max()), 3),
+        "parent_cpu_ms": round(cpu_ms, 3),
+        "child_cpu_ms": round(child_ms, 3),
+        "encode_ms": round(encode_ms, 3),
+    }
     if args.json:
         print(json.dumps(out))
     else:
-        print(f"{args.calls} calls, {args.views} view(s) 640x480{' + mask' if out['mask'] else ''}, "
-              f"{request_bytes:,} bytes per request ({pipe_bytes} B pipe): median {out['median_ms']} ms, p90 {out['p90_ms']} ms, "
-              f"max {out['max_ms']} ms; CPU per call: parent {out['parent_cpu_ms']} ms, child {out['child_cpu_ms']} ms "
-              f"(encoding alone {out['encode_ms']} ms)")
+        print(
+            f"{args.calls} calls, {args.views} view(s) 640x480{' + mask' if out['mask'] else ''}, "
+            f"{request_bytes:,} bytes per request ({pipe_bytes} B pipe): median {out['median_ms']} ms, "
+            f"p90 {out['p90_ms']} ms, "
+            f"max {out['max_ms']} ms; CPU per call: parent {out['parent_cpu_ms']} ms, child {out['child_cpu_ms']} ms "
+            f"(encoding alone {out['encode_ms']} ms)"
+        )
 
 
 if __name__ == "__main__":

@@ -45,7 +45,9 @@ def main() -> None:
     else:
         objects = {"set": args.objects, "split": "test"}
     proto = {
-        "benchbin": 1, "name": "bench-supervisor", "seed": args.seed,
+        "benchbin": 1,
+        "name": "bench-supervisor",
+        "seed": args.seed,
         "backend": {"name": "pybullet", "execution": "quasi_static"},
         "objects": objects,
         "conditions": [{"name": f"heap{args.heap}", "heap": {"count": args.heap}, "trials": args.trials}],
@@ -71,8 +73,10 @@ def main() -> None:
         return 100.0 * cleared[mask].sum() / max(n0[mask].sum(), 1)
 
     hi = mu >= 0.5
-    print(f"objects={args.objects} heap={args.heap} trials={len(ok)} (errors {len(errors)}) wall {wall:.0f} s "
-          f"workers {args.workers} {' '.join(args.set)}")
+    print(
+        f"objects={args.objects} heap={args.heap} trials={len(ok)} (errors {len(errors)}) wall {wall:.0f} s "
+        f"workers {args.workers} {' '.join(args.set)}"
+    )
     print(f"cleared at friction >= 0.5: {pct(hi):.1f} % of {n0[hi].sum()} objects over {hi.sum()} trials")
     print(f"cleared overall: {pct(np.ones_like(hi)):.1f} %")
     for lo, up in [(0, 0.2), (0.2, 0.35), (0.35, 0.5), (0.5, 0.65), (0.65, 1.01)]:
@@ -93,8 +97,10 @@ def main() -> None:
         kinds[k] = kinds.get(k, 0) + 1
     print("no-grasp reasons:", kinds)
     pt = np.array([a["plan_time_s"] for a in attempts if a["plan_time_s"] is not None])
-    print(f"plan time: median {np.median(pt)*1e3:.0f} ms, p90 {np.percentile(pt, 90)*1e3:.0f} ms, "
-          f"max {pt.max()*1e3:.0f} ms over {len(pt)} calls")
+    print(
+        f"plan time: median {np.median(pt) * 1e3:.0f} ms, p90 {np.percentile(pt, 90) * 1e3:.0f} ms, "
+        f"max {pt.max() * 1e3:.0f} ms over {len(pt)} calls"
+    )
     if errors:
         print("first error:", errors[0]["error"][:500])
 

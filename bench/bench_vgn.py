@@ -25,28 +25,55 @@ ROOT = Path(__file__).resolve().parent.parent
 BENCHBIN = str(Path(sys.executable).with_name("benchbin"))
 
 
-def run_scene(scene: str, policies: list[str], rounds: int, seeds: int, workers: int, out: Path,
-              extra: list[str]) -> dict:
+def run_scene(
+    scene: str, policies: list[str], rounds: int, seeds: int, workers: int, out: Path, extra: list[str]
+) -> dict:
     run_dir = out / f"vgn-{scene}"
     reference = [] if "random" in policies else ["--set", "report.reference=null"]
-    cmd = [BENCHBIN, "run", str(ROOT / "protocols" / f"vgn-{scene}.yaml"), "--out", str(run_dir),
-           "--workers", str(workers), "--no-progress", "--json",
-           "--set", f"conditions.0.trials={rounds}", "--set", f"report.seeds={seeds}",
-           "--set", f"policies=[{', '.join(policies)}]", *reference, *extra]
+    cmd = [
+        BENCHBIN,
+        "run",
+        str(ROOT / "protocols" / f"vgn-{scene}.yaml"),
+        "--out",
+        str(run_dir),
+        "--workers",
+        str(workers),
+        "--no-progress",
+        "--json",
+        "--set",
+        f"conditions.0.trials={rounds}",
+        "--set",
+        f"report.seeds={seeds}",
+        "--set",
+        f"policies=[{', '.join(policies)}]",
+        *reference,
+        *extra,
+    ]
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True, cwd=out)
     wall = time.perf_counter() - t0
     if proc.returncode != 0:
         raise SystemExit(f"benchbin run failed ({proc.returncode}): {proc.stderr[-2000:]}")
     trials = [json.loads(l) for l in (run_dir / "trials.jsonl").read_text().splitlines() if l.strip()]
-    rep = subprocess.run([BENCHBIN, "report", str(run_dir), "--json", "--out", str(out / f"report-{scene}")],
-                         capture_output=True, text=True, cwd=out)
+    rep = subprocess.run(
+        [BENCHBIN, "report", str(run_dir), "--json", "--out", str(out / f"report-{scene}")],
+        capture_output=True,
+        text=True,
+        cwd=out,
+    )
     if rep.returncode != 0:
         raise SystemExit(f"benchbin report failed: {rep.stderr[-2000:]}")
     clutter = json.loads(rep.stdout)["clutter"]
     errors = sum(t["stop_reason"] == "error" for t in trials)
-    return {"scene": scene, "rounds": len(trials), "wall_s": wall, "rounds_per_min": 60 * len(trials) / wall,
-            "trial_errors": errors, "stop_reasons": dict(Counter(t["stop_reason"] for t in trials)), "clutter": clutter}
+    return {
+        "scene": scene,
+        "rounds": len(trials),
+        "wall_s": wall,
+        "rounds_per_min": 60 * len(trials) / wall,
+        "trial_errors": errors,
+        "stop_reasons": dict(Counter(t["stop_reason"] for t in trials)),
+        "clutter": clutter,
+    }
 
 
 def _pct(x) -> str:
@@ -65,20 +92,26 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     extra = [x for kv in args.set for x in ("--set", kv)]
     with tempfile.TemporaryDirectory(prefix="bench-vgn-") as tmp:
-        results = [run_scene(s, args.policies.split(","), args.rounds, args.seeds, args.workers, Path(tmp), extra)
-                   for s in args.scenes.split(",")]
+        results = [
+            run_scene(s, args.policies.split(","), args.rounds, args.seeds, args.workers, Path(tmp), extra)
+            for s in args.scenes.split(",")
+        ]
     if args.json:
         print(json.dumps(results, indent=2))
         return 0
     for r in results:
-        print(f"vgn-{r['scene']}: {r['rounds']} rounds in {r['wall_s']:.1f} s on {args.workers} workers = "
-              f"{r['rounds_per_min']:.1f} rounds/min; stop reasons {r['stop_reasons']}; trial errors {r['trial_errors']}")
+        print(
+            f"vgn-{r['scene']}: {r['rounds']} rounds in {r['wall_s']:.1f} s on {args.workers} workers = "
+            f"{r['rounds_per_min']:.1f} rounds/min; stop reasons {r['stop_reasons']}; trial errors {r['trial_errors']}"
+        )
         for c in r["clutter"]:
-            print(f"  {c['label']}: GSR {_pct(c['gsr_mean'])} ± {_pct(c['gsr_std'])} (pooled {_pct(c['gsr'])} "
-                  f"[{_pct((c['gsr_ci'] or [None])[0])}, {_pct((c['gsr_ci'] or [None, None])[1])}]), "
-                  f"DR {_pct(c['dr_mean'])} ± {_pct(c['dr_std'])} (pooled {_pct(c['dr'])} "
-                  f"[{_pct((c['dr_ci'] or [None])[0])}, {_pct((c['dr_ci'] or [None, None])[1])}]), "
-                  f"{c['grasps']} grasps, {c['objects']} objects, {c['seeds']} seeds")
+            print(
+                f"  {c['label']}: GSR {_pct(c['gsr_mean'])} ± {_pct(c['gsr_std'])} (pooled {_pct(c['gsr'])} "
+                f"[{_pct((c['gsr_ci'] or [None])[0])}, {_pct((c['gsr_ci'] or [None, None])[1])}]), "
+                f"DR {_pct(c['dr_mean'])} ± {_pct(c['dr_std'])} (pooled {_pct(c['dr'])} "
+                f"[{_pct((c['dr_ci'] or [None])[0])}, {_pct((c['dr_ci'] or [None, None])[1])}]), "
+                f"{c['grasps']} grasps, {c['objects']} objects, {c['seeds']} seeds"
+            )
     return 0
 
 

@@ -15,8 +15,15 @@ from benchbin.policy import PolicyContext, make_policy
 from benchbin.sim.heap import sample_heap
 
 
-def heap_attempts(p, heaps: int, policy: str = "force-closure", params: dict | None = None, per_heap: int = 3,
-                  seed0: int = 2000, observe_s: list[float] | None = None):
+def heap_attempts(
+    p,
+    heaps: int,
+    policy: str = "force-closure",
+    params: dict | None = None,
+    per_heap: int = 3,
+    seed0: int = 2000,
+    observe_s: list[float] | None = None,
+):
     """Yield (backend, grasp) before each attempt; the caller executes the grasp, then the loop observes
     the heap again (its wall time appended to ``observe_s`` when given). The backend is closed at the end."""
     objs = open_object_set(p.objects)

@@ -25,8 +25,10 @@ def history(ix) -> None:
 
     acts = ix[~ix.image_grasp] if "image_grasp" in ix else ix
     acts = acts.sort_values(["rollout", "step"])
-    print(f"executed actions: {len(acts)}, {100 * acts.label.mean():.1f} % successful; "
-          f"image candidates: {len(ix) - len(acts)}, {100 * ix.label[ix.index.difference(acts.index)].mean():.1f} %")
+    print(
+        f"executed actions: {len(acts)}, {100 * acts.label.mean():.1f} % successful; "
+        f"image candidates: {len(ix) - len(acts)}, {100 * ix.label[ix.index.difference(acts.index)].mean():.1f} %"
+    )
     prev = acts.groupby("rollout").label.shift(1)
     kind = np.where(prev.isna(), "first", np.where(prev == 1, "after a success", "after a failure"))
     overall, by_mu = defaultdict(list), defaultdict(lambda: defaultdict(list))
@@ -59,9 +61,11 @@ def scores(ds, train_protocol: str, cards: list[str]) -> None:
         print(f"{name}: {len(y)} rows, {100 * y.mean():.1f} % positive")
         for card in cards:
             q = Scorer(load_model(card)).predict(a["crops"], a["depth_m"])
-            print(f"  {Path(card).name}: accuracy {100 * np.mean((q >= 0.5) == (y == 1)):.1f} %, "
-                  f"AP {average_precision_score(y, q):.3f}, mean q {q[y == 1].mean():.2f} (successes) / "
-                  f"{q[y == 0].mean():.2f} (failures)")
+            print(
+                f"  {Path(card).name}: accuracy {100 * np.mean((q >= 0.5) == (y == 1)):.1f} %, "
+                f"AP {average_precision_score(y, q):.3f}, mean q {q[y == 1].mean():.2f} (successes) / "
+                f"{q[y == 0].mean():.2f} (failures)"
+            )
 
 
 def main() -> None:

@@ -57,12 +57,25 @@ def find_intrinsics(folder: Path, given: Path | None) -> Path:
 def judge(grasp, depth, intr, object_mask, gripper: GripperSpec) -> dict:
     u, v = int(round(grasp.center_px[0])), int(round(grasp.center_px[1]))
     on_object = bool(0 <= v < depth.shape[0] and 0 <= u < depth.shape[1] and object_mask[v, u])
-    frac = obstructed_fractions(depth, np.array([grasp.center_px]), np.array([grasp.angle_rad]),
-                                np.array([grasp.depth_m]), grasp.width_m, intr, gripper.finger_thickness_m,
-                                gripper.finger_breadth_m, gripper.finger_tip_beyond_m, -TOLERANCE_M)[0]
+    frac = obstructed_fractions(
+        depth,
+        np.array([grasp.center_px]),
+        np.array([grasp.angle_rad]),
+        np.array([grasp.depth_m]),
+        grasp.width_m,
+        intr,
+        gripper.finger_thickness_m,
+        gripper.finger_breadth_m,
+        gripper.finger_tip_beyond_m,
+        -TOLERANCE_M,
+    )[0]
     jaws_free = bool((frac <= MAX_OBSTRUCTED).all())
-    return {"on_object": on_object, "jaws_free": jaws_free, "good": on_object and jaws_free,
-            "obstructed": [float(f) for f in frac]}
+    return {
+        "on_object": on_object,
+        "jaws_free": jaws_free,
+        "good": on_object and jaws_free,
+        "obstructed": [float(f) for f in frac],
+    }
 
 
 def images(folder: Path):
@@ -76,12 +89,18 @@ def main(argv=None) -> int:
     ap.add_argument("folders", nargs="+", type=Path)
     ap.add_argument("--policy", action="append", help="policy name (repeatable; default force-closure)")
     ap.add_argument("--intrinsics", type=Path)
-    ap.add_argument("--no-segmask", action="store_true", help="ignore segmasks (policies and judge use the table plane)")
+    ap.add_argument(
+        "--no-segmask", action="store_true", help="ignore segmasks (policies and judge use the table plane)"
+    )
     ap.add_argument("--param", action="append", default=[], help="KEY=VALUE policy param for every policy (YAML value)")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--finger-tip-m", type=float, default=None,
-                    help="the gripper's finger_tip_beyond_m for the policies and the judge (default: the "
-                         "protocol default; 0.005 gives the figures measured before the 10 mm default)")
+    ap.add_argument(
+        "--finger-tip-m",
+        type=float,
+        default=None,
+        help="the gripper's finger_tip_beyond_m for the policies and the judge (default: the "
+        "protocol default; 0.005 gives the figures measured before the 10 mm default)",
+    )
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     gripper = GripperSpec() if args.finger_tip_m is None else GripperSpec(finger_tip_beyond_m=args.finger_tip_m)
@@ -110,28 +129,42 @@ def main(argv=None) -> int:
                     row.update(judge(plan.grasp, valid, intr, obj, gripper), grasp=plan.grasp.to_dict(), q=plan.q)
                 rows.append(row)
                 if not args.json:
-                    print(f"{name:>16} {dpath.parent.name}/{dpath.name}: "
-                          + ("no grasp" if plan is None else
-                             f"on object {row['on_object']}, jaws free {row['jaws_free']} "
-                             f"(obstructed {row['obstructed'][0]:.0%}/{row['obstructed'][1]:.0%}), q {plan.q:.2f}")
-                          + f", {dt:.2f} s", file=sys.stderr)
+                    print(
+                        f"{name:>16} {dpath.parent.name}/{dpath.name}: "
+                        + (
+                            "no grasp"
+                            if plan is None
+                            else f"on object {row['on_object']}, jaws free {row['jaws_free']} "
+                            f"(obstructed {row['obstructed'][0]:.0%}/{row['obstructed'][1]:.0%}), q {plan.q:.2f}"
+                        )
+                        + f", {dt:.2f} s",
+                        file=sys.stderr,
+                    )
     summary = []
     for name in dict.fromkeys(r["policy"] for r in rows):
         rs = [r for r in rows if r["policy"] == name]
         t = np.array([r["plan_time_s"] for r in rs])
-        summary.append({"policy": name, "images": len(rs),
-                        "on_object_pct": 100 * np.mean([r["on_object"] for r in rs]),
-                        "jaws_free_pct": 100 * np.mean([r["jaws_free"] for r in rs]),
-                        "good_pct": 100 * np.mean([r["good"] for r in rs]),
-                        "plan_median_s": float(np.median(t)), "plan_p95_s": float(np.percentile(t, 95))})
+        summary.append(
+            {
+                "policy": name,
+                "images": len(rs),
+                "on_object_pct": 100 * np.mean([r["on_object"] for r in rs]),
+                "jaws_free_pct": 100 * np.mean([r["jaws_free"] for r in rs]),
+                "good_pct": 100 * np.mean([r["good"] for r in rs]),
+                "plan_median_s": float(np.median(t)),
+                "plan_p95_s": float(np.percentile(t, 95)),
+            }
+        )
     if args.json:
         print(json.dumps({"summary": summary, "rows": rows}, indent=1, default=float))
     else:
         print("| policy | images | on object % | jaws free % | good % | plan median s | plan p95 s |")
         print("|---|---|---|---|---|---|---|")
         for s in summary:
-            print(f"| {s['policy']} | {s['images']} | {s['on_object_pct']:.0f} | {s['jaws_free_pct']:.0f} | "
-                  f"{s['good_pct']:.0f} | {s['plan_median_s']:.3f} | {s['plan_p95_s']:.3f} |")
+            print(
+                f"| {s['policy']} | {s['images']} | {s['on_object_pct']:.0f} | {s['jaws_free_pct']:.0f} | "
+                f"{s['good_pct']:.0f} | {s['plan_median_s']:.3f} | {s['plan_p95_s']:.3f} |"
+            )
     return 0
 
 

@@ -68,14 +68,23 @@ def main() -> None:
             if stop_reasons.get((*key, policy)) == "consecutive_failures":
                 ended[len({n for a in attempts[-k_stop:] for n in met_objects(a["info"])})] += 1
             run_len = 0
-            lines.append(f"{key[0]}/{key[1]} " + "".join(
-                "1" if a["success"] else "-" if a["reason"] == "no_grasp" else "0" for a in attempts))
+            lines.append(
+                f"{key[0]}/{key[1]} "
+                + "".join("1" if a["success"] else "-" if a["reason"] == "no_grasp" else "0" for a in attempts)
+            )
             for prev, a in zip([None] + attempts[:-1], attempts):
                 if a["reason"] == "no_grasp":
                     continue
                 executed += 1
-                history = ("first" if prev is None else "after a success" if prev["success"] else
-                           "after a no-grasp call" if prev["reason"] == "no_grasp" else "after a failure")
+                history = (
+                    "first"
+                    if prev is None
+                    else "after a success"
+                    if prev["success"]
+                    else "after a no-grasp call"
+                    if prev["reason"] == "no_grasp"
+                    else "after a failure"
+                )
                 by_history[history][0] += bool(a["success"])
                 by_history[history][1] += 1
                 mu = frictions.get(key)
@@ -90,8 +99,13 @@ def main() -> None:
                 verdict = verdict_key(a["info"])
                 if verdict is not None:
                     names = a["info"].get("touched") or []
-                    kind = ("nothing touched" if not names else
-                            f"under {thin[-1]:g} mm" if any(extent_mm(n) < thin[-1] for n in names) else "thicker")
+                    kind = (
+                        "nothing touched"
+                        if not names
+                        else f"under {thin[-1]:g} mm"
+                        if any(extent_mm(n) < thin[-1] for n in names)
+                        else "thicker"
+                    )
                     by_verdict[(kind, verdict)][0] += bool(a["success"])
                     by_verdict[(kind, verdict)][1] += 1
                 if a["success"]:
@@ -103,16 +117,24 @@ def main() -> None:
                 names = touched_objects(a["info"])
                 if names:
                     touched[names[0]] += 1
-        print(f"{policy}: {executed} executed, {failed} failed, longest failure run {longest}; "
-              f"{repeats} of {after_failure} attempts after a failure within {args.near_px:g} px of it")
-        print("  success by history: " + ", ".join(
-            f"{h} {k} / {n} ({100 * k / n:.1f} %)" for h, (k, n) in sorted(by_history.items())))
+        print(
+            f"{policy}: {executed} executed, {failed} failed, longest failure run {longest}; "
+            f"{repeats} of {after_failure} attempts after a failure within {args.near_px:g} px of it"
+        )
+        print(
+            "  success by history: "
+            + ", ".join(f"{h} {k} / {n} ({100 * k / n:.1f} %)" for h, (k, n) in sorted(by_history.items()))
+        )
         if ended:
-            print(f"  trials the stop rule ended on failures: {sum(ended.values())}; objects their last {k_stop} "
-                  "attempts touched or hit: " + ", ".join(f"{n}: {k}" for n, k in sorted(ended.items())))
+            print(
+                f"  trials the stop rule ended on failures: {sum(ended.values())}; objects their last {k_stop} "
+                "attempts touched or hit: " + ", ".join(f"{n}: {k}" for n, k in sorted(ended.items()))
+            )
         if by_friction:
-            print("  success by the heap's friction: " + ", ".join(
-                f"{b} {k} / {n} ({100 * k / n:.1f} %)" for b, (k, n) in sorted(by_friction.items())))
+            print(
+                "  success by the heap's friction: "
+                + ", ".join(f"{b} {k} / {n} ({100 * k / n:.1f} %)" for b, (k, n) in sorted(by_friction.items()))
+            )
         for t in thin:
             n = sum(k for name, k in touched.items() if extent_mm(name) < t)
             print(f"  failures touching an object under {t:g} mm (smallest extent): {n} of {sum(touched.values())}")

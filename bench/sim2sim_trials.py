@@ -25,9 +25,14 @@ def _per_trial(run) -> dict:
     counts = executed.groupby("trial_uid").size().to_dict()
     for t in run.trials.itertuples():
         key = (t.condition, t.policy, int(t.seed))
-        out[key] = {"trial": int(t.trial), "successes": int(t.n_successes), "executed": int(counts.get(t.trial_uid, 0)),
-                    "cleared": int(t.n_objects_initial - t.n_objects_remaining), "n0": int(t.n_objects_initial),
-                    "stop": t.stop_reason}
+        out[key] = {
+            "trial": int(t.trial),
+            "successes": int(t.n_successes),
+            "executed": int(counts.get(t.trial_uid, 0)),
+            "cleared": int(t.n_objects_initial - t.n_objects_remaining),
+            "n0": int(t.n_objects_initial),
+            "stop": t.stop_reason,
+        }
     return out
 
 
@@ -66,11 +71,16 @@ def table(path_a: str, path_b: str) -> str:
     keys = [k for k in ta if k in tb]
     if not keys:
         raise SystemExit(f"{path_a} and {path_b} share no heap (condition, policy, seed): not the same protocol seed?")
-    lines = [f"# Per-trial comparison: {name_a} vs {name_b}", "",
-             f"{len(keys)} paired trials; {len(ta) - len(keys)} and {len(tb) - len(keys)} unpaired.", "",
-             "## Summary", "",
-             "| condition | policy | trials | success A | success B | B - A | heaps where successes differ |",
-             "|---|---|---|---|---|---|---|"]
+    lines = [
+        f"# Per-trial comparison: {name_a} vs {name_b}",
+        "",
+        f"{len(keys)} paired trials; {len(ta) - len(keys)} and {len(tb) - len(keys)} unpaired.",
+        "",
+        "## Summary",
+        "",
+        "| condition | policy | trials | success A | success B | B - A | heaps where successes differ |",
+        "|---|---|---|---|---|---|---|",
+    ]
     groups: dict = {}
     for k in keys:
         groups.setdefault(k[:2], []).append(k)
@@ -79,26 +89,44 @@ def table(path_a: str, path_b: str) -> str:
         sb, eb = sum(tb[k]["successes"] for k in ks), sum(tb[k]["executed"] for k in ks)
         ra, rb = (sa / ea if ea else float("nan")), (sb / eb if eb else float("nan"))
         differ = sum(ta[k]["successes"] != tb[k]["successes"] for k in ks)
-        lines.append(f"| {cond} | {pol} | {len(ks)} | {sa}/{ea} = {ra:.2f} | {sb}/{eb} = {rb:.2f} | {rb - ra:+.2f} | "
-                     f"{differ}/{len(ks)} |")
-    lines += ["", "## By where the grasp puts the fingertips", "",
-              "Executed attempts whose planned grasp pose has the fingertips below the table top (the arm "
-              "then presses the fingers onto the table) or above it.", "",
-              "| fingertips | A | B |", "|---|---|---|"]
+        lines.append(
+            f"| {cond} | {pol} | {len(ks)} | {sa}/{ea} = {ra:.2f} | {sb}/{eb} = {rb:.2f} | {rb - ra:+.2f} | "
+            f"{differ}/{len(ks)} |"
+        )
+    lines += [
+        "",
+        "## By where the grasp puts the fingertips",
+        "",
+        "Executed attempts whose planned grasp pose has the fingertips below the table top (the arm "
+        "then presses the fingers onto the table) or above it.",
+        "",
+        "| fingertips | A | B |",
+        "|---|---|---|",
+    ]
     da, db = _by_fingertip_depth(a), _by_fingertip_depth(b)
     for where in ("below", "above"):
-        cells = [f"{sum(d[where])}/{len(d[where])} = {sum(d[where]) / len(d[where]):.2f}" if d[where] else "-"
-                 for d in (da, db)]
+        cells = [
+            f"{sum(d[where])}/{len(d[where])} = {sum(d[where]) / len(d[where]):.2f}" if d[where] else "-"
+            for d in (da, db)
+        ]
         lines.append(f"| {where} the table | {cells[0]} | {cells[1]} |")
-    lines += ["", "## Trials", "", f"A = {name_a}, B = {name_b}; successes / executed attempts, cleared / initial.", "",
-              "| condition | trial | policy | seed | A | B | cleared A | cleared B | differ |",
-              "|---|---|---|---|---|---|---|---|---|"]
+    lines += [
+        "",
+        "## Trials",
+        "",
+        f"A = {name_a}, B = {name_b}; successes / executed attempts, cleared / initial.",
+        "",
+        "| condition | trial | policy | seed | A | B | cleared A | cleared B | differ |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     order = {c: i for i, c in enumerate(a.condition_names())}
     for k in sorted(keys, key=lambda k: (order.get(k[0], len(order)), ta[k]["trial"], k[1])):
         x, y = ta[k], tb[k]
         mark = "**yes**" if x["successes"] != y["successes"] else ""
-        lines.append(f"| {k[0]} | {x['trial']} | {k[1]} | {k[2]} | {x['successes']}/{x['executed']} | "
-                     f"{y['successes']}/{y['executed']} | {x['cleared']}/{x['n0']} | {y['cleared']}/{y['n0']} | {mark} |")
+        lines.append(
+            f"| {k[0]} | {x['trial']} | {k[1]} | {k[2]} | {x['successes']}/{x['executed']} | "
+            f"{y['successes']}/{y['executed']} | {x['cleared']}/{x['n0']} | {y['cleared']}/{y['n0']} | {mark} |"
+        )
     return "\n".join(lines) + "\n"
 
 

@@ -86,7 +86,7 @@ def soak_arm(log_path: str):
             depth = np.full((480, 640), 0.7, dtype=np.float32)
             mask = np.zeros((480, 640), dtype=bool)
             for u, v in ((280, 200), (350, 260), (300, 300)):
-                mask[v - 25:v + 25, u - 20:u + 20] = True
+                mask[v - 25 : v + 25, u - 20 : u + 20] = True
             depth[mask] = 0.66
             self.depth, self.mask = depth, mask
             self.log = open(log_path, "ab")
@@ -122,8 +122,9 @@ def soak_arm(log_path: str):
         def execute(self, g):
             self._current = g
             outcome = super().execute(g)
-            self._write({"kind": "pick", "id": g.id, "attempt": g.attempt, "success": outcome.success,
-                         "reason": outcome.reason})
+            self._write(
+                {"kind": "pick", "id": g.id, "attempt": g.attempt, "success": outcome.success, "reason": outcome.reason}
+            )
             return outcome
 
         def recover(self, g):
@@ -152,8 +153,13 @@ def soak_arm(log_path: str):
 
         def open_jaws(self, width_m):
             if not WIDTHS[0] <= width_m <= WIDTHS[1]:
-                self._write({"kind": "unsafe", "id": getattr(self._current, "id", None),
-                             "why": f"opening {width_m} outside {WIDTHS}"})
+                self._write(
+                    {
+                        "kind": "unsafe",
+                        "id": getattr(self._current, "id", None),
+                        "why": f"opening {width_m} outside {WIDTHS}",
+                    }
+                )
 
         def grasp(self):
             h = int(hashlib.sha256(self._current.id.encode()).hexdigest()[:8], 16)
@@ -189,8 +195,9 @@ class Server:
 
     def start(self) -> None:
         for _ in range(50):  # the port may be held a moment after a kill
-            self.proc = subprocess.Popen(self.args + [str(self.port)], stdout=subprocess.PIPE,
-                                         stderr=subprocess.DEVNULL, text=True)
+            self.proc = subprocess.Popen(
+                self.args + [str(self.port)], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True
+            )
             line = self.proc.stdout.readline()
             if line.strip():
                 self.port = int(line)
@@ -227,8 +234,18 @@ class Owner:
 
     def _start(self, resume: bool) -> None:
         k = len(self.runs) - 1
-        cmd = [sys.executable, "-m", "benchbin.cli.main", "run", str(self.folder / f"soak-{k}.yaml"), "--out",
-               str(self.runs[-1]), "--workers", "1", "--no-progress"] + (["--resume"] if resume else [])
+        cmd = [
+            sys.executable,
+            "-m",
+            "benchbin.cli.main",
+            "run",
+            str(self.folder / f"soak-{k}.yaml"),
+            "--out",
+            str(self.runs[-1]),
+            "--workers",
+            "1",
+            "--no-progress",
+        ] + (["--resume"] if resume else [])
         env = {**os.environ, "BENCHBIN_RIG_TOKEN": TOKEN, "OMP_NUM_THREADS": "1"}
         self.err = open(self.folder / f"run-{k}.stderr", "ab")
         self.proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=self.err)
@@ -288,8 +305,9 @@ class Owner:
 
 
 # -- the intruders ----------------------------------------------------------------------------------------
-def _http(port: int, method: str, path: str, body: bytes | None = None, headers: dict | None = None,
-          auth: bool = True) -> tuple[int | str, dict]:
+def _http(
+    port: int, method: str, path: str, body: bytes | None = None, headers: dict | None = None, auth: bool = True
+) -> tuple[int | str, dict]:
     conn = http.client.HTTPConnection("127.0.0.1", port, timeout=5)
     h = {"Authorization": f"Bearer {TOKEN}"} if auth else {}
     h.update(headers or {})
@@ -310,20 +328,40 @@ def _http(port: int, method: str, path: str, body: bytes | None = None, headers:
         conn.close()
 
 
-def _execute(uid: str, attempt: int, approach=(0.0, 0.0, -1.0), axis=(1.0, 0.0, 0.0), width=0.05, center=None,
-             rng=None) -> dict:
+def _execute(
+    uid: str, attempt: int, approach=(0.0, 0.0, -1.0), axis=(1.0, 0.0, 0.0), width=0.05, center=None, rng=None
+) -> dict:
     c = center or [float(rng.uniform(-0.05, 0.05)), float(rng.uniform(-0.05, 0.05)), 0.03]
-    return {"id": f"intruder-{rng.integers(1 << 40):x}", "trial_uid": uid, "attempt": attempt,
-            "grasp": {"center": c, "axis": list(axis), "approach": list(approach), "width_m": width},
-            "approach_m": 0.1, "lift_m": 0.15}
+    return {
+        "id": f"intruder-{rng.integers(1 << 40):x}",
+        "trial_uid": uid,
+        "attempt": attempt,
+        "grasp": {"center": c, "axis": list(axis), "approach": list(approach), "width_m": width},
+        "approach_m": 0.1,
+        "lift_m": 0.15,
+    }
 
 
-UNSAFE = [dict(approach=(0.0, 0.0, 1.0)), dict(approach=(0.0, 0.0, 0.0)), dict(approach=(0.0, 1.0, 0.0)),
-          dict(axis=(0.0, 0.0, -1.0)), dict(width=0.5), dict(approach=(0.0, 0.0, -3.0))]
+UNSAFE = [
+    dict(approach=(0.0, 0.0, 1.0)),
+    dict(approach=(0.0, 0.0, 0.0)),
+    dict(approach=(0.0, 1.0, 0.0)),
+    dict(axis=(0.0, 0.0, -1.0)),
+    dict(width=0.5),
+    dict(approach=(0.0, 0.0, -3.0)),
+]
 
 
-def intruder(k: int, server: Server, owner: Owner, until: float, seed: int, tally: collections.Counter,
-             lock: threading.Lock, stats: dict) -> None:
+def intruder(
+    k: int,
+    server: Server,
+    owner: Owner,
+    until: float,
+    seed: int,
+    tally: collections.Counter,
+    lock: threading.Lock,
+    stats: dict,
+) -> None:
     rng = np.random.default_rng([seed, k])
     pyrng = random.Random(seed * 10 + k)
 
@@ -337,20 +375,51 @@ def intruder(k: int, server: Server, owner: Owner, until: float, seed: int, tall
         status, st = _http(port, "GET", "/v2/status")
         trial = (st.get("trial") or {}) if status == 200 else {}
         uid = trial.get("uid") or "nobody"
-        kind = pyrng.choice(["reset", "reset_wrong_lease", "execute", "execute_wrong_lease", "execute_unsafe",
-                             "buggy_owner_unsafe", "end", "observe", "replay_exact", "replay_changed",
-                             "get_execute", "bad_json", "deep_json", "options", "unknown_path", "no_token"])
+        kind = pyrng.choice(
+            [
+                "reset",
+                "reset_wrong_lease",
+                "execute",
+                "execute_wrong_lease",
+                "execute_unsafe",
+                "buggy_owner_unsafe",
+                "end",
+                "observe",
+                "replay_exact",
+                "replay_changed",
+                "get_execute",
+                "bad_json",
+                "deep_json",
+                "options",
+                "unknown_path",
+                "no_token",
+            ]
+        )
         if kind in ("reset", "reset_wrong_lease"):
-            body = {"request_id": f"ir-{rng.integers(1 << 40):x}", "trial_uid": f"intr{rng.integers(1 << 40):x}",
-                    "trial_key": "h3/99/intruder", "condition": "h3", "seed": 1, "objects": ["a", "b", "c"]}
+            body = {
+                "request_id": f"ir-{rng.integers(1 << 40):x}",
+                "trial_uid": f"intr{rng.integers(1 << 40):x}",
+                "trial_key": "h3/99/intruder",
+                "condition": "h3",
+                "seed": 1,
+                "objects": ["a", "b", "c"],
+            }
             h = {"Benchbin-Lease": "wrong-lease-00000000000000"} if kind == "reset_wrong_lease" else None
             ans = _http(port, "POST", "/v2/reset", json.dumps(body).encode(), h)
             note(kind, ans)
             if ans[0] == 200:  # the cell was free between two of the owner's trials: hand it back at once
                 with lock:
                     stats["intruder_took_free_cell"] += 1
-                note("end_own_trial", _http(port, "POST", "/v2/end", json.dumps({"trial_uid": body["trial_uid"]}).encode(),
-                                            {"Benchbin-Lease": ans[1]["lease"]}))
+                note(
+                    "end_own_trial",
+                    _http(
+                        port,
+                        "POST",
+                        "/v2/end",
+                        json.dumps({"trial_uid": body["trial_uid"]}).encode(),
+                        {"Benchbin-Lease": ans[1]["lease"]},
+                    ),
+                )
         elif kind in ("execute", "execute_wrong_lease"):
             h = {"Benchbin-Lease": "wrong-lease-00000000000000"} if kind == "execute_wrong_lease" else None
             body = _execute(uid, int(rng.integers(0, 6)), rng=rng)
@@ -374,7 +443,10 @@ def intruder(k: int, server: Server, owner: Owner, until: float, seed: int, tall
                 continue
             req = dict(pyrng.choice(reqs))
             if kind == "replay_changed":
-                req["grasp"] = {**req["grasp"], "center": [req["grasp"]["center"][0] + 0.01, *req["grasp"]["center"][1:]]}
+                req["grasp"] = {
+                    **req["grasp"],
+                    "center": [req["grasp"]["center"][0] + 0.01, *req["grasp"]["center"][1:]],
+                }
             note(kind, _http(port, "POST", "/v2/execute", json.dumps(req).encode()))
         elif kind == "get_execute":
             note(kind, _http(port, "GET", f"/v2/execute/intruder-{rng.integers(1 << 40):x}"))
@@ -396,8 +468,14 @@ def _jsonl(path: Path) -> list[dict]:
     return [json.loads(l) for l in path.read_text().splitlines() if l.strip()] if path.exists() else []
 
 
-def soak(seconds: float, seed: int, folder: Path, trials: int = 6, kill_every_s: tuple[float, float] = (8.0, 20.0),
-         settle_s: float = 300.0) -> dict:
+def soak(
+    seconds: float,
+    seed: int,
+    folder: Path,
+    trials: int = 6,
+    kill_every_s: tuple[float, float] = (8.0, 20.0),
+    settle_s: float = 300.0,
+) -> dict:
     folder.mkdir(parents=True, exist_ok=True)
     log = folder / "arm.jsonl"
     server = Server(folder / "state", log)
@@ -408,8 +486,10 @@ def soak(seconds: float, seed: int, folder: Path, trials: int = 6, kill_every_s:
     tally: collections.Counter = collections.Counter()
     stats = collections.Counter()
     lock = threading.Lock()
-    threads = [threading.Thread(target=intruder, args=(k, server, owner, until, seed, tally, lock, stats), daemon=True)
-               for k in range(3)]
+    threads = [
+        threading.Thread(target=intruder, args=(k, server, owner, until, seed, tally, lock, stats), daemon=True)
+        for k in range(3)
+    ]
     for t in threads:
         t.start()
     next_server_kill = t0 + rng.uniform(*kill_every_s)
@@ -468,28 +548,49 @@ def account(folder: Path, log: Path, owner: Owner, tally, stats, wall_s: float) 
     by_id = {r["id"]: r for r in picks}
     lost = sorted(set(by_id) - set(recorded))
     phantom = sorted(set(recorded) - set(by_id))
-    mismatched = sorted(i for i in set(by_id) & set(recorded) if bool(by_id[i]["success"]) != bool(recorded[i]["success"]))
+    mismatched = sorted(
+        i for i in set(by_id) & set(recorded) if bool(by_id[i]["success"]) != bool(recorded[i]["success"])
+    )
     refusals = collections.Counter()
     for (kind, status, code), n in tally.items():
         if status != "200":
             refusals[f"{status} {code}"] += n
     intruder_200 = {f"{k} {c}": n for (k, s, c), n in tally.items() if s == "200"}
     return {
-        "wall_s": round(wall_s, 1), "runs": len(owner.runs), "unfinished_runs": unfinished, "trials": trials,
-        "attempts_recorded": attempts, "picks": len(picks), "executes_recorded": len(recorded),
-        "duplicated_picks": sum(n - 1 for n in ids.values() if n > 1), "lost_picks": lost, "phantom_picks": phantom,
-        "outcome_mismatches": mismatched, "recorded_twice": stats["recorded_twice"], "unsafe_motions": unsafe,
-        "server_kills": stats["server_kills"], "owner_kills": owner.kills, "owner_restarts": owner.restarts,
-        "owner_exits": dict(owner.exits), "intruder_took_free_cell": stats["intruder_took_free_cell"],
-        "intruder_requests": sum(tally.values()), "refusals_by_reason": dict(refusals.most_common()),
+        "wall_s": round(wall_s, 1),
+        "runs": len(owner.runs),
+        "unfinished_runs": unfinished,
+        "trials": trials,
+        "attempts_recorded": attempts,
+        "picks": len(picks),
+        "executes_recorded": len(recorded),
+        "duplicated_picks": sum(n - 1 for n in ids.values() if n > 1),
+        "lost_picks": lost,
+        "phantom_picks": phantom,
+        "outcome_mismatches": mismatched,
+        "recorded_twice": stats["recorded_twice"],
+        "unsafe_motions": unsafe,
+        "server_kills": stats["server_kills"],
+        "owner_kills": owner.kills,
+        "owner_restarts": owner.restarts,
+        "owner_exits": dict(owner.exits),
+        "intruder_took_free_cell": stats["intruder_took_free_cell"],
+        "intruder_requests": sum(tally.values()),
+        "refusals_by_reason": dict(refusals.most_common()),
         "intruder_answered_200": intruder_200,
     }
 
 
 def clean(report: dict) -> bool:
-    return not (report["duplicated_picks"] or report["lost_picks"] or report["phantom_picks"]
-                or report["outcome_mismatches"] or report["unsafe_motions"] or report["recorded_twice"]
-                or report["unfinished_runs"])
+    return not (
+        report["duplicated_picks"]
+        or report["lost_picks"]
+        or report["phantom_picks"]
+        or report["outcome_mismatches"]
+        or report["unsafe_motions"]
+        or report["recorded_twice"]
+        or report["unfinished_runs"]
+    )
 
 
 def main() -> int:

@@ -155,5 +155,9 @@ def first_validation_problem(exc) -> str:
     wording every config and card loader of benchbin.learn puts after its file or source name."""
     err = exc.errors()[0]
     where = ".".join(str(p) for p in err["loc"])
-    got = f" (got {redact_credentials(repr(err['input']))})" if "input" in err and not isinstance(err["input"], dict) else ""
+    got = (
+        f" (got {redact_credentials(repr(err['input']))})"
+        if "input" in err and not isinstance(err["input"], dict)
+        else ""
+    )
     return f"{where}: {err['msg']}{got}"

@@ -11,10 +11,11 @@ A policy is a class registered under the ``benchbin.policies`` entry-point group
 ``plan`` returns a GraspPlan (4-DOF image grasp + confidence q in [0, 1]) or None when it finds no
 grasp; it may set ``self.last_failure`` to say why. A policy has ``self.config`` (its validated
 params), ``self.rng`` (a numpy Generator, reseeded by ``reset``), ``self.gripper`` (the protocol's
-gripper geometry) and ``self.context`` (gripper, grasp-quality model and grasp-database sampler). ``reset(seed)`` is called before every trial with
-a seed that is the same for every run of that trial, and ``feedback(plan, success)`` after every
-attempt (a no-op unless the policy overrides it). Policies never see simulator state unless they
-set ``needs_state = True`` (only simulator backends grant it; the state arrives as ``obs.state``).
+gripper geometry) and ``self.context`` (gripper, grasp-quality model and grasp-database sampler).
+``reset(seed)`` is called before every trial with a seed that is the same for every run of that
+trial, and ``feedback(plan, success)`` after every attempt (a no-op unless the policy overrides it).
+Policies never see simulator state unless they set ``needs_state = True`` (only simulator
+backends grant it; the state arrives as ``obs.state``).
 """
 
 from __future__ import annotations
@@ -60,8 +61,9 @@ class PolicyContext:
     def from_protocol(cls, protocol) -> "PolicyContext":
         params = protocol.backend.params if protocol.backend.name == "rig" else {}
         token_env = tuple(str(params[k]) for k in ("token_env",) if isinstance(params.get(k), str))
-        return cls(protocol.gripper, protocol.quality, protocol.grasp_sampler, judge_table_clearance(protocol),
-                   token_env)
+        return cls(
+            protocol.gripper, protocol.quality, protocol.grasp_sampler, judge_table_clearance(protocol), token_env
+        )
 
     @classmethod
     def default(cls) -> "PolicyContext":

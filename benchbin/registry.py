@@ -74,8 +74,10 @@ class Registry:
 
     def runtime_entries(self) -> dict[str, object]:
         """What ``register`` added: name -> its ``"module:attr"`` string or the object itself."""
-        return {n: self._loaded.get(e.target, e.target) if e.target.startswith("<object ") else e.target
-                for n, e in self._extra.items()}
+        return {
+            n: self._loaded.get(e.target, e.target) if e.target.startswith("<object ") else e.target
+            for n, e in self._extra.items()
+        }
 
     # -- lookup ----------------------------------------------------------------------------------
     def entry(self, name: str) -> Entry:
@@ -127,7 +129,8 @@ def runtime_snapshot(portable: bool = False) -> dict[str, dict[str, object]]:
                 raise PluginLoadError(
                     f"{_ALL[kind].kind} {name!r} was registered at run time with an object worker processes "
                     f"cannot import ({type(exc).__name__}: {exc}); register it by entry point or as a "
-                    "'module:attr' string, or run with --workers 1") from None
+                    "'module:attr' string, or run with --workers 1"
+                ) from None
     return snap
 
 

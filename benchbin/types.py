@@ -153,8 +153,9 @@ class GraspPlan:
     grasp_world: Grasp3D | None = None
 
     @classmethod
-    def from_world(cls, grasp: Grasp3D, q: float, intrinsics: CameraIntrinsics, camera_pose: np.ndarray,
-                   info: dict | None = None) -> "GraspPlan":
+    def from_world(
+        cls, grasp: Grasp3D, q: float, intrinsics: CameraIntrinsics, camera_pose: np.ndarray, info: dict | None = None
+    ) -> "GraspPlan":
         """A plan for a world-frame grasp, with its projection into the view as ``grasp``."""
         return cls(grasp.project(intrinsics, camera_pose), q, info or {}, grasp_world=grasp)
 
@@ -168,8 +169,12 @@ class GraspPlan:
         out = {**self.grasp.to_dict(), "q": float(self.q), "plan_time_s": self.plan_time_s}
         if self.grasp_world is not None:
             g = self.grasp_world
-            out["world"] = {"center": [float(x) for x in g.center], "axis": [float(x) for x in g.axis],
-                            "approach": [float(x) for x in g.approach], "width_m": float(g.width_m)}
+            out["world"] = {
+                "center": [float(x) for x in g.center],
+                "axis": [float(x) for x in g.axis],
+                "approach": [float(x) for x in g.approach],
+                "width_m": float(g.width_m),
+            }
         return out
 
 

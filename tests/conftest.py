@@ -60,12 +60,13 @@ def run_with_policy(cli, tmp_path: Path, name: str, cls, protocol_text: str, wor
     finally:
         registry.policies.unregister(name)
     assert code == 0, err
-    return tuple([json.loads(line) for line in (tmp_path / "r" / f).read_text().splitlines()]
-                 for f in ("attempts.jsonl", "trials.jsonl"))
+    return tuple(
+        [json.loads(line) for line in (tmp_path / "r" / f).read_text().splitlines()]
+        for f in ("attempts.jsonl", "trials.jsonl")
+    )
 
 
-def box_scene(width=640, height=480, f=525.0, table=0.7, box_half=(0.02, 0.03), box_height=0.04,
-              tilt_deg=0.0):
+def box_scene(width=640, height=480, f=525.0, table=0.7, box_half=(0.02, 0.03), box_height=0.04, tilt_deg=0.0):
     """A synthetic depth image: a table plane (tilted by ``tilt_deg`` about the camera's x axis)
     with one box on it, and its intrinsics."""
     from benchbin.types import CameraIntrinsics

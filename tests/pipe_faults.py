@@ -50,8 +50,10 @@ def main():
                 sys.stderr.write(f"dying on purpose at plan {plans} of pid {os.getpid()}\n")
                 sys.exit(3)
             if mode == "leak":
-                sys.stderr.write(f"rig token {os.environ.get('BENCHBIN_RIG_TOKEN')}, api token "
-                                 f"{os.environ.get('MY_API_TOKEN')}, told {secret}\n")
+                sys.stderr.write(
+                    f"rig token {os.environ.get('BENCHBIN_RIG_TOKEN')}, api token "
+                    f"{os.environ.get('MY_API_TOKEN')}, told {secret}\n"
+                )
                 sys.stderr.flush()
                 if arg == "crash":
                     sys.exit(3)
@@ -95,12 +97,17 @@ def main():
                 sums = []
                 for v in req["views"]:
                     d = v["depth"]
-                    sums.append(sum(array.array("f", payload[d["offset"]:d["offset"] + d["nbytes"]])))
+                    sums.append(sum(array.array("f", payload[d["offset"] : d["offset"] + d["nbytes"]])))
                 m = req["segmask"]
-                reply["info"] = {"views": req["views"], "depth_sums": sums, "pid": os.getpid(), "seed": seed,
-                                 "version": req.get("version"),
-                                 "mask_sum": sum(payload[m["offset"]:m["offset"] + m["nbytes"]]) if m else None,
-                                 "payload_bytes": len(payload)}
+                reply["info"] = {
+                    "views": req["views"],
+                    "depth_sums": sums,
+                    "pid": os.getpid(),
+                    "seed": seed,
+                    "version": req.get("version"),
+                    "mask_sum": sum(payload[m["offset"] : m["offset"] + m["nbytes"]]) if m else None,
+                    "payload_bytes": len(payload),
+                }
             else:
                 reply.update(plan(req, payload, rng))
                 if mode == "bad-q":

@@ -34,7 +34,9 @@ class FakeArm(ArmDriver):
     name = "fake"
 
     def __init__(self, config=None, console=None, held_width=0.03):
-        super().__init__(config or ArmDriverConfig(success="jaw_width"), console or Console(io.StringIO("3\n"), io.StringIO()))
+        super().__init__(
+            config or ArmDriverConfig(success="jaw_width"), console or Console(io.StringIO("3\n"), io.StringIO())
+        )
         self.calls: list[tuple] = []
         self.held_width = held_width
         depth, self.intr, self.inside = box_scene()
@@ -75,8 +77,9 @@ _leases: dict[int, str] = {}  # server port -> the lease of the last reset answe
 
 def serve(driver, state_dir, box=BOX, gripper_width_m=WIDTHS, **kwargs):
     """A started server on 127.0.0.1, any free port."""
-    server = open_server(driver, TOKEN, state_dir, box, gripper_width_m=gripper_width_m, host="127.0.0.1", port=0,
-                         **kwargs).start()
+    server = open_server(
+        driver, TOKEN, state_dir, box, gripper_width_m=gripper_width_m, host="127.0.0.1", port=0, **kwargs
+    ).start()
     _leases.pop(server.port, None)
     return server
 
@@ -110,14 +113,25 @@ def request(server, method, path, body=None, token=TOKEN, headers=None, raw: byt
 
 
 def reset_body(uid="trial0001", key="h3/0/random", objects=("a", "b", "c"), request_id=None):
-    return {"request_id": request_id or f"r-{uid}", "trial_uid": uid, "trial_key": key, "condition": "h3", "seed": 1,
-            "objects": list(objects)}
+    return {
+        "request_id": request_id or f"r-{uid}",
+        "trial_uid": uid,
+        "trial_key": key,
+        "condition": "h3",
+        "seed": 1,
+        "objects": list(objects),
+    }
 
 
 def execute_body(id="x-1", uid="trial0001", center=(0.0, 0.0, 0.02), attempt=0):
-    return {"id": id, "trial_uid": uid, "attempt": attempt,
-            "grasp": {"center": list(center), "axis": [1.0, 0.0, 0.0], "approach": [0.0, 0.0, -1.0], "width_m": 0.05},
-            "approach_m": 0.1, "lift_m": 0.15}
+    return {
+        "id": id,
+        "trial_uid": uid,
+        "attempt": attempt,
+        "grasp": {"center": list(center), "axis": [1.0, 0.0, 0.0], "approach": [0.0, 0.0, -1.0], "width_m": 0.05},
+        "approach_m": 0.1,
+        "lift_m": 0.15,
+    }
 
 
 def robot_point(intr, u, v, depth):
@@ -126,5 +140,16 @@ def robot_point(intr, u, v, depth):
     return T[:3, :3] @ intr.deproject_pixel(u, v, depth) + T[:3, 3]
 
 
-__all__ = ["TOKEN", "BOX", "WIDTHS", "FakeArm", "serve", "request", "reset_body", "execute_body", "camera_pose", "invert",
-           "robot_point"]
+__all__ = [
+    "TOKEN",
+    "BOX",
+    "WIDTHS",
+    "FakeArm",
+    "serve",
+    "request",
+    "reset_body",
+    "execute_body",
+    "camera_pose",
+    "invert",
+    "robot_point",
+]

@@ -17,14 +17,28 @@ from benchbin.results.store import RunStore
 from benchbin.run.jobs import trial_seed
 
 
-def protocol_dict(name="synthetic", seed=3, conditions=(("heap5", 5, 10),), policies=("a", "b"), max_attempts=20,
-                  consecutive_failures=5, cycle=7.2, execution="dynamic", report=None) -> dict:
-    raw = {"benchbin": 1, "name": name, "seed": seed, "backend": {"name": "pybullet", "execution": execution},
-           "objects": {"set": "primitives"},
-           "conditions": [{"name": c, "heap": {"count": n}, "trials": t} for c, n, t in conditions],
-           "stop": {"consecutive_failures": consecutive_failures, "max_attempts": max_attempts},
-           "timing": {"robot_cycle_s": cycle},
-           "policies": [p if isinstance(p, (str, dict)) else p for p in policies]}
+def protocol_dict(
+    name="synthetic",
+    seed=3,
+    conditions=(("heap5", 5, 10),),
+    policies=("a", "b"),
+    max_attempts=20,
+    consecutive_failures=5,
+    cycle=7.2,
+    execution="dynamic",
+    report=None,
+) -> dict:
+    raw = {
+        "benchbin": 1,
+        "name": name,
+        "seed": seed,
+        "backend": {"name": "pybullet", "execution": execution},
+        "objects": {"set": "primitives"},
+        "conditions": [{"name": c, "heap": {"count": n}, "trials": t} for c, n, t in conditions],
+        "stop": {"consecutive_failures": consecutive_failures, "max_attempts": max_attempts},
+        "timing": {"robot_cycle_s": cycle},
+        "policies": [p if isinstance(p, (str, dict)) else p for p in policies],
+    }
     if report is not None:
         raw["report"] = report
     import json
@@ -32,20 +46,42 @@ def protocol_dict(name="synthetic", seed=3, conditions=(("heap5", 5, 10),), poli
     return json.loads(Protocol.model_validate(raw).model_dump_json())
 
 
-def make_run(path: Path, rates: dict[str, float], *, q: dict[str, str] | None = None, heap_sd: float = 1.0,
-             gen_seed: int = 0, no_grasp_p: float = 0.02, verdict: bool = False, skip: set[str] = (),
-             **proto) -> Path:
+def make_run(
+    path: Path,
+    rates: dict[str, float],
+    *,
+    q: dict[str, str] | None = None,
+    heap_sd: float = 1.0,
+    gen_seed: int = 0,
+    no_grasp_p: float = 0.02,
+    verdict: bool = False,
+    skip: set[str] = (),
+    **proto,
+) -> Path:
     """Write a run of the policies ``rates`` (label -> success rate) to ``path``. ``q[label]``:
     "informative" (default), "constant" or "none". ``skip``: run keys to leave out (an incomplete
     run). ``verdict``: attempts carry ``info.model_verdict`` agreeing with the outcome 80 % of the time."""
     q = q or {}
     p = protocol_dict(policies=tuple(rates), **proto)
-    jobs = [(c["name"], c["heap"]["count"], t, trial_seed(p["seed"], c["name"], t))
-            for c in p["conditions"] for t in range(c["trials"])]
-    store = RunStore.create(path, {"name": p["name"], "protocol": p, "protocol_hash": "synthetic", "seed": p["seed"],
-                                   "trial_seeds": {f"{c}/{t}": s for c, _, t, s in jobs},
-                                   "n_jobs": len(jobs) * len(rates), "backend": {"name": "pybullet"},
-                                   "created": "2026-01-01T00:00:00", "git_commit": None})
+    jobs = [
+        (c["name"], c["heap"]["count"], t, trial_seed(p["seed"], c["name"], t))
+        for c in p["conditions"]
+        for t in range(c["trials"])
+    ]
+    store = RunStore.create(
+        path,
+        {
+            "name": p["name"],
+            "protocol": p,
+            "protocol_hash": "synthetic",
+            "seed": p["seed"],
+            "trial_seeds": {f"{c}/{t}": s for c, _, t, s in jobs},
+            "n_jobs": len(jobs) * len(rates),
+            "backend": {"name": "pybullet"},
+            "created": "2026-01-01T00:00:00",
+            "git_commit": None,
+        },
+    )
     rng = np.random.default_rng(gen_seed)
     stop = p["stop"]
     for cond, n0, t, seed in jobs:
@@ -66,26 +102,68 @@ def make_run(path: Path, rates: dict[str, float], *, q: dict[str, str] | None = 
                     ok = bool(rng.random() < ps)
                     reason = "success" if ok else str(rng.choice(["missed", "slipped", "collision"]))
                     kind = q.get(label, "informative")
-                    qv = {"informative": float(np.clip(rng.beta(4, 2) if ok else rng.beta(2, 4), 0, 1)),
-                          "constant": 0.5, "none": None}[kind]
-                    plan = {"center_px": [320.0, 240.0], "angle_rad": 0.0, "depth_m": 0.7, "width_m": 0.05,
-                            "q": qv, "plan_time_s": plan_t}
+                    qv = {
+                        "informative": float(np.clip(rng.beta(4, 2) if ok else rng.beta(2, 4), 0, 1)),
+                        "constant": 0.5,
+                        "none": None,
+                    }[kind]
+                    plan = {
+                        "center_px": [320.0, 240.0],
+                        "angle_rad": 0.0,
+                        "depth_m": 0.7,
+                        "width_m": 0.05,
+                        "q": qv,
+                        "plan_time_s": plan_t,
+                    }
                 info = {}
                 if verdict and reason != "no_grasp":
                     info["model_verdict"] = ok if rng.random() < 0.8 else not ok
                 before = n
                 n -= int(ok)
-                attempts.append({"run_key": key, "trial_uid": uid, "condition": cond, "trial": t, "policy": label,
-                                 "attempt": len(attempts), "plan": plan, "q": qv, "plan_time_s": plan_t,
-                                 "success": ok, "reason": reason, "n_lifted": int(ok), "objects_before": before,
-                                 "objects_after": n, "exec_time_s": 0.05, "error": None, "info": info})
+                attempts.append(
+                    {
+                        "run_key": key,
+                        "trial_uid": uid,
+                        "condition": cond,
+                        "trial": t,
+                        "policy": label,
+                        "attempt": len(attempts),
+                        "plan": plan,
+                        "q": qv,
+                        "plan_time_s": plan_t,
+                        "success": ok,
+                        "reason": reason,
+                        "n_lifted": int(ok),
+                        "objects_before": before,
+                        "objects_after": n,
+                        "exec_time_s": 0.05,
+                        "error": None,
+                        "info": info,
+                    }
+                )
                 fails = 0 if ok else fails + 1
-            reason = "cleared" if n == 0 else ("consecutive_failures" if fails >= stop["consecutive_failures"]
-                                               else "max_attempts")
-            trial = {"run_key": key, "trial_uid": uid, "condition": cond, "trial": t, "policy": label, "seed": seed,
-                     "objects": [f"primitives/o{i}" for i in range(n0)], "n_objects_initial": n0,
-                     "n_objects_remaining": n, "n_attempts": len(attempts), "n_successes": n0 - n,
-                     "stop_reason": reason, "wall_s": 1.0, "error": None, "info": {}}
+            reason = (
+                "cleared"
+                if n == 0
+                else ("consecutive_failures" if fails >= stop["consecutive_failures"] else "max_attempts")
+            )
+            trial = {
+                "run_key": key,
+                "trial_uid": uid,
+                "condition": cond,
+                "trial": t,
+                "policy": label,
+                "seed": seed,
+                "objects": [f"primitives/o{i}" for i in range(n0)],
+                "n_objects_initial": n0,
+                "n_objects_remaining": n,
+                "n_attempts": len(attempts),
+                "n_successes": n0 - n,
+                "stop_reason": reason,
+                "wall_s": 1.0,
+                "error": None,
+                "info": {},
+            }
             store.append(trial, attempts)
     store.close()
     return Path(path)

@@ -13,8 +13,21 @@ from synthetic_run import make_run
 
 def _attempts(rows):
     """rows: (policy, trial_uid, success, verdict, reason, info)"""
-    return pd.DataFrame([{"run": "r", "policy": p, "condition": "heap5", "trial_uid": u, "success": s,
-                          "model_verdict": v, "reason": reason, "info": info} for p, u, s, v, reason, info in rows])
+    return pd.DataFrame(
+        [
+            {
+                "run": "r",
+                "policy": p,
+                "condition": "heap5",
+                "trial_uid": u,
+                "success": s,
+                "model_verdict": v,
+                "reason": reason,
+                "info": info,
+            }
+            for p, u, s, v, reason, info in rows
+        ]
+    )
 
 
 def _qs(reason, hits=None):
@@ -46,19 +59,29 @@ def test_confusion_precision_recall_and_reasons():
     assert a["agreement"] == pytest.approx(4 / 8)
     assert a["precision"] == pytest.approx(3 / 4) and a["precision_wilson"] == wilson(3, 4)
     assert a["recall"] == pytest.approx(3 / 6) and a["recall_wilson"] == wilson(3, 6)
-    assert a["lifted_but_rejected"] == {"collision (table)": 1, "collision (object, table)": 1,
-                                        "epsilon_below_threshold": 1}
+    assert a["lifted_but_rejected"] == {
+        "collision (table)": 1,
+        "collision (object, table)": 1,
+        "epsilon_below_threshold": 1,
+    }
     assert a["accepted_but_failed"] == {"slipped (jaws closed fully)": 1}
     # b: the model accepts nothing and nothing lifts: precision and recall are undefined, not 0
     assert b["n"] == 1 and b["agreement"] == 1.0 and b["precision"] is None and b["recall"] is None
 
 
 def test_by_friction_uses_each_trials_friction():
-    trials = pd.DataFrame([{"run": "r", "trial_uid": "t1", "info": {"friction": 0.8}},
-                           {"run": "r", "trial_uid": "t2", "info": {"friction": 0.1}}])
+    trials = pd.DataFrame(
+        [
+            {"run": "r", "trial_uid": "t1", "info": {"friction": 0.8}},
+            {"run": "r", "trial_uid": "t2", "info": {"friction": 0.1}},
+        ]
+    )
     rows = agreement_rows(_attempts(ROWS), lambda run, p: p, by="friction", trials=trials)
-    assert [(r["policy"], r["friction"], r["n"]) for r in rows] == [("a", "[0, 0.2)", 5), ("a", "[0.7, 1]", 3),
-                                                                   ("b", "[0.7, 1]", 1)]
+    assert [(r["policy"], r["friction"], r["n"]) for r in rows] == [
+        ("a", "[0, 0.2)", 5),
+        ("a", "[0.7, 1]", 3),
+        ("b", "[0.7, 1]", 1),
+    ]
     assert friction_bin(0.35) == "[0.35, 0.5)" and friction_bin(1.0) == "[0.7, 1]" and friction_bin(None) == "unknown"
     with pytest.raises(ValueError, match="trials"):
         agreement_rows(_attempts(ROWS), lambda run, p: p, by="friction")
@@ -71,8 +94,11 @@ def test_cli_agreement_matches_the_records(cli, tmp_path):
     rows = json.loads(out)["rows"]
     att = [json.loads(line) for line in (run / "attempts.jsonl").read_text().splitlines()]
     for r in rows:
-        mine = [x for x in att if x["policy"] == r["policy"] and x["reason"] != "no_grasp"
-                and x["info"].get("model_verdict") is not None]
+        mine = [
+            x
+            for x in att
+            if x["policy"] == r["policy"] and x["reason"] != "no_grasp" and x["info"].get("model_verdict") is not None
+        ]
         assert r["n"] == len(mine)
         assert r["success_accept"] == sum(x["success"] and x["info"]["model_verdict"] for x in mine)
         assert r["failure_reject"] == sum(not x["success"] and not x["info"]["model_verdict"] for x in mine)

@@ -44,8 +44,11 @@ def test_the_built_in_policies_are_reproducible(cli, tmp_path):
     assert set(rows) == {"policy random", "policy force-closure", "backend pybullet"}
     for r in rows.values():
         assert r["attempts_compared"] > 0 and r["attempts_identical"] == r["attempts_compared"]
-    assert rows["backend pybullet"]["attempts_compared"] == res["attempts_compared"] == \
-        rows["policy random"]["attempts_compared"] + rows["policy force-closure"]["attempts_compared"]
+    assert (
+        rows["backend pybullet"]["attempts_compared"]
+        == res["attempts_compared"]
+        == rows["policy random"]["attempts_compared"] + rows["policy force-closure"]["attempts_compared"]
+    )
     assert "run of 2 trials took" in err  # each run is announced on stderr
 
 
@@ -102,9 +105,16 @@ def test_the_text_report_names_the_plugin_and_both_values(cli, tmp_path):
 
 def _run(attempts, obs, stop="max_attempts"):
     keys = ("success", "reason", "n_lifted", "objects_before", "objects_after")
-    rows = [{**dict(zip(keys, a[1:])), "plan": None if a[0] is None else
-             {"center_px": [a[0], 2.0], "angle_rad": 0.1, "depth_m": 0.7, "width_m": 0.05}, "q": a[0] and 0.5}
-            for a in attempts]
+    rows = [
+        {
+            **dict(zip(keys, a[1:])),
+            "plan": None
+            if a[0] is None
+            else {"center_px": [a[0], 2.0], "angle_rad": 0.1, "depth_m": 0.7, "width_m": 0.05},
+            "q": a[0] and 0.5,
+        }
+        for a in attempts
+    ]
     return {"stop_reason": stop, "error": None}, rows, obs
 
 

@@ -10,8 +10,13 @@ from benchbin.types import Grasp3D
 
 
 def _protocol(**kw):
-    base = {"benchbin": 1, "name": "t", "objects": {"set": "primitives"},
-            "conditions": [{"name": "c", "heap": {"count": 4}, "trials": 1}], "policies": ["random"]}
+    base = {
+        "benchbin": 1,
+        "name": "t",
+        "objects": {"set": "primitives"},
+        "conditions": [{"name": "c", "heap": {"count": 4}, "trials": 1}],
+        "policies": ["random"],
+    }
     base.update(kw)
     return Protocol.model_validate(base)
 
@@ -68,8 +73,12 @@ def test_observation_contract(prims):
 def _top_grasp(backend, axis):
     st = backend.state().objects[0]
     lo, hi = backend.world.client.getAABB(st.key)
-    return Grasp3D(np.array([st.pose[0, 3], st.pose[1, 3], hi[2] - 0.015]), np.asarray(axis, float),
-                   np.array([0.0, 0.0, -1.0]), 0.05)
+    return Grasp3D(
+        np.array([st.pose[0, 3], st.pose[1, 3], hi[2] - 0.015]),
+        np.asarray(axis, float),
+        np.array([0.0, 0.0, -1.0]),
+        0.05,
+    )
 
 
 def test_dynamic_grasp_lifts_a_box(prims):
@@ -115,8 +124,10 @@ URDF = """<robot name="mug">
   <link name="body">
     <inertial><origin xyz="0.01 0.0 0.005" rpy="0 0 0"/><mass value="0.2"/>
       <inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>
-    <visual><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="part.obj" scale="0.001 0.001 0.001"/></geometry></visual>
-    <collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><mesh filename="part.obj" scale="0.001 0.001 0.001"/></geometry></collision>
+    <visual><origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><mesh filename="part.obj" scale="0.001 0.001 0.001"/></geometry></visual>
+    <collision><origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><mesh filename="part.obj" scale="0.001 0.001 0.001"/></geometry></collision>
   </link>
 </robot>
 """

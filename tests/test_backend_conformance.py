@@ -125,10 +125,14 @@ def test_check_backend_names_every_check_and_skips_what_does_not_apply(registere
             return dataclasses.replace(super().info(), name="stateless")
 
     registered("stateless", Stateless)
-    monkeypatch.setattr("benchbin.testing.backend.BACKEND_CHECKS",
-                        {k: v for k, v in BACKEND_CHECKS.items() if k in ("contract", "depth_matches_state")})
+    monkeypatch.setattr(
+        "benchbin.testing.backend.BACKEND_CHECKS",
+        {k: v for k, v in BACKEND_CHECKS.items() if k in ("contract", "depth_matches_state")},
+    )
     assert check_backend("stateless") == {
-        "contract": "ok", "depth_matches_state": "skipped: backend 'stateless' does not grant state"}
+        "contract": "ok",
+        "depth_matches_state": "skipped: backend 'stateless' does not grant state",
+    }
 
 
 def test_skip_reason_names_what_a_backend_needs(registered):

@@ -23,8 +23,10 @@ from conftest import box_scene, one_blas_thread, plan_ok, registered_policies
 
 torch.set_num_threads(2)
 
-TARGETS = {"svm": "benchbin_policies.gqcnn.feature_baselines:SVMPolicy",
-           "rf": "benchbin_policies.gqcnn.feature_baselines:RFPolicy"}
+TARGETS = {
+    "svm": "benchbin_policies.gqcnn.feature_baselines:SVMPolicy",
+    "rf": "benchbin_policies.gqcnn.feature_baselines:RFPolicy",
+}
 FAST = {"seed_samples": 60, "samples_per_round": 20}
 SMALL = {"svm": dict(n_estimators=5, max_samples=100, n_components=20), "rf": dict(n_estimators=10, n_components=20)}
 BOX_TOP, DEEP = 0.66, 0.678  # box_scene's box top; the depth the classifiers below learn to split at
@@ -89,8 +91,9 @@ def test_the_classifier_decides_the_grasp(cards, kind):
         u, v = g.center_px
         assert inside[int(round(v)), int(round(u))]
         crop = grasp_crops(depth, np.array([g.center_px]), np.array([g.angle_rad]))
-        assert got[deep].q == pytest.approx(float(pol.scorer.predict(crop, np.array([g.depth_m], np.float32))[0]),
-                                            abs=1e-6)
+        assert got[deep].q == pytest.approx(
+            float(pol.scorer.predict(crop, np.array([g.depth_m], np.float32))[0]), abs=1e-6
+        )
         assert got[deep].info["n_scored"] == 60 + 3 * 20
     assert got[True].grasp.depth_m > DEEP > got[False].grasp.depth_m
     assert got[True].q > 0.5 and got[False].q > 0.5
@@ -167,17 +170,29 @@ def test_an_fp32_fitted_card_stays_fp32(cards, monkeypatch):
 
 # -- the training protocol that fits one -----------------------------------------------------------
 def _protocols(tmp_path: Path, baseline_kind: str, **train) -> Path:
-    (tmp_path / "data.yaml").write_text(yaml.safe_dump({
-        "benchbin": 1, "name": "d20", "seed": 4,
-        "objects": {"set": "primitives", "names": ["box_30x40x60", "cylinder_r20_h40", "box_40x40x40"]},
-        "dataset": {"kind": "dexnet-2.0", "max_poses": 2, "cameras_per_pose": 3, "pose_grasps": 30}}))
+    (tmp_path / "data.yaml").write_text(
+        yaml.safe_dump(
+            {
+                "benchbin": 1,
+                "name": "d20",
+                "seed": 4,
+                "objects": {"set": "primitives", "names": ["box_30x40x60", "cylinder_r20_h40", "box_40x40x40"]},
+                "dataset": {"kind": "dexnet-2.0", "max_poses": 2, "cameras_per_pose": 3, "pose_grasps": 30},
+            }
+        )
+    )
     m = GQCNN(torch.Generator().manual_seed(0))
     m.set_normalization(0.68, 0.012, 0.68, 0.011)
     save_model(m, tmp_path / "models", "features")
     k = baseline_kind
-    spec = {"kind": k, "model_name": k, "out_dir": "models", "init": "models/features.json",
-            "dataset": {"path": "data/d20", "protocol": "data.yaml", "set": ["dataset.max_datapoints=400"]},
-            "baseline": dict(SMALL[k])}
+    spec = {
+        "kind": k,
+        "model_name": k,
+        "out_dir": "models",
+        "init": "models/features.json",
+        "dataset": {"path": "data/d20", "protocol": "data.yaml", "set": ["dataset.max_datapoints=400"]},
+        "baseline": dict(SMALL[k]),
+    }
     spec.update(train)
     path = tmp_path / f"train-{k}.yaml"
     path.write_text(yaml.safe_dump({"benchbin": 1, "name": f"train-{k}", "seed": 3, "train": spec}))
@@ -226,13 +241,16 @@ def test_a_training_protocol_fits_the_baseline_and_writes_its_card(cli, tmp_path
     assert np.array_equal(load_baseline(card_path).predict(data.crops, data.depth_m), before)
 
 
-@pytest.mark.parametrize("train, field", [
-    ({"init": None}, "init must name the GQ-CNN card"),
-    ({"config": {"epochs": 2}}, "config holds GQ-CNN training settings (epochs)"),
-    ({"baseline": {"n_trees": 3}}, "train.baseline: unknown setting 'n_trees'"),
-    ({"baseline": {"max_depth": 0}}, "train.baseline: max_depth"),
-    ({"baseline": {"feature_dtype": "fp16"}}, "train.baseline.feature_dtype: must be fp32 or bf16 (got 'fp16')"),
-])
+@pytest.mark.parametrize(
+    "train, field",
+    [
+        ({"init": None}, "init must name the GQ-CNN card"),
+        ({"config": {"epochs": 2}}, "config holds GQ-CNN training settings (epochs)"),
+        ({"baseline": {"n_trees": 3}}, "train.baseline: unknown setting 'n_trees'"),
+        ({"baseline": {"max_depth": 0}}, "train.baseline: max_depth"),
+        ({"baseline": {"feature_dtype": "fp16"}}, "train.baseline.feature_dtype: must be fp32 or bf16 (got 'fp16')"),
+    ],
+)
 def test_bad_baseline_protocols_name_the_field(cli, tmp_path, train, field):
     path = _protocols(tmp_path, "rf", **train)
     code, _, err = cli("validate", path)
@@ -241,10 +259,20 @@ def test_bad_baseline_protocols_name_the_field(cli, tmp_path, train, field):
 
 def test_a_classification_protocols_baseline_settings_are_checked_too(cli, tmp_path):
     path = tmp_path / "t1.yaml"
-    path.write_text(yaml.safe_dump({
-        "benchbin": 1, "name": "t1", "seed": 3,
-        "classification": {"dataset": {"path": "data/none"}, "baseline": {"n_trees": 3},
-                           "classifiers": [{"label": "RF", "kind": "rf", "model": "models/features.json"}]}}))
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "benchbin": 1,
+                "name": "t1",
+                "seed": 3,
+                "classification": {
+                    "dataset": {"path": "data/none"},
+                    "baseline": {"n_trees": 3},
+                    "classifiers": [{"label": "RF", "kind": "rf", "model": "models/features.json"}],
+                },
+            }
+        )
+    )
     code, _, err = cli("validate", path)
     assert code == 2 and "classification.baseline: unknown setting 'n_trees'" in err and str(path) in err
 

@@ -55,16 +55,29 @@ def store(tmp_path_factory):
     loaded = load_model(card)  # what every baseline here uses: the card's (bf16-rounded) weights
     extractor = FeatureExtractor.from_card(card)
     train, test = separable(160, 1, "train"), separable(80, 2, "test")
-    return dict(folder=folder, card=card, model=loaded, extractor=extractor, train=train, test=test,
-                f_train=extractor.of(train), f_test=extractor.of(test))
+    return dict(
+        folder=folder,
+        card=card,
+        model=loaded,
+        extractor=extractor,
+        train=train,
+        test=test,
+        f_train=extractor.of(train),
+        f_test=extractor.of(test),
+    )
 
 
 @pytest.fixture(scope="module")
 def fitted(store):
-    cfg = {"svm": baseline_config(kind="svm", **FAST_SVM), "rf": baseline_config(kind="rf"),
-           "svm-linear": baseline_config(kind="svm", svm_kernel="linear", **FAST_SVM)}
-    return {k: fit_baseline_on_features(c, store["f_train"], store["train"].label, store["extractor"])
-            for k, c in cfg.items()}
+    cfg = {
+        "svm": baseline_config(kind="svm", **FAST_SVM),
+        "rf": baseline_config(kind="rf"),
+        "svm-linear": baseline_config(kind="svm", svm_kernel="linear", **FAST_SVM),
+    }
+    return {
+        k: fit_baseline_on_features(c, store["f_train"], store["train"].label, store["extractor"])
+        for k, c in cfg.items()
+    }
 
 
 # -- features -----------------------------------------------------------------------------------
@@ -163,25 +176,35 @@ def test_fit_baseline_from_a_model_card_end_to_end(store, fitted):
     np.testing.assert_array_equal(b.predict_features(store["f_test"]), fitted["rf"].predict_features(store["f_test"]))
     q, y = fitted["rf"].predict_features(store["f_test"]), store["test"].label
     # evaluate() runs b.predict on the crops: features included
-    assert evaluate(b, store["test"]) == pytest.approx({"accuracy": np.mean((q >= 0.5) == (y == 1)),
-                                                        "ap": average_precision_score(y, q)})
+    assert evaluate(b, store["test"]) == pytest.approx(
+        {"accuracy": np.mean((q >= 0.5) == (y == 1)), "ap": average_precision_score(y, q)}
+    )
 
 
 def test_pca_keeps_min_of_asked_features_and_samples(store):
     ex, f, y = store["extractor"], store["f_train"], store["train"].label
-    with pytest.warns(UserWarning, match=r"sub: PCA keeps 40 components, not the 100 asked: "
-                                         r"min\(100, 1024 features, 40 samples\)"):
+    with pytest.warns(
+        UserWarning,
+        match=r"sub: PCA keeps 40 components, not the 100 asked: "
+        r"min\(100, 1024 features, 40 samples\)",
+    ):
         b = fit_baseline_on_features(baseline_config(kind="rf", n_estimators=5), f[:40], y[:40], ex, name="sub")
     assert b.n_components == 40 and b.config.n_components == 100
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        assert fit_baseline_on_features(baseline_config(kind="rf", n_components=7, n_estimators=5), f, y, ex) \
-            .n_components == 7
+        assert (
+            fit_baseline_on_features(baseline_config(kind="rf", n_components=7, n_estimators=5), f, y, ex).n_components
+            == 7
+        )
     rng = np.random.default_rng(0)
     wide = rng.random((1030, 1024), dtype=np.float32)
     with pytest.warns(UserWarning, match=r"PCA keeps 1024 components, not the 2000 asked"):
-        b = fit_baseline_on_features(baseline_config(kind="rf", n_components=2000, n_estimators=2, max_depth=2),
-                                     wide, (np.arange(1030) % 2).astype(np.uint8), ex)
+        b = fit_baseline_on_features(
+            baseline_config(kind="rf", n_components=2000, n_estimators=2, max_depth=2),
+            wide,
+            (np.arange(1030) % 2).astype(np.uint8),
+            ex,
+        )
     assert b.n_components == 1024
 
 
@@ -232,9 +255,16 @@ def test_evaluate_scores_any_predictor(store):
 @pytest.mark.parametrize("kind", ["svm", "rf"])
 def test_save_load_round_trip_gives_identical_predictions(store, fitted, kind):
     b = fitted[kind]
-    card_path = save_baseline(b, store["folder"], f"{kind}-base", protocol="protocols/baselines.yaml",
-                              protocol_hash="ab" * 32, dataset_manifest_hash="cd" * 32, val_accuracy=0.93,
-                              val_ap=0.91)
+    card_path = save_baseline(
+        b,
+        store["folder"],
+        f"{kind}-base",
+        protocol="protocols/baselines.yaml",
+        protocol_hash="ab" * 32,
+        dataset_manifest_hash="cd" * 32,
+        val_accuracy=0.93,
+        val_ap=0.91,
+    )
     raw = json.loads(card_path.read_text())
     assert raw["kind"] == kind and raw["pca"]["n_components"] == 100 and raw["config"]["n_components"] == 100
     assert raw["feature_model"]["card"] == "gq-random.json"
@@ -278,15 +308,21 @@ def test_a_tampered_parameter_file_is_refused(saved_rf):
 def test_a_different_feature_model_is_refused(store, saved_rf, tmp_path):
     other = GQCNN(torch.Generator().manual_seed(1))  # another initialisation: other features
     other.set_normalization(*NORM)
-    with pytest.raises(ModelError, match=rf"{saved_rf}: the given feature model's parameters sha256 [0-9a-f]{{64}} "
-                                         r"differs from feature_model.parameters_sha256 .*\(gq-random.json\)"):
+    with pytest.raises(
+        ModelError,
+        match=rf"{saved_rf}: the given feature model's parameters sha256 [0-9a-f]{{64}} "
+        r"differs from feature_model.parameters_sha256 .*\(gq-random.json\)",
+    ):
         load_baseline(saved_rf, feature_model=other)
     # the same card name, other weights: the card's weights sha256 differs
     for suffix in (".json", ".skops"):
         (tmp_path / f"rf-check{suffix}").write_bytes(saved_rf.with_suffix(suffix).read_bytes())
     save_model(other, tmp_path, "gq-random")
-    with pytest.raises(ModelError, match=r"feature model .*gq-random.json has weights sha256 [0-9a-f]{64}, the "
-                                         r"baseline was fitted on feature_model.weights_sha256"):
+    with pytest.raises(
+        ModelError,
+        match=r"feature model .*gq-random.json has weights sha256 [0-9a-f]{64}, the "
+        r"baseline was fitted on feature_model.weights_sha256",
+    ):
         load_baseline(tmp_path / "rf-check.json")
     with pytest.raises(ModelError, match="computes bf16 features, the baseline wants fp32"):
         ex = store["extractor"]
@@ -299,12 +335,14 @@ def test_a_different_feature_model_is_refused(store, saved_rf, tmp_path):
 
 def test_an_in_memory_feature_model_must_be_given_back(store):
     ex = FeatureExtractor(store["model"])  # same weights as the card, but no card recorded
-    b = fit_baseline_on_features(baseline_config(kind="rf", n_estimators=5), store["f_train"],
-                                 store["train"].label, ex)
+    b = fit_baseline_on_features(baseline_config(kind="rf", n_estimators=5), store["f_train"], store["train"].label, ex)
     card_path = save_baseline(b, store["folder"], "rf-memory")
     assert json.loads(card_path.read_text())["feature_model"]["card"] is None
-    with pytest.raises(ModelError, match=r"feature_model.card: the baseline was fitted on a feature model without "
-                                         r"a model card; pass the same GQ-CNN"):
+    with pytest.raises(
+        ModelError,
+        match=r"feature_model.card: the baseline was fitted on a feature model without "
+        r"a model card; pass the same GQ-CNN",
+    ):
         load_baseline(card_path)
     loaded = load_baseline(card_path, feature_model=store["model"])
     np.testing.assert_array_equal(loaded.predict_features(store["f_test"]), b.predict_features(store["f_test"]))
@@ -350,8 +388,11 @@ def test_untrusted_types_are_refused(saved_rf, tmp_path):
     from benchbin.learn.baseline_card import TRUSTED_TYPES
 
     assert sio.get_untrusted_types(file=saved_rf.with_name("rf-check.skops")) == ["sklearn.tree._tree.Tree"]
-    assert set(TRUSTED_TYPES) == {"sklearn.calibration._CalibratedClassifier",
-                                  "sklearn.calibration._SigmoidCalibration", "sklearn.tree._tree.Tree"}
+    assert set(TRUSTED_TYPES) == {
+        "sklearn.calibration._CalibratedClassifier",
+        "sklearn.calibration._SigmoidCalibration",
+        "sklearn.tree._tree.Tree",
+    }
     blob = sio.dumps({"pca": fractions.Fraction(1, 3), "classifier": None})
     (tmp_path / "rf-check.skops").write_bytes(blob)
     raw = json.loads(saved_rf.read_text())

@@ -22,9 +22,16 @@ TOP_VIEW = [{"distance_m": 0.7, "polar_deg": 0.0}]
 
 
 def _protocol(bin=BIN, count=3, execution="dynamic", backend="pybullet", **kw):
-    base = {"benchbin": 1, "name": "t", "objects": {"set": "primitives"},
-            "conditions": [{"name": "c", "heap": {"count": count}, "trials": 1}], "policies": ["random"],
-            "sim": {"bin": bin}, "backend": {"name": backend, "execution": execution}, "noise": {"enabled": False}}
+    base = {
+        "benchbin": 1,
+        "name": "t",
+        "objects": {"set": "primitives"},
+        "conditions": [{"name": "c", "heap": {"count": count}, "trials": 1}],
+        "policies": ["random"],
+        "sim": {"bin": bin},
+        "backend": {"name": backend, "execution": execution},
+        "noise": {"enabled": False},
+    }
     base.update(kw)
     return Protocol.model_validate(base)
 
@@ -40,8 +47,15 @@ def _one(p, prims, name, xy=(0.0, 0.0)):
 
     cam = sample_camera(p.camera, np.random.default_rng(0))
     views = fixed_views(p.camera, p.sim, cam.intrinsics)
-    heap = HeapSpec(0, [name], [np.asarray(xy, dtype=float)], [np.array([0, 0, 0, 1.0])], 0.5,
-                    views[0] if views else cam, views=views)
+    heap = HeapSpec(
+        0,
+        [name],
+        [np.asarray(xy, dtype=float)],
+        [np.array([0, 0, 0, 1.0])],
+        0.5,
+        views[0] if views else cam,
+        views=views,
+    )
     b = make_backend(p)
     obs = b.reset(heap, [prims.asset(name)])
     return b, obs
@@ -58,7 +72,12 @@ def test_walls_are_seen_where_they_stand(prims):
     p = _protocol(camera={"views": TOP_VIEW})
     b, obs = _one(p, prims, "box_40x40x40")
     t = BIN["wall_thickness_m"]
-    for point in ([0.1 + t / 2, 0.0, 0.1], [-0.1 - t / 2, 0.03, 0.1], [0.05, 0.08 + t / 2, 0.1], [0.0, -0.08 - t / 2, 0.1]):
+    for point in (
+        [0.1 + t / 2, 0.0, 0.1],
+        [-0.1 - t / 2, 0.03, 0.1],
+        [0.05, 0.08 + t / 2, 0.1],
+        [0.0, -0.08 - t / 2, 0.1],
+    ):
         r, c, z = _pixel(obs, point)
         assert obs.depth[r, c] == pytest.approx(z, abs=1e-3)  # the wall's top face, 10 cm above the table
         assert not obs.segmask[r, c]  # walls are not objects
@@ -158,9 +177,11 @@ def test_bin_walls_close_the_corners():
 
 def test_bad_bin_is_a_protocol_error(tmp_path):
     f = tmp_path / "p.yaml"
-    f.write_text("benchbin: 1\nname: t\nobjects: {set: primitives}\npolicies: [random]\n"
-                 "conditions: [{name: c, heap: {count: 2}, trials: 1}]\n"
-                 "sim: {bin: {inner_size_m: [0.2, -0.1], wall_height_m: 0.1}}\n")
+    f.write_text(
+        "benchbin: 1\nname: t\nobjects: {set: primitives}\npolicies: [random]\n"
+        "conditions: [{name: c, heap: {count: 2}, trials: 1}]\n"
+        "sim: {bin: {inner_size_m: [0.2, -0.1], wall_height_m: 0.1}}\n"
+    )
     with pytest.raises(ProtocolError) as e:
         load_protocol(f)
     assert str(f) in str(e.value) and "sim.bin.inner_size_m" in str(e.value) and "both > 0" in str(e.value)

@@ -36,8 +36,7 @@ def unequal_cell(variant=0) -> Cell:
     a_trial = np.repeat(np.arange(trials), executed.astype(int))
     y = np.concatenate([np.arange(int(n)) < s for n, s in zip(executed, successes)])
     q = rng.random(len(a_trial))
-    return Cell("run", "c", "p", "p", np.arange(trials), executed, successes, plan_s, n0, removed, CYCLE,
-                q, y, a_trial)
+    return Cell("run", "c", "p", "p", np.arange(trials), executed, successes, plan_s, n0, removed, CYCLE, q, y, a_trial)
 
 
 def brute_force(cell: Cell, draws: np.ndarray) -> dict[str, np.ndarray]:
@@ -63,8 +62,7 @@ def test_the_point_values_are_ratios_of_sums():
     pv = point_values(c)
     assert pv["success_rate"] == pytest.approx(c.successes.sum() / c.executed.sum(), rel=1e-12)
     assert pv["percent_cleared"] == pytest.approx(100 * c.removed.sum() / c.n0.sum(), rel=1e-12)
-    assert pv["pph"] == pytest.approx(3600 * c.successes.sum() / (CYCLE * c.executed.sum() + c.plan_s.sum()),
-                                      rel=1e-12)
+    assert pv["pph"] == pytest.approx(3600 * c.successes.sum() / (CYCLE * c.executed.sum() + c.plan_s.sum()), rel=1e-12)
     # the data are such that a mean of per-trial ratios is far from it
     assert abs(np.mean(c.successes / c.executed) - pv["success_rate"]) > 0.2
 
@@ -98,9 +96,22 @@ def test_cell_intervals_are_the_percentiles_of_the_brute_force_replicates():
 def test_a_two_trial_cell_by_hand():
     """Trials (1 of 1) and (2 of 10): the four equally likely resamples give 1, 3/11, 3/11, 4/20,
     never the mean-of-ratios values 1, 0.6, 0.6, 0.2."""
-    c = Cell("run", "c", "p", "p", np.arange(2), np.array([1.0, 10.0]), np.array([1.0, 2.0]), np.zeros(2),
-             np.full(2, 5.0), np.array([1.0, 2.0]), CYCLE, np.zeros(0), np.zeros(0, bool), np.zeros(0, int))
+    c = Cell(
+        "run",
+        "c",
+        "p",
+        "p",
+        np.arange(2),
+        np.array([1.0, 10.0]),
+        np.array([1.0, 2.0]),
+        np.zeros(2),
+        np.full(2, 5.0),
+        np.array([1.0, 2.0]),
+        CYCLE,
+        np.zeros(0),
+        np.zeros(0, bool),
+        np.zeros(0, int),
+    )
     counts = np.array([[2.0, 0.0], [1.0, 1.0], [0.0, 2.0]])
-    np.testing.assert_allclose(ratio_replicates(*c.parts("success_rate"), counts), [1.0, 3 / 11, 4 / 20],
-                               rtol=1e-12)
+    np.testing.assert_allclose(ratio_replicates(*c.parts("success_rate"), counts), [1.0, 3 / 11, 4 / 20], rtol=1e-12)
     assert point_values(c)["success_rate"] == pytest.approx(3 / 11, rel=1e-12)

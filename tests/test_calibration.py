@@ -38,11 +38,17 @@ def test_no_estimate_when_the_heap_fills_the_view_or_nothing_is_near_the_backgro
 
 
 def _protocol(cal):
-    return Protocol.model_validate({
-        "benchbin": 1, "name": "t", "objects": {"set": "primitives"},
-        "conditions": [{"name": "c", "heap": {"count": 3}, "trials": 1}], "policies": ["random"],
-        "backend": {"name": "pybullet", "execution": "quasi_static"},
-        "noise": {"gp_prob": 0.0, **({"table_calibration": cal} if cal is not None else {})}})
+    return Protocol.model_validate(
+        {
+            "benchbin": 1,
+            "name": "t",
+            "objects": {"set": "primitives"},
+            "conditions": [{"name": "c", "heap": {"count": 3}, "trials": 1}],
+            "policies": ["random"],
+            "backend": {"name": "pybullet", "execution": "quasi_static"},
+            "noise": {"gp_prob": 0.0, **({"table_calibration": cal} if cal is not None else {})},
+        }
+    )
 
 
 def test_backend_observations_are_calibrated_and_the_scale_recorded():
@@ -73,10 +79,13 @@ def test_attempts_record_the_scale(cli, tmp_path):
     import benchbin
     from conftest import write
 
-    proto = write(tmp_path / "p.yaml", "benchbin: 1\nname: cal\nseed: 3\nobjects: {set: primitives}\n"
-                  "backend: {name: pybullet, execution: quasi_static}\nnoise: {table_calibration: true}\n"
-                  "conditions: [{name: c, heap: {count: 2}, trials: 1}]\npolicies: [random]\n"
-                  "stop: {max_attempts: 2}\n")
+    proto = write(
+        tmp_path / "p.yaml",
+        "benchbin: 1\nname: cal\nseed: 3\nobjects: {set: primitives}\n"
+        "backend: {name: pybullet, execution: quasi_static}\nnoise: {table_calibration: true}\n"
+        "conditions: [{name: c, heap: {count: 2}, trials: 1}]\npolicies: [random]\n"
+        "stop: {max_attempts: 2}\n",
+    )
     code, out, err = cli("run", str(proto), "--out", str(tmp_path / "run"), "--workers", "1")
     assert code == 0, err
     df = benchbin.load_run(tmp_path / "run").attempts

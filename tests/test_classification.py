@@ -12,20 +12,38 @@ from benchbin.learn.gqcnn import GQCNN
 
 @pytest.mark.train
 def test_classification_protocol_scores_every_classifier(cli, tmp_path):
-    (tmp_path / "data.yaml").write_text(yaml.safe_dump({
-        "benchbin": 1, "name": "d20", "seed": 4,
-        "objects": {"set": "primitives", "names": ["box_30x40x60", "cylinder_r20_h40", "box_40x40x40"]},
-        "dataset": {"kind": "dexnet-2.0", "max_poses": 2, "cameras_per_pose": 3, "pose_grasps": 20}}))
+    (tmp_path / "data.yaml").write_text(
+        yaml.safe_dump(
+            {
+                "benchbin": 1,
+                "name": "d20",
+                "seed": 4,
+                "objects": {"set": "primitives", "names": ["box_30x40x60", "cylinder_r20_h40", "box_40x40x40"]},
+                "dataset": {"kind": "dexnet-2.0", "max_poses": 2, "cameras_per_pose": 3, "pose_grasps": 20},
+            }
+        )
+    )
     save_model(GQCNN(torch.Generator().manual_seed(1)), tmp_path / "models", "net")
     path = tmp_path / "cls.yaml"
-    path.write_text(yaml.safe_dump({
-        "benchbin": 1, "name": "cls", "seed": 2,
-        "classification": {
-            "dataset": {"path": "data/d20", "protocol": "data.yaml", "set": ["dataset.max_datapoints=300"]},
-            "paper": "table1", "baseline": {"n_estimators": 3, "max_samples": 100},
-            "classifiers": [{"label": "SVM", "kind": "svm", "model": "models/net.json"},
-                            {"label": "RF", "kind": "rf", "model": "models/net.json"},
-                            {"label": "GQ-CNN transfer", "kind": "gqcnn", "model": "models/net.json"}]}}))
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "benchbin": 1,
+                "name": "cls",
+                "seed": 2,
+                "classification": {
+                    "dataset": {"path": "data/d20", "protocol": "data.yaml", "set": ["dataset.max_datapoints=300"]},
+                    "paper": "table1",
+                    "baseline": {"n_estimators": 3, "max_samples": 100},
+                    "classifiers": [
+                        {"label": "SVM", "kind": "svm", "model": "models/net.json"},
+                        {"label": "RF", "kind": "rf", "model": "models/net.json"},
+                        {"label": "GQ-CNN transfer", "kind": "gqcnn", "model": "models/net.json"},
+                    ],
+                },
+            }
+        )
+    )
     code, out, err = cli("run", path, "--out", tmp_path / "run", "--workers", 1, "--no-progress")
     assert code == 0, err
     code, out, err = cli("report", tmp_path / "run", "--json")
@@ -41,10 +59,18 @@ def test_classification_protocol_scores_every_classifier(cli, tmp_path):
 
 def test_classification_protocol_needs_its_models(cli, tmp_path):
     path = tmp_path / "cls.yaml"
-    path.write_text(yaml.safe_dump({
-        "benchbin": 1, "name": "cls",
-        "classification": {"dataset": {"path": "nowhere", "protocol": "data.yaml"},
-                           "classifiers": [{"label": "SVM", "kind": "svm", "model": "models/net.json"}]}}))
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "benchbin": 1,
+                "name": "cls",
+                "classification": {
+                    "dataset": {"path": "nowhere", "protocol": "data.yaml"},
+                    "classifiers": [{"label": "SVM", "kind": "svm", "model": "models/net.json"}],
+                },
+            }
+        )
+    )
     (tmp_path / "data.yaml").write_text("benchbin: 1\n")
     code, _, err = cli("validate", path)
     assert code == 2 and "classification.classifiers.0.model" in err

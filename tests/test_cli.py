@@ -28,8 +28,18 @@ def test_help_for_every_command(cli):
 
 def test_plan_json(cli, scene_files):
     d = scene_files
-    code, out, err = cli("plan", "--policy", "force-closure", "--depth", d / "depth.npy", "--intrinsics",
-                         d / "intr.json", "--segmask", d / "mask.png", "--json")
+    code, out, err = cli(
+        "plan",
+        "--policy",
+        "force-closure",
+        "--depth",
+        d / "depth.npy",
+        "--intrinsics",
+        d / "intr.json",
+        "--segmask",
+        d / "mask.png",
+        "--json",
+    )
     assert code == 0, err
     res = json.loads(out)
     assert set(res) >= {"center_px", "angle_rad", "depth_m", "width_m", "q", "plan_time_s"}
@@ -39,8 +49,9 @@ def test_plan_json(cli, scene_files):
     depth = np.load(d / "depth.npy")[..., None].copy()
     depth[0:10, 0:50] = np.nan
     np.save(d / "d3.npy", depth)
-    code, out, err = cli("plan", "--policy", "random", "--depth", d / "d3.npy", "--intrinsics", d / "intr.json",
-                         "--json")
+    code, out, err = cli(
+        "plan", "--policy", "random", "--depth", d / "d3.npy", "--intrinsics", d / "intr.json", "--json"
+    )
     assert code == 0, err
     assert json.loads(out)["holes_px"] == 500
 
@@ -48,8 +59,16 @@ def test_plan_json(cli, scene_files):
 def test_plan_no_grasp_json(cli, scene_files, tmp_path):
     depth, intr, _ = box_scene(box_height=0.0)
     np.save(tmp_path / "flat.npy", depth)
-    code, out, err = cli("plan", "--policy", "force-closure", "--depth", tmp_path / "flat.npy", "--intrinsics",
-                         scene_files / "intr.json", "--json")
+    code, out, err = cli(
+        "plan",
+        "--policy",
+        "force-closure",
+        "--depth",
+        tmp_path / "flat.npy",
+        "--intrinsics",
+        scene_files / "intr.json",
+        "--json",
+    )
     assert code == 0
     res = json.loads(out)
     assert res["grasp"] is None and res["reason"]
@@ -69,21 +88,25 @@ def test_plan_no_grasp_json(cli, scene_files, tmp_path):
 )
 def test_bad_depth_images_exit_2_with_message(cli, scene_files, array, words):
     np.save(scene_files / "bad.npy", array)
-    code, out, err = cli("plan", "--policy", "random", "--depth", scene_files / "bad.npy", "--intrinsics",
-                         scene_files / "intr.json")
+    code, out, err = cli(
+        "plan", "--policy", "random", "--depth", scene_files / "bad.npy", "--intrinsics", scene_files / "intr.json"
+    )
     assert code == 2 and words in err and "bad.npy" in err and "Traceback" not in err
 
 
 def test_bad_intrinsics_and_missing_files(cli, scene_files):
     write(scene_files / "i2.json", '{"fx": 525}')
-    code, _, err = cli("plan", "--policy", "random", "--depth", scene_files / "depth.npy", "--intrinsics",
-                       scene_files / "i2.json")
+    code, _, err = cli(
+        "plan", "--policy", "random", "--depth", scene_files / "depth.npy", "--intrinsics", scene_files / "i2.json"
+    )
     assert code == 2 and "missing" in err and "cy" in err
-    code, _, err = cli("plan", "--policy", "random", "--depth", scene_files / "nope.npy", "--intrinsics",
-                       scene_files / "intr.json")
+    code, _, err = cli(
+        "plan", "--policy", "random", "--depth", scene_files / "nope.npy", "--intrinsics", scene_files / "intr.json"
+    )
     assert code == 2 and "file not found" in err
-    code, _, err = cli("plan", "--policy", "randon", "--depth", scene_files / "depth.npy", "--intrinsics",
-                       scene_files / "intr.json")
+    code, _, err = cli(
+        "plan", "--policy", "randon", "--depth", scene_files / "depth.npy", "--intrinsics", scene_files / "intr.json"
+    )
     assert code == 2 and "Did you mean 'random'" in err
 
 
@@ -129,11 +152,15 @@ def test_validate_ok_and_missing_mesh_named(cli, tmp_path, tiny_protocol):
 def test_console_script_json_stdout_is_clean(tmp_path, tiny_protocol):
     """`benchbin run --json` through the real console script: stdout ends in exactly the report's JSON."""
     exe = [sys.executable, "-c", "from benchbin.cli.main import console_main; console_main()"]
-    res = subprocess.run(exe + ["run", str(tiny_protocol), "--out", str(tmp_path / "r"), "--workers", "2",
-                                "--no-progress", "--json"], capture_output=True, text=True, timeout=300)
+    res = subprocess.run(
+        exe + ["run", str(tiny_protocol), "--out", str(tmp_path / "r"), "--workers", "2", "--no-progress", "--json"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert res.returncode == 0, res.stderr
     text = res.stdout
-    rows = json.loads(text[text.index("{"):])["rows"]
+    rows = json.loads(text[text.index("{") :])["rows"]
     assert len(rows) == 2 and "pybullet build time" not in text
 
 
@@ -141,18 +168,28 @@ def test_plan_on_a_phoxi_like_tilted_image_with_holes(cli, tmp_path):
     """516 x 386, other intrinsics, a table 12 degrees off the image plane, sensor holes, no mask."""
     from conftest import box_scene
 
-    depth, intr, inside = box_scene(width=516, height=386, f=552.5, table=0.9, tilt_deg=12.0,
-                                    box_half=(0.015, 0.03), box_height=0.035)
+    depth, intr, inside = box_scene(
+        width=516, height=386, f=552.5, table=0.9, tilt_deg=12.0, box_half=(0.015, 0.03), box_height=0.035
+    )
     rng = np.random.default_rng(0)
     depth = depth.copy()
     depth[rng.random(depth.shape) < 0.02] = np.nan  # speckle holes
     depth[:30, :] = 0.0  # a dead band
     np.save(tmp_path / "phoxi.npy", depth)
-    (tmp_path / "phoxi.json").write_text(json.dumps({"fx": 552.5, "fy": 552.5, "cx": 255.5, "cy": 191.75,
-                                                     "width": 516, "height": 386}))
+    (tmp_path / "phoxi.json").write_text(
+        json.dumps({"fx": 552.5, "fy": 552.5, "cx": 255.5, "cy": 191.75, "width": 516, "height": 386})
+    )
     for policy in ("force-closure", "random"):
-        code, out, err = cli("plan", "--policy", policy, "--depth", tmp_path / "phoxi.npy", "--intrinsics",
-                             tmp_path / "phoxi.json", "--json")
+        code, out, err = cli(
+            "plan",
+            "--policy",
+            policy,
+            "--depth",
+            tmp_path / "phoxi.npy",
+            "--intrinsics",
+            tmp_path / "phoxi.json",
+            "--json",
+        )
         assert code == 0, err
         res = json.loads(out)
         u, v = res["center_px"]
@@ -181,8 +218,11 @@ def test_grasps_show_takes_what_build_takes(cli, tmp_path, monkeypatch):
     assert code == 0, err
     header, row = out.splitlines()[:2]
     assert header.split() == ["object", "grasps", "above", "delta", "build", "s"]
-    assert row.split()[:3] == ["primitives/box_40x40x40", str(built["grasps"]),
-                               f"{100 * built['fraction_above_delta']:.1f}%"]
+    assert row.split()[:3] == [
+        "primitives/box_40x40x40",
+        str(built["grasps"]),
+        f"{100 * built['fraction_above_delta']:.1f}%",
+    ]
     assert "1 of 13 objects built" in out and "run benchbin grasps build primitives --samples 2" in out
     code, out, err = cli("grasps", "show", "primitives/box_40x40x40", "--samples", "2", "--json")
     assert code == 0, err
@@ -199,8 +239,10 @@ def test_grasps_show_takes_what_build_takes(cli, tmp_path, monkeypatch):
     "arg, words",
     [
         ("primitives/box_4x4", "primitives/box_4x4: object set 'primitives' has no object 'box_4x4'"),
-        ("primitivs", "primitivs: no such file or folder, and unknown object set 'primitivs'. "
-                      "Did you mean 'primitives'?"),
+        (
+            "primitivs",
+            "primitivs: no such file or folder, and unknown object set 'primitivs'. Did you mean 'primitives'?",
+        ),
         ("primitivs/box_40x40x40", "Did you mean 'primitives'?"),
         ("nothing.npz", "nothing.npz: file not found"),
         ("nothing.obj", "nothing.obj: file not found"),

@@ -19,11 +19,17 @@ policies: [POLICY]
 """
 
 
-@pytest.mark.parametrize("override, words", [
-    ("condition.0.trials=2", "--set condition.0.trials=2: condition: unknown key (did you mean 'conditions'?)"),
-    ("conditions.0.trails=2", "--set conditions.0.trails=2: conditions.0.trails: unknown key (did you mean 'trials'?)"),
-    ("stop.max_attempt=2", "stop.max_attempt: unknown key (did you mean 'max_attempts'?)"),
-])
+@pytest.mark.parametrize(
+    "override, words",
+    [
+        ("condition.0.trials=2", "--set condition.0.trials=2: condition: unknown key (did you mean 'conditions'?)"),
+        (
+            "conditions.0.trails=2",
+            "--set conditions.0.trails=2: conditions.0.trails: unknown key (did you mean 'trials'?)",
+        ),
+        ("stop.max_attempt=2", "stop.max_attempt: unknown key (did you mean 'max_attempts'?)"),
+    ],
+)
 def test_set_errors_name_set_and_the_nearest_key(cli, tiny_protocol, override, words):
     code, _, err = cli("validate", tiny_protocol, "--set", override)
     assert code == 2 and words in err and str(tiny_protocol) not in err

@@ -17,9 +17,14 @@ DOWN = np.array([0.0, 0.0, -1.0])
 
 
 def _protocol(execution, clip=None):
-    raw = {"benchbin": 1, "name": "t", "objects": {"set": "primitives"},
-           "backend": {"name": "pybullet", "execution": execution},
-           "conditions": [{"name": "c", "heap": {"count": 1}, "trials": 1}], "policies": ["random"]}
+    raw = {
+        "benchbin": 1,
+        "name": "t",
+        "objects": {"set": "primitives"},
+        "backend": {"name": "pybullet", "execution": execution},
+        "conditions": [{"name": "c", "heap": {"count": 1}, "trials": 1}],
+        "policies": ["random"],
+    }
     if clip is not None:
         raw["gripper"] = {"clip_to_table": clip}
     return Protocol.model_validate(raw)
@@ -60,7 +65,8 @@ def test_a_too_deep_grasp_collides_unless_the_cell_clips_it(execution):
         b.close()
     plain, clipped, spec = outcomes[None], outcomes[True], GripperSpec()
     assert "clipped_to_table_m" not in plain.info and clipped.info["clipped_to_table_m"] == pytest.approx(
-        spec.finger_tip_beyond_m + spec.table_offset_m - 0.002, abs=1e-5)
+        spec.finger_tip_beyond_m + spec.table_offset_m - 0.002, abs=1e-5
+    )
     if execution == "quasi_static":
         assert plain.reason == "collision" and clipped.reason != "collision"
     else:  # the recorded verdict judges the grasp that was executed: the clipped one

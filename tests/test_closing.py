@@ -42,10 +42,16 @@ def box_dir(tmp_path_factory):
 
 
 def _alone(box_dir, engine="pybullet", **params):
-    p = Protocol.model_validate({
-        "benchbin": 1, "name": "t", "objects": {"path": str(box_dir), "scale": 1.0},
-        "backend": {"name": engine, "execution": "dynamic", "params": {"model_verdict": False, **params}},
-        "conditions": [{"name": "c", "heap": {"count": 1}, "trials": 1}], "policies": ["random"]})
+    p = Protocol.model_validate(
+        {
+            "benchbin": 1,
+            "name": "t",
+            "objects": {"path": str(box_dir), "scale": 1.0},
+            "backend": {"name": engine, "execution": "dynamic", "params": {"model_verdict": False, **params}},
+            "conditions": [{"name": "c", "heap": {"count": 1}, "trials": 1}],
+            "policies": ["random"],
+        }
+    )
     objs = open_object_set(p.objects)
     b = make_backend(p)
     cam = sample_camera(p.camera, np.random.default_rng(0))

@@ -57,7 +57,7 @@ def test_a_batch_equals_its_crops_one_at_a_time_and_empty_batches_work():
     centres = rng.uniform([-10, -10], [W + 10, H + 10], (40, 2))
     angles = rng.uniform(0, np.pi, 40)
     batch = grasp_crops(img, centres, angles)
-    one = np.stack([grasp_crops(img, centres[k:k + 1], angles[k:k + 1])[0] for k in range(40)])
+    one = np.stack([grasp_crops(img, centres[k : k + 1], angles[k : k + 1])[0] for k in range(40)])
     assert np.array_equal(batch, one)
     assert grasp_crops(img, np.zeros((0, 2)), np.zeros(0)).shape == (0, OUT_PX, OUT_PX)
     with pytest.raises(ValueError, match="3 centres but 2 angles"):

@@ -51,8 +51,9 @@ def test_far_outside_and_at_the_borders_equals_map_coordinates():
     img = random_image(60, 90, seed=1)
     centres = np.array([[-40.2, 30.6], [130.3, -20.7], [0.0, 0.0], [89.0, 59.0], [44.5, 59.9], [89.6, 12.25]])
     angles = np.array([0.0, 0.7, np.pi / 4, -1.1, np.pi / 2, 3.0])
-    np.testing.assert_allclose(grasp_crops(img, centres, angles),
-                               reference_crops(img, centres, angles), rtol=0, atol=1e-5)
+    np.testing.assert_allclose(
+        grasp_crops(img, centres, angles), reference_crops(img, centres, angles), rtol=0, atol=1e-5
+    )
 
 
 def test_the_grasp_axis_runs_along_the_rows_counter_clockwise_in_u_v():
@@ -71,6 +72,6 @@ def test_zero_angle_is_opencv_resize_of_the_96px_crop():
     img = random_image(240, 320, seed=3)
     for cu, cv in ((160.5, 120.5), (60.5, 70.5), (250.5, 171.5)):
         u0, v0 = int(cu - 47.5), int(cv - 47.5)
-        want = cv2.resize(img[v0:v0 + 96, u0:u0 + 96], (32, 32), interpolation=cv2.INTER_LINEAR)
+        want = cv2.resize(img[v0 : v0 + 96, u0 : u0 + 96], (32, 32), interpolation=cv2.INTER_LINEAR)
         got = grasp_crops(img, np.array([[cu, cv]]), np.array([0.0]))[0]
         np.testing.assert_allclose(got, want, atol=1e-5)

@@ -24,12 +24,19 @@ def job(j: int, n: int):
     i = np.arange(n)
     uid = j * 100 + i
     v, u = np.indices((32, 32))
-    crops = 0.7 - 0.03 * ((np.abs(u - 15.5) < 4 + j % 5) & (np.abs(v - 15.5) < 10))[None] \
-        + 1e-4 * uid[:, None, None]
-    arrays = {"crops": crops, "depth_m": 0.65 + 1e-3 * i, "robust_epsilon": (uid % 7) / 1000.0,
-              "label": (uid % 3 == 0).astype(np.uint8)}
-    columns = {"object": [f"obj{j % 4}"] * n, "image_id": j * 10 + i // 2, "pose_id": np.full(n, j % 2),
-               "friction": np.full(n, 0.5 + 0.01 * j)}
+    crops = 0.7 - 0.03 * ((np.abs(u - 15.5) < 4 + j % 5) & (np.abs(v - 15.5) < 10))[None] + 1e-4 * uid[:, None, None]
+    arrays = {
+        "crops": crops,
+        "depth_m": 0.65 + 1e-3 * i,
+        "robust_epsilon": (uid % 7) / 1000.0,
+        "label": (uid % 3 == 0).astype(np.uint8),
+    }
+    columns = {
+        "object": [f"obj{j % 4}"] * n,
+        "image_id": j * 10 + i // 2,
+        "pose_id": np.full(n, j % 2),
+        "friction": np.full(n, 0.5 + 0.01 * j),
+    }
     return arrays, columns
 
 
@@ -76,12 +83,20 @@ def test_round_trip_shards_at_job_boundaries(tmp_path):
     assert ds.index["image_id"].dtype == np.int64 and ds.index["friction"].dtype == np.float64
     np.testing.assert_array_equal(ds.arrays(np.arange(len(ds)))["crops"], crops)
     assert ds.positive_rate == pytest.approx(labels.mean())
-    assert ds.manifest["counts"] == {"datapoints": 37, "positives": int(labels.sum()),
-                                     "positive_rate": pytest.approx(labels.mean()), "shards": 4, "jobs": 12}
+    assert ds.manifest["counts"] == {
+        "datapoints": 37,
+        "positives": int(labels.sum()),
+        "positive_rate": pytest.approx(labels.mean()),
+        "shards": 4,
+        "jobs": 12,
+    }
     # a shard is cut once >= 8 datapoints wait, never inside a job; empty jobs are recorded too
     assert [s.jobs for s in ds.shards] == [
-        [("job0", 3), ("job1", 0), ("job2", 5)], [("job3", 4), ("job4", 1), ("job5", 6)],
-        [("job6", 0), ("job7", 2), ("job8", 7)], [("job9", 3), ("job10", 4), ("job11", 2)]]
+        [("job0", 3), ("job1", 0), ("job2", 5)],
+        [("job3", 4), ("job4", 1), ("job5", 6)],
+        [("job6", 0), ("job7", 2), ("job8", 7)],
+        [("job9", 3), ("job10", 4), ("job11", 2)],
+    ]
     # every array is a memory-mappable .npy
     m = np.load(ds.shards[1].path / "crops.npy", mmap_mode="r")
     assert isinstance(m, np.memmap) and m.shape == (11, 32, 32) and m.dtype == np.float32
@@ -219,8 +234,13 @@ def test_writer_never_reads_old_shards(tmp_path):
     for j in range(3, 6):
         w.add_job(f"job{j}", *job(j, SIZES[j]))
     w.close()
-    assert w.counts == {"datapoints": 19, "positives": w.counts["positives"], "positive_rate": pytest.approx(
-        w.counts["positives"] / 19), "shards": 2, "jobs": 6}
+    assert w.counts == {
+        "datapoints": 19,
+        "positives": w.counts["positives"],
+        "positive_rate": pytest.approx(w.counts["positives"] / 19),
+        "shards": 2,
+        "jobs": 6,
+    }
 
 
 # -- refusals --------------------------------------------------------------------------------------
@@ -261,8 +281,14 @@ def test_uncreatable_and_unwritable_folders(tmp_path):
     [
         (lambda a, c: c.pop("friction"), "column 'friction' missing; every job of a dataset gives the same columns"),
         (lambda a, c: c.update(grasp_id=[1, 2]), "column 'grasp_id' is new"),
-        (lambda a, c: c.update(friction=["x", "y"]), "column 'friction' holds str values, but earlier jobs gave float64"),
-        (lambda a, c: c.update(image_id=[1.5, 2.5]), "column 'image_id' holds float64 values, but the dataset format needs int64"),
+        (
+            lambda a, c: c.update(friction=["x", "y"]),
+            "column 'friction' holds str values, but earlier jobs gave float64",
+        ),
+        (
+            lambda a, c: c.update(image_id=[1.5, 2.5]),
+            "column 'image_id' holds float64 values, but the dataset format needs int64",
+        ),
         (lambda a, c: c.pop("object"), "column 'object' missing"),
         (lambda a, c: c.update(job=["a", "b"]), "column 'job' is reserved"),
         (lambda a, c: c.update(pose_id=[1]), "column 'pose_id' has 1 values, but the job has 2 datapoints"),

@@ -22,17 +22,31 @@ def _write(tmp_path: Path, data: dict, name="p.yaml") -> Path:
 
 
 def _p20(tmp_path, **dataset):
-    return _write(tmp_path, {
-        "benchbin": 1, "name": "d20", "seed": 4, "objects": {"set": "primitives", "names": PRIMS[:2]},
-        "dataset": {"kind": "dexnet-2.0", "max_poses": 2, "cameras_per_pose": 2, "pose_grasps": 20, **dataset}})
+    return _write(
+        tmp_path,
+        {
+            "benchbin": 1,
+            "name": "d20",
+            "seed": 4,
+            "objects": {"set": "primitives", "names": PRIMS[:2]},
+            "dataset": {"kind": "dexnet-2.0", "max_poses": 2, "cameras_per_pose": 2, "pose_grasps": 20, **dataset},
+        },
+    )
 
 
 def _p21(tmp_path, **dataset):
-    return _write(tmp_path, {
-        "benchbin": 1, "name": "d21", "seed": 5, "objects": {"set": "primitives", "names": PRIMS},
-        "backend": {"name": "pybullet", "execution": "quasi_static"},
-        "stop": {"consecutive_failures": 3, "max_attempts": 6},
-        "dataset": {"kind": "dexnet-2.1", "eps": 0.5, "rollouts": 3, "heap_poisson": 3, "shard_size": 4, **dataset}})
+    return _write(
+        tmp_path,
+        {
+            "benchbin": 1,
+            "name": "d21",
+            "seed": 5,
+            "objects": {"set": "primitives", "names": PRIMS},
+            "backend": {"name": "pybullet", "execution": "quasi_static"},
+            "stop": {"consecutive_failures": 3, "max_attempts": 6},
+            "dataset": {"kind": "dexnet-2.1", "eps": 0.5, "rollouts": 3, "heap_poisson": 3, "shard_size": 4, **dataset},
+        },
+    )
 
 
 def _gen(path, out, overrides=(), **kw):
@@ -56,8 +70,15 @@ def test_dexnet20_datapoints_are_labelled_by_robust_epsilon(tmp_path):
 
 def test_dexnet20_objects_without_grasps_are_an_error(tmp_path):
     trimesh.creation.box(extents=[0.09, 0.09, 0.09]).export(tmp_path / "big.stl")  # wider than the jaws
-    p = _write(tmp_path, {"benchbin": 1, "name": "big", "objects": {"path": ".", "scale": 1.0},
-                          "dataset": {"kind": "dexnet-2.0", "max_poses": 1, "cameras_per_pose": 1, "pose_grasps": 10}})
+    p = _write(
+        tmp_path,
+        {
+            "benchbin": 1,
+            "name": "big",
+            "objects": {"path": ".", "scale": 1.0},
+            "dataset": {"kind": "dexnet-2.0", "max_poses": 1, "cameras_per_pose": 1, "pose_grasps": 10},
+        },
+    )
     with pytest.raises(DatasetError, match="no datapoint.*no collision-free grasp"):
         _gen(p, tmp_path / "d")
 
@@ -83,8 +104,16 @@ def test_dexnet21_same_dataset_for_1_and_2_workers_and_crops_are_the_policy_crop
     seen = []
     r = int(one.index.rollout.min())
     job = rollout_jobs(protocol)[r]
-    run_trial(ctx, job, on_attempt=lambda obs, plan, out, rec: plan and seen.append(
-        grasp_crops(obs.depth, np.array([plan.grasp.center_px]), np.array([plan.grasp.angle_rad]))[0]))
+    run_trial(
+        ctx,
+        job,
+        on_attempt=lambda obs, plan, out, rec: (
+            plan
+            and seen.append(
+                grasp_crops(obs.depth, np.array([plan.grasp.center_px]), np.array([plan.grasp.angle_rad]))[0]
+            )
+        ),
+    )
     ctx.close()
     rows = one.index.index[one.index.rollout == r].to_numpy()
     assert len(rows) > 0 and len(seen) == len(rows) and np.array_equal(np.asarray(seen), a1["crops"][rows])
@@ -131,8 +160,17 @@ def test_bad_dataset_protocols(tmp_path):
         load_protocol(_p20(tmp_path), ["dataset.image_grasps=3"])
     with pytest.raises(ProtocolError, match=r"dataset\.image_grasps.*0"):
         load_protocol(_p21(tmp_path), ["dataset.image_grasps=0"])
-    p = _write(tmp_path, {"benchbin": 1, "name": "x", "objects": {"set": "primitives"}, "policies": ["random"],
-                          "dataset": {"kind": "dexnet-2.1"}}, "q.yaml")
+    p = _write(
+        tmp_path,
+        {
+            "benchbin": 1,
+            "name": "x",
+            "objects": {"set": "primitives"},
+            "policies": ["random"],
+            "dataset": {"kind": "dexnet-2.1"},
+        },
+        "q.yaml",
+    )
     with pytest.raises(DatasetError, match="remove 'policies'"):
         _gen(p, tmp_path / "d")
 
@@ -234,26 +272,44 @@ def test_dexnet21_rollout_policy_rolls_out_that_policy_and_labels_its_actions_by
     from benchbin.run.runner import run_protocol
 
     fc = {"name": "force-closure", "params": {"friction": 0.8}}
-    p = _write(tmp_path, {
-        "benchbin": 1, "name": "d21", "seed": 5, "objects": {"set": "primitives", "names": PRIMS},
-        "backend": {"name": "pybullet", "execution": "quasi_static"},
-        "stop": {"consecutive_failures": 2, "max_attempts": 4},
-        "dataset": {"kind": "dexnet-2.1", "rollout_policy": fc, "rollouts": 3, "heap_poisson": 3}}, "on.yaml")
+    p = _write(
+        tmp_path,
+        {
+            "benchbin": 1,
+            "name": "d21",
+            "seed": 5,
+            "objects": {"set": "primitives", "names": PRIMS},
+            "backend": {"name": "pybullet", "execution": "quasi_static"},
+            "stop": {"consecutive_failures": 2, "max_attempts": 4},
+            "dataset": {"kind": "dexnet-2.1", "rollout_policy": fc, "rollouts": 3, "heap_poisson": 3},
+        },
+        "on.yaml",
+    )
     ds = _gen(p, tmp_path / "on")
     ix = ds.index
     assert len(ix) > 3 and not ix.random_action.any()
     assert (ix.label == (ix.reason == "success")).all()
     # the same policy run as a trial protocol on the rollouts' heaps (same seed, same condition name)
-    run = _write(tmp_path, {
-        "benchbin": 1, "name": "r", "seed": 5, "objects": {"set": "primitives", "names": PRIMS},
-        "backend": {"name": "pybullet", "execution": "quasi_static"},
-        "stop": {"consecutive_failures": 2, "max_attempts": 4},
-        "conditions": [{"name": "rollouts", "heap": {"poisson": 3}, "trials": 3}], "policies": [fc]}, "run.yaml")
+    run = _write(
+        tmp_path,
+        {
+            "benchbin": 1,
+            "name": "r",
+            "seed": 5,
+            "objects": {"set": "primitives", "names": PRIMS},
+            "backend": {"name": "pybullet", "execution": "quasi_static"},
+            "stop": {"consecutive_failures": 2, "max_attempts": 4},
+            "conditions": [{"name": "rollouts", "heap": {"poisson": 3}, "trials": 3}],
+            "policies": [fc],
+        },
+        "run.yaml",
+    )
     out = run_protocol(load_protocol(run), str(run), tmp_path / "run", progress=False)
     attempts = [json.loads(line) for line in (out / "attempts.jsonl").read_text().splitlines()]
     for r in range(3):
-        mine = sorted((a for a in attempts if a["trial"] == r and a.get("plan") is not None),
-                      key=lambda a: a["attempt"])
+        mine = sorted(
+            (a for a in attempts if a["trial"] == r and a.get("plan") is not None), key=lambda a: a["attempt"]
+        )
         rows = ix[ix.rollout == r].sort_values("step")
         assert [a["reason"] for a in mine] == list(rows.reason), r
         depth = ds.arrays(rows.index.to_numpy())["depth_m"]
@@ -274,7 +330,13 @@ def test_bad_rollout_policies(tmp_path):
     p = _write(tmp_path, {**base, "dataset": {"kind": "dexnet-2.1", "rollout_policy": "no-such-policy"}}, "c.yaml")
     with pytest.raises(ProtocolError, match=r"dataset\.rollout_policy\.name.*no-such-policy"):
         check_protocol(load_protocol(p), str(p))
-    p = _write(tmp_path, {**base, "dataset": {"kind": "dexnet-2.1", "rollout_policy": {
-        "name": "force-closure", "params": {"frictoin": 0.8}}}}, "d.yaml")
+    p = _write(
+        tmp_path,
+        {
+            **base,
+            "dataset": {"kind": "dexnet-2.1", "rollout_policy": {"name": "force-closure", "params": {"frictoin": 0.8}}},
+        },
+        "d.yaml",
+    )
     with pytest.raises(ProtocolError, match=r"dataset\.rollout_policy\.params\.frictoin"):
         check_protocol(load_protocol(p), str(p))

@@ -11,16 +11,26 @@ REFERENCE = ROOT / "docs" / "reference"
 
 
 def _generate(out: Path) -> None:
-    done = subprocess.run([sys.executable, str(ROOT / "tools" / "gen_docs.py"), "--out", str(out)], cwd=ROOT,
-                          capture_output=True, text=True, timeout=300)
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "tools" / "gen_docs.py"), "--out", str(out)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert done.returncode == 0, f"tools/gen_docs.py failed:\n{done.stdout}\n{done.stderr}"
 
 
 def test_reference_pages_are_up_to_date():
     """The committed pages are what the generator writes now (its --check, which the next test
     shows names a stale page)."""
-    done = subprocess.run([sys.executable, str(ROOT / "tools" / "gen_docs.py"), "--check"], cwd=ROOT,
-                          capture_output=True, text=True, timeout=300)
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "tools" / "gen_docs.py"), "--check"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert done.returncode == 0, done.stderr
 
 
@@ -35,8 +45,13 @@ def test_generation_is_deterministic(tmp_path):
 def test_check_names_a_stale_page(tmp_path):
     _generate(tmp_path)
     (tmp_path / "cli.md").write_text("old\n", encoding="utf-8")
-    done = subprocess.run([sys.executable, str(ROOT / "tools" / "gen_docs.py"), "--check", "--out", str(tmp_path)],
-                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "tools" / "gen_docs.py"), "--check", "--out", str(tmp_path)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert done.returncode == 1
     assert "cli.md (out of date)" in done.stderr and "python tools/gen_docs.py" in done.stderr
     assert "protocol.md" not in done.stderr

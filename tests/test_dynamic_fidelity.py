@@ -35,10 +35,18 @@ def sphere_dir(tmp_path_factory):
 
 
 def _protocol(objects, quality=None, gripper=None, **params):
-    return Protocol.model_validate({
-        "benchbin": 1, "name": "t", "objects": objects, "quality": quality or {}, "gripper": gripper or {},
-        "backend": {"name": "pybullet", "execution": "dynamic", "params": params},
-        "conditions": [{"name": "c", "heap": {"count": 1}, "trials": 1}], "policies": ["random"]})
+    return Protocol.model_validate(
+        {
+            "benchbin": 1,
+            "name": "t",
+            "objects": objects,
+            "quality": quality or {},
+            "gripper": gripper or {},
+            "backend": {"name": "pybullet", "execution": "dynamic", "params": params},
+            "conditions": [{"name": "c", "heap": {"count": 1}, "trials": 1}],
+            "policies": ["random"],
+        }
+    )
 
 
 def _alone(objects, name, friction, quality=None, gripper=None, **params):
@@ -147,16 +155,19 @@ def test_convex_pieces_of_a_union_and_of_a_concave_mesh():
     pieces = convex_pieces(_two_blocks())
     assert pieces is not None and sorted(round(p.volume * 1e6, 3) for p in pieces) == [6.0, 8.0]
     assert convex_pieces(trimesh.creation.annulus(r_min=0.01, r_max=0.02, height=0.01)) is None  # one concave piece
-    many = trimesh.util.concatenate([trimesh.creation.box(extents=[0.002] * 3).apply_translation([0.004 * i, 0, 0])
-                                     for i in range(40)])
+    many = trimesh.util.concatenate(
+        [trimesh.creation.box(extents=[0.002] * 3).apply_translation([0.004 * i, 0, 0]) for i in range(40)]
+    )
     assert convex_pieces(many) is None  # more pieces than MAX_EXACT_PIECES
 
 
 def test_decomposition_cache_keys_are_unchanged_without_exact():
     m = trimesh.creation.annulus(r_min=0.01, r_max=0.02, height=0.01)
-    old_key = content_key(np.ascontiguousarray(m.vertices, dtype=np.float64).tobytes(),
-                          np.ascontiguousarray(m.faces, dtype=np.int64).tobytes(),
-                          {"vhacd": VHACD_PARAMS, "convex": 0.5 >= CONVEX_THRESHOLD, "v": 1})
+    old_key = content_key(
+        np.ascontiguousarray(m.vertices, dtype=np.float64).tobytes(),
+        np.ascontiguousarray(m.faces, dtype=np.int64).tobytes(),
+        {"vhacd": VHACD_PARAMS, "convex": 0.5 >= CONVEX_THRESHOLD, "v": 1},
+    )
     assert collision_parts(m, 0.5)[0].parent.name == old_key
     assert collision_parts(m, 0.5, exact=True, inset_m=0.001)[0].parent.name == old_key  # no convex pieces
     ell = _two_blocks()

@@ -22,7 +22,7 @@ def _reference_wrenches(p, n, mu, cfg):
             f = ni + mu * (np.cos(t) * t1 + np.sin(t) * t2)
             rows.append(np.concatenate([f, np.cross(pi, f) * cfg.torque_scaling]))
     if cfg.soft_fingers:
-        torsion = np.pi * cfg.contact_radius_m ** 2 * mu * cfg.torque_scaling
+        torsion = np.pi * cfg.contact_radius_m**2 * mu * cfg.torque_scaling
         for sign in (1.0, -1.0):
             rows += [np.concatenate([np.zeros(3), sign * torsion * ni]) for ni in n]
     return np.array(rows)
@@ -58,9 +58,15 @@ def _off_centre_grasps(rng, count):
     return out
 
 
-@pytest.mark.parametrize("cfg", [MetricConfig(), MetricConfig(torque_scaling=50),
-                                 MetricConfig(cone_edges=6, contact_radius_m=0.01, torque_scaling=200)],
-                         ids=["defaults", "scale50", "edges6"])
+@pytest.mark.parametrize(
+    "cfg",
+    [
+        MetricConfig(),
+        MetricConfig(torque_scaling=50),
+        MetricConfig(cone_edges=6, contact_radius_m=0.01, torque_scaling=200),
+    ],
+    ids=["defaults", "scale50", "edges6"],
+)
 def test_epsilon_of_off_centre_grasps_is_the_smallest_facet_distance(cfg):
     rng = np.random.default_rng(11)
     grasps = _off_centre_grasps(rng, 6)
@@ -122,12 +128,16 @@ def test_epsilon_of_off_centre_multi_contact_grasps_is_the_smallest_facet_distan
     so the facet distances differ several-fold (two-contact hulls differ by a few per cent)."""
     rng = np.random.default_rng(23)
     cfg = MetricConfig(torque_scaling=50, soft_fingers=soft)
-    faces = [([-0.02, 0, 0], [1.0, 0, 0]), ([0.02, 0, 0], [-1.0, 0, 0]),
-             ([0, -0.015, 0], [0, 1.0, 0]), ([0, 0.015, 0], [0, -1.0, 0])]
+    faces = [
+        ([-0.02, 0, 0], [1.0, 0, 0]),
+        ([0.02, 0, 0], [-1.0, 0, 0]),
+        ([0, -0.015, 0], [0, 1.0, 0]),
+        ([0, 0.015, 0], [0, -1.0, 0]),
+    ]
     P, N = [], []
     for _ in range(5):
         p, n = [], []
-        for (q, m) in faces:
+        for q, m in faces:
             q, m = np.array(q), np.array(m)
             free = np.abs(m) < 0.5  # the face's in-plane coordinates
             q = q + free * rng.uniform(-0.01, 0.01, 3)

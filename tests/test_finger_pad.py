@@ -18,11 +18,18 @@ from benchbin.objects import open_object_set
 
 
 def _protocol(backend="pybullet", gripper=None, quality=None, **params):
-    return Protocol.model_validate({
-        "benchbin": 1, "name": "t", "objects": {"set": "primitives"}, "gripper": gripper or {},
-        "quality": quality or {},
-        "backend": {"name": backend, "execution": "dynamic", "params": params},
-        "conditions": [{"name": "c", "heap": {"count": 1}, "trials": 1}], "policies": ["random"]})
+    return Protocol.model_validate(
+        {
+            "benchbin": 1,
+            "name": "t",
+            "objects": {"set": "primitives"},
+            "gripper": gripper or {},
+            "quality": quality or {},
+            "backend": {"name": backend, "execution": "dynamic", "params": params},
+            "conditions": [{"name": "c", "heap": {"count": 1}, "trials": 1}],
+            "policies": ["random"],
+        }
+    )
 
 
 def _bounds(boxes):
@@ -58,8 +65,10 @@ def _open_gripper(backend):
     """Reset an empty-ish scene (a box far away) and hold the gripper open at the origin, pointing down."""
     objs = open_object_set(backend.protocol.objects)
     cam = sample_camera(backend.protocol.camera, np.random.default_rng(0))
-    backend.reset(HeapSpec(0, ["box_30x40x60"], [np.array([0.3, 0.3])], [np.array([0, 0, 0, 1.0])], 0.5, cam),
-                  [objs.asset("box_30x40x60")])
+    backend.reset(
+        HeapSpec(0, ["box_30x40x60"], [np.array([0.3, 0.3])], [np.array([0, 0, 0, 1.0])], 0.5, cam),
+        [objs.asset("box_30x40x60")],
+    )
     T = np.eye(4)
     T[:3, :3] = np.diag([1.0, -1.0, -1.0])  # approach (gripper z) = world -z
     T[:3, 3] = [0.0, 0.0, 0.3]
@@ -67,12 +76,15 @@ def _open_gripper(backend):
     return T
 
 
-@pytest.mark.parametrize("pad, quality, params", [
-    (0.0, None, {}),  # the flat face
-    (0.002, None, {}),  # the model's 10 mm pad
-    (0.002, {"contacts": {"pad_half_m": 0.015}}, {}),  # the pad follows the model's: 14 mm is on it
-    (0.002, {"contacts": {"pad_half_m": 0.015}}, {"finger_pad_half_m": 0.01}),  # unless set
-])
+@pytest.mark.parametrize(
+    "pad, quality, params",
+    [
+        (0.0, None, {}),  # the flat face
+        (0.002, None, {}),  # the model's 10 mm pad
+        (0.002, {"contacts": {"pad_half_m": 0.015}}, {}),  # the pad follows the model's: 14 mm is on it
+        (0.002, {"contacts": {"pad_half_m": 0.015}}, {"finger_pad_half_m": 0.01}),  # unless set
+    ],
+)
 def test_pybullet_finger_faces_where_the_boxes_say(pad, quality, params):
     """Rays from the jaw centre outward along the closing axis meet the finger at the jaw plane on
     the pad and ``pad`` farther off beside it (14 mm across the jaw, outside a 10 mm pad)."""
@@ -115,8 +127,11 @@ def test_sapien_fingers_hold_the_same_boxes():
 def test_bad_pad_depth_names_the_field():
     with pytest.raises(ValidationError, match="finger_pad_m"):
         make_backend(_protocol(finger_pad_m=-0.001))
-    with pytest.raises(ProtocolError, match=r"p.yaml: backend.params.finger_pad_m: must be less than "
-                       r"gripper.finger_thickness_m \(0.02\) \(got 0.03\)"):
+    with pytest.raises(
+        ProtocolError,
+        match=r"p.yaml: backend.params.finger_pad_m: must be less than "
+        r"gripper.finger_thickness_m \(0.02\) \(got 0.03\)",
+    ):
         check_protocol(_protocol(finger_pad_m=0.03), "p.yaml")  # deeper than the finger is thick
     with pytest.raises(ProtocolError, match="finger_pad_m"):  # the engines' grippers ask the same
         finger_boxes(GripperSpec(finger_thickness_m=0.01), HeapSimConfig(finger_pad_m=0.01), 0.01, +1)
@@ -128,14 +143,22 @@ def test_fingers_touch_a_sphere_where_the_model_pad_is(tmp_path, pad, on_pad):
     flat face touches the sphere's equator, 14 mm off the axis, outside the model's 10 mm pad; with
     the pad the fingers touch at the pad, within 10 mm of the axis, where the model takes its contacts."""
     trimesh.creation.icosphere(subdivisions=3, radius=0.02).export(tmp_path / "sphere.obj")
-    p = Protocol.model_validate({
-        "benchbin": 1, "name": "t", "objects": {"path": str(tmp_path), "scale": 1.0},
-        "backend": {"name": "pybullet", "execution": "dynamic", "params": {"finger_pad_m": pad}},
-        "conditions": [{"name": "c", "heap": {"count": 1}, "trials": 1}], "policies": ["random"]})
+    p = Protocol.model_validate(
+        {
+            "benchbin": 1,
+            "name": "t",
+            "objects": {"path": str(tmp_path), "scale": 1.0},
+            "backend": {"name": "pybullet", "execution": "dynamic", "params": {"finger_pad_m": pad}},
+            "conditions": [{"name": "c", "heap": {"count": 1}, "trials": 1}],
+            "policies": ["random"],
+        }
+    )
     b = make_backend(p)
     cam = sample_camera(p.camera, np.random.default_rng(0))
-    b.reset(HeapSpec(0, ["sphere"], [np.zeros(2)], [np.array([0, 0, 0, 1.0])], 0.8, cam),
-            [open_object_set(p.objects).asset("sphere")])
+    b.reset(
+        HeapSpec(0, ["sphere"], [np.zeros(2)], [np.array([0, 0, 0, 1.0])], 0.8, cam),
+        [open_object_set(p.objects).asset("sphere")],
+    )
     centre = b.state().objects[0].pose[:3, 3]
     T = np.eye(4)
     T[:3, :3] = np.diag([1.0, -1.0, -1.0])  # closing along world x, approach down; gripper y = world -y

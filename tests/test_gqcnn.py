@@ -26,7 +26,7 @@ def crops_and_depths(n, seed=0):
     rng = np.random.default_rng(seed)
     table = 0.7 + rng.normal(0, 0.01, n)
     yy, xx = np.mgrid[:32, :32]
-    blob = np.exp(-((yy - 15.5) ** 2 + (xx - 15.5) ** 2) / (2 * 4.0 ** 2))
+    blob = np.exp(-((yy - 15.5) ** 2 + (xx - 15.5) ** 2) / (2 * 4.0**2))
     h = rng.uniform(0, 0.04, n)
     crops = (table[:, None, None] - h[:, None, None] * blob + rng.normal(0, 0.001, (n, 32, 32))).astype(np.float32)
     return crops, (table - rng.uniform(0, 0.03, n)).astype(np.float32)
@@ -122,8 +122,15 @@ def test_lrn_matches_tensorflows_formula():
 def test_normalisation_is_applied_inside_forward():
     m = make_model(norm=(0.7, 0.02, 0.65, 0.01))
     ident = GQCNN()
-    ident.load_state_dict({**m.state_dict(), "im_mean": torch.tensor([0.0]), "im_std": torch.tensor([1.0]),
-                           "pose_mean": torch.tensor([0.0]), "pose_std": torch.tensor([1.0])})
+    ident.load_state_dict(
+        {
+            **m.state_dict(),
+            "im_mean": torch.tensor([0.0]),
+            "im_std": torch.tensor([1.0]),
+            "pose_mean": torch.tensor([0.0]),
+            "pose_std": torch.tensor([1.0]),
+        }
+    )
     crops, z = crops_and_depths(4)
     x = torch.from_numpy(crops).unsqueeze(1)
     zt = torch.from_numpy(z)
@@ -187,8 +194,16 @@ def test_scorer_rejects_bad_input(model):
 
 # -- model card and weights -------------------------------------------------------------------------
 def test_card_round_trip(tmp_path, model):
-    card_path = save_model(model, tmp_path, "gq-test", protocol="train-gqcnn", protocol_hash="abc123",
-                           dataset_manifest_hash="d" * 64, val_accuracy=0.9, val_ap=0.8)
+    card_path = save_model(
+        model,
+        tmp_path,
+        "gq-test",
+        protocol="train-gqcnn",
+        protocol_hash="abc123",
+        dataset_manifest_hash="d" * 64,
+        val_accuracy=0.9,
+        val_ap=0.8,
+    )
     assert card_path == tmp_path / "gq-test.json" and (tmp_path / "gq-test.safetensors").is_file()
     card = read_card(card_path)
     assert card.architecture.name == "gqcnn-2.0" and card.architecture.parameters == 18_025_826
@@ -220,6 +235,7 @@ def test_load_never_unpickles(tmp_path, model, monkeypatch):
 
     monkeypatch.setattr(torch, "load", forbidden)
     import pickle
+
     monkeypatch.setattr(pickle, "load", forbidden)
     monkeypatch.setattr(pickle, "loads", forbidden)
     load_model(card_path)
@@ -238,9 +254,12 @@ def _edit_card(path, fn):
 
 def test_missing_weights_file_names_it_and_the_protocol(saved):
     (saved.parent / "gq.safetensors").unlink()
-    with pytest.raises(ModelError, match=r"gq\.json: weights file .*gq\.safetensors not found \(next to the card, or "
-                                         r"from an installed companion wheel of benchbin's weights\); rebuild it with "
-                                         r"the training protocol 'train-gqcnn'"):
+    with pytest.raises(
+        ModelError,
+        match=r"gq\.json: weights file .*gq\.safetensors not found \(next to the card, or "
+        r"from an installed companion wheel of benchbin's weights\); rebuild it with "
+        r"the training protocol 'train-gqcnn'",
+    ):
         load_model(saved)
 
 
@@ -260,8 +279,11 @@ def test_checksum_mismatch(saved):
 
 def test_wrong_format_version(saved):
     _edit_card(saved, lambda c: c.update(format_version=99))
-    with pytest.raises(ModelError, match=r"gq\.json: format_version: this benchbin reads version 1 \(got 99\); "
-                                         r"rebuild it with the training protocol 'train-gqcnn'"):
+    with pytest.raises(
+        ModelError,
+        match=r"gq\.json: format_version: this benchbin reads version 1 \(got 99\); "
+        r"rebuild it with the training protocol 'train-gqcnn'",
+    ):
         load_model(saved)
 
 
@@ -276,15 +298,21 @@ def test_weights_shape_mismatch(saved):
     tensors["fc5.bias"] = torch.zeros(3, dtype=torch.bfloat16)
     save_file(tensors, str(w))
     _edit_card(saved, lambda c: c["weights"].update(sha256=sha256_file(w)))
-    with pytest.raises(ModelError, match=r"gq\.safetensors: tensor fc5\.weight has shape \[3, 1024\], "
-                                         r"gqcnn-2\.0 needs \[2, 1024\]"):
+    with pytest.raises(
+        ModelError,
+        match=r"gq\.safetensors: tensor fc5\.weight has shape \[3, 1024\], "
+        r"gqcnn-2\.0 needs \[2, 1024\]",
+    ):
         load_model(saved)
 
 
 def test_card_layer_shape_mismatch(saved):
     _edit_card(saved, lambda c: c["architecture"]["layers"].update({"fc3.weight": [1024, 4096]}))
-    with pytest.raises(ModelError, match=r"gq\.json: architecture\.layers: tensor fc3\.weight has shape "
-                                         r"\[1024, 4096\], gqcnn-2\.0 needs \[1024, 16384\]"):
+    with pytest.raises(
+        ModelError,
+        match=r"gq\.json: architecture\.layers: tensor fc3\.weight has shape "
+        r"\[1024, 4096\], gqcnn-2\.0 needs \[1024, 16384\]",
+    ):
         load_model(saved)
 
 
@@ -332,7 +360,7 @@ def test_compiled_lrn_equals_tf_formula():
     lrn = TfLocalResponseNorm(8)
     x = torch.randn(3, 8, 5, 5, generator=torch.Generator().manual_seed(0)) * 30
     sq = x * x
-    sums = torch.stack([sq[:, max(0, c - 2):c + 3].sum(1) for c in range(8)], 1)
+    sums = torch.stack([sq[:, max(0, c - 2) : c + 3].sum(1) for c in range(8)], 1)
     expected = x / (1.0 + 2e-5 * sums) ** 0.75
     with torch.no_grad():
         compiled = torch.compile(lrn)(x)

@@ -275,9 +275,14 @@ def reference_crops(depth, centers, angles, out_px=32, crop_px=96):
     t = (np.arange(out_px) - (out_px - 1) / 2.0) * (crop_px / out_px)
     y, x = np.meshgrid(t, t, indexing="ij")
     img = np.asarray(depth, np.float64)
-    return np.asarray([ndimage.map_coordinates(img, [cv + np.sin(a) * x + np.cos(a) * y,
-                                                     cu + np.cos(a) * x - np.sin(a) * y], order=1, mode="nearest")
-                       for (cu, cv), a in zip(centers, angles)])
+    return np.asarray(
+        [
+            ndimage.map_coordinates(
+                img, [cv + np.sin(a) * x + np.cos(a) * y, cu + np.cos(a) * x - np.sin(a) * y], order=1, mode="nearest"
+            )
+            for (cu, cv), a in zip(centers, angles)
+        ]
+    )
 
 
 def test_the_rotated_view_is_the_same_grasp_with_the_jaws_swapped():
@@ -387,15 +392,37 @@ def test_cli_plan_on_a_depth_file(cli, card, tmp_path):
     depth[150:160, 200:400] = np.nan
     np.save(tmp_path / "d.npy", depth)
     (tmp_path / "k.json").write_text(json.dumps(intr.to_dict()))
-    code, out, err = cli("plan", "--policy", "gqcnn", "--param", f"model={card}", "--param", "seed_samples=60",
-                         "--param", "samples_per_round=20", "--depth", tmp_path / "d.npy",
-                         "--intrinsics", tmp_path / "k.json", "--json")
+    code, out, err = cli(
+        "plan",
+        "--policy",
+        "gqcnn",
+        "--param",
+        f"model={card}",
+        "--param",
+        "seed_samples=60",
+        "--param",
+        "samples_per_round=20",
+        "--depth",
+        tmp_path / "d.npy",
+        "--intrinsics",
+        tmp_path / "k.json",
+        "--json",
+    )
     assert code == 0, err
     res = json.loads(out)
     u, v = res["center_px"]
     assert inside[int(round(v)), int(round(u))] and 0 <= res["q"] <= 1 and res["holes_px"] == 2000
-    code, out, err = cli("plan", "--policy", "gqcnn", "--param", f"model={tmp_path / 'none.json'}",
-                         "--depth", tmp_path / "d.npy", "--intrinsics", tmp_path / "k.json")
+    code, out, err = cli(
+        "plan",
+        "--policy",
+        "gqcnn",
+        "--param",
+        f"model={tmp_path / 'none.json'}",
+        "--depth",
+        tmp_path / "d.npy",
+        "--intrinsics",
+        tmp_path / "k.json",
+    )
     assert code == 2 and str(tmp_path / "none.json") in err
 
 
@@ -451,8 +478,14 @@ def test_jaw_room_constraint_keeps_only_grasps_whose_jaws_fit(card):
         shown = plan.info["candidates"]
         z = np.array([plan.grasp.depth_m])
         c = pol.config
-        args = (pol.gripper.max_width_m, intr, pol.gripper, pol.gripper.table_offset_m, c.jaw_max_obstructed,
-                c.jaw_inner_margin_m)  # the policy's settings: 5 mm under the tips, 10 %, 3 mm inside
+        args = (
+            pol.gripper.max_width_m,
+            intr,
+            pol.gripper,
+            pol.gripper.table_offset_m,
+            c.jaw_max_obstructed,
+            c.jaw_inner_margin_m,
+        )  # the policy's settings: 5 mm under the tips, 10 %, 3 mm inside
         ok = jaws_free(depth, shown["center_px"], shown["angle_rad"], shown["depth_m"], *args)
         chosen = jaws_free(depth, np.array([plan.grasp.center_px]), np.array([plan.grasp.angle_rad]), z, *args)[0]
         blocked.append((chosen, ok.mean()))

@@ -10,14 +10,28 @@ from benchbin.grasping.robust import FRICTION_2026, QualityConfig, UncertaintyCo
 from benchbin.grasping.wrench import MetricConfig, epsilon
 from benchbin.transforms import random_quat, quat_to_matrix
 
-ZERO = UncertaintyConfig(gripper_translation_sigma_m=0, gripper_rotation_sigma_rad=0, object_translation_sigma_m=0,
-                         object_rotation_sigma_rad=0, friction_sigma=0, samples=3)
+ZERO = UncertaintyConfig(
+    gripper_translation_sigma_m=0,
+    gripper_rotation_sigma_rad=0,
+    object_translation_sigma_m=0,
+    object_rotation_sigma_rad=0,
+    friction_sigma=0,
+    samples=3,
+)
 
 
 def _q(mesh, center, axis, mu, cfg=None, seed=0, width=0.05, approach=None):
     cfg = cfg or QualityConfig()
-    return grasp_quality(Raycaster(mesh), [center], [axis], width, mu, cfg, np.random.default_rng(seed),
-                         None if approach is None else [approach])
+    return grasp_quality(
+        Raycaster(mesh),
+        [center],
+        [axis],
+        width,
+        mu,
+        cfg,
+        np.random.default_rng(seed),
+        None if approach is None else [approach],
+    )
 
 
 def test_cube_values_match_the_reference_prototype():
@@ -34,8 +48,11 @@ def test_cube_values_match_the_reference_prototype():
     assert epsilon(P, N, np.array([0.5]), no_soft)[0] == 0.0  # torsion is what closes a 2-contact grasp
 
 
-@pytest.mark.parametrize("mesh", [trimesh.creation.icosphere(subdivisions=4, radius=0.02),
-                                  trimesh.creation.box(extents=[0.04, 0.03, 0.06])], ids=["sphere", "box"])
+@pytest.mark.parametrize(
+    "mesh",
+    [trimesh.creation.icosphere(subdivisions=4, radius=0.02), trimesh.creation.box(extents=[0.04, 0.03, 0.06])],
+    ids=["sphere", "box"],
+)
 def test_epsilon_positive_and_grows_with_friction(mesh):
     vals = [_q(mesh, [0, 0, 0], [1, 0, 0], mu).epsilon[0] for mu in (0.2, 0.5, 0.8)]
     assert vals[0] > 0 and vals[0] < vals[1] < vals[2]
@@ -65,8 +82,12 @@ def test_contacts_outside_the_cones_give_zero():
     assert abs(q.contacts.normals[0, 0] @ np.array([1.0, 0, 0])) < np.cos(np.arctan(0.5))
     assert q.epsilon[0] == 0.0 and q.robust_epsilon[0] == 0.0
     # the same jaws on a box (faces square to the axis) are fine
-    assert _q(_prism([(-0.02, 0.0), (0.02, 0.0), (0.02, 0.035), (-0.02, 0.035)], 0.03),
-              [0, 0.004, 0], [1, 0, 0], 0.5).epsilon[0] > 0
+    assert (
+        _q(
+            _prism([(-0.02, 0.0), (0.02, 0.0), (0.02, 0.035), (-0.02, 0.035)], 0.03), [0, 0.004, 0], [1, 0, 0], 0.5
+        ).epsilon[0]
+        > 0
+    )
 
 
 def test_invariant_to_moving_object_and_grasp_together():
@@ -125,8 +146,11 @@ def test_score_cli(cli, tmp_path):
     code, out, err = cli("grasps", "score", tmp_path / "cube.stl", "--center", 0.3, 0, 0, "--axis", 1, 0, 0, "--json")
     res = json.loads(out)
     assert code == 0 and res["contacts"] == [] and res["epsilon"] == 0 and "miss" in res["reason"]
-    for bad, words in [(["--width", "0.08"], "gripper"), (["--friction", "2"], "friction"),
-                       (["--center", "nan", "0", "0"], "finite")]:
+    for bad, words in [
+        (["--width", "0.08"], "gripper"),
+        (["--friction", "2"], "friction"),
+        (["--center", "nan", "0", "0"], "finite"),
+    ]:
         args = ["grasps", "score", tmp_path / "cube.stl", "--center", 0, 0, 0, "--axis", 1, 0, 0, *bad]
         code, out, err = cli(*args)
         assert code == 2 and words in err
@@ -171,8 +195,13 @@ def test_robust_epsilon_of_a_face_grasp_follows_the_mean_friction_draw():
         return m + s * (phi(a) - phi(b)) / (cdf(b) - cdf(a))
 
     box = trimesh.creation.box(extents=[0.04, 0.03, 0.06])
-    pose = dict(gripper_translation_sigma_m=0, gripper_rotation_sigma_rad=0, object_translation_sigma_m=0,
-                object_rotation_sigma_rad=0, samples=400)
+    pose = dict(
+        gripper_translation_sigma_m=0,
+        gripper_rotation_sigma_rad=0,
+        object_translation_sigma_m=0,
+        object_rotation_sigma_rad=0,
+        samples=400,
+    )
     new = QualityConfig(uncertainty=UncertaintyConfig(**pose))
     old = QualityConfig(uncertainty=UncertaintyConfig(**pose, **FRICTION_2026))
     for mu in (0.05, 0.5, 0.9):

@@ -204,8 +204,12 @@ def test_heap_show_png_has_the_physical_size(recorded, tmp_path, cli, scale, fac
 def test_layout_draws_bin_walls_inside_the_extent(recorded, tmp_path):
     _, run = recorded
     m = read_manifest(run / "heaps/c/0.json").model_copy(deep=True)
-    m.sim["bin"] = {"inner_size_m": [0.5, 0.3], "wall_height_m": 0.1, "wall_thickness_m": 0.02,
-                    "pose": {"xy_m": [0.1, 0.0], "yaw_deg": 0.0}}
+    m.sim["bin"] = {
+        "inner_size_m": [0.5, 0.3],
+        "wall_height_m": 0.1,
+        "wall_thickness_m": 0.02,
+        "pose": {"xy_m": [0.1, 0.0], "yaw_deg": 0.0},
+    }
     x0, x1, y0, y1 = layout_extent(m)
     assert x1 >= 0.1 + 0.27 and x0 <= 0.1 - 0.27 and y1 >= 0.17  # the outer walls are on the page
     info = write_layout(m, tmp_path / "bin.png")
@@ -236,21 +240,25 @@ def test_urdf_objects_travel_beside_the_manifest(tmp_path, cli):
     from test_object_urdf_folder import vgn_folder
 
     folder = vgn_folder(tmp_path / "urdfs" / "test", n=3)
-    proto = write(tmp_path / "u.yaml", PROTOCOL.replace("{path: meshes, scale: 1.0}",
-                                                        f"{{path: {folder}, layout: urdf, scale: 1.0}}"))
+    proto = write(
+        tmp_path / "u.yaml",
+        PROTOCOL.replace("{path: meshes, scale: 1.0}", f"{{path: {folder}, layout: urdf, scale: 1.0}}"),
+    )
     run = run_protocol(load_protocol(proto), str(proto), tmp_path / "run", workers=1, progress=False)
     m = read_manifest(run / "heaps/c/0.json")
     for o in m.objects:
         assert o.asset.kind == "urdf"
         assert sorted(f.relpath for f in o.files) == sorted(
-            f"test/{o.name.split('/')[-1]}{s}" for s in (".urdf", "_visual.obj", "_collision.obj"))
+            f"test/{o.name.split('/')[-1]}{s}" for s in (".urdf", "_visual.obj", "_collision.obj")
+        )
     portable = tmp_path / "portable"
     portable.mkdir()
     shutil.copy(run / "heaps/c/0.json", portable / "heap.json")
     shutil.move(folder, portable / "test")  # the original files are gone
     other = write(tmp_path / "prims.yaml", PROTOCOL.replace("{path: meshes, scale: 1.0}", "{set: primitives}"))
-    code, _, err = cli("run", other, "--out", tmp_path / "replay", "--no-progress", "--workers", "1",
-                       "--heaps", portable / "heap.json")
+    code, _, err = cli(
+        "run", other, "--out", tmp_path / "replay", "--no-progress", "--workers", "1", "--heaps", portable / "heap.json"
+    )
     assert code == 0, err
     trials = _trials(tmp_path / "replay")
     assert all(t["error"] is None for t in trials), trials[0]["error"]
@@ -279,5 +287,7 @@ def test_a_nondeterministic_backend_is_named_after_the_run(tmp_path, cli, monkey
     assert code == 0, err
     assert "benchbin: warning: the backend built a different heap for c/0 under policy 'random-b'" in err
     by = {t["policy"]: t for t in _trials(tmp_path / "run")}
-    assert "heap_mismatch" not in by["random"]["info"] and "not deterministic" in by["random-b"]["info"]["heap_mismatch"]
+    assert (
+        "heap_mismatch" not in by["random"]["info"] and "not deterministic" in by["random-b"]["info"]["heap_mismatch"]
+    )
     assert (tmp_path / "run/heaps/c/0.random-b.mismatch.json").exists()

@@ -50,8 +50,13 @@ def first_look(protocol, root, job, run_dir):
 
 
 def _placed_job(job, manifest, tolerance=0.005):
-    return TrialJob(job.condition, job.trial, job.policy, job.seed,
-                    heap_source=HeapSource(str(manifest), file_sha256(manifest), tolerance))
+    return TrialJob(
+        job.condition,
+        job.trial,
+        job.policy,
+        job.seed,
+        heap_source=HeapSource(str(manifest), file_sha256(manifest), tolerance),
+    )
 
 
 def test_placed_heap_reproduces_poses_and_first_observation(setup, tmp_path):
@@ -90,8 +95,13 @@ def test_a_heap_the_engine_moves_is_refused(setup, tmp_path):
     assert trial.stop_reason == "error" and "HeapManifestError" in trial.error
     assert f"object {data['objects'][1]['name']!r} moved" in trial.error and "tolerance 5.0 mm" in trial.error
     # --heap-moved warn: the trial runs on the heap as the engine holds it, the move recorded
-    warned = TrialJob(job.condition, job.trial, job.policy, job.seed,
-                      heap_source=HeapSource(str(bad), file_sha256(bad), 0.005, "warn"))
+    warned = TrialJob(
+        job.condition,
+        job.trial,
+        job.policy,
+        job.seed,
+        heap_source=HeapSource(str(bad), file_sha256(bad), 0.005, "warn"),
+    )
     trial, _, poses = first_look(protocol, root, warned, tmp_path / "run2")
     placed = trial.info["backend"]["placed"]
     assert trial.error is None and placed["exceeded"] and placed["shift_m"][data["objects"][1]["name"]] > 0.04
@@ -103,8 +113,9 @@ def test_run_from_manifests_records_them_and_resumes(setup, tmp_path, cli):
     src = tmp_path / "src"
     run_protocol(protocol, str(proto), src, workers=1, progress=False)  # both trials of c
     out = tmp_path / "out"
-    code, _, err = cli("run", proto, "--out", out, "--no-progress", "--workers", "1", "--heaps",
-                       str(src / "heaps" / "*" / "*.json"))
+    code, _, err = cli(
+        "run", proto, "--out", out, "--no-progress", "--workers", "1", "--heaps", str(src / "heaps" / "*" / "*.json")
+    )
     assert code == 0, err
     meta = json.loads((out / "run.json").read_text())
     recorded = meta["heaps"]["manifests"]
@@ -131,8 +142,7 @@ def test_run_from_manifests_records_them_and_resumes(setup, tmp_path, cli):
     code, _, err = cli("run", proto, "--out", out, "--resume", "--no-progress", "--heaps", src / "heaps/c/0.json")
     assert code == 2 and "other manifests" in err
     with pytest.raises(ResultsError, match="sampled its heaps"):
-        run_protocol(protocol, str(proto), src, resume=True, progress=False,
-                     heaps=select_heaps([str(src / "heaps")]))
+        run_protocol(protocol, str(proto), src, resume=True, progress=False, heaps=select_heaps([str(src / "heaps")]))
 
 
 def test_condition_mapping(setup, tmp_path, cli):
@@ -146,8 +156,12 @@ def test_condition_mapping(setup, tmp_path, cli):
     code, _, err = cli("run", proto, "--out", tmp_path / "o2", "--no-progress", "--heaps", tmp_path / "nothing*.json")
     assert code == 2 and "matches no file" in err
     binned = json.loads(heaps.read_text())
-    binned["sim"]["bin"] = {"inner_size_m": [0.3, 0.25], "wall_height_m": 0.1, "wall_thickness_m": 0.01,
-                            "pose": {"xy_m": [0.0, 0.0], "yaw_deg": 0.0}}
+    binned["sim"]["bin"] = {
+        "inner_size_m": [0.3, 0.25],
+        "wall_height_m": 0.1,
+        "wall_thickness_m": 0.01,
+        "pose": {"xy_m": [0.0, 0.0], "yaw_deg": 0.0},
+    }
     bad = write(tmp_path / "binned.json", json.dumps(binned))
     code, _, err = cli("run", proto, "--out", tmp_path / "o4", "--no-progress", "--heaps", bad)
     assert code == 2 and f"{bad}: sim.bin: the heap was recorded with the bin" in err and "the protocol has None" in err
@@ -156,8 +170,10 @@ def test_condition_mapping(setup, tmp_path, cli):
     write(tmp_path / "dup" / "b.json", heaps.read_text())
     code, _, err = cli("run", proto, "--out", tmp_path / "o3", "--no-progress", "--heaps", tmp_path / "dup")
     assert code == 2 and "are both trial 0 of condition 'c'" in err
-    assert [(e.condition, e.trial) for e in select_heaps([str(tmp_path / "dup")], condition="c").entries] == \
-        [("c", 0), ("c", 1)]
+    assert [(e.condition, e.trial) for e in select_heaps([str(tmp_path / "dup")], condition="c").entries] == [
+        ("c", 0),
+        ("c", 1),
+    ]
 
 
 def test_the_same_manifest_loads_on_sapien_with_the_same_poses(tmp_path_factory):
@@ -175,8 +191,9 @@ def test_the_same_manifest_loads_on_sapien_with_the_same_poses(tmp_path_factory)
     job = expand(protocol)[0]
     _, obs0, poses0 = first_look(protocol, root, job, root / "run")
     manifest = root / "run" / "heaps" / "c" / "0.json"
-    sapien_protocol = protocol.model_copy(update={"backend": protocol.backend.model_copy(update={"name": "sapien",
-                                                                                                  "params": {}})})
+    sapien_protocol = protocol.model_copy(
+        update={"backend": protocol.backend.model_copy(update={"name": "sapien", "params": {}})}
+    )
     trial, obs, poses = first_look(sapien_protocol, root, _placed_job(job, manifest), tmp_path_factory.mktemp("s"))
     assert trial.error is None, trial.error
     assert trial.info["backend"]["placed"]["max_shift_m"] < 0.002  # pybullet rests them 1 mm up (its margin)

@@ -42,16 +42,18 @@ def test_a_grasp_on_the_bar_has_room_until_the_tips_reach_the_table():
     assert not jaws_free(d, *grasp(at), G.max_width_m, INTR, G, margin_m=0.02)[0]  # 2 cm: not there
     assert not jaws_free(d, *grasp(0.702 - tip), G.max_width_m, INTR, G)[0]  # tips at 0.702: 2 mm into the table
     assert jaws_free(d, *grasp(0.702 - tip), G.max_width_m, INTR, G, margin_m=-0.005)[0]  # forgiven as noise
-    frac = obstructed_fractions(d, *grasp(0.715 - tip), G.max_width_m, INTR, G.finger_thickness_m,
-                                G.finger_breadth_m, tip)
+    frac = obstructed_fractions(
+        d, *grasp(0.715 - tip), G.max_width_m, INTR, G.finger_thickness_m, G.finger_breadth_m, tip
+    )
     assert (frac == 1.0).all()  # tips 1.5 cm into the table: both jaws fully obstructed
     assert not jaws_free(d, *grasp(0.715 - tip), G.max_width_m, INTR, G)[0]
 
 
 def test_a_neighbour_under_one_jaw_blocks_it_and_turning_the_grasp_clears_it():
     d = scene(neighbour=True)
-    frac = obstructed_fractions(d, *grasp(0.68), G.max_width_m, INTR, G.finger_thickness_m, G.finger_breadth_m,
-                                G.finger_tip_beyond_m)
+    frac = obstructed_fractions(
+        d, *grasp(0.68), G.max_width_m, INTR, G.finger_thickness_m, G.finger_breadth_m, G.finger_tip_beyond_m
+    )
     assert frac[0, 0] == 0.0 and frac[0, 1] > 0.5
     assert not jaws_free(d, *grasp(0.68), G.max_width_m, INTR, G)[0]
     # along the bar the jaws stand on the bar itself (top 0.67 m, nearer than the tips): obstructed too
@@ -78,9 +80,11 @@ def test_inner_margin_widens_the_footprint_toward_the_centre():
     px = 500.0 / 0.68  # pixels per metre at the grasp depth
     half = int(round(0.0235 * px))  # a bar 4.7 cm wide: 1.5 mm from each jaw's inner face
     d = np.full((480, 640), 0.70)
-    d[:, 320 - half:320 + half + 1] = 0.67
+    d[:, 320 - half : 320 + half + 1] = 0.67
     assert jaws_free(d, *grasp(0.68), G.max_width_m, INTR, G)[0]
     assert not jaws_free(d, *grasp(0.68), G.max_width_m, INTR, G, inner_margin_m=0.003)[0]
     pts, _ = jaw_footprints(*grasp(0.68), G.max_width_m, INTR, G.finger_thickness_m, G.finger_breadth_m, 0.003)
     u = pts[0, 1, :, 0] - 320.0
-    assert np.isclose(u.min(), (G.max_width_m / 2 - 0.003) * px) and np.isclose(u.max(), (G.max_width_m / 2 + G.finger_thickness_m) * px)
+    assert np.isclose(u.min(), (G.max_width_m / 2 - 0.003) * px) and np.isclose(
+        u.max(), (G.max_width_m / 2 + G.finger_thickness_m) * px
+    )

@@ -19,7 +19,9 @@ def test_cpu_model_and_isa_come_from_the_first_processor():
 
 
 def test_intel_flags_with_native_bf16():
-    model, isa = cpu_description("model name : Intel(R) Xeon(R) Platinum 8480+\nflags : avx2 avx512f avx512_bf16 amx_bf16 amx_tile\n")
+    model, isa = cpu_description(
+        "model name : Intel(R) Xeon(R) Platinum 8480+\nflags : avx2 avx512f avx512_bf16 amx_bf16 amx_tile\n"
+    )
     assert model.startswith("Intel") and {"avx512f", "avx512_bf16", "amx_bf16"} <= set(isa)
     assert all(f in ISA_FLAGS for f in isa)
 

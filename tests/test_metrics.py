@@ -20,19 +20,52 @@ def test_picks_per_hour_matches_the_paper_arithmetic():
 
 
 def _att(cond, pol, q, ok, plan=0.1, key="c/0/p", uid="u"):
-    return {"condition": cond, "policy": pol, "q": q, "success": ok, "plan_time_s": plan, "reason":
-            "success" if ok else "missed", "trial_uid": uid, "run_key": key}
+    return {
+        "condition": cond,
+        "policy": pol,
+        "q": q,
+        "success": ok,
+        "plan_time_s": plan,
+        "reason": "success" if ok else "missed",
+        "trial_uid": uid,
+        "run_key": key,
+    }
 
 
 def test_summarise_rows():
-    meta = {"protocol": {"timing": {"robot_cycle_s": 7.0}, "conditions": [{"name": "c"}],
-                         "policies": [{"name": "p", "label": None}]}}
-    trials = [{"condition": "c", "policy": "p", "n_objects_initial": 5, "n_objects_remaining": 1,
-               "stop_reason": "max_attempts", "run_key": "c/0/p", "trial_uid": "u"},
-              {"condition": "c", "policy": "p", "n_objects_initial": 5, "n_objects_remaining": 0,
-               "stop_reason": "cleared", "run_key": "c/1/p", "trial_uid": "v"}]
-    attempts = [_att("c", "p", 0.9, True), _att("c", "p", 0.2, False), _att("c", "p", None, False, 0.3),
-                _att("c", "p", 0.8, True)]
+    meta = {
+        "protocol": {
+            "timing": {"robot_cycle_s": 7.0},
+            "conditions": [{"name": "c"}],
+            "policies": [{"name": "p", "label": None}],
+        }
+    }
+    trials = [
+        {
+            "condition": "c",
+            "policy": "p",
+            "n_objects_initial": 5,
+            "n_objects_remaining": 1,
+            "stop_reason": "max_attempts",
+            "run_key": "c/0/p",
+            "trial_uid": "u",
+        },
+        {
+            "condition": "c",
+            "policy": "p",
+            "n_objects_initial": 5,
+            "n_objects_remaining": 0,
+            "stop_reason": "cleared",
+            "run_key": "c/1/p",
+            "trial_uid": "v",
+        },
+    ]
+    attempts = [
+        _att("c", "p", 0.9, True),
+        _att("c", "p", 0.2, False),
+        _att("c", "p", None, False, 0.3),
+        _att("c", "p", 0.8, True),
+    ]
     (row,) = summarise(RunData(None, meta, trials, attempts))
     assert row["trials"] == 2 and row["attempts"] == 4 and row["successes"] == 2 and row["no_grasp"] == 0
     assert row["success_rate"] == 0.5 and row["percent_cleared"] == pytest.approx(90.0)

@@ -13,8 +13,9 @@ def sklearn_fit(x, k, seed, reg_covar=0.01):
     from sklearn.exceptions import ConvergenceWarning
     from sklearn.mixture import GaussianMixture
 
-    g = GaussianMixture(n_components=k, covariance_type="full", reg_covar=reg_covar,
-                        weights_init=np.full(k, 1.0 / k), random_state=seed)
+    g = GaussianMixture(
+        n_components=k, covariance_type="full", reg_covar=reg_covar, weights_init=np.full(k, 1.0 / k), random_state=seed
+    )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
         g.fit(x)

@@ -14,10 +14,16 @@ DOWN = np.array([0.0, 0.0, -1.0])
 
 
 def _protocol(execution="dynamic", **params):
-    return Protocol.model_validate({
-        "benchbin": 1, "name": "t", "objects": {"set": "primitives"},
-        "backend": {"name": "pybullet", "execution": execution, "params": params},
-        "conditions": [{"name": "c", "heap": {"count": 2}, "trials": 1}], "policies": ["random"]})
+    return Protocol.model_validate(
+        {
+            "benchbin": 1,
+            "name": "t",
+            "objects": {"set": "primitives"},
+            "backend": {"name": "pybullet", "execution": execution, "params": params},
+            "conditions": [{"name": "c", "heap": {"count": 2}, "trials": 1}],
+            "policies": ["random"],
+        }
+    )
 
 
 @pytest.fixture(scope="module")

@@ -42,12 +42,15 @@ def reference(depth: np.ndarray, spec: NoiseSpec, rng: np.random.Generator) -> n
     return out
 
 
-@pytest.mark.parametrize("spec", [
-    NoiseSpec(),  # the paper's model
-    NoiseSpec(gp_prob=1.0, gp_sigma_m=0.02, gp_grid_px=5),
-    NoiseSpec(gp_prob=1.0, gp_sigma_m=0.4, gamma_shape=4.0, gamma_scale=0.25),  # clamps many pixels
-    NoiseSpec(gp_prob=0.0),
-])
+@pytest.mark.parametrize(
+    "spec",
+    [
+        NoiseSpec(),  # the paper's model
+        NoiseSpec(gp_prob=1.0, gp_sigma_m=0.02, gp_grid_px=5),
+        NoiseSpec(gp_prob=1.0, gp_sigma_m=0.4, gamma_shape=4.0, gamma_scale=0.25),  # clamps many pixels
+        NoiseSpec(gp_prob=0.0),
+    ],
+)
 def test_equals_the_model_rebuilt_from_the_same_draws(spec):
     depth = scene()
     for seed in range(6):

@@ -14,15 +14,24 @@ from benchbin.objects import open_object_set
 from benchbin.protocol.schema import ObjectsSpec
 
 
-def _urdf(name: str, visual: str, collision: str, mass: float | None = 0.25, contact: bool = True,
-          scale: str = "1 1 1") -> str:
-    inertial = (f'<inertial><origin xyz="0 0 0"/><mass value="{mass}"/>'
-                '<inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>') if mass else ""
+def _urdf(
+    name: str, visual: str, collision: str, mass: float | None = 0.25, contact: bool = True, scale: str = "1 1 1"
+) -> str:
+    inertial = (
+        (
+            f'<inertial><origin xyz="0 0 0"/><mass value="{mass}"/>'
+            '<inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>'
+        )
+        if mass
+        else ""
+    )
     tags = '<contact><lateral_friction value="1.0"/><rolling_friction value="0.0"/></contact>' if contact else ""
-    return (f'<robot name="{name}"><link name="base_link">{tags}{inertial}'
-            f'<visual><geometry><mesh filename="{visual}" scale="{scale}"/></geometry></visual>'
-            f'<collision><geometry><mesh filename="{collision}" scale="{scale}"/></geometry></collision>'
-            '</link></robot>')
+    return (
+        f'<robot name="{name}"><link name="base_link">{tags}{inertial}'
+        f'<visual><geometry><mesh filename="{visual}" scale="{scale}"/></geometry></visual>'
+        f'<collision><geometry><mesh filename="{collision}" scale="{scale}"/></geometry></collision>'
+        "</link></robot>"
+    )
 
 
 def vgn_folder(root, n: int = 3, **kw):
@@ -133,7 +142,7 @@ def test_pybullet_collides_the_collision_mesh(tmp_path):
 def test_mass_from_density_or_urdf(tmp_path):
     folder = vgn_folder(tmp_path / "f", n=1, mass=0.25)
     dens = open_object_set(spec(folder, layout="urdf")).asset("obj0")
-    vol = math.pi * 0.015 ** 2 * 0.05
+    vol = math.pi * 0.015**2 * 0.05
     assert dens.mass_kg == pytest.approx(max(0.01, 400 * vol), rel=0.02)
     urdf = open_object_set(spec(folder, layout="urdf", mass_from="urdf")).asset("obj0")
     assert urdf.mass_kg == pytest.approx(0.25)
@@ -176,8 +185,10 @@ def test_validate_refuses_a_bad_folder_naming_the_file(tmp_path, run_cli=None):
     folder = vgn_folder(tmp_path / "objs", n=6)
     trimesh.creation.icosphere(radius=0.02).export(str(folder / "stray.obj"))
     p = tmp_path / "p.yaml"
-    p.write_text("benchbin: 1\nname: t\nobjects: {path: objs, scale: 1.0, layout: urdf}\n"
-                 "conditions: [{name: c, heap: {count: 5}, trials: 1}]\npolicies: [random]\n")
+    p.write_text(
+        "benchbin: 1\nname: t\nobjects: {path: objs, scale: 1.0, layout: urdf}\n"
+        "conditions: [{name: c, heap: {count: 5}, trials: 1}]\npolicies: [random]\n"
+    )
     with pytest.raises(ProtocolError, match=r"objects: .*stray\.obj is a mesh that no URDF names"):
         check_protocol(load_protocol(p), p)
     (folder / "stray.obj").unlink()
@@ -194,7 +205,7 @@ def test_scene_scale_draws_scale_the_collision_mesh_and_keep_a_urdf_mass(tmp_pat
     assert urdf.mass_kg == pytest.approx(0.25) and urdf.urdf_scale == pytest.approx(0.8)
     assert np.allclose(np.sort(urdf.urdf_collision.extents), [0.024, 0.024, 0.048], atol=1e-6)
     dens = open_object_set(spec(folder, layout="urdf")).asset("obj0")
-    assert scaled_asset(dens, 0.8).mass_kg == pytest.approx(dens.mass_kg * 0.8 ** 3)
+    assert scaled_asset(dens, 0.8).mass_kg == pytest.approx(dens.mass_kg * 0.8**3)
 
 
 def test_sapien_collides_the_collision_mesh(tmp_path):

@@ -41,8 +41,10 @@ def test_fitted_random_urdf_asset_has_decomposition():
     # one of the three fitting rules binds, and none is exceeded
     assert ext[0] <= spec.fit_extent_m * 1.001 and ext[1] <= spec.fit_middle_max_m * 1.001
     assert ext[-1] <= spec.max_extent_m * 1.001
-    assert any(np.isclose(e, lim, rtol=1e-3) for e, lim in
-               [(ext[0], spec.fit_extent_m), (ext[1], spec.fit_middle_max_m), (ext[-1], spec.max_extent_m)])
+    assert any(
+        np.isclose(e, lim, rtol=1e-3)
+        for e, lim in [(ext[0], spec.fit_extent_m), (ext[1], spec.fit_middle_max_m), (ext[-1], spec.max_extent_m)]
+    )
     assert np.allclose(a.mesh.center_mass, 0, atol=1e-6)
     assert len(a.collision_files) > 1  # concave: several convex parts
     parts = [trimesh.load(str(f), force="mesh") for f in a.collision_files]

@@ -99,8 +99,9 @@ def test_no_limit_plans_on_the_trials_own_thread(sleepy, tmp_path):
 
 def test_a_fast_plan_under_a_limit_gives_the_same_results_as_without(tmp_path):
     def strip(rows):
-        return [(a.success, a.reason, {**a.plan, "plan_time_s": None}, a.q, a.objects_before, a.objects_after)
-                for a in rows]
+        return [
+            (a.success, a.reason, {**a.plan, "plan_time_s": None}, a.q, a.objects_before, a.objects_after) for a in rows
+        ]
 
     _, free = _run(tmp_path, policy="random")
     _, limited = _run(tmp_path, timing="{plan_timeout_s: 30}", policy="random")

@@ -29,8 +29,7 @@ def _params_for(name, tmp_path):
         from benchbin.learn.card import save_model
         from benchbin.learn.gqcnn import GQCNN
 
-        return {"model": str(save_model(GQCNN(torch.Generator().manual_seed(0)), tmp_path, "net")),
-                "seed_samples": 60}
+        return {"model": str(save_model(GQCNN(torch.Generator().manual_seed(0)), tmp_path, "net")), "seed_samples": 60}
     if name == "subprocess":  # the reference client of the stdin/stdout protocol, in a child process
         import sys
 

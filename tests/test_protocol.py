@@ -89,8 +89,12 @@ def test_set_overrides_and_their_errors(tmp_path):
 
 
 def test_duplicate_policy_labels_rejected(tmp_path):
-    f = write(tmp_path / "p.yaml", BASE.replace("policies: [random, {name: force-closure, params: {friction: 0.8}}]",
-                                                "policies: [random, random]"))
+    f = write(
+        tmp_path / "p.yaml",
+        BASE.replace(
+            "policies: [random, {name: force-closure, params: {friction: 0.8}}]", "policies: [random, random]"
+        ),
+    )
     with pytest.raises(ProtocolError, match="appears twice"):
         load_protocol(f)
 
@@ -131,7 +135,8 @@ def test_shipped_models_training_protocols_are_unchanged(card_path):
     protocol = Path(__file__).resolve().parents[1] / training["protocol"]
     assert protocol.is_file(), f"{card_path.name}: training protocol {training['protocol']} is not in the repository"
     assert protocol_hash(load_protocol(protocol)) == training["protocol_hash"], (
-        f"{protocol.name} no longer hashes as when it built {card_path.name}")
+        f"{protocol.name} no longer hashes as when it built {card_path.name}"
+    )
 
 
 def test_dataset_protocols_of_the_shipped_models_pin_their_fingertips():
@@ -160,13 +165,24 @@ def test_dataset_protocols_of_the_shipped_models_pin_their_fingertips():
 
     assert draws(UncertaintyConfig()) != FRICTION_2026
     trained = {json.loads(c.read_text())["training"]["protocol"].split("/")[-1] for c in CARDS}
-    for name in sorted({"dataset-dexnet20.yaml", "dataset-dexnet21.yaml", "dataset-dexnet21-onpolicy.yaml",
-                        "train-dexnet21-base.yaml"} | trained):
+    for name in sorted(
+        {"dataset-dexnet20.yaml", "dataset-dexnet21.yaml", "dataset-dexnet21-onpolicy.yaml", "train-dexnet21-base.yaml"}
+        | trained
+    ):
         assert draws(load_protocol(root / name).quality.uncertainty) == FRICTION_2026, name
     # and end their rollouts by the stop rule of before (5 failures in a row on any object)
     from benchbin.protocol.schema import StopSpec
 
     assert StopSpec().failures_on == "same_object"
-    for name in sorted({"dataset-dexnet20.yaml", "dataset-dexnet21.yaml", "dataset-dexnet21-onpolicy.yaml",
-                        "train-dexnet21-base.yaml", "vgn-pile.yaml", "vgn-packed.yaml"} | trained):
+    for name in sorted(
+        {
+            "dataset-dexnet20.yaml",
+            "dataset-dexnet21.yaml",
+            "dataset-dexnet21-onpolicy.yaml",
+            "train-dexnet21-base.yaml",
+            "vgn-pile.yaml",
+            "vgn-packed.yaml",
+        }
+        | trained
+    ):
         assert load_protocol(root / name).stop.failures_on == "any", name

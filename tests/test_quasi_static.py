@@ -13,9 +13,14 @@ from benchbin.types import Grasp3D
 
 
 def _protocol(**kw):
-    base = {"benchbin": 1, "name": "t", "objects": {"set": "primitives"},
-            "backend": {"name": "pybullet", "execution": "quasi_static"},
-            "conditions": [{"name": "c", "heap": {"count": 5}, "trials": 1}], "policies": ["supervisor"]}
+    base = {
+        "benchbin": 1,
+        "name": "t",
+        "objects": {"set": "primitives"},
+        "backend": {"name": "pybullet", "execution": "quasi_static"},
+        "conditions": [{"name": "c", "heap": {"count": 5}, "trials": 1}],
+        "policies": ["supervisor"],
+    }
     base.update(kw)
     return Protocol.model_validate(base)
 
@@ -82,8 +87,9 @@ def test_collision_with_a_neighbour(prims):
     lying[:3, 3] = [0, 0, 0.0125]
     tips_1cm_up = 0.01 + p.gripper.finger_tip_beyond_m  # clear of the table, below the box's 25 mm top
     low = Grasp3D(np.array([0, 0, tips_1cm_up]), np.array([1.0, 0, 0]), np.array([0, 0, -1.0]), 0.05).frame()
-    hits = approach_collisions(low, 0.05, p.gripper, p.gripper.finger_tip_beyond_m,
-                               [ObjectState(3, "long", lying, long)])
+    hits = approach_collisions(
+        low, 0.05, p.gripper, p.gripper.finger_tip_beyond_m, [ObjectState(3, "long", lying, long)]
+    )
     assert hits == ["long"]
 
 
@@ -140,7 +146,8 @@ def test_needs_state_is_refused_by_a_backend_that_does_not_grant_it(cli, tmp_pat
     try:
         (tmp_path / "p.yaml").write_text(
             "benchbin: 1\nname: b\nbackend: {name: blind}\nobjects: {set: primitives}\n"
-            "conditions: [{name: c, heap: {count: 2}, trials: 1}]\npolicies: [supervisor]\n")
+            "conditions: [{name: c, heap: {count: 2}, trials: 1}]\npolicies: [supervisor]\n"
+        )
         code, out, err = cli("validate", tmp_path / "p.yaml")
     finally:
         registry.backends.unregister("blind")

@@ -26,8 +26,11 @@ def test_unknown_name_suggests_and_lists():
 
 @pytest.mark.parametrize(
     "reg, singular, plural",
-    [(registry.policies, "policy", "policies"), (registry.backends, "backend", "backends"),
-     (registry.objectsets, "object set", "object sets")],
+    [
+        (registry.policies, "policy", "policies"),
+        (registry.backends, "backend", "backends"),
+        (registry.objectsets, "object set", "object sets"),
+    ],
 )
 def test_unknown_name_message_uses_the_groups_plural(reg, singular, plural):
     with pytest.raises(UnknownPluginError) as e:
@@ -80,7 +83,10 @@ def third_party(tmp_path, monkeypatch):
     site = tmp_path / "site"
     write(site / "acme_grasp" / "__init__.py", textwrap.dedent(PLUGIN))
     write(site / "acme_grasp-1.2.3.dist-info" / "METADATA", "Metadata-Version: 2.1\nName: acme-grasp\nVersion: 1.2.3\n")
-    write(site / "acme_grasp-1.2.3.dist-info" / "entry_points.txt", "[benchbin.policies]\ncentre = acme_grasp:CentrePolicy\n")
+    write(
+        site / "acme_grasp-1.2.3.dist-info" / "entry_points.txt",
+        "[benchbin.policies]\ncentre = acme_grasp:CentrePolicy\n",
+    )
     monkeypatch.syspath_prepend(str(site))
     yield
     sys.modules.pop("acme_grasp", None)
@@ -89,7 +95,9 @@ def third_party(tmp_path, monkeypatch):
 def test_third_party_policy_runs_under_a_protocol(third_party, tmp_path, cli):
     assert "centre" in registry.policies.names()
     assert registry.policies.entry("centre").distribution == "acme-grasp"
-    proto = write(tmp_path / "p.yaml", textwrap.dedent("""
+    proto = write(
+        tmp_path / "p.yaml",
+        textwrap.dedent("""
         benchbin: 1
         name: acme
         seed: 2
@@ -97,7 +105,8 @@ def test_third_party_policy_runs_under_a_protocol(third_party, tmp_path, cli):
         conditions: [{name: h2, heap: {count: 2}, trials: 1}]
         stop: {consecutive_failures: 2, max_attempts: 3}
         policies: [{name: centre, params: {angle: 0.5}}]
-    """))
+    """),
+    )
     code, out, err = cli("run", proto, "--out", tmp_path / "run", "--workers", "1", "--no-progress")
     assert code == 0, err
     meta = json.loads((tmp_path / "run" / "run.json").read_text())

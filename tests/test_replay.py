@@ -26,8 +26,9 @@ def _jsonl(path):
 
 
 def _strip(rows, drop=("plan_time_s", "exec_time_s", "trial_uid", "wall_s", "info")):
-    rows = [{k: v for k, v in r.items() if k not in drop and not (isinstance(v, dict) and "plan_time_s" in v)}
-            for r in rows]
+    rows = [
+        {k: v for k, v in r.items() if k not in drop and not (isinstance(v, dict) and "plan_time_s" in v)} for r in rows
+    ]
     return sorted(rows, key=lambda r: (r["run_key"], r.get("attempt", -1)))
 
 
@@ -57,8 +58,7 @@ def recorded(tmp_path_factory):
 
     tmp = tmp_path_factory.mktemp("replay")
     proto = write(tmp / "p.yaml", PROTO)
-    code = main(["run", str(proto), "--out", str(tmp / "rec"), "--workers", "1", "--no-progress", "--json",
-                 "--record"])
+    code = main(["run", str(proto), "--out", str(tmp / "rec"), "--workers", "1", "--no-progress", "--json", "--record"])
     assert code == 0
     run_protocol(load_protocol(proto), str(proto), tmp / "plain", workers=1, progress=False)
     return tmp
@@ -76,8 +76,14 @@ def test_each_trial_gets_a_replay_with_every_attempt(recorded):
         steps, texts = _entity_steps(path)
         n = trial["n_attempts"]
         mine = sorted((a for a in attempts if a["run_key"] == key), key=lambda a: a["attempt"])
-        for entity in ("/world/camera/depth", "/world/points", "/attempt/outcome", "/attempt/success",
-                       "/world/camera/grasp", "/world/grasp/gripper"):
+        for entity in (
+            "/world/camera/depth",
+            "/world/points",
+            "/attempt/outcome",
+            "/attempt/success",
+            "/world/camera/grasp",
+            "/world/grasp/gripper",
+        ):
             assert sorted(steps[entity]) == list(range(n)), entity
         assert [t.split(": ")[1].split(" (")[0] for t in texts["/attempt/outcome"]] == [a["reason"] for a in mine]
         assert steps["/trial/end"] == [n] and trial["stop_reason"] in texts["/trial/end"][0]

@@ -47,8 +47,12 @@ def test_json_rows_keep_todays_fields_and_add_intervals(cli, run_ab):
         assert w[0] < row["success_rate"] < w[1]
     comps = payload["comparisons"]
     assert {(c["condition"], c["policy"], c["reference"]) for c in comps} == {("heap5", "b", "a"), ("heap10", "b", "a")}
-    assert sorted(c["metric"] for c in comps if c["condition"] == "heap5") == ["ap", "percent_cleared", "pph",
-                                                                             "success_rate"]
+    assert sorted(c["metric"] for c in comps if c["condition"] == "heap5") == [
+        "ap",
+        "percent_cleared",
+        "pph",
+        "success_rate",
+    ]
     for c in comps:
         for k in ("condition", "policy", "reference", "metric", "difference", "ci", "p_value", "p_holm"):
             assert k in c
@@ -66,9 +70,16 @@ def test_report_files_are_byte_identical_for_the_same_run(cli, run_ab, tmp_path)
         code, stdout, err = cli("report", run_ab, "--out", tmp_path / out, "--bootstrap", 300)
         assert code == 0, err
     files = sorted(p.relative_to(tmp_path / "one") for p in (tmp_path / "one").rglob("*") if p.is_file())
-    assert {str(f) for f in files} >= {"report.md", "report.html", "summary.json", "figures/success_pph.png",
-                                       "figures/precision_recall.png", "figures/clearance.png",
-                                       "figures/plan_times.png", "figures/outcomes.png"}
+    assert {str(f) for f in files} >= {
+        "report.md",
+        "report.html",
+        "summary.json",
+        "figures/success_pph.png",
+        "figures/precision_recall.png",
+        "figures/clearance.png",
+        "figures/plan_times.png",
+        "figures/outcomes.png",
+    }
     for f in files:
         assert (tmp_path / "one" / f).read_bytes() == (tmp_path / "two" / f).read_bytes(), f
     md = (tmp_path / "one" / "report.md").read_text()
@@ -79,12 +90,18 @@ def test_report_files_are_byte_identical_for_the_same_run(cli, run_ab, tmp_path)
 
 
 def test_ap_undefined_is_na_with_the_reason(cli, tmp_path):
-    run = make_run(tmp_path / "r", {"a": 0.5, "const": 0.5, "noq": 0.5}, q={"const": "constant", "noq": "none"},
-                   conditions=(("heap5", 5, 4),))
+    run = make_run(
+        tmp_path / "r",
+        {"a": 0.5, "const": 0.5, "noq": 0.5},
+        q={"const": "constant", "noq": "none"},
+        conditions=(("heap5", 5, 4),),
+    )
     payload = _json(cli, run)
     by = {r["policy"]: r for r in payload["rows"]}
     assert by["a"]["ap"] is not None and by["a"]["ap_reason"] is None
-    assert by["const"]["ap"] is None and by["const"]["ap_ci"] is None and "q is constant (0.5)" in by["const"]["ap_reason"]
+    assert (
+        by["const"]["ap"] is None and by["const"]["ap_ci"] is None and "q is constant (0.5)" in by["const"]["ap_reason"]
+    )
     assert by["noq"]["ap"] is None and "no confidence" in by["noq"]["ap_reason"]
     (c,) = [c for c in payload["comparisons"] if c["policy"] == "const" and c["metric"] == "ap"]
     assert c["difference"] is None and c["p_value"] is None and c["p_holm"] is None and "constant" in c["note"]
@@ -95,8 +112,7 @@ def test_ap_undefined_is_na_with_the_reason(cli, tmp_path):
 
 
 def test_incomplete_run_reports_what_is_there_and_what_is_missing(cli, tmp_path):
-    run = make_run(tmp_path / "r", {"a": 0.5, "b": 0.6}, conditions=(("heap5", 5, 4),),
-                   skip={"heap5/2/b", "heap5/3/b"})
+    run = make_run(tmp_path / "r", {"a": 0.5, "b": 0.6}, conditions=(("heap5", 5, 4),), skip={"heap5/2/b", "heap5/3/b"})
     code, out, err = cli("report", run, "--out", tmp_path / "rep", "--bootstrap", 200)
     assert code == 0, err
     assert "2 of 8 trials missing (heap5/2/b, heap5/3/b)" in err and "--resume" in err
@@ -113,11 +129,14 @@ def test_incomplete_run_reports_what_is_there_and_what_is_missing(cli, tmp_path)
     assert code == 2 and "no run.json" in err and str(run) in err
 
 
-@pytest.mark.parametrize("edit, words", [
-    (lambda m: m["protocol"].update(benchbin=2), ["run.json", "protocol.benchbin", "(got 2)"]),
-    (lambda m: m.update(format=7), ["run.json", "format", "(got 7)"]),
-    (lambda m: m["protocol"]["timing"].pop("robot_cycle_s"), ["run.json", "protocol.timing.robot_cycle_s"]),
-])
+@pytest.mark.parametrize(
+    "edit, words",
+    [
+        (lambda m: m["protocol"].update(benchbin=2), ["run.json", "protocol.benchbin", "(got 2)"]),
+        (lambda m: m.update(format=7), ["run.json", "format", "(got 7)"]),
+        (lambda m: m["protocol"]["timing"].pop("robot_cycle_s"), ["run.json", "protocol.timing.robot_cycle_s"]),
+    ],
+)
 def test_runs_of_other_versions_or_without_fields_are_named(cli, tmp_path, edit, words):
     run = make_run(tmp_path / "r", {"a": 0.5}, conditions=(("heap5", 5, 2),))
     meta = json.loads((run / "run.json").read_text())
@@ -144,8 +163,9 @@ def test_bad_attempt_records_name_file_field_and_value(cli, tmp_path):
 
 def test_several_runs_line_up_and_say_where_their_protocols_differ(cli, tmp_path):
     a = make_run(tmp_path / "A", {"a": 0.4, "b": 0.6}, name="one", conditions=CONDS)
-    b = make_run(tmp_path / "B", {"a": 0.4, "c": 0.7}, name="two", conditions=CONDS, execution="quasi_static",
-                 gen_seed=1)
+    b = make_run(
+        tmp_path / "B", {"a": 0.4, "c": 0.7}, name="two", conditions=CONDS, execution="quasi_static", gen_seed=1
+    )
     # run A as a run made before stop.failures_on existed: its dump has no value there
     meta = json.loads((a / "run.json").read_text())
     assert meta["protocol"]["stop"].pop("failures_on") == "same_object"
@@ -158,7 +178,7 @@ def test_several_runs_line_up_and_say_where_their_protocols_differ(cli, tmp_path
     assert all(c["n_pairs"] == {"heap5": 8, "heap10": 4}[c["condition"]] for c in payload["comparisons"])
     code, out, err = cli("report", a, b, "--out", tmp_path / "rep", "--bootstrap", 200)
     md = (tmp_path / "rep" / "report.md").read_text()
-    diff = md[md.index("## Where the protocols differ"):]
+    diff = md[md.index("## Where the protocols differ") :]
     assert '| backend.execution | "dynamic" | "quasi_static" |' in diff
     assert '| policies.1.name | "b" | "c" |' in diff and '| name | "one" | "two" |' in diff
     # an absent setting reads as what its absence means: the value of before
@@ -179,11 +199,15 @@ def test_reference_from_option_and_protocol(cli, tmp_path, run_ab):
     assert {(c["policy"], c["reference"]) for c in comps} == {("a", "b")}
     code, out, err = cli("report", run_ab, "--json", "--reference", "zz")
     assert code == 2 and "'zz'" in err and "policies: a, b" in err
-    run = make_run(tmp_path / "r", {"a": 0.4, "b": 0.6, "c": 0.5}, conditions=(("heap5", 5, 3),),
-                   report={"reference": "c"})
+    run = make_run(
+        tmp_path / "r", {"a": 0.4, "b": 0.6, "c": 0.5}, conditions=(("heap5", 5, 3),), report={"reference": "c"}
+    )
     assert {c["reference"] for c in _json(cli, run)["comparisons"]} == {"c"}
-    bad = write(tmp_path / "p.yaml", "benchbin: 1\nname: x\nobjects: {set: primitives}\n"
-                "conditions: [{name: h, heap: {count: 2}, trials: 1}]\npolicies: [random]\nreport: {reference: nope}\n")
+    bad = write(
+        tmp_path / "p.yaml",
+        "benchbin: 1\nname: x\nobjects: {set: primitives}\n"
+        "conditions: [{name: h, heap: {count: 2}, trials: 1}]\npolicies: [random]\nreport: {reference: nope}\n",
+    )
     code, out, err = cli("validate", bad)
     assert code == 2 and "report" in err and "'nope'" in err
 
@@ -198,8 +222,12 @@ def test_an_unset_report_section_is_left_out_of_the_dump_so_hashes_stay(tiny_pro
 
 
 def test_paper_numbers_beside_ours(cli, tmp_path):
-    run = make_run(tmp_path / "r", {"force-closure": 0.5, "random": 0.3}, conditions=(("heap5", 5, 3), ("h7", 7, 2)),
-                   report={"paper": "table2"})
+    run = make_run(
+        tmp_path / "r",
+        {"force-closure": 0.5, "random": 0.3},
+        conditions=(("heap5", 5, 3), ("h7", 7, 2)),
+        report={"paper": "table2"},
+    )
     rows = _json(cli, run)["rows"]
     fc = next(r for r in rows if r["policy"] == "force-closure" and r["condition"] == "heap5")
     assert fc["paper"] == {"success_rate": 0.54, "ap": None, "percent_cleared": 97.0, "pph": 271.0}
@@ -237,8 +265,9 @@ def test_csv_parquet_and_load_run(cli, tmp_path, run_ab):
 
     import benchbin
 
-    code, out, err = cli("report", run_ab, "--csv", tmp_path / "csv", "--parquet", tmp_path / "pq", "--json",
-                         "--bootstrap", 100)
+    code, out, err = cli(
+        "report", run_ab, "--csv", tmp_path / "csv", "--parquet", tmp_path / "pq", "--json", "--bootstrap", 100
+    )
     assert code == 0, err
     n_att = len((run_ab / "attempts.jsonl").read_text().splitlines())
     n_tri = len((run_ab / "trials.jsonl").read_text().splitlines())
@@ -268,11 +297,17 @@ def test_sequential_section_is_included_when_the_module_gives_one(cli, run_ab, t
         seen.append(run.meta["name"])
         return "## Sequential comparison\n\nStopped early: 6 of at most 20 trials."
 
-    monkeypatch.setitem(sys.modules, "benchbin.report.sequential_section",
-                        types.SimpleNamespace(sequential_markdown=sequential_markdown))
+    monkeypatch.setitem(
+        sys.modules,
+        "benchbin.report.sequential_section",
+        types.SimpleNamespace(sequential_markdown=sequential_markdown),
+    )
     code, out, err = cli("report", run_ab, "--out", tmp_path / "rep", "--bootstrap", 100)
     assert code == 0 and seen == ["synthetic"]
-    assert "## Sequential comparison\n\nStopped early: 6 of at most 20 trials." in (tmp_path / "rep" / "report.md").read_text()
+    assert (
+        "## Sequential comparison\n\nStopped early: 6 of at most 20 trials."
+        in (tmp_path / "rep" / "report.md").read_text()
+    )
     assert "<h2>Sequential comparison</h2>" in (tmp_path / "rep" / "report.html").read_text()
 
 
@@ -283,15 +318,20 @@ def test_under_powered_comparisons_are_flagged(cli, tmp_path):
     assert abs(succ["difference"]) < succ["detectable_difference"]
     code, out, err = cli("report", run, "--out", tmp_path / "rep", "--bootstrap", 100)
     md = (tmp_path / "rep" / "report.md").read_text()
-    assert f"under-powered: heap5, b vs a: 3 paired trials detect a success-rate difference of " \
-           f"{100 * succ['detectable_difference']:.1f} points" in md
+    assert (
+        f"under-powered: heap5, b vs a: 3 paired trials detect a success-rate difference of "
+        f"{100 * succ['detectable_difference']:.1f} points" in md
+    )
     assert f"would need {succ['trials_needed']} paired trials" in md
 
 
 def test_power_without_and_with_a_pilot(cli, tmp_path):
-    proto = write(tmp_path / "p.yaml", "benchbin: 1\nname: pw\nseed: 3\nobjects: {set: primitives}\n"
-                  "conditions: [{name: heap5, heap: {count: 5}, trials: 20}]\nstop: {max_attempts: 20}\n"
-                  "policies: [a, b]\n")
+    proto = write(
+        tmp_path / "p.yaml",
+        "benchbin: 1\nname: pw\nseed: 3\nobjects: {set: primitives}\n"
+        "conditions: [{name: heap5, heap: {count: 5}, trials: 20}]\nstop: {max_attempts: 20}\n"
+        "policies: [a, b]\n",
+    )
     code, out, err = cli("power", proto, "--delta", 0.05, "--json")
     assert code == 0, err
     plan = json.loads(out)
@@ -315,11 +355,26 @@ def test_power_without_and_with_a_pilot(cli, tmp_path):
 def test_classification_run_gives_table1(cli, tmp_path):
     d = tmp_path / "cls"
     d.mkdir()
-    meta = {"name": "t1", "kind": "classification", "dataset": "data", "train_datapoints": 800,
-            "val_datapoints": 200, "val_positive_rate": 0.2, "protocol": {}}
-    rows = [{"label": "SVM", "kind": "svm", "accuracy": 0.9, "ap": 0.5, "paper_accuracy": 0.916, "paper_ap": 0.56},
-            {"label": "GQ-CNN transfer", "kind": "gqcnn", "accuracy": 0.925, "ap": None, "paper_accuracy": 0.924,
-             "paper_ap": 0.64}]
+    meta = {
+        "name": "t1",
+        "kind": "classification",
+        "dataset": "data",
+        "train_datapoints": 800,
+        "val_datapoints": 200,
+        "val_positive_rate": 0.2,
+        "protocol": {},
+    }
+    rows = [
+        {"label": "SVM", "kind": "svm", "accuracy": 0.9, "ap": 0.5, "paper_accuracy": 0.916, "paper_ap": 0.56},
+        {
+            "label": "GQ-CNN transfer",
+            "kind": "gqcnn",
+            "accuracy": 0.925,
+            "ap": None,
+            "paper_accuracy": 0.924,
+            "paper_ap": 0.64,
+        },
+    ]
     (d / "run.json").write_text(json.dumps(meta))
     (d / "classification.json").write_text(json.dumps({"meta": meta, "rows": rows}))
     code, out, err = cli("report", d, "--json")
@@ -345,17 +400,39 @@ def test_html_is_one_self_contained_file_that_chromium_renders(cli, run_ab, tmp_
     if exe is None:
         pytest.skip("no chromium on this machine (Debian: apt-get install -y chromium); .ci/run installs it")
     (tmp_path / "rep" / "figures").rename(tmp_path / "elsewhere")  # the page must not need the PNG files
-    res = subprocess.run([exe, "--headless", "--no-sandbox", "--disable-gpu", "--allow-file-access-from-files",
-                          "--dump-dom", (tmp_path / "rep" / "report.html").as_uri()],
-                         capture_output=True, text=True, timeout=120)
+    res = subprocess.run(
+        [
+            exe,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--allow-file-access-from-files",
+            "--dump-dom",
+            (tmp_path / "rep" / "report.html").as_uri(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     dom = res.stdout
     assert res.returncode == 0, res.stderr[-2000:]
     assert dom.count("<table") >= 3 and "heap5 Success %" in dom and "Comparisons with a" in dom
     imgs = re.findall(r'<img alt="([^"]*)" src="data:image/png;base64,([A-Za-z0-9+/=]+)"', dom)
     assert len(imgs) == 5 and all(len(data) > 1000 for _, data in imgs)
     shot = tmp_path / "shot.png"
-    subprocess.run([exe, "--headless", "--no-sandbox", "--disable-gpu", f"--screenshot={shot}", "--window-size=1200,2400",
-                    (tmp_path / "rep" / "report.html").as_uri()], capture_output=True, timeout=120)
+    subprocess.run(
+        [
+            exe,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            f"--screenshot={shot}",
+            "--window-size=1200,2400",
+            (tmp_path / "rep" / "report.html").as_uri(),
+        ],
+        capture_output=True,
+        timeout=120,
+    )
     from PIL import Image
 
     px = np.asarray(Image.open(shot).convert("L"))
@@ -382,5 +459,7 @@ def test_an_absent_setting_reads_as_its_value_of_before():
     assert legacy_value("stop.failures_on") == "any"
     assert legacy_value("quality.uncertainty.friction_draw") == "truncate"  # through nested sections
     # settings that have no value of before, free dicts and unknown paths: nothing to say
-    assert all(legacy_value(p) is MISSING for p in ("stop.max_attempts", "backend.params.close_stop",
-                                                     "policies.0.name", "no.such.path"))
+    assert all(
+        legacy_value(p) is MISSING
+        for p in ("stop.max_attempts", "backend.params.close_stop", "policies.0.name", "no.such.path")
+    )

@@ -16,22 +16,34 @@ from synthetic_run import make_run
 def test_kinds_follow_the_last_executed_attempt_and_skip_no_grasp_calls():
     reasons = ["collision", "no_grasp", "success", "slipped", "missed", "success", "success"]
     ok = [False, False, True, False, False, True, True]
-    assert attempt_kinds(reasons, ok) == ["fresh", None, "after_failure", "fresh", "after_failure",
-                                          "after_failure", "fresh"]
+    assert attempt_kinds(reasons, ok) == [
+        "fresh",
+        None,
+        "after_failure",
+        "fresh",
+        "after_failure",
+        "after_failure",
+        "fresh",
+    ]
     assert attempt_kinds([], []) == []
 
 
 def _fake_run():
     """Two trials of policy p (one with a no-grasp call), one of q; attempts deliberately out of order."""
     att = [  # (trial_uid, attempt, reason, success)
-        ("u1", 1, "collision", False), ("u1", 0, "success", True), ("u1", 2, "no_grasp", False),
-        ("u1", 3, "slipped", False), ("u1", 4, "success", True),
-        ("u2", 0, "missed", False), ("u2", 1, "missed", False),
+        ("u1", 1, "collision", False),
+        ("u1", 0, "success", True),
+        ("u1", 2, "no_grasp", False),
+        ("u1", 3, "slipped", False),
+        ("u1", 4, "success", True),
+        ("u2", 0, "missed", False),
+        ("u2", 1, "missed", False),
         ("u3", 0, "success", True),
     ]
     attempts = pd.DataFrame(att, columns=["trial_uid", "attempt", "reason", "success"])
-    trials = pd.DataFrame({"trial_uid": ["u2", "u1", "u3"], "trial": [1, 0, 0], "condition": ["c", "c", "c"],
-                           "policy": ["p", "p", "q"]})
+    trials = pd.DataFrame(
+        {"trial_uid": ["u2", "u1", "u3"], "trial": [1, 0, 0], "condition": ["c", "c", "c"], "policy": ["p", "p", "q"]}
+    )
     return types.SimpleNamespace(attempts=attempts, trials=trials)
 
 
@@ -54,8 +66,9 @@ def test_per_trial_counts_in_attempt_order_and_trial_order():
 
 
 def test_report_history_adds_up_to_the_results_rows(cli, tmp_path):
-    run = make_run(tmp_path / "r", {"a": 0.3, "b": 0.8}, conditions=(("heap5", 5, 8), ("heap10", 10, 3)),
-                   no_grasp_p=0.1)
+    run = make_run(
+        tmp_path / "r", {"a": 0.3, "b": 0.8}, conditions=(("heap5", 5, 8), ("heap10", 10, 3)), no_grasp_p=0.1
+    )
     code, out, err = cli("report", run, "--json", "--bootstrap", 300)
     assert code == 0, err
     payload = json.loads(out)

@@ -47,6 +47,7 @@ def _inside(box, fig) -> bool:
 
 # 1. the suptitle of a one-condition figure lies inside the figure, above the panel's title
 
+
 def _suptitled(figs):
     return {f.get_suptitle(): f for f in figs if f.get_suptitle()}
 
@@ -56,8 +57,10 @@ def test_the_suptitles_lie_inside_their_figures(drawn, tmp_path, conditions):
     run = make_run(tmp_path / "r", {"a": 0.4, "b": 0.7}, conditions=conditions)
     build_report([run], ReportOptions(bootstrap=50, permutations=50))
     titled = _suptitled(drawn)
-    assert {" ".join(t.split()) for t in titled} == {"Precision-recall of q against the outcome",
-                                                      "Clearance: mean fraction removed after each attempt"}
+    assert {" ".join(t.split()) for t in titled} == {
+        "Precision-recall of q against the outcome",
+        "Clearance: mean fraction removed after each attempt",
+    }
     for text, fig in titled.items():
         r = _renderer(fig)
         sup = fig._suptitle.get_window_extent(r)
@@ -69,6 +72,7 @@ def test_the_suptitles_lie_inside_their_figures(drawn, tmp_path, conditions):
 
 
 # 2. the median of every planning-time box stands out from the box
+
 
 def _contrast(a, b) -> float:
     def lum(c):
@@ -82,8 +86,13 @@ def _contrast(a, b) -> float:
 def test_every_median_line_contrasts_with_its_box(drawn):
     labels = [f"p{i}" for i in range(10)]  # every colour of the policy palette
     rng = np.random.default_rng(0)
-    attempts = pd.DataFrame([{"run": "r", "policy": lab, "plan_time_s": float(t)}
-                             for i, lab in enumerate(labels) for t in rng.lognormal(np.log(0.01 * (i + 1)), 0.3, 9)])
+    attempts = pd.DataFrame(
+        [
+            {"run": "r", "policy": lab, "plan_time_s": float(t)}
+            for i, lab in enumerate(labels)
+            for t in rng.lognormal(np.log(0.01 * (i + 1)), 0.3, 9)
+        ]
+    )
     figures.plan_time_figure(attempts, labels, lambda run, pol: pol)
     (fig,) = drawn
     (ax,) = fig.axes
@@ -91,8 +100,13 @@ def test_every_median_line_contrasts_with_its_box(drawn):
     assert len(boxes) == len(labels)
     for k, (lab, box) in enumerate(zip(labels, boxes)):
         med = np.median(attempts.loc[attempts["policy"] == lab, "plan_time_s"])
-        (line,) = [ln for ln in ax.lines if len(ln.get_ydata()) == 2 and np.allclose(ln.get_ydata(), med)
-                   and np.allclose(np.mean(ln.get_xdata()), k + 1)]
+        (line,) = [
+            ln
+            for ln in ax.lines
+            if len(ln.get_ydata()) == 2
+            and np.allclose(ln.get_ydata(), med)
+            and np.allclose(np.mean(ln.get_xdata()), k + 1)
+        ]
         face = box.get_facecolor()
         assert to_hex(line.get_color()) != to_hex(face), lab
         assert _contrast(line.get_color(), face) >= 3.0, (lab, line.get_color(), to_hex(face))
@@ -100,14 +114,17 @@ def test_every_median_line_contrasts_with_its_box(drawn):
 
 # 3. one colour per outcome, whatever outcomes a report has
 
+
 def _bar_colours(fig) -> dict[str, str]:
     (ax,) = fig.axes
     return {c.get_label(): to_hex(c.patches[0].get_facecolor()) for c in ax.containers}
 
 
 def _rows(*reason_sets):
-    return [{"condition": "heap5", "label": f"p{i}", "reasons": {r: 1 + j for j, r in enumerate(rs)}}
-            for i, rs in enumerate(reason_sets)]
+    return [
+        {"condition": "heap5", "label": f"p{i}", "reasons": {r: 1 + j for j, r in enumerate(rs)}}
+        for i, rs in enumerate(reason_sets)
+    ]
 
 
 def test_every_outcome_has_one_fixed_colour_and_success_is_green():
@@ -123,13 +140,16 @@ def test_every_outcome_has_one_fixed_colour_and_success_is_green():
     assert figures.outcome_colour("some_backend_reason") not in figures.OUTCOME_COLOURS.values()
 
 
-@pytest.mark.parametrize("reason_sets", [
-    [("success",), ("no_grasp", "success")],
-    [("missed", "slipped", "success")],
-    [("collision", "epsilon_below_threshold", "no_grasp", "success"), ("load_not_held", "missed")],
-    [tuple(REASONS)],
-    [("policy_error", "invalid_grasp")],
-])
+@pytest.mark.parametrize(
+    "reason_sets",
+    [
+        [("success",), ("no_grasp", "success")],
+        [("missed", "slipped", "success")],
+        [("collision", "epsilon_below_threshold", "no_grasp", "success"), ("load_not_held", "missed")],
+        [tuple(REASONS)],
+        [("policy_error", "invalid_grasp")],
+    ],
+)
 def test_the_outcome_figure_colours_each_outcome_the_same_in_every_report(drawn, reason_sets):
     figures.outcome_figure(_rows(*reason_sets))
     (fig,) = drawn
@@ -142,6 +162,7 @@ def test_the_outcome_figure_colours_each_outcome_the_same_in_every_report(drawn,
 
 
 # 4. the outcome figure is named for what it shows: every outcome, success included
+
 
 def test_the_outcome_figure_is_named_for_what_it_shows(drawn, tmp_path):
     run = make_run(tmp_path / "r", {"a": 0.4, "b": 0.7}, conditions=(("heap5", 5, 4),))
@@ -197,9 +218,21 @@ def test_the_details_table_is_readable_at_800_px(tmp_path):
         pytest.skip("no chromium on this machine (Debian: apt-get install -y chromium)")
     page = markdown_to_html(DETAILS_MD, {}, "t").replace("</body>", MEASURE + "</body>")
     (tmp_path / "p.html").write_text(page)
-    res = subprocess.run([exe, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
-                          "--window-size=800,1000", "--dump-dom", (tmp_path / "p.html").as_uri()],
-                         capture_output=True, text=True, timeout=120)
+    res = subprocess.run(
+        [
+            exe,
+            "--headless",
+            "--no-sandbox",
+            "--disable-gpu",
+            "--hide-scrollbars",
+            "--window-size=800,1000",
+            "--dump-dom",
+            (tmp_path / "p.html").as_uri(),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     m = re.search(r'<pre id="measured">(.*?)</pre>', res.stdout)
     assert m, res.stderr[-2000:]
     got = json.loads(m.group(1).replace("&quot;", '"'))

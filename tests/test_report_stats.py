@@ -6,8 +6,13 @@ import math
 import numpy as np
 import pytest
 
-from benchbin.report.bootstrap import (cell_intervals, point_values, ratio_replicates, resample_counts,
-                                       weighted_average_precision)
+from benchbin.report.bootstrap import (
+    cell_intervals,
+    point_values,
+    ratio_replicates,
+    resample_counts,
+    weighted_average_precision,
+)
 from benchbin.report.cells import Cell
 from benchbin.report.compare import compare_cells, pair_indices, swap_matrix
 from benchbin.report.metrics import average_precision
@@ -15,24 +20,45 @@ from benchbin.report.power import assumed_sd, detectable_difference, paired_sd, 
 from benchbin.report.stats import holm, percentile_interval, permutation_p_value, seeded_rng, wilson
 
 
-def cell(successes, executed, seeds=None, q=None, y=None, a_trial=None, label="a", n0=None, removed=None,
-         plan_s=None, cycle=7.0):
+def cell(
+    successes,
+    executed,
+    seeds=None,
+    q=None,
+    y=None,
+    a_trial=None,
+    label="a",
+    n0=None,
+    removed=None,
+    plan_s=None,
+    cycle=7.0,
+):
     s = np.asarray(successes, float)
     n = np.asarray(executed, float)
     t = len(s)
-    return Cell("run", "c", label, label, np.arange(t) if seeds is None else np.asarray(seeds), n, s,
-                np.zeros(t) if plan_s is None else np.asarray(plan_s, float),
-                np.full(t, 5.0) if n0 is None else np.asarray(n0, float),
-                s.copy() if removed is None else np.asarray(removed, float), cycle,
-                np.zeros(0) if q is None else np.asarray(q, float), np.zeros(0, bool) if y is None else np.asarray(y),
-                np.zeros(0, int) if a_trial is None else np.asarray(a_trial, int))
+    return Cell(
+        "run",
+        "c",
+        label,
+        label,
+        np.arange(t) if seeds is None else np.asarray(seeds),
+        n,
+        s,
+        np.zeros(t) if plan_s is None else np.asarray(plan_s, float),
+        np.full(t, 5.0) if n0 is None else np.asarray(n0, float),
+        s.copy() if removed is None else np.asarray(removed, float),
+        cycle,
+        np.zeros(0) if q is None else np.asarray(q, float),
+        np.zeros(0, bool) if y is None else np.asarray(y),
+        np.zeros(0, int) if a_trial is None else np.asarray(a_trial, int),
+    )
 
 
 def test_wilson_textbook_values():
     lo, hi = wilson(8, 10)
     assert (round(lo, 3), round(hi, 3)) == (0.490, 0.943)
     lo, hi = wilson(0, 10)
-    assert lo == 0 and hi == pytest.approx(1.959964 ** 2 / (10 + 1.959964 ** 2), abs=1e-6)  # 0.2775
+    assert lo == 0 and hi == pytest.approx(1.959964**2 / (10 + 1.959964**2), abs=1e-6)  # 0.2775
     lo, hi = wilson(10, 10)
     assert hi == pytest.approx(1.0) and lo == pytest.approx(1 - 0.2775, abs=1e-4)
     assert wilson(0, 0) is None
@@ -77,8 +103,9 @@ def test_permutation_test_equals_exact_enumeration_on_a_tiny_case():
     assert succ["difference"] == pytest.approx(obs) and succ["p_value"] == pytest.approx(p)
     # equal denominators: the sign-flip test; three positive pairs -> only the identity and the full
     # swap are as extreme: p = 2 / 8
-    out = compare_cells(cell([2, 3, 4], [4, 4, 4]), cell([1, 1, 1], [4, 4, 4], label="ref"), 200, 2000,
-                        seeded_rng(0, "t"))
+    out = compare_cells(
+        cell([2, 3, 4], [4, 4, 4]), cell([1, 1, 1], [4, 4, 4], label="ref"), 200, 2000, seeded_rng(0, "t")
+    )
     assert out[0]["p_value"] == pytest.approx(0.25)
 
 
@@ -201,15 +228,33 @@ def test_clearance_curves_and_precision_recall_points():
 
     from benchbin.report.figures import clearance_curves, precision_recall_curve
 
-    trials = pd.DataFrame({"run": "r", "condition": "c", "policy": "p", "trial_uid": ["t1", "t2", "t3"],
-                           "n_objects_initial": [2, 2, 4], "n_objects_remaining": [0, 2, 4]})
-    attempts = pd.DataFrame({"run": "r", "condition": "c", "policy": "p", "trial_uid": ["t1", "t1", "t2"],
-                             "attempt": [0, 1, 0], "objects_after": [1, 0, 2]})
+    trials = pd.DataFrame(
+        {
+            "run": "r",
+            "condition": "c",
+            "policy": "p",
+            "trial_uid": ["t1", "t2", "t3"],
+            "n_objects_initial": [2, 2, 4],
+            "n_objects_remaining": [0, 2, 4],
+        }
+    )
+    attempts = pd.DataFrame(
+        {
+            "run": "r",
+            "condition": "c",
+            "policy": "p",
+            "trial_uid": ["t1", "t1", "t2"],
+            "attempt": [0, 1, 0],
+            "objects_after": [1, 0, 2],
+        }
+    )
     ((label, (x, f)),) = clearance_curves(attempts, trials, "c", lambda run, pol: f"{pol}@{run}").items()
     # t1: 0, 1/2, 1; t2: 0, 0, 0 (one failure, then it stopped); t3: no attempt (an error): 0
     assert label == "p@r" and x.tolist() == [0, 1, 2] and f == pytest.approx([0, 0.5 / 3, 1 / 3])
     q = np.array([0.9, 0.8, 0.8, 0.3, 0.1])
     y = np.array([1, 0, 1, 1, 0], bool)
     rec, prec = precision_recall_curve(q, y)
-    assert rec.tolist() == pytest.approx([1 / 3, 2 / 3, 1, 1]) and prec.tolist() == pytest.approx([1, 2 / 3, 3 / 4, 3 / 5])
+    assert rec.tolist() == pytest.approx([1 / 3, 2 / 3, 1, 1]) and prec.tolist() == pytest.approx(
+        [1, 2 / 3, 3 / 4, 3 / 5]
+    )
     assert np.sum(np.diff(rec, prepend=0) * prec) == pytest.approx(average_precision(q, y))

@@ -22,8 +22,20 @@ def holds(mu, mass, com=(0, 0, 0), radius=0.005, force=20.0, points=POINTS[:, :,
     """One grasp whose patches are the given points per jaw (default: one point each)."""
     load = load_in_frame(mass, 5.0, np.eye(3))
     in_patch = np.ones(points.shape[:3], dtype=bool)
-    return bool(holds_load(points, normals, in_patch, np.array([mu]), load, np.array(com, float),
-                           np.array([[1.0, 0, 0]]), force, 8, radius)[0])
+    return bool(
+        holds_load(
+            points,
+            normals,
+            in_patch,
+            np.array([mu]),
+            load,
+            np.array(com, float),
+            np.array([[1.0, 0, 0]]),
+            force,
+            8,
+            radius,
+        )[0]
+    )
 
 
 def test_the_load_is_held_exactly_where_coulomb_friction_holds_it():
@@ -67,13 +79,23 @@ def test_the_load_is_taken_in_the_objects_frame():
 def test_unset_it_leaves_the_paper_model_and_every_hash_alone():
     q = QualityConfig()
     assert q.resistance is None and "resistance" not in q.model_dump()
-    p = Protocol.model_validate({"benchbin": 1, "name": "t", "objects": {"set": "primitives"},
-                                 "conditions": [{"name": "c", "heap": {"count": 1}, "trials": 1}],
-                                 "policies": ["random"]})
+    p = Protocol.model_validate(
+        {
+            "benchbin": 1,
+            "name": "t",
+            "objects": {"set": "primitives"},
+            "conditions": [{"name": "c", "heap": {"count": 1}, "trials": 1}],
+            "policies": ["random"],
+        }
+    )
     assert "resistance" not in p.model_dump()["quality"]
     set_ = QualityConfig.model_validate({"resistance": {}})
-    assert set_.model_dump()["resistance"] == {"threshold": 0.5, "accel_m_s2": 5.0, "torsion": True,
-                                                      "patch_tol_m": 0.001}
+    assert set_.model_dump()["resistance"] == {
+        "threshold": 0.5,
+        "accel_m_s2": 5.0,
+        "torsion": True,
+        "patch_tol_m": 0.001,
+    }
     with pytest.raises(ValueError, match="threshold"):
         QualityConfig.model_validate({"resistance": {"threshold": 1.0}})
 
@@ -93,7 +115,8 @@ def test_a_light_box_at_low_friction_is_rejected_by_epsilon_and_held_by_resistan
     paper = _judge(b, st, g)
     assert not paper.success and paper.reason == "epsilon_below_threshold"
     held = _judge(b, st, g, {"resistance": {}})
-    # the share of friction draws (sigma 0.316, clipped at 0) above what the load needs: P(N(0.2, 0.316) > 0.02-0.07) ~ 0.66-0.72
+    # the share of friction draws (sigma 0.316, clipped at 0) above what the load needs: P(N(0.2, 0.316) > 0.02-0.07)
+    # ~ 0.66-0.72
     assert held.success and held.info["holds_load"] > 0.6
     assert held.robust_epsilon == paper.robust_epsilon  # the same Monte-Carlo samples
     assert b.execute(g).success
@@ -117,15 +140,24 @@ def test_both_executions_record_the_resistance_verdict():
     objects = {"set": "primitives", "names": ["box_30x40x60"], "density_kg_m3": 1.0 / (0.03 * 0.04 * 0.06)}
     verdicts = {}
     for execution in ("quasi_static", "dynamic"):
-        p = Protocol.model_validate({
-            "benchbin": 1, "name": "t", "objects": objects, "quality": {"resistance": {}},
-            "backend": {"name": "pybullet", "execution": execution},
-            "conditions": [{"name": "c", "heap": {"count": 1}, "trials": 1}], "policies": ["random"]})
+        p = Protocol.model_validate(
+            {
+                "benchbin": 1,
+                "name": "t",
+                "objects": objects,
+                "quality": {"resistance": {}},
+                "backend": {"name": "pybullet", "execution": execution},
+                "conditions": [{"name": "c", "heap": {"count": 1}, "trials": 1}],
+                "policies": ["random"],
+            }
+        )
         objs = open_object_set(p.objects)
         b = make_backend(p)
         cam = sample_camera(p.camera, np.random.default_rng(0))
-        b.reset(HeapSpec(0, ["box_30x40x60"], [np.zeros(2)], [np.array([0, 0, 0, 1.0])], 0.2, cam),
-                [objs.asset("box_30x40x60")])
+        b.reset(
+            HeapSpec(0, ["box_30x40x60"], [np.zeros(2)], [np.array([0, 0, 0, 1.0])], 0.2, cam),
+            [objs.asset("box_30x40x60")],
+        )
         st = b.state()
         verdicts[execution] = b.execute(Grasp3D(st.objects[0].pose[:3, 3].copy(), ACROSS, DOWN, 0.05))
         b.close()

@@ -64,8 +64,13 @@ def _snapshot(run) -> dict:
 
 
 def _cli_subprocess(*args, cwd):
-    return subprocess.run([sys.executable, "-m", "benchbin.cli.main", *map(str, args)], capture_output=True,
-                          text=True, cwd=cwd, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "benchbin.cli.main", *map(str, args)],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=120,
+    )
 
 
 @pytest.mark.parametrize("name, index", [("trials.jsonl", 1), ("attempts.jsonl", 4)])
@@ -96,28 +101,33 @@ def _drop(key):
         rec = json.loads(line)
         del rec[key]
         return json.dumps(rec).encode()
+
     return edit
 
 
 def _set(key, value):
     def edit(line: bytes) -> bytes:
         return json.dumps({**json.loads(line), key: value}).encode()
+
     return edit
 
 
-@pytest.mark.parametrize("name, index, edit, words", [
-    ("trials.jsonl", 0, lambda line: b"[1, 2]", ["not a JSON object", "list"]),
-    ("trials.jsonl", 2, lambda line: b'"done"', ["not a JSON object", "'done'"]),
-    ("trials.jsonl", 0, _drop("run_key"), ["'run_key' is missing"]),
-    ("trials.jsonl", 1, _drop("trial_uid"), ["'trial_uid' is missing"]),
-    ("trials.jsonl", 1, _drop("n_attempts"), ["'n_attempts' is missing"]),
-    ("trials.jsonl", 1, _set("run_key", ["h3", 1]), ["'run_key' must be a string", "['h3', 1]"]),
-    ("trials.jsonl", 2, _set("n_attempts", "3"), ["'n_attempts' must be an integer", "'3'"]),
-    ("attempts.jsonl", 3, _drop("trial_uid"), ["'trial_uid' is missing"]),
-    ("attempts.jsonl", 0, lambda line: b"42", ["not a JSON object", "int"]),
-    ("attempts.jsonl", 5, _set("attempt", None), ["'attempt' must be an integer", "None"]),
-    ("attempts.jsonl", 1, lambda line: b'{"trial_uid": "\xff"}', ["not UTF-8"]),
-])
+@pytest.mark.parametrize(
+    "name, index, edit, words",
+    [
+        ("trials.jsonl", 0, lambda line: b"[1, 2]", ["not a JSON object", "list"]),
+        ("trials.jsonl", 2, lambda line: b'"done"', ["not a JSON object", "'done'"]),
+        ("trials.jsonl", 0, _drop("run_key"), ["'run_key' is missing"]),
+        ("trials.jsonl", 1, _drop("trial_uid"), ["'trial_uid' is missing"]),
+        ("trials.jsonl", 1, _drop("n_attempts"), ["'n_attempts' is missing"]),
+        ("trials.jsonl", 1, _set("run_key", ["h3", 1]), ["'run_key' must be a string", "['h3', 1]"]),
+        ("trials.jsonl", 2, _set("n_attempts", "3"), ["'n_attempts' must be an integer", "'3'"]),
+        ("attempts.jsonl", 3, _drop("trial_uid"), ["'trial_uid' is missing"]),
+        ("attempts.jsonl", 0, lambda line: b"42", ["not a JSON object", "int"]),
+        ("attempts.jsonl", 5, _set("attempt", None), ["'attempt' must be an integer", "None"]),
+        ("attempts.jsonl", 1, lambda line: b'{"trial_uid": "\xff"}', ["not UTF-8"]),
+    ],
+)
 def test_a_line_that_is_no_record_is_a_clear_results_error(run_dir, cli, name, index, edit, words):
     proto, run = run_dir
     path = run / name
@@ -145,7 +155,7 @@ def test_torn_last_attempt_of_a_recorded_trial_is_warned_left_out_and_rerun(run_
     data = attempts_file.read_bytes()
     start = data.rstrip(b"\n").rfind(b"\n") + 1
     assert json.loads(data[start:])["trial_uid"] == uid
-    attempts_file.write_bytes(data[:start] + data[start:start + 40])  # its last attempt torn, its record intact
+    attempts_file.write_bytes(data[:start] + data[start : start + 40])  # its last attempt torn, its record intact
     trials_before = trials_file.read_bytes()
 
     with caplog.at_level(logging.WARNING, logger="benchbin.results"):
@@ -175,7 +185,7 @@ def test_torn_last_attempt_of_a_recorded_trial_is_warned_left_out_and_rerun(run_
     # exactly that trial ran again: one record appended, nothing before it changed
     after = trials_file.read_bytes()
     assert after.startswith(trials_before)
-    (new,) = [json.loads(line) for line in after[len(trials_before):].splitlines()]
+    (new,) = [json.loads(line) for line in after[len(trials_before) :].splitlines()]
     assert new["run_key"] == key and new["trial_uid"] != uid
     assert attempts_file.read_bytes().startswith(data[:start])  # only the torn line was cut off
 

@@ -39,9 +39,12 @@ def test_a_token_in_the_url_is_not_printed(cli, monkeypatch, tmp_path):
     code, out, err = cli("rig", "status", "--url", "http://user:s3cret-token-in-url@127.0.0.1:9")
     assert code == 2 and "token goes in token_env" in err and "http://[redacted]@127.0.0.1:9" in err
     assert "s3cret-token-in-url" not in out + err
-    proto = write(tmp_path / "p.yaml", "benchbin: 1\nname: t\nseed: 1\nobjects: {set: primitives}\npolicies: [random]\n"
-                  "conditions: [{name: a, heap: {count: 2}, trials: 1}]\n"
-                  "backend: {name: rig, params: {url: 'https://:s3cret-token-in-url@cell.lan:8765'}}\n")
+    proto = write(
+        tmp_path / "p.yaml",
+        "benchbin: 1\nname: t\nseed: 1\nobjects: {set: primitives}\npolicies: [random]\n"
+        "conditions: [{name: a, heap: {count: 2}, trials: 1}]\n"
+        "backend: {name: rig, params: {url: 'https://:s3cret-token-in-url@cell.lan:8765'}}\n",
+    )
     code, out, err = cli("validate", proto)
     assert code == 2 and "backend.params.url" in err and "s3cret-token-in-url" not in out + err
 
@@ -60,15 +63,21 @@ def test_status_of_nothing_is_a_clear_error(cli, monkeypatch):
     assert code == 1 and "rig at http://127.0.0.1:9: /v2/status got no answer after 2 tries" in err
 
 
-@pytest.mark.parametrize("args,says", [
-    (["--driver", "simm"], "unknown rig driver 'simm'. Did you mean 'sim'?"),
-    (["--driver", "sim"], "rig serve --driver sim: protocol: Field required"),
-    (["--driver", "replay", "--folder", "nowhere"], "--folder nowhere: not a folder"),
-    (["--driver", "sim", "--protocol", "P", "--host", "0.0.0.0"], "--host 0.0.0.0: serving beyond the loopback interface needs TLS"),
-    (["--driver", "sim", "--protocol", "P", "--workspace", "0,0,0,1,1"], "expected six numbers"),
-    (["--driver", "sim", "--protocol", "P", "--workspace", "0,0,0,1,-1,1"], "must be below high"),
-    (["--driver", "sim", "--protocol", "P", "--cert", "c.pem"], "--cert and --key go together"),
-])
+@pytest.mark.parametrize(
+    "args,says",
+    [
+        (["--driver", "simm"], "unknown rig driver 'simm'. Did you mean 'sim'?"),
+        (["--driver", "sim"], "rig serve --driver sim: protocol: Field required"),
+        (["--driver", "replay", "--folder", "nowhere"], "--folder nowhere: not a folder"),
+        (
+            ["--driver", "sim", "--protocol", "P", "--host", "0.0.0.0"],
+            "--host 0.0.0.0: serving beyond the loopback interface needs TLS",
+        ),
+        (["--driver", "sim", "--protocol", "P", "--workspace", "0,0,0,1,1"], "expected six numbers"),
+        (["--driver", "sim", "--protocol", "P", "--workspace", "0,0,0,1,-1,1"], "must be below high"),
+        (["--driver", "sim", "--protocol", "P", "--cert", "c.pem"], "--cert and --key go together"),
+    ],
+)
 def test_serve_refuses_bad_settings(cli, tmp_path, monkeypatch, tiny_protocol, args, says):
     monkeypatch.setenv("BENCHBIN_RIG_TOKEN", TOKEN)
     args = [str(tiny_protocol) if a == "P" else a for a in args]
@@ -77,16 +86,24 @@ def test_serve_refuses_bad_settings(cli, tmp_path, monkeypatch, tiny_protocol, a
 
 
 def test_a_rig_protocol_validates_its_params(cli, tmp_path):
-    base = "benchbin: 1\nname: r\nobjects: {set: primitives}\nconditions: [{name: h, heap: {count: 2}, trials: 1}]\n" \
-           "policies: [random]\n"
-    ok = write(tmp_path / "ok.yaml", base + 'backend: {name: rig, params: {url: "http://127.0.0.1:8765", '
-                                            'token_env: BENCHBIN_RIG_TOKEN}}\n')
+    base = (
+        "benchbin: 1\nname: r\nobjects: {set: primitives}\nconditions: [{name: h, heap: {count: 2}, trials: 1}]\n"
+        "policies: [random]\n"
+    )
+    ok = write(
+        tmp_path / "ok.yaml",
+        base + 'backend: {name: rig, params: {url: "http://127.0.0.1:8765", token_env: BENCHBIN_RIG_TOKEN}}\n',
+    )
     code, out, err = cli("validate", ok)
     assert code == 0 and "backend: rig" in out, err
-    bad = write(tmp_path / "bad.yaml", base + 'backend: {name: rig, params: {url: "http://127.0.0.1:8765/x?token=abc"}}\n')
+    bad = write(
+        tmp_path / "bad.yaml", base + 'backend: {name: rig, params: {url: "http://127.0.0.1:8765/x?token=abc"}}\n'
+    )
     code, _, err = cli("validate", bad)
     assert code == 2 and "backend.params.url" in err and "the token goes in token_env" in err
-    box = write(tmp_path / "box.yaml", base + 'backend: {name: rig, params: {url: "http://h:1", workspace_box_m: '
-                                              '{low: [0, 0, 0], high: [1, 1]}}}\n')
+    box = write(
+        tmp_path / "box.yaml",
+        base + 'backend: {name: rig, params: {url: "http://h:1", workspace_box_m: {low: [0, 0, 0], high: [1, 1]}}}\n',
+    )
     code, _, err = cli("validate", box)
     assert code == 2 and "backend.params.workspace_box_m.high" in err

@@ -34,9 +34,25 @@ class Server:
 
     def __init__(self, protocol: Path, state: Path, port: int = 0):
         env = {**os.environ, "BENCHBIN_RIG_TOKEN": TOKEN, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-        self.proc = subprocess.Popen([BENCHBIN, "rig", "serve", "--driver", "sim", "--protocol", str(protocol),
-                                      "--port", str(port), "--state-dir", str(state)],
-                                     env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        self.proc = subprocess.Popen(
+            [
+                BENCHBIN,
+                "rig",
+                "serve",
+                "--driver",
+                "sim",
+                "--protocol",
+                str(protocol),
+                "--port",
+                str(port),
+                "--state-dir",
+                str(state),
+            ],
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         self.lines: list[str] = []
         ready = threading.Event()
 
@@ -49,7 +65,9 @@ class Server:
 
         threading.Thread(target=drain, daemon=True).start()
         ready.wait(600)  # the machine may be busy: no timing assumptions, only a generous bound
-        m = next((re.search(r"serving on (http://127\.0\.0\.1:(\d+))", l) for l in self.lines if "serving on" in l), None)
+        m = next(
+            (re.search(r"serving on (http://127\.0\.0\.1:(\d+))", l) for l in self.lines if "serving on" in l), None
+        )
         if m is None:
             self.kill()
             raise AssertionError("rig server did not start:\n" + "".join(self.lines))
@@ -67,8 +85,12 @@ def rig_env(monkeypatch):
 
 
 def _rig_sets(url: str) -> list[str]:
-    return ["--set", "backend.name=rig", "--set",
-            f'backend.params={{url: "{url}", token_env: BENCHBIN_RIG_TOKEN, retries: 1, backoff_s: 0.05}}']
+    return [
+        "--set",
+        "backend.name=rig",
+        "--set",
+        f'backend.params={{url: "{url}", token_env: BENCHBIN_RIG_TOKEN, retries: 1, backoff_s: 0.05}}',
+    ]
 
 
 def _jsonl(path: Path) -> list[dict]:
@@ -87,8 +109,17 @@ def _attempts(run: Path) -> list[dict]:
 
 
 def _trials(run: Path) -> list[dict]:
-    keep = ("run_key", "seed", "objects", "n_objects_initial", "n_objects_remaining", "n_attempts", "n_successes",
-            "stop_reason", "error")
+    keep = (
+        "run_key",
+        "seed",
+        "objects",
+        "n_objects_initial",
+        "n_objects_remaining",
+        "n_attempts",
+        "n_successes",
+        "stop_reason",
+        "error",
+    )
     return sorted(({k: t[k] for k in keep} for t in _jsonl(run / "trials.jsonl")), key=lambda t: t["run_key"])
 
 
@@ -99,8 +130,9 @@ def test_a_run_through_the_sim_rig_matches_a_direct_run(cli, tmp_path, rig_env):
     assert code == 0, err
     server = Server(proto, tmp_path / "state")
     try:
-        code, _, err = cli("run", proto, "--out", tmp_path / "rig", "--workers", "1", "--no-progress",
-                           *_rig_sets(server.url))
+        code, _, err = cli(
+            "run", proto, "--out", tmp_path / "rig", "--workers", "1", "--no-progress", *_rig_sets(server.url)
+        )
         assert code == 0, err
         from benchbin.backends.rig.client import RigClient
 
@@ -121,8 +153,9 @@ def test_a_run_through_the_sim_rig_matches_a_direct_run(cli, tmp_path, rig_env):
     raw = _jsonl(tmp_path / "rig" / "attempts.jsonl")
     journals = sorted((tmp_path / "rig" / "journal").glob("*.jsonl"))
     done = [r["record"] for j in journals for r in _jsonl(j) if r["kind"] == "done"]
-    assert sorted((d["run_key"], d["attempt"], d["reason"]) for d in done) == \
-        sorted((a["run_key"], a["attempt"], a["reason"]) for a in raw)
+    assert sorted((d["run_key"], d["attempt"], d["reason"]) for d in done) == sorted(
+        (a["run_key"], a["attempt"], a["reason"]) for a in raw
+    )
     assert all(a["info"]["rig"]["execute_id"].startswith(a["trial_uid"]) for a in raw if "rig" in a["info"])
 
 
@@ -163,8 +196,9 @@ def test_server_killed_mid_trial_then_resume_loses_and_doubles_nothing(cli, tmp_
     monkeypatch.setattr(rig_client.RigClient, "_once", real_once)
     server = Server(proto, state, port=server.port)  # the sim rebuilds its heap from its journal
     try:
-        code, _, err = cli("run", proto, "--out", run, "--workers", "1", "--no-progress", "--resume",
-                           *_rig_sets(server.url))
+        code, _, err = cli(
+            "run", proto, "--out", run, "--workers", "1", "--no-progress", "--resume", *_rig_sets(server.url)
+        )
         assert code == 0, err
     finally:
         server.kill()
@@ -183,5 +217,7 @@ def test_server_killed_mid_trial_then_resume_loses_and_doubles_nothing(cli, tmp_
     # the rig executed every id once, and exactly the executed attempts
     log = _jsonl(state / "state.jsonl")
     ended = [r["id"] for r in log if r["op"] == "end"]
-    assert len(ended) == len(set(ended)) and ended == [a["info"]["rig"]["execute_id"] for a in raw if "rig" in a["info"]]
+    assert len(ended) == len(set(ended)) and ended == [
+        a["info"]["rig"]["execute_id"] for a in raw if "rig" in a["info"]
+    ]
     assert trial["stop_reason"] in ("cleared", "consecutive_failures", "max_attempts") and trial["error"] is None

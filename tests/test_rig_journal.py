@@ -15,9 +15,25 @@ JOB = TrialJob("heap5", 3, "fc/0.5", 99)
 
 def _record(j, k, success, n_before, executed=True):
     info = {"rig": {"execute_id": f"e{k}", "driver_s": 0.1, "repeated": False}} if executed else {}
-    return AttemptRecord(JOB.key, j.uid, JOB.condition, JOB.trial, JOB.policy, k, None, None, 0.01, success,
-                         "success" if success else "missed", int(success), n_before, n_before - int(success), 0.2,
-                         None, info)
+    return AttemptRecord(
+        JOB.key,
+        j.uid,
+        JOB.condition,
+        JOB.trial,
+        JOB.policy,
+        k,
+        None,
+        None,
+        0.01,
+        success,
+        "success" if success else "missed",
+        int(success),
+        n_before,
+        n_before - int(success),
+        0.2,
+        None,
+        info,
+    )
 
 
 def _plan():
@@ -42,8 +58,14 @@ def test_journal_reads_back_what_a_trial_wrote(tmp_path):
     rule = StopRule(5, 50, same_object=True)
     assert rule.failures(back.attempts) == 0  # what the resumed trial counts toward its stop rule
     rec = back.complete_pending(Outcome(False, "slipped", info={"gap_m": 0.01}), 4, 0.5)
-    assert (rec.attempt, rec.reason, rec.q, rec.plan["center_px"], rec.objects_before, rec.objects_after) == \
-        (2, "slipped", 0.8, [10.0, 20.0], 4, 4)
+    assert (rec.attempt, rec.reason, rec.q, rec.plan["center_px"], rec.objects_before, rec.objects_after) == (
+        2,
+        "slipped",
+        0.8,
+        [10.0, 20.0],
+        4,
+        4,
+    )
     assert back.pending is None and rule.failures(back.attempts) == 1
     back.close()
     again = AttemptJournal.open(tmp_path, JOB, "x")

@@ -45,9 +45,20 @@ def recording(tmp_path):
     np.save(folder / "depth_1.npy", box_scene(box_half=(0.015, 0.02))[0])
     np.save(folder / "depth_2.npy", depth)  # a trial of 2 attempts captures 3 times (after the last, too)
     Image.fromarray((inside * 255).astype(np.uint8)).save(folder / "segmask_0.png")
-    (folder / "primesense.intr").write_text(json.dumps({
-        "_frame": "primesense_overhead", "_fx": intr.fx, "_fy": intr.fy, "_cx": intr.cx, "_cy": intr.cy,
-        "_skew": 0.0, "_width": intr.width, "_height": intr.height}))
+    (folder / "primesense.intr").write_text(
+        json.dumps(
+            {
+                "_frame": "primesense_overhead",
+                "_fx": intr.fx,
+                "_fy": intr.fy,
+                "_cx": intr.cx,
+                "_cy": intr.cy,
+                "_skew": 0.0,
+                "_width": intr.width,
+                "_height": intr.height,
+            }
+        )
+    )
     (folder / "primesense.tf").write_text(_tf_text(camera_pose()))
     return folder, intr
 
@@ -77,7 +88,10 @@ def test_replay_run_takes_outcomes_from_the_operator(tmp_path, recording, monkey
     assert a0["info"]["labelled_by"] == "operator" and a0["info"]["image"] == "depth_0.npy"
     assert a1["info"]["image"] == "depth_1.npy"
     assert (trial["n_objects_initial"], trial["n_objects_remaining"], trial["stop_reason"]) == (3, 2, "max_attempts")
-    assert "drop a fresh heap of 3 objects" in said.getvalue() and "would the robot pick an object here?" in said.getvalue()
+    assert (
+        "drop a fresh heap of 3 objects" in said.getvalue()
+        and "would the robot pick an object here?" in said.getvalue()
+    )
     # the image grasp became a robot-frame pose through the recording's .tf calibration
     sent = [r["request"]["grasp"] for r in log if r["op"] == "begin"]
     for a, g in zip((a0, a1), sent):

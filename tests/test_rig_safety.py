@@ -54,11 +54,14 @@ def test_an_execute_waiting_for_the_arm_during_another_trials_reset_moves_nothin
         time.sleep(0.5)  # B's lease sits idle past 0.3 s: another run may take the cell
         arm.slow = True
         answers = {}
-        a = threading.Thread(target=lambda: answers.update(a=_post(server, "/v2/reset", reset_body(uid="trialA"), None)))
+        a = threading.Thread(
+            target=lambda: answers.update(a=_post(server, "/v2/reset", reset_body(uid="trialA"), None))
+        )
         a.start()
         assert arm.building.wait(10)  # A's heap is being built: the arm is A's now
-        b = threading.Thread(target=lambda: answers.update(b=_post(server, "/v2/execute", execute_body("b-1", uid="trialB"),
-                                                                    lease_b)))
+        b = threading.Thread(
+            target=lambda: answers.update(b=_post(server, "/v2/execute", execute_body("b-1", uid="trialB"), lease_b))
+        )
         b.start()
         time.sleep(0.3)  # B's execute was admitted (its trial was current) and waits for the arm
         arm.go.set()
@@ -91,7 +94,9 @@ def test_a_second_run_cannot_take_over_a_trial_under_way(tmp_path):
         # run B: its reset and its executes are refused, naming the trial that holds the cell
         st, _, body = _post(server, "/v2/reset", reset_body(uid="trialB", key="h3/1/random"), None)
         assert st == 409 and body["error"] == "cell_held" and "h3/0/random (trialA)" in body["message"]
-        assert _post(server, "/v2/reset", reset_body(uid="trialB"), "not-the-lease-0000000000")[2]["error"] == "cell_held"
+        assert (
+            _post(server, "/v2/reset", reset_body(uid="trialB"), "not-the-lease-0000000000")[2]["error"] == "cell_held"
+        )
         for lease in (None, "not-the-lease-0000000000"):
             st, _, body = _post(server, "/v2/execute", execute_body("b-0", uid="trialA", attempt=2), lease)
             assert st == 409 and body["error"] == "cell_held"
@@ -102,7 +107,9 @@ def test_a_second_run_cannot_take_over_a_trial_under_way(tmp_path):
         assert trial["uid"] == "trialA" and trial["held"] and "lease" not in json.dumps(trial)
         # A goes on, then ends its trial; then B may start
         assert _post(server, "/v2/execute", execute_body("a-2", uid="trialA", attempt=2), lease_a)[0] == 200
-        assert _post(server, "/v2/end", {"trial_uid": "trialA", "reason": "done"}, lease_a)[2]["ended"]["by"] == "client"
+        assert (
+            _post(server, "/v2/end", {"trial_uid": "trialA", "reason": "done"}, lease_a)[2]["ended"]["by"] == "client"
+        )
         assert _post(server, "/v2/end", {"trial_uid": "trialA"}, lease_a)[0] == 200  # repeated: the same answer
         st, _, body = _post(server, "/v2/execute", execute_body("a-3", uid="trialA", attempt=3), lease_a)
         assert st == 409 and body["error"] == "trial_ended"
@@ -145,8 +152,9 @@ def test_a_lease_does_not_expire_while_a_call_waits_on_the_operator(tmp_path):
     try:
         lease = _post(server, "/v2/reset", reset_body(uid="trialA"), None)[2]["lease"]
         out = {}
-        t = threading.Thread(target=lambda: out.update(a=_post(server, "/v2/execute", execute_body("a-0", uid="trialA"),
-                                                                lease)))
+        t = threading.Thread(
+            target=lambda: out.update(a=_post(server, "/v2/execute", execute_body("a-0", uid="trialA"), lease))
+        )
         t.start()
         assert arm.grasping.wait(10)
         time.sleep(0.5)  # well past the idle limit, but a call of the trial is running
@@ -209,15 +217,18 @@ def test_a_journal_of_wire_protocol_1_is_refused_at_start(tmp_path):
 
 
 # -- 3. poses checked before any motion ----------------------------------------------------------------
-@pytest.mark.parametrize("grasp, field, words", [
-    ({"approach": [0.0, 0.0, 0.0]}, "grasp.approach", "is zero"),
-    ({"axis": [0.0, 0.0, 0.0]}, "grasp.axis", "is zero"),
-    ({"axis": [0.0, 0.0, -1.0]}, "grasp.axis", "perpendicular"),  # parallel to the approach
-    ({"approach": [0.0, 0.0, 1.0]}, "grasp.approach", "180.0 deg from the robot frame's -z"),  # from below
-    ({"approach": [0.0, 1.0, 0.0]}, "grasp.approach", "90.0 deg"),  # from the side
-    ({"approach": [0.0, 0.0, -2.0]}, "grasp.approach", "has length 2"),
-    ({"width_m": 0.3}, "grasp.width_m", "outside the gripper's range [0, 0.1]"),
-])
+@pytest.mark.parametrize(
+    "grasp, field, words",
+    [
+        ({"approach": [0.0, 0.0, 0.0]}, "grasp.approach", "is zero"),
+        ({"axis": [0.0, 0.0, 0.0]}, "grasp.axis", "is zero"),
+        ({"axis": [0.0, 0.0, -1.0]}, "grasp.axis", "perpendicular"),  # parallel to the approach
+        ({"approach": [0.0, 0.0, 1.0]}, "grasp.approach", "180.0 deg from the robot frame's -z"),  # from below
+        ({"approach": [0.0, 1.0, 0.0]}, "grasp.approach", "90.0 deg"),  # from the side
+        ({"approach": [0.0, 0.0, -2.0]}, "grasp.approach", "has length 2"),
+        ({"width_m": 0.3}, "grasp.width_m", "outside the gripper's range [0, 0.1]"),
+    ],
+)
 def test_the_server_refuses_unsafe_poses_before_any_motion(tmp_path, grasp, field, words):
     arm = _arm()
     server = serve(arm, tmp_path / "state")
@@ -259,8 +270,18 @@ def test_the_client_refuses_unsafe_poses_before_sending(tmp_path, monkeypatch, t
     try:
         rig = RigBackend(load_protocol(tiny_protocol), RigConfig(url=server.url))
         rig.begin_trial(TrialJob("heap3", 0, "random", 7), "trial0002", None)
-        heap = type("Heap", (), {"seed": 7, "objects": ["a"], "drop_xy": [], "drop_quat": [], "friction": 0.5,
-                                 "camera": type("Cam", (), {"pose": np.eye(4), "intrinsics": arm.intr})()})()
+        heap = type(
+            "Heap",
+            (),
+            {
+                "seed": 7,
+                "objects": ["a"],
+                "drop_xy": [],
+                "drop_quat": [],
+                "friction": 0.5,
+                "camera": type("Cam", (), {"pose": np.eye(4), "intrinsics": arm.intr})(),
+            },
+        )()
         rig.reset(heap, [])
         c, x = np.array([0.0, 0.0, 0.02]), np.array([1.0, 0.0, 0.0])
         for approach, words in (((0, 0, 1.0), "180.0 deg"), ((0, 0, 0.0), "is zero"), ((1.0, 0, 0), "perpendicular")):
@@ -286,8 +307,11 @@ def test_an_execute_id_cannot_be_reused_for_another_grasp_or_trial(tmp_path):
         lease = _post(server, "/v2/reset", reset_body(), None)[2]["lease"]
         assert _post(server, "/v2/execute", execute_body("x-1"), lease)[0] == 200
         moves = len(arm.motions())
-        for other in (execute_body("x-1", center=(0.05, 0.0, 0.02)), execute_body("x-1", uid="trial0002"),
-                      execute_body("x-1", attempt=1)):
+        for other in (
+            execute_body("x-1", center=(0.05, 0.0, 0.02)),
+            execute_body("x-1", uid="trial0002"),
+            execute_body("x-1", attempt=1),
+        ):
             st, _, body = _post(server, "/v2/execute", other, lease)
             assert st == 409 and body["error"] == "id_conflict"
         st, _, body = _post(server, "/v2/execute", execute_body("x-2", attempt=0), lease)  # attempt 0 is x-1's
@@ -298,8 +322,10 @@ def test_an_execute_id_cannot_be_reused_for_another_grasp_or_trial(tmp_path):
         server.close()
     server = serve(_arm(), tmp_path / "state")  # the requests under the ids survive a restart
     try:
-        assert _post(server, "/v2/execute", execute_body("x-1", center=(0.05, 0.0, 0.02)), lease)[2]["error"] == \
-            "id_conflict"
+        assert (
+            _post(server, "/v2/execute", execute_body("x-1", center=(0.05, 0.0, 0.02)), lease)[2]["error"]
+            == "id_conflict"
+        )
         assert _post(server, "/v2/execute", execute_body("x-3", attempt=0), lease)[2]["error"] == "attempt_taken"
     finally:
         server.close()
@@ -354,8 +380,10 @@ def test_deep_json_and_two_content_lengths_are_bad_requests(cell):
     st, _, body = request(server, "POST", "/v2/execute", raw=deep)
     assert st == 400 and body["error"] == "bad_json" and "nested too deeply" in body["message"]
     data = b'{"trial_uid": "t"}'
-    raw = (f"POST /v2/end HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer {TOKEN}\r\nContent-Type: application/json\r\n"
-           f"Content-Length: {len(data)}\r\nContent-Length: 2\r\n\r\n").encode() + data
+    raw = (
+        f"POST /v2/end HTTP/1.1\r\nHost: x\r\nAuthorization: Bearer {TOKEN}\r\nContent-Type: application/json\r\n"
+        f"Content-Length: {len(data)}\r\nContent-Length: 2\r\n\r\n"
+    ).encode() + data
     st, _, body = _answer(_raw(server, raw))
     assert st == 400 and "2 Content-Length headers" in json.loads(body)["message"]
 
@@ -410,8 +438,18 @@ def _rig_backend(server, monkeypatch, tiny_protocol, run_dir, uid="trialR"):
 
 
 def _heap(arm):
-    return type("Heap", (), {"seed": 7, "objects": ["a", "b", "c"], "drop_xy": [], "drop_quat": [], "friction": 0.5,
-                             "camera": type("Cam", (), {"pose": np.eye(4), "intrinsics": arm.intr})()})()
+    return type(
+        "Heap",
+        (),
+        {
+            "seed": 7,
+            "objects": ["a", "b", "c"],
+            "drop_xy": [],
+            "drop_quat": [],
+            "friction": 0.5,
+            "camera": type("Cam", (), {"pose": np.eye(4), "intrinsics": arm.intr})(),
+        },
+    )()
 
 
 def test_a_reset_whose_answer_was_lost_is_retried_with_its_journaled_id(tmp_path, monkeypatch, tiny_protocol):
@@ -443,8 +481,7 @@ def test_a_reset_whose_answer_was_lost_is_retried_with_its_journaled_id(tmp_path
         server.close()
 
 
-def test_a_trial_ended_on_the_rig_before_its_record_was_stored_resumes_to_its_end(tmp_path, monkeypatch,
-                                                                                   tiny_protocol):
+def test_a_trial_ended_on_the_rig_before_its_record_was_stored_resumes_to_its_end(tmp_path, monkeypatch, tiny_protocol):
     from benchbin.errors import BackendUnavailable
 
     arm = _arm()

@@ -24,5 +24,8 @@ def test_a_short_soak_loses_and_doubles_no_pick(tmp_path):
     assert report["server_kills"] >= 1 and report["owner_kills"] + report["owner_restarts"] >= 1
     refusals = report["refusals_by_reason"]
     assert refusals.get("409 cell_held", 0) + refusals.get("409 trial_ended", 0) > 0
-    assert not {k for k in report["intruder_answered_200"] if k.split()[0] in ("execute", "execute_unsafe", "end",
-                                                                                "buggy_owner_unsafe")}
+    assert not {
+        k
+        for k in report["intruder_answered_200"]
+        if k.split()[0] in ("execute", "execute_unsafe", "end", "buggy_owner_unsafe")
+    }

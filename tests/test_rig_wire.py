@@ -99,7 +99,9 @@ def test_server_refuses_a_pose_outside_its_workspace(cell):
     request(server, "POST", "/v2/reset", reset_body())
     status, _, body = request(server, "POST", "/v2/execute", execute_body("x-out", center=(0.0, 0.0, 0.4)))
     assert status == 422 and body["error"] == "out_of_workspace"
-    assert "lift top (0.0000, 0.0000, 0.5500) m is outside" in body["message"] and "z 0.5500 > 0.5000" in body["message"]
+    assert (
+        "lift top (0.0000, 0.0000, 0.5500) m is outside" in body["message"] and "z 0.5500 > 0.5000" in body["message"]
+    )
     assert arm.motions() == []
     assert request(server, "POST", "/v2/execute", execute_body("x-out", center=(0.0, 0.0, 0.4)))[0] == 422
     assert arm.motions() == [] and request(server, "GET", "/v2/status")[2]["trial"]["executed"] == []
@@ -113,10 +115,22 @@ def test_client_refuses_a_pose_outside_the_protocol_box(cell, monkeypatch, tiny_
     server, arm = cell
     monkeypatch.setenv("BENCHBIN_RIG_TOKEN", TOKEN)
     protocol = load_protocol(tiny_protocol)
-    rig = RigBackend(protocol, RigConfig(url=server.url, workspace_box_m={"low": [-0.1, -0.1, 0.0], "high": [0.1, 0.1, 0.3]}))
+    rig = RigBackend(
+        protocol, RigConfig(url=server.url, workspace_box_m={"low": [-0.1, -0.1, 0.0], "high": [0.1, 0.1, 0.3]})
+    )
     rig.begin_trial(TrialJob("heap3", 0, "random", 7), "trial0002", None)
-    heap = type("Heap", (), {"seed": 7, "objects": ["a"], "drop_xy": [], "drop_quat": [], "friction": 0.5,
-                             "camera": type("Cam", (), {"pose": np.eye(4), "intrinsics": arm.intr})()})()
+    heap = type(
+        "Heap",
+        (),
+        {
+            "seed": 7,
+            "objects": ["a"],
+            "drop_xy": [],
+            "drop_quat": [],
+            "friction": 0.5,
+            "camera": type("Cam", (), {"pose": np.eye(4), "intrinsics": arm.intr})(),
+        },
+    )()
     rig.reset(heap, [])
     down = np.array([0.0, 0.0, -1.0])
     out = rig.execute(Grasp3D(np.array([0.15, 0.0, 0.02]), np.array([1.0, 0, 0]), down, 0.05))
@@ -148,17 +162,43 @@ def test_wrong_token_at_the_client_is_an_input_error(cell, monkeypatch, tiny_pro
 GOOD = execute_body()
 
 
-@pytest.mark.parametrize("raw,headers,status,code,says", [
-    (b"{not json", {}, 400, "bad_json", "not valid JSON"),
-    (b"[1, 2]", {}, 400, "bad_json", "must be a JSON object"),
-    (json.dumps(GOOD).replace("0.02", "NaN").encode(), {}, 400, "bad_json", "NaN is not a number"),
-    (json.dumps({**GOOD, "grasp": {**GOOD["grasp"], "center": [0.0, 0.1]}}).encode(), {}, 422, "invalid",
-     "grasp.center: List should have at least 3 items"),
-    (json.dumps({**GOOD, "id": "../../etc/passwd"}).encode(), {}, 422, "invalid", "id: String should match pattern"),
-    (json.dumps({**GOOD, "command": "rm -rf /"}).encode(), {}, 422, "invalid", "command: Extra inputs are not permitted"),
-    (json.dumps(GOOD).encode(), {"Content-Type": "text/plain"}, 415, "unsupported_media_type", "send application/json"),
-    (b"", {"Content-Length": str(2 << 20)}, 413, "too_large", "exceeds the limit of 1048576 bytes"),
-])
+@pytest.mark.parametrize(
+    "raw,headers,status,code,says",
+    [
+        (b"{not json", {}, 400, "bad_json", "not valid JSON"),
+        (b"[1, 2]", {}, 400, "bad_json", "must be a JSON object"),
+        (json.dumps(GOOD).replace("0.02", "NaN").encode(), {}, 400, "bad_json", "NaN is not a number"),
+        (
+            json.dumps({**GOOD, "grasp": {**GOOD["grasp"], "center": [0.0, 0.1]}}).encode(),
+            {},
+            422,
+            "invalid",
+            "grasp.center: List should have at least 3 items",
+        ),
+        (
+            json.dumps({**GOOD, "id": "../../etc/passwd"}).encode(),
+            {},
+            422,
+            "invalid",
+            "id: String should match pattern",
+        ),
+        (
+            json.dumps({**GOOD, "command": "rm -rf /"}).encode(),
+            {},
+            422,
+            "invalid",
+            "command: Extra inputs are not permitted",
+        ),
+        (
+            json.dumps(GOOD).encode(),
+            {"Content-Type": "text/plain"},
+            415,
+            "unsupported_media_type",
+            "send application/json",
+        ),
+        (b"", {"Content-Length": str(2 << 20)}, 413, "too_large", "exceeds the limit of 1048576 bytes"),
+    ],
+)
 def test_malformed_execute_is_refused_with_a_message(cell, raw, headers, status, code, says):
     server, arm = cell
     request(server, "POST", "/v2/reset", reset_body())
@@ -180,16 +220,19 @@ def test_malformed_execute_is_refused_with_a_message(cell, raw, headers, status,
     assert arm.motions() == []
 
 
-@pytest.mark.parametrize("method,path,status,code", [
-    ("GET", "/v2/nothing", 404, "not_found"),
-    ("GET", "/etc/passwd", 404, "not_found"),
-    ("DELETE", "/v2/status", 405, "method_not_allowed"),
-    ("GET", "/v2/execute", 405, "method_not_allowed"),
-    ("GET", "/v2/observe?trial_uid=t&seq=-1", 400, "bad_request"),
-    ("GET", "/v2/observe?trial_uid=t", 400, "bad_request"),
-    ("GET", "/v2/observe?trial_uid=trial0001&seq=0&path=/x", 400, "bad_request"),
-    ("GET", "/v2/execute/bad%20id", 400, "bad_request"),
-])
+@pytest.mark.parametrize(
+    "method,path,status,code",
+    [
+        ("GET", "/v2/nothing", 404, "not_found"),
+        ("GET", "/etc/passwd", 404, "not_found"),
+        ("DELETE", "/v2/status", 405, "method_not_allowed"),
+        ("GET", "/v2/execute", 405, "method_not_allowed"),
+        ("GET", "/v2/observe?trial_uid=t&seq=-1", 400, "bad_request"),
+        ("GET", "/v2/observe?trial_uid=t", 400, "bad_request"),
+        ("GET", "/v2/observe?trial_uid=trial0001&seq=0&path=/x", 400, "bad_request"),
+        ("GET", "/v2/execute/bad%20id", 400, "bad_request"),
+    ],
+)
 def test_bad_paths_and_queries(cell, method, path, status, code):
     server, _ = cell
     got, _, body = request(server, method, path)
@@ -307,7 +350,9 @@ def test_console_parses_answers_and_gives_up_at_the_end_of_input():
 
 
 def test_operator_labelled_arm(tmp_path):
-    arm = FakeArm(config=ArmDriverConfig(success="operator"), console=Console(io.StringIO("3\nn\ncollision\n"), io.StringIO()))
+    arm = FakeArm(
+        config=ArmDriverConfig(success="operator"), console=Console(io.StringIO("3\nn\ncollision\n"), io.StringIO())
+    )
     server = serve(arm, tmp_path / "state")
     try:
         request(server, "POST", "/v2/reset", reset_body())
@@ -319,13 +364,35 @@ def test_operator_labelled_arm(tmp_path):
 
 def _self_signed(folder):
     cert, key = folder / "cert.pem", folder / "key.pem"
-    subprocess.run(["openssl", "req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "1", "-subj", "/CN=127.0.0.1",
-                    "-addext", "subjectAltName=IP:127.0.0.1,DNS:localhost", "-keyout", str(key), "-out", str(cert)],
-                   check=True, capture_output=True, timeout=120)
+    subprocess.run(
+        [
+            "openssl",
+            "req",
+            "-x509",
+            "-newkey",
+            "rsa:2048",
+            "-nodes",
+            "-days",
+            "1",
+            "-subj",
+            "/CN=127.0.0.1",
+            "-addext",
+            "subjectAltName=IP:127.0.0.1,DNS:localhost",
+            "-keyout",
+            str(key),
+            "-out",
+            str(cert),
+        ],
+        check=True,
+        capture_output=True,
+        timeout=120,
+    )
     return cert, key
 
 
-@pytest.mark.skipif(shutil.which("openssl") is None, reason="needs the openssl command to make a self-signed certificate")
+@pytest.mark.skipif(
+    shutil.which("openssl") is None, reason="needs the openssl command to make a self-signed certificate"
+)
 def test_tls_with_a_self_signed_certificate(tmp_path):
     from benchbin.backends.rig.client import RigClient
 
@@ -336,8 +403,12 @@ def test_tls_with_a_self_signed_certificate(tmp_path):
         client = RigClient(server.url, TOKEN, ca_file=str(cert), retries=0)
         ans = client.call("GET", "/v2/status")
         assert ans.status == 200 and json.loads(ans.body)["protocol"] == 2
-        assert RigClient(server.url, "wrong-token-wrong-token", ca_file=str(cert), retries=0).call(
-            "GET", "/v2/status").status == 401
+        assert (
+            RigClient(server.url, "wrong-token-wrong-token", ca_file=str(cert), retries=0)
+            .call("GET", "/v2/status")
+            .status
+            == 401
+        )
         with pytest.raises(RigError, match="TLS certificate is not trusted"):
             RigClient(server.url, TOKEN, retries=0).call("GET", "/v2/status")
         plain = RigClient(server.url.replace("https", "http"), TOKEN, retries=0)

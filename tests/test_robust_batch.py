@@ -14,14 +14,20 @@ BOX = trimesh.creation.box(extents=[0.04, 0.03, 0.06])
 # centred through the x faces; off-centre near a corner (lower epsilon, some samples slip off);
 # 20 cm to the side: no perturbation of a few mm brings the jaws onto the box
 GOOD, CORNER, MISS = ([0.0, 0.0, 0.0], [1, 0, 0]), ([0.0, 0.011, 0.025], [1, 0.03, 0]), ([0.2, 0.0, 0.0], [1, 0, 0])
-ZERO = dict(gripper_translation_sigma_m=0, gripper_rotation_sigma_rad=0, object_translation_sigma_m=0,
-            object_rotation_sigma_rad=0, friction_sigma=0)
+ZERO = dict(
+    gripper_translation_sigma_m=0,
+    gripper_rotation_sigma_rad=0,
+    object_translation_sigma_m=0,
+    object_rotation_sigma_rad=0,
+    friction_sigma=0,
+)
 
 
 def _quality(grasps, uncertainty, seed=0, mu=0.5):
     cfg = QualityConfig(uncertainty=uncertainty)
-    return grasp_quality(Raycaster(BOX), [c for c, _ in grasps], [a for _, a in grasps], 0.05, mu, cfg,
-                         np.random.default_rng(seed))
+    return grasp_quality(
+        Raycaster(BOX), [c for c, _ in grasps], [a for _, a in grasps], 0.05, mu, cfg, np.random.default_rng(seed)
+    )
 
 
 def test_without_uncertainty_each_grasp_in_a_batch_scores_its_own_epsilon_exactly():

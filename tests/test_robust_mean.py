@@ -12,8 +12,13 @@ from benchbin.grasping.raycast import Raycaster
 from benchbin.grasping.robust import QualityConfig, UncertaintyConfig, grasp_quality
 from benchbin.grasping.wrench import MetricConfig, epsilon
 
-ZERO = dict(gripper_translation_sigma_m=0, gripper_rotation_sigma_rad=0, object_translation_sigma_m=0,
-            object_rotation_sigma_rad=0, friction_sigma=0)
+ZERO = dict(
+    gripper_translation_sigma_m=0,
+    gripper_rotation_sigma_rad=0,
+    object_translation_sigma_m=0,
+    object_rotation_sigma_rad=0,
+    friction_sigma=0,
+)
 
 
 def test_samples_that_miss_count_as_zero_in_the_mean(monkeypatch):
@@ -24,8 +29,18 @@ def test_samples_that_miss_count_as_zero_in_the_mean(monkeypatch):
     centers = np.array([[0.0, 0.0, 0.0], [0.0, 0.008, 0.02]])
     axes = np.array([[1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
     away = np.array([0.2, 0.0, 0.0])
-    samples = np.array([centers[0], centers[0], centers[0], centers[0] + away,
-                        centers[1], centers[1] + away, centers[1] + away, centers[1] + away])
+    samples = np.array(
+        [
+            centers[0],
+            centers[0],
+            centers[0],
+            centers[0] + away,
+            centers[1],
+            centers[1] + away,
+            centers[1] + away,
+            centers[1] + away,
+        ]
+    )
 
     def fixed(c, a, approach, cfg, rng):
         assert cfg.samples == 4 and len(c) == 2
@@ -47,8 +62,11 @@ def test_a_grasp_at_a_faces_edge_averages_in_the_samples_that_slip_off():
     half, y0, sigma, mu = 0.02, 0.019, 0.002, 0.5
     cube = trimesh.creation.box(extents=[2 * half] * 3)
     metric = MetricConfig()
-    u = UncertaintyConfig(samples=3000, gripper_translation_sigma_m=sigma,
-                          **{k: v for k, v in ZERO.items() if k != "gripper_translation_sigma_m"})
+    u = UncertaintyConfig(
+        samples=3000,
+        gripper_translation_sigma_m=sigma,
+        **{k: v for k, v in ZERO.items() if k != "gripper_translation_sigma_m"},
+    )
     cfg = QualityConfig(contacts=ContactConfig(pad_grid=1), metric=metric, uncertainty=u)
     # jaws 80 mm apart: a perturbed jaw never starts inside the cube
     q = grasp_quality(Raycaster(cube), [[0.0, y0, 0.0]], [[1.0, 0.0, 0.0]], 0.08, mu, cfg, np.random.default_rng(3))

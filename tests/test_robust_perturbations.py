@@ -11,8 +11,12 @@ import pytest
 from benchbin.grasping.robust import UncertaintyConfig, perturbed_grasps
 
 N = 4000
-SIGMAS = ("gripper_translation_sigma_m", "gripper_rotation_sigma_rad", "object_translation_sigma_m",
-          "object_rotation_sigma_rad")
+SIGMAS = (
+    "gripper_translation_sigma_m",
+    "gripper_rotation_sigma_rad",
+    "object_translation_sigma_m",
+    "object_rotation_sigma_rad",
+)
 CENTER = np.array([0.01, -0.02, 0.03])  # off the object's origin: an object rotation moves it
 AXIS = np.array([1.0, 0.0, 0.0])
 APPROACH = np.array([0.0, 0.0, -1.0])
@@ -50,7 +54,7 @@ def test_a_rotation_sigma_alone_turns_the_axes_by_that_sigma(name):
     assert np.allclose(np.linalg.norm(a, axis=1), 1.0) and np.allclose(np.einsum("ij,ij->i", a, z), 0.0, atol=1e-12)
     for v, v0 in ((a, AXIS), (z, APPROACH)):
         ang = _angle(v, np.tile(v0, (N, 1)))
-        assert np.sqrt(np.mean(ang ** 2)) == pytest.approx(np.sqrt(2) * sigma, rel=0.05)
+        assert np.sqrt(np.mean(ang**2)) == pytest.approx(np.sqrt(2) * sigma, rel=0.05)
     if name == "gripper_rotation_sigma_rad":  # about the grasp centre: the centre stays put
         assert np.array_equal(c, np.tile(CENTER, (N, 1)))
     else:  # about the object's origin: the centre keeps its distance from it and turns with the axes
@@ -69,8 +73,9 @@ def test_the_gripper_sigmas_at_their_defaults_both_take_effect_at_their_own_size
     the axes turn by an RMS of sqrt(2) mrad; scaling one sigma scales only its perturbation."""
     base = dict(samples=N, friction_sigma=0, object_translation_sigma_m=0, object_rotation_sigma_rad=0)
     for t_scale, r_scale in ((1, 1), (5, 1), (1, 5)):
-        cfg = UncertaintyConfig(**base, gripper_translation_sigma_m=0.001 * t_scale,
-                                gripper_rotation_sigma_rad=0.001 * r_scale)
+        cfg = UncertaintyConfig(
+            **base, gripper_translation_sigma_m=0.001 * t_scale, gripper_rotation_sigma_rad=0.001 * r_scale
+        )
         c, a, _ = perturbed_grasps(CENTER[None], AXIS[None], APPROACH[None], cfg, np.random.default_rng(1))
         assert (c - CENTER).std(axis=0) == pytest.approx([0.001 * t_scale] * 3, rel=0.05)
         rms = np.sqrt(np.mean(_angle(a, np.tile(AXIS, (N, 1))) ** 2))

@@ -50,8 +50,17 @@ def test_tiny_protocol_end_to_end(cli, tiny_protocol, tmp_path):
     assert [(c["policy"], c["reference"]) for c in payload["comparisons"]][:1] == [("force-closure", "random")]
     assert {r["policy"] for r in rows} == {"random", "force-closure"}
     for r in rows:
-        for k in ("condition", "policy", "trials", "attempts", "successes", "success_rate", "ap",
-                  "percent_cleared", "pph"):
+        for k in (
+            "condition",
+            "policy",
+            "trials",
+            "attempts",
+            "successes",
+            "success_rate",
+            "ap",
+            "percent_cleared",
+            "pph",
+        ):
             assert k in r
         assert r["attempts"] == sum(t["n_attempts"] for t in trials if t["policy"] == r["policy"])
     code, stdout, err = cli("report", out, "--out", tmp_path / "rep")
@@ -61,8 +70,9 @@ def test_tiny_protocol_end_to_end(cli, tiny_protocol, tmp_path):
 
 
 def _strip(rows, drop=("plan_time_s", "exec_time_s", "trial_uid", "wall_s", "info")):
-    return [{k: v for k, v in r.items() if k not in drop and not (isinstance(v, dict) and "plan_time_s" in v)}
-            for r in rows]
+    return [
+        {k: v for k, v in r.items() if k not in drop and not (isinstance(v, dict) and "plan_time_s" in v)} for r in rows
+    ]
 
 
 def test_same_seed_same_results(cli, tmp_path):
@@ -120,8 +130,18 @@ def test_existing_run_dir_is_not_overwritten(cli, tiny_protocol, tmp_path):
 def test_sigkill_then_resume_loses_and_duplicates_nothing(tmp_path):
     proto = write(tmp_path / "p.yaml", PROTO.format(name="kill", trials=8, policies="[random, force-closure]"))
     out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "benchbin.cli.main", "run", str(proto), "--out", str(out), "--workers", "1",
-           "--no-progress"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "benchbin.cli.main",
+        "run",
+        str(proto),
+        "--out",
+        str(out),
+        "--workers",
+        "1",
+        "--no-progress",
+    ]
     env = {**os.environ}
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
     trials_file = out / "trials.jsonl"
@@ -148,7 +168,8 @@ def test_sigkill_then_resume_loses_and_duplicates_nothing(tmp_path):
 
 def test_quasi_static_supervisor_runs_are_deterministic(cli, tmp_path):
     text = PROTO.format(name="qs", trials=1, policies="[supervisor, force-closure]").replace(
-        "objects:", "backend: {name: pybullet, execution: quasi_static}\nobjects:")
+        "objects:", "backend: {name: pybullet, execution: quasi_static}\nobjects:"
+    )
     proto = write(tmp_path / "p.yaml", text)
     runs = []
     for d in ("a", "b"):
@@ -163,10 +184,12 @@ def test_quasi_static_supervisor_runs_are_deterministic(cli, tmp_path):
 @pytest.mark.slow
 def test_ray_executor_gives_the_same_results(cli, tmp_path):
     import ray  # noqa: F401  (in the dev extra the README installs)
+
     proto = write(tmp_path / "p.yaml", PROTO.format(name="ray", trials=2, policies="[force-closure, random]"))
     assert cli("run", proto, "--out", tmp_path / "local", "--workers", "1", "--no-progress")[0] == 0
-    code, out, err = cli("run", proto, "--out", tmp_path / "ray", "--workers", "2", "--executor", "ray",
-                         "--no-progress")
+    code, out, err = cli(
+        "run", proto, "--out", tmp_path / "ray", "--workers", "2", "--executor", "ray", "--no-progress"
+    )
     assert code == 0, err
     a = sorted(_jsonl(tmp_path / "local" / "attempts.jsonl"), key=lambda r: (r["run_key"], r["attempt"]))
     b = sorted(_jsonl(tmp_path / "ray" / "attempts.jsonl"), key=lambda r: (r["run_key"], r["attempt"]))

@@ -27,10 +27,15 @@ BOX = "box_30x40x60"
 
 
 def _protocol(backend="sapien", execution="dynamic", **kw):
-    base = {"benchbin": 1, "name": "t", "objects": {"set": "primitives"},
-            "backend": {"name": backend, "execution": execution},
-            "camera": {"width_px": 160, "height_px": 120, "focal_px": [130.0, 132.5]},
-            "conditions": [{"name": "c", "heap": {"count": 4}, "trials": 1}], "policies": ["random"]}
+    base = {
+        "benchbin": 1,
+        "name": "t",
+        "objects": {"set": "primitives"},
+        "backend": {"name": backend, "execution": execution},
+        "camera": {"width_px": 160, "height_px": 120, "focal_px": [130.0, 132.5]},
+        "conditions": [{"name": "c", "heap": {"count": 4}, "trials": 1}],
+        "policies": ["random"],
+    }
     base.update(kw)
     return Protocol.model_validate(base)
 
@@ -48,8 +53,11 @@ def _single(backend, objs, name=BOX, friction=0.5, seed=0):
 
 def test_missing_sapien_names_the_extra(cli, tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "sapien", None)  # import sapien now fails as if not installed
-    proto = write(tmp_path / "p.yaml", "benchbin: 1\nname: s\nbackend: {name: sapien}\nobjects: {set: primitives}\n"
-                                       "conditions: [{name: c, heap: {count: 2}, trials: 1}]\npolicies: [random]\n")
+    proto = write(
+        tmp_path / "p.yaml",
+        "benchbin: 1\nname: s\nbackend: {name: sapien}\nobjects: {set: primitives}\n"
+        "conditions: [{name: c, heap: {count: 2}, trials: 1}]\npolicies: [random]\n",
+    )
     code, out, err = cli("validate", proto)
     assert code == 2
     assert f"{proto}: backend.name: backend 'sapien' needs SAPIEN 3" in err
@@ -153,8 +161,9 @@ def test_mesh_sapien_cannot_convexify_is_skipped_with_the_reason(prims, tmp_path
     bad._cache = {"collision": [write(tmp_path / "part_00.obj", "# no vertices\n")]}
     b = make_backend(_protocol())
     cam = sample_camera(b.protocol.camera, np.random.default_rng(0))
-    heap = HeapSpec(0, [BOX, "box_40x40x40"], [np.zeros(2), np.array([0.06, 0.0])],
-                    [np.array([0, 0, 0, 1.0])] * 2, 0.5, cam)
+    heap = HeapSpec(
+        0, [BOX, "box_40x40x40"], [np.zeros(2), np.array([0.06, 0.0])], [np.array([0, 0, 0, 1.0])] * 2, 0.5, cam
+    )
     with caplog.at_level("WARNING", logger="benchbin.backends"):
         b.reset(heap, [prims.asset(BOX), bad])
     assert b.object_names() == [prims.qualified(BOX)]
@@ -181,13 +190,16 @@ policies: {policies}
 def _attempts(run_dir):
     rows = [json.loads(x) for x in (run_dir / "attempts.jsonl").read_text().splitlines() if x.strip()]
     keep = ("run_key", "attempt", "q", "success", "reason", "n_lifted", "objects_before", "objects_after", "info")
-    out = [{**{k: r[k] for k in keep}, "plan": {k: v for k, v in (r["plan"] or {}).items() if k != "plan_time_s"}}
-           for r in rows]
+    out = [
+        {**{k: r[k] for k in keep}, "plan": {k: v for k, v in (r["plan"] or {}).items() if k != "plan_time_s"}}
+        for r in rows
+    ]
     return sorted(out, key=lambda r: (r["run_key"], r["attempt"]))
 
 
-@pytest.mark.parametrize("execution,policies,trials", [("dynamic", "[force-closure]", 2),
-                                                       ("quasi_static", "[supervisor, force-closure]", 1)])
+@pytest.mark.parametrize(
+    "execution,policies,trials", [("dynamic", "[force-closure]", 2), ("quasi_static", "[supervisor, force-closure]", 1)]
+)
 @pytest.mark.slow
 def test_runs_are_the_same_in_another_process(cli, tmp_path, execution, policies, trials):
     """PhysX on the CPU (one thread, enhanced determinism, a fresh system per heap) repeats a run
@@ -196,9 +208,24 @@ def test_runs_are_the_same_in_another_process(cli, tmp_path, execution, policies
     proto = write(tmp_path / "p.yaml", RUN.format(execution=execution, policies=policies, trials=trials))
     code, _, err = cli("run", proto, "--out", tmp_path / "a", "--no-progress")
     assert code == 0, err
-    done = subprocess.run([sys.executable, "-m", "benchbin.cli.main", "run", str(proto), "--out", str(tmp_path / "b"),
-                           "--no-progress", "--workers", str(trials)], capture_output=True, text=True, cwd=ROOT,
-                          timeout=600)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "benchbin.cli.main",
+            "run",
+            str(proto),
+            "--out",
+            str(tmp_path / "b"),
+            "--no-progress",
+            "--workers",
+            str(trials),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=600,
+    )
     assert done.returncode == 0, done.stderr
     a, b = _attempts(tmp_path / "a"), _attempts(tmp_path / "b")
     assert a == b and len(a) >= 2

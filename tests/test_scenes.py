@@ -17,9 +17,15 @@ from benchbin.sim.scenes import PACKED_MAX_ATTEMPTS, outside_square
 
 
 def _protocol(scene=None, count=5, backend="pybullet", camera=None, sim=None, execution="dynamic"):
-    base = {"benchbin": 1, "name": "t", "objects": {"set": "primitives"},
-            "conditions": [{"name": "c", "heap": {"count": count}, "trials": 1}], "policies": ["random"],
-            "sim": {"scene": scene, **(sim or {})}, "backend": {"name": backend, "execution": execution}}
+    base = {
+        "benchbin": 1,
+        "name": "t",
+        "objects": {"set": "primitives"},
+        "conditions": [{"name": "c", "heap": {"count": count}, "trials": 1}],
+        "policies": ["random"],
+        "sim": {"scene": scene, **(sim or {})},
+        "backend": {"name": backend, "execution": execution},
+    }
     if camera:
         base["camera"] = camera
     return Protocol.model_validate(base)
@@ -91,7 +97,7 @@ def test_packed_objects_stand_upright_apart(prims, seed):
     for o in flat:
         assert math.degrees(math.acos(min(1.0, o.pose[2, 2]))) < 3.0, o.name  # body z stays vertical
     for i, a in enumerate(objs):
-        for c in objs[i + 1:]:
+        for c in objs[i + 1 :]:
             assert not overlap(a.asset, a.pose, c.asset, c.pose, depth_m=0.001), (a.name, c.name)
     b.close()
 
@@ -140,6 +146,7 @@ def test_scaled_asset_scales_everything(prims):
     assert s.name == a.name and np.allclose(s.mesh.extents, 0.8 * a.mesh.extents)
     assert s.mass_kg == pytest.approx(a.mass_kg * 0.512) and s.scale == pytest.approx(a.scale * 0.8)
     import trimesh
+
     part = trimesh.load(str(s.collision_files[0]), force="mesh")
     assert np.allclose(part.extents, 0.8 * trimesh.load(str(a.collision_files[0]), force="mesh").extents)
     assert scaled_asset(a, 1.0) is a
@@ -154,6 +161,7 @@ def test_outside_square_is_vgns_cube():
 
 
 # -- views ---------------------------------------------------------------------------------------
+
 
 def _looks_at(T, target):
     d = np.asarray(target) - T[:3, 3]
@@ -195,8 +203,10 @@ def test_giga_side_view_and_custom_views(prims):
     assert math.degrees(math.acos((T[2, 3] - 0.05) / 0.6)) == pytest.approx(60.0)
     assert obs.segmask.any()
     b.close()
-    custom = [{"distance_m": 0.5, "polar_deg": 0.0}, {"distance_m": 0.7, "polar_deg": 45.0, "azimuth_deg": 90.0,
-                                                     "target_m": [0.02, 0.0, 0.0]}]
+    custom = [
+        {"distance_m": 0.5, "polar_deg": 0.0},
+        {"distance_m": 0.7, "polar_deg": 45.0, "azimuth_deg": 90.0, "target_m": [0.02, 0.0, 0.0]},
+    ]
     b2, _, obs2 = _build(_protocol(count=2, camera={"views": custom}), prims, 0)
     v0, v1 = obs2.all_views()
     assert np.allclose(v0.camera_pose[:3, 3], [0, 0, 0.5]) and _looks_at(v0.camera_pose, [0, 0, 0])
@@ -213,8 +223,10 @@ def test_single_view_protocols_keep_one_view(prims):
 
 def test_view_count_without_vgn_multi_is_an_error(tmp_path):
     f = tmp_path / "p.yaml"
-    f.write_text("benchbin: 1\nname: t\nobjects: {set: primitives}\npolicies: [random]\n"
-                 "conditions: [{name: c, heap: {count: 2}, trials: 1}]\ncamera: {views: giga_side, view_count: 3}\n")
+    f.write_text(
+        "benchbin: 1\nname: t\nobjects: {set: primitives}\npolicies: [random]\n"
+        "conditions: [{name: c, heap: {count: 2}, trials: 1}]\ncamera: {views: giga_side, view_count: 3}\n"
+    )
     with pytest.raises(ProtocolError) as e:
         load_protocol(f)
     assert str(f) in str(e.value) and "camera" in str(e.value) and "view_count" in str(e.value)
@@ -228,8 +240,9 @@ def test_view_count_without_vgn_multi_is_an_error(tmp_path):
     with pytest.raises(ProtocolError) as e:
         load_protocol(f)
     assert "camera.views.named: Input should be 'giga_side' or 'vgn_multi' (got 'side')" in str(e.value)
-    f.write_text(text.replace("camera: {views: giga_side, view_count: 3}",
-                              "camera: {views: [{distance_m: 0.5, polar_deg: 95}]}"))
+    f.write_text(
+        text.replace("camera: {views: giga_side, view_count: 3}", "camera: {views: [{distance_m: 0.5, polar_deg: 95}]}")
+    )
     with pytest.raises(ProtocolError) as e:
         load_protocol(f)
     assert "camera.views.poses.0.polar_deg: Input should be less than 90 (got 95)" in str(e.value)
@@ -240,10 +253,13 @@ def test_a_packed_trial_records_the_objects_that_stand(cli, tmp_path):
 
     from conftest import write
 
-    f = write(tmp_path / "packed.yaml", "benchbin: 1\nname: packed\nseed: 2\nobjects: {set: primitives}\n"
-              "policies: [random]\nbackend: {name: pybullet, execution: quasi_static}\n"
-              "conditions: [{name: c, heap: {count: 4}, trials: 1}]\nsim: {scene: packed}\n"
-              "stop: {consecutive_failures: 1}\ncamera: {width_px: 160, height_px: 120, focal_px: [130, 130]}\n")
+    f = write(
+        tmp_path / "packed.yaml",
+        "benchbin: 1\nname: packed\nseed: 2\nobjects: {set: primitives}\n"
+        "policies: [random]\nbackend: {name: pybullet, execution: quasi_static}\n"
+        "conditions: [{name: c, heap: {count: 4}, trials: 1}]\nsim: {scene: packed}\n"
+        "stop: {consecutive_failures: 1}\ncamera: {width_px: 160, height_px: 120, focal_px: [130, 130]}\n",
+    )
     code, out, err = cli("run", f, "--out", tmp_path / "run", "--workers", "1", "--no-progress")
     assert code == 0, err
     (trial,) = [json.loads(line) for line in (tmp_path / "run" / "trials.jsonl").read_text().splitlines()]

@@ -15,8 +15,7 @@ from benchbin.protocol.load import validate_protocol
 from benchbin.report.sequential_section import sequential_markdown
 from benchbin.run.rounds import SequentialPlan, trial_value
 from benchbin.run.runner import protocol_hash
-from benchbin.run.sequential import (assess_pair, confidence_sequence, first_crossing, fixed_design_trials,
-                                     log_e_process)
+from benchbin.run.sequential import assess_pair, confidence_sequence, first_crossing, fixed_design_trials, log_e_process
 from conftest import write
 
 N_STREAMS, HORIZON, ALPHA = 2000, 200, 0.05
@@ -60,7 +59,7 @@ def test_repeated_fixed_tests_would_fail_the_same_check():
         d = paired_stream(rng, HORIZON, 0.4, 0.4)
         n = np.arange(1, HORIZON + 1)
         mean = np.cumsum(d) / n
-        var = (np.cumsum(d ** 2) - n * mean ** 2) / np.maximum(n - 1, 1)
+        var = (np.cumsum(d**2) - n * mean**2) / np.maximum(n - 1, 1)
         with np.errstate(divide="ignore", invalid="ignore"):
             p = 2 * stats.t.sf(np.abs(mean / np.sqrt(var / n)), n - 1)
         rejected += bool(np.any(p[9:] < ALPHA))
@@ -183,15 +182,22 @@ def test_rounds_pair_every_policy_on_the_same_heaps_and_drop_decided_ones(tmp_pa
 
 def test_an_errored_trial_is_left_out_of_its_pair(tmp_path):
     plan = _plan(tmp_path)
-    values = {("c3", 0, "random"): 0.0, ("c3", 0, "force-closure"): None, ("c3", 1, "random"): 0.5,
-              ("c3", 1, "force-closure"): 1.0}
+    values = {
+        ("c3", 0, "random"): 0.0,
+        ("c3", 0, "force-closure"): None,
+        ("c3", 1, "random"): 0.5,
+        ("c3", 1, "force-closure"): 1.0,
+    }
     assert plan.paired(values, "c3", "force-closure") == ([0.5], 1)
 
 
 def test_trial_values():
     trial = {"stop_reason": "cleared", "n_objects_initial": 4, "n_objects_remaining": 1}
-    attempts = [{"reason": "success", "success": True}, {"reason": "no_grasp", "success": False},
-                {"reason": "missed", "success": False}]
+    attempts = [
+        {"reason": "success", "success": True},
+        {"reason": "no_grasp", "success": False},
+        {"reason": "missed", "success": False},
+    ]
     assert trial_value(trial, attempts, "success_rate") == 0.5  # no_grasp executes nothing
     assert trial_value(trial, attempts, "percent_cleared") == 0.75
     assert trial_value(trial, [{"reason": "no_grasp", "success": False}], "success_rate") == 0.0
@@ -199,16 +205,19 @@ def test_trial_values():
 
 
 # -- the protocol field ------------------------------------------------------------------------------
-@pytest.mark.parametrize("patch, field, words", [
-    ("sequential: {reference: nobody}\n", "sequential", "'nobody' is not a policy label"),
-    ("sequential: {reference: random, alpha: 1.5}\n", "sequential.alpha", "1.5"),
-    ("sequential: {reference: random, alpha: 0}\n", "sequential.alpha", "greater than 0"),
-    ("sequential: {reference: random, round_size: 0}\n", "sequential.round_size", "greater than 0"),
-    ("sequential: {reference: random, metric: ap}\n", "sequential.metric", "'ap'"),
-    ("sequential: {reference: random, margin: 2}\n", "sequential.margin", "2"),
-    ("sequential: {reference: random, max_rounds: 3}\n", "sequential.max_rounds", "unknown key"),
-    ("sequential: {alpha: 0.1}\n", "sequential.reference", "required"),
-])
+@pytest.mark.parametrize(
+    "patch, field, words",
+    [
+        ("sequential: {reference: nobody}\n", "sequential", "'nobody' is not a policy label"),
+        ("sequential: {reference: random, alpha: 1.5}\n", "sequential.alpha", "1.5"),
+        ("sequential: {reference: random, alpha: 0}\n", "sequential.alpha", "greater than 0"),
+        ("sequential: {reference: random, round_size: 0}\n", "sequential.round_size", "greater than 0"),
+        ("sequential: {reference: random, metric: ap}\n", "sequential.metric", "'ap'"),
+        ("sequential: {reference: random, margin: 2}\n", "sequential.margin", "2"),
+        ("sequential: {reference: random, max_rounds: 3}\n", "sequential.max_rounds", "unknown key"),
+        ("sequential: {alpha: 0.1}\n", "sequential.reference", "required"),
+    ],
+)
 def test_bad_sequential_fields_name_field_and_value(tmp_path, patch, field, words):
     with pytest.raises(ProtocolError) as e:
         load_protocol(write(tmp_path / "p.yaml", BASE + patch))
@@ -233,8 +242,12 @@ def test_new_fields_leave_existing_protocol_hashes_alone(tiny_protocol):
 # -- the report section ------------------------------------------------------------------------------
 def test_report_section_says_trials_decision_and_fixed_design(tmp_path):
     plan = _plan(tmp_path)
-    values = {(c, t, p): (1.0 if p == "force-closure" else 0.0) for c in ("c3", "c5") for t in range(5)
-              for p in ("random", "force-closure", "other")}
+    values = {
+        (c, t, p): (1.0 if p == "force-closure" else 0.0)
+        for c in ("c3", "c5")
+        for t in range(5)
+        for p in ("random", "force-closure", "other")
+    }
     md = sequential_markdown({"sequential": plan.summary(values, 1, finished=False)})
     assert "Still running (after round 1)" in md
     assert "| c3 | force-closure | random | 5 of 12 | force-closure better (threshold crossed at trial 5)" in md
@@ -270,8 +283,9 @@ sequential: {reference: never, alpha: 0.5, round_size: 2}
 def _records(path):
     drop = ("plan_time_s", "exec_time_s", "trial_uid", "wall_s", "info")
     rows = [json.loads(l) for l in path.read_text().splitlines() if l.strip()]
-    rows = [{k: v for k, v in r.items() if k not in drop and not (isinstance(v, dict) and "plan_time_s" in v)}
-            for r in rows]
+    rows = [
+        {k: v for k, v in r.items() if k not in drop and not (isinstance(v, dict) and "plan_time_s" in v)} for r in rows
+    ]
     return sorted(rows, key=lambda r: (r["run_key"], r.get("attempt", -1)))
 
 

@@ -7,9 +7,15 @@ from benchbin.protocol.schema import Protocol
 
 
 def _asset():
-    p = Protocol.model_validate({"benchbin": 1, "name": "t", "objects": {"set": "primitives"},
-                                 "conditions": [{"name": "c", "heap": {"count": 1}, "trials": 1}],
-                                 "policies": ["random"]})
+    p = Protocol.model_validate(
+        {
+            "benchbin": 1,
+            "name": "t",
+            "objects": {"set": "primitives"},
+            "conditions": [{"name": "c", "heap": {"count": 1}, "trials": 1}],
+            "policies": ["random"],
+        }
+    )
     return open_object_set(p.objects).asset("box_40x40x40")
 
 

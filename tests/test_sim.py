@@ -83,8 +83,15 @@ def test_tilted_table_depth_matches_geometry():
 
 
 def _proto(**heap):
-    return Protocol.model_validate({"benchbin": 1, "name": "t", "objects": {"set": "primitives"},
-                                    "conditions": [{"name": "c", "heap": heap, "trials": 1}], "policies": ["random"]})
+    return Protocol.model_validate(
+        {
+            "benchbin": 1,
+            "name": "t",
+            "objects": {"set": "primitives"},
+            "conditions": [{"name": "c", "heap": heap, "trials": 1}],
+            "policies": ["random"],
+        }
+    )
 
 
 def test_heap_sampling_is_deterministic_and_paper_shaped():

@@ -19,8 +19,27 @@ def _attempts(*outcomes):
     out = []
     for k, (ok, target) in enumerate(outcomes):
         info = {} if target is None else {"target": target}
-        out.append(AttemptRecord("c/0/p", "u", "c", 0, "p", k, None, None, 0.0, ok, "success" if ok else "missed",
-                                 int(ok), 3, 3 - int(ok), 0.0, None, info))
+        out.append(
+            AttemptRecord(
+                "c/0/p",
+                "u",
+                "c",
+                0,
+                "p",
+                k,
+                None,
+                None,
+                0.0,
+                ok,
+                "success" if ok else "missed",
+                int(ok),
+                3,
+                3 - int(ok),
+                0.0,
+                None,
+                info,
+            )
+        )
     return out
 
 
@@ -67,7 +86,9 @@ def test_the_target_is_the_object_at_the_grasp_centre_else_the_one_the_jaws_touc
     cam = heap.camera.pose
 
     def target(center, axis=x):
-        return grasp_target(Grasp3D(np.asarray(center, float), axis, down, 0.05), state.objects, cam, b.protocol.quality)
+        return grasp_target(
+            Grasp3D(np.asarray(center, float), axis, down, 0.05), state.objects, cam, b.protocol.quality
+        )
 
     assert target(box.pose[:3, 3] + [0, 0, 0.05]) == box.name  # above the box: the camera sees the box there
     assert target(ball.pose[:3, 3]) == ball.name

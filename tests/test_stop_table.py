@@ -34,8 +34,11 @@ def _attempts(spec: str):
         target = tok.split(":", 1)[1] if ":" in tok else None
         reason = "success" if ok else ("no_grasp" if tok == "none" else "missed")
         info = {} if target is None else {"target": target}
-        out.append(AttemptRecord("c/0/p", "u", "c", 0, "p", k, None, None, 0.0, ok, reason, int(ok), 3, 3 - int(ok),
-                                 0.0, None, info))
+        out.append(
+            AttemptRecord(
+                "c/0/p", "u", "c", 0, "p", k, None, None, 0.0, ok, reason, int(ok), 3, 3 - int(ok), 0.0, None, info
+            )
+        )
     return out
 
 
@@ -97,9 +100,18 @@ def test_stop_rule_table(rule, objects, spec, expected):
     assert stop.check(objects, len(attempts), stop.failures(attempts), last) == expected
 
 
-@pytest.mark.parametrize("failures,attempts,expected", [
-    (4, 49, None), (5, 49, "consecutive_failures"), (4, 50, "max_attempts"), (5, 50, "consecutive_failures"),
-    (6, 51, "consecutive_failures"), (0, 50, "max_attempts"), (0, 0, None)])
+@pytest.mark.parametrize(
+    "failures,attempts,expected",
+    [
+        (4, 49, None),
+        (5, 49, "consecutive_failures"),
+        (4, 50, "max_attempts"),
+        (5, 50, "consecutive_failures"),
+        (6, 51, "consecutive_failures"),
+        (0, 50, "max_attempts"),
+        (0, 0, None),
+    ],
+)
 def test_the_defaults_at_their_boundaries(failures, attempts, expected):
     """The protocol's defaults (K 5, T 50), the counts given directly."""
     stop = StopRule.from_spec(StopSpec())

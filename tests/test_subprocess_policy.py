@@ -38,11 +38,34 @@ policies:
 """
 
 
-def _proto(tmp_path, command, name="pipe", execution="quasi_static", count=3, trials=1, failures=3, attempts=4,
-           timing="{}", label="pipe", timeout=10):
-    return write(tmp_path / f"{name}.yaml", PROTO.format(
-        name=name, execution=execution, count=count, trials=trials, failures=failures, attempts=attempts,
-        timing=timing, label=label, command=json.dumps(command), timeout=timeout))
+def _proto(
+    tmp_path,
+    command,
+    name="pipe",
+    execution="quasi_static",
+    count=3,
+    trials=1,
+    failures=3,
+    attempts=4,
+    timing="{}",
+    label="pipe",
+    timeout=10,
+):
+    return write(
+        tmp_path / f"{name}.yaml",
+        PROTO.format(
+            name=name,
+            execution=execution,
+            count=count,
+            trials=trials,
+            failures=failures,
+            attempts=attempts,
+            timing=timing,
+            label=label,
+            command=json.dumps(command),
+            timeout=timeout,
+        ),
+    )
 
 
 def _trial(tmp_path, command, **kw):
@@ -60,8 +83,9 @@ def _jsonl(path: Path) -> list[dict]:
 
 def _strip(rows):
     keep = ("run_key", "attempt", "success", "reason", "n_lifted", "objects_before", "objects_after", "error", "q")
-    return [{**{k: r[k] for k in keep}, "plan": {**r["plan"], "plan_time_s": None} if r["plan"] else None}
-            for r in rows]
+    return [
+        {**{k: r[k] for k in keep}, "plan": {**r["plan"], "plan_time_s": None} if r["plan"] else None} for r in rows
+    ]
 
 
 # -- full runs through the reference client ---------------------------------------------------------
@@ -88,8 +112,7 @@ def test_the_seed_reaches_the_child_and_every_view_arrives_intact():
     side_intr = CameraIntrinsics(200.0, 200.0, 79.5, 59.5, 160, 120)
     pose = np.eye(4)
     pose[:3, 3] = [0.1, 0.2, 0.7]
-    obs = Observation(depth, intr, pose, inside,
-                      views=[View(depth, intr, pose), View(side, side_intr, None)])
+    obs = Observation(depth, intr, pose, inside, views=[View(depth, intr, pose), View(side, side_intr, None)])
     p = make_policy("subprocess", {"command": FAULTS + ["echo"]})
     try:
         p.reset(1234)
@@ -158,7 +181,7 @@ def _running_in_group(pgid: int) -> list[int]:
             stat = (entry / "stat").read_text()
         except OSError:  # ended meanwhile
             continue
-        state, _, pgrp = stat[stat.rindex(")") + 2:].split()[:3]
+        state, _, pgrp = stat[stat.rindex(")") + 2 :].split()[:3]
         if int(pgrp) == pgid and state not in "ZX":
             pids.append(int(entry.name))
     return pids
@@ -170,8 +193,9 @@ def test_a_child_that_exits_leaving_its_stdout_open_is_ended_whole_within_the_li
     limit, the whole process group is killed (no orphans) and the call takes the limit, not more."""
     pids_file = tmp_path / "pids"
     try:
-        _, attempts = _trial(tmp_path, FAULTS + ["orphans", str(pids_file)], timing="{plan_timeout_s: 1.5}",
-                             failures=1, attempts=1)
+        _, attempts = _trial(
+            tmp_path, FAULTS + ["orphans", str(pids_file)], timing="{plan_timeout_s: 1.5}", failures=1, attempts=1
+        )
         leader = int(pids_file.read_text().split()[0])
         err = attempts[0].error
         assert err.startswith("PlanTimeoutError:") and "timed out after 1.5 s (timing.plan_timeout_s)" in err
@@ -222,12 +246,18 @@ def test_the_restart_budget_is_per_trial(tmp_path):
         ctx.close()
 
 
-@pytest.mark.parametrize("mode, message", [
-    ("garbage", "malformed reply: the reply to plan request 3 is not a frame: its length prefix says 1936287860 "
-                "bytes (over the 16777216-byte limit); the child wrote b'this is not a frame\\n'. Only frames may "
-                "go to stdout: write logs to stderr"),
-    ("not-json", "malformed reply: a 5-byte frame that is not JSON"),
-])
+@pytest.mark.parametrize(
+    "mode, message",
+    [
+        (
+            "garbage",
+            "malformed reply: the reply to plan request 3 is not a frame: its length prefix says 1936287860 "
+            "bytes (over the 16777216-byte limit); the child wrote b'this is not a frame\\n'. Only frames may "
+            "go to stdout: write logs to stderr",
+        ),
+        ("not-json", "malformed reply: a 5-byte frame that is not JSON"),
+    ],
+)
 def test_garbage_on_stdout_is_a_malformed_reply_and_the_child_is_restarted(tmp_path, mode, message):
     _, attempts = _trial(tmp_path, FAULTS + [mode], failures=3, attempts=3)
     assert all(a.reason == "policy_error" for a in attempts)
@@ -238,25 +268,34 @@ def test_garbage_on_stdout_is_a_malformed_reply_and_the_child_is_restarted(tmp_p
 
 def test_a_client_that_prints_to_stdout_is_told_so_at_the_hello():
     p = make_policy("subprocess", {"command": FAULTS + ["print"]})
-    with pytest.raises(PolicyProcessError, match=r"the reply to hello request 1 is not a frame: .*the child wrote "
-                                                 r"b'load.*write logs to stderr"):
+    with pytest.raises(
+        PolicyProcessError,
+        match=r"the reply to hello request 1 is not a frame: .*the child wrote "
+        r"b'load.*write logs to stderr",
+    ):
         p.reset(0)
 
 
 def test_a_wrong_version_is_refused_at_the_hello(tmp_path):
     p = make_policy("subprocess", {"command": FAULTS + ["version", "7"]})
-    with pytest.raises(PolicyProcessError, match=r"version mismatch: benchbin speaks pipe protocol version\(s\) "
-                                                 r"\[1\], the child answered version 7"):
+    with pytest.raises(
+        PolicyProcessError,
+        match=r"version mismatch: benchbin speaks pipe protocol version\(s\) "
+        r"\[1\], the child answered version 7",
+    ):
         p.reset(0)
     trial, attempts = _trial(tmp_path, FAULTS + ["version", "7"])  # in a run: the trial is an error, with it
     assert trial.stop_reason == "error" and not attempts
     assert trial.error.startswith("PolicyProcessError:") and "version mismatch" in trial.error
 
 
-@pytest.mark.parametrize("mode, message", [
-    ("bad-q", "malformed plan reply: q must lie in [0, 1] (got 2.0)"),
-    ("error", "the child reported an error for plan request {}: CUDA out of memory (on purpose)"),
-])
+@pytest.mark.parametrize(
+    "mode, message",
+    [
+        ("bad-q", "malformed plan reply: q must lie in [0, 1] (got 2.0)"),
+        ("error", "the child reported an error for plan request {}: CUDA out of memory (on purpose)"),
+    ],
+)
 def test_a_wrong_but_framed_reply_fails_the_attempt_and_keeps_the_child(mode, message):
     depth, intr, inside = box_scene()
     p = make_policy("subprocess", {"command": FAULTS + [mode]})
@@ -282,8 +321,11 @@ def test_close_says_bye_and_the_child_exits_cleanly():
 
 
 def test_a_command_that_does_not_exist_is_refused_when_the_protocol_is_checked(cli, tmp_path):
-    with pytest.raises(ProtocolError, match=r"params.command: Value error, command\[0\] 'no-such-policy-binary' "
-                                            r"is not found on PATH"):
+    with pytest.raises(
+        ProtocolError,
+        match=r"params.command: Value error, command\[0\] 'no-such-policy-binary' "
+        r"is not found on PATH",
+    ):
         make_policy("subprocess", {"command": ["no-such-policy-binary"]})
     proto = _proto(tmp_path, ["./missing.py"])
     code, out, err = cli("validate", proto)
@@ -298,7 +340,8 @@ def test_reply_parsing_names_the_bad_field():
     with pytest.raises(pipe.ReplyError, match="carries id 4"):
         pipe.check_reply({"type": "plan", "id": 4}, "plan", 3)
     grasp, q, info, reason = pipe.parse_plan(
-        {"grasp": {"center_px": [1, 2], "angle_rad": 0.5, "depth_m": 0.6, "width_m": 0.05}, "q": 0.25})
+        {"grasp": {"center_px": [1, 2], "angle_rad": 0.5, "depth_m": 0.6, "width_m": 0.05}, "q": 0.25}
+    )
     assert grasp.center_px == (1.0, 2.0) and q == 0.25 and info == {} and reason is None
 
 
@@ -343,8 +386,7 @@ def test_a_6dof_world_grasp_is_executed_as_given(tmp_path, monkeypatch):
         assert np.allclose(g.approach, [0.0, math.sin(t), -math.cos(t)]) and np.allclose(g.axis, [1, 0, 0])
         assert np.allclose(world["center"], g.center) and np.allclose(world["approach"], g.approach)
         assert a.plan["center_px"] and a.q == pytest.approx(0.7)  # the projection into the view is kept
-    bad = {"grasp": {"center_m": [0, 0, 0.1], "axis": [0, 0, 1.0], "approach": [0, 0, -1.0], "width_m": 0.05},
-           "q": 0.5}
+    bad = {"grasp": {"center_m": [0, 0, 0.1], "axis": [0, 0, 1.0], "approach": [0, 0, -1.0], "width_m": 0.05}, "q": 0.5}
     with pytest.raises(pipe.ReplyError, match="perpendicular"):
         pipe.parse_plan(bad)
     with pytest.raises(pipe.ReplyError, match=r"grasp.axis must be \[x, y, z\]"):

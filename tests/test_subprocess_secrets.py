@@ -25,8 +25,15 @@ def secrets_env(monkeypatch):
 
 # -- the scrub and the redactor ---------------------------------------------------------------------
 def test_the_scrub_withholds_credential_names_and_sets_env_on_top():
-    environ = {"PATH": "/bin", "BENCHBIN_RIG_TOKEN": RIG, "my_api_token": API, "GH_Auth": "short",
-               "DB_PASSWORD": "hunter2hunter2", "HF_TOKEN": "hf_abcdefgh12345", "LANG": "C"}
+    environ = {
+        "PATH": "/bin",
+        "BENCHBIN_RIG_TOKEN": RIG,
+        "my_api_token": API,
+        "GH_Auth": "short",
+        "DB_PASSWORD": "hunter2hunter2",
+        "HF_TOKEN": "hf_abcdefgh12345",
+        "LANG": "C",
+    }
     child, secrets = child_environment(environ, {"LANG": "C.UTF-8", "EXTRA": "1"}, ["HF_TOKEN", "UNSET_TOKEN"])
     assert child == {"PATH": "/bin", "LANG": "C.UTF-8", "EXTRA": "1", "HF_TOKEN": "hf_abcdefgh12345"}
     # withheld values of 8 characters or more are the secrets; "short" is withheld but not one
@@ -44,7 +51,9 @@ def test_the_redactor_replaces_whole_escaped_and_cut_secrets():
     assert r.text("start " + API[:10], cut_end=True) == "start [redacted MY_API_TOKEN]"
     assert r.binary(b"x" + RIG.encode()[:12], cut_end=True) == b"x[redacted BENCHBIN_RIG_TOKEN]"
     assert r.value({"a": [f"<{API}>", 3, None], API: {"b": RIG}}) == {
-        "a": ["<[redacted MY_API_TOKEN]>", 3, None], "[redacted MY_API_TOKEN]": {"b": "[redacted BENCHBIN_RIG_TOKEN]"}}
+        "a": ["<[redacted MY_API_TOKEN]>", 3, None],
+        "[redacted MY_API_TOKEN]": {"b": "[redacted BENCHBIN_RIG_TOKEN]"},
+    }
 
 
 # -- what the child sees ----------------------------------------------------------------------------
@@ -67,10 +76,13 @@ def test_a_child_sees_no_secret_unless_passed(secrets_env, monkeypatch, env_pass
         assert "MY_API_TOKEN" not in env
 
 
-@pytest.mark.parametrize("params, field", [
-    ({"env_pass": ["HF_TOKEN", "BENCHBIN_RIG_TOKEN"]}, "env_pass"),
-    ({"env": {"BENCHBIN_RIG_TOKEN": "x" * 20}}, "env"),
-])
+@pytest.mark.parametrize(
+    "params, field",
+    [
+        ({"env_pass": ["HF_TOKEN", "BENCHBIN_RIG_TOKEN"]}, "env_pass"),
+        ({"env": {"BENCHBIN_RIG_TOKEN": "x" * 20}}, "env"),
+    ],
+)
 def test_the_rig_token_cannot_be_given_to_a_child(params, field):
     with pytest.raises(ProtocolError, match=rf"params\.{field}: Value error, 'BENCHBIN_RIG_TOKEN' cannot be"):
         make_policy("subprocess", {"command": FAULTS + ["env"], **params})
@@ -85,13 +97,16 @@ def test_secrets_a_crashing_child_prints_are_not_in_its_error(tmp_path, secrets_
     assert RIG not in err and API not in err
 
 
-@pytest.mark.parametrize("where, shown", [
-    ("hang", "told [redacted BENCHBIN_RIG_TOKEN]"),
-    ("stdout", "my token is [redacted BENCHBIN_RIG_TOKEN]"),
-    ("reason", "my token is [redacted BENCHBIN_RIG_TOKEN]"),
-    ("error", "failed holding [redacted BENCHBIN_RIG_TOKEN]"),
-    ("q", "must be a number (got '[redacted BENCHBIN_RIG_TOKEN]')"),
-])
+@pytest.mark.parametrize(
+    "where, shown",
+    [
+        ("hang", "told [redacted BENCHBIN_RIG_TOKEN]"),
+        ("stdout", "my token is [redacted BENCHBIN_RIG_TOKEN]"),
+        ("reason", "my token is [redacted BENCHBIN_RIG_TOKEN]"),
+        ("error", "failed holding [redacted BENCHBIN_RIG_TOKEN]"),
+        ("q", "must be a number (got '[redacted BENCHBIN_RIG_TOKEN]')"),
+    ],
+)
 def test_a_secret_the_child_echoes_is_redacted_in_the_records(cli, tmp_path, secrets_env, where, shown):
     proto = _proto(tmp_path, FAULTS + ["leak", where, RIG], failures=1, attempts=1, timeout=1)
     code, _, err = cli("run", proto, "--out", tmp_path / "r", "--no-progress")
@@ -120,9 +135,11 @@ def test_a_rig_token_under_another_name_is_withheld_too(tmp_path):
     from benchbin.wire.child_env import child_environment
 
     proto = tmp_path / "p.yaml"
-    proto.write_text("benchbin: 1\nname: t\nseed: 1\nobjects: {set: primitives}\npolicies: [random]\n"
-                     "conditions: [{name: a, heap: {count: 2}, trials: 1}]\n"
-                     "backend: {name: rig, params: {url: 'http://127.0.0.1:9', token_env: CELL_KEY}}\n")
+    proto.write_text(
+        "benchbin: 1\nname: t\nseed: 1\nobjects: {set: primitives}\npolicies: [random]\n"
+        "conditions: [{name: a, heap: {count: 2}, trials: 1}]\n"
+        "backend: {name: rig, params: {url: 'http://127.0.0.1:9', token_env: CELL_KEY}}\n"
+    )
     ctx = PolicyContext.from_protocol(load_protocol(proto))
     assert ctx.token_env == ("CELL_KEY",)
     env, secrets = child_environment({"CELL_KEY": "k", "PATH": "/bin"}, tokens=ctx.token_env)

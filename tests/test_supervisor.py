@@ -17,9 +17,14 @@ import trimesh
 
 
 def _protocol(**kw):
-    base = {"benchbin": 1, "name": "t", "objects": {"set": "primitives"},
-            "backend": {"name": "pybullet", "execution": "quasi_static"},
-            "conditions": [{"name": "c", "heap": {"count": 4}, "trials": 1}], "policies": ["supervisor"]}
+    base = {
+        "benchbin": 1,
+        "name": "t",
+        "objects": {"set": "primitives"},
+        "backend": {"name": "pybullet", "execution": "quasi_static"},
+        "conditions": [{"name": "c", "heap": {"count": 4}, "trials": 1}],
+        "policies": ["supervisor"],
+    }
     base.update(kw)
     return Protocol.model_validate(base)
 

@@ -12,9 +12,17 @@ from conftest import box_scene
 
 
 def protocol(backend: dict, **extra) -> Protocol:
-    return Protocol.model_validate({
-        "benchbin": 1, "name": "clearance", "objects": {"set": "primitives"}, "backend": backend,
-        "conditions": [{"name": "h1", "heap": {"count": 1}, "trials": 1}], "policies": ["random"], **extra})
+    return Protocol.model_validate(
+        {
+            "benchbin": 1,
+            "name": "clearance",
+            "objects": {"set": "primitives"},
+            "backend": backend,
+            "conditions": [{"name": "h1", "heap": {"count": 1}, "trials": 1}],
+            "policies": ["random"],
+            **extra,
+        }
+    )
 
 
 def test_the_judge_asks_the_table_offset_under_quasi_static_and_nothing_under_dynamic():
@@ -30,19 +38,23 @@ def test_the_judge_asks_the_table_offset_under_quasi_static_and_nothing_under_dy
     assert PolicyContext.default().table_clearance_m is None
 
 
-@pytest.mark.parametrize("clearance, margin, accepted", [
-    (0.0, None, True),  # the dynamic judge: fingertips 2 mm above the table are fine
-    (0.005, None, False),  # the quasi-static judge wants 5 mm under them
-    (None, None, False),  # no judge given: the gripper's table_offset_m
-    (0.0, 0.005, False),  # the policy's own jaw_margin_m wins over the judge's
-    (0.005, 0.0, True),
-])
+@pytest.mark.parametrize(
+    "clearance, margin, accepted",
+    [
+        (0.0, None, True),  # the dynamic judge: fingertips 2 mm above the table are fine
+        (0.005, None, False),  # the quasi-static judge wants 5 mm under them
+        (None, None, False),  # no judge given: the gripper's table_offset_m
+        (0.0, 0.005, False),  # the policy's own jaw_margin_m wins over the judge's
+        (0.005, 0.0, True),
+    ],
+)
 def test_jaw_room_follows_the_judges_clearance(clearance, margin, accepted):
     depth, intr, inside = box_scene(box_height=0.02)  # a 20 mm part on a table 0.7 m away
     gripper = protocol({"name": "pybullet"}).gripper
     cfg = CandidateConfig(jaw_margin_m=margin)
-    space, why = candidate_space(Observation(depth, intr, None, inside), gripper, cfg, np.random.default_rng(0),
-                                 clearance)
+    space, why = candidate_space(
+        Observation(depth, intr, None, inside), gripper, cfg, np.random.default_rng(0), clearance
+    )
     assert space is not None, why
     # across the part's 40 mm side through its centre, the grasp centre so low that the fingertips
     # (finger_tip_beyond_m past it) end 2 mm above the table, beside the part

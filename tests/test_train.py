@@ -25,7 +25,7 @@ def bump_data(n, seed, name="synthetic"):
     rng.shuffle(label)
     table = 0.7 + rng.normal(0, 0.01, n)
     h = rng.uniform(0.02, 0.04, n) * label
-    blob = np.exp(-((yy - 15.5) ** 2 + (xx - 15.5) ** 2) / (2 * 4.0 ** 2))
+    blob = np.exp(-((yy - 15.5) ** 2 + (xx - 15.5) ** 2) / (2 * 4.0**2))
     crops = (table[:, None, None] - h[:, None, None] * blob).astype(np.float32)
     return ArrayData(crops, (table - 0.01).astype(np.float32), label, name=name)
 
@@ -93,7 +93,7 @@ def test_learning_rate_is_a_staircase(trained):
     for e in steps:
         g = e["step"] - 1
         assert e["lr"] == pytest.approx(0.01 * 0.95 ** math.floor(g * 32 / (0.66 * 192)))
-    assert sorted({round(e["lr"], 10) for e in steps}) == sorted(round(0.01 * 0.95 ** k, 10) for k in range(5))
+    assert sorted({round(e["lr"], 10) for e in steps}) == sorted(round(0.01 * 0.95**k, 10) for k in range(5))
 
 
 def test_data_statistics_on_a_memmap(tmp_path):
@@ -148,8 +148,11 @@ def test_resume_refusals(tmp_path):
     train(model, train_data, val_data, cfg(epochs=1, **small), tmp_path / "run")
     with pytest.raises(InputError, match=r"already holds a checkpoint; pass resume=True"):
         train(model, train_data, val_data, cfg(epochs=1, **small), tmp_path / "run")
-    with pytest.raises(InputError, match=r"checkpoint\.json: the training config differs from the checkpoint's "
-                                         r"\(lr: 0\.01 in the checkpoint, 0\.02 now\)"):
+    with pytest.raises(
+        InputError,
+        match=r"checkpoint\.json: the training config differs from the checkpoint's "
+        r"\(lr: 0\.01 in the checkpoint, 0\.02 now\)",
+    ):
         train(model, train_data, val_data, cfg(epochs=2, lr=0.02, **small), tmp_path / "run", resume=True)
     with pytest.raises(InputError, match=r"other-train: not the train data the checkpoint was trained on"):
         train(model, bump_data(32, 9, "other-train"), val_data, cfg(epochs=2, **small), tmp_path / "run", resume=True)
@@ -168,8 +171,9 @@ def test_frozen_conv_fine_tuning_trains_only_the_head(trained, tmp_path):
     new_train, new_val = bump_data(128, 11), bump_data(64, 12)
     # two cached copies, augmented by the (label- and distribution-preserving) symmetries only
     symmetries = {"gamma_shape": None, "gp_prob": 0.0}
-    config = fine_tune_config(epochs=2, batch_size=32, feature_copies=2, feature_cache="disk", augment=symmetries,
-                              checkpoint_every_s=1e9)
+    config = fine_tune_config(
+        epochs=2, batch_size=32, feature_copies=2, feature_cache="disk", augment=symmetries, checkpoint_every_s=1e9
+    )
     events = []
     result = train(model, new_train, new_val, config, tmp_path, log=events.append)
     after = model.state_dict()
@@ -192,14 +196,20 @@ def test_frozen_conv_fine_tuning_trains_only_the_head(trained, tmp_path):
 
 def test_frozen_conv_without_augmentation_needs_one_copy(tmp_path):
     with pytest.raises(InputError, match="feature_copies: 3 identical copies without augmentation"):
-        train(fresh_model(), bump_data(64, 1), bump_data(32, 2),
-              fine_tune_config(augment=None, feature_copies=3, batch_size=32), tmp_path)
+        train(
+            fresh_model(),
+            bump_data(64, 1),
+            bump_data(32, 2),
+            fine_tune_config(augment=None, feature_copies=3, batch_size=32),
+            tmp_path,
+        )
 
 
 def test_bf16_channels_last_training_runs(tmp_path, needs_native_bf16):
     model = fresh_model()
-    r = train(model, bump_data(64, 1), bump_data(32, 2), cfg(epochs=1, bf16=True, channels_last=True, augment={}),
-              tmp_path)
+    r = train(
+        model, bump_data(64, 1), bump_data(32, 2), cfg(epochs=1, bf16=True, channels_last=True, augment={}), tmp_path
+    )
     assert math.isfinite(r.final.train_loss) and math.isfinite(r.final.val_loss)
     assert model.fc3.weight.dtype == torch.float32 and model.conv1_2.weight.is_contiguous()
 
@@ -213,9 +223,17 @@ def test_compiled_training_follows_eager_training(tmp_path):
     for comp in (False, True):
         model = fresh_model(3)
         events = []
-        results[comp] = (train(model, bump_data(128, 1), bump_data(64, 2), cfg(epochs=1, compile=comp),
-                               tmp_path / str(comp), log=events.append),
-                         [e["loss"] for e in events if e["event"] == "step"])
+        results[comp] = (
+            train(
+                model,
+                bump_data(128, 1),
+                bump_data(64, 2),
+                cfg(epochs=1, compile=comp),
+                tmp_path / str(comp),
+                log=events.append,
+            ),
+            [e["loss"] for e in events if e["event"] == "step"],
+        )
     (eager, eager_steps), (comp, comp_steps) = results[False], results[True]
     assert len(eager_steps) == len(comp_steps) == 4
     np.testing.assert_allclose(comp_steps, eager_steps, rtol=2e-3)
@@ -249,8 +267,14 @@ def test_keep_best_ends_with_the_best_epochs_weights_and_resumes(tmp_path):
     # the best weights file is part of the checkpoint: without it, resuming is refused
     (tmp_path / "b" / "best.safetensors").unlink()
     with pytest.raises(InputError, match="best.safetensors is missing"):
-        train(fresh_model(5), data, val, cfg(epochs=5, keep_best="val_loss", checkpoint_every_s=0),
-              tmp_path / "b", resume=True)
+        train(
+            fresh_model(5),
+            data,
+            val,
+            cfg(epochs=5, keep_best="val_loss", checkpoint_every_s=0),
+            tmp_path / "b",
+            resume=True,
+        )
 
 
 # -- configuration and data -------------------------------------------------------------------------
@@ -260,8 +284,14 @@ def test_config_errors_name_the_field():
     with pytest.raises(InputError, match=r"train config: augment\.gp_prob: .*less than or equal to 1.*\(got 2\)"):
         config_from_dict({"augment": {"gp_prob": 2}})
     c = TrainConfig()
-    assert (c.lr, c.momentum, c.weight_decay, c.batch_size, c.decay_rate, c.decay_epochs) == \
-        (0.01, 0.9, 5e-4, 64, 0.95, 0.66)
+    assert (c.lr, c.momentum, c.weight_decay, c.batch_size, c.decay_rate, c.decay_epochs) == (
+        0.01,
+        0.9,
+        5e-4,
+        64,
+        0.95,
+        0.66,
+    )
     f = fine_tune_config()
     assert f.frozen_conv and f.epochs == 10 and f.decay_epochs == 1.0
 

@@ -13,16 +13,33 @@ from benchbin.learn.card import load_model, read_card
 
 
 def _protocols(tmp_path: Path) -> Path:
-    (tmp_path / "data.yaml").write_text(yaml.safe_dump({
-        "benchbin": 1, "name": "d20", "seed": 4,
-        "objects": {"set": "primitives", "names": ["box_30x40x60", "cylinder_r20_h40", "box_40x40x40"]},
-        "dataset": {"kind": "dexnet-2.0", "max_poses": 2, "cameras_per_pose": 3, "pose_grasps": 30}}))
+    (tmp_path / "data.yaml").write_text(
+        yaml.safe_dump(
+            {
+                "benchbin": 1,
+                "name": "d20",
+                "seed": 4,
+                "objects": {"set": "primitives", "names": ["box_30x40x60", "cylinder_r20_h40", "box_40x40x40"]},
+                "dataset": {"kind": "dexnet-2.0", "max_poses": 2, "cameras_per_pose": 3, "pose_grasps": 30},
+            }
+        )
+    )
     path = tmp_path / "train.yaml"
-    path.write_text(yaml.safe_dump({
-        "benchbin": 1, "name": "train-tiny", "seed": 3,
-        "train": {"model_name": "tiny", "out_dir": "models",
-                  "dataset": {"path": "data/d20", "protocol": "data.yaml", "set": ["dataset.max_datapoints=400"]},
-                  "config": {"epochs": 1, "batch_size": 32, "augment": None, "checkpoint_every_s": 0}}}))
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "benchbin": 1,
+                "name": "train-tiny",
+                "seed": 3,
+                "train": {
+                    "model_name": "tiny",
+                    "out_dir": "models",
+                    "dataset": {"path": "data/d20", "protocol": "data.yaml", "set": ["dataset.max_datapoints=400"]},
+                    "config": {"epochs": 1, "batch_size": 32, "augment": None, "checkpoint_every_s": 0},
+                },
+            }
+        )
+    )
     return path
 
 
@@ -80,8 +97,17 @@ def test_an_incomplete_dataset_is_finished_before_training(cli, tmp_path):
     data = yaml.safe_load((tmp_path / "data.yaml").read_text())
     data["dataset"]["shard_size"] = 100
     (tmp_path / "data.yaml").write_text(yaml.safe_dump(data))
-    code, _, err = cli("run", tmp_path / "data.yaml", "--out", tmp_path / "whole", "--workers", 1, "--no-progress",
-                       "--set", "dataset.max_datapoints=400")
+    code, _, err = cli(
+        "run",
+        tmp_path / "data.yaml",
+        "--out",
+        tmp_path / "whole",
+        "--workers",
+        1,
+        "--no-progress",
+        "--set",
+        "dataset.max_datapoints=400",
+    )
     assert code == 0, err
     # the same build "killed" after its first shard: later shards gone, the manifest not complete
     killed = tmp_path / "data" / "d20"
@@ -110,8 +136,9 @@ def test_an_incomplete_dataset_without_its_protocol_is_refused(cli, tmp_path):
     path = _protocols(tmp_path)
     killed = tmp_path / "data" / "d20"
     killed.mkdir(parents=True)
-    (killed / "manifest.json").write_text(json.dumps({"format": 1, "kind": "dexnet-2.0", "meta": {}, "counts": {},
-                                                      "complete": False}))
+    (killed / "manifest.json").write_text(
+        json.dumps({"format": 1, "kind": "dexnet-2.0", "meta": {}, "counts": {}, "complete": False})
+    )
     data = yaml.safe_load(path.read_text())
     del data["train"]["dataset"]["protocol"]
     path.write_text(yaml.safe_dump(data))
@@ -124,10 +151,18 @@ def test_the_dataset_protocol_it_builds_is_checked_before_any_job(cli, tmp_path)
     """A dataset protocol built on a training protocol's behalf gets `benchbin run`'s checks: an
     unknown rollout policy is an error naming the dataset protocol's field, with nothing generated."""
     path = _protocols(tmp_path)
-    (tmp_path / "data.yaml").write_text(yaml.safe_dump({
-        "benchbin": 1, "name": "d21", "seed": 4, "objects": {"set": "primitives"},
-        "backend": {"name": "pybullet", "execution": "quasi_static"},
-        "dataset": {"kind": "dexnet-2.1", "rollouts": 2, "rollout_policy": "no-such-policy"}}))
+    (tmp_path / "data.yaml").write_text(
+        yaml.safe_dump(
+            {
+                "benchbin": 1,
+                "name": "d21",
+                "seed": 4,
+                "objects": {"set": "primitives"},
+                "backend": {"name": "pybullet", "execution": "quasi_static"},
+                "dataset": {"kind": "dexnet-2.1", "rollouts": 2, "rollout_policy": "no-such-policy"},
+            }
+        )
+    )
     data = yaml.safe_load(path.read_text())
     data["train"]["dataset"]["set"] = []
     path.write_text(yaml.safe_dump(data))

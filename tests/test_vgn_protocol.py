@@ -18,6 +18,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 # -- the round rules -----------------------------------------------------------------------------
 
+
 def test_stop_rule_no_grasp_end():
     rule = StopRule.from_spec(StopSpec(consecutive_failures=2, no_grasp="end"))
     assert rule.check(3, 1, 1, "no_grasp") == "no_grasp"
@@ -95,10 +96,16 @@ class ScriptedPolicy:
 
 
 def _trial(outcomes, script, **stop):
-    protocol = Protocol.model_validate({
-        "benchbin": 1, "name": "rules", "objects": {"set": "primitives"},
-        "conditions": [{"name": "c", "heap": {"count": 5}, "trials": 1}], "policies": ["random"],
-        "stop": stop})
+    protocol = Protocol.model_validate(
+        {
+            "benchbin": 1,
+            "name": "rules",
+            "objects": {"set": "primitives"},
+            "conditions": [{"name": "c", "heap": {"count": 5}, "trials": 1}],
+            "policies": ["random"],
+            "stop": stop,
+        }
+    )
     ctx = TrialContext(protocol, ROOT)
     ctx._backend = ScriptedBackend(outcomes)
     ctx._policies["random"] = ScriptedPolicy(script)
@@ -114,8 +121,9 @@ def test_round_ends_after_two_consecutive_failures():
 
 
 def test_round_ends_when_no_grasp_is_found():
-    trial, attempts, ctx = _trial([True, False, True], ["grasp", "grasp", "none"], consecutive_failures=2,
-                                  no_grasp="end")
+    trial, attempts, ctx = _trial(
+        [True, False, True], ["grasp", "grasp", "none"], consecutive_failures=2, no_grasp="end"
+    )
     assert [a.reason for a in attempts] == ["success", "missed", "no_grasp"]
     assert trial.stop_reason == "no_grasp" and trial.n_objects_remaining == 4
     assert ctx._backend.executed == 2  # the no-grasp call moved no robot
@@ -135,6 +143,7 @@ def test_unset_no_grasp_keeps_todays_rule():
 
 
 # -- GSR and DR as GIGA computes them ------------------------------------------------------------
+
 
 def _jsonl(path):
     import json
@@ -163,8 +172,15 @@ def _giga_by_hand(run_dir, policy, seeds, n_trials):
 def seeded_run(tmp_path_factory):
     from synthetic_run import make_run
 
-    return make_run(tmp_path_factory.mktemp("vgn") / "r", {"a": 0.55, "b": 0.8}, conditions=(("pile5", 5, 20),),
-                    consecutive_failures=2, no_grasp_p=0.1, report={"seeds": 4}, gen_seed=3)
+    return make_run(
+        tmp_path_factory.mktemp("vgn") / "r",
+        {"a": 0.55, "b": 0.8},
+        conditions=(("pile5", 5, 20),),
+        consecutive_failures=2,
+        no_grasp_p=0.1,
+        report={"seeds": 4},
+        gen_seed=3,
+    )
 
 
 def test_gsr_dr_mean_std_over_seed_groups_match_gigas_computation(seeded_run):
@@ -228,8 +244,12 @@ def test_gigas_table_beside_ours(tmp_path):
 
     from benchbin.report.build import ReportOptions, build_report
 
-    run = make_run(tmp_path / "r", {"mine": 0.6, "random": 0.2}, conditions=(("packed5", 5, 10),),
-                   report={"paper": "giga", "seeds": 5, "paper_policies": {"mine": "VGN"}})
+    run = make_run(
+        tmp_path / "r",
+        {"mine": 0.6, "random": 0.2},
+        conditions=(("packed5", 5, 10),),
+        report={"paper": "giga", "seeds": 5, "paper_policies": {"mine": "VGN"}},
+    )
     meta = json.loads((run / "run.json").read_text())
     meta["protocol"]["sim"]["scene"] = "packed"
     (run / "run.json").write_text(json.dumps(meta))
@@ -243,18 +263,38 @@ def test_gigas_table_beside_ours(tmp_path):
 
 
 def test_report_seeds_needs_enough_trials():
-    with pytest.raises(ValueError, match=r"report.seeds \(5\) needs at least that many trials per condition; "
-                                         r"condition 'c' has 3"):
-        Protocol.model_validate({"benchbin": 1, "name": "x", "objects": {"set": "primitives"},
-                                 "conditions": [{"name": "c", "heap": {"count": 5}, "trials": 3}],
-                                 "policies": ["random"], "report": {"seeds": 5}})
-    assert "seeds" not in Protocol.model_validate(
-        {"benchbin": 1, "name": "x", "objects": {"set": "primitives"}, "report": {"paper": "giga"},
-         "conditions": [{"name": "c", "heap": {"count": 5}, "trials": 3}], "policies": ["random"]}
-    ).model_dump()["report"]
+    with pytest.raises(
+        ValueError,
+        match=r"report.seeds \(5\) needs at least that many trials per condition; "
+        r"condition 'c' has 3",
+    ):
+        Protocol.model_validate(
+            {
+                "benchbin": 1,
+                "name": "x",
+                "objects": {"set": "primitives"},
+                "conditions": [{"name": "c", "heap": {"count": 5}, "trials": 3}],
+                "policies": ["random"],
+                "report": {"seeds": 5},
+            }
+        )
+    assert (
+        "seeds"
+        not in Protocol.model_validate(
+            {
+                "benchbin": 1,
+                "name": "x",
+                "objects": {"set": "primitives"},
+                "report": {"paper": "giga"},
+                "conditions": [{"name": "c", "heap": {"count": 5}, "trials": 3}],
+                "policies": ["random"],
+            }
+        ).model_dump()["report"]
+    )
 
 
 # -- the shipped protocols -----------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("scene", ["pile", "packed"])
 def test_shipped_protocols_validate_and_say_what_vgn_says(scene):
@@ -283,8 +323,16 @@ def test_vgn_layout_folder_runs_a_round_by_the_rules(cli, tmp_path):
 
     folder = vgn_folder(tmp_path / "urdfs" / "packed" / "test", n=6, mass=0.1)
     proto = ROOT / "protocols" / "vgn-packed.yaml"
-    sets = ["--set", f"objects={{path: {folder}, layout: urdf, scale: 1.0, mass_from: urdf}}",
-            "--set", "conditions.0.trials=2", "--set", "report.seeds=2", "--set", "policies=[random]"]
+    sets = [
+        "--set",
+        f"objects={{path: {folder}, layout: urdf, scale: 1.0, mass_from: urdf}}",
+        "--set",
+        "conditions.0.trials=2",
+        "--set",
+        "report.seeds=2",
+        "--set",
+        "policies=[random]",
+    ]
     code, out, err = cli("validate", proto, *sets)
     assert code == 0, err
     assert "valid objects: 6" in out
@@ -315,7 +363,11 @@ def test_validate_refuses_a_folder_that_is_not_vgns_layout(cli, tmp_path):
 
     folder = vgn_folder(tmp_path / "objs", n=6)
     (folder / "obj3_visual.obj").unlink()
-    code, out, err = cli("validate", ROOT / "protocols" / "vgn-pile.yaml",
-                         "--set", f"objects={{path: {folder}, layout: urdf, scale: 1.0}}")
+    code, out, err = cli(
+        "validate",
+        ROOT / "protocols" / "vgn-pile.yaml",
+        "--set",
+        f"objects={{path: {folder}, layout: urdf, scale: 1.0}}",
+    )
     assert code == 2
     assert "obj3.urdf names mesh 'obj3_visual.obj', which does not exist" in err

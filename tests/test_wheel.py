@@ -65,8 +65,9 @@ def test_a_card_finds_its_weights_through_a_companion_package(tmp_path, monkeypa
     class EP:
         value = "benchbin_weights_x"
 
-    monkeypatch.setattr(shipped, "entry_points", lambda group, name: [EP] if (group, name) == (
-        shipped.WEIGHTS_GROUP, "x.skops") else [])
+    monkeypatch.setattr(
+        shipped, "entry_points", lambda group, name: [EP] if (group, name) == (shipped.WEIGHTS_GROUP, "x.skops") else []
+    )
     card = tmp_path / "cards" / "x.json"
     assert shipped.weights_file(card, "x.skops") == pkg / "x.skops"
     assert shipped.weights_file(card, "y.skops") == card.parent / "y.skops"  # nowhere: the path the error names

@@ -1,6 +1,7 @@
 """A pipe client that replies with 6-DOF world-frame grasps (as VGN/GIGA do): the closest depth
 return of the primary view, deprojected with its intrinsics and camera pose, grasped 1 cm below the
 surface along a world approach tilted ``TILT_DEG`` from straight down, jaws across world x."""
+
 import array
 import math
 import sys
@@ -14,11 +15,12 @@ def plan(request, payload):
     view = request["views"][0]
     d, k, T = view["depth"], view["intrinsics"], view["camera_pose"]
     T = T or [[1.0, 0, 0, 0], [0, 1.0, 0, 0], [0, 0, 1.0, 0]]  # no pose: answer in the camera frame anyway
-    depth = array.array("f", payload[d["offset"]:d["offset"] + d["nbytes"]])
+    depth = array.array("f", payload[d["offset"] : d["offset"] + d["nbytes"]])
     m = request["segmask"]
-    mask = payload[m["offset"]:m["offset"] + m["nbytes"]] if m else None
-    best = min((i for i, z in enumerate(depth) if z > 0 and (mask is None or mask[i])), key=lambda i: depth[i],
-               default=None)
+    mask = payload[m["offset"] : m["offset"] + m["nbytes"]] if m else None
+    best = min(
+        (i for i, z in enumerate(depth) if z > 0 and (mask is None or mask[i])), key=lambda i: depth[i], default=None
+    )
     if best is None:
         return {"grasp": None, "reason": "nothing in the segmask"}
     u, v, z = best % d["shape"][1], best // d["shape"][1], depth[best]
@@ -27,8 +29,7 @@ def plan(request, payload):
     t = math.radians(TILT_DEG)
     approach = [0.0, math.sin(t), -math.cos(t)]  # tilted in the y-z plane, so the x axis stays perpendicular
     centre = [w[0], w[1] + 0.01 * approach[1], w[2] + 0.01 * approach[2]]
-    return {"grasp": {"center_m": centre, "axis": [1.0, 0.0, 0.0], "approach": approach, "width_m": 0.05},
-            "q": 0.7}
+    return {"grasp": {"center_m": centre, "axis": [1.0, 0.0, 0.0], "approach": approach, "width_m": 0.05}, "q": 0.7}
 
 
 def main():

@@ -52,8 +52,10 @@ def companion_name(weights: Path) -> tuple[str, str]:
 
 def _wheel(project: Path, out: Path) -> Path:
     before = set(out.glob("*.whl"))
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(out),
-                    str(project)], check=True)
+    subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(out), str(project)],
+        check=True,
+    )
     made = sorted(set(out.glob("*.whl")) - before, key=lambda p: p.stat().st_mtime)
     if not made:  # the same file name was there already and was replaced
         dist = project.name
@@ -72,8 +74,10 @@ def build_companion(weights: Path, out: Path) -> Path:
     with tempfile.TemporaryDirectory(prefix="benchbin-weights-") as tmp:
         stage = Path(tmp) / dist
         (stage / pkg).mkdir(parents=True)
-        (stage / pkg / "__init__.py").write_text(f'"""{weights.name}, the weights of benchbin\'s {weights.stem} '
-                                                 'model (its card ships in the benchbin wheel)."""\n')
+        (stage / pkg / "__init__.py").write_text(
+            f'"""{weights.name}, the weights of benchbin\'s {weights.stem} '
+            'model (its card ships in the benchbin wheel)."""\n'
+        )
         shutil.copy2(weights, stage / pkg / weights.name)
         (stage / "pyproject.toml").write_text(f"""[build-system]
 requires = ["setuptools>=77", "wheel"]

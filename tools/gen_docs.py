@@ -29,8 +29,11 @@ def pages() -> tuple[dict[str, str], list[str]]:
     protocol, counts = protocol_page()
     cli, (commands, options) = cli_page()
     api, objects = api_page()
-    about = [counts.describe(), f"cli.md: {commands} commands, {options} arguments",
-             f"api.md: {objects} objects (rendered by mkdocstrings)"]
+    about = [
+        counts.describe(),
+        f"cli.md: {commands} commands, {options} arguments",
+        f"api.md: {objects} objects (rendered by mkdocstrings)",
+    ]
     return {"protocol.md": protocol, "cli.md": cli, "api.md": api}, about
 
 
@@ -51,8 +54,11 @@ def stale(generated: dict[str, str], folder: Path) -> list[str]:
         elif path.read_text(encoding="utf-8") != text:
             out.append(f"{_shown(path)} (out of date)")
     if folder.is_dir():
-        out += [f"{_shown(p)} (not generated: remove it, or generate it in tools/gen_docs.py)"
-                for p in sorted(folder.iterdir()) if p.is_file() and p.name not in generated]
+        out += [
+            f"{_shown(p)} (not generated: remove it, or generate it in tools/gen_docs.py)"
+            for p in sorted(folder.iterdir())
+            if p.is_file() and p.name not in generated
+        ]
     return out
 
 

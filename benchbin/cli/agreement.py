@@ -33,23 +33,33 @@ def agreement_text(rows: list[dict], by: str) -> str:
     from ..report.tables import agreement_table, to_markdown
 
     if not rows:
-        return ("no attempt carries the model's verdict (info.model_verdict): only `execution: dynamic` "
-                "runs with the backend param `model_verdict` on (the default) record it")
+        return (
+            "no attempt carries the model's verdict (info.model_verdict): only `execution: dynamic` "
+            "runs with the backend param `model_verdict` on (the default) record it"
+        )
     table = agreement_table(rows)
     if by != "policy":
         table.insert(1, by.capitalize(), [str(r[by]) for r in rows])
-    out = [to_markdown(table), "",
-           "Precision: of the grasps the model accepts, the fraction that lift. Recall: of the grasps that "
-           "lift, the fraction the model accepts. 95 % Wilson intervals in brackets.", ""]
+    out = [
+        to_markdown(table),
+        "",
+        "Precision: of the grasps the model accepts, the fraction that lift. Recall: of the grasps that "
+        "lift, the fraction the model accepts. 95 % Wilson intervals in brackets.",
+        "",
+    ]
     for r in rows:
         key = r["policy"] + (f", {by} {r[by]}" if by != "policy" else "")
         parts = []
         if r["lifted_but_rejected"]:
-            parts.append("lifted although the model rejects: " +
-                         ", ".join(f"{k} {v}" for k, v in r["lifted_but_rejected"].items()))
+            parts.append(
+                "lifted although the model rejects: "
+                + ", ".join(f"{k} {v}" for k, v in r["lifted_but_rejected"].items())
+            )
         if r["accepted_but_failed"]:
-            parts.append("failed although the model accepts: " +
-                         ", ".join(f"{k} {v}" for k, v in r["accepted_but_failed"].items()))
+            parts.append(
+                "failed although the model accepts: "
+                + ", ".join(f"{k} {v}" for k, v in r["accepted_but_failed"].items())
+            )
         if parts:
             out.append(f"- {key}: " + "; ".join(parts))
     return "\n".join(out).rstrip()
@@ -65,13 +75,19 @@ def cmd_agreement(args) -> int:
 
 
 def add_parser(sub, parser_class) -> None:
-    p = sub.add_parser("agreement", help="the quasi-static model's verdicts against dynamic outcomes",
-                       description="Per policy: the confusion table of the model's verdict (info.model_verdict, "
-                       "recorded on every dynamic attempt) against the lift, agreement, the model's precision "
-                       "and recall as a predictor of a lift, and the reasons behind disagreements.")
+    p = sub.add_parser(
+        "agreement",
+        help="the quasi-static model's verdicts against dynamic outcomes",
+        description="Per policy: the confusion table of the model's verdict (info.model_verdict, "
+        "recorded on every dynamic attempt) against the lift, agreement, the model's precision "
+        "and recall as a predictor of a lift, and the reasons behind disagreements.",
+    )
     p.add_argument("runs", nargs="+", help="run folders")
-    p.add_argument("--by", choices=("policy", "condition", "friction"), default="policy",
-                   help="split each policy's rows by condition or by the trial's friction (default: policy)")
+    p.add_argument(
+        "--by",
+        choices=("policy", "condition", "friction"),
+        default="policy",
+        help="split each policy's rows by condition or by the trial's friction (default: policy)",
+    )
     p.add_argument("--json", action="store_true", help="print the rows as JSON")
     p.set_defaults(func=cmd_agreement)
-

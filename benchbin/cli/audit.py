@@ -31,17 +31,29 @@ def cmd_audit(args) -> int:
 def add_parser(sub, parser_class) -> None:
     from .grasps import positive_int
 
-    p = sub.add_parser("audit", help="check that a protocol's results are reproducible under its seed",
-                       description="Run a sample of the protocol's trials in this process, again in this process, "
-                                   "and across worker processes; compare every attempt's observation, plan (grasp and "
-                                   "q rounded to 1e-6) and outcome; name any plugin whose outputs differ under the "
-                                   "same seed. Exit 0: reproducible; 3: not (or nothing to compare); 2: bad input.")
+    p = sub.add_parser(
+        "audit",
+        help="check that a protocol's results are reproducible under its seed",
+        description="Run a sample of the protocol's trials in this process, again in this process, "
+        "and across worker processes; compare every attempt's observation, plan (grasp and "
+        "q rounded to 1e-6) and outcome; name any plugin whose outputs differ under the "
+        "same seed. Exit 0: reproducible; 3: not (or nothing to compare); 2: bad input.",
+    )
     p.add_argument("protocol", help="protocol YAML file")
-    p.add_argument("--set", action="append", metavar="KEY=VALUE",
-                   help="override a protocol value, e.g. conditions.0.trials=2 (repeatable)")
-    p.add_argument("--trials", type=positive_int, default=3,
-                   help="trials per condition, each run for every policy (default 3; fewer when a condition has fewer)")
-    p.add_argument("--workers", type=positive_int, default=2,
-                   help="worker processes of the third run, at least 2 (default 2)")
+    p.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a protocol value, e.g. conditions.0.trials=2 (repeatable)",
+    )
+    p.add_argument(
+        "--trials",
+        type=positive_int,
+        default=3,
+        help="trials per condition, each run for every policy (default 3; fewer when a condition has fewer)",
+    )
+    p.add_argument(
+        "--workers", type=positive_int, default=2, help="worker processes of the third run, at least 2 (default 2)"
+    )
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(func=cmd_audit)

@@ -97,20 +97,24 @@ def resolve_objects(text: str, split: str, scale) -> Objects:
         return Objects(text, objs, objs.valid_names(), True)
     if p.is_file():
         if p.suffix.lower() not in suffixes:
-            raise InputError(f"{text}: expected an object-set name, SET/NAME, a folder of meshes or a mesh file "
-                             f"({', '.join(suffixes)})")
+            raise InputError(
+                f"{text}: expected an object-set name, SET/NAME, a folder of meshes or a mesh file "
+                f"({', '.join(suffixes)})"
+            )
         return _mesh_file(p, scale)
     if p.suffix.lower() in suffixes + (".npz",):
         raise InputError(f"{text}: file not found")
     head, sep, rest = text.partition("/")
     if head not in registry.objectsets.names():
         if sep and p.parent.is_dir():  # FOLDER/NAME, as `grasps build FOLDER` prints it: the mesh file NAME.*
-            found = sorted((f for f in p.parent.iterdir()
-                            if f.is_file() and f.stem == p.name and f.suffix.lower() in suffixes),
-                           key=lambda f: suffixes.index(f.suffix.lower()))  # a URDF wins, as in a folder set
+            found = sorted(
+                (f for f in p.parent.iterdir() if f.is_file() and f.stem == p.name and f.suffix.lower() in suffixes),
+                key=lambda f: suffixes.index(f.suffix.lower()),
+            )  # a URDF wins, as in a folder set
             if not found:
-                raise InputError(f"{text}: no such file, and {p.parent} has no mesh file {p.name}.* "
-                                 f"({', '.join(suffixes)})")
+                raise InputError(
+                    f"{text}: no such file, and {p.parent} has no mesh file {p.name}.* ({', '.join(suffixes)})"
+                )
             return _mesh_file(found[0], scale)
         try:
             registry.objectsets.entry(head)  # raises, suggesting close names
@@ -132,9 +136,14 @@ def resolve_objects(text: str, split: str, scale) -> Objects:
 def _stats(db, name: str | None = None) -> dict:
     r = db.robust_epsilon
     q = np.percentile(r, [0, 25, 50, 75, 100]).tolist() if len(r) else []
-    return {"object": name or db.name, "grasps": len(db), "build_s": round(db.build_s, 3),
-            "robust_epsilon_quartiles": q, "fraction_above_delta": float((r > 0.002).mean()) if len(r) else 0.0,
-            "epsilon_median": float(np.median(db.epsilon)) if len(r) else None}
+    return {
+        "object": name or db.name,
+        "grasps": len(db),
+        "build_s": round(db.build_s, 3),
+        "robust_epsilon_quartiles": q,
+        "fraction_above_delta": float((r > 0.002).mean()) if len(r) else 0.0,
+        "epsilon_median": float(np.median(db.epsilon)) if len(r) else None,
+    }
 
 
 def _build_command(args) -> str:
@@ -164,16 +173,20 @@ def cmd_build(args) -> int:
     for name, db in built:
         rows.append(_stats(db, name))
         if not args.json:
-            print(f"{name:32s} {len(db):4d} grasps  {db.build_s:6.2f} s  "
-                  f"{100 * rows[-1]['fraction_above_delta']:5.1f}% above delta")
+            print(
+                f"{name:32s} {len(db):4d} grasps  {db.build_s:6.2f} s  "
+                f"{100 * rows[-1]['fraction_above_delta']:5.1f}% above delta"
+            )
     wall = time.perf_counter() - t0
     if args.json:
         print(json.dumps({"objects": rows, "wall_s": wall}, indent=2))
     else:
         n = sum(r["grasps"] for r in rows)
         empty = [r["object"] for r in rows if r["grasps"] == 0]
-        print(f"{len(rows)} object{'s' * (len(rows) != 1)}, {n} grasps in {wall:.1f} s "
-              f"({args.workers} worker{'s' * (args.workers != 1)})")
+        print(
+            f"{len(rows)} object{'s' * (len(rows) != 1)}, {n} grasps in {wall:.1f} s "
+            f"({args.workers} worker{'s' * (args.workers != 1)})"
+        )
         if empty:
             print(f"no graspable grasp found on: {', '.join(empty)}")
     return 0
@@ -219,7 +232,7 @@ def cmd_show(args) -> int:
     target = resolve_objects(args.objects, args.split, args.scale)
     cfg = _db_config(args)
     if not target.whole:  # one object: built on demand if missing (seconds), as a mesh file always was
-        (name, asset), = target.assets()
+        ((name, asset),) = target.assets()
         db = _cached(asset, cfg)
         if db is None:
             print(f"benchbin: {name}: not built yet; building it (one object)", file=sys.stderr)
@@ -281,8 +294,15 @@ def cmd_score(args) -> int:
     centred.apply_translation(-com)
     quality = cfg.quality
     quality.uncertainty.samples = args.samples
-    q = grasp_quality(Raycaster(centred), (center - com)[None], axis[None], args.width, args.friction, quality,
-                      np.random.default_rng(args.seed))
+    q = grasp_quality(
+        Raycaster(centred),
+        (center - com)[None],
+        axis[None],
+        args.width,
+        args.friction,
+        quality,
+        np.random.default_rng(args.seed),
+    )
     con = q.contacts
     out = {
         "epsilon": float(q.epsilon[0]),
@@ -296,8 +316,9 @@ def cmd_score(args) -> int:
         "samples": args.samples,
     }
     if con.found[0]:
-        out["contacts"] = [{"point": (con.points[0, j] + com).tolist(), "normal": (-con.normals[0, j]).tolist()}
-                           for j in range(2)]
+        out["contacts"] = [
+            {"point": (con.points[0, j] + com).tolist(), "normal": (-con.normals[0, j]).tolist()} for j in range(2)
+        ]
         if con.back_face[0]:
             out["reason"] = "a jaw starts inside the mesh (the grasp is wider than the gripper opens)"
     else:
@@ -306,8 +327,10 @@ def cmd_score(args) -> int:
     if args.json:
         print(json.dumps(out, indent=2))
     else:
-        print(f"epsilon {out['epsilon']:.5f}, robust epsilon {out['robust_epsilon']:.5f} "
-              f"({'above' if out['success'] else 'not above'} delta {out['threshold']})")
+        print(
+            f"epsilon {out['epsilon']:.5f}, robust epsilon {out['robust_epsilon']:.5f} "
+            f"({'above' if out['success'] else 'not above'} delta {out['threshold']})"
+        )
         for c in out["contacts"]:
             print(f"  contact at {np.round(c['point'], 5).tolist()}, normal {np.round(c['normal'], 3).tolist()}")
         if "reason" in out:
@@ -316,33 +339,47 @@ def cmd_score(args) -> int:
 
 
 def add_parser(sub, parser_class) -> None:
-    g = sub.add_parser("grasps", help="build, inspect and score grasp databases",
-                       description="The per-object grasp database (antipodal samples + robust epsilon) and "
-                                   "single-grasp scoring.")
+    g = sub.add_parser(
+        "grasps",
+        help="build, inspect and score grasp databases",
+        description="The per-object grasp database (antipodal samples + robust epsilon) and single-grasp scoring.",
+    )
     gs = g.add_subparsers(dest="grasps_cmd", required=True, parser_class=parser_class)
-    objects_help = ("object-set name (random_urdfs, primitives, ...), one object of a set (primitives/box_40x40x40), "
-                    "a folder of meshes or a mesh file")
-    b = gs.add_parser("build", help="build (or refresh) the database of an object set, mesh folder or mesh",
-                      description="Sample up to 100 antipodal grasps per object and compute their robust "
-                                  "epsilon; cached by mesh content and config.")
-    s = gs.add_parser("show", help="counts and epsilon distribution of database entries",
-                      description="Show what `grasps build` built: a set or folder (a table of its objects; "
-                                  "nothing is built), one object of a set or a mesh file (built if missing), "
-                                  "or a database file (.npz).")
+    objects_help = (
+        "object-set name (random_urdfs, primitives, ...), one object of a set (primitives/box_40x40x40), "
+        "a folder of meshes or a mesh file"
+    )
+    b = gs.add_parser(
+        "build",
+        help="build (or refresh) the database of an object set, mesh folder or mesh",
+        description="Sample up to 100 antipodal grasps per object and compute their robust "
+        "epsilon; cached by mesh content and config.",
+    )
+    s = gs.add_parser(
+        "show",
+        help="counts and epsilon distribution of database entries",
+        description="Show what `grasps build` built: a set or folder (a table of its objects; "
+        "nothing is built), one object of a set or a mesh file (built if missing), "
+        "or a database file (.npz).",
+    )
     b.add_argument("objects", help=objects_help)
     s.add_argument("objects", metavar="OBJECTS_OR_NPZ", help=objects_help + ", or a database file (.npz)")
     for p in (b, s):
-        p.add_argument("--split", default="test", choices=["train", "test", "all"],
-                       help="of an object set (default test)")
+        p.add_argument(
+            "--split", default="test", choices=["train", "test", "all"], help="of an object set (default test)"
+        )
         p.add_argument("--scale", type=positive_float, default=None, help="mesh scale (default: fit the gripper)")
         p.add_argument("--samples", type=positive_int, default=None, help="Monte-Carlo samples (default 25)")
         p.add_argument("--json", action="store_true")
     b.add_argument("--workers", type=positive_int, default=1, help="worker processes, at least 1 (default 1)")
     b.set_defaults(func=cmd_build)
     s.set_defaults(func=cmd_show)
-    sc = gs.add_parser("score", help="epsilon and robust epsilon of one grasp on a mesh",
-                       description="Score one parallel-jaw grasp: the jaws open to --width, centred on --center, "
-                                   "close along --axis (mesh frame, metres; the mesh is used as given).")
+    sc = gs.add_parser(
+        "score",
+        help="epsilon and robust epsilon of one grasp on a mesh",
+        description="Score one parallel-jaw grasp: the jaws open to --width, centred on --center, "
+        "close along --axis (mesh frame, metres; the mesh is used as given).",
+    )
     sc.add_argument("mesh")
     sc.add_argument("--center", type=float, nargs=3, required=True, metavar=("X", "Y", "Z"))
     sc.add_argument("--axis", type=float, nargs=3, required=True, metavar=("AX", "AY", "AZ"))

@@ -12,18 +12,34 @@ def add_run_args(p) -> None:
     """``benchbin run``'s options for running recorded heaps."""
     from ..heaps.place import DEFAULT_TOLERANCE_M
 
-    p.add_argument("--heaps", nargs="+", metavar="MANIFEST",
-                   help="run these recorded heaps (manifest files, folders of them, or glob patterns) instead of "
-                        "sampling; each becomes one trial of every policy")
-    p.add_argument("--heaps-condition", metavar="NAME",
-                   help="with --heaps: run every manifest in this condition (trials numbered in sorted order) "
-                        "instead of its recorded one")
-    p.add_argument("--heap-tolerance", type=float, default=DEFAULT_TOLERANCE_M, metavar="M",
-                   help=f"with --heaps: refuse a heap whose objects move more than M metres while the placed heap "
-                        f"comes to rest (default {DEFAULT_TOLERANCE_M})")
-    p.add_argument("--heap-moved", choices=["refuse", "warn"], default="refuse",
-                   help="with --heaps: a heap that moves more than the tolerance ends its trial as an error "
-                        "(refuse, the default) or runs as the engine holds it, with a warning (warn)")
+    p.add_argument(
+        "--heaps",
+        nargs="+",
+        metavar="MANIFEST",
+        help="run these recorded heaps (manifest files, folders of them, or glob patterns) instead of "
+        "sampling; each becomes one trial of every policy",
+    )
+    p.add_argument(
+        "--heaps-condition",
+        metavar="NAME",
+        help="with --heaps: run every manifest in this condition (trials numbered in sorted order) "
+        "instead of its recorded one",
+    )
+    p.add_argument(
+        "--heap-tolerance",
+        type=float,
+        default=DEFAULT_TOLERANCE_M,
+        metavar="M",
+        help=f"with --heaps: refuse a heap whose objects move more than M metres while the placed heap "
+        f"comes to rest (default {DEFAULT_TOLERANCE_M})",
+    )
+    p.add_argument(
+        "--heap-moved",
+        choices=["refuse", "warn"],
+        default="refuse",
+        help="with --heaps: a heap that moves more than the tolerance ends its trial as an error "
+        "(refuse, the default) or runs as the engine holds it, with a warning (warn)",
+    )
 
 
 def heap_selection(args, protocol):
@@ -50,11 +66,17 @@ def warn_heaps(run_dir) -> None:
     for msg in mismatched[:5]:
         print(f"benchbin: warning: {msg}", file=sys.stderr)
     if len(mismatched) > 5:
-        print(f"benchbin: warning: ... {len(mismatched)} trials in all met another heap than their manifest",
-              file=sys.stderr)
+        print(
+            f"benchbin: warning: ... {len(mismatched)} trials in all met another heap than their manifest",
+            file=sys.stderr,
+        )
     if moved:
-        print(f"benchbin: warning: {len(moved)} trial(s) ran on a heap the engine moved past --heap-tolerance: "
-              + "; ".join(moved[:5]) + (" ..." if len(moved) > 5 else ""), file=sys.stderr)
+        print(
+            f"benchbin: warning: {len(moved)} trial(s) ran on a heap the engine moved past --heap-tolerance: "
+            + "; ".join(moved[:5])
+            + (" ..." if len(moved) > 5 else ""),
+            file=sys.stderr,
+        )
 
 
 def _scale(text: str) -> float:
@@ -79,20 +101,28 @@ def cmd_heap_show(args) -> int:
     if args.dpi <= 0:
         raise InputError(f"--dpi: must be > 0 (got {args.dpi})")
     info = write_layout(m, Path(args.out), _scale(args.scale), args.dpi)
-    print(f"wrote {args.out}: {info['width_px']} x {info['height_px']} px at {args.dpi} dpi = "
-          f"{info['width_cm']:.1f} x {info['height_cm']:.1f} cm on paper (scale {args.scale}); print at 100 %")
+    print(
+        f"wrote {args.out}: {info['width_px']} x {info['height_px']} px at {args.dpi} dpi = "
+        f"{info['width_cm']:.1f} x {info['height_cm']:.1f} cm on paper (scale {args.scale}); print at 100 %"
+    )
     return 0
 
 
 def add_parser(sub, parser_class) -> None:
-    p = sub.add_parser("heap", help="recorded heaps (RUN_DIR/heaps/<condition>/<trial>.json)",
-                       description="Work with heap manifests, the settled initial heap every trial writes.")
+    p = sub.add_parser(
+        "heap",
+        help="recorded heaps (RUN_DIR/heaps/<condition>/<trial>.json)",
+        description="Work with heap manifests, the settled initial heap every trial writes.",
+    )
     hs = p.add_subparsers(dest="heap_cmd", required=True, parser_class=parser_class)
-    s = hs.add_parser("show", help="a heap's objects as a table, or a 1:1 top view to rebuild it on a table",
-                      description="Without --out: a table of the objects (name, x, y, yaw, height). With --out: a "
-                                  "PNG top view at the given scale (1:1 by default: printed at 100 %, 1 cm on paper "
-                                  "is 1 cm on the table), with each object's outline, name and number, a 5 cm grid, "
-                                  "a 10 cm scale bar, the camera's position and the bin walls if any.")
+    s = hs.add_parser(
+        "show",
+        help="a heap's objects as a table, or a 1:1 top view to rebuild it on a table",
+        description="Without --out: a table of the objects (name, x, y, yaw, height). With --out: a "
+        "PNG top view at the given scale (1:1 by default: printed at 100 %, 1 cm on paper "
+        "is 1 cm on the table), with each object's outline, name and number, a 5 cm grid, "
+        "a 10 cm scale bar, the camera's position and the bin walls if any.",
+    )
     s.add_argument("manifest", help="a heap manifest (.json)")
     s.add_argument("--out", metavar="PNG", help="write the top view here")
     s.add_argument("--scale", default="1:1", help="paper:table, e.g. 1:1 (default) or 1:2")

@@ -66,23 +66,32 @@ def cmd_validate(args) -> int:
         d = protocol.dataset
         who = f"of {d.rollout_policy.key}" if d.rollout_policy is not None else f"at eps {d.eps}"
         jobs = f"{d.rollouts} rollouts {who}" if d.kind == "dexnet-2.1" else "one job per object"
-        print(f"  name: {summary['name']}, makes a {d.kind} dataset ({jobs}; max datapoints "
-              f"{d.max_datapoints or 'all'}), seed {protocol.seed}")
+        print(
+            f"  name: {summary['name']}, makes a {d.kind} dataset ({jobs}; max datapoints "
+            f"{d.max_datapoints or 'all'}), seed {protocol.seed}"
+        )
         print(f"  valid objects: {', '.join(str(v) for v in summary['objects'].values())}")
         return EXIT_OK
     if protocol.classification is not None:
         c = protocol.classification
-        print(f"  name: {summary['name']}, scores {', '.join(e.label for e in c.classifiers)} on the dataset "
-              f"{c.dataset.path} ({c.split}-wise {1 - c.val_fraction:.0%}/{c.val_fraction:.0%} split), seed {protocol.seed}")
+        print(
+            f"  name: {summary['name']}, scores {', '.join(e.label for e in c.classifiers)} on the dataset "
+            f"{c.dataset.path} ({c.split}-wise {1 - c.val_fraction:.0%}/{c.val_fraction:.0%} split), seed "
+            f"{protocol.seed}"
+        )
         return EXIT_OK
     if protocol.train is not None:
         t = protocol.train
         if t.kind is not None:
-            print(f"  name: {summary['name']}, fits the {t.kind} baseline {t.model_name!r} (into {t.out_dir}) on the "
-                  f"fc4 features of {t.init} for the dataset {t.dataset.path}, seed {protocol.seed}")
+            print(
+                f"  name: {summary['name']}, fits the {t.kind} baseline {t.model_name!r} (into {t.out_dir}) on the "
+                f"fc4 features of {t.init} for the dataset {t.dataset.path}, seed {protocol.seed}"
+            )
             return EXIT_OK
-        print(f"  name: {summary['name']}, trains model {t.model_name!r} (into {t.out_dir}) on the dataset "
-              f"{t.dataset.path}{' from ' + t.init if t.init else ' from scratch'}, seed {protocol.seed}")
+        print(
+            f"  name: {summary['name']}, trains model {t.model_name!r} (into {t.out_dir}) on the dataset "
+            f"{t.dataset.path}{' from ' + t.init if t.init else ' from scratch'}, seed {protocol.seed}"
+        )
         return EXIT_OK
     print(f"  name: {summary['name']}, backend: {summary['backend']}, seed {protocol.seed}")
     print(f"  policies: {', '.join(summary['policies'])}")
@@ -112,31 +121,53 @@ def cmd_run(args) -> int:
     if protocol.classification is not None:
         from ..learn.classification import run_classification
 
-        run_classification(protocol, args.protocol, out, workers=workers, progress=not args.no_progress,
-                           executor=args.executor)
+        run_classification(
+            protocol, args.protocol, out, workers=workers, progress=not args.no_progress, executor=args.executor
+        )
         print(f"classification run written to {out} in {time.perf_counter() - t0:.1f} s")
         return _report(out, None, args.json)
     if protocol.train is not None:
         from ..learn.train_protocol import run_training
 
-        card = run_training(protocol, args.protocol, out, workers=workers, resume=args.resume,
-                            progress=not args.no_progress, executor=args.executor)
+        card = run_training(
+            protocol,
+            args.protocol,
+            out,
+            workers=workers,
+            resume=args.resume,
+            progress=not args.no_progress,
+            executor=args.executor,
+        )
         summary = json.loads((out / "train.json").read_text())
         best = summary.get("best_epoch")  # keep_best: the epoch whose weights the card holds
-        final = summary["validation"] if "validation" in summary else summary["curve"][(best or len(summary["curve"])) - 1]
+        final = (
+            summary["validation"] if "validation" in summary else summary["curve"][(best or len(summary["curve"])) - 1]
+        )
         if args.json:
             print(json.dumps({"model_card": str(card), "run_dir": str(out), **final}))
         else:
             which = f"epoch {best} of {len(summary['curve'])} (keep_best), " if best else ""
-            print(f"model written to {card} in {time.perf_counter() - t0:.1f} s (run {out}): {which}validation "
-                  f"accuracy {final['val_accuracy']:.4f}, AP {final['val_ap']}")
+            print(
+                f"model written to {card} in {time.perf_counter() - t0:.1f} s (run {out}): {which}validation "
+                f"accuracy {final['val_accuracy']:.4f}, AP {final['val_ap']}"
+            )
         return EXIT_OK
     backend = make_backend(protocol)
     info = backend.info().to_dict()
     backend.close()
-    run_dir = run_protocol(protocol, args.protocol, out, workers=workers, resume=args.resume,
-                           overrides=args.set or [], progress=not args.no_progress, backend_info=info,
-                           executor=args.executor, record=args.record, heaps=heaps)
+    run_dir = run_protocol(
+        protocol,
+        args.protocol,
+        out,
+        workers=workers,
+        resume=args.resume,
+        overrides=args.set or [],
+        progress=not args.no_progress,
+        backend_info=info,
+        executor=args.executor,
+        record=args.record,
+        heaps=heaps,
+    )
     print(f"run written to {run_dir} in {time.perf_counter() - t0:.1f} s")
     from .heap import warn_heaps
 
@@ -156,8 +187,11 @@ def _warn_failing_policies(run_dir: Path) -> None:
     for policy, rows in sorted(calls.items()):
         if rows and all(r.get("error") for r in rows):
             first = str(rows[0]["error"]).splitlines()[0][:300]
-            print(f"benchbin: warning: policy {policy!r} raised on every one of its {len(rows)} plan calls, so its "
-                  f"results measure nothing; the first error: {first}", file=sys.stderr)
+            print(
+                f"benchbin: warning: policy {policy!r} raised on every one of its {len(rows)} plan calls, so its "
+                f"results measure nothing; the first error: {first}",
+                file=sys.stderr,
+            )
 
 
 def _print_sequential(run_dir: Path, as_json: bool) -> None:
@@ -199,16 +233,26 @@ def _run_dataset(args, protocol, out: Path, workers: int, t0: float) -> int:
     from ..dataset.generate import generate_dataset
     from ..dataset.reader import Dataset
 
-    path = generate_dataset(protocol, args.protocol, out, workers=workers, resume=args.resume,
-                            overrides=args.set or [], progress=not args.no_progress, executor=args.executor)
+    path = generate_dataset(
+        protocol,
+        args.protocol,
+        out,
+        workers=workers,
+        resume=args.resume,
+        overrides=args.set or [],
+        progress=not args.no_progress,
+        executor=args.executor,
+    )
     info = dataset_info(Dataset.open(path))
     if args.json:
         print(json.dumps(info))
     else:
         rate = info["positive_rate"]
-        print(f"dataset written to {path} in {time.perf_counter() - t0:.1f} s: {info['datapoints']} datapoints "
-              f"({info['kind']}), positive rate {'n/a' if rate is None else f'{100 * rate:.1f} %'}, "
-              f"{info['shards']} shards")
+        print(
+            f"dataset written to {path} in {time.perf_counter() - t0:.1f} s: {info['datapoints']} datapoints "
+            f"({info['kind']}), positive rate {'n/a' if rate is None else f'{100 * rate:.1f} %'}, "
+            f"{info['shards']} shards"
+        )
     return EXIT_OK
 
 
@@ -217,16 +261,30 @@ def _report(run_dir: Path, out_dir, as_json: bool, args=None) -> int:
     from ..report.build import ReportOptions, build_report, write_report
 
     dirs = [Path(d) for d in (args.run_dirs if args is not None else [run_dir])]
-    if len(dirs) == 1 and (dirs[0] / "classification.json").exists() and (args is None or not (args.csv or args.parquet)):
+    if (
+        len(dirs) == 1
+        and (dirs[0] / "classification.json").exists()
+        and (args is None or not (args.csv or args.parquet))
+    ):
         return _report_classification(dirs[0], out_dir, as_json)
-    opts = ReportOptions(figures=not as_json) if args is None else ReportOptions(
-        reference=args.reference, bootstrap=args.bootstrap, permutations=args.bootstrap, seed=args.seed,
-        figures=not as_json)
+    opts = (
+        ReportOptions(figures=not as_json)
+        if args is None
+        else ReportOptions(
+            reference=args.reference,
+            bootstrap=args.bootstrap,
+            permutations=args.bootstrap,
+            seed=args.seed,
+            figures=not as_json,
+        )
+    )
     report = build_report(dirs, opts)
     if args is not None and (args.csv or args.parquet):
         if not report.trial_runs:
-            raise InputError("--csv/--parquet: no trial run among the folders given (classification runs have no "
-                             "attempt or trial tables)")
+            raise InputError(
+                "--csv/--parquet: no trial run among the folders given (classification runs have no "
+                "attempt or trial tables)"
+            )
         from ..report.export import export_tables
 
         names = [r["name"] for r in report.runs]
@@ -250,8 +308,10 @@ def _report(run_dir: Path, out_dir, as_json: bool, args=None) -> int:
         print(to_markdown(results_table(report.rows)))
     if report.clutter_markdown:  # a clutter-removal protocol: GSR/DR as GIGA prints them
         print("\n" + report.clutter_markdown.rstrip())
-    print(f"\nreport written to {out.resolve() / 'report.md'} and {out.resolve() / 'report.html'}"
-          + (f" (replacing the report that was there: {replaced})" if replaced else ""))
+    print(
+        f"\nreport written to {out.resolve() / 'report.md'} and {out.resolve() / 'report.html'}"
+        + (f" (replacing the report that was there: {replaced})" if replaced else "")
+    )
     return EXIT_OK
 
 
@@ -338,8 +398,10 @@ def cmd_plan(args) -> int:
         print(f"no grasp: {out['reason']} ({dt:.3f} s)")
     else:
         u, v = out["center_px"]
-        print(f"grasp at pixel (u={u:.1f}, v={v:.1f}), angle {np.degrees(out['angle_rad']):.1f} deg, depth "
-              f"{out['depth_m']:.4f} m, width {out['width_m']:.3f} m, q = {out['q']:.3f} ({dt:.3f} s)")
+        print(
+            f"grasp at pixel (u={u:.1f}, v={v:.1f}), angle {np.degrees(out['angle_rad']):.1f} deg, depth "
+            f"{out['depth_m']:.4f} m, width {out['width_m']:.3f} m, q = {out['q']:.3f} ({dt:.3f} s)"
+        )
     return EXIT_OK
 
 
@@ -349,89 +411,138 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("-v", "--verbose", action="store_true", help="log more")
     sub = ap.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
 
-    p = sub.add_parser("list", help="list registered policies, backends or object sets, or the shipped protocols",
-                       description="List the plugins registered through entry points, or the protocols benchbin "
-                                   "ships (with the path to run each by).")
+    p = sub.add_parser(
+        "list",
+        help="list registered policies, backends or object sets, or the shipped protocols",
+        description="List the plugins registered through entry points, or the protocols benchbin "
+        "ships (with the path to run each by).",
+    )
     p.add_argument("what", choices=["policies", "backends", "objectsets", "protocols"])
     p.set_defaults(func=cmd_list)
 
     def protocol_args(p):
         p.add_argument("protocol", help="protocol YAML file")
-        p.add_argument("--set", action="append", metavar="KEY=VALUE",
-                       help="override a protocol value, e.g. conditions.0.trials=2 (repeatable)")
+        p.add_argument(
+            "--set",
+            action="append",
+            metavar="KEY=VALUE",
+            help="override a protocol value, e.g. conditions.0.trials=2 (repeatable)",
+        )
 
-    p = sub.add_parser("validate", help="check a protocol without running it",
-                       description="Load and validate a protocol: schema, plugins and their params, object sets.")
+    p = sub.add_parser(
+        "validate",
+        help="check a protocol without running it",
+        description="Load and validate a protocol: schema, plugins and their params, object sets.",
+    )
     protocol_args(p)
     p.set_defaults(func=cmd_validate)
 
-    p = sub.add_parser("run", help="run a protocol and store every attempt",
-                       description="Run every (condition, trial, policy) of a protocol; results go to a run "
-                                   "directory as they happen. --resume finishes a killed run.")
+    p = sub.add_parser(
+        "run",
+        help="run a protocol and store every attempt",
+        description="Run every (condition, trial, policy) of a protocol; results go to a run "
+        "directory as they happen. --resume finishes a killed run.",
+    )
     protocol_args(p)
     p.add_argument("--out", help="run directory (default results/<name>-<time>)")
     from .grasps import positive_int
 
-    p.add_argument("--workers", type=positive_int, default=None,
-                   help=f"worker processes, at least 1 (default: the CPU count, {os.cpu_count() or 1} here)")
-    p.add_argument("--executor", choices=["local", "ray"], default="local",
-                   help="local process pool, or Ray actors (a cluster if RAY_ADDRESS is set)")
+    p.add_argument(
+        "--workers",
+        type=positive_int,
+        default=None,
+        help=f"worker processes, at least 1 (default: the CPU count, {os.cpu_count() or 1} here)",
+    )
+    p.add_argument(
+        "--executor",
+        choices=["local", "ray"],
+        default="local",
+        help="local process pool, or Ray actors (a cluster if RAY_ADDRESS is set)",
+    )
     p.add_argument("--resume", action="store_true", help="finish the missing trials of --out")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true", help="print the summary rows as JSON at the end")
-    p.add_argument("--record", action="store_true",
-                   help="write a rerun replay of every trial to RUN_DIR/replays (needs benchbin[record])")
+    p.add_argument(
+        "--record",
+        action="store_true",
+        help="write a rerun replay of every trial to RUN_DIR/replays (needs benchbin[record])",
+    )
     from .heap import add_run_args as add_heap_run_args
 
     add_heap_run_args(p)
     p.set_defaults(func=cmd_run)
 
-    p = sub.add_parser("view", help="open a trial's replay in the rerun viewer",
-                       description="Open the rerun replay of one trial of a run recorded with --record; without "
-                                   "a display (or with --print) print its path. Without --trial, list the "
-                                   "recorded trials.")
+    p = sub.add_parser(
+        "view",
+        help="open a trial's replay in the rerun viewer",
+        description="Open the rerun replay of one trial of a run recorded with --record; without "
+        "a display (or with --print) print its path. Without --trial, list the "
+        "recorded trials.",
+    )
     p.add_argument("run_dir")
     p.add_argument("--trial", metavar="KEY", help="trial key condition/trial/policy, e.g. heap5/0/random")
     p.add_argument("--print", action="store_true", help="print the path instead of opening the viewer")
     p.set_defaults(func=cmd_view)
 
-    p = sub.add_parser("report", help="turn runs into the paper's tables, with intervals and paired tests",
-                       description="Success rate, AP, percent cleared and PPH per condition and policy with 95 % "
-                                   "cluster-bootstrap intervals, paired comparisons against a reference policy (Holm-"
-                                   "corrected), figures; writes report.md, report.html and figures/*.png (or prints "
-                                   "JSON with --json). Several runs line up by condition and policy.")
+    p = sub.add_parser(
+        "report",
+        help="turn runs into the paper's tables, with intervals and paired tests",
+        description="Success rate, AP, percent cleared and PPH per condition and policy with 95 % "
+        "cluster-bootstrap intervals, paired comparisons against a reference policy (Holm-"
+        "corrected), figures; writes report.md, report.html and figures/*.png (or prints "
+        "JSON with --json). Several runs line up by condition and policy.",
+    )
     p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR")
     p.add_argument("--out", help="report directory (default reports/<run name>[+<run name>...])")
-    p.add_argument("--json", action="store_true",
-                   help='print {"rows": [...], "comparisons": [...], "runs": [...]} instead of writing files')
-    p.add_argument("--reference", metavar="NAME",
-                   help="policy the others are compared with (default: the protocol's report.reference, else its "
-                        "first policy)")
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help='print {"rows": [...], "comparisons": [...], "runs": [...]} instead of writing files',
+    )
+    p.add_argument(
+        "--reference",
+        metavar="NAME",
+        help="policy the others are compared with (default: the protocol's report.reference, else its first policy)",
+    )
     p.add_argument("--csv", metavar="DIR", help="also write attempts.csv and trials.csv to DIR")
     p.add_argument("--parquet", metavar="DIR", help="also write attempts.parquet and trials.parquet to DIR")
-    p.add_argument("--bootstrap", type=positive_int, default=2000,
-                   help="bootstrap resamples per interval and permutations per test (default 2000)")
+    p.add_argument(
+        "--bootstrap",
+        type=positive_int,
+        default=2000,
+        help="bootstrap resamples per interval and permutations per test (default 2000)",
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of the resampling (default 0)")
     p.set_defaults(func=cmd_report)
 
-    p = sub.add_parser("power", help="trials needed to detect a difference in success rate",
-                       description="Paired trials per condition for a two-sided test to detect --delta in success rate "
-                                   "between each policy and the reference, from a pilot run's per-trial variance or, "
-                                   "without one, from a stated assumption.")
+    p = sub.add_parser(
+        "power",
+        help="trials needed to detect a difference in success rate",
+        description="Paired trials per condition for a two-sided test to detect --delta in success rate "
+        "between each policy and the reference, from a pilot run's per-trial variance or, "
+        "without one, from a stated assumption.",
+    )
     protocol_args(p)
     p.add_argument("--delta", type=float, required=True, help="difference in success rate, e.g. 0.05")
     p.add_argument("--pilot", metavar="RUN_DIR", help="a pilot run of this protocol (fewer trials)")
     p.add_argument("--reference", metavar="NAME", help="reference policy (default as for report)")
     p.add_argument("--alpha", type=float, default=0.05, help="test level (default 0.05)")
     p.add_argument("--power", type=float, default=0.8, help="power (default 0.8)")
-    p.add_argument("--rate", type=float, default=0.5,
-                   help="without --pilot: the assumed success rate of both policies (default 0.5)")
+    p.add_argument(
+        "--rate",
+        type=float,
+        default=0.5,
+        help="without --pilot: the assumed success rate of both policies (default 0.5)",
+    )
     p.add_argument("--json", action="store_true", help="print the plan as JSON")
     p.set_defaults(func=cmd_power)
 
-    p = sub.add_parser("plan", help="run a policy on one depth image",
-                       description="Plan one grasp on a depth image (.npy, metres, HxW or HxWx1; 0 or NaN = "
-                                   "no return) with intrinsics JSON {fx, fy, cx, cy, width, height}.")
+    p = sub.add_parser(
+        "plan",
+        help="run a policy on one depth image",
+        description="Plan one grasp on a depth image (.npy, metres, HxW or HxWx1; 0 or NaN = "
+        "no return) with intrinsics JSON {fx, fy, cx, cy, width, height}.",
+    )
     p.add_argument("--policy", required=True)
     p.add_argument("--depth", required=True, help=".npy depth image in metres")
     p.add_argument("--intrinsics", required=True, help="JSON with fx, fy, cx, cy, width, height")
@@ -486,8 +597,11 @@ def main(argv: list[str] | None = None) -> int:
 
 def _main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
-                        format="benchbin: %(levelname)s: %(message)s", stream=sys.stderr)
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING,
+        format="benchbin: %(levelname)s: %(message)s",
+        stream=sys.stderr,
+    )
     try:
         return args.func(args)
     except InputError as exc:

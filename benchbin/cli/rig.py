@@ -50,18 +50,32 @@ def cmd_serve(args) -> int:
     widths = parse_width_range(args.gripper_width_m) if args.gripper_width_m else None
     driver = make_driver(args.driver, _params(args), Console(sys.stdin, sys.stderr))
     try:
-        server = open_server(driver, token, _state_dir(args), box, gripper_width_m=widths,
-                             max_tilt_deg=args.max_tilt_deg, lease_idle_s=args.lease_idle_s, host=args.host,
-                             port=args.port, cert=args.cert, key=args.key,
-                             allow_insecure_remote=args.allow_insecure_remote,
-                             max_request_bytes=args.max_request_bytes, request_timeout_s=args.request_timeout_s,
-                             max_connections=args.max_connections)
+        server = open_server(
+            driver,
+            token,
+            _state_dir(args),
+            box,
+            gripper_width_m=widths,
+            max_tilt_deg=args.max_tilt_deg,
+            lease_idle_s=args.lease_idle_s,
+            host=args.host,
+            port=args.port,
+            cert=args.cert,
+            key=args.key,
+            allow_insecure_remote=args.allow_insecure_remote,
+            max_request_bytes=args.max_request_bytes,
+            request_timeout_s=args.request_timeout_s,
+            max_connections=args.max_connections,
+        )
     except BaseException:
         driver.close()
         raise
-    print(f"benchbin rig: driver {args.driver} serving on {server.url} (state in {server.service.state.folder}, "
-          f"workspace box {server.service.workspace.describe()}, {server.service.limits.describe()})",
-          file=sys.stderr, flush=True)
+    print(
+        f"benchbin rig: driver {args.driver} serving on {server.url} (state in {server.service.state.folder}, "
+        f"workspace box {server.service.workspace.describe()}, {server.service.limits.describe()})",
+        file=sys.stderr,
+        flush=True,
+    )
     try:
         server.serve_forever()
     except KeyboardInterrupt:
@@ -80,8 +94,10 @@ def cmd_release(args) -> int:
     if r is None:
         print(f"benchbin rig release: {out.get('message', 'nothing to release')} ({folder})")
     else:
-        print(f"benchbin rig release: trial {r['key']} ({r['uid']}) released; its run cannot continue it "
-              f"(logged in {folder / 'state.jsonl'})")
+        print(
+            f"benchbin rig release: trial {r['key']} ({r['uid']}) released; its run cannot continue it "
+            f"(logged in {folder / 'state.jsonl'})"
+        )
     return 0
 
 
@@ -118,15 +134,22 @@ def cmd_status(args) -> int:
         print(json.dumps(st, indent=2))
         return 0
     d, t = st["driver"], st.get("trial")
-    print(f"rig at {args.url}: wire protocol {st['protocol']}, benchbin {st['benchbin']}, driver {d.get('name')} "
-          f"({d.get('description', '')}){', STOPPED' if st.get('stopped') else ''}")
+    print(
+        f"rig at {args.url}: wire protocol {st['protocol']}, benchbin {st['benchbin']}, driver {d.get('name')} "
+        f"({d.get('description', '')}){', STOPPED' if st.get('stopped') else ''}"
+    )
     if t is None:
         print("  no trial under way")
     else:
-        held = ("ended by " + t["ended"]["by"]) if t.get("ended") else ("held by its run" if t.get("held") else
-                                                                          "its lease expired (free to take)")
-        print(f"  trial {t['key']} ({t['uid']}): {t['n_objects']} objects, {len(t['executed'])} executes, {held}"
-              + (f", running {t['running']}" if t.get("running") else ""))
+        held = (
+            ("ended by " + t["ended"]["by"])
+            if t.get("ended")
+            else ("held by its run" if t.get("held") else "its lease expired (free to take)")
+        )
+        print(
+            f"  trial {t['key']} ({t['uid']}): {t['n_objects']} objects, {len(t['executed'])} executes, {held}"
+            + (f", running {t['running']}" if t.get("running") else "")
+        )
     return 0
 
 
@@ -151,13 +174,19 @@ def add_parser(sub, parser_class) -> None:
     from ..rig.wire import MAX_REQUEST_BYTES
     from .grasps import positive_float, positive_int
 
-    r = sub.add_parser("rig", help="serve a robot cell (or a simulator) to `backend: rig` runs",
-                       description="The physical-rig adapter: `rig serve` puts a driver behind the authenticated "
-                                   "wire protocol (/v2/); `status` and `stop` talk to a running server, `release` ends a trial at the cell.")
+    r = sub.add_parser(
+        "rig",
+        help="serve a robot cell (or a simulator) to `backend: rig` runs",
+        description="The physical-rig adapter: `rig serve` puts a driver behind the authenticated "
+        "wire protocol (/v2/); `status` and `stop` talk to a running server, `release` ends a trial at the cell.",
+    )
     rs = r.add_subparsers(dest="rig_cmd", required=True, parser_class=parser_class)
-    s = rs.add_parser("serve", help="serve a driver over HTTP(S)",
-                      description=f"Serve a rig driver. The bearer token comes from ${TOKEN_ENV} or --token-file "
-                                  "(at least 16 characters; `benchbin rig token` makes one).")
+    s = rs.add_parser(
+        "serve",
+        help="serve a driver over HTTP(S)",
+        description=f"Serve a rig driver. The bearer token comes from ${TOKEN_ENV} or --token-file "
+        "(at least 16 characters; `benchbin rig token` makes one).",
+    )
     s.add_argument("--driver", required=True, help="sim, replay, or a registered driver (benchbin.rig_drivers)")
     s.add_argument("--host", default="127.0.0.1", help="interface to bind (default 127.0.0.1; others need TLS)")
     s.add_argument("--port", type=int, default=8765, help="port (default 8765; 0 = any free one)")
@@ -166,41 +195,73 @@ def add_parser(sub, parser_class) -> None:
     s.add_argument("--set", action="append", metavar="KEY=VALUE", help="sim: --set overrides of that protocol")
     s.add_argument("--folder", help="replay: the folder of recorded depth images")
     s.add_argument("--param", action="append", metavar="KEY=VALUE", help="another driver setting (repeatable)")
-    s.add_argument("--workspace", metavar="X0,Y0,Z0,X1,Y1,Z1",
-                   help="robot-frame box (m) every grasp waypoint must lie in (default: the driver's; sim: the "
-                        "protocol's)")
+    s.add_argument(
+        "--workspace",
+        metavar="X0,Y0,Z0,X1,Y1,Z1",
+        help="robot-frame box (m) every grasp waypoint must lie in (default: the driver's; sim: the protocol's)",
+    )
     s.add_argument("--state-dir", help="the server's journal (default: the benchbin cache's rig/<driver>)")
     s.add_argument("--fresh", action="store_true", help="set the previous journal aside and start with no trial")
     s.add_argument("--cert", help="TLS certificate (PEM)")
     s.add_argument("--key", help="TLS private key (PEM)")
-    s.add_argument("--allow-insecure-remote", action="store_true",
-                   help="allow a non-loopback --host without TLS (trusted networks only)")
-    s.add_argument("--max-request-bytes", type=positive_int, default=MAX_REQUEST_BYTES,
-                   help=f"largest request body accepted (default {MAX_REQUEST_BYTES})")
-    s.add_argument("--gripper-width-m", metavar="LO,HI",
-                   help="jaw openings (m) a grasp may ask for (default: the driver's; sim: 0 to the protocol's "
-                        "gripper.max_width_m)")
-    s.add_argument("--max-tilt-deg", type=positive_float, default=DEFAULT_MAX_TILT_DEG,
-                   help=f"largest angle between a grasp's approach and the robot frame's -z (default "
-                        f"{DEFAULT_MAX_TILT_DEG:g})")
-    s.add_argument("--lease-idle-s", type=positive_float, default=DEFAULT_IDLE_S,
-                   help=f"a trial's lease stops holding the cell after this long without a call (default "
-                        f"{DEFAULT_IDLE_S:g}; never while a call runs, e.g. while the console waits)")
-    s.add_argument("--request-timeout-s", type=positive_float, default=REQUEST_TIMEOUT_S,
-                   help=f"a request must arrive whole within this (default {REQUEST_TIMEOUT_S:g})")
-    s.add_argument("--max-connections", type=positive_int, default=MAX_CONNECTIONS,
-                   help=f"connections served at once; more get 503 (default {MAX_CONNECTIONS})")
+    s.add_argument(
+        "--allow-insecure-remote",
+        action="store_true",
+        help="allow a non-loopback --host without TLS (trusted networks only)",
+    )
+    s.add_argument(
+        "--max-request-bytes",
+        type=positive_int,
+        default=MAX_REQUEST_BYTES,
+        help=f"largest request body accepted (default {MAX_REQUEST_BYTES})",
+    )
+    s.add_argument(
+        "--gripper-width-m",
+        metavar="LO,HI",
+        help="jaw openings (m) a grasp may ask for (default: the driver's; sim: 0 to the protocol's "
+        "gripper.max_width_m)",
+    )
+    s.add_argument(
+        "--max-tilt-deg",
+        type=positive_float,
+        default=DEFAULT_MAX_TILT_DEG,
+        help=f"largest angle between a grasp's approach and the robot frame's -z (default {DEFAULT_MAX_TILT_DEG:g})",
+    )
+    s.add_argument(
+        "--lease-idle-s",
+        type=positive_float,
+        default=DEFAULT_IDLE_S,
+        help=f"a trial's lease stops holding the cell after this long without a call (default "
+        f"{DEFAULT_IDLE_S:g}; never while a call runs, e.g. while the console waits)",
+    )
+    s.add_argument(
+        "--request-timeout-s",
+        type=positive_float,
+        default=REQUEST_TIMEOUT_S,
+        help=f"a request must arrive whole within this (default {REQUEST_TIMEOUT_S:g})",
+    )
+    s.add_argument(
+        "--max-connections",
+        type=positive_int,
+        default=MAX_CONNECTIONS,
+        help=f"connections served at once; more get 503 (default {MAX_CONNECTIONS})",
+    )
     s.set_defaults(func=cmd_serve)
-    rel = rs.add_parser("release", help="end the cell's current trial (the operator, on the cell's machine)",
-                        description="End the trial that holds the cell, through the server's state folder (a "
-                                    "running server carries it out at once; logged in its journal). The trial's "
-                                    "run cannot continue it.")
+    rel = rs.add_parser(
+        "release",
+        help="end the cell's current trial (the operator, on the cell's machine)",
+        description="End the trial that holds the cell, through the server's state folder (a "
+        "running server carries it out at once; logged in its journal). The trial's "
+        "run cannot continue it.",
+    )
     rel.add_argument("--state-dir", help="the server's state folder")
     rel.add_argument("--driver", help="or the driver, for the default folder (the benchbin cache's rig/<driver>)")
     rel.add_argument("--reason", help="why (logged)")
     rel.set_defaults(func=cmd_release)
-    for name, fn, text in (("status", cmd_status, "the rig's driver and current trial"),
-                           ("stop", cmd_stop, "halt the rig's motion now")):
+    for name, fn, text in (
+        ("status", cmd_status, "the rig's driver and current trial"),
+        ("stop", cmd_stop, "halt the rig's motion now"),
+    ):
         p = rs.add_parser(name, help=text, description=text[0].upper() + text[1:] + ".")
         p.add_argument("--url", default="http://127.0.0.1:8765", help="the rig server (default http://127.0.0.1:8765)")
         p.add_argument("--token-env", default=TOKEN_ENV, help=f"variable holding the token (default {TOKEN_ENV})")

@@ -72,8 +72,16 @@ def _pose_grasps(asset, T: np.ndarray, db, db_cfg, spec, protocol, rng) -> tuple
     R, t = T[:3, :3], T[:3, 3]
     z_obj = R.T @ _DOWN
     w = protocol.gripper.max_width_m
-    c_p, a_p = sample_planar_grasps(asset.mesh, asset.raycaster(), z_obj, w, protocol.grasp_sampler,
-                                    protocol.quality.contacts, rng, max_grasps=spec.pose_grasps)
+    c_p, a_p = sample_planar_grasps(
+        asset.mesh,
+        asset.raycaster(),
+        z_obj,
+        w,
+        protocol.grasp_sampler,
+        protocol.quality.contacts,
+        rng,
+        max_grasps=spec.pose_grasps,
+    )
     centers, axes = [c_p], [a_p]
     if len(db):
         tilt = np.abs((db.axes @ R.T) @ _DOWN)
@@ -86,13 +94,19 @@ def _pose_grasps(asset, T: np.ndarray, db, db_cfg, spec, protocol, rng) -> tuple
     cw, aw = c @ R.T + t, a @ R.T
     obj = [ObjectState(0, asset.name, T, asset)]
     tip = protocol.gripper.finger_tip_beyond_m
-    keep = np.array([not approach_collisions(Grasp3D(cw[i], aw[i], _DOWN, w).frame(), w, protocol.gripper, tip, obj, 0.0)
-                     for i in range(len(c))], dtype=bool)
+    keep = np.array(
+        [
+            not approach_collisions(Grasp3D(cw[i], aw[i], _DOWN, w).frame(), w, protocol.gripper, tip, obj, 0.0)
+            for i in range(len(c))
+        ],
+        dtype=bool,
+    )
     if not keep.any():
         return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
     c, a = c[keep], a[keep]
-    q = grasp_quality(asset.raycaster(), c, a, w, db_cfg.friction, protocol.quality, rng,
-                      np.broadcast_to(z_obj, a.shape))
+    q = grasp_quality(
+        asset.raycaster(), c, a, w, db_cfg.friction, protocol.quality, rng, np.broadcast_to(z_obj, a.shape)
+    )
     return cw[keep], aw[keep], q.robust_epsilon
 
 
@@ -104,12 +118,18 @@ def object_task(ctx, job: ObjectJob) -> tuple[str, dict, dict, str | None]:
     objset = ctx.object_set(None)
     asset = objset.asset(job.name)
     rng = np.random.default_rng(job.seed)
-    db_cfg = DatabaseConfig(sampler=protocol.grasp_sampler, quality=protocol.quality,
-                            width_m=protocol.gripper.max_width_m)
+    db_cfg = DatabaseConfig(
+        sampler=protocol.grasp_sampler, quality=protocol.quality, width_m=protocol.gripper.max_width_m
+    )
     db = load_or_build(asset, db_cfg)
     poses = stable_poses(asset, spec.min_pose_probability, spec.max_poses)
     delta = protocol.quality.metric.threshold
-    crops, depth, eps, cols = [], [], [], {k: [] for k in ("pose_id", "camera_id", "grasp_id", "image_id", "pose_probability")}
+    crops, depth, eps, cols = (
+        [],
+        [],
+        [],
+        {k: [] for k in ("pose_id", "camera_id", "grasp_id", "image_id", "pose_probability")},
+    )
     for pid, (T, prob) in enumerate(poses):
         cw, aw, reps = _pose_grasps(asset, T, db, db_cfg, spec, protocol, rng)
         verts = asset.mesh.vertices @ T[:3, :3].T + T[:3, 3]
@@ -124,8 +144,10 @@ def object_task(ctx, job: ObjectJob) -> tuple[str, dict, dict, str | None]:
             if len(cw) == 0:
                 continue
             zc = cam.pose[:3, 2]
-            g2 = [Grasp3D(c, a - (a @ zc) * zc, zc, protocol.gripper.max_width_m).project(intr, cam.pose)
-                  for c, a in zip(cw, aw)]
+            g2 = [
+                Grasp3D(c, a - (a @ zc) * zc, zc, protocol.gripper.max_width_m).project(intr, cam.pose)
+                for c, a in zip(cw, aw)
+            ]
             uv = np.array([g.center_px for g in g2])
             inside = (uv[:, 0] >= 0) & (uv[:, 0] <= intr.width - 1) & (uv[:, 1] >= 0) & (uv[:, 1] <= intr.height - 1)
             idx = np.flatnonzero(inside)

@@ -6,7 +6,8 @@ labelled by their reward, as DAgger collects it) on a heap of Poisson(``heap_poi
 under the protocol's execution model (quasi-static: the paper's transitions) and stop rule
 (horizon ``stop.max_attempts``, T = 50, and ``stop.consecutive_failures``). ``eps`` is the
 probability of a random action, so "eps = 0.9" is Table 1's 90 % noise (the paper's Section 4.2
-states the complement; Table 1 and the supplement use this reading). Every executed action becomes a datapoint: the crop of the noisy observation the
+states the complement; Table 1 and the supplement use this reading). Every executed action becomes a datapoint: the
+crop of the noisy observation the
 action was planned on, at the action (``benchbin.vision.crop.grasp_crops``, the policies'
 function), its depth, the reward as the label, and the quasi-static robust epsilon of the grasp
 (0 where the model did not compute one: a collision, or jaws closing on nothing; the ``reason``
@@ -51,8 +52,9 @@ def rollout_protocol(protocol):
 
 def rollout_jobs(protocol) -> list[TrialJob]:
     key = rollout_policy(protocol.dataset).key
-    return [TrialJob(CONDITION, r, key, trial_seed(protocol.seed, CONDITION, r))
-            for r in range(protocol.dataset.rollouts)]
+    return [
+        TrialJob(CONDITION, r, key, trial_seed(protocol.seed, CONDITION, r)) for r in range(protocol.dataset.rollouts)
+    ]
 
 
 def rollout_task(ctx, job: TrialJob) -> tuple[str, dict, dict, str | None]:

@@ -37,8 +37,12 @@ def _kind_module(kind: str):
 
 
 def empty_result(key: str, columns: tuple[str, ...], problem: str):
-    arrays = {"crops": np.zeros((0, 32, 32), np.float32), "depth_m": np.zeros(0, np.float32),
-              "robust_epsilon": np.zeros(0, np.float32), "label": np.zeros(0, np.uint8)}
+    arrays = {
+        "crops": np.zeros((0, 32, 32), np.float32),
+        "depth_m": np.zeros(0, np.float32),
+        "robust_epsilon": np.zeros(0, np.float32),
+        "label": np.zeros(0, np.uint8),
+    }
     return key, arrays, {c: [] for c in columns}, problem
 
 
@@ -67,14 +71,24 @@ def dataset_jobs(protocol, base_dir: Path):
     return mod.rollout_protocol(protocol), mod.rollout_jobs(protocol), mod.rollout_task, mod.COLUMNS
 
 
-def generate_dataset(protocol, source: str, out_dir: Path, workers: int = 1, resume: bool = False,
-                     overrides: list[str] = (), progress: bool = True, executor: str = "local") -> Path:
+def generate_dataset(
+    protocol,
+    source: str,
+    out_dir: Path,
+    workers: int = 1,
+    resume: bool = False,
+    overrides: list[str] = (),
+    progress: bool = True,
+    executor: str = "local",
+) -> Path:
     spec = protocol.dataset
     if spec is None:
         raise DatasetError(f"{source}: not a dataset protocol (no 'dataset' section)")
     if protocol.policies:
-        raise DatasetError(f"{source}: policies: a dataset protocol runs its own supervisor (or its "
-                           "dataset.rollout_policy); remove 'policies'")
+        raise DatasetError(
+            f"{source}: policies: a dataset protocol runs its own supervisor (or its "
+            "dataset.rollout_policy); remove 'policies'"
+        )
     base_dir = Path(source).resolve().parent
     out_dir = Path(out_dir)
     phash = protocol_hash(protocol)
@@ -83,13 +97,21 @@ def generate_dataset(protocol, source: str, out_dir: Path, workers: int = 1, res
         writer = DatasetWriter.open_for_resume(out_dir, phash)
     else:
         meta = {
-            "name": protocol.name, "protocol_file": str(Path(source).resolve()), "overrides": list(overrides),
-            "protocol": json.loads(protocol.model_dump_json()), "protocol_hash": phash, "seed": protocol.seed,
-            "n_jobs": len(jobs), "versions": _versions(), "git_commit": _git_commit(), "command": sys.argv,
+            "name": protocol.name,
+            "protocol_file": str(Path(source).resolve()),
+            "overrides": list(overrides),
+            "protocol": json.loads(protocol.model_dump_json()),
+            "protocol_hash": phash,
+            "seed": protocol.seed,
+            "n_jobs": len(jobs),
+            "versions": _versions(),
+            "git_commit": _git_commit(),
+            "command": sys.argv,
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         }
-        writer = DatasetWriter.create(out_dir, spec.kind, meta, shard_size=spec.shard_size,
-                                      max_datapoints=spec.max_datapoints)
+        writer = DatasetWriter.create(
+            out_dir, spec.kind, meta, shard_size=spec.shard_size, max_datapoints=spec.max_datapoints
+        )
     done = writer.done_jobs()
     pending = [j for j in jobs if j.key not in done]
     log.info("%d of %d jobs to run (%d already done)", len(pending), len(jobs), len(jobs) - len(pending))

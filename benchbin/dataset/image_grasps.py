@@ -43,7 +43,8 @@ def image_grasp_datapoints(obs, backend, protocol, k: int, rng: np.random.Genera
     eps, labels, reasons, objects, grasps = [], [], [], [], []
     for c, a, d in zip(center, angle, z):
         g = Grasp2D((float(c[0]), float(c[1])), float(a), float(d), gripper.max_width_m).to_3d(
-            obs.intrinsics, obs.camera_pose)
+            obs.intrinsics, obs.camera_pose
+        )
         grasps.append(g)
         g, _, problem = backend.executable(g)
         if problem:
@@ -54,6 +55,12 @@ def image_grasp_datapoints(obs, backend, protocol, k: int, rng: np.random.Genera
         labels.append(int(j.success))
         reasons.append("success" if j.success else j.reason)
         objects.append(j.object_name or "")
-    return {"crops": grasp_crops(space.depth, center, angle), "depth_m": z.astype(np.float32),
-            "robust_epsilon": np.asarray(eps, np.float32), "label": np.asarray(labels, np.uint8),
-            "reason": reasons, "object": objects, "grasps": grasps}
+    return {
+        "crops": grasp_crops(space.depth, center, angle),
+        "depth_m": z.astype(np.float32),
+        "robust_epsilon": np.asarray(eps, np.float32),
+        "label": np.asarray(labels, np.uint8),
+        "reason": reasons,
+        "object": objects,
+        "grasps": grasps,
+    }

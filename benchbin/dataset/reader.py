@@ -80,8 +80,9 @@ class Dataset:
                 shape, got = _read_header(f)
                 item = () if name != "crops" else (s.crop_shape or shape[1:])  # empty shards: any
                 if got != dtype or shape != (s.datapoints, *item):
-                    raise DatasetError(f"{f}: array {got} {shape}, but the commit marker says "
-                                       f"{dtype} {(s.datapoints, *item)}")
+                    raise DatasetError(
+                        f"{f}: array {got} {shape}, but the commit marker says {dtype} {(s.datapoints, *item)}"
+                    )
             f = s.path / INDEX
             try:
                 part = pq.read_table(f).to_pandas()
@@ -98,14 +99,23 @@ class Dataset:
         if parts:
             index = pd.concat(parts, ignore_index=True)
         else:
-            cols = ["shard", "object", "image_id", "job", "label", "robust_epsilon",
-                    *sorted(set(manifest.get("columns") or ()) - {"object", "image_id"})]
+            cols = [
+                "shard",
+                "object",
+                "image_id",
+                "job",
+                "label",
+                "robust_epsilon",
+                *sorted(set(manifest.get("columns") or ()) - {"object", "image_id"}),
+            ]
             index = pd.DataFrame({c: [] for c in cols})
         index.insert(0, "row", np.arange(len(index), dtype=np.int64))
         ds = cls(path, manifest, shards, index, shapes.pop() if shapes else None)
         if manifest.get("complete") and manifest["counts"] != ds.counts:
-            raise DatasetError(f"{path / 'manifest.json'}: counts {json.dumps(manifest['counts'])} disagree with the "
-                               f"committed shards {json.dumps(ds.counts)}")
+            raise DatasetError(
+                f"{path / 'manifest.json'}: counts {json.dumps(manifest['counts'])} disagree with the "
+                f"committed shards {json.dumps(ds.counts)}"
+            )
         return ds
 
     # -- summary -------------------------------------------------------------------------------------
@@ -162,7 +172,7 @@ class Dataset:
             contiguous = local[-1] - local[0] == b - a - 1
             for n in names:
                 m = self._map(s, n)
-                out[n][dest] = m[local[0]:local[-1] + 1] if contiguous else m[local]
+                out[n][dest] = m[local[0] : local[-1] + 1] if contiguous else m[local]
         return out
 
     def view(self, rows) -> ArrayView:
@@ -189,8 +199,10 @@ class Dataset:
             if len(shared):
                 image = shared.index[0]
                 names = sorted(self.index.loc[self.index["image_id"] == image, "job"].unique())[:2]
-                raise DatasetError(f"{self.path}: image_id {image} appears in jobs {names[0]!r} and {names[1]!r}; "
-                                   f"image ids must be unique per observation image, or the image-wise split leaks")
+                raise DatasetError(
+                    f"{self.path}: image_id {image} appears in jobs {names[0]!r} and {names[1]!r}; "
+                    f"image ids must be unique per observation image, or the image-wise split leaks"
+                )
         groups, inverse = np.unique(key, return_inverse=True)
         g = len(groups)
         n_val = int(round(val_fraction * g))
@@ -203,8 +215,9 @@ class Dataset:
         return np.flatnonzero(~val).astype(np.int64), np.flatnonzero(val).astype(np.int64)
 
     # -- batches -------------------------------------------------------------------------------------
-    def batches(self, rows, batch_size: int, shuffle: bool = True, seed: int = 0,
-                drop_last: bool = False) -> Iterator[dict]:
+    def batches(
+        self, rows, batch_size: int, shuffle: bool = True, seed: int = 0, drop_last: bool = False
+    ) -> Iterator[dict]:
         """Torch batches of ``rows``: ``crops`` (B, 1, H, W) float32, ``depth_m`` (B, 1) float32,
         ``label`` (B,) int64, ``robust_epsilon`` (B,) float32.
 
@@ -221,7 +234,7 @@ class Dataset:
         n = len(rows) - len(rows) % batch_size if drop_last else len(rows)
         chunk = max(batch_size, GATHER_ROWS // batch_size * batch_size)
         for c0 in range(0, n, chunk):
-            part = self.arrays(rows[c0:min(c0 + chunk, n)])
+            part = self.arrays(rows[c0 : min(c0 + chunk, n)])
             crops = torch.from_numpy(part["crops"]).unsqueeze(1)
             depth = torch.from_numpy(part["depth_m"]).unsqueeze(1)
             label = torch.from_numpy(part["label"].astype(np.int64))
@@ -237,5 +250,7 @@ class Dataset:
             for fname, info in s.files.items():
                 got = file_sha256(s.path / fname)
                 if got != info["sha256"]:
-                    raise DatasetError(f"{s.path / fname}: checksum {got[:12]}... does not match the commit "
-                                       f"marker's {info['sha256'][:12]}... (the file changed after it was written)")
+                    raise DatasetError(
+                        f"{s.path / fname}: checksum {got[:12]}... does not match the commit "
+                        f"marker's {info['sha256'][:12]}... (the file changed after it was written)"
+                    )

@@ -61,11 +61,18 @@ def contact_sheet(ds: Dataset, out: Path, n: int = 64, seed: int = 0, label: int
         lab = int(data["label"][i])
         name = str(objects[i])
         name = name if len(name) <= 16 else name[:15] + "…"
-        ax.set_title(f"{lab}  ε {data['robust_epsilon'][i]:.4f}\n{name}", fontsize=6.5, pad=2,
-                     color="#1a7f37" if lab else "#c0392b")
+        ax.set_title(
+            f"{lab}  ε {data['robust_epsilon'][i]:.4f}\n{name}",
+            fontsize=6.5,
+            pad=2,
+            color="#1a7f37" if lab else "#c0392b",
+        )
     which = {None: "random", 1: "positive", 0: "negative"}[label]
-    fig.suptitle(f"{ds.path.name}: {k} {which} crops of {len(ds)} ({ds.kind}, seed {seed}); grey per crop, "
-                 f"near = dark; grasp axis = middle row", fontsize=8)
+    fig.suptitle(
+        f"{ds.path.name}: {k} {which} crops of {len(ds)} ({ds.kind}, seed {seed}); grey per crop, "
+        f"near = dark; grasp axis = middle row",
+        fontsize=8,
+    )
     fig.tight_layout(rect=(0, 0, 1, 1 - 0.45 / fig.get_figheight()))
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)

@@ -93,7 +93,8 @@ def _write_npy(path: Path, dtype: np.dtype, item_shape: tuple, chunks: list[np.n
     def fill(f):
         h = _HashingFile(f)
         np.lib.format.write_array_header_1_0(
-            h, {"descr": np.lib.format.dtype_to_descr(dtype), "fortran_order": False, "shape": (n, *item_shape)})
+            h, {"descr": np.lib.format.dtype_to_descr(dtype), "fortran_order": False, "shape": (n, *item_shape)}
+        )
         for c in chunks:
             if len(c):
                 h.write(np.ascontiguousarray(c, dtype=dtype))
@@ -106,7 +107,6 @@ def _write_npy(path: Path, dtype: np.dtype, item_shape: tuple, chunks: list[np.n
 def _write_bytes(path: Path, data: bytes) -> dict:
     _atomic_write(path, lambda f: f.write(data))
     return {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
-
 
 
 # -- reading the layout (shared with the reader) ---------------------------------------------------
@@ -127,8 +127,10 @@ def read_manifest(path: Path) -> dict:
     if not isinstance(manifest, dict) or "format" not in manifest:
         raise DatasetError(f"{f}: not a dataset manifest (no 'format' field)")
     if manifest["format"] != FORMAT:
-        raise DatasetError(f"{f}: format {manifest['format']!r}, but this benchbin reads format {FORMAT}; "
-                           f"regenerate the dataset with this version (or use the benchbin that wrote it)")
+        raise DatasetError(
+            f"{f}: format {manifest['format']!r}, but this benchbin reads format {FORMAT}; "
+            f"regenerate the dataset with this version (or use the benchbin that wrote it)"
+        )
     for key in ("kind", "meta", "counts"):
         if key not in manifest:
             raise DatasetError(f"{f}: field '{key}' missing")
@@ -155,17 +157,26 @@ def _shard_from_marker(folder: Path) -> Shard:
     f = folder / MARKER
     try:
         m = json.loads(f.read_text())
-        shard = Shard(number=int(m["shard"]), path=folder, datapoints=int(m["datapoints"]),
-                      positives=int(m["positives"]), jobs=[(str(k), int(n)) for k, n in m["jobs"]],
-                      truncated=m.get("truncated"), columns=m.get("columns"), column_names=m.get("column_names"),
-                      crop_shape=tuple(m["crop_shape"]) if m.get("crop_shape") else None, files=m["files"])
+        shard = Shard(
+            number=int(m["shard"]),
+            path=folder,
+            datapoints=int(m["datapoints"]),
+            positives=int(m["positives"]),
+            jobs=[(str(k), int(n)) for k, n in m["jobs"]],
+            truncated=m.get("truncated"),
+            columns=m.get("columns"),
+            column_names=m.get("column_names"),
+            crop_shape=tuple(m["crop_shape"]) if m.get("crop_shape") else None,
+            files=m["files"],
+        )
     except (OSError, json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError, ValueError) as exc:
         raise DatasetError(f"{f}: corrupt commit marker ({type(exc).__name__}: {exc})") from None
     if shard.number != int(folder.name):
         raise DatasetError(f"{f}: marker says shard {shard.number}, but the folder is {folder.name}")
     if sum(n for _, n in shard.jobs) != shard.datapoints:
-        raise DatasetError(f"{f}: job counts add up to {sum(n for _, n in shard.jobs)}, "
-                           f"not the marker's datapoints {shard.datapoints}")
+        raise DatasetError(
+            f"{f}: job counts add up to {sum(n for _, n in shard.jobs)}, not the marker's datapoints {shard.datapoints}"
+        )
     for name in (*ARRAYS, INDEX):
         fname = name if name == INDEX else f"{name}.npy"
         p = folder / fname
@@ -175,8 +186,10 @@ def _shard_from_marker(folder: Path) -> Shard:
             raise DatasetError(f"{p}: missing (shard {folder.name} is committed)")
         size = p.stat().st_size
         if size != shard.files[fname]["bytes"]:
-            raise DatasetError(f"{p}: {size} bytes, but the commit marker says {shard.files[fname]['bytes']} "
-                               f"(truncated or overwritten)")
+            raise DatasetError(
+                f"{p}: {size} bytes, but the commit marker says {shard.files[fname]['bytes']} "
+                f"(truncated or overwritten)"
+            )
     return shard
 
 
@@ -195,16 +208,23 @@ def scan_shards(path: Path) -> tuple[list[Shard], list[Path]]:
             leftovers.append(folder)
     for i, s in enumerate(committed):
         if s.number != i:
-            raise DatasetError(f"{root}: shard {i:05d} is missing (found {s.path.name} instead); "
-                               f"the dataset was edited by hand or lost files")
+            raise DatasetError(
+                f"{root}: shard {i:05d} is missing (found {s.path.name} instead); "
+                f"the dataset was edited by hand or lost files"
+            )
     return committed, leftovers
 
 
 def counts_of(shards: list[Shard]) -> dict:
     n = sum(s.datapoints for s in shards)
     pos = sum(s.positives for s in shards)
-    return {"datapoints": n, "positives": pos, "positive_rate": pos / n if n else None,
-            "shards": len(shards), "jobs": sum(len(s.jobs) for s in shards)}
+    return {
+        "datapoints": n,
+        "positives": pos,
+        "positive_rate": pos / n if n else None,
+        "shards": len(shards),
+        "jobs": sum(len(s.jobs) for s in shards),
+    }
 
 
 # -- validating one job ----------------------------------------------------------------------------
@@ -220,8 +240,9 @@ def _column_type(name: str, values: np.ndarray, job: str) -> str:
         return "str"
     if kind == "O" and all(isinstance(v, str) for v in values):
         return "str"
-    raise DatasetError(f"job {job!r}: column {name!r}: values must be scalars (bool, int, float or str), "
-                       f"got dtype {values.dtype}")
+    raise DatasetError(
+        f"job {job!r}: column {name!r}: values must be scalars (bool, int, float or str), got dtype {values.dtype}"
+    )
 
 
 def _as_column(name: str, values, job: str, n: int, want: str | None, why: str) -> tuple[np.ndarray, str]:
@@ -249,8 +270,10 @@ def _check_array(name: str, values, job: str, crop_shape: tuple | None) -> np.nd
         if arr.ndim != 3:
             raise DatasetError(f"job {job!r}: array 'crops': expected shape (n, H, W), got {arr.shape}")
         if crop_shape is not None and len(arr) and arr.shape[1:] != crop_shape:
-            raise DatasetError(f"job {job!r}: array 'crops': crops are {arr.shape[1]} x {arr.shape[2]}, but the "
-                               f"dataset's are {crop_shape[0]} x {crop_shape[1]}")
+            raise DatasetError(
+                f"job {job!r}: array 'crops': crops are {arr.shape[1]} x {arr.shape[2]}, but the "
+                f"dataset's are {crop_shape[0]} x {crop_shape[1]}"
+            )
     elif arr.ndim != 1:
         raise DatasetError(f"job {job!r}: array {name!r}: expected shape (n,), got {arr.shape}")
     if arr.dtype.kind not in "biuf":
@@ -307,18 +330,22 @@ class DatasetWriter:
 
     # -- opening -----------------------------------------------------------------------------------
     @classmethod
-    def create(cls, out_dir, kind: str, meta: dict, shard_size: int = 10000,
-               max_datapoints: int | None = None) -> "DatasetWriter":
+    def create(
+        cls, out_dir, kind: str, meta: dict, shard_size: int = 10000, max_datapoints: int | None = None
+    ) -> "DatasetWriter":
         path = Path(out_dir)
         if not (isinstance(kind, str) and kind.strip()):
             raise DatasetError(f"{path}: dataset kind must be a non-empty string (got {kind!r})")
         if not isinstance(meta, dict) or not isinstance(meta.get("protocol_hash"), str):
-            raise DatasetError(f"{path}: meta must be a dict with a 'protocol_hash' string "
-                               f"(got {type(meta).__name__} {sorted(meta) if isinstance(meta, dict) else ''})")
+            raise DatasetError(
+                f"{path}: meta must be a dict with a 'protocol_hash' string "
+                f"(got {type(meta).__name__} {sorted(meta) if isinstance(meta, dict) else ''})"
+            )
         if isinstance(shard_size, bool) or not isinstance(shard_size, int) or shard_size < 1:
             raise DatasetError(f"{path}: shard_size must be a positive integer (got {shard_size!r})")
-        if max_datapoints is not None and (isinstance(max_datapoints, bool) or not isinstance(max_datapoints, int)
-                                           or max_datapoints < 1):
+        if max_datapoints is not None and (
+            isinstance(max_datapoints, bool) or not isinstance(max_datapoints, int) or max_datapoints < 1
+        ):
             raise DatasetError(f"{path}: max_datapoints must be a positive integer or None (got {max_datapoints!r})")
         try:
             meta_text = json.dumps(meta, allow_nan=False)
@@ -330,11 +357,20 @@ class DatasetWriter:
             raise DatasetError(f"{path} already holds a dataset; pass --resume to finish it, or choose another --out")
         if path.is_dir() and any(path.iterdir()):
             names = sorted(p.name for p in path.iterdir())[:5]
-            raise DatasetError(f"{path}: folder is not empty and holds no dataset ({', '.join(names)}); "
-                               f"choose an empty or new folder")
-        manifest = {"format": FORMAT, "kind": kind, "meta": json.loads(meta_text), "shard_size": shard_size,
-                    "max_datapoints": max_datapoints, "crop_shape": None, "columns": None,
-                    "counts": counts_of([]), "complete": False}
+            raise DatasetError(
+                f"{path}: folder is not empty and holds no dataset ({', '.join(names)}); choose an empty or new folder"
+            )
+        manifest = {
+            "format": FORMAT,
+            "kind": kind,
+            "meta": json.loads(meta_text),
+            "shard_size": shard_size,
+            "max_datapoints": max_datapoints,
+            "crop_shape": None,
+            "columns": None,
+            "counts": counts_of([]),
+            "complete": False,
+        }
         try:
             (path / SHARDS).mkdir(parents=True, exist_ok=True)
             _fsync_dir(path)
@@ -355,8 +391,10 @@ class DatasetWriter:
         manifest = read_manifest(path)
         theirs = manifest["meta"].get("protocol_hash")
         if theirs != protocol_hash:
-            raise DatasetError(f"{path}: --resume with a different protocol (hash {protocol_hash} vs the dataset's "
-                               f"{theirs}); resume with the same file and --set values, or choose another --out")
+            raise DatasetError(
+                f"{path}: --resume with a different protocol (hash {protocol_hash} vs the dataset's "
+                f"{theirs}); resume with the same file and --set values, or choose another --out"
+            )
         shards, leftovers = scan_shards(path)
         try:
             for p in leftovers:
@@ -400,13 +438,19 @@ class DatasetWriter:
         if job_key in self._committed_jobs or any(p.key == job_key for p in self._pending):
             raise DatasetError(f"{self.path}: job {job_key!r} is already in the dataset; skip writer.done_jobs()")
         if self.full:
-            raise DatasetError(f"{self.path}: the dataset is full ({self.max_datapoints} datapoints); "
-                               f"stop adding jobs once writer.full is true")
+            raise DatasetError(
+                f"{self.path}: the dataset is full ({self.max_datapoints} datapoints); "
+                f"stop adding jobs once writer.full is true"
+            )
         pending = self._validate(job_key, arrays, columns)
         if self.max_datapoints is not None and self._total + pending.n > self.max_datapoints:
             keep = self.max_datapoints - self._total
-            pending = _Pending(job_key, {k: v[:keep] for k, v in pending.arrays.items()},
-                               {k: v[:keep] for k, v in pending.columns.items()}, keep)
+            pending = _Pending(
+                job_key,
+                {k: v[:keep] for k, v in pending.arrays.items()},
+                {k: v[:keep] for k, v in pending.columns.items()},
+                keep,
+            )
             self._truncated = job_key
         self._pending.append(pending)
         self._pending_n += pending.n
@@ -437,8 +481,9 @@ class DatasetWriter:
         if self._closed:
             raise DatasetError(f"{self.path}: the dataset writer is closed")
         if self._broken:
-            raise DatasetError(f"{self.path}: the dataset writer stopped after an earlier error ({self._broken}); "
-                               f"rerun with --resume")
+            raise DatasetError(
+                f"{self.path}: the dataset writer stopped after an earlier error ({self._broken}); rerun with --resume"
+            )
 
     def _validate(self, job: str, arrays: dict, columns: dict) -> _Pending:
         if not isinstance(arrays, dict) or set(arrays) != set(ARRAYS):
@@ -450,8 +495,9 @@ class DatasetWriter:
             if len(arr) != n:
                 raise DatasetError(f"job {job!r}: array {name!r} has {len(arr)} rows, but 'crops' has {n}")
         if not isinstance(columns, dict):
-            raise DatasetError(f"job {job!r}: columns must be a dict of equal-length lists "
-                               f"(got {type(columns).__name__})")
+            raise DatasetError(
+                f"job {job!r}: columns must be a dict of equal-length lists (got {type(columns).__name__})"
+            )
         for name in columns:
             if name in RESERVED_COLUMNS:
                 raise DatasetError(f"job {job!r}: column {name!r} is reserved (the writer fills it)")
@@ -464,8 +510,10 @@ class DatasetWriter:
             extra = sorted(set(columns) - self._column_names)
             missing = sorted(self._column_names - set(columns))
             what = f"column {extra[0]!r} is new" if extra else f"column {missing[0]!r} missing"
-            raise DatasetError(f"job {job!r}: {what}; every job of a dataset gives the same columns "
-                               f"({', '.join(sorted(self._column_names))})")
+            raise DatasetError(
+                f"job {job!r}: {what}; every job of a dataset gives the same columns "
+                f"({', '.join(sorted(self._column_names))})"
+            )
         known = self._columns or {}
         cols, types = {}, {}
         for name in columns:
@@ -488,8 +536,10 @@ class DatasetWriter:
     def _write_error(self, path: Path, exc: OSError) -> DatasetError:
         reason = "no space left on device" if exc.errno == errno.ENOSPC else (exc.strerror or str(exc))
         self._broken = f"{path}: {reason}"
-        return DatasetError(f"{path}: cannot write ({reason}); the {self._counts['shards']} committed shards "
-                            f"({self._counts['datapoints']} datapoints) are intact: fix this and rerun with --resume")
+        return DatasetError(
+            f"{path}: cannot write ({reason}); the {self._counts['shards']} committed shards "
+            f"({self._counts['datapoints']} datapoints) are intact: fix this and rerun with --resume"
+        )
 
     def _guarded(self, path: Path, fn: Callable) -> None:
         try:
@@ -513,12 +563,17 @@ class DatasetWriter:
                 files[current.name] = _write_npy(current, dtype, item, [p.arrays[name] for p in self._pending])
             current = folder / INDEX
             files[INDEX] = _write_bytes(current, self._index_bytes())
-            marker = {"shard": self._next_shard, "datapoints": self._pending_n, "positives": positives,
-                      "jobs": [[p.key, p.n] for p in self._pending],
-                      "truncated": self._truncated if self._truncated in keys else None,
-                      "columns": self._columns, "column_names": sorted(self._column_names or ()),
-                      "crop_shape": list(self._crop_shape) if self._crop_shape else None,
-                      "files": files}
+            marker = {
+                "shard": self._next_shard,
+                "datapoints": self._pending_n,
+                "positives": positives,
+                "jobs": [[p.key, p.n] for p in self._pending],
+                "truncated": self._truncated if self._truncated in keys else None,
+                "columns": self._columns,
+                "column_names": sorted(self._column_names or ()),
+                "crop_shape": list(self._crop_shape) if self._crop_shape else None,
+                "files": files,
+            }
             current = folder / MARKER
             _write_marker(folder, marker)
             _fsync_dir(folder)
@@ -553,12 +608,21 @@ class DatasetWriter:
                 data[name] = np.concatenate(parts)
             else:
                 data[name] = np.empty(0, dtype=object if typ in (None, "str") else typ)
-        jobs = np.concatenate([np.full(p.n, p.key, dtype=object) for p in self._pending]) if self._pending \
+        jobs = (
+            np.concatenate([np.full(p.n, p.key, dtype=object) for p in self._pending])
+            if self._pending
             else np.empty(0, dtype=object)
+        )
         label = np.concatenate([p.arrays["label"] for p in self._pending])
         eps = np.concatenate([p.arrays["robust_epsilon"] for p in self._pending])
-        ordered = {"object": data.pop("object"), "image_id": data.pop("image_id"), "job": jobs,
-                   "label": label, "robust_epsilon": eps, **data}
+        ordered = {
+            "object": data.pop("object"),
+            "image_id": data.pop("image_id"),
+            "job": jobs,
+            "label": label,
+            "robust_epsilon": eps,
+            **data,
+        }
         schema_types = {"str": pa.string(), "int64": pa.int64(), "float64": pa.float64(), "bool": pa.bool_()}
         fields = []
         for name, values in ordered.items():

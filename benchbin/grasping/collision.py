@@ -29,8 +29,13 @@ def swept_boxes(spec, opening: float, tip_beyond: float, approach_m: float) -> S
     fz_hi, fz_lo = tip_beyond, tip_beyond - L - approach_m
     pz_hi, pz_lo = tip_beyond - L, tip_beyond - L - pz - approach_m
     centers = np.array([[-x, 0, (fz_hi + fz_lo) / 2], [x, 0, (fz_hi + fz_lo) / 2], [0, 0, (pz_hi + pz_lo) / 2]])
-    halves = np.array([[t / 2, b / 2, (fz_hi - fz_lo) / 2], [t / 2, b / 2, (fz_hi - fz_lo) / 2],
-                       [px / 2, py / 2, (pz_hi - pz_lo) / 2]])
+    halves = np.array(
+        [
+            [t / 2, b / 2, (fz_hi - fz_lo) / 2],
+            [t / 2, b / 2, (fz_hi - fz_lo) / 2],
+            [px / 2, py / 2, (pz_hi - pz_lo) / 2],
+        ]
+    )
     return SweptBoxes(centers, halves)
 
 
@@ -53,8 +58,9 @@ def fingertip_lowest_z(frame: np.ndarray, spec, opening: float, tip_beyond: floa
     return float((corners @ frame[:3, :3].T + frame[:3, 3])[:, 2].min())
 
 
-def boxes_overlap(c_a: np.ndarray, R_a: np.ndarray, h_a: np.ndarray, c_b: np.ndarray, R_b: np.ndarray,
-                  h_b: np.ndarray) -> bool:
+def boxes_overlap(
+    c_a: np.ndarray, R_a: np.ndarray, h_a: np.ndarray, c_b: np.ndarray, R_b: np.ndarray, h_b: np.ndarray
+) -> bool:
     """Do two oriented boxes (centre, rotation whose columns are the box axes, half extents)
     intersect? Separating-axis test over the 15 candidate axes: exact."""
     axes = [R_a[:, i] for i in range(3)] + [R_b[:, i] for i in range(3)]
@@ -85,8 +91,9 @@ def obstacle_collisions(frame: np.ndarray, boxes: SweptBoxes, obstacles) -> list
     return hits
 
 
-def approach_collisions(frame: np.ndarray, opening: float, spec, tip_beyond: float, objects,
-                        table_z: float = 0.0, obstacles=()) -> list[str]:
+def approach_collisions(
+    frame: np.ndarray, opening: float, spec, tip_beyond: float, objects, table_z: float = 0.0, obstacles=()
+) -> list[str]:
     """Names of what the gripper hits on its way to ``frame`` (world_T_gripper): objects are
     ObjectStates (pose + asset); "table" when the fingertips end too low; static ``obstacles``
     (WallBoxes, named "bin wall +x" and so on) when a swept finger or palm box meets one."""

@@ -31,8 +31,11 @@ class ContactConfig(OmitUnset):
     pad_grid: int = Field(3, ge=1, description="rays per pad side")
     patch_tol_m: float = Field(2e-4, ge=0, description="pad rays this close to the first touch share the contact")
     pad_tip_m: float | None = Field(
-        None, ge=0, description="where the pad ends past the grasp centre along the approach (None: pad_half_m, the "
-        "symmetric pad; the gripper's finger_tip_beyond_m keeps the pad on the finger)")
+        None,
+        ge=0,
+        description="where the pad ends past the grasp centre along the approach (None: pad_half_m, the "
+        "symmetric pad; the gripper's finger_tip_beyond_m keeps the pad on the finger)",
+    )
 
     # unset, pad_tip_m stays out of the dump: hashes and database keys are what they were before it
     _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("pad_tip_m",)
@@ -68,8 +71,15 @@ def pad_offsets(cfg: ContactConfig, along_approach: bool = False) -> np.ndarray:
     return g
 
 
-def jaw_contacts(caster: Raycaster, centers: np.ndarray, axes: np.ndarray, width: float,
-                 cfg: ContactConfig, approach: np.ndarray | None = None, patches: bool = False) -> Contacts:
+def jaw_contacts(
+    caster: Raycaster,
+    centers: np.ndarray,
+    axes: np.ndarray,
+    width: float,
+    cfg: ContactConfig,
+    approach: np.ndarray | None = None,
+    patches: bool = False,
+) -> Contacts:
     centers = np.asarray(centers, dtype=float).reshape(-1, 3)
     a = np.asarray(axes, dtype=float).reshape(-1, 3)
     a = a / np.linalg.norm(a, axis=1, keepdims=True)

@@ -64,11 +64,24 @@ class ObjectGrasps:
 
     def to_bytes(self) -> bytes:
         buf = io.BytesIO()
-        meta = {"format": FORMAT, "name": self.name, "key": self.key, "width_m": self.width_m,
-                "friction": self.friction, "build_s": self.build_s}
-        np.savez(buf, meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8), centers=self.centers,
-                 axes=self.axes, epsilon=self.epsilon, robust_epsilon=self.robust_epsilon,
-                 contacts=self.contacts, normals=self.normals)
+        meta = {
+            "format": FORMAT,
+            "name": self.name,
+            "key": self.key,
+            "width_m": self.width_m,
+            "friction": self.friction,
+            "build_s": self.build_s,
+        }
+        np.savez(
+            buf,
+            meta=np.frombuffer(json.dumps(meta).encode(), dtype=np.uint8),
+            centers=self.centers,
+            axes=self.axes,
+            epsilon=self.epsilon,
+            robust_epsilon=self.robust_epsilon,
+            contacts=self.contacts,
+            normals=self.normals,
+        )
         return buf.getvalue()
 
     @classmethod
@@ -84,13 +97,25 @@ class ObjectGrasps:
         if meta.get("format") != FORMAT:
             raise GraspDatabaseError(f"{path}: format {meta.get('format')} but this benchbin reads format {FORMAT}")
         n = len(arrays["centers"])
-        shapes = {"centers": (n, 3), "axes": (n, 3), "epsilon": (n,), "robust_epsilon": (n,),
-                  "contacts": (n, 2, 3), "normals": (n, 2, 3)}
+        shapes = {
+            "centers": (n, 3),
+            "axes": (n, 3),
+            "epsilon": (n,),
+            "robust_epsilon": (n,),
+            "contacts": (n, 2, 3),
+            "normals": (n, 2, 3),
+        }
         for k, shape in shapes.items():
             if arrays[k].shape != shape:
                 raise GraspDatabaseError(f"{path}: {k} has shape {arrays[k].shape}, expected {shape}")
-        return cls(meta["name"], meta["key"], width_m=meta["width_m"], friction=meta["friction"],
-                   build_s=meta.get("build_s", 0.0), **arrays)
+        return cls(
+            meta["name"],
+            meta["key"],
+            width_m=meta["width_m"],
+            friction=meta["friction"],
+            build_s=meta.get("build_s", 0.0),
+            **arrays,
+        )
 
 
 def entry_key(asset, cfg: DatabaseConfig) -> str:
@@ -115,8 +140,9 @@ def build_object_grasps(asset, cfg: DatabaseConfig) -> ObjectGrasps:
     else:
         eps = robust = np.zeros(0)
         pts = nrm = np.zeros((0, 2, 3))
-    return ObjectGrasps(asset.name, key, centers, axes, cfg.width_m, cfg.friction, eps, robust, pts, nrm,
-                        time.perf_counter() - t0)
+    return ObjectGrasps(
+        asset.name, key, centers, axes, cfg.width_m, cfg.friction, eps, robust, pts, nrm, time.perf_counter() - t0
+    )
 
 
 def load_or_build(asset, cfg: DatabaseConfig) -> ObjectGrasps:

@@ -75,8 +75,14 @@ def _window(region: np.ndarray, cfg: AntipodalConfig) -> tuple[int, int, int, in
     return r0, rows[-1] + margin + 1, c0, cols[-1] + margin + 1
 
 
-def sample_antipodal(depth: np.ndarray, mask: np.ndarray, intr: CameraIntrinsics, max_width_m: float,
-                     cfg: AntipodalConfig, rng: np.random.Generator) -> Candidates:
+def sample_antipodal(
+    depth: np.ndarray,
+    mask: np.ndarray,
+    intr: CameraIntrinsics,
+    max_width_m: float,
+    cfg: AntipodalConfig,
+    rng: np.random.Generator,
+) -> Candidates:
     """All candidate pairs found from up to ``max_anchors`` random edge pixels (hole-free depth).
 
     Edges are found in a window around the region (the same edges as on the whole image, in the
@@ -117,7 +123,7 @@ def sample_antipodal(depth: np.ndarray, mask: np.ndarray, intr: CameraIntrinsics
     ok = dist >= max(cfg.min_width_px, 1e-9)
     i, j, du, dv, dist = i[ok], j[ok], du[ok], dv[ok], dist[ok]
     vu, vv = du / dist, dv / dist
-    cos_a = 1.0 / np.sqrt(1.0 + cfg.friction ** 2)  # cos(arctan mu)
+    cos_a = 1.0 / np.sqrt(1.0 + cfg.friction**2)  # cos(arctan mu)
     c1 = -(vu * nu[i] + vv * nv[i])  # force at p1 along +v vs inward normal -n1
     ok = c1 >= cos_a
     i, j, vu, vv, dist, c1 = i[ok], j[ok], vu[ok], vv[ok], dist[ok], c1[ok]
@@ -139,8 +145,9 @@ def sample_antipodal(depth: np.ndarray, mask: np.ndarray, intr: CameraIntrinsics
     return Candidates(pts[i[idx]], pts[j[idx]], center, angle, width_m[idx], np.clip(anti, 0.0, 1.0))
 
 
-def to_grasp(c: Candidates, k: int, depth: np.ndarray, opening_m: float, cfg: AntipodalConfig,
-             rng: np.random.Generator) -> Grasp2D:
+def to_grasp(
+    c: Candidates, k: int, depth: np.ndarray, opening_m: float, cfg: AntipodalConfig, rng: np.random.Generator
+) -> Grasp2D:
     u, v = c.center[k]
     z = float(depth[int(round(v)), int(round(u))]) + rng.uniform(*cfg.depth_offset_m)
     return Grasp2D((float(u), float(v)), float(c.angle[k]), z, opening_m)

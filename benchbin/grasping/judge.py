@@ -3,7 +3,8 @@
 A grasp succeeds when the gripper does not collide with the table or other objects along its
 linear approach and the robust epsilon of its contacts on the first object the closing jaws touch
 is above delta (with ``quality.resistance`` set: when more than its threshold of the Monte-Carlo
-samples hold the object's load, ``resistance.py``; reason ``load_not_held`` otherwise). The same function judges grasps for the pybullet ``quasi_static`` execution model
+samples hold the object's load, ``resistance.py``; reason ``load_not_held`` otherwise). The same function judges
+grasps for the pybullet ``quasi_static`` execution model
 and for the algorithmic supervisor, so the supervisor plans with exactly the model it is judged by.
 """
 
@@ -60,13 +61,16 @@ def _load_test(obj, gripper, quality: QualityConfig):
     radius = quality.metric.contact_radius_m if res.torsion else 0.0
 
     def holds(points, normals, in_patch, mu, axes):
-        return holds_load(points, normals, in_patch, mu, load, mp.com, axes, gripper.force_n,
-                          quality.metric.cone_edges, radius)
+        return holds_load(
+            points, normals, in_patch, mu, load, mp.com, axes, gripper.force_n, quality.metric.cone_edges, radius
+        )
+
     return holds
 
 
-def judge_grasp(grasp: Grasp3D, objects, friction: float, gripper, quality: QualityConfig,
-                table_z: float = 0.0, obstacles=()) -> Judgement:
+def judge_grasp(
+    grasp: Grasp3D, objects, friction: float, gripper, quality: QualityConfig, table_z: float = 0.0, obstacles=()
+) -> Judgement:
     """Judge one grasp on objects (ObjectStates) at their poses. The Monte-Carlo perturbations come
     from ``quality.uncertainty.seed`` on every call (common random numbers), so judging the same
     grasp twice gives the same answer: what the supervisor accepts, the executor accepts."""
@@ -83,13 +87,21 @@ def judge_grasp(grasp: Grasp3D, objects, friction: float, gripper, quality: Qual
     if not con.found[0]:
         return Judgement(False, "missed", obj.key, obj.name, 0.0, 0.0, {"detail": "only one jaw touches"})
     res = quality.resistance
-    q = grasp_quality(obj.asset.raycaster(), c[None], a[None], grasp.width_m, friction, quality, rng, z[None],
-                      holds=None if res is None else _load_test(obj, gripper, quality))
+    q = grasp_quality(
+        obj.asset.raycaster(),
+        c[None],
+        a[None],
+        grasp.width_m,
+        friction,
+        quality,
+        rng,
+        z[None],
+        holds=None if res is None else _load_test(obj, gripper, quality),
+    )
     eps, robust = float(q.epsilon[0]), float(q.robust_epsilon[0])
     if res is None:
         ok = robust > quality.metric.threshold
         return Judgement(ok, "success" if ok else "epsilon_below_threshold", obj.key, obj.name, eps, robust)
     held = float(q.holds[0])
     ok = held > res.threshold
-    return Judgement(ok, "success" if ok else "load_not_held", obj.key, obj.name, eps, robust,
-                     {"holds_load": held})
+    return Judgement(ok, "success" if ok else "load_not_held", obj.key, obj.name, eps, robust, {"holds_load": held})

@@ -56,8 +56,14 @@ def _dedupe(centers, axes, kept_c, kept_a, cfg: SamplerConfig, limit: int):
         kept_a.append(a)
 
 
-def sample_grasps(mesh: trimesh.Trimesh, caster: Raycaster, width: float, cfg: SamplerConfig,
-                  contact_cfg: ContactConfig, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+def sample_grasps(
+    mesh: trimesh.Trimesh,
+    caster: Raycaster,
+    width: float,
+    cfg: SamplerConfig,
+    contact_cfg: ContactConfig,
+    rng: np.random.Generator,
+) -> tuple[np.ndarray, np.ndarray]:
     """Up to ``max_grasps`` distinct antipodal grasps: centres (n, 3) and unit axes (n, 3), mesh frame."""
     kept_c: list = []
     kept_a: list = []

@@ -22,8 +22,9 @@ from .raycast import Raycaster
 from .wrench import axis_in_cones
 
 
-def planar_directions(normals_in: np.ndarray, approach: np.ndarray, mu: float,
-                      rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+def planar_directions(
+    normals_in: np.ndarray, approach: np.ndarray, mu: float, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
     """Unit directions perpendicular to ``approach`` inside each normal's friction cone (one per
     normal), and a mask of the normals for which one exists."""
     z = approach / np.linalg.norm(approach)
@@ -40,10 +41,18 @@ def planar_directions(normals_in: np.ndarray, approach: np.ndarray, mu: float,
     return d, ok
 
 
-def sample_planar_grasps(mesh: trimesh.Trimesh, caster: Raycaster, approach: np.ndarray, width: float,
-                         cfg: SamplerConfig, contact_cfg: ContactConfig, rng: np.random.Generator,
-                         max_grasps: int | None = None, surface_points: int | None = None,
-                         rounds: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+def sample_planar_grasps(
+    mesh: trimesh.Trimesh,
+    caster: Raycaster,
+    approach: np.ndarray,
+    width: float,
+    cfg: SamplerConfig,
+    contact_cfg: ContactConfig,
+    rng: np.random.Generator,
+    max_grasps: int | None = None,
+    surface_points: int | None = None,
+    rounds: int | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """Up to ``max_grasps`` (default ``cfg.max_grasps``) distinct antipodal grasps with axes
     perpendicular to ``approach`` (mesh frame): centres (n, 3), unit axes (n, 3)."""
     limit = cfg.max_grasps if max_grasps is None else max_grasps

@@ -15,8 +15,11 @@ class Raycaster:
         self.mesh = mesh
         self.face_normals = np.asarray(mesh.face_normals, dtype=float)
         self._scene = new_scene()
-        TriangleMesh(self._scene, np.ascontiguousarray(mesh.vertices, dtype=np.float32),
-                     np.ascontiguousarray(mesh.faces, dtype=np.int32))
+        TriangleMesh(
+            self._scene,
+            np.ascontiguousarray(mesh.vertices, dtype=np.float32),
+            np.ascontiguousarray(mesh.faces, dtype=np.int32),
+        )
 
     def first_hits(self, origins: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Distance along each (unit) direction to the first hit (inf if none) and the triangle index (-1)."""

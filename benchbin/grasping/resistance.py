@@ -40,17 +40,30 @@ class ResistanceConfig(BaseModel):
     """``quality.resistance``: judge grasps by whether they hold the load, not by robust epsilon."""
 
     model_config = ConfigDict(extra="forbid")
-    threshold: float = Field(0.5, ge=0, lt=1, description="accept when more than this fraction of the "
-                             "Monte-Carlo samples hold the load")
-    accel_m_s2: float = Field(5.0, ge=0, description="the lift's acceleration added to gravity (the pybullet "
-                              "arm's arm_accel_m_s2 default)")
+    threshold: float = Field(
+        0.5, ge=0, lt=1, description="accept when more than this fraction of the Monte-Carlo samples hold the load"
+    )
+    accel_m_s2: float = Field(
+        5.0, ge=0, description="the lift's acceleration added to gravity (the pybullet arm's arm_accel_m_s2 default)"
+    )
     torsion: bool = Field(True, description="torsional friction of each contact patch, up to (2/3) mu r N")
-    patch_tol_m: float = Field(0.001, ge=0, description="pad rays this close to a jaw's first touch share its "
-                               "patch (the pad's compliance)")
+    patch_tol_m: float = Field(
+        0.001, ge=0, description="pad rays this close to a jaw's first touch share its patch (the pad's compliance)"
+    )
 
 
-def holds_load(points: np.ndarray, normals: np.ndarray, in_patch: np.ndarray, mu: np.ndarray, load: np.ndarray,
-               com: np.ndarray, axis: np.ndarray, force_n: float, cone_edges: int, radius_m: float) -> np.ndarray:
+def holds_load(
+    points: np.ndarray,
+    normals: np.ndarray,
+    in_patch: np.ndarray,
+    mu: np.ndarray,
+    load: np.ndarray,
+    com: np.ndarray,
+    axis: np.ndarray,
+    force_n: float,
+    cone_edges: int,
+    radius_m: float,
+) -> np.ndarray:
     """(b,) bool: can each grasp's two contact patches cancel ``load`` (3,), the force on the object
     in its frame, with no net torque about ``com`` (3,)? A patch is its jaw's pad rays that touch
     (points and unit inward normals (b, 2, k, 3), membership (b, 2, k)); jaw 0 closes along
@@ -99,8 +112,7 @@ def holds_load(points: np.ndarray, normals: np.ndarray, in_patch: np.ndarray, mu
                 a_ub[4 + j, :n_a] = on
             b_ub = np.array([0.0, 0.0, 0.0, 0.0, 2.0 * force_n, 2.0 * force_n])
             bounds = [(0, None)] * n_a + [(None, None)] * 2
-            res = linprog(np.zeros(n_a + 2), A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=bounds,
-                          method="highs")
+            res = linprog(np.zeros(n_a + 2), A_ub=a_ub, b_ub=b_ub, A_eq=a_eq, b_eq=b_eq, bounds=bounds, method="highs")
             out[i] = res.status == 0
     return out
 

@@ -43,10 +43,14 @@ class UncertaintyConfig(OmitUnset):
     gripper_rotation_sigma_rad: float = Field(0.001, ge=0)
     object_translation_sigma_m: float = Field(0.005, ge=0)
     object_rotation_sigma_rad: float = Field(0.01, ge=0)
-    friction_sigma: float = Field(FRICTION_SIGMA, ge=0, description="sigma of the friction draws: sqrt of the "
-                                  "supplement's variance 0.1 (0.1 until 24 December 2026)")
+    friction_sigma: float = Field(
+        FRICTION_SIGMA,
+        ge=0,
+        description="sigma of the friction draws: sqrt of the supplement's variance 0.1 (0.1 until 24 December 2026)",
+    )
     friction_draw: Literal["clip", "truncate"] = Field(
-        "clip", description="clip: max(draw, 0), dex-net's; truncate: redraw outside [0, 1] (before 24 December 2026)")
+        "clip", description="clip: max(draw, 0), dex-net's; truncate: redraw outside [0, 1] (before 24 December 2026)"
+    )
     seed: int = Field(0, description="judging draws the same perturbations for every grasp (common random numbers)")
 
     # truncate was the only rule before the field: a protocol pinning it hashes as it did
@@ -61,8 +65,10 @@ class QualityConfig(OmitUnset):
     metric: MetricConfig = Field(default_factory=MetricConfig)
     uncertainty: UncertaintyConfig = Field(default_factory=UncertaintyConfig)
     resistance: ResistanceConfig | None = Field(
-        None, description="judge by whether the grasp holds the object's load (resistance.py) instead of robust "
-        "epsilon > delta; unset: the paper's model")
+        None,
+        description="judge by whether the grasp holds the object's load (resistance.py) instead of robust "
+        "epsilon > delta; unset: the paper's model",
+    )
 
     # unset, resistance stays out of the dump: hashes and database keys are what they were before it
     _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("resistance",)
@@ -128,9 +134,17 @@ def perturbed_grasps(centers, axes, approach, cfg: UncertaintyConfig, rng: np.ra
     return c, a, z
 
 
-def grasp_quality(caster: Raycaster, centers, axes, width: float, friction: float, cfg: QualityConfig,
-                  rng: np.random.Generator, approach=None,
-                  holds: Callable[..., np.ndarray] | None = None) -> Quality:
+def grasp_quality(
+    caster: Raycaster,
+    centers,
+    axes,
+    width: float,
+    friction: float,
+    cfg: QualityConfig,
+    rng: np.random.Generator,
+    approach=None,
+    holds: Callable[..., np.ndarray] | None = None,
+) -> Quality:
     """Epsilon and robust epsilon of grasps given in the mesh frame (metres). ``holds`` ((patch
     points, patch normals, in-patch, mu, closing axes) -> bool per grasp, the patches taken with
     ``resistance.patch_tol_m``): also the fraction of the same Monte-Carlo samples for which it is
@@ -142,8 +156,9 @@ def grasp_quality(caster: Raycaster, centers, axes, width: float, friction: floa
     base = jaw_contacts(caster, centers, axes, width, cfg.contacts, approach)
     eps = np.zeros(g)
     if base.found.any():
-        eps[base.found] = epsilon(base.points[base.found], base.normals[base.found],
-                                  np.full(int(base.found.sum()), friction), cfg.metric)
+        eps[base.found] = epsilon(
+            base.points[base.found], base.normals[base.found], np.full(int(base.found.sum()), friction), cfg.metric
+        )
     u = cfg.uncertainty
     c, a, z = perturbed_grasps(centers, axes, approach, u, rng)
     mu = sample_friction(rng, friction, u.friction_sigma, len(c), u.friction_draw)

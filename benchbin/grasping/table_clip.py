@@ -19,15 +19,17 @@ def clip_to_table(grasp: Grasp3D, gripper, table_z: float = 0.0) -> tuple[Grasp3
     """The grasp moved back along its approach so that its lowest fingertip point ends at
     ``table_z + gripper.table_offset_m``, and the distance moved (0.0 and the grasp itself when it
     already ends above). The approach must point down (``invalid_grasp`` refuses the others)."""
-    centers, back = raise_above_table(grasp.center[None], grasp.axis[None], grasp.approach, grasp.width_m, gripper,
-                                      table_z)
+    centers, back = raise_above_table(
+        grasp.center[None], grasp.axis[None], grasp.approach, grasp.width_m, gripper, table_z
+    )
     if back[0] <= 0:
         return grasp, 0.0
     return Grasp3D(centers[0], grasp.axis, grasp.approach, grasp.width_m), float(back[0])
 
 
-def raise_above_table(centers: np.ndarray, axes: np.ndarray, approach: np.ndarray, width_m: float, gripper,
-                      table_z: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def raise_above_table(
+    centers: np.ndarray, axes: np.ndarray, approach: np.ndarray, width_m: float, gripper, table_z: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
     """Grasps sharing one approach and opening (the supervisor's candidates, or one grasp for
     ``clip_to_table``): (n, 3) centres and closing axes -> the centres moved back along the approach
     until the lowest corner of the finger boxes (``collision.fingertip_lowest_z``'s, in closed form)
@@ -42,8 +44,12 @@ def raise_above_table(centers: np.ndarray, axes: np.ndarray, approach: np.ndarra
     y_z = z[0] * x[:, 1] - z[1] * x[:, 0]  # z component of y = z x x, the frame's breadth axis
     x1 = width_m / 2 + gripper.finger_thickness_m
     # the finger boxes' lowest corner: tip along z, the outer faces along x, the breadth along y
-    low = centers[:, 2] + gripper.finger_tip_beyond_m * z[2] - x1 * np.abs(x[:, 2]) \
+    low = (
+        centers[:, 2]
+        + gripper.finger_tip_beyond_m * z[2]
+        - x1 * np.abs(x[:, 2])
         - gripper.finger_breadth_m / 2 * np.abs(y_z)
+    )
     need = table_z + gripper.table_offset_m - low
     back = np.where(need > 0, need / -z[2] + 1e-7, 0.0)
     return centers - back[:, None] * z, back

@@ -44,12 +44,14 @@ def grasp_wrenches(points: np.ndarray, normals: np.ndarray, mu: np.ndarray, cfg:
     theta = 2 * np.pi * np.arange(k) / k
     t1, t2 = tangent_basis(normals)
     m = np.asarray(mu, dtype=float).reshape(b, 1, 1, 1)
-    tang = np.cos(theta)[None, None, :, None] * t1[:, :, None, :] + np.sin(theta)[None, None, :, None] * t2[:, :, None, :]
+    tang = (
+        np.cos(theta)[None, None, :, None] * t1[:, :, None, :] + np.sin(theta)[None, None, :, None] * t2[:, :, None, :]
+    )
     forces = normals[:, :, None, :] + m * tang  # (b, c, k, 3)
     torques = np.cross(points[:, :, None, :], forces) * cfg.torque_scaling
     w = np.concatenate([forces, torques], axis=-1).reshape(b, c * k, 6)
     if cfg.soft_fingers:
-        tors = np.pi * cfg.contact_radius_m ** 2 * m[:, :, 0] * normals * cfg.torque_scaling  # (b, c, 3)
+        tors = np.pi * cfg.contact_radius_m**2 * m[:, :, 0] * normals * cfg.torque_scaling  # (b, c, 3)
         z = np.zeros_like(tors)
         soft = np.concatenate([np.concatenate([z, tors], -1), np.concatenate([z, -tors], -1)], axis=1)
         w = np.concatenate([w, soft], axis=1)
@@ -96,7 +98,9 @@ def axis_in_cones(p1, n1, p2, n2, mu) -> np.ndarray:
     norm = np.linalg.norm(v, axis=-1)
     v = v / np.where(norm > 0, norm, 1.0)[..., None]
     cos_a = 1.0 / np.sqrt(1.0 + np.square(mu))
-    return (np.einsum("...i,...i", v, n1) >= cos_a - 1e-9) & (np.einsum("...i,...i", -v, n2) >= cos_a - 1e-9) & (norm > 0)
+    return (
+        (np.einsum("...i,...i", v, n1) >= cos_a - 1e-9) & (np.einsum("...i,...i", -v, n2) >= cos_a - 1e-9) & (norm > 0)
+    )
 
 
 def epsilon(points: np.ndarray, normals: np.ndarray, mu: np.ndarray, cfg: MetricConfig) -> np.ndarray:

@@ -51,7 +51,8 @@ def resolve_files(source: str, manifest_dir: Path, obj: ObjectRecord, objset=Non
         if digest != rec.sha256:
             raise HeapManifestError(
                 f"{source}: object {obj.name!r}: file {found} changed since the heap was recorded (sha256 recorded "
-                f"{rec.sha256}, now {digest}); refusing to run a heap with a different object")
+                f"{rec.sha256}, now {digest}); refusing to run a heap with a different object"
+            )
         out.append(found.resolve())
     return out
 
@@ -87,8 +88,10 @@ def _rebuild(source: str, manifest: HeapManifest, obj: ObjectRecord, files: list
     rec = obj.asset
     if rec.kind == "object_set":
         if objset is None:
-            raise HeapManifestError(f"{source}: object {obj.name!r} was made by an object set from "
-                                    f"{rec.source!r}, not from a file: give a protocol whose object set has it")
+            raise HeapManifestError(
+                f"{source}: object {obj.name!r} was made by an object set from "
+                f"{rec.source!r}, not from a file: give a protocol whose object set has it"
+            )
         n = _set_name(objset, obj.name)
         if n is None:
             raise HeapManifestError(f"{source}: object {obj.name!r}: the protocol's object set has no such object")
@@ -122,7 +125,8 @@ def manifest_assets(manifest: HeapManifest, source: str, manifest_dir: Path, obj
             if asset.mesh_key() != obj.asset.mesh_key:
                 raise HeapManifestError(
                     f"{source}: object {obj.name!r}: rebuilt from the recorded files its mesh is not the recorded one "
-                    f"(mesh_key {asset.mesh_key()} vs {obj.asset.mesh_key}): the object set's scaling changed")
+                    f"(mesh_key {asset.mesh_key()} vs {obj.asset.mesh_key}): the object set's scaling changed"
+                )
             _CACHE[key] = asset
         base = _CACHE[key]
         if obj.asset.size_factor != 1.0:  # a scene kind's size draw, as the scene applied it

@@ -36,16 +36,21 @@ def yaw_deg(T) -> tuple[float, str]:
 
 def heap_table(m: HeapManifest) -> str:
     """name, x, y, yaw and height (top above the table) of every object, in the manifest's order."""
-    rows = [f"heap {m.condition}/{m.trial} of {m.protocol} (seed {m.heap_seed}, friction {m.friction:.3f}, "
-            f"{m.backend.name} {m.backend.version}): {len(m.objects)} objects",
-            f"{'#':>3}  {'name':40s} {'x (m)':>8} {'y (m)':>8} {'yaw (deg)':>11} {'height (m)':>10}"]
+    rows = [
+        f"heap {m.condition}/{m.trial} of {m.protocol} (seed {m.heap_seed}, friction {m.friction:.3f}, "
+        f"{m.backend.name} {m.backend.version}): {len(m.objects)} objects",
+        f"{'#':>3}  {'name':40s} {'x (m)':>8} {'y (m)':>8} {'yaw (deg)':>11} {'height (m)':>10}",
+    ]
     for o in m.objects:
         T = np.asarray(o.world_T_body)
         yaw, axis = yaw_deg(T)
-        rows.append(f"{o.index + 1:>3}  {o.name:40s} {T[0, 3]:8.4f} {T[1, 3]:8.4f} {yaw:7.1f} ({axis}) "
-                    f"{o.top_z_m:10.4f}")
-    rows.append("x, y: the object's mesh frame origin on the table; yaw: heading of its flattest body axis from "
-                "world x; height: its top above the table")
+        rows.append(
+            f"{o.index + 1:>3}  {o.name:40s} {T[0, 3]:8.4f} {T[1, 3]:8.4f} {yaw:7.1f} ({axis}) {o.top_z_m:10.4f}"
+        )
+    rows.append(
+        "x, y: the object's mesh frame origin on the table; yaw: heading of its flattest body axis from "
+        "world x; height: its top above the table"
+    )
     cam = np.asarray(m.camera.world_T_camera)
     rows.append(f"camera at x {cam[0, 3]:.4f}, y {cam[1, 3]:.4f}, z {cam[2, 3]:.4f} m")
     return "\n".join(rows)
@@ -135,8 +140,7 @@ def write_layout(m: HeapManifest, out: Path, scale: float = 1.0, dpi: float = 10
         major = abs(g / GRID_M - round(g / GRID_M)) < 1e-6
         ax.axhline(g, color="0.75" if major else "0.92", lw=0.6 if major else 0.3, zorder=0)
     ax.plot([0], [0], marker="+", color="0.3", ms=10, zorder=1)
-    ax.annotate("table centre (0, 0)", (0, 0), xytext=(4, -10), textcoords="offset points", fontsize=6,
-                color="0.3")
+    ax.annotate("table centre (0, 0)", (0, 0), xytext=(4, -10), textcoords="offset points", fontsize=6, color="0.3")
     for poly in bin_walls(m.sim):
         ax.add_patch(Polygon(poly, closed=True, fill=False, ec="saddlebrown", lw=1.5, zorder=2))
     colors = plt.get_cmap("tab10")
@@ -148,31 +152,64 @@ def write_layout(m: HeapManifest, out: Path, scale: float = 1.0, dpi: float = 10
         ax.plot([T[0, 3]], [T[1, 3]], marker=".", color=c, zorder=4)
         cx, cy = fp.mean(axis=0)
         ax.text(cx, cy, f"{o.index + 1}", ha="center", va="center", fontsize=9, weight="bold", zorder=5)
-        ax.text(cx, fp[:, 1].min() - 0.003, f"{o.index + 1}: {o.name} (top {o.top_z_m * 100:.1f} cm)",
-                ha="center", va="top", fontsize=5, zorder=5)
+        ax.text(
+            cx,
+            fp[:, 1].min() - 0.003,
+            f"{o.index + 1}: {o.name} (top {o.top_z_m * 100:.1f} cm)",
+            ha="center",
+            va="top",
+            fontsize=5,
+            zorder=5,
+        )
     cam = np.asarray(m.camera.world_T_camera)
     target = _camera_target(cam)
     if camera_on_sheet(m):
         ax.plot([cam[0, 3]], [cam[1, 3]], marker="x", color="crimson", ms=8, mew=2, zorder=6)
-        ax.annotate(f"camera, {cam[2, 3] * 100:.1f} cm up", (cam[0, 3], cam[1, 3]), xytext=(6, 4),
-                    textcoords="offset points", fontsize=6, color="crimson")
+        ax.annotate(
+            f"camera, {cam[2, 3] * 100:.1f} cm up",
+            (cam[0, 3], cam[1, 3]),
+            xytext=(6, 4),
+            textcoords="offset points",
+            fontsize=6,
+            color="crimson",
+        )
         if target is not None:
-            ax.annotate("", target, (cam[0, 3], cam[1, 3]), arrowprops={"arrowstyle": "->", "color": "crimson",
-                                                                       "lw": 0.8})
+            ax.annotate(
+                "", target, (cam[0, 3], cam[1, 3]), arrowprops={"arrowstyle": "->", "color": "crimson", "lw": 0.8}
+            )
     else:  # off the sheet: an arrow at the edge pointing to it
         edge = _edge_point(x0, x1, y0, y1, cam[:2, 3])
         back = edge + (np.array([(x0 + x1) / 2, (y0 + y1) / 2]) - edge) * 0.12
         ax.annotate("", edge, back, arrowprops={"arrowstyle": "->", "color": "crimson", "lw": 1.2}, zorder=6)
-        ax.annotate(f"camera at x {cam[0, 3] * 100:.1f}, y {cam[1, 3] * 100:.1f}, {cam[2, 3] * 100:.1f} cm up",
-                    back, xytext=(4, 4), textcoords="offset points", fontsize=6, color="crimson")
+        ax.annotate(
+            f"camera at x {cam[0, 3] * 100:.1f}, y {cam[1, 3] * 100:.1f}, {cam[2, 3] * 100:.1f} cm up",
+            back,
+            xytext=(4, 4),
+            textcoords="offset points",
+            fontsize=6,
+            color="crimson",
+        )
         if target is not None:
             ax.plot([target[0]], [target[1]], marker="o", mfc="none", color="crimson", ms=6, zorder=6)
     bx, by = x0 + 0.01, y0 + 0.012
     ax.plot([bx, bx + BAR_M], [by, by], color="black", lw=3, solid_capstyle="butt", zorder=6)
-    ax.text(bx + BAR_M / 2, by + 0.003, "10 cm" + ("" if scale == 1.0 else f" (scale {scale:g})"), ha="center",
-            va="bottom", fontsize=7)
-    ax.text(x1 - 0.005, y0 + 0.005, f"{m.protocol} {m.condition}/{m.trial}, seed {m.heap_seed}; grid 5 cm / 1 cm; "
-            "x right, y up", ha="right", va="bottom", fontsize=5, color="0.3")
+    ax.text(
+        bx + BAR_M / 2,
+        by + 0.003,
+        "10 cm" + ("" if scale == 1.0 else f" (scale {scale:g})"),
+        ha="center",
+        va="bottom",
+        fontsize=7,
+    )
+    ax.text(
+        x1 - 0.005,
+        y0 + 0.005,
+        f"{m.protocol} {m.condition}/{m.trial}, seed {m.heap_seed}; grid 5 cm / 1 cm; x right, y up",
+        ha="right",
+        va="bottom",
+        fontsize=5,
+        color="0.3",
+    )
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=dpi)
     plt.close(fig)
@@ -180,5 +217,9 @@ def write_layout(m: HeapManifest, out: Path, scale: float = 1.0, dpi: float = 10
 
     with Image.open(out) as im:
         w_px, h_px = im.size
-    return {"width_px": w_px, "height_px": h_px, "width_cm": (x1 - x0) * scale * 100,
-            "height_cm": (y1 - y0) * scale * 100}
+    return {
+        "width_px": w_px,
+        "height_px": h_px,
+        "width_cm": (x1 - x0) * scale * 100,
+        "height_cm": (y1 - y0) * scale * 100,
+    }

@@ -146,14 +146,16 @@ def _problem(exc: ValidationError) -> tuple[str, str, object]:
 def parse_manifest(data, source: str) -> HeapManifest:
     """Validate a manifest's parsed JSON; ``source`` names it in errors."""
     if not isinstance(data, dict):
-        raise HeapManifestError(f"{source}: not a heap manifest (a JSON object with \"benchbin_heap\" expected, "
-                                f"got {type(data).__name__})")
+        raise HeapManifestError(
+            f'{source}: not a heap manifest (a JSON object with "benchbin_heap" expected, got {type(data).__name__})'
+        )
     if "benchbin_heap" not in data:
-        raise HeapManifestError(f"{source}: benchbin_heap: missing (not a heap manifest: the version field is "
-                                f"absent)")
+        raise HeapManifestError(f"{source}: benchbin_heap: missing (not a heap manifest: the version field is absent)")
     if data["benchbin_heap"] != MANIFEST_VERSION:
-        raise HeapManifestError(f"{source}: benchbin_heap: unsupported manifest version (got "
-                                f"{data['benchbin_heap']!r}); this benchbin reads version {MANIFEST_VERSION}")
+        raise HeapManifestError(
+            f"{source}: benchbin_heap: unsupported manifest version (got "
+            f"{data['benchbin_heap']!r}); this benchbin reads version {MANIFEST_VERSION}"
+        )
     try:
         return HeapManifest.model_validate(data)
     except ValidationError as exc:

@@ -51,21 +51,30 @@ def place_heap(backend, heap: PlacedHeap, assets: list) -> int:
         try:
             keys.append(world.add(asset, T[:3, 3].tolist(), matrix_to_quat(T[:3, :3]).tolist()))
         except MeshError as exc:
-            raise HeapManifestError(f"{heap.source}: object {asset.name!r} cannot be built by this engine: "
-                                    f"{exc}") from None
+            raise HeapManifestError(
+                f"{heap.source}: object {asset.name!r} cannot be built by this engine: {exc}"
+            ) from None
     steps, rested = world.settle()
     shifts = {}
     for key, asset, T0 in zip(keys, assets, heap.poses):
-        shifts[asset.name] = vertex_shift(np.asarray(asset.mesh.vertices, dtype=float), np.asarray(T0, dtype=float),
-                                          world.pose(key))
+        shifts[asset.name] = vertex_shift(
+            np.asarray(asset.mesh.vertices, dtype=float), np.asarray(T0, dtype=float), world.pose(key)
+        )
     worst = max(shifts, key=shifts.get, default=None)
     most = shifts[worst] if worst is not None else 0.0
-    backend.stats["placed"] = {"max_shift_m": most, "shift_m": shifts, "rested": bool(rested),
-                               "tolerance_m": heap.tolerance_m, "exceeded": most > heap.tolerance_m}
+    backend.stats["placed"] = {
+        "max_shift_m": most,
+        "shift_m": shifts,
+        "rested": bool(rested),
+        "tolerance_m": heap.tolerance_m,
+        "exceeded": most > heap.tolerance_m,
+    }
     if most > heap.tolerance_m:
-        msg = (f"{heap.source}: object {worst!r} moved {shifts[worst] * 1000:.1f} mm while the placed heap came to "
-               f"rest (tolerance {heap.tolerance_m * 1000:.1f} mm, --heap-tolerance): this engine does not hold the "
-               f"recorded heap where it was")
+        msg = (
+            f"{heap.source}: object {worst!r} moved {shifts[worst] * 1000:.1f} mm while the placed heap came to "
+            f"rest (tolerance {heap.tolerance_m * 1000:.1f} mm, --heap-tolerance): this engine does not hold the "
+            f"recorded heap where it was"
+        )
         if heap.moved != "warn":
             raise HeapManifestError(msg + " (--heap-moved warn runs it as it rests)")
         log.warning("%s; running it as it rests (--heap-moved warn)", msg)

@@ -89,8 +89,14 @@ def asset_record(asset, factor: float = 1.0) -> dict:
     elif kind == "urdf":
         source = str(Path(asset.urdf_path).resolve())
     scale = asset.urdf_scale if kind == "urdf" else asset.scale
-    return {"kind": kind, "source": source, "scale": float(scale), "mass_kg": float(asset.mass_kg),
-            "mesh_key": asset.mesh_key(), "size_factor": factor}
+    return {
+        "kind": kind,
+        "source": source,
+        "scale": float(scale),
+        "mass_kg": float(asset.mass_kg),
+        "mesh_key": asset.mesh_key(),
+        "size_factor": factor,
+    }
 
 
 def object_record(index: int, body, T: np.ndarray, files: list[Path], base=None, factors=None) -> dict:
@@ -110,13 +116,25 @@ def object_record(index: int, body, T: np.ndarray, files: list[Path], base=None,
 
 
 def camera_record(cam) -> dict:
-    return {"intrinsics": cam.intrinsics.to_dict(), "world_T_camera": np.asarray(cam.pose).tolist(),
-            "distance_m": float(cam.distance_m), "polar_rad": float(cam.polar_rad),
-            "azimuth_rad": float(cam.azimuth_rad)}
+    return {
+        "intrinsics": cam.intrinsics.to_dict(),
+        "world_T_camera": np.asarray(cam.pose).tolist(),
+        "distance_m": float(cam.distance_m),
+        "polar_rad": float(cam.polar_rad),
+        "azimuth_rad": float(cam.azimuth_rad),
+    }
 
 
-def build_manifest(protocol, job, backend, heap, assets: list, files: list[list[Path]],
-                   protocol_hash: str | None = None, placed_from: dict | None = None) -> HeapManifest:
+def build_manifest(
+    protocol,
+    job,
+    backend,
+    heap,
+    assets: list,
+    files: list[list[Path]],
+    protocol_hash: str | None = None,
+    placed_from: dict | None = None,
+) -> HeapManifest:
     """The manifest of the heap ``backend`` holds now (right after ``reset``); ``assets`` are the
     object set's (a scene kind may have placed size-scaled copies of them), ``files`` theirs."""
     world = backend.world
@@ -141,8 +159,13 @@ def build_manifest(protocol, job, backend, heap, assets: list, files: list[list[
         "noise": {"seed": [int(heap.seed), NOISE_SALT], "state": getattr(backend, "noise_state", None)},
         "sim": protocol.sim.model_dump(mode="json"),
         "objects_spec": protocol.objects_for(cond).model_dump(mode="json"),
-        "backend": {"name": info.name, "engine": info.engine, "version": info.version,
-                    "execution": info.execution, "benchbin": __version__},
+        "backend": {
+            "name": info.name,
+            "engine": info.engine,
+            "version": info.version,
+            "execution": info.execution,
+            "benchbin": __version__,
+        },
         "objects": objects,
         "settle": json.loads(json.dumps(stats, default=str)),
         "placed_from": placed_from,
@@ -210,9 +233,11 @@ def store_manifest(run_dir: Path, manifest: HeapManifest, policy: str) -> dict:
     safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in policy)
     other = path.with_name(f"{manifest.trial}.{safe}.mismatch.json")
     _write_exclusive(other, text)
-    msg = (f"the backend built a different heap for {manifest.condition}/{manifest.trial} under policy {policy!r} "
-           f"than the one in {rel} ({'; '.join(diff[:3])}): the backend is not deterministic; this copy is "
-           f"{other.name}")
+    msg = (
+        f"the backend built a different heap for {manifest.condition}/{manifest.trial} under policy {policy!r} "
+        f"than the one in {rel} ({'; '.join(diff[:3])}): the backend is not deterministic; this copy is "
+        f"{other.name}"
+    )
     log.warning(msg)
     return {"heap_manifest": rel.as_posix(), "heap_mismatch": msg}
 
@@ -229,6 +254,5 @@ def record_heap(ctx, job, backend, heap, assets, files: list[list[Path]]) -> dic
     source = getattr(job, "heap_source", None)
     placed_from = None if source is None else {"path": source.path, "sha256": source.sha256}
     bases = getattr(heap, "bases", None) or assets  # a placed heap: the object set's assets behind its scaled ones
-    manifest = build_manifest(ctx.protocol, job, backend, heap, bases, files, protocol_hash(ctx.protocol),
-                              placed_from)
+    manifest = build_manifest(ctx.protocol, job, backend, heap, bases, files, protocol_hash(ctx.protocol), placed_from)
     return store_manifest(ctx.run_dir, manifest, job.policy)

@@ -49,9 +49,15 @@ class HeapSelection:
     moved: str = "refuse"  # --heap-moved
 
     def to_meta(self) -> dict:
-        return {"condition": self.condition, "tolerance_m": self.tolerance_m, "moved": self.moved,
-                "manifests": [{"path": e.path, "sha256": e.sha256, "condition": e.condition, "trial": e.trial,
-                               "seed": e.seed} for e in self.entries]}
+        return {
+            "condition": self.condition,
+            "tolerance_m": self.tolerance_m,
+            "moved": self.moved,
+            "manifests": [
+                {"path": e.path, "sha256": e.sha256, "condition": e.condition, "trial": e.trial, "seed": e.seed}
+                for e in self.entries
+            ],
+        }
 
     def jobs(self, protocol, base_dir=None) -> list:
         """One TrialJob per (manifest, policy), after checking every manifest up front: its
@@ -60,19 +66,30 @@ class HeapSelection:
         from ..run.jobs import TrialJob
 
         if protocol.sequential is not None:
-            raise InputError("--heaps: a sequential protocol chooses its own trials; run the manifests with a "
-                             "protocol without 'sequential'")
+            raise InputError(
+                "--heaps: a sequential protocol chooses its own trials; run the manifests with a "
+                "protocol without 'sequential'"
+            )
         names = [c.name for c in protocol.conditions]
         for e in self.entries:
             if e.condition not in names:
-                raise InputError(f"{e.path}: condition: the protocol has no condition {e.condition!r} (it has "
-                                 f"{', '.join(names)}); name one with --heaps-condition")
+                raise InputError(
+                    f"{e.path}: condition: the protocol has no condition {e.condition!r} (it has "
+                    f"{', '.join(names)}); name one with --heaps-condition"
+                )
         self.verify(protocol, base_dir)
         order = sorted(self.entries, key=lambda e: (names.index(e.condition), e.trial))
-        return [TrialJob(e.condition, e.trial, pol.key, e.seed, heap_source=HeapSource(e.path, e.sha256,
-                                                                                        self.tolerance_m, self.moved))
-                for e in order for pol in protocol.policy_entries()]
-
+        return [
+            TrialJob(
+                e.condition,
+                e.trial,
+                pol.key,
+                e.seed,
+                heap_source=HeapSource(e.path, e.sha256, self.tolerance_m, self.moved),
+            )
+            for e in order
+            for pol in protocol.policy_entries()
+        ]
 
     def verify(self, protocol, base_dir=None) -> None:
         from .. import registry
@@ -81,15 +98,18 @@ class HeapSelection:
         from .assets import resolve_files
 
         if not issubclass(registry.backends.load(protocol.backend.name), HeapBackend):
-            raise InputError(f"--heaps: backend {protocol.backend.name!r} cannot place a recorded heap (only the "
-                             f"simulated backends can: pybullet, sapien)")
+            raise InputError(
+                f"--heaps: backend {protocol.backend.name!r} cannot place a recorded heap (only the "
+                f"simulated backends can: pybullet, sapien)"
+            )
         sets: dict = {}
         conds = {c.name: c for c in protocol.conditions}
         for e in self.entries:
             path = Path(e.path)
             if file_sha256(path) != e.sha256:
-                raise HeapManifestError(f"{path}: the manifest changed since it was selected (sha256 {e.sha256}, now "
-                                        f"{file_sha256(path)})")
+                raise HeapManifestError(
+                    f"{path}: the manifest changed since it was selected (sha256 {e.sha256}, now {file_sha256(path)})"
+                )
             m = read_manifest(path)
             check_bin(m, protocol, path)
             spec = protocol.objects_for(conds[e.condition])
@@ -122,8 +142,9 @@ def manifest_paths(specs: list[str]) -> list[Path]:
     return list(dict.fromkeys(f.resolve() for f in out))
 
 
-def select_heaps(specs: list[str], condition: str | None = None,
-                 tolerance_m: float = DEFAULT_TOLERANCE_M, moved: str = "refuse") -> HeapSelection:
+def select_heaps(
+    specs: list[str], condition: str | None = None, tolerance_m: float = DEFAULT_TOLERANCE_M, moved: str = "refuse"
+) -> HeapSelection:
     if not tolerance_m > 0:
         raise InputError(f"--heap-tolerance: must be > 0 metres (got {tolerance_m})")
     if moved not in ("refuse", "warn"):
@@ -133,8 +154,10 @@ def select_heaps(specs: list[str], condition: str | None = None,
         m = read_manifest(path)
         key = (condition or m.condition, i if condition else m.trial)
         if key in seen:
-            raise InputError(f"--heaps: {path} and {seen[key]} are both trial {key[1]} of condition {key[0]!r}; "
-                             f"give one of them, or put all in one condition with --heaps-condition")
+            raise InputError(
+                f"--heaps: {path} and {seen[key]} are both trial {key[1]} of condition {key[0]!r}; "
+                f"give one of them, or put all in one condition with --heaps-condition"
+            )
         seen[key] = path
         entries.append(HeapEntry(str(path), file_sha256(path), key[0], key[1], m.heap_seed))
     return HeapSelection(entries, condition, tolerance_m, moved)
@@ -144,9 +167,12 @@ def selection_from_meta(meta: dict) -> HeapSelection | None:
     h = meta.get("heaps")
     if not h:
         return None
-    return HeapSelection([HeapEntry(m["path"], m["sha256"], m["condition"], m["trial"], m["seed"])
-                          for m in h["manifests"]], h.get("condition"), h.get("tolerance_m", DEFAULT_TOLERANCE_M),
-                         h.get("moved", "refuse"))
+    return HeapSelection(
+        [HeapEntry(m["path"], m["sha256"], m["condition"], m["trial"], m["seed"]) for m in h["manifests"]],
+        h.get("condition"),
+        h.get("tolerance_m", DEFAULT_TOLERANCE_M),
+        h.get("moved", "refuse"),
+    )
 
 
 def resume_selection(meta: dict, given: HeapSelection | None, run_dir) -> HeapSelection | None:
@@ -158,8 +184,10 @@ def resume_selection(meta: dict, given: HeapSelection | None, run_dir) -> HeapSe
     if recorded is None:
         raise ResultsError(f"{run_dir}: this run sampled its heaps; it cannot be resumed with --heaps")
     if given.to_meta() != recorded.to_meta():
-        raise ResultsError(f"{run_dir}: --heaps names other manifests (or other contents) than the run was started "
-                           f"with; resume without --heaps to go on with the recorded ones")
+        raise ResultsError(
+            f"{run_dir}: --heaps names other manifests (or other contents) than the run was started "
+            f"with; resume without --heaps to go on with the recorded ones"
+        )
     return recorded
 
 
@@ -184,8 +212,10 @@ def check_bin(m, protocol, path) -> None:
     """A heap recorded in a bin needs the same bin (and one recorded without a bin, none)."""
     ours = protocol.sim.model_dump(mode="json").get("bin")
     if m.sim.get("bin") != ours:
-        raise HeapManifestError(f"{path}: sim.bin: the heap was recorded with the bin {m.sim.get('bin')!r}, the "
-                                f"protocol has {ours!r}; give the protocol the same sim.bin")
+        raise HeapManifestError(
+            f"{path}: sim.bin: the heap was recorded with the bin {m.sim.get('bin')!r}, the "
+            f"protocol has {ours!r}; give the protocol the same sim.bin"
+        )
 
 
 def placed_heap(ctx, objset, job):
@@ -199,26 +229,44 @@ def placed_heap(ctx, objset, job):
     path = Path(src.path)
     digest = file_sha256(path) if path.is_file() else None
     if digest != src.sha256:
-        raise HeapManifestError(f"{path}: the manifest changed (or went missing) since this run began (sha256 "
-                                f"{src.sha256}, now {digest})")
+        raise HeapManifestError(
+            f"{path}: the manifest changed (or went missing) since this run began (sha256 {src.sha256}, now {digest})"
+        )
     m = read_manifest(path)
     backend = ctx.backend
     if not isinstance(backend, HeapBackend):
-        raise InputError(f"{path}: backend {ctx.protocol.backend.name!r} cannot place a recorded heap (only "
-                         f"simulated backends can)")
+        raise InputError(
+            f"{path}: backend {ctx.protocol.backend.name!r} cannot place a recorded heap (only simulated backends can)"
+        )
     check_bin(m, ctx.protocol, path)
     assets, files, bases = manifest_assets(m, str(path), path.parent, objset)
     import numpy as np
 
     def camera(c):
-        return CameraSample(np.asarray(c.world_T_camera, dtype=float), CameraIntrinsics(**c.intrinsics.model_dump()),
-                            c.distance_m, c.polar_rad, c.azimuth_rad)
+        return CameraSample(
+            np.asarray(c.world_T_camera, dtype=float),
+            CameraIntrinsics(**c.intrinsics.model_dump()),
+            c.distance_m,
+            c.polar_rad,
+            c.azimuth_rad,
+        )
 
     cam = camera(m.camera)
     poses = m.poses()
-    heap = PlacedHeap(m.heap_seed, [a.name for a in assets], [T[:2, 3].copy() for T in poses],
-                      [np.array([0.0, 0.0, 0.0, 1.0]) for _ in poses], m.friction, cam, poses=poses, noise_state=m.noise.state,
-                      tolerance_m=src.tolerance_m, moved=src.moved, source=str(path), bases=bases,
-                      scales=[o.asset.size_factor for o in m.objects],
-                      views=None if m.views is None else [camera(v) for v in m.views])
+    heap = PlacedHeap(
+        m.heap_seed,
+        [a.name for a in assets],
+        [T[:2, 3].copy() for T in poses],
+        [np.array([0.0, 0.0, 0.0, 1.0]) for _ in poses],
+        m.friction,
+        cam,
+        poses=poses,
+        noise_state=m.noise.state,
+        tolerance_m=src.tolerance_m,
+        moved=src.moved,
+        source=str(path),
+        bases=bases,
+        scales=[o.asset.size_factor for o in m.objects],
+        views=None if m.views is None else [camera(v) for v in m.views],
+    )
     return heap, assets, files

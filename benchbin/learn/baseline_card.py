@@ -116,9 +116,17 @@ def _hint(protocol: str | None) -> str:
     return f"; refit it with the protocol {protocol!r}" if protocol else "; refit it"
 
 
-def save_baseline(baseline: Baseline, folder: str | Path, name: str, *, protocol: str | None = None,
-                  protocol_hash: str | None = None, dataset_manifest_hash: str | None = None,
-                  val_accuracy: float | None = None, val_ap: float | None = None) -> Path:
+def save_baseline(
+    baseline: Baseline,
+    folder: str | Path,
+    name: str,
+    *,
+    protocol: str | None = None,
+    protocol_hash: str | None = None,
+    dataset_manifest_hash: str | None = None,
+    val_accuracy: float | None = None,
+    val_ap: float | None = None,
+) -> Path:
     """Write ``<folder>/<name>.skops`` and ``<folder>/<name>.json``; return the card's path."""
     import sklearn
     import skops
@@ -135,25 +143,46 @@ def save_baseline(baseline: Baseline, folder: str | Path, name: str, *, protocol
     folder.mkdir(parents=True, exist_ok=True)
     # deflated: the SVMs' support vectors are float32 PCA values held as float64, half zero bits
     # (the shipped 50-SVM baseline: 10.6 MB instead of 21.6)
-    blob = sio.dumps({"pca": baseline.pca, "classifier": baseline.classifier}, compression=zipfile.ZIP_DEFLATED,
-                     compresslevel=6)
+    blob = sio.dumps(
+        {"pca": baseline.pca, "classifier": baseline.classifier}, compression=zipfile.ZIP_DEFLATED, compresslevel=6
+    )
     params_path = folder / f"{name}.skops"
     write_atomic(params_path, blob)
     ident, info = baseline.feature_model, baseline.fit_info
     card = BaselineCard(
-        format=BASELINE_CARD_FORMAT, format_version=BASELINE_CARD_FORMAT_VERSION, name=name,
-        kind=baseline.kind, config=baseline.config, config_hash=config_hash(baseline.config),
-        pca=PcaInfo(n_components=baseline.n_components,
-                    explained_variance_ratio=float(baseline.pca.explained_variance_ratio_.sum())),
-        feature_model=FeatureModelInfo(card=ident.card, weights_sha256=ident.weights_sha256,
-                                       parameters_sha256=ident.parameters_sha256, dtype=baseline.extractor.dtype),
-        training=BaselineTraining(protocol=protocol, protocol_hash=protocol_hash,
-                                  dataset_manifest_hash=dataset_manifest_hash, data=info.data,
-                                  samples=info.samples, positive_fraction=info.positive_fraction,
-                                  max_samples_used=info.max_samples_used),
+        format=BASELINE_CARD_FORMAT,
+        format_version=BASELINE_CARD_FORMAT_VERSION,
+        name=name,
+        kind=baseline.kind,
+        config=baseline.config,
+        config_hash=config_hash(baseline.config),
+        pca=PcaInfo(
+            n_components=baseline.n_components,
+            explained_variance_ratio=float(baseline.pca.explained_variance_ratio_.sum()),
+        ),
+        feature_model=FeatureModelInfo(
+            card=ident.card,
+            weights_sha256=ident.weights_sha256,
+            parameters_sha256=ident.parameters_sha256,
+            dtype=baseline.extractor.dtype,
+        ),
+        training=BaselineTraining(
+            protocol=protocol,
+            protocol_hash=protocol_hash,
+            dataset_manifest_hash=dataset_manifest_hash,
+            data=info.data,
+            samples=info.samples,
+            positive_fraction=info.positive_fraction,
+            max_samples_used=info.max_samples_used,
+        ),
         validation=BaselineValidation(accuracy=val_accuracy, ap=val_ap),
-        parameters=ParametersInfo(file=params_path.name, format="skops", sha256=hashlib.sha256(blob).hexdigest(),
-                                  sklearn_version=sklearn.__version__, skops_version=skops.__version__),
+        parameters=ParametersInfo(
+            file=params_path.name,
+            format="skops",
+            sha256=hashlib.sha256(blob).hexdigest(),
+            sklearn_version=sklearn.__version__,
+            skops_version=skops.__version__,
+        ),
         created=datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
         benchbin_version=__version__,
     )
@@ -170,8 +199,10 @@ def read_baseline_card(card_path: str | Path) -> BaselineCard:
     if raw.get("format") != BASELINE_CARD_FORMAT:
         raise ModelError(f"{card_path}: format: not a benchbin baseline card (got {raw.get('format')!r}){hint}")
     if raw.get("format_version") != BASELINE_CARD_FORMAT_VERSION:
-        raise ModelError(f"{card_path}: format_version: this benchbin reads version {BASELINE_CARD_FORMAT_VERSION} "
-                         f"(got {raw.get('format_version')!r}){hint}")
+        raise ModelError(
+            f"{card_path}: format_version: this benchbin reads version {BASELINE_CARD_FORMAT_VERSION} "
+            f"(got {raw.get('format_version')!r}){hint}"
+        )
     try:
         card = BaselineCard.model_validate(raw)
     except ValidationError as e:
@@ -179,8 +210,9 @@ def read_baseline_card(card_path: str | Path) -> BaselineCard:
     if card.config.kind != card.kind:
         raise ModelError(f"{card_path}: config.kind: {card.config.kind!r} differs from kind {card.kind!r}{hint}")
     if config_hash(card.config) != card.config_hash:
-        raise ModelError(f"{card_path}: config_hash: {card.config_hash} is not the hash of config "
-                         f"({config_hash(card.config)}){hint}")
+        raise ModelError(
+            f"{card_path}: config_hash: {card.config_hash} is not the hash of config ({config_hash(card.config)}){hint}"
+        )
     return card
 
 
@@ -189,39 +221,50 @@ def _feature_extractor(card_path: Path, card: BaselineCard, feature_model, dtype
     rec = card.feature_model
     if feature_model is None:
         if rec.card is None:
-            raise ModelError(f"{card_path}: feature_model.card: the baseline was fitted on a feature model "
-                             f"without a model card; pass the same GQ-CNN as feature_model")
+            raise ModelError(
+                f"{card_path}: feature_model.card: the baseline was fitted on a feature model "
+                f"without a model card; pass the same GQ-CNN as feature_model"
+            )
         if Path(rec.card).name != rec.card:
-            raise ModelError(f"{card_path}: feature_model.card must be a file name next to the card "
-                             f"(got {rec.card!r})")
+            raise ModelError(f"{card_path}: feature_model.card must be a file name next to the card (got {rec.card!r})")
         feature_model = card_path.parent / rec.card
     if isinstance(feature_model, (str, Path)):
         model_card_path = Path(feature_model)
         model_card = read_card(model_card_path)
         if rec.weights_sha256 is not None and model_card.weights.sha256 != rec.weights_sha256:
-            raise ModelError(f"{card_path}: feature model {model_card_path} has weights sha256 "
-                             f"{model_card.weights.sha256}, the baseline was fitted on feature_model.weights_sha256 "
-                             f"{rec.weights_sha256} ({rec.card}){hint}")
+            raise ModelError(
+                f"{card_path}: feature model {model_card_path} has weights sha256 "
+                f"{model_card.weights.sha256}, the baseline was fitted on feature_model.weights_sha256 "
+                f"{rec.weights_sha256} ({rec.card}){hint}"
+            )
         extractor = FeatureExtractor.from_card(model_card_path, dtype=dtype)
     elif isinstance(feature_model, GQCNN):
         digest = parameters_sha256(feature_model)
         if digest != rec.parameters_sha256:
-            raise ModelError(f"{card_path}: the given feature model's parameters sha256 {digest} differs from "
-                             f"feature_model.parameters_sha256 {rec.parameters_sha256} "
-                             f"({rec.card or 'a model without a card'}){hint}")
+            raise ModelError(
+                f"{card_path}: the given feature model's parameters sha256 {digest} differs from "
+                f"feature_model.parameters_sha256 {rec.parameters_sha256} "
+                f"({rec.card or 'a model without a card'}){hint}"
+            )
         extractor = FeatureExtractor(feature_model, dtype=dtype)
     elif isinstance(feature_model, FeatureExtractor):
         extractor = feature_model
         if extractor.dtype != dtype:
-            raise ModelError(f"{card_path}: the given feature extractor computes {extractor.dtype} features, "
-                             f"the baseline wants {dtype} (feature_model.dtype {rec.dtype})")
+            raise ModelError(
+                f"{card_path}: the given feature extractor computes {extractor.dtype} features, "
+                f"the baseline wants {dtype} (feature_model.dtype {rec.dtype})"
+            )
     else:
-        raise ModelError(f"{card_path}: feature_model must be a model card path, a GQCNN or a FeatureExtractor "
-                         f"(got {type(feature_model).__name__})")
+        raise ModelError(
+            f"{card_path}: feature_model must be a model card path, a GQCNN or a FeatureExtractor "
+            f"(got {type(feature_model).__name__})"
+        )
     if extractor.identity.parameters_sha256 != rec.parameters_sha256:
-        raise ModelError(f"{card_path}: the feature model's parameters sha256 {extractor.identity.parameters_sha256} "
-                         f"differs from feature_model.parameters_sha256 {rec.parameters_sha256} "
-                         f"({rec.card or 'a model without a card'}){hint}")
+        raise ModelError(
+            f"{card_path}: the feature model's parameters sha256 {extractor.identity.parameters_sha256} "
+            f"differs from feature_model.parameters_sha256 {rec.parameters_sha256} "
+            f"({rec.card or 'a model without a card'}){hint}"
+        )
     return extractor
 
 
@@ -233,28 +276,43 @@ def _check_objects(params_path: Path, card: BaselineCard, obj, hint: str):
         got = sorted(obj) if isinstance(obj, dict) else type(obj).__name__
         raise ModelError(f"{params_path}: must hold a dict with 'pca' and 'classifier' (got {got}){hint}")
     pca, clf = obj["pca"], obj["classifier"]
-    if not isinstance(pca, PCA) or getattr(pca, "n_features_in_", None) != FEATURE_WIDTH \
-            or getattr(pca, "n_components_", None) != card.pca.n_components:
-        raise ModelError(f"{params_path}: pca must be a PCA of {FEATURE_WIDTH} features to {card.pca.n_components} "
-                         f"components (pca.n_components in the card){hint}")
+    if (
+        not isinstance(pca, PCA)
+        or getattr(pca, "n_features_in_", None) != FEATURE_WIDTH
+        or getattr(pca, "n_components_", None) != card.pca.n_components
+    ):
+        raise ModelError(
+            f"{params_path}: pca must be a PCA of {FEATURE_WIDTH} features to {card.pca.n_components} "
+            f"components (pca.n_components in the card){hint}"
+        )
     want = BaggingClassifier if card.kind == "svm" else RandomForestClassifier
     if type(clf) is not want:
-        raise ModelError(f"{params_path}: classifier is a {type(clf).__name__}, a {card.kind} baseline needs a "
-                         f"{want.__name__}{hint}")
+        raise ModelError(
+            f"{params_path}: classifier is a {type(clf).__name__}, a {card.kind} baseline needs a {want.__name__}{hint}"
+        )
     if getattr(clf, "n_features_in_", None) != card.pca.n_components:
-        raise ModelError(f"{params_path}: classifier takes {getattr(clf, 'n_features_in_', None)} features, "
-                         f"pca.n_components is {card.pca.n_components}{hint}")
+        raise ModelError(
+            f"{params_path}: classifier takes {getattr(clf, 'n_features_in_', None)} features, "
+            f"pca.n_components is {card.pca.n_components}{hint}"
+        )
     if len(getattr(clf, "estimators_", [])) != card.config.n_estimators:
-        raise ModelError(f"{params_path}: classifier has {len(getattr(clf, 'estimators_', []))} estimators, "
-                         f"config.n_estimators is {card.config.n_estimators}{hint}")
+        raise ModelError(
+            f"{params_path}: classifier has {len(getattr(clf, 'estimators_', []))} estimators, "
+            f"config.n_estimators is {card.config.n_estimators}{hint}"
+        )
     if [int(c) for c in getattr(clf, "classes_", [])] != [0, 1]:
-        raise ModelError(f"{params_path}: classifier classes are {list(getattr(clf, 'classes_', []))}, "
-                         f"not [0, 1]{hint}")
+        raise ModelError(
+            f"{params_path}: classifier classes are {list(getattr(clf, 'classes_', []))}, not [0, 1]{hint}"
+        )
     return pca, clf
 
 
-def load_baseline(card_path: str | Path, feature_model: GQCNN | FeatureExtractor | str | Path | None = None, *,
-                  dtype: Literal["fp32", "bf16"] | None = None) -> Baseline:
+def load_baseline(
+    card_path: str | Path,
+    feature_model: GQCNN | FeatureExtractor | str | Path | None = None,
+    *,
+    dtype: Literal["fp32", "bf16"] | None = None,
+) -> Baseline:
     """The baseline a card describes, after every check in the module docstring.
 
     ``feature_model``: None (the model card the baseline card names, next to it), a model card path,
@@ -271,26 +329,32 @@ def load_baseline(card_path: str | Path, feature_model: GQCNN | FeatureExtractor
     if dtype not in ("fp32", "bf16"):
         raise InputError(f"dtype must be 'fp32' or 'bf16' (got {dtype!r})")
     if Path(card.parameters.file).name != card.parameters.file:
-        raise ModelError(f"{card_path}: parameters.file must be a file name next to the card "
-                         f"(got {card.parameters.file!r})")
+        raise ModelError(
+            f"{card_path}: parameters.file must be a file name next to the card (got {card.parameters.file!r})"
+        )
     params_path = weights_file(card_path, card.parameters.file)
     if not params_path.is_file():
         raise ModelError(f"{card_path}: parameter file {params_path} not found{hint}")
     digest = sha256_file(params_path)
     if digest != card.parameters.sha256:
-        raise ModelError(f"{params_path}: sha256 {digest} does not match the card {card_path} "
-                         f"(parameters.sha256 {card.parameters.sha256}){hint}")
+        raise ModelError(
+            f"{params_path}: sha256 {digest} does not match the card {card_path} "
+            f"(parameters.sha256 {card.parameters.sha256}){hint}"
+        )
     ours, theirs = sklearn.__version__.split(".")[:2], card.parameters.sklearn_version.split(".")[:2]
     if ours != theirs:
-        raise ModelError(f"{card_path}: parameters.sklearn_version: fitted with scikit-learn "
-                         f"{card.parameters.sklearn_version}, this is {sklearn.__version__}{hint}")
+        raise ModelError(
+            f"{card_path}: parameters.sklearn_version: fitted with scikit-learn "
+            f"{card.parameters.sklearn_version}, this is {sklearn.__version__}{hint}"
+        )
     extractor = _feature_extractor(card_path, card, feature_model, dtype, hint)
     try:
         untrusted = sio.get_untrusted_types(file=params_path)
         unknown = sorted(set(untrusted) - set(TRUSTED_TYPES))
         if unknown:
-            raise ModelError(f"{params_path}: holds untrusted type {unknown[0]} ({len(unknown)} in all); "
-                             f"refusing to load it{hint}")
+            raise ModelError(
+                f"{params_path}: holds untrusted type {unknown[0]} ({len(unknown)} in all); refusing to load it{hint}"
+            )
         obj = sio.load(params_path, trusted=TRUSTED_TYPES)
     except ModelError:
         raise
@@ -298,6 +362,7 @@ def load_baseline(card_path: str | Path, feature_model: GQCNN | FeatureExtractor
         raise ModelError(f"{params_path}: not a readable skops file ({type(e).__name__}: {e}){hint}") from None
     pca, clf = _check_objects(params_path, card, obj, hint)
     t = card.training
-    info = FitInfo(data=t.data, samples=t.samples, positive_fraction=t.positive_fraction,
-                   max_samples_used=t.max_samples_used)
+    info = FitInfo(
+        data=t.data, samples=t.samples, positive_fraction=t.positive_fraction, max_samples_used=t.max_samples_used
+    )
     return Baseline(card.config, pca, clf, extractor, info)

@@ -5,7 +5,8 @@ validation split, and write its card + skops parameters (``benchbin.learn.baseli
 The split is the one GQ-CNN training protocols use (``split_rows``, seeded by the protocol seed), so a
 baseline fitted on a Dex-Net 2.1 dataset is scored on the rows the fine-tuned GQ-CNN was validated
 on. ``train.baseline`` holds ``BaselineConfig`` fields (``seed`` defaults to the protocol seed) and
-``feature_dtype`` (``baselines.fit_params`` checks them; fp32 or bf16: the features it is fitted on and, recorded in the card, the ones
+``feature_dtype`` (``baselines.fit_params`` checks them; fp32 or bf16: the features it is fitted on and, recorded in
+the card, the ones
 the policy predicts with). A fit takes minutes and is deterministic, so there are no checkpoints:
 ``--resume`` fits again. The run folder (``--out``) gets ``train.json``: what was fitted on what, and
 the validation accuracy and AP.
@@ -22,8 +23,15 @@ from pathlib import Path
 from ..errors import InputError
 
 
-def run_baseline_fit(protocol, source: str, out_dir: Path, workers: int = 1, resume: bool = False,
-                     progress: bool = True, executor: str = "local") -> Path:
+def run_baseline_fit(
+    protocol,
+    source: str,
+    out_dir: Path,
+    workers: int = 1,
+    resume: bool = False,
+    progress: bool = True,
+    executor: str = "local",
+) -> Path:
     """Fit the protocol's baseline; returns the baseline card's path."""
     from ..run.runner import protocol_hash
     from .baseline_card import save_baseline
@@ -43,19 +51,38 @@ def run_baseline_fit(protocol, source: str, out_dir: Path, workers: int = 1, res
     fit_s = time.perf_counter() - t0
     scores = evaluate(baseline, va)
     if progress:
-        print(f"{spec.kind} fitted on {len(tr)} datapoints in {fit_s:.0f} s: validation accuracy "
-              f"{scores['accuracy']:.4f}, AP {scores['ap']}", file=sys.stderr, flush=True)
+        print(
+            f"{spec.kind} fitted on {len(tr)} datapoints in {fit_s:.0f} s: validation accuracy "
+            f"{scores['accuracy']:.4f}, AP {scores['ap']}",
+            file=sys.stderr,
+            flush=True,
+        )
     manifest_hash = hashlib.sha256((ds_path / "manifest.json").read_bytes()).hexdigest()
-    card = save_baseline(baseline, _resolve(base, spec.out_dir), spec.model_name, protocol=_protocol_label(source),
-                         protocol_hash=protocol_hash(protocol), dataset_manifest_hash=manifest_hash,
-                         val_accuracy=scores["accuracy"], val_ap=scores["ap"])
+    card = save_baseline(
+        baseline,
+        _resolve(base, spec.out_dir),
+        spec.model_name,
+        protocol=_protocol_label(source),
+        protocol_hash=protocol_hash(protocol),
+        dataset_manifest_hash=manifest_hash,
+        val_accuracy=scores["accuracy"],
+        val_ap=scores["ap"],
+    )
     out_dir.mkdir(parents=True, exist_ok=True)
     summary = {
-        "model_card": str(card), "kind": spec.kind, "feature_model": str(feature_card), "dataset": str(ds_path),
-        "dataset_manifest_sha256": manifest_hash, "split": spec.split, "train_datapoints": int(len(tr)),
-        "val_datapoints": int(len(va)), "train_positive_rate": float(tr.label.mean()),
-        "val_positive_rate": float(va.label.mean()), "config": baseline.config.model_dump(mode="json"),
-        "feature_dtype": baseline.extractor.dtype, "fit_s": fit_s,
+        "model_card": str(card),
+        "kind": spec.kind,
+        "feature_model": str(feature_card),
+        "dataset": str(ds_path),
+        "dataset_manifest_sha256": manifest_hash,
+        "split": spec.split,
+        "train_datapoints": int(len(tr)),
+        "val_datapoints": int(len(va)),
+        "train_positive_rate": float(tr.label.mean()),
+        "val_positive_rate": float(va.label.mean()),
+        "config": baseline.config.model_dump(mode="json"),
+        "feature_dtype": baseline.extractor.dtype,
+        "fit_s": fit_s,
         "validation": {"val_accuracy": scores["accuracy"], "val_ap": scores["ap"]},
     }
     (out_dir / "train.json").write_text(json.dumps(summary, indent=2) + "\n")

@@ -16,7 +16,8 @@ classify grasp success:
   ``svm_kernel="linear"`` (a calibrated ``LinearSVC``, same bagging) is the fast alternative: on
   10k features of synthetic crops through a random GQ-CNN it fit in 2.5 s against 5 s and predicted
   about 5,000 rows/s against 500, and was as accurate (fc4 is trained for a linear read-out, fc5), so
-  a Table 1 protocol can sweep both, as the paper swept its baselines' parameters. Why ``max_samples`` = 1000 rows per SVM (not the whole 80k training
+  a Table 1 protocol can sweep both, as the paper swept its baselines' parameters. Why ``max_samples`` = 1000 rows
+  per SVM (not the whole 80k training
   set): kernel SVM training is quadratic to cubic in the rows and its prediction cost linear in the
   support vectors, so 50 SVMs on 80k rows would take hours; 1000 bootstrap rows each (50k draws in
   all, about half the set) fit in seconds and predict about 500 rows/s on 2 busy cores
@@ -118,7 +119,12 @@ class Baseline:
 
     def __init__(self, config: BaselineConfig, pca, classifier, extractor: FeatureExtractor, fit_info: FitInfo):
         self.config, self.pca, self.classifier, self.extractor, self.fit_info = (
-            config, pca, classifier, extractor, fit_info)
+            config,
+            pca,
+            classifier,
+            extractor,
+            fit_info,
+        )
         classes = list(getattr(classifier, "classes_", []))
         if classes != [0, 1]:
             raise InputError(f"a baseline classifier must have classes [0, 1] (got {classes})")
@@ -155,8 +161,9 @@ def as_extractor(model: GQCNN | FeatureExtractor | str | Path, *, dtype: str = "
         return FeatureExtractor(model, dtype=dtype)
     if isinstance(model, (str, Path)):
         return FeatureExtractor.from_card(model, dtype=dtype)
-    raise InputError(f"the feature model must be a GQCNN, a model card path or a FeatureExtractor "
-                     f"(got {type(model).__name__})")
+    raise InputError(
+        f"the feature model must be a GQCNN, a model card path or a FeatureExtractor (got {type(model).__name__})"
+    )
 
 
 def _check_labels(labels: np.ndarray, n: int, name: str, min_per_class: int) -> np.ndarray:
@@ -171,8 +178,10 @@ def _check_labels(labels: np.ndarray, n: int, name: str, min_per_class: int) -> 
     labels = labels.astype(np.int64)
     counts = np.bincount(labels, minlength=2)
     if counts.min() < min_per_class:
-        raise InputError(f"{name}: label: each class needs at least {min_per_class} samples to fit a baseline "
-                         f"(got {int(counts[0])} negatives, {int(counts[1])} positives)")
+        raise InputError(
+            f"{name}: label: each class needs at least {min_per_class} samples to fit a baseline "
+            f"(got {int(counts[0])} negatives, {int(counts[1])} positives)"
+        )
     return labels
 
 
@@ -182,18 +191,30 @@ def _make_classifier(config: BaselineConfig, n: int, n_jobs: int):
     from sklearn.svm import SVC, LinearSVC
 
     if config.kind == "rf":
-        return RandomForestClassifier(n_estimators=config.n_estimators, max_depth=config.max_depth,
-                                      random_state=config.seed, n_jobs=n_jobs), None
+        return RandomForestClassifier(
+            n_estimators=config.n_estimators, max_depth=config.max_depth, random_state=config.seed, n_jobs=n_jobs
+        ), None
     rows = min(config.max_samples, n)
-    base = SVC(kernel="rbf", C=config.svm_c, gamma="scale") if config.svm_kernel == "rbf" \
+    base = (
+        SVC(kernel="rbf", C=config.svm_c, gamma="scale")
+        if config.svm_kernel == "rbf"
         else LinearSVC(C=config.svm_c, random_state=config.seed)
+    )
     svm = CalibratedClassifierCV(base, method="sigmoid", cv=config.calibration_cv, ensemble=False)
-    return BaggingClassifier(svm, n_estimators=config.n_estimators, max_samples=rows, bootstrap=True,
-                             random_state=config.seed, n_jobs=n_jobs), rows
+    return BaggingClassifier(
+        svm, n_estimators=config.n_estimators, max_samples=rows, bootstrap=True, random_state=config.seed, n_jobs=n_jobs
+    ), rows
 
 
-def fit_baseline_on_features(config: BaselineConfig, features: np.ndarray, labels: np.ndarray,
-                             extractor: FeatureExtractor, *, name: str = "train", n_jobs: int = 1) -> Baseline:
+def fit_baseline_on_features(
+    config: BaselineConfig,
+    features: np.ndarray,
+    labels: np.ndarray,
+    extractor: FeatureExtractor,
+    *,
+    name: str = "train",
+    n_jobs: int = 1,
+) -> Baseline:
     """Fit PCA + classifier on (n, 1024) features already extracted by ``extractor``."""
     import sklearn
     from sklearn.decomposition import PCA
@@ -211,9 +232,12 @@ def fit_baseline_on_features(config: BaselineConfig, features: np.ndarray, label
 
     keep = min(config.n_components, FEATURE_WIDTH, n)
     if keep < config.n_components:
-        warnings.warn(f"{name}: PCA keeps {keep} components, not the {config.n_components} asked: "
-                      f"min({config.n_components}, {FEATURE_WIDTH} features, {n} samples)", UserWarning,
-                      stacklevel=2)
+        warnings.warn(
+            f"{name}: PCA keeps {keep} components, not the {config.n_components} asked: "
+            f"min({config.n_components}, {FEATURE_WIDTH} features, {n} samples)",
+            UserWarning,
+            stacklevel=2,
+        )
     # exact and deterministic: eigendecomposition of the 1024 x 1024 covariance for tall data
     solver = "covariance_eigh" if n >= FEATURE_WIDTH else "full"
     pca = PCA(n_components=keep, svd_solver=solver, random_state=config.seed)
@@ -227,24 +251,46 @@ def fit_baseline_on_features(config: BaselineConfig, features: np.ndarray, label
         with sklearn.config_context(enable_metadata_routing=True):
             classifier.fit(z, y)
     except ValueError as e:  # e.g. a bootstrap sample with too few rows of one class for the calibration folds
-        raise InputError(f"{name}: fitting the {config.kind} baseline failed on {n} samples ({e}); "
-                         f"use more training data or a larger max_samples") from None
+        raise InputError(
+            f"{name}: fitting the {config.kind} baseline failed on {n} samples ({e}); "
+            f"use more training data or a larger max_samples"
+        ) from None
     info = FitInfo(data=name, samples=n, positive_fraction=float(y.mean()), max_samples_used=rows)
     return Baseline(config, pca, classifier, extractor, info)
 
 
-def fit_baseline(kind: Kind, model: GQCNN | FeatureExtractor | str | Path, train: ArrayData, seed: int = 0,
-                 n_components: int = 100, *, n_estimators: int = 50, max_depth: int = 10, max_samples: int = 1000,
-                 svm_c: float = 1.0, svm_kernel: str = "rbf", calibration_cv: int = 3, feature_dtype: str = "fp32",
-                 n_jobs: int = 1) -> Baseline:
+def fit_baseline(
+    kind: Kind,
+    model: GQCNN | FeatureExtractor | str | Path,
+    train: ArrayData,
+    seed: int = 0,
+    n_components: int = 100,
+    *,
+    n_estimators: int = 50,
+    max_depth: int = 10,
+    max_samples: int = 1000,
+    svm_c: float = 1.0,
+    svm_kernel: str = "rbf",
+    calibration_cv: int = 3,
+    feature_dtype: str = "fp32",
+    n_jobs: int = 1,
+) -> Baseline:
     """Fit the ``kind`` ("svm" or "rf") baseline on the fc4 features of ``model`` for ``train``.
 
     ``model``: the feature GQ-CNN (in memory), the path of its model card (recorded in the baseline's
     card, so ``load_baseline`` finds it), or a ``FeatureExtractor``. ``feature_dtype`` applies when
     the extractor is made here."""
-    config = baseline_config(kind=kind, seed=seed, n_components=n_components, n_estimators=n_estimators,
-                             max_depth=max_depth, max_samples=max_samples, svm_c=svm_c,
-                             svm_kernel=svm_kernel, calibration_cv=calibration_cv)
+    config = baseline_config(
+        kind=kind,
+        seed=seed,
+        n_components=n_components,
+        n_estimators=n_estimators,
+        max_depth=max_depth,
+        max_samples=max_samples,
+        svm_c=svm_c,
+        svm_kernel=svm_kernel,
+        calibration_cv=calibration_cv,
+    )
     if not isinstance(train, ArrayData):
         raise InputError(f"train must be an ArrayData (got {type(train).__name__})")
     extractor = as_extractor(model, dtype=feature_dtype)
@@ -258,8 +304,9 @@ def fit_params(kind: Kind, values: dict | None, seed: int, where: str) -> dict:
     the value. The settings are ``fit_baseline``'s own keyword parameters."""
     import inspect
 
-    known = [n for n, p in inspect.signature(fit_baseline).parameters.items()
-             if p.default is not inspect.Parameter.empty]
+    known = [
+        n for n, p in inspect.signature(fit_baseline).parameters.items() if p.default is not inspect.Parameter.empty
+    ]
     params = {"seed": seed, **(values or {})}
     unknown = sorted(set(params) - set(known))
     if unknown:
@@ -289,8 +336,10 @@ def evaluate(predictor: Predictor, data: ArrayData, *, chunk: int = 8192) -> dic
         stop = min(start + chunk, n)
         p = np.asarray(predictor.predict(data.crops[start:stop], data.depth_m[start:stop]), dtype=np.float64)
         if p.shape != (stop - start,) or not np.all((p >= 0) & (p <= 1)):
-            raise InputError(f"{type(predictor).__name__}.predict must return {stop - start} probabilities in "
-                             f"[0, 1] (got shape {p.shape})")
+            raise InputError(
+                f"{type(predictor).__name__}.predict must return {stop - start} probabilities in "
+                f"[0, 1] (got shape {p.shape})"
+            )
         q[start:stop] = p
     y = np.asarray(data.label) == 1
     ap = float(average_precision_score(y, q)) if y.any() else None

@@ -98,15 +98,26 @@ write_atomic = atomic_write_bytes
 
 
 def _check_name(name: str) -> None:
-    if not name or any(c not in "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-_." for c in name) \
-            or name.startswith("."):
+    if (
+        not name
+        or any(c not in "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789-_." for c in name)
+        or name.startswith(".")
+    ):
         raise ModelError(f"model name must be letters, digits, - _ . and not start with '.' (got {name!r})")
 
 
-def save_model(model: GQCNN, folder: str | Path, name: str, *, weights_dtype: Literal["fp16", "bf16"] = "bf16",
-               protocol: str | None = None, protocol_hash: str | None = None,
-               dataset_manifest_hash: str | None = None, val_accuracy: float | None = None,
-               val_ap: float | None = None) -> Path:
+def save_model(
+    model: GQCNN,
+    folder: str | Path,
+    name: str,
+    *,
+    weights_dtype: Literal["fp16", "bf16"] = "bf16",
+    protocol: str | None = None,
+    protocol_hash: str | None = None,
+    dataset_manifest_hash: str | None = None,
+    val_accuracy: float | None = None,
+    val_ap: float | None = None,
+) -> Path:
     """Write ``<folder>/<name>.safetensors`` and ``<folder>/<name>.json``; return the card's path."""
     from safetensors.torch import save
 
@@ -120,20 +131,28 @@ def save_model(model: GQCNN, folder: str | Path, name: str, *, weights_dtype: Li
             raise ModelError(f"{label} must be in [0, 1] (got {v!r})")
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    tensors = {k: p.detach().to(device="cpu", dtype=WEIGHT_DTYPES[weights_dtype]).contiguous()
-               for k, p in model.named_parameters()}
+    tensors = {
+        k: p.detach().to(device="cpu", dtype=WEIGHT_DTYPES[weights_dtype]).contiguous()
+        for k, p in model.named_parameters()
+    }
     blob = save(tensors, metadata={"format": CARD_FORMAT, "architecture": ARCHITECTURE})
     weights_path = folder / f"{name}.safetensors"
     write_atomic(weights_path, blob)
     card = ModelCard(
-        format=CARD_FORMAT, format_version=CARD_FORMAT_VERSION, name=name,
-        architecture=ArchitectureInfo(name=ARCHITECTURE, version=ARCHITECTURE_VERSION,
-                                      parameters=sum(t.numel() for t in tensors.values()),
-                                      layers={k: list(t.shape) for k, t in tensors.items()}),
+        format=CARD_FORMAT,
+        format_version=CARD_FORMAT_VERSION,
+        name=name,
+        architecture=ArchitectureInfo(
+            name=ARCHITECTURE,
+            version=ARCHITECTURE_VERSION,
+            parameters=sum(t.numel() for t in tensors.values()),
+            layers={k: list(t.shape) for k, t in tensors.items()},
+        ),
         normalization=Normalization(**model.normalization()),
         weights=WeightsInfo(file=weights_path.name, dtype=weights_dtype, sha256=hashlib.sha256(blob).hexdigest()),
-        training=TrainingInfo(protocol=protocol, protocol_hash=protocol_hash,
-                              dataset_manifest_hash=dataset_manifest_hash),
+        training=TrainingInfo(
+            protocol=protocol, protocol_hash=protocol_hash, dataset_manifest_hash=dataset_manifest_hash
+        ),
         validation=ValidationInfo(accuracy=val_accuracy, ap=val_ap),
         created=datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
         benchbin_version=__version__,
@@ -171,8 +190,10 @@ def read_card(card_path: str | Path) -> ModelCard:
     if raw.get("format") != CARD_FORMAT:
         raise ModelError(f"{card_path}: format: not a benchbin model card (got {raw.get('format')!r}){hint}")
     if raw.get("format_version") != CARD_FORMAT_VERSION:
-        raise ModelError(f"{card_path}: format_version: this benchbin reads version {CARD_FORMAT_VERSION} "
-                         f"(got {raw.get('format_version')!r}){hint}")
+        raise ModelError(
+            f"{card_path}: format_version: this benchbin reads version {CARD_FORMAT_VERSION} "
+            f"(got {raw.get('format_version')!r}){hint}"
+        )
     try:
         return ModelCard.model_validate(raw)
     except ValidationError as e:
@@ -188,8 +209,10 @@ def load_model(card_path: str | Path) -> GQCNN:
     hint = _rebuild_hint(card.training.protocol)
     arch = card.architecture
     if (arch.name, arch.version) != (ARCHITECTURE, ARCHITECTURE_VERSION):
-        raise ModelError(f"{card_path}: architecture: this benchbin builds {ARCHITECTURE} version "
-                         f"{ARCHITECTURE_VERSION} (got {arch.name} version {arch.version}){hint}")
+        raise ModelError(
+            f"{card_path}: architecture: this benchbin builds {ARCHITECTURE} version "
+            f"{ARCHITECTURE_VERSION} (got {arch.name} version {arch.version}){hint}"
+        )
     expected = parameter_shapes()
     declared = {k: tuple(v) for k, v in arch.layers.items()}
     if declared != expected:
@@ -198,12 +221,16 @@ def load_model(card_path: str | Path) -> GQCNN:
         raise ModelError(f"{card_path}: weights.file must be a file name next to the card (got {card.weights.file!r})")
     weights_path = weights_file(card_path, card.weights.file)
     if not weights_path.is_file():
-        raise ModelError(f"{card_path}: weights file {weights_path} not found (next to the card, or from an installed "
-                         f"companion wheel of benchbin's weights){hint}")
+        raise ModelError(
+            f"{card_path}: weights file {weights_path} not found (next to the card, or from an installed "
+            f"companion wheel of benchbin's weights){hint}"
+        )
     digest = sha256_file(weights_path)
     if digest != card.weights.sha256:
-        raise ModelError(f"{weights_path}: sha256 {digest} does not match the card {card_path} "
-                         f"(weights.sha256 {card.weights.sha256}){hint}")
+        raise ModelError(
+            f"{weights_path}: sha256 {digest} does not match the card {card_path} "
+            f"(weights.sha256 {card.weights.sha256}){hint}"
+        )
     try:
         with safe_open(str(weights_path), framework="pt") as f:
             stored = {k: tuple(f.get_slice(k).get_shape()) for k in f.keys()}
@@ -213,8 +240,9 @@ def load_model(card_path: str | Path) -> GQCNN:
             want = _SAFETENSORS_DTYPES[card.weights.dtype]
             bad = sorted(k for k, d in dtypes.items() if d != want)
             if bad:
-                raise ModelError(f"{weights_path}: tensor {bad[0]} is {dtypes[bad[0]]}, the card says "
-                                 f"{card.weights.dtype}{hint}")
+                raise ModelError(
+                    f"{weights_path}: tensor {bad[0]} is {dtypes[bad[0]]}, the card says {card.weights.dtype}{hint}"
+                )
             state = {k: f.get_tensor(k).to(torch.float32) for k in f.keys()}
     except SafetensorError as e:
         raise ModelError(f"{weights_path}: not a readable safetensors file ({e}){hint}") from None

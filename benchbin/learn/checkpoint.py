@@ -37,8 +37,13 @@ def save_checkpoint(folder: str | Path, step: int, tensors: dict[str, torch.Tens
     blob = save({k: t.detach().to("cpu").contiguous() for k, t in tensors.items()})
     name = f"checkpoint-{step:09d}.safetensors"
     write_atomic(folder / name, blob)
-    index = {"format": CHECKPOINT_FORMAT, "format_version": CHECKPOINT_FORMAT_VERSION, "tensors": name,
-             "sha256": hashlib.sha256(blob).hexdigest(), "meta": meta}
+    index = {
+        "format": CHECKPOINT_FORMAT,
+        "format_version": CHECKPOINT_FORMAT_VERSION,
+        "tensors": name,
+        "sha256": hashlib.sha256(blob).hexdigest(),
+        "meta": meta,
+    }
     write_atomic(folder / INDEX, (json.dumps(index, indent=1) + "\n").encode())
     for old in folder.glob("checkpoint-*.safetensors"):
         if old.name != name:
@@ -61,8 +66,10 @@ def load_checkpoint(folder: str | Path) -> tuple[dict[str, torch.Tensor], dict[s
     if not isinstance(index, dict) or index.get("format") != CHECKPOINT_FORMAT:
         raise InputError(f"{path}: format: not a benchbin training checkpoint")
     if index.get("format_version") != CHECKPOINT_FORMAT_VERSION:
-        raise InputError(f"{path}: format_version: this benchbin reads version {CHECKPOINT_FORMAT_VERSION} "
-                         f"(got {index.get('format_version')!r})")
+        raise InputError(
+            f"{path}: format_version: this benchbin reads version {CHECKPOINT_FORMAT_VERSION} "
+            f"(got {index.get('format_version')!r})"
+        )
     name = index.get("tensors")
     if not isinstance(name, str) or Path(name).name != name:
         raise InputError(f"{path}: tensors: must be a file name in the checkpoint folder (got {name!r})")

@@ -44,15 +44,22 @@ def _model_card(entry, base: Path, workers: int, executor: str, progress: bool) 
     src = _resolve(base, entry.build)
     log.warning("training %s with %s first", card, src)
     proto = load_protocol(src)
-    built = run_training(proto, str(src), base / ".." / "results" / f"{proto.name}", workers=workers,
-                         progress=progress, executor=executor)
+    built = run_training(
+        proto,
+        str(src),
+        base / ".." / "results" / f"{proto.name}",
+        workers=workers,
+        progress=progress,
+        executor=executor,
+    )
     if built.resolve() != card.resolve():
         raise ModelError(f"{src}: builds {built}, but classifier {entry.label!r} expects {card}")
     return card
 
 
-def run_classification(protocol, source: str, out_dir: Path, workers: int = 1, progress: bool = True,
-                       executor: str = "local") -> list[dict]:
+def run_classification(
+    protocol, source: str, out_dir: Path, workers: int = 1, progress: bool = True, executor: str = "local"
+) -> list[dict]:
     from ..dataset.reader import Dataset
     from ..run.runner import _git_commit, _versions, protocol_hash
     from .baselines import evaluate, fit_baseline, fit_params
@@ -71,11 +78,20 @@ def run_classification(protocol, source: str, out_dir: Path, workers: int = 1, p
     train_rows, val_rows = split_rows(ds, spec, protocol.seed)
     tr = array_data(ds, train_rows, f"{ds_path} (train)")
     va = array_data(ds, val_rows, f"{ds_path} (validation)")
-    meta = {"name": protocol.name, "kind": "classification", "protocol_file": str(Path(source).resolve()),
-            "protocol": json.loads(protocol.model_dump_json()), "protocol_hash": protocol_hash(protocol),
-            "dataset": str(ds_path), "train_datapoints": len(tr), "val_datapoints": len(va),
-            "val_positive_rate": float(va.label.mean()), "versions": _versions(), "git_commit": _git_commit(),
-            "created": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+    meta = {
+        "name": protocol.name,
+        "kind": "classification",
+        "protocol_file": str(Path(source).resolve()),
+        "protocol": json.loads(protocol.model_dump_json()),
+        "protocol_hash": protocol_hash(protocol),
+        "dataset": str(ds_path),
+        "train_datapoints": len(tr),
+        "val_datapoints": len(va),
+        "val_positive_rate": float(va.label.mean()),
+        "versions": _versions(),
+        "git_commit": _git_commit(),
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
     (out_dir / "run.json").write_text(json.dumps(meta, indent=2) + "\n")
     rows = []
     for entry in spec.classifiers:
@@ -91,10 +107,19 @@ def run_classification(protocol, source: str, out_dir: Path, workers: int = 1, p
         t1 = time.perf_counter()
         scores = evaluate(predictor, va)
         paper = PAPER_TABLE1.get(entry.label) if spec.paper == "table1" else None
-        rows.append({"label": entry.label, "kind": entry.kind, "model": str(card), "accuracy": scores["accuracy"],
-                     "ap": scores["ap"], "fit_s": fit_s, "score_s": time.perf_counter() - t1,
-                     "paper_accuracy": None if paper is None else paper[0] / 100.0,
-                     "paper_ap": None if paper is None else paper[1]})
+        rows.append(
+            {
+                "label": entry.label,
+                "kind": entry.kind,
+                "model": str(card),
+                "accuracy": scores["accuracy"],
+                "ap": scores["ap"],
+                "fit_s": fit_s,
+                "score_s": time.perf_counter() - t1,
+                "paper_accuracy": None if paper is None else paper[0] / 100.0,
+                "paper_ap": None if paper is None else paper[1],
+            }
+        )
         if progress:
             print(f"{entry.label}: accuracy {scores['accuracy']:.4f}, AP {scores['ap']}", file=sys.stderr, flush=True)
     (out_dir / RESULTS).write_text(json.dumps({"meta": meta, "rows": rows}, indent=2) + "\n")
@@ -111,19 +136,27 @@ def classification_table(rows: list[dict]) -> str:
 
     lines = ["| Model | Accuracy % | AP | paper Accuracy % | paper AP |", "|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['label']} | {pct(r['accuracy'])} | {ap(r['ap'])} | {pct(r['paper_accuracy'])} | "
-                     f"{ap(r['paper_ap'])} |")
+        lines.append(
+            f"| {r['label']} | {pct(r['accuracy'])} | {ap(r['ap'])} | {pct(r['paper_accuracy'])} | "
+            f"{ap(r['paper_ap'])} |"
+        )
     return "\n".join(lines)
 
 
 def classification_markdown(meta: dict, rows: list[dict]) -> str:
-    return "\n".join([
-        f"# {meta['name']}", "",
-        f"- dataset `{meta['dataset']}`: {meta['train_datapoints']} training and {meta['val_datapoints']} validation "
-        f"datapoints ({100 * meta['val_positive_rate']:.1f} % positive), git {meta.get('git_commit') or 'unknown'}",
-        "- accuracy at q >= 0.5; AP = area under the precision-recall curve (scikit-learn's average precision)",
-        "", classification_table(rows), "",
-    ])
+    return "\n".join(
+        [
+            f"# {meta['name']}",
+            "",
+            f"- dataset `{meta['dataset']}`: {meta['train_datapoints']} training and {meta['val_datapoints']} "
+            f"validation datapoints ({100 * meta['val_positive_rate']:.1f} % positive), "
+            f"git {meta.get('git_commit') or 'unknown'}",
+            "- accuracy at q >= 0.5; AP = area under the precision-recall curve (scikit-learn's average precision)",
+            "",
+            classification_table(rows),
+            "",
+        ]
+    )
 
 
 def read_classification(run_dir: Path) -> dict | None:

@@ -34,8 +34,7 @@ class ArrayData:
             raise InputError(f"{self.name}: crops: must be float32 metres (got {c.dtype})")
         n = c.shape[0]
         if d.shape != (n,) or not np.issubdtype(d.dtype, np.floating):
-            raise InputError(f"{self.name}: depth_m: must be a float array of shape ({n},) "
-                             f"(got {d.dtype} {d.shape})")
+            raise InputError(f"{self.name}: depth_m: must be a float array of shape ({n},) (got {d.dtype} {d.shape})")
         if y.shape != (n,) or y.dtype != np.uint8:
             raise InputError(f"{self.name}: label: must be uint8 of shape ({n},) (got {y.dtype} {y.shape})")
         bad = np.flatnonzero(y > 1)

@@ -61,15 +61,26 @@ class FeatureExtractor:
     keeps a private copy).
     """
 
-    def __init__(self, model: GQCNN, *, dtype: Dtype = "fp32", micro_batch: int = 256, chunk: int = 4096,
-                 channels_last: bool = True, card: str | None = None, weights_sha256: str | None = None):
+    def __init__(
+        self,
+        model: GQCNN,
+        *,
+        dtype: Dtype = "fp32",
+        micro_batch: int = 256,
+        chunk: int = 4096,
+        channels_last: bool = True,
+        card: str | None = None,
+        weights_sha256: str | None = None,
+    ):
         if not isinstance(model, GQCNN):
             raise InputError(f"FeatureExtractor needs a GQCNN (got {type(model).__name__})")
         if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
             raise InputError(f"chunk must be an integer >= 1 (got {chunk!r})")
         if (card is None) != (weights_sha256 is None):
-            raise InputError("card and weights_sha256 go together: give both or neither "
-                             f"(got card={card!r}, weights_sha256={weights_sha256!r})")
+            raise InputError(
+                "card and weights_sha256 go together: give both or neither "
+                f"(got card={card!r}, weights_sha256={weights_sha256!r})"
+            )
         self.identity = FeatureModelId(parameters_sha256(model), card, weights_sha256)
         self.scorer = Scorer(model, dtype=dtype, channels_last=channels_last, micro_batch=micro_batch)
         self.dtype: Dtype = dtype
@@ -104,8 +115,10 @@ class FeatureExtractor:
             bad = np.flatnonzero(~np.isfinite(feats).all(axis=1))
             if bad.size:
                 i = start + int(bad[0])
-                raise InputError(f"{name}: crops/depth_m: row {i} gives non-finite GQ-CNN features "
-                                 f"(non-finite depth in the crop or depth_m {float(depth_m[i])!r})")
+                raise InputError(
+                    f"{name}: crops/depth_m: row {i} gives non-finite GQ-CNN features "
+                    f"(non-finite depth in the crop or depth_m {float(depth_m[i])!r})"
+                )
             out[start:stop] = feats
         return out
 

@@ -104,8 +104,14 @@ class GQCNN(nn.Module):
     def reset_parameters(self, generator: torch.Generator | None = None) -> None:
         """Truncated normal (2 sigma), std sqrt(2 / fan_in), for every weight and bias."""
         fan_in = {
-            "conv1_1": 7 * 7 * 1, "conv1_2": 5 * 5 * CONV_CHANNELS, "conv2_1": 3 * 3 * CONV_CHANNELS,
-            "conv2_2": 3 * 3 * CONV_CHANNELS, "fc3": CONV_FEATURES, "pc1": 1, "fc4": FC3 + PC1, "fc5": FC4,
+            "conv1_1": 7 * 7 * 1,
+            "conv1_2": 5 * 5 * CONV_CHANNELS,
+            "conv2_1": 3 * 3 * CONV_CHANNELS,
+            "conv2_2": 3 * 3 * CONV_CHANNELS,
+            "fc3": CONV_FEATURES,
+            "pc1": 1,
+            "fc4": FC3 + PC1,
+            "fc5": FC4,
         }
         with torch.no_grad():
             for layer, n in fan_in.items():
@@ -118,8 +124,9 @@ class GQCNN(nn.Module):
         values = {"im_mean": im_mean, "im_std": im_std, "pose_mean": pose_mean, "pose_std": pose_std}
         for name, v in values.items():
             if not math.isfinite(v) or (name.endswith("std") and v <= 0):
-                raise InputError(f"normalisation {name} must be finite{' and > 0' if name.endswith('std') else ''} "
-                                 f"(got {v!r})")
+                raise InputError(
+                    f"normalisation {name} must be finite{' and > 0' if name.endswith('std') else ''} (got {v!r})"
+                )
         with torch.no_grad():
             for name, v in values.items():
                 getattr(self, name).fill_(float(v))
@@ -162,8 +169,9 @@ class GQCNN(nn.Module):
     def _fc4(self, conv_feat: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         flat = conv_feat if conv_feat.dim() == 2 else self.flatten_conv(conv_feat)
         if flat.shape[1] != CONV_FEATURES:
-            raise InputError(f"GQ-CNN head input must be (n, 64, 16, 16) or (n, {CONV_FEATURES}) "
-                             f"(got {tuple(conv_feat.shape)})")
+            raise InputError(
+                f"GQ-CNN head input must be (n, 64, 16, 16) or (n, {CONV_FEATURES}) (got {tuple(conv_feat.shape)})"
+            )
         z = z.reshape(-1, 1)
         if z.shape[0] != flat.shape[0]:
             raise InputError(f"GQ-CNN got {flat.shape[0]} images but {z.shape[0]} depths")
@@ -196,12 +204,21 @@ def parameter_shapes() -> dict[str, tuple[int, ...]]:
     """Every parameter's name and shape, as the architecture defines them (the card's ``layers``)."""
     c = CONV_CHANNELS
     return {
-        "conv1_1.weight": (c, 1, 7, 7), "conv1_1.bias": (c,),
-        "conv1_2.weight": (c, c, 5, 5), "conv1_2.bias": (c,),
-        "conv2_1.weight": (c, c, 3, 3), "conv2_1.bias": (c,),
-        "conv2_2.weight": (c, c, 3, 3), "conv2_2.bias": (c,),
-        "fc3.weight": (FC3, CONV_FEATURES), "fc3.bias": (FC3,),
-        "pc1.weight": (PC1, 1), "pc1.bias": (PC1,),
-        "fc4.weight_im": (FC4, FC3), "fc4.weight_pose": (FC4, PC1), "fc4.bias": (FC4,),
-        "fc5.weight": (2, FC4), "fc5.bias": (2,),
+        "conv1_1.weight": (c, 1, 7, 7),
+        "conv1_1.bias": (c,),
+        "conv1_2.weight": (c, c, 5, 5),
+        "conv1_2.bias": (c,),
+        "conv2_1.weight": (c, c, 3, 3),
+        "conv2_1.bias": (c,),
+        "conv2_2.weight": (c, c, 3, 3),
+        "conv2_2.bias": (c,),
+        "fc3.weight": (FC3, CONV_FEATURES),
+        "fc3.bias": (FC3,),
+        "pc1.weight": (PC1, 1),
+        "pc1.bias": (PC1,),
+        "fc4.weight_im": (FC4, FC3),
+        "fc4.weight_pose": (FC4, PC1),
+        "fc4.bias": (FC4,),
+        "fc5.weight": (2, FC4),
+        "fc5.bias": (2,),
     }

@@ -35,8 +35,10 @@ _TORCH_DTYPES = {"fp32": torch.float32, "bf16": torch.bfloat16}
 def check_bf16_supported() -> None:
     """Raise InputError unless this CPU runs bf16 natively (AVX512-BF16 or AMX through oneDNN)."""
     if not (torch.backends.mkldnn.is_available() and torch.ops.mkldnn._is_mkldnn_bf16_supported()):
-        raise InputError("bf16 was requested, but this CPU has no native bf16 support (AVX512-BF16 / AMX "
-                         "through oneDNN); use dtype fp32 (bf16: false)")
+        raise InputError(
+            "bf16 was requested, but this CPU has no native bf16 support (AVX512-BF16 / AMX "
+            "through oneDNN); use dtype fp32 (bf16: false)"
+        )
 
 
 def torch_dtype(dtype: str) -> torch.dtype:
@@ -73,8 +75,15 @@ class Scorer:
     ``compile``: wrap the model in ``torch.compile`` (inductor, weights frozen).
     """
 
-    def __init__(self, model: GQCNN, *, dtype: Dtype = "fp32", channels_last: bool = False,
-                 micro_batch: int = 64, compile: bool = False):
+    def __init__(
+        self,
+        model: GQCNN,
+        *,
+        dtype: Dtype = "fp32",
+        channels_last: bool = False,
+        micro_batch: int = 64,
+        compile: bool = False,
+    ):
         if not isinstance(model, GQCNN):
             raise InputError(f"Scorer needs a GQCNN (got {type(model).__name__})")
         if micro_batch < 1:
@@ -100,8 +109,8 @@ class Scorer:
         fmt = torch.channels_last if self.channels_last else torch.contiguous_format
         with torch.inference_mode():
             for start in range(0, n, self.micro_batch):
-                x = x_all[start:start + self.micro_batch]
-                z = z_all[start:start + self.micro_batch]
+                x = x_all[start : start + self.micro_batch]
+                z = z_all[start : start + self.micro_batch]
                 rows = x.shape[0]
                 # compiled: one shape only (a new shape recompiles for seconds); eager: a few buckets
                 size = self.micro_batch if self.compiled else _bucket(rows, self.micro_batch)
@@ -109,7 +118,7 @@ class Scorer:
                     x = torch.cat([x, x[:1].expand(size - rows, -1, -1, -1)])
                     z = torch.cat([z, z[:1].expand(size - rows)])
                 y = fn(x.contiguous(memory_format=fmt), z)
-                out[start:start + rows] = y[:rows].float().numpy()
+                out[start : start + rows] = y[:rows].float().numpy()
         return out
 
     def logits(self, crops: np.ndarray, depth_m: np.ndarray) -> np.ndarray:
@@ -126,8 +135,9 @@ class Scorer:
         return torch.softmax(y, dim=1)[:, 1].numpy()
 
 
-def bf16_prob_delta(model: GQCNN, crops: np.ndarray, depth_m: np.ndarray, *, channels_last: bool = True,
-                    micro_batch: int = 64) -> float:
+def bf16_prob_delta(
+    model: GQCNN, crops: np.ndarray, depth_m: np.ndarray, *, channels_last: bool = True, micro_batch: int = 64
+) -> float:
     """max |p_bf16 - p_fp32| over the given crops: the accuracy cost of bf16 inference."""
     p32 = Scorer(model, dtype="fp32", micro_batch=micro_batch).predict(crops, depth_m)
     p16 = Scorer(model, dtype="bf16", channels_last=channels_last, micro_batch=micro_batch).predict(crops, depth_m)

@@ -32,8 +32,9 @@ def band_matrix(channels: int, depth_radius: int, alpha: float) -> torch.Tensor:
 class TfLocalResponseNorm(nn.Module):
     """TF's LRN over the channel dimension of an (N, C, H, W) tensor."""
 
-    def __init__(self, channels: int, depth_radius: int = 2, alpha: float = 2e-5, beta: float = 0.75,
-                 bias: float = 1.0):
+    def __init__(
+        self, channels: int, depth_radius: int = 2, alpha: float = 2e-5, beta: float = 0.75, bias: float = 1.0
+    ):
         super().__init__()
         if channels < 1 or depth_radius < 0:
             raise InputError(f"LRN needs channels >= 1 and depth_radius >= 0 (got {channels}, {depth_radius})")
@@ -57,5 +58,6 @@ class TfLocalResponseNorm(nn.Module):
         return d.pow_(-self.beta).mul_(x)  # no autograd: work in place, two fewer temporaries
 
     def extra_repr(self) -> str:
-        return (f"{self.channels}, depth_radius={self.depth_radius}, alpha={self.alpha}, beta={self.beta}, "
-                f"bias={self.bias}")
+        return (
+            f"{self.channels}, depth_radius={self.depth_radius}, alpha={self.alpha}, beta={self.beta}, bias={self.bias}"
+        )

@@ -98,8 +98,10 @@ class TrainConfig(OmitUnset):
     checkpoint_every_s: float = Field(180.0, ge=0)
     eval_batch_size: int = Field(256, ge=1)
     keep_best: Literal["val_ap", "val_loss"] | None = Field(
-        None, description="end with the weights of the epoch with the best validation AP (or loss) instead of "
-        "the last epoch's; unset: the last epoch's, as the papers train")
+        None,
+        description="end with the weights of the epoch with the best validation AP (or loss) instead of "
+        "the last epoch's; unset: the last epoch's, as the papers train",
+    )
 
     _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("keep_best",)
 
@@ -175,7 +177,7 @@ def data_statistics(data: ArrayData, chunk: int = 8192) -> dict[str, float]:
     shift = float(np.mean(data.crops[: min(n, 256)], dtype=np.float64))
     s1 = s2 = 0.0
     for start in range(0, n, chunk):
-        c = np.asarray(data.crops[start:start + chunk], dtype=np.float64) - shift
+        c = np.asarray(data.crops[start : start + chunk], dtype=np.float64) - shift
         s1 += float(c.sum())
         s2 += float(np.square(c).sum())
     count = n * data.crops.shape[1] * data.crops.shape[2]
@@ -205,9 +207,9 @@ class _FeatureCache:
 
     def write(self, k: int, start: int, feats: torch.Tensor) -> None:
         if self._mem is not None:
-            self._mem[k, start:start + feats.shape[0]] = feats
+            self._mem[k, start : start + feats.shape[0]] = feats
         else:
-            self._map[k, start:start + feats.shape[0]] = feats.contiguous().view(torch.uint16).numpy()
+            self._map[k, start : start + feats.shape[0]] = feats.contiguous().view(torch.uint16).numpy()
 
     def read(self, k: int, idx: np.ndarray) -> torch.Tensor:
         if self._mem is not None:
@@ -224,8 +226,15 @@ class _FeatureCache:
 class _Run:
     """One call of ``train``: the model, optimizer, data and counters."""
 
-    def __init__(self, model: GQCNN, train_data: ArrayData, val_data: ArrayData, config: TrainConfig,
-                 checkpoint_dir: Path, log: Callable[[dict], None]):
+    def __init__(
+        self,
+        model: GQCNN,
+        train_data: ArrayData,
+        val_data: ArrayData,
+        config: TrainConfig,
+        checkpoint_dir: Path,
+        log: Callable[[dict], None],
+    ):
         self.model, self.train_data, self.val_data, self.cfg = model, train_data, val_data, config
         self.dir, self.log = checkpoint_dir, log
         self.n = len(train_data)
@@ -235,8 +244,9 @@ class _Run:
         self.forward = torch.compile(model, dynamic=False) if config.compile else model
         self.params = model.head_parameters() if config.frozen_conv else list(model.parameters())
         self.param_names = {id(p): name for name, p in model.named_parameters()}
-        self.opt = torch.optim.SGD(self.params, lr=config.lr, momentum=config.momentum,
-                                   weight_decay=config.weight_decay, fused=True)
+        self.opt = torch.optim.SGD(
+            self.params, lr=config.lr, momentum=config.momentum, weight_decay=config.weight_decay, fused=True
+        )
         self.train_cache: _FeatureCache | None = None
         self.val_cache: _FeatureCache | None = None
         self.global_step = 0
@@ -256,17 +266,29 @@ class _Run:
         return torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.cfg.bf16)
 
     def _images(self, crops: np.ndarray) -> torch.Tensor:
-        return torch.from_numpy(np.ascontiguousarray(crops, dtype=np.float32)).unsqueeze(1).contiguous(
-            memory_format=self.fmt)
+        return (
+            torch.from_numpy(np.ascontiguousarray(crops, dtype=np.float32))
+            .unsqueeze(1)
+            .contiguous(memory_format=self.fmt)
+        )
 
     # -- checkpoints -----------------------------------------------------------------------------
     def _meta(self) -> dict[str, Any]:
-        return {"global_step": self.global_step, "epoch": self.epoch, "step_in_epoch": self.step_in_epoch,
-                "loss_sum": self.loss_sum, "curve": [asdict(e) for e in self.curve], "best_epoch": self.best_epoch,
-                "config": self.cfg.model_dump(mode="json"), "config_hash": config_hash(self.cfg),
-                "seed": self.cfg.seed, "n_train": self.n, "data": self.fingerprints,
-                "rng": "numpy SeedSequence([seed, 1, epoch]) order, [seed, 2, step] augmentation, "
-                       "[seed, 3, copy, chunk] cached copies"}
+        return {
+            "global_step": self.global_step,
+            "epoch": self.epoch,
+            "step_in_epoch": self.step_in_epoch,
+            "loss_sum": self.loss_sum,
+            "curve": [asdict(e) for e in self.curve],
+            "best_epoch": self.best_epoch,
+            "config": self.cfg.model_dump(mode="json"),
+            "config_hash": config_hash(self.cfg),
+            "seed": self.cfg.seed,
+            "n_train": self.n,
+            "data": self.fingerprints,
+            "rng": "numpy SeedSequence([seed, 1, epoch]) order, [seed, 2, step] augmentation, "
+            "[seed, 3, copy, chunk] cached copies",
+        }
 
     def save(self) -> None:
         tensors = {f"model.{k}": v for k, v in self.model.state_dict().items()}
@@ -284,13 +306,14 @@ class _Run:
             old = meta.get("config", {})
             new = self.cfg.model_dump(mode="json")
             diff = sorted(k for k in new if k not in RESUMABLE_CHANGES and old.get(k) != new[k])
-            what = (f"{diff[0]}: {old.get(diff[0])!r} in the checkpoint, {new[diff[0]]!r} now" if diff
-                    else "hash differs")
+            what = (
+                f"{diff[0]}: {old.get(diff[0])!r} in the checkpoint, {new[diff[0]]!r} now" if diff else "hash differs"
+            )
             raise InputError(f"{where}: the training config differs from the checkpoint's ({what})")
         for key, data in (("train", self.train_data), ("val", self.val_data)):
             if meta.get("data", {}).get(key) != self.fingerprints[key]:
                 raise InputError(f"{where}: {data.name}: not the {key} data the checkpoint was trained on")
-        state = {k[len("model."):]: v for k, v in tensors.items() if k.startswith("model.")}
+        state = {k[len("model.") :]: v for k, v in tensors.items() if k.startswith("model.")}
         try:
             self.model.load_state_dict(state)
         except RuntimeError as e:
@@ -318,7 +341,7 @@ class _Run:
         with torch.inference_mode(), self.autocast():
             for k in range(copies):
                 for ci, start in enumerate(range(0, len(data), chunk)):
-                    crops = np.asarray(data.crops[start:start + chunk])
+                    crops = np.asarray(data.crops[start : start + chunk])
                     if augment is not None:
                         crops = augment_crops(crops, augment, _seeded(self.cfg.seed, 3, k, ci))
                     feats = self.model.flatten_conv(self.model.conv_features(self._images(crops)))
@@ -357,12 +380,12 @@ class _Run:
         self.model.eval()
         with torch.inference_mode(), self.autocast():
             for start in range(0, len(data), bs):
-                z = torch.from_numpy(np.asarray(data.depth_m[start:start + bs], dtype=np.float32))
+                z = torch.from_numpy(np.asarray(data.depth_m[start : start + bs], dtype=np.float32))
                 if self.cfg.frozen_conv:
                     idx = np.arange(start, min(start + bs, len(data)))
                     out = self.model.head(self.val_cache.read(0, idx), z)
                 else:
-                    out = self.model(self._images(data.crops[start:start + bs]), z)
+                    out = self.model(self._images(data.crops[start : start + bs]), z)
                 logits.append(out.float())
         lg = torch.cat(logits)
         y = torch.from_numpy(np.asarray(data.label).astype(np.int64))
@@ -384,7 +407,7 @@ class _Run:
             order = _seeded(cfg.seed, 1, self.epoch).permutation(self.n)
             while self.step_in_epoch < self.steps_per_epoch:
                 s = self.step_in_epoch * cfg.batch_size
-                loss = self.step(order[s:s + cfg.batch_size])
+                loss = self.step(order[s : s + cfg.batch_size])
                 self.global_step += 1
                 self.step_in_epoch += 1
                 self.loss_sum += loss
@@ -392,13 +415,28 @@ class _Run:
                 if self.step_in_epoch < self.steps_per_epoch and time.monotonic() - last_ckpt >= cfg.checkpoint_every_s:
                     self.save()
                     last_ckpt = time.monotonic()
-                self.log({"event": "step", "step": self.global_step, "epoch": self.epoch + 1, "loss": loss,
-                          "lr": self.lr_at(self.global_step - 1), "samples": cfg.batch_size,
-                          "time_s": time.perf_counter()})
+                self.log(
+                    {
+                        "event": "step",
+                        "step": self.global_step,
+                        "epoch": self.epoch + 1,
+                        "loss": loss,
+                        "lr": self.lr_at(self.global_step - 1),
+                        "samples": cfg.batch_size,
+                        "time_s": time.perf_counter(),
+                    }
+                )
             val_loss, val_acc, val_ap = self.validate()
-            stats = EpochStats(epoch=self.epoch + 1, steps=self.global_step, lr=self.lr_at(self.global_step - 1),
-                               train_loss=self.loss_sum / self.steps_per_epoch, val_loss=val_loss,
-                               val_accuracy=val_acc, val_ap=val_ap, elapsed_s=time.monotonic() - t0)
+            stats = EpochStats(
+                epoch=self.epoch + 1,
+                steps=self.global_step,
+                lr=self.lr_at(self.global_step - 1),
+                train_loss=self.loss_sum / self.steps_per_epoch,
+                val_loss=val_loss,
+                val_accuracy=val_acc,
+                val_ap=val_ap,
+                elapsed_s=time.monotonic() - t0,
+            )
             self.curve.append(stats)
             if cfg.keep_best and self._improves(stats):
                 self.best_epoch = stats.epoch
@@ -440,8 +478,15 @@ class _Run:
                 cache.close()
 
 
-def train(model: GQCNN, train_data: ArrayData, val_data: ArrayData, config: TrainConfig,
-          checkpoint_dir: str | Path, resume: bool = False, log: Callable[[dict], None] | None = None) -> TrainResult:
+def train(
+    model: GQCNN,
+    train_data: ArrayData,
+    val_data: ArrayData,
+    config: TrainConfig,
+    checkpoint_dir: str | Path,
+    resume: bool = False,
+    log: Callable[[dict], None] | None = None,
+) -> TrainResult:
     """Train ``model`` in place (fp32 master weights; bf16 autocast when ``config.bf16``).
 
     ``checkpoint_dir`` must hold no checkpoint unless ``resume`` is True, and must hold one if it is.
@@ -458,17 +503,23 @@ def train(model: GQCNN, train_data: ArrayData, val_data: ArrayData, config: Trai
     if len(val_data) == 0:
         raise InputError(f"{val_data.name}: the validation set is empty")
     if len(train_data) < config.batch_size:
-        raise InputError(f"{train_data.name}: {len(train_data)} training samples, fewer than one batch "
-                         f"(batch_size {config.batch_size})")
+        raise InputError(
+            f"{train_data.name}: {len(train_data)} training samples, fewer than one batch "
+            f"(batch_size {config.batch_size})"
+        )
     bad = [name for name, p in model.named_parameters() if p.dtype != torch.float32]
     if bad:
         raise InputError(f"train needs an fp32 model (master weights); {bad[0]} is {model.get_parameter(bad[0]).dtype}")
     if config.frozen_conv and config.augment is None and config.feature_copies > 1:
-        raise InputError(f"train config: feature_copies: {config.feature_copies} identical copies without "
-                         f"augmentation; set augment or feature_copies: 1")
+        raise InputError(
+            f"train config: feature_copies: {config.feature_copies} identical copies without "
+            f"augmentation; set augment or feature_copies: 1"
+        )
     if config.frozen_conv and config.compile:
-        raise InputError("train config: compile: only implemented for full training, not for the "
-                         "frozen-conv head (got compile: true with frozen_conv: true)")
+        raise InputError(
+            "train config: compile: only implemented for full training, not for the "
+            "frozen-conv head (got compile: true with frozen_conv: true)"
+        )
     if not config.frozen_conv and config.feature_copies != 1:
         raise InputError(f"train config: feature_copies: only used with frozen_conv (got {config.feature_copies})")
     if config.bf16:
@@ -479,8 +530,9 @@ def train(model: GQCNN, train_data: ArrayData, val_data: ArrayData, config: Trai
     if resume and not has_checkpoint(checkpoint_dir):
         raise InputError(f"{checkpoint_dir}: no checkpoint to resume from (checkpoint.json missing)")
     if not resume and has_checkpoint(checkpoint_dir):
-        raise InputError(f"{checkpoint_dir}: already holds a checkpoint; pass resume=True to continue it, "
-                         f"or use an empty folder")
+        raise InputError(
+            f"{checkpoint_dir}: already holds a checkpoint; pass resume=True to continue it, or use an empty folder"
+        )
     checkpoint_dir.mkdir(parents=True, exist_ok=True)
     log = log or (lambda event: None)
 
@@ -509,6 +561,11 @@ def train(model: GQCNN, train_data: ArrayData, val_data: ArrayData, config: Trai
             model.to(memory_format=torch.contiguous_format)
         for name, p in model.named_parameters():
             p.requires_grad_(frozen_before[name])
-    return TrainResult(curve=list(run.curve), steps=run.global_step, normalization=model.normalization(),
-                       checkpoint_dir=checkpoint_dir, config=config,
-                       best_epoch=run.best_epoch)
+    return TrainResult(
+        curve=list(run.curve),
+        steps=run.global_step,
+        normalization=model.normalization(),
+        checkpoint_dir=checkpoint_dir,
+        config=config,
+        best_epoch=run.best_epoch,
+    )

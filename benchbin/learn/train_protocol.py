@@ -52,11 +52,14 @@ def ensure_dataset(spec, base: Path, workers: int, executor: str, progress: bool
         return path
     if spec.dataset.protocol is None:
         if incomplete:
-            raise DatasetError(f"train.dataset.path: {path} is an incomplete dataset (its generation was killed "
-                               "or is still running) and train.dataset.protocol names no protocol to finish it: "
-                               f"resume it with `benchbin run DATASET_PROTOCOL --out {path} --resume`")
-        raise DatasetError(f"train.dataset.path: {path} is not a dataset and train.dataset.protocol "
-                           "names no protocol to build it")
+            raise DatasetError(
+                f"train.dataset.path: {path} is an incomplete dataset (its generation was killed "
+                "or is still running) and train.dataset.protocol names no protocol to finish it: "
+                f"resume it with `benchbin run DATASET_PROTOCOL --out {path} --resume`"
+            )
+        raise DatasetError(
+            f"train.dataset.path: {path} is not a dataset and train.dataset.protocol names no protocol to build it"
+        )
     from ..dataset.generate import generate_dataset
     from ..protocol import load_protocol
     from ..protocol.check import check_protocol
@@ -64,10 +67,17 @@ def ensure_dataset(spec, base: Path, workers: int, executor: str, progress: bool
     src = _resolve(base, spec.dataset.protocol)
     dp = load_protocol(src, spec.dataset.set)
     check_protocol(dp, str(src))  # as `benchbin run` checks it: its plugins and params, before any job
-    log.warning("%s the dataset %s with %s first", "finishing the incomplete" if incomplete else "building",
-                path, src)
-    generate_dataset(dp, str(src), path, workers=workers, resume=incomplete, progress=progress,
-                     executor=executor, overrides=spec.dataset.set)
+    log.warning("%s the dataset %s with %s first", "finishing the incomplete" if incomplete else "building", path, src)
+    generate_dataset(
+        dp,
+        str(src),
+        path,
+        workers=workers,
+        resume=incomplete,
+        progress=progress,
+        executor=executor,
+        overrides=spec.dataset.set,
+    )
     return path
 
 
@@ -84,8 +94,12 @@ def array_data(ds, rows: np.ndarray, name: str):
     from .data import ArrayData
 
     v = ds.view(rows)
-    return ArrayData(np.ascontiguousarray(v.crops, dtype=np.float32), np.asarray(v.depth_m, dtype=np.float32),
-                     np.asarray(v.label, dtype=np.uint8), name)
+    return ArrayData(
+        np.ascontiguousarray(v.crops, dtype=np.float32),
+        np.asarray(v.depth_m, dtype=np.float32),
+        np.asarray(v.label, dtype=np.uint8),
+        name,
+    )
 
 
 def load_split(protocol, base: Path, workers: int, executor: str, progress: bool):
@@ -98,8 +112,10 @@ def load_split(protocol, base: Path, workers: int, executor: str, progress: bool
     ds = Dataset.open(ds_path)
     train_rows, val_rows = split_rows(ds, spec, protocol.seed)
     if len(val_rows) == 0 or len(train_rows) == 0:
-        raise DatasetError(f"{ds_path}: the {spec.split}-wise split leaves an empty side "
-                           f"({len(train_rows)} train, {len(val_rows)} validation)")
+        raise DatasetError(
+            f"{ds_path}: the {spec.split}-wise split leaves an empty side "
+            f"({len(train_rows)} train, {len(val_rows)} validation)"
+        )
     t0 = time.perf_counter()
     tr = array_data(ds, train_rows, f"{ds_path} (train)")
     va = array_data(ds, val_rows, f"{ds_path} (validation)")
@@ -107,8 +123,15 @@ def load_split(protocol, base: Path, workers: int, executor: str, progress: bool
     return ds_path, tr, va
 
 
-def run_training(protocol, source: str, out_dir: Path, workers: int = 1, resume: bool = False,
-                 progress: bool = True, executor: str = "local") -> Path:
+def run_training(
+    protocol,
+    source: str,
+    out_dir: Path,
+    workers: int = 1,
+    resume: bool = False,
+    progress: bool = True,
+    executor: str = "local",
+) -> Path:
     """Train the protocol's model (or fit its baseline, ``train.kind``); returns the card's path."""
     import torch
 
@@ -121,8 +144,9 @@ def run_training(protocol, source: str, out_dir: Path, workers: int = 1, resume:
     if spec.kind is not None:  # an SVM/RF baseline on a GQ-CNN's features
         from .baseline_protocol import run_baseline_fit
 
-        return run_baseline_fit(protocol, source, out_dir, workers=workers, resume=resume, progress=progress,
-                                executor=executor)
+        return run_baseline_fit(
+            protocol, source, out_dir, workers=workers, resume=resume, progress=progress, executor=executor
+        )
     base = Path(source).resolve().parent
     out_dir = Path(out_dir)
     ckpt = out_dir / "checkpoints"
@@ -145,30 +169,54 @@ def run_training(protocol, source: str, out_dir: Path, workers: int = 1, resume:
             now = time.perf_counter()
             if now - last["t"] >= 60:
                 rate = (event["step"] - last["step"]) * config.batch_size / (now - last["t"])
-                print(f"epoch {event['epoch']} step {event['step']}: loss {event['loss']:.4f}, lr {event['lr']:.5f}, "
-                      f"{rate:.0f} crops/s", file=sys.stderr, flush=True)
+                print(
+                    f"epoch {event['epoch']} step {event['step']}: loss {event['loss']:.4f}, lr {event['lr']:.5f}, "
+                    f"{rate:.0f} crops/s",
+                    file=sys.stderr,
+                    flush=True,
+                )
                 last.update(t=now, step=event["step"])
         elif event.get("event") == "epoch":
             ap = event.get("val_ap")
-            print(f"epoch {event['epoch']}: train loss {event['train_loss']:.4f}, val loss {event['val_loss']:.4f}, "
-                  f"accuracy {event['val_accuracy']:.4f}, AP {'n/a' if ap is None else f'{ap:.4f}'} "
-                  f"({event['elapsed_s']:.0f} s)", file=sys.stderr, flush=True)
+            print(
+                f"epoch {event['epoch']}: train loss {event['train_loss']:.4f}, val loss {event['val_loss']:.4f}, "
+                f"accuracy {event['val_accuracy']:.4f}, AP {'n/a' if ap is None else f'{ap:.4f}'} "
+                f"({event['elapsed_s']:.0f} s)",
+                file=sys.stderr,
+                flush=True,
+            )
         elif event.get("event") in ("checkpoint", "resume", "features_cached"):
-            print(f"{event['event']}: " + ", ".join(f"{k} {v}" for k, v in event.items() if k != "event"),
-                  file=sys.stderr, flush=True)
+            print(
+                f"{event['event']}: " + ", ".join(f"{k} {v}" for k, v in event.items() if k != "event"),
+                file=sys.stderr,
+                flush=True,
+            )
 
     result = train(model, tr, va, config, ckpt, resume=resume, log=report)
     final = result.chosen  # the epoch whose weights are saved: the last, or the best with keep_best
     manifest_hash = hashlib.sha256((ds_path / "manifest.json").read_bytes()).hexdigest()
-    card = save_model(model, _resolve(base, spec.out_dir), spec.model_name, weights_dtype=spec.weights_dtype,
-                      protocol=_protocol_label(source), protocol_hash=protocol_hash(protocol),
-                      dataset_manifest_hash=manifest_hash, val_accuracy=float(final.val_accuracy),
-                      val_ap=None if final.val_ap is None else float(final.val_ap))
+    card = save_model(
+        model,
+        _resolve(base, spec.out_dir),
+        spec.model_name,
+        weights_dtype=spec.weights_dtype,
+        protocol=_protocol_label(source),
+        protocol_hash=protocol_hash(protocol),
+        dataset_manifest_hash=manifest_hash,
+        val_accuracy=float(final.val_accuracy),
+        val_ap=None if final.val_ap is None else float(final.val_ap),
+    )
     summary = {
-        "model_card": str(card), "dataset": str(ds_path), "dataset_manifest_sha256": manifest_hash,
-        "split": spec.split, "train_datapoints": int(len(tr)), "val_datapoints": int(len(va)),
-        "train_positive_rate": float(tr.label.mean()), "val_positive_rate": float(va.label.mean()),
-        "config": json.loads(config.model_dump_json()), "steps": result.steps,
+        "model_card": str(card),
+        "dataset": str(ds_path),
+        "dataset_manifest_sha256": manifest_hash,
+        "split": spec.split,
+        "train_datapoints": int(len(tr)),
+        "val_datapoints": int(len(va)),
+        "train_positive_rate": float(tr.label.mean()),
+        "val_positive_rate": float(va.label.mean()),
+        "config": json.loads(config.model_dump_json()),
+        "steps": result.steps,
         "curve": [e.__dict__ for e in result.curve],
         **({"best_epoch": result.best_epoch} if result.best_epoch else {}),
     }

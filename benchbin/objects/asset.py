@@ -107,8 +107,15 @@ def _urdf_visual_scaled(path: Path, spec) -> tuple[ScaledMesh, np.ndarray, UrdfI
     if getattr(spec, "mass_from", None) == "urdf" and info.mass_kg is None:
         raise MeshError(str(path), "objects.mass_from is 'urdf' but the URDF has no <inertial><mass value=...>")
     visual, inertial = read_urdf_visual(path)
-    scaled = normalise(visual, str(path), spec.scale, spec.fit_extent_m, spec.max_extent_m, centre=False,
-                       max_middle_m=spec.fit_middle_max_m)
+    scaled = normalise(
+        visual,
+        str(path),
+        spec.scale,
+        spec.fit_extent_m,
+        spec.max_extent_m,
+        centre=False,
+        max_middle_m=spec.fit_middle_max_m,
+    )
     return scaled, inertial, info
 
 
@@ -134,8 +141,15 @@ def asset_from_file(name: str, path: Path, spec) -> ObjectAsset:
         except MeshError:
             collision = None  # no <collision>: pybullet collides nothing of it, SAPIEN falls back to the visual
         return ObjectAsset(
-            name, str(path), scaled.mesh, scaled.scale, mass,
-            urdf_path=path, urdf_scale=scaled.scale, link_T_com=link_T_com, urdf_collision=collision,
+            name,
+            str(path),
+            scaled.mesh,
+            scaled.scale,
+            mass,
+            urdf_path=path,
+            urdf_scale=scaled.scale,
+            link_T_com=link_T_com,
+            urdf_collision=collision,
             mass_scales=not urdf_mass,
         )
     return asset_from_mesh(name, read_mesh(path), str(path), spec)

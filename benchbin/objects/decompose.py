@@ -62,8 +62,7 @@ def inset(part: trimesh.Trimesh, d: float) -> trimesh.Trimesh | None:
     return shrunk if shrunk.is_watertight and shrunk.volume > 0 else None
 
 
-def _parts(mesh: trimesh.Trimesh, convexity: float, exact: bool = False,
-           inset_m: float = 0.0) -> list[trimesh.Trimesh]:
+def _parts(mesh: trimesh.Trimesh, convexity: float, exact: bool = False, inset_m: float = 0.0) -> list[trimesh.Trimesh]:
     if exact:
         pieces = convex_pieces(mesh)
         if pieces is not None:
@@ -73,7 +72,9 @@ def _parts(mesh: trimesh.Trimesh, convexity: float, exact: bool = False,
     from vhacdx import compute_vhacd  # heavy; imported only when a decomposition is computed
 
     parts = []
-    for verts, faces in compute_vhacd(np.ascontiguousarray(mesh.vertices), np.ascontiguousarray(mesh.faces), **VHACD_PARAMS):
+    for verts, faces in compute_vhacd(
+        np.ascontiguousarray(mesh.vertices), np.ascontiguousarray(mesh.faces), **VHACD_PARAMS
+    ):
         part = trimesh.Trimesh(verts, faces, process=True)
         if len(part.vertices) >= 4 and part.convex_hull.volume > 1e-12:
             parts.append(part.convex_hull)
@@ -83,16 +84,19 @@ def _parts(mesh: trimesh.Trimesh, convexity: float, exact: bool = False,
     return parts
 
 
-def collision_parts(mesh: trimesh.Trimesh, convexity: float, exact: bool = False,
-                    inset_m: float = 0.0) -> list[Path]:
+def collision_parts(mesh: trimesh.Trimesh, convexity: float, exact: bool = False, inset_m: float = 0.0) -> list[Path]:
     """Paths of ``.obj`` files, one convex part each, in the mesh's frame (cached by content).
     ``exact`` on a mesh that is no union of convex pieces gives its decomposition (the same files)."""
     if exact and convex_pieces(mesh) is None:
         exact = False
     params = {"vhacd": VHACD_PARAMS, "convex": convexity >= CONVEX_THRESHOLD, "v": 1}
     if exact:  # (only then: the keys of existing decompositions stay what they were)
-        params["exact"] = {"max_pieces": MAX_EXACT_PIECES, "piece_convexity": PIECE_CONVEXITY,
-                           "inset_m": float(inset_m), "v": 3}
+        params["exact"] = {
+            "max_pieces": MAX_EXACT_PIECES,
+            "piece_convexity": PIECE_CONVEXITY,
+            "inset_m": float(inset_m),
+            "v": 3,
+        }
     key = content_key(
         np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes(),
         np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes(),

@@ -67,8 +67,9 @@ def _hull(mesh: trimesh.Trimesh, source: str) -> trimesh.Trimesh:
     return hull
 
 
-def fit_scale(mesh: trimesh.Trimesh, fit_extent_m: float, max_extent_m: float, source: str,
-              max_middle_m: float | None = None) -> float:
+def fit_scale(
+    mesh: trimesh.Trimesh, fit_extent_m: float, max_extent_m: float, source: str, max_middle_m: float | None = None
+) -> float:
     """Dex-Net-style fit: the smallest extent of the oriented bounding box becomes ``fit_extent_m``
     (so the object fits the jaws), capped so that the largest extent stays under ``max_extent_m``
     and, when ``max_middle_m`` is given, the middle extent under it: then whichever face the object

@@ -43,11 +43,24 @@ def scaled_asset(asset: ObjectAsset, factor: float) -> ObjectAsset:
     mesh.apply_scale(factor)
     link_T_com = np.array(asset.link_T_com, dtype=float)
     link_T_com[:3, 3] *= factor
-    collision = None if asset.urdf_collision is None else trimesh.Trimesh(
-        np.asarray(asset.urdf_collision.vertices) * factor, asset.urdf_collision.faces, process=False)
-    mass = asset.mass_kg * factor ** 3 if asset.mass_scales else asset.mass_kg  # (a URDF's <mass>: as pybullet)
-    out = replace(asset, mesh=mesh, scale=asset.scale * factor, mass_kg=mass,
-                  urdf_scale=asset.urdf_scale * factor, link_T_com=link_T_com, urdf_collision=collision, _cache={})
+    collision = (
+        None
+        if asset.urdf_collision is None
+        else trimesh.Trimesh(
+            np.asarray(asset.urdf_collision.vertices) * factor, asset.urdf_collision.faces, process=False
+        )
+    )
+    mass = asset.mass_kg * factor**3 if asset.mass_scales else asset.mass_kg  # (a URDF's <mass>: as pybullet)
+    out = replace(
+        asset,
+        mesh=mesh,
+        scale=asset.scale * factor,
+        mass_kg=mass,
+        urdf_scale=asset.urdf_scale * factor,
+        link_T_com=link_T_com,
+        urdf_collision=collision,
+        _cache={},
+    )
     if asset.urdf_path is None:
         out._cache["collision"] = scaled_parts(asset.collision_files, factor)
     return out

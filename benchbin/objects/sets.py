@@ -85,8 +85,12 @@ class ObjectSet:
 
         if type(self).source_files is ObjectSet.source_files:
             return None, {}
-        key = content_key("validation-v1", self.kind, str(getattr(self, "root", "")),
-                          self.spec.model_dump_json(exclude={"names", "split"}))
+        key = content_key(
+            "validation-v1",
+            self.kind,
+            str(getattr(self, "root", "")),
+            self.spec.model_dump_json(exclude={"names", "split"}),
+        )
         path = cache_root() / "validation" / f"{key}.json"
         try:
             return path, json.loads(path.read_text())
@@ -218,8 +222,9 @@ class MeshFolder(ObjectSet):
         if not self.root.is_dir():
             raise ObjectSetError(f"objects.path: folder not found: {self.root}")
         strict = getattr(spec, "layout", None) == "urdf"
-        found = [p for p in sorted(self.root.rglob("*"))
-                 if p.is_file() and p.suffix.lower() in MESH_EXTENSIONS + (".urdf",)]
+        found = [
+            p for p in sorted(self.root.rglob("*")) if p.is_file() and p.suffix.lower() in MESH_EXTENSIONS + (".urdf",)
+        ]
         urdfs = [p for p in found if p.suffix.lower() == ".urdf"]
         self._urdf_info: dict[str, UrdfInfo] = {}
         owned: set[Path] = set()
@@ -233,20 +238,27 @@ class MeshFolder(ObjectSet):
             for f in info.mesh_files:
                 owned.add(f)
                 if strict and not f.is_file():
-                    raise ObjectSetError(f"objects.path (layout: urdf): {u} names mesh {f.name!r}, which does "
-                                         f"not exist ({f})")
+                    raise ObjectSetError(
+                        f"objects.path (layout: urdf): {u} names mesh {f.name!r}, which does not exist ({f})"
+                    )
             if strict and not info.visual_files and not info.collision_files:
-                raise ObjectSetError(f"objects.path (layout: urdf): {u} names no mesh file (layout: urdf "
-                                     "expects <visual> and <collision> <mesh filename=...>)")
+                raise ObjectSetError(
+                    f"objects.path (layout: urdf): {u} names no mesh file (layout: urdf "
+                    "expects <visual> and <collision> <mesh filename=...>)"
+                )
             self._urdf_info[str(u.relative_to(self.root).with_suffix(""))] = info
         loose = [p for p in found if p.suffix.lower() != ".urdf" and p.resolve() not in owned]
         if strict:
             if not urdfs:
-                raise ObjectSetError(f"objects.path (layout: urdf): no .urdf file in {self.root} (the layout is "
-                                     "X.urdf beside the X_visual.obj and X_collision.obj it names)")
+                raise ObjectSetError(
+                    f"objects.path (layout: urdf): no .urdf file in {self.root} (the layout is "
+                    "X.urdf beside the X_visual.obj and X_collision.obj it names)"
+                )
             if loose:
-                raise ObjectSetError(f"objects.path (layout: urdf): {loose[0]} is a mesh that no URDF names"
-                                     + (f" (and {len(loose) - 1} more)" if len(loose) > 1 else ""))
+                raise ObjectSetError(
+                    f"objects.path (layout: urdf): {loose[0]} is a mesh that no URDF names"
+                    + (f" (and {len(loose) - 1} more)" if len(loose) > 1 else "")
+                )
         self._files: dict[str, Path] = {}
         for p in urdfs + loose:
             name = str(p.relative_to(self.root).with_suffix(""))
@@ -271,8 +283,11 @@ class MeshFolder(ObjectSet):
         files = [path]
         if path.suffix.lower() == ".urdf":  # and the meshes it names (or, unreadable, the ones beside it)
             info = self._urdf_info.get(name)
-            files += list(info.mesh_files) if info is not None else \
-                sorted(p for p in path.parent.iterdir() if p.suffix.lower() in MESH_EXTENSIONS)
+            files += (
+                list(info.mesh_files)
+                if info is not None
+                else sorted(p for p in path.parent.iterdir() if p.suffix.lower() in MESH_EXTENSIONS)
+            )
         return files
 
     def _check(self, name: str) -> None:
@@ -295,16 +310,25 @@ def _urdf_notes(spec, infos: list[UrdfInfo]) -> str:
     with_inertia = sum(i.has_inertia for i in infos)
     contact = sorted({t for i in infos for t in i.contact_tags})
     scaled = sum(i.scaled for i in infos)
-    mass = ("mass from the URDF's <mass> (objects.mass_from: urdf)" if spec.mass_from == "urdf" else
-            f"mass = density_kg_m3 x volume ({with_mass} of them give a <mass>, ignored; objects.mass_from: urdf "
-            "uses it)")
-    return (f"{n} URDF objects: <collision> meshes for collision in pybullet (SAPIEN: the <collision> meshes, "
-            "decomposed), <visual> meshes for rendering and grasp analysis; " + mass + "; "
-            f"inertia computed by the engine from the collision shapes ({with_inertia} give an <inertia>, ignored); "
-            + (f"<contact> tags {', '.join(contact)} ignored (sim.friction and backend.params apply)" if contact
-               else "no <contact> tags") + "; "
-            + (f"<mesh scale> of {scaled} applied" if scaled else "<mesh scale> all 1")
-            + f"; objects.scale {'%g' % spec.scale if spec.scale is not None else 'unset (fitted to the gripper)'}")
+    mass = (
+        "mass from the URDF's <mass> (objects.mass_from: urdf)"
+        if spec.mass_from == "urdf"
+        else f"mass = density_kg_m3 x volume ({with_mass} of them give a <mass>, ignored; objects.mass_from: urdf "
+        "uses it)"
+    )
+    return (
+        f"{n} URDF objects: <collision> meshes for collision in pybullet (SAPIEN: the <collision> meshes, "
+        "decomposed), <visual> meshes for rendering and grasp analysis; " + mass + "; "
+        f"inertia computed by the engine from the collision shapes ({with_inertia} give an <inertia>, ignored); "
+        + (
+            f"<contact> tags {', '.join(contact)} ignored (sim.friction and backend.params apply)"
+            if contact
+            else "no <contact> tags"
+        )
+        + "; "
+        + (f"<mesh scale> of {scaled} applied" if scaled else "<mesh scale> all 1")
+        + f"; objects.scale {'%g' % spec.scale if spec.scale is not None else 'unset (fitted to the gripper)'}"
+    )
 
 
 def open_object_set(spec, base_dir: Path | None = None) -> ObjectSet:

@@ -85,6 +85,7 @@ def read_urdf_visual(path: str | Path) -> tuple[trimesh.Trimesh, np.ndarray]:
 
 # -- what a URDF names and declares (object folders with ``layout: urdf``) -------------------------
 
+
 @dataclass(frozen=True)
 class UrdfInfo:
     """What a one-link object URDF names and declares, read without loading any mesh.
@@ -140,8 +141,15 @@ def read_urdf_info(path: str | Path) -> UrdfInfo:
             raise MeshError(source, f"<mass value={mass.get('value')!r}> must be > 0")
     contact = link.find("contact")
     tags = tuple(sorted({c.tag for c in contact})) if contact is not None else ()
-    return UrdfInfo(path, tuple(files["visual"]), tuple(files["collision"]), mass_kg,
-                    inertial is not None and inertial.find("inertia") is not None, tags, scaled)
+    return UrdfInfo(
+        path,
+        tuple(files["visual"]),
+        tuple(files["collision"]),
+        mass_kg,
+        inertial is not None and inertial.find("inertia") is not None,
+        tags,
+        scaled,
+    )
 
 
 def read_urdf_collision(path: str | Path) -> trimesh.Trimesh:

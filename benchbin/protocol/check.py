@@ -32,8 +32,11 @@ def _check_policy(entry, where: str, file: str, backend_name: str, backend_cls) 
     except ValidationError as exc:
         raise _params_error(file, f"{where}.params", exc) from None
     if cls.needs_state and not backend_cls.grants_state:
-        raise ProtocolError(file, f"{where}.name",
-                            f"{entry.name!r} needs full simulator state, which backend {backend_name!r} does not grant")
+        raise ProtocolError(
+            file,
+            f"{where}.name",
+            f"{entry.name!r} needs full simulator state, which backend {backend_name!r} does not grant",
+        )
 
 
 def check_protocol(protocol, file: str) -> dict:
@@ -61,8 +64,9 @@ def check_protocol(protocol, file: str) -> dict:
         _check_policy(entry, f"policies.{i}", file, protocol.backend.name, backend_cls)
         policies.append(entry.key)
     if protocol.dataset is not None and protocol.dataset.rollout_policy is not None:
-        _check_policy(protocol.dataset.rollout_policy, "dataset.rollout_policy", file, protocol.backend.name,
-                      backend_cls)
+        _check_policy(
+            protocol.dataset.rollout_policy, "dataset.rollout_policy", file, protocol.backend.name, backend_cls
+        )
     sets = {}
     for i, cond in enumerate(protocol.conditions):
         spec = protocol.objects_for(cond)
@@ -81,9 +85,12 @@ def check_protocol(protocol, file: str) -> dict:
                 raise ProtocolError(file, where, str(exc)) from None
         n_valid = len(sets[key].valid_names())
         if cond.heap.count is not None and cond.heap.count > n_valid:
-            raise ProtocolError(file, f"conditions.{i}.heap.count",
-                                f"needs {cond.heap.count} distinct objects but the object set has {n_valid}",
-                                cond.heap.count)
+            raise ProtocolError(
+                file,
+                f"conditions.{i}.heap.count",
+                f"needs {cond.heap.count} distinct objects but the object set has {n_valid}",
+                cond.heap.count,
+            )
     if protocol.train is not None:
         from ..learn.train import config_from_dict
 
@@ -93,7 +100,7 @@ def check_protocol(protocol, file: str) -> dict:
 
             fit_params(protocol.train.kind, protocol.train.baseline, protocol.seed, f"{file}: train.baseline")
         ref = protocol.train.dataset
-        ds = (base_dir / ref.path)
+        ds = base_dir / ref.path
         if not (ds / "manifest.json").exists() and ref.protocol is None:
             raise ProtocolError(file, "train.dataset", f"{ds} is not a dataset and no 'protocol' builds it")
         if ref.protocol is not None and not (base_dir / ref.protocol).is_file():
@@ -112,14 +119,21 @@ def check_protocol(protocol, file: str) -> dict:
         for i, e in enumerate(c.classifiers):
             if not (base_dir / e.model).is_file():
                 if e.build is None:
-                    raise ProtocolError(file, f"classification.classifiers.{i}.model",
-                                        "model card not found and no 'build' protocol trains it", e.model)
+                    raise ProtocolError(
+                        file,
+                        f"classification.classifiers.{i}.model",
+                        "model card not found and no 'build' protocol trains it",
+                        e.model,
+                    )
                 if not (base_dir / e.build).is_file():
                     raise ProtocolError(file, f"classification.classifiers.{i}.build", "file not found", e.build)
     if protocol.dataset is not None:
         if protocol.policies:
-            raise ProtocolError(file, "policies", "a dataset protocol runs its own supervisor (or its "
-                                "dataset.rollout_policy); remove 'policies'")
+            raise ProtocolError(
+                file,
+                "policies",
+                "a dataset protocol runs its own supervisor (or its dataset.rollout_policy); remove 'policies'",
+            )
         spec = protocol.objects
         if spec.set is not None:
             try:

@@ -55,16 +55,23 @@ class ObjectsSpec(Strict):
     fit_extent_m: float = Field(0.03, gt=0, description="smallest extent after fitting to the gripper")
     max_extent_m: float = Field(0.12, gt=0, description="largest extent after fitting")
     fit_middle_max_m: float | None = Field(
-        0.045, gt=0, description="middle extent capped here when fitting (null: no cap), so an object "
-        "lying on any face has a horizontal extent that fits the 5 cm jaws")
+        0.045,
+        gt=0,
+        description="middle extent capped here when fitting (null: no cap), so an object "
+        "lying on any face has a horizontal extent that fits the 5 cm jaws",
+    )
     density_kg_m3: float = Field(400.0, gt=0)
     layout: Literal["urdf"] | None = Field(
-        None, description="folders only. 'urdf': every object is an X.urdf beside the meshes it names "
+        None,
+        description="folders only. 'urdf': every object is an X.urdf beside the meshes it names "
         "(VGN/GIGA's layout); a URDF naming a missing mesh, a mesh no URDF names, or no URDF at all is "
-        "refused. Unset: any mix of meshes and URDFs (a URDF's own meshes are still not objects)")
+        "refused. Unset: any mix of meshes and URDFs (a URDF's own meshes are still not objects)",
+    )
     mass_from: Literal["density", "urdf"] | None = Field(
-        None, description="URDF objects' mass: 'density' (unset: density_kg_m3 x volume) or 'urdf' "
-        "(the URDF's <inertial><mass>, unscaled, as pybullet's loadURDF gives it)")
+        None,
+        description="URDF objects' mass: 'density' (unset: density_kg_m3 x volume) or 'urdf' "
+        "(the URDF's <inertial><mass>, unscaled, as pybullet's loadURDF gives it)",
+    )
 
     _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("layout", "mass_from")
 
@@ -107,26 +114,30 @@ class StopSpec(Strict):
     consecutive_failures: int = Field(5, gt=0)
     max_attempts: int = Field(50, gt=0, description="the POMDP's time horizon T")
     no_grasp: Literal["attempt", "end"] | None = Field(
-        None, description="a call that returns no grasp: 'attempt' (unset: recorded, counted apart from executed "
+        None,
+        description="a call that returns no grasp: 'attempt' (unset: recorded, counted apart from executed "
         "grasps, and a failure toward consecutive_failures) or 'end' (recorded the same way, then the trial "
-        "ends with stop reason 'no_grasp', as a VGN/GIGA clutter-removal round does)")
+        "ends with stop reason 'no_grasp', as a VGN/GIGA clutter-removal round does)",
+    )
     failures_on: Literal["same_object", "any"] = Field(
-        "same_object", description="how consecutive_failures counts: 'same_object' (the paper: the failures since "
+        "same_object",
+        description="how consecutive_failures counts: 'same_object' (the paper: the failures since "
         "the last success, per target object; the trial ends when one object has that many) or 'any' (that many "
         "failed attempts in a row, whatever they target: the rule until 24 December 2026, and VGN's); see "
-        "benchbin/sim/stop.py")
+        "benchbin/sim/stop.py",
+    )
 
     _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("no_grasp",)
     _OMIT_WHEN_LEGACY: ClassVar[dict[str, object]] = {"failures_on": "any"}
 
 
 class TimingSpec(Strict):
-    robot_cycle_s: float = Field(
-        7.2, ge=0, description="robot motion time per attempt (7.2 s is what Table 2 implies)"
-    )
+    robot_cycle_s: float = Field(7.2, ge=0, description="robot motion time per attempt (7.2 s is what Table 2 implies)")
     plan_timeout_s: float | None = Field(
-        None, gt=0, description="longest a policy's plan may take; a slower plan is a policy_error attempt "
-                                "(None: no limit; see benchbin/run/timeout.py)"
+        None,
+        gt=0,
+        description="longest a policy's plan may take; a slower plan is a policy_error attempt "
+        "(None: no limit; see benchbin/run/timeout.py)",
     )
 
     _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("plan_timeout_s",)
@@ -169,14 +180,16 @@ class CameraSpec(Strict):
     cx: float | None = None
     cy: float | None = None
     views: ViewsSetting | None = Field(
-        None, description="several cameras or a fixed one (benchbin/sim/views.py); None: one camera sampled "
+        None,
+        description="several cameras or a fixed one (benchbin/sim/views.py); None: one camera sampled "
         "per episode as above (Dex-Net). 'giga_side': GIGA's single side view (r = 2 s, theta = 60 deg, "
         "phi = -90 deg around the point s/3 above the workspace floor, s = sim.workspace_size_m, 0.30 m "
         "unset); 'vgn_multi': VGN's views on a circle (r = 2 s, theta = 30 deg, phi = 360 deg k/n, "
         "k = 0..n-1, n = view_count, around the workspace floor's centre); or a list of look-at poses "
         "(distance_m, polar_deg, azimuth_deg, target_m). Every view looks at its target with world z "
         "up, uses the episode's sampled intrinsics (focal_px, width_px, height_px, cx, cy) and gets its "
-        "own noise draw; the first view is the primary one (Observation.depth)")
+        "own noise draw; the first view is the primary one (Observation.depth)",
+    )
     view_count: int | None = Field(None, gt=0, description="views of 'vgn_multi' (VGN's n; unset: 6)")
 
     _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("views", "view_count")
@@ -211,9 +224,11 @@ class NoiseSpec(Strict):
     gp_grid_px: int = Field(12, gt=0)
     gp_prob: float = Field(0.5, ge=0, le=1)
     table_calibration: bool | None = Field(
-        None, description="the cell divides each observed image by its depth scale measured on the known "
+        None,
+        description="the cell divides each observed image by its depth scale measured on the known "
         "background (table, bin) outside the heap's segmask (benchbin/sim/calibration.py); unset/false: "
-        "the policy sees the Gamma factor, as in the paper's POMDP")
+        "the policy sees the Gamma factor, as in the paper's POMDP",
+    )
 
     _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("table_calibration",)
 
@@ -244,7 +259,9 @@ class BinSpec(Strict):
     """A bin: four static walls standing on the table around an inner floor of inner_size_m (the table
     itself is its floor). Walls have the trial's friction."""
 
-    inner_size_m: list[float] = Field(description="[x, y] inner size (between the walls' inner faces), in the bin frame")
+    inner_size_m: list[float] = Field(
+        description="[x, y] inner size (between the walls' inner faces), in the bin frame"
+    )
     wall_height_m: float = Field(gt=0)
     wall_thickness_m: float = Field(0.01, gt=0)
     pose: BinPoseSpec = Field(default_factory=BinPoseSpec)
@@ -265,19 +282,27 @@ class SimSpec(Strict):
     workspace_radius_m: float = Field(0.2, gt=0, description="W: objects beyond it leave or are re-dropped")
     friction: FrictionSpec = Field(default_factory=FrictionSpec)
     scene: Literal["drop", "pile", "packed"] | None = Field(
-        None, description="how the heap is made (benchbin/sim/scenes.py): None or 'drop': the Dex-Net 2.1 drop "
+        None,
+        description="how the heap is made (benchbin/sim/scenes.py): None or 'drop': the Dex-Net 2.1 drop "
         "(drop_height_m, planar_range_m); 'pile': VGN's pile (objects dropped one by one at random poses "
         "into a box that is then removed); 'packed': VGN's packed scene (objects placed upright at random "
         "xy and yaw, a placement that touches a placed object rejected, 12 placement attempts at most). "
-        "pile and packed use the square workspace of workspace_size_m (0.30 m when unset)")
+        "pile and packed use the square workspace of workspace_size_m (0.30 m when unset)",
+    )
     workspace_size_m: float | None = Field(
-        None, gt=0, description="side s of a square workspace [-s/2, s/2]^2 centred on the table origin (VGN: "
+        None,
+        gt=0,
+        description="side s of a square workspace [-s/2, s/2]^2 centred on the table origin (VGN: "
         "0.30 m): an object whose centre leaves it, sinks 5 cm below the table or rises above s - 5 cm (VGN's "
         "cube [0, s]^3 with its table 5 cm above the floor) is removed at reset and, after attempts, "
         "re-dropped (drop) or removed (pile, packed, as VGN does), in place of the round workspace_radius_m "
-        "rule. Unset: the round rule (pile/packed: 0.30)")
-    bin: BinSpec | None = Field(None, description="a static bin with walls on the table; objects are dropped "
-                                "inside it; seen by the camera and hit by the gripper (unset: no bin)")
+        "rule. Unset: the round rule (pile/packed: 0.30)",
+    )
+    bin: BinSpec | None = Field(
+        None,
+        description="a static bin with walls on the table; objects are dropped "
+        "inside it; seen by the camera and hit by the gripper (unset: no bin)",
+    )
 
     _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("scene", "workspace_size_m", "bin")
 
@@ -302,16 +327,21 @@ class GripperSpec(Strict):
     approach_step_m: float = Field(0.005, gt=0)
     table_offset_m: float = Field(0.005, ge=0, description="fingertips must stay this far above the table")
     finger_tip_beyond_m: float = Field(
-        0.01, ge=0, description="fingertips reach this far past the grasp centre: 0.01 puts the finger under "
+        0.01,
+        ge=0,
+        description="fingertips reach this far past the grasp centre: 0.01 puts the finger under "
         "the whole of the model's 20 mm pad (the paper's finger radius 0.01 m; 0.005 until December 2026, "
-        "which the shipped models' training protocols pin)")
+        "which the shipped models' training protocols pin)",
+    )
     speed_m_s: float = Field(0.5, gt=0)
     lift_m: float = Field(0.15, gt=0)
     hold_s: float = Field(0.1, ge=0)
     clip_to_table: bool | None = Field(
-        None, description="the cell stops the approach above the table: a grasp whose fingertips would "
+        None,
+        description="the cell stops the approach above the table: a grasp whose fingertips would "
         "end below table + table_offset_m is raised along its approach until they end there (simulator "
-        "backends; off/null by default, the paper's model judges the grasp as planned)")
+        "backends; off/null by default, the paper's model judges the grasp as planned)",
+    )
 
     _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("clip_to_table",)
 
@@ -344,19 +374,29 @@ class DatasetSpec(Strict):
     eps: float = Field(0.9, ge=0, le=1, description="probability of a random action (Table 1's eps)")
     rollouts: int = Field(10000, gt=0)
     heap_poisson: float = Field(5.0, gt=0, description="lambda of the initial heap size")
-    image_grasps: int | None = Field(None, gt=0, description="2.1: also this many of the image policies' own "
-                                     "candidates per state, labelled by the quasi-static model, unexecuted "
-                                     "(unset: the paper's dataset, executed actions only)")
+    image_grasps: int | None = Field(
+        None,
+        gt=0,
+        description="2.1: also this many of the image policies' own "
+        "candidates per state, labelled by the quasi-static model, unexecuted "
+        "(unset: the paper's dataset, executed actions only)",
+    )
     rollout_policy: PolicyEntry | None = Field(
-        None, description="2.1: roll out this registered policy instead of the noise-injected supervisor "
+        None,
+        description="2.1: roll out this registered policy instead of the noise-injected supervisor "
         "(on-policy data, as DAgger collects it: the learner's own actions, labelled by their reward; "
-        "unset: the paper's supervisor rollouts). 'eps' does not apply and may not be set with it")
+        "unset: the paper's supervisor rollouts). 'eps' does not apply and may not be set with it",
+    )
     # dexnet-2.0
     min_pose_probability: float = Field(0.01, ge=0, le=1)
     max_poses: int = Field(10, gt=0, description="most probable stable poses kept per object")
     cameras_per_pose: int = Field(10, gt=0)
-    pose_grasps: int = Field(100, ge=0, description="grasps sampled per stable pose with the axis parallel to the table")
-    max_axis_tilt_deg: float = Field(5.0, ge=0, le=90, description="database grasps kept when this near the table plane")
+    pose_grasps: int = Field(
+        100, ge=0, description="grasps sampled per stable pose with the axis parallel to the table"
+    )
+    max_axis_tilt_deg: float = Field(
+        5.0, ge=0, le=90, description="database grasps kept when this near the table plane"
+    )
 
     _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("image_grasps", "rollout_policy")
 
@@ -368,15 +408,19 @@ class DatasetSpec(Strict):
     @model_validator(mode="after")
     def _image_grasps_are_rollout_states(self):
         if self.image_grasps is not None and self.kind != "dexnet-2.1":
-            raise ValueError(f"image_grasps = {self.image_grasps}: only a dexnet-2.1 dataset has rollout states "
-                             f"to draw image candidates from (kind is {self.kind})")
+            raise ValueError(
+                f"image_grasps = {self.image_grasps}: only a dexnet-2.1 dataset has rollout states "
+                f"to draw image candidates from (kind is {self.kind})"
+            )
         if self.rollout_policy is not None:
             if self.kind != "dexnet-2.1":
                 raise ValueError(f"rollout_policy: only a dexnet-2.1 dataset has rollouts (kind is {self.kind})")
             if "eps" in self.model_fields_set:
-                raise ValueError(f"eps = {self.eps}: the noise injection of the supervisor's rollouts; a dataset "
-                                 f"with a rollout_policy ({self.rollout_policy.key!r}) rolls out that policy "
-                                 f"instead: remove one of them")
+                raise ValueError(
+                    f"eps = {self.eps}: the noise injection of the supervisor's rollouts; a dataset "
+                    f"with a rollout_policy ({self.rollout_policy.key!r}) rolls out that policy "
+                    f"instead: remove one of them"
+                )
         return self
 
 
@@ -393,21 +437,31 @@ class TrainSpec(Strict):
     trains, checkpointing into ``--out`` and resuming with ``--resume``), or, with ``kind: svm`` or
     ``rf``, a baseline fitted on the fc4 features of the GQ-CNN ``init`` (card + skops parameters)."""
 
-    model_name: str = Field(description="the card's name: <out_dir>/<model_name>.json + .safetensors (a "
-                            "baseline: + .skops)")
+    model_name: str = Field(
+        description="the card's name: <out_dir>/<model_name>.json + .safetensors (a baseline: + .skops)"
+    )
     out_dir: str = Field("../models", description="where the model goes, relative to the protocol file")
     dataset: TrainDatasetRef
-    init: str | None = Field(None, description="a model card to start from (fine-tuning), relative to the protocol "
-                             "file; with kind svm or rf the GQ-CNN whose fc4 features the baseline is fitted on")
+    init: str | None = Field(
+        None,
+        description="a model card to start from (fine-tuning), relative to the protocol "
+        "file; with kind svm or rf the GQ-CNN whose fc4 features the baseline is fitted on",
+    )
     split: Literal["image", "object"] = "image"
     val_fraction: float = Field(0.2, gt=0, lt=1)
     max_datapoints: int | None = Field(None, gt=0, description="use only the dataset's first N datapoints")
     config: dict[str, Any] = Field(default_factory=dict, description="benchbin.learn.train.TrainConfig fields")
     weights_dtype: Literal["fp16", "bf16"] = "bf16"
-    kind: Literal["svm", "rf"] | None = Field(None, description="fit this baseline (PCA + bagged SVMs or a "
-                                              "random forest on init's fc4 features) instead of training a GQ-CNN")
-    baseline: dict[str, Any] | None = Field(None, description="with kind: benchbin.learn.baselines.BaselineConfig "
-                                            "fields (n_components 100, n_estimators 50, max_depth 10, ...)")
+    kind: Literal["svm", "rf"] | None = Field(
+        None,
+        description="fit this baseline (PCA + bagged SVMs or a "
+        "random forest on init's fc4 features) instead of training a GQ-CNN",
+    )
+    baseline: dict[str, Any] | None = Field(
+        None,
+        description="with kind: benchbin.learn.baselines.BaselineConfig "
+        "fields (n_components 100, n_estimators 50, max_depth 10, ...)",
+    )
 
     _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("kind", "baseline")
 
@@ -425,8 +479,10 @@ class TrainSpec(Strict):
         if self.init is None:
             raise ValueError(f"kind {self.kind}: init must name the GQ-CNN card whose fc4 features it is fitted on")
         if self.config:
-            raise ValueError(f"kind {self.kind}: config holds GQ-CNN training settings ({', '.join(sorted(self.config))}); "
-                             "a baseline's settings go in 'baseline'")
+            raise ValueError(
+                f"kind {self.kind}: config holds GQ-CNN training settings ({', '.join(sorted(self.config))}); "
+                "a baseline's settings go in 'baseline'"
+            )
         return self
 
 
@@ -434,7 +490,9 @@ class ClassifierEntry(Strict):
     """One grasp classifier of a classification experiment (Table 1)."""
 
     label: str
-    kind: Literal["gqcnn", "svm", "rf"] = Field(description="gqcnn: a trained GQ-CNN; svm/rf: fitted here on its features")
+    kind: Literal["gqcnn", "svm", "rf"] = Field(
+        description="gqcnn: a trained GQ-CNN; svm/rf: fitted here on its features"
+    )
     model: str = Field(description="gqcnn: its card; svm/rf: the card of the GQ-CNN whose fc4 features they use")
     build: str | None = Field(None, description="training protocol that builds 'model' when it is missing")
 
@@ -453,17 +511,26 @@ class ClassificationSpec(Strict):
 class ReportSpec(Strict):
     """How ``benchbin report`` reads a trial protocol's run (all optional)."""
 
-    reference: str | None = Field(None, description="policy label the others are compared against "
-                                  "(default: the first policy)")
+    reference: str | None = Field(
+        None, description="policy label the others are compared against (default: the first policy)"
+    )
     paper: Literal["table2", "table3", "giga"] | None = Field(
-        None, description="set the paper's Table 2 or 3 beside ours (conditions matched by heap count), or 'giga': "
-        "GIGA's Table I (RSS 2021, single view, 5 objects; GSR/DR of GIGA, VGN, GPD for sim.scene pile or packed)")
-    paper_policies: dict[str, str] = Field(default_factory=dict, description="policy label -> the paper's row "
-                                           "name, where the policy's name does not say it (giga: GIGA, VGN or GPD)")
+        None,
+        description="set the paper's Table 2 or 3 beside ours (conditions matched by heap count), or 'giga': "
+        "GIGA's Table I (RSS 2021, single view, 5 objects; GSR/DR of GIGA, VGN, GPD for sim.scene pile or packed)",
+    )
+    paper_policies: dict[str, str] = Field(
+        default_factory=dict,
+        description="policy label -> the paper's row "
+        "name, where the policy's name does not say it (giga: GIGA, VGN or GPD)",
+    )
     seeds: int | None = Field(
-        None, gt=0, description="report GSR/DR as GIGA does, mean and std over this many seeds: each condition's "
+        None,
+        gt=0,
+        description="report GSR/DR as GIGA does, mean and std over this many seeds: each condition's "
         "trials (rounds) split by index into this many groups (trial t of T in group floor(t * seeds / T)); "
-        "unset: no clutter-removal section unless paper is 'giga' (then one group)")
+        "unset: no clutter-removal section unless paper is 'giga' (then one group)",
+    )
 
     _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("seeds",)
 
@@ -478,10 +545,15 @@ class SequentialSpec(Strict):
     alpha: float = Field(0.05, gt=0, lt=1, description="family-wise error rate of all the run's decisions")
     round_size: int = Field(5, gt=0, description="paired trials added per round and condition")
     metric: Literal["success_rate", "percent_cleared"] = Field(
-        "success_rate", description="per-trial value compared: successes / executed attempts, or the "
-        "fraction of the heap cleared")
-    margin: float | None = Field(None, gt=0, lt=1, description="equivalence margin: also stop when the "
-                                 "difference is shown to lie inside (-margin, margin)")
+        "success_rate",
+        description="per-trial value compared: successes / executed attempts, or the fraction of the heap cleared",
+    )
+    margin: float | None = Field(
+        None,
+        gt=0,
+        lt=1,
+        description="equivalence margin: also stop when the difference is shown to lie inside (-margin, margin)",
+    )
 
 
 class Protocol(Strict):
@@ -521,16 +593,19 @@ class Protocol(Strict):
         if not kinds:
             for key in ("conditions", "policies"):
                 if not getattr(self, key):
-                    raise ValueError(f"'{key}' needs at least one entry (or give 'dataset', 'train' or "
-                                     "'classification')")
+                    raise ValueError(
+                        f"'{key}' needs at least one entry (or give 'dataset', 'train' or 'classification')"
+                    )
         return self
 
     @model_validator(mode="after")
     def _load_test_needs_a_heap(self):
         if self.quality.resistance is not None and self.dataset is not None and self.dataset.kind == "dexnet-2.0":
-            raise ValueError("quality.resistance: a dexnet-2.0 dataset is labelled by robust epsilon on stable "
-                             "poses, without a heap to weigh the object in; the load test judges grasps on a heap "
-                             "(quasi_static execution, the supervisor, dexnet-2.1 datasets)")
+            raise ValueError(
+                "quality.resistance: a dexnet-2.0 dataset is labelled by robust epsilon on stable "
+                "poses, without a heap to weigh the object in; the load test judges grasps on a heap "
+                "(quasi_static execution, the supervisor, dexnet-2.1 datasets)"
+            )
         return self
 
     @field_validator("name")
@@ -547,8 +622,10 @@ class Protocol(Strict):
                     raise ValueError(f"report names policy {name!r}, which is not one of {labels}")
             for c in self.conditions:
                 if self.report.seeds is not None and c.trials < self.report.seeds:
-                    raise ValueError(f"report.seeds ({self.report.seeds}) needs at least that many trials per "
-                                     f"condition; condition {c.name!r} has {c.trials}")
+                    raise ValueError(
+                        f"report.seeds ({self.report.seeds}) needs at least that many trials per "
+                        f"condition; condition {c.name!r} has {c.trials}"
+                    )
         return self
 
     @field_validator("sequential")
@@ -563,8 +640,10 @@ class Protocol(Strict):
             return v
         labels = [p.key for p in info.data["policies"]]
         if v.reference not in labels:
-            raise ValueError(f"reference {v.reference!r} is not a policy label of this protocol "
-                             f"(labels: {', '.join(labels) or 'none'})")
+            raise ValueError(
+                f"reference {v.reference!r} is not a policy label of this protocol "
+                f"(labels: {', '.join(labels) or 'none'})"
+            )
         if len(labels) < 2:
             raise ValueError(f"needs at least two policies to compare (got {labels})")
         return v

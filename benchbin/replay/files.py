@@ -55,7 +55,8 @@ def find_replay(run_dir: str | Path, key: str) -> Path:
             return path
     known = recorded_keys(run_dir)
     if not known:
-        raise ReplayError(f"{run_dir}: no replays recorded in this run (run it with --record, or set "
-                          f"'record: true' in the protocol)")
+        raise ReplayError(
+            f"{run_dir}: no replays recorded in this run (run it with --record, or set 'record: true' in the protocol)"
+        )
     shown = ", ".join(known[:20]) + (f", ... ({len(known)} in all)" if len(known) > 20 else "")
     raise ReplayError(f"{run_dir}: no replay of trial {key!r}; recorded trials: {shown}")

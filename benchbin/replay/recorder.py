@@ -95,9 +95,14 @@ class TrialRecorder:
             now.add(path)
             if path not in self.shown:
                 mesh = obj.asset.mesh
-                rec.log(path, rr.Mesh3D(vertex_positions=np.asarray(mesh.vertices, dtype=np.float32),
-                                        triangle_indices=np.asarray(mesh.faces, dtype=np.uint32),
-                                        vertex_normals=np.asarray(mesh.vertex_normals, dtype=np.float32)))
+                rec.log(
+                    path,
+                    rr.Mesh3D(
+                        vertex_positions=np.asarray(mesh.vertices, dtype=np.float32),
+                        triangle_indices=np.asarray(mesh.faces, dtype=np.uint32),
+                        vertex_normals=np.asarray(mesh.vertex_normals, dtype=np.float32),
+                    ),
+                )
             rec.log(path, _transform(rr, obj.pose))
         for path in self.shown - now:
             rec.log(path, rr.Clear(recursive=True))
@@ -112,16 +117,26 @@ class TrialRecorder:
         depth = np.asarray(obs.depth, dtype=np.float32)
         if obs.camera_pose is not None:
             rec.log("world/camera", _transform(rr, obs.camera_pose))
-        rec.log("world/camera", rr.Pinhole(focal_length=[intr.fx, intr.fy], principal_point=[intr.cx, intr.cy],
-                                           width=intr.width, height=intr.height, camera_xyz=rr.ViewCoordinates.RDF))
+        rec.log(
+            "world/camera",
+            rr.Pinhole(
+                focal_length=[intr.fx, intr.fy],
+                principal_point=[intr.cx, intr.cy],
+                width=intr.width,
+                height=intr.height,
+                camera_xyz=rr.ViewCoordinates.RDF,
+            ),
+        )
         rec.log("world/camera/depth", rr.DepthImage(depth, meter=1.0))
         if obs.camera_pose is not None:
             sub = depth[::POINT_STRIDE, ::POINT_STRIDE]
             v, u = np.indices(sub.shape)
             ok = np.isfinite(sub) & (sub > 0)
             z = sub[ok]
-            pts = np.stack([(u[ok] * POINT_STRIDE - intr.cx) * z / intr.fx,
-                            (v[ok] * POINT_STRIDE - intr.cy) * z / intr.fy, z], axis=1)
+            pts = np.stack(
+                [(u[ok] * POINT_STRIDE - intr.cx) * z / intr.fx, (v[ok] * POINT_STRIDE - intr.cy) * z / intr.fy, z],
+                axis=1,
+            )
             world = pts @ obs.camera_pose[:3, :3].T + obs.camera_pose[:3, 3]
             rec.log("world/points", rr.Points3D(world.astype(np.float32), radii=0.001))
         self._heap(backend)
@@ -148,13 +163,17 @@ class TrialRecorder:
         half_px = 0.5 * g.width_m * intr.fx / max(g.depth_m, 1e-6)
         axis = np.array([np.cos(g.angle_rad), np.sin(g.angle_rad)])
         c = np.asarray(g.center_px, dtype=float)
-        rec.log("world/camera/grasp", rr.LineStrips2D([[c - half_px * axis, c + half_px * axis]], colors=[color],
-                                                      radii=1.5))
+        rec.log(
+            "world/camera/grasp", rr.LineStrips2D([[c - half_px * axis, c + half_px * axis]], colors=[color], radii=1.5)
+        )
         cands = plan.info.get("candidates") if isinstance(plan.info, dict) else None
         if cands is not None and len(cands.get("q", ())):
             q = np.asarray(cands["q"], dtype=float)
-            rec.log("world/camera/candidates", rr.Points2D(np.asarray(cands["center_px"], dtype=np.float32),
-                                                           colors=_q_colors(q), radii=2.0), rr.AnyValues(q=q))
+            rec.log(
+                "world/camera/candidates",
+                rr.Points2D(np.asarray(cands["center_px"], dtype=np.float32), colors=_q_colors(q), radii=2.0),
+                rr.AnyValues(q=q),
+            )
         else:
             rec.log("world/camera/candidates", rr.Clear(recursive=True))
         if obs.camera_pose is None:
@@ -163,18 +182,29 @@ class TrialRecorder:
         spec = self.gripper
         boxes = swept_boxes(spec, g.width_m, spec.finger_tip_beyond_m, 0.0)
         rec.log("world/grasp", _transform(rr, frame))
-        rec.log("world/grasp/gripper", rr.Boxes3D(centers=boxes.centers, half_sizes=boxes.halves,
-                                                  colors=[color] * len(boxes.centers),
-                                                  labels=["jaw", "jaw", "palm"]))
+        rec.log(
+            "world/grasp/gripper",
+            rr.Boxes3D(
+                centers=boxes.centers,
+                half_sizes=boxes.halves,
+                colors=[color] * len(boxes.centers),
+                labels=["jaw", "jaw", "palm"],
+            ),
+        )
 
     def finish(self, trial) -> None:
         """Log how the trial ended (and the heap it left), close the stream, publish the file."""
         rr, rec = self.rr, self.rec
         self._step(trial.n_attempts)
-        rec.log("trial", rr.TextDocument(
-            f"trial {trial.run_key}, heap seed {trial.seed}\n\nobjects: {', '.join(trial.objects)}\n\n"
-            f"{trial.n_successes} of {trial.n_attempts} attempts succeeded; {trial.n_objects_remaining} of "
-            f"{trial.n_objects_initial} objects left; stopped: {trial.stop_reason}"), static=True)
+        rec.log(
+            "trial",
+            rr.TextDocument(
+                f"trial {trial.run_key}, heap seed {trial.seed}\n\nobjects: {', '.join(trial.objects)}\n\n"
+                f"{trial.n_successes} of {trial.n_attempts} attempts succeeded; {trial.n_objects_remaining} of "
+                f"{trial.n_objects_initial} objects left; stopped: {trial.stop_reason}"
+            ),
+            static=True,
+        )
         if trial.stop_reason != "error":
             self._heap(self.backend)
         end = f"trial ended: {trial.stop_reason}" + (f" ({trial.error.splitlines()[0]})" if trial.error else "")

@@ -43,8 +43,9 @@ def model_reason(info: dict) -> str:
     reason = str(qs.get("reason", "unknown"))
     hits = qs.get("collides_with")
     if reason == "collision" and hits:
-        kinds = sorted({"table" if h == "table" else "bin wall" if str(h).startswith("bin") else "object"
-                        for h in hits})
+        kinds = sorted(
+            {"table" if h == "table" else "bin wall" if str(h).startswith("bin") else "object" for h in hits}
+        )
         reason += f" ({', '.join(kinds)})"
     return reason
 
@@ -75,14 +76,31 @@ def agreement_rows(attempts, label_of, by: str = "policy", trials=None, conditio
     else:
         groups = [None] * len(judged)
     out: dict = {}
-    cols = zip(judged["run"], judged["policy"], judged["success"], judged["model_verdict"], judged["reason"],
-               judged["info"], groups)
+    cols = zip(
+        judged["run"],
+        judged["policy"],
+        judged["success"],
+        judged["model_verdict"],
+        judged["reason"],
+        judged["info"],
+        groups,
+    )
     for run, pol, ok, verdict, reason, info, group in cols:
         label = label_of(run, pol)
-        r = out.setdefault((label, group), {
-            "policy": label, **({by: group} if by != "policy" else {}), "n": 0, "success_accept": 0,
-            "success_reject": 0, "failure_accept": 0, "failure_reject": 0,
-            "lifted_but_rejected": Counter(), "accepted_but_failed": Counter()})
+        r = out.setdefault(
+            (label, group),
+            {
+                "policy": label,
+                **({by: group} if by != "policy" else {}),
+                "n": 0,
+                "success_accept": 0,
+                "success_reject": 0,
+                "failure_accept": 0,
+                "failure_reject": 0,
+                "lifted_but_rejected": Counter(),
+                "accepted_but_failed": Counter(),
+            },
+        )
         r["n"] += 1
         r[f"{'success' if ok else 'failure'}_{'accept' if verdict else 'reject'}"] += 1
         info = info if isinstance(info, dict) else {}

@@ -52,13 +52,14 @@ def unit_weighted_ap(scores: np.ndarray, labels: np.ndarray, unit: np.ndarray, u
     step = max(1, BLOCK_ELEMENTS // g)
     out = []
     for i in range(0, len(u), step):
-        blk = u[i:i + step]
+        blk = u[i : i + step]
         tp, n = blk @ hits, blk @ seen
         total = tp[:, -1:]
         gain = np.diff(tp, axis=1, prepend=0.0)
         precision = np.divide(tp, n, out=np.zeros_like(tp), where=n > 0)
-        ap = np.divide(np.sum(gain * precision, axis=1), total[:, 0], out=np.full(len(blk), np.nan),
-                       where=total[:, 0] > 0)
+        ap = np.divide(
+            np.sum(gain * precision, axis=1), total[:, 0], out=np.full(len(blk), np.nan), where=total[:, 0] > 0
+        )
         out.append(ap)
     return np.concatenate(out)
 
@@ -92,8 +93,11 @@ def cell_intervals(cell: Cell, b: int, rng: np.random.Generator) -> dict[str, tu
     if cell.n_trials < 2:
         return {m: None for m in point}
     counts = resample_counts(rng, cell.n_trials, b)
-    out = {m: percentile_interval(ratio_replicates(*cell.parts(m), counts)) if point[m] is not None else None
-           for m in RATIO_METRICS}
-    out["ap"] = percentile_interval(ap_replicates(cell.q, cell.y, cell.a_trial, counts)) \
-        if point["ap"] is not None else None
+    out = {
+        m: percentile_interval(ratio_replicates(*cell.parts(m), counts)) if point[m] is not None else None
+        for m in RATIO_METRICS
+    }
+    out["ap"] = (
+        percentile_interval(ap_replicates(cell.q, cell.y, cell.a_trial, counts)) if point["ap"] is not None else None
+    )
     return out

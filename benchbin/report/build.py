@@ -23,8 +23,16 @@ from .clutter import clutter_markdown, clutter_rows, wants_clutter
 from .history import history_rows, wants_history
 from .paper import PAPER_TABLES, PAPER_TITLES, paper_row_name, paper_values
 from .stats import holm, seeded_rng, wilson
-from .tables import (agreement_table, comparisons_table, detail_table, differences_table,
-                     history_table, results_table, table1, to_markdown)
+from .tables import (
+    agreement_table,
+    comparisons_table,
+    detail_table,
+    differences_table,
+    history_table,
+    results_table,
+    table1,
+    to_markdown,
+)
 
 
 @dataclass
@@ -102,9 +110,15 @@ def _reference_pairs(runs, names, labels, requested: str | None):
     by_label = {labels[a]: a for a in arms}
     first = runs[0].protocol
     name = requested or (first.get("report") or {}).get("reference") or runs[0].policy_labels()[0]
-    how = "given with --reference" if requested else (
-        "the protocol's report.reference" if (first.get("report") or {}).get("reference") else
-        "the default: the first policy of the protocol")
+    how = (
+        "given with --reference"
+        if requested
+        else (
+            "the protocol's report.reference"
+            if (first.get("report") or {}).get("reference")
+            else "the default: the first policy of the protocol"
+        )
+    )
     pairs = []
     if name in by_label:  # one arm by its label in the report (e.g. "random (run-a)"): everyone against it
         ref = by_label[name]
@@ -166,14 +180,19 @@ def build_report(paths: list[str | Path], options: ReportOptions | None = None) 
     if not paths:
         raise InputError("no run folder given")
     opened = [_open(p) for p in paths]
-    all_names = unique_run_names([o[1].name if o[0] == "trials" else o[1]["meta"].get("name", p.name)
-                               for o, p in zip(opened, paths)], paths)
+    all_names = unique_run_names(
+        [o[1].name if o[0] == "trials" else o[1]["meta"].get("name", p.name) for o, p in zip(opened, paths)], paths
+    )
     runs = [o[1] for o in opened if o[0] == "trials"]
     names = [n for n, o in zip(all_names, opened) if o[0] == "trials"]
-    classification = [row for n, o in zip(all_names, opened) if o[0] == "classification"
-                      for row in _classification_rows(o[1], n)]
-    class_lines = [_classification_line(o[1]["meta"], n, p) for n, o, p in zip(all_names, opened, paths)
-                   if o[0] == "classification"]
+    classification = [
+        row for n, o in zip(all_names, opened) if o[0] == "classification" for row in _classification_rows(o[1], n)
+    ]
+    class_lines = [
+        _classification_line(o[1]["meta"], n, p)
+        for n, o, p in zip(all_names, opened, paths)
+        if o[0] == "classification"
+    ]
     labels = policy_labels(runs, names)
     index_of = {n: i for i, n in enumerate(names)}
 
@@ -188,14 +207,24 @@ def build_report(paths: list[str | Path], options: ReportOptions | None = None) 
             cells[(i, cond, pol)] = cell
         for row in summarise(run.records):
             cell = cells.get((i, row["condition"], row["policy"]))
-            cis = cell_intervals(cell, opt.bootstrap, seeded_rng(opt.seed, "interval", row["condition"], row["policy"])) \
-                if cell is not None else dict.fromkeys(METRICS)
+            cis = (
+                cell_intervals(cell, opt.bootstrap, seeded_rng(opt.seed, "interval", row["condition"], row["policy"]))
+                if cell is not None
+                else dict.fromkeys(METRICS)
+            )
             w = wilson(row["successes"], row["attempts"])
             paper, paper_row = _paper(run, row)
-            rows.append({"run": names[i], "label": labels[(i, row["policy"])], **row,
-                         **{f"{m}_ci": None if cis[m] is None else list(cis[m]) for m in METRICS},
-                         "success_rate_wilson": None if w is None else list(w), "paper": paper,
-                         "paper_row": paper_row})
+            rows.append(
+                {
+                    "run": names[i],
+                    "label": labels[(i, row["policy"])],
+                    **row,
+                    **{f"{m}_ci": None if cis[m] is None else list(cis[m]) for m in METRICS},
+                    "success_rate_wilson": None if w is None else list(w),
+                    "paper": paper,
+                    "paper_row": paper_row,
+                }
+            )
     conditions = list(dict.fromkeys(c for r in runs for c in r.condition_names()))
     order = {c: k for k, c in enumerate(conditions)}
     rows.sort(key=lambda r: order[r["condition"]])  # stable: run, then policy order within a condition
@@ -217,20 +246,51 @@ def build_report(paths: list[str | Path], options: ReportOptions | None = None) 
     trials = pd.concat([r.trials.assign(run=n) for r, n in zip(runs, names)], ignore_index=True) if runs else None
     agreement = agreement_rows(attempts, label_of) if runs else []
     history = history_rows(runs, names, label_of, conditions, opt.bootstrap, opt.seed)
-    figures = _figures(rows, cells, conditions, [labels[k] for k in labels], attempts, trials, label_of) \
-        if runs and opt.figures else {}
+    figures = (
+        _figures(rows, cells, conditions, [labels[k] for k in labels], attempts, trials, label_of)
+        if runs and opt.figures
+        else {}
+    )
     run_info = [{"name": n, "path": str(r.path), "problems": r.problems} for r, n in zip(runs, names)]
     title = " vs ".join(all_names)
-    clutter = [row for i, r in enumerate(runs) if wants_clutter(r.protocol)
-               for row in clutter_rows(r, names[i], lambda p, i=i: labels[(i, p)], opt.bootstrap, opt.seed)]
-    clutter_md = clutter_markdown(clutter, {
-        names[i]: ((r.protocol.get("sim") or {}).get("scene") or "none")
-        if (r.protocol.get("report") or {}).get("paper") == "giga" else None
-        for i, r in enumerate(runs) if wants_clutter(r.protocol)}) if clutter else None
-    md = _markdown(title, runs, names, rows, comparisons, ref_name, ref_how, agreement, figures, classification,
-                   class_lines, opt, _sequential_sections(runs), clutter_md, history)
-    return Report(title, md, figures, rows, comparisons, run_info, classification, runs, clutter, clutter_md,
-                  history)
+    clutter = [
+        row
+        for i, r in enumerate(runs)
+        if wants_clutter(r.protocol)
+        for row in clutter_rows(r, names[i], lambda p, i=i: labels[(i, p)], opt.bootstrap, opt.seed)
+    ]
+    clutter_md = (
+        clutter_markdown(
+            clutter,
+            {
+                names[i]: ((r.protocol.get("sim") or {}).get("scene") or "none")
+                if (r.protocol.get("report") or {}).get("paper") == "giga"
+                else None
+                for i, r in enumerate(runs)
+                if wants_clutter(r.protocol)
+            },
+        )
+        if clutter
+        else None
+    )
+    md = _markdown(
+        title,
+        runs,
+        names,
+        rows,
+        comparisons,
+        ref_name,
+        ref_how,
+        agreement,
+        figures,
+        classification,
+        class_lines,
+        opt,
+        _sequential_sections(runs),
+        clutter_md,
+        history,
+    )
+    return Report(title, md, figures, rows, comparisons, run_info, classification, runs, clutter, clutter_md, history)
 
 
 def _figures(rows, cells, conditions, labels, attempts, trials, label_of) -> dict[str, bytes]:
@@ -252,7 +312,7 @@ FIGURE_CAPTIONS = {
     "figures/clearance.png": "Clearance curves: fraction of the heap removed against attempt number",
     "figures/plan_times.png": "Planning time per call, per policy",
     "figures/outcomes.png": "Outcomes by condition and policy: the share of calls to the policy that ended in "
-                            "success or in each failure reason",
+    "success or in each failure reason",
 }
 
 
@@ -275,20 +335,39 @@ def _machine_line(machine: dict | None) -> list[str]:
     if not machine:
         return []
     isa = machine.get("isa")
-    return [f"- machine: {machine.get('cpu') or 'unknown CPU'} ({machine.get('arch')}, {machine.get('cores')} cores; "
-            f"{', '.join(isa) if isa else 'instruction sets unknown'})"]
+    return [
+        f"- machine: {machine.get('cpu') or 'unknown CPU'} ({machine.get('arch')}, {machine.get('cores')} cores; "
+        f"{', '.join(isa) if isa else 'instruction sets unknown'})"
+    ]
 
 
 def _classification_line(meta: dict, name: str, path: Path) -> str:
     rate = meta.get("val_positive_rate")
-    return (f"- **{name}**: `{path}`: dataset `{meta.get('dataset')}`, {meta.get('train_datapoints')} training and "
-            f"{meta.get('val_datapoints')} validation datapoints"
-            + (f" ({100 * rate:.1f} % positive)" if rate is not None else "")
-            + f", git {meta.get('git_commit') or 'unknown'}")
+    return (
+        f"- **{name}**: `{path}`: dataset `{meta.get('dataset')}`, {meta.get('train_datapoints')} training and "
+        f"{meta.get('val_datapoints')} validation datapoints"
+        + (f" ({100 * rate:.1f} % positive)" if rate is not None else "")
+        + f", git {meta.get('git_commit') or 'unknown'}"
+    )
 
 
-def _markdown(title, runs, names, rows, comparisons, ref_name, ref_how, agreement, figures, classification,
-              class_lines, opt, sequential, clutter_md=None, history=()) -> str:
+def _markdown(
+    title,
+    runs,
+    names,
+    rows,
+    comparisons,
+    ref_name,
+    ref_how,
+    agreement,
+    figures,
+    classification,
+    class_lines,
+    opt,
+    sequential,
+    clutter_md=None,
+    history=(),
+) -> str:
     out = [f"# {title}", ""]
     for run, name in zip(runs, names):
         for prob in run.problems:
@@ -301,9 +380,10 @@ def _markdown(title, runs, names, rows, comparisons, ref_name, ref_how, agreemen
             "",
             "Success % and AP are over executed grasps (calls that returned no grasp are counted apart); PPH = "
             f"successes per hour at {', '.join(str(c) for c in cycle)} s of robot motion per attempt plus the measured "
-            "planning time. Brackets: 95 % intervals from a cluster bootstrap over trials (attempts on one heap are not "
-            f"independent; {opt.bootstrap} resamples, percentile method, seed {opt.seed}); the details table gives the "
-            "Wilson interval of the success rate for reference, which treats attempts as independent.",
+            "planning time. Brackets: 95 % intervals from a cluster bootstrap over trials (attempts on one heap are "
+            f"not independent; {opt.bootstrap} resamples, percentile method, seed {opt.seed}); "
+            "the details table gives the Wilson interval of the success rate for reference, which treats "
+            "attempts as independent.",
             "",
             "## Results",
             "",
@@ -318,43 +398,68 @@ def _markdown(title, runs, names, rows, comparisons, ref_name, ref_how, agreemen
                 out.append(f"- AP n/a for {r['label']} on {r['condition']}: {r['ap_reason']}")
         if clutter_md:
             out += ["", clutter_md.rstrip()]
-        out += ["", f"## Comparisons with {ref_name}", "",
-                f"Reference: {ref_name} ({ref_how}). Differences are policy minus reference over the trials on the same "
-                "heap (paired by heap seed), with 95 % paired-bootstrap intervals; p: two-sided paired permutation "
-                f"test (arms swapped within pairs; every swap enumerated when 2^pairs <= {opt.permutations}, marked "
-                f"exact, else {opt.permutations} random swaps); p Holm: Holm's correction over all "
-                f"{sum(c['p_value'] is not None for c in comparisons)} tests of this report.", ""]
+        out += [
+            "",
+            f"## Comparisons with {ref_name}",
+            "",
+            f"Reference: {ref_name} ({ref_how}). Differences are policy minus reference over the trials on the same "
+            "heap (paired by heap seed), with 95 % paired-bootstrap intervals; p: two-sided paired permutation "
+            f"test (arms swapped within pairs; every swap enumerated when 2^pairs <= {opt.permutations}, marked "
+            f"exact, else {opt.permutations} random swaps); p Holm: Holm's correction over all "
+            f"{sum(c['p_value'] is not None for c in comparisons)} tests of this report.",
+            "",
+        ]
         out += [to_markdown(comparisons_table(comparisons)), ""] if comparisons else ["No comparison to make.", ""]
         out += _comparison_notes(comparisons, opt)
         out += ["## Details", "", to_markdown(detail_table(rows)), ""]
         if wants_history(history):
-            out += ["## Success by attempt history", "",
-                    "Executed attempts on a fresh heap (the trial's first, or the one after a success) against those "
-                    "right after a failed grasp (calls that found no grasp are skipped). Under `quasi_static` a "
-                    "failed grasp leaves the heap as it was, so a policy's repeats meet the same heap; the overall "
-                    "success rate mixes both kinds in the share of the last column. Brackets: cluster bootstrap "
-                    "over trials, as above.", "",
-                    to_markdown(history_table(history)), ""]
+            out += [
+                "## Success by attempt history",
+                "",
+                "Executed attempts on a fresh heap (the trial's first, or the one after a success) against those "
+                "right after a failed grasp (calls that found no grasp are skipped). Under `quasi_static` a "
+                "failed grasp leaves the heap as it was, so a policy's repeats meet the same heap; the overall "
+                "success rate mixes both kinds in the share of the last column. Brackets: cluster bootstrap "
+                "over trials, as above.",
+                "",
+                to_markdown(history_table(history)),
+                "",
+            ]
         out += ["## Figures", ""]
         for path in figures:
             out += [f"![{FIGURE_CAPTIONS[path]}]({path})", ""]
         if agreement:
-            out += ["## Model agreement", "",
-                    "Executed attempts that carry the quasi-static model's verdict of the same grasp "
-                    "(`info.model_verdict`): dynamic outcome against the verdict.", "",
-                    to_markdown(agreement_table(agreement)), ""]
+            out += [
+                "## Model agreement",
+                "",
+                "Executed attempts that carry the quasi-static model's verdict of the same grasp "
+                "(`info.model_verdict`): dynamic outcome against the verdict.",
+                "",
+                to_markdown(agreement_table(agreement)),
+                "",
+            ]
         for text in sequential:
             out += [text.rstrip(), ""]
         if len(runs) > 1:
             diffs = protocol_differences([r.protocol for r in runs])
             out += ["## Where the protocols differ", ""]
-            out += [to_markdown(differences_table(diffs, names)), ""] if diffs else \
-                ["The runs' protocols are the same.", ""]
+            out += (
+                [to_markdown(differences_table(diffs, names)), ""]
+                if diffs
+                else ["The runs' protocols are the same.", ""]
+            )
     if classification:
-        out += ["## Table 1: grasp classifiers", "", *class_lines, "",
-                "Accuracy at q >= 0.5 (Wilson 95 % interval over the validation datapoints) and AP on the validation "
-                "split; the paper's Table 1 beside ours where the protocol asks for it.", "",
-                to_markdown(table1(classification)), ""]
+        out += [
+            "## Table 1: grasp classifiers",
+            "",
+            *class_lines,
+            "",
+            "Accuracy at q >= 0.5 (Wilson 95 % interval over the validation datapoints) and AP on the validation "
+            "split; the paper's Table 1 beside ours where the protocol asks for it.",
+            "",
+            to_markdown(table1(classification)),
+            "",
+        ]
     return "\n".join(out)
 
 
@@ -364,14 +469,19 @@ def _comparison_notes(comparisons, opt) -> list[str]:
         if c["note"]:
             lines.append(f"- {c['condition']}, {c['policy']} vs {c['reference']}: {c['note']}")
         mdd = c.get("detectable_difference")
-        if c["metric"] == "success_rate" and mdd is not None and c["difference"] is not None \
-                and abs(c["difference"]) < mdd:
+        if (
+            c["metric"] == "success_rate"
+            and mdd is not None
+            and c["difference"] is not None
+            and abs(c["difference"]) < mdd
+        ):
             need = c["trials_needed"]
             lines.append(
                 f"- under-powered: {c['condition']}, {c['policy']} vs {c['reference']}: {c['n_pairs']} paired trials "
                 f"detect a success-rate difference of {100 * mdd:.1f} points at {100 * opt.power:.0f} % power "
                 f"(alpha {opt.alpha}); the observed {100 * c['difference']:+.1f} would need "
-                + (f"{need} paired trials" if need else "no finite number (no difference observed)"))
+                + (f"{need} paired trials" if need else "no finite number (no difference observed)")
+            )
     return lines + [""] if lines else []
 
 
@@ -383,8 +493,11 @@ def write_report(report: Report, out_dir: Path) -> list[Path]:
     for rel, data in report.figures.items():
         (out_dir / rel).write_bytes(data)
         written.append(out_dir / rel)
-    for name, text in (("report.md", report.markdown), ("report.html", report.html()),
-                       ("summary.json", json.dumps(report.payload(), indent=2) + "\n")):
+    for name, text in (
+        ("report.md", report.markdown),
+        ("report.html", report.html()),
+        ("summary.json", json.dumps(report.payload(), indent=2) + "\n"),
+    ):
         (out_dir / name).write_text(text)
         written.append(out_dir / name)
     return written

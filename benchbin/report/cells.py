@@ -54,9 +54,22 @@ class Cell:
         where = np.full(self.n_trials, -1)
         where[idx] = np.arange(len(idx))
         keep = where[self.a_trial] >= 0
-        return Cell(self.run, self.condition, self.policy, self.label, self.seeds[idx], self.executed[idx],
-                    self.successes[idx], self.plan_s[idx], self.n0[idx], self.removed[idx], self.cycle_s,
-                    self.q[keep], self.y[keep], where[self.a_trial[keep]])
+        return Cell(
+            self.run,
+            self.condition,
+            self.policy,
+            self.label,
+            self.seeds[idx],
+            self.executed[idx],
+            self.successes[idx],
+            self.plan_s[idx],
+            self.n0[idx],
+            self.removed[idx],
+            self.cycle_s,
+            self.q[keep],
+            self.y[keep],
+            where[self.a_trial[keep]],
+        )
 
 
 def ratio(num: np.ndarray, den: np.ndarray) -> float | None:
@@ -72,11 +85,17 @@ def build_cells(run, run_name: str, label_of) -> dict[tuple[str, str], Cell]:
     cycle = float(run.protocol["timing"]["robot_cycle_s"])
     trials, attempts = run.trials, run.attempts
     executed = attempts[attempts["reason"] != "no_grasp"]
-    per_uid = pd.DataFrame({
-        "executed": executed.groupby("trial_uid").size(),
-        "successes": executed.groupby("trial_uid")["success"].sum(),
-        "plan_s": attempts.groupby("trial_uid")["plan_time_s"].sum(min_count=1),
-    }).reindex(trials["trial_uid"]).fillna(0.0)
+    per_uid = (
+        pd.DataFrame(
+            {
+                "executed": executed.groupby("trial_uid").size(),
+                "successes": executed.groupby("trial_uid")["success"].sum(),
+                "plan_s": attempts.groupby("trial_uid")["plan_time_s"].sum(min_count=1),
+            }
+        )
+        .reindex(trials["trial_uid"])
+        .fillna(0.0)
+    )
     scored = executed[executed["q"].notna()]
     out = {}
     for (cond, pol), t in trials.groupby(["condition", "policy"], sort=False):
@@ -86,13 +105,19 @@ def build_cells(run, run_name: str, label_of) -> dict[tuple[str, str], Cell]:
         s = scored[scored["trial_uid"].isin(pos)]
         sums = per_uid.loc[uids]
         out[(cond, pol)] = Cell(
-            run=run_name, condition=cond, policy=pol, label=label_of(pol),
+            run=run_name,
+            condition=cond,
+            policy=pol,
+            label=label_of(pol),
             seeds=t["seed"].to_numpy(dtype=np.int64),
-            executed=sums["executed"].to_numpy(float), successes=sums["successes"].to_numpy(float),
+            executed=sums["executed"].to_numpy(float),
+            successes=sums["successes"].to_numpy(float),
             plan_s=sums["plan_s"].to_numpy(float),
             n0=t["n_objects_initial"].to_numpy(float),
             removed=(t["n_objects_initial"] - t["n_objects_remaining"]).to_numpy(float),
-            cycle_s=cycle, q=s["q"].to_numpy(float), y=s["success"].to_numpy(bool),
+            cycle_s=cycle,
+            q=s["q"].to_numpy(float),
+            y=s["success"].to_numpy(bool),
             a_trial=np.array([pos[u] for u in s["trial_uid"]], dtype=int),
         )
     return out

@@ -46,17 +46,26 @@ def per_round(run) -> dict[tuple[str, str], dict[str, np.ndarray]]:
 
     trials, attempts = run.trials, run.attempts
     executed = attempts[attempts["reason"] != "no_grasp"]
-    sums = pd.DataFrame({
-        "executed": executed.groupby("trial_uid").size(),
-        "successes": executed.groupby("trial_uid")["success"].sum(),
-    }).reindex(trials["trial_uid"]).fillna(0.0)
+    sums = (
+        pd.DataFrame(
+            {
+                "executed": executed.groupby("trial_uid").size(),
+                "successes": executed.groupby("trial_uid")["success"].sum(),
+            }
+        )
+        .reindex(trials["trial_uid"])
+        .fillna(0.0)
+    )
     out = {}
     for (cond, pol), t in trials.groupby(["condition", "policy"], sort=False):
         t = t.sort_values(["trial", "trial_uid"])
         s = sums.loc[t["trial_uid"].to_numpy()]
-        out[(cond, pol)] = {"trial": t["trial"].to_numpy(np.int64), "executed": s["executed"].to_numpy(float),
-                            "successes": s["successes"].to_numpy(float),
-                            "objects": t["n_objects_initial"].to_numpy(float)}
+        out[(cond, pol)] = {
+            "trial": t["trial"].to_numpy(np.int64),
+            "executed": s["executed"].to_numpy(float),
+            "successes": s["successes"].to_numpy(float),
+            "objects": t["n_objects_initial"].to_numpy(float),
+        }
     return out
 
 
@@ -96,23 +105,36 @@ def clutter_rows(run, run_name: str, label_of, bootstrap: int = 2000, seed: int 
             for key, den in (("gsr", r["executed"]), ("dr", r["objects"])):
                 if np.sum(den) > 0:
                     cis[key] = percentile_interval(ratio_replicates(r["successes"], den, counts))
-        paper_row = giga_paper_row(entries[pol], spec.get("paper_policies") or {}) \
-            if spec.get("paper") == "giga" else None
+        paper_row = (
+            giga_paper_row(entries[pol], spec.get("paper_policies") or {}) if spec.get("paper") == "giga" else None
+        )
         paper = GIGA_TABLE.get(scene or "", {}).get(paper_row or "")
-        rows.append({
-            "run": run_name, "condition": cond, "policy": pol, "label": label, "scene": scene,
-            "rounds": int(len(r["trial"])), "grasps": int(r["executed"].sum()),
-            "successes": int(r["successes"].sum()), "objects": int(r["objects"].sum()),
-            "gsr": ratio(r["successes"], r["executed"]), "gsr_ci": None if cis["gsr"] is None else list(cis["gsr"]),
-            "dr": ratio(r["successes"], r["objects"]), "dr_ci": None if cis["dr"] is None else list(cis["dr"]),
-            "seeds": len(gsr_g), "gsr_seeds": gsr_g, "dr_seeds": dr_g,
-            "gsr_mean": float(np.mean(defined_gsr)) if defined_gsr else None,
-            "gsr_std": float(np.std(defined_gsr)) if defined_gsr else None,
-            "dr_mean": float(np.mean(defined_dr)) if defined_dr else None,
-            "dr_std": float(np.std(defined_dr)) if defined_dr else None,
-            "paper_row": paper_row if paper else None,
-            "paper": None if paper is None else {"gsr": paper[0] / 100, "dr": paper[1] / 100},
-        })
+        rows.append(
+            {
+                "run": run_name,
+                "condition": cond,
+                "policy": pol,
+                "label": label,
+                "scene": scene,
+                "rounds": int(len(r["trial"])),
+                "grasps": int(r["executed"].sum()),
+                "successes": int(r["successes"].sum()),
+                "objects": int(r["objects"].sum()),
+                "gsr": ratio(r["successes"], r["executed"]),
+                "gsr_ci": None if cis["gsr"] is None else list(cis["gsr"]),
+                "dr": ratio(r["successes"], r["objects"]),
+                "dr_ci": None if cis["dr"] is None else list(cis["dr"]),
+                "seeds": len(gsr_g),
+                "gsr_seeds": gsr_g,
+                "dr_seeds": dr_g,
+                "gsr_mean": float(np.mean(defined_gsr)) if defined_gsr else None,
+                "gsr_std": float(np.std(defined_gsr)) if defined_gsr else None,
+                "dr_mean": float(np.mean(defined_dr)) if defined_dr else None,
+                "dr_std": float(np.std(defined_dr)) if defined_dr else None,
+                "paper_row": paper_row if paper else None,
+                "paper": None if paper is None else {"gsr": paper[0] / 100, "dr": paper[1] / 100},
+            }
+        )
     return rows
 
 
@@ -137,24 +159,44 @@ def clutter_markdown(rows: list[dict], papers: dict[str, str | None]) -> str:
 
     import pandas as pd
 
-    lines = ["## Clutter removal (VGN/GIGA metrics)", "",
-             "GSR = successful grasps / executed grasps; DR = successful grasps / objects in the scenes (GIGA's "
-             "definitions; a call that finds no grasp executes nothing). Mean ± std: over the seed groups "
-             "(`report.seeds`; trial t of T in group floor(t S / T)), population std as GIGA prints it. "
-             "Brackets: benchbin's 95 % cluster-bootstrap intervals over all rounds (a round = a trial).", ""]
+    lines = [
+        "## Clutter removal (VGN/GIGA metrics)",
+        "",
+        "GSR = successful grasps / executed grasps; DR = successful grasps / objects in the scenes (GIGA's "
+        "definitions; a call that finds no grasp executes nothing). Mean ± std: over the seed groups "
+        "(`report.seeds`; trial t of T in group floor(t S / T)), population std as GIGA prints it. "
+        "Brackets: benchbin's 95 % cluster-bootstrap intervals over all rounds (a round = a trial).",
+        "",
+    ]
     table = []
     for r in rows:
-        table.append({"condition": r["condition"], "policy": r["label"], "rounds": str(r["rounds"]),
-                      "grasps": str(r["grasps"]), "seeds": str(r["seeds"]),
-                      "GSR % (mean ± std)": _mean_std(r["gsr_mean"], r["gsr_std"]),
-                      "DR % (mean ± std)": _mean_std(r["dr_mean"], r["dr_std"]),
-                      "GSR % [95 % CI]": _with_ci(r["gsr"], r["gsr_ci"]),
-                      "DR % [95 % CI]": _with_ci(r["dr"], r["dr_ci"])})
+        table.append(
+            {
+                "condition": r["condition"],
+                "policy": r["label"],
+                "rounds": str(r["rounds"]),
+                "grasps": str(r["grasps"]),
+                "seeds": str(r["seeds"]),
+                "GSR % (mean ± std)": _mean_std(r["gsr_mean"], r["gsr_std"]),
+                "DR % (mean ± std)": _mean_std(r["dr_mean"], r["dr_std"]),
+                "GSR % [95 % CI]": _with_ci(r["gsr"], r["gsr_ci"]),
+                "DR % [95 % CI]": _with_ci(r["dr"], r["dr_ci"]),
+            }
+        )
         if r["paper"] is not None:
-            table.append({"condition": r["condition"], "policy": f"{r['paper_row']} (paper)", "rounds": "-",
-                          "grasps": "-", "seeds": "5", "GSR % (mean ± std)": f"{100 * r['paper']['gsr']:.1f}",
-                          "DR % (mean ± std)": f"{100 * r['paper']['dr']:.1f}", "GSR % [95 % CI]": "-",
-                          "DR % [95 % CI]": "-"})
+            table.append(
+                {
+                    "condition": r["condition"],
+                    "policy": f"{r['paper_row']} (paper)",
+                    "rounds": "-",
+                    "grasps": "-",
+                    "seeds": "5",
+                    "GSR % (mean ± std)": f"{100 * r['paper']['gsr']:.1f}",
+                    "DR % (mean ± std)": f"{100 * r['paper']['dr']:.1f}",
+                    "GSR % [95 % CI]": "-",
+                    "DR % [95 % CI]": "-",
+                }
+            )
     lines += [to_markdown(pd.DataFrame(table)), ""]
     for run_name, scene in papers.items():
         if scene is None:
@@ -163,6 +205,10 @@ def clutter_markdown(rows: list[dict], papers: dict[str, str | None]) -> str:
         if cells is None:
             lines += [f"GIGA's table has no column for scene {scene!r} (run {run_name}): it has pile and packed.", ""]
             continue
-        lines += [f"{GIGA_TITLE}, {scene} (GSR % / DR %), beside run {run_name}: "
-                  + "; ".join(f"{k} {v[0]:.1f} / {v[1]:.1f}" for k, v in cells.items()) + ".", ""]
+        lines += [
+            f"{GIGA_TITLE}, {scene} (GSR % / DR %), beside run {run_name}: "
+            + "; ".join(f"{k} {v[0]:.1f} / {v[1]:.1f}" for k, v in cells.items())
+            + ".",
+            "",
+        ]
     return "\n".join(lines)

@@ -32,8 +32,8 @@ def pair_indices(a: Cell, r: Cell) -> tuple[np.ndarray, np.ndarray]:
 
 def swap_matrix(rng: np.random.Generator, n_pairs: int, budget: int) -> tuple[np.ndarray, bool]:
     """(S, exact): rows of 0/1 (1 = swap that pair's arms); all 2^n rows when 2^n <= budget."""
-    if n_pairs < 31 and 2 ** n_pairs <= budget:
-        rows = np.arange(2 ** n_pairs)[:, None]
+    if n_pairs < 31 and 2**n_pairs <= budget:
+        rows = np.arange(2**n_pairs)[:, None]
         return ((rows >> np.arange(n_pairs)) & 1).astype(np.float64), True
     return rng.integers(0, 2, size=(budget, n_pairs)).astype(np.float64), False
 
@@ -57,14 +57,23 @@ def _ap_null(a: Cell, r: Cell, s: np.ndarray) -> np.ndarray:
     return unit_weighted_ap(q, y, unit, x) - unit_weighted_ap(q, y, unit, 1.0 - x)
 
 
-def compare_cells(a: Cell, r: Cell, b_boot: int, b_perm: int, rng: np.random.Generator,
-                  alpha: float = 0.05, power: float = 0.8) -> list[dict]:
+def compare_cells(
+    a: Cell, r: Cell, b_boot: int, b_perm: int, rng: np.random.Generator, alpha: float = 0.05, power: float = 0.8
+) -> list[dict]:
     """One comparison per metric of ``a`` against the reference ``r`` (same condition).
     ``p_holm`` is left None for the caller's family-wide correction."""
     ia, ir = pair_indices(a, r)
     base = {"condition": a.condition, "policy": a.label, "reference": r.label, "n_pairs": int(len(ia))}
-    empty = {"difference": None, "ci": None, "p_value": None, "p_holm": None, "exact": None, "sd_per_pair": None,
-             "detectable_difference": None, "trials_needed": None}
+    empty = {
+        "difference": None,
+        "ci": None,
+        "p_value": None,
+        "p_holm": None,
+        "exact": None,
+        "sd_per_pair": None,
+        "detectable_difference": None,
+        "trials_needed": None,
+    }
     if len(ia) == 0:
         note = "no paired trials: the two never met the same heap (different protocol seeds or conditions)"
         return [{**base, "metric": m, **empty, "note": note} for m in METRICS]
@@ -77,8 +86,11 @@ def compare_cells(a: Cell, r: Cell, b_boot: int, b_perm: int, rng: np.random.Gen
         row = {**base, "metric": m, **empty, "note": None}
         if va[m] is None or vr[m] is None:
             who = a.label if va[m] is None else r.label
-            why = ap_undefined_reason((pa if va[m] is None else pr).q, (pa if va[m] is None else pr).y) \
-                if m == "ap" else "no attempt or object to count"
+            why = (
+                ap_undefined_reason((pa if va[m] is None else pr).q, (pa if va[m] is None else pr).y)
+                if m == "ap"
+                else "no attempt or object to count"
+            )
             row["note"] = f"{m} undefined for {who} on the paired trials: {why}"
             out.append(row)
             continue
@@ -89,8 +101,12 @@ def compare_cells(a: Cell, r: Cell, b_boot: int, b_perm: int, rng: np.random.Gen
         else:
             boot = ap_replicates(pa.q, pa.y, pa.a_trial, counts) - ap_replicates(pr.q, pr.y, pr.a_trial, counts)
             null = _ap_null(pa, pr, swaps)
-        row.update(difference=diff, ci=percentile_interval(boot) if len(ia) >= 2 else None,
-                   p_value=permutation_p_value(diff, null, exact), exact=exact)
+        row.update(
+            difference=diff,
+            ci=percentile_interval(boot) if len(ia) >= 2 else None,
+            p_value=permutation_p_value(diff, null, exact),
+            exact=exact,
+        )
         if m == "success_rate":
             sd = paired_sd(pa, pr)
             row["sd_per_pair"] = sd

@@ -166,8 +166,9 @@ def clearance_curves(attempts, trials, cond: str, label_of) -> dict[str, tuple[n
     if len(a):
         i = np.array([row[k] for k in zip(a["run"], a["trial_uid"])], dtype=int)
         k = a["attempt"].to_numpy(int)
-        frac[i, k + 1] = np.divide(n0[i] - a["objects_after"].to_numpy(float), n0[i], out=np.zeros(len(i)),
-                                   where=n0[i] > 0)
+        frac[i, k + 1] = np.divide(
+            n0[i] - a["objects_after"].to_numpy(float), n0[i], out=np.zeros(len(i)), where=n0[i] > 0
+        )
         np.maximum.at(length, i, k + 1)
     after = np.arange(horizon + 1)[None, :] > length[:, None]  # past the trial's last attempt
     frac = np.where(after, final[:, None], frac)

@@ -25,9 +25,11 @@ from .bootstrap import ratio_replicates, resample_counts
 from .cells import ratio
 from .stats import percentile_interval, seeded_rng
 
+
 @dataclass
 class TrialHistory:
     """Per trial (in trial order) of one (condition, policy): executed attempts and successes of each kind."""
+
     fresh_n: np.ndarray
     fresh_k: np.ndarray
     after_n: np.ndarray
@@ -80,12 +82,21 @@ def history_rows(runs, names, label_of, conditions, bootstrap: int = 2000, seed:
             if n_f + n_a == 0:
                 continue
             label = label_of(name, pol)
-            row = {"run": name, "condition": cond, "policy": label, "executed": n_f + n_a,
-                   "fresh_attempts": n_f, "fresh_successes": int(h.fresh_k.sum()),
-                   "fresh_rate": ratio(h.fresh_k, h.fresh_n), "fresh_ci": None,
-                   "after_failure_attempts": n_a, "after_failure_successes": int(h.after_k.sum()),
-                   "after_failure_rate": ratio(h.after_k, h.after_n), "after_failure_ci": None,
-                   "after_failure_share": n_a / (n_f + n_a)}
+            row = {
+                "run": name,
+                "condition": cond,
+                "policy": label,
+                "executed": n_f + n_a,
+                "fresh_attempts": n_f,
+                "fresh_successes": int(h.fresh_k.sum()),
+                "fresh_rate": ratio(h.fresh_k, h.fresh_n),
+                "fresh_ci": None,
+                "after_failure_attempts": n_a,
+                "after_failure_successes": int(h.after_k.sum()),
+                "after_failure_rate": ratio(h.after_k, h.after_n),
+                "after_failure_ci": None,
+                "after_failure_share": n_a / (n_f + n_a),
+            }
             if len(h.fresh_n) >= 2:
                 counts = resample_counts(seeded_rng(seed, "history", cond, label), len(h.fresh_n), bootstrap)
                 for kind, k, n in (("fresh", h.fresh_k, h.fresh_n), ("after_failure", h.after_k, h.after_n)):

@@ -42,8 +42,10 @@ def _inline(text: str) -> str:
 
 # A value the report's tables write: a number (with %, sign, an interval in brackets or a note in
 # parentheses), a count "k / n", or "-" / "n/a" for none.
-_NUMERIC = re.compile(r"(?:[-+]?(?:\d[\d.,]*(?:e[-+]?\d+)?|n/a|-)(?: ?%)?(?: \[[^\]]*\])?(?: \([^)]*\))?"
-                      r"|\d+ / \d+)")
+_NUMERIC = re.compile(
+    r"(?:[-+]?(?:\d[\d.,]*(?:e[-+]?\d+)?|n/a|-)(?: ?%)?(?: \[[^\]]*\])?(?: \([^)]*\))?"
+    r"|\d+ / \d+)"
+)
 
 
 SHORT = 24  # a cell of text up to this long (a policy or condition name) stays on one line
@@ -52,7 +54,6 @@ SHORT = 24  # a cell of text up to this long (a policy or condition name) stays 
 def _td(cell: str) -> str:
     cls = "num" if _NUMERIC.fullmatch(cell) else "short" if len(cell) <= SHORT else "long"
     return f'<td class="{cls}">{_inline(cell)}</td>'
-
 
 
 def _cells(line: str) -> list[str]:
@@ -65,8 +66,10 @@ def _image(line: str, images: dict[str, bytes]) -> str:
     if src not in images:
         raise KeyError(f"the report's HTML has no image {src!r}")
     data = base64.b64encode(images[src]).decode("ascii")
-    return (f'<figure><img alt="{html.escape(alt)}" src="data:image/png;base64,{data}">'
-            f"<figcaption>{_inline(alt)}</figcaption></figure>")
+    return (
+        f'<figure><img alt="{html.escape(alt)}" src="data:image/png;base64,{data}">'
+        f"<figcaption>{_inline(alt)}</figcaption></figure>"
+    )
 
 
 def markdown_to_html(md: str, images: dict[str, bytes], title: str) -> str:
@@ -91,10 +94,13 @@ def markdown_to_html(md: str, images: dict[str, bytes], title: str) -> str:
                 block.append(lines[i])
                 i += 1
             head, rows = _cells(block[0]), [_cells(r) for r in block[2:]]
-            out.append('<div class="table-scroll"><table><thead><tr>'
-                       + "".join(f"<th>{_inline(c)}</th>" for c in head) + "</tr></thead><tbody>"
-                       + "".join("<tr>" + "".join(_td(c) for c in r) + "</tr>" for r in rows)
-                       + "</tbody></table></div>")
+            out.append(
+                '<div class="table-scroll"><table><thead><tr>'
+                + "".join(f"<th>{_inline(c)}</th>" for c in head)
+                + "</tr></thead><tbody>"
+                + "".join("<tr>" + "".join(_td(c) for c in r) + "</tr>" for r in rows)
+                + "</tbody></table></div>"
+            )
         elif line.startswith("- "):
             items = []
             while i < len(lines) and lines[i].startswith("- "):
@@ -114,6 +120,9 @@ def markdown_to_html(md: str, images: dict[str, bytes], title: str) -> str:
                 para.append(lines[i])
                 i += 1
             out.append(f"<p>{_inline(' '.join(para))}</p>")
-    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
-            f"<title>{html.escape(title)}</title><style>{CSS}</style></head><body>\n"
-            + "\n".join(out) + "\n</body></html>\n")
+    return (
+        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+        f"<title>{html.escape(title)}</title><style>{CSS}</style></head><body>\n"
+        + "\n".join(out)
+        + "\n</body></html>\n"
+    )

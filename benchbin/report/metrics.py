@@ -76,21 +76,23 @@ def summarise(run) -> list[dict]:
             cleared = sum(t["n_objects_initial"] - t["n_objects_remaining"] for t in ts)
             plan_times = [a["plan_time_s"] for a in every if a["plan_time_s"] is not None]
             mean_plan = float(np.mean(plan_times)) if plan_times else 0.0
-            rows.append({
-                "condition": c,
-                "policy": p,
-                "trials": len(ts),
-                "attempts": n_att,
-                "no_grasp": len(every) - n_att,
-                "successes": succ,
-                "success_rate": rate,
-                "ap": ap,
-                "ap_reason": ap_reason,
-                "percent_cleared": 100.0 * cleared / n0 if n0 else None,
-                "pph": picks_per_hour_of(succ, n_att, float(np.sum(plan_times)), cycle) if every else None,
-                "mean_plan_time_s": mean_plan if plan_times else None,
-                "trial_errors": sum(1 for t in ts if t["stop_reason"] == "error"),
-                "reasons": dict(Counter(a["reason"] for a in every)),
-                "stop_reasons": dict(Counter(t["stop_reason"] for t in ts)),
-            })
+            rows.append(
+                {
+                    "condition": c,
+                    "policy": p,
+                    "trials": len(ts),
+                    "attempts": n_att,
+                    "no_grasp": len(every) - n_att,
+                    "successes": succ,
+                    "success_rate": rate,
+                    "ap": ap,
+                    "ap_reason": ap_reason,
+                    "percent_cleared": 100.0 * cleared / n0 if n0 else None,
+                    "pph": picks_per_hour_of(succ, n_att, float(np.sum(plan_times)), cycle) if every else None,
+                    "mean_plan_time_s": mean_plan if plan_times else None,
+                    "trial_errors": sum(1 for t in ts if t["stop_reason"] == "error"),
+                    "reasons": dict(Counter(a["reason"] for a in every)),
+                    "stop_reasons": dict(Counter(t["stop_reason"] for t in ts)),
+                }
+            )
     return rows

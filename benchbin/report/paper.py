@@ -52,5 +52,9 @@ def paper_values(table: str, row: str | None, condition: dict) -> dict | None:
     if cell is None:
         return None
     s, ap, cleared, pph = cell
-    return {"success_rate": s / 100, "ap": None if ap is None else ap / 100, "percent_cleared": float(cleared),
-            "pph": float(pph)}
+    return {
+        "success_rate": s / 100,
+        "ap": None if ap is None else ap / 100,
+        "percent_cleared": float(cleared),
+        "pph": float(pph),
+    }

@@ -24,8 +24,15 @@ def _reference(protocol, requested: str | None) -> str:
     return name
 
 
-def power_plan(protocol, delta: float, pilot=None, reference: str | None = None, alpha: float = 0.05,
-               power: float = 0.8, rate: float = 0.5) -> dict:
+def power_plan(
+    protocol,
+    delta: float,
+    pilot=None,
+    reference: str | None = None,
+    alpha: float = 0.05,
+    power: float = 0.8,
+    rate: float = 0.5,
+) -> dict:
     if not 0 < delta < 1:
         raise InputError(f"--delta: a difference in success rate between 0 and 1 (got {delta!r})")
     for name, v in (("--alpha", alpha), ("--power", power)):
@@ -37,18 +44,36 @@ def power_plan(protocol, delta: float, pilot=None, reference: str | None = None,
     others = [p.key for p in protocol.policy_entries() if p.key != ref]
     rows = []
     if pilot is None:
-        assumption = (f"no pilot run: every attempt an independent success with probability {rate} for both policies "
-                      "(no heap effect, no gain from pairing), attempts per trial = heap size / rate, at most "
-                      f"{protocol.stop.max_attempts}")
+        assumption = (
+            f"no pilot run: every attempt an independent success with probability {rate} for both policies "
+            "(no heap effect, no gain from pairing), attempts per trial = heap size / rate, at most "
+            f"{protocol.stop.max_attempts}"
+        )
         for cond in protocol.conditions:
             size = cond.heap.count if cond.heap.count is not None else cond.heap.poisson
             m = assumed_attempts(size, rate, protocol.stop.max_attempts)
             sd = assumed_sd(rate, m)
-            rows.append({"condition": cond.name, "policy": "any", "reference": ref, "source": "assumption",
-                         "attempts_per_trial": m, "sd_per_pair": sd,
-                         "trials_needed": trials_needed(sd, delta, alpha, power), "protocol_trials": cond.trials})
-        return {"delta": delta, "alpha": alpha, "power": power, "reference": ref, "assumption": assumption,
-                "pilot": None, "rows": rows}
+            rows.append(
+                {
+                    "condition": cond.name,
+                    "policy": "any",
+                    "reference": ref,
+                    "source": "assumption",
+                    "attempts_per_trial": m,
+                    "sd_per_pair": sd,
+                    "trials_needed": trials_needed(sd, delta, alpha, power),
+                    "protocol_trials": cond.trials,
+                }
+            )
+        return {
+            "delta": delta,
+            "alpha": alpha,
+            "power": power,
+            "reference": ref,
+            "assumption": assumption,
+            "pilot": None,
+            "rows": rows,
+        }
     cells = build_cells(pilot, pilot.name, lambda p: p)
     for cond in protocol.conditions:
         r = cells.get((cond.name, ref))
@@ -61,26 +86,51 @@ def power_plan(protocol, delta: float, pilot=None, reference: str | None = None,
             ia, ir = pair_indices(a, r)
             sd = paired_sd(a.subset(ia), r.subset(ir))
             if sd is None:
-                raise InputError(f"--pilot {pilot.path}: condition {cond.name!r}, {pol!r} vs {ref!r}: the variance "
-                                 f"needs at least 2 paired trials with executed attempts (got {len(ia)} pairs)")
+                raise InputError(
+                    f"--pilot {pilot.path}: condition {cond.name!r}, {pol!r} vs {ref!r}: the variance "
+                    f"needs at least 2 paired trials with executed attempts (got {len(ia)} pairs)"
+                )
             m = float((a.executed[ia].mean() + r.executed[ir].mean()) / 2)
-            rows.append({"condition": cond.name, "policy": pol, "reference": ref, "source": "pilot",
-                         "attempts_per_trial": m, "sd_per_pair": sd, "pilot_pairs": int(len(ia)),
-                         "pilot_difference": float(a.successes[ia].sum() / max(1.0, a.executed[ia].sum())
-                                                   - r.successes[ir].sum() / max(1.0, r.executed[ir].sum())),
-                         "trials_needed": trials_needed(sd, delta, alpha, power), "protocol_trials": cond.trials})
-    return {"delta": delta, "alpha": alpha, "power": power, "reference": ref, "assumption": None,
-            "pilot": str(pilot.path), "rows": rows}
+            rows.append(
+                {
+                    "condition": cond.name,
+                    "policy": pol,
+                    "reference": ref,
+                    "source": "pilot",
+                    "attempts_per_trial": m,
+                    "sd_per_pair": sd,
+                    "pilot_pairs": int(len(ia)),
+                    "pilot_difference": float(
+                        a.successes[ia].sum() / max(1.0, a.executed[ia].sum())
+                        - r.successes[ir].sum() / max(1.0, r.executed[ir].sum())
+                    ),
+                    "trials_needed": trials_needed(sd, delta, alpha, power),
+                    "protocol_trials": cond.trials,
+                }
+            )
+    return {
+        "delta": delta,
+        "alpha": alpha,
+        "power": power,
+        "reference": ref,
+        "assumption": None,
+        "pilot": str(pilot.path),
+        "rows": rows,
+    }
 
 
 def power_text(plan: dict) -> str:
-    lines = [f"trials per condition to detect a difference of {100 * plan['delta']:.1f} points in success rate "
-             f"against {plan['reference']!r} at {100 * plan['power']:.0f} % power (two-sided, alpha {plan['alpha']}), paired "
-             "by heap:"]
+    lines = [
+        f"trials per condition to detect a difference of {100 * plan['delta']:.1f} points in success rate "
+        f"against {plan['reference']!r} at {100 * plan['power']:.0f} % power (two-sided, alpha "
+        f"{plan['alpha']}), paired by heap:"
+    ]
     lines.append(f"  from the pilot run {plan['pilot']}" if plan["pilot"] else f"  assumption: {plan['assumption']}")
     for r in plan["rows"]:
         enough = "enough" if r["protocol_trials"] >= r["trials_needed"] else "too few"
-        lines.append(f"  {r['condition']}: {r['policy']} vs {r['reference']}: {r['trials_needed']} trials "
-                     f"(sd per pair {r['sd_per_pair']:.3f}, {r['attempts_per_trial']:.1f} attempts per trial; the "
-                     f"protocol has {r['protocol_trials']}: {enough})")
+        lines.append(
+            f"  {r['condition']}: {r['policy']} vs {r['reference']}: {r['trials_needed']} trials "
+            f"(sd per pair {r['sd_per_pair']:.3f}, {r['attempts_per_trial']:.1f} attempts per trial; the "
+            f"protocol has {r['protocol_trials']}: {enough})"
+        )
     return "\n".join(lines)

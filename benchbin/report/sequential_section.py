@@ -45,7 +45,7 @@ def sequential_markdown(run) -> str | None:
         status = f"Stopped early: {used} of at most {most} trials were run ({100 * used / most:.0f} %)."
     else:
         status = f"Ran all {most} trials."
-    margin = (f" or shown equivalent within ±{seq['margin']:g}" if seq.get("margin") else "")
+    margin = f" or shown equivalent within ±{seq['margin']:g}" if seq.get("margin") else ""
     lines = [
         "## Sequential comparison",
         "",
@@ -63,7 +63,8 @@ def sequential_markdown(run) -> str | None:
         lines.append(
             f"| {p['condition']} | {p['policy']} | {p['reference']} | {p['trials']} of {p['max_trials']} | "
             f"{_decision(p)} | {_num(p['e_value'])} | {_difference(p)} | "
-            f"{fixed if fixed is not None else 'n/a (no observed difference)'} |")
+            f"{fixed if fixed is not None else 'n/a (no observed difference)'} |"
+        )
     lines += [
         "",
         f"*Fixed design*: the paired trials a fixed-size two-sided paired t-test at the same alpha per "

@@ -36,6 +36,7 @@ def value_with_ci(metric: str, x, ci) -> str:
 
 def to_markdown(df) -> str:
     """A GitHub Markdown table of a DataFrame of strings (its index left out)."""
+
     def cell(v) -> str:
         return str(v).replace("|", "\\|").replace("\n", " ")
 
@@ -85,12 +86,21 @@ def comparisons_table(comparisons: list[dict]):
             diff = fmt.format(scale * c["difference"])
             if c["ci"] is not None:
                 diff += f" [{fmt.format(scale * c['ci'][0])}, {fmt.format(scale * c['ci'][1])}]"
-        out.append({"Condition": c["condition"], "Policy": c["policy"], "Reference": c["reference"],
-                     "Metric": METRIC_NAMES[m], "Difference [95 % CI]": diff,
-                     "p": _p(c["p_value"]) + (" (exact)" if c.get("exact") else ""), "p Holm": _p(c["p_holm"]),
-                     "Pairs": str(c["n_pairs"])})
-    return pd.DataFrame(out, columns=["Condition", "Policy", "Reference", "Metric", "Difference [95 % CI]", "p",
-                                      "p Holm", "Pairs"])
+        out.append(
+            {
+                "Condition": c["condition"],
+                "Policy": c["policy"],
+                "Reference": c["reference"],
+                "Metric": METRIC_NAMES[m],
+                "Difference [95 % CI]": diff,
+                "p": _p(c["p_value"]) + (" (exact)" if c.get("exact") else ""),
+                "p Holm": _p(c["p_holm"]),
+                "Pairs": str(c["n_pairs"]),
+            }
+        )
+    return pd.DataFrame(
+        out, columns=["Condition", "Policy", "Reference", "Metric", "Difference [95 % CI]", "p", "p Holm", "Pairs"]
+    )
 
 
 def _p(p) -> str:
@@ -105,41 +115,64 @@ def detail_table(rows: list[dict]):
     out = []
     for r in rows:
         w = r.get("success_rate_wilson")
-        out.append({
-            "Condition": r["condition"], "Policy": r["label"], "Trials": str(r["trials"]),
-            "Attempts": str(r["attempts"]), "No grasp": str(r["no_grasp"]), "Successes": str(r["successes"]),
-            "Success % (Wilson)": "-" if w is None else f"{_pct(r['success_rate'])} [{_pct(w[0])}, {_pct(w[1])}]",
-            "Mean plan s": _num(r["mean_plan_time_s"], "{:.3f}"), "Trial errors": str(r["trial_errors"]),
-            "Outcomes": ", ".join(f"{k} {v}" for k, v in sorted(r["reasons"].items())) or "-",
-        })
+        out.append(
+            {
+                "Condition": r["condition"],
+                "Policy": r["label"],
+                "Trials": str(r["trials"]),
+                "Attempts": str(r["attempts"]),
+                "No grasp": str(r["no_grasp"]),
+                "Successes": str(r["successes"]),
+                "Success % (Wilson)": "-" if w is None else f"{_pct(r['success_rate'])} [{_pct(w[0])}, {_pct(w[1])}]",
+                "Mean plan s": _num(r["mean_plan_time_s"], "{:.3f}"),
+                "Trial errors": str(r["trial_errors"]),
+                "Outcomes": ", ".join(f"{k} {v}" for k, v in sorted(r["reasons"].items())) or "-",
+            }
+        )
     return pd.DataFrame(out)
 
 
 def agreement_table(rows: list[dict]):
     import pandas as pd
 
-    return pd.DataFrame([{
-        "Policy": r["policy"], "Attempts judged": str(r["n"]),
-        "success, model accepts": str(r["success_accept"]), "success, model rejects": str(r["success_reject"]),
-        "failure, model accepts": str(r["failure_accept"]), "failure, model rejects": str(r["failure_reject"]),
-        "Agreement %": _pct_ci(r["agreement"], r.get("agreement_wilson")),
-        "Precision %": _pct_ci(r.get("precision"), r.get("precision_wilson")),
-        "Recall %": _pct_ci(r.get("recall"), r.get("recall_wilson")),
-    } for r in rows])
+    return pd.DataFrame(
+        [
+            {
+                "Policy": r["policy"],
+                "Attempts judged": str(r["n"]),
+                "success, model accepts": str(r["success_accept"]),
+                "success, model rejects": str(r["success_reject"]),
+                "failure, model accepts": str(r["failure_accept"]),
+                "failure, model rejects": str(r["failure_reject"]),
+                "Agreement %": _pct_ci(r["agreement"], r.get("agreement_wilson")),
+                "Precision %": _pct_ci(r.get("precision"), r.get("precision_wilson")),
+                "Recall %": _pct_ci(r.get("recall"), r.get("recall_wilson")),
+            }
+            for r in rows
+        ]
+    )
 
 
 def history_table(rows: list[dict]):
     """Success by attempt history (``history.py``): fresh heaps against attempts after a failure."""
     import pandas as pd
 
-    return pd.DataFrame([{
-        "Condition": r["condition"], "Policy": r["policy"],
-        "Fresh heap: successes / attempts": f"{r['fresh_successes']} / {r['fresh_attempts']}",
-        "Fresh heap success %": _pct_ci(r["fresh_rate"], r["fresh_ci"]),
-        "After a failure: successes / attempts": f"{r['after_failure_successes']} / {r['after_failure_attempts']}",
-        "After a failure success %": _pct_ci(r["after_failure_rate"], r["after_failure_ci"]),
-        "Attempts after a failure %": _pct(r["after_failure_share"]),
-    } for r in rows])
+    return pd.DataFrame(
+        [
+            {
+                "Condition": r["condition"],
+                "Policy": r["policy"],
+                "Fresh heap: successes / attempts": f"{r['fresh_successes']} / {r['fresh_attempts']}",
+                "Fresh heap success %": _pct_ci(r["fresh_rate"], r["fresh_ci"]),
+                "After a failure: successes / attempts": (
+                    f"{r['after_failure_successes']} / {r['after_failure_attempts']}"
+                ),
+                "After a failure success %": _pct_ci(r["after_failure_rate"], r["after_failure_ci"]),
+                "Attempts after a failure %": _pct(r["after_failure_share"]),
+            }
+            for r in rows
+        ]
+    )
 
 
 def _pct_ci(x, ci) -> str:
@@ -153,12 +186,23 @@ def table1(rows: list[dict]):
     def ap(x):
         return "N/A" if x is None else f"{x:.2f}"
 
-    return pd.DataFrame([{
-        "Model": r["label"], "Accuracy %": _pct(r["accuracy"]) + (
-            "" if r.get("accuracy_wilson") is None else
-            f" [{_pct(r['accuracy_wilson'][0])}, {_pct(r['accuracy_wilson'][1])}]"),
-        "AP": ap(r["ap"]), "paper Accuracy %": _pct(r["paper_accuracy"]), "paper AP": ap(r["paper_ap"]),
-    } for r in rows])
+    return pd.DataFrame(
+        [
+            {
+                "Model": r["label"],
+                "Accuracy %": _pct(r["accuracy"])
+                + (
+                    ""
+                    if r.get("accuracy_wilson") is None
+                    else f" [{_pct(r['accuracy_wilson'][0])}, {_pct(r['accuracy_wilson'][1])}]"
+                ),
+                "AP": ap(r["ap"]),
+                "paper Accuracy %": _pct(r["paper_accuracy"]),
+                "paper AP": ap(r["paper_ap"]),
+            }
+            for r in rows
+        ]
+    )
 
 
 def differences_table(diffs: list[tuple[str, list]], run_names: list[str]):
@@ -174,5 +218,7 @@ def differences_table(diffs: list[tuple[str, list]], run_names: list[str]):
         legacy = legacy_value(path)
         return "(absent)" if legacy is MISSING else f"(absent: {json.dumps(legacy)}, as before the setting)"
 
-    return pd.DataFrame([{"Field": path, **{n: show(path, v) for n, v in zip(run_names, vals)}}
-                         for path, vals in diffs], columns=["Field", *run_names])
+    return pd.DataFrame(
+        [{"Field": path, **{n: show(path, v) for n, v in zip(run_names, vals)}} for path, vals in diffs],
+        columns=["Field", *run_names],
+    )

@@ -24,12 +24,40 @@ from .store import load_run as load_records
 # it; absent when the backend did not judge it.
 MODEL_VERDICT = "model_verdict"
 
-ATTEMPT_FIELDS = ("run_key", "trial_uid", "condition", "trial", "policy", "attempt", "q", "plan_time_s", "success",
-                  "reason", "objects_before", "objects_after")
-TRIAL_FIELDS = ("run_key", "trial_uid", "condition", "trial", "policy", "seed", "n_objects_initial",
-                "n_objects_remaining", "n_attempts", "n_successes", "stop_reason")
-META_FIELDS = (("protocol",), ("protocol", "conditions"), ("protocol", "policies"), ("protocol", "timing"),
-               ("protocol", "timing", "robot_cycle_s"))
+ATTEMPT_FIELDS = (
+    "run_key",
+    "trial_uid",
+    "condition",
+    "trial",
+    "policy",
+    "attempt",
+    "q",
+    "plan_time_s",
+    "success",
+    "reason",
+    "objects_before",
+    "objects_after",
+)
+TRIAL_FIELDS = (
+    "run_key",
+    "trial_uid",
+    "condition",
+    "trial",
+    "policy",
+    "seed",
+    "n_objects_initial",
+    "n_objects_remaining",
+    "n_attempts",
+    "n_successes",
+    "stop_reason",
+)
+META_FIELDS = (
+    ("protocol",),
+    ("protocol", "conditions"),
+    ("protocol", "policies"),
+    ("protocol", "timing"),
+    ("protocol", "timing", "robot_cycle_s"),
+)
 _PLAN_COLUMNS = ("center_u_px", "center_v_px", "angle_rad", "depth_m", "width_m")
 
 
@@ -82,8 +110,9 @@ def _check_records(path: Path, name: str, records: list[dict], fields: tuple[str
     for n, r in enumerate(records, 1):
         missing = [k for k in fields if k not in r]
         if missing:
-            raise ResultsError(f"{path / name}: record {n} ({r.get('run_key', 'no run_key')}) has no field "
-                               f"{missing[0]!r}")
+            raise ResultsError(
+                f"{path / name}: record {n} ({r.get('run_key', 'no run_key')}) has no field {missing[0]!r}"
+            )
 
 
 def _problems(path: Path, data: RunData, conditions: list[str], policies: list[str]) -> list[str]:
@@ -93,23 +122,33 @@ def _problems(path: Path, data: RunData, conditions: list[str], policies: list[s
             out.append(f"{fname} is missing")
     for t in data.trials:
         if t["condition"] not in conditions:
-            raise ResultsError(f"{path / 'trials.jsonl'}: trial {t['run_key']}: condition {t['condition']!r} is not "
-                               f"one of the run's protocol ({', '.join(conditions)})")
+            raise ResultsError(
+                f"{path / 'trials.jsonl'}: trial {t['run_key']}: condition {t['condition']!r} is not "
+                f"one of the run's protocol ({', '.join(conditions)})"
+            )
         if t["policy"] not in policies:
-            raise ResultsError(f"{path / 'trials.jsonl'}: trial {t['run_key']}: policy {t['policy']!r} is not one of "
-                               f"the run's protocol ({', '.join(policies)})")
+            raise ResultsError(
+                f"{path / 'trials.jsonl'}: trial {t['run_key']}: policy {t['policy']!r} is not one of "
+                f"the run's protocol ({', '.join(policies)})"
+            )
     if data.meta.get("sequential") is not None:
         return out  # a sequential run stops once resolved: trials it did not need are not missing
     done = {t["run_key"] for t in data.trials}
-    expected = [f"{c['name']}/{i}/{p}" for c in data.meta["protocol"]["conditions"] for i in range(c["trials"])
-                for p in policies]
+    expected = [
+        f"{c['name']}/{i}/{p}"
+        for c in data.meta["protocol"]["conditions"]
+        for i in range(c["trials"])
+        for p in policies
+    ]
     if data.meta.get("heaps"):  # a run of recorded heaps (benchbin/heaps/replay.py): its manifests are its trials
         expected = [f"{m['condition']}/{m['trial']}/{p}" for m in data.meta["heaps"]["manifests"] for p in policies]
     missing = [k for k in expected if k not in done]
     if missing:
         shown = ", ".join(missing[:8]) + (f" and {len(missing) - 8} more" if len(missing) > 8 else "")
-        out.append(f"{len(missing)} of {len(expected)} trials missing ({shown}); finish with "
-                   f"`benchbin run PROTOCOL --out {path} --resume`")
+        out.append(
+            f"{len(missing)} of {len(expected)} trials missing ({shown}); finish with "
+            f"`benchbin run PROTOCOL --out {path} --resume`"
+        )
     return out
 
 
@@ -117,8 +156,10 @@ def _verdict(a: dict, path: Path):
     v = (a.get("info") or {}).get(MODEL_VERDICT)
     if v is None or isinstance(v, bool):
         return v
-    raise ResultsError(f"{path / 'attempts.jsonl'}: attempt {a['attempt']} of {a['run_key']}: info.{MODEL_VERDICT} "
-                       f"must be true or false (got {v!r})")
+    raise ResultsError(
+        f"{path / 'attempts.jsonl'}: attempt {a['attempt']} of {a['run_key']}: info.{MODEL_VERDICT} "
+        f"must be true or false (got {v!r})"
+    )
 
 
 def load_run(path: str | Path) -> Run:
@@ -141,10 +182,19 @@ def load_run(path: str | Path) -> Run:
         plan = a.get("plan") or {}
         center = plan.get("center_px") or [None, None]
         row = {k: a.get(k) for k in ATTEMPT_FIELDS}
-        row.update(seed=seed_of[a["trial_uid"]], n_lifted=a.get("n_lifted"), exec_time_s=a.get("exec_time_s"),
-                   error=a.get("error"), center_u_px=center[0], center_v_px=center[1],
-                   angle_rad=plan.get("angle_rad"), depth_m=plan.get("depth_m"), width_m=plan.get("width_m"),
-                   model_verdict=_verdict(a, path), info=a.get("info") or {})
+        row.update(
+            seed=seed_of[a["trial_uid"]],
+            n_lifted=a.get("n_lifted"),
+            exec_time_s=a.get("exec_time_s"),
+            error=a.get("error"),
+            center_u_px=center[0],
+            center_v_px=center[1],
+            angle_rad=plan.get("angle_rad"),
+            depth_m=plan.get("depth_m"),
+            width_m=plan.get("width_m"),
+            model_verdict=_verdict(a, path),
+            info=a.get("info") or {},
+        )
         rows.append(row)
     acols = list(ATTEMPT_FIELDS) + ["seed", "n_lifted", "exec_time_s", "error", *_PLAN_COLUMNS, MODEL_VERDICT, "info"]
     attempts = pd.DataFrame(rows, columns=acols)

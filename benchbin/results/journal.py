@@ -84,8 +84,10 @@ class AttemptJournal:
                 rec = json.loads(line)
                 self._apply(rec)
             except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
-                raise ResultsError(f"{self.path}: line {n} is not a journal record ({exc}); the trial cannot be "
-                                   "resumed safely (move the file away to start the trial over)") from None
+                raise ResultsError(
+                    f"{self.path}: line {n} is not a journal record ({exc}); the trial cannot be "
+                    "resumed safely (move the file away to start the trial over)"
+                ) from None
 
     def _apply(self, rec: dict) -> None:
         kind = rec["kind"]
@@ -148,14 +150,21 @@ class AttemptJournal:
         self.n0, self.lease = int(n0), lease
         self._write({"kind": "reset", "n0": self.n0, "lease": lease})
 
-    def intend(self, attempt: int, plan, plan_time_s: float, objects_before: int,
-               policy_state: dict | None = None) -> None:
+    def intend(
+        self, attempt: int, plan, plan_time_s: float, objects_before: int, policy_state: dict | None = None
+    ) -> None:
         """The attempt about to be executed (kept in memory until the backend sends it)."""
         if attempt != len(self.attempts):
             raise ResultsError(f"{self.path}: attempt {attempt} intended after {len(self.attempts)} attempts")
-        self.pending = {"kind": "intent", "attempt": attempt, "plan": plan.to_dict(), "q": float(plan.q),
-                        "plan_time_s": plan_time_s, "objects_before": int(objects_before),
-                        "policy_state": policy_state}
+        self.pending = {
+            "kind": "intent",
+            "attempt": attempt,
+            "plan": plan.to_dict(),
+            "q": float(plan.q),
+            "plan_time_s": plan_time_s,
+            "objects_before": int(objects_before),
+            "policy_state": policy_state,
+        }
 
     def sent(self, execute_id: str, request: dict) -> None:
         """On disk before the request leaves: the attempt, its execute id and what was asked."""
@@ -179,10 +188,24 @@ class AttemptJournal:
         """The open intent's attempt with the outcome the rig stored for it (a resumed trial)."""
         p, job = self.pending, self.job
         rec = AttemptRecord(
-            job.key, self.uid, job.condition, job.trial, job.policy, p["attempt"], p["plan"], p["q"],
-            p["plan_time_s"], bool(outcome.success), outcome.reason, outcome.n_lifted, p["objects_before"],
-            int(objects_after), float(exec_time_s), None,
-            {**outcome.info, **({"lifted": outcome.lifted} if outcome.lifted else {})})
+            job.key,
+            self.uid,
+            job.condition,
+            job.trial,
+            job.policy,
+            p["attempt"],
+            p["plan"],
+            p["q"],
+            p["plan_time_s"],
+            bool(outcome.success),
+            outcome.reason,
+            outcome.n_lifted,
+            p["objects_before"],
+            int(objects_after),
+            float(exec_time_s),
+            None,
+            {**outcome.info, **({"lifted": outcome.lifted} if outcome.lifted else {})},
+        )
         self.record(rec)
         return rec
 

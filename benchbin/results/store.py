@@ -47,19 +47,21 @@ _DAMAGED = "repair that line, or move it out of the file (its trial is then reru
 
 def _shown(value, limit: int = 60) -> str:
     text = repr(value)
-    return text if len(text) <= limit else text[:limit - 3] + "..."
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 def _parse_line(path: Path, n: int, line: bytes, fields) -> dict:
     """One line of a record file as a dict, or ResultsError naming ``path``, line ``n`` and what is wrong."""
     if b"\x00" in line:
-        raise ResultsError(f"{path}: line {n} is damaged: it holds NUL bytes (what a crash can leave in a file); "
-                           f"{_DAMAGED}")
+        raise ResultsError(
+            f"{path}: line {n} is damaged: it holds NUL bytes (what a crash can leave in a file); {_DAMAGED}"
+        )
     try:
         text = line.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise ResultsError(f"{path}: line {n} is damaged: not UTF-8 text ({exc.reason} at byte {exc.start}); "
-                           f"{_DAMAGED}") from None
+        raise ResultsError(
+            f"{path}: line {n} is damaged: not UTF-8 text ({exc.reason} at byte {exc.start}); {_DAMAGED}"
+        ) from None
     try:
         rec = json.loads(text)
     except json.JSONDecodeError as exc:
@@ -67,12 +69,15 @@ def _parse_line(path: Path, n: int, line: bytes, fields) -> dict:
     except ValueError as exc:  # e.g. an integer past Python's digit limit
         raise ResultsError(f"{path}: line {n} is not a readable record ({exc}); {_DAMAGED}") from None
     if not isinstance(rec, dict):
-        raise ResultsError(f"{path}: line {n} is not a JSON object (got the {type(rec).__name__} "
-                           f"{_shown(rec)}); {_DAMAGED}")
+        raise ResultsError(
+            f"{path}: line {n} is not a JSON object (got the {type(rec).__name__} {_shown(rec)}); {_DAMAGED}"
+        )
     for key, kind in fields:
         if key not in rec:
-            raise ResultsError(f"{path}: line {n}: field {key!r} is missing (a record of {path.name} needs "
-                               f"{', '.join(k for k, _ in fields)}); {_DAMAGED}")
+            raise ResultsError(
+                f"{path}: line {n}: field {key!r} is missing (a record of {path.name} needs "
+                f"{', '.join(k for k, _ in fields)}); {_DAMAGED}"
+            )
         value = rec[key]
         if not isinstance(value, kind) or isinstance(value, bool) or (kind is int and value < 0):
             what = _TYPE_NAMES[kind] + (" >= 0" if kind is int else "")
@@ -148,10 +153,18 @@ def _read_run(path: Path, warn: bool = True) -> tuple[list[dict], list[dict]]:
             continue
         bad.add(t["trial_uid"])
         if warn:
-            log.warning("%s: trial %s (trial_uid %s): its record in trials.jsonl counts %d attempt(s), %d are "
-                        "readable: %s%s; the trial counts as not done: reports leave it out and --resume runs "
-                        "it again", path / "attempts.jsonl", key, t["trial_uid"], n, len(got),
-                        _attempts_off(n, got), " (the last line of attempts.jsonl is torn)" if torn else "")
+            log.warning(
+                "%s: trial %s (trial_uid %s): its record in trials.jsonl counts %d attempt(s), %d are "
+                "readable: %s%s; the trial counts as not done: reports leave it out and --resume runs "
+                "it again",
+                path / "attempts.jsonl",
+                key,
+                t["trial_uid"],
+                n,
+                len(got),
+                _attempts_off(n, got),
+                " (the last line of attempts.jsonl is torn)" if torn else "",
+            )
     kept = [a for a in by_attempt.values() if a["trial_uid"] not in bad]
     return done, kept
 

@@ -34,8 +34,7 @@ def read_token_file(path: str | Path, owner_only: bool = True) -> str:
     except OSError as exc:
         raise InputError(f"token file {path}: cannot read it ({exc.strerror or exc})") from None
     if owner_only and os.name == "posix" and st.st_mode & (stat.S_IRWXG | stat.S_IRWXO):
-        raise InputError(f"token file {path}: readable by others (mode {stat.filemode(st.st_mode)}); "
-                         f"chmod 600 {path}")
+        raise InputError(f"token file {path}: readable by others (mode {stat.filemode(st.st_mode)}); chmod 600 {path}")
     if not text:
         raise InputError(f"token file {path}: empty")
     return text
@@ -50,11 +49,15 @@ def server_token(token_file: str | Path | None = None, env: str = TOKEN_ENV) -> 
         token = os.environ.get(env, "").strip()
         where = f"${env}"
         if not token:
-            raise InputError(f"the rig server needs a bearer token: set {env} (e.g. to the output of "
-                             "`benchbin rig token`) or pass --token-file")
+            raise InputError(
+                f"the rig server needs a bearer token: set {env} (e.g. to the output of "
+                "`benchbin rig token`) or pass --token-file"
+            )
     if len(token) < MIN_TOKEN_CHARS:
-        raise InputError(f"{where}: the token has {len(token)} characters; use at least {MIN_TOKEN_CHARS} "
-                         "(`benchbin rig token` makes one)")
+        raise InputError(
+            f"{where}: the token has {len(token)} characters; use at least {MIN_TOKEN_CHARS} "
+            "(`benchbin rig token` makes one)"
+        )
     return token
 
 
@@ -79,5 +82,7 @@ def is_loopback(host: str) -> bool:
 def check_bind(host: str, tls: bool, allow_insecure_remote: bool) -> None:
     """InputError for a non-loopback bind without TLS, unless explicitly allowed."""
     if not is_loopback(host) and not tls and not allow_insecure_remote:
-        raise InputError(f"--host {host}: serving beyond the loopback interface needs TLS (--cert and --key); "
-                         "pass --allow-insecure-remote only on a network you trust (the token would travel in clear)")
+        raise InputError(
+            f"--host {host}: serving beyond the loopback interface needs TLS (--cert and --key); "
+            "pass --allow-insecure-remote only on a network you trust (the token would travel in clear)"
+        )

@@ -24,8 +24,10 @@ from .wire import check_pose
 def _tf(path: Path, robot_frame: str) -> np.ndarray:
     lines = [line.strip() for line in path.read_text().splitlines() if line.strip()]
     if len(lines) < 6:
-        raise InputError(f"{path}: an autolab .tf file has 6 lines (from-frame, to-frame, translation, 3 rotation "
-                         f"rows); this one has {len(lines)}")
+        raise InputError(
+            f"{path}: an autolab .tf file has 6 lines (from-frame, to-frame, translation, 3 rotation "
+            f"rows); this one has {len(lines)}"
+        )
     src, dst = lines[0], lines[1]
     try:
         t = [float(x) for x in lines[2].split()]
@@ -40,8 +42,10 @@ def _tf(path: Path, robot_frame: str) -> np.ndarray:
         return T
     if src == robot_frame:
         return invert(T)
-    raise InputError(f"{path}: maps frame {src!r} to {dst!r}, neither of which is the robot frame {robot_frame!r} "
-                     "(--param robot_frame=NAME names it)")
+    raise InputError(
+        f"{path}: maps frame {src!r} to {dst!r}, neither of which is the robot frame {robot_frame!r} "
+        "(--param robot_frame=NAME names it)"
+    )
 
 
 def load_camera_pose(path: str | Path, robot_frame: str = "world") -> np.ndarray:
@@ -56,7 +60,7 @@ def load_camera_pose(path: str | Path, robot_frame: str = "world") -> np.ndarray
             data = json.loads(path.read_text())
             T = data.get("robot_T_camera") if isinstance(data, dict) else data
             if T is None:
-                raise InputError(f"{path}: expected {{\"robot_T_camera\": [[4 x 4]]}} or a 4 x 4 list")
+                raise InputError(f'{path}: expected {{"robot_T_camera": [[4 x 4]]}} or a 4 x 4 list')
         elif path.suffix == ".npy":
             T = np.load(path, allow_pickle=False)
         else:

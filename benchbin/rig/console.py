@@ -36,8 +36,11 @@ class Console:
             self.output.flush()
             line = self.input.readline()
             if not line:
-                raise Refused(503, "operator_unavailable",
-                              "the operator console reached the end of its input; start the server on a terminal")
+                raise Refused(
+                    503,
+                    "operator_unavailable",
+                    "the operator console reached the end of its input; start the server on a terminal",
+                )
             try:
                 return parse(line.strip())
             except ValueError as exc:
@@ -62,8 +65,11 @@ class Console:
                 raise ValueError("type the number of objects in the bin (a whole number)")
             return int(text)
 
-        return self.ask(f"\n[rig] trial {trial_key}: empty the bin and drop a fresh heap of {n} objects "
-                        f"({shown}).\n[rig] objects in the bin [{n}]: ", parse)
+        return self.ask(
+            f"\n[rig] trial {trial_key}: empty the bin and drop a fresh heap of {n} objects "
+            f"({shown}).\n[rig] objects in the bin [{n}]: ",
+            parse,
+        )
 
     def outcome(self, title: str, detail: str = "") -> Outcome:
         """Label one grasp: success and the objects that came out, or the failure's reason."""

@@ -84,8 +84,17 @@ class GraspCommand:
     @classmethod
     def from_request(cls, r: ExecuteRequest) -> "GraspCommand":
         g = r.grasp
-        return cls(r.id, r.attempt, np.array(g.center), np.array(g.axis), np.array(g.approach), g.width_m,
-                   r.approach_m, r.lift_m, r.image_grasp.model_dump() if r.image_grasp else None)
+        return cls(
+            r.id,
+            r.attempt,
+            np.array(g.center),
+            np.array(g.axis),
+            np.array(g.approach),
+            g.width_m,
+            r.approach_m,
+            r.lift_m,
+            r.image_grasp.model_dump() if r.image_grasp else None,
+        )
 
     def grasp3d(self) -> Grasp3D:
         return Grasp3D(self.center.copy(), self.axis.copy(), self.approach.copy(), self.width_m)
@@ -154,13 +163,18 @@ class Driver(ABC):
 
     def recover(self, grasp: GraspCommand) -> Outcome:
         """The outcome of a grasp that was running when the server stopped: asked from the operator."""
-        return self.console.outcome(f"the server stopped while attempt {grasp.attempt} ({grasp.id}) was running: "
-                                    "look at the cell", grasp.describe())
+        return self.console.outcome(
+            f"the server stopped while attempt {grasp.attempt} ({grasp.id}) was running: look at the cell",
+            grasp.describe(),
+        )
 
     def info(self) -> dict:
         """Recorded with the run: at least ``name``, ``description`` and ``execution``."""
-        return {"name": self.name, "description": type(self).__doc__.strip().splitlines()[0] if type(self).__doc__
-                else self.name, "execution": "real"}
+        return {
+            "name": self.name,
+            "description": type(self).__doc__.strip().splitlines()[0] if type(self).__doc__ else self.name,
+            "execution": "real",
+        }
 
     def close(self) -> None:
         pass
@@ -242,8 +256,9 @@ class ArmDriver(Driver):
         top = self._step(self.lift, g.lift_m)
         held = self.sense_success(top)
         if held is None:
-            outcome = self.console.outcome(f"attempt {g.attempt} ({g.id}): the gripper is at the lift top",
-                                           g.describe())
+            outcome = self.console.outcome(
+                f"attempt {g.attempt} ({g.id}): the gripper is at the lift top", g.describe()
+            )
         elif held:
             outcome = Outcome(True, "success", n_lifted=1, info={"jaw_width_m": top, "sensed": "jaw_width"})
         else:

@@ -33,8 +33,9 @@ class PoseLimits(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    max_tilt_deg: float = Field(DEFAULT_MAX_TILT_DEG, gt=0, le=90,
-                                description="largest angle between the approach and the robot frame's -z")
+    max_tilt_deg: float = Field(
+        DEFAULT_MAX_TILT_DEG, gt=0, le=90, description="largest angle between the approach and the robot frame's -z"
+    )
     min_width_m: float = Field(0.0, ge=0, description="smallest jaw opening the gripper can be sent")
     max_width_m: float = Field(gt=0, description="largest jaw opening the gripper can be sent")
 
@@ -45,8 +46,10 @@ class PoseLimits(BaseModel):
         return self
 
     def describe(self) -> str:
-        return (f"approach within {self.max_tilt_deg:g} deg of -z, opening "
-                f"[{self.min_width_m * 1000:.0f}, {self.max_width_m * 1000:.0f}] mm")
+        return (
+            f"approach within {self.max_tilt_deg:g} deg of -z, opening "
+            f"[{self.min_width_m * 1000:.0f}, {self.max_width_m * 1000:.0f}] mm"
+        )
 
 
 def _fmt(v) -> str:
@@ -64,8 +67,9 @@ def unit_or_problem(v, field: str) -> tuple[np.ndarray | None, str | None]:
     return a / n, None
 
 
-def check_grasp_pose(axis, approach, width_m: float, limits: PoseLimits, require_unit: bool,
-               prefix: str = "grasp.") -> str | None:
+def check_grasp_pose(
+    axis, approach, width_m: float, limits: PoseLimits, require_unit: bool, prefix: str = "grasp."
+) -> str | None:
     """None when the grasp may move the arm; else one sentence naming the field and its value.
     ``require_unit``: the server refuses vectors that are not unit length (the client sends
     normalised ones); the client normalises what its policy gave."""
@@ -82,16 +86,22 @@ def check_grasp_pose(axis, approach, width_m: float, limits: PoseLimits, require
     cos = float(vecs["axis"] @ vecs["approach"])
     if abs(cos) > ORTHO_TOL:
         angle = math.degrees(math.acos(max(-1.0, min(1.0, cos))))
-        return (f"{prefix}axis {_fmt(axis)} and {prefix}approach {_fmt(approach)} are {angle:.1f} deg apart; "
-                f"they must be perpendicular (|cos| <= {ORTHO_TOL:g})")
+        return (
+            f"{prefix}axis {_fmt(axis)} and {prefix}approach {_fmt(approach)} are {angle:.1f} deg apart; "
+            f"they must be perpendicular (|cos| <= {ORTHO_TOL:g})"
+        )
     tilt = math.degrees(math.acos(max(-1.0, min(1.0, -float(vecs["approach"][2])))))
     if tilt > limits.max_tilt_deg + 1e-9:
-        return (f"{prefix}approach {_fmt(approach)} is {tilt:.1f} deg from the robot frame's -z; this cell allows "
-                f"at most {limits.max_tilt_deg:g} deg (grasps come from above)")
+        return (
+            f"{prefix}approach {_fmt(approach)} is {tilt:.1f} deg from the robot frame's -z; this cell allows "
+            f"at most {limits.max_tilt_deg:g} deg (grasps come from above)"
+        )
     w = float(width_m)
     if not math.isfinite(w) or not limits.min_width_m <= w <= limits.max_width_m:
-        return (f"{prefix}width_m {w:.4g} is outside the gripper's range [{limits.min_width_m:.4g}, "
-                f"{limits.max_width_m:.4g}] m")
+        return (
+            f"{prefix}width_m {w:.4g} is outside the gripper's range [{limits.min_width_m:.4g}, "
+            f"{limits.max_width_m:.4g}] m"
+        )
     return None
 
 

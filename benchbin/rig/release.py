@@ -116,7 +116,9 @@ def release_offline(folder, doc: dict) -> dict:
             return {"released": None, "message": "no trial holds the cell"}
         reason = f"{doc['reason']} ({doc['by']})" if doc.get("reason") else f"released by {doc['by']}"
         state.append({"op": "end_trial", "trial_uid": trial["trial_uid"], "by": "operator", "reason": reason})
-        return {"released": {"uid": trial["trial_uid"], "key": trial["trial_key"]},
-                "ended": {"by": "operator", "reason": reason}}
+        return {
+            "released": {"uid": trial["trial_uid"], "key": trial["trial_key"]},
+            "ended": {"by": "operator", "reason": reason},
+        }
     finally:
         state.close()

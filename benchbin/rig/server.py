@@ -30,8 +30,22 @@ from .lease import DEFAULT_IDLE_S
 from .pose_limits import DEFAULT_MAX_TILT_DEG, PoseLimits
 from . import release
 from .service import RigService
-from .wire import (ID_RE, JSON_TYPE, LEASE_HEADER, MAX_REQUEST_BYTES, OBSERVATION_TYPE, PREFIX, PROTOCOL_VERSION,
-                   VERSION_HEADER, EndRequest, ExecuteRequest, Refused, ResetRequest, dumps, loads)
+from .wire import (
+    ID_RE,
+    JSON_TYPE,
+    LEASE_HEADER,
+    MAX_REQUEST_BYTES,
+    OBSERVATION_TYPE,
+    PREFIX,
+    PROTOCOL_VERSION,
+    VERSION_HEADER,
+    EndRequest,
+    ExecuteRequest,
+    Refused,
+    ResetRequest,
+    dumps,
+    loads,
+)
 
 log = logging.getLogger("benchbin.rig")
 
@@ -45,8 +59,10 @@ _ROUTES = {  # path -> allowed methods
 }
 MAX_CONNECTIONS = 16
 REQUEST_TIMEOUT_S = 60.0
-_BUSY = (b"HTTP/1.1 503 Service Unavailable\r\nContent-Type: application/json\r\nConnection: close\r\n"
-         b"Benchbin-Rig-Protocol: " + str(PROTOCOL_VERSION).encode() + b"\r\nContent-Length: ")
+_BUSY = (
+    b"HTTP/1.1 503 Service Unavailable\r\nContent-Type: application/json\r\nConnection: close\r\n"
+    b"Benchbin-Rig-Protocol: " + str(PROTOCOL_VERSION).encode() + b"\r\nContent-Length: "
+)
 _EXECUTE_ID = re.compile(rf"{PREFIX}/execute/(?P<id>[^/]+)")
 
 
@@ -97,8 +113,9 @@ class _HTTPServer(ThreadingHTTPServer):
 
     def process_request(self, request, client_address):
         if not self.slots.acquire(blocking=False):  # full: answered and closed here, no thread made
-            body = dumps({"error": "busy", "message": "the rig server is serving its maximum of connections; "
-                          "retry shortly"})
+            body = dumps(
+                {"error": "busy", "message": "the rig server is serving its maximum of connections; retry shortly"}
+            )
             try:
                 request.settimeout(0.5)
                 if not isinstance(request, ssl.SSLSocket):  # a TLS socket has not shaken hands yet
@@ -161,8 +178,12 @@ class _Handler(BaseHTTPRequestHandler):
         if code == 501:  # no do_<METHOD>
             headers = getattr(self, "headers", None)
             if not bearer_matches(headers.get("Authorization") if headers else None, self.server.rig.token):
-                return self._error(401, "unauthorized", "missing or wrong bearer token",
-                                   {"WWW-Authenticate": 'Bearer realm="benchbin-rig"'})
+                return self._error(
+                    401,
+                    "unauthorized",
+                    "missing or wrong bearer token",
+                    {"WWW-Authenticate": 'Bearer realm="benchbin-rig"'},
+                )
             return self._error(405, "method_not_allowed", f"method {str(self.command)[:20]!r} is not served")
         self._error(code, "bad_request", str(message or explain or "bad request")[:200])
 
@@ -272,8 +293,12 @@ class _Handler(BaseHTTPRequestHandler):
             return
         self._consumed = True
         length = self.headers.get("Content-Length", "0")
-        if len(self.headers.get_all("Content-Length") or []) > 1 or "chunked" in self.headers.get("Transfer-Encoding", "").lower() or not length.isdigit() \
-                or int(length) > self.server.rig.max_request_bytes:
+        if (
+            len(self.headers.get_all("Content-Length") or []) > 1
+            or "chunked" in self.headers.get("Transfer-Encoding", "").lower()
+            or not length.isdigit()
+            or int(length) > self.server.rig.max_request_bytes
+        ):
             self.close_connection = True
             return
         try:
@@ -311,8 +336,12 @@ class _Handler(BaseHTTPRequestHandler):
         try:
             if not bearer_matches(self.headers.get("Authorization"), rig.token):
                 self._drain()  # read and dropped at most: nothing else happens
-                return self._error(401, "unauthorized", "missing or wrong bearer token",
-                                   {"WWW-Authenticate": 'Bearer realm="benchbin-rig"'})
+                return self._error(
+                    401,
+                    "unauthorized",
+                    "missing or wrong bearer token",
+                    {"WWW-Authenticate": 'Bearer realm="benchbin-rig"'},
+                )
             url = urlsplit(self.path)
             path, service = url.path, rig.service
             m = _EXECUTE_ID.fullmatch(path)
@@ -343,8 +372,12 @@ class _Handler(BaseHTTPRequestHandler):
             return self._send(200, dumps(service.stop()), JSON_TYPE)
         except Refused as exc:
             self._drain()
-            return self._error(exc.status, exc.code, exc.message,
-                               {"Allow": ", ".join(_ROUTES.get(urlsplit(self.path).path, ()))} if exc.status == 405 else None)
+            return self._error(
+                exc.status,
+                exc.code,
+                exc.message,
+                {"Allow": ", ".join(_ROUTES.get(urlsplit(self.path).path, ()))} if exc.status == 405 else None,
+            )
         except (ConnectionError, TimeoutError):
             self.close_connection = True
         except Exception as exc:  # a bug here must not kill the server; the client gets a 500 it can report
@@ -359,10 +392,19 @@ class _Handler(BaseHTTPRequestHandler):
 class RigServer:
     """``benchbin rig serve``: a RigService behind HTTP(S) on ``host:port`` (port 0 = any free one)."""
 
-    def __init__(self, service: RigService, token: str, host: str = "127.0.0.1", port: int = 8765,
-                 cert: str | None = None, key: str | None = None, allow_insecure_remote: bool = False,
-                 max_request_bytes: int = MAX_REQUEST_BYTES, request_timeout_s: float = REQUEST_TIMEOUT_S,
-                 max_connections: int = MAX_CONNECTIONS):
+    def __init__(
+        self,
+        service: RigService,
+        token: str,
+        host: str = "127.0.0.1",
+        port: int = 8765,
+        cert: str | None = None,
+        key: str | None = None,
+        allow_insecure_remote: bool = False,
+        max_request_bytes: int = MAX_REQUEST_BYTES,
+        request_timeout_s: float = REQUEST_TIMEOUT_S,
+        max_connections: int = MAX_CONNECTIONS,
+    ):
         if (cert is None) != (key is None):
             raise InputError("--cert and --key go together (TLS needs both)")
         check_bind(host, cert is not None, allow_insecure_remote)
@@ -410,9 +452,16 @@ class RigServer:
         self.service.driver.close()
 
 
-def open_server(driver, token: str, state_dir, workspace=None, gripper_width_m: tuple[float, float] | None = None,
-                max_tilt_deg: float = DEFAULT_MAX_TILT_DEG, lease_idle_s: float = DEFAULT_IDLE_S,
-                **kwargs) -> RigServer:
+def open_server(
+    driver,
+    token: str,
+    state_dir,
+    workspace=None,
+    gripper_width_m: tuple[float, float] | None = None,
+    max_tilt_deg: float = DEFAULT_MAX_TILT_DEG,
+    lease_idle_s: float = DEFAULT_IDLE_S,
+    **kwargs,
+) -> RigServer:
     """A RigServer for ``driver`` with its journal in ``state_dir`` (restoring the trial it holds),
     ``workspace`` (default: the driver's own box), ``gripper_width_m`` (default: the driver's
     range) and ``max_tilt_deg``; a driver without a default box or range needs it given."""
@@ -420,12 +469,16 @@ def open_server(driver, token: str, state_dir, workspace=None, gripper_width_m: 
 
     box = workspace or driver.workspace()
     if box is None:
-        raise InputError(f"rig driver {driver.name!r} has no default workspace box: pass --workspace "
-                         "x0,y0,z0,x1,y1,z1 (robot frame, metres)")
+        raise InputError(
+            f"rig driver {driver.name!r} has no default workspace box: pass --workspace "
+            "x0,y0,z0,x1,y1,z1 (robot frame, metres)"
+        )
     widths = gripper_width_m or driver.gripper_width_m()
     if widths is None:
-        raise InputError(f"rig driver {driver.name!r} has no default gripper range: pass --gripper-width-m LO,HI "
-                         "(the jaw openings, metres, the gripper may be sent)")
+        raise InputError(
+            f"rig driver {driver.name!r} has no default gripper range: pass --gripper-width-m LO,HI "
+            "(the jaw openings, metres, the gripper may be sent)"
+        )
     try:
         limits = PoseLimits(max_tilt_deg=max_tilt_deg, min_width_m=widths[0], max_width_m=widths[1])
     except ValueError as exc:

@@ -33,16 +33,30 @@ from .driver import Capture, Driver, GraspCommand, TrialStart
 from .state import StateLog
 from .lease import DEFAULT_IDLE_S, LeaseClock, lease_matches, new_lease
 from .pose_limits import PoseLimits, check_grasp_pose
-from .wire import (PREFIX, PROTOCOL_VERSION, EndRequest, ExecuteRequest, Refused, ResetRequest, check_pose,
-                   encode_observation, plain)
+from .wire import (
+    PREFIX,
+    PROTOCOL_VERSION,
+    EndRequest,
+    ExecuteRequest,
+    Refused,
+    ResetRequest,
+    check_pose,
+    encode_observation,
+    plain,
+)
 from .workspace import WorkspaceBox
 
 log = logging.getLogger("benchbin.rig")
 
 
 def outcome_dict(o: Outcome) -> dict:
-    return {"success": bool(o.success), "reason": str(o.reason), "n_lifted": int(o.n_lifted),
-            "lifted": [str(x) for x in o.lifted], "info": plain(o.info)}
+    return {
+        "success": bool(o.success),
+        "reason": str(o.reason),
+        "n_lifted": int(o.n_lifted),
+        "lifted": [str(x) for x in o.lifted],
+        "info": plain(o.info),
+    }
 
 
 class _Trial:
@@ -61,8 +75,14 @@ class _Trial:
 
 
 class RigService:
-    def __init__(self, driver: Driver, state: StateLog, workspace: WorkspaceBox, limits: PoseLimits,
-                 lease_idle_s: float = DEFAULT_IDLE_S):
+    def __init__(
+        self,
+        driver: Driver,
+        state: StateLog,
+        workspace: WorkspaceBox,
+        limits: PoseLimits,
+        lease_idle_s: float = DEFAULT_IDLE_S,
+    ):
         self.driver = driver
         self.state = state
         self.workspace = workspace
@@ -88,19 +108,26 @@ class RigService:
             return
         head = records[0]
         if head.get("op") != "server" or head.get("protocol") != PROTOCOL_VERSION:
-            raise InputError(f"{self.state.path}: this journal was written by a rig server of another wire protocol "
-                             f"(its first record is {head.get('op')!r}, protocol {head.get('protocol')!r}; this server "
-                             f"speaks {PROTOCOL_VERSION}): finish its trial with that benchbin, or start with --fresh")
+            raise InputError(
+                f"{self.state.path}: this journal was written by a rig server of another wire protocol "
+                f"(its first record is {head.get('op')!r}, protocol {head.get('protocol')!r}; this server "
+                f"speaks {PROTOCOL_VERSION}): finish its trial with that benchbin, or start with --fresh"
+            )
         begun: dict[str, ExecuteRequest] = {}
         for rec in records[1:]:
             op = rec.get("op")
             t = self.trial
             if op == "reset":
                 req = ResetRequest.model_validate(rec["request"])
-                answer = {"trial_uid": req.trial_uid, "n_objects": rec["n_objects"], "info": rec.get("info", {}),
-                          "lease": rec["lease"]}
-                self.trial = _Trial(TrialStart.from_request(req), answer, req.request_id, rec["lease"],
-                                    self.lease_idle_s)
+                answer = {
+                    "trial_uid": req.trial_uid,
+                    "n_objects": rec["n_objects"],
+                    "info": rec.get("info", {}),
+                    "lease": rec["lease"],
+                }
+                self.trial = _Trial(
+                    TrialStart.from_request(req), answer, req.request_id, rec["lease"], self.lease_idle_s
+                )
                 self.stopped = False
             elif op == "end_trial" and t is not None and rec["trial_uid"] == t.start.uid:
                 t.ended = {"by": rec["by"], "reason": rec.get("reason", "")}
@@ -121,15 +148,25 @@ class RigService:
                     if t is not None and rec["request"]["trial_uid"] == t.start.uid:
                         t.attempts[rec["request"]["attempt"]] = rec["id"]
                 req = begun.pop(rec["id"], None)
-                if op == "end" and rec["status"] == 200 and req is not None and t is not None \
-                        and req.trial_uid == t.start.uid:
+                if (
+                    op == "end"
+                    and rec["status"] == 200
+                    and req is not None
+                    and t is not None
+                    and req.trial_uid == t.start.uid
+                ):
                     t.executed.append(req.id)
                     t.n_objects = rec["answer"]["n_objects"]
                     t.ops.append(("execute", GraspCommand.from_request(req), rec["answer"]["outcome"]))
         if self.trial is None:
             return
-        log.warning("restoring trial %s (%d executes%s) from %s", self.trial.start.key, len(self.trial.executed),
-                    ", ended" if self.trial.ended else "", self.state.path)
+        log.warning(
+            "restoring trial %s (%d executes%s) from %s",
+            self.trial.start.key,
+            len(self.trial.executed),
+            ", ended" if self.trial.ended else "",
+            self.state.path,
+        )
         self.driver.restore(self.trial.start, list(self.trial.ops), self.trial.n_objects)
         for req in begun.values():
             if self.trial is None or req.trial_uid != self.trial.start.uid:
@@ -148,15 +185,32 @@ class RigService:
     def status(self) -> dict:
         with self._lock:
             t = self.trial
-            trial = None if t is None else {
-                "uid": t.start.uid, "key": t.start.key, "n_objects": t.n_objects, "executed": list(t.executed),
-                "last_seq": t.last_seq, "running": next(iter(self.running), None), "ended": t.ended,
-                "held": self._holds(t), "idle_s": round(t.clock.idle_for(), 3),
+            trial = (
+                None
+                if t is None
+                else {
+                    "uid": t.start.uid,
+                    "key": t.start.key,
+                    "n_objects": t.n_objects,
+                    "executed": list(t.executed),
+                    "last_seq": t.last_seq,
+                    "running": next(iter(self.running), None),
+                    "ended": t.ended,
+                    "held": self._holds(t),
+                    "idle_s": round(t.clock.idle_for(), 3),
+                }
+            )
+            return {
+                "protocol": PROTOCOL_VERSION,
+                "server": "benchbin-rig",
+                "benchbin": __version__,
+                "driver": self._driver_info,
+                "stopped": self.stopped,
+                "trial": trial,
+                "workspace_box_m": self.workspace.model_dump(),
+                "pose_limits": self.limits.model_dump(),
+                "lease_idle_s": self.lease_idle_s,
             }
-            return {"protocol": PROTOCOL_VERSION, "server": "benchbin-rig", "benchbin": __version__,
-                    "driver": self._driver_info, "stopped": self.stopped, "trial": trial,
-                    "workspace_box_m": self.workspace.model_dump(), "pose_limits": self.limits.model_dump(),
-                    "lease_idle_s": self.lease_idle_s}
 
     def reset(self, req: ResetRequest, lease: str | None) -> dict:
         with self._lock:
@@ -173,8 +227,11 @@ class RigService:
                 start = TrialStart.from_request(req)
                 n = self._call(self.driver.start_trial, start)
                 if not isinstance(n, (int, np.integer)) or n < 0:
-                    raise Refused(500, "driver_error", f"driver {self.driver.name!r} start_trial returned {n!r}, "
-                                  "expected an object count >= 0")
+                    raise Refused(
+                        500,
+                        "driver_error",
+                        f"driver {self.driver.name!r} start_trial returned {n!r}, expected an object count >= 0",
+                    )
                 lease_id = new_lease()
                 answer = {"trial_uid": req.trial_uid, "n_objects": int(n), "info": {}, "lease": lease_id}
                 with self._lock:
@@ -182,8 +239,9 @@ class RigService:
                     if old is not None and old.ended is None:
                         by = "next_trial" if lease_matches(lease, old.lease) else "expired"
                         self._end_trial(old, by, f"reset of trial {req.trial_key} ({req.trial_uid})")
-                    self.state.append({"op": "reset", "request": req.model_dump(), "n_objects": int(n), "info": {},
-                                       "lease": lease_id})
+                    self.state.append(
+                        {"op": "reset", "request": req.model_dump(), "n_objects": int(n), "info": {}, "lease": lease_id}
+                    )
                     self.trial = _Trial(start, answer, req.request_id, lease_id, self.lease_idle_s)
                     self.stopped = False
                     self._obs_cache = None
@@ -199,17 +257,28 @@ class RigService:
         t = self.trial
         if t is not None and t.start.uid == req.trial_uid:
             if t.request_id != req.request_id:
-                raise Refused(409, "trial_under_way", f"trial {t.start.key} ({t.start.uid}) was started by another "
-                              "reset request: one reset per trial")
+                raise Refused(
+                    409,
+                    "trial_under_way",
+                    f"trial {t.start.key} ({t.start.uid}) was started by another reset request: one reset per trial",
+                )
             if t.ended is not None:
                 raise Refused(409, "trial_ended", self._ended_text(t))
             if t.executed or any(r.trial_uid == t.start.uid for r in self.running.values()):
-                raise Refused(409, "trial_under_way", f"trial {t.start.key} ({t.start.uid}) has "
-                              f"{len(t.executed)} executes on this rig: resume it, do not reset it")
+                raise Refused(
+                    409,
+                    "trial_under_way",
+                    f"trial {t.start.key} ({t.start.uid}) has "
+                    f"{len(t.executed)} executes on this rig: resume it, do not reset it",
+                )
             return t.answer
         if self._resetting is not None and self._resetting != req.request_id and not waited:
-            raise Refused(409, "cell_held", "another reset is waiting for the operator to build its heap; one trial "
-                          "at a time (run rig protocols with --workers 1)")
+            raise Refused(
+                409,
+                "cell_held",
+                "another reset is waiting for the operator to build its heap; one trial "
+                "at a time (run rig protocols with --workers 1)",
+            )
         if t is not None and self._holds(t) and not lease_matches(lease, t.lease):
             raise Refused(409, "cell_held", self._held_text(t))
         return None
@@ -222,8 +291,11 @@ class RigService:
                 if cache is not None and cache[0] == trial_uid and cache[1] == seq:
                     return cache[2]
                 if t.last_seq is not None and seq < t.last_seq:
-                    raise Refused(409, "stale_seq", f"observation {seq} of trial {t.start.key} is older than the "
-                                  f"last one served ({t.last_seq})")
+                    raise Refused(
+                        409,
+                        "stale_seq",
+                        f"observation {seq} of trial {t.start.key} is older than the last one served ({t.last_seq})",
+                    )
                 t.clock.enter()
             try:
                 cap = self._call(self.driver.capture)
@@ -244,9 +316,13 @@ class RigService:
             if req.id in self.answers or req.id in self.running:
                 stored = self.requests.get(req.id)
                 if stored is not None and stored != asked:
-                    raise Refused(409, "id_conflict", f"execute id {req.id} was used for another request (trial "
-                                  f"{stored['trial_uid']}, attempt {stored['attempt']}); a retry must repeat the request "
-                                  "exactly, a new grasp needs a new id")
+                    raise Refused(
+                        409,
+                        "id_conflict",
+                        f"execute id {req.id} was used for another request (trial "
+                        f"{stored['trial_uid']}, attempt {stored['attempt']}); a retry must repeat the request "
+                        "exactly, a new grasp needs a new id",
+                    )
                 if req.id in self.running:
                     raise Refused(409, "in_progress", f"execute {req.id} is running; ask GET {PREFIX}/execute/{req.id}")
                 status, answer = self.answers[req.id]
@@ -256,8 +332,12 @@ class RigService:
                 raise Refused(409, "stopped", f"the rig was halted by POST {PREFIX}/stop; the next reset releases it")
             other = t.attempts.get(req.attempt)
             if other is not None:
-                raise Refused(409, "attempt_taken", f"attempt {req.attempt} of trial {t.start.key} is execute {other}; "
-                              "one execute per attempt (a retry repeats that id)")
+                raise Refused(
+                    409,
+                    "attempt_taken",
+                    f"attempt {req.attempt} of trial {t.start.key} is execute {other}; "
+                    "one execute per attempt (a retry repeats that id)",
+                )
             g = req.grasp
             why = check_grasp_pose(g.axis, g.approach, g.width_m, self.limits, require_unit=True)
             code = "unsafe_pose"
@@ -296,8 +376,11 @@ class RigService:
                     self.requests.pop(req.id, None)
                     if t.attempts.get(req.attempt) == req.id:
                         del t.attempts[req.attempt]
-                    raise Refused(exc.status, exc.code, f"{exc.message}; execute {req.id} waited for the arm "
-                                  "meanwhile, and nothing moved") from None
+                    raise Refused(
+                        exc.status,
+                        exc.code,
+                        f"{exc.message}; execute {req.id} waited for the arm meanwhile, and nothing moved",
+                    ) from None
                 self.state.append({"op": "begin", "request": req.model_dump()})
             cmd = GraspCommand.from_request(req)
             t0 = time.perf_counter()
@@ -332,8 +415,13 @@ class RigService:
         """The owner says its trial is over; repeated, the same answer."""
         with self._lock:
             t = self.trial
-            if t is not None and t.start.uid == req.trial_uid and t.ended is not None \
-                    and t.ended["by"] == "client" and lease_matches(lease, t.lease):
+            if (
+                t is not None
+                and t.start.uid == req.trial_uid
+                and t.ended is not None
+                and t.ended["by"] == "client"
+                and lease_matches(lease, t.lease)
+            ):
                 return {"trial_uid": t.start.uid, "ended": t.ended}
             t = self._owned(req.trial_uid, lease)
             if any(r.trial_uid == t.start.uid for r in self.running.values()):
@@ -365,9 +453,11 @@ class RigService:
 
     def _held_text(self, t: "_Trial") -> str:
         left = max(0.0, t.clock.idle_s - t.clock.idle_for())
-        return (f"the cell is held by trial {t.start.key} ({t.start.uid}): its run owns it until it ends the trial, "
-                f"the operator releases it (benchbin rig release), or its lease sits idle {t.clock.idle_s:g} s "
-                f"({left:.0f} s from now at the earliest)")
+        return (
+            f"the cell is held by trial {t.start.key} ({t.start.uid}): its run owns it until it ends the trial, "
+            f"the operator releases it (benchbin rig release), or its lease sits idle {t.clock.idle_s:g} s "
+            f"({left:.0f} s from now at the earliest)"
+        )
 
     def _ended_text(self, t: "_Trial") -> str:
         e = t.ended or {}
@@ -383,13 +473,20 @@ class RigService:
         if t is None:
             raise Refused(409, "no_trial", f"this rig has no trial under way: POST {PREFIX}/reset first")
         if t.start.uid != trial_uid:
-            raise Refused(409, "wrong_trial", f"this rig is on trial {t.start.key} ({t.start.uid}), not "
-                          f"{trial_uid}: one trial at a time (run rig protocols with --workers 1)")
+            raise Refused(
+                409,
+                "wrong_trial",
+                f"this rig is on trial {t.start.key} ({t.start.uid}), not "
+                f"{trial_uid}: one trial at a time (run rig protocols with --workers 1)",
+            )
         if t.ended is not None:
             raise Refused(409, "trial_ended", self._ended_text(t))
         if not lease_matches(lease, t.lease):
-            raise Refused(409, "cell_held", ("no Benchbin-Lease header: " if lease is None else "wrong lease: ")
-                          + self._held_text(t))
+            raise Refused(
+                409,
+                "cell_held",
+                ("no Benchbin-Lease header: " if lease is None else "wrong lease: ") + self._held_text(t),
+            )
         return t
 
     def _call(self, fn, *args):
@@ -409,8 +506,10 @@ class RigService:
         if not isinstance(o, Outcome):
             return f"driver {name!r} execute() returned {type(o).__name__}, expected an Outcome"
         if o.reason not in REASONS or bool(o.success) != (o.reason == "success"):
-            return (f"driver {name!r} returned success={o.success!r} with reason {o.reason!r}; reasons are "
-                    f"{', '.join(REASONS)} and only 'success' succeeds")
+            return (
+                f"driver {name!r} returned success={o.success!r} with reason {o.reason!r}; reasons are "
+                f"{', '.join(REASONS)} and only 'success' succeeds"
+            )
         if not isinstance(o.n_lifted, (int, np.integer)) or o.n_lifted < 0:
             return f"driver {name!r} returned n_lifted={o.n_lifted!r}"
         return None
@@ -428,8 +527,7 @@ class RigService:
         with self._lock:
             t = t or self.trial
             n = int(self.driver.num_objects())
-            answer = {"id": req.id, "outcome": outcome_dict(outcome), "n_objects": n, "driver_s": dt,
-                      "repeated": False}
+            answer = {"id": req.id, "outcome": outcome_dict(outcome), "n_objects": n, "driver_s": dt, "repeated": False}
             self.state.append({"op": "end", "id": req.id, "status": 200, "answer": answer})
             self.answers[req.id] = (200, answer)
             self.running.pop(req.id, None)
@@ -458,12 +556,16 @@ class RigService:
         mask = None if cap.segmask is None else np.asarray(cap.segmask, dtype=bool)
         if mask is not None and mask.shape != depth.shape:
             raise bad(f"segmask shape {mask.shape} differs from the depth's {depth.shape}")
-        meta = {"trial_uid": trial_uid, "seq": seq, "intrinsics": intr.to_dict(), "camera_pose": pose.tolist(),
-                "n_objects": int(self.driver.num_objects()),
-                "bin_box_px": None if cap.bin_box_px is None else [int(x) for x in cap.bin_box_px],
-                "info": plain(cap.info)}
+        meta = {
+            "trial_uid": trial_uid,
+            "seq": seq,
+            "intrinsics": intr.to_dict(),
+            "camera_pose": pose.tolist(),
+            "n_objects": int(self.driver.num_objects()),
+            "bin_box_px": None if cap.bin_box_px is None else [int(x) for x in cap.bin_box_px],
+            "info": plain(cap.info),
+        }
         try:
             return encode_observation(meta, depth, mask)
         except (TypeError, ValueError) as exc:
             raise bad(f"capture info is not JSON ({exc})") from None
-

@@ -44,8 +44,9 @@ class StateLog:
             fcntl.flock(self._lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             self._lock.close()
-            raise InputError(f"--state-dir {self.folder}: another rig server is using it (give each server its "
-                             "own --state-dir)") from None
+            raise InputError(
+                f"--state-dir {self.folder}: another rig server is using it (give each server its own --state-dir)"
+            ) from None
         self.path = self.folder / STATE_FILE
         self.records = self._read()
         self._f = open(self.path, "ab")
@@ -65,8 +66,9 @@ class StateLog:
                 try:
                     out.append(json.loads(line))
                 except json.JSONDecodeError as exc:
-                    raise InputError(f"{self.path}: line {n} is not valid JSON ({exc.msg}); the server's journal "
-                                     "is damaged") from None
+                    raise InputError(
+                        f"{self.path}: line {n} is not valid JSON ({exc.msg}); the server's journal is damaged"
+                    ) from None
         return out
 
     def append(self, record: dict) -> None:

@@ -179,8 +179,9 @@ class ObservationMeta(Wire):
     trial_uid: Id
     seq: int = Field(ge=0)
     intrinsics: IntrinsicsWire
-    camera_pose: Annotated[list[Annotated[list[Finite], Field(min_length=4, max_length=4)]],
-                           Field(min_length=4, max_length=4)] = Field(description="robot_T_camera")
+    camera_pose: Annotated[
+        list[Annotated[list[Finite], Field(min_length=4, max_length=4)]], Field(min_length=4, max_length=4)
+    ] = Field(description="robot_T_camera")
     n_objects: int = Field(ge=0)
     bin_box_px: Annotated[list[int], Field(min_length=4, max_length=4)] | None = None
     info: dict = Field(default_factory=dict)
@@ -234,8 +235,10 @@ def decode_observation(body: bytes) -> tuple[dict, np.ndarray, np.ndarray | None
     if depth.ndim != 2 or depth.dtype.kind != "f":
         raise ValueError(f"depth.npy must be an H x W float array, got shape {depth.shape} dtype {depth.dtype}")
     if mask is not None and (mask.dtype != np.bool_ or mask.shape != depth.shape):
-        raise ValueError(f"segmask.npy must be a bool array of the depth's shape {depth.shape}, got "
-                         f"shape {mask.shape} dtype {mask.dtype}")
+        raise ValueError(
+            f"segmask.npy must be a bool array of the depth's shape {depth.shape}, got "
+            f"shape {mask.shape} dtype {mask.dtype}"
+        )
     return meta, depth, mask
 
 
@@ -246,8 +249,10 @@ def check_pose(value, what: str) -> np.ndarray:
         raise ValueError(f"{what} must be a finite 4x4 matrix, got shape {T.shape}")
     R = T[:3, :3]
     if np.abs(R.T @ R - np.eye(3)).max() > 1e-4 or np.linalg.det(R) < 0 or np.abs(T[3] - [0, 0, 0, 1]).max() > 1e-9:
-        raise ValueError(f"{what} is not a rigid transform (its rotation must be orthonormal with "
-                         "determinant +1 and its last row 0 0 0 1)")
+        raise ValueError(
+            f"{what} is not a rigid transform (its rotation must be orthonormal with "
+            "determinant +1 and its last row 0 0 0 1)"
+        )
     return T
 
 

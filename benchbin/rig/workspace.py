@@ -50,12 +50,17 @@ class WorkspaceBox(BaseModel):
         a = np.asarray(approach, dtype=float)
         n = float(np.linalg.norm(a))
         a = a / n if n > 0 else a
-        for name, p in (("approach start", c - a * approach_m), ("grasp centre", c),
-                        ("lift top", c + np.array([0.0, 0.0, lift_m]))):
+        for name, p in (
+            ("approach start", c - a * approach_m),
+            ("grasp centre", c),
+            ("lift top", c + np.array([0.0, 0.0, lift_m])),
+        ):
             why = self.outside(p)
             if why:
-                return (f"{name} ({p[0]:.4f}, {p[1]:.4f}, {p[2]:.4f}) m is outside the workspace box "
-                        f"({self.describe()}): {why}")
+                return (
+                    f"{name} ({p[0]:.4f}, {p[1]:.4f}, {p[2]:.4f}) m is outside the workspace box "
+                    f"({self.describe()}): {why}"
+                )
         return None
 
 

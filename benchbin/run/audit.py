@@ -91,8 +91,13 @@ class Difference:
     values: dict  # run name -> the value in that run
 
     def to_dict(self) -> dict:
-        return {"plugin": self.plugin, "trial": self.trial, "attempt": self.attempt, "what": self.what,
-                "values": self.values}
+        return {
+            "plugin": self.plugin,
+            "trial": self.trial,
+            "attempt": self.attempt,
+            "what": self.what,
+            "values": self.values,
+        }
 
 
 @dataclass
@@ -130,14 +135,24 @@ class AuditResult:
         return [r.plugin for r in self.rows if r.differences]
 
     def to_dict(self) -> dict:
-        return {"ok": self.ok, "protocol": self.protocol, "runs": list(RUNS), "workers": self.workers,
-                "trials": self.jobs, "attempts_compared": self.attempts_compared,
-                "plugins": [r.to_dict() for r in self.rows], "nondeterministic": self.nondeterministic(),
-                "differences": [d.to_dict() for d in self.differences], "trial_errors": self.trial_errors,
-                "seconds": self.seconds}
+        return {
+            "ok": self.ok,
+            "protocol": self.protocol,
+            "runs": list(RUNS),
+            "workers": self.workers,
+            "trials": self.jobs,
+            "attempts_compared": self.attempts_compared,
+            "plugins": [r.to_dict() for r in self.rows],
+            "nondeterministic": self.nondeterministic(),
+            "differences": [d.to_dict() for d in self.differences],
+            "trial_errors": self.trial_errors,
+            "seconds": self.seconds,
+        }
 
 
-def _first_difference(key: str, policy_plugin: str, backend_plugin: str, runs: dict) -> tuple[int, int, Difference | None]:
+def _first_difference(
+    key: str, policy_plugin: str, backend_plugin: str, runs: dict
+) -> tuple[int, int, Difference | None]:
     """(attempts compared, attempts identical, the trial's first difference) over the runs of one trial."""
     sigs = {name: [_signature(a, h) for a, h in zip(r[1], r[2])] for name, r in runs.items()}
     n_max = max(len(s) for s in sigs.values())
@@ -153,11 +168,21 @@ def _first_difference(key: str, policy_plugin: str, backend_plugin: str, runs: d
             continue
         if first is None:
             if any(v is None for v in here.values()):  # one run stopped earlier with nothing else different
-                values = {name: {"attempts": len(runs[name][1]), "stop_reason": runs[name][0]["stop_reason"],
-                                 "error": runs[name][0].get("error")} for name in runs}
+                values = {
+                    name: {
+                        "attempts": len(runs[name][1]),
+                        "stop_reason": runs[name][0]["stop_reason"],
+                        "error": runs[name][0].get("error"),
+                    }
+                    for name in runs
+                }
                 first = Difference(_trial_blame(runs, policy_plugin, backend_plugin), key, i, "trial", values)
             else:
-                for what, blame in (("observation", backend_plugin), ("plan", policy_plugin), ("outcome", backend_plugin)):
+                for what, blame in (
+                    ("observation", backend_plugin),
+                    ("plan", policy_plugin),
+                    ("outcome", backend_plugin),
+                ):
                     if any(v[what] != here[RUNS[0]][what] for v in here.values()):
                         if what == "plan":
                             values = {name: plan_values(runs[name][1][i]) for name in runs}
@@ -192,22 +217,29 @@ def sample_jobs(protocol, trials: int) -> list[TrialJob]:
 def audit_protocol(protocol, source: str, trials: int = 3, workers: int = 2, on_run=None) -> AuditResult:
     """Run the sample three times and compare. ``on_run(name, n_jobs, seconds)`` is told of each run."""
     if protocol.dataset is not None or protocol.train is not None or protocol.classification is not None:
-        raise InputError(f"{source}: audit needs a trial protocol (conditions and policies); this one makes a "
-                         "dataset, trains or classifies")
+        raise InputError(
+            f"{source}: audit needs a trial protocol (conditions and policies); this one makes a "
+            "dataset, trains or classifies"
+        )
     if trials < 1:
         raise InputError(f"--trials must be at least 1 (got {trials})")
     if workers < 2:
-        raise InputError(f"--workers must be at least 2: the third run spreads the trials over worker processes "
-                         f"(got {workers})")
+        raise InputError(
+            f"--workers must be at least 2: the third run spreads the trials over worker processes (got {workers})"
+        )
     backend_cls = registry.backends.load(protocol.backend.name)
     if backend_cls.max_workers is not None and backend_cls.max_workers < 2:
-        raise InputError(f"{source}: backend {protocol.backend.name!r} runs {backend_cls.max_workers} trial at a "
-                         "time; the audit reruns trials across worker processes, which needs a simulator backend")
+        raise InputError(
+            f"{source}: backend {protocol.backend.name!r} runs {backend_cls.max_workers} trial at a "
+            "time; the audit reruns trials across worker processes, which needs a simulator backend"
+        )
     base_dir = Path(source).resolve().parent
     jobs = sample_jobs(protocol, trials)
     if len(jobs) < 2:
-        raise InputError(f"{source}: the audit needs at least 2 trials to spread over workers (the sample has "
-                         f"{len(jobs)}); raise --trials or the protocol's trials")
+        raise InputError(
+            f"{source}: the audit needs at least 2 trials to spread over workers (the sample has "
+            f"{len(jobs)}); raise --trials or the protocol's trials"
+        )
     workers = min(workers, len(jobs))
     results: dict[str, dict] = {}
     seconds = {}
@@ -238,20 +270,26 @@ def audit_protocol(protocol, source: str, trials: int = 3, workers: int = 2, on_
         for name, (trial, _, _) in runs.items():
             if trial.get("error"):
                 errors.append({"trial": job.key, "run": name, "error": trial["error"].splitlines()[0]})
-    return AuditResult(protocol.name, workers, [j.key for j in jobs], [*rows.values(), backend_row], differences,
-                       errors, seconds)
+    return AuditResult(
+        protocol.name, workers, [j.key for j in jobs], [*rows.values(), backend_row], differences, errors, seconds
+    )
 
 
 def audit_text(result: AuditResult) -> str:
     """The table per plugin, then what differs (the first difference of each plugin), then the verdict."""
-    lines = [f"audit of {result.protocol}: {len(result.jobs)} trials, each run {len(RUNS)} times ("
-             f"{', '.join(RUNS[:2])}, across {result.workers} workers)", "",
-             "| plugin | trials | attempts compared | identical | first differences | verdict |",
-             "|---|---|---|---|---|---|"]
+    lines = [
+        f"audit of {result.protocol}: {len(result.jobs)} trials, each run {len(RUNS)} times ("
+        f"{', '.join(RUNS[:2])}, across {result.workers} workers)",
+        "",
+        "| plugin | trials | attempts compared | identical | first differences | verdict |",
+        "|---|---|---|---|---|---|",
+    ]
     for r in result.rows:
         verdict = "differs under the same seed" if r.differences else "reproducible"
-        lines.append(f"| {r.plugin} | {r.trials} | {r.attempts_compared} | {r.attempts_identical} | {r.differences} "
-                     f"| {verdict} |")
+        lines.append(
+            f"| {r.plugin} | {r.trials} | {r.attempts_compared} | {r.attempts_identical} | {r.differences} "
+            f"| {verdict} |"
+        )
     shown = set()
     for d in result.differences:
         if d.plugin in shown:

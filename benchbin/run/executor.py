@@ -44,8 +44,16 @@ def _one_thread_per_worker() -> None:
 
 
 # modules a forkserver imports before it forks workers (importing them starts no Embree/TBB pool)
-_FORKSERVER_PRELOAD = ("numpy", "scipy.spatial", "trimesh", "pybullet", "benchbin.run.trial",
-                       "benchbin.backends.pybullet.backend", "benchbin.grasping.judge", "benchbin.dataset.generate")
+_FORKSERVER_PRELOAD = (
+    "numpy",
+    "scipy.spatial",
+    "trimesh",
+    "pybullet",
+    "benchbin.run.trial",
+    "benchbin.backends.pybullet.backend",
+    "benchbin.grasping.judge",
+    "benchbin.dataset.generate",
+)
 
 
 def start_method() -> str:
@@ -76,8 +84,9 @@ def _work(job):
     return _TASK(_CTX, job)
 
 
-def run_jobs(protocol, base_dir: Path, jobs: list, workers: int, executor: str = "local",
-             task=trial_task, ordered: bool = False) -> Iterator:
+def run_jobs(
+    protocol, base_dir: Path, jobs: list, workers: int, executor: str = "local", task=trial_task, ordered: bool = False
+) -> Iterator:
     if executor == "ray":
         yield from _ray_jobs(protocol, base_dir, jobs, workers, task, ordered)
         return

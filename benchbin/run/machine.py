@@ -37,5 +37,9 @@ def machine_info(cpuinfo_path: Path = Path("/proc/cpuinfo")) -> dict:
         model, isa = cpu_description(cpuinfo_path.read_text())
     except OSError:
         model, isa = None, None
-    return {"cpu": model or platform.processor() or None, "arch": platform.machine(), "cores": os.cpu_count(),
-            "isa": isa}
+    return {
+        "cpu": model or platform.processor() or None,
+        "arch": platform.machine(),
+        "cores": os.cpu_count(),
+        "isa": isa,
+    }

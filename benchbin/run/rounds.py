@@ -17,8 +17,10 @@ from __future__ import annotations
 from .jobs import TrialJob, trial_seed
 from .sequential import assess_pair
 
-TEST_NAME = ("a betting e-process on the paired per-trial differences (a uniform mixture of 20 bet sizes "
-             "per side; valid at any stopping time by Ville's inequality), Bonferroni across comparisons")
+TEST_NAME = (
+    "a betting e-process on the paired per-trial differences (a uniform mixture of 20 bet sizes "
+    "per side; valid at any stopping time by Ville's inequality), Bonferroni across comparisons"
+)
 
 
 def trial_value(trial: dict, attempts: list[dict], metric: str) -> float | None:
@@ -55,8 +57,11 @@ class SequentialPlan:
         trial order, and how many such trials were left out because one of the two errored."""
         diffs, excluded = [], 0
         t = 0
-        while (before is None or t < before) and (condition, t, self.reference) in values \
-                and (condition, t, policy) in values:
+        while (
+            (before is None or t < before)
+            and (condition, t, self.reference) in values
+            and (condition, t, policy) in values
+        ):
             a, b = values[(condition, t, policy)], values[(condition, t, self.reference)]
             if a is None or b is None:
                 excluded += 1
@@ -95,9 +100,18 @@ class SequentialPlan:
                 a = assess_pair(diffs, self.alpha_pair, self.spec.margin)
                 trials = len(diffs) + excluded
                 stopped_by = "test" if a.resolved else ("max_trials" if trials >= cap else None)
-                pairs.append({"condition": cond, "policy": p, "reference": self.reference, "trials": trials,
-                              "excluded_trials": excluded, "max_trials": cap, "stopped_by": stopped_by,
-                              **a.to_dict()})
+                pairs.append(
+                    {
+                        "condition": cond,
+                        "policy": p,
+                        "reference": self.reference,
+                        "trials": trials,
+                        "excluded_trials": excluded,
+                        "max_trials": cap,
+                        "stopped_by": stopped_by,
+                        **a.to_dict(),
+                    }
+                )
         ref_trials = {c: sum(1 for (cc, _, p) in values if cc == c and p == self.reference) for c in self.caps}
         return {
             "test": TEST_NAME,

@@ -39,8 +39,9 @@ def _git_commit() -> str | None:
     try:
         out = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5)
         if out.returncode == 0:
-            dirty = subprocess.run(["git", "-C", str(here), "status", "--porcelain"], capture_output=True,
-                                   text=True, timeout=5).stdout.strip()
+            dirty = subprocess.run(
+                ["git", "-C", str(here), "status", "--porcelain"], capture_output=True, text=True, timeout=5
+            ).stdout.strip()
             return out.stdout.strip() + ("+dirty" if dirty else "")
     except (OSError, subprocess.SubprocessError):
         pass
@@ -67,11 +68,20 @@ def _plugins(protocol) -> dict:
     out = {}
     for p in protocol.policy_entries():
         e = registry.policies.entry(p.name)
-        out[p.key] = {"policy": p.name, "entry_point": e.target, "distribution": e.distribution, "version": e.version,
-                      "config": _resolved_config(p)}
+        out[p.key] = {
+            "policy": p.name,
+            "entry_point": e.target,
+            "distribution": e.distribution,
+            "version": e.version,
+            "config": _resolved_config(p),
+        }
     e = registry.backends.entry(protocol.backend.name)
-    out["backend"] = {"name": protocol.backend.name, "entry_point": e.target, "distribution": e.distribution,
-                      "version": e.version}
+    out["backend"] = {
+        "name": protocol.backend.name,
+        "entry_point": e.target,
+        "distribution": e.distribution,
+        "version": e.version,
+    }
     return out
 
 
@@ -84,9 +94,19 @@ def progress_bar(enabled: bool, total: int, done: int, unit: str, desc: str):
     return tqdm(total=total, initial=done, unit=unit, file=sys.stderr, desc=desc, dynamic_ncols=True)
 
 
-def run_protocol(protocol, source: str, out_dir: Path, workers: int = 1, resume: bool = False,
-                 overrides: list[str] = (), progress: bool = True, backend_info: dict | None = None,
-                 executor: str = "local", record: bool = False, heaps=None) -> Path:
+def run_protocol(
+    protocol,
+    source: str,
+    out_dir: Path,
+    workers: int = 1,
+    resume: bool = False,
+    overrides: list[str] = (),
+    progress: bool = True,
+    backend_info: dict | None = None,
+    executor: str = "local",
+    record: bool = False,
+    heaps=None,
+) -> Path:
     """Run (or finish) a protocol into ``out_dir``. Returns the run directory. ``record`` (or the
     protocol's ``record``, or a resumed run that recorded) writes a replay of every trial; a
     protocol with ``sequential`` runs in rounds until its comparisons are decided. ``heaps`` (a
@@ -144,8 +164,13 @@ def run_protocol(protocol, source: str, out_dir: Path, workers: int = 1, resume:
     task = functools.partial(in_run_dir, task=task, run_dir=str(out_dir))
     limit = registry.backends.load(protocol.backend.name).max_workers
     if limit is not None and workers > limit:
-        log.warning("backend %r runs %d trial(s) at a time: using %d worker(s), not %d", protocol.backend.name,
-                    limit, limit, workers)
+        log.warning(
+            "backend %r runs %d trial(s) at a time: using %d worker(s), not %d",
+            protocol.backend.name,
+            limit,
+            limit,
+            workers,
+        )
         workers = limit
 
     def execute(batch: list) -> Iterator[tuple[dict, list[dict]]]:
@@ -186,8 +211,10 @@ def run_rounds(protocol, store: RunStore, execute) -> dict:
     by_uid: dict[str, list] = {}
     for a in run.attempts:
         by_uid.setdefault(a["trial_uid"], []).append(a)
-    values = {(t["condition"], t["trial"], t["policy"]): trial_value(t, by_uid.get(t["trial_uid"], []), metric)
-              for t in run.trials}
+    values = {
+        (t["condition"], t["trial"], t["policy"]): trial_value(t, by_uid.get(t["trial_uid"], []), metric)
+        for t in run.trials
+    }
     r = 0
     while batch := plan.round_jobs(r, values):
         for trial, attempts in execute(batch):

@@ -135,8 +135,9 @@ def assess_pair(d, alpha: float, margin: float | None = None, power: float = 0.8
     n = len(d)
     threshold = 1.0 / alpha
     if n == 0:
-        return PairAssessment(0, "undecided", 1.0, 1.0, threshold, None, None, None, None, None,
-                              [1.0, 1.0] if margin else None)
+        return PairAssessment(
+            0, "undecided", 1.0, 1.0, threshold, None, None, None, None, None, [1.0, 1.0] if margin else None
+        )
     log_e = log_e_process(d)
     hit = first_crossing(log_e, alpha)
     decision = "undecided"
@@ -154,10 +155,18 @@ def assess_pair(d, alpha: float, margin: float | None = None, power: float = 0.8
             hit, decision = max(a, b), "equivalent"
     ci = confidence_sequence(d, alpha)
     return PairAssessment(
-        trials=n, decision=decision, e_value=_exp(log_e[-1]), max_e_value=_exp(log_e.max()),
-        threshold=threshold, crossed_at=hit, mean_difference=float(np.mean(d)),
-        sd_difference=float(np.std(d, ddof=1)) if n > 1 else None, ci=list(ci) if ci else None,
-        fixed_design_trials=fixed_design_trials(d, alpha, power), equivalence_e_values=eq)
+        trials=n,
+        decision=decision,
+        e_value=_exp(log_e[-1]),
+        max_e_value=_exp(log_e.max()),
+        threshold=threshold,
+        crossed_at=hit,
+        mean_difference=float(np.mean(d)),
+        sd_difference=float(np.std(d, ddof=1)) if n > 1 else None,
+        ci=list(ci) if ci else None,
+        fixed_design_trials=fixed_design_trials(d, alpha, power),
+        equivalence_e_values=eq,
+    )
 
 
 def _exp(log_value: float) -> float:

@@ -45,7 +45,9 @@ def plan_within(policy, obs, timeout_s: float | None):
     if not done.wait(timeout_s):
         raise PlanTimeoutError(
             f"plan timed out after {timeout_s:g} s (timing.plan_timeout_s); the call was abandoned and the "
-            "policy is rebuilt for the next attempt", abandoned=True)
+            "policy is rebuilt for the next attempt",
+            abandoned=True,
+        )
     if "exc" in box:
         raise box["exc"]
     return box["plan"]

@@ -102,8 +102,9 @@ def _random_state(policy) -> dict | None:
     return get() if get is not None else None
 
 
-def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None,
-              on_observe=None) -> tuple[TrialRecord, list[AttemptRecord]]:
+def run_trial(
+    ctx: TrialContext, job: TrialJob, on_attempt=None, on_observe=None
+) -> tuple[TrialRecord, list[AttemptRecord]]:
     """Run one trial, and then tell the backend it ended (``end_trial``: a rig gives its cell back)
     once its record is made; not when the trial stops unfinished (BackendUnavailable), so that
     ``--resume`` continues it."""
@@ -119,8 +120,9 @@ def run_trial(ctx: TrialContext, job: TrialJob, on_attempt=None,
     return record, attempts
 
 
-def _run_trial(ctx: TrialContext, job: TrialJob, on_attempt, on_observe,
-               began: list) -> tuple[TrialRecord, list[AttemptRecord]]:
+def _run_trial(
+    ctx: TrialContext, job: TrialJob, on_attempt, on_observe, began: list
+) -> tuple[TrialRecord, list[AttemptRecord]]:
     """Run one trial. ``on_attempt(obs, plan, outcome, record)``, when given, sees every attempt
     with the observation it was planned on (dataset generation records crops from it).
     ``on_observe(step, obs, backend)``, when given, sees every observation before the policy plans
@@ -135,9 +137,23 @@ def _run_trial(ctx: TrialContext, job: TrialJob, on_attempt, on_observe,
     names: list[str] = []
 
     def trial_record(reason: str, n0: int, n_now: int, error: str | None = None, info=None) -> TrialRecord:
-        return TrialRecord(job.key, uid, job.condition, job.trial, job.policy, job.seed, names, n0, n_now,
-                           len(attempts), sum(a.success for a in attempts), reason,
-                           time.perf_counter() - t_start, error, info or {})
+        return TrialRecord(
+            job.key,
+            uid,
+            job.condition,
+            job.trial,
+            job.policy,
+            job.seed,
+            names,
+            n0,
+            n_now,
+            len(attempts),
+            sum(a.success for a in attempts),
+            reason,
+            time.perf_counter() - t_start,
+            error,
+            info or {},
+        )
 
     try:
         objset = ctx.object_set(cond)
@@ -167,8 +183,9 @@ def _run_trial(ctx: TrialContext, job: TrialJob, on_attempt, on_observe,
         return trial_record("error", len(names), len(names), f"{type(exc).__name__}: {exc}"), attempts
     except Exception as exc:
         ctx.drop_backend()
-        return trial_record("error", len(names), len(names),
-                            f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=5)}"), attempts
+        return trial_record(
+            "error", len(names), len(names), f"{type(exc).__name__}: {exc}\n{traceback.format_exc(limit=5)}"
+        ), attempts
     n0 = backend.num_objects()
     info = {"backend": dict(getattr(backend, "stats", {})), "friction": heap.friction, **heap_info}
     if journal is not None:  # a resumed trial goes on from the attempts it already made
@@ -178,8 +195,7 @@ def _run_trial(ctx: TrialContext, job: TrialJob, on_attempt, on_observe,
             policy.set_random_state(journal.policy_state)  # its draws go on where they stopped
     while True:
         n_before = backend.num_objects()
-        reason = stop.check(n_before, len(attempts), stop.failures(attempts),
-                            attempts[-1].reason if attempts else None)
+        reason = stop.check(n_before, len(attempts), stop.failures(attempts), attempts[-1].reason if attempts else None)
         if reason:
             return trial_record(reason, n0, n_before, info=info), attempts
         if policy.needs_state:
@@ -218,14 +234,31 @@ def _run_trial(ctx: TrialContext, job: TrialJob, on_attempt, on_observe,
             msg = f"backend failed: {type(exc).__name__}: {exc}"
             return trial_record("error", n0, n_before, msg, info), attempts
         ok_plan = plan if error is None else None
-        attempts.append(AttemptRecord(
-            job.key, uid, job.condition, job.trial, job.policy, len(attempts),
-            ok_plan.to_dict() if ok_plan is not None else None,
-            float(ok_plan.q) if ok_plan is not None else None,
-            plan_time, bool(outcome.success), outcome.reason, outcome.n_lifted, n_before, n_after,
-            exec_time, error, {**outcome.info, **({"lifted": outcome.lifted} if outcome.lifted else {}),
-                               **({"depth_scale": obs.info["depth_scale"]} if "depth_scale" in obs.info else {})},
-        ))
+        attempts.append(
+            AttemptRecord(
+                job.key,
+                uid,
+                job.condition,
+                job.trial,
+                job.policy,
+                len(attempts),
+                ok_plan.to_dict() if ok_plan is not None else None,
+                float(ok_plan.q) if ok_plan is not None else None,
+                plan_time,
+                bool(outcome.success),
+                outcome.reason,
+                outcome.n_lifted,
+                n_before,
+                n_after,
+                exec_time,
+                error,
+                {
+                    **outcome.info,
+                    **({"lifted": outcome.lifted} if outcome.lifted else {}),
+                    **({"depth_scale": obs.info["depth_scale"]} if "depth_scale" in obs.info else {}),
+                },
+            )
+        )
         if journal is not None:
             journal.record(attempts[-1], _random_state(policy))
         if on_attempt is not None:
@@ -237,14 +270,20 @@ def _run_trial(ctx: TrialContext, job: TrialJob, on_attempt, on_observe,
             if feedback is not None and not abandoned:
                 feedback(ok_plan, bool(outcome.success))
         except Exception as exc:
-            return trial_record("error", n0, n_after, f"policy {job.policy!r} failed in feedback: "
-                                f"{type(exc).__name__}: {exc}", info), attempts
+            return trial_record(
+                "error", n0, n_after, f"policy {job.policy!r} failed in feedback: {type(exc).__name__}: {exc}", info
+            ), attempts
         if abandoned:  # its plan still runs on a thread: the next attempt plans with a new policy object
             try:
                 policy = replace_policy(ctx, job, len(attempts) - 1)
             except Exception as exc:
-                return trial_record("error", n0, n_after, f"policy could not be rebuilt after a plan timeout: "
-                                    f"{type(exc).__name__}: {exc}", info), attempts
+                return trial_record(
+                    "error",
+                    n0,
+                    n_after,
+                    f"policy could not be rebuilt after a plan timeout: {type(exc).__name__}: {exc}",
+                    info,
+                ), attempts
         try:  # once the attempt is recorded: a camera failing now loses no pick
             obs = backend.observe() if n_after else None
         except BackendUnavailable:

@@ -45,13 +45,35 @@ class WallBox:
         s = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
         T = self.pose()
         verts = (s * self.half) @ T[:3, :3].T + T[:3, 3]
-        faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
-                          [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]], dtype=np.int32)
+        faces = np.array(
+            [
+                [0, 1, 3],
+                [0, 3, 2],
+                [4, 6, 7],
+                [4, 7, 5],
+                [0, 4, 5],
+                [0, 5, 1],
+                [2, 3, 7],
+                [2, 7, 6],
+                [0, 2, 6],
+                [0, 6, 4],
+                [1, 5, 7],
+                [1, 7, 3],
+            ],
+            dtype=np.int32,
+        )
         return verts, faces
 
 
-def walls(inner_x: float, inner_y: float, height: float, thickness: float, xy=(0.0, 0.0), yaw: float = 0.0,
-          name: str = "bin wall") -> list[WallBox]:
+def walls(
+    inner_x: float,
+    inner_y: float,
+    height: float,
+    thickness: float,
+    xy=(0.0, 0.0),
+    yaw: float = 0.0,
+    name: str = "bin wall",
+) -> list[WallBox]:
     """Four walls around an inner floor inner_x by inner_y (bin frame: centre ``xy``, turned ``yaw``);
     the walls along x are long enough to close the corners."""
     R = rot_z(yaw)[:2, :2]
@@ -72,8 +94,14 @@ def walls(inner_x: float, inner_y: float, height: float, thickness: float, xy=(0
 
 def bin_walls(spec) -> list[WallBox]:
     """The walls of a ``sim.bin`` spec (BinSpec)."""
-    return walls(spec.inner_size_m[0], spec.inner_size_m[1], spec.wall_height_m, spec.wall_thickness_m,
-                 spec.pose.xy_m, math.radians(spec.pose.yaw_deg))
+    return walls(
+        spec.inner_size_m[0],
+        spec.inner_size_m[1],
+        spec.wall_height_m,
+        spec.wall_thickness_m,
+        spec.pose.xy_m,
+        math.radians(spec.pose.yaw_deg),
+    )
 
 
 def clip_to_bin(spec, half_range: tuple[float, float]) -> tuple[float, float]:

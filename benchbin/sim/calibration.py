@@ -24,8 +24,9 @@ BAND = 0.2
 MIN_PIXELS = 500
 
 
-def depth_scale(observed: np.ndarray, expected: np.ndarray, heap_mask: np.ndarray, band: float = BAND,
-                min_pixels: int = MIN_PIXELS) -> float | None:
+def depth_scale(
+    observed: np.ndarray, expected: np.ndarray, heap_mask: np.ndarray, band: float = BAND, min_pixels: int = MIN_PIXELS
+) -> float | None:
     """The image's scale factor on the background (see the module docstring), or None."""
     ok = (expected > 0) & (observed > 0) & ~np.asarray(heap_mask, dtype=bool)
     r = observed[ok] / expected[ok]

@@ -26,8 +26,12 @@ class StopRule:
     @classmethod
     def from_spec(cls, stop) -> "StopRule":
         """The rule of a protocol's ``stop`` section."""
-        return cls(stop.consecutive_failures, stop.max_attempts, getattr(stop, "no_grasp", None) == "end",
-                   stop.failures_on == "same_object")
+        return cls(
+            stop.consecutive_failures,
+            stop.max_attempts,
+            getattr(stop, "no_grasp", None) == "end",
+            stop.failures_on == "same_object",
+        )
 
     def failures(self, attempts) -> int:
         """The count the rule compares with K after these attempts (AttemptRecords, in order): the

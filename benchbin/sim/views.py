@@ -53,13 +53,17 @@ def view_spheres(camera, sim) -> list[tuple[np.ndarray, float, float, float]]:
         n = camera.view_count or VGN_VIEWS
         target = np.array([0.0, 0.0, -VGN_TABLE_HEIGHT_M])
         return [(target, 2 * s, math.pi / 6, 2 * math.pi * k / n) for k in range(n)]
-    return [(np.asarray(v.target_m, dtype=float), v.distance_m, math.radians(v.polar_deg), math.radians(v.azimuth_deg))
-            for v in views]
+    return [
+        (np.asarray(v.target_m, dtype=float), v.distance_m, math.radians(v.polar_deg), math.radians(v.azimuth_deg))
+        for v in views
+    ]
 
 
 def fixed_views(camera, sim, intrinsics) -> list[CameraSample] | None:
     """The views of ``camera.views`` with the episode's intrinsics (None when unset: one sampled camera)."""
     if camera.views is None:
         return None
-    return [CameraSample(on_sphere(t, r, th, ph), intrinsics, float(r), float(th), float(ph))
-            for t, r, th, ph in view_spheres(camera, sim)]
+    return [
+        CameraSample(on_sphere(t, r, th, ph), intrinsics, float(r), float(th), float(ph))
+        for t, r, th, ph in view_spheres(camera, sim)
+    ]

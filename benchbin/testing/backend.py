@@ -34,8 +34,15 @@ from ..sim.heap import HeapSpec, sample_heap
 from ..types import CameraIntrinsics, Grasp3D, Observation, Outcome
 
 BOX = "box_30x40x60"  # primitives: 30 x 40 mm across, 60 mm tall (stands on its 30 x 40 face)
-OUTCOME_REASONS = {"success", "missed", "slipped", "collision", "invalid_grasp", "epsilon_below_threshold",
-                   "load_not_held"}
+OUTCOME_REASONS = {
+    "success",
+    "missed",
+    "slipped",
+    "collision",
+    "invalid_grasp",
+    "epsilon_below_threshold",
+    "load_not_held",
+}
 LEAK_RESETS = 100
 LEAK_WARMUP = 10
 LEAK_RSS_MB = 25.0  # resident memory growth allowed over LEAK_RESETS resets after the warm-up (a kept PhysX
@@ -57,10 +64,14 @@ class Harness:
 
     def protocol(self, execution: str = "dynamic", **sections) -> Protocol:
         spec = {
-            "benchbin": 1, "name": "conformance", "seed": 3, "objects": {"set": "primitives"},
+            "benchbin": 1,
+            "name": "conformance",
+            "seed": 3,
+            "objects": {"set": "primitives"},
             "backend": {"name": self.name, "execution": execution, "params": self.params},
             "camera": {"width_px": 160, "height_px": 120, "focal_px": [130.0, 132.5]},
-            "conditions": [{"name": "c", "heap": {"count": 3}, "trials": 1}], "policies": ["random"],
+            "conditions": [{"name": "c", "heap": {"count": 3}, "trials": 1}],
+            "policies": ["random"],
         }
         spec.update(sections)
         return Protocol.model_validate(spec)
@@ -77,8 +88,14 @@ class Harness:
     def placed(self, protocol: Protocol, names: list[str], xys: list, seed: int = 0) -> tuple[HeapSpec, list]:
         """A heap of the named objects dropped upright at the given planar positions."""
         cam = sample_camera(protocol.camera, np.random.default_rng(seed))
-        heap = HeapSpec(seed, list(names), [np.asarray(xy, dtype=float) for xy in xys],
-                        [np.array([0.0, 0.0, 0.0, 1.0]) for _ in names], 0.5, cam)
+        heap = HeapSpec(
+            seed,
+            list(names),
+            [np.asarray(xy, dtype=float) for xy in xys],
+            [np.array([0.0, 0.0, 0.0, 1.0]) for _ in names],
+            0.5,
+            cam,
+        )
         return heap, [self.objects.asset(n) for n in names]
 
     def close(self) -> None:
@@ -95,12 +112,14 @@ def _check_observation(obs, where: str) -> None:
     assert isinstance(obs, Observation), f"{where} returned {type(obs).__name__}, expected Observation"
     assert isinstance(obs.intrinsics, CameraIntrinsics), f"{where}: intrinsics is {type(obs.intrinsics).__name__}"
     shape = (obs.intrinsics.height, obs.intrinsics.width)
-    assert isinstance(obs.depth, np.ndarray) and obs.depth.shape == shape, \
+    assert isinstance(obs.depth, np.ndarray) and obs.depth.shape == shape, (
         f"{where}: depth has shape {getattr(obs.depth, 'shape', None)}, the intrinsics say {shape}"
+    )
     assert obs.depth.dtype == np.float32, f"{where}: depth is {obs.depth.dtype}, expected float32 metres"
     assert np.isfinite(obs.depth).all() and (obs.depth >= 0).all(), f"{where}: depth has NaN, inf or negative values"
-    assert obs.camera_pose is not None and np.asarray(obs.camera_pose).shape == (4, 4), \
+    assert obs.camera_pose is not None and np.asarray(obs.camera_pose).shape == (4, 4), (
         f"{where}: camera_pose must be a 4x4 world_T_camera"
+    )
     if obs.segmask is not None:
         assert obs.segmask.shape == shape and obs.segmask.dtype == bool, f"{where}: segmask must be a bool image"
 
@@ -129,8 +148,9 @@ def check_contract(h: Harness) -> None:
     info = b.info()
     assert isinstance(info, BackendInfo), f"info() returned {type(info).__name__}"
     assert info.name == h.name and info.execution == "dynamic", f"info() says {info.name!r}/{info.execution!r}"
-    assert all(isinstance(getattr(info, f), str) and getattr(info, f) for f in ("engine", "version", "renderer")), \
+    assert all(isinstance(getattr(info, f), str) and getattr(info, f) for f in ("engine", "version", "renderer")), (
         "info() needs engine, version and renderer strings"
+    )
     if cls.grants_state:
         st = b.state()
         assert isinstance(st, SceneState) and len(st.objects) == n, "state() must list every object in the heap"
@@ -150,8 +170,9 @@ def check_same_seed_same_heap(h: Harness) -> None:
     o1 = b1.reset(heap, assets)
     b2.reset(other, other_assets)  # history must not matter
     o2 = b2.reset(heap, assets)
-    assert np.array_equal(o1.camera_pose, heap.camera.pose) and o1.intrinsics == heap.camera.intrinsics, \
+    assert np.array_equal(o1.camera_pose, heap.camera.pose) and o1.intrinsics == heap.camera.intrinsics, (
         "the observation's camera is not the heap spec's"
+    )
     assert np.array_equal(o1.camera_pose, o2.camera_pose) and o1.intrinsics == o2.intrinsics, "camera differs"
     assert b1.num_objects() == b2.num_objects(), f"{b1.num_objects()} vs {b2.num_objects()} objects"
     if type(b1).grants_state:
@@ -211,8 +232,9 @@ def check_box_grasp_succeeds(h: Harness) -> None:
         _check_outcome(out, f"{execution}: execute(a grasp through the box)")
         assert out.success, f"{execution}: a grasp through the centre of an isolated box gave {out.reason!r} {out.info}"
         # a backend that names the attempt's target (stop.failures_on: same_object) names the box
-        assert out.info.get("target", assets[0].name) == assets[0].name, \
+        assert out.info.get("target", assets[0].name) == assets[0].name, (
             f"{execution}: the grasp on the box names the target {out.info['target']!r}"
+        )
         assert out.n_lifted == 1 and b.num_objects() == 0, f"{execution}: the box did not leave the heap"
 
 
@@ -272,9 +294,12 @@ def check_resets_do_not_leak(h: Harness) -> None:
     gc.collect()
     rss1, handles1, objects1 = _rss_mb(), _threads_and_fds(), len(gc.get_objects())
     if handles0 is not None:
-        assert handles1 == handles0, f"(threads, open files) went from {handles0} to {handles1} over {LEAK_RESETS} resets"
-    assert objects1 - objects0 < LEAK_RESETS, \
+        assert handles1 == handles0, (
+            f"(threads, open files) went from {handles0} to {handles1} over {LEAK_RESETS} resets"
+        )
+    assert objects1 - objects0 < LEAK_RESETS, (
         f"{objects1 - objects0} more live Python objects after {LEAK_RESETS} resets"
+    )
     if rss0 is not None:
         assert rss1 - rss0 < LEAK_RSS_MB, f"resident memory grew {rss1 - rss0:.1f} MB over {LEAK_RESETS} resets"
 
@@ -289,13 +314,17 @@ def check_views(h: Harness) -> None:
     for where, obs in (("reset()", b.reset(heap, assets)), ("observe()", b.observe())):
         got = obs.all_views()
         assert len(got) == 2, f"{where}: {len(got)} views, the protocol asks for 2"
-        assert got[0].depth is obs.depth or np.array_equal(got[0].depth, obs.depth), \
+        assert got[0].depth is obs.depth or np.array_equal(got[0].depth, obs.depth), (
             f"{where}: the first view is not the observation's own image"
+        )
         for i, (v, spec) in enumerate(zip(got, heap.views)):
-            assert v.camera_pose is not None and np.allclose(v.camera_pose, spec.pose, atol=1e-9), \
+            assert v.camera_pose is not None and np.allclose(v.camera_pose, spec.pose, atol=1e-9), (
                 f"{where}: view {i} is not at the heap spec's pose"
+            )
             shape = (v.intrinsics.height, v.intrinsics.width)
-            assert v.depth.shape == shape and v.depth.dtype == np.float32, f"{where}: view {i} depth is not {shape} float32"
+            assert v.depth.shape == shape and v.depth.dtype == np.float32, (
+                f"{where}: view {i} depth is not {shape} float32"
+            )
             assert np.isfinite(v.depth).all() and (v.depth > 0).mean() > 0.5, f"{where}: view {i} sees no table"
 
 
@@ -305,8 +334,11 @@ def check_bin(h: Harness) -> None:
     from ..sim.bins import bin_walls
 
     spec = {"inner_size_m": [0.16, 0.12], "wall_height_m": 0.08, "pose": {"xy_m": [0.01, -0.01], "yaw_deg": 10.0}}
-    b = h.backend(sim={"bin": spec}, noise={"enabled": False},
-                  camera={**h.protocol().camera.model_dump(exclude_none=True), "views": [{"distance_m": 0.6, "polar_deg": 0.0}]})
+    b = h.backend(
+        sim={"bin": spec},
+        noise={"enabled": False},
+        camera={**h.protocol().camera.model_dump(exclude_none=True), "views": [{"distance_m": 0.6, "polar_deg": 0.0}]},
+    )
     walls = bin_walls(b.protocol.sim.bin)
     inner = walls[2].pose()  # the +x wall's frame: a box dropped 3 cm inside it, falling against it
     drop = (inner @ np.array([-0.0325, 0.0, 0.0, 1.0]))[:2]
@@ -321,8 +353,9 @@ def check_bin(h: Harness) -> None:
     for w in walls:
         top = T[:3, :3] @ (w.center + np.array([0.0, 0.0, w.half[2]])) + T[:3, 3]
         u, v = (int(round(x)) for x in obs.intrinsics.project(top[None])[0])
-        assert abs(float(obs.depth[v, u]) - top[2]) < 0.002, \
+        assert abs(float(obs.depth[v, u]) - top[2]) < 0.002, (
             f"{w.name}: depth {obs.depth[v, u]:.3f} m where its top is {top[2]:.3f} m from the camera"
+        )
         assert obs.segmask is None or not obs.segmask[v, u], f"{w.name} is in the segmask"
     if type(b).grants_state:
         st = b.state()
@@ -382,5 +415,7 @@ def run_check(name: str, check: str, params: dict | None = None) -> str | None:
 def check_backend(name: str, params: dict | None = None) -> dict[str, str]:
     """Run every conformance check on the registered backend ``name`` (with ``backend.params``
     ``params``). Returns {check: "ok" or "skipped: why"}; raises AssertionError on the first failure."""
-    return {check: "ok" if (why := run_check(name, check, params)) is None else f"skipped: {why}"
-            for check in BACKEND_CHECKS}
+    return {
+        check: "ok" if (why := run_check(name, check, params)) is None else f"skipped: {why}"
+        for check in BACKEND_CHECKS
+    }

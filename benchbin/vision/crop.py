@@ -23,8 +23,9 @@ CROP_PX = 96
 OUT_PX = 32
 
 
-def grasp_crops(depth: np.ndarray, centers_px: np.ndarray, angles_rad: np.ndarray, out_px: int = OUT_PX,
-                crop_px: int = CROP_PX) -> np.ndarray:
+def grasp_crops(
+    depth: np.ndarray, centers_px: np.ndarray, angles_rad: np.ndarray, out_px: int = OUT_PX, crop_px: int = CROP_PX
+) -> np.ndarray:
     """(n, out_px, out_px) float32 crops of ``depth`` (H, W) centred on ``centers_px`` ((n, 2) as
     (u, v)) with each grasp axis (image angle, radians) along the middle row.
 

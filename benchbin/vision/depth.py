@@ -47,9 +47,7 @@ def check_depth(depth, intrinsics: CameraIntrinsics | None = None, source: str =
     sub = grid[grid > 0]
     med = float(np.median(sub if sub.size else d[valid]))
     if med > MAX_DEPTH_M:
-        raise DepthImageError(
-            f"{source}: median depth {med:.4g} is not in metres (millimetres? divide by 1000)"
-        )
+        raise DepthImageError(f"{source}: median depth {med:.4g} is not in metres (millimetres? divide by 1000)")
     if valid.mean() < 0.05:
         raise DepthImageError(f"{source}: only {100 * valid.mean():.1f}% of pixels have depth")
     return d

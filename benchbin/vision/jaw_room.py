@@ -31,8 +31,9 @@ SAMPLES_ALONG = 7  # and along it
 
 
 @functools.lru_cache(maxsize=16)
-def footprint_offsets(opening_m: float, thickness_m: float, breadth_m: float,
-                      inner_margin_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def footprint_offsets(
+    opening_m: float, thickness_m: float, breadth_m: float, inner_margin_m: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
     """Metres along the grasp axis and across it (each (2 S,), read-only: jaw 0's S samples, then
     jaw 1's) of the footprint sample points of both jaws, S = SAMPLES_ALONG x SAMPLES_ACROSS."""
     span = thickness_m + inner_margin_m
@@ -51,34 +52,52 @@ def _footprint_uv(centers_px, angles_rad, depth_m, opening_m, intr, thickness_m,
     ang = np.asarray(angles_rad, dtype=np.float64).reshape(-1)
     z = np.asarray(depth_m, dtype=np.float64).reshape(-1)
     px = intr.fx / np.maximum(z, 1e-6)
-    along, across = footprint_offsets(float(opening_m), float(thickness_m), float(breadth_m),
-                                      float(inner_margin_m))
+    along, across = footprint_offsets(float(opening_m), float(thickness_m), float(breadth_m), float(inner_margin_m))
     pc, ps = (px * np.cos(ang))[:, None], (px * np.sin(ang))[:, None]
     u = c[:, 0, None] + pc * along - ps * across
     v = c[:, 1, None] + ps * along + pc * across
     return u, v, px, z
 
 
-def jaw_footprints(centers_px: np.ndarray, angles_rad: np.ndarray, depth_m: np.ndarray, opening_m: float,
-                   intr: CameraIntrinsics, thickness_m: float, breadth_m: float,
-                   inner_margin_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def jaw_footprints(
+    centers_px: np.ndarray,
+    angles_rad: np.ndarray,
+    depth_m: np.ndarray,
+    opening_m: float,
+    intr: CameraIntrinsics,
+    thickness_m: float,
+    breadth_m: float,
+    inner_margin_m: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
     """Footprint sample points (n, 2, S, 2) as (u, v) for both jaws of n grasps (jaw 0 on the -axis
     side), S = SAMPLES_ALONG x SAMPLES_ACROSS, and the pixels-per-metre scale (n,) at each grasp's depth.
     ``inner_margin_m`` widens each footprint toward the grasp centre (a jaw grazing an object by a
     fraction of a pixel is a collision to the simulator's judge)."""
-    u, v, px, _ = _footprint_uv(centers_px, angles_rad, depth_m, opening_m, intr, thickness_m, breadth_m,
-                                inner_margin_m)
+    u, v, px, _ = _footprint_uv(
+        centers_px, angles_rad, depth_m, opening_m, intr, thickness_m, breadth_m, inner_margin_m
+    )
     return np.stack([u, v], axis=-1).reshape(len(px), 2, -1, 2), px
 
 
-def obstructed_fractions(depth: np.ndarray, centers_px: np.ndarray, angles_rad: np.ndarray, depth_m: np.ndarray,
-                         opening_m: float, intr: CameraIntrinsics, thickness_m: float, breadth_m: float,
-                         tip_beyond_m: float, margin_m: float = 0.0, inner_margin_m: float = 0.0) -> np.ndarray:
+def obstructed_fractions(
+    depth: np.ndarray,
+    centers_px: np.ndarray,
+    angles_rad: np.ndarray,
+    depth_m: np.ndarray,
+    opening_m: float,
+    intr: CameraIntrinsics,
+    thickness_m: float,
+    breadth_m: float,
+    tip_beyond_m: float,
+    margin_m: float = 0.0,
+    inner_margin_m: float = 0.0,
+) -> np.ndarray:
     """(n, 2) fraction of each jaw's valid footprint pixels that show a surface nearer than the
     jaw's tip + ``margin_m``. Footprint samples outside the image count as free. (Called on
     hundreds of grasps per plan: the sample points stay flat (n, 2 S) and are rounded in place.)"""
-    u, v, px, z = _footprint_uv(centers_px, angles_rad, depth_m, opening_m, intr, thickness_m, breadth_m,
-                                inner_margin_m)
+    u, v, px, z = _footprint_uv(
+        centers_px, angles_rad, depth_m, opening_m, intr, thickness_m, breadth_m, inner_margin_m
+    )
     h, w = depth.shape
     np.rint(u, out=u)
     np.rint(v, out=v)
@@ -97,12 +116,31 @@ def obstructed_fractions(depth: np.ndarray, centers_px: np.ndarray, angles_rad: 
     return np.where(n_valid > 0, n_hit / np.maximum(n_valid, 1), 0.0)
 
 
-def jaws_free(depth: np.ndarray, centers_px: np.ndarray, angles_rad: np.ndarray, depth_m: np.ndarray,
-              opening_m: float, intr: CameraIntrinsics, gripper, margin_m: float = 0.0,
-              max_fraction: float = 0.02, inner_margin_m: float = 0.0) -> np.ndarray:
+def jaws_free(
+    depth: np.ndarray,
+    centers_px: np.ndarray,
+    angles_rad: np.ndarray,
+    depth_m: np.ndarray,
+    opening_m: float,
+    intr: CameraIntrinsics,
+    gripper,
+    margin_m: float = 0.0,
+    max_fraction: float = 0.02,
+    inner_margin_m: float = 0.0,
+) -> np.ndarray:
     """(n,) bool: both jaws of each grasp have room (see the module docstring); ``gripper`` is a
     ``GripperSpec`` (finger thickness, breadth and tip)."""
-    frac = obstructed_fractions(depth, centers_px, angles_rad, depth_m, opening_m, intr,
-                                gripper.finger_thickness_m, gripper.finger_breadth_m,
-                                gripper.finger_tip_beyond_m, margin_m, inner_margin_m)
+    frac = obstructed_fractions(
+        depth,
+        centers_px,
+        angles_rad,
+        depth_m,
+        opening_m,
+        intr,
+        gripper.finger_thickness_m,
+        gripper.finger_breadth_m,
+        gripper.finger_tip_beyond_m,
+        margin_m,
+        inner_margin_m,
+    )
     return (frac <= max_fraction).all(axis=1)

@@ -12,8 +12,9 @@ import numpy as np
 from ..types import CameraIntrinsics
 
 
-def fit_table_plane(points: np.ndarray, rng: np.random.Generator, iterations: int = 200,
-                    inlier_m: float = 0.004) -> tuple[np.ndarray, float]:
+def fit_table_plane(
+    points: np.ndarray, rng: np.random.Generator, iterations: int = 200, inlier_m: float = 0.004
+) -> tuple[np.ndarray, float]:
     """Plane (unit normal n, offset d) with n·x + d = 0, normal pointing toward the camera (d > 0)."""
     best, best_count = None, -1
     n_pts = len(points)
@@ -39,8 +40,13 @@ def fit_table_plane(points: np.ndarray, rng: np.random.Generator, iterations: in
     return n, float(d)
 
 
-def above_table_mask(depth: np.ndarray, intrinsics: CameraIntrinsics, rng: np.random.Generator,
-                     threshold_m: float = 0.01, max_points: int = 4000) -> np.ndarray:
+def above_table_mask(
+    depth: np.ndarray,
+    intrinsics: CameraIntrinsics,
+    rng: np.random.Generator,
+    threshold_m: float = 0.01,
+    max_points: int = 4000,
+) -> np.ndarray:
     valid = depth > 0
     pts = intrinsics.deproject(depth)
     vv, uu = np.nonzero(valid)

@@ -118,13 +118,21 @@ class Child:
     """``command`` run with exactly ``env`` (None: benchbin's environment) in ``cwd``; ``redactor``
     cleans what is quoted from it (None: only the rig token's current value is redacted)."""
 
-    def __init__(self, command: list[str], env: dict | None = None, cwd: str | None = None,
-                 redactor: Redactor | None = None):
+    def __init__(
+        self, command: list[str], env: dict | None = None, cwd: str | None = None, redactor: Redactor | None = None
+    ):
         self.command = list(command)
         self.redactor = redactor if redactor is not None else Redactor()
-        self.proc = subprocess.Popen(self.command, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                     stderr=subprocess.PIPE, env=env, cwd=cwd, bufsize=0,
-                                     start_new_session=True)
+        self.proc = subprocess.Popen(
+            self.command,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            env=env,
+            cwd=cwd,
+            bufsize=0,
+            start_new_session=True,
+        )
         self._in = self.proc.stdin.fileno()
         self._out = self.proc.stdout.fileno()
         os.set_blocking(self._in, False)
@@ -193,17 +201,19 @@ class Child:
             left = deadline - time.monotonic()
             if left <= 0:
                 why = self._left_open("stdin") or "the child stopped reading its stdin"
-                raise ChildFailed(f"timed out after {limit} writing {what} ({pos} of {len(view)} bytes "
-                                  f"taken: {why})", timed_out=True)
+                raise ChildFailed(
+                    f"timed out after {limit} writing {what} ({pos} of {len(view)} bytes taken: {why})", timed_out=True
+                )
             readable, writable, _ = select.select([] if self._eof else [self._out], [self._in], [], left)
             if readable:
                 self._read_some()
             if writable:
                 try:
-                    pos += os.write(self._in, view[pos:pos + _CHUNK])
+                    pos += os.write(self._in, view[pos : pos + _CHUNK])
                 except BrokenPipeError:
-                    raise ChildFailed(f"the child {self.exit_description(self._exit_wait(deadline))} while "
-                                      f"benchbin wrote {what}") from None
+                    raise ChildFailed(
+                        f"the child {self.exit_description(self._exit_wait(deadline))} while benchbin wrote {what}"
+                    ) from None
                 except BlockingIOError:
                     pass
 
@@ -220,17 +230,26 @@ class Child:
     def _read_exact(self, n: int, deadline: float, what: str, limit: str, start: int) -> bytes:
         while len(self._buf) < n:
             if self._eof:  # all the child wrote: nothing was cut off its end
-                got = (f" after {len(self._buf) + start} byte(s) of it: {self._preview(self._buf, cut_end=False)}"
-                       if self._buf or start else "")
-                raise ChildFailed(f"the child {self.exit_description(self._exit_wait(deadline))} before it "
-                                  f"answered {what}{got}")
+                got = (
+                    f" after {len(self._buf) + start} byte(s) of it: {self._preview(self._buf, cut_end=False)}"
+                    if self._buf or start
+                    else ""
+                )
+                raise ChildFailed(
+                    f"the child {self.exit_description(self._exit_wait(deadline))} before it answered {what}{got}"
+                )
             left = deadline - time.monotonic()
             if left <= 0:
                 gone = self._left_open("stdout")
-                got = (f"; {len(self._buf) + start} byte(s) of a reply came: {self._preview(self._buf)}"
-                       if self._buf or start else "")
-                raise ChildFailed(f"timed out after {limit} waiting for the reply to {what}"
-                                  f"{f' ({gone})' if gone else ''}{got}", timed_out=True)
+                got = (
+                    f"; {len(self._buf) + start} byte(s) of a reply came: {self._preview(self._buf)}"
+                    if self._buf or start
+                    else ""
+                )
+                raise ChildFailed(
+                    f"timed out after {limit} waiting for the reply to {what}{f' ({gone})' if gone else ''}{got}",
+                    timed_out=True,
+                )
             if select.select([self._out], [], [], left)[0]:
                 self._read_some()
         out = bytes(self._buf[:n])
@@ -243,9 +262,11 @@ class Child:
         (n,) = LENGTH.unpack(head)
         if n > MAX_REPLY_BYTES:
             self._read_some()
-            raise ReplyError(f"the reply to {what} is not a frame: its length prefix says {n} bytes (over the "
-                             f"{MAX_REPLY_BYTES}-byte limit); the child wrote {self._preview(head + bytes(self._buf))}"
-                             ". Only frames may go to stdout: write logs to stderr")
+            raise ReplyError(
+                f"the reply to {what} is not a frame: its length prefix says {n} bytes (over the "
+                f"{MAX_REPLY_BYTES}-byte limit); the child wrote {self._preview(head + bytes(self._buf))}"
+                ". Only frames may go to stdout: write logs to stderr"
+            )
         return decode_reply(self._read_exact(n, deadline, what, limit, LENGTH.size), redact=self.redactor.binary)
 
     # -- ending -------------------------------------------------------------------------------------

@@ -28,8 +28,18 @@ RIG_TOKEN_ENV = "BENCHBIN_RIG_TOKEN"  # the same name as benchbin.rig.auth.TOKEN
 # A variable whose name holds one of these (compared in upper case) is withheld from children.
 # Broad on purpose: a false match (GIT_AUTHOR_NAME, XAUTHORITY) costs one entry in env_pass, a missed
 # credential costs the credential.
-DENY_PATTERNS = ("TOKEN", "SECRET", "PASSWORD", "PASSWD", "CREDENTIAL", "API_KEY", "APIKEY", "ACCESS_KEY",
-                 "PRIVATE_KEY", "AUTH")
+DENY_PATTERNS = (
+    "TOKEN",
+    "SECRET",
+    "PASSWORD",
+    "PASSWD",
+    "CREDENTIAL",
+    "API_KEY",
+    "APIKEY",
+    "ACCESS_KEY",
+    "PRIVATE_KEY",
+    "AUTH",
+)
 
 MIN_SECRET_CHARS = 8  # a withheld value shorter than this is withheld but not redacted
 _MIN_FRAGMENT_CHARS = 4  # where quoted text was cut, a piece of a secret this long at the cut is redacted
@@ -46,8 +56,12 @@ def unpassable(name: str) -> bool:
     return name.upper() == RIG_TOKEN_ENV
 
 
-def child_environment(environ: Mapping[str, str], env: Mapping[str, str] | None = None,
-                      env_pass: Iterable[str] = (), tokens: Iterable[str] = ()) -> tuple[dict[str, str], dict[str, str]]:
+def child_environment(
+    environ: Mapping[str, str],
+    env: Mapping[str, str] | None = None,
+    env_pass: Iterable[str] = (),
+    tokens: Iterable[str] = (),
+) -> tuple[dict[str, str], dict[str, str]]:
     """(the child's environment, its secrets): ``environ`` less the withheld variables that
     ``env_pass`` does not name, with ``env`` on top; the secrets map each withheld variable's name to
     its value (only values of ``MIN_SECRET_CHARS`` or more; the rig token's at any length). A name in
@@ -58,8 +72,7 @@ def child_environment(environ: Mapping[str, str], env: Mapping[str, str] | None 
     for where, names in (("env_pass", passed), ("env", env or {})):
         for name in names:
             if unpassable(name) or name in tokens:
-                raise InputError(f"{where}: {name!r} cannot be passed to a child: it is the rig server's "
-                                 "bearer token")
+                raise InputError(f"{where}: {name!r} cannot be passed to a child: it is the rig server's bearer token")
     child: dict[str, str] = {}
     secrets: dict[str, str] = {}
     for name, value in environ.items():
@@ -145,6 +158,6 @@ def _cut_pieces(text, value, mark, cut_start: bool, cut_end: bool):
     if cut_end:
         for n in range(longest, _MIN_FRAGMENT_CHARS - 1, -1):
             if text.endswith(value[:n]):
-                text = text[:len(text) - n] + mark
+                text = text[: len(text) - n] + mark
                 break
     return text

@@ -5,6 +5,7 @@ Copy this file and replace ``plan`` with your policy. Run by the ``subprocess`` 
 ``params: {command: [python3, pipe_client.py]}``. It grasps the closest depth return inside the
 segmask (the top of the heap), 1 cm below that surface, at a seeded random angle.
 """
+
 import array
 import json
 import math
@@ -29,11 +30,11 @@ def write_frame(stream, message):
 
 def plan(request, payload, rng):
     d = request["views"][0]["depth"]  # the primary view; every view is in request["views"]
-    depth = array.array("f", payload[d["offset"]:d["offset"] + d["nbytes"]])
+    depth = array.array("f", payload[d["offset"] : d["offset"] + d["nbytes"]])
     if sys.byteorder == "big":
         depth.byteswap()  # the payload is little-endian
     m = request["segmask"]
-    mask = payload[m["offset"]:m["offset"] + m["nbytes"]] if m else None
+    mask = payload[m["offset"] : m["offset"] + m["nbytes"]] if m else None
     best = -1
     for i, z in enumerate(depth):
         if z > 0 and (mask is None or mask[i]) and (best < 0 or z < depth[best]):
@@ -41,8 +42,12 @@ def plan(request, payload, rng):
     if best < 0:
         return {"grasp": None, "reason": "no depth return inside the segmask"}
     width = d["shape"][1]
-    grasp = {"center_px": [best % width, best // width], "angle_rad": rng.uniform(0.0, math.pi),
-             "depth_m": depth[best] + 0.01, "width_m": 0.05}
+    grasp = {
+        "center_px": [best % width, best // width],
+        "angle_rad": rng.uniform(0.0, math.pi),
+        "depth_m": depth[best] + 0.01,
+        "width_m": 0.05,
+    }
     return {"grasp": grasp, "q": 0.5, "info": {"pixel_index": best}}
 
 

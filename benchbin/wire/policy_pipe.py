@@ -42,8 +42,9 @@ def frame(message: dict, *payload: bytes | memoryview) -> bytes:
 
 
 def hello_request(req_id: int, benchbin_version: str) -> bytes:
-    return frame({"type": "hello", "id": req_id, "protocol": PROTOCOL, "versions": list(VERSIONS),
-                  "benchbin": benchbin_version})
+    return frame(
+        {"type": "hello", "id": req_id, "protocol": PROTOCOL, "versions": list(VERSIONS), "benchbin": benchbin_version}
+    )
 
 
 def reset_request(req_id: int, seed: int, version: int = VERSIONS[-1]) -> bytes:
@@ -74,8 +75,10 @@ def plan_request(req_id: int, obs: Observation, version: int = VERSIONS[-1]) -> 
         mask = _array(m, offset)
         chunks.append(m.data.cast("B"))
         offset += m.nbytes
-    return frame({"type": "plan", "version": version, "id": req_id, "payload_bytes": offset, "views": views,
-                  "segmask": mask}, *chunks)
+    return frame(
+        {"type": "plan", "version": version, "id": req_id, "payload_bytes": offset, "views": views, "segmask": mask},
+        *chunks,
+    )
 
 
 def decode_reply(data: bytes, redact: Callable[[bytes], bytes] | None = None) -> dict:
@@ -85,8 +88,9 @@ def decode_reply(data: bytes, redact: Callable[[bytes], bytes] | None = None) ->
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ReplyError(f"a {len(data)}-byte frame that is not JSON ({exc}): {preview(data, redact=redact)}") from None
     if not isinstance(reply, dict):
-        raise ReplyError(f"a frame holding a JSON {type(reply).__name__}, not an object: "
-                         f"{preview(data, redact=redact)}")
+        raise ReplyError(
+            f"a frame holding a JSON {type(reply).__name__}, not an object: {preview(data, redact=redact)}"
+        )
     return reply
 
 
@@ -105,8 +109,10 @@ def check_reply(reply: dict, kind: str, req_id: int) -> dict:
     if reply.get("type") == "error":
         raise ChildReportedError(str(reply.get("message", "(no message)")))
     if reply.get("type") != kind:
-        raise ReplyError(f"the reply to {kind} request {req_id} has type {reply.get('type')!r}, expected "
-                         f"{kind!r} or 'error': {_short(reply)}")
+        raise ReplyError(
+            f"the reply to {kind} request {req_id} has type {reply.get('type')!r}, expected "
+            f"{kind!r} or 'error': {_short(reply)}"
+        )
     return reply
 
 
@@ -118,8 +124,10 @@ def check_hello(reply: dict) -> int:
     """The version the child chose; a version benchbin did not offer is a mismatch."""
     version = reply.get("version")
     if version not in VERSIONS:
-        raise VersionMismatch(f"version mismatch: benchbin speaks pipe protocol version(s) {list(VERSIONS)}, "
-                              f"the child answered version {version!r}")
+        raise VersionMismatch(
+            f"version mismatch: benchbin speaks pipe protocol version(s) {list(VERSIONS)}, "
+            f"the child answered version {version!r}"
+        )
     return version
 
 
@@ -160,8 +168,9 @@ def parse_plan(reply: dict) -> tuple[Grasp2D | Grasp3D | None, float | None, dic
         raise ReplyError(f"grasp.center_px must be [u, v] (got {c!r})")
     u = _number({"u": c[0]}, "u", "grasp.center_px")
     v = _number({"v": c[1]}, "v", "grasp.center_px")
-    grasp = Grasp2D((u, v), _number(g, "angle_rad", "grasp"), _number(g, "depth_m", "grasp"),
-                    _number(g, "width_m", "grasp"))
+    grasp = Grasp2D(
+        (u, v), _number(g, "angle_rad", "grasp"), _number(g, "depth_m", "grasp"), _number(g, "width_m", "grasp")
+    )
     return grasp, _q(reply), info, None
 
 

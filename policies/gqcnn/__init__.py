@@ -93,14 +93,21 @@ def default_dtype() -> Dtype:
 class GQCNNBaseConfig(CEMConfig, CandidateConfig, FailedGraspMemoryConfig):
     """The sampler's and the cross-entropy method's params, and the inference dtype."""
 
-    dtype: Dtype = Field(default_factory=default_dtype,
-                         description="inference precision (default bf16 where the CPU runs it natively)")
-    compile: bool = Field(False, description="torch.compile the network (inductor, frozen weights): faster "
-                          "plans after a one-off compilation of seconds per batch shape, on the first plan")
-    symmetries: Literal[1, 2, 4] = Field(1, description="q is the mean over this many of the grasp's symmetries "
-                                         "of the crop: 1 the crop as is, 2 and its 180-degree rotation (the jaws "
-                                         "swapped: the same grasp), 4 and both mirror images (the flips training "
-                                         "augments with); costs that many times the network")
+    dtype: Dtype = Field(
+        default_factory=default_dtype, description="inference precision (default bf16 where the CPU runs it natively)"
+    )
+    compile: bool = Field(
+        False,
+        description="torch.compile the network (inductor, frozen weights): faster "
+        "plans after a one-off compilation of seconds per batch shape, on the first plan",
+    )
+    symmetries: Literal[1, 2, 4] = Field(
+        1,
+        description="q is the mean over this many of the grasp's symmetries "
+        "of the crop: 1 the crop as is, 2 and its 180-degree rotation (the jaws "
+        "swapped: the same grasp), 4 and both mirror images (the flips training "
+        "augments with); costs that many times the network",
+    )
 
     @field_validator("dtype")
     @classmethod
@@ -174,16 +181,19 @@ class GQCNNPolicy(Policy):
         from benchbin.learn.card import load_model
         from benchbin.learn.infer import Scorer
 
-        scorer = Scorer(load_model(self.card_path), dtype=self.config.dtype, channels_last=CHANNELS_LAST,
-                        micro_batch=MICRO_BATCH_COMPILED if self.config.compile else MICRO_BATCH,
-                        compile=self.config.compile)
+        scorer = Scorer(
+            load_model(self.card_path),
+            dtype=self.config.dtype,
+            channels_last=CHANNELS_LAST,
+            micro_batch=MICRO_BATCH_COMPILED if self.config.compile else MICRO_BATCH,
+            compile=self.config.compile,
+        )
         return scorer, self.config.dtype
 
     def score(self, depth: np.ndarray, x: np.ndarray) -> np.ndarray:
         """Predicted success probability of (n, 5) features on the hole-free ``depth``: one batch."""
         center, angle, z = feature_grasps(x)
-        return symmetric_q(self.scorer, grasp_crops(depth, center, angle), z.astype(np.float32),
-                           self.config.symmetries)
+        return symmetric_q(self.scorer, grasp_crops(depth, center, angle), z.astype(np.float32), self.config.symmetries)
 
     def plan(self, obs: Observation) -> GraspPlan | None:
         self.last_failure = None
@@ -206,13 +216,18 @@ class GQCNNPolicy(Policy):
                 forgotten = len(self.memory.centres)
                 self.memory.clear()
         center, angle, z = feature_grasps(res.features[None])
-        grasp = Grasp2D((float(center[0, 0]), float(center[0, 1])), float(angle[0]), float(z[0]),
-                        float(self.gripper.max_width_m))
+        grasp = Grasp2D(
+            (float(center[0, 0]), float(center[0, 1])), float(angle[0]), float(z[0]), float(self.gripper.max_width_m)
+        )
         s_center, s_angle, s_depth = feature_grasps(res.seeds)
-        info = {"n_candidates": len(seeds), "n_scored": res.evaluated, "dtype": self.inference_dtype,
-                "round_best_q": [r.best_q for r in res.rounds],
-                **({"memory_forgotten": forgotten} if forgotten else {}),
-                "candidates": {"center_px": s_center, "angle_rad": s_angle, "depth_m": s_depth, "q": res.seed_q}}  # for replays
+        info = {
+            "n_candidates": len(seeds),
+            "n_scored": res.evaluated,
+            "dtype": self.inference_dtype,
+            "round_best_q": [r.best_q for r in res.rounds],
+            **({"memory_forgotten": forgotten} if forgotten else {}),
+            "candidates": {"center_px": s_center, "angle_rad": s_angle, "depth_m": s_depth, "q": res.seed_q},
+        }  # for replays
         return GraspPlan(grasp, float(np.clip(res.q, 0.0, 1.0)), info=info)
 
 

@@ -30,20 +30,36 @@ class CandidateConfig(AntipodalConfig):
     # 300 random edge anchors still give thousands of candidate pairs on a heap (7,000 to 9,000 on
     # 640 x 480 heaps of 5), far more than the 250 seeds, in a third of the time of 1500
     max_anchors: int = Field(300, gt=0, description="edge pixels used as first contacts")
-    jaw_room: bool = Field(True, description="keep only grasps whose jaws have room in the depth image "
-                           "(benchbin.vision.jaw_room: the paper's collision constraint on the candidate set)")
-    jaw_margin_m: float | None = Field(None, description="clearance asked under the jaws' tips (negative: "
-                                       "tolerance for noise); default the clearance the protocol's judge asks "
-                                       "(benchbin.policy.judge_table_clearance): the gripper's table_offset_m "
-                                       "(5 mm) under quasi_static, 0 under a simulator's dynamic execution")
-    jaw_inner_margin_m: float = Field(0.003, ge=0, description="each jaw's footprint widened this much toward "
-                                      "the centre (clearance between a jaw and the grasped object's side)")
-    jaw_max_obstructed: float = Field(0.1, ge=0, le=1, description="fraction of a jaw's footprint that may be "
-                                      "obstructed (scattered noisy pixels; a neighbour's edge covers more)")
+    jaw_room: bool = Field(
+        True,
+        description="keep only grasps whose jaws have room in the depth image "
+        "(benchbin.vision.jaw_room: the paper's collision constraint on the candidate set)",
+    )
+    jaw_margin_m: float | None = Field(
+        None,
+        description="clearance asked under the jaws' tips (negative: "
+        "tolerance for noise); default the clearance the protocol's judge asks "
+        "(benchbin.policy.judge_table_clearance): the gripper's table_offset_m "
+        "(5 mm) under quasi_static, 0 under a simulator's dynamic execution",
+    )
+    jaw_inner_margin_m: float = Field(
+        0.003,
+        ge=0,
+        description="each jaw's footprint widened this much toward "
+        "the centre (clearance between a jaw and the grasped object's side)",
+    )
+    jaw_max_obstructed: float = Field(
+        0.1,
+        ge=0,
+        le=1,
+        description="fraction of a jaw's footprint that may be "
+        "obstructed (scattered noisy pixels; a neighbour's edge covers more)",
+    )
 
 
-def candidate_features(c: Candidates, depth: np.ndarray, offset_m: tuple[float, float],
-                       rng: np.random.Generator) -> np.ndarray:
+def candidate_features(
+    c: Candidates, depth: np.ndarray, offset_m: tuple[float, float], rng: np.random.Generator
+) -> np.ndarray:
     """(n, 5) [p1_u, p1_v, p2_u, p2_v, depth_m] of the distinct sampler candidates (the sampler finds
     a pair from either contact) on the hole-free ``depth``, each with its own random depth."""
     h, w = depth.shape
@@ -79,8 +95,9 @@ class CandidateSpace:
     accept: Callable[[np.ndarray], np.ndarray]  # (n, 5) -> (n,) bool
 
 
-def candidate_space(obs: Observation, gripper, cfg: CandidateConfig, rng: np.random.Generator,
-                    table_clearance_m: float | None = None) -> tuple[CandidateSpace | None, str | None]:
+def candidate_space(
+    obs: Observation, gripper, cfg: CandidateConfig, rng: np.random.Generator, table_clearance_m: float | None = None
+) -> tuple[CandidateSpace | None, str | None]:
     """The candidates of ``obs`` and the accept test, or (None, why there are none). The jaw-room
     test asks ``cfg.jaw_margin_m`` under the fingertips, unset ``table_clearance_m`` (the judge's,
     ``PolicyContext.table_clearance_m``), unset too the gripper's ``table_offset_m``."""
@@ -88,13 +105,15 @@ def candidate_space(obs: Observation, gripper, cfg: CandidateConfig, rng: np.ran
 
     depth = check_depth(obs.depth, obs.intrinsics, "observation depth")
     if obs.segmask is not None and np.shape(obs.segmask) != depth.shape:
-        raise DepthImageError(f"observation segmask: shape {np.shape(obs.segmask)} does not match the "
-                              f"depth image's {depth.shape}")
+        raise DepthImageError(
+            f"observation segmask: shape {np.shape(obs.segmask)} does not match the depth image's {depth.shape}"
+        )
     depth = fill_holes(depth)
     mask = heap_mask(depth, obs.intrinsics, obs.segmask, rng)
     if not mask.any():
-        return None, ("the segmentation mask is empty" if obs.segmask is not None
-                      else "no pixel stands above the table plane")
+        return None, (
+            "the segmentation mask is empty" if obs.segmask is not None else "no pixel stands above the table plane"
+        )
     cands = sample_antipodal(depth, mask, obs.intrinsics, gripper.max_width_m, cfg, rng)
     if len(cands) == 0:
         return None, "no antipodal candidate grasp in the grasp region"
@@ -109,8 +128,18 @@ def candidate_space(obs: Observation, gripper, cfg: CandidateConfig, rng: np.ran
         ok = (u >= 0) & (u < w) & (v >= 0) & (v < h) & np.isfinite(z) & (z > 0)
         ok[ok] = mask[v[ok].astype(int), u[ok].astype(int)]
         if cfg.jaw_room and ok.any():
-            ok[ok] = jaws_free(depth, center[ok], angle[ok], z[ok], gripper.max_width_m, obs.intrinsics,
-                               gripper, margin, cfg.jaw_max_obstructed, cfg.jaw_inner_margin_m)
+            ok[ok] = jaws_free(
+                depth,
+                center[ok],
+                angle[ok],
+                z[ok],
+                gripper.max_width_m,
+                obs.intrinsics,
+                gripper,
+                margin,
+                cfg.jaw_max_obstructed,
+                cfg.jaw_inner_margin_m,
+            )
         return ok
 
     seeds = candidate_features(cands, depth, tuple(cfg.depth_offset_m), rng)

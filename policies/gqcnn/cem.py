@@ -10,7 +10,8 @@ The loop is the public gqcnn implementation's (``CrossEntropyRobustGraspingPolic
 1. ``seed_samples`` of the accepted candidates, drawn uniformly without replacement (all when fewer;
    the candidates are visited in a random order and tested in chunks until enough are accepted).
 2. ``iterations`` times: score the current samples; the elite are the top
-   ``ceil(elite_frac * n)`` (at least 2; a round of one sample ends the method); standardise them (their own mean and standard deviation per feature, a
+   ``ceil(elite_frac * n)`` (at least 2; a round of one sample ends the method); standardise them (their own mean and
+   standard deviation per feature, a
    zero deviation read as 1); fit a Gaussian mixture of ``ceil(gmm_component_frac * n_elite)``
    full-covariance components (scikit-learn's EM, vectorised in ``mixture.py``: k-means
    initialisation, uniform initial weights, ``reg_covar`` added to the diagonals in standardised
@@ -55,8 +56,9 @@ class CEMConfig(BaseModel):
     gmm_component_frac: float = Field(0.4, gt=0, le=1, description="mixture components per elite sample")
     gmm_reg_covar: float = Field(0.01, gt=0, description="added to covariance diagonals (standardised units)")
     resample_tries: int = Field(10, ge=1, description="mixture draws per round to fill it with accepted samples")
-    select: Literal["final", "all"] = Field("final", description="argmax of the final round (the reference) "
-                                                                 "or of every scored sample")
+    select: Literal["final", "all"] = Field(
+        "final", description="argmax of the final round (the reference) or of every scored sample"
+    )
 
 
 class CEMError(BenchbinError):
@@ -115,8 +117,9 @@ def fit_mixture(elite: np.ndarray, cfg: CEMConfig, rng: np.random.Generator) -> 
     k = max(1, math.ceil(cfg.gmm_component_frac * len(elite)))
     # a few elite points per component may not converge to 1e-3 in 100 EM steps; the fit is used as
     # it stands, as in the reference implementation
-    fit = fit_gaussian_mixture(z, k, reg_covar=cfg.gmm_reg_covar, weights_init=np.full(k, 1.0 / k),
-                               seed=int(rng.integers(2**31 - 1)))
+    fit = fit_gaussian_mixture(
+        z, k, reg_covar=cfg.gmm_reg_covar, weights_init=np.full(k, 1.0 / k), seed=int(rng.integers(2**31 - 1))
+    )
     return Mixture(fit.weights, fit.means, fit.cov_chol, mean, std)  # weights: n_k / n, summing to 1
 
 
@@ -161,7 +164,7 @@ def accepted_in_random_order(cand: np.ndarray, accept: AcceptFn, k: int, rng: np
     found: list[np.ndarray] = []
     n_found, chunk = 0, max(2 * k, 64)
     for start in range(0, len(order), chunk):
-        idx = order[start:start + chunk]
+        idx = order[start : start + chunk]
         hit = idx[_accept(accept, cand[idx])]
         found.append(hit)
         n_found += len(hit)
@@ -179,8 +182,9 @@ def _accepted_seeds(cand: np.ndarray, accept: AcceptFn, k: int, rng: np.random.G
     return cand[np.sort(idx)]
 
 
-def cross_entropy_method(candidates: np.ndarray, score: ScoreFn, accept: AcceptFn, cfg: CEMConfig,
-                         rng: np.random.Generator) -> CEMResult:
+def cross_entropy_method(
+    candidates: np.ndarray, score: ScoreFn, accept: AcceptFn, cfg: CEMConfig, rng: np.random.Generator
+) -> CEMResult:
     """Run the method from (m, d) ``candidates`` (m >= 1); see the module docstring.
 
     Raises CEMError when a round gets no accepted sample."""

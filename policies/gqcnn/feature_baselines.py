@@ -38,13 +38,19 @@ class BaselinePolicyConfig(CEMConfig, CandidateConfig, FailedGraspMemoryConfig):
     """The sampler's and the cross-entropy method's params, and the baseline card."""
 
     KIND: ClassVar[str] = ""
-    model: Path | None = Field(None, description="baseline card (.json) of this kind, relative to the current "
-                               "directory; default the shipped models/<kind>.json")
-    symmetries: Literal[1, 2, 4] = Field(1, description="q is the mean over this many of the grasp's symmetric "
-                                         "crops (as for the GQ-CNN policies)")
+    model: Path | None = Field(
+        None,
+        description="baseline card (.json) of this kind, relative to the current "
+        "directory; default the shipped models/<kind>.json",
+    )
+    symmetries: Literal[1, 2, 4] = Field(
+        1, description="q is the mean over this many of the grasp's symmetric crops (as for the GQ-CNN policies)"
+    )
     dtype: Literal["fp32", "bf16"] | None = Field(
-        None, description="dtype of the fc4 features; default the one the card was fitted with where this CPU runs "
-        "it natively, else fp32 (the features then differ from the fit's by bf16's rounding)")
+        None,
+        description="dtype of the fc4 features; default the one the card was fitted with where this CPU runs "
+        "it natively, else fp32 (the features then differ from the fit's by bf16's rounding)",
+    )
 
     @field_validator("model")
     @classmethod

@@ -28,8 +28,11 @@ AcceptFn = Callable[[np.ndarray], np.ndarray]
 
 class FailedGraspMemoryConfig(BaseModel):
     avoid_failed_px: float | None = Field(
-        None, gt=0, description="remember the centres of the grasps that failed since the last success and plan "
-        "at least this many pixels away from each (unset: memoryless, as the paper's policy)")
+        None,
+        gt=0,
+        description="remember the centres of the grasps that failed since the last success and plan "
+        "at least this many pixels away from each (unset: memoryless, as the paper's policy)",
+    )
 
 
 class FailedGraspMemory:
@@ -59,7 +62,7 @@ class FailedGraspMemory:
         if not self.active:
             return np.ones(len(centres_px), dtype=bool)
         d2 = ((centres_px[:, None, :] - np.asarray(self.centres)[None]) ** 2).sum(-1)
-        return (d2 >= self.radius_px ** 2).all(axis=1)
+        return (d2 >= self.radius_px**2).all(axis=1)
 
     def wrap(self, accept: AcceptFn, centres_of: Callable[[np.ndarray], np.ndarray]) -> AcceptFn:
         """``accept`` that also rejects features whose centre (``centres_of(x)``, (n, 2)) is too close to

@@ -73,8 +73,16 @@ def _log_resp(x: np.ndarray, weights: np.ndarray, means: np.ndarray, prec_chol: 
     return float(norm.mean()), weighted - norm[:, None]
 
 
-def fit_gaussian_mixture(x: np.ndarray, k: int, *, reg_covar: float, weights_init: np.ndarray, seed: int,
-                         tol: float = 1e-3, max_iter: int = 100) -> FittedMixture:
+def fit_gaussian_mixture(
+    x: np.ndarray,
+    k: int,
+    *,
+    reg_covar: float,
+    weights_init: np.ndarray,
+    seed: int,
+    tol: float = 1e-3,
+    max_iter: int = 100,
+) -> FittedMixture:
     """Fit a ``k``-component full-covariance mixture to (n, d) ``x`` (n >= k >= 1); see the module docstring."""
     from sklearn.cluster import KMeans
 

@@ -59,8 +59,10 @@ class ShippedModel:
         """The card's path, or ModelError when it is missing."""
         card = self.card_path()
         if not card.is_file():
-            raise ModelError(f"{card}: shipped model card of policy {self.policy!r}{self.detail} not found; "
-                             f"build it with `benchbin run {self.build}`{self.needs}")
+            raise ModelError(
+                f"{card}: shipped model card of policy {self.policy!r}{self.detail} not found; "
+                f"build it with `benchbin run {self.build}`{self.needs}"
+            )
         return card
 
 
@@ -70,9 +72,13 @@ def dexnet20() -> ShippedModel:
 
 def dexnet21(eps: float) -> ShippedModel:
     e = check_eps(eps)
-    return ShippedModel("dexnet-2.1", f"dexnet-2.1-eps{eps_text(e)}", DEXNET21_PROTOCOL.format(eps=eps_text(e)),
-                        f" (eps={eps_text(e)}; shipped eps values: {shipped_eps_text()})",
-                        f" (it fine-tunes {MODELS_DIR / 'dexnet-2.0.json'}, built by {DEXNET20_PROTOCOL})")
+    return ShippedModel(
+        "dexnet-2.1",
+        f"dexnet-2.1-eps{eps_text(e)}",
+        DEXNET21_PROTOCOL.format(eps=eps_text(e)),
+        f" (eps={eps_text(e)}; shipped eps values: {shipped_eps_text()})",
+        f" (it fine-tunes {MODELS_DIR / 'dexnet-2.0.json'}, built by {DEXNET20_PROTOCOL})",
+    )
 
 
 def check_card(card_path: Path) -> Path:
@@ -91,8 +97,10 @@ def _beside(card_path: Path, name: str, what: str, protocol: str | None, verb: s
     path = weights_file(card_path, name)
     if not path.is_file():
         hint = f"; {verb} protocol {protocol!r}" if protocol else ""
-        raise ModelError(f"{card_path}: {what} file {path} not found (next to the card, or from an installed "
-                         f"companion wheel of benchbin's weights){hint}")
+        raise ModelError(
+            f"{card_path}: {what} file {path} not found (next to the card, or from an installed "
+            f"companion wheel of benchbin's weights){hint}"
+        )
     return card_path
 
 
@@ -102,9 +110,13 @@ BASELINE_PROTOCOL = "protocols/train-{kind}.yaml"  # one per kind: svm, rf
 def baseline(kind: str) -> ShippedModel:
     """The shipped SVM or RF baseline (``models/<kind>.json`` + ``.skops``), fitted on the fc4
     features of the shipped Dex-Net 2.0 model."""
-    return ShippedModel(kind, kind, BASELINE_PROTOCOL.format(kind=kind), "",
-                        f" (it is fitted on the features of {MODELS_DIR / 'dexnet-2.0.json'}, built by "
-                        f"{DEXNET20_PROTOCOL})")
+    return ShippedModel(
+        kind,
+        kind,
+        BASELINE_PROTOCOL.format(kind=kind),
+        "",
+        f" (it is fitted on the features of {MODELS_DIR / 'dexnet-2.0.json'}, built by {DEXNET20_PROTOCOL})",
+    )
 
 
 def check_baseline_card(card_path: Path, kind: str):

@@ -39,14 +39,22 @@ from benchbin.wire.child_env import DENY_PATTERNS, RIG_TOKEN_ENV, Redactor, chil
 class SubprocessConfig(PolicyConfig):
     timeout_s: float = Field(10.0, gt=0, description="longest wait for a reply to reset or plan, in seconds")
     startup_timeout_s: float = Field(60.0, gt=0, description="longest wait from start to the hello reply")
-    env: dict[str, str] | None = Field(None, description=(
-        "variables set for the child, on top of benchbin's environment less its secrets (see env_pass); "
-        "never BENCHBIN_RIG_TOKEN"))
-    env_pass: list[str] = Field(default_factory=list, description=(
-        f"variables benchbin withholds from the child as secrets ({RIG_TOKEN_ENV}, and any whose name holds "
-        f"{', '.join(DENY_PATTERNS)}, in any case) to pass to it anyway, e.g. [HF_TOKEN]; their values may then "
-        "appear unredacted in what the child says. A name not set in benchbin's environment is simply not "
-        f"passed. {RIG_TOKEN_ENV} cannot be passed"))
+    env: dict[str, str] | None = Field(
+        None,
+        description=(
+            "variables set for the child, on top of benchbin's environment less its secrets (see env_pass); "
+            "never BENCHBIN_RIG_TOKEN"
+        ),
+    )
+    env_pass: list[str] = Field(
+        default_factory=list,
+        description=(
+            f"variables benchbin withholds from the child as secrets ({RIG_TOKEN_ENV}, and any whose name holds "
+            f"{', '.join(DENY_PATTERNS)}, in any case) to pass to it anyway, e.g. [HF_TOKEN]; their values may then "
+            "appear unredacted in what the child says. A name not set in benchbin's environment is simply not "
+            f"passed. {RIG_TOKEN_ENV} cannot be passed"
+        ),
+    )
     cwd: str | None = Field(None, description="the child's working directory (default: benchbin's)")
     command: list[str] = Field(..., min_length=1, description="argv of the child, e.g. [python3, client.py]")
 
@@ -63,8 +71,10 @@ class SubprocessConfig(PolicyConfig):
     def _rig_token_not_set(cls, v: dict[str, str] | None) -> dict[str, str] | None:
         for name in v or {}:
             if unpassable(name):
-                raise ValueError(f"{name!r} cannot be set for a child: {RIG_TOKEN_ENV} is the rig server's "
-                                 "bearer token, which no child gets")
+                raise ValueError(
+                    f"{name!r} cannot be set for a child: {RIG_TOKEN_ENV} is the rig server's "
+                    "bearer token, which no child gets"
+                )
         return v
 
     @field_validator("cwd")
@@ -121,7 +131,8 @@ class SubprocessPolicy(Policy):
         if self._given_up is not None:
             raise self._error(
                 f"{self._who()}: not started again: the child already failed after its restart in this trial "
-                f"(at most one restart per trial); its last failure: {self._given_up}")
+                f"(at most one restart per trial); its last failure: {self._given_up}"
+            )
         if self._child is None:
             if self._seed is None:  # plan without reset: the seed a fresh Policy has
                 self.reset(0)
@@ -143,8 +154,10 @@ class SubprocessPolicy(Policy):
             return None
         if isinstance(grasp, Grasp3D):  # 6-DOF, world frame: executed as given, recorded with its projection
             if obs.camera_pose is None:
-                raise self._error(f"{self._who()}: replied with a world-frame grasp (center_m), but this "
-                                  "observation has no camera pose (an image from elsewhere): reply in pixels")
+                raise self._error(
+                    f"{self._who()}: replied with a world-frame grasp (center_m), but this "
+                    "observation has no camera pose (an image from elsewhere): reply in pixels"
+                )
             return GraspPlan.from_world(grasp, q, obs.intrinsics, obs.camera_pose, info=info)
         return GraspPlan(grasp, q, info=info)
 
@@ -164,8 +177,9 @@ class SubprocessPolicy(Policy):
 
     def _start(self) -> None:
         try:
-            env, secrets = child_environment(os.environ, self.config.env, self.config.env_pass,
-                                             getattr(self.context, "token_env", ()))
+            env, secrets = child_environment(
+                os.environ, self.config.env, self.config.env_pass, getattr(self.context, "token_env", ())
+            )
         except InputError as exc:  # the config's validators refuse this already
             self._failed(f"{self._who()}: params.{exc}")
         self._redactor = Redactor(secrets)
@@ -173,8 +187,12 @@ class SubprocessPolicy(Policy):
             self._child = Child(self.config.command, env=env, cwd=self.config.cwd, redactor=self._redactor)
         except OSError as exc:
             self._failed(f"{self._who()}: could not start the child: {type(exc).__name__}: {exc}")
-        reply = self._roundtrip(pipe.hello_request(self._next_id(), __version__), "hello",
-                                self.config.startup_timeout_s, "params.startup_timeout_s")
+        reply = self._roundtrip(
+            pipe.hello_request(self._next_id(), __version__),
+            "hello",
+            self.config.startup_timeout_s,
+            "params.startup_timeout_s",
+        )
         try:
             self._version = pipe.check_hello(reply)
         except pipe.VersionMismatch as exc:
@@ -182,8 +200,12 @@ class SubprocessPolicy(Policy):
         self.child_hello = self._redactor.value(reply)
 
     def _send_reset(self) -> None:
-        self._roundtrip(pipe.reset_request(self._next_id(), self._seed, self._version), "reset",
-                        self.config.timeout_s, "params.timeout_s")
+        self._roundtrip(
+            pipe.reset_request(self._next_id(), self._seed, self._version),
+            "reset",
+            self.config.timeout_s,
+            "params.timeout_s",
+        )
 
     def _roundtrip(self, data: bytes, kind: str, timeout_s: float, source: str) -> dict:
         req_id = self._ids
@@ -208,8 +230,9 @@ class SubprocessPolicy(Policy):
         child, self._child = self._child, None
         alive = child.alive()
         hit = child.kill(until)
-        killed = ("; benchbin killed it" if alive else
-                  "; benchbin killed what it had started, which still ran" if hit else "")
+        killed = (
+            "; benchbin killed it" if alive else "; benchbin killed what it had started, which still ran" if hit else ""
+        )
         tail = child.stderr_tail()
         text = f"{message}{killed}" + (f"; its stderr ends:\n{tail}" if tail else "; its stderr was empty")
         self._failed(text, timed_out)

@@ -39,12 +39,16 @@ from benchbin.types import Grasp3D, GraspPlan, Observation
 class SupervisorConfig(PolicyConfig):
     noise_eps: float = Field(0.0, ge=0, le=1, description="probability of a random (unjudged) candidate")
     max_axis_tilt_deg: float = Field(15.0, ge=0, le=90, description="database grasps: jaw axis vs the image plane")
-    pose_grasps: int = Field(100, ge=0, description="4-DOF grasps sampled per object for its current pose (0: database only)")
+    pose_grasps: int = Field(
+        100, ge=0, description="4-DOF grasps sampled per object for its current pose (0: database only)"
+    )
     pose_cache_deg: float = Field(2.0, ge=0, description="reuse an object's pose grasps until it turns this much")
     max_candidates: int = Field(400, gt=0, description="judge at most this many before giving up")
     raise_to_table: bool = Field(
-        True, description="a candidate whose fingertips would end below the table plus gripper.table_offset_m "
-        "(a thin object lying flat) is raised along its approach until they clear it, and judged as raised")
+        True,
+        description="a candidate whose fingertips would end below the table plus gripper.table_offset_m "
+        "(a thin object lying flat) is raised along its approach until they clear it, and judged as raised",
+    )
 
 
 class SupervisorPolicy(Policy):
@@ -54,8 +58,9 @@ class SupervisorPolicy(Policy):
 
     def __init__(self, config=None, context=None):
         super().__init__(config, context)
-        self.db_config = DatabaseConfig(sampler=self.context.sampler, quality=self.context.quality,
-                                        width_m=self.gripper.max_width_m)
+        self.db_config = DatabaseConfig(
+            sampler=self.context.sampler, quality=self.context.quality, width_m=self.gripper.max_width_m
+        )
         self._dbs: dict = {}
         self._pose_cache: dict = {}
         self._verdicts: tuple[bytes, dict] = (b"", {})
@@ -79,8 +84,9 @@ class SupervisorPolicy(Policy):
     def _judge(self, k: int, grasp: Grasp3D, state, memo: dict):
         if k not in memo:
             ctx = self.context
-            memo[k] = judge_grasp(grasp, state.objects, state.friction, ctx.gripper, ctx.quality, state.table_z,
-                                  obstacles=state.obstacles)
+            memo[k] = judge_grasp(
+                grasp, state.objects, state.friction, ctx.gripper, ctx.quality, state.table_z, obstacles=state.obstacles
+            )
         return memo[k]
 
     def _db(self, asset):
@@ -97,9 +103,16 @@ class SupervisorPolicy(Policy):
             return hit[1], hit[2]
         n = hit[3] + 1 if hit is not None else 0
         rng = np.random.default_rng([self._seed, zlib.crc32(key.encode()), n])
-        c, a = sample_planar_grasps(obj.asset.mesh, obj.asset.raycaster(), z_obj, self.gripper.max_width_m,
-                                    self.context.sampler, self.context.quality.contacts, rng,
-                                    max_grasps=self.config.pose_grasps)
+        c, a = sample_planar_grasps(
+            obj.asset.mesh,
+            obj.asset.raycaster(),
+            z_obj,
+            self.gripper.max_width_m,
+            self.context.sampler,
+            self.context.quality.contacts,
+            rng,
+            max_grasps=self.config.pose_grasps,
+        )
         self._pose_cache[key] = (z_obj.copy(), c, a, n)
         return c, a
 
@@ -117,12 +130,21 @@ class SupervisorPolicy(Policy):
             if len(db):
                 axes = db.axes @ R.T
                 ok = np.abs(axes @ z) <= max_dot
-                out += self._candidates_of((db.centers @ R.T + t)[ok], axes[ok], db.robust_epsilon[ok], z, w,
-                                           obj.name, "database", state.table_z)
+                out += self._candidates_of(
+                    (db.centers @ R.T + t)[ok],
+                    axes[ok],
+                    db.robust_epsilon[ok],
+                    z,
+                    w,
+                    obj.name,
+                    "database",
+                    state.table_z,
+                )
             if self.config.pose_grasps:
                 pc, pa = self._pose_grasps(obj, R.T @ z)
-                out += self._candidates_of(pc @ R.T + t, pa @ R.T, [None] * len(pc), z, w, obj.name, "pose",
-                                           state.table_z)
+                out += self._candidates_of(
+                    pc @ R.T + t, pa @ R.T, [None] * len(pc), z, w, obj.name, "pose", state.table_z
+                )
         return out
 
     def _candidates_of(self, centers, axes, eps, z, w, name: str, source: str, table_z: float) -> list:
@@ -136,9 +158,12 @@ class SupervisorPolicy(Policy):
         moved = np.zeros(len(centers))
         if self.config.raise_to_table:
             centers, moved = raise_above_table(centers, axes, z, w, self.gripper, table_z)
-        return [(Grasp3D(c, a, z.copy(), w), None, name, source + " raised") if m > 0 else
-                (Grasp3D(c, a, z.copy(), w), None if r is None else float(r), name, source)
-                for c, a, r, m in zip(centers, axes, eps, moved)]
+        return [
+            (Grasp3D(c, a, z.copy(), w), None, name, source + " raised")
+            if m > 0
+            else (Grasp3D(c, a, z.copy(), w), None if r is None else float(r), name, source)
+            for c, a, r, m in zip(centers, axes, eps, moved)
+        ]
 
     def _q_scale(self, state) -> float:
         best = [float(self._db(o.asset).robust_epsilon.max()) for o in state.objects if len(self._db(o.asset))]
@@ -157,8 +182,9 @@ class SupervisorPolicy(Policy):
         if self.rng.random() < self.config.noise_eps:
             g, r, name, source = cands[int(self.rng.integers(len(cands)))]
             q = 0.0 if r is None else float(np.clip(r / q_scale, 0, 1))
-            return GraspPlan(g.project(obs.intrinsics, state.camera_pose), q,
-                             info={"object": name, "random": True, "source": source})
+            return GraspPlan(
+                g.project(obs.intrinsics, state.camera_pose), q, info={"object": name, "random": True, "source": source}
+            )
         sig = self._signature(state)
         if self._verdicts[0] != sig:
             self._verdicts = (sig, {})
@@ -168,11 +194,16 @@ class SupervisorPolicy(Policy):
             g, r, name, source = cands[k]
             j = self._judge(int(k), g, state, memo)
             if j.success:
-                return GraspPlan(g.project(obs.intrinsics, state.camera_pose),
-                                 float(np.clip(j.robust_epsilon / q_scale, 0, 1)),
-                                 info={"object": j.object_name, "robust_epsilon": j.robust_epsilon,
-                                       "judged": rank + 1, "random": False,
-                                       "source": source})
-        self.last_failure = (f"none of {len(order)} executable grasps (of {len(cands)}) passes the "
-                             "quasi-static model")
+                return GraspPlan(
+                    g.project(obs.intrinsics, state.camera_pose),
+                    float(np.clip(j.robust_epsilon / q_scale, 0, 1)),
+                    info={
+                        "object": j.object_name,
+                        "robust_epsilon": j.robust_epsilon,
+                        "judged": rank + 1,
+                        "random": False,
+                        "source": source,
+                    },
+                )
+        self.last_failure = f"none of {len(order)} executable grasps (of {len(cands)}) passes the quasi-static model"
         return None

@@ -28,7 +28,7 @@ def inline(text: str) -> str:
     text = " ".join(rst_to_md(text).split())
     out, pos = [], 0
     for m in _CODE_SPAN.finditer(text):
-        out.append(_escape_plain(text[pos:m.start()]))
+        out.append(_escape_plain(text[pos : m.start()]))
         out.append(_escape_plain(m.group(2)) if "|" in m.group(2) else m.group(0))
         pos = m.end()
     out.append(_escape_plain(text[pos:]))

@@ -190,8 +190,7 @@ def nested_models(annotation) -> list[tuple[str, type]]:
 def _sentences(parts: list[str]) -> str:
     """Join description parts, ending each but the last with a full stop."""
     parts = [p for p in parts if p]
-    return " ".join(p if i == len(parts) - 1 or p.endswith((".", "!", "?")) else p + "."
-                    for i, p in enumerate(parts))
+    return " ".join(p if i == len(parts) - 1 or p.endswith((".", "!", "?")) else p + "." for i, p in enumerate(parts))
 
 
 def field_key(name: str, info: FieldInfo) -> str:
@@ -199,8 +198,9 @@ def field_key(name: str, info: FieldInfo) -> str:
     return alias or name
 
 
-def model_rows(model: type[BaseModel], prefix: str = "", seen: dict | None = None,
-               notes: dict[str, str] | None = None) -> list[Row]:
+def model_rows(
+    model: type[BaseModel], prefix: str = "", seen: dict | None = None, notes: dict[str, str] | None = None
+) -> list[Row]:
     """Every field of ``model`` (definition order) and of the models inside it. ``seen`` maps a
     model already expanded to its path (shared across calls to expand each model once per page);
     ``notes`` adds a sentence to the description of the row at a path."""

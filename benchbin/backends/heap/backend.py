@@ -95,8 +95,11 @@ class HeapBackend(Backend):
             cam_T_world = invert(cam.pose)
             background = table_depth(cam.intrinsics, cam.pose, 0.0, self.config.table_half_extent_m)
             if wall_meshes:
-                background = render_depth([(v @ cam_T_world[:3, :3].T + cam_T_world[:3, 3], f) for v, f in wall_meshes],
-                                          cam.intrinsics, background)[0]
+                background = render_depth(
+                    [(v @ cam_T_world[:3, :3].T + cam_T_world[:3, 3], f) for v, f in wall_meshes],
+                    cam.intrinsics,
+                    background,
+                )[0]
             self._views.append((cam, background, cam_T_world))
         _, self._background, self._cam_T_world = self._views[0]
         self.noise_state = self.rng.bit_generator.state  # at the first observation: heap manifests record it

@@ -20,8 +20,12 @@ def check_pad(spec, config, file: str | None = None) -> None:
     """A pad no deeper than the finger is thick (ProtocolError naming ``backend.params.finger_pad_m``)."""
     d = getattr(config, "finger_pad_m", 0.0)
     if d >= spec.finger_thickness_m:
-        raise ProtocolError(file, "backend.params.finger_pad_m", "must be less than gripper.finger_thickness_m "
-                            f"({spec.finger_thickness_m})", d)
+        raise ProtocolError(
+            file,
+            "backend.params.finger_pad_m",
+            f"must be less than gripper.finger_thickness_m ({spec.finger_thickness_m})",
+            d,
+        )
 
 
 def pad_half_size(config, quality) -> float:
@@ -43,6 +47,8 @@ def finger_boxes(spec, config, pad_half_m: float, inward: int) -> list[tuple[np.
     finger_z = tip - L / 2  # the finger centre along the approach, in the gripper frame
     lo, hi = max(-h, tip - L), min(h, tip)  # the pad along the approach, in the gripper frame
     body = (np.array([(t - d) / 2, b / 2, L / 2]), np.array([-inward * d / 2, 0.0, 0.0]))
-    pad = (np.array([d / 2, min(h, b / 2), (hi - lo) / 2]),
-           np.array([inward * (t - d) / 2, 0.0, (lo + hi) / 2 - finger_z]))
+    pad = (
+        np.array([d / 2, min(h, b / 2), (hi - lo) / 2]),
+        np.array([inward * (t - d) / 2, 0.0, (lo + hi) / 2 - finger_z]),
+    )
     return [body, pad]

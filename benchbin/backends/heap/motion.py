@@ -29,7 +29,13 @@ def path_fractions(distance: float, speed: float, accel: float | None, dt: float
     else:
         v_top, total = speed, 2 * t_ramp + (distance - accel * t_ramp * t_ramp) / speed
     t = np.minimum(np.arange(1, max(1, int(math.ceil(total / dt))) + 1) * dt, total)
-    s = np.where(t < t_ramp, 0.5 * accel * t * t,
-                 np.where(t > total - t_ramp, distance - 0.5 * accel * (total - t) ** 2,
-                          0.5 * accel * t_ramp * t_ramp + v_top * (t - t_ramp)))
+    s = np.where(
+        t < t_ramp,
+        0.5 * accel * t * t,
+        np.where(
+            t > total - t_ramp,
+            distance - 0.5 * accel * (total - t) ** 2,
+            0.5 * accel * t_ramp * t_ramp + v_top * (t - t_ramp),
+        ),
+    )
     return np.clip(s / distance, 0.0, 1.0)

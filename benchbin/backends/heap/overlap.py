@@ -17,7 +17,9 @@ def part_planes(asset) -> list[np.ndarray]:
     """(k, 4) half-space equations (n . p + d <= 0 inside) of each convex part, body frame, cached."""
     if "part_planes" not in asset._cache:
         if asset.collision_files:
-            clouds = [np.asarray(trimesh.load(str(f), force="mesh", process=False).vertices) for f in asset.collision_files]
+            clouds = [
+                np.asarray(trimesh.load(str(f), force="mesh", process=False).vertices) for f in asset.collision_files
+            ]
         else:
             clouds = [np.asarray(asset.mesh.vertices)]
         asset._cache["part_planes"] = [ConvexHull(c).equations for c in clouds]

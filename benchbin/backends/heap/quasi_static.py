@@ -15,8 +15,16 @@ def execute_quasi_static(backend, grasp: Grasp3D) -> Outcome:
     p = backend.protocol
     state = backend.state()
     j = judge_grasp(grasp, state.objects, state.friction, p.gripper, p.quality, state.table_z, state.obstacles)
-    info = {k: v for k, v in {"object": j.object_name, "epsilon": j.epsilon, "robust_epsilon": j.robust_epsilon,
-                              **j.info}.items() if v is not None}
+    info = {
+        k: v
+        for k, v in {
+            "object": j.object_name,
+            "epsilon": j.epsilon,
+            "robust_epsilon": j.robust_epsilon,
+            **j.info,
+        }.items()
+        if v is not None
+    }
     if not j.success:
         return Outcome(False, j.reason, info=info)
     backend.world.remove(j.object_key)

@@ -16,8 +16,7 @@ import numpy as np
 from ...errors import MeshError
 from ...objects.scaled import scaled_asset
 from ...sim.bins import bin_walls
-from ...sim.scenes import (PACKED_CLEARANCE_M, PILE_DROP_HEIGHT_M, PILE_WAIT_S, SETTLE_WAIT_S, outside_square,
-                           pile_box)
+from ...sim.scenes import PACKED_CLEARANCE_M, PILE_DROP_HEIGHT_M, PILE_WAIT_S, SETTLE_WAIT_S, outside_square, pile_box
 from ...transforms import quat_to_matrix
 from .overlap import overlap
 
@@ -122,8 +121,7 @@ def build_packed(backend, heap, assets) -> int:
         more, out = remove_and_wait(backend)
         steps += more
         removed += out
-    backend.stats.update({"placement_attempts": attempts, "placements_rejected": rejected,
-                          "removed_in_scene": removed})
+    backend.stats.update({"placement_attempts": attempts, "placements_rejected": rejected, "removed_in_scene": removed})
     return steps
 
 

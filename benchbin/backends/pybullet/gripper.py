@@ -28,27 +28,47 @@ class Gripper:
         tip = spec.finger_tip_beyond_m
         px, py, pz = spec.palm_size_m
         self.finger_z = tip - L / 2.0  # finger centre along the approach
-        palm = c.createCollisionShape(p.GEOM_BOX, halfExtents=[px / 2, py / 2, pz / 2],
-                                      collisionFramePosition=[0, 0, tip - L - pz / 2])
+        palm = c.createCollisionShape(
+            p.GEOM_BOX, halfExtents=[px / 2, py / 2, pz / 2], collisionFramePosition=[0, 0, tip - L - pz / 2]
+        )
         fingers = [self._finger_shape(side) for side in (+1, -1)]
         x0 = spec.max_width_m / 2 + t / 2
         self.uid = c.createMultiBody(
-            baseMass=config.palm_mass_kg, baseCollisionShapeIndex=palm, basePosition=list(PARK),
-            linkMasses=[config.finger_mass_kg] * 2, linkCollisionShapeIndices=fingers,
+            baseMass=config.palm_mass_kg,
+            baseCollisionShapeIndex=palm,
+            basePosition=list(PARK),
+            linkMasses=[config.finger_mass_kg] * 2,
+            linkCollisionShapeIndices=fingers,
             linkVisualShapeIndices=[-1, -1],
             linkPositions=[[-x0, 0, self.finger_z], [x0, 0, self.finger_z]],
-            linkOrientations=[[0, 0, 0, 1]] * 2, linkInertialFramePositions=[[0, 0, 0]] * 2,
-            linkInertialFrameOrientations=[[0, 0, 0, 1]] * 2, linkParentIndices=[0, 0],
-            linkJointTypes=[p.JOINT_PRISMATIC] * 2, linkJointAxis=[[1, 0, 0], [-1, 0, 0]],
+            linkOrientations=[[0, 0, 0, 1]] * 2,
+            linkInertialFramePositions=[[0, 0, 0]] * 2,
+            linkInertialFrameOrientations=[[0, 0, 0, 1]] * 2,
+            linkParentIndices=[0, 0],
+            linkJointTypes=[p.JOINT_PRISMATIC] * 2,
+            linkJointAxis=[[1, 0, 0], [-1, 0, 0]],
         )
         for link in (-1, 0, 1):
-            c.changeDynamics(self.uid, link, lateralFriction=world.pair_friction, rollingFriction=0.0,
-                             spinningFriction=0.0, restitution=0.0, linearDamping=0.0, angularDamping=0.0)
+            c.changeDynamics(
+                self.uid,
+                link,
+                lateralFriction=world.pair_friction,
+                rollingFriction=0.0,
+                spinningFriction=0.0,
+                restitution=0.0,
+                linearDamping=0.0,
+                angularDamping=0.0,
+            )
         for j in (0, 1):
             # friction anchors: a sticking finger contact stays where it is on both bodies (Coulomb
             # static friction) instead of creeping with Bullet's velocity-level friction
-            c.changeDynamics(self.uid, j, jointLowerLimit=0.0, jointUpperLimit=spec.max_width_m / 2,
-                             frictionAnchor=bool(config.finger_friction_anchor))
+            c.changeDynamics(
+                self.uid,
+                j,
+                jointLowerLimit=0.0,
+                jointUpperLimit=spec.max_width_m / 2,
+                frictionAnchor=bool(config.finger_friction_anchor),
+            )
         self.cid = c.createConstraint(self.uid, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0], [0, 0, 0], list(PARK))
         self.park()
 
@@ -58,14 +78,20 @@ class Gripper:
         boxes = finger_boxes(self.spec, self.config, self.pad_half_m, inward)
         if len(boxes) == 1:  # a flat face: the plain box (a compound of one would collide alike, slower)
             return c.createCollisionShape(p.GEOM_BOX, halfExtents=list(boxes[0][0]))
-        return c.createCollisionShapeArray([p.GEOM_BOX] * len(boxes), halfExtents=[list(h) for h, _ in boxes],
-                                           collisionFramePositions=[list(o) for _, o in boxes])
+        return c.createCollisionShapeArray(
+            [p.GEOM_BOX] * len(boxes),
+            halfExtents=[list(h) for h, _ in boxes],
+            collisionFramePositions=[list(o) for _, o in boxes],
+        )
 
     # -- pose control -----------------------------------------------------------------------------
     def _hold(self, position, quat) -> None:
-        self.world.client.changeConstraint(self.cid, jointChildPivot=list(position),
-                                           jointChildFrameOrientation=list(quat),
-                                           maxForce=self.config.approach_force_n)
+        self.world.client.changeConstraint(
+            self.cid,
+            jointChildPivot=list(position),
+            jointChildFrameOrientation=list(quat),
+            maxForce=self.config.approach_force_n,
+        )
 
     def place(self, T: np.ndarray, opening: float) -> None:
         """Teleport to pose T (world_T_gripper), jaws open to ``opening``, at rest."""
@@ -87,21 +113,24 @@ class Gripper:
 
     def hold_fingers(self, q: float) -> None:
         c, p = self.world.client, self.world.p
-        c.setJointMotorControlArray(self.uid, [0, 1], p.POSITION_CONTROL, targetPositions=[q, q],
-                                    forces=[self.spec.force_n] * 2)
+        c.setJointMotorControlArray(
+            self.uid, [0, 1], p.POSITION_CONTROL, targetPositions=[q, q], forces=[self.spec.force_n] * 2
+        )
 
     def close_fingers(self) -> None:
         c, p = self.world.client, self.world.p
         v = self.config.close_speed_m_s / 2
-        c.setJointMotorControlArray(self.uid, [0, 1], p.VELOCITY_CONTROL, targetVelocities=[v, v],
-                                    forces=[self.spec.force_n] * 2)
+        c.setJointMotorControlArray(
+            self.uid, [0, 1], p.VELOCITY_CONTROL, targetVelocities=[v, v], forces=[self.spec.force_n] * 2
+        )
 
     def move_linear(self, start: np.ndarray, end: np.ndarray, speed: float, settle_steps: int = 12) -> None:
         """Move the palm target along a line at up to ``speed`` under the arm's acceleration limit
         (benchbin/backends/heap/motion.py), then hold the end for ``settle_steps`` so the palm, which
         lags the target under the arm's force limit, arrives."""
-        fractions = path_fractions(float(np.linalg.norm(end - start)), speed, self.config.arm_accel_m_s2,
-                                   self.config.time_step_s)
+        fractions = path_fractions(
+            float(np.linalg.norm(end - start)), speed, self.config.arm_accel_m_s2, self.config.time_step_s
+        )
         for f in fractions:
             self._hold(start + (end - start) * f, self.quat)
             self.world.step()

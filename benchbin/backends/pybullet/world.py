@@ -68,15 +68,20 @@ class World:
         c, cfg = self.client, self.config
         c.resetSimulation()
         c.setGravity(0, 0, self.gravity)
-        c.setPhysicsEngineParameter(fixedTimeStep=cfg.time_step_s, numSolverIterations=cfg.solver_iterations,
-                                    deterministicOverlappingPairs=1, contactERP=cfg.contact_erp)
+        c.setPhysicsEngineParameter(
+            fixedTimeStep=cfg.time_step_s,
+            numSolverIterations=cfg.solver_iterations,
+            deterministicOverlappingPairs=1,
+            contactERP=cfg.contact_erp,
+        )
         self.bodies.clear()
         self._shapes.clear()
         self.friction = friction
         h = cfg.table_half_extent_m
         col = c.createCollisionShape(self.p.GEOM_BOX, halfExtents=[h, h, 0.025])
-        self.table = c.createMultiBody(0, col, basePosition=[0, 0, -0.025],
-                                       useMaximalCoordinates=cfg.static_maximal_coordinates)
+        self.table = c.createMultiBody(
+            0, col, basePosition=[0, 0, -0.025], useMaximalCoordinates=cfg.static_maximal_coordinates
+        )
         c.changeDynamics(self.table, -1, lateralFriction=self.pair_friction, restitution=0.0)
 
     @property
@@ -92,8 +97,9 @@ class World:
                 from ...objects.decompose import collision_parts
 
                 hull = self.config.collision == "convex_hull"
-                parts = collision_parts(asset.mesh, 1.0 if hull else asset.convexity, exact=not hull,
-                                        inset_m=0.0 if hull else MESH_MARGIN_M)
+                parts = collision_parts(
+                    asset.mesh, 1.0 if hull else asset.convexity, exact=not hull, inset_m=0.0 if hull else MESH_MARGIN_M
+                )
                 files = [str(f) for f in parts]
             else:
                 files = [str(f) for f in asset.collision_files]
@@ -105,19 +111,42 @@ class World:
     def add(self, asset, position, quat) -> int:
         c, cfg = self.client, self.config
         if asset.urdf_path is not None:
-            uid = c.loadURDF(str(asset.urdf_path), basePosition=list(position), baseOrientation=list(quat),
-                             globalScaling=asset.urdf_scale, useMaximalCoordinates=cfg.maximal_coordinates)
+            uid = c.loadURDF(
+                str(asset.urdf_path),
+                basePosition=list(position),
+                baseOrientation=list(quat),
+                globalScaling=asset.urdf_scale,
+                useMaximalCoordinates=cfg.maximal_coordinates,
+            )
             c.changeDynamics(uid, -1, mass=asset.mass_kg)
         else:
-            uid = c.createMultiBody(asset.mass_kg, self._collision_shape(asset), basePosition=list(position),
-                                    baseOrientation=list(quat), useMaximalCoordinates=cfg.maximal_coordinates)
-        c.changeDynamics(uid, -1, lateralFriction=self.pair_friction, rollingFriction=cfg.rolling_friction,
-                         spinningFriction=cfg.spinning_friction, linearDamping=cfg.linear_damping,
-                         angularDamping=cfg.angular_damping, restitution=0.0)
+            uid = c.createMultiBody(
+                asset.mass_kg,
+                self._collision_shape(asset),
+                basePosition=list(position),
+                baseOrientation=list(quat),
+                useMaximalCoordinates=cfg.maximal_coordinates,
+            )
+        c.changeDynamics(
+            uid,
+            -1,
+            lateralFriction=self.pair_friction,
+            rollingFriction=cfg.rolling_friction,
+            spinningFriction=cfg.spinning_friction,
+            linearDamping=cfg.linear_damping,
+            angularDamping=cfg.angular_damping,
+            restitution=0.0,
+        )
         # (getDynamicsInfo's inertial frame is garbage for maximal-coordinate bodies: use the asset's)
         mesh = asset.mesh
-        self.bodies[uid] = Body(uid, asset.name, asset, asset.link_T_com, np.asarray(mesh.vertices, dtype=np.float64),
-                                np.asarray(mesh.faces, dtype=np.int32))
+        self.bodies[uid] = Body(
+            uid,
+            asset.name,
+            asset,
+            asset.link_T_com,
+            np.asarray(mesh.vertices, dtype=np.float64),
+            np.asarray(mesh.faces, dtype=np.int32),
+        )
         return uid
 
     def remove(self, uid: int) -> None:
@@ -129,9 +158,13 @@ class World:
         not a heap body. Gone at the next ``reset``."""
         c = self.client
         col = c.createCollisionShape(self.p.GEOM_BOX, halfExtents=[float(h) for h in box.half])
-        uid = c.createMultiBody(0, col, basePosition=[float(x) for x in box.center],
-                                baseOrientation=[float(q) for q in box.quat()],
-                                useMaximalCoordinates=self.config.static_maximal_coordinates)
+        uid = c.createMultiBody(
+            0,
+            col,
+            basePosition=[float(x) for x in box.center],
+            baseOrientation=[float(q) for q in box.quat()],
+            useMaximalCoordinates=self.config.static_maximal_coordinates,
+        )
         c.changeDynamics(uid, -1, lateralFriction=self.pair_friction, restitution=0.0)
         return uid
 
@@ -159,7 +192,7 @@ class World:
         ``rest_touch_m`` of another body or the table): a body at the still apex of a bounce is
         slow but in the air."""
         cfg = self.config
-        lv, av = cfg.rest_linear_m_s ** 2, cfg.rest_angular_rad_s ** 2
+        lv, av = cfg.rest_linear_m_s**2, cfg.rest_angular_rad_s**2
         for uid in uids:
             v, w = self.client.getBaseVelocity(uid)
             if v[0] * v[0] + v[1] * v[1] + v[2] * v[2] > lv or w[0] * w[0] + w[1] * w[1] + w[2] * w[2] > av:

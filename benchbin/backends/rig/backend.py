@@ -22,14 +22,34 @@ from urllib.parse import quote
 import numpy as np
 from pydantic import ValidationError
 
-from ...errors import (BackendError, BackendUnavailable, DepthImageError, InputError, ResultsError, RigError,
-                       first_validation_problem)
+from ...errors import (
+    BackendError,
+    BackendUnavailable,
+    DepthImageError,
+    InputError,
+    ResultsError,
+    RigError,
+    first_validation_problem,
+)
 from ...results.journal import AttemptJournal
 from ...rig.auth import read_token_file
 from ...rig.pose_limits import UNIT_TOL, PoseLimits, check_grasp_pose, unit_or_problem
-from ...rig.wire import (LEASE_HEADER, OBSERVATION_TYPE, PREFIX, PROTOCOL_VERSION, EndRequest, ExecuteRequest,
-                         GraspPose, ImageGrasp, ObservationMeta, OutcomeWire, ResetRequest, check_pose,
-                         decode_observation, heap_digest)
+from ...rig.wire import (
+    LEASE_HEADER,
+    OBSERVATION_TYPE,
+    PREFIX,
+    PROTOCOL_VERSION,
+    EndRequest,
+    ExecuteRequest,
+    GraspPose,
+    ImageGrasp,
+    ObservationMeta,
+    OutcomeWire,
+    ResetRequest,
+    check_pose,
+    decode_observation,
+    heap_digest,
+)
 from ...rig.workspace import default_box
 from ...types import CameraIntrinsics, Grasp3D, Observation, Outcome
 from ...vision.depth import check_depth
@@ -38,14 +58,15 @@ from .client import Answer, RigClient, check
 from .config import RigConfig
 
 
-
 def client_token(config: RigConfig) -> str:
     if config.token_file is not None:
         return read_token_file(config.token_file)
     token = os.environ.get(config.token_env, "").strip()
     if not token:
-        raise InputError(f"backend.params.token_env: the environment variable {config.token_env} is not set (it "
-                         "must hold the rig server's bearer token)")
+        raise InputError(
+            f"backend.params.token_env: the environment variable {config.token_env} is not set (it "
+            "must hold the rig server's bearer token)"
+        )
     return token
 
 
@@ -66,8 +87,9 @@ class RigBackend(Backend):
 
     def __init__(self, protocol, config: RigConfig):
         super().__init__(protocol, config)
-        self.client = RigClient(config.url, client_token(config), config.timeout_s, config.retries, config.backoff_s,
-                                config.ca_file)
+        self.client = RigClient(
+            config.url, client_token(config), config.timeout_s, config.retries, config.backoff_s, config.ca_file
+        )
         self.box = config.workspace_box_m or default_box(protocol)
         self.journal: AttemptJournal | None = None
         self._job = None
@@ -86,21 +108,33 @@ class RigBackend(Backend):
         hint = "backend.params.token_file" if self.config.token_file else f"${self.config.token_env}"
         return check(ans, self.config.url, what, hint)
 
-    def _json(self, method: str, path: str, payload: dict | None = None, timeout=None, what: str = "",
-              lease: str | None = None) -> dict:
+    def _json(
+        self,
+        method: str,
+        path: str,
+        payload: dict | None = None,
+        timeout=None,
+        what: str = "",
+        lease: str | None = None,
+    ) -> dict:
         headers = {LEASE_HEADER: lease} if lease else None
-        return self._answer(self.client.call(method, PREFIX + path, payload, timeout=timeout, what=what,
-                                             headers=headers), what)
+        return self._answer(
+            self.client.call(method, PREFIX + path, payload, timeout=timeout, what=what, headers=headers), what
+        )
 
     def status(self) -> dict:
         ans = self.client.call("GET", PREFIX + "/status", what="status")
         if ans.status == 404:
-            raise RigError(f"rig at {self.config.url} has no {PREFIX}/status: it speaks another wire protocol than "
-                           f"this benchbin ({PROTOCOL_VERSION}); run the same benchbin version on both sides")
+            raise RigError(
+                f"rig at {self.config.url} has no {PREFIX}/status: it speaks another wire protocol than "
+                f"this benchbin ({PROTOCOL_VERSION}); run the same benchbin version on both sides"
+            )
         st = self._answer(ans, "status")
         if st.get("protocol") != PROTOCOL_VERSION:
-            raise RigError(f"rig at {self.config.url} speaks wire protocol {st.get('protocol')!r}; this benchbin "
-                           f"speaks {PROTOCOL_VERSION}")
+            raise RigError(
+                f"rig at {self.config.url} speaks wire protocol {st.get('protocol')!r}; this benchbin "
+                f"speaks {PROTOCOL_VERSION}"
+            )
         if self._limits is None:
             self._limits = self._pose_limits(st)
         return st
@@ -112,22 +146,33 @@ class RigBackend(Backend):
             return PoseLimits(
                 max_tilt_deg=min(self.config.max_tilt_deg, float(server.get("max_tilt_deg", 90.0))),
                 min_width_m=max(0.0, float(server.get("min_width_m", 0.0))),
-                max_width_m=min(float(self.protocol.gripper.max_width_m), float(server.get("max_width_m", 1.0))))
+                max_width_m=min(float(self.protocol.gripper.max_width_m), float(server.get("max_width_m", 1.0))),
+            )
         except (ValueError, TypeError) as exc:
-            raise RigError(f"rig at {self.config.url}: its pose limits {server} and this protocol's gripper "
-                           f"(max_width_m {self.protocol.gripper.max_width_m}) leave no grasp possible ({exc})") from None
+            raise RigError(
+                f"rig at {self.config.url}: its pose limits {server} and this protocol's gripper "
+                f"(max_width_m {self.protocol.gripper.max_width_m}) leave no grasp possible ({exc})"
+            ) from None
 
     def info(self) -> BackendInfo:
         st = self.status()
         d = st.get("driver", {})
         return BackendInfo(
-            name="rig", engine=f"rig driver {d.get('name', '?')}", version=str(st.get("benchbin", "?")),
-            renderer=str(d.get("description", "")), execution=str(d.get("execution", "unknown")),
-            params={"url": self.config.url, "wire_protocol": PROTOCOL_VERSION,
-                    "workspace_box_m": self.box.model_dump(), "server_workspace_box_m": st.get("workspace_box_m"),
-                    "driver": d,
-                    # sim.bin is physical here: the cell's own bin, recorded as the protocol states it
-                    "bin": None if self.protocol.sim.bin is None else self.protocol.sim.bin.model_dump()})
+            name="rig",
+            engine=f"rig driver {d.get('name', '?')}",
+            version=str(st.get("benchbin", "?")),
+            renderer=str(d.get("description", "")),
+            execution=str(d.get("execution", "unknown")),
+            params={
+                "url": self.config.url,
+                "wire_protocol": PROTOCOL_VERSION,
+                "workspace_box_m": self.box.model_dump(),
+                "server_workspace_box_m": st.get("workspace_box_m"),
+                "driver": d,
+                # sim.bin is physical here: the cell's own bin, recorded as the protocol states it
+                "bin": None if self.protocol.sim.bin is None else self.protocol.sim.bin.model_dump(),
+            },
+        )
 
     def halt(self) -> None:
         """POST /v2/stop at once (one try): what a Ctrl-C during an execute sends."""
@@ -162,12 +207,24 @@ class RigBackend(Backend):
         rid = j.reset_request_id if j is not None and j.reset_request_id else secrets.token_hex(8)
         if j is not None and j.reset_request_id is None:
             j.resetting(rid)  # a run killed before the answer arrives retries this very reset
-        req = ResetRequest(request_id=rid, trial_uid=self._uid, trial_key=self._job.key,
-                           condition=self._job.condition, seed=int(heap.seed), objects=list(heap.objects),
-                           heap_digest=heap_digest(heap))
+        req = ResetRequest(
+            request_id=rid,
+            trial_uid=self._uid,
+            trial_key=self._job.key,
+            condition=self._job.condition,
+            seed=int(heap.seed),
+            objects=list(heap.objects),
+            heap_digest=heap_digest(heap),
+        )
         # the lease of this run's previous trial, if it still holds the cell (an end that got no answer)
-        ans = self._json("POST", "/reset", req.model_dump(), timeout=self.config.reset_timeout_s,
-                         what=f"reset of trial {self._job.key}", lease=self._lease)
+        ans = self._json(
+            "POST",
+            "/reset",
+            req.model_dump(),
+            timeout=self.config.reset_timeout_s,
+            what=f"reset of trial {self._job.key}",
+            lease=self._lease,
+        )
         n0, lease = ans.get("n_objects"), ans.get("lease")
         if not isinstance(n0, int) or n0 < 0:
             raise RigError(f"rig at {self.config.url}: reset answered n_objects {n0!r}")
@@ -183,8 +240,10 @@ class RigBackend(Backend):
     def _resume(self, heap) -> Observation:
         j, key = self.journal, self._job.key
         if j.lease is None:
-            raise BackendUnavailable(f"cannot resume trial {key}: its journal {j.path} holds no lease (it was written "
-                                     "by a benchbin of wire protocol 1); move it away to start the trial over")
+            raise BackendUnavailable(
+                f"cannot resume trial {key}: its journal {j.path} holds no lease (it was written "
+                "by a benchbin of wire protocol 1); move it away to start the trial over"
+            )
         self._lease = j.lease
         st = self.status()
         t = st.get("trial")
@@ -192,15 +251,18 @@ class RigBackend(Backend):
             on = "no trial" if t is None else f"trial {t.get('key')} ({t.get('uid')})"
             raise BackendUnavailable(
                 f"cannot resume trial {key}: the rig at {self.config.url} is on {on}, not this trial ({j.uid}); its "
-                f"{len(j.attempts)} attempts so far are in {j.path} (to start the trial over, move that file away)")
+                f"{len(j.attempts)} attempts so far are in {j.path} (to start the trial over, move that file away)"
+            )
         if j.pending is not None:
             self._settle(j)
             st = self.status()
             t = st["trial"]
         mine = j.executed_ids()
         if list(t.get("executed", [])) != mine:
-            raise BackendUnavailable(f"cannot resume trial {key}: the rig executed {t.get('executed')} but the run's "
-                                     f"journal {j.path} holds {mine}")
+            raise BackendUnavailable(
+                f"cannot resume trial {key}: the rig executed {t.get('executed')} but the run's "
+                f"journal {j.path} holds {mine}"
+            )
         if t.get("ended") and t["ended"].get("by") == "client" and (j.ending or not t.get("running")):
             # the trial's record was made and the rig told, but the run stopped before storing it: the
             # stop rule ends the resumed trial at once, with no call to the rig but the (repeated) end
@@ -208,16 +270,25 @@ class RigBackend(Backend):
             self._n = int(t["n_objects"])
             self.stats = {"n_objects_confirmed": j.n0, "resumed_at_attempt": len(j.attempts), "ended_on_rig": True}
             cam = heap.camera
-            return Observation(np.zeros((cam.intrinsics.height, cam.intrinsics.width), dtype=np.float32),
-                               cam.intrinsics, np.asarray(cam.pose, dtype=float), None, info={"ended_on_rig": True})
+            return Observation(
+                np.zeros((cam.intrinsics.height, cam.intrinsics.width), dtype=np.float32),
+                cam.intrinsics,
+                np.asarray(cam.pose, dtype=float),
+                None,
+                info={"ended_on_rig": True},
+            )
         if t.get("ended"):
             e = t["ended"]
-            raise BackendUnavailable(f"cannot resume trial {key}: the rig ended it ({e.get('by')}: {e.get('reason')}); its "
-                                     f"{len(j.attempts)} attempts are in {j.path} (to start the trial over, move that file "
-                                     "away)")
+            raise BackendUnavailable(
+                f"cannot resume trial {key}: the rig ended it ({e.get('by')}: {e.get('reason')}); its "
+                f"{len(j.attempts)} attempts are in {j.path} (to start the trial over, move that file "
+                "away)"
+            )
         if st.get("stopped"):
-            raise BackendUnavailable(f"cannot resume trial {key}: the rig at {self.config.url} is stopped (POST "
-                                     "/v2/stop); restart `benchbin rig serve` once the cell is safe")
+            raise BackendUnavailable(
+                f"cannot resume trial {key}: the rig at {self.config.url} is stopped (POST "
+                "/v2/stop); restart `benchbin rig serve` once the cell is safe"
+            )
         self._n = int(t["n_objects"])
         self._seq = -1 if t.get("last_seq") is None else int(t["last_seq"])
         self._attempt = len(j.attempts)
@@ -239,14 +310,19 @@ class RigBackend(Backend):
             raise BackendUnavailable(
                 f"cannot continue trial {self._job.key if self._job else self._uid}: the rig ended it at this run's "
                 f"request, yet its journal {self.journal.path if self.journal else ''} holds no finished trial; move "
-                "that file away to start the trial over")
+                "that file away to start the trial over"
+            )
 
     def observe(self) -> Observation:
         self._check_open()
         self._seq += 1
         what = f"observation {self._seq} of trial {self._job.key if self._job else '?'}"
-        ans = self.client.call("GET", f"{PREFIX}/observe?trial_uid={quote(self._uid)}&seq={self._seq}", what=what,
-                               headers={LEASE_HEADER: self._lease} if self._lease else None)
+        ans = self.client.call(
+            "GET",
+            f"{PREFIX}/observe?trial_uid={quote(self._uid)}&seq={self._seq}",
+            what=what,
+            headers={LEASE_HEADER: self._lease} if self._lease else None,
+        )
         if ans.status != 200:
             self._answer(ans, what)
         if ans.content_type.split(";")[0].strip() != OBSERVATION_TYPE:
@@ -267,7 +343,7 @@ class RigBackend(Backend):
         if m.bin_box_px is not None:
             u0, v0, u1, v1 = m.bin_box_px
             box = np.zeros(depth.shape, dtype=bool)
-            box[max(v0, 0):max(v1, 0), max(u0, 0):max(u1, 0)] = True
+            box[max(v0, 0) : max(v1, 0), max(u0, 0) : max(u1, 0)] = True
             mask = box if mask is None else mask & box
         self._n = m.n_objects
         self._last_obs = Observation(depth, intr, pose, mask, info={"n_objects": m.n_objects})
@@ -292,26 +368,41 @@ class RigBackend(Backend):
         if why is None:
             why = self.box.check_motion(grasp.center, approach, g.approach_m, g.lift_m)
         if why:
-            return Outcome(False, "invalid_grasp", info={"detail": f"refused before sending: {why}",
-                                                         "refused_by": "client"})
+            return Outcome(
+                False, "invalid_grasp", info={"detail": f"refused before sending: {why}", "refused_by": "client"}
+            )
         j = self.journal
         attempt = j.pending["attempt"] if j is not None and j.pending is not None else self._attempt
         image = None
         if self._last_obs is not None:
             image = ImageGrasp(**grasp.project(self._last_obs.intrinsics, self._last_obs.camera_pose).to_dict())
         req = ExecuteRequest(
-            id=f"{self._uid}-a{attempt}-{secrets.token_hex(4)}", trial_uid=self._uid, attempt=attempt,
-            grasp=GraspPose(center=grasp.center.tolist(), axis=_wire_unit(grasp.axis, axis),
-                            approach=_wire_unit(grasp.approach, approach), width_m=float(grasp.width_m)),
-            approach_m=g.approach_m, lift_m=g.lift_m, image_grasp=image)
+            id=f"{self._uid}-a{attempt}-{secrets.token_hex(4)}",
+            trial_uid=self._uid,
+            attempt=attempt,
+            grasp=GraspPose(
+                center=grasp.center.tolist(),
+                axis=_wire_unit(grasp.axis, axis),
+                approach=_wire_unit(grasp.approach, approach),
+                width_m=float(grasp.width_m),
+            ),
+            approach_m=g.approach_m,
+            lift_m=g.lift_m,
+            image_grasp=image,
+        )
         if j is not None:
             j.sent(req.id, req.model_dump())
         self._attempt = attempt + 1
         what = f"execute {req.id} (attempt {attempt} of {self._job.key if self._job else '?'})"
         try:
-            ans = self.client.call("POST", PREFIX + "/execute", req.model_dump(),
-                                   timeout=self.config.execute_timeout_s, what=what,
-                                   headers={LEASE_HEADER: self._lease} if self._lease else None)
+            ans = self.client.call(
+                "POST",
+                PREFIX + "/execute",
+                req.model_dump(),
+                timeout=self.config.execute_timeout_s,
+                what=what,
+                headers={LEASE_HEADER: self._lease} if self._lease else None,
+            )
             if ans.status == 409 and ans.json(what).get("error") == "in_progress":
                 status, body = self._poll(req.id, must_exist=True)
             else:
@@ -331,8 +422,10 @@ class RigBackend(Backend):
             ans = self.client.call("GET", f"{PREFIX}/execute/{quote(eid)}", what=what)
             if ans.status == 202:
                 if time.monotonic() > deadline:
-                    raise BackendUnavailable(f"rig at {self.config.url}: execute {eid} still running after "
-                                             f"{self.config.execute_timeout_s} s; the trial is kept: --resume continues it")
+                    raise BackendUnavailable(
+                        f"rig at {self.config.url}: execute {eid} still running after "
+                        f"{self.config.execute_timeout_s} s; the trial is kept: --resume continues it"
+                    )
                 time.sleep(wait)
                 wait = min(wait * 2, 5.0)
                 continue
@@ -345,8 +438,11 @@ class RigBackend(Backend):
         rig is an invalid grasp that moved nothing."""
         body = ans.json(what)
         if status == 422 and body.get("error") in ("out_of_workspace", "unsafe_pose"):
-            return Outcome(False, "invalid_grasp", info={"detail": body.get("message", ""), "refused_by": "rig"}), \
-                self._n, 0.0
+            return (
+                Outcome(False, "invalid_grasp", info={"detail": body.get("message", ""), "refused_by": "rig"}),
+                self._n,
+                0.0,
+            )
         body = self._answer(ans, what)
         try:
             o = OutcomeWire.model_validate(body.get("outcome"))
@@ -365,8 +461,13 @@ class RigBackend(Backend):
         if self.journal is not None and not self.journal.ending:
             self.journal.ended()
         try:
-            self._json("POST", "/end", EndRequest(trial_uid=self._uid, reason="the trial's record is made").model_dump(),
-                       what=f"end of trial {self._job.key if self._job else self._uid}", lease=lease)
+            self._json(
+                "POST",
+                "/end",
+                EndRequest(trial_uid=self._uid, reason="the trial's record is made").model_dump(),
+                what=f"end of trial {self._job.key if self._job else self._uid}",
+                lease=lease,
+            )
         except (RigError, BackendUnavailable):
             self._lease = lease  # the next reset carries it: the cell moves on to this run's next trial
             raise

@@ -21,8 +21,16 @@ from ...rig.wire import JSON_TYPE, PROTOCOL_VERSION, VERSION_HEADER, dumps, load
 
 MAX_ANSWER_BYTES = 256 << 20
 # error codes after which the run cannot go on now but can later (--resume): not the trial's fault
-UNAVAILABLE = {"stopped", "wrong_trial", "no_trial", "operator_unavailable", "trial_under_way", "cell_held",
-               "trial_ended", "busy"}
+UNAVAILABLE = {
+    "stopped",
+    "wrong_trial",
+    "no_trial",
+    "operator_unavailable",
+    "trial_under_way",
+    "cell_held",
+    "trial_ended",
+    "busy",
+}
 
 
 @dataclass
@@ -42,8 +50,16 @@ class Answer:
 
 
 class RigClient:
-    def __init__(self, url: str, token: str, timeout_s: float = 10.0, retries: int = 3, backoff_s: float = 0.5,
-                 ca_file: str | None = None, max_answer_bytes: int = MAX_ANSWER_BYTES):
+    def __init__(
+        self,
+        url: str,
+        token: str,
+        timeout_s: float = 10.0,
+        retries: int = 3,
+        backoff_s: float = 0.5,
+        ca_file: str | None = None,
+        max_answer_bytes: int = MAX_ANSWER_BYTES,
+    ):
         u = urlsplit(url)
         self.url, self.host = url, u.hostname
         self.tls = u.scheme == "https"
@@ -80,15 +96,26 @@ class RigClient:
         length = resp.getheader("Content-Length")
         if length is None or not length.isdigit() or int(length) > self.max_answer_bytes:
             self._drop()
-            raise RigError(f"{method} {path}: the rig's answer has no usable Content-Length ({length!r}; at most "
-                           f"{self.max_answer_bytes} bytes are read)")
+            raise RigError(
+                f"{method} {path}: the rig's answer has no usable Content-Length ({length!r}; at most "
+                f"{self.max_answer_bytes} bytes are read)"
+            )
         data = resp.read()
         if resp.will_close:
             self._drop()
         return Answer(resp.status, data, resp.getheader("Content-Type", ""))
 
-    def call(self, method: str, path: str, payload: dict | None = None, *, timeout: float | None = None,
-             what: str = "", retries: int | None = None, headers: dict | None = None) -> Answer:
+    def call(
+        self,
+        method: str,
+        path: str,
+        payload: dict | None = None,
+        *,
+        timeout: float | None = None,
+        what: str = "",
+        retries: int | None = None,
+        headers: dict | None = None,
+    ) -> Answer:
         """One request, retried (after backoff_s, 2 x backoff_s, ...) while no answer comes."""
         body = dumps(payload) if payload is not None else (b"{}" if method == "POST" else None)
         tries = 1 + (self.retries if retries is None else retries)
@@ -104,14 +131,18 @@ class RigClient:
                 return ans
             except ssl.SSLCertVerificationError as exc:
                 self._drop()
-                raise RigError(f"rig at {self.url}: its TLS certificate is not trusted ({exc.verify_message}); give "
-                               "backend.params.ca_file") from None
+                raise RigError(
+                    f"rig at {self.url}: its TLS certificate is not trusted ({exc.verify_message}); give "
+                    "backend.params.ca_file"
+                ) from None
             except (OSError, http.client.HTTPException) as exc:
                 self._drop()
                 last = exc
-        raise BackendUnavailable(f"rig at {self.url}: {what or f'{method} {path}'} got no answer after {tries} "
-                                 f"tries ({type(last).__name__}: {last}); finished trials and every attempt so far "
-                                 "are kept: run again with --resume once the rig answers")
+        raise BackendUnavailable(
+            f"rig at {self.url}: {what or f'{method} {path}'} got no answer after {tries} "
+            f"tries ({type(last).__name__}: {last}); finished trials and every attempt so far "
+            "are kept: run again with --resume once the rig answers"
+        )
 
     def close(self) -> None:
         self._drop()

@@ -28,8 +28,9 @@ class SapienBackend(HeapBackend):
         super().__init__(protocol, config, World(config))
 
     def make_gripper(self) -> Gripper:
-        return Gripper(self.world, self.protocol.gripper, self.config,
-                       pad_half_size(self.config, self.protocol.quality))
+        return Gripper(
+            self.world, self.protocol.gripper, self.config, pad_half_size(self.config, self.protocol.quality)
+        )
 
     def info(self) -> BackendInfo:
         sapien = require_sapien()

@@ -54,13 +54,18 @@ class Gripper:
             finger.set_name(f"finger{i}")
             for half, centre in finger_boxes(spec, config, pad_half_m, int(-sign)):  # link frame: the gripper's axes
                 finger.add_box_collision(sapien.Pose(list(centre)), list(half), mat)
-            finger.set_mass_and_inertia(config.finger_mass_kg, sapien.Pose(),
-                                        _box_inertia(config.finger_mass_kg, (t, b, L)))
+            finger.set_mass_and_inertia(
+                config.finger_mass_kg, sapien.Pose(), _box_inertia(config.finger_mass_kg, (t, b, L))
+            )
             finger.collision_groups = list(GRIPPER_GROUPS)
             axis = [1.0, 0.0, 0.0, 0.0] if sign < 0 else [0.0, 0.0, 0.0, 1.0]  # joint x: toward the centre
             finger.set_joint_name(f"finger{i}")
-            finger.set_joint_properties("prismatic", [[0.0, spec.max_width_m / 2]],
-                                        sapien.Pose([sign * x0, 0.0, finger_z], axis), sapien.Pose([0.0, 0.0, 0.0], axis))
+            finger.set_joint_properties(
+                "prismatic",
+                [[0.0, spec.max_width_m / 2]],
+                sapien.Pose([sign * x0, 0.0, finger_z], axis),
+                sapien.Pose([0.0, 0.0, 0.0], axis),
+            )
         self.articulation = builder.build(fix_root_link=False)
         links = self.articulation.get_links()
         self.palm = links[0]
@@ -140,8 +145,10 @@ class Gripper:
         return pose_to_matrix(self.palm.entity.get_pose())
 
     def finger_state(self) -> tuple[np.ndarray, np.ndarray]:
-        return (np.asarray(self.articulation.get_qpos(), dtype=float),
-                np.asarray(self.articulation.get_qvel(), dtype=float))
+        return (
+            np.asarray(self.articulation.get_qpos(), dtype=float),
+            np.asarray(self.articulation.get_qvel(), dtype=float),
+        )
 
     def gap(self) -> float:
         q, _ = self.finger_state()
@@ -167,8 +174,10 @@ class Gripper:
         g_T_w = np.linalg.inv(self._T)
         hits = []
         corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
-        lowest = min(float(((boxes.centers[i] + corners * boxes.halves[i]) @ self._T[:3, :3].T + self._T[:3, 3])[:, 2].min())
-                     for i in range(len(boxes.centers)))
+        lowest = min(
+            float(((boxes.centers[i] + corners * boxes.halves[i]) @ self._T[:3, :3].T + self._T[:3, 3])[:, 2].min())
+            for i in range(len(boxes.centers))
+        )
         if lowest < -margin:
             hits.append("table")
         reach = np.linalg.norm(boxes.halves, axis=1).max() + np.linalg.norm(boxes.centers, axis=1).max()

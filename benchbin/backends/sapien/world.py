@@ -73,14 +73,22 @@ class World:
     def reset(self, friction: float) -> None:
         physx, cfg = self.physx, self.config
         self.close()
-        physx.set_scene_config(gravity=np.array([0.0, 0.0, self.gravity], dtype=np.float32), bounce_threshold=2.0,
-                               enable_pcm=True, enable_tgs=True, enable_ccd=False,
-                               enable_enhanced_determinism=cfg.enhanced_determinism,
-                               enable_friction_every_iteration=True, cpu_workers=0)
+        physx.set_scene_config(
+            gravity=np.array([0.0, 0.0, self.gravity], dtype=np.float32),
+            bounce_threshold=2.0,
+            enable_pcm=True,
+            enable_tgs=True,
+            enable_ccd=False,
+            enable_enhanced_determinism=cfg.enhanced_determinism,
+            enable_friction_every_iteration=True,
+            cpu_workers=0,
+        )
         physx.set_shape_config(contact_offset=cfg.contact_offset_m, rest_offset=0.0)
-        physx.set_body_config(solver_position_iterations=cfg.solver_iterations,
-                              solver_velocity_iterations=cfg.solver_velocity_iterations,
-                              sleep_threshold=cfg.sleep_threshold)
+        physx.set_body_config(
+            solver_position_iterations=cfg.solver_iterations,
+            solver_velocity_iterations=cfg.solver_velocity_iterations,
+            sleep_threshold=cfg.sleep_threshold,
+        )
         self.system = physx.PhysxCpuSystem()
         self.system.timestep = cfg.time_step_s
         self.scene = self.sapien.Scene([self.system])
@@ -117,11 +125,13 @@ class World:
         comp = physx.PhysxRigidDynamicComponent()
         for f in self._part_files(asset):
             try:
-                shape = physx.PhysxCollisionShapeConvexMesh(filename=str(f), scale=[1.0, 1.0, 1.0],
-                                                            material=self.material)
+                shape = physx.PhysxCollisionShapeConvexMesh(
+                    filename=str(f), scale=[1.0, 1.0, 1.0], material=self.material
+                )
             except RuntimeError as exc:
-                raise MeshError(asset.source, f"SAPIEN cannot make a convex collision shape of part {f.name}: "
-                                              f"{exc}") from None
+                raise MeshError(
+                    asset.source, f"SAPIEN cannot make a convex collision shape of part {f.name}: {exc}"
+                ) from None
             shape.set_collision_groups(OBJECT_GROUPS)
             comp.attach(shape)
         mp = mass_properties(asset)
@@ -140,8 +150,15 @@ class World:
         key = self._next_key
         self._next_key += 1
         mesh = asset.mesh
-        self.bodies[key] = Body(key, asset.name, asset, comp, entity, np.asarray(mesh.vertices, dtype=np.float64),
-                                np.asarray(mesh.faces, dtype=np.int32))
+        self.bodies[key] = Body(
+            key,
+            asset.name,
+            asset,
+            comp,
+            entity,
+            np.asarray(mesh.vertices, dtype=np.float64),
+            np.asarray(mesh.faces, dtype=np.int32),
+        )
         self._by_component[comp] = key
         return key
 
@@ -192,7 +209,7 @@ class World:
     # -- dynamics ----------------------------------------------------------------------------------
     def at_rest(self, keys) -> bool:
         cfg = self.config
-        lv, av = cfg.rest_linear_m_s ** 2, cfg.rest_angular_rad_s ** 2
+        lv, av = cfg.rest_linear_m_s**2, cfg.rest_angular_rad_s**2
         for key in keys:
             c = self.bodies[key].component
             v, w = c.linear_velocity, c.angular_velocity

@@ -43,8 +43,10 @@ def _one(folder: Path, names: list[str], pattern: str, what: str) -> Path:
     if len(found) == 1:
         return found[0]
     listing = ", ".join(p.name for p in found) or "none"
-    raise InputError(f"{folder}: cannot tell which file holds the {what} ({' or '.join(names)}, or one {pattern}; "
-                     f"found {listing}); name it with --param")
+    raise InputError(
+        f"{folder}: cannot tell which file holds the {what} ({' or '.join(names)}, or one {pattern}; "
+        f"found {listing}); name it with --param"
+    )
 
 
 class ReplayDriver(Driver):
@@ -59,13 +61,19 @@ class ReplayDriver(Driver):
         if not folder.is_dir():
             raise InputError(f"--folder {folder}: not a folder")
         self.folder = folder
-        ipath = Path(config.intrinsics) if config.intrinsics else _one(folder, ["intrinsics.json"], "*.intr", "intrinsics")
+        ipath = (
+            Path(config.intrinsics) if config.intrinsics else _one(folder, ["intrinsics.json"], "*.intr", "intrinsics")
+        )
         self.intrinsics = load_intrinsics(ipath)
-        ppath = Path(config.camera_pose) if config.camera_pose else _one(
-            folder, ["camera_pose.json", "camera_pose.npy"], "*.tf", "camera-to-robot transform")
+        ppath = (
+            Path(config.camera_pose)
+            if config.camera_pose
+            else _one(folder, ["camera_pose.json", "camera_pose.npy"], "*.tf", "camera-to-robot transform")
+        )
         self.camera_pose = load_camera_pose(ppath, config.robot_frame)
-        self.images = sorted((p for p in folder.glob("*.npy") if p.name != "camera_pose.npy"),
-                             key=lambda p: _natural(p.name))
+        self.images = sorted(
+            (p for p in folder.glob("*.npy") if p.name != "camera_pose.npy"), key=lambda p: _natural(p.name)
+        )
         if not self.images:
             raise InputError(f"{folder}: no depth images (*.npy)")
         self.masks = {}
@@ -73,7 +81,7 @@ class ReplayDriver(Driver):
             load_depth(p, self.intrinsics)  # every image checked now, not in the middle of a trial
             candidates = [p.with_name(p.stem + ".mask.png")]
             if p.stem.startswith("depth"):
-                candidates.append(p.with_name("segmask" + p.stem[len("depth"):] + ".png"))
+                candidates.append(p.with_name("segmask" + p.stem[len("depth") :] + ".png"))
             for m in candidates:
                 if m.is_file():
                     load_segmask(m, (self.intrinsics.height, self.intrinsics.width))
@@ -90,8 +98,12 @@ class ReplayDriver(Driver):
 
     def _image(self, k: int) -> Path:
         if k >= len(self.images) and not self.config.loop:
-            raise Refused(409, "replay_exhausted", f"the replay of {self.folder} has {len(self.images)} images and this "
-                          f"trial asked for image {k + 1} (--param loop=true starts over)")
+            raise Refused(
+                409,
+                "replay_exhausted",
+                f"the replay of {self.folder} has {len(self.images)} images and this "
+                f"trial asked for image {k + 1} (--param loop=true starts over)",
+            )
         return self.images[k % len(self.images)]
 
     def capture(self) -> Capture:
@@ -106,8 +118,9 @@ class ReplayDriver(Driver):
     def execute(self, grasp: GraspCommand) -> Outcome:
         image = getattr(self, "_last", None)
         where = f" on {image.name}" if image is not None else ""
-        outcome = self.console.outcome(f"attempt {grasp.attempt}{where}: would the robot pick an object here?",
-                                       grasp.describe())
+        outcome = self.console.outcome(
+            f"attempt {grasp.attempt}{where}: would the robot pick an object here?", grasp.describe()
+        )
         self._count = max(0, self._count - outcome.n_lifted)
         outcome.info = {**outcome.info, "image": image.name if image is not None else None}
         return outcome
@@ -122,5 +135,10 @@ class ReplayDriver(Driver):
             self._last = self.images[(self._k - 1) % len(self.images)]
 
     def info(self) -> dict:
-        return {"name": self.name, "description": f"replay of {len(self.images)} depth images in {self.folder}",
-                "execution": "operator-labelled", "folder": str(self.folder.resolve()), **self.sources}
+        return {
+            "name": self.name,
+            "description": f"replay of {len(self.images)} depth images in {self.folder}",
+            "execution": "operator-labelled",
+            "folder": str(self.folder.resolve()),
+            **self.sources,
+        }

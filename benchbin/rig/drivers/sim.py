@@ -25,8 +25,9 @@ from ..workspace import WorkspaceBox, default_box
 class SimConfig(DriverConfig):
     protocol: str = Field(description="the protocol whose heaps, seeds and execution model the sim uses")
     set: list[str] = Field(default_factory=list, description="--set overrides of that protocol")
-    backend: str | None = Field(None, description="the simulator backend (default: the protocol's; needed "
-                                "when the protocol names 'rig')")
+    backend: str | None = Field(
+        None, description="the simulator backend (default: the protocol's; needed when the protocol names 'rig')"
+    )
     params: dict = Field(default_factory=dict, description="that backend's params, with 'backend'")
 
 
@@ -44,11 +45,18 @@ class SimDriver(Driver):
 
         protocol = load_protocol(config.protocol, config.set)
         if config.backend is not None:
-            protocol = protocol.model_copy(update={"backend": BackendSpec(
-                name=config.backend, execution=protocol.backend.execution, params=config.params)})
+            protocol = protocol.model_copy(
+                update={
+                    "backend": BackendSpec(
+                        name=config.backend, execution=protocol.backend.execution, params=config.params
+                    )
+                }
+            )
         elif protocol.backend.name == "rig":
-            raise InputError(f"{config.protocol}: backend.name: the sim driver needs a simulator backend, and this "
-                             "protocol names 'rig'; pass --param backend=pybullet")
+            raise InputError(
+                f"{config.protocol}: backend.name: the sim driver needs a simulator backend, and this "
+                "protocol names 'rig'; pass --param backend=pybullet"
+            )
         elif config.params:
             raise InputError("--param params=...: give it together with --param backend=NAME")
         self.protocol = protocol
@@ -63,24 +71,33 @@ class SimDriver(Driver):
     def start_trial(self, start: TrialStart) -> int:
         cond = next((c for c in self.protocol.conditions if c.name == start.condition), None)
         if cond is None:
-            raise Refused(409, "heap_mismatch", f"the sim's protocol {self.protocol.name!r} has no condition "
-                          f"{start.condition!r} (it has {[c.name for c in self.protocol.conditions]}); start "
-                          "`rig serve --driver sim` with the run's protocol")
+            raise Refused(
+                409,
+                "heap_mismatch",
+                f"the sim's protocol {self.protocol.name!r} has no condition "
+                f"{start.condition!r} (it has {[c.name for c in self.protocol.conditions]}); start "
+                "`rig serve --driver sim` with the run's protocol",
+            )
         objset = self.ctx.object_set(cond)
         heap = sample_heap(self.protocol, cond, objset.valid_names(), start.seed)
         mine = heap_digest(heap)
         if (start.heap_digest is not None and start.heap_digest != mine) or list(heap.objects) != start.objects:
-            raise Refused(409, "heap_mismatch", f"trial {start.key}: the sim's protocol {self.protocol.name!r} samples "
-                          f"another heap for condition {start.condition!r} seed {start.seed} ({heap.objects}, digest "
-                          f"{mine}) than the client ({start.objects}, digest {start.heap_digest}); start "
-                          "`rig serve --driver sim` with the run's protocol and --set values")
+            raise Refused(
+                409,
+                "heap_mismatch",
+                f"trial {start.key}: the sim's protocol {self.protocol.name!r} samples "
+                f"another heap for condition {start.condition!r} seed {start.seed} ({heap.objects}, digest "
+                f"{mine}) than the client ({start.objects}, digest {start.heap_digest}); start "
+                "`rig serve --driver sim` with the run's protocol and --set values",
+            )
         self._pending = self.backend.reset(heap, [objset.asset(n) for n in heap.objects])
         return self.backend.num_objects()
 
     def capture(self) -> Capture:
         obs, self._pending = (self._pending or self.backend.observe()), None
-        return Capture(obs.depth, obs.intrinsics, obs.camera_pose, obs.segmask,
-                       info={"n_objects": self.backend.num_objects()})
+        return Capture(
+            obs.depth, obs.intrinsics, obs.camera_pose, obs.segmask, info={"n_objects": self.backend.num_objects()}
+        )
 
     def execute(self, grasp: GraspCommand):
         return self.backend.execute(grasp.grasp3d())
@@ -104,21 +121,33 @@ class SimDriver(Driver):
                 continue
             _, cmd, recorded = op
             got = self.execute(cmd)
-            if (got.success, got.reason, got.n_lifted) != (recorded["success"], recorded["reason"], recorded["n_lifted"]):
-                raise BackendError(f"sim replay of trial {start.key} diverged at execute {cmd.id}: recorded "
-                                   f"{recorded['reason']}, replayed {got.reason}")
+            if (got.success, got.reason, got.n_lifted) != (
+                recorded["success"],
+                recorded["reason"],
+                recorded["n_lifted"],
+            ):
+                raise BackendError(
+                    f"sim replay of trial {start.key} diverged at execute {cmd.id}: recorded "
+                    f"{recorded['reason']}, replayed {got.reason}"
+                )
         if self.num_objects() != n_objects:
-            raise BackendError(f"sim replay of trial {start.key} left {self.num_objects()} objects, the journal "
-                               f"says {n_objects}")
+            raise BackendError(
+                f"sim replay of trial {start.key} left {self.num_objects()} objects, the journal says {n_objects}"
+            )
 
     def recover(self, grasp: GraspCommand):
         return self.execute(grasp)  # the heap is restored; the simulator gives the same outcome again
 
     def info(self) -> dict:
         b = self._backend_info
-        return {"name": self.name, "description": f"{b['engine']} {b['version']}, {b['renderer']}",
-                "execution": self.protocol.backend.execution, "protocol": self.protocol.name,
-                "protocol_file": str(Path(self.config.protocol).resolve()), "backend": b}
+        return {
+            "name": self.name,
+            "description": f"{b['engine']} {b['version']}, {b['renderer']}",
+            "execution": self.protocol.backend.execution,
+            "protocol": self.protocol.name,
+            "protocol_file": str(Path(self.config.protocol).resolve()),
+            "backend": b,
+        }
 
     def close(self) -> None:
         self.ctx.close()
