@@ -48,7 +48,7 @@ def observations(args) -> list:
 
     p = Protocol.model_validate(
         {
-            "benchbin": 1,
+            "benchbin": 2,
             "name": "bench-cem",
             "objects": {"set": args.objects},
             "backend": {"name": "pybullet", "execution": "quasi_static"},

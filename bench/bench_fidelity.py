@@ -113,7 +113,7 @@ def protocol(objects: dict, params: dict, quality: dict | None = None, count: in
         params.pop("static_maximal_coordinates", None)
     return Protocol.model_validate(
         {
-            "benchbin": 1,
+            "benchbin": 2,
             "name": "fidelity",
             "objects": objects,
             "quality": quality or {},

@@ -34,7 +34,7 @@ from benchbin.sim.heap import sample_heap
 def protocol(n: int, objects: str, backend: str = "pybullet") -> Protocol:
     return Protocol.model_validate(
         {
-            "benchbin": 1,
+            "benchbin": 2,
             "name": "bench-heaps",
             "objects": {"set": objects},
             "backend": {"name": backend, "execution": "quasi_static"},

@@ -47,7 +47,7 @@ from benchbin.types import Grasp2D, Observation
 def setup(n: int, execution: str):
     p = Protocol.model_validate(
         {
-            "benchbin": 1,
+            "benchbin": 2,
             "name": "bench-image-policies",
             "seed": 2,
             "objects": {"set": "random_urdfs", "split": "test"},
@@ -116,7 +116,7 @@ def bench_single(args) -> None:
 
     p = Protocol.model_validate(
         {
-            "benchbin": 1,
+            "benchbin": 2,
             "name": "bench-image-policies",
             "objects": {"set": "random_urdfs", "split": "test"},
             "backend": {"name": "pybullet", "execution": "quasi_static"},

@@ -29,7 +29,7 @@ from benchbin.run.trial import TrialContext
 def protocol(args) -> Protocol:
     return Protocol.model_validate(
         {
-            "benchbin": 1,
+            "benchbin": 2,
             "name": "bench-record",
             "seed": 5,
             "objects": {"set": args.objects},

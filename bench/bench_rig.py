@@ -138,7 +138,7 @@ def main() -> None:
         os.environ["BENCHBIN_RIG_TOKEN"] = TOKEN
         protocol = Protocol.model_validate(
             {
-                "benchbin": 1,
+                "benchbin": 2,
                 "name": "bench-rig",
                 "objects": {"set": "primitives"},
                 "conditions": [{"name": "h", "heap": {"count": 1}, "trials": 1}],

@@ -29,7 +29,7 @@ from heap_attempts import heap_attempts
 def protocol(backend: str, n: int, objects: str, execution: str = "dynamic") -> Protocol:
     return Protocol.model_validate(
         {
-            "benchbin": 1,
+            "benchbin": 2,
             "name": "bench",
             "objects": {"set": objects},
             "backend": {"name": backend, "execution": execution},

@@ -45,7 +45,7 @@ KINDS = {
 def protocol(objects: str, sim: dict) -> Protocol:
     return Protocol.model_validate(
         {
-            "benchbin": 1,
+            "benchbin": 2,
             "name": "bench",
             "objects": {"set": objects, "split": "test"},
             "backend": {"name": "pybullet", "execution": "dynamic"},

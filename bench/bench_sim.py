@@ -27,7 +27,7 @@ from benchbin.sim.noise import apply_noise
 def protocol(n: int, objects: str, execution: str = "dynamic", **backend_params) -> Protocol:
     return Protocol.model_validate(
         {
-            "benchbin": 1,
+            "benchbin": 2,
             "name": "bench",
             "objects": {"set": objects},
             "backend": {"name": "pybullet", "execution": execution, "params": backend_params},

@@ -45,7 +45,7 @@ def main() -> None:
     else:
         objects = {"set": args.objects, "split": "test"}
     proto = {
-        "benchbin": 1,
+        "benchbin": 2,
         "name": "bench-supervisor",
         "seed": args.seed,
         "backend": {"name": "pybullet", "execution": "quasi_static"},

@@ -55,7 +55,7 @@ TOKEN = "soak-token-0123456789abcdef"
 BOX = ([-0.3, -0.3, -0.05], [0.3, 0.3, 0.5])
 WIDTHS = (0.0, 0.085)
 PROTOCOL = """
-benchbin: 1
+benchbin: 2
 name: rig-soak
 seed: {seed}
 backend: {{name: rig, params: {{url: "http://127.0.0.1:{port}", token_env: BENCHBIN_RIG_TOKEN, retries: 2,

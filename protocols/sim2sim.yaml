@@ -5,7 +5,7 @@
 #   benchbin report results/sim2sim-pybullet results/sim2sim-sapien      # by condition and policy
 #   python bench/sim2sim_trials.py results/sim2sim-pybullet results/sim2sim-sapien   # trial by trial
 # (--set backend.execution=quasi_static compares the engines' settling alone: the judge is shared.)
-benchbin: 1
+benchbin: 2
 include: quickstart.yaml
 name: sim2sim
 backend: {name: sapien, execution: dynamic}

@@ -29,7 +29,7 @@ def protocol_dict(
     report=None,
 ) -> dict:
     raw = {
-        "benchbin": 1,
+        "benchbin": 2,
         "name": name,
         "seed": seed,
         "backend": {"name": "pybullet", "execution": execution},

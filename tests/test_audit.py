@@ -17,7 +17,7 @@ from benchbin_policies.random import RandomPolicy
 from conftest import ROOT, write
 
 PROTO = """
-benchbin: 1
+benchbin: 2
 name: audited
 seed: 2
 backend: {{name: pybullet, execution: quasi_static}}

@@ -11,7 +11,7 @@ from benchbin.types import Grasp3D
 
 def _protocol(**kw):
     base = {
-        "benchbin": 1,
+        "benchbin": 2,
         "name": "t",
         "objects": {"set": "primitives"},
         "conditions": [{"name": "c", "heap": {"count": 4}, "trials": 1}],

@@ -173,7 +173,7 @@ def _protocols(tmp_path: Path, baseline_kind: str, **train) -> Path:
     (tmp_path / "data.yaml").write_text(
         yaml.safe_dump(
             {
-                "benchbin": 1,
+                "benchbin": 2,
                 "name": "d20",
                 "seed": 4,
                 "objects": {"set": "primitives", "names": ["box_30x40x60", "cylinder_r20_h40", "box_40x40x40"]},
@@ -195,7 +195,7 @@ def _protocols(tmp_path: Path, baseline_kind: str, **train) -> Path:
     }
     spec.update(train)
     path = tmp_path / f"train-{k}.yaml"
-    path.write_text(yaml.safe_dump({"benchbin": 1, "name": f"train-{k}", "seed": 3, "train": spec}))
+    path.write_text(yaml.safe_dump({"benchbin": 2, "name": f"train-{k}", "seed": 3, "train": spec}))
     return path
 
 
@@ -262,7 +262,7 @@ def test_a_classification_protocols_baseline_settings_are_checked_too(cli, tmp_p
     path.write_text(
         yaml.safe_dump(
             {
-                "benchbin": 1,
+                "benchbin": 2,
                 "name": "t1",
                 "seed": 3,
                 "classification": {

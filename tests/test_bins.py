@@ -23,7 +23,7 @@ TOP_VIEW = [{"distance_m": 0.7, "polar_deg": 0.0}]
 
 def _protocol(bin=BIN, count=3, execution="dynamic", backend="pybullet", **kw):
     base = {
-        "benchbin": 1,
+        "benchbin": 2,
         "name": "t",
         "objects": {"set": "primitives"},
         "conditions": [{"name": "c", "heap": {"count": count}, "trials": 1}],
@@ -178,7 +178,7 @@ def test_bin_walls_close_the_corners():
 def test_bad_bin_is_a_protocol_error(tmp_path):
     f = tmp_path / "p.yaml"
     f.write_text(
-        "benchbin: 1\nname: t\nobjects: {set: primitives}\npolicies: [random]\n"
+        "benchbin: 2\nname: t\nobjects: {set: primitives}\npolicies: [random]\n"
         "conditions: [{name: c, heap: {count: 2}, trials: 1}]\n"
         "sim: {bin: {inner_size_m: [0.2, -0.1], wall_height_m: 0.1}}\n"
     )

@@ -40,7 +40,7 @@ def test_no_estimate_when_the_heap_fills_the_view_or_nothing_is_near_the_backgro
 def _protocol(cal):
     return Protocol.model_validate(
         {
-            "benchbin": 1,
+            "benchbin": 2,
             "name": "t",
             "objects": {"set": "primitives"},
             "conditions": [{"name": "c", "heap": {"count": 3}, "trials": 1}],
@@ -81,7 +81,7 @@ def test_attempts_record_the_scale(cli, tmp_path):
 
     proto = write(
         tmp_path / "p.yaml",
-        "benchbin: 1\nname: cal\nseed: 3\nobjects: {set: primitives}\n"
+        "benchbin: 2\nname: cal\nseed: 3\nobjects: {set: primitives}\n"
         "backend: {name: pybullet, execution: quasi_static}\nnoise: {table_calibration: true}\n"
         "conditions: [{name: c, heap: {count: 2}, trials: 1}]\npolicies: [random]\n"
         "stop: {max_attempts: 2}\n",

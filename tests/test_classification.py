@@ -15,7 +15,7 @@ def test_classification_protocol_scores_every_classifier(cli, tmp_path):
     (tmp_path / "data.yaml").write_text(
         yaml.safe_dump(
             {
-                "benchbin": 1,
+                "benchbin": 2,
                 "name": "d20",
                 "seed": 4,
                 "objects": {"set": "primitives", "names": ["box_30x40x60", "cylinder_r20_h40", "box_40x40x40"]},
@@ -28,7 +28,7 @@ def test_classification_protocol_scores_every_classifier(cli, tmp_path):
     path.write_text(
         yaml.safe_dump(
             {
-                "benchbin": 1,
+                "benchbin": 2,
                 "name": "cls",
                 "seed": 2,
                 "classification": {
@@ -62,7 +62,7 @@ def test_classification_protocol_needs_its_models(cli, tmp_path):
     path.write_text(
         yaml.safe_dump(
             {
-                "benchbin": 1,
+                "benchbin": 2,
                 "name": "cls",
                 "classification": {
                     "dataset": {"path": "nowhere", "protocol": "data.yaml"},
@@ -71,6 +71,6 @@ def test_classification_protocol_needs_its_models(cli, tmp_path):
             }
         )
     )
-    (tmp_path / "data.yaml").write_text("benchbin: 1\n")
+    (tmp_path / "data.yaml").write_text("benchbin: 2\n")
     code, _, err = cli("validate", path)
     assert code == 2 and "classification.classifiers.0.model" in err

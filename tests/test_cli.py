@@ -111,7 +111,7 @@ def test_bad_intrinsics_and_missing_files(cli, scene_files):
 
 
 PROTO = """
-benchbin: 1
+benchbin: 2
 name: v
 objects: {objects}
 conditions: [{{name: c, heap: {{count: {count}}}, trials: 1}}]

@@ -8,7 +8,7 @@ from benchbin import registry
 from conftest import write
 
 TINY = """
-benchbin: 1
+benchbin: 2
 name: papercut
 seed: 1
 backend: {name: pybullet, execution: quasi_static}

@@ -18,7 +18,7 @@ DOWN = np.array([0.0, 0.0, -1.0])
 
 def _protocol(execution, clip=None):
     raw = {
-        "benchbin": 1,
+        "benchbin": 2,
         "name": "t",
         "objects": {"set": "primitives"},
         "backend": {"name": "pybullet", "execution": execution},

@@ -44,7 +44,7 @@ def box_dir(tmp_path_factory):
 def _alone(box_dir, engine="pybullet", **params):
     p = Protocol.model_validate(
         {
-            "benchbin": 1,
+            "benchbin": 2,
             "name": "t",
             "objects": {"path": str(box_dir), "scale": 1.0},
             "backend": {"name": engine, "execution": "dynamic", "params": {"model_verdict": False, **params}},

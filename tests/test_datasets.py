@@ -25,7 +25,7 @@ def _p20(tmp_path, **dataset):
     return _write(
         tmp_path,
         {
-            "benchbin": 1,
+            "benchbin": 2,
             "name": "d20",
             "seed": 4,
             "objects": {"set": "primitives", "names": PRIMS[:2]},
@@ -38,7 +38,7 @@ def _p21(tmp_path, **dataset):
     return _write(
         tmp_path,
         {
-            "benchbin": 1,
+            "benchbin": 2,
             "name": "d21",
             "seed": 5,
             "objects": {"set": "primitives", "names": PRIMS},
@@ -73,7 +73,7 @@ def test_dexnet20_objects_without_grasps_are_an_error(tmp_path):
     p = _write(
         tmp_path,
         {
-            "benchbin": 1,
+            "benchbin": 2,
             "name": "big",
             "objects": {"path": ".", "scale": 1.0},
             "dataset": {"kind": "dexnet-2.0", "max_poses": 1, "cameras_per_pose": 1, "pose_grasps": 10},
@@ -163,7 +163,7 @@ def test_bad_dataset_protocols(tmp_path):
     p = _write(
         tmp_path,
         {
-            "benchbin": 1,
+            "benchbin": 2,
             "name": "x",
             "objects": {"set": "primitives"},
             "policies": ["random"],
@@ -275,7 +275,7 @@ def test_dexnet21_rollout_policy_rolls_out_that_policy_and_labels_its_actions_by
     p = _write(
         tmp_path,
         {
-            "benchbin": 1,
+            "benchbin": 2,
             "name": "d21",
             "seed": 5,
             "objects": {"set": "primitives", "names": PRIMS},
@@ -293,7 +293,7 @@ def test_dexnet21_rollout_policy_rolls_out_that_policy_and_labels_its_actions_by
     run = _write(
         tmp_path,
         {
-            "benchbin": 1,
+            "benchbin": 2,
             "name": "r",
             "seed": 5,
             "objects": {"set": "primitives", "names": PRIMS},
@@ -320,7 +320,7 @@ def test_dexnet21_rollout_policy_rolls_out_that_policy_and_labels_its_actions_by
 def test_bad_rollout_policies(tmp_path):
     from benchbin.protocol.check import check_protocol
 
-    base = {"benchbin": 1, "name": "x", "objects": {"set": "primitives"}}
+    base = {"benchbin": 2, "name": "x", "objects": {"set": "primitives"}}
     p = _write(tmp_path, {**base, "dataset": {"kind": "dexnet-2.1", "eps": 0.5, "rollout_policy": "random"}}, "a.yaml")
     with pytest.raises(ProtocolError, match=r"eps = 0\.5.*rollout_policy.*'random'"):
         load_protocol(p)

@@ -37,7 +37,7 @@ def sphere_dir(tmp_path_factory):
 def _protocol(objects, quality=None, gripper=None, **params):
     return Protocol.model_validate(
         {
-            "benchbin": 1,
+            "benchbin": 2,
             "name": "t",
             "objects": objects,
             "quality": quality or {},

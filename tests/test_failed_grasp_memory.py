@@ -126,7 +126,7 @@ class AimAbove(Policy):
 
 
 PROTO = """
-benchbin: 1
+benchbin: 2
 name: feedback
 seed: 4
 objects: {set: primitives}

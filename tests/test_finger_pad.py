@@ -20,7 +20,7 @@ from benchbin.objects import open_object_set
 def _protocol(backend="pybullet", gripper=None, quality=None, **params):
     return Protocol.model_validate(
         {
-            "benchbin": 1,
+            "benchbin": 2,
             "name": "t",
             "objects": {"set": "primitives"},
             "gripper": gripper or {},
@@ -145,7 +145,7 @@ def test_fingers_touch_a_sphere_where_the_model_pad_is(tmp_path, pad, on_pad):
     trimesh.creation.icosphere(subdivisions=3, radius=0.02).export(tmp_path / "sphere.obj")
     p = Protocol.model_validate(
         {
-            "benchbin": 1,
+            "benchbin": 2,
             "name": "t",
             "objects": {"path": str(tmp_path), "scale": 1.0},
             "backend": {"name": "pybullet", "execution": "dynamic", "params": {"finger_pad_m": pad}},

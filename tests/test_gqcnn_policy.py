@@ -427,7 +427,7 @@ def test_cli_plan_on_a_depth_file(cli, card, tmp_path):
 
 
 PROTO = """
-benchbin: 1
+benchbin: 2
 name: gqcnn-tiny
 seed: 3
 backend: {{name: pybullet, execution: quasi_static}}

@@ -17,7 +17,7 @@ from benchbin.protocol import load_protocol
 from benchbin.run.runner import run_protocol
 from conftest import write
 
-PROTOCOL = """benchbin: 1
+PROTOCOL = """benchbin: 2
 name: heaps
 seed: 3
 backend: {name: pybullet, execution: quasi_static}

@@ -16,7 +16,7 @@ DOWN = np.array([0.0, 0.0, -1.0])
 def _protocol(execution="dynamic", **params):
     return Protocol.model_validate(
         {
-            "benchbin": 1,
+            "benchbin": 2,
             "name": "t",
             "objects": {"set": "primitives"},
             "backend": {"name": "pybullet", "execution": execution, "params": params},

@@ -186,7 +186,7 @@ def test_validate_refuses_a_bad_folder_naming_the_file(tmp_path, run_cli=None):
     trimesh.creation.icosphere(radius=0.02).export(str(folder / "stray.obj"))
     p = tmp_path / "p.yaml"
     p.write_text(
-        "benchbin: 1\nname: t\nobjects: {path: objs, scale: 1.0, layout: urdf}\n"
+        "benchbin: 2\nname: t\nobjects: {path: objs, scale: 1.0, layout: urdf}\n"
         "conditions: [{name: c, heap: {count: 5}, trials: 1}]\npolicies: [random]\n"
     )
     with pytest.raises(ProtocolError, match=r"objects: .*stray\.obj is a mesh that no URDF names"):

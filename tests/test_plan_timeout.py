@@ -16,7 +16,7 @@ from benchbin_policies.random import RandomPolicy
 from conftest import run_with_policy, write
 
 PROTO = """
-benchbin: 1
+benchbin: 2
 name: timeout
 seed: 3
 backend: {{name: pybullet, execution: quasi_static}}

@@ -7,7 +7,7 @@ from benchbin.protocol import load_protocol
 from conftest import write
 
 BASE = """
-benchbin: 1
+benchbin: 2
 name: p
 seed: 3
 objects: {set: primitives}
@@ -30,7 +30,7 @@ def test_defaults_are_the_papers(tmp_path):
 
 
 def test_malformed_yaml_names_file_and_line(tmp_path):
-    f = write(tmp_path / "bad.yaml", "benchbin: 1\nname: [unclosed\n")
+    f = write(tmp_path / "bad.yaml", "benchbin: 2\nname: [unclosed\n")
     with pytest.raises(ProtocolError) as e:
         load_protocol(f)
     assert "bad.yaml" in str(e.value) and "malformed YAML" in str(e.value) and "line" in str(e.value)

@@ -14,7 +14,7 @@ from benchbin.types import Grasp3D
 
 def _protocol(**kw):
     base = {
-        "benchbin": 1,
+        "benchbin": 2,
         "name": "t",
         "objects": {"set": "primitives"},
         "backend": {"name": "pybullet", "execution": "quasi_static"},
@@ -145,7 +145,7 @@ def test_needs_state_is_refused_by_a_backend_that_does_not_grant_it(cli, tmp_pat
     registry.backends.register("blind", Blind)
     try:
         (tmp_path / "p.yaml").write_text(
-            "benchbin: 1\nname: b\nbackend: {name: blind}\nobjects: {set: primitives}\n"
+            "benchbin: 2\nname: b\nbackend: {name: blind}\nobjects: {set: primitives}\n"
             "conditions: [{name: c, heap: {count: 2}, trials: 1}]\npolicies: [supervisor]\n"
         )
         code, out, err = cli("validate", tmp_path / "p.yaml")

@@ -98,7 +98,7 @@ def test_third_party_policy_runs_under_a_protocol(third_party, tmp_path, cli):
     proto = write(
         tmp_path / "p.yaml",
         textwrap.dedent("""
-        benchbin: 1
+        benchbin: 2
         name: acme
         seed: 2
         objects: {set: primitives}

@@ -10,7 +10,7 @@ from benchbin.replay import files
 from conftest import write
 
 PROTO = """
-benchbin: 1
+benchbin: 2
 name: rec
 seed: 4
 objects: {set: primitives}

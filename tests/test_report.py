@@ -132,7 +132,7 @@ def test_incomplete_run_reports_what_is_there_and_what_is_missing(cli, tmp_path)
 @pytest.mark.parametrize(
     "edit, words",
     [
-        (lambda m: m["protocol"].update(benchbin=2), ["run.json", "protocol.benchbin", "(got 2)"]),
+        (lambda m: m["protocol"].update(benchbin=99), ["run.json", "protocol.benchbin", "(got 99)"]),
         (lambda m: m.update(format=7), ["run.json", "format", "(got 7)"]),
         (lambda m: m["protocol"]["timing"].pop("robot_cycle_s"), ["run.json", "protocol.timing.robot_cycle_s"]),
     ],
@@ -205,7 +205,7 @@ def test_reference_from_option_and_protocol(cli, tmp_path, run_ab):
     assert {c["reference"] for c in _json(cli, run)["comparisons"]} == {"c"}
     bad = write(
         tmp_path / "p.yaml",
-        "benchbin: 1\nname: x\nobjects: {set: primitives}\n"
+        "benchbin: 2\nname: x\nobjects: {set: primitives}\n"
         "conditions: [{name: h, heap: {count: 2}, trials: 1}]\npolicies: [random]\nreport: {reference: nope}\n",
     )
     code, out, err = cli("validate", bad)
@@ -328,7 +328,7 @@ def test_under_powered_comparisons_are_flagged(cli, tmp_path):
 def test_power_without_and_with_a_pilot(cli, tmp_path):
     proto = write(
         tmp_path / "p.yaml",
-        "benchbin: 1\nname: pw\nseed: 3\nobjects: {set: primitives}\n"
+        "benchbin: 2\nname: pw\nseed: 3\nobjects: {set: primitives}\n"
         "conditions: [{name: heap5, heap: {count: 5}, trials: 20}]\nstop: {max_attempts: 20}\n"
         "policies: [a, b]\n",
     )

@@ -81,7 +81,7 @@ def test_unset_it_leaves_the_paper_model_and_every_hash_alone():
     assert q.resistance is None and "resistance" not in q.model_dump()
     p = Protocol.model_validate(
         {
-            "benchbin": 1,
+            "benchbin": 2,
             "name": "t",
             "objects": {"set": "primitives"},
             "conditions": [{"name": "c", "heap": {"count": 1}, "trials": 1}],
@@ -142,7 +142,7 @@ def test_both_executions_record_the_resistance_verdict():
     for execution in ("quasi_static", "dynamic"):
         p = Protocol.model_validate(
             {
-                "benchbin": 1,
+                "benchbin": 2,
                 "name": "t",
                 "objects": objects,
                 "quality": {"resistance": {}},
@@ -169,7 +169,7 @@ def test_both_executions_record_the_resistance_verdict():
 
 
 def test_it_is_refused_for_a_dexnet20_dataset_and_shares_the_supervisors_database():
-    base = {"benchbin": 1, "name": "t", "objects": {"set": "primitives"}, "quality": {"resistance": {}}}
+    base = {"benchbin": 2, "name": "t", "objects": {"set": "primitives"}, "quality": {"resistance": {}}}
     with pytest.raises(ValueError, match="quality.resistance: a dexnet-2.0 dataset"):
         Protocol.model_validate({**base, "dataset": {"kind": "dexnet-2.0"}})
     from benchbin.policy import PolicyContext, make_policy

@@ -15,7 +15,7 @@ from benchbin.results import load_run
 from conftest import write
 
 PROTO = """
-benchbin: 1
+benchbin: 2
 name: damage
 seed: 3
 backend: {name: pybullet, execution: quasi_static}

@@ -41,7 +41,7 @@ def test_a_token_in_the_url_is_not_printed(cli, monkeypatch, tmp_path):
     assert "s3cret-token-in-url" not in out + err
     proto = write(
         tmp_path / "p.yaml",
-        "benchbin: 1\nname: t\nseed: 1\nobjects: {set: primitives}\npolicies: [random]\n"
+        "benchbin: 2\nname: t\nseed: 1\nobjects: {set: primitives}\npolicies: [random]\n"
         "conditions: [{name: a, heap: {count: 2}, trials: 1}]\n"
         "backend: {name: rig, params: {url: 'https://:s3cret-token-in-url@cell.lan:8765'}}\n",
     )
@@ -87,7 +87,7 @@ def test_serve_refuses_bad_settings(cli, tmp_path, monkeypatch, tiny_protocol, a
 
 def test_a_rig_protocol_validates_its_params(cli, tmp_path):
     base = (
-        "benchbin: 1\nname: r\nobjects: {set: primitives}\nconditions: [{name: h, heap: {count: 2}, trials: 1}]\n"
+        "benchbin: 2\nname: r\nobjects: {set: primitives}\nconditions: [{name: h, heap: {count: 2}, trials: 1}]\n"
         "policies: [random]\n"
     )
     ok = write(

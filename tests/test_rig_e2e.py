@@ -17,7 +17,7 @@ from conftest import write
 TOKEN = "e2e-token-0123456789abcdef"
 BENCHBIN = str(Path(sys.executable).with_name("benchbin"))
 PROTO = """
-benchbin: 1
+benchbin: 2
 name: rig-e2e
 seed: {seed}
 backend: {{name: pybullet, execution: dynamic}}

@@ -18,7 +18,7 @@ from conftest import box_scene, write
 from rig_fakes import TOKEN, camera_pose, serve
 
 PROTO = """
-benchbin: 1
+benchbin: 2
 name: rig-replay
 seed: 2
 backend: {{name: rig, params: {{url: "{url}", token_env: BENCHBIN_RIG_TOKEN}}}}

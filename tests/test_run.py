@@ -14,7 +14,7 @@ from benchbin.results import load_run
 from conftest import write
 
 PROTO = """
-benchbin: 1
+benchbin: 2
 name: {name}
 seed: 4
 objects: {{set: primitives}}

@@ -28,7 +28,7 @@ BOX = "box_30x40x60"
 
 def _protocol(backend="sapien", execution="dynamic", **kw):
     base = {
-        "benchbin": 1,
+        "benchbin": 2,
         "name": "t",
         "objects": {"set": "primitives"},
         "backend": {"name": backend, "execution": execution},
@@ -55,7 +55,7 @@ def test_missing_sapien_names_the_extra(cli, tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "sapien", None)  # import sapien now fails as if not installed
     proto = write(
         tmp_path / "p.yaml",
-        "benchbin: 1\nname: s\nbackend: {name: sapien}\nobjects: {set: primitives}\n"
+        "benchbin: 2\nname: s\nbackend: {name: sapien}\nobjects: {set: primitives}\n"
         "conditions: [{name: c, heap: {count: 2}, trials: 1}]\npolicies: [random]\n",
     )
     code, out, err = cli("validate", proto)
@@ -174,7 +174,7 @@ def test_mesh_sapien_cannot_convexify_is_skipped_with_the_reason(prims, tmp_path
 
 
 RUN = """
-benchbin: 1
+benchbin: 2
 name: sapien-{execution}
 seed: 4
 backend: {{name: sapien, execution: {execution}}}

@@ -18,7 +18,7 @@ from benchbin.sim.scenes import PACKED_MAX_ATTEMPTS, outside_square
 
 def _protocol(scene=None, count=5, backend="pybullet", camera=None, sim=None, execution="dynamic"):
     base = {
-        "benchbin": 1,
+        "benchbin": 2,
         "name": "t",
         "objects": {"set": "primitives"},
         "conditions": [{"name": "c", "heap": {"count": count}, "trials": 1}],
@@ -224,7 +224,7 @@ def test_single_view_protocols_keep_one_view(prims):
 def test_view_count_without_vgn_multi_is_an_error(tmp_path):
     f = tmp_path / "p.yaml"
     f.write_text(
-        "benchbin: 1\nname: t\nobjects: {set: primitives}\npolicies: [random]\n"
+        "benchbin: 2\nname: t\nobjects: {set: primitives}\npolicies: [random]\n"
         "conditions: [{name: c, heap: {count: 2}, trials: 1}]\ncamera: {views: giga_side, view_count: 3}\n"
     )
     with pytest.raises(ProtocolError) as e:
@@ -255,7 +255,7 @@ def test_a_packed_trial_records_the_objects_that_stand(cli, tmp_path):
 
     f = write(
         tmp_path / "packed.yaml",
-        "benchbin: 1\nname: packed\nseed: 2\nobjects: {set: primitives}\n"
+        "benchbin: 2\nname: packed\nseed: 2\nobjects: {set: primitives}\n"
         "policies: [random]\nbackend: {name: pybullet, execution: quasi_static}\n"
         "conditions: [{name: c, heap: {count: 4}, trials: 1}]\nsim: {scene: packed}\n"
         "stop: {consecutive_failures: 1}\ncamera: {width_px: 160, height_px: 120, focal_px: [130, 130]}\n",

@@ -133,7 +133,7 @@ def test_differences_outside_the_unit_interval_are_rejected():
 
 # -- the rounds --------------------------------------------------------------------------------------
 BASE = """
-benchbin: 1
+benchbin: 2
 name: s
 seed: 3
 objects: {set: primitives}
@@ -268,7 +268,7 @@ class NeverGrasps(Policy):
 
 
 RUN = """
-benchbin: 1
+benchbin: 2
 name: seqrun
 seed: 4
 objects: {set: primitives}

@@ -9,7 +9,7 @@ from benchbin.protocol.schema import Protocol
 def _asset():
     p = Protocol.model_validate(
         {
-            "benchbin": 1,
+            "benchbin": 2,
             "name": "t",
             "objects": {"set": "primitives"},
             "conditions": [{"name": "c", "heap": {"count": 1}, "trials": 1}],

@@ -85,7 +85,7 @@ def test_tilted_table_depth_matches_geometry():
 def _proto(**heap):
     return Protocol.model_validate(
         {
-            "benchbin": 1,
+            "benchbin": 2,
             "name": "t",
             "objects": {"set": "primitives"},
             "conditions": [{"name": "c", "heap": heap, "trials": 1}],

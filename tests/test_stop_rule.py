@@ -123,7 +123,7 @@ class Alternating(Policy):
 
 
 PROTO = """
-benchbin: 1
+benchbin: 2
 name: stops
 seed: 4
 objects: {{set: primitives}}

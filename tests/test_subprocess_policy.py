@@ -24,7 +24,7 @@ CLIENT = [sys.executable, "-m", "benchbin.wire.pipe_client"]
 FAULTS = [sys.executable, str(ROOT / "tests" / "pipe_faults.py")]
 
 PROTO = """
-benchbin: 1
+benchbin: 2
 name: {name}
 seed: 5
 backend: {{name: pybullet, execution: {execution}}}

@@ -136,7 +136,7 @@ def test_a_rig_token_under_another_name_is_withheld_too(tmp_path):
 
     proto = tmp_path / "p.yaml"
     proto.write_text(
-        "benchbin: 1\nname: t\nseed: 1\nobjects: {set: primitives}\npolicies: [random]\n"
+        "benchbin: 2\nname: t\nseed: 1\nobjects: {set: primitives}\npolicies: [random]\n"
         "conditions: [{name: a, heap: {count: 2}, trials: 1}]\n"
         "backend: {name: rig, params: {url: 'http://127.0.0.1:9', token_env: CELL_KEY}}\n"
     )

@@ -18,7 +18,7 @@ import trimesh
 
 def _protocol(**kw):
     base = {
-        "benchbin": 1,
+        "benchbin": 2,
         "name": "t",
         "objects": {"set": "primitives"},
         "backend": {"name": "pybullet", "execution": "quasi_static"},

@@ -14,7 +14,7 @@ from conftest import box_scene
 def protocol(backend: dict, **extra) -> Protocol:
     return Protocol.model_validate(
         {
-            "benchbin": 1,
+            "benchbin": 2,
             "name": "clearance",
             "objects": {"set": "primitives"},
             "backend": backend,

@@ -16,7 +16,7 @@ def _protocols(tmp_path: Path) -> Path:
     (tmp_path / "data.yaml").write_text(
         yaml.safe_dump(
             {
-                "benchbin": 1,
+                "benchbin": 2,
                 "name": "d20",
                 "seed": 4,
                 "objects": {"set": "primitives", "names": ["box_30x40x60", "cylinder_r20_h40", "box_40x40x40"]},
@@ -28,7 +28,7 @@ def _protocols(tmp_path: Path) -> Path:
     path.write_text(
         yaml.safe_dump(
             {
-                "benchbin": 1,
+                "benchbin": 2,
                 "name": "train-tiny",
                 "seed": 3,
                 "train": {
@@ -154,7 +154,7 @@ def test_the_dataset_protocol_it_builds_is_checked_before_any_job(cli, tmp_path)
     (tmp_path / "data.yaml").write_text(
         yaml.safe_dump(
             {
-                "benchbin": 1,
+                "benchbin": 2,
                 "name": "d21",
                 "seed": 4,
                 "objects": {"set": "primitives"},

@@ -98,7 +98,7 @@ class ScriptedPolicy:
 def _trial(outcomes, script, **stop):
     protocol = Protocol.model_validate(
         {
-            "benchbin": 1,
+            "benchbin": 2,
             "name": "rules",
             "objects": {"set": "primitives"},
             "conditions": [{"name": "c", "heap": {"count": 5}, "trials": 1}],
@@ -270,7 +270,7 @@ def test_report_seeds_needs_enough_trials():
     ):
         Protocol.model_validate(
             {
-                "benchbin": 1,
+                "benchbin": 2,
                 "name": "x",
                 "objects": {"set": "primitives"},
                 "conditions": [{"name": "c", "heap": {"count": 5}, "trials": 3}],
@@ -282,7 +282,7 @@ def test_report_seeds_needs_enough_trials():
         "seeds"
         not in Protocol.model_validate(
             {
-                "benchbin": 1,
+                "benchbin": 2,
                 "name": "x",
                 "objects": {"set": "primitives"},
                 "report": {"paper": "giga"},

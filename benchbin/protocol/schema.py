@@ -13,8 +13,9 @@ from pydantic import ConfigDict, Discriminator, Field, Tag, field_validator, mod
 from ..grasping.mesh_sampler import SamplerConfig
 from ..grasping.robust import QualityConfig
 from ..omit_unset import OmitUnset
+from ..versions import CURRENT_PROTOCOL
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = CURRENT_PROTOCOL  # the version of every shipped protocol
 
 
 class Strict(OmitUnset):
@@ -557,7 +558,7 @@ class SequentialSpec(Strict):
 
 
 class Protocol(Strict):
-    benchbin: Literal[1] = Field(description="schema version")
+    benchbin: Literal[1, 2] = Field(description="protocol version: the set of defaults the protocol is read with")
     name: str
     description: str | None = None
     seed: int = 0

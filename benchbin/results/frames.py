@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import ResultsError
+from ..versions import PROTOCOL_VERSIONS
 from .store import RUN_FORMAT, RunData
 from .store import load_run as load_records
 
@@ -102,8 +103,11 @@ def _check_meta(path: Path, meta: dict) -> None:
                 raise ResultsError(f"{f}: field {'.'.join(keys)} is missing")
             node = node[k]
     version = meta["protocol"].get("benchbin")
-    if version != 1:
-        raise ResultsError(f"{f}: protocol.benchbin: this benchbin reads protocol schema version 1 (got {version!r})")
+    if version not in PROTOCOL_VERSIONS:
+        raise ResultsError(
+            f"{f}: protocol.benchbin: this benchbin reads protocol versions "
+            f"{', '.join(map(str, PROTOCOL_VERSIONS))} (got {version!r})"
+        )
 
 
 def _check_records(path: Path, name: str, records: list[dict], fields: tuple[str, ...]) -> None:

@@ -64,7 +64,7 @@ class Harness:
 
     def protocol(self, execution: str = "dynamic", **sections) -> Protocol:
         spec = {
-            "benchbin": 1,
+            "benchbin": 2,
             "name": "conformance",
             "seed": 3,
             "objects": {"set": "primitives"},
