@@ -15,7 +15,11 @@ from pathlib import Path
 
 from pydantic import Field
 
+from ...backends import make_backend
 from ...errors import BackendError, InputError
+from ...objects import open_object_set
+from ...protocol import load_protocol
+from ...protocol.schema import BackendSpec
 from ...sim.heap import sample_heap
 from ..driver import Capture, Driver, DriverConfig, GraspCommand, TrialStart
 from ..wire import Refused, heap_digest
@@ -39,10 +43,6 @@ class SimDriver(Driver):
 
     def __init__(self, config: SimConfig, console=None):
         super().__init__(config, console)
-        from ...protocol import load_protocol
-        from ...protocol.schema import BackendSpec
-        from ...run.trial import TrialContext
-
         protocol = load_protocol(config.protocol, config.set)
         if config.backend is not None:
             protocol = protocol.model_copy(
@@ -60,13 +60,31 @@ class SimDriver(Driver):
         elif config.params:
             raise InputError("--param params=...: give it together with --param backend=NAME")
         self.protocol = protocol
-        self.ctx = TrialContext(protocol, Path(config.protocol).resolve().parent)
+        self.base_dir = Path(config.protocol).resolve().parent  # where the protocol's object sets are found
+        self._backend = None  # made on first use, dropped (closed) before a replay
+        self._sets: dict = {}  # object sets by their spec, opened once
         self._pending = None  # the observation the backend made at reset, served by the next capture
-        self._backend_info = self.ctx.backend.info().to_dict()
+        self._backend_info = self.backend.info().to_dict()
 
     @property
     def backend(self):
-        return self.ctx.backend
+        if self._backend is None:
+            self._backend = make_backend(self.protocol)
+        return self._backend
+
+    def _drop_backend(self) -> None:
+        if self._backend is not None:
+            try:
+                self._backend.close()
+            finally:
+                self._backend = None
+
+    def _object_set(self, condition):
+        spec = self.protocol.objects_for(condition)
+        key = spec.model_dump_json()
+        if key not in self._sets:
+            self._sets[key] = open_object_set(spec, self.base_dir)
+        return self._sets[key]
 
     def start_trial(self, start: TrialStart) -> int:
         cond = next((c for c in self.protocol.conditions if c.name == start.condition), None)
@@ -78,7 +96,7 @@ class SimDriver(Driver):
                 f"{start.condition!r} (it has {[c.name for c in self.protocol.conditions]}); start "
                 "`rig serve --driver sim` with the run's protocol",
             )
-        objset = self.ctx.object_set(cond)
+        objset = self._object_set(cond)
         heap = sample_heap(self.protocol, cond, objset.valid_names(), start.seed)
         mine = heap_digest(heap)
         if (start.heap_digest is not None and start.heap_digest != mine) or list(heap.objects) != start.objects:
@@ -113,7 +131,7 @@ class SimDriver(Driver):
 
     def restore(self, start: TrialStart, ops: list[tuple], n_objects: int) -> None:
         """Rebuild the heap by replaying the trial on a fresh simulator."""
-        self.ctx.drop_backend()
+        self._drop_backend()
         self.start_trial(start)
         for op in ops:
             if op[0] == "observe":
@@ -150,4 +168,4 @@ class SimDriver(Driver):
         }
 
     def close(self) -> None:
-        self.ctx.close()
+        self._drop_backend()
