@@ -28,50 +28,19 @@ import numpy as np
 
 from .. import __version__
 from ..errors import InputError
-from ..types import REASONS, Outcome
-from .driver import Capture, Driver, GraspCommand, TrialStart
-from .state import StateLog
-from .lease import DEFAULT_IDLE_S, LeaseClock, lease_matches, new_lease
+from ..types import Outcome
+from .admission import admit_reset, owned_trial
+from .cell_trial import CellTrial
+from .driver import Driver, GraspCommand, TrialStart
+from .driver_calls import call_driver, encode_capture, outcome_dict, outcome_problem
+from .journal_replay import check_journal_head, replay_journal
+from .lease import DEFAULT_IDLE_S, lease_matches, new_lease
 from .pose_limits import PoseLimits, check_grasp_pose
-from .wire import (
-    PREFIX,
-    PROTOCOL_VERSION,
-    EndRequest,
-    ExecuteRequest,
-    Refused,
-    ResetRequest,
-    check_pose,
-    encode_observation,
-    plain,
-)
+from .state import StateLog
+from .wire import PREFIX, PROTOCOL_VERSION, EndRequest, ExecuteRequest, Refused, ResetRequest, plain
 from .workspace import WorkspaceBox
 
 log = logging.getLogger("benchbin.rig")
-
-
-def outcome_dict(o: Outcome) -> dict:
-    return {
-        "success": bool(o.success),
-        "reason": str(o.reason),
-        "n_lifted": int(o.n_lifted),
-        "lifted": [str(x) for x in o.lifted],
-        "info": plain(o.info),
-    }
-
-
-class _Trial:
-    def __init__(self, start: TrialStart, answer: dict, request_id: str, lease: str, idle_s: float):
-        self.start = start
-        self.answer = answer  # the reset's answer, lease included (a retried reset gets it again)
-        self.request_id = request_id
-        self.lease = lease
-        self.clock = LeaseClock(idle_s)
-        self.n_objects = int(answer["n_objects"])
-        self.executed: list[str] = []  # ids the driver carried out, in order
-        self.attempts: dict[int, str] = {}  # attempt number -> the execute id that holds it
-        self.last_seq: int | None = None
-        self.ops: list[tuple] = []  # ("observe", seq) / ("execute", GraspCommand, outcome dict)
-        self.ended: dict | None = None  # {"by": client|operator|next_trial|expired, "reason": ...}
 
 
 class RigService:
@@ -88,7 +57,7 @@ class RigService:
         self.workspace = workspace
         self.limits = limits
         self.lease_idle_s = float(lease_idle_s)
-        self.trial: _Trial | None = None
+        self.trial: CellTrial | None = None
         self.answers: dict[str, tuple[int, dict]] = {}
         self.requests: dict[str, dict] = {}  # id -> the execute request stored under it
         self.running: dict[str, ExecuteRequest] = {}  # ids admitted, waiting for or holding the motion
@@ -106,58 +75,10 @@ class RigService:
         if not records:
             self.state.append({"op": "server", "protocol": PROTOCOL_VERSION})
             return
-        head = records[0]
-        if head.get("op") != "server" or head.get("protocol") != PROTOCOL_VERSION:
-            raise InputError(
-                f"{self.state.path}: this journal was written by a rig server of another wire protocol "
-                f"(its first record is {head.get('op')!r}, protocol {head.get('protocol')!r}; this server "
-                f"speaks {PROTOCOL_VERSION}): finish its trial with that benchbin, or start with --fresh"
-            )
-        begun: dict[str, ExecuteRequest] = {}
-        for rec in records[1:]:
-            op = rec.get("op")
-            t = self.trial
-            if op == "reset":
-                req = ResetRequest.model_validate(rec["request"])
-                answer = {
-                    "trial_uid": req.trial_uid,
-                    "n_objects": rec["n_objects"],
-                    "info": rec.get("info", {}),
-                    "lease": rec["lease"],
-                }
-                self.trial = _Trial(
-                    TrialStart.from_request(req), answer, req.request_id, rec["lease"], self.lease_idle_s
-                )
-                self.stopped = False
-            elif op == "end_trial" and t is not None and rec["trial_uid"] == t.start.uid:
-                t.ended = {"by": rec["by"], "reason": rec.get("reason", "")}
-            # a "stop" is not restored: restarting the server is the operator's word that the cell is safe
-            elif op == "observe" and t is not None and rec["trial_uid"] == t.start.uid:
-                t.last_seq = rec["seq"]
-                t.ops.append(("observe", rec["seq"]))
-            elif op == "begin":
-                req = ExecuteRequest.model_validate(rec["request"])
-                begun[req.id] = req
-                self.requests[req.id] = rec["request"]
-                if t is not None and req.trial_uid == t.start.uid:
-                    t.attempts[req.attempt] = req.id
-            elif op in ("end", "refused"):
-                self.answers[rec["id"]] = (rec["status"], rec["answer"])
-                if op == "refused":
-                    self.requests[rec["id"]] = rec["request"]
-                    if t is not None and rec["request"]["trial_uid"] == t.start.uid:
-                        t.attempts[rec["request"]["attempt"]] = rec["id"]
-                req = begun.pop(rec["id"], None)
-                if (
-                    op == "end"
-                    and rec["status"] == 200
-                    and req is not None
-                    and t is not None
-                    and req.trial_uid == t.start.uid
-                ):
-                    t.executed.append(req.id)
-                    t.n_objects = rec["answer"]["n_objects"]
-                    t.ops.append(("execute", GraspCommand.from_request(req), rec["answer"]["outcome"]))
+        check_journal_head(self.state.path, records)
+        replayed = replay_journal(records, self.lease_idle_s)
+        self.trial, self.answers, self.requests = replayed.trial, replayed.answers, replayed.requests
+        begun = replayed.begun
         if self.trial is None:
             return
         log.warning(
@@ -175,7 +96,7 @@ class RigService:
             cmd = GraspCommand.from_request(req)
             t0 = time.perf_counter()
             outcome = self.driver.recover(cmd)
-            problem = self._bad_outcome(outcome)
+            problem = outcome_problem(self.driver, outcome)
             if problem:
                 raise InputError(f"recovering execute {req.id}: {problem}")
             outcome.info = {**outcome.info, "recovered_after_restart": True}
@@ -196,7 +117,7 @@ class RigService:
                     "last_seq": t.last_seq,
                     "running": next(iter(self.running), None),
                     "ended": t.ended,
-                    "held": self._holds(t),
+                    "held": t.holds(),
                     "idle_s": round(t.clock.idle_for(), 3),
                 }
             )
@@ -214,18 +135,18 @@ class RigService:
 
     def reset(self, req: ResetRequest, lease: str | None) -> dict:
         with self._lock:
-            answer = self._admit_reset(req, lease)
+            answer = admit_reset(self.trial, req, lease, self._resetting, self.running)
             if answer is not None:
                 return answer
             self._resetting = req.request_id
         try:
             with self._motion:
                 with self._lock:
-                    answer = self._admit_reset(req, lease, waited=True)
+                    answer = admit_reset(self.trial, req, lease, self._resetting, self.running, waited=True)
                     if answer is not None:
                         return answer
                 start = TrialStart.from_request(req)
-                n = self._call(self.driver.start_trial, start)
+                n = call_driver(self.driver, self.driver.start_trial, start)
                 if not isinstance(n, (int, np.integer)) or n < 0:
                     raise Refused(
                         500,
@@ -242,7 +163,7 @@ class RigService:
                     self.state.append(
                         {"op": "reset", "request": req.model_dump(), "n_objects": int(n), "info": {}, "lease": lease_id}
                     )
-                    self.trial = _Trial(start, answer, req.request_id, lease_id, self.lease_idle_s)
+                    self.trial = CellTrial(start, answer, req.request_id, lease_id, self.lease_idle_s)
                     self.stopped = False
                     self._obs_cache = None
                 return answer
@@ -251,42 +172,10 @@ class RigService:
                 if self._resetting == req.request_id:
                     self._resetting = None
 
-    def _admit_reset(self, req: ResetRequest, lease: str | None, waited: bool = False) -> dict | None:
-        """Under the lock: the stored answer of a retried reset, None when this reset may build a
-        heap, or Refused (the cell is held by another trial, or this trial is under way)."""
-        t = self.trial
-        if t is not None and t.start.uid == req.trial_uid:
-            if t.request_id != req.request_id:
-                raise Refused(
-                    409,
-                    "trial_under_way",
-                    f"trial {t.start.key} ({t.start.uid}) was started by another reset request: one reset per trial",
-                )
-            if t.ended is not None:
-                raise Refused(409, "trial_ended", self._ended_text(t))
-            if t.executed or any(r.trial_uid == t.start.uid for r in self.running.values()):
-                raise Refused(
-                    409,
-                    "trial_under_way",
-                    f"trial {t.start.key} ({t.start.uid}) has "
-                    f"{len(t.executed)} executes on this rig: resume it, do not reset it",
-                )
-            return t.answer
-        if self._resetting is not None and self._resetting != req.request_id and not waited:
-            raise Refused(
-                409,
-                "cell_held",
-                "another reset is waiting for the operator to build its heap; one trial "
-                "at a time (run rig protocols with --workers 1)",
-            )
-        if t is not None and self._holds(t) and not lease_matches(lease, t.lease):
-            raise Refused(409, "cell_held", self._held_text(t))
-        return None
-
     def observe(self, trial_uid: str, seq: int, lease: str | None) -> bytes:
         with self._motion:
             with self._lock:
-                t = self._owned(trial_uid, lease)
+                t = owned_trial(self.trial, trial_uid, lease)
                 cache = self._obs_cache
                 if cache is not None and cache[0] == trial_uid and cache[1] == seq:
                     return cache[2]
@@ -298,8 +187,8 @@ class RigService:
                     )
                 t.clock.enter()
             try:
-                cap = self._call(self.driver.capture)
-                body = self._encode(cap, trial_uid, seq)
+                cap = call_driver(self.driver, self.driver.capture)
+                body = encode_capture(self.driver, cap, trial_uid, seq)
             finally:
                 with self._lock:
                     t.clock.leave()
@@ -327,7 +216,7 @@ class RigService:
                     raise Refused(409, "in_progress", f"execute {req.id} is running; ask GET {PREFIX}/execute/{req.id}")
                 status, answer = self.answers[req.id]
                 return status, {**answer, "repeated": True} if status == 200 else answer
-            t = self._owned(req.trial_uid, lease)
+            t = owned_trial(self.trial, req.trial_uid, lease)
             if self.stopped:
                 raise Refused(409, "stopped", f"the rig was halted by POST {PREFIX}/stop; the next reset releases it")
             other = t.attempts.get(req.attempt)
@@ -361,13 +250,13 @@ class RigService:
             with self._lock:
                 t.clock.leave()
 
-    def _move(self, req: ExecuteRequest, t: "_Trial", lease: str | None) -> tuple[int, dict]:
+    def _move(self, req: ExecuteRequest, t: CellTrial, lease: str | None) -> tuple[int, dict]:
         """The motion of an admitted execute: its trial checked again once the motion is ours, so a
         reset that ran meanwhile makes it 409 with nothing moved."""
         with self._motion:
             with self._lock:
                 try:
-                    if self._owned(req.trial_uid, lease) is not t:
+                    if owned_trial(self.trial, req.trial_uid, lease) is not t:
                         raise Refused(409, "wrong_trial", f"trial {req.trial_uid} was replaced")
                     if self.stopped:
                         raise Refused(409, "stopped", f"the rig was halted by POST {PREFIX}/stop")
@@ -386,7 +275,7 @@ class RigService:
             t0 = time.perf_counter()
             try:
                 try:
-                    outcome = self._call(self.driver.execute, cmd)
+                    outcome = call_driver(self.driver, self.driver.execute, cmd)
                 except Refused as exc:
                     if exc.code != "stopped":
                         raise
@@ -401,7 +290,7 @@ class RigService:
                     self.running.pop(req.id, None)
                 raise
             dt = time.perf_counter() - t0
-            problem = self._bad_outcome(outcome)
+            problem = outcome_problem(self.driver, outcome)
             if problem:
                 with self._lock:
                     answer = {"error": "driver_error", "message": problem}
@@ -423,7 +312,7 @@ class RigService:
                 and lease_matches(lease, t.lease)
             ):
                 return {"trial_uid": t.start.uid, "ended": t.ended}
-            t = self._owned(req.trial_uid, lease)
+            t = owned_trial(self.trial, req.trial_uid, lease)
             if any(r.trial_uid == t.start.uid for r in self.running.values()):
                 raise Refused(409, "in_progress", f"trial {t.start.key} has an execute running; end it afterwards")
             self._end_trial(t, "client", req.reason)
@@ -448,71 +337,9 @@ class RigService:
         return {"stopped": True}
 
     # -- helpers -----------------------------------------------------------------------------------
-    def _holds(self, t: "_Trial") -> bool:
-        return t.ended is None and not t.clock.expired()
-
-    def _held_text(self, t: "_Trial") -> str:
-        left = max(0.0, t.clock.idle_s - t.clock.idle_for())
-        return (
-            f"the cell is held by trial {t.start.key} ({t.start.uid}): its run owns it until it ends the trial, "
-            f"the operator releases it (benchbin rig release), or its lease sits idle {t.clock.idle_s:g} s "
-            f"({left:.0f} s from now at the earliest)"
-        )
-
-    def _ended_text(self, t: "_Trial") -> str:
-        e = t.ended or {}
-        return f"trial {t.start.key} ({t.start.uid}) was ended ({e.get('by')}: {e.get('reason', '')})"
-
-    def _end_trial(self, t: "_Trial", by: str, reason: str) -> None:
+    def _end_trial(self, t: CellTrial, by: str, reason: str) -> None:
         t.ended = {"by": by, "reason": reason}
         self.state.append({"op": "end_trial", "trial_uid": t.start.uid, "by": by, "reason": reason})
-
-    def _owned(self, trial_uid: str, lease: str | None) -> "_Trial":
-        """Under the lock: the current trial, when it is ``trial_uid``, not ended, and ``lease`` is its lease."""
-        t = self.trial
-        if t is None:
-            raise Refused(409, "no_trial", f"this rig has no trial under way: POST {PREFIX}/reset first")
-        if t.start.uid != trial_uid:
-            raise Refused(
-                409,
-                "wrong_trial",
-                f"this rig is on trial {t.start.key} ({t.start.uid}), not "
-                f"{trial_uid}: one trial at a time (run rig protocols with --workers 1)",
-            )
-        if t.ended is not None:
-            raise Refused(409, "trial_ended", self._ended_text(t))
-        if not lease_matches(lease, t.lease):
-            raise Refused(
-                409,
-                "cell_held",
-                ("no Benchbin-Lease header: " if lease is None else "wrong lease: ") + self._held_text(t),
-            )
-        return t
-
-    def _call(self, fn, *args):
-        """A driver call; a driver's input error is a refusal (409), anything else a 500."""
-        try:
-            return fn(*args)
-        except Refused:
-            raise
-        except InputError as exc:
-            raise Refused(409, "driver_refused", f"{self.driver.name}: {exc}") from None
-        except Exception as exc:
-            log.exception("driver %s failed", self.driver.name)
-            raise Refused(500, "driver_error", f"{self.driver.name}: {type(exc).__name__}: {exc}") from None
-
-    def _bad_outcome(self, o) -> str | None:
-        name = self.driver.name
-        if not isinstance(o, Outcome):
-            return f"driver {name!r} execute() returned {type(o).__name__}, expected an Outcome"
-        if o.reason not in REASONS or bool(o.success) != (o.reason == "success"):
-            return (
-                f"driver {name!r} returned success={o.success!r} with reason {o.reason!r}; reasons are "
-                f"{', '.join(REASONS)} and only 'success' succeeds"
-            )
-        if not isinstance(o.n_lifted, (int, np.integer)) or o.n_lifted < 0:
-            return f"driver {name!r} returned n_lifted={o.n_lifted!r}"
-        return None
 
     def execute_result(self, id: str) -> tuple[int, dict]:
         with self._lock:
@@ -523,7 +350,7 @@ class RigService:
                 return 202, {"id": id, "state": "running"}
         raise Refused(404, "unknown_execute", f"this rig has no execute {id}")
 
-    def _finish(self, req: ExecuteRequest, outcome: Outcome, dt: float, t: _Trial | None = None) -> dict:
+    def _finish(self, req: ExecuteRequest, outcome: Outcome, dt: float, t: CellTrial | None = None) -> dict:
         with self._lock:
             t = t or self.trial
             n = int(self.driver.num_objects())
@@ -536,36 +363,3 @@ class RigService:
                 t.n_objects = n
                 t.ops.append(("execute", GraspCommand.from_request(req), answer["outcome"]))
             return answer
-
-    def _encode(self, cap: Capture, trial_uid: str, seq: int) -> bytes:
-        def bad(what: str):
-            return Refused(500, "driver_error", f"driver {self.driver.name!r} capture(): {what}")
-
-        if not isinstance(cap, Capture):
-            raise bad(f"returned {type(cap).__name__}, expected Capture")
-        depth = np.asarray(cap.depth)
-        intr = cap.intrinsics
-        if depth.ndim != 2 or depth.dtype.kind != "f":
-            raise bad(f"depth must be an H x W float array, got shape {depth.shape} dtype {depth.dtype}")
-        if depth.shape != (intr.height, intr.width):
-            raise bad(f"depth is {depth.shape[0]}x{depth.shape[1]} but the intrinsics say {intr.height}x{intr.width}")
-        try:
-            pose = check_pose(cap.camera_pose, "camera_pose")
-        except ValueError as exc:
-            raise bad(str(exc)) from None
-        mask = None if cap.segmask is None else np.asarray(cap.segmask, dtype=bool)
-        if mask is not None and mask.shape != depth.shape:
-            raise bad(f"segmask shape {mask.shape} differs from the depth's {depth.shape}")
-        meta = {
-            "trial_uid": trial_uid,
-            "seq": seq,
-            "intrinsics": intr.to_dict(),
-            "camera_pose": pose.tolist(),
-            "n_objects": int(self.driver.num_objects()),
-            "bin_box_px": None if cap.bin_box_px is None else [int(x) for x in cap.bin_box_px],
-            "info": plain(cap.info),
-        }
-        try:
-            return encode_observation(meta, depth, mask)
-        except (TypeError, ValueError) as exc:
-            raise bad(f"capture info is not JSON ({exc})") from None
