@@ -102,7 +102,7 @@ def baseline_policy(card: str, args):
 
 def bench_policy(pol, variant: str, obs_list: list, args) -> None:
     import benchbin_policies.gqcnn as gq
-    import benchbin_policies.gqcnn.cem as cem
+    import benchbin.planning.cem as cem
 
     net, crops, gmm = [], [], []
     pol.scorer.predict = timed(pol.scorer.predict, net)

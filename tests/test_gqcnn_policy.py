@@ -16,7 +16,7 @@ from benchbin.protocol.schema import GripperSpec
 from benchbin.types import Observation
 from benchbin.vision.crop import grasp_crops
 from benchbin_policies.gqcnn import candidate_features, feature_grasps, models
-from benchbin_policies.gqcnn.cem import CEMConfig, CEMError, cross_entropy_method, elite_indices
+from benchbin.planning.cem import CEMConfig, CEMError, cross_entropy_method, elite_indices
 from benchbin_policies.gqcnn.symmetries import symmetric_q, symmetric_views
 from conftest import box_scene, plan_ok, registered_policies, write
 

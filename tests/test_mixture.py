@@ -6,7 +6,7 @@ import warnings
 import numpy as np
 import pytest
 
-from benchbin_policies.gqcnn.mixture import fit_gaussian_mixture
+from benchbin.planning.mixture import fit_gaussian_mixture
 
 
 def sklearn_fit(x, k, seed, reg_covar=0.01):

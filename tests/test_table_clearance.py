@@ -7,7 +7,7 @@ import pytest
 from benchbin.policy import PolicyContext, judge_table_clearance
 from benchbin.protocol.schema import Protocol
 from benchbin.types import Observation
-from benchbin_policies.gqcnn.candidates import CandidateConfig, candidate_space
+from benchbin.planning.candidates import CandidateConfig, candidate_space
 from conftest import box_scene
 
 

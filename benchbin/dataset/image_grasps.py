@@ -4,7 +4,7 @@ With ``dataset.image_grasps: K`` (unset by default: the paper's dataset holds on
 actions), every state of a rollout also gives K datapoints drawn from the candidates a GQ-CNN
 policy would rank on that observation: the antipodal pairs of the shared depth-image sampler with
 a random grasp depth, kept when their centre is on the heap and their jaws have room
-(``benchbin_policies.gqcnn.candidates``, the very function the policies plan with), K of them
+(``benchbin.planning.candidates``, the very function the policies plan with), K of them
 uniformly at random. Each is labelled by what ``execution: quasi_static`` would return for it on the
 heap as it is before the supervisor acts (``HeapBackend.executable``: the gripper's validity test
 and the table clip when the protocol turns it on, as ``execute`` does; then ``benchbin.grasping.judge``
@@ -19,6 +19,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..grasping.judge import judge_grasp
+from ..planning.candidates import CandidateConfig, candidate_space, feature_grasps
+from ..planning.cem import accepted_in_random_order
 from ..types import Grasp2D
 from ..vision.crop import grasp_crops
 
@@ -26,9 +28,6 @@ from ..vision.crop import grasp_crops
 def image_grasp_datapoints(obs, backend, protocol, k: int, rng: np.random.Generator) -> dict | None:
     """Up to ``k`` labelled image candidates of ``obs``: crops (n, 32, 32), depth_m, robust_epsilon,
     label, reason, object and the grasps (Grasp3D, as planned); None when the observation has none."""
-    from benchbin_policies.gqcnn.candidates import CandidateConfig, candidate_space, feature_grasps
-    from benchbin_policies.gqcnn.cem import accepted_in_random_order
-
     from ..policy import judge_table_clearance
 
     gripper = protocol.gripper  # the policies' candidates under this protocol's judge (quasi_static: 5 mm)

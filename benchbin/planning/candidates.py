@@ -1,6 +1,7 @@
-"""The GQ-CNN policies' candidate grasps on a depth image, as features for the cross-entropy method.
+"""Candidate grasps on a depth image, as features for the cross-entropy method (``cem``).
 
-``candidate_space(obs, gripper, cfg, rng)`` does steps 1-3 of a plan (see the package docstring):
+``candidate_space(obs, gripper, cfg, rng)`` does steps 1-3 of a GQ-CNN policy's plan (see
+``docs/policies/gqcnn.md``):
 fill the image's holes, find the grasp region (the segmask, or the pixels above the table plane),
 sample antipodal pairs in it, turn the distinct ones into features [p1_u, p1_v, p2_u, p2_v, depth_m],
 each with a random depth below its centre pixel, and build the ``accept`` test the CEM's samples
@@ -17,6 +18,7 @@ from typing import Callable
 import numpy as np
 from pydantic import Field
 
+from benchbin.errors import DepthImageError
 from benchbin.grasping.image_antipodal import AntipodalConfig, Candidates, sample_antipodal
 from benchbin.types import Observation
 from benchbin.vision.depth import check_depth, fill_holes
@@ -101,8 +103,6 @@ def candidate_space(
     """The candidates of ``obs`` and the accept test, or (None, why there are none). The jaw-room
     test asks ``cfg.jaw_margin_m`` under the fingertips, unset ``table_clearance_m`` (the judge's,
     ``PolicyContext.table_clearance_m``), unset too the gripper's ``table_offset_m``."""
-    from benchbin.errors import DepthImageError
-
     depth = check_depth(obs.depth, obs.intrinsics, "observation depth")
     if obs.segmask is not None and np.shape(obs.segmask) != depth.shape:
         raise DepthImageError(

@@ -6,7 +6,7 @@ directory). ``dexnet-2.0`` and ``dexnet-2.1`` are the same policy with the model
 shipped registry (``models.py``; 2.1 has ``eps`` in 0.1, 0.5, 0.9, default 0.9).
 
 A plan, on the observation's depth image (metres; 0 and NaN are holes; steps 1-3 are
-``candidates.candidate_space``, which the Dex-Net 2.1 dataset's ``image_grasps`` draws from too):
+``benchbin.planning.candidates.candidate_space``, which the Dex-Net 2.1 dataset's ``image_grasps`` draws from too):
 
 1. holes are filled with the nearest valid pixel (``fill_holes``); everything below sees the
    filled image, the crops included;
@@ -19,7 +19,7 @@ A plan, on the observation's depth image (metres; 0 and NaN are holes; steps 1-3
    contact distance h (the contacts, ordered so that a grasp is one point of the feature space),
    each with a depth uniform in [centre depth + 0.005, + 0.04] m, kept when the jaws have room in
    the depth image at that depth (``benchbin.vision.jaw_room``; ``jaw_room: false`` turns it off);
-4. the cross-entropy method (``cem.py``: 250 seeds as in the paper's text, the supplement's 100
+4. the cross-entropy method (``benchbin.planning.cem``: 250 seeds as in the paper's text, the supplement's 100
    being ``seed_samples: 100``; 3 rounds of 50, elite 25 %, a Gaussian mixture of
    ceil(0.4 x elite) components, reg_covar 0.01 on standardised features), keeping mixture samples
    whose rounded centre is an image pixel of the region, whose depth is positive and whose jaws
@@ -49,8 +49,9 @@ from benchbin.policy import Policy, PolicyContext
 from benchbin.types import Grasp2D, GraspPlan, Observation
 from benchbin.vision.crop import grasp_crops
 
-from .candidates import CandidateConfig, candidate_features, candidate_space, feature_grasps
-from .cem import CEMConfig, CEMError, cross_entropy_method
+from benchbin.planning.candidates import CandidateConfig, candidate_features, candidate_space, feature_grasps
+from benchbin.planning.cem import CEMConfig, CEMError, cross_entropy_method
+
 from .memory import FailedGraspMemory, FailedGraspMemoryConfig
 from .models import check_card, check_eps, dexnet20, dexnet21
 from .symmetries import symmetric_q

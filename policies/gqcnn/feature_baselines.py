@@ -25,8 +25,9 @@ from typing import ClassVar, Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from .candidates import CandidateConfig
-from .cem import CEMConfig
+from benchbin.planning.candidates import CandidateConfig
+from benchbin.planning.cem import CEMConfig
+
 from .memory import FailedGraspMemoryConfig
 from . import GQCNNPolicy, _bf16_supported, dtype_runs_here
 from .models import baseline, check_baseline_card
