@@ -31,7 +31,8 @@ import torch
 from threadpoolctl import threadpool_limits
 
 from bench_gqcnn import synthetic
-from benchbin.learn.baselines import Baseline, baseline_config, fit_baseline_on_features
+from benchbin.learn.baseline_fit import fit_baseline_on_features
+from benchbin.learn.baseline_predict import Baseline, baseline_config
 from benchbin.learn.features import FeatureExtractor
 from benchbin.learn.gqcnn import GQCNN
 from benchbin.learn.infer import Scorer

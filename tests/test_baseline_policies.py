@@ -11,7 +11,7 @@ import yaml
 
 from benchbin.errors import ModelError, ProtocolError
 from benchbin.learn.baseline_card import load_baseline, read_baseline_card, save_baseline
-from benchbin.learn.baselines import fit_baseline
+from benchbin.learn.baseline_fit import fit_baseline
 from benchbin.learn.card import save_model
 from benchbin.learn.data import ArrayData
 from benchbin.learn.gqcnn import GQCNN
@@ -222,7 +222,7 @@ def test_a_training_protocol_fits_the_baseline_and_writes_its_card(cli, tmp_path
     assert res["val_accuracy"] == card.validation.accuracy == summary["validation"]["val_accuracy"]
     # the card's figures are the loaded baseline's on the protocol's validation split
     from benchbin.dataset.reader import Dataset
-    from benchbin.learn.baselines import evaluate
+    from benchbin.learn.baseline_predict import evaluate
     from benchbin.learn.train_protocol import array_data, split_rows
     from benchbin.protocol import load_protocol
 

@@ -11,7 +11,8 @@ from sklearn.metrics import average_precision_score
 
 from benchbin.errors import InputError, ModelError
 from benchbin.learn.baseline_card import load_baseline, read_baseline_card, save_baseline
-from benchbin.learn.baselines import baseline_config, evaluate, fit_baseline, fit_baseline_on_features
+from benchbin.learn.baseline_fit import fit_baseline, fit_baseline_on_features
+from benchbin.learn.baseline_predict import baseline_config, evaluate
 from benchbin.learn.card import load_model, read_card, save_model
 from benchbin.learn.data import ArrayData
 from benchbin.learn.features import FeatureExtractor, parameters_sha256

@@ -39,7 +39,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from benchbin import __version__
 from benchbin.errors import InputError, ModelError, first_validation_problem
-from benchbin.learn.baselines import Baseline, BaselineConfig, FitInfo, config_hash
+from benchbin.learn.baseline_predict import Baseline, BaselineConfig, FitInfo, config_hash
 from benchbin.shipped import weights_file
 from benchbin.learn.card import read_card, read_card_json, sha256_file, write_atomic
 from benchbin.learn.features import FEATURE_WIDTH, FeatureExtractor, parameters_sha256

@@ -1,346 +1,41 @@
-"""The two learned baselines of Dex-Net 2.1's Table 1, on GQ-CNN features.
+"""The SVM and RF baselines of Dex-Net 2.1's Table 1: the documented import path for both halves.
 
-Both take the fc4 activations (1024) of the Dex-Net 2.0 GQ-CNN (``features.FeatureExtractor``),
-project them on their first 100 principal components (scikit-learn ``PCA`` fitted on the training
-features; ``min(100, 1024, n_samples)`` are kept, with a warning when that is fewer than asked), and
-classify grasp success:
-
-* ``"svm"``: a bagging classifier of 50 SVMs (``BaggingClassifier``, bootstrap samples). Each SVM is
-  an RBF-kernel ``SVC`` (C = 1, gamma = "scale", the scikit-learn defaults; the paper does not give
-  its kernel) whose probability is Platt's sigmoid fitted on 3-fold out-of-fold decision values
-  (``CalibratedClassifierCV(method="sigmoid", cv=3, ensemble=False)``: one SVC refitted on the whole
-  bootstrap sample, as libsvm's ``probability=True`` does; that flag is deprecated in scikit-learn
-  1.9). q is the mean of the 50 calibrated probabilities.
-  Why RBF by default: the paper does not say, and the kernel SVM is what "SVM" means in
-  scikit-learn (its default kernel) and the nonlinear model a baseline on fixed features needs.
-  ``svm_kernel="linear"`` (a calibrated ``LinearSVC``, same bagging) is the fast alternative: on
-  10k features of synthetic crops through a random GQ-CNN it fit in 2.5 s against 5 s and predicted
-  about 5,000 rows/s against 500, and was as accurate (fc4 is trained for a linear read-out, fc5), so
-  a Table 1 protocol can sweep both, as the paper swept its baselines' parameters. Why ``max_samples`` = 1000 rows
-  per SVM (not the whole 80k training
-  set): kernel SVM training is quadratic to cubic in the rows and its prediction cost linear in the
-  support vectors, so 50 SVMs on 80k rows would take hours; 1000 bootstrap rows each (50k draws in
-  all, about half the set) fit in seconds and predict about 500 rows/s on 2 busy cores
-  (``bench/bench_baselines.py``). Each SVM sees only its own rows: the bagging runs with
-  scikit-learn's metadata routing on, so rows are drawn by indexing (see ``fit_baseline_on_features``).
-* ``"rf"``: a random forest of 50 trees of maximum depth 10 (``RandomForestClassifier``, other
-  parameters at scikit-learn's defaults: Gini, sqrt(100) = 10 features per split, bootstrap).
-  q = ``predict_proba``'s positive column.
-
-Everything random takes ``seed`` (``random_state``); the same seed, data and feature model give the
-same predictions. ``evaluate`` reports accuracy at q >= 0.5 (as ``train.py`` does) and scikit-learn's
-``average_precision_score``. Storage: ``baseline_card.py``.
+``baseline_predict`` holds the fitted baseline (``BaselineConfig``, ``Baseline``, ``evaluate``),
+which planning with a baseline card needs; ``baseline_fit`` the fitting (``fit_baseline``,
+``fit_baseline_on_features``, ``fit_params``), whose docstring explains the classifiers. Code that
+only predicts imports ``baseline_predict``; this module imports both, for the protocols' fitting
+steps and for users of ``benchbin.learn.baselines``.
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
-import warnings
-from dataclasses import dataclass
-from pathlib import Path
-from typing import Literal, Protocol
+from benchbin.learn.baseline_fit import as_extractor, fit_baseline, fit_baseline_on_features, fit_params
+from benchbin.learn.baseline_predict import (
+    KINDS,
+    Baseline,
+    BaselineConfig,
+    FitInfo,
+    Kind,
+    Predictor,
+    baseline_config,
+    check_features,
+    config_hash,
+    evaluate,
+)
 
-import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
-
-from benchbin.errors import InputError, first_validation_problem
-from benchbin.learn.data import ArrayData
-from benchbin.learn.features import FEATURE_WIDTH, FeatureExtractor, FeatureModelId
-from benchbin.learn.gqcnn import GQCNN
-
-Kind = Literal["svm", "rf"]
-KINDS = ("svm", "rf")
-
-
-class BaselineConfig(BaseModel):
-    """What a baseline is fitted with. ``n_components`` is the number asked for (see ``Baseline``
-    for the number kept). ``max_samples`` (svm only): bootstrap rows per SVM, capped at the training
-    set's size. ``svm_kernel``: "rbf" (``SVC``) or "linear" (``LinearSVC``). ``max_depth`` (rf only)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    kind: Kind
-    n_components: int = Field(100, ge=1)
-    seed: int = Field(0, ge=0)
-    n_estimators: int = Field(50, ge=1)
-    max_depth: int = Field(10, ge=1)
-    max_samples: int = Field(1000, ge=6)
-    svm_c: float = Field(1.0, gt=0)
-    svm_kernel: Literal["rbf", "linear"] = "rbf"
-    calibration_cv: int = Field(3, ge=2)
-
-
-def check_features(features, name: str | None = None) -> np.ndarray:
-    """``features`` as an (n, 1024) finite array, or InputError saying what is wrong."""
-    prefix = f"{name}: " if name else ""
-    features = np.asarray(features)
-    if features.ndim != 2 or features.shape[1] != FEATURE_WIDTH:
-        raise InputError(f"{prefix}features must have shape (n, {FEATURE_WIDTH}) (got {features.shape})")
-    if not np.all(np.isfinite(features)):
-        i = int(np.flatnonzero(~np.isfinite(features).all(axis=1))[0])
-        raise InputError(f"{prefix}features must be finite (row {i} is not)")
-    return features
-
-
-def baseline_config(source: str = "baseline config", **values) -> BaselineConfig:
-    """A validated config; ``InputError`` naming ``source``, the field and the value."""
-    try:
-        return BaselineConfig.model_validate(values)
-    except ValidationError as e:
-        raise InputError(f"{source}: {first_validation_problem(e)}") from None
-
-
-def config_hash(config: BaselineConfig) -> str:
-    return hashlib.sha256(json.dumps(config.model_dump(mode="json"), sort_keys=True).encode()).hexdigest()
-
-
-@dataclass(frozen=True)
-class FitInfo:
-    """What the baseline was fitted on: the data's name, its size and positive fraction, and the
-    bootstrap rows per SVM actually used (None for the forest)."""
-
-    data: str
-    samples: int
-    positive_fraction: float
-    max_samples_used: int | None
-
-
-class Predictor(Protocol):
-    def predict(self, crops: np.ndarray, depth_m: np.ndarray) -> np.ndarray: ...
-
-
-class Baseline:
-    """A fitted baseline: PCA + classifier, and the feature extractor its features come from.
-
-    ``predict(crops, depth_m)``: (n,) float64 probability of success (features included).
-    ``predict_features(features)``: the same from (n, 1024) fc4 features.
-    """
-
-    def __init__(self, config: BaselineConfig, pca, classifier, extractor: FeatureExtractor, fit_info: FitInfo):
-        self.config, self.pca, self.classifier, self.extractor, self.fit_info = (
-            config,
-            pca,
-            classifier,
-            extractor,
-            fit_info,
-        )
-        classes = list(getattr(classifier, "classes_", []))
-        if classes != [0, 1]:
-            raise InputError(f"a baseline classifier must have classes [0, 1] (got {classes})")
-
-    @property
-    def kind(self) -> str:
-        return self.config.kind
-
-    @property
-    def n_components(self) -> int:
-        """Principal components kept: min(config.n_components, 1024, training samples)."""
-        return int(self.pca.n_components_)
-
-    @property
-    def feature_model(self) -> FeatureModelId:
-        return self.extractor.identity
-
-    def predict_features(self, features: np.ndarray) -> np.ndarray:
-        features = check_features(features)
-        if features.shape[0] == 0:
-            return np.empty(0, dtype=np.float64)
-        z = self.pca.transform(features.astype(np.float32, copy=False))
-        return self.classifier.predict_proba(z)[:, 1].astype(np.float64)
-
-    def predict(self, crops: np.ndarray, depth_m: np.ndarray) -> np.ndarray:
-        return self.predict_features(self.extractor(crops, depth_m))
-
-
-def as_extractor(model: GQCNN | FeatureExtractor | str | Path, *, dtype: str = "fp32") -> FeatureExtractor:
-    """A feature extractor from a GQCNN, a model card path, or an extractor (returned as it is)."""
-    if isinstance(model, FeatureExtractor):
-        return model
-    if isinstance(model, GQCNN):
-        return FeatureExtractor(model, dtype=dtype)
-    if isinstance(model, (str, Path)):
-        return FeatureExtractor.from_card(model, dtype=dtype)
-    raise InputError(
-        f"the feature model must be a GQCNN, a model card path or a FeatureExtractor (got {type(model).__name__})"
-    )
-
-
-def _check_labels(labels: np.ndarray, n: int, name: str, min_per_class: int) -> np.ndarray:
-    labels = np.asarray(labels)
-    if labels.shape != (n,):
-        raise InputError(f"{name}: label: must have shape ({n},), one per feature row (got {labels.shape})")
-    if not np.issubdtype(labels.dtype, np.integer) and labels.dtype != bool:
-        raise InputError(f"{name}: label: must be integers 0 or 1 (got {labels.dtype})")
-    bad = np.flatnonzero((labels != 0) & (labels != 1))
-    if bad.size:
-        raise InputError(f"{name}: label: must be 0 or 1 (got {labels[bad[0]].item()!r} at index {int(bad[0])})")
-    labels = labels.astype(np.int64)
-    counts = np.bincount(labels, minlength=2)
-    if counts.min() < min_per_class:
-        raise InputError(
-            f"{name}: label: each class needs at least {min_per_class} samples to fit a baseline "
-            f"(got {int(counts[0])} negatives, {int(counts[1])} positives)"
-        )
-    return labels
-
-
-def _make_classifier(config: BaselineConfig, n: int, n_jobs: int):
-    from sklearn.calibration import CalibratedClassifierCV
-    from sklearn.ensemble import BaggingClassifier, RandomForestClassifier
-    from sklearn.svm import SVC, LinearSVC
-
-    if config.kind == "rf":
-        return RandomForestClassifier(
-            n_estimators=config.n_estimators, max_depth=config.max_depth, random_state=config.seed, n_jobs=n_jobs
-        ), None
-    rows = min(config.max_samples, n)
-    base = (
-        SVC(kernel="rbf", C=config.svm_c, gamma="scale")
-        if config.svm_kernel == "rbf"
-        else LinearSVC(C=config.svm_c, random_state=config.seed)
-    )
-    svm = CalibratedClassifierCV(base, method="sigmoid", cv=config.calibration_cv, ensemble=False)
-    return BaggingClassifier(
-        svm, n_estimators=config.n_estimators, max_samples=rows, bootstrap=True, random_state=config.seed, n_jobs=n_jobs
-    ), rows
-
-
-def fit_baseline_on_features(
-    config: BaselineConfig,
-    features: np.ndarray,
-    labels: np.ndarray,
-    extractor: FeatureExtractor,
-    *,
-    name: str = "train",
-    n_jobs: int = 1,
-) -> Baseline:
-    """Fit PCA + classifier on (n, 1024) features already extracted by ``extractor``."""
-    import sklearn
-    from sklearn.decomposition import PCA
-
-    if not isinstance(config, BaselineConfig):
-        raise InputError(f"config must be a BaselineConfig (got {type(config).__name__})")
-    if not isinstance(extractor, FeatureExtractor):
-        raise InputError(f"extractor must be a FeatureExtractor (got {type(extractor).__name__})")
-    features = check_features(features, name)
-    if isinstance(n_jobs, bool) or not isinstance(n_jobs, int) or n_jobs < 1:
-        raise InputError(f"n_jobs must be an integer >= 1 (got {n_jobs!r})")
-    n = features.shape[0]
-    min_per_class = config.calibration_cv if config.kind == "svm" else 1
-    y = _check_labels(labels, n, name, min_per_class)
-
-    keep = min(config.n_components, FEATURE_WIDTH, n)
-    if keep < config.n_components:
-        warnings.warn(
-            f"{name}: PCA keeps {keep} components, not the {config.n_components} asked: "
-            f"min({config.n_components}, {FEATURE_WIDTH} features, {n} samples)",
-            UserWarning,
-            stacklevel=2,
-        )
-    # exact and deterministic: eigendecomposition of the 1024 x 1024 covariance for tall data
-    solver = "covariance_eigh" if n >= FEATURE_WIDTH else "full"
-    pca = PCA(n_components=keep, svd_solver=solver, random_state=config.seed)
-    z = pca.fit_transform(features.astype(np.float32, copy=False))
-    classifier, rows = _make_classifier(config, n, n_jobs)
-    try:
-        # With metadata routing on, BaggingClassifier draws its rows by indexing. Off, it passes them to
-        # an estimator that takes sample_weight (CalibratedClassifierCV does) as bootstrap counts over
-        # all n rows: every SVM would then solve an n-row problem with zero weights (4x slower at n =
-        # 10k, 18x at 50k) for the same model. The forest does not care.
-        with sklearn.config_context(enable_metadata_routing=True):
-            classifier.fit(z, y)
-    except ValueError as e:  # e.g. a bootstrap sample with too few rows of one class for the calibration folds
-        raise InputError(
-            f"{name}: fitting the {config.kind} baseline failed on {n} samples ({e}); "
-            f"use more training data or a larger max_samples"
-        ) from None
-    info = FitInfo(data=name, samples=n, positive_fraction=float(y.mean()), max_samples_used=rows)
-    return Baseline(config, pca, classifier, extractor, info)
-
-
-def fit_baseline(
-    kind: Kind,
-    model: GQCNN | FeatureExtractor | str | Path,
-    train: ArrayData,
-    seed: int = 0,
-    n_components: int = 100,
-    *,
-    n_estimators: int = 50,
-    max_depth: int = 10,
-    max_samples: int = 1000,
-    svm_c: float = 1.0,
-    svm_kernel: str = "rbf",
-    calibration_cv: int = 3,
-    feature_dtype: str = "fp32",
-    n_jobs: int = 1,
-) -> Baseline:
-    """Fit the ``kind`` ("svm" or "rf") baseline on the fc4 features of ``model`` for ``train``.
-
-    ``model``: the feature GQ-CNN (in memory), the path of its model card (recorded in the baseline's
-    card, so ``load_baseline`` finds it), or a ``FeatureExtractor``. ``feature_dtype`` applies when
-    the extractor is made here."""
-    config = baseline_config(
-        kind=kind,
-        seed=seed,
-        n_components=n_components,
-        n_estimators=n_estimators,
-        max_depth=max_depth,
-        max_samples=max_samples,
-        svm_c=svm_c,
-        svm_kernel=svm_kernel,
-        calibration_cv=calibration_cv,
-    )
-    if not isinstance(train, ArrayData):
-        raise InputError(f"train must be an ArrayData (got {type(train).__name__})")
-    extractor = as_extractor(model, dtype=feature_dtype)
-    features = extractor.of(train)
-    return fit_baseline_on_features(config, features, train.label, extractor, name=train.name, n_jobs=n_jobs)
-
-
-def fit_params(kind: Kind, values: dict | None, seed: int, where: str) -> dict:
-    """``fit_baseline``'s keyword arguments from a protocol's baseline settings (``values``; seed:
-    ``seed`` unless given), validated for ``kind``: ``InputError`` naming ``where``, the setting and
-    the value. The settings are ``fit_baseline``'s own keyword parameters."""
-    import inspect
-
-    known = [
-        n for n, p in inspect.signature(fit_baseline).parameters.items() if p.default is not inspect.Parameter.empty
-    ]
-    params = {"seed": seed, **(values or {})}
-    unknown = sorted(set(params) - set(known))
-    if unknown:
-        raise InputError(f"{where}: unknown setting {unknown[0]!r} (known: {', '.join(known)})")
-    dtype = params.get("feature_dtype", "fp32")
-    if dtype not in ("fp32", "bf16"):
-        raise InputError(f"{where}.feature_dtype: must be fp32 or bf16 (got {dtype!r})")
-    baseline_config(where, kind=kind, **{k: v for k, v in params.items() if k not in ("feature_dtype", "n_jobs")})
-    return params
-
-
-def evaluate(predictor: Predictor, data: ArrayData, *, chunk: int = 8192) -> dict[str, float | None]:
-    """``{"accuracy", "ap"}`` of a baseline or a ``Scorer`` (anything with ``predict(crops, depth_m)``)
-    on ``data``: accuracy at q >= 0.5; AP = ``sklearn.metrics.average_precision_score`` (None when the
-    data has no positive). Rows are scored ``chunk`` at a time."""
-    from sklearn.metrics import average_precision_score
-
-    if not callable(getattr(predictor, "predict", None)):
-        raise InputError(f"evaluate needs something with predict(crops, depth_m) (got {type(predictor).__name__})")
-    if not isinstance(data, ArrayData):
-        raise InputError(f"evaluate needs an ArrayData (got {type(data).__name__})")
-    n = len(data)
-    if n == 0:
-        raise InputError(f"{data.name}: no rows to evaluate on")
-    q = np.empty(n, dtype=np.float64)
-    for start in range(0, n, chunk):
-        stop = min(start + chunk, n)
-        p = np.asarray(predictor.predict(data.crops[start:stop], data.depth_m[start:stop]), dtype=np.float64)
-        if p.shape != (stop - start,) or not np.all((p >= 0) & (p <= 1)):
-            raise InputError(
-                f"{type(predictor).__name__}.predict must return {stop - start} probabilities in "
-                f"[0, 1] (got shape {p.shape})"
-            )
-        q[start:stop] = p
-    y = np.asarray(data.label) == 1
-    ap = float(average_precision_score(y, q)) if y.any() else None
-    return {"accuracy": float(np.mean((q >= 0.5) == y)), "ap": ap}
+__all__ = [
+    "KINDS",
+    "Baseline",
+    "BaselineConfig",
+    "FitInfo",
+    "Kind",
+    "Predictor",
+    "as_extractor",
+    "baseline_config",
+    "check_features",
+    "config_hash",
+    "evaluate",
+    "fit_baseline",
+    "fit_baseline_on_features",
+    "fit_params",
+]
