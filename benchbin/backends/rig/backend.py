@@ -8,7 +8,8 @@ execute id. The reset's lease goes with every later call of the trial, and ``end
 cell back when the trial's record is made. Attempts go to the trial's journal
 (benchbin/results/journal.py) as they happen: the intent before the execute is sent, the outcome
 after; a resumed trial settles an open intent by asking the rig for that id's answer and continues
-at the next attempt, with the lease from its journal.
+at the next attempt, with the lease from its journal (``resume.py``). An observation answer is
+read back by ``observation.py``.
 """
 
 from __future__ import annotations
@@ -22,40 +23,29 @@ from urllib.parse import quote
 import numpy as np
 from pydantic import ValidationError
 
-from ...errors import (
-    BackendError,
-    BackendUnavailable,
-    DepthImageError,
-    InputError,
-    ResultsError,
-    RigError,
-    first_validation_problem,
-)
+from ...errors import BackendError, BackendUnavailable, InputError, ResultsError, RigError
 from ...results.journal import AttemptJournal
 from ...rig.auth import read_token_file
 from ...rig.pose_limits import UNIT_TOL, PoseLimits, check_grasp_pose, unit_or_problem
 from ...rig.wire import (
     LEASE_HEADER,
-    OBSERVATION_TYPE,
     PREFIX,
     PROTOCOL_VERSION,
     EndRequest,
     ExecuteRequest,
     GraspPose,
     ImageGrasp,
-    ObservationMeta,
     OutcomeWire,
     ResetRequest,
-    check_pose,
-    decode_observation,
     heap_digest,
 )
 from ...rig.workspace import default_box
-from ...types import CameraIntrinsics, Grasp3D, Observation, Outcome
-from ...vision.depth import check_depth
+from ...types import Grasp3D, Observation, Outcome
 from ..base import Backend, BackendInfo
 from .client import Answer, RigClient, check
 from .config import RigConfig
+from .observation import decode_observation_answer
+from .resume import TrialResume
 
 
 def client_token(config: RigConfig) -> str:
@@ -77,7 +67,7 @@ def _wire_unit(given, unit: np.ndarray) -> list[float]:
     return (g if abs(float(np.linalg.norm(g)) - 1.0) <= UNIT_TOL / 10 else unit).tolist()
 
 
-class RigBackend(Backend):
+class RigBackend(TrialResume, Backend):
     """A physical robot cell (or ``rig serve --driver sim``) behind ``benchbin rig serve``."""
 
     Config = RigConfig
@@ -237,74 +227,6 @@ class RigBackend(Backend):
         self.stats = {"n_objects_confirmed": n0}
         return self.observe()
 
-    def _resume(self, heap) -> Observation:
-        j, key = self.journal, self._job.key
-        if j.lease is None:
-            raise BackendUnavailable(
-                f"cannot resume trial {key}: its journal {j.path} holds no lease (it was written "
-                "by a benchbin of wire protocol 1); move it away to start the trial over"
-            )
-        self._lease = j.lease
-        st = self.status()
-        t = st.get("trial")
-        if t is None or t.get("uid") != j.uid:
-            on = "no trial" if t is None else f"trial {t.get('key')} ({t.get('uid')})"
-            raise BackendUnavailable(
-                f"cannot resume trial {key}: the rig at {self.config.url} is on {on}, not this trial ({j.uid}); its "
-                f"{len(j.attempts)} attempts so far are in {j.path} (to start the trial over, move that file away)"
-            )
-        if j.pending is not None:
-            self._settle(j)
-            st = self.status()
-            t = st["trial"]
-        mine = j.executed_ids()
-        if list(t.get("executed", [])) != mine:
-            raise BackendUnavailable(
-                f"cannot resume trial {key}: the rig executed {t.get('executed')} but the run's "
-                f"journal {j.path} holds {mine}"
-            )
-        if t.get("ended") and t["ended"].get("by") == "client" and (j.ending or not t.get("running")):
-            # the trial's record was made and the rig told, but the run stopped before storing it: the
-            # stop rule ends the resumed trial at once, with no call to the rig but the (repeated) end
-            self._ended_on_rig = True
-            self._n = int(t["n_objects"])
-            self.stats = {"n_objects_confirmed": j.n0, "resumed_at_attempt": len(j.attempts), "ended_on_rig": True}
-            cam = heap.camera
-            return Observation(
-                np.zeros((cam.intrinsics.height, cam.intrinsics.width), dtype=np.float32),
-                cam.intrinsics,
-                np.asarray(cam.pose, dtype=float),
-                None,
-                info={"ended_on_rig": True},
-            )
-        if t.get("ended"):
-            e = t["ended"]
-            raise BackendUnavailable(
-                f"cannot resume trial {key}: the rig ended it ({e.get('by')}: {e.get('reason')}); its "
-                f"{len(j.attempts)} attempts are in {j.path} (to start the trial over, move that file "
-                "away)"
-            )
-        if st.get("stopped"):
-            raise BackendUnavailable(
-                f"cannot resume trial {key}: the rig at {self.config.url} is stopped (POST "
-                "/v2/stop); restart `benchbin rig serve` once the cell is safe"
-            )
-        self._n = int(t["n_objects"])
-        self._seq = -1 if t.get("last_seq") is None else int(t["last_seq"])
-        self._attempt = len(j.attempts)
-        self.stats = {"n_objects_confirmed": j.n0, "resumed_at_attempt": len(j.attempts)}
-        return self.observe()
-
-    def _settle(self, j: AttemptJournal) -> None:
-        """The open intent of a resumed trial: did the rig get it, and what came of it?"""
-        eid = j.pending["execute_id"]
-        status, body = self._poll(eid, must_exist=False)
-        if status == 404:
-            j.abandon("the rig never received it")
-            return
-        outcome, n_after, dt = self._outcome(status, body)
-        j.complete_pending(outcome, n_after, dt)
-
     def _check_open(self) -> None:
         if self._ended_on_rig:
             raise BackendUnavailable(
@@ -325,28 +247,8 @@ class RigBackend(Backend):
         )
         if ans.status != 200:
             self._answer(ans, what)
-        if ans.content_type.split(";")[0].strip() != OBSERVATION_TYPE:
-            raise RigError(f"rig at {self.config.url}: {what} came as {ans.content_type!r}, not {OBSERVATION_TYPE}")
-        try:
-            meta, depth, mask = decode_observation(ans.body)
-            m = ObservationMeta.model_validate(meta)
-            pose = check_pose(m.camera_pose, "camera_pose")
-        except ValidationError as exc:
-            raise RigError(f"rig at {self.config.url}: {what}: meta.json: {first_validation_problem(exc)}") from None
-        except ValueError as exc:
-            raise RigError(f"rig at {self.config.url}: {what}: {exc}") from None
-        intr = CameraIntrinsics(**m.intrinsics.model_dump())
-        try:
-            depth = check_depth(depth, intr, f"rig {what}")
-        except DepthImageError as exc:
-            raise RigError(str(exc)) from None
-        if m.bin_box_px is not None:
-            u0, v0, u1, v1 = m.bin_box_px
-            box = np.zeros(depth.shape, dtype=bool)
-            box[max(v0, 0) : max(v1, 0), max(u0, 0) : max(u1, 0)] = True
-            mask = box if mask is None else mask & box
+        m, self._last_obs = decode_observation_answer(ans, self.config.url, what)
         self._n = m.n_objects
-        self._last_obs = Observation(depth, intr, pose, mask, info={"n_objects": m.n_objects})
         return self._last_obs
 
     def num_objects(self) -> int:
