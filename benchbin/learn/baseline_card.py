@@ -35,13 +35,13 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field
 
 from benchbin import __version__
-from benchbin.errors import InputError, ModelError, first_validation_problem
+from benchbin.errors import InputError, ModelError
 from benchbin.learn.baseline_predict import Baseline, BaselineConfig, FitInfo, config_hash
-from benchbin.shipped import weights_file
-from benchbin.learn.card import read_card, read_card_json, sha256_file, write_atomic
+from benchbin.learn.card import read_card, sha256_file, write_atomic
+from benchbin.learn.card_file import CardFormat, read_card_file
 from benchbin.learn.features import FEATURE_WIDTH, FeatureExtractor, parameters_sha256
 from benchbin.learn.gqcnn import GQCNN
 
@@ -191,29 +191,36 @@ def save_baseline(
     return card_path
 
 
-def read_baseline_card(card_path: str | Path) -> BaselineCard:
-    """Parse and validate a baseline card (JSON only; the parameter file is not read)."""
-    card_path = Path(card_path)
-    raw, protocol = read_card_json(card_path, "baseline card")
-    hint = _hint(protocol)
-    if raw.get("format") != BASELINE_CARD_FORMAT:
-        raise ModelError(f"{card_path}: format: not a benchbin baseline card (got {raw.get('format')!r}){hint}")
-    if raw.get("format_version") != BASELINE_CARD_FORMAT_VERSION:
-        raise ModelError(
-            f"{card_path}: format_version: this benchbin reads version {BASELINE_CARD_FORMAT_VERSION} "
-            f"(got {raw.get('format_version')!r}){hint}"
-        )
-    try:
-        card = BaselineCard.model_validate(raw)
-    except ValidationError as e:
-        raise ModelError(f"{card_path}: {first_validation_problem(e)}{hint}") from None
+BASELINE_CARD = CardFormat(
+    format=BASELINE_CARD_FORMAT,
+    version=BASELINE_CARD_FORMAT_VERSION,
+    schema=BaselineCard,
+    what="baseline card",
+    companion_field="parameters",
+    companion_what="parameter",
+    hint=_hint,
+)
+
+
+def read_baseline_card(card_path: str | Path, *, kind: str | None = None, companion: bool = False) -> BaselineCard:
+    """Parse and validate a baseline card (``card_file.read_card_file``: JSON only), and check that
+    its config is the one its kind and hash say; ``kind``: it must be a card of that kind (``svm``,
+    ``rf``); ``companion``: its parameter file must be found (it is not read)."""
+    return _read(card_path, kind, companion).card
+
+
+def _read(card_path: str | Path, kind: str | None, companion: bool):
+    read = read_card_file(card_path, BASELINE_CARD, companion=companion)
+    card_path, card, hint = read.path, read.card, read.hint
+    if kind is not None and card.kind != kind:
+        raise ModelError(f"{card_path}: kind: a {card.kind} baseline card; the {kind} policy needs a {kind} one")
     if card.config.kind != card.kind:
         raise ModelError(f"{card_path}: config.kind: {card.config.kind!r} differs from kind {card.kind!r}{hint}")
     if config_hash(card.config) != card.config_hash:
         raise ModelError(
             f"{card_path}: config_hash: {card.config_hash} is not the hash of config ({config_hash(card.config)}){hint}"
         )
-    return card
+    return read
 
 
 def _feature_extractor(card_path: Path, card: BaselineCard, feature_model, dtype: str, hint: str) -> FeatureExtractor:
@@ -322,19 +329,12 @@ def load_baseline(
     import skops.io as sio
 
     card_path = Path(card_path)
-    card = read_baseline_card(card_path)
-    hint = _hint(card.training.protocol)
+    read = _read(card_path, None, companion=True)
+    card, hint, params_path = read.card, read.hint, read.companion
     if dtype is None:
         dtype = card.feature_model.dtype
     if dtype not in ("fp32", "bf16"):
         raise InputError(f"dtype must be 'fp32' or 'bf16' (got {dtype!r})")
-    if Path(card.parameters.file).name != card.parameters.file:
-        raise ModelError(
-            f"{card_path}: parameters.file must be a file name next to the card (got {card.parameters.file!r})"
-        )
-    params_path = weights_file(card_path, card.parameters.file)
-    if not params_path.is_file():
-        raise ModelError(f"{card_path}: parameter file {params_path} not found{hint}")
     digest = sha256_file(params_path)
     if digest != card.parameters.sha256:
         raise ModelError(

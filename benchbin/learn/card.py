@@ -16,8 +16,9 @@ flushed-to-zero small weights); the normalisation statistics are in the card as 
 must stay fp32, see ``gqcnn.py``). ``load_model`` checks that both files exist, the format version,
 the architecture, the sha256 of the weights file, and every tensor's name and shape, and raises
 ``ModelError`` naming the file and what differs (and the protocol that builds the model, when the
-card names one). Nothing is ever unpickled: safetensors + JSON only. Both files are written
-atomically (temporary file + rename), the weights first, so a card never points at missing weights.
+card names one); the card itself is read by ``card_file.read_card_file``. Nothing is ever
+unpickled: safetensors + JSON only. Both files are written atomically (temporary file + rename),
+the weights first, so a card never points at missing weights.
 """
 
 from __future__ import annotations
@@ -30,12 +31,12 @@ from pathlib import Path
 from typing import Literal
 
 import torch
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field
 
 from benchbin import __version__
-from benchbin.shipped import weights_file
 from benchbin.cache import atomic_write_bytes, file_sha256
-from benchbin.errors import ModelError, first_validation_problem
+from benchbin.errors import ModelError
+from benchbin.learn.card_file import CardFormat, read_card_file
 from benchbin.learn.gqcnn import ARCHITECTURE, ARCHITECTURE_VERSION, GQCNN, NORM_BUFFERS, parameter_shapes
 
 CARD_FORMAT = "benchbin-model-card"
@@ -166,38 +167,21 @@ def _rebuild_hint(protocol: str | None) -> str:
     return f"; rebuild it with the training protocol {protocol!r}" if protocol else ""
 
 
-def read_card_json(card_path: Path, what: str) -> tuple[dict, str | None]:
-    """A card file's JSON object and its ``training.protocol`` (None when absent); ModelError naming
-    the file when it is missing, unreadable or not an object. ``what`` names the kind of card."""
-    if not card_path.is_file():
-        raise ModelError(f"{card_path}: {what} not found")
-    try:
-        raw = json.loads(card_path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-        raise ModelError(f"{card_path}: not a readable JSON {what} ({e})") from None
-    if not isinstance(raw, dict):
-        raise ModelError(f"{card_path}: a {what} must be a JSON object (got {type(raw).__name__})")
-    training = raw.get("training")
-    protocol = training.get("protocol") if isinstance(training, dict) else None
-    return raw, protocol if isinstance(protocol, str) else None
+MODEL_CARD = CardFormat(
+    format=CARD_FORMAT,
+    version=CARD_FORMAT_VERSION,
+    schema=ModelCard,
+    what="model card",
+    companion_field="weights",
+    companion_what="weights",
+    hint=_rebuild_hint,
+)
 
 
-def read_card(card_path: str | Path) -> ModelCard:
-    """Parse and validate a model card (JSON only; the weights are not read)."""
-    card_path = Path(card_path)
-    raw, protocol = read_card_json(card_path, "model card")
-    hint = _rebuild_hint(protocol)
-    if raw.get("format") != CARD_FORMAT:
-        raise ModelError(f"{card_path}: format: not a benchbin model card (got {raw.get('format')!r}){hint}")
-    if raw.get("format_version") != CARD_FORMAT_VERSION:
-        raise ModelError(
-            f"{card_path}: format_version: this benchbin reads version {CARD_FORMAT_VERSION} "
-            f"(got {raw.get('format_version')!r}){hint}"
-        )
-    try:
-        return ModelCard.model_validate(raw)
-    except ValidationError as e:
-        raise ModelError(f"{card_path}: {first_validation_problem(e)}{hint}") from None
+def read_card(card_path: str | Path, *, companion: bool = False) -> ModelCard:
+    """Parse and validate a model card (``card_file.read_card_file``: JSON only; with ``companion``
+    the weights file must also be found, but it is not read)."""
+    return read_card_file(card_path, MODEL_CARD, companion=companion).card
 
 
 def load_model(card_path: str | Path) -> GQCNN:
@@ -205,8 +189,8 @@ def load_model(card_path: str | Path) -> GQCNN:
     from safetensors import SafetensorError, safe_open
 
     card_path = Path(card_path)
-    card = read_card(card_path)
-    hint = _rebuild_hint(card.training.protocol)
+    read = read_card_file(card_path, MODEL_CARD, companion=True)
+    card, hint, weights_path = read.card, read.hint, read.companion
     arch = card.architecture
     if (arch.name, arch.version) != (ARCHITECTURE, ARCHITECTURE_VERSION):
         raise ModelError(
@@ -217,14 +201,6 @@ def load_model(card_path: str | Path) -> GQCNN:
     declared = {k: tuple(v) for k, v in arch.layers.items()}
     if declared != expected:
         raise ModelError(f"{card_path}: architecture.layers: {_shape_diff(expected, declared)}{hint}")
-    if Path(card.weights.file).name != card.weights.file:
-        raise ModelError(f"{card_path}: weights.file must be a file name next to the card (got {card.weights.file!r})")
-    weights_path = weights_file(card_path, card.weights.file)
-    if not weights_path.is_file():
-        raise ModelError(
-            f"{card_path}: weights file {weights_path} not found (next to the card, or from an installed "
-            f"companion wheel of benchbin's weights){hint}"
-        )
     digest = sha256_file(weights_path)
     if digest != card.weights.sha256:
         raise ModelError(

@@ -53,7 +53,7 @@ from benchbin.planning.candidates import CandidateConfig, candidate_features, ca
 from benchbin.planning.cem import CEMConfig, CEMError, cross_entropy_method
 
 from .memory import FailedGraspMemory, FailedGraspMemoryConfig
-from .models import check_card, check_eps, dexnet20, dexnet21
+from .models import check_eps, dexnet20, dexnet21
 from .symmetries import symmetric_q
 
 __all__ = ["GQCNNPolicy", "DexNet20Policy", "DexNet21Policy", "candidate_features", "feature_grasps"]
@@ -117,6 +117,16 @@ class GQCNNBaseConfig(CEMConfig, CandidateConfig, FailedGraspMemoryConfig):
 
     def card(self) -> Path:
         raise NotImplementedError
+
+
+def check_card(card_path: Path) -> Path:
+    """``card_path`` when it is a readable model card whose weights file is found; ModelError naming
+    the file and field otherwise. The weights are read (checksum, shapes) when the model is loaded."""
+    # torch (benchbin.learn.card) is imported when a card is checked, not when the policies are listed
+    from benchbin.learn.card import read_card
+
+    read_card(card_path, companion=True)
+    return card_path
 
 
 class GQCNNConfig(GQCNNBaseConfig):

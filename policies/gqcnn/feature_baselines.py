@@ -30,7 +30,7 @@ from benchbin.planning.cem import CEMConfig
 
 from .memory import FailedGraspMemoryConfig
 from . import GQCNNPolicy, _bf16_supported, dtype_runs_here
-from .models import baseline, check_baseline_card
+from .models import baseline
 
 __all__ = ["SVMPolicy", "RFPolicy"]
 
@@ -60,7 +60,11 @@ class BaselinePolicyConfig(CEMConfig, CandidateConfig, FailedGraspMemoryConfig):
 
     @model_validator(mode="after")
     def _card_checks(self):
-        card = check_baseline_card(self.card(), self.KIND)
+        # torch (benchbin.learn.baseline_card) is imported when a card is checked, not when the
+        # policies are listed
+        from benchbin.learn.baseline_card import read_baseline_card
+
+        card = read_baseline_card(self.card(), kind=self.KIND, companion=True)
         dtype_runs_here(self.dtype)
         if self.dtype is None:  # resolved here, so run.json records what the features are computed in
             fitted = card.feature_model.dtype

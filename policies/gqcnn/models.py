@@ -10,7 +10,8 @@ The cards are the package data of ``benchbin_models`` (``benchbin/shipped.py``):
 ``models/`` folder in an editable install, site-packages in a wheel's, where the weights come from
 companion wheels.
 A card that is not there is a ``ModelError`` naming the card's path, the protocol that builds it
-and, for 2.1, the shipped eps values.
+and, for 2.1, the shipped eps values. A card that is there is read by benchbin's one card reader
+(``benchbin.learn.card_file``, through ``read_card`` and ``read_baseline_card``).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from benchbin.errors import ModelError
-from benchbin.shipped import models_dir, weights_file
+from benchbin.shipped import models_dir
 
 MODELS_DIR = models_dir()  # the checkout's models/ (editable install), or the wheel's benchbin_models
 DEXNET20_PROTOCOL = "protocols/train-dexnet20.yaml"
@@ -81,29 +82,6 @@ def dexnet21(eps: float) -> ShippedModel:
     )
 
 
-def check_card(card_path: Path) -> Path:
-    """``card_path`` when it is a readable benchbin model card whose weights file is found;
-    ModelError naming the file otherwise. The weights are read (and their checksum and shapes
-    checked) only when the model is loaded."""
-    from benchbin.learn.card import read_card
-
-    card = read_card(card_path)
-    return _beside(card_path, card.weights.file, "weights", card.training.protocol, "rebuild it with the training")
-
-
-def _beside(card_path: Path, name: str, what: str, protocol: str | None, verb: str) -> Path:
-    """``card_path`` when the card's ``what`` file ``name`` is next to it or comes from a companion
-    wheel (``benchbin.shipped.weights_file``); ModelError naming the protocol that makes it otherwise."""
-    path = weights_file(card_path, name)
-    if not path.is_file():
-        hint = f"; {verb} protocol {protocol!r}" if protocol else ""
-        raise ModelError(
-            f"{card_path}: {what} file {path} not found (next to the card, or from an installed "
-            f"companion wheel of benchbin's weights){hint}"
-        )
-    return card_path
-
-
 BASELINE_PROTOCOL = "protocols/train-{kind}.yaml"  # one per kind: svm, rf
 
 
@@ -117,16 +95,3 @@ def baseline(kind: str) -> ShippedModel:
         "",
         f" (it is fitted on the features of {MODELS_DIR / 'dexnet-2.0.json'}, built by {DEXNET20_PROTOCOL})",
     )
-
-
-def check_baseline_card(card_path: Path, kind: str):
-    """The card at ``card_path`` (a BaselineCard) when it is a readable baseline card of ``kind``
-    whose parameter file is next to it; ModelError naming the file otherwise (the parameters and the
-    feature model are checked when the baseline is loaded)."""
-    from benchbin.learn.baseline_card import read_baseline_card
-
-    card = read_baseline_card(card_path)
-    if card.kind != kind:
-        raise ModelError(f"{card_path}: a {card.kind} baseline card; the {kind} policy needs a {kind} one")
-    _beside(card_path, card.parameters.file, "parameter", card.training.protocol, "refit it with the")
-    return card
