@@ -17,27 +17,26 @@ import time
 
 import numpy as np
 
+from benchbin.wire.pipe_client import serve
+
+
+class _Child:
+    """Reply at once: the payload is read (by ``serve``), a fixed grasp answered."""
+
+    def hello(self, req):
+        return {"version": 1}
+
+    def plan(self, req, payload):
+        return {
+            "grasp": {"center_px": [320, 240], "angle_rad": 0.0, "depth_m": 0.7, "width_m": 0.05},
+            "q": 0.5,
+            "info": {"cpu_s": time.process_time()},
+        }
+
 
 def child() -> None:
-    """Reply at once: read the request and its payload, answer a fixed grasp."""
-    from benchbin.wire.pipe_client import read_frame, write_frame
-
-    inp, out = sys.stdin.buffer, sys.stdout.buffer
-    while True:
-        req = read_frame(inp)
-        if req is None or req["type"] == "bye":
-            return
-        reply = {"type": req["type"], "id": req["id"]}
-        if req["type"] == "hello":
-            reply["version"] = 1
-        elif req["type"] == "plan":
-            inp.read(req["payload_bytes"])
-            reply.update(
-                grasp={"center_px": [320, 240], "angle_rad": 0.0, "depth_m": 0.7, "width_m": 0.05},
-                q=0.5,
-                info={"cpu_s": time.process_time()},
-            )
-        write_frame(out, reply)
+    """The child's side: the reference client's request loop with a handler that answers at once."""
+    serve(_Child())
 
 
 def main() -> None:

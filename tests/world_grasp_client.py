@@ -4,9 +4,8 @@ surface along a world approach tilted ``TILT_DEG`` from straight down, jaws acro
 
 import array
 import math
-import sys
 
-from benchbin.wire.pipe_client import read_frame, write_frame
+from benchbin.wire.pipe_client import serve
 
 TILT_DEG = 20.0
 
@@ -32,18 +31,18 @@ def plan(request, payload):
     return {"grasp": {"center_m": centre, "axis": [1.0, 0.0, 0.0], "approach": approach, "width_m": 0.05}, "q": 0.7}
 
 
+class WorldGrasps:
+    """The handler of ``serve``: a version-1 hello, then ``plan``."""
+
+    def hello(self, request):
+        return {"version": 1, "name": "world-grasps"}
+
+    def plan(self, request, payload):
+        return plan(request, payload)
+
+
 def main():
-    inp, out = sys.stdin.buffer, sys.stdout.buffer
-    while True:
-        request = read_frame(inp)
-        if request is None or request["type"] == "bye":
-            return
-        reply = {"type": request["type"], "id": request["id"]}
-        if request["type"] == "hello":
-            reply.update(version=1, name="world-grasps")
-        elif request["type"] == "plan":
-            reply.update(plan(request, inp.read(request["payload_bytes"])))
-        write_frame(out, reply)
+    serve(WorldGrasps())
 
 
 if __name__ == "__main__":

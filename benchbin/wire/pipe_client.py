@@ -4,6 +4,9 @@
 Copy this file and replace ``plan`` with your policy. Run by the ``subprocess`` policy, e.g.
 ``params: {command: [python3, pipe_client.py]}``. It grasps the closest depth return inside the
 segmask (the top of the heap), 1 cm below that surface, at a seeded random angle.
+
+``serve(handler)`` is the request loop: it hands each request to the handler's method of the
+request's type and writes the reply. benchbin's own test and benchmark children call it too.
 """
 
 import array
@@ -12,6 +15,8 @@ import math
 import random
 import struct
 import sys
+
+NO_REPLY = object()  # a handler's answer that writes nothing back (only a child testing benchbin wants it)
 
 
 def read_frame(stream):
@@ -51,25 +56,55 @@ def plan(request, payload, rng):
     return {"grasp": grasp, "q": 0.5, "info": {"pixel_index": best}}
 
 
-def main():
-    inp, out = sys.stdin.buffer, sys.stdout.buffer
+def serve(handler, inp=None, out=None):
+    """Answer benchbin's requests on ``inp`` (stdin) and ``out`` (stdout) until it says bye or goes.
+
+    A request goes to the handler's method named by its type: ``hello(request)``,
+    ``reset(request)``, ``plan(request, payload)`` (its payload already read). The dict the method
+    returns is added to the reply ``{"type": ..., "id": ...}``; a ``"type": "error"`` with a
+    ``"message"`` in it makes the reply an error. A method that returns None, or a type the handler
+    has no method for, gets that reply as it is; ``NO_REPLY`` sends nothing."""
+    inp = inp or sys.stdin.buffer
+    out = out or sys.stdout.buffer
     sys.stdout = sys.stderr  # stdout carries frames only: print() goes to stderr
-    rng = random.Random(0)
     while True:
         request = read_frame(inp)
         if request is None or request["type"] == "bye":
             return
-        reply = {"type": request["type"], "id": request["id"]}
-        if request["type"] == "hello":
-            if 1 not in request["versions"]:
-                reply = {"type": "error", "id": request["id"], "message": "this client speaks version 1 only"}
-            else:
-                reply.update(version=1, name="closest-point")
-        elif request["type"] == "reset":
-            rng = random.Random(request["seed"])
-        elif request["type"] == "plan":
-            reply.update(plan(request, inp.read(request["payload_bytes"]), rng))
+        kind = request["type"]
+        method = None if kind.startswith("_") else getattr(handler, kind, None)
+        if kind == "plan":
+            payload = inp.read(request["payload_bytes"])
+            fields = method(request, payload) if method else None
+        else:
+            fields = method(request) if method else None
+        if fields is NO_REPLY:
+            continue
+        reply = {"type": kind, "id": request["id"]}
+        reply.update(fields or {})
         write_frame(out, reply)
+
+
+class ClosestPoint:
+    """This client's handler: the hello (version 1), a seeded reset, and ``plan``."""
+
+    def __init__(self):
+        self.rng = random.Random(0)
+
+    def hello(self, request):
+        if 1 not in request["versions"]:
+            return {"type": "error", "message": "this client speaks version 1 only"}
+        return {"version": 1, "name": "closest-point"}
+
+    def reset(self, request):
+        self.rng = random.Random(request["seed"])
+
+    def plan(self, request, payload):
+        return plan(request, payload, self.rng)
+
+
+def main():
+    serve(ClosestPoint())
 
 
 if __name__ == "__main__":
