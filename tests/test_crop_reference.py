@@ -75,3 +75,25 @@ def test_zero_angle_is_opencv_resize_of_the_96px_crop():
         want = cv2.resize(img[v0 : v0 + 96, u0 : u0 + 96], (32, 32), interpolation=cv2.INTER_LINEAR)
         got = grasp_crops(img, np.array([[cu, cv]]), np.array([0.0]))[0]
         np.testing.assert_allclose(got, want, atol=1e-5)
+
+
+@pytest.mark.parametrize("shape", [(1, 30), (25, 1), (1, 1), (2, 2)], ids=["one-row", "one-column", "one-pixel", "2x2"])
+def test_images_one_or_two_pixels_across_equal_map_coordinates(shape):
+    """A side of one pixel has no neighbour to interpolate with: every sample takes that row or
+    column (map_coordinates' nearest border), and the other side is still bilinear."""
+    img = random_image(*shape, seed=4)
+    rng = np.random.default_rng(5)
+    centres = rng.uniform([-3.0, -3.0], [shape[1] + 3.0, shape[0] + 3.0], (12, 2))
+    angles = rng.uniform(-np.pi, np.pi, 12)
+    got = grasp_crops(img, centres, angles, out_px=9, crop_px=27)
+    np.testing.assert_allclose(got, reference_crops(img, centres, angles, 9, 27), rtol=0, atol=1e-5)
+
+
+def test_no_grasps_give_an_empty_stack_of_the_crop_size():
+    got = grasp_crops(random_image(), np.zeros((0, 2)), np.zeros(0), out_px=12, crop_px=36)
+    assert got.shape == (0, 12, 12) and got.dtype == np.float32
+
+
+def test_as_many_angles_as_centres_or_an_error_naming_both_counts():
+    with pytest.raises(ValueError, match="3 centres but 2 angles"):
+        grasp_crops(random_image(), np.zeros((3, 2)), np.zeros(2))

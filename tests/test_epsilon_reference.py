@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
 
+from benchbin.grasping import wrench
 from benchbin.grasping.wrench import MetricConfig, epsilon, epsilon_of_wrenches, grasp_wrenches, tangent_basis
 
 
@@ -64,8 +65,9 @@ def _off_centre_grasps(rng, count):
         MetricConfig(),
         MetricConfig(torque_scaling=50),
         MetricConfig(cone_edges=6, contact_radius_m=0.01, torque_scaling=200),
+        MetricConfig(cone_edges=5, torque_scaling=200),  # odd: n - mu t is not the cone n + mu t turned
     ],
-    ids=["defaults", "scale50", "edges6"],
+    ids=["defaults", "scale50", "edges6", "edges5"],
 )
 def test_epsilon_of_off_centre_grasps_is_the_smallest_facet_distance(cfg):
     rng = np.random.default_rng(11)
@@ -159,3 +161,52 @@ def test_epsilon_of_off_centre_multi_contact_grasps_is_the_smallest_facet_distan
         else:  # the origin outside the hull: no ball fits
             assert got[i] == 0.0
     assert closed >= 3
+
+
+def test_tangent_basis_is_orthonormal_for_every_normal_direction():
+    """t1, t2 and n are a right-handed orthonormal frame for normals all over the sphere,
+    including those along the axes and the diagonals (where a fixed reference vector can be
+    parallel to n)."""
+    rng = np.random.default_rng(2)
+    axes = [[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 0, 1], [1, 1, 0], [0, 1, 1], [1, 1, 1], [0.9, 0.1, 0.0]]
+    n = np.array([_unit(v) for v in axes] + [_unit(v) for v in rng.normal(size=(200, 3))])
+    n = np.concatenate([n, -n])
+    t1, t2 = tangent_basis(n)
+    for a, b in ((t1, n), (t2, n), (t1, t2)):
+        np.testing.assert_allclose(np.einsum("ij,ij->i", a, b), 0.0, atol=1e-12)
+    for t in (t1, t2):
+        np.testing.assert_allclose(np.linalg.norm(t, axis=1), 1.0, atol=1e-12)
+    np.testing.assert_allclose(np.cross(t1, t2), n, atol=1e-12)
+
+
+def test_a_non_finite_grasp_scores_zero_and_leaves_the_others_as_they_are():
+    """A batch with a NaN contact: that grasp's epsilon is 0, every other grasp's is its reference
+    (the smallest facet distance of its own wrench set)."""
+    rng = np.random.default_rng(13)
+    cfg = MetricConfig()
+    grasps = _off_centre_grasps(rng, 4)
+    P = np.array([p for p, _ in grasps])
+    N = np.array([n for _, n in grasps])
+    P[2, 1, 0] = np.nan
+    mus = np.full(len(P), 0.6)
+    got = epsilon(P, N, mus, cfg)
+    assert got[2] == 0.0
+    for i in (0, 1, 3):
+        want = _reference_epsilon(_reference_wrenches(P[i], N[i], mus[i], cfg))
+        assert want > 0 and got[i] == pytest.approx(want, rel=1e-9)
+
+
+def test_without_scipys_private_qhull_the_convex_hull_path_gives_the_same_epsilon(monkeypatch):
+    """The fallback for a scipy without ``scipy.spatial._qhull._Qhull`` (ConvexHull's equations)
+    gives the reference epsilon, inside and outside."""
+    monkeypatch.setattr(wrench, "_Qhull", None)
+    lo = np.array([0.3, 1.0, 2.0, 0.7, 1.5, 4.0])
+    hi = np.array([0.9, 0.5, 3.0, 2.0, 1.1, 0.8])
+    corners = np.array(np.meshgrid(*[[-a, b] for a, b in zip(lo, hi)], indexing="ij")).reshape(6, -1).T
+    assert epsilon_of_wrenches(corners) == pytest.approx(0.3, rel=1e-9)
+    assert epsilon_of_wrenches(corners - np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.79])) == pytest.approx(0.01, rel=1e-6)
+    assert epsilon_of_wrenches(corners + np.array([0.31, 0.0, 0.0, 0.0, 0.0, 0.0])) == 0.0
+    rng = np.random.default_rng(11)
+    (p, n), mu = _off_centre_grasps(rng, 1)[0], 0.7
+    want = _reference_epsilon(_reference_wrenches(p, n, mu, MetricConfig()))
+    assert epsilon(p[None], n[None], np.array([mu]), MetricConfig())[0] == pytest.approx(want, rel=1e-9)

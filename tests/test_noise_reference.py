@@ -129,3 +129,39 @@ def test_no_negative_depth_even_with_extreme_noise():
         assert (out[depth == 0] == 0).all(), "holes stay holes"
         clamped += int(np.sum((out == 0) & (depth > 0)))
     assert clamped > 0  # the field pushed pixels below 0, and they were clamped to 0
+
+
+@pytest.mark.parametrize(
+    "spec",
+    [
+        NoiseSpec(gp_prob=1.0, gp_sigma_m=0.0),  # no field: no coin, no grid drawn
+        NoiseSpec(gp_prob=0.5, gp_sigma_m=0.01),
+        NoiseSpec(gp_prob=1.0, gp_sigma_m=0.01, gp_grid_px=40),  # a grid of the minimum 2 x 2
+    ],
+)
+def test_a_sequence_of_images_from_one_generator_equals_the_reference_sequence(spec):
+    """Images drawn one after another from one generator: each equals the reference's, so the
+    model draws exactly what its definition draws (no coin or grid when there is no field)."""
+    depth = scene(h=30, w=37, seed=1)
+    rng, ref_rng = np.random.default_rng(21), np.random.default_rng(21)
+    for _ in range(8):
+        got = apply_noise(depth, spec, rng)
+        np.testing.assert_allclose(got, reference(depth, spec, ref_rng), rtol=0, atol=2e-6)
+
+
+def test_an_image_smaller_than_the_grid_spacing_gets_a_two_by_two_grid():
+    depth = scene(h=7, w=5, seed=2)
+    spec = NoiseSpec(gp_prob=1.0, gp_sigma_m=0.05, gp_grid_px=12)
+    for seed in range(4):
+        got = apply_noise(depth, spec, np.random.default_rng(seed))
+        np.testing.assert_allclose(got, reference(depth, spec, np.random.default_rng(seed)), rtol=0, atol=2e-6)
+
+
+def test_disabled_noise_is_an_unchanged_copy_and_draws_nothing():
+    depth = scene()
+    rng = np.random.default_rng(4)
+    out = apply_noise(depth, NoiseSpec(enabled=False), rng)
+    assert out is not depth and np.array_equal(out, depth)
+    out[0, 0] = 5.0
+    assert depth[0, 0] != 5.0
+    assert rng.random() == np.random.default_rng(4).random()
