@@ -16,6 +16,10 @@ setup(
         "benchbin_models": "models",
     },
     packages=find_packages(include=["benchbin", "benchbin.*"]) + policies + ["benchbin_protocols", "benchbin_models"],
-    package_data={"benchbin_protocols": ["*.yaml"], "benchbin_models": ["*.json"]},
+    package_data={
+        "benchbin": ["protocol/versions/*.yaml"],
+        "benchbin_protocols": ["*.yaml"],
+        "benchbin_models": ["*.json"],
+    },
     include_package_data=False,
 )

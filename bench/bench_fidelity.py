@@ -43,7 +43,8 @@ from heap_attempts import heap_attempts  # noqa: E402
 
 from benchbin.backends import make_backend  # noqa: E402
 from benchbin.grasping.judge import judge_grasp  # noqa: E402
-from benchbin.grasping.robust import FRICTION_2026, QualityConfig  # noqa: E402
+from benchbin.grasping.robust import QualityConfig  # noqa: E402
+from benchbin.protocol.defaults import overlay  # noqa: E402
 from benchbin.objects import open_object_set  # noqa: E402
 from benchbin.policy import PolicyContext, make_policy  # noqa: E402
 from benchbin.protocol.schema import Protocol  # noqa: E402
@@ -94,7 +95,7 @@ MODELS = {
     "pad_tip": {"contacts": {"pad_tip_m": 0.005}},
     "resist": {"resistance": {}},
     "resist+pad_tip": {"resistance": {}, "contacts": {"pad_tip_m": 0.005}},
-    "paper2026": {"uncertainty": dict(FRICTION_2026)},
+    "paper2026": {"uncertainty": dict(overlay(1)["quality"]["uncertainty"])},  # protocol version 1's draws
 }
 DELTA = QualityConfig().metric.threshold
 EPS_BINS = [-1.0, 1e-9, 0.001, 0.002, 0.003, 0.005, 1.0]

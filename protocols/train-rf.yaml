@@ -4,20 +4,13 @@
 # (the same seed, so the same 80/20 image-wise split). Features in bf16, as the policy computes them.
 # Writes models/rf.json + models/rf.skops.
 #   benchbin run protocols/train-rf.yaml --out results/train-rf
+# Version 1: the defaults the shipped models were built with (the fingertips 5 mm past the grasp
+# centre, the judge's friction sigma 0.1 redrawn outside [0, 1], five failures in a row on any
+# object end a trial, pybullet's table a fixed multibody; benchbin/protocol/versions/v1.yaml). Say
+# `benchbin: 2` to build for today's defaults instead (docs/protocol-versions.md).
 benchbin: 1
 name: train-rf
 seed: 21
-# The fingertips 5 mm past the grasp centre (the default until December 2026), which the shipped
-# models were built with: pinned so this protocol still rebuilds them (README, "Where the fingertips
-# end"). Remove the line to build for the current default, 10 mm.
-gripper: {finger_tip_beyond_m: 0.005}
-# The judge's friction draws as they were until 24 December 2026 (sigma 0.1, redrawn outside
-# [0, 1]; since then the supplement's variance 0.1, clipped at zero, as dex-net draws them: README
-# "The judge's friction"), which the shipped models' labels were made with: pinned likewise.
-quality: {uncertainty: {friction_sigma: 0.1, friction_draw: truncate}}
-# The stop rule as it counted until 24 December 2026 (5 failures in a row on any object; since then
-# per target object, as the paper's benchmark: README "Writing a protocol"): pinned likewise.
-stop: {failures_on: any}
 train:
   kind: rf
   model_name: rf

@@ -70,8 +70,8 @@ def test_backend_observations_are_calibrated_and_the_scale_recorded():
         b.close()
 
 
-def test_unset_leaves_the_protocol_dump_and_hash_unchanged():
-    assert "table_calibration" not in _protocol(None).model_dump()["noise"]
+def test_unset_is_none_in_the_protocol_dump():
+    assert _protocol(None).model_dump()["noise"]["table_calibration"] is None
     assert _protocol(True).model_dump()["noise"]["table_calibration"] is True
 
 

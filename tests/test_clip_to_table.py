@@ -8,7 +8,7 @@ from benchbin.grasping.table_clip import clip_to_table
 from benchbin.grasping.collision import fingertip_lowest_z
 from benchbin.objects import open_object_set
 from benchbin.protocol.schema import GripperSpec, Protocol
-from benchbin.run.runner import protocol_hash
+from benchbin.protocol.resolve import protocol_hash
 from benchbin.sim.camera import sample_camera
 from benchbin.sim.heap import HeapSpec
 from benchbin.types import Grasp3D
@@ -44,9 +44,9 @@ def test_clip_raises_the_fingertips_to_the_offset_and_keeps_the_rest():
         assert moved2 == 0.0 and again is out
 
 
-def test_option_is_off_by_default_and_leaves_hashes_alone():
+def test_option_is_off_by_default_and_in_the_hash():
     assert _protocol("quasi_static").gripper.clip_to_table is None
-    assert "clip_to_table" not in _protocol("quasi_static").model_dump_json()
+    assert _protocol("quasi_static").model_dump()["gripper"]["clip_to_table"] is None
     assert protocol_hash(_protocol("quasi_static", False)) != protocol_hash(_protocol("quasi_static", True))
 
 

@@ -15,7 +15,8 @@ from benchbin.dataset.reader import Dataset
 from benchbin.dataset.store import DatasetWriter
 from benchbin.errors import DatasetError
 
-META = {"protocol_hash": "h-aaa", "seed": 7, "protocol": {"name": "t"}, "git": "abc123"}
+META = {"protocol_hash": "h-aaa", "protocol_resolved": True, "seed": 7, "protocol": {"name": "t"}, "git": "abc123"}
+SAME = {"name": "t"}  # the resolved protocol META was made with
 SIZES = [3, 0, 5, 4, 1, 6, 0, 2, 7, 3, 4, 2]  # datapoints per job; zero-size jobs included
 
 
@@ -127,7 +128,7 @@ def test_empty_jobs_only_and_done_jobs_survive_resume(tmp_path):
     ds = Dataset.open(tmp_path / "ds")
     assert len(ds) == 0 and ds.counts["jobs"] == 2 and ds.positive_rate is None
     assert [len(x) for x in ds.split("image")] == [0, 0]
-    w = DatasetWriter.open_for_resume(tmp_path / "ds", "h-aaa")
+    w = DatasetWriter.open_for_resume(tmp_path / "ds", SAME)
     assert w.done_jobs() == {"a", "b"}
     arrays, columns = job(2, 3)
     with pytest.raises(DatasetError, match="column 'grasp_id' is new"):  # the empty jobs fixed the columns
@@ -147,7 +148,7 @@ def test_max_datapoints_truncates_the_last_job(tmp_path):
     _, cols, _ = expected()
     np.testing.assert_array_equal(ds.index["image_id"], cols["image_id"][:15])
     with pytest.raises(DatasetError, match="full"):
-        DatasetWriter.open_for_resume(tmp_path / "ds", "h-aaa").add_job("job6", *job(6, 0))
+        DatasetWriter.open_for_resume(tmp_path / "ds", SAME).add_job("job6", *job(6, 0))
 
 
 def test_kill_and_resume_gives_the_uninterrupted_dataset(tmp_path, monkeypatch):
@@ -170,7 +171,7 @@ def test_kill_and_resume_gives_the_uninterrupted_dataset(tmp_path, monkeypatch):
     seen = Dataset.open(tmp_path / "part")  # the half-written shard does not exist for readers
     assert len(seen) == 3 + 5 + 4 + 1 + 6 and len(seen.shards) == 2 and not seen.complete
 
-    w = DatasetWriter.open_for_resume(tmp_path / "part", "h-aaa")
+    w = DatasetWriter.open_for_resume(tmp_path / "part", SAME)
     assert not half.exists()
     assert w.done_jobs() == {f"job{j}" for j in range(6)}
     with pytest.raises(DatasetError, match="'job3' is already in the dataset"):
@@ -185,7 +186,7 @@ def test_dropped_writer_loses_only_its_buffer(tmp_path):
     for j in range(4):  # 3 + 0 + 5 commit one shard, job3 (4 datapoints) waits in the buffer
         w.add_job(f"job{j}", *job(j, SIZES[j]))
     del w  # no close: as if the process died
-    w = DatasetWriter.open_for_resume(tmp_path / "ds", "h-aaa")
+    w = DatasetWriter.open_for_resume(tmp_path / "ds", SAME)
     assert w.done_jobs() == {"job0", "job1", "job2"}
     write_all(None, writer=w)
     write_all(tmp_path / "whole")
@@ -220,7 +221,7 @@ def test_full_disk_keeps_committed_shards_and_resumes(tmp_path, monkeypatch):
     ds = Dataset.open(tmp_path / "ds")
     assert len(ds) == 8
     ds.verify()
-    write_all(None, writer=DatasetWriter.open_for_resume(tmp_path / "ds", "h-aaa"))
+    write_all(None, writer=DatasetWriter.open_for_resume(tmp_path / "ds", SAME))
     write_all(tmp_path / "whole")
     assert_same_dataset(Dataset.open(tmp_path / "ds"), Dataset.open(tmp_path / "whole"))
 
@@ -246,8 +247,8 @@ def test_writer_never_reads_old_shards(tmp_path):
 # -- refusals --------------------------------------------------------------------------------------
 def test_resume_with_another_protocol_and_create_over_a_dataset(tmp_path):
     write_all(tmp_path / "ds")
-    with pytest.raises(DatasetError, match=r"hash h-bbb vs the dataset's h-aaa"):
-        DatasetWriter.open_for_resume(tmp_path / "ds", "h-bbb")
+    with pytest.raises(DatasetError, match=r"first difference at name \(the record's 't', now 'u'\)"):
+        DatasetWriter.open_for_resume(tmp_path / "ds", {"name": "u"})
     with pytest.raises(DatasetError, match="already holds a dataset; pass --resume"):
         DatasetWriter.create(tmp_path / "ds", "dexnet2", META)
     (tmp_path / "other").mkdir()
@@ -255,7 +256,7 @@ def test_resume_with_another_protocol_and_create_over_a_dataset(tmp_path):
     with pytest.raises(DatasetError, match=r"other: folder is not empty and holds no dataset \(notes.txt\)"):
         DatasetWriter.create(tmp_path / "other", "dexnet2", META)
     with pytest.raises(DatasetError, match="no dataset to resume"):
-        DatasetWriter.open_for_resume(tmp_path / "other", "h-aaa")
+        DatasetWriter.open_for_resume(tmp_path / "other", SAME)
     with pytest.raises(DatasetError, match="protocol_hash"):
         DatasetWriter.create(tmp_path / "new", "dexnet2", {"seed": 1})
 

@@ -237,7 +237,7 @@ def test_dexnet21_image_grasps_are_policy_candidates_labelled_as_quasi_static_ex
     ds = _gen(p, tmp_path / "img")
     ix = ds.index
     assert ix.image_grasp.any() and (~ix.image_grasp).any()
-    assert "image_grasps" not in load_protocol(_p21(tmp_path)).model_dump()["dataset"]  # unset: hash as before
+    assert load_protocol(_p21(tmp_path)).model_dump()["dataset"]["image_grasps"] is None
     # the extra datapoints leave the rollouts alone: the executed actions are the plain dataset's
     acts = ix.index[~ix.image_grasp].to_numpy()
     a, b = ds.arrays(acts), plain.arrays(np.arange(len(plain)))
@@ -314,7 +314,7 @@ def test_dexnet21_rollout_policy_rolls_out_that_policy_and_labels_its_actions_by
         assert [a["reason"] for a in mine] == list(rows.reason), r
         depth = ds.arrays(rows.index.to_numpy())["depth_m"]
         assert [a["plan"]["depth_m"] for a in mine] == pytest.approx(list(depth), abs=1e-6), r
-    assert "rollout_policy" not in load_protocol(_p21(tmp_path)).model_dump()["dataset"]
+    assert load_protocol(_p21(tmp_path)).model_dump()["dataset"]["rollout_policy"] is None
 
 
 def test_bad_rollout_policies(tmp_path):

@@ -132,10 +132,12 @@ def test_with_the_default_fingertips_the_papers_pad_knows_jaws_above_a_box_close
     b.close()
 
 
-def test_pad_tip_is_left_out_of_dumps_while_unset():
-    """Protocol hashes and grasp database keys of configs without it stay what they were."""
-    assert "pad_tip_m" not in ContactConfig().model_dump()
-    assert "pad_tip_m" not in json.loads(QualityConfig().model_dump_json())["contacts"]
+def test_pad_tip_unset_keeps_grasp_database_keys():
+    """Grasp database keys of configs without it stay what they were (it is None in the dump)."""
+    from benchbin.grasping.database import DatabaseConfig, key_json
+
+    assert ContactConfig().model_dump()["pad_tip_m"] is None
+    assert "pad_tip_m" not in json.loads(key_json(DatabaseConfig()))["quality"]["contacts"]
     assert QualityConfig(contacts={"pad_tip_m": None}).model_dump_json() == QualityConfig().model_dump_json()
     assert json.loads(QualityConfig.model_validate(PAD_TIP).model_dump_json())["contacts"]["pad_tip_m"] == 0.005
     with pytest.raises(ValidationError, match="pad_tip_m"):

@@ -6,9 +6,13 @@ import trimesh
 
 from benchbin.grasping.contacts import ContactConfig, jaw_contacts
 from benchbin.grasping.raycast import Raycaster
-from benchbin.grasping.robust import FRICTION_2026, QualityConfig, UncertaintyConfig, grasp_quality
+from benchbin.grasping.robust import QualityConfig, UncertaintyConfig, grasp_quality
+from benchbin.protocol.defaults import overlay
+
 from benchbin.grasping.wrench import MetricConfig, epsilon
 from benchbin.transforms import random_quat, quat_to_matrix
+
+V1_FRICTION = overlay(1)["quality"]["uncertainty"]  # the draws of protocol version 1
 
 ZERO = UncertaintyConfig(
     gripper_translation_sigma_m=0,
@@ -203,7 +207,7 @@ def test_robust_epsilon_of_a_face_grasp_follows_the_mean_friction_draw():
         samples=400,
     )
     new = QualityConfig(uncertainty=UncertaintyConfig(**pose))
-    old = QualityConfig(uncertainty=UncertaintyConfig(**pose, **FRICTION_2026))
+    old = QualityConfig(uncertainty=UncertaintyConfig(**pose, **V1_FRICTION))
     for mu in (0.05, 0.5, 0.9):
         q_new, q_old = (_q(box, [0, 0, 0], [1, 0, 0], mu, c) for c in (new, old))
         slope = q_new.epsilon[0] / mu
@@ -212,9 +216,9 @@ def test_robust_epsilon_of_a_face_grasp_follows_the_mean_friction_draw():
     assert q_new.epsilon[0] == q_old.epsilon[0]  # the unperturbed value takes mu itself
 
 
-def test_pinning_the_old_friction_draws_leaves_the_dump_as_before():
-    """friction_draw is left out of the dump while it holds the rule of before, so the protocols that
-    pin sigma 0.1 / truncate (the shipped models' data) hash as they did; the new rule is dumped."""
-    old = UncertaintyConfig(**FRICTION_2026).model_dump()
-    assert "friction_draw" not in old and old["friction_sigma"] == 0.1
+def test_the_friction_draws_are_in_the_dump_whatever_their_rule():
+    """Every setting is in the dump (the resolved protocol hashes them all): version 1's draws
+    (sigma 0.1, truncate) and version 2's (sigma 0.316, clip) dump differently."""
+    old = UncertaintyConfig(**V1_FRICTION).model_dump()
+    assert old["friction_draw"] == "truncate" and old["friction_sigma"] == 0.1
     assert UncertaintyConfig().model_dump()["friction_draw"] == "clip"

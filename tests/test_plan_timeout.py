@@ -9,7 +9,7 @@ from benchbin import registry
 from benchbin.errors import PlanTimeoutError, ProtocolError
 from benchbin.protocol import load_protocol
 from benchbin.run.jobs import expand
-from benchbin.run.runner import protocol_hash
+from benchbin.protocol.resolve import protocol_hash
 from benchbin.run.timeout import plan_within
 from benchbin.run.trial import TrialContext, run_trial
 from benchbin_policies.random import RandomPolicy
@@ -153,11 +153,11 @@ def test_plan_within_raises_a_typed_abandoned_error():
     assert e.value.abandoned
 
 
-def test_the_field_is_optional_positive_and_leaves_hashes_alone(tmp_path):
+def test_the_field_is_optional_and_positive(tmp_path):
     path = write(tmp_path / "p.yaml", PROTO.format(timing="{}", policy="random"))
     plain = load_protocol(path, [])
     assert plain.timing.plan_timeout_s is None
-    assert "plan_timeout_s" not in plain.model_dump_json()
+    assert plain.model_dump()["timing"]["plan_timeout_s"] is None
     explicit = load_protocol(path, ["timing.plan_timeout_s=null"])
     assert protocol_hash(explicit) == protocol_hash(plain)
     assert protocol_hash(load_protocol(path, ["timing.plan_timeout_s=2"])) != protocol_hash(plain)

@@ -126,10 +126,11 @@ def test_shipped_models_training_protocols_are_unchanged(card_path):
     """Each shipped model's card records the hash of the training protocol that built it; the
     protocol in the repository must still hash the same, so a changed default (like the fingertips'
     length) cannot silently make `benchbin run protocols/train-*.yaml` build a different model than
-    the one shipped under that name (pin the old value in the protocol instead)."""
+    the one shipped under that name (a changed default is a new protocol version, and these
+    protocols keep theirs)."""
     import json
 
-    from benchbin.run.runner import protocol_hash
+    from benchbin.protocol.resolve import protocol_hash
 
     training = json.loads(card_path.read_text())["training"]
     protocol = Path(__file__).resolve().parents[1] / training["protocol"]
@@ -139,9 +140,10 @@ def test_shipped_models_training_protocols_are_unchanged(card_path):
     )
 
 
-def test_dataset_protocols_of_the_shipped_models_pin_their_fingertips():
+def test_dataset_protocols_of_the_shipped_models_read_with_version_1s_defaults():
     """The shipped models' data were made with 5 mm fingertips (the default before 10 mm): the dataset
-    protocols their training protocols build pin it, and the current default differs."""
+    protocols their training protocols build are of version 1, read with its defaults, and the
+    current defaults differ."""
     from benchbin.protocol.schema import GripperSpec
 
     root = Path(__file__).resolve().parents[1] / "protocols"
@@ -158,7 +160,10 @@ def test_dataset_protocols_of_the_shipped_models_pin_their_fingertips():
     # every protocol a shipped model's card names
     import json
 
-    from benchbin.grasping.robust import FRICTION_2026, UncertaintyConfig
+    from benchbin.grasping.robust import UncertaintyConfig
+    from benchbin.protocol.defaults import overlay
+
+    FRICTION_2026 = overlay(1)["quality"]["uncertainty"]
 
     def draws(u):
         return {k: getattr(u, k) for k in FRICTION_2026}

@@ -212,10 +212,10 @@ def test_reference_from_option_and_protocol(cli, tmp_path, run_ab):
     assert code == 2 and "report" in err and "'nope'" in err
 
 
-def test_an_unset_report_section_is_left_out_of_the_dump_so_hashes_stay(tiny_protocol, tmp_path):
+def test_an_unset_report_section_is_none_in_the_dump(tiny_protocol, tmp_path):
     from benchbin.protocol import load_protocol
 
-    assert "report" not in json.loads(load_protocol(tiny_protocol).model_dump_json())
+    assert json.loads(load_protocol(tiny_protocol).model_dump_json())["report"] is None
     f = write(tmp_path / "p.yaml", tiny_protocol.read_text() + "report: {reference: random, paper: table2}\n")
     dumped = json.loads(load_protocol(f).model_dump_json())
     assert dumped["report"] == {"reference": "random", "paper": "table2", "paper_policies": {}}

@@ -76,9 +76,9 @@ def test_the_load_is_taken_in_the_objects_frame():
     np.testing.assert_allclose(load_in_frame(0.1, 0.0, quarter), quarter.T @ [0, 0, -0.1 * G])
 
 
-def test_unset_it_leaves_the_paper_model_and_every_hash_alone():
+def test_unset_it_leaves_the_paper_model_and_grasp_database_keys_alone():
     q = QualityConfig()
-    assert q.resistance is None and "resistance" not in q.model_dump()
+    assert q.resistance is None and q.model_dump()["resistance"] is None
     p = Protocol.model_validate(
         {
             "benchbin": 2,
@@ -88,7 +88,7 @@ def test_unset_it_leaves_the_paper_model_and_every_hash_alone():
             "policies": ["random"],
         }
     )
-    assert "resistance" not in p.model_dump()["quality"]
+    assert p.model_dump()["quality"]["resistance"] is None
     set_ = QualityConfig.model_validate({"resistance": {}})
     assert set_.model_dump()["resistance"] == {
         "threshold": 0.5,

@@ -123,7 +123,7 @@ def test_existing_run_dir_is_not_overwritten(cli, tiny_protocol, tmp_path):
     assert code == 2 and "--resume" in err
     assert (out / "attempts.jsonl").read_bytes() == before
     code, _, err = cli("run", tiny_protocol, "--out", out, "--resume", "--set", "seed=99", "--no-progress")
-    assert code == 2 and "different protocol" in err
+    assert code == 2 and "first difference at seed (the record's 1, now 99)" in err, err
 
 
 @pytest.mark.slow

@@ -14,7 +14,7 @@ from benchbin.protocol import load_protocol
 from benchbin.protocol.load import validate_protocol
 from benchbin.report.sequential_section import sequential_markdown
 from benchbin.run.rounds import SequentialPlan, trial_value
-from benchbin.run.runner import protocol_hash
+from benchbin.protocol.resolve import protocol_hash
 from benchbin.run.sequential import assess_pair, confidence_sequence, first_crossing, fixed_design_trials, log_e_process
 from conftest import write
 
@@ -230,9 +230,9 @@ def test_one_policy_cannot_be_compared(tmp_path):
         load_protocol(write(tmp_path / "p.yaml", text + "sequential: {reference: random}\n"))
 
 
-def test_new_fields_leave_existing_protocol_hashes_alone(tiny_protocol):
+def test_record_changes_no_hash_and_sequential_does(tiny_protocol):
     p = load_protocol(tiny_protocol)
-    assert "sequential" not in p.model_dump_json()
+    assert p.model_dump()["sequential"] is None
     recorded = validate_protocol({**json.loads(p.model_dump_json()), "record": True})
     assert protocol_hash(recorded) == protocol_hash(p)  # a replay changes no result
     seq = validate_protocol({**json.loads(p.model_dump_json()), "sequential": {"reference": "random"}})

@@ -246,7 +246,7 @@ def test_keep_best_ends_with_the_best_epochs_weights_and_resumes(tmp_path):
     (its validation loss is that epoch's), also when the run is killed after that epoch and
     resumed; unset, the dump (and so every config hash) is what it was. The validation labels are
     the training task's inverted, so learning makes validation worse and the first epoch is best."""
-    assert "keep_best" not in TrainConfig().model_dump()
+    assert TrainConfig().model_dump()["keep_best"] is None
     data, v = bump_data(128, 1), bump_data(64, 2)
     val = ArrayData(v.crops, v.depth_m, (1 - v.label).astype(np.uint8), name="inverted")
     conf = cfg(epochs=4, keep_best="val_loss", checkpoint_every_s=0)

@@ -30,8 +30,8 @@ def test_stop_rule_no_grasp_end():
     assert today == StopRule.from_spec(StopSpec(consecutive_failures=2, no_grasp="attempt"))
 
 
-def test_no_grasp_field_stays_out_of_the_dump_while_unset():
-    assert "no_grasp" not in StopSpec().model_dump()
+def test_no_grasp_field_is_none_while_unset():
+    assert StopSpec().model_dump()["no_grasp"] is None
     assert StopSpec(no_grasp="end").model_dump()["no_grasp"] == "end"
     with pytest.raises(ValueError):
         StopSpec(no_grasp="stop")
@@ -279,8 +279,7 @@ def test_report_seeds_needs_enough_trials():
             }
         )
     assert (
-        "seeds"
-        not in Protocol.model_validate(
+        Protocol.model_validate(
             {
                 "benchbin": 2,
                 "name": "x",
@@ -289,7 +288,8 @@ def test_report_seeds_needs_enough_trials():
                 "conditions": [{"name": "c", "heap": {"count": 5}, "trials": 3}],
                 "policies": ["random"],
             }
-        ).model_dump()["report"]
+        ).model_dump()["report"]["seeds"]
+        is None
     )
 
 

@@ -22,7 +22,8 @@ import numpy as np
 
 from ..errors import DatasetError
 from ..run.executor import run_jobs
-from ..run.runner import _git_commit, _versions, progress_bar, protocol_hash
+from ..protocol.resolve import hash_resolved, resolve
+from ..run.runner import _git_commit, _versions, progress_bar
 from .store import DatasetWriter
 
 log = logging.getLogger("benchbin.dataset")
@@ -91,16 +92,18 @@ def generate_dataset(
         )
     base_dir = Path(source).resolve().parent
     out_dir = Path(out_dir)
-    phash = protocol_hash(protocol)
+    resolved = resolve(protocol)
+    phash = hash_resolved(resolved)
     work_protocol, jobs, task, columns = dataset_jobs(protocol, base_dir)
     if resume and (out_dir / "manifest.json").exists():
-        writer = DatasetWriter.open_for_resume(out_dir, phash)
+        writer = DatasetWriter.open_for_resume(out_dir, resolved)
     else:
         meta = {
             "name": protocol.name,
             "protocol_file": str(Path(source).resolve()),
             "overrides": list(overrides),
-            "protocol": json.loads(protocol.model_dump_json()),
+            "protocol": resolved,
+            "protocol_resolved": True,
             "protocol_hash": phash,
             "seed": protocol.seed,
             "n_jobs": len(jobs),

@@ -38,6 +38,7 @@ import numpy as np
 
 from ..cache import atomic_write
 from ..errors import DatasetError
+from ..results.resume import resume_mismatch
 
 FORMAT = 1
 MANIFEST = "manifest.json"
@@ -384,17 +385,16 @@ class DatasetWriter:
         return writer
 
     @classmethod
-    def open_for_resume(cls, out_dir, protocol_hash: str) -> "DatasetWriter":
+    def open_for_resume(cls, out_dir, resolved: dict) -> "DatasetWriter":
+        """The dataset in ``out_dir``, to finish with the protocol ``resolved``: refused, naming the
+        first differing key, unless it was made with the same resolved protocol."""
         path = Path(out_dir)
         if not (path / MANIFEST).exists() and path.is_dir():
             raise DatasetError(f"{path}: no dataset to resume (no {MANIFEST}); run without --resume")
         manifest = read_manifest(path)
-        theirs = manifest["meta"].get("protocol_hash")
-        if theirs != protocol_hash:
-            raise DatasetError(
-                f"{path}: --resume with a different protocol (hash {protocol_hash} vs the dataset's "
-                f"{theirs}); resume with the same file and --set values, or choose another --out"
-            )
+        problem = resume_mismatch(manifest["meta"], resolved)
+        if problem:
+            raise DatasetError(f"{path / MANIFEST}: --resume {problem}; or choose another --out")
         shards, leftovers = scan_shards(path)
         try:
             for p in leftovers:

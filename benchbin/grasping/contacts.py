@@ -7,7 +7,7 @@ contacts only if both jaws touch before they meet. Everything is vectorised over
 
 The square is centred on the grasp centre, so it reaches ``pad_half_m`` (10 mm) past it along the
 approach: exactly to the simulated YuMi fingertips at the default ``gripper.finger_tip_beyond_m``
-(10 mm), beyond them with shorter fingers (5 mm, the default until December 2026), where the model
+(10 mm), beyond them with shorter fingers (5 mm, protocol version 1's default), where the model
 can then hold an object by a part no finger touches. ``pad_tip_m`` (off by default, the paper's
 model) ends the pad there when the approach is known (judging a grasp; the 4-DOF planar sampler).
 """
@@ -15,17 +15,15 @@ model) ends the pad there when the approach is known (judging a grasp; the 4-DOF
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar
 
 import numpy as np
-from pydantic import ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field
 
-from ..omit_unset import OmitUnset
 from .raycast import Raycaster
 from .wrench import tangent_basis
 
 
-class ContactConfig(OmitUnset):
+class ContactConfig(BaseModel):
     model_config = ConfigDict(extra="forbid")
     pad_half_m: float = Field(0.01, ge=0, description="half-size of the jaw pad (YuMi finger radius 0.01 m)")
     pad_grid: int = Field(3, ge=1, description="rays per pad side")
@@ -36,9 +34,6 @@ class ContactConfig(OmitUnset):
         description="where the pad ends past the grasp centre along the approach (None: pad_half_m, the "
         "symmetric pad; the gripper's finger_tip_beyond_m keeps the pad on the finger)",
     )
-
-    # unset, pad_tip_m stays out of the dump: hashes and database keys are what they were before it
-    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("pad_tip_m",)
 
 
 @dataclass

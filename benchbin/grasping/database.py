@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic_core import to_json
 
 from ..cache import atomic_write_bytes, cache_root, content_key
 from ..errors import InputError
@@ -118,8 +119,30 @@ class ObjectGrasps:
         )
 
 
+# Settings a key leaves out while they hold these values: each came after the first databases were
+# built, with a value that reproduces what came before it, so those databases keep their keys.
+# Frozen: a later setting enters the key whatever its value (a new default is a new protocol version).
+_KEY_LEAVES_OUT = {
+    ("quality", "resistance"): None,
+    ("quality", "contacts", "pad_tip_m"): None,
+    ("quality", "uncertainty", "friction_draw"): "truncate",
+}
+
+
+def key_json(cfg: DatabaseConfig) -> str:
+    """The config as database keys hold it: its JSON less the settings above at their old values."""
+    data = cfg.model_dump(mode="json")
+    for (*sections, leaf), value in _KEY_LEAVES_OUT.items():
+        node = data
+        for name in sections:
+            node = node.get(name) if isinstance(node, dict) else None
+        if isinstance(node, dict) and leaf in node and node[leaf] == value:
+            del node[leaf]
+    return to_json(data).decode()  # as pydantic writes a model's JSON
+
+
 def entry_key(asset, cfg: DatabaseConfig) -> str:
-    return content_key(asset.mesh_key(), cfg.model_dump_json(), f"format{FORMAT}")
+    return content_key(asset.mesh_key(), key_json(cfg), f"format{FORMAT}")
 
 
 def entry_path(asset, cfg: DatabaseConfig) -> Path:

@@ -11,20 +11,19 @@ object 5 mm / 0.01 rad, friction variance 0.1); the dex-net example config's lar
 what dex-net's code draws too. Its config says ``sigma_friction_coef: 0.1``, but
 ``ParamsGaussianRV`` passes that number to ``scipy.stats.multivariate_normal`` as the covariance
 (the pose sigmas it squares first), and keeps ``max(sample, 0)``: so sigma = sqrt(0.1) = 0.316,
-clipped at zero with no upper bound (``friction_draw: clip``). Until 24 December 2026 benchbin read
-the config's 0.1 as sigma and resampled draws outside [0, 1] (``friction_sigma: 0.1``,
-``friction_draw: truncate``), which the shipped models' dataset protocols pin.
+clipped at zero with no upper bound (``friction_draw: clip``). Protocol version 1 reads
+the config's 0.1 as sigma and resamples draws outside [0, 1] (``friction_sigma: 0.1``,
+``friction_draw: truncate``), as the shipped models' dataset protocols do.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, ClassVar, Literal
+from typing import Callable, Literal
 
 import numpy as np
-from pydantic import ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field
 
-from ..omit_unset import OmitUnset
 from .contacts import ContactConfig, Contacts, jaw_contacts
 from .raycast import Raycaster
 from .resistance import ResistanceConfig
@@ -32,11 +31,9 @@ from .wrench import MetricConfig, epsilon
 
 
 FRICTION_SIGMA = float(np.sqrt(0.1))  # the supplement's variance 0.1
-# the friction draws until 24 December 2026, which the shipped models' protocols pin
-FRICTION_2026 = {"friction_sigma": 0.1, "friction_draw": "truncate"}
 
 
-class UncertaintyConfig(OmitUnset):
+class UncertaintyConfig(BaseModel):
     model_config = ConfigDict(extra="forbid")
     samples: int = Field(25, ge=1)
     gripper_translation_sigma_m: float = Field(0.001, ge=0)
@@ -46,18 +43,15 @@ class UncertaintyConfig(OmitUnset):
     friction_sigma: float = Field(
         FRICTION_SIGMA,
         ge=0,
-        description="sigma of the friction draws: sqrt of the supplement's variance 0.1 (0.1 until 24 December 2026)",
+        description="sigma of the friction draws: sqrt of the supplement's variance 0.1 (0.1 in protocol version 1)",
     )
     friction_draw: Literal["clip", "truncate"] = Field(
-        "clip", description="clip: max(draw, 0), dex-net's; truncate: redraw outside [0, 1] (before 24 December 2026)"
+        "clip", description="clip: max(draw, 0), dex-net's; truncate: redraw outside [0, 1] (protocol version 1)"
     )
     seed: int = Field(0, description="judging draws the same perturbations for every grasp (common random numbers)")
 
-    # truncate was the only rule before the field: a protocol pinning it hashes as it did
-    _OMIT_WHEN_LEGACY: ClassVar[dict[str, object]] = {"friction_draw": FRICTION_2026["friction_draw"]}
 
-
-class QualityConfig(OmitUnset):
+class QualityConfig(BaseModel):
     """Everything the grasp-quality model needs: contacts, wrench metric, uncertainty."""
 
     model_config = ConfigDict(extra="forbid")
@@ -69,9 +63,6 @@ class QualityConfig(OmitUnset):
         description="judge by whether the grasp holds the object's load (resistance.py) instead of robust "
         "epsilon > delta; unset: the paper's model",
     )
-
-    # unset, resistance stays out of the dump: hashes and database keys are what they were before it
-    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("resistance",)
 
 
 @dataclass
@@ -95,7 +86,7 @@ def rotations(omega: np.ndarray) -> np.ndarray:
 
 def sample_friction(rng: np.random.Generator, mean: float, sigma: float, n: int, draw: str) -> np.ndarray:
     """``n`` friction coefficients about ``mean``: ``clip`` takes max(N(mean, sigma), 0) (dex-net's
-    ParamsGaussianRV); ``truncate`` redraws values outside [0, 1] (benchbin before 24 December 2026)."""
+    ParamsGaussianRV); ``truncate`` redraws values outside [0, 1] (protocol version 1)."""
     if draw == "clip":
         if sigma <= 0:
             return np.full(n, max(float(mean), 0.0))

@@ -20,6 +20,7 @@ import numpy as np
 
 from .. import __version__
 from ..cache import file_sha256
+from ..protocol.resolve import protocol_hash
 from ..transforms import matrix_to_quat
 from .manifest import MANIFEST_VERSION, NOISE_SALT, HeapManifest, manifest_json, parse_manifest, read_manifest
 
@@ -249,8 +250,6 @@ def record_heap(ctx, job, backend, heap, assets, files: list[list[Path]]) -> dic
 
     if ctx.run_dir is None or not isinstance(backend, HeapBackend):
         return {}
-    from ..run.runner import protocol_hash
-
     source = getattr(job, "heap_source", None)
     placed_from = None if source is None else {"path": source.path, "sha256": source.sha256}
     bases = getattr(heap, "bases", None) or assets  # a placed heap: the object set's assets behind its scaled ones

@@ -33,7 +33,7 @@ def run_baseline_fit(
     executor: str = "local",
 ) -> Path:
     """Fit the protocol's baseline; returns the baseline card's path."""
-    from ..run.runner import protocol_hash
+    from ..protocol.resolve import protocol_hash
     from .baseline_card import save_baseline
     from .baselines import evaluate, fit_baseline, fit_params
     from .train_protocol import _protocol_label, _resolve, load_split

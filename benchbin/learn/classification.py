@@ -61,7 +61,8 @@ def run_classification(
     protocol, source: str, out_dir: Path, workers: int = 1, progress: bool = True, executor: str = "local"
 ) -> list[dict]:
     from ..dataset.reader import Dataset
-    from ..run.runner import _git_commit, _versions, protocol_hash
+    from ..protocol.resolve import protocol_hash
+    from ..run.runner import _git_commit, _versions
     from .baselines import evaluate, fit_baseline, fit_params
     from .card import load_model
     from .infer import Scorer

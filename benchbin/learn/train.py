@@ -54,15 +54,14 @@ import math
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Callable, ClassVar, Literal
+from typing import Any, Callable, Literal
 
 import numpy as np
 import torch
-from pydantic import ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from torch.nn import functional as F
 
 from benchbin.errors import InputError, first_validation_problem
-from benchbin.omit_unset import OmitUnset
 from benchbin.learn.augment import AugmentConfig, augment_crops
 from benchbin.learn.checkpoint import has_checkpoint, load_checkpoint, save_checkpoint
 from benchbin.learn.data import ArrayData
@@ -74,7 +73,7 @@ BEST = "best.safetensors"  # keep_best: the best epoch's model weights, in the c
 RESUMABLE_CHANGES = frozenset({"epochs", "checkpoint_every_s", "feature_cache", "eval_batch_size"})
 
 
-class TrainConfig(OmitUnset):
+class TrainConfig(BaseModel):
     """GQ-CNN training parameters; the defaults are the Dex-Net 2.0 training run's (batch 64)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
@@ -103,8 +102,6 @@ class TrainConfig(OmitUnset):
         "the last epoch's; unset: the last epoch's, as the papers train",
     )
 
-    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("keep_best",)
-
 
 def fine_tune_config(**overrides: Any) -> TrainConfig:
     """Dex-Net 2.1's fine-tuning: frozen conv layers, 10 epochs, lr 0.01 x0.95 per epoch."""
@@ -120,7 +117,9 @@ def config_from_dict(values: dict[str, Any], source: str = "train config") -> Tr
 
 
 def config_hash(config: TrainConfig) -> str:
-    values = config.model_dump(mode="json", exclude=set(RESUMABLE_CHANGES))
+    # unset, keep_best stays out, as in checkpoints written before it existed, so they still resume
+    unset = {"keep_best"} if config.keep_best is None else set()
+    values = config.model_dump(mode="json", exclude=set(RESUMABLE_CHANGES) | unset)
     return hashlib.sha256(json.dumps(values, sort_keys=True).encode()).hexdigest()
 
 

@@ -135,7 +135,7 @@ def run_training(
     """Train the protocol's model (or fit its baseline, ``train.kind``); returns the card's path."""
     import torch
 
-    from ..run.runner import protocol_hash
+    from ..protocol.resolve import protocol_hash
     from .card import load_model, save_model
     from .gqcnn import GQCNN
     from .train import config_from_dict, train

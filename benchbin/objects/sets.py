@@ -89,7 +89,10 @@ class ObjectSet:
             "validation-v1",
             self.kind,
             str(getattr(self, "root", "")),
-            self.spec.model_dump_json(exclude={"names", "split"}),
+            # unset, the two settings added since the first verdicts stay out of the key, which they left unchanged
+            self.spec.model_dump_json(
+                exclude={"names", "split"} | {k for k in ("layout", "mass_from") if getattr(self.spec, k, None) is None}
+            ),
         )
         path = cache_root() / "validation" / f"{key}.json"
         try:

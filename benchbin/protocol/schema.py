@@ -6,22 +6,21 @@ Every model forbids unknown keys so that a typo is an error, not a silently igno
 from __future__ import annotations
 
 import re
-from typing import Annotated, Any, ClassVar, Literal, Union
+from typing import Annotated, Any, Literal, Union
 
-from pydantic import ConfigDict, Discriminator, Field, Tag, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, field_validator, model_validator
 
 from ..grasping.mesh_sampler import SamplerConfig
 from ..grasping.robust import QualityConfig
-from ..omit_unset import OmitUnset
-from ..versions import CURRENT_PROTOCOL
+from ..versions import CURRENT_PROTOCOL, PROTOCOL_VERSIONS
+from .defaults import with_version_defaults
 
 SCHEMA_VERSION = CURRENT_PROTOCOL  # the version of every shipped protocol
 
 
-class Strict(OmitUnset):
-    """Base of every section. A field named in ``_OMIT_WHEN_NONE`` is left out of the dump while it
-    is None, so that adding an optional setting changes no existing protocol's hash (and --resume of
-    runs made before it still works): list every new optional field there."""
+class Strict(BaseModel):
+    """Base of every section: unknown keys are errors, defaults are validated, and every field is in
+    the dump (the resolved protocol that run hashes hold, benchbin/protocol/resolve.py)."""
 
     model_config = ConfigDict(extra="forbid", validate_default=True)
 
@@ -74,8 +73,6 @@ class ObjectsSpec(Strict):
         "(the URDF's <inertial><mass>, unscaled, as pybullet's loadURDF gives it)",
     )
 
-    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("layout", "mass_from")
-
     @model_validator(mode="after")
     def _one_source(self):
         if (self.set is None) == (self.path is None):
@@ -124,12 +121,9 @@ class StopSpec(Strict):
         "same_object",
         description="how consecutive_failures counts: 'same_object' (the paper: the failures since "
         "the last success, per target object; the trial ends when one object has that many) or 'any' (that many "
-        "failed attempts in a row, whatever they target: the rule until 24 December 2026, and VGN's); see "
+        "failed attempts in a row, whatever they target: protocol version 1's default, and VGN's); see "
         "benchbin/sim/stop.py",
     )
-
-    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("no_grasp",)
-    _OMIT_WHEN_LEGACY: ClassVar[dict[str, object]] = {"failures_on": "any"}
 
 
 class TimingSpec(Strict):
@@ -140,8 +134,6 @@ class TimingSpec(Strict):
         description="longest a policy's plan may take; a slower plan is a policy_error attempt "
         "(None: no limit; see benchbin/run/timeout.py)",
     )
-
-    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("plan_timeout_s",)
 
 
 class ViewPoseSpec(Strict):
@@ -193,8 +185,6 @@ class CameraSpec(Strict):
     )
     view_count: int | None = Field(None, gt=0, description="views of 'vgn_multi' (VGN's n; unset: 6)")
 
-    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("views", "view_count")
-
     @model_validator(mode="after")
     def _view_count_needs_vgn_multi(self):
         if self.view_count is not None and self.views != "vgn_multi":
@@ -230,8 +220,6 @@ class NoiseSpec(Strict):
         "background (table, bin) outside the heap's segmask (benchbin/sim/calibration.py); unset/false: "
         "the policy sees the Gamma factor, as in the paper's POMDP",
     )
-
-    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("table_calibration",)
 
 
 class FrictionSpec(Strict):
@@ -305,8 +293,6 @@ class SimSpec(Strict):
         "inside it; seen by the camera and hit by the gripper (unset: no bin)",
     )
 
-    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("scene", "workspace_size_m", "bin")
-
     def workspace_square_m(self) -> float | None:
         """Side of the square workspace in force (None: the round workspace_radius_m rule)."""
         if self.workspace_size_m is not None:
@@ -331,8 +317,8 @@ class GripperSpec(Strict):
         0.01,
         ge=0,
         description="fingertips reach this far past the grasp centre: 0.01 puts the finger under "
-        "the whole of the model's 20 mm pad (the paper's finger radius 0.01 m; 0.005 until December 2026, "
-        "which the shipped models' training protocols pin)",
+        "the whole of the model's 20 mm pad (the paper's finger radius 0.01 m; 0.005 in protocol version 1, "
+        "which the shipped models' protocols are)",
     )
     speed_m_s: float = Field(0.5, gt=0)
     lift_m: float = Field(0.15, gt=0)
@@ -343,8 +329,6 @@ class GripperSpec(Strict):
         "end below table + table_offset_m is raised along its approach until they end there (simulator "
         "backends; off/null by default, the paper's model judges the grasp as planned)",
     )
-
-    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("clip_to_table",)
 
 
 class PolicyEntry(Strict):
@@ -398,8 +382,6 @@ class DatasetSpec(Strict):
     max_axis_tilt_deg: float = Field(
         5.0, ge=0, le=90, description="database grasps kept when this near the table plane"
     )
-
-    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("image_grasps", "rollout_policy")
 
     @field_validator("rollout_policy", mode="before")
     @classmethod
@@ -463,8 +445,6 @@ class TrainSpec(Strict):
         description="with kind: benchbin.learn.baselines.BaselineConfig "
         "fields (n_components 100, n_estimators 50, max_depth 10, ...)",
     )
-
-    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("kind", "baseline")
 
     @field_validator("model_name")
     @classmethod
@@ -533,8 +513,6 @@ class ReportSpec(Strict):
         "unset: no clutter-removal section unless paper is 'giga' (then one group)",
     )
 
-    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("seeds",)
-
 
 class SequentialSpec(Strict):
     """Stop a comparison once it is resolved (benchbin/run/sequential.py): trials run in paired
@@ -558,7 +536,17 @@ class SequentialSpec(Strict):
 
 
 class Protocol(Strict):
-    benchbin: Literal[1, 2] = Field(description="protocol version: the set of defaults the protocol is read with")
+    @model_validator(mode="before")
+    @classmethod
+    def _version_defaults(cls, data):
+        """An older version's defaults laid under what the protocol sets (benchbin/protocol/defaults.py)."""
+        if isinstance(data, dict):
+            return with_version_defaults(data, BackendSpec.model_fields["name"].default)
+        return data
+
+    benchbin: Literal[PROTOCOL_VERSIONS] = Field(
+        description="protocol version: the set of defaults the protocol is read with"
+    )
     name: str
     description: str | None = None
     seed: int = 0
@@ -580,9 +568,6 @@ class Protocol(Strict):
     sequential: SequentialSpec | None = Field(None, description="stop each comparison once it is resolved")
     record: bool = Field(False, description="write a rerun replay (.rrd) of every trial (needs benchbin[record])")
     report: ReportSpec | None = Field(None, description="reference policy and paper table of the report")
-
-    # optional sections left out of the dump while unset (see Strict)
-    _OMIT_WHEN_NONE: ClassVar[tuple[str, ...]] = ("report", "sequential")
 
     @model_validator(mode="after")
     def _trials_or_dataset(self):

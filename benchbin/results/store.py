@@ -31,6 +31,7 @@ from pathlib import Path
 
 from ..cache import atomic_write_text
 from ..errors import ResultsError
+from .resume import resume_mismatch
 
 RUN_FORMAT = 1
 
@@ -205,14 +206,15 @@ class RunStore:
         return cls(path, meta)
 
     @classmethod
-    def open_for_resume(cls, path: Path, protocol_hash: str) -> "RunStore":
+    def open_for_resume(cls, path: Path, resolved: dict) -> "RunStore":
+        """The run in ``path``, to finish with the protocol ``resolved`` (benchbin/protocol/resolve.py):
+        refused, naming the first differing key, unless the run was made with the same resolved
+        protocol."""
         path = Path(path)
         meta = read_meta(path)
-        if meta.get("protocol_hash") != protocol_hash:
-            raise ResultsError(
-                f"{path}: --resume with a different protocol (hash {protocol_hash} vs the run's "
-                f"{meta.get('protocol_hash')}); resume with the same file and --set values"
-            )
+        problem = resume_mismatch(meta, resolved)
+        if problem:
+            raise ResultsError(f"{path / 'run.json'}: --resume {problem}")
         _read_run(path, warn=False)  # damage raises before anything is changed (completed() warns)
         for name in ("attempts.jsonl", "trials.jsonl"):
             _truncate_torn_line(path / name)

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import functools
-import hashlib
-import json
 import logging
 import platform
 import subprocess
@@ -16,6 +14,7 @@ from typing import Iterator
 
 from .. import __version__, registry
 from ..policy import judge_table_clearance
+from ..protocol.resolve import hash_resolved, resolve
 from ..results.store import RunStore, load_run, read_meta
 from .executor import run_jobs, trial_task
 from .jobs import expand
@@ -26,12 +25,6 @@ from .trial import in_run_dir
 log = logging.getLogger("benchbin.run")
 
 _PACKAGES = ("numpy", "scipy", "pybullet", "trimesh", "embreex", "vhacdx", "pydantic", "torch")
-
-
-def protocol_hash(protocol) -> str:
-    """What results depend on: the protocol less ``record`` (a replay changes no result, so a
-    recorded run resumes without recording and the other way round)."""
-    return hashlib.sha256(protocol.model_dump_json(exclude={"record"}).encode()).hexdigest()[:16]
 
 
 def _git_commit() -> str | None:
@@ -112,7 +105,8 @@ def run_protocol(
     protocol with ``sequential`` runs in rounds until its comparisons are decided. ``heaps`` (a
     benchbin.heaps.replay.HeapSelection) runs recorded heaps instead of sampled ones."""
     base_dir = Path(source).resolve().parent
-    phash = protocol_hash(protocol)
+    resolved = resolve(protocol)
+    phash = hash_resolved(resolved)
     resuming = resume and (Path(out_dir) / "run.json").exists()
     if resuming:  # a run from heap manifests resumes on the same manifests
         from ..heaps.replay import resume_selection
@@ -125,7 +119,7 @@ def run_protocol(
 
         check_rerun()  # before anything is written
     if resuming:
-        store = RunStore.open_for_resume(out_dir, phash)
+        store = RunStore.open_for_resume(out_dir, resolved)
         if record and not store.meta.get("record"):
             store.update_meta("record", True)
     else:
@@ -133,7 +127,8 @@ def run_protocol(
             "name": protocol.name,
             "protocol_file": str(Path(source).resolve()),
             "overrides": list(overrides),
-            "protocol": json.loads(protocol.model_dump_json()),
+            "protocol": resolved,
+            "protocol_resolved": True,
             "protocol_hash": phash,
             "seed": protocol.seed,
             "trial_seeds": {f"{j.condition}/{j.trial}": j.seed for j in jobs},

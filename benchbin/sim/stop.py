@@ -7,7 +7,7 @@ success are counted per target object (``info["target"]`` of each attempt, which
 backends record: the object seen at the grasp centre, else the one the closing jaws touch first),
 and the trial ends when one object has K; attempts with no target (no grasp found, a grasp on bare
 table, a backend that names none) count as one object of their own. ``any``: K failed attempts in a
-row, whatever they target (the rule until 24 December 2026; VGN's clutter removal).
+row, whatever they target (protocol version 1's default; VGN's clutter removal).
 """
 
 from __future__ import annotations

@@ -6,7 +6,7 @@ When have the fingers stopped? ``close_stop`` (a backend param):
   ``close_stall_steps`` steps, i.e. the fingers stall on what they hold, as a real gripper reports
   its grip done. An object squeezed further later (it rotates or gives way) is squeezed on during the
   lift, where the fingers keep their force.
-- ``joint_velocity`` (until 24 December 2026): every finger joint slower than 1 mm/s. In contact the
+- ``joint_velocity`` (protocol version 1's default): every finger joint slower than 1 mm/s. In contact the
   engines report a joint velocity that carries the contact's penetration correction (tens of mm/s
   while the finger stands still), so this rule seldom fired on an object and most closes ran the
   whole ``close_max_s``: on a 30 mm box 96 steps against the stall rule's 33 in both engines

@@ -45,7 +45,7 @@ class HeapSimConfig(BackendConfig):
     close_stop: Literal["gap", "joint_velocity"] = Field(
         "gap",
         description="when the fingers have stopped: the jaw gap stalls (close_stall_m over "
-        "close_stall_steps), or every finger joint reports under 1 mm/s (until 24 December 2026; in contact "
+        "close_stall_steps), or every finger joint reports under 1 mm/s (protocol version 1's default; in contact "
         "the reading carries the penetration correction, so most closes ran close_max_s; "
         "benchbin/backends/heap/closing.py)",
     )

@@ -22,8 +22,8 @@ class PybulletConfig(HeapSimConfig):
     )
     static_maximal_coordinates: bool = Field(
         True,
-        description="the table and bin walls as static rigid bodies too; off: fixed-base multibodies, as "
-        "until 24 December 2026, whose every contact goes through Bullet's multibody solver (steps about 35 % slower; "
+        description="the table and bin walls as static rigid bodies too; off: fixed-base multibodies (protocol "
+        "version 1's default), whose every contact goes through Bullet's multibody solver (steps about 35 % slower; "
         'README, "What an attempt costs")',
     )
     contact_erp: float = Field(0.4, gt=0, le=1, description="contact error reduction: keeps rest penetration < 1 mm")

@@ -1,0 +1,277 @@
+"""Protocol versions: one set of defaults per version, the resolved protocol that run hashes cover,
+and --resume naming the first key that differs."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from benchbin.dataset.reader import Dataset
+from benchbin.dotted import first_difference
+from benchbin.errors import DatasetError, ProtocolError, ResultsError
+from benchbin.protocol import load_protocol, validate_protocol
+from benchbin.protocol.defaults import overlay
+from benchbin.protocol.resolve import protocol_hash, resolve
+from benchbin.versions import CURRENT_PROTOCOL, PROTOCOL_VERSIONS
+
+ROOT = Path(__file__).resolve().parents[1]
+PROTOCOLS = ROOT / "protocols"
+SNAPSHOT = Path(__file__).resolve().parent / "data" / f"protocol-v{CURRENT_PROTOCOL}-defaults.json"
+
+# The pins the shipped models' protocols carried before version 1 had its overlay (git 5ecebfb).
+PINS = {
+    "gripper": {"finger_tip_beyond_m": 0.005},
+    "quality": {"uncertainty": {"friction_sigma": 0.1, "friction_draw": "truncate"}},
+    "stop": {"failures_on": "any"},
+}
+TABLE_PIN = {"static_maximal_coordinates": False}  # the two heap datasets pinned it too
+SHIPPED_V1 = [
+    "dataset-dexnet20",
+    "dataset-dexnet21",
+    "dataset-dexnet21-onpolicy",
+    "train-dexnet20",
+    "train-dexnet21-base",
+    "train-rf",
+    "train-svm",
+]
+
+
+def _minimal(version, **extra):
+    return {
+        "benchbin": version,
+        "name": "v",
+        "objects": {"set": "primitives"},
+        "conditions": [{"name": "c", "heap": {"count": 2}, "trials": 1}],
+        "policies": ["random"],
+        **extra,
+    }
+
+
+def _merge(base: dict, top: dict) -> dict:
+    out = dict(base)
+    for k, v in top.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def _as_pinned_v2(name: str) -> dict:
+    """The shipped protocol as it was written before: today's defaults (version 2) and the pins."""
+    data = yaml.safe_load((PROTOCOLS / f"{name}.yaml").read_text())
+    data.pop("include", None)
+    data = _merge(data, {**PINS, "benchbin": 2})
+    if name in ("dataset-dexnet21", "dataset-dexnet21-onpolicy"):
+        data = _merge(data, {"backend": {"params": TABLE_PIN}})
+    return data
+
+
+def test_versions_known_and_current():
+    assert PROTOCOL_VERSIONS == (1, 2) and CURRENT_PROTOCOL == 2
+    assert overlay(2) == {}
+    with pytest.raises(KeyError):
+        overlay(3)
+
+
+def test_version_1_reads_with_the_defaults_before_24_december_2026():
+    v1 = validate_protocol(_minimal(1))
+    v2 = validate_protocol(_minimal(2))
+    assert (v1.gripper.finger_tip_beyond_m, v2.gripper.finger_tip_beyond_m) == (0.005, 0.01)
+    assert (v1.quality.uncertainty.friction_sigma, v1.quality.uncertainty.friction_draw) == (0.1, "truncate")
+    assert v2.quality.uncertainty.friction_sigma == pytest.approx(np.sqrt(0.1))
+    assert v2.quality.uncertainty.friction_draw == "clip"
+    assert (v1.stop.failures_on, v2.stop.failures_on) == ("any", "same_object")
+    r1, r2 = resolve(v1)["backend"]["params"], resolve(v2)["backend"]["params"]
+    assert (r1["static_maximal_coordinates"], r2["static_maximal_coordinates"]) == (False, True)
+    assert (r1["close_stop"], r2["close_stop"]) == ("joint_velocity", "gap")
+    # what the protocol sets wins over its version's defaults, nested keys one by one
+    mine = validate_protocol(
+        _minimal(
+            1,
+            quality={"uncertainty": {"friction_draw": "clip"}},
+            backend={"name": "pybullet", "params": {"close_stop": "gap"}},
+        )
+    )
+    assert (mine.quality.uncertainty.friction_draw, mine.quality.uncertainty.friction_sigma) == ("clip", 0.1)
+    assert resolve(mine)["backend"]["params"]["close_stop"] == "gap"
+    assert resolve(mine)["backend"]["params"]["static_maximal_coordinates"] is False
+    # the backend params of the overlay go to the backend the protocol names
+    sapien = resolve(validate_protocol(_minimal(1, backend={"name": "sapien"})))["backend"]["params"]
+    assert sapien["close_stop"] == "joint_velocity" and "static_maximal_coordinates" not in sapien
+
+
+def test_an_unknown_version_is_refused_naming_the_field():
+    with pytest.raises(ProtocolError, match=r"benchbin: Input should be 1 or 2 \(got 3\)"):
+        validate_protocol(_minimal(3))
+
+
+@pytest.mark.parametrize("name", SHIPPED_V1)
+def test_shipped_version_1_protocols_resolve_as_their_pins_did(name):
+    """The pin blocks became `benchbin: 1`: each resolves as the pinned protocol of today's defaults
+    did, but for the version and the backend settings that version 1 also holds (close_stop, and the
+    table of backends these kinds never step: training and the Dex-Net 2.0 dataset, which rests
+    objects by trimesh's stable poses)."""
+    new = resolve(load_protocol(PROTOCOLS / f"{name}.yaml"))
+    old = resolve(validate_protocol(_as_pinned_v2(name)))
+    assert new["benchbin"] == 1 and old["benchbin"] == 2
+    flat_diffs = []
+    a, b = dict(new), dict(old)
+    while (d := first_difference(a, b)) is not None:
+        flat_diffs.append(d[0])
+        *sections, leaf = d[0].split(".")
+        for node in (a, b):
+            for s in sections:
+                node = node[s]
+            node.pop(leaf, None)
+    allowed = {"benchbin", "backend.params.close_stop"}
+    if name not in ("dataset-dexnet21", "dataset-dexnet21-onpolicy"):
+        allowed.add("backend.params.static_maximal_coordinates")
+    assert set(flat_diffs) <= allowed, flat_diffs
+
+
+def test_shipped_version_1_dataset_is_the_pinned_ones(tmp_path):
+    """The quasi-static Dex-Net 2.1 dataset from the version-1 file equals the one from its old pins
+    (close_stop, where they differ, is a setting of dynamic execution)."""
+    from benchbin.dataset.generate import generate_dataset
+
+    small = {
+        "objects": {"set": "primitives"},
+        "stop": {"consecutive_failures": 3, "max_attempts": 6},
+        "dataset": {"rollouts": 2, "heap_poisson": 3, "shard_size": 4, "eps": 0.5},
+    }
+    new_data = _merge(yaml.safe_load((PROTOCOLS / "dataset-dexnet21.yaml").read_text()), small)
+    old_data = _merge(_as_pinned_v2("dataset-dexnet21"), small)
+    out = []
+    for tag, data in (("v1", new_data), ("pinned", old_data)):
+        path = tmp_path / f"{tag}.yaml"
+        path.write_text(yaml.safe_dump(data))
+        protocol = load_protocol(path)
+        out.append(Dataset.open(generate_dataset(protocol, str(path), tmp_path / tag, progress=False)))
+    one, two = out
+    assert len(one) == len(two) > 0
+    a1, a2 = one.arrays(np.arange(len(one))), two.arrays(np.arange(len(two)))
+    for k in a1:
+        assert np.array_equal(a1[k], a2[k]), k
+    cols = ["object", "image_id", "rollout", "step", "random_action", "label"]
+    assert one.index[cols].equals(two.index[cols])
+
+
+def test_the_hash_covers_backend_and_policy_defaults():
+    plain = validate_protocol(_minimal(2))
+    resolved = resolve(plain)
+    assert resolved["backend"]["params"]["close_stop"] == "gap"  # filled in, not as written ({})
+    assert "params" in resolved["policies"][0]
+    same = validate_protocol(_minimal(2, backend={"name": "pybullet", "params": {"close_stop": "gap"}}))
+    assert protocol_hash(same) == protocol_hash(plain)  # a default written out is the same protocol
+    other = validate_protocol(_minimal(2, backend={"name": "pybullet", "params": {"close_stop": "joint_velocity"}}))
+    assert protocol_hash(other) != protocol_hash(plain)
+    assert protocol_hash(validate_protocol(_minimal(1))) != protocol_hash(plain)
+    assert protocol_hash(validate_protocol(_minimal(2, record=True))) == protocol_hash(plain)
+
+
+def _kinds() -> dict:
+    """A minimal protocol of each kind at the current version, resolved."""
+    base = _minimal(CURRENT_PROTOCOL)
+    trials = resolve(validate_protocol(base))
+    dataset = resolve(validate_protocol({**base, "conditions": [], "policies": [], "dataset": {"kind": "dexnet-2.1"}}))
+    return {"trials": trials, "dataset": dataset}
+
+
+def test_current_defaults_are_the_recorded_ones():
+    """A default changed without a new protocol version fails here. Then: give the old value to the
+    version before in an overlay (benchbin/protocol/versions/vN.yaml), bump CURRENT_PROTOCOL
+    (benchbin/versions.py), say in CHANGELOG.md what changed and whether the shipped models must be
+    retrained, and record the new defaults with `python tests/test_protocol_versions.py`."""
+    recorded = json.loads(SNAPSHOT.read_text())
+    now = _kinds()
+    for kind in recorded:
+        diff = first_difference(recorded[kind], now[kind])
+        assert diff is None, (
+            f"{kind}: {diff[0]} was {diff[1]!r} in version {CURRENT_PROTOCOL}'s defaults, now {diff[2]!r}: "
+            "a changed default needs a new protocol version (see this test's docstring)"
+        )
+
+
+def _tiny(tmp_path, extra=""):
+    path = tmp_path / "p.yaml"
+    path.write_text(
+        "benchbin: 2\nname: v\nseed: 3\nobjects: {set: primitives}\n"
+        "conditions: [{name: c, heap: {count: 2}, trials: 2}]\npolicies: [random]\n" + extra
+    )
+    return path
+
+
+def test_resume_names_the_first_differing_key(tmp_path):
+    from benchbin.run.runner import run_protocol
+
+    path = _tiny(tmp_path)
+    out = tmp_path / "run"
+    run_protocol(load_protocol(path), str(path), out, progress=False)
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["protocol_resolved"] is True and meta["protocol"]["backend"]["params"]["close_stop"] == "gap"
+    run_protocol(load_protocol(path), str(path), out, resume=True, progress=False)  # the same: fine
+    with pytest.raises(ResultsError, match=r"backend\.params\.close_stop \(the record's 'gap', now 'joint_velocity'\)"):
+        run_protocol(
+            load_protocol(path, ["backend.params.close_stop=joint_velocity"]),
+            str(path),
+            out,
+            resume=True,
+            progress=False,
+        )
+    with pytest.raises(ResultsError, match=r"first difference at benchbin"):
+        p1 = tmp_path / "p1.yaml"
+        p1.write_text(path.read_text().replace("benchbin: 2", "benchbin: 1"))
+        run_protocol(load_protocol(p1), str(p1), out, resume=True, progress=False)
+    # a run made before protocol versions holds the protocol as written: not resumed, still read
+    del meta["protocol_resolved"]
+    (out / "run.json").write_text(json.dumps(meta))
+    with pytest.raises(ResultsError, match="made before protocol versions"):
+        run_protocol(load_protocol(path), str(path), out, resume=True, progress=False)
+
+
+def test_dataset_resume_names_the_first_differing_key(tmp_path):
+    from benchbin.dataset.generate import generate_dataset
+
+    path = tmp_path / "d.yaml"
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "benchbin": 2,
+                "name": "d",
+                "seed": 4,
+                "objects": {"set": "primitives", "names": ["box_40x40x40"]},
+                "dataset": {"kind": "dexnet-2.0", "max_poses": 1, "cameras_per_pose": 1, "pose_grasps": 5},
+            }
+        )
+    )
+    out = tmp_path / "ds"
+    generate_dataset(load_protocol(path), str(path), out, progress=False)
+    with pytest.raises(DatasetError, match=r"first difference at gripper\.finger_tip_beyond_m"):
+        generate_dataset(load_protocol(path, ["gripper.finger_tip_beyond_m=0.005"]), str(path), out, resume=True)
+
+
+def test_grasp_database_keys_are_those_of_before():
+    """Databases built before protocol versions keep their keys: the key's JSON of these configs
+    hashes to what the code before versions made of them (computed at git 5ecebfb)."""
+    import hashlib
+
+    from benchbin.grasping.contacts import ContactConfig
+    from benchbin.grasping.database import DatabaseConfig, key_json
+    from benchbin.grasping.robust import QualityConfig, UncertaintyConfig
+
+    def h(cfg):
+        return hashlib.sha256(key_json(cfg).encode()).hexdigest()[:16]
+
+    v1 = UncertaintyConfig(friction_sigma=0.1, friction_draw="truncate")
+    assert h(DatabaseConfig()) == "da9fe16029a463e2"
+    assert h(DatabaseConfig(quality=QualityConfig(uncertainty=v1))) == "d6bc0c36f104680b"
+    clip = UncertaintyConfig(friction_sigma=0.1, friction_draw="clip")
+    assert h(DatabaseConfig(quality=QualityConfig(uncertainty=clip))) == "31931b2831405677"
+    pad = QualityConfig(contacts=ContactConfig(pad_tip_m=0.005))
+    assert h(DatabaseConfig(quality=pad, width_m=0.045, friction=0.45)) == "297df78feb157dfc"
+
+
+if __name__ == "__main__":  # record the current version's defaults (after a version bump only)
+    SNAPSHOT.parent.mkdir(exist_ok=True)
+    SNAPSHOT.write_text(json.dumps(_kinds(), indent=1, sort_keys=True) + "\n")
+    print(f"wrote {SNAPSHOT}")
