@@ -76,3 +76,51 @@ def test_summarise_rows():
     (row,) = summarise(RunData(None, meta, trials, attempts + [nog]))
     assert row["attempts"] == 4 and row["no_grasp"] == 1 and row["success_rate"] == 0.5
     assert row["pph"] == pytest.approx(3600 * 2 / (4 * 7.0 + 1.1))
+
+
+def test_the_registry_names_each_metric_once_and_the_docs_list_it():
+    from pathlib import Path
+
+    from benchbin.report.metric_registry import METRIC, REGISTRY, metric, registry_markdown
+
+    assert [m.name for m in REGISTRY] == ["success_rate", "ap", "percent_cleared", "pph"]  # report.json's keys
+    assert [m.label for m in REGISTRY] == ["Success %", "AP %", "% Cleared", "PPH"]  # the column titles
+    assert len(METRIC) == len(REGISTRY) and metric("pph") is METRIC["pph"]
+    with pytest.raises(ValueError, match="unknown metric 'gsr'.*success_rate, ap, percent_cleared, pph"):
+        metric("gsr")
+    docs = (Path(__file__).parents[1] / "docs" / "reports.md").read_text()
+    assert registry_markdown() in docs  # docs/reports.md shows the registry as it is
+
+
+def test_a_metric_prints_and_reads_the_papers_numbers_on_its_scale():
+    from benchbin.report.metric_registry import AP, PERCENT_CLEARED, PPH, SUCCESS_RATE
+
+    assert SUCCESS_RATE.text(0.54321) == "54.3" and SUCCESS_RATE.text(0.54321, whole=True) == "54"
+    assert PERCENT_CLEARED.text(97.04) == "97.0" and PPH.text(271.4) == "271" and AP.text(None) == "-"
+    assert SUCCESS_RATE.difference_text(-0.0512) == "-5.1" and PPH.difference_text(12.6) == "+13"
+    assert SUCCESS_RATE.from_paper(54) == 0.54 and PPH.from_paper(271) == 271.0 and AP.from_paper(None) is None
+    assert SUCCESS_RATE.ci_key == "success_rate_ci" and SUCCESS_RATE.wilson_key == "success_rate_wilson"
+
+
+def test_one_definition_gives_a_cells_values_and_its_summary_rows(tmp_path):
+    """Cell (per-trial arrays) and summarise (sums of records) read the same registry entries."""
+    from synthetic_run import make_run
+
+    import benchbin
+    from benchbin.report.bootstrap import point_values
+    from benchbin.report.cells import build_cells
+    from benchbin.report.metric_registry import REGISTRY
+
+    run = benchbin.load_run(
+        make_run(tmp_path / "r", {"a": 0.5, "b": 0.7}, q={"b": "constant"}, conditions=(("heap5", 5, 3),))
+    )
+    rows = {r["policy"]: r for r in summarise(run.records)}
+    cells = build_cells(run, "r", lambda p: p)
+    for (_, pol), c in cells.items():
+        pv = point_values(c)
+        for m in REGISTRY:
+            want = rows[pol][m.name]
+            assert pv[m.name] is None if want is None else pv[m.name] == pytest.approx(want, rel=1e-12, abs=0)
+            if m.undefined_key:
+                assert (rows[pol][m.undefined_key] is None) == (pv[m.name] is not None)
+    assert rows["b"]["ap"] is None and "constant" in rows["b"]["ap_reason"]

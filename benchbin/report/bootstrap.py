@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .cells import RATIO_METRICS, Cell, ratio
-from .metrics import ap_undefined_reason, average_precision
+from .cells import Cell
+from .metric_registry import RATIO, REGISTRY, Metric
 from .stats import percentile_interval
 
 BLOCK_ELEMENTS = 4_000_000  # replicates x thresholds held at once by the AP replicates
@@ -80,9 +80,15 @@ def ratio_replicates(num: np.ndarray, den: np.ndarray, counts: np.ndarray) -> np
 
 
 def point_values(cell: Cell) -> dict[str, float | None]:
-    out = {m: ratio(*cell.parts(m)) for m in RATIO_METRICS}
-    out["ap"] = None if ap_undefined_reason(cell.q, cell.y) else average_precision(cell.q, cell.y)
-    return out
+    """Every metric of the registry for the cell (None where undefined)."""
+    return {m.name: m.value(cell) for m in REGISTRY}
+
+
+def metric_replicates(metric: Metric, cell: Cell, counts: np.ndarray) -> np.ndarray:
+    """The metric of each bootstrap replicate (B, T) ``counts`` of the cell's trials."""
+    if metric.kind == RATIO:
+        return ratio_replicates(*metric.parts(cell), counts)
+    return ap_replicates(cell.q, cell.y, cell.a_trial, counts)
 
 
 def cell_intervals(cell: Cell, b: int, rng: np.random.Generator) -> dict[str, tuple[float, float] | None]:
@@ -93,11 +99,7 @@ def cell_intervals(cell: Cell, b: int, rng: np.random.Generator) -> dict[str, tu
     if cell.n_trials < 2:
         return {m: None for m in point}
     counts = resample_counts(rng, cell.n_trials, b)
-    out = {
-        m: percentile_interval(ratio_replicates(*cell.parts(m), counts)) if point[m] is not None else None
-        for m in RATIO_METRICS
+    return {
+        m.name: percentile_interval(metric_replicates(m, cell, counts)) if point[m.name] is not None else None
+        for m in REGISTRY
     }
-    out["ap"] = (
-        percentile_interval(ap_replicates(cell.q, cell.y, cell.a_trial, counts)) if point["ap"] is not None else None
-    )
-    return out

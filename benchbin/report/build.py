@@ -16,11 +16,12 @@ from pathlib import Path
 from ..errors import InputError, ResultsError
 from .agreement import agreement_rows
 from .bootstrap import cell_intervals
-from .cells import METRICS, build_cells
+from .cells import build_cells
 from .compare import compare_cells
 from .diff import protocol_differences
 from .clutter import clutter_markdown, clutter_rows, wants_clutter
 from .history import history_rows, wants_history
+from .metric_registry import REGISTRY
 from .paper import PAPER_TABLES, PAPER_TITLES, paper_row_name, paper_values
 from .stats import holm, seeded_rng, wilson
 from .tables import (
@@ -162,6 +163,11 @@ def _sequential_sections(runs) -> list[str]:
     return [text for run in runs if (text := sequential_markdown(run))]
 
 
+def _wilson(row: dict, k: str, n: str) -> list[float] | None:
+    w = wilson(row[k], row[n])
+    return None if w is None else list(w)
+
+
 def _classification_rows(res: dict, name: str) -> list[dict]:
     n = res["meta"].get("val_datapoints")
     out = []
@@ -210,17 +216,16 @@ def build_report(paths: list[str | Path], options: ReportOptions | None = None) 
             cis = (
                 cell_intervals(cell, opt.bootstrap, seeded_rng(opt.seed, "interval", row["condition"], row["policy"]))
                 if cell is not None
-                else dict.fromkeys(METRICS)
+                else dict.fromkeys(m.name for m in REGISTRY)
             )
-            w = wilson(row["successes"], row["attempts"])
             paper, paper_row = _paper(run, row)
             rows.append(
                 {
                     "run": names[i],
                     "label": labels[(i, row["policy"])],
                     **row,
-                    **{f"{m}_ci": None if cis[m] is None else list(cis[m]) for m in METRICS},
-                    "success_rate_wilson": None if w is None else list(w),
+                    **{m.ci_key: None if cis[m.name] is None else list(cis[m.name]) for m in REGISTRY},
+                    **{m.wilson_key: _wilson(row, *m.wilson) for m in REGISTRY if m.wilson},
                     "paper": paper,
                     "paper_row": paper_row,
                 }

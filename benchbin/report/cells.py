@@ -1,10 +1,9 @@
 """Per (condition, policy) arrays the statistics resample: one entry per trial (the unit that is
 resampled, since attempts on one heap are not independent) and one per scored attempt (for AP).
 
-Every metric but AP is a ratio of per-trial sums, sum(num) / sum(den):
-success rate = successes / executed attempts; % cleared = 100 x removed / initial objects;
-PPH = 3600 x successes / (executed x robot cycle + planning time of every call). These are the
-definitions of ``metrics.summarise``, so a cell's point values equal the report's rows.
+Every metric but AP is a ratio of per-trial sums, sum(num) / sum(den), as the metric registry
+(``metric_registry.py``) defines it; ``metrics.summarise`` reads the same definitions, so a cell's
+point values equal the report's rows.
 """
 
 from __future__ import annotations
@@ -13,8 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-RATIO_METRICS = ("success_rate", "percent_cleared", "pph")
-METRICS = ("success_rate", "ap", "percent_cleared", "pph")
+from .metric_registry import METRIC, NAMES, RATIO_NAMES
+
+METRICS = NAMES  # every metric's name, in the registry's order
+RATIO_METRICS = RATIO_NAMES
+__all__ = ["Cell", "METRICS", "RATIO_METRICS", "build_cells"]
 
 
 @dataclass
@@ -39,14 +41,11 @@ class Cell:
         return len(self.seeds)
 
     def parts(self, metric: str) -> tuple[np.ndarray, np.ndarray]:
-        """Per-trial numerator and denominator of a ratio metric."""
-        if metric == "success_rate":
-            return self.successes, self.executed
-        if metric == "percent_cleared":
-            return 100.0 * self.removed, self.n0
-        if metric == "pph":
-            return 3600.0 * self.successes, self.executed * self.cycle_s + self.plan_s
-        raise ValueError(f"not a ratio metric: {metric!r}")
+        """Per-trial numerator and denominator of a ratio metric (by its name in the registry)."""
+        m = METRIC.get(metric)
+        if m is None or m.parts is None:
+            raise ValueError(f"not a ratio metric: {metric!r}")
+        return m.parts(self)
 
     def subset(self, idx: np.ndarray) -> "Cell":
         """The cell restricted to the trials ``idx`` (in that order), attempts re-indexed."""
@@ -70,11 +69,6 @@ class Cell:
             self.y[keep],
             where[self.a_trial[keep]],
         )
-
-
-def ratio(num: np.ndarray, den: np.ndarray) -> float | None:
-    d = float(np.sum(den))
-    return float(np.sum(num)) / d if d > 0 else None
 
 
 def build_cells(run, run_name: str, label_of) -> dict[tuple[str, str], Cell]:

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from .bootstrap import ratio_replicates, resample_counts
-from .cells import ratio
+from .metric_registry import ratio
 from .stats import percentile_interval, seeded_rng
 
 # GIGA (Jiang et al., RSS 2021), Table I, single view, 5 objects: (GSR %, DR %)

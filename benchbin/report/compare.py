@@ -16,9 +16,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .bootstrap import ap_replicates, point_values, ratio_replicates, resample_counts, unit_weighted_ap
-from .cells import METRICS, RATIO_METRICS, Cell
-from .metrics import ap_undefined_reason
+from .bootstrap import metric_replicates, point_values, resample_counts, unit_weighted_ap
+from .cells import Cell
+from .metric_registry import RATIO, REGISTRY
 from .power import detectable_difference, paired_sd, trials_needed
 from .stats import percentile_interval, permutation_p_value
 
@@ -76,38 +76,29 @@ def compare_cells(
     }
     if len(ia) == 0:
         note = "no paired trials: the two never met the same heap (different protocol seeds or conditions)"
-        return [{**base, "metric": m, **empty, "note": note} for m in METRICS]
+        return [{**base, "metric": m.name, **empty, "note": note} for m in REGISTRY]
     pa, pr = a.subset(ia), r.subset(ir)
     va, vr = point_values(pa), point_values(pr)
     counts = resample_counts(rng, len(ia), b_boot)
     swaps, exact = swap_matrix(rng, len(ia), b_perm)
     out = []
-    for m in METRICS:
-        row = {**base, "metric": m, **empty, "note": None}
-        if va[m] is None or vr[m] is None:
-            who = a.label if va[m] is None else r.label
-            why = (
-                ap_undefined_reason((pa if va[m] is None else pr).q, (pa if va[m] is None else pr).y)
-                if m == "ap"
-                else "no attempt or object to count"
-            )
-            row["note"] = f"{m} undefined for {who} on the paired trials: {why}"
+    for m in REGISTRY:
+        row = {**base, "metric": m.name, **empty, "note": None}
+        if va[m.name] is None or vr[m.name] is None:
+            who, arm = (a.label, pa) if va[m.name] is None else (r.label, pr)
+            row["note"] = f"{m.name} undefined for {who} on the paired trials: {m.undefined_reason(arm)}"
             out.append(row)
             continue
-        diff = va[m] - vr[m]
-        if m in RATIO_METRICS:
-            boot = ratio_replicates(*pa.parts(m), counts) - ratio_replicates(*pr.parts(m), counts)
-            null = _ratio_null(pa, pr, m, swaps)
-        else:
-            boot = ap_replicates(pa.q, pa.y, pa.a_trial, counts) - ap_replicates(pr.q, pr.y, pr.a_trial, counts)
-            null = _ap_null(pa, pr, swaps)
+        diff = va[m.name] - vr[m.name]
+        boot = metric_replicates(m, pa, counts) - metric_replicates(m, pr, counts)
+        null = _ratio_null(pa, pr, m.name, swaps) if m.kind == RATIO else _ap_null(pa, pr, swaps)
         row.update(
             difference=diff,
             ci=percentile_interval(boot) if len(ia) >= 2 else None,
             p_value=permutation_p_value(diff, null, exact),
             exact=exact,
         )
-        if m == "success_rate":
+        if m.power:
             sd = paired_sd(pa, pr)
             row["sd_per_pair"] = sd
             row["detectable_difference"] = None if sd is None else detectable_difference(sd, len(ia), alpha, power)

@@ -11,6 +11,7 @@ import zlib
 import numpy as np
 
 from .cells import Cell
+from .metric_registry import PPH, SUCCESS_RATE
 
 DPI = 100
 
@@ -122,17 +123,18 @@ def pr_figure(cells: list[Cell], defined: set, conditions: list[str], labels: li
     return _png(fig)
 
 
-def _bars(ax, rows, conditions, labels, metric, scale, colours):
+def _bars(ax, rows, conditions, labels, metric, colours):
     width = 0.8 / max(1, len(labels))
     by = {(r["condition"], r["label"]): r for r in rows}
     for j, lab in enumerate(labels):
         xs, ys, lo, hi = [], [], [], []
         for i, cond in enumerate(conditions):
             r = by.get((cond, lab))
-            if r is None or r[metric] is None:
+            if r is None or r[metric.name] is None:
                 continue
-            v = scale * r[metric]
-            ci = r[f"{metric}_ci"]
+            scale = metric.scale
+            v = scale * r[metric.name]
+            ci = r[metric.ci_key]
             xs.append(i - 0.4 + width * (j + 0.5))
             ys.append(v)
             lo.append(0.0 if ci is None else v - scale * ci[0])
@@ -144,9 +146,9 @@ def _bars(ax, rows, conditions, labels, metric, scale, colours):
 def success_pph_figure(rows: list[dict], conditions: list[str], labels: list[str]) -> bytes:
     colours = _colours(labels)
     fig, (a, b) = _axes(2, 5.0, 3.6)
-    _bars(a, rows, conditions, labels, "success_rate", 100.0, colours)
+    _bars(a, rows, conditions, labels, SUCCESS_RATE, colours)
     a.set(ylabel="success %", ylim=(0, 100), title="Success rate (95 % cluster-bootstrap interval)")
-    _bars(b, rows, conditions, labels, "pph", 1.0, colours)
+    _bars(b, rows, conditions, labels, PPH, colours)
     b.set(ylabel="picks per hour", title="PPH (95 % cluster-bootstrap interval)")
     a.legend(fontsize=8)
     return _png(fig)

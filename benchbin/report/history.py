@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .bootstrap import ratio_replicates, resample_counts
-from .cells import ratio
+from .metric_registry import ratio
 from .stats import percentile_interval, seeded_rng
 
 

@@ -1,5 +1,5 @@
-"""The paper's metrics per (condition, policy): success rate, average precision of q against
-outcomes, percent cleared and picks per hour."""
+"""The report's rows: the registry's metrics (``metric_registry.py``) and the counts behind them
+per (condition, policy) of a run's records, and picks per hour as the paper computes it."""
 
 from __future__ import annotations
 
@@ -7,50 +7,25 @@ from collections import Counter, defaultdict
 
 import numpy as np
 
+from .average_precision import ap_undefined_reason, average_precision
+from .metric_registry import PPH, REGISTRY, Totals
 
-def average_precision(scores, labels) -> float | None:
-    """Area under the precision-recall curve as a step function over distinct thresholds (the
-    definition of scikit-learn's ``average_precision_score``). None when there is no positive."""
-    s = np.asarray(scores, dtype=float)
-    y = np.asarray(labels, dtype=bool)
-    if len(s) == 0 or not y.any():
-        return None
-    order = np.argsort(-s, kind="mergesort")
-    s, y = s[order], y[order]
-    last_of_group = np.r_[np.flatnonzero(np.diff(s)), len(s) - 1]
-    tp = np.cumsum(y)[last_of_group]
-    n = last_of_group + 1
-    precision = tp / n
-    recall = tp / y.sum()
-    prev = np.r_[0.0, recall[:-1]]
-    return float(np.sum((recall - prev) * precision))
-
-
-def ap_undefined_reason(scores, labels) -> str | None:
-    """Why AP means nothing for these executed attempts (None when it is defined): no attempt, no
-    confidence q, one q for every attempt (nothing is ranked: the paper prints N/A), or no success."""
-    s = np.asarray(scores, dtype=float)
-    if len(s) == 0:
-        return "no scored grasp (the policy gives no confidence q, or executed nothing)"
-    if len(s) > 1 and np.all(s == s[0]):
-        return f"q is constant ({s[0]:.3g}): it ranks no grasp above another"
-    if not np.asarray(labels, dtype=bool).any():
-        return "no successful grasp"
-    return None
+# the AP functions lived here before average_precision.py: learn/train.py and the tests import them from here
+__all__ = ["ap_undefined_reason", "average_precision", "picks_per_hour_of", "summarise"]
 
 
 def picks_per_hour_of(successes: int, executed: int, plan_time_total_s: float, robot_cycle_s: float) -> float | None:
     """Successes per hour of robot time: every executed attempt costs a robot cycle, every call to
     the policy (also those that found no grasp) its planning time. When the policy always returns a
     grasp this is the paper's PPH, 3600 / (cycle + mean plan time) x success rate."""
-    total = executed * robot_cycle_s + plan_time_total_s
-    return 3600.0 * successes / total if total > 0 else None
+    return PPH.value(Totals(successes, executed, plan_time_total_s, 0, 0, robot_cycle_s, np.empty(0), np.empty(0)))
 
 
 def summarise(run) -> list[dict]:
     """One row per (condition, policy) in protocol order. ``attempts`` counts executed grasps;
     calls that returned no grasp are counted in ``no_grasp`` (they cost planning time, not a robot
-    cycle, and are not failed grasps). ``ap`` is None where AP is undefined, ``ap_reason`` says why."""
+    cycle, and are not failed grasps). Each metric of the registry is None where undefined; ``ap_reason``
+    (a metric's ``undefined_key``) says why."""
     protocol = run.meta["protocol"]
     cycle = protocol["timing"]["robot_cycle_s"]
     cond_order = [c["name"] for c in protocol["conditions"]]
@@ -66,33 +41,38 @@ def summarise(run) -> list[dict]:
         for p in pol_order:
             ts, every = trials.get((c, p), []), attempts.get((c, p), [])
             ats = [a for a in every if a["reason"] != "no_grasp"]  # executed attempts
-            n_att = len(ats)
-            succ = sum(bool(a["success"]) for a in ats)
-            rate = succ / n_att if n_att else None
             scored = [a for a in ats if a["q"] is not None]
-            ap_reason = ap_undefined_reason([a["q"] for a in scored], [a["success"] for a in scored])
-            ap = None if ap_reason else average_precision([a["q"] for a in scored], [a["success"] for a in scored])
-            n0 = sum(t["n_objects_initial"] for t in ts)
-            cleared = sum(t["n_objects_initial"] - t["n_objects_remaining"] for t in ts)
             plan_times = [a["plan_time_s"] for a in every if a["plan_time_s"] is not None]
-            mean_plan = float(np.mean(plan_times)) if plan_times else 0.0
-            rows.append(
+            n0 = sum(t["n_objects_initial"] for t in ts)
+            totals = Totals(
+                successes=sum(bool(a["success"]) for a in ats),
+                executed=len(ats),
+                plan_s=float(np.sum(plan_times)),
+                n0=n0,
+                removed=sum(t["n_objects_initial"] - t["n_objects_remaining"] for t in ts),
+                cycle_s=cycle,
+                q=np.array([a["q"] for a in scored], dtype=float),
+                y=np.array([a["success"] for a in scored], dtype=bool),
+            )
+            row = {
+                "condition": c,
+                "policy": p,
+                "trials": len(ts),
+                "attempts": totals.executed,
+                "no_grasp": len(every) - totals.executed,
+                "successes": totals.successes,
+            }
+            for m in REGISTRY:
+                row[m.name] = m.value(totals)
+                if m.undefined_key:
+                    row[m.undefined_key] = m.undefined_reason(totals)
+            row.update(
                 {
-                    "condition": c,
-                    "policy": p,
-                    "trials": len(ts),
-                    "attempts": n_att,
-                    "no_grasp": len(every) - n_att,
-                    "successes": succ,
-                    "success_rate": rate,
-                    "ap": ap,
-                    "ap_reason": ap_reason,
-                    "percent_cleared": 100.0 * cleared / n0 if n0 else None,
-                    "pph": picks_per_hour_of(succ, n_att, float(np.sum(plan_times)), cycle) if every else None,
-                    "mean_plan_time_s": mean_plan if plan_times else None,
+                    "mean_plan_time_s": float(np.mean(plan_times)) if plan_times else None,
                     "trial_errors": sum(1 for t in ts if t["stop_reason"] == "error"),
                     "reasons": dict(Counter(a["reason"] for a in every)),
                     "stop_reasons": dict(Counter(t["stop_reason"] for t in ts)),
                 }
             )
+            rows.append(row)
     return rows

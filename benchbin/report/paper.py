@@ -1,13 +1,19 @@
 """The paper's Tables 2 and 3 (Mahler & Goldberg 2017; shared/reference/PARAMETERS.md), and which
 of a protocol's policies and conditions they describe.
 
-Values per (row, heap size): success %, AP % (None where the paper prints N/A), % cleared, PPH.
+Values per (row, heap size), as the paper prints them: one per metric of the registry that the paper
+has (``Metric.in_paper``), in the registry's order: success %, AP % (None where the paper prints
+N/A), % cleared, PPH.
 Conditions match a paper column by their fixed heap count; a policy matches a row through
 ``report.paper_policies`` or its plugin name (``force-closure``, ``dexnet-2.0``, ``dexnet-2.1``
 with its ``eps`` parameter, 0.9 by default).
 """
 
 from __future__ import annotations
+
+from .metric_registry import REGISTRY
+
+PAPER_METRICS = tuple(m for m in REGISTRY if m.in_paper)  # the columns of the tables below
 
 PAPER_TABLES = {
     "table2": {
@@ -45,16 +51,10 @@ def paper_row_name(entry: dict, mapping: dict[str, str]) -> str | None:
 
 
 def paper_values(table: str, row: str | None, condition: dict) -> dict | None:
-    """``{success_rate, ap, percent_cleared, pph}`` (rates as fractions) of the paper's cell for a
-    protocol condition, or None when the paper has none."""
+    """The paper's cell for a protocol condition as metric name -> value (rates as fractions), or None
+    when the paper has none."""
     count = (condition.get("heap") or {}).get("count")
     cell = PAPER_TABLES[table].get(row or "", {}).get(count)
     if cell is None:
         return None
-    s, ap, cleared, pph = cell
-    return {
-        "success_rate": s / 100,
-        "ap": None if ap is None else ap / 100,
-        "percent_cleared": float(cleared),
-        "pph": float(pph),
-    }
+    return {m.name: m.from_paper(v) for m, v in zip(PAPER_METRICS, cell, strict=True)}

@@ -3,7 +3,13 @@ fixed design would have needed (from run.json's ``sequential``, written by bench
 
 from __future__ import annotations
 
-_METRIC = {"success_rate": "per-trial success rate", "percent_cleared": "per-trial fraction of the heap cleared"}
+from .metric_registry import METRIC
+
+
+def _per_trial(name: str) -> str:
+    """The compared per-trial value in words (the registry's ``per_trial``; else its name as recorded)."""
+    m = METRIC.get(name)
+    return m.per_trial if m is not None and m.per_trial else name
 
 
 def _num(x: float) -> str:
@@ -50,7 +56,7 @@ def sequential_markdown(run) -> str | None:
         "## Sequential comparison",
         "",
         f"{status} Trials were added in paired rounds of {seq['round_size']} per condition; each policy was "
-        f"compared with `{seq['reference']}` on the {_METRIC.get(seq['metric'], seq['metric'])} by "
+        f"compared with `{seq['reference']}` on the {_per_trial(seq['metric'])} by "
         f"{seq['test']}, and stopped once the difference was resolved{margin}: family-wise "
         f"alpha {seq['alpha']:g}, {seq['alpha_per_pair']:.3g} per comparison, so a comparison is decided when "
         f"its e-value reaches {_num(seq['threshold'])}.",

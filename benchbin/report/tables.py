@@ -1,13 +1,14 @@
 """The report's tables as pandas DataFrames of formatted cells, and their Markdown.
 
-``results_table`` is the paper's layout (Tables 2-3: per condition Success %, AP %, % Cleared, PPH
-per policy) with 95 % intervals in brackets and, where the protocol names a paper table, the
-paper's row under ours; ``table1`` is Table 1 (accuracy, AP per classifier).
+``results_table`` is the paper's layout (Tables 2-3: per condition one column per metric of the
+registry, ``metric_registry.py``: Success %, AP %, % Cleared, PPH, one line per policy) with 95 %
+intervals in brackets and, where the protocol names a paper table, the paper's row under ours;
+``table1`` is Table 1 (accuracy, AP per classifier).
 """
 
 from __future__ import annotations
 
-METRIC_NAMES = {"success_rate": "Success %", "ap": "AP %", "percent_cleared": "% Cleared", "pph": "PPH"}
+from .metric_registry import METRIC, REGISTRY
 
 
 def _pct(x) -> str:
@@ -18,20 +19,12 @@ def _num(x, fmt="{:.1f}") -> str:
     return "-" if x is None else fmt.format(x)
 
 
-def _fmt(metric: str, x, digits: int = 1) -> str:
-    if x is None:
-        return "-"
-    if metric in ("success_rate", "ap"):
-        return f"{100 * x:.{digits}f}"
-    return f"{x:.0f}" if metric == "pph" else f"{x:.{digits}f}"
-
-
 def value_with_ci(metric: str, x, ci) -> str:
     """``54.0 [48.1, 60.2]``; ``n/a`` where undefined."""
     if x is None:
         return "n/a"
-    text = _fmt(metric, x)
-    return text if ci is None else f"{text} [{_fmt(metric, ci[0])}, {_fmt(metric, ci[1])}]"
+    m = METRIC[metric]
+    return m.text(x) if ci is None else f"{m.text(x)} [{m.text(ci[0])}, {m.text(ci[1])}]"
 
 
 def to_markdown(df) -> str:
@@ -59,13 +52,14 @@ def results_table(rows: list[dict]):
         paper = {"Policy": None}
         for c in conds:
             r = by.get((c, lab))
-            for m, name in METRIC_NAMES.items():
-                col = f"{c} {name}"
-                ours[col] = "" if r is None else value_with_ci(m, r[m], r[f"{m}_ci"])
+            for m in REGISTRY:
+                col = f"{c} {m.label}"
+                ours[col] = "" if r is None else value_with_ci(m.name, r[m.name], r[m.ci_key])
                 p = None if r is None else r.get("paper")
                 if p is not None:
                     paper["Policy"] = f"{r['paper_row']} (paper)"
-                    paper[col] = "N/A" if p[m] is None else _fmt(m, p[m], 0)
+                    if m.name in p:
+                        paper[col] = "N/A" if p[m.name] is None else m.text(p[m.name], whole=True)
         lines.append(ours)
         if paper["Policy"] is not None:
             lines.append({k: paper.get(k, "") for k in ours})
@@ -77,21 +71,19 @@ def comparisons_table(comparisons: list[dict]):
 
     out = []
     for c in comparisons:
-        m = c["metric"]
+        m = METRIC[c["metric"]]
         if c["difference"] is None:
             diff = "n/a"
         else:
-            scale = 100 if m in ("success_rate", "ap") else 1
-            fmt = "{:+.0f}" if m == "pph" else "{:+.1f}"
-            diff = fmt.format(scale * c["difference"])
+            diff = m.difference_text(c["difference"])
             if c["ci"] is not None:
-                diff += f" [{fmt.format(scale * c['ci'][0])}, {fmt.format(scale * c['ci'][1])}]"
+                diff += f" [{m.difference_text(c['ci'][0])}, {m.difference_text(c['ci'][1])}]"
         out.append(
             {
                 "Condition": c["condition"],
                 "Policy": c["policy"],
                 "Reference": c["reference"],
-                "Metric": METRIC_NAMES[m],
+                "Metric": m.label,
                 "Difference [95 % CI]": diff,
                 "p": _p(c["p_value"]) + (" (exact)" if c.get("exact") else ""),
                 "p Holm": _p(c["p_holm"]),
@@ -112,9 +104,12 @@ def _p(p) -> str:
 def detail_table(rows: list[dict]):
     import pandas as pd
 
+    def wilson(m, r) -> str:
+        w = r.get(m.wilson_key)
+        return "-" if w is None else f"{m.text(r[m.name])} [{m.text(w[0])}, {m.text(w[1])}]"
+
     out = []
     for r in rows:
-        w = r.get("success_rate_wilson")
         out.append(
             {
                 "Condition": r["condition"],
@@ -123,7 +118,7 @@ def detail_table(rows: list[dict]):
                 "Attempts": str(r["attempts"]),
                 "No grasp": str(r["no_grasp"]),
                 "Successes": str(r["successes"]),
-                "Success % (Wilson)": "-" if w is None else f"{_pct(r['success_rate'])} [{_pct(w[0])}, {_pct(w[1])}]",
+                **{f"{m.label} (Wilson)": wilson(m, r) for m in REGISTRY if m.wilson},
                 "Mean plan s": _num(r["mean_plan_time_s"], "{:.3f}"),
                 "Trial errors": str(r["trial_errors"]),
                 "Outcomes": ", ".join(f"{k} {v}" for k, v in sorted(r["reasons"].items())) or "-",
