@@ -11,16 +11,47 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
+from pydantic import ConfigDict
+
+
+def intrinsics_problem(fx, fy, cx, cy, width, height) -> str | None:
+    """What is wrong with these camera intrinsics (None: nothing): the focal lengths must be finite
+    and > 0, width and height whole numbers > 0, the principal point finite and inside the image
+    (0 <= cx <= width, 0 <= cy <= height)."""
+    for name, v in (("width", width), ("height", height)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v <= 0:
+            return f"{name} must be a whole number of pixels > 0, got {v!r}"
+    for name, v in (("fx", fx), ("fy", fy), ("cx", cx), ("cy", cy)):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)) or not math.isfinite(v):
+            return f"{name} must be a finite number, got {v!r}"
+    if fx <= 0 or fy <= 0:
+        return f"the focal lengths must be > 0, got fx={fx!r}, fy={fy!r}"
+    if not (0 <= cx <= width and 0 <= cy <= height):
+        return f"the principal point ({cx!r}, {cy!r}) is outside the {width}x{height} image"
+    return None
 
 
 @dataclass(frozen=True)
 class CameraIntrinsics:
+    """A pinhole depth camera: focal lengths ``fx``, ``fy`` and principal point ``cx``, ``cy`` in
+    pixels, the image ``width`` x ``height``. The one intrinsics type: observations, heap manifests
+    and the rig wire all carry it. A model that reads it from a file or the wire (pydantic) takes
+    exactly these six keys, NaN and infinity refused; made or read, invalid values
+    (``intrinsics_problem``) raise ValueError. The values are kept as given (not converted)."""
+
+    __pydantic_config__ = ConfigDict(extra="forbid", allow_inf_nan=False)
+
     fx: float
     fy: float
     cx: float
     cy: float
     width: int
     height: int
+
+    def __post_init__(self):
+        problem = intrinsics_problem(self.fx, self.fy, self.cx, self.cy, self.width, self.height)
+        if problem:
+            raise ValueError(f"camera intrinsics: {problem}")
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -22,6 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from ..errors import HeapManifestError
 from ..rig.wire import check_pose
+from ..types import CameraIntrinsics
 
 MANIFEST_VERSION = 1
 _NUMBER_LIST = re.compile(r"\[\s*([-+0-9.eE,\s]+?)\s*\]")
@@ -74,17 +75,8 @@ class ObjectRecord(_Strict):
     _check_pose = field_validator("world_T_body")(_rigid)
 
 
-class IntrinsicsRecord(_Strict):
-    fx: float = Field(gt=0)
-    fy: float = Field(gt=0)
-    cx: float
-    cy: float
-    width: int = Field(gt=0)
-    height: int = Field(gt=0)
-
-
 class CameraRecord(_Strict):
-    intrinsics: IntrinsicsRecord
+    intrinsics: CameraIntrinsics  # benchbin/types.py: its six keys, validated there
     world_T_camera: list[list[float]]
     distance_m: float
     polar_rad: float

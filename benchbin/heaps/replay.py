@@ -222,7 +222,6 @@ def placed_heap(ctx, objset, job):
     """(PlacedHeap, assets, files per asset) of a job made from a manifest."""
     from ..backends.heap.backend import HeapBackend
     from ..sim.camera import CameraSample
-    from ..types import CameraIntrinsics
     from .assets import manifest_assets
 
     src = job.heap_source
@@ -245,7 +244,7 @@ def placed_heap(ctx, objset, job):
     def camera(c):
         return CameraSample(
             np.asarray(c.world_T_camera, dtype=float),
-            CameraIntrinsics(**c.intrinsics.model_dump()),
+            c.intrinsics,
             c.distance_m,
             c.polar_rad,
             c.azimuth_rad,

@@ -31,6 +31,8 @@ from typing import Annotated, Any
 import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field
 
+from ..types import CameraIntrinsics
+
 PROTOCOL_VERSION = 2
 PREFIX = f"/v{PROTOCOL_VERSION}"
 VERSION_HEADER = "Benchbin-Rig-Protocol"
@@ -164,21 +166,12 @@ class OutcomeWire(Wire):
     info: dict = Field(default_factory=dict)
 
 
-class IntrinsicsWire(Wire):
-    fx: Finite = Field(gt=0)
-    fy: Finite = Field(gt=0)
-    cx: Finite
-    cy: Finite
-    width: int = Field(gt=0)
-    height: int = Field(gt=0)
-
-
 class ObservationMeta(Wire):
     """``meta.json`` of an observation bundle."""
 
     trial_uid: Id
     seq: int = Field(ge=0)
-    intrinsics: IntrinsicsWire
+    intrinsics: CameraIntrinsics  # benchbin/types.py: its six keys, validated there
     camera_pose: Annotated[
         list[Annotated[list[Finite], Field(min_length=4, max_length=4)]], Field(min_length=4, max_length=4)
     ] = Field(description="robot_T_camera")

@@ -10,7 +10,7 @@ from pydantic import ValidationError
 
 from ...errors import DepthImageError, RigError, first_validation_problem
 from ...rig.wire import OBSERVATION_TYPE, ObservationMeta, check_pose, decode_observation
-from ...types import CameraIntrinsics, Observation
+from ...types import Observation
 from ...vision.depth import check_depth
 from .client import Answer
 
@@ -27,7 +27,7 @@ def decode_observation_answer(ans: Answer, url: str, what: str) -> tuple[Observa
         raise RigError(f"rig at {url}: {what}: meta.json: {first_validation_problem(exc)}") from None
     except ValueError as exc:
         raise RigError(f"rig at {url}: {what}: {exc}") from None
-    intr = CameraIntrinsics(**m.intrinsics.model_dump())
+    intr = m.intrinsics
     try:
         depth = check_depth(depth, intr, f"rig {what}")
     except DepthImageError as exc:
