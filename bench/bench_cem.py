@@ -71,7 +71,7 @@ def observations(args) -> list:
 
 
 def gqcnn_policy(card: Path, variant: str, args):
-    import benchbin_policies.gqcnn as gq
+    import benchbin_policies.gqcnn.policy as gq
 
     dtype, _, comp = variant.partition("+")
     return gq.GQCNNPolicy(
@@ -90,7 +90,7 @@ def gqcnn_policy(card: Path, variant: str, args):
 def baseline_policy(card: str, args):
     """The svm or rf policy (whichever the baseline card is) with that card."""
     from benchbin.learn.baseline_card import read_baseline_card
-    from benchbin_policies.gqcnn.feature_baselines import RFPolicy, SVMPolicy
+    from benchbin_policies.gqcnn.policy import RFPolicy, SVMPolicy
 
     cls = SVMPolicy if read_baseline_card(card).kind == "svm" else RFPolicy
     return cls(
@@ -101,7 +101,7 @@ def baseline_policy(card: str, args):
 
 
 def bench_policy(pol, variant: str, obs_list: list, args) -> None:
-    import benchbin_policies.gqcnn as gq
+    import benchbin_policies.gqcnn.policy as gq
     import benchbin.planning.cem as cem
 
     net, crops, gmm = [], [], []
@@ -142,8 +142,9 @@ def bench_policy(pol, variant: str, obs_list: list, args) -> None:
 
 def bf16_cost(card: Path, obs) -> None:
     """max |p_bf16 - p_fp32| over the seed candidates of one observation."""
-    import benchbin_policies.gqcnn as gq
+    import benchbin_policies.gqcnn.policy as gq
     from benchbin.grasping.image_antipodal import sample_antipodal
+    from benchbin.planning.candidates import candidate_features, feature_grasps
     from benchbin.learn.card import load_model
     from benchbin.learn.infer import bf16_prob_delta
     from benchbin.vision.depth import check_depth, fill_holes
@@ -153,10 +154,10 @@ def bf16_cost(card: Path, obs) -> None:
     rng = np.random.default_rng(0)
     depth = fill_holes(check_depth(obs.depth, obs.intrinsics))
     mask = heap_mask(depth, obs.intrinsics, obs.segmask, rng)
-    x = gq.candidate_features(
+    x = candidate_features(
         sample_antipodal(depth, mask, obs.intrinsics, 0.05, cfg, rng), depth, tuple(cfg.depth_offset_m), rng
     )
-    center, angle, z = gq.feature_grasps(x)
+    center, angle, z = feature_grasps(x)
     d = bf16_prob_delta(
         load_model(card),
         gq.grasp_crops(depth, center, angle),
@@ -236,7 +237,7 @@ def main() -> None:
         return
     for variant in args.dtypes.split(","):
         bench_policy(gqcnn_policy(card, variant, args), variant, obs_list, args)
-    from benchbin_policies.gqcnn import default_dtype
+    from benchbin_policies.gqcnn.config import default_dtype
 
     if default_dtype() == "bf16":
         bf16_cost(card, obs_list[0])

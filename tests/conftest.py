@@ -109,7 +109,7 @@ def registered_policies(targets: dict):
 def needs_native_bf16():
     """Skips the test where the CPU has no native bf16 (AVX512-BF16 / AMX), where bf16 inference and
     training are refused (tests of that refusal patch the check, so they run everywhere)."""
-    from benchbin_policies.gqcnn import _bf16_supported
+    from benchbin_policies.gqcnn.config import _bf16_supported
 
     if not _bf16_supported():
         pytest.skip("this CPU has no native bf16 (AVX512-BF16 / AMX): bf16 is refused here")

@@ -141,10 +141,10 @@ def test_shipped_baselines_name_their_protocol(tmp_path, monkeypatch):
 def test_feature_dtype_follows_the_card_where_the_cpu_runs_it(monkeypatch):
     from pydantic import ValidationError
 
-    from benchbin_policies.gqcnn import feature_baselines as fb
+    from benchbin_policies.gqcnn import config as fb
 
     assert read_baseline_card(models.baseline("svm").resolve()).feature_model.dtype == "bf16"  # the shipped fit's
-    import benchbin_policies.gqcnn as gq
+    import benchbin_policies.gqcnn.config as gq
 
     def cpu(bf16: bool) -> None:  # the check where the card's dtype is read and where a dtype is validated
         monkeypatch.setattr(fb, "_bf16_supported", lambda: bf16)
@@ -162,7 +162,7 @@ def test_feature_dtype_follows_the_card_where_the_cpu_runs_it(monkeypatch):
 
 
 def test_an_fp32_fitted_card_stays_fp32(cards, monkeypatch):
-    from benchbin_policies.gqcnn import feature_baselines as fb
+    from benchbin_policies.gqcnn import config as fb
 
     monkeypatch.setattr(fb, "_bf16_supported", lambda: True)
     assert fb.SVMConfig.model_validate({"model": str(cards["svm", True])}).dtype == "fp32"

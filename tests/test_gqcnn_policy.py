@@ -15,7 +15,8 @@ from benchbin.policy import make_policy
 from benchbin.protocol.schema import GripperSpec
 from benchbin.types import Observation
 from benchbin.vision.crop import grasp_crops
-from benchbin_policies.gqcnn import candidate_features, feature_grasps, models
+from benchbin.planning.candidates import candidate_features, feature_grasps
+from benchbin_policies.gqcnn import models
 from benchbin.planning.cem import CEMConfig, CEMError, cross_entropy_method, elite_indices
 from benchbin_policies.gqcnn.symmetries import symmetric_q, symmetric_views
 from conftest import box_scene, plan_ok, registered_policies, write
@@ -449,7 +450,7 @@ def test_a_trial_runs_with_the_gqcnn_policy(cli, card, tmp_path):
     planned = [a for a in attempts if a["plan"] is not None]
     assert planned and all(0 <= a["q"] <= 1 and a["plan_time_s"] > 0 for a in planned)
     # the machine-dependent default (bf16 only where the CPU runs it natively) is recorded as resolved
-    from benchbin_policies.gqcnn import default_dtype
+    from benchbin_policies.gqcnn.config import default_dtype
 
     meta = json.loads((tmp_path / "run" / "run.json").read_text())
     config = meta["plugins"]["gqcnn"]["config"]

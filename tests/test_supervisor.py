@@ -134,7 +134,7 @@ def test_supervisor_is_deterministic_and_reuses_verdicts(heap_backend, monkeypat
         plans.append(sup.plan(obs))
     assert plans[0] is not None and plans[0].grasp == plans[1].grasp
     # on an unchanged state a second call judges nothing new
-    import benchbin_policies.supervisor as mod
+    import benchbin_policies.supervisor.policy as mod
 
     calls = {"n": 0}
     real = mod.judge_grasp
