@@ -115,3 +115,47 @@ def test_a_two_trial_cell_by_hand():
     counts = np.array([[2.0, 0.0], [1.0, 1.0], [0.0, 2.0]])
     np.testing.assert_allclose(ratio_replicates(*c.parts("success_rate"), counts), [1.0, 3 / 11, 4 / 20], rtol=1e-12)
     assert point_values(c)["success_rate"] == pytest.approx(3 / 11, rel=1e-12)
+
+
+def test_ap_replicates_computed_in_small_blocks_equal_the_brute_force(monkeypatch):
+    """AP replicates are computed ``BLOCK_ELEMENTS`` replicates x thresholds at a time: with a
+    block of a few replicates (the last one partial) they are still the brute force's, row for row."""
+    from benchbin.report import bootstrap
+    from benchbin.report.bootstrap import ap_replicates
+
+    c = unequal_cell()
+    b = 37
+    draws = np.random.default_rng(5).integers(0, c.n_trials, size=(b, c.n_trials))
+    want = brute_force(c, draws)["ap"]
+    counts = resample_counts(np.random.default_rng(5), c.n_trials, b)
+    full = ap_replicates(c.q, c.y, c.a_trial, counts)
+    n_thresholds = len(np.unique(c.q[c.y]))
+    monkeypatch.setattr(bootstrap, "BLOCK_ELEMENTS", 4 * n_thresholds)
+    blocked = ap_replicates(c.q, c.y, c.a_trial, counts)
+    np.testing.assert_allclose(full, want, rtol=1e-12)
+    np.testing.assert_allclose(blocked, want, rtol=1e-12)
+    monkeypatch.setattr(bootstrap, "BLOCK_ELEMENTS", 1)  # fewer elements than thresholds: one replicate a block
+    np.testing.assert_allclose(ap_replicates(c.q, c.y, c.a_trial, counts), want, rtol=1e-12)
+
+
+def test_one_trial_gives_no_intervals_and_an_undefined_ap_gives_none():
+    """One trial says nothing about the spread between heaps: every interval is None. With no
+    successful scored attempt AP is undefined: its interval is None, the ratios' are the brute
+    force's percentiles."""
+    c = unequal_cell()
+    one = Cell(
+        "run", "c", "p", "p", np.arange(1), c.executed[:1], c.successes[:1], c.plan_s[:1], c.n0[:1], c.removed[:1],
+        CYCLE, c.q[: int(c.executed[0])], c.y[: int(c.executed[0])], c.a_trial[: int(c.executed[0])],
+    )  # fmt: skip
+    assert cell_intervals(one, 200, np.random.default_rng(0)) == {m: None for m in (*RATIO_METRICS, "ap")}
+    no_pos = Cell(
+        "run", "c", "p", "p", c.seeds, c.executed, c.successes, c.plan_s, c.n0, c.removed, CYCLE, c.q,
+        np.zeros_like(c.y), c.a_trial,
+    )  # fmt: skip
+    b = 300
+    draws = np.random.default_rng(2).integers(0, c.n_trials, size=(b, c.n_trials))
+    want = brute_force(c, draws)
+    got = cell_intervals(no_pos, b, np.random.default_rng(2))
+    assert got["ap"] is None and point_values(no_pos)["ap"] is None
+    for m in RATIO_METRICS:
+        assert got[m] == pytest.approx(percentile_interval(want[m]), rel=1e-9), m

@@ -7,8 +7,10 @@ rotation's sigma shows only here."""
 
 import numpy as np
 import pytest
+from scipy import stats
+from scipy.spatial.transform import Rotation
 
-from benchbin.grasping.robust import UncertaintyConfig, perturbed_grasps
+from benchbin.grasping.robust import UncertaintyConfig, perturbed_grasps, rotations, sample_friction
 
 N = 4000
 SIGMAS = (
@@ -80,3 +82,47 @@ def test_the_gripper_sigmas_at_their_defaults_both_take_effect_at_their_own_size
         assert (c - CENTER).std(axis=0) == pytest.approx([0.001 * t_scale] * 3, rel=0.05)
         rms = np.sqrt(np.mean(_angle(a, np.tile(AXIS, (N, 1))) ** 2))
         assert rms == pytest.approx(np.sqrt(2) * 0.001 * r_scale, rel=0.05)
+
+
+def test_rotations_are_scipys_rotation_vectors():
+    """Rodrigues' formula against ``scipy.spatial.transform.Rotation.from_rotvec``: small and large
+    angles (beyond pi), along the axes and in general directions, and the zero vector (identity)."""
+    rng = np.random.default_rng(3)
+    omega = np.concatenate(
+        [
+            np.zeros((1, 3)),
+            np.eye(3) * 0.7,
+            -np.eye(3) * 2.5,
+            rng.normal(0, 0.01, (20, 3)),
+            rng.normal(0, 1.5, (40, 3)),
+        ]
+    )
+    np.testing.assert_allclose(rotations(omega), Rotation.from_rotvec(omega).as_matrix(), atol=1e-12)
+
+
+def test_truncated_friction_draws_are_scipys_truncated_normal():
+    """``truncate``: N(mean, sigma) redrawn outside [0, 1] is the normal truncated to [0, 1]
+    (Kolmogorov-Smirnov against ``scipy.stats.truncnorm``), for means inside, near and beyond
+    the bounds; with sigma 0, the mean clipped to [0, 1]."""
+    rng = np.random.default_rng(8)
+    for mean, sigma in ((0.5, 0.1), (0.05, 0.2), (0.9, 0.3), (1.1, 0.25)):
+        d = sample_friction(rng, mean, sigma, 20_000, "truncate")
+        assert d.shape == (20_000,) and 0 <= d.min() and d.max() <= 1
+        ref = stats.truncnorm((0 - mean) / sigma, (1 - mean) / sigma, loc=mean, scale=sigma)
+        assert stats.kstest(d, ref.cdf).pvalue > 1e-3, (mean, sigma)
+    for mean, want in ((0.4, 0.4), (1.3, 1.0), (-0.2, 0.0)):
+        assert sample_friction(rng, mean, 0.0, 4, "truncate").tolist() == [want] * 4
+    assert sample_friction(rng, 0.4, 0.0, 2, "clip").tolist() == [0.4, 0.4]
+
+
+def test_clipped_friction_draws_are_a_normal_with_its_negative_part_at_zero():
+    """``clip``: max(N(mean, sigma), 0): P(0) = Phi(-mean / sigma), and above 0 the draws are the
+    normal's (KS against the normal truncated to [0, inf)); nothing is capped at 1."""
+    rng = np.random.default_rng(9)
+    mean, sigma = 0.3, 0.4
+    d = sample_friction(rng, mean, sigma, 40_000, "clip")
+    p0 = stats.norm.cdf(-mean / sigma)
+    assert (d == 0).mean() == pytest.approx(p0, abs=4 * np.sqrt(p0 * (1 - p0) / len(d)))
+    pos = stats.truncnorm(-mean / sigma, np.inf, loc=mean, scale=sigma)
+    assert stats.kstest(d[d > 0], pos.cdf).pvalue > 1e-3
+    assert d.max() > 1.0
