@@ -10,7 +10,14 @@ import pytest
 from scipy.spatial import ConvexHull
 
 from benchbin.grasping import wrench
-from benchbin.grasping.wrench import MetricConfig, epsilon, epsilon_of_wrenches, grasp_wrenches, tangent_basis
+from benchbin.grasping.wrench import (
+    MetricConfig,
+    axis_in_cones,
+    epsilon,
+    epsilon_of_wrenches,
+    grasp_wrenches,
+    tangent_basis,
+)
 
 
 def _reference_wrenches(p, n, mu, cfg):
@@ -210,3 +217,59 @@ def test_without_scipys_private_qhull_the_convex_hull_path_gives_the_same_epsilo
     (p, n), mu = _off_centre_grasps(rng, 1)[0], 0.7
     want = _reference_epsilon(_reference_wrenches(p, n, mu, MetricConfig()))
     assert epsilon(p[None], n[None], np.array([mu]), MetricConfig())[0] == pytest.approx(want, rel=1e-9)
+
+
+def _box_corners():
+    lo = np.array([0.3, 1.0, 2.0, 0.7, 1.5, 4.0])
+    hi = np.array([0.9, 0.5, 3.0, 2.0, 1.1, 0.8])
+    return lo, hi, np.array(np.meshgrid(*[[-a, b] for a, b in zip(lo, hi)], indexing="ij")).reshape(6, -1).T
+
+
+def test_a_nearly_degenerate_full_rank_set_is_joggled_to_its_nearest_face():
+    """The 6-D box's corners plus 30 points on each of its 12 faces, each moved by ~1e-12: Qhull
+    without premerging gives up on the (nearly) coplanar points, the set spans 6 dimensions, and the
+    joggled hull still finds the nearest face at 0.3 (the box's closed form)."""
+    lo, hi, corners = _box_corners()
+    rng = np.random.default_rng(0)
+    pts = [corners]
+    for k in range(6):
+        for val in (-lo[k], hi[k]):
+            p = rng.uniform(-lo, hi, (30, 6))
+            p[:, k] = val
+            pts.append(p + rng.normal(0, 1e-12, p.shape))
+    w = np.concatenate(pts)
+    assert epsilon_of_wrenches(w) == pytest.approx(0.3, rel=1e-6)
+
+
+def test_wrenches_spanning_fewer_than_six_dimensions_give_zero():
+    """No 6-D ball fits in a hull that lies in a 5-D subspace, however large it is there."""
+    rng = np.random.default_rng(1)
+    basis = np.linalg.qr(rng.normal(size=(6, 5)))[0]  # an orthonormal 5-D subspace
+    w = rng.normal(0, 1, (60, 5)) @ basis.T
+    assert np.linalg.matrix_rank(w) == 5
+    assert epsilon_of_wrenches(w) == 0.0
+    assert epsilon_of_wrenches(np.concatenate([w, -w])) == 0.0
+
+
+def test_axis_in_cones_is_the_angle_between_the_contact_line_and_each_normal():
+    """The closed form: the line between the contacts lies in contact i's cone when its angle to
+    the inward normal is at most arctan(mu); vectorised over any leading shape."""
+    rng = np.random.default_rng(4)
+    shape = (3, 50)
+    p1 = rng.normal(0, 0.02, shape + (3,))
+    p2 = p1 + np.array([0.05, 0.0, 0.0]) + rng.normal(0, 0.01, shape + (3,))
+    n1 = np.array([1.0, 0, 0]) + rng.normal(0, 0.5, shape + (3,))
+    n1 /= np.linalg.norm(n1, axis=-1, keepdims=True)
+    n2 = np.array([-1.0, 0, 0]) + rng.normal(0, 0.5, shape + (3,))
+    n2 /= np.linalg.norm(n2, axis=-1, keepdims=True)
+    mu = rng.uniform(0.1, 1.2, shape)
+    line = (p2 - p1) / np.linalg.norm(p2 - p1, axis=-1, keepdims=True)
+    a1 = np.arccos(np.clip(np.sum(line * n1, axis=-1), -1, 1))
+    a2 = np.arccos(np.clip(np.sum(-line * n2, axis=-1), -1, 1))
+    want = (a1 <= np.arctan(mu)) & (a2 <= np.arctan(mu))
+    got = axis_in_cones(p1, n1, p2, n2, mu)
+    assert got.shape == shape and 0.2 < want.mean() < 0.8
+    assert np.array_equal(got, want)
+    flat = axis_in_cones(p1[0], n1[0], p2[0], n2[0], mu[0])
+    assert np.array_equal(flat, want[0])
+    assert not axis_in_cones(p1[0, :1], n1[0, :1], p1[0, :1], n2[0, :1], mu[0, :1]).any()  # one point: no line
