@@ -26,11 +26,8 @@ uninterrupted run, provided the generator feeds the remaining jobs in the same o
 from __future__ import annotations
 
 import errno
-import hashlib
 import json
-import os
 import shutil
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
@@ -39,264 +36,28 @@ import numpy as np
 from ..cache import atomic_write
 from ..errors import DatasetError
 from ..results.resume import resume_mismatch
+from .index_table import index_bytes
+from .job_check import PendingJob, check_job
+from .layout import ARRAYS, FORMAT, INDEX, MANIFEST, MARKER, REQUIRED_COLUMNS, RESERVED_COLUMNS, SHARDS, read_manifest
+from .shard_files import fsync_dir, write_bytes, write_npy
+from .shards import Shard, counts_of, scan_shards
 
-FORMAT = 1
-MANIFEST = "manifest.json"
-SHARDS = "shards"
-MARKER = "commit.json"
-INDEX = "index.parquet"
-
-#: the per-datapoint arrays, their dtype and per-datapoint shape (``None``: the crop shape,
-#: fixed by the first job with datapoints)
-ARRAYS: dict[str, np.dtype] = {
-    "crops": np.dtype(np.float32),
-    "depth_m": np.dtype(np.float32),
-    "robust_epsilon": np.dtype(np.float32),
-    "label": np.dtype(np.uint8),
-}
-#: index columns every job must give (and their stored type)
-REQUIRED_COLUMNS = {"object": "str", "image_id": "int64"}
-#: index columns the writer fills itself: a generator may not pass these
-RESERVED_COLUMNS = ("job", "label", "robust_epsilon", "row", "shard", "crops", "depth_m")
-
-
-# -- atomic files ----------------------------------------------------------------------------------
-def _fsync_dir(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def _atomic_write(path: Path, fill: Callable) -> None:
-    atomic_write(path, fill)
-
-
-class _HashingFile:
-    """A write-only wrapper that counts and hashes what goes through it."""
-
-    def __init__(self, f):
-        self.f, self.sha, self.size = f, hashlib.sha256(), 0
-
-    def write(self, data) -> int:
-        mv = memoryview(data).cast("B")
-        self.sha.update(mv)
-        self.size += len(mv)
-        return self.f.write(mv)
-
-
-def _write_npy(path: Path, dtype: np.dtype, item_shape: tuple, chunks: list[np.ndarray]) -> dict:
-    """One ``.npy`` file from consecutive ``chunks`` (no concatenated copy); returns size and sha256."""
-    n = sum(len(c) for c in chunks)
-    info = {}
-
-    def fill(f):
-        h = _HashingFile(f)
-        np.lib.format.write_array_header_1_0(
-            h, {"descr": np.lib.format.dtype_to_descr(dtype), "fortran_order": False, "shape": (n, *item_shape)}
-        )
-        for c in chunks:
-            if len(c):
-                h.write(np.ascontiguousarray(c, dtype=dtype))
-        info.update(bytes=h.size, sha256=h.sha.hexdigest())
-
-    _atomic_write(path, fill)
-    return info
-
-
-def _write_bytes(path: Path, data: bytes) -> dict:
-    _atomic_write(path, lambda f: f.write(data))
-    return {"bytes": len(data), "sha256": hashlib.sha256(data).hexdigest()}
-
-
-# -- reading the layout (shared with the reader) ---------------------------------------------------
-def read_manifest(path: Path) -> dict:
-    """The manifest of dataset folder ``path``, its format checked."""
-    path = Path(path)
-    f = path / MANIFEST
-    if not path.exists():
-        raise DatasetError(f"{path}: dataset folder not found")
-    if not path.is_dir():
-        raise DatasetError(f"{path}: not a dataset folder (it is a file)")
-    if not f.exists():
-        raise DatasetError(f"{path}: not a dataset folder (no {MANIFEST})")
-    try:
-        manifest = json.loads(f.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise DatasetError(f"{f}: corrupt ({exc})") from None
-    if not isinstance(manifest, dict) or "format" not in manifest:
-        raise DatasetError(f"{f}: not a dataset manifest (no 'format' field)")
-    if manifest["format"] != FORMAT:
-        raise DatasetError(
-            f"{f}: format {manifest['format']!r}, but this benchbin reads format {FORMAT}; "
-            f"regenerate the dataset with this version (or use the benchbin that wrote it)"
-        )
-    for key in ("kind", "meta", "counts"):
-        if key not in manifest:
-            raise DatasetError(f"{f}: field '{key}' missing")
-    return manifest
-
-
-@dataclass
-class Shard:
-    """One committed shard, as its marker describes it."""
-
-    number: int
-    path: Path
-    datapoints: int
-    positives: int
-    jobs: list[tuple[str, int]]
-    truncated: str | None
-    columns: dict[str, str] | None  # name -> stored type, once a job with datapoints fixed them
-    column_names: list[str] | None
-    crop_shape: tuple[int, int] | None
-    files: dict[str, dict] = field(default_factory=dict)
-
-
-def _shard_from_marker(folder: Path) -> Shard:
-    f = folder / MARKER
-    try:
-        m = json.loads(f.read_text())
-        shard = Shard(
-            number=int(m["shard"]),
-            path=folder,
-            datapoints=int(m["datapoints"]),
-            positives=int(m["positives"]),
-            jobs=[(str(k), int(n)) for k, n in m["jobs"]],
-            truncated=m.get("truncated"),
-            columns=m.get("columns"),
-            column_names=m.get("column_names"),
-            crop_shape=tuple(m["crop_shape"]) if m.get("crop_shape") else None,
-            files=m["files"],
-        )
-    except (OSError, json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError, ValueError) as exc:
-        raise DatasetError(f"{f}: corrupt commit marker ({type(exc).__name__}: {exc})") from None
-    if shard.number != int(folder.name):
-        raise DatasetError(f"{f}: marker says shard {shard.number}, but the folder is {folder.name}")
-    if sum(n for _, n in shard.jobs) != shard.datapoints:
-        raise DatasetError(
-            f"{f}: job counts add up to {sum(n for _, n in shard.jobs)}, not the marker's datapoints {shard.datapoints}"
-        )
-    for name in (*ARRAYS, INDEX):
-        fname = name if name == INDEX else f"{name}.npy"
-        p = folder / fname
-        if fname not in shard.files:
-            raise DatasetError(f"{f}: no entry for {fname}")
-        if not p.exists():
-            raise DatasetError(f"{p}: missing (shard {folder.name} is committed)")
-        size = p.stat().st_size
-        if size != shard.files[fname]["bytes"]:
-            raise DatasetError(
-                f"{p}: {size} bytes, but the commit marker says {shard.files[fname]['bytes']} "
-                f"(truncated or overwritten)"
-            )
-    return shard
-
-
-def scan_shards(path: Path) -> tuple[list[Shard], list[Path]]:
-    """(committed shards in order, uncommitted leftovers) of dataset folder ``path``."""
-    root = Path(path) / SHARDS
-    if not root.exists():
-        return [], []
-    committed, leftovers = [], []
-    for folder in sorted(root.iterdir()):
-        if not (folder.is_dir() and folder.name.isdigit()):
-            leftovers.append(folder)  # temporary files of an interrupted write
-        elif (folder / MARKER).exists():
-            committed.append(_shard_from_marker(folder))
-        else:
-            leftovers.append(folder)
-    for i, s in enumerate(committed):
-        if s.number != i:
-            raise DatasetError(
-                f"{root}: shard {i:05d} is missing (found {s.path.name} instead); "
-                f"the dataset was edited by hand or lost files"
-            )
-    return committed, leftovers
-
-
-def counts_of(shards: list[Shard]) -> dict:
-    n = sum(s.datapoints for s in shards)
-    pos = sum(s.positives for s in shards)
-    return {
-        "datapoints": n,
-        "positives": pos,
-        "positive_rate": pos / n if n else None,
-        "shards": len(shards),
-        "jobs": sum(len(s.jobs) for s in shards),
-    }
-
-
-# -- validating one job ----------------------------------------------------------------------------
-def _column_type(name: str, values: np.ndarray, job: str) -> str:
-    kind = values.dtype.kind
-    if kind == "b":
-        return "bool"
-    if kind in "iu":
-        return "int64"
-    if kind == "f":
-        return "float64"
-    if kind in "US":
-        return "str"
-    if kind == "O" and all(isinstance(v, str) for v in values):
-        return "str"
-    raise DatasetError(
-        f"job {job!r}: column {name!r}: values must be scalars (bool, int, float or str), got dtype {values.dtype}"
-    )
-
-
-def _as_column(name: str, values, job: str, n: int, want: str | None, why: str) -> tuple[np.ndarray, str]:
-    arr = np.asarray(values)
-    if arr.ndim != 1:
-        raise DatasetError(f"job {job!r}: column {name!r}: expected a flat list of {n} scalars, got shape {arr.shape}")
-    if len(arr) != n:
-        raise DatasetError(f"job {job!r}: column {name!r} has {len(arr)} values, but the job has {n} datapoints")
-    if n == 0:
-        return arr, want or ""
-    got = _column_type(name, arr, job)
-    if want and got != want and not (want == "float64" and got == "int64"):
-        raise DatasetError(f"job {job!r}: column {name!r} holds {got} values, but {why} {want}")
-    typ = want or got
-    if typ == "str":
-        return arr.astype(str).astype(object), typ
-    if typ == "float64" and not np.isfinite(arr.astype(np.float64)).all():
-        raise DatasetError(f"job {job!r}: column {name!r} has non-finite values")
-    return arr.astype(typ), typ
-
-
-def _check_array(name: str, values, job: str, crop_shape: tuple | None) -> np.ndarray:
-    arr = np.asarray(values)
-    if name == "crops":
-        if arr.ndim != 3:
-            raise DatasetError(f"job {job!r}: array 'crops': expected shape (n, H, W), got {arr.shape}")
-        if crop_shape is not None and len(arr) and arr.shape[1:] != crop_shape:
-            raise DatasetError(
-                f"job {job!r}: array 'crops': crops are {arr.shape[1]} x {arr.shape[2]}, but the "
-                f"dataset's are {crop_shape[0]} x {crop_shape[1]}"
-            )
-    elif arr.ndim != 1:
-        raise DatasetError(f"job {job!r}: array {name!r}: expected shape (n,), got {arr.shape}")
-    if arr.dtype.kind not in "biuf":
-        raise DatasetError(f"job {job!r}: array {name!r}: expected numbers, got dtype {arr.dtype}")
-    if name == "label":
-        bad = ~np.isin(arr, (0, 1))
-        if bad.any():
-            raise DatasetError(f"job {job!r}: array 'label': labels must be 0 or 1 (got {arr[bad][0].item()!r})")
-        return arr.astype(np.uint8)
-    out = arr.astype(np.float32)  # always a copy: the caller may reuse its buffers
-    if not np.isfinite(out).all():
-        raise DatasetError(f"job {job!r}: array {name!r} has non-finite values (NaN or inf)")
-    return out
-
-
-# -- the writer ------------------------------------------------------------------------------------
-@dataclass
-class _Pending:
-    key: str
-    arrays: dict[str, np.ndarray]
-    columns: dict[str, np.ndarray]
-    n: int
+# the names of the format, its manifest and its shards, importable from here as before the split
+__all__ = [
+    "ARRAYS",
+    "FORMAT",
+    "INDEX",
+    "MANIFEST",
+    "MARKER",
+    "REQUIRED_COLUMNS",
+    "RESERVED_COLUMNS",
+    "SHARDS",
+    "DatasetWriter",
+    "Shard",
+    "counts_of",
+    "read_manifest",
+    "scan_shards",
+]
 
 
 class DatasetWriter:
@@ -314,7 +75,7 @@ class DatasetWriter:
         self.shard_size: int = manifest["shard_size"]
         self.max_datapoints: int | None = manifest["max_datapoints"]
         self._committed_jobs: set[str] = {k for s in shards for k, _ in s.jobs}
-        self._pending: list[_Pending] = []
+        self._pending: list[PendingJob] = []
         self._pending_n = 0
         self._next_shard = len(shards)
         self._counts = counts_of(shards)
@@ -374,7 +135,7 @@ class DatasetWriter:
         }
         try:
             (path / SHARDS).mkdir(parents=True, exist_ok=True)
-            _fsync_dir(path)
+            fsync_dir(path)
         except OSError as exc:
             raise DatasetError(f"{path}: cannot create the dataset folder ({exc.strerror or exc})") from None
         writer = cls(path, manifest, [])
@@ -445,7 +206,7 @@ class DatasetWriter:
         pending = self._validate(job_key, arrays, columns)
         if self.max_datapoints is not None and self._total + pending.n > self.max_datapoints:
             keep = self.max_datapoints - self._total
-            pending = _Pending(
+            pending = PendingJob(
                 job_key,
                 {k: v[:keep] for k, v in pending.arrays.items()},
                 {k: v[:keep] for k, v in pending.columns.items()},
@@ -485,53 +246,18 @@ class DatasetWriter:
                 f"{self.path}: the dataset writer stopped after an earlier error ({self._broken}); rerun with --resume"
             )
 
-    def _validate(self, job: str, arrays: dict, columns: dict) -> _Pending:
-        if not isinstance(arrays, dict) or set(arrays) != set(ARRAYS):
-            got = sorted(arrays) if isinstance(arrays, dict) else type(arrays).__name__
-            raise DatasetError(f"job {job!r}: arrays must be exactly {sorted(ARRAYS)} (got {got})")
-        checked = {name: _check_array(name, arrays[name], job, self._crop_shape) for name in ARRAYS}
-        n = len(checked["crops"])
-        for name, arr in checked.items():
-            if len(arr) != n:
-                raise DatasetError(f"job {job!r}: array {name!r} has {len(arr)} rows, but 'crops' has {n}")
-        if not isinstance(columns, dict):
-            raise DatasetError(
-                f"job {job!r}: columns must be a dict of equal-length lists (got {type(columns).__name__})"
-            )
-        for name in columns:
-            if name in RESERVED_COLUMNS:
-                raise DatasetError(f"job {job!r}: column {name!r} is reserved (the writer fills it)")
-            if not (isinstance(name, str) and name.isidentifier()):
-                raise DatasetError(f"job {job!r}: column name {name!r} must be an identifier")
-        for name in REQUIRED_COLUMNS:
-            if name not in columns:
-                raise DatasetError(f"job {job!r}: column {name!r} missing (every datapoint needs one)")
-        if self._column_names is not None and set(columns) != self._column_names:
-            extra = sorted(set(columns) - self._column_names)
-            missing = sorted(self._column_names - set(columns))
-            what = f"column {extra[0]!r} is new" if extra else f"column {missing[0]!r} missing"
-            raise DatasetError(
-                f"job {job!r}: {what}; every job of a dataset gives the same columns "
-                f"({', '.join(sorted(self._column_names))})"
-            )
-        known = self._columns or {}
-        cols, types = {}, {}
-        for name in columns:
-            if name in REQUIRED_COLUMNS:
-                want, why = REQUIRED_COLUMNS[name], "the dataset format needs"
-            else:
-                want, why = known.get(name), "earlier jobs gave"
-            cols[name], types[name] = _as_column(name, columns[name], job, n, want, why)
-        if n:
+    def _validate(self, job: str, arrays: dict, columns: dict) -> PendingJob:
+        pending, types = check_job(job, arrays, columns, self._crop_shape, self._column_names, self._columns)
+        if pending.n:
             if self._columns is None:
                 self._columns = {k: types[k] for k in sorted(columns)}
                 self.manifest["columns"] = self._columns
             if self._crop_shape is None:
-                self._crop_shape = tuple(checked["crops"].shape[1:])
+                self._crop_shape = tuple(pending.arrays["crops"].shape[1:])
                 self.manifest["crop_shape"] = list(self._crop_shape)
         if self._column_names is None:
             self._column_names = set(columns)
-        return _Pending(job, checked, cols, n)
+        return pending
 
     def _write_error(self, path: Path, exc: OSError) -> DatasetError:
         reason = "no space left on device" if exc.errno == errno.ENOSPC else (exc.strerror or str(exc))
@@ -555,14 +281,14 @@ class DatasetWriter:
         current = folder
         try:
             folder.mkdir()
-            _fsync_dir(folder.parent)
+            fsync_dir(folder.parent)
             files = {}
             for name, dtype in ARRAYS.items():
                 current = folder / f"{name}.npy"
                 item = tuple(self._crop_shape or (0, 0)) if name == "crops" else ()
-                files[current.name] = _write_npy(current, dtype, item, [p.arrays[name] for p in self._pending])
+                files[current.name] = write_npy(current, dtype, item, [p.arrays[name] for p in self._pending])
             current = folder / INDEX
-            files[INDEX] = _write_bytes(current, self._index_bytes())
+            files[INDEX] = write_bytes(current, index_bytes(self._pending, self._column_names, self._columns))
             marker = {
                 "shard": self._next_shard,
                 "datapoints": self._pending_n,
@@ -576,7 +302,7 @@ class DatasetWriter:
             }
             current = folder / MARKER
             _write_marker(folder, marker)
-            _fsync_dir(folder)
+            fsync_dir(folder)
         except OSError as exc:
             shutil.rmtree(folder, ignore_errors=True)  # never committed: resume would delete it anyway
             raise self._write_error(current, exc) from None
@@ -594,58 +320,12 @@ class DatasetWriter:
         self._next_shard += 1
         self._guarded(self.path / MANIFEST, self._write_manifest)
 
-    def _index_bytes(self) -> bytes:
-        import pandas as pd
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-
-        names = sorted(self._column_names or ())
-        data: dict[str, np.ndarray] = {}
-        for name in names:
-            parts = [p.columns[name] for p in self._pending if p.n]
-            typ = (self._columns or {}).get(name)
-            if parts:
-                data[name] = np.concatenate(parts)
-            else:
-                data[name] = np.empty(0, dtype=object if typ in (None, "str") else typ)
-        jobs = (
-            np.concatenate([np.full(p.n, p.key, dtype=object) for p in self._pending])
-            if self._pending
-            else np.empty(0, dtype=object)
-        )
-        label = np.concatenate([p.arrays["label"] for p in self._pending])
-        eps = np.concatenate([p.arrays["robust_epsilon"] for p in self._pending])
-        ordered = {
-            "object": data.pop("object"),
-            "image_id": data.pop("image_id"),
-            "job": jobs,
-            "label": label,
-            "robust_epsilon": eps,
-            **data,
-        }
-        schema_types = {"str": pa.string(), "int64": pa.int64(), "float64": pa.float64(), "bool": pa.bool_()}
-        fields = []
-        for name, values in ordered.items():
-            if name == "job":
-                typ = pa.string()
-            elif name == "label":
-                typ = pa.uint8()
-            elif name == "robust_epsilon":
-                typ = pa.float32()
-            else:
-                typ = schema_types.get((self._columns or {}).get(name) or REQUIRED_COLUMNS.get(name, "str"))
-            fields.append(pa.field(name, typ))
-        table = pa.Table.from_pandas(pd.DataFrame(ordered), schema=pa.schema(fields), preserve_index=False)
-        sink = pa.BufferOutputStream()
-        pq.write_table(table, sink)
-        return sink.getvalue().to_pybytes()
-
     def _write_manifest(self) -> None:
         self.manifest["counts"] = dict(self._counts)
         text = json.dumps(self.manifest, indent=2, allow_nan=False)
-        _atomic_write(self.path / MANIFEST, lambda f: f.write(text.encode()))
+        atomic_write(self.path / MANIFEST, lambda f: f.write(text.encode()))
 
 
 def _write_marker(folder: Path, marker: dict) -> None:
     """The commit marker, written last: from here on the shard exists."""
-    _write_bytes(folder / MARKER, json.dumps(marker, indent=1).encode())
+    write_bytes(folder / MARKER, json.dumps(marker, indent=1).encode())
