@@ -6,7 +6,6 @@ import re
 import shutil
 import subprocess
 import sys
-import types
 
 import numpy as np
 import pytest
@@ -290,25 +289,40 @@ def test_import_benchbin_stays_light():
     assert out.split() == ["False", "False"]
 
 
-def test_sequential_section_is_included_when_the_module_gives_one(cli, run_ab, tmp_path, monkeypatch):
-    seen = []
-
-    def sequential_markdown(run):
-        seen.append(run.meta["name"])
-        return "## Sequential comparison\n\nStopped early: 6 of at most 20 trials."
-
-    monkeypatch.setitem(
-        sys.modules,
-        "benchbin.report.sequential_section",
-        types.SimpleNamespace(sequential_markdown=sequential_markdown),
-    )
-    code, out, err = cli("report", run_ab, "--out", tmp_path / "rep", "--bootstrap", 100)
-    assert code == 0 and seen == ["synthetic"]
+def test_sequential_section_is_included_for_a_sequential_run(cli, tmp_path):
+    run = make_run(tmp_path / "r", {"a": 0.4, "b": 0.7}, conditions=(("heap5", 5, 3),))
+    meta = json.loads((run / "run.json").read_text())
+    pair = {"condition": "heap5", "policy": "b", "reference": "a", "trials": 3, "max_trials": 10}
+    pair |= {"decision": "policy_better", "stopped_by": "threshold", "crossed_at": 3, "e_value": 25.0}
+    pair |= {"mean_difference": 0.2, "ci": [0.05, 0.4], "fixed_design_trials": 12}
+    meta["sequential"] = {
+        "trials_run": 3,
+        "trials_max": 10,
+        "finished": True,
+        "rounds": 2,
+        "round_size": 2,
+        "margin": None,
+        "reference": "a",
+        "metric": "percent_cleared",
+        "test": "a betting e-process",
+        "alpha": 0.05,
+        "alpha_per_pair": 0.05,
+        "threshold": 20.0,
+        "fixed_design_power": 0.8,
+        "pairs": [pair],
+    }
+    (run / "run.json").write_text(json.dumps(meta))
+    code, out, err = cli("report", run, "--out", tmp_path / "rep", "--bootstrap", 100)
+    md = (tmp_path / "rep" / "report.md").read_text()
+    assert code == 0 and "## Sequential comparison\n\nStopped early: 3 of at most 10 trials were run (30 %)." in md
+    assert "on the per-trial fraction of the heap cleared by a betting e-process" in md  # the registry's words
     assert (
-        "## Sequential comparison\n\nStopped early: 6 of at most 20 trials."
-        in (tmp_path / "rep" / "report.md").read_text()
+        "| heap5 | b | a | 3 of 10 | b better (threshold crossed at trial 3) | 25 | +0.20 [+0.05, +0.40] | 12 |" in md
     )
+    assert md.index("## Details") < md.index("## Figures") < md.index("## Sequential comparison")
     assert "<h2>Sequential comparison</h2>" in (tmp_path / "rep" / "report.html").read_text()
+    code, out, err = cli("report", make_run(tmp_path / "f", {"a": 0.5}), "--out", tmp_path / "rep2")
+    assert code == 0 and "Sequential" not in (tmp_path / "rep2" / "report.md").read_text()
 
 
 def test_under_powered_comparisons_are_flagged(cli, tmp_path):
@@ -463,3 +477,26 @@ def test_an_absent_setting_reads_as_its_value_of_before():
         legacy_value(p) is MISSING
         for p in ("stop.max_attempts", "backend.params.close_stop", "policies.0.name", "no.such.path")
     )
+
+
+def test_a_report_is_its_sections_in_order(run_ab, tmp_path):
+    from benchbin.report.build import ReportOptions, build_report
+    from benchbin.report.html import markdown_to_html
+    from benchbin.report.sections import SECTIONS
+
+    rep = build_report([run_ab], ReportOptions(bootstrap=100, permutations=100))
+    titles = [s.title for s in rep.shown]
+    assert titles == ["Runs", "Results", "Comparisons", "Details", "Success by attempt history", "Figures"]
+    assert [s for s in SECTIONS if s.applies(rep.context)] == list(rep.shown)
+    assert rep.markdown == "\n".join(s.markdown(rep.context) for s in rep.shown)
+    assert rep.html() == markdown_to_html(rep.markdown, rep.figures, rep.title)  # section by section = whole page
+    assert list(rep.payload()) == ["rows", "comparisons", "runs", "history"]
+    d = tmp_path / "cls"
+    d.mkdir()
+    meta = {"name": "t1", "kind": "classification", "dataset": "data", "val_datapoints": 10, "protocol": {}}
+    row = {"label": "SVM", "kind": "svm", "accuracy": 0.9, "ap": 0.5, "paper_accuracy": None, "paper_ap": None}
+    (d / "classification.json").write_text(json.dumps({"meta": meta, "rows": [row]}))
+    (d / "run.json").write_text(json.dumps(meta))
+    rep = build_report([d], ReportOptions(bootstrap=100, permutations=100))
+    assert [s.title for s in rep.shown] == ["Runs", "Table 1: grasp classifiers"]
+    assert list(rep.payload()) == ["rows", "comparisons", "runs", "classification"] and rep.payload()["rows"] == []

@@ -13,27 +13,25 @@ from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import InputError, ResultsError
+from ..errors import InputError
 from .agreement import agreement_rows
 from .bootstrap import cell_intervals
 from .cells import build_cells
-from .compare import compare_cells
-from .diff import protocol_differences
+from .classification_section import ClassificationSection, classification_rows
 from .clutter import clutter_markdown, clutter_rows, wants_clutter
-from .history import history_rows, wants_history
+from .compare import compare_cells
+from .history import history_rows
+from .html import html_page
 from .metric_registry import REGISTRY
-from .paper import PAPER_TABLES, PAPER_TITLES, paper_row_name, paper_values
+from .metrics import summarise
+from .paper import PAPER_TABLES, paper_row_name, paper_values
+from .section import ReportContext, Section
+from .sections import FIGURE_CAPTIONS, PAYLOAD_ORDER, SECTIONS
 from .stats import holm, seeded_rng, wilson
-from .tables import (
-    agreement_table,
-    comparisons_table,
-    detail_table,
-    differences_table,
-    history_table,
-    results_table,
-    table1,
-    to_markdown,
-)
+
+# FIGURE_CAPTIONS moved to sections.py (the figures section): tests and users import it from here
+__all__ = ["FIGURE_CAPTIONS", "Report", "ReportOptions", "build_report", "policy_labels", "unique_run_names"]
+__all__ += ["write_report"]
 
 
 @dataclass
@@ -60,34 +58,23 @@ class Report:
     clutter: list[dict] = field(default_factory=list)  # GSR/DR rows (benchbin/report/clutter.py)
     clutter_markdown: str | None = None  # their section of report.md (None without clutter rows)
     history: list[dict] = field(default_factory=list)  # success by attempt history (benchbin/report/history.py)
+    json: dict = field(default_factory=dict, repr=False)  # what every section adds to the JSON
+    context: ReportContext | None = field(default=None, repr=False)  # what the sections rendered from
+    shown: tuple[Section, ...] = field(default=(), repr=False)  # the sections shown, in order
 
     def payload(self) -> dict:
-        out = {"rows": self.rows, "comparisons": self.comparisons, "runs": self.runs}
-        if self.history:
-            out["history"] = self.history
-        if self.clutter:
-            out["clutter"] = self.clutter
-        if self.classification:
-            out["classification"] = self.classification
-        return out
+        return self.json
 
     def html(self) -> str:
-        from .html import markdown_to_html
-
-        return markdown_to_html(self.markdown, self.figures, self.title)
+        return html_page(self.title, [block for s in self.shown for block in s.html(self.context)])
 
 
 def _open(path: Path):
-    from ..learn.classification import read_classification
+    # frames pulls in pandas: imported when a report is built, so `import benchbin` stays light
     from ..results.frames import load_run
 
-    if (path / "classification.json").exists():
-        res = read_classification(path)
-        for key in ("meta", "rows"):
-            if key not in res:
-                raise ResultsError(f"{path / 'classification.json'}: field {key!r} is missing")
-        return "classification", res
-    return "trials", load_run(path)
+    res = ClassificationSection.read(path)
+    return ("classification", res) if res is not None else ("trials", load_run(path))
 
 
 def unique_run_names(names: list[str], paths: list[Path]) -> list[str]:
@@ -153,29 +140,9 @@ def _paper(run, row: dict) -> tuple[dict | None, str | None]:
     return values, name if values is not None else None
 
 
-def _sequential_sections(runs) -> list[str]:
-    """The sequential-trials section of each run that has one (benchbin.report.sequential_section,
-    when installed: ``sequential_markdown(run) -> str | None`` with ``run`` a frames.Run)."""
-    try:
-        from .sequential_section import sequential_markdown
-    except ImportError:
-        return []
-    return [text for run in runs if (text := sequential_markdown(run))]
-
-
 def _wilson(row: dict, k: str, n: str) -> list[float] | None:
     w = wilson(row[k], row[n])
     return None if w is None else list(w)
-
-
-def _classification_rows(res: dict, name: str) -> list[dict]:
-    n = res["meta"].get("val_datapoints")
-    out = []
-    for r in res["rows"]:
-        acc = r.get("accuracy")
-        ci = wilson(round(acc * n), n) if acc is not None and n else None
-        out.append({**r, "run": name, "accuracy_wilson": None if ci is None else list(ci)})
-    return out
 
 
 def build_report(paths: list[str | Path], options: ReportOptions | None = None) -> Report:
@@ -192,20 +159,14 @@ def build_report(paths: list[str | Path], options: ReportOptions | None = None) 
     runs = [o[1] for o in opened if o[0] == "trials"]
     names = [n for n, o in zip(all_names, opened) if o[0] == "trials"]
     classification = [
-        row for n, o in zip(all_names, opened) if o[0] == "classification" for row in _classification_rows(o[1], n)
+        row for n, o in zip(all_names, opened) if o[0] == "classification" for row in classification_rows(o[1], n)
     ]
-    class_lines = [
-        _classification_line(o[1]["meta"], n, p)
-        for n, o, p in zip(all_names, opened, paths)
-        if o[0] == "classification"
-    ]
+    class_runs = [(n, p, o[1]["meta"]) for n, o, p in zip(all_names, opened, paths) if o[0] == "classification"]
     labels = policy_labels(runs, names)
     index_of = {n: i for i, n in enumerate(names)}
 
     def label_of(run_name: str, pol: str) -> str:
         return labels[(index_of[run_name], pol)]
-
-    from .metrics import summarise
 
     cells, rows = {}, []
     for i, run in enumerate(runs):
@@ -278,24 +239,50 @@ def build_report(paths: list[str | Path], options: ReportOptions | None = None) 
         if clutter
         else None
     )
-    md = _markdown(
+    ctx = ReportContext(
+        title=title,
+        options=opt,
+        runs=runs,
+        names=names,
+        run_info=run_info,
+        rows=rows,
+        comparisons=comparisons,
+        reference=ref_name,
+        reference_how=ref_how,
+        agreement=agreement,
+        history=history,
+        figures=figures,
+        clutter=clutter,
+        clutter_markdown=clutter_md,
+        classification=classification,
+        classification_runs=class_runs,
+    )
+    shown = tuple(s for s in SECTIONS if s.applies(ctx))
+    md = "\n".join(line for s in shown for line in s.lines(ctx))
+    return Report(
         title,
-        runs,
-        names,
+        md,
+        figures,
         rows,
         comparisons,
-        ref_name,
-        ref_how,
-        agreement,
-        figures,
+        run_info,
         classification,
-        class_lines,
-        opt,
-        _sequential_sections(runs),
+        runs,
+        clutter,
         clutter_md,
         history,
+        _payload(ctx),
+        ctx,
+        shown,
     )
-    return Report(title, md, figures, rows, comparisons, run_info, classification, runs, clutter, clutter_md, history)
+
+
+def _payload(ctx: ReportContext) -> dict:
+    """What every section adds to the JSON: the keys of PAYLOAD_ORDER first, in that order."""
+    merged = {}
+    for section in SECTIONS:
+        merged.update(section.payload(ctx))
+    return {k: merged.pop(k) for k in PAYLOAD_ORDER if k in merged} | merged
 
 
 def _figures(rows, cells, conditions, labels, attempts, trials, label_of) -> dict[str, bytes]:
@@ -309,185 +296,6 @@ def _figures(rows, cells, conditions, labels, attempts, trials, label_of) -> dic
         "figures/plan_times.png": f.plan_time_figure(attempts, labels, label_of),
         "figures/outcomes.png": f.outcome_figure(rows),
     }
-
-
-FIGURE_CAPTIONS = {
-    "figures/success_pph.png": "Success rate and picks per hour with 95 % intervals, per condition",
-    "figures/precision_recall.png": "Precision-recall curves of q per policy (where AP is defined)",
-    "figures/clearance.png": "Clearance curves: fraction of the heap removed against attempt number",
-    "figures/plan_times.png": "Planning time per call, per policy",
-    "figures/outcomes.png": "Outcomes by condition and policy: the share of calls to the policy that ended in "
-    "success or in each failure reason",
-}
-
-
-def _run_lines(run, name: str) -> list[str]:
-    m, p = run.meta, run.protocol
-    be = m.get("backend") or {}
-    objs = p.get("objects") or {}
-    engine = f" / {be.get('engine')} {be.get('version')} / {be.get('renderer')}" if be.get("engine") else ""
-    return [
-        f"- **{name}**: `{run.path}` (created {m.get('created', '?')}, git {m.get('git_commit') or 'unknown'}, "
-        f"benchbin {(m.get('versions') or {}).get('benchbin', '?')})",
-        f"- backend: {be.get('name', p.get('backend', {}).get('name'))} / execution "
-        f"`{p.get('backend', {}).get('execution')}`{engine}; objects: {objs.get('set') or objs.get('path')} "
-        f"({objs.get('split')}); seed {m.get('seed')}; trials done {len(run.trials)} of {m.get('n_jobs', '?')}",
-    ] + _machine_line(m.get("machine"))
-
-
-def _machine_line(machine: dict | None) -> list[str]:
-    """The CPU a run ran on (runs before run.json recorded it: nothing)."""
-    if not machine:
-        return []
-    isa = machine.get("isa")
-    return [
-        f"- machine: {machine.get('cpu') or 'unknown CPU'} ({machine.get('arch')}, {machine.get('cores')} cores; "
-        f"{', '.join(isa) if isa else 'instruction sets unknown'})"
-    ]
-
-
-def _classification_line(meta: dict, name: str, path: Path) -> str:
-    rate = meta.get("val_positive_rate")
-    return (
-        f"- **{name}**: `{path}`: dataset `{meta.get('dataset')}`, {meta.get('train_datapoints')} training and "
-        f"{meta.get('val_datapoints')} validation datapoints"
-        + (f" ({100 * rate:.1f} % positive)" if rate is not None else "")
-        + f", git {meta.get('git_commit') or 'unknown'}"
-    )
-
-
-def _markdown(
-    title,
-    runs,
-    names,
-    rows,
-    comparisons,
-    ref_name,
-    ref_how,
-    agreement,
-    figures,
-    classification,
-    class_lines,
-    opt,
-    sequential,
-    clutter_md=None,
-    history=(),
-) -> str:
-    out = [f"# {title}", ""]
-    for run, name in zip(runs, names):
-        for prob in run.problems:
-            out += [f"> incomplete run {name}: {prob}", ""]
-    if runs:
-        for run, name in zip(runs, names):
-            out += _run_lines(run, name)
-        cycle = sorted({r.protocol["timing"]["robot_cycle_s"] for r in runs})
-        out += [
-            "",
-            "Success % and AP are over executed grasps (calls that returned no grasp are counted apart); PPH = "
-            f"successes per hour at {', '.join(str(c) for c in cycle)} s of robot motion per attempt plus the measured "
-            "planning time. Brackets: 95 % intervals from a cluster bootstrap over trials (attempts on one heap are "
-            f"not independent; {opt.bootstrap} resamples, percentile method, seed {opt.seed}); "
-            "the details table gives the Wilson interval of the success rate for reference, which treats "
-            "attempts as independent.",
-            "",
-            "## Results",
-            "",
-            to_markdown(results_table(rows)),
-            "",
-        ]
-        papers = sorted({(r.protocol.get("report") or {}).get("paper") for r in runs} & set(PAPER_TITLES))
-        for t in papers:
-            out += [f"Rows marked (paper): the paper's {PAPER_TITLES[t]}; N/A where the paper prints it.", ""]
-        for r in rows:
-            if r["ap"] is None and r["ap_reason"] and r["trials"]:
-                out.append(f"- AP n/a for {r['label']} on {r['condition']}: {r['ap_reason']}")
-        if clutter_md:
-            out += ["", clutter_md.rstrip()]
-        out += [
-            "",
-            f"## Comparisons with {ref_name}",
-            "",
-            f"Reference: {ref_name} ({ref_how}). Differences are policy minus reference over the trials on the same "
-            "heap (paired by heap seed), with 95 % paired-bootstrap intervals; p: two-sided paired permutation "
-            f"test (arms swapped within pairs; every swap enumerated when 2^pairs <= {opt.permutations}, marked "
-            f"exact, else {opt.permutations} random swaps); p Holm: Holm's correction over all "
-            f"{sum(c['p_value'] is not None for c in comparisons)} tests of this report.",
-            "",
-        ]
-        out += [to_markdown(comparisons_table(comparisons)), ""] if comparisons else ["No comparison to make.", ""]
-        out += _comparison_notes(comparisons, opt)
-        out += ["## Details", "", to_markdown(detail_table(rows)), ""]
-        if wants_history(history):
-            out += [
-                "## Success by attempt history",
-                "",
-                "Executed attempts on a fresh heap (the trial's first, or the one after a success) against those "
-                "right after a failed grasp (calls that found no grasp are skipped). Under `quasi_static` a "
-                "failed grasp leaves the heap as it was, so a policy's repeats meet the same heap; the overall "
-                "success rate mixes both kinds in the share of the last column. Brackets: cluster bootstrap "
-                "over trials, as above.",
-                "",
-                to_markdown(history_table(history)),
-                "",
-            ]
-        out += ["## Figures", ""]
-        for path in figures:
-            out += [f"![{FIGURE_CAPTIONS[path]}]({path})", ""]
-        if agreement:
-            out += [
-                "## Model agreement",
-                "",
-                "Executed attempts that carry the quasi-static model's verdict of the same grasp "
-                "(`info.model_verdict`): dynamic outcome against the verdict.",
-                "",
-                to_markdown(agreement_table(agreement)),
-                "",
-            ]
-        for text in sequential:
-            out += [text.rstrip(), ""]
-        if len(runs) > 1:
-            diffs = protocol_differences([r.protocol for r in runs])
-            out += ["## Where the protocols differ", ""]
-            out += (
-                [to_markdown(differences_table(diffs, names)), ""]
-                if diffs
-                else ["The runs' protocols are the same.", ""]
-            )
-    if classification:
-        out += [
-            "## Table 1: grasp classifiers",
-            "",
-            *class_lines,
-            "",
-            "Accuracy at q >= 0.5 (Wilson 95 % interval over the validation datapoints) and AP on the validation "
-            "split; the paper's Table 1 beside ours where the protocol asks for it.",
-            "",
-            to_markdown(table1(classification)),
-            "",
-        ]
-    return "\n".join(out)
-
-
-def _comparison_notes(comparisons, opt) -> list[str]:
-    lines = []
-    for c in comparisons:
-        if c["note"]:
-            lines.append(f"- {c['condition']}, {c['policy']} vs {c['reference']}: {c['note']}")
-        mdd = c.get("detectable_difference")
-        if (
-            c["metric"] == "success_rate"
-            and mdd is not None
-            and c["difference"] is not None
-            and abs(c["difference"]) < mdd
-        ):
-            need = c["trials_needed"]
-            lines.append(
-                f"- under-powered: {c['condition']}, {c['policy']} vs {c['reference']}: {c['n_pairs']} paired trials "
-                f"detect a success-rate difference of {100 * mdd:.1f} points at {100 * opt.power:.0f} % power "
-                f"(alpha {opt.alpha}); the observed {100 * c['difference']:+.1f} would need "
-                + (f"{need} paired trials" if need else "no finite number (no difference observed)")
-            )
-    return lines + [""] if lines else []
 
 
 def write_report(report: Report, out_dir: Path) -> list[Path]:

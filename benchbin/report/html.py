@@ -74,6 +74,12 @@ def _image(line: str, images: dict[str, bytes]) -> str:
 
 def markdown_to_html(md: str, images: dict[str, bytes], title: str) -> str:
     """The page for ``md``; ``images`` maps every image path the Markdown names to its PNG bytes."""
+    return html_page(title, markdown_blocks(md, images))
+
+
+def markdown_blocks(md: str, images: dict[str, bytes]) -> list[str]:
+    """The HTML blocks (headings, paragraphs, lists, notes, tables, figures) of Markdown ``md``: a
+    block never spans a blank line or a heading, so a report's sections convert one by one."""
     lines = md.split("\n")
     out: list[str] = []
     i = 0
@@ -120,9 +126,14 @@ def markdown_to_html(md: str, images: dict[str, bytes], title: str) -> str:
                 para.append(lines[i])
                 i += 1
             out.append(f"<p>{_inline(' '.join(para))}</p>")
+    return out
+
+
+def html_page(title: str, blocks: list[str]) -> str:
+    """One self-contained page of HTML ``blocks``."""
     return (
         '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
         f"<title>{html.escape(title)}</title><style>{CSS}</style></head><body>\n"
-        + "\n".join(out)
+        + "\n".join(blocks)
         + "\n</body></html>\n"
     )

@@ -52,6 +52,7 @@ def ratio(num, den) -> float | None:
 class Metric:
     name: str  # the JSON key: a row's value, ``<name>_ci``, a comparison's ``metric``
     label: str  # column title
+    short: str  # its name in running text ("AP n/a for ...")
     definition: str  # how it is computed, in words (docs/reports.md lists them)
     kind: str  # RATIO or RANKING
     higher_is_better: bool
@@ -101,6 +102,7 @@ class Metric:
 SUCCESS_RATE = Metric(
     "success_rate",
     "Success %",
+    "success rate",
     "successes / executed attempts",
     RATIO,
     higher_is_better=True,
@@ -114,6 +116,7 @@ SUCCESS_RATE = Metric(
 AP = Metric(
     "ap",
     "AP %",
+    "AP",
     "average precision of q against the outcomes of the scored executed attempts",
     RANKING,
     higher_is_better=True,
@@ -125,6 +128,7 @@ AP = Metric(
 PERCENT_CLEARED = Metric(
     "percent_cleared",
     "% Cleared",
+    "% cleared",
     "100 x objects removed / objects in the initial heaps",
     RATIO,
     higher_is_better=True,
@@ -135,6 +139,7 @@ PERCENT_CLEARED = Metric(
 )
 PPH = Metric(
     "pph",
+    "PPH",
     "PPH",
     "3600 x successes / (executed attempts x robot cycle + planning time of every call)",
     RATIO,
