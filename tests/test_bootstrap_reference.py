@@ -159,3 +159,57 @@ def test_one_trial_gives_no_intervals_and_an_undefined_ap_gives_none():
     assert got["ap"] is None and point_values(no_pos)["ap"] is None
     for m in RATIO_METRICS:
         assert got[m] == pytest.approx(percentile_interval(want[m]), rel=1e-9), m
+
+
+def test_weighted_ap_by_hand_and_rows_without_a_weighted_positive():
+    """Scores 0.9, 0.8, 0.7 with outcomes 1, 0, 1 (one attempt per unit): AP = (1 + 2/3) / 2. A
+    row weighting no positive is NaN, a row weighting one positive once is that positive's
+    precision (1/2 when the negative above it counts), and with no positive at all every row is NaN."""
+    from benchbin.report.bootstrap import unit_weighted_ap
+
+    q, y = np.array([0.9, 0.8, 0.7]), np.array([True, False, True])
+    u = np.array([[1, 1, 1], [0, 1, 0], [0, 0, 0], [0, 1, 1], [2, 1, 1]], float)
+    got = unit_weighted_ap(q, y, np.arange(3), u)
+    want = [(1 + 2 / 3) / 2, np.nan, np.nan, 1 / 2, 2 / 3 * 1 + 1 / 3 * 3 / 4]  # last: a tie of two at the top
+    np.testing.assert_allclose(got, want, rtol=1e-12)
+    for row, g in zip(u, got):  # the reference: AP of the repeated attempts
+        ap = average_precision(np.repeat(q, row.astype(int)), np.repeat(y, row.astype(int)))
+        assert (ap is None and np.isnan(g)) or g == pytest.approx(ap, rel=1e-12)
+    none = unit_weighted_ap(q, np.zeros(3, bool), np.arange(3), u)
+    assert none.shape == (5,) and np.isnan(none).all()
+
+
+def test_two_trials_are_enough_for_intervals():
+    c = unequal_cell()
+    two = Cell(
+        "run", "c", "p", "p", np.arange(2), c.executed[1:3], c.successes[1:3], c.plan_s[1:3], c.n0[1:3],
+        c.removed[1:3], CYCLE, np.zeros(0), np.zeros(0, bool), np.zeros(0, int),
+    )  # fmt: skip
+    b = 200
+    draws = np.random.default_rng(6).integers(0, 2, size=(b, 2))
+    want = brute_force(two, draws)
+    got = cell_intervals(two, b, np.random.default_rng(6))
+    assert got["ap"] is None
+    for m in RATIO_METRICS:
+        assert got[m] == pytest.approx(percentile_interval(want[m]), rel=1e-9), m
+
+
+def test_a_replicate_with_a_single_executed_attempt_has_a_rate():
+    """Trials (1 of 1) and (0 of 0): drawn once each the replicate has one executed attempt, so its
+    success rate is 1; drawing only the empty trial leaves it undefined (NaN)."""
+    counts = np.array([[1.0, 1.0], [2.0, 0.0], [0.0, 2.0]])
+    got = ratio_replicates(np.array([1.0, 0.0]), np.array([1.0, 0.0]), counts)
+    np.testing.assert_allclose(got, [1.0, 1.0, np.nan], rtol=1e-12)
+
+
+def test_a_constant_confidence_gives_no_ap_and_no_ap_interval():
+    """q the same for every attempt ranks nothing (the paper prints N/A): no AP and no interval,
+    though the attempts have successes."""
+    c = unequal_cell()
+    flat = Cell(
+        "run", "c", "p", "p", c.seeds, c.executed, c.successes, c.plan_s, c.n0, c.removed, CYCLE,
+        np.full_like(c.q, 0.5), c.y, c.a_trial,
+    )  # fmt: skip
+    assert c.y.any() and point_values(flat)["ap"] is None
+    got = cell_intervals(flat, 100, np.random.default_rng(1))
+    assert got["ap"] is None and got["success_rate"] is not None
