@@ -12,7 +12,8 @@ under ``nice``. mutmut copies ``benchbin/`` and ``tests/`` to ``mutants/`` and p
 first on ``sys.path``; the other top-level folders are linked into it, and the plugin packages
 (``benchbin_policies``, ``benchbin_models``, ``benchbin_protocols``, which the editable install maps
 to this checkout) are linked there under their import names, so the tests import the scratch
-copy's code, not this checkout's. ``PYTHONPATH`` names the same folder for child processes.
+copy's code, not this checkout's; the scratch copy's entry points are written there as its own
+distribution metadata. ``PYTHONPATH`` names the same folder for child processes.
 mutmut's own forced-fail run (every test must fail when the trampolines are told to fail) checks
 that the tests run the mutated copy.
 
@@ -33,6 +34,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import tomllib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -98,12 +100,19 @@ def export(commit: str, dest: Path, paths: list[str] | None = None) -> None:
     subprocess.run(["tar", "-x", "-C", str(dest)], input=archive.stdout, check=True)
 
 
-def make_scratch(code_commit: str, tests_commit: str, parent: Path | None) -> Path:
+def make_scratch(code_commit: str, tests_commit: str, parent: Path | None, overlay: list[str] = ()) -> Path:
+    """The code commit's tree with the tests commit's tests/, then each ``REV:PATH`` of ``overlay``
+    written over it (e.g. test files added since the code commit)."""
     scratch = Path(tempfile.mkdtemp(prefix="mut-", dir=parent))
     export(code_commit, scratch)
     if git("rev-parse", tests_commit) != git("rev-parse", code_commit):
         shutil.rmtree(scratch / "tests")
         export(tests_commit, scratch, ["tests"])
+    for item in overlay:
+        rev, sep, path = item.partition(":")
+        if not sep or not path:
+            raise SystemExit(f"--overlay {item!r}: expected REV:PATH")
+        export(rev, scratch, [path])
     return scratch
 
 
@@ -118,7 +127,22 @@ def link_into_mutants(scratch: Path) -> Path:
             (mutants / entry.name).symlink_to(entry)
     for name, folder in PLUGIN_PACKAGES.items():
         (mutants / name).symlink_to(scratch / folder)
+    write_metadata(scratch, mutants)
     return mutants
+
+
+def write_metadata(scratch: Path, mutants: Path) -> None:
+    """The scratch copy's own distribution metadata (its pyproject's name, version and entry
+    points) in ``mutants/``: first on ``sys.path``, it is the one ``importlib.metadata`` reads, so the
+    plugins the tests load are the scratch copy's, whatever this checkout last installed."""
+    project = tomllib.loads((scratch / "pyproject.toml").read_text())["project"]
+    info = mutants / f"{project['name']}-{project['version']}.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {project['name']}\nVersion: {project['version']}\n")
+    groups = project.get("entry-points", {})
+    (info / "entry_points.txt").write_text(
+        "".join(f"[{g}]\n" + "".join(f"{k} = {v}\n" for k, v in eps.items()) + "\n" for g, eps in groups.items())
+    )
 
 
 def write_config(scratch: Path, module: str, tests: list[str]) -> None:
@@ -163,10 +187,14 @@ def recount(prior: dict, new: dict[str, int]) -> dict:
     return counts
 
 
-def run_module(scratch: Path, key: str, max_children: int, survivors: bool, recheck: dict | None = None) -> dict:
+def run_module(
+    scratch: Path, key: str, max_children: int, survivors: bool, recheck: dict | None = None, tests: list[str] = ()
+) -> dict:
     """mutmut on one module with its covering tests; ``recheck`` (a prior result of this module):
-    only its survivors are run again, and the counts are the prior ones with theirs updated."""
+    only its survivors are run again, and the counts are the prior ones with theirs updated;
+    ``tests``: these test files instead of the module's covering ones."""
     module, test_files = MODULES[key]
+    test_files = list(tests) or test_files
     present = [f"tests/{t}" for t in test_files if (scratch / "tests" / t).exists()]
     missing = [t for t in test_files if t not in {Path(p).name for p in present}]
     mutants = link_into_mutants(scratch)
@@ -208,6 +236,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--max-children", type=int, default=1, help="mutmut's parallel workers (default 1)")
     ap.add_argument("--json", type=Path, help="write the results here")
     ap.add_argument("--survivors", action="store_true", help="add each surviving mutant's diff")
+    ap.add_argument("--overlay", action="append", default=[], metavar="REV:PATH", help="write this file over")
+    ap.add_argument("--tests", nargs="+", default=[], help="these test files (names under tests/) for every module")
     ap.add_argument("--recheck", type=Path, help="a prior --survivors JSON: run only its survivors again")
     ap.add_argument("--keep", action="store_true", help="keep the scratch folder (its path is printed)")
     ap.add_argument("--scratch-parent", type=Path, help="make the scratch folder here (default: the temp dir)")
@@ -227,11 +257,12 @@ def main(argv: list[str] | None = None) -> int:
         missing = [MODULES[k][0] for k in args.modules if MODULES[k][0] not in prior]
         if missing or any("survivors" not in prior[MODULES[k][0]] for k in args.modules):
             raise SystemExit(f"{args.recheck}: no survivors listed for {', '.join(missing) or 'a module'}")
-    scratch = make_scratch(args.code_commit, args.tests_commit, args.scratch_parent)
+    scratch = make_scratch(args.code_commit, args.tests_commit, args.scratch_parent, args.overlay)
+    report["overlay"] = args.overlay
     print(f"scratch copy: {scratch} (code {report['code_commit']}, tests {report['tests_commit']})", flush=True)
     try:
         for key in args.modules:
-            row = run_module(scratch, key, args.max_children, args.survivors, prior.get(MODULES[key][0]))
+            row = run_module(scratch, key, args.max_children, args.survivors, prior.get(MODULES[key][0]), args.tests)
             report["modules"].append(row)
             print(
                 f"{row['module']}: {row['killed']} killed, {row['survived']} survived, {row['timeout']} timeout, "
