@@ -43,6 +43,7 @@ nav:
   - Getting started: getting-started.md
   - Guides:
       - protocols.md
+      - protocol-versions.md
       - object-sets.md
       - backends.md
       - grasp-analysis.md

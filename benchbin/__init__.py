@@ -5,7 +5,9 @@
 stays light.
 """
 
-__version__ = "0.1.0"
+from .versions import __version__
+
+__all__ = ["__version__", "load_run"]
 
 
 def __getattr__(name: str):

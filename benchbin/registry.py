@@ -1,10 +1,10 @@
-"""One generic registry for policies, backends and object sets.
+"""One generic registry for policies, backends, object sets and protocol kinds.
 
 Entries come from ``importlib.metadata`` entry points (groups ``benchbin.policies``,
-``benchbin.backends``, ``benchbin.objectsets``); built-ins are registered through the same entry points
-in benchbin's own ``pyproject.toml`` as any third-party package. Entries are ``"module:attr"``
-strings, imported only when the plugin is loaded. Tests and scripts may also ``register`` entries
-directly.
+``benchbin.backends``, ``benchbin.objectsets``, ``benchbin.kinds``); built-ins are registered
+through the same entry points in benchbin's own ``pyproject.toml`` as any third-party package.
+Entries are ``"module:attr"`` strings, imported only when the plugin is loaded. Tests and scripts
+may also ``register`` entries directly.
 """
 
 from __future__ import annotations
@@ -110,6 +110,7 @@ class Registry:
 policies = Registry("policy", "benchbin.policies", plural="policies")
 backends = Registry("backend", "benchbin.backends", plural="backends")
 objectsets = Registry("object set", "benchbin.objectsets", plural="object sets")
+kinds = Registry("protocol kind", "benchbin.kinds", plural="protocol kinds")  # what `benchbin run` does
 
 _ALL = {"policies": policies, "backends": backends, "objectsets": objectsets}
 

@@ -12,7 +12,7 @@ import numpy as np
 from benchbin.rig.console import Console
 from benchbin.rig.driver import ArmDriver, ArmDriverConfig, Capture
 from benchbin.rig.server import open_server
-from benchbin.rig.workspace import WorkspaceBox
+from benchbin.cell.workspace import WorkspaceBox
 from benchbin.transforms import invert
 from conftest import box_scene
 

@@ -24,8 +24,8 @@ from conftest import box_scene, one_blas_thread, plan_ok, registered_policies
 torch.set_num_threads(2)
 
 TARGETS = {
-    "svm": "benchbin_policies.gqcnn.feature_baselines:SVMPolicy",
-    "rf": "benchbin_policies.gqcnn.feature_baselines:RFPolicy",
+    "svm": "benchbin_policies.gqcnn:SVMPolicy",
+    "rf": "benchbin_policies.gqcnn:RFPolicy",
 }
 FAST = {"seed_samples": 60, "samples_per_round": 20}
 SMALL = {"svm": dict(n_estimators=5, max_samples=100, n_components=20), "rf": dict(n_estimators=10, n_components=20)}
@@ -223,7 +223,7 @@ def test_a_training_protocol_fits_the_baseline_and_writes_its_card(cli, tmp_path
     # the card's figures are the loaded baseline's on the protocol's validation split
     from benchbin.dataset.reader import Dataset
     from benchbin.learn.baseline_predict import evaluate
-    from benchbin.learn.train_protocol import array_data, split_rows
+    from benchbin.kinds.train_inputs import array_data, split_rows
     from benchbin.protocol import load_protocol
 
     proto = load_protocol(path)
@@ -283,10 +283,10 @@ def test_baseline_settings_without_a_kind_are_refused(cli, tmp_path):
     assert code == 2 and "kind is unset" in err
 
 
-def test_a_gqcnn_training_protocol_dump_is_unchanged(tmp_path):
-    """kind and baseline are left out of the dump while unset: existing protocol hashes hold."""
+def test_a_gqcnn_training_protocol_has_no_baseline(tmp_path):
+    """kind and baseline are None in a GQ-CNN training protocol's dump."""
     from benchbin.protocol import load_protocol
 
     proto = load_protocol(Path(__file__).resolve().parents[1] / "protocols" / "train-dexnet21-eps0.9.yaml")
     dumped = json.loads(proto.model_dump_json())["train"]
-    assert "kind" not in dumped and "baseline" not in dumped
+    assert dumped["kind"] is None and dumped["baseline"] is None

@@ -10,35 +10,25 @@ from benchbin.errors import ProtocolError
 from benchbin.grasping.collision import boxes_overlap
 from benchbin.objects import open_object_set
 from benchbin.protocol.load import load_protocol
-from benchbin.protocol.schema import Protocol
 from benchbin.sim.bins import bin_walls
 from benchbin.sim.heap import HeapSpec, sample_heap
 from benchbin.sim.views import fixed_views
 from benchbin.transforms import rot_z
 from benchbin.types import Grasp3D
+from builders import make_protocol, merged
 
 BIN = {"inner_size_m": [0.2, 0.16], "wall_height_m": 0.1, "wall_thickness_m": 0.015}
 TOP_VIEW = [{"distance_m": 0.7, "polar_deg": 0.0}]
 
 
-def _protocol(bin=BIN, count=3, execution="dynamic", backend="pybullet", **kw):
-    base = {
-        "benchbin": 2,
-        "name": "t",
-        "objects": {"set": "primitives"},
-        "conditions": [{"name": "c", "heap": {"count": count}, "trials": 1}],
-        "policies": ["random"],
-        "sim": {"bin": bin},
-        "backend": {"name": backend, "execution": execution},
-        "noise": {"enabled": False},
-    }
-    base.update(kw)
-    return Protocol.model_validate(base)
+# the cell of these tests: pybullet's dynamic gripper, no image noise; WALLED adds the bin BIN
+CELL = {"backend": {"name": "pybullet", "execution": "dynamic"}, "noise": {"enabled": False}}
+WALLED = merged(CELL, {"sim": {"bin": BIN}})
 
 
 @pytest.fixture(scope="module")
 def prims():
-    return open_object_set(_protocol().objects)
+    return open_object_set(make_protocol(WALLED).objects)
 
 
 def _one(p, prims, name, xy=(0.0, 0.0)):
@@ -69,7 +59,7 @@ def _pixel(obs, point):
 
 
 def test_walls_are_seen_where_they_stand(prims):
-    p = _protocol(camera={"views": TOP_VIEW})
+    p = make_protocol(WALLED, camera={"views": TOP_VIEW})
     b, obs = _one(p, prims, "box_40x40x40")
     t = BIN["wall_thickness_m"]
     for point in (
@@ -85,7 +75,7 @@ def test_walls_are_seen_where_they_stand(prims):
         r, c, z = _pixel(obs, point)
         assert obs.depth[r, c] == pytest.approx(z, abs=1e-3)
     # without a bin, the same pixel over the +x wall sees the table
-    b2, obs2 = _one(_protocol(bin=None, camera={"views": TOP_VIEW}), prims, "box_40x40x40")
+    b2, obs2 = _one(make_protocol(CELL, camera={"views": TOP_VIEW}), prims, "box_40x40x40")
     r, c, _ = _pixel(obs2, [0.1 + t / 2, 0.0, 0.1])
     assert obs2.depth[r, c] == pytest.approx(0.7, abs=1e-3)
     b.close()
@@ -97,7 +87,7 @@ def test_objects_dropped_in_a_bin_stay_inside(prims, backend):
     if backend == "sapien":
         pytest.importorskip("sapien")
     small = {"inner_size_m": [0.15, 0.12], "wall_height_m": 0.1, "pose": {"xy_m": [0.04, -0.03], "yaw_deg": 30.0}}
-    p = _protocol(bin=small, count=4, backend=backend, sim={"bin": small, "planar_range_m": 0.2})
+    p = make_protocol(CELL, count=4, backend={"name": backend}, sim={"bin": small, "planar_range_m": 0.2})
     heap = sample_heap(p, p.conditions[0], prims.valid_names(), 4)
     R = rot_z(math.radians(30.0))[:2, :2]
     local = [R.T @ (xy - np.array([0.04, -0.03])) for xy in heap.drop_xy]
@@ -110,7 +100,7 @@ def test_objects_dropped_in_a_bin_stay_inside(prims, backend):
         x, y = R.T @ (o.pose[:2, 3] - np.array([0.04, -0.03]))
         assert abs(x) < 0.075 and abs(y) < 0.06, (o.name, x, y)
     # the same heap without the walls spreads beyond them
-    p_open = _protocol(bin=None, count=4, backend=backend, sim={"planar_range_m": 0.2})
+    p_open = make_protocol(CELL, count=4, backend={"name": backend}, sim={"planar_range_m": 0.2})
     b_open = make_backend(p_open)
     b_open.reset(heap, [prims.asset(n) for n in heap.objects])
     assert b.state().obstacles and not b_open.state().obstacles
@@ -123,7 +113,7 @@ def _down_grasp(center, axis=(1.0, 0.0, 0.0), width=0.04):
 
 
 def test_a_grasp_whose_finger_hits_the_wall_is_a_collision(prims):
-    p = _protocol(execution="quasi_static")
+    p = make_protocol(WALLED, backend={"execution": "quasi_static"})
     b, _ = _one(p, prims, "box_40x40x40")
     # jaws 5 cm open along x, centred 3 cm inside the +x wall's inner face (x = 0.1): the +x finger
     # (2 cm thick, from 2.5 to 4.5 cm off the centre) comes down on the wall
@@ -143,7 +133,7 @@ def test_a_grasp_whose_finger_hits_the_wall_is_a_collision(prims):
     assert "collides_with" not in out4.info, out4.info
     b.close()
     # the first grasp with no bin meets no wall
-    b3, _ = _one(_protocol(bin=None, execution="quasi_static"), prims, "box_40x40x40")
+    b3, _ = _one(make_protocol(CELL, backend={"execution": "quasi_static"}), prims, "box_40x40x40")
     out5 = b3.execute(_down_grasp([0.07, 0.0, 0.02], width=0.05))
     assert not any(h.startswith("bin wall") for h in out5.info.get("collides_with", []))
     b3.close()
@@ -166,7 +156,7 @@ def test_oriented_box_test_matches_sampling():
 
 
 def test_bin_walls_close_the_corners():
-    walls = bin_walls(_protocol().sim.bin)
+    walls = bin_walls(make_protocol(WALLED).sim.bin)
     assert len(walls) == 4 and all(w.name.startswith("bin wall") for w in walls)
     xs = [w.center[0] + s * w.half[0] for w in walls for s in (-1, 1)]
     ys = [w.center[1] + s * w.half[1] for w in walls for s in (-1, 1)]
@@ -187,11 +177,11 @@ def test_bad_bin_is_a_protocol_error(tmp_path):
     assert str(f) in str(e.value) and "sim.bin.inner_size_m" in str(e.value) and "both > 0" in str(e.value)
 
 
-def test_unset_fields_leave_the_dump_unchanged():
-    p = _protocol(bin=None)
+def test_unset_fields_are_none_in_the_dump():
+    p = make_protocol(CELL)
     dump = p.model_dump()
-    assert "bin" not in dump["sim"] and "scene" not in dump["sim"] and "workspace_size_m" not in dump["sim"]
-    assert "views" not in dump["camera"] and "view_count" not in dump["camera"]
+    assert dump["sim"]["bin"] is None and dump["sim"]["scene"] is None and dump["sim"]["workspace_size_m"] is None
+    assert dump["camera"]["views"] is None and dump["camera"]["view_count"] is None
 
 
 def test_rig_backend_records_the_bin(tmp_path, monkeypatch):
@@ -203,9 +193,9 @@ def test_rig_backend_records_the_bin(tmp_path, monkeypatch):
     server = serve(FakeArm(), tmp_path / "state")
     monkeypatch.setenv("BENCHBIN_RIG_TOKEN", TOKEN)
     try:
-        info = RigBackend(_protocol(backend="rig"), RigConfig(url=server.url)).info()
+        info = RigBackend(make_protocol(WALLED, backend={"name": "rig"}), RigConfig(url=server.url)).info()
         assert info.params["bin"]["inner_size_m"] == [0.2, 0.16] and info.params["bin"]["wall_height_m"] == 0.1
-        assert RigBackend(_protocol(bin=None, backend="rig"), RigConfig(url=server.url)).info().params["bin"] is None
+        assert RigBackend(make_protocol(CELL, backend={"name": "rig"}), RigConfig(url=server.url)).info().params["bin"] is None
     finally:
         server.close()
 
@@ -217,7 +207,7 @@ def test_dynamic_gripper_starting_in_a_wall_is_a_collision(prims, backend):
     if backend == "sapien":
         pytest.importorskip("sapien")
     tall = {**BIN, "wall_height_m": 0.25}
-    b, _ = _one(_protocol(bin=tall, backend=backend), prims, "box_40x40x40")
+    b, _ = _one(make_protocol(CELL, backend={"name": backend}, sim={"bin": tall}), prims, "box_40x40x40")
     for key in list(b.world.bodies):  # an empty bin: only the walls are there to hit
         b.world.remove(key)
     # centre 4 cm inside the +x wall: jaws along x reach 4.5 cm out (finger, palm), turned along y

@@ -293,7 +293,7 @@ def test_counts_below_one_are_refused(cli, capsys, tiny_protocol, argv, words):
 def test_run_workers_default_is_the_cpu_count(cli, tiny_protocol, tmp_path, monkeypatch):
     import os
 
-    from benchbin.run import runner
+    from benchbin.kinds import trials
 
     seen = []
 
@@ -301,7 +301,7 @@ def test_run_workers_default_is_the_cpu_count(cli, tiny_protocol, tmp_path, monk
         seen.append(workers)
         raise KeyboardInterrupt  # stop here: only the worker count is under test
 
-    monkeypatch.setattr(runner, "run_protocol", fake_run_protocol)
+    monkeypatch.setattr(trials, "run_protocol", fake_run_protocol)  # the name the trials kind calls
     monkeypatch.setattr(os, "cpu_count", lambda: 3)
     assert cli("run", tiny_protocol, "--out", tmp_path / "a", "--no-progress")[0] == 130
     assert cli("run", tiny_protocol, "--out", tmp_path / "b", "--no-progress", "--workers", "1")[0] == 130

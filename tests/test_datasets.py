@@ -318,7 +318,7 @@ def test_dexnet21_rollout_policy_rolls_out_that_policy_and_labels_its_actions_by
 
 
 def test_bad_rollout_policies(tmp_path):
-    from benchbin.protocol.check import check_protocol
+    from benchbin.kinds.check import check_protocol
 
     base = {"benchbin": 2, "name": "x", "objects": {"set": "primitives"}}
     p = _write(tmp_path, {**base, "dataset": {"kind": "dexnet-2.1", "eps": 0.5, "rollout_policy": "random"}}, "a.yaml")

@@ -10,7 +10,7 @@ from benchbin.backends import make_backend
 from benchbin.backends.heap import HeapSimConfig
 from benchbin.backends.heap.finger_shape import finger_boxes
 from benchbin.errors import ProtocolError
-from benchbin.protocol.check import check_protocol
+from benchbin.kinds.check import check_protocol
 from benchbin.protocol.schema import GripperSpec, Protocol
 from benchbin.sim.camera import sample_camera
 from benchbin.sim.heap import HeapSpec

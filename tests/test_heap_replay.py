@@ -8,7 +8,7 @@ import pytest
 from benchbin.cache import file_sha256
 from benchbin.errors import ResultsError
 from benchbin.heaps.manifest import read_manifest
-from benchbin.heaps.replay import HeapSource, select_heaps
+from benchbin.run.heap_jobs import HeapSource, select_heaps
 from benchbin.protocol import load_protocol
 from benchbin.run.jobs import TrialJob, expand
 from benchbin.run.runner import run_protocol

@@ -99,9 +99,9 @@ def test_layout_and_mass_from_need_a_folder():
         ObjectsSpec(set="primitives", mass_from="urdf")
 
 
-def test_new_fields_stay_out_of_the_dump_while_unset(tmp_path):
+def test_new_fields_are_none_while_unset(tmp_path):
     dumped = ObjectsSpec(path="x").model_dump()
-    assert "layout" not in dumped and "mass_from" not in dumped
+    assert dumped["layout"] is None and dumped["mass_from"] is None
     assert ObjectsSpec(path="x", layout="urdf").model_dump()["layout"] == "urdf"
 
 
@@ -179,7 +179,7 @@ def test_mesh_scale_attribute_is_applied(tmp_path):
 
 
 def test_validate_refuses_a_bad_folder_naming_the_file(tmp_path, run_cli=None):
-    from benchbin.protocol.check import check_protocol
+    from benchbin.kinds.check import check_protocol
     from benchbin.protocol.load import load_protocol
 
     folder = vgn_folder(tmp_path / "objs", n=6)

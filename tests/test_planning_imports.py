@@ -39,7 +39,7 @@ def _loaded_after(statement: str) -> set[str]:
 
 
 def test_planning_with_a_baseline_card_does_not_load_the_fitting():
-    loaded = _loaded_after("import benchbin.learn.baseline_card, benchbin_policies.gqcnn.feature_baselines")
+    loaded = _loaded_after("import benchbin.learn.baseline_card, benchbin_policies.gqcnn")
     assert "benchbin.learn.baseline_predict" in loaded
     assert "benchbin.learn.baseline_fit" not in loaded and "benchbin.learn.baselines" not in loaded
 

@@ -113,7 +113,7 @@ SHIPPED = sorted((Path(__file__).resolve().parents[1] / "protocols").glob("*.yam
 def test_every_shipped_protocol_validates(path):
     """What the README tells a user to run loads and passes the second-stage checks (plugins,
     params, object sets, the files a training protocol names)."""
-    from benchbin.protocol.check import check_protocol
+    from benchbin.kinds.check import check_protocol
 
     check_protocol(load_protocol(path), str(path))
 

@@ -275,3 +275,23 @@ if __name__ == "__main__":  # record the current version's defaults (after a ver
     SNAPSHOT.parent.mkdir(exist_ok=True)
     SNAPSHOT.write_text(json.dumps(_kinds(), indent=1, sort_keys=True) + "\n")
     print(f"wrote {SNAPSHOT}")
+
+
+def test_an_older_version_reads_with_every_later_overlay_its_own_winning(monkeypatch):
+    """With versions 1-3: version 1 is read with v2's overlay under v1's (v1 wins where both set a
+    key), version 2 with v2's alone, version 3 with none."""
+    from benchbin.protocol import defaults
+
+    fake = {1: {"stop": {"failures_on": "any"}, "seed": 1}, 2: {"stop": {"max_attempts": 7}, "seed": 2}, 3: {}}
+    monkeypatch.setattr(defaults, "PROTOCOL_VERSIONS", (1, 2, 3))
+    monkeypatch.setattr(defaults, "CURRENT_PROTOCOL", 3)
+    monkeypatch.setattr(defaults, "overlay", lambda v: fake[v])
+    one = defaults.with_version_defaults({"benchbin": 1, "stop": {"consecutive_failures": 4}}, "pybullet")
+    assert one == {
+        "benchbin": 1,
+        "seed": 1,
+        "stop": {"failures_on": "any", "max_attempts": 7, "consecutive_failures": 4},
+    }
+    two = defaults.with_version_defaults({"benchbin": 2}, "pybullet")
+    assert two == {"benchbin": 2, "seed": 2, "stop": {"max_attempts": 7}}
+    assert defaults.with_version_defaults({"benchbin": 3, "seed": 9}, "pybullet") == {"benchbin": 3, "seed": 9}

@@ -145,16 +145,16 @@ def test_an_interrupted_recording_leaves_no_finished_replay(tmp_path, tiny_proto
     from types import SimpleNamespace
 
     from benchbin.protocol import load_protocol
-    from benchbin.replay import task
+    from benchbin.run import recording
     from benchbin.run.jobs import TrialJob
 
     def killed(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(task, "run_trial", killed)
+    monkeypatch.setattr(recording, "run_trial", killed)
     job = TrialJob("heap3", 0, "random", 1)
     with pytest.raises(KeyboardInterrupt):
-        task.record_trial(SimpleNamespace(protocol=load_protocol(tiny_protocol)), job, str(tmp_path), "tiny")
+        recording.record_trial(SimpleNamespace(protocol=load_protocol(tiny_protocol)), job, str(tmp_path), "tiny")
     part = files.replay_path(tmp_path, job.key)
     assert part.with_name(part.name + ".part").is_file() and not part.exists()
     assert files.recorded_keys(tmp_path) == []  # --resume reruns the trial and records it again

@@ -217,7 +217,7 @@ def test_an_unset_report_section_is_none_in_the_dump(tiny_protocol, tmp_path):
     assert json.loads(load_protocol(tiny_protocol).model_dump_json())["report"] is None
     f = write(tmp_path / "p.yaml", tiny_protocol.read_text() + "report: {reference: random, paper: table2}\n")
     dumped = json.loads(load_protocol(f).model_dump_json())
-    assert dumped["report"] == {"reference": "random", "paper": "table2", "paper_policies": {}}
+    assert dumped["report"] == {"reference": "random", "paper": "table2", "paper_policies": {}, "seeds": None}
 
 
 def test_paper_numbers_beside_ours(cli, tmp_path):

@@ -11,7 +11,7 @@ from pydantic import ValidationError
 
 from benchbin.errors import HeapManifestError
 from benchbin.heaps.manifest import manifest_json, read_manifest
-from benchbin.rig.wire import ObservationMeta
+from benchbin.cell.messages import ObservationMeta
 from benchbin.types import CameraIntrinsics
 from conftest import ROOT
 from rig_fakes import FakeArm, request, serve

@@ -12,7 +12,7 @@ from benchbin.errors import InputError
 from benchbin.rig.calibration import load_camera_pose
 from benchbin.rig.console import Console
 from benchbin.rig.drivers.replay import ReplayConfig, ReplayDriver
-from benchbin.rig.wire import Refused
+from benchbin.cell.messages import Refused
 from benchbin.types import Grasp2D
 from conftest import box_scene, write
 from rig_fakes import TOKEN, camera_pose, serve

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from benchbin.errors import BackendUnavailable, InputError, RigAuthError, RigError
-from benchbin.rig.auth import bearer_matches, check_bind, read_token_file, server_token
+from benchbin.cell.auth import bearer_matches, check_bind, read_token_file, server_token
 from benchbin.rig.console import Console
 from benchbin.rig.driver import ArmDriverConfig
-from benchbin.rig.wire import Refused, decode_observation
+from benchbin.cell.messages import Refused, decode_observation
 from benchbin.types import Grasp3D
 from rig_fakes import TOKEN, FakeArm, execute_body, request, reset_body, serve
 

@@ -60,12 +60,16 @@ def test_same_object_counts_each_targets_failures_since_the_last_success():
     assert same.failures([]) == 0 and same.failures(_attempts((True, "a"))) == 0
 
 
-def test_the_paper_rule_is_the_default_and_the_rule_of_before_hashes_as_before():
+def test_the_paper_rule_is_the_default_and_the_rule_of_before_is_version_1s():
     assert StopRule.from_spec(StopSpec()).same_object
     assert not StopRule.from_spec(StopSpec(failures_on="any")).same_object
     assert StopSpec().model_dump()["failures_on"] == "same_object"
-    # a protocol pinning the rule of before dumps (and so hashes) as protocols did before the field
-    assert StopSpec(failures_on="any").model_dump() == {"consecutive_failures": 5, "max_attempts": 50}
+    assert StopSpec(failures_on="any").model_dump() == {
+        "consecutive_failures": 5,
+        "max_attempts": 50,
+        "no_grasp": None,
+        "failures_on": "any",
+    }
 
 
 @pytest.fixture

@@ -298,7 +298,7 @@ def test_report_seeds_needs_enough_trials():
 
 @pytest.mark.parametrize("scene", ["pile", "packed"])
 def test_shipped_protocols_validate_and_say_what_vgn_says(scene):
-    from benchbin.protocol.check import check_protocol
+    from benchbin.kinds.check import check_protocol
     from benchbin.protocol.load import load_protocol
 
     path = ROOT / "protocols" / f"vgn-{scene}.yaml"

@@ -14,7 +14,7 @@ EXIT_NOT_REPRODUCIBLE = 3
 
 def cmd_audit(args) -> int:
     from ..protocol import load_protocol
-    from ..protocol.check import check_protocol
+    from ..kinds.check import check_protocol
     from ..run.audit import audit_protocol, audit_text
 
     protocol = load_protocol(args.protocol, args.set or [])

@@ -10,7 +10,7 @@ from ..errors import InputError
 
 def add_run_args(p) -> None:
     """``benchbin run``'s options for running recorded heaps."""
-    from ..heaps.place import DEFAULT_TOLERANCE_M
+    from ..backends.heap.place import DEFAULT_TOLERANCE_M
 
     p.add_argument(
         "--heaps",
@@ -50,7 +50,7 @@ def heap_selection(args, protocol):
         return None
     if protocol.dataset is not None or protocol.train is not None or protocol.classification is not None:
         raise InputError(f"{args.protocol}: --heaps runs trials; this protocol makes a dataset or trains a model")
-    from ..heaps.replay import select_heaps
+    from ..run.heap_jobs import select_heaps
 
     return select_heaps(args.heaps, args.heaps_condition, args.heap_tolerance, args.heap_moved)
 
@@ -60,7 +60,7 @@ def warn_heaps(run_dir) -> None:
     backend built another heap than the trial's manifest (a nondeterministic backend)."""
     import sys
 
-    from ..heaps.replay import heap_warnings
+    from ..run.heap_jobs import heap_warnings
 
     moved, mismatched = heap_warnings(run_dir)
     for msg in mismatched[:5]:

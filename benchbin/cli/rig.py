@@ -35,12 +35,12 @@ def _state_dir(args) -> Path:
 
 
 def cmd_serve(args) -> int:
-    from ..rig.auth import check_bind, server_token
+    from ..cell.auth import check_bind, server_token
     from ..rig.console import Console
     from ..rig.drivers import make_driver
     from ..rig.server import open_server
-    from ..rig.pose_limits import parse_width_range
-    from ..rig.workspace import parse_box
+    from ..cell.pose_limits import parse_width_range
+    from ..cell.workspace import parse_box
 
     token = server_token(args.token_file)  # before anything else: no token, no server
     if (args.cert is None) != (args.key is None):
@@ -114,7 +114,7 @@ def _call(args, method: str, path: str) -> dict:
     from ..backends.rig.client import RigClient, check
     from ..backends.rig.config import RigConfig
     from ..errors import first_validation_problem
-    from ..rig.wire import PREFIX
+    from ..cell.messages import PREFIX
 
     try:
         config = RigConfig(url=args.url, token_env=args.token_env, token_file=args.token_file, ca_file=args.ca_file)
@@ -160,18 +160,18 @@ def cmd_stop(args) -> int:
 
 
 def cmd_token(args) -> int:
-    from ..rig.auth import new_token
+    from ..cell.auth import new_token
 
     print(new_token())
     return 0
 
 
 def add_parser(sub, parser_class) -> None:
-    from ..rig.auth import TOKEN_ENV
+    from ..cell.auth import TOKEN_ENV
     from ..rig.lease import DEFAULT_IDLE_S
-    from ..rig.pose_limits import DEFAULT_MAX_TILT_DEG
+    from ..cell.pose_limits import DEFAULT_MAX_TILT_DEG
     from ..rig.server import MAX_CONNECTIONS, REQUEST_TIMEOUT_S
-    from ..rig.wire import MAX_REQUEST_BYTES
+    from ..cell.messages import MAX_REQUEST_BYTES
     from .grasps import positive_float, positive_int
 
     r = sub.add_parser(

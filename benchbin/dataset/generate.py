@@ -23,7 +23,8 @@ import numpy as np
 from ..errors import DatasetError
 from ..run.executor import run_jobs
 from ..protocol.resolve import hash_resolved, resolve
-from ..run.runner import _git_commit, _versions, progress_bar
+from ..progress import progress_bar
+from ..provenance import git_commit, versions
 from .store import DatasetWriter
 
 log = logging.getLogger("benchbin.dataset")
@@ -107,8 +108,8 @@ def generate_dataset(
             "protocol_hash": phash,
             "seed": protocol.seed,
             "n_jobs": len(jobs),
-            "versions": _versions(),
-            "git_commit": _git_commit(),
+            "versions": versions(),
+            "git_commit": git_commit(),
             "command": sys.argv,
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         }

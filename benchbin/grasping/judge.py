@@ -53,7 +53,7 @@ def first_contacted(grasp: Grasp3D, objects, quality: QualityConfig):
 
 def _load_test(obj, gripper, quality: QualityConfig):
     """``grasp_quality``'s ``holds`` for ``quality.resistance``: the object's load in its frame."""
-    from ..objects.inertia import mass_properties
+    from .inertia import mass_properties
 
     res = quality.resistance
     mp = mass_properties(obj.asset)

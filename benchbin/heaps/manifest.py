@@ -21,7 +21,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from ..errors import HeapManifestError
-from ..rig.wire import check_pose
+from ..cell.messages import check_pose
 from ..types import CameraIntrinsics
 
 MANIFEST_VERSION = 1
@@ -34,7 +34,7 @@ class _Strict(BaseModel):
 
 
 def _rigid(v: list[list[float]]) -> list[list[float]]:
-    check_pose(v, "the pose")  # the rig's definition of a rigid transform (benchbin/rig/wire.py)
+    check_pose(v, "the pose")  # the rig's definition of a rigid transform (benchbin/cell/messages.py)
     return v
 
 

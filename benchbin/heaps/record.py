@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import __version__
+from ..versions import __version__
 from ..cache import file_sha256
 from ..protocol.resolve import protocol_hash
 from ..transforms import matrix_to_quat

@@ -37,7 +37,7 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from benchbin import __version__
+from ..versions import __version__
 from benchbin.errors import InputError, ModelError
 from benchbin.learn.baseline_predict import Baseline, BaselineConfig, FitInfo, config_hash
 from benchbin.learn.card import read_card, sha256_file, write_atomic

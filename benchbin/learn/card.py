@@ -33,7 +33,7 @@ from typing import Literal
 import torch
 from pydantic import BaseModel, ConfigDict, Field
 
-from benchbin import __version__
+from ..versions import __version__
 from benchbin.cache import atomic_write_bytes, file_sha256
 from benchbin.errors import ModelError
 from benchbin.learn.card_file import CardFormat, read_card_file

@@ -1,7 +1,8 @@
-"""One set of defaults per protocol version. A protocol's ``benchbin:`` names its version; the
-version's overlay (``versions/vN.yaml``, none for the current version) is laid under what the
-protocol sets before validation, so a protocol of an older version reads as it did when it was
-written. The overlay's ``backend_params`` go under ``backend.params`` of the backend it names.
+"""One set of defaults per protocol version. A protocol's ``benchbin:`` names its version. The
+overlay ``versions/vN.yaml`` holds what version N had where version N + 1 differs; a protocol of
+version N is read with the overlays of N, N + 1, ... up to the current version laid under what it
+sets (the older one winning), so it reads as it did when it was written. An overlay's
+``backend_params`` go under ``backend.params`` of the backend they name. Overlays are frozen.
 
 Every later change of a default is a new version: the schema gets the new default, the version
 before it gets an overlay holding the old value, CHANGELOG.md says what changed and whether the
@@ -24,7 +25,8 @@ OVERLAYS = Path(__file__).resolve().parent / "versions"
 
 @functools.cache
 def overlay(version: int) -> dict:
-    """The overlay of ``version`` ({} for the current one). Raises KeyError for an unknown version."""
+    """What ``version`` had where the next version differs ({} for the current one). Raises
+    KeyError for an unknown version."""
     if version not in PROTOCOL_VERSIONS:
         raise KeyError(version)
     if version == CURRENT_PROTOCOL:
@@ -55,7 +57,9 @@ def with_version_defaults(data: dict, default_backend: str) -> dict:
     version = data.get("benchbin")
     if not isinstance(version, int) or isinstance(version, bool) or version not in PROTOCOL_VERSIONS:
         return data
-    extra = overlay(version)
+    extra: dict = {}
+    for v in range(CURRENT_PROTOCOL - 1, version - 1, -1):  # the newest first, so the older one wins
+        extra = _under(extra, overlay(v))
     if not extra:
         return data
     sections = {k: v for k, v in extra.items() if k != "backend_params"}

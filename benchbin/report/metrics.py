@@ -10,7 +10,7 @@ import numpy as np
 from .average_precision import ap_undefined_reason, average_precision
 from .metric_registry import PPH, REGISTRY, Totals
 
-# the AP functions lived here before average_precision.py: learn/train.py and the tests import them from here
+# the AP functions lived here before average_precision.py: learn/train_loop.py and the tests import them from here
 __all__ = ["ap_undefined_reason", "average_precision", "picks_per_hour_of", "summarise"]
 
 

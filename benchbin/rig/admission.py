@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from .cell_trial import CellTrial
 from .lease import lease_matches
-from .wire import PREFIX, ExecuteRequest, Refused, ResetRequest
+from ..cell.messages import PREFIX, ExecuteRequest, Refused, ResetRequest
 
 
 def owned_trial(t: CellTrial | None, trial_uid: str, lease: str | None) -> CellTrial:

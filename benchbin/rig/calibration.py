@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..transforms import invert
-from .wire import check_pose
+from ..cell.messages import check_pose
 
 
 def _tf(path: Path, robot_frame: str) -> np.ndarray:

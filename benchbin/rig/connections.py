@@ -15,7 +15,7 @@ import time
 from http.server import ThreadingHTTPServer
 
 from . import release
-from .wire import PROTOCOL_VERSION, dumps
+from ..cell.messages import PROTOCOL_VERSION, dumps
 
 log = logging.getLogger("benchbin.rig")
 

@@ -13,7 +13,7 @@ import threading
 from typing import Callable, TextIO
 
 from ..types import Outcome
-from .wire import Refused
+from ..cell.messages import Refused
 
 FAILURES = ("missed", "slipped", "collision", "invalid_grasp")
 MAX_TRIES = 5

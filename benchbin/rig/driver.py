@@ -29,8 +29,8 @@ from pydantic import BaseModel, ConfigDict
 
 from ..types import CameraIntrinsics, Grasp3D, Outcome
 from .console import Console
-from .wire import ExecuteRequest, ResetRequest
-from .workspace import WorkspaceBox
+from ..cell.messages import ExecuteRequest, ResetRequest
+from ..cell.workspace import WorkspaceBox
 
 
 class DriverConfig(BaseModel):
@@ -243,7 +243,7 @@ class ArmDriver(Driver):
 
     def _step(self, fn, *args):
         if self._halt.is_set():
-            from .wire import Refused
+            from ..cell.messages import Refused
 
             raise Refused(409, "stopped", "motion halted by POST /v2/stop")
         return fn(*args)

@@ -11,7 +11,7 @@ import numpy as np
 from ..errors import InputError
 from ..types import REASONS, Outcome
 from .driver import Capture, Driver
-from .wire import Refused, check_pose, encode_observation, plain
+from ..cell.messages import Refused, check_pose, encode_observation, plain
 
 log = logging.getLogger("benchbin.rig")
 

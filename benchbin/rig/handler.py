@@ -17,8 +17,8 @@ from urllib.parse import parse_qs, urlsplit
 from pydantic import ValidationError
 
 from ..errors import first_validation_problem
-from .auth import bearer_matches
-from .wire import (
+from ..cell.auth import bearer_matches
+from ..cell.messages import (
     ID_RE,
     JSON_TYPE,
     LEASE_HEADER,

@@ -10,7 +10,7 @@ from pathlib import Path
 from ..errors import InputError
 from .cell_trial import CellTrial
 from .driver import GraspCommand, TrialStart
-from .wire import PROTOCOL_VERSION, ExecuteRequest, ResetRequest
+from ..cell.messages import PROTOCOL_VERSION, ExecuteRequest, ResetRequest
 
 
 @dataclass

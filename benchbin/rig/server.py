@@ -20,14 +20,14 @@ import ssl
 import threading
 
 from ..errors import InputError, first_validation_problem
-from .auth import check_bind
+from ..cell.auth import check_bind
 from .connections import MAX_CONNECTIONS, REQUEST_TIMEOUT_S, BoundedHTTPServer
 from .handler import RigHandler
 from .lease import DEFAULT_IDLE_S
-from .pose_limits import DEFAULT_MAX_TILT_DEG, PoseLimits
+from ..cell.pose_limits import DEFAULT_MAX_TILT_DEG, PoseLimits
 from .service import RigService
 from .state import StateLog
-from .wire import MAX_REQUEST_BYTES
+from ..cell.messages import MAX_REQUEST_BYTES
 
 __all__ = ["MAX_CONNECTIONS", "REQUEST_TIMEOUT_S", "RigServer", "open_server"]
 

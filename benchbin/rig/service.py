@@ -26,7 +26,7 @@ import time
 
 import numpy as np
 
-from .. import __version__
+from ..versions import __version__
 from ..errors import InputError
 from ..types import Outcome
 from .admission import admit_reset, owned_trial
@@ -35,10 +35,10 @@ from .driver import Driver, GraspCommand, TrialStart
 from .driver_calls import call_driver, encode_capture, outcome_dict, outcome_problem
 from .journal_replay import check_journal_head, replay_journal
 from .lease import DEFAULT_IDLE_S, lease_matches, new_lease
-from .pose_limits import PoseLimits, check_grasp_pose
+from ..cell.pose_limits import PoseLimits, check_grasp_pose
 from .state import StateLog
-from .wire import PREFIX, PROTOCOL_VERSION, EndRequest, ExecuteRequest, Refused, ResetRequest, plain
-from .workspace import WorkspaceBox
+from ..cell.messages import PREFIX, PROTOCOL_VERSION, EndRequest, ExecuteRequest, Refused, ResetRequest, plain
+from ..cell.workspace import WorkspaceBox
 
 log = logging.getLogger("benchbin.rig")
 

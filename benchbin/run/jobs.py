@@ -18,7 +18,7 @@ class TrialJob:
     trial: int
     policy: str  # the policy's label in this protocol
     seed: int  # heap seed
-    heap_source: object = None  # a recorded heap to place instead of sampling (benchbin.heaps.replay.HeapSource)
+    heap_source: object = None  # a recorded heap to place instead of sampling (benchbin.run.heap_jobs.HeapSource)
 
     @property
     def key(self) -> str:

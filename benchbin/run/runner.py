@@ -5,15 +5,15 @@ from __future__ import annotations
 import functools
 import logging
 import platform
-import subprocess
 import sys
 import time
-from importlib import metadata
 from pathlib import Path
 from typing import Iterator
 
-from .. import __version__, registry
+from .. import registry
 from ..policy import judge_table_clearance
+from ..progress import progress_bar
+from ..provenance import git_commit, versions
 from ..protocol.resolve import hash_resolved, resolve
 from ..results.store import RunStore, load_run, read_meta
 from .executor import run_jobs, trial_task
@@ -23,32 +23,6 @@ from .rounds import SequentialPlan, trial_value
 from .trial import in_run_dir
 
 log = logging.getLogger("benchbin.run")
-
-_PACKAGES = ("numpy", "scipy", "pybullet", "trimesh", "embreex", "vhacdx", "pydantic", "torch")
-
-
-def _git_commit() -> str | None:
-    here = Path(__file__).resolve().parent
-    try:
-        out = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5)
-        if out.returncode == 0:
-            dirty = subprocess.run(
-                ["git", "-C", str(here), "status", "--porcelain"], capture_output=True, text=True, timeout=5
-            ).stdout.strip()
-            return out.stdout.strip() + ("+dirty" if dirty else "")
-    except (OSError, subprocess.SubprocessError):
-        pass
-    return None
-
-
-def _versions() -> dict:
-    out = {"python": platform.python_version(), "benchbin": __version__}
-    for name in _PACKAGES:
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            pass
-    return out
 
 
 def _resolved_config(entry) -> dict:
@@ -78,15 +52,6 @@ def _plugins(protocol) -> dict:
     return out
 
 
-def progress_bar(enabled: bool, total: int, done: int, unit: str, desc: str):
-    """A tqdm bar on stderr (None when disabled), shared by trial runs and dataset generation."""
-    if not enabled:
-        return None
-    from tqdm import tqdm
-
-    return tqdm(total=total, initial=done, unit=unit, file=sys.stderr, desc=desc, dynamic_ncols=True)
-
-
 def run_protocol(
     protocol,
     source: str,
@@ -103,13 +68,13 @@ def run_protocol(
     """Run (or finish) a protocol into ``out_dir``. Returns the run directory. ``record`` (or the
     protocol's ``record``, or a resumed run that recorded) writes a replay of every trial; a
     protocol with ``sequential`` runs in rounds until its comparisons are decided. ``heaps`` (a
-    benchbin.heaps.replay.HeapSelection) runs recorded heaps instead of sampled ones."""
+    benchbin.run.heap_jobs.HeapSelection) runs recorded heaps instead of sampled ones."""
     base_dir = Path(source).resolve().parent
     resolved = resolve(protocol)
     phash = hash_resolved(resolved)
     resuming = resume and (Path(out_dir) / "run.json").exists()
     if resuming:  # a run from heap manifests resumes on the same manifests
-        from ..heaps.replay import resume_selection
+        from .heap_jobs import resume_selection
 
         heaps = resume_selection(read_meta(out_dir), heaps, out_dir)
     jobs = expand(protocol) if heaps is None else heaps.jobs(protocol, base_dir)
@@ -133,8 +98,8 @@ def run_protocol(
             "seed": protocol.seed,
             "trial_seeds": {f"{j.condition}/{j.trial}": j.seed for j in jobs},
             "n_jobs": len(jobs),
-            "versions": _versions(),
-            "git_commit": _git_commit(),
+            "versions": versions(),
+            "git_commit": git_commit(),
             "plugins": _plugins(protocol),
             "policy_context": {"table_clearance_m": judge_table_clearance(protocol)},
             "backend": backend_info or {},
@@ -153,7 +118,7 @@ def run_protocol(
     bar = progress_bar(progress, len(jobs), n_done, "trial", protocol.name)
     task = trial_task
     if record:
-        from ..replay.task import recording_task
+        from .recording import recording_task
 
         task = recording_task(out_dir, protocol.name)
     task = functools.partial(in_run_dir, task=task, run_dir=str(out_dir))

@@ -15,7 +15,7 @@ from pathlib import Path
 from ..backends import make_backend
 from ..errors import BackendUnavailable, BenchbinError, PlanTimeoutError
 from ..heaps.record import record_heap
-from ..heaps.replay import placed_heap
+from .heap_jobs import placed_heap
 from ..objects import open_object_set
 from ..policy import PolicyContext, make_policy
 from ..sim.heap import sample_heap

@@ -23,7 +23,7 @@ from collections.abc import Iterable, Mapping
 
 from ..errors import InputError
 
-RIG_TOKEN_ENV = "BENCHBIN_RIG_TOKEN"  # the same name as benchbin.rig.auth.TOKEN_ENV
+RIG_TOKEN_ENV = "BENCHBIN_RIG_TOKEN"  # the same name as benchbin.cell.auth.TOKEN_ENV
 
 # A variable whose name holds one of these (compared in upper case) is withheld from children.
 # Broad on purpose: a false match (GIT_AUTHOR_NAME, XAUTHORITY) costs one entry in env_pass, a missed

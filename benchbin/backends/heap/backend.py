@@ -18,7 +18,7 @@ import numpy as np
 
 from ...errors import BackendError, MeshError
 from ...grasping.table_clip import clip_to_table
-from ...heaps.place import PlacedHeap, place_heap
+from .place import PlacedHeap, place_heap
 from ...sim.calibration import calibrate
 from ...sim.heap import HeapSpec, sample_drop
 from ...sim.noise import apply_noise

@@ -1,8 +1,8 @@
-"""The ``rig`` backend: the backend contract over the rig wire protocol (benchbin/rig/wire.py).
+"""The ``rig`` backend: the backend contract over the rig wire protocol (benchbin/cell/messages.py).
 
 Policies plan on the rig's depth images; the 4-DOF image grasp becomes a robot-frame pose through
 the rig's calibration (the observation's camera_pose is robot_T_camera). The grasp is refused here
-when its pose breaks the pose limits (benchbin/rig/pose_limits.py: the stricter of this config's
+when its pose breaks the pose limits (benchbin/cell/pose_limits.py: the stricter of this config's
 and the server's) or a waypoint leaves the protocol's workspace box, and is otherwise sent with an
 execute id. The reset's lease goes with every later call of the trial, and ``end_trial`` gives the
 cell back when the trial's record is made. Attempts go to the trial's journal
@@ -25,9 +25,9 @@ from pydantic import ValidationError
 
 from ...errors import BackendError, BackendUnavailable, InputError, ResultsError, RigError
 from ...results.journal import AttemptJournal
-from ...rig.auth import read_token_file
-from ...rig.pose_limits import UNIT_TOL, PoseLimits, check_grasp_pose, unit_or_problem
-from ...rig.wire import (
+from ...cell.auth import read_token_file
+from ...cell.pose_limits import UNIT_TOL, PoseLimits, check_grasp_pose, unit_or_problem
+from ...cell.messages import (
     LEASE_HEADER,
     PREFIX,
     PROTOCOL_VERSION,
@@ -39,7 +39,7 @@ from ...rig.wire import (
     ResetRequest,
     heap_digest,
 )
-from ...rig.workspace import default_box
+from ...cell.workspace import default_box
 from ...types import Grasp3D, Observation, Outcome
 from ..base import Backend, BackendInfo
 from .client import Answer, RigClient, check

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from urllib.parse import urlsplit
 
 from ...errors import BackendUnavailable, RigAuthError, RigError
-from ...rig.wire import JSON_TYPE, PROTOCOL_VERSION, VERSION_HEADER, dumps, loads
+from ...cell.messages import JSON_TYPE, PROTOCOL_VERSION, VERSION_HEADER, dumps, loads
 
 MAX_ANSWER_BYTES = 256 << 20
 # error codes after which the run cannot go on now but can later (--resume): not the trial's fault

@@ -6,9 +6,9 @@ from urllib.parse import urlsplit
 
 from pydantic import Field, field_validator
 
-from ...rig.auth import TOKEN_ENV
-from ...rig.pose_limits import DEFAULT_MAX_TILT_DEG
-from ...rig.workspace import WorkspaceBox
+from ...cell.auth import TOKEN_ENV
+from ...cell.pose_limits import DEFAULT_MAX_TILT_DEG
+from ...cell.workspace import WorkspaceBox
 from ..base import BackendConfig
 
 

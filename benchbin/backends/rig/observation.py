@@ -1,5 +1,5 @@
 """An observation answer of the rig (``GET /v2/observe``) read back: its content type, the
-encoded meta, depth and mask (benchbin/rig/wire.py), the depth checked against the intrinsics, and
+encoded meta, depth and mask (benchbin/cell/messages.py), the depth checked against the intrinsics, and
 the mask cut to the rig's bin box.
 """
 
@@ -9,7 +9,7 @@ import numpy as np
 from pydantic import ValidationError
 
 from ...errors import DepthImageError, RigError, first_validation_problem
-from ...rig.wire import OBSERVATION_TYPE, ObservationMeta, check_pose, decode_observation
+from ...cell.messages import OBSERVATION_TYPE, ObservationMeta, check_pose, decode_observation
 from ...types import Observation
 from ...vision.depth import check_depth
 from .client import Answer

@@ -4,7 +4,7 @@ Physics only: the scene has no render system (a render scene without a Vulkan de
 process), so depth comes from the shared Embree renderer. Every ``reset`` builds a fresh PhysX
 system, so a heap never depends on the episodes before it; cooked convex parts are cached by SAPIEN
 by file. Objects collide as the same convex parts pybullet uses (benchbin.objects.decompose) with
-mass properties from their meshes (benchbin.objects.inertia).
+mass properties from their meshes (benchbin.grasping.inertia).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import numpy as np
 
 from ...errors import MeshError
 from ...objects.decompose import collision_parts
-from ...objects.inertia import mass_properties
+from ...grasping.inertia import mass_properties
 from ...transforms import matrix_to_quat, pose_matrix
 from ..heap.settle import settle
 from .require import require_sapien

@@ -1,8 +1,8 @@
-# The defaults of `benchbin: 1`: what a protocol of version 1 leaves unset is read with these values,
-# laid under the protocol (anything the protocol sets wins). They are the five defaults that changed
-# on 24 December 2026 while the version stayed 1, at their values before that day; the shipped
-# models' dataset and training protocols were made with them. Version 2 (today's schema defaults)
-# has no overlay. Frozen: a new set of defaults is a new version, never an edit of this file.
+# What `benchbin: 1` has where version 2 differs: a protocol of version 1 is read with these values
+# (and the overlays of later versions, the older winning) laid under what it sets. They are the five
+# defaults that changed on 24 December 2026 while the version stayed 1, at their values before that
+# day; the shipped models' dataset and training protocols were made with them. Frozen: a new set of
+# defaults is a new version with an overlay of its own, never an edit of this file.
 
 # the fingertips 5 mm past the grasp centre (version 2: 10 mm, under the whole 20 mm pad)
 gripper: {finger_tip_beyond_m: 0.005}

@@ -20,7 +20,7 @@ from ...types import Outcome
 from ...vision.depth import load_depth, load_intrinsics, load_segmask
 from ..calibration import load_camera_pose
 from ..driver import Capture, Driver, DriverConfig, GraspCommand, TrialStart
-from ..wire import Refused
+from ...cell.messages import Refused
 
 
 class ReplayConfig(DriverConfig):

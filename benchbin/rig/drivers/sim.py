@@ -22,8 +22,8 @@ from ...protocol import load_protocol
 from ...protocol.schema import BackendSpec
 from ...sim.heap import sample_heap
 from ..driver import Capture, Driver, DriverConfig, GraspCommand, TrialStart
-from ..wire import Refused, heap_digest
-from ..workspace import WorkspaceBox, default_box
+from ...cell.messages import Refused, heap_digest
+from ...cell.workspace import WorkspaceBox, default_box
 
 
 class SimConfig(DriverConfig):

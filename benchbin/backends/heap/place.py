@@ -18,9 +18,9 @@ import numpy as np
 
 import logging
 
-from ..errors import HeapManifestError, MeshError
-from ..sim.heap import HeapSpec
-from ..transforms import matrix_to_quat
+from ...errors import HeapManifestError, MeshError
+from ...sim.heap import HeapSpec
+from ...transforms import matrix_to_quat
 
 DEFAULT_TOLERANCE_M = 0.005
 log = logging.getLogger("benchbin.heaps")

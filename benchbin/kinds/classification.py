@@ -1,4 +1,4 @@
-"""``benchbin run`` of a classification protocol: the paper's Table 1.
+"""The classification kind: the paper's Table 1.
 
 Every classifier is scored on the same validation split of one dataset (image-wise 80/20 seeded by
 the protocol seed, the split the training protocols use when they share the seed): a ``gqcnn``
@@ -6,8 +6,9 @@ entry is a trained GQ-CNN card (built first with its ``build`` training protocol
 ``svm``/``rf`` entry is fitted here, on the training split's fc4 features of the GQ-CNN it names
 (100 principal components, then 50 bagged SVMs or a forest of 50 trees of depth 10). The run folder
 gets ``run.json`` (the protocol, its hash, versions), ``classification.json`` (one row per
-classifier: accuracy, AP, split sizes, fit/score times, the paper's numbers where it has them) and
-``report.md``; ``benchbin report RUN_DIR`` prints the table again.
+classifier: accuracy, AP, split sizes, fit/score times, the paper's numbers where it has them,
+``benchbin.results.classification``) and ``report.md``; ``benchbin report RUN_DIR`` prints the
+table again.
 """
 
 from __future__ import annotations
@@ -18,30 +19,71 @@ import sys
 import time
 from pathlib import Path
 
-from ..errors import InputError, ModelError
+from ..dataset.reader import Dataset
+from ..errors import InputError, ModelError, ProtocolError
+from ..learn.baselines import evaluate, fit_baseline, fit_params
+from ..learn.card import load_model
+from ..learn.infer import Scorer
+from ..protocol import load_protocol
+from ..protocol.resolve import protocol_hash, resolve
+from ..provenance import git_commit, versions
+from ..results.classification import PAPER_TABLE1, RESULTS, classification_markdown
+from .base import Outcome, ProtocolKind, RunOptions
+from .train import run_training
+from .train_inputs import array_data, ensure_dataset, resolve_path, split_rows
 
 log = logging.getLogger("benchbin.learn")
 
-# Table 1 of the paper (Dex-Net 2.1, 90 % noise): accuracy %, AP
-PAPER_TABLE1 = {
-    "SVM": (91.6, 0.56),
-    "RF": (92.0, 0.59),
-    "GQ-CNN supervised": (91.3, 0.58),
-    "GQ-CNN transfer": (92.4, 0.64),
-}
-RESULTS = "classification.json"
+
+class ClassificationKind(ProtocolKind):
+    name = "classification"
+    section = "classification"
+
+    def check(self, protocol, file: str, base_dir: Path) -> dict:
+        c = protocol.classification
+        for kind in sorted({e.kind for e in c.classifiers} - {"gqcnn"}):
+            fit_params(kind, c.baseline, protocol.seed, f"{file}: classification.baseline")
+        ds = base_dir / c.dataset.path
+        if not (ds / "manifest.json").exists() and c.dataset.protocol is None:
+            raise ProtocolError(file, "classification.dataset", f"{ds} is not a dataset and no 'protocol' builds it")
+        for i, e in enumerate(c.classifiers):
+            if not (base_dir / e.model).is_file():
+                if e.build is None:
+                    raise ProtocolError(
+                        file,
+                        f"classification.classifiers.{i}.model",
+                        "model card not found and no 'build' protocol trains it",
+                        e.model,
+                    )
+                if not (base_dir / e.build).is_file():
+                    raise ProtocolError(file, f"classification.classifiers.{i}.build", "file not found", e.build)
+        return {}
+
+    def describe(self, protocol, summary: dict) -> list[str]:
+        c = protocol.classification
+        return [
+            f"  name: {summary['name']}, scores {', '.join(e.label for e in c.classifiers)} on the dataset "
+            f"{c.dataset.path} ({c.split}-wise {1 - c.val_fraction:.0%}/{c.val_fraction:.0%} split), seed "
+            f"{protocol.seed}"
+        ]
+
+    def run(self, protocol, source: str, out: Path, opts: RunOptions) -> Outcome:
+        t0 = time.perf_counter()
+        run_classification(protocol, source, out, workers=opts.workers, progress=opts.progress, executor=opts.executor)
+        return Outcome(
+            path=Path(out),
+            lines=[f"classification run written to {out} in {time.perf_counter() - t0:.1f} s"],
+            report_dir=Path(out),
+        )
 
 
 def _model_card(entry, base: Path, workers: int, executor: str, progress: bool) -> Path:
-    from ..protocol import load_protocol
-    from .train_protocol import _resolve, run_training
-
-    card = _resolve(base, entry.model)
+    card = resolve_path(base, entry.model)
     if card.is_file():
         return card
     if entry.build is None:
         raise ModelError(f"{card}: model card not found (classifier {entry.label!r} names no 'build' protocol)")
-    src = _resolve(base, entry.build)
+    src = resolve_path(base, entry.build)
     log.warning("training %s with %s first", card, src)
     proto = load_protocol(src)
     built = run_training(
@@ -60,14 +102,6 @@ def _model_card(entry, base: Path, workers: int, executor: str, progress: bool) 
 def run_classification(
     protocol, source: str, out_dir: Path, workers: int = 1, progress: bool = True, executor: str = "local"
 ) -> list[dict]:
-    from ..dataset.reader import Dataset
-    from ..protocol.resolve import protocol_hash
-    from ..run.runner import _git_commit, _versions
-    from .baselines import evaluate, fit_baseline, fit_params
-    from .card import load_model
-    from .infer import Scorer
-    from .train_protocol import array_data, ensure_dataset, split_rows
-
     spec = protocol.classification
     base = Path(source).resolve().parent
     out_dir = Path(out_dir)
@@ -83,14 +117,15 @@ def run_classification(
         "name": protocol.name,
         "kind": "classification",
         "protocol_file": str(Path(source).resolve()),
-        "protocol": json.loads(protocol.model_dump_json()),
+        "protocol": resolve(protocol),
+        "protocol_resolved": True,
         "protocol_hash": protocol_hash(protocol),
         "dataset": str(ds_path),
         "train_datapoints": len(tr),
         "val_datapoints": len(va),
         "val_positive_rate": float(va.label.mean()),
-        "versions": _versions(),
-        "git_commit": _git_commit(),
+        "versions": versions(),
+        "git_commit": git_commit(),
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
     (out_dir / "run.json").write_text(json.dumps(meta, indent=2) + "\n")
@@ -126,40 +161,3 @@ def run_classification(
     (out_dir / RESULTS).write_text(json.dumps({"meta": meta, "rows": rows}, indent=2) + "\n")
     (out_dir / "report.md").write_text(classification_markdown(meta, rows))
     return rows
-
-
-def classification_table(rows: list[dict]) -> str:
-    def pct(x):
-        return "-" if x is None else f"{100 * x:.1f}"
-
-    def ap(x):
-        return "N/A" if x is None else f"{x:.2f}"
-
-    lines = ["| Model | Accuracy % | AP | paper Accuracy % | paper AP |", "|---|---|---|---|---|"]
-    for r in rows:
-        lines.append(
-            f"| {r['label']} | {pct(r['accuracy'])} | {ap(r['ap'])} | {pct(r['paper_accuracy'])} | "
-            f"{ap(r['paper_ap'])} |"
-        )
-    return "\n".join(lines)
-
-
-def classification_markdown(meta: dict, rows: list[dict]) -> str:
-    return "\n".join(
-        [
-            f"# {meta['name']}",
-            "",
-            f"- dataset `{meta['dataset']}`: {meta['train_datapoints']} training and {meta['val_datapoints']} "
-            f"validation datapoints ({100 * meta['val_positive_rate']:.1f} % positive), "
-            f"git {meta.get('git_commit') or 'unknown'}",
-            "- accuracy at q >= 0.5; AP = area under the precision-recall curve (scikit-learn's average precision)",
-            "",
-            classification_table(rows),
-            "",
-        ]
-    )
-
-
-def read_classification(run_dir: Path) -> dict | None:
-    path = Path(run_dir) / RESULTS
-    return json.loads(path.read_text()) if path.exists() else None

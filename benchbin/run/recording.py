@@ -9,10 +9,10 @@ from __future__ import annotations
 import functools
 from pathlib import Path
 
-from ..run.jobs import TrialJob
-from ..run.trial import TrialContext, run_trial
-from .files import replay_path
-from .recorder import TrialRecorder
+from .jobs import TrialJob
+from .trial import TrialContext, run_trial
+from ..replay.files import replay_path
+from ..replay.recorder import TrialRecorder
 
 
 def record_trial(ctx: TrialContext, job: TrialJob, run_dir: str, run_name: str):

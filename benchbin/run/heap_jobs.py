@@ -16,8 +16,8 @@ from pathlib import Path
 
 from ..cache import file_sha256
 from ..errors import HeapManifestError, InputError, ResultsError
-from .manifest import read_manifest
-from .place import DEFAULT_TOLERANCE_M, PlacedHeap
+from ..heaps.manifest import read_manifest
+from ..backends.heap.place import DEFAULT_TOLERANCE_M, PlacedHeap
 
 _GLOB = set("*?[")
 
@@ -63,7 +63,7 @@ class HeapSelection:
         """One TrialJob per (manifest, policy), after checking every manifest up front: its
         condition exists and its object files are found with their recorded hashes (a changed or
         missing file refuses the run before anything is written)."""
-        from ..run.jobs import TrialJob
+        from .jobs import TrialJob
 
         if protocol.sequential is not None:
             raise InputError(
@@ -95,7 +95,7 @@ class HeapSelection:
         from .. import registry
         from ..backends.heap.backend import HeapBackend
         from ..objects import open_object_set
-        from .assets import resolve_files
+        from ..heaps.assets import resolve_files
 
         if not issubclass(registry.backends.load(protocol.backend.name), HeapBackend):
             raise InputError(
@@ -222,7 +222,7 @@ def placed_heap(ctx, objset, job):
     """(PlacedHeap, assets, files per asset) of a job made from a manifest."""
     from ..backends.heap.backend import HeapBackend
     from ..sim.camera import CameraSample
-    from .assets import manifest_assets
+    from ..heaps.assets import manifest_assets
 
     src = job.heap_source
     path = Path(src.path)

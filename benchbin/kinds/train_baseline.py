@@ -21,6 +21,10 @@ import time
 from pathlib import Path
 
 from ..errors import InputError
+from ..learn.baseline_card import save_baseline
+from ..learn.baselines import evaluate, fit_baseline, fit_params
+from ..protocol.resolve import protocol_hash
+from .train_inputs import load_split, protocol_label, resolve_path
 
 
 def run_baseline_fit(
@@ -33,18 +37,13 @@ def run_baseline_fit(
     executor: str = "local",
 ) -> Path:
     """Fit the protocol's baseline; returns the baseline card's path."""
-    from ..protocol.resolve import protocol_hash
-    from .baseline_card import save_baseline
-    from .baselines import evaluate, fit_baseline, fit_params
-    from .train_protocol import _protocol_label, _resolve, load_split
-
     spec = protocol.train
     base = Path(source).resolve().parent
     out_dir = Path(out_dir)
     if not resume and (out_dir / "train.json").exists():
         raise InputError(f"{out_dir}: holds a fitted baseline already; fit again with --resume or pick another --out")
     params = fit_params(spec.kind, spec.baseline, protocol.seed, f"{source}: train.baseline")
-    feature_card = _resolve(base, spec.init)
+    feature_card = resolve_path(base, spec.init)
     ds_path, tr, va = load_split(protocol, base, workers, executor, progress)
     t0 = time.perf_counter()
     baseline = fit_baseline(spec.kind, feature_card, tr, **params)
@@ -60,9 +59,9 @@ def run_baseline_fit(
     manifest_hash = hashlib.sha256((ds_path / "manifest.json").read_bytes()).hexdigest()
     card = save_baseline(
         baseline,
-        _resolve(base, spec.out_dir),
+        resolve_path(base, spec.out_dir),
         spec.model_name,
-        protocol=_protocol_label(source),
+        protocol=protocol_label(source),
         protocol_hash=protocol_hash(protocol),
         dataset_manifest_hash=manifest_hash,
         val_accuracy=scores["accuracy"],

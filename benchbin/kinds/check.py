@@ -1,0 +1,115 @@
+"""Second-stage validation, after the schema: the plugins a protocol names exist, load and accept
+their params (the checks every kind shares), then the checks of the protocol's kind (its object
+sets, datasets, model cards). ``benchbin validate`` and ``benchbin run`` call ``check_protocol``
+before anything runs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pydantic import ValidationError
+
+from .. import registry
+from ..backends.heap.finger_shape import check_pad
+from ..errors import MissingDependencyError, ObjectSetError, ProtocolError, UnknownPluginError
+from ..objects import open_object_set
+from ..policy import Policy
+from .base import ProtocolKind
+
+#: the protocol sections that make a protocol of another kind than trials (the schema allows one)
+KIND_SECTIONS = ("dataset", "train", "classification")
+
+
+def kind_of(protocol) -> str:
+    """The kind's name: the section the protocol gives (``dataset``, ``train``, ``classification``),
+    else ``trials``."""
+    return next((k for k in KIND_SECTIONS if getattr(protocol, k, None) is not None), "trials")
+
+
+def load_kind(protocol) -> ProtocolKind:
+    name = kind_of(protocol)
+    cls = registry.kinds.load(name)
+    if not (isinstance(cls, type) and issubclass(cls, ProtocolKind)):
+        raise ProtocolError("<protocol>", None, f"protocol kind {name!r} is not a benchbin ProtocolKind class")
+    return cls()
+
+
+def params_error(file: str, prefix: str, exc: ValidationError) -> ProtocolError:
+    e = exc.errors()[0]
+    field = ".".join([prefix] + [str(p) for p in e["loc"]])
+    msg = "unknown key" if e["type"] == "extra_forbid" or e["type"] == "extra_forbidden" else e["msg"]
+    return ProtocolError(file, field, msg, e.get("input", ...) if e["type"] != "missing" else ...)
+
+
+def check_policy(entry, where: str, file: str, backend_name: str, backend_cls) -> None:
+    try:
+        cls = registry.policies.load(entry.name)
+    except UnknownPluginError as exc:
+        raise ProtocolError(file, f"{where}.name", str(exc)) from None
+    if not (isinstance(cls, type) and issubclass(cls, Policy)):
+        raise ProtocolError(file, f"{where}.name", f"{entry.name!r} is not a benchbin Policy class")
+    try:
+        cls.Config.model_validate(entry.params)
+    except ValidationError as exc:
+        raise params_error(file, f"{where}.params", exc) from None
+    if cls.needs_state and not backend_cls.grants_state:
+        raise ProtocolError(
+            file,
+            f"{where}.name",
+            f"{entry.name!r} needs full simulator state, which backend {backend_name!r} does not grant",
+        )
+
+
+def open_objects(spec, where: str, file: str, base_dir: Path):
+    """The object set ``spec`` names, opened and validated; errors name ``where`` in the file."""
+    if spec.set is not None:
+        try:
+            registry.objectsets.entry(spec.set)
+        except UnknownPluginError as exc:
+            raise ProtocolError(file, f"{where}.set", str(exc)) from None
+    try:
+        objs = open_object_set(spec, base_dir)
+        objs.valid_names()
+    except ObjectSetError as exc:
+        raise ProtocolError(file, where, str(exc)) from None
+    return objs
+
+
+def _check_backend(protocol, file: str):
+    try:
+        backend_cls = registry.backends.load(protocol.backend.name)
+    except UnknownPluginError as exc:
+        raise ProtocolError(file, "backend.name", str(exc)) from None
+    try:
+        backend_cls.check_available()
+    except MissingDependencyError as exc:
+        raise ProtocolError(file, "backend.name", str(exc), protocol.backend.name) from None
+    try:
+        backend_config = backend_cls.Config.model_validate(protocol.backend.params)
+    except ValidationError as exc:
+        raise params_error(file, "backend.params", exc) from None
+    check_pad(protocol.gripper, backend_config, file)
+    return backend_cls
+
+
+def check_protocol(protocol, file: str) -> dict:
+    """Raise ProtocolError / UnknownPluginError / PluginLoadError on the first problem; return a
+    summary (name, backend, policies, and what the kind's check adds)."""
+    base_dir = Path(file).resolve().parent
+    backend_cls = _check_backend(protocol, file)
+    policies = []
+    for i, entry in enumerate(protocol.policy_entries()):
+        check_policy(entry, f"policies.{i}", file, protocol.backend.name, backend_cls)
+        policies.append(entry.key)
+    if protocol.dataset is not None and protocol.dataset.rollout_policy is not None:
+        check_policy(
+            protocol.dataset.rollout_policy, "dataset.rollout_policy", file, protocol.backend.name, backend_cls
+        )
+    summary = {
+        "name": protocol.name,
+        "kind": kind_of(protocol),
+        "backend": f"{protocol.backend.name} ({protocol.backend.execution})",
+        "policies": policies,
+    }
+    summary.update(load_kind(protocol).check(protocol, file, base_dir))
+    return summary
