@@ -40,6 +40,14 @@ SECTIONS: list[tuple[str, str, str, list[str]]] = [
         ["benchbin.objects.sets.ObjectSet"],
     ),
     (
+        "Protocol kinds",
+        "A protocol kind (registered under `benchbin.kinds`) is what `benchbin run` does with a protocol: "
+        "trials, a dataset, training or a classification, chosen by the section the protocol gives. It "
+        "checks the protocol, describes it for `benchbin validate`, and runs it into an `Outcome`.",
+        "benchbin.kinds.base",
+        ["benchbin.kinds.base.ProtocolKind", "benchbin.kinds.base.RunOptions", "benchbin.kinds.base.Outcome"],
+    ),
+    (
         "Values",
         "What flows between backends, policies and the runner: a policy sees an `Observation` and returns a "
         "`GraspPlan` (an image-space `Grasp2D`, or a 6-DOF `Grasp3D`); the backend executes it and reports "
