@@ -1,18 +1,14 @@
-"""A short soak of the rig server (bench/soak_rig.py): one lease-holding run, three intruding
-clients, server and client kills; no pick duplicated or lost and no unsafe pose reaching the arm."""
-
-import importlib.util
+"""A short soak of the rig server (bench/experiments/soak_rig.py): one lease-holding run, three
+intruding clients, server and client kills; no pick duplicated or lost and no unsafe pose reaching the arm."""
 
 import pytest
 
-from conftest import ROOT
-
 
 def _soak_module():
-    spec = importlib.util.spec_from_file_location("soak_rig", ROOT / "bench" / "soak_rig.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    # the bench package, importable from the repository root (python -m pytest runs there)
+    from bench.experiments import soak_rig
+
+    return soak_rig
 
 
 @pytest.mark.slow
