@@ -4,7 +4,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+import builders
+from builders import REPO_ROOT
+
+ROOT = REPO_ROOT  # the name test modules import from here
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -33,6 +36,24 @@ def cli(capsys, tmp_path_factory, monkeypatch):
         return code, out, err
 
     return run
+
+
+@pytest.fixture
+def make_protocol():
+    """The protocol builder (``builders.make_protocol``): a validated Protocol from the minimal base
+    deep-merged with the sections given."""
+    return builders.make_protocol
+
+
+@pytest.fixture
+def protocol_file(tmp_path):
+    """``protocol_file(**sections)``: that protocol written as ``tmp_path / "protocol.yaml"`` (or to
+    ``path=`` when given); returns the path."""
+
+    def write_protocol(*layers, path=None, count=None, **sections):
+        return builders.protocol_file(path or tmp_path / "protocol.yaml", *layers, count=count, **sections)
+
+    return write_protocol
 
 
 @pytest.fixture

@@ -3,27 +3,15 @@ import pytest
 
 from benchbin.backends import make_backend
 from benchbin.objects import open_object_set
-from benchbin.protocol.schema import Protocol
 from benchbin.sim.camera import sample_camera
 from benchbin.sim.heap import HeapSpec, sample_heap
 from benchbin.types import Grasp3D
-
-
-def _protocol(**kw):
-    base = {
-        "benchbin": 2,
-        "name": "t",
-        "objects": {"set": "primitives"},
-        "conditions": [{"name": "c", "heap": {"count": 4}, "trials": 1}],
-        "policies": ["random"],
-    }
-    base.update(kw)
-    return Protocol.model_validate(base)
+from builders import make_protocol
 
 
 @pytest.fixture(scope="module")
 def prims():
-    p = _protocol()
+    p = make_protocol(count=4)
     return open_object_set(p.objects)
 
 
@@ -35,7 +23,7 @@ def _single(backend, objs, name, seed=0):
 
 
 def test_same_seed_same_heap(prims):
-    p = _protocol()
+    p = make_protocol(count=4)
     names = prims.valid_names()
     b1, b2 = make_backend(p), make_backend(p)
     heap = sample_heap(p, p.conditions[0], names, 5)
@@ -55,7 +43,7 @@ def test_same_seed_same_heap(prims):
 
 
 def test_observation_contract(prims):
-    p = _protocol()
+    p = make_protocol(count=4)
     b = make_backend(p)
     heap = sample_heap(p, p.conditions[0], prims.valid_names(), 3)
     obs = b.reset(heap, [prims.asset(n) for n in heap.objects])
@@ -82,7 +70,7 @@ def _top_grasp(backend, axis):
 
 
 def test_dynamic_grasp_lifts_a_box(prims):
-    b = make_backend(_protocol())
+    b = make_backend(make_protocol(count=4))
     _single(b, prims, "box_30x40x60")
     g = _top_grasp(b, [1, 0, 0])  # across the 30 mm side
     out = b.execute(g)
@@ -92,7 +80,7 @@ def test_dynamic_grasp_lifts_a_box(prims):
 
 
 def test_dynamic_grasp_outcomes(prims):
-    b = make_backend(_protocol())
+    b = make_backend(make_protocol(count=4))
     _single(b, prims, "box_30x40x60")
     g = _top_grasp(b, [1, 0, 0])
     miss = Grasp3D(g.center + np.array([0.15, 0.0, 0.0]), g.axis, g.approach, 0.05)
@@ -110,7 +98,7 @@ def test_dynamic_grasp_outcomes(prims):
 
 
 def test_objects_beyond_workspace_are_removed(prims):
-    p = _protocol(sim={"workspace_radius_m": 0.05, "planar_range_m": 0.1})
+    p = make_protocol(count=4, sim={"workspace_radius_m": 0.05, "planar_range_m": 0.1})
     b = make_backend(p)
     heap = sample_heap(p, p.conditions[0], prims.valid_names(), 1)
     b.reset(heap, [prims.asset(n) for n in heap.objects])
@@ -146,7 +134,7 @@ def test_urdf_object_used_as_it_is_renders_where_it_collides(tmp_path):
     assert objs.valid_names() == ["mug"]
     asset = objs.asset("mug")
     assert asset.urdf_path is not None and np.allclose(sorted(asset.mesh.extents), [0.03, 0.04, 0.05])
-    b = make_backend(_protocol())
+    b = make_backend(make_protocol(count=4))
     cam = sample_camera(b.protocol.camera, np.random.default_rng(0))
     heap = HeapSpec(0, ["mug"], [np.array([0.02, 0.01])], [np.array([0.3, 0.1, 0.0, 0.95])], 0.5, cam)
     b.reset(heap, [asset])

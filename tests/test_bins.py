@@ -195,7 +195,10 @@ def test_rig_backend_records_the_bin(tmp_path, monkeypatch):
     try:
         info = RigBackend(make_protocol(WALLED, backend={"name": "rig"}), RigConfig(url=server.url)).info()
         assert info.params["bin"]["inner_size_m"] == [0.2, 0.16] and info.params["bin"]["wall_height_m"] == 0.1
-        assert RigBackend(make_protocol(CELL, backend={"name": "rig"}), RigConfig(url=server.url)).info().params["bin"] is None
+        assert (
+            RigBackend(make_protocol(CELL, backend={"name": "rig"}), RigConfig(url=server.url)).info().params["bin"]
+            is None
+        )
     finally:
         server.close()
 

@@ -4,9 +4,9 @@ import numpy as np
 
 from benchbin.backends import make_backend
 from benchbin.objects import open_object_set
-from benchbin.protocol.schema import Protocol
 from benchbin.sim.calibration import calibrate, depth_scale
 from benchbin.sim.heap import sample_heap
+from builders import make_protocol
 
 
 def _plane(h=120, w=160):
@@ -37,23 +37,13 @@ def test_no_estimate_when_the_heap_fills_the_view_or_nothing_is_near_the_backgro
     assert depth_scale(expected * 1.5, expected, np.zeros(expected.shape, bool)) is None  # outside the 20 % band
 
 
-def _protocol(cal):
-    return Protocol.model_validate(
-        {
-            "benchbin": 2,
-            "name": "t",
-            "objects": {"set": "primitives"},
-            "conditions": [{"name": "c", "heap": {"count": 3}, "trials": 1}],
-            "policies": ["random"],
-            "backend": {"name": "pybullet", "execution": "quasi_static"},
-            "noise": {"gp_prob": 0.0, **({"table_calibration": cal} if cal is not None else {})},
-        }
-    )
+# quasi-static, with the Gamma depth factor and no GP field
+CELL = {"backend": {"name": "pybullet", "execution": "quasi_static"}, "noise": {"gp_prob": 0.0}}
 
 
 def test_backend_observations_are_calibrated_and_the_scale_recorded():
     for cal in (None, True):
-        p = _protocol(cal)
+        p = make_protocol(CELL, noise={"table_calibration": cal})
         objs = open_object_set(p.objects)
         b = make_backend(p)
         heap = sample_heap(p, p.conditions[0], objs.valid_names(), 4)
@@ -71,8 +61,8 @@ def test_backend_observations_are_calibrated_and_the_scale_recorded():
 
 
 def test_unset_is_none_in_the_protocol_dump():
-    assert _protocol(None).model_dump()["noise"]["table_calibration"] is None
-    assert _protocol(True).model_dump()["noise"]["table_calibration"] is True
+    assert make_protocol(CELL).model_dump()["noise"]["table_calibration"] is None
+    assert make_protocol(CELL, noise={"table_calibration": True}).model_dump()["noise"]["table_calibration"] is True
 
 
 def test_attempts_record_the_scale(cli, tmp_path):

@@ -5,29 +5,16 @@ import pytest
 
 from benchbin.backends import make_backend
 from benchbin.grasping.table_clip import clip_to_table
-from benchbin.grasping.collision import fingertip_lowest_z
+from benchbin.gripper_geometry import GripperGeometry
 from benchbin.objects import open_object_set
-from benchbin.protocol.schema import GripperSpec, Protocol
+from benchbin.protocol.schema import GripperSpec
 from benchbin.protocol.resolve import protocol_hash
 from benchbin.sim.camera import sample_camera
 from benchbin.sim.heap import HeapSpec
 from benchbin.types import Grasp3D
+from builders import make_protocol
 
 DOWN = np.array([0.0, 0.0, -1.0])
-
-
-def _protocol(execution, clip=None):
-    raw = {
-        "benchbin": 2,
-        "name": "t",
-        "objects": {"set": "primitives"},
-        "backend": {"name": "pybullet", "execution": execution},
-        "conditions": [{"name": "c", "heap": {"count": 1}, "trials": 1}],
-        "policies": ["random"],
-    }
-    if clip is not None:
-        raw["gripper"] = {"clip_to_table": clip}
-    return Protocol.model_validate(raw)
 
 
 def test_clip_raises_the_fingertips_to_the_offset_and_keeps_the_rest():
@@ -36,7 +23,7 @@ def test_clip_raises_the_fingertips_to_the_offset_and_keeps_the_rest():
     for approach in (DOWN, tilt):
         g = Grasp3D(np.array([0.01, 0.02, 0.001]), np.array([0.0, 1.0, 0.0]), approach, 0.04)
         out, moved = clip_to_table(g, spec)
-        low = fingertip_lowest_z(out.frame(), spec, out.width_m, spec.finger_tip_beyond_m)
+        low = GripperGeometry.of(spec).lowest_tip_z(out.frame(), out.width_m)
         assert low == pytest.approx(spec.table_offset_m, abs=1e-6) and low >= spec.table_offset_m
         assert moved > 0 and np.allclose(out.center, g.center - approach * moved)
         assert np.allclose(out.axis, g.axis) and out.width_m == g.width_m
@@ -44,18 +31,23 @@ def test_clip_raises_the_fingertips_to_the_offset_and_keeps_the_rest():
         assert moved2 == 0.0 and again is out
 
 
+QUASI_STATIC = {"backend": {"execution": "quasi_static"}}
+
+
 def test_option_is_off_by_default_and_in_the_hash():
-    assert _protocol("quasi_static").gripper.clip_to_table is None
-    assert _protocol("quasi_static").model_dump()["gripper"]["clip_to_table"] is None
-    assert protocol_hash(_protocol("quasi_static", False)) != protocol_hash(_protocol("quasi_static", True))
+    assert make_protocol(QUASI_STATIC, count=1).gripper.clip_to_table is None
+    assert make_protocol(QUASI_STATIC, count=1).model_dump()["gripper"]["clip_to_table"] is None
+    off = make_protocol(QUASI_STATIC, count=1, gripper={"clip_to_table": False})
+    on = make_protocol(QUASI_STATIC, count=1, gripper={"clip_to_table": True})
+    assert protocol_hash(off) != protocol_hash(on)
 
 
 @pytest.mark.parametrize("execution", ["quasi_static", "dynamic"])
 def test_a_too_deep_grasp_collides_unless_the_cell_clips_it(execution):
-    prims = open_object_set(_protocol(execution).objects)
+    prims = open_object_set(make_protocol(count=1, backend={"execution": execution}).objects)
     outcomes = {}
     for clip in (None, True):
-        b = make_backend(_protocol(execution, clip))
+        b = make_backend(make_protocol(count=1, backend={"execution": execution}, gripper={"clip_to_table": clip}))
         cam = sample_camera(b.protocol.camera, np.random.default_rng(0))
         heap = HeapSpec(0, ["box_30x40x60"], [np.zeros(2)], [np.array([0, 0, 0, 1.0])], 0.6, cam)
         b.reset(heap, [prims.asset("box_30x40x60")])
@@ -75,7 +67,7 @@ def test_a_too_deep_grasp_collides_unless_the_cell_clips_it(execution):
 
 
 def test_the_vectorised_raise_matches_the_collision_checks_fingertips():
-    """raise_above_table's closed-form lowest corner against collision.fingertip_lowest_z, grasp by
+    """raise_above_table's closed-form lowest corner against GripperGeometry.lowest_tip_z, grasp by
     grasp, on a tilted approach: raised grasps end exactly at the offset, the others stay put above it."""
     from benchbin.grasping.table_clip import raise_above_table
 
@@ -89,7 +81,7 @@ def test_the_vectorised_raise_matches_the_collision_checks_fingertips():
     raised, back = raise_above_table(centers, axes, z, 0.04, spec)
     assert 0 < (back > 0).sum() < 300  # some end too low, some do not
     for c, a, r, m in zip(centers, axes, raised, back):
-        low = fingertip_lowest_z(Grasp3D(r, a, z, 0.04).frame(), spec, 0.04, spec.finger_tip_beyond_m)
+        low = GripperGeometry.of(spec).lowest_tip_z(Grasp3D(r, a, z, 0.04).frame(), 0.04)
         if m > 0:
             assert low == pytest.approx(spec.table_offset_m, abs=1e-6) and low >= spec.table_offset_m
             assert np.allclose(r, c - z * m)

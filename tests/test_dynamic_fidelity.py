@@ -16,10 +16,10 @@ from benchbin.grasping.judge import judge_grasp
 from benchbin.grasping.robust import QualityConfig
 from benchbin.objects import open_object_set
 from benchbin.objects.decompose import CONVEX_THRESHOLD, VHACD_PARAMS, collision_parts, convex_pieces
-from benchbin.protocol.schema import Protocol
 from benchbin.sim.camera import sample_camera
 from benchbin.sim.heap import HeapSpec
 from benchbin.types import Grasp3D
+from builders import make_protocol
 
 DOWN = np.array([0.0, 0.0, -1.0])
 ACROSS = np.array([1.0, 0.0, 0.0])
@@ -34,24 +34,15 @@ def sphere_dir(tmp_path_factory):
     return d
 
 
-def _protocol(objects, quality=None, gripper=None, **params):
-    return Protocol.model_validate(
-        {
-            "benchbin": 2,
-            "name": "t",
-            "objects": objects,
-            "quality": quality or {},
-            "gripper": gripper or {},
-            "backend": {"name": "pybullet", "execution": "dynamic", "params": params},
-            "conditions": [{"name": "c", "heap": {"count": 1}, "trials": 1}],
-            "policies": ["random"],
-        }
-    )
-
-
 def _alone(objects, name, friction, quality=None, gripper=None, **params):
     """A backend with ``name`` resting alone at the table centre; its state."""
-    p = _protocol(objects, quality, gripper, **params)
+    p = make_protocol(
+        count=1,
+        objects=objects,
+        quality=quality or {},
+        gripper=gripper or {},
+        backend={"execution": "dynamic", "params": params},
+    )
     objs = open_object_set(p.objects)
     b = make_backend(p)
     cam = sample_camera(p.camera, np.random.default_rng(0))
@@ -203,7 +194,7 @@ def test_gripper_params_are_recorded_and_checked():
     b.close()
     for bad in ({"collision": "exactly"}, {"finger_friction_anchor": "maybe"}):
         with pytest.raises(ValidationError, match=next(iter(bad))):
-            make_backend(_protocol({"set": "primitives"}, **bad))
+            make_backend(make_protocol(count=1, backend={"execution": "dynamic", "params": bad}))
 
 
 def test_the_arm_ramps_its_speed_within_its_acceleration_limit():

@@ -15,21 +15,7 @@ from benchbin.protocol.schema import GripperSpec, Protocol
 from benchbin.sim.camera import sample_camera
 from benchbin.sim.heap import HeapSpec
 from benchbin.objects import open_object_set
-
-
-def _protocol(backend="pybullet", gripper=None, quality=None, **params):
-    return Protocol.model_validate(
-        {
-            "benchbin": 2,
-            "name": "t",
-            "objects": {"set": "primitives"},
-            "gripper": gripper or {},
-            "quality": quality or {},
-            "backend": {"name": backend, "execution": "dynamic", "params": params},
-            "conditions": [{"name": "c", "heap": {"count": 1}, "trials": 1}],
-            "policies": ["random"],
-        }
-    )
+from builders import make_protocol
 
 
 def _bounds(boxes):
@@ -88,7 +74,11 @@ def _open_gripper(backend):
 def test_pybullet_finger_faces_where_the_boxes_say(pad, quality, params):
     """Rays from the jaw centre outward along the closing axis meet the finger at the jaw plane on
     the pad and ``pad`` farther off beside it (14 mm across the jaw, outside a 10 mm pad)."""
-    b = make_backend(_protocol(quality=quality, finger_pad_m=pad, **params))
+    b = make_backend(
+        make_protocol(
+            count=1, quality=quality or {}, backend={"execution": "dynamic", "params": {"finger_pad_m": pad, **params}}
+        )
+    )
     if quality and not params:
         pad = 0.0  # 14 mm off the axis is on the model's 15 mm pad
     T = _open_gripper(b)
@@ -112,7 +102,9 @@ def test_pybullet_finger_faces_where_the_boxes_say(pad, quality, params):
 
 def test_sapien_fingers_hold_the_same_boxes():
     pytest.importorskip("sapien")
-    b = make_backend(_protocol("sapien", finger_pad_m=0.002))
+    b = make_backend(
+        make_protocol(count=1, backend={"name": "sapien", "execution": "dynamic", "params": {"finger_pad_m": 0.002}})
+    )
     _open_gripper(b)
     links = b.gripper.articulation.get_links()[1:]
     for link, inward in zip(links, (+1, -1)):
@@ -126,13 +118,15 @@ def test_sapien_fingers_hold_the_same_boxes():
 
 def test_bad_pad_depth_names_the_field():
     with pytest.raises(ValidationError, match="finger_pad_m"):
-        make_backend(_protocol(finger_pad_m=-0.001))
+        make_backend(make_protocol(count=1, backend={"execution": "dynamic", "params": {"finger_pad_m": -0.001}}))
     with pytest.raises(
         ProtocolError,
         match=r"p.yaml: backend.params.finger_pad_m: must be less than "
         r"gripper.finger_thickness_m \(0.02\) \(got 0.03\)",
     ):
-        check_protocol(_protocol(finger_pad_m=0.03), "p.yaml")  # deeper than the finger is thick
+        check_protocol(
+            make_protocol(count=1, backend={"execution": "dynamic", "params": {"finger_pad_m": 0.03}}), "p.yaml"
+        )  # deeper than the finger is thick
     with pytest.raises(ProtocolError, match="finger_pad_m"):  # the engines' grippers ask the same
         finger_boxes(GripperSpec(finger_thickness_m=0.01), HeapSimConfig(finger_pad_m=0.01), 0.01, +1)
 

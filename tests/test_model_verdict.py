@@ -5,30 +5,17 @@ import pytest
 
 from benchbin.backends import make_backend
 from benchbin.objects import open_object_set
-from benchbin.protocol.schema import Protocol
 from benchbin.sim.camera import sample_camera
 from benchbin.sim.heap import HeapSpec
 from benchbin.types import Grasp3D
+from builders import make_protocol
 
 DOWN = np.array([0.0, 0.0, -1.0])
 
 
-def _protocol(execution="dynamic", **params):
-    return Protocol.model_validate(
-        {
-            "benchbin": 2,
-            "name": "t",
-            "objects": {"set": "primitives"},
-            "backend": {"name": "pybullet", "execution": execution, "params": params},
-            "conditions": [{"name": "c", "heap": {"count": 2}, "trials": 1}],
-            "policies": ["random"],
-        }
-    )
-
-
 @pytest.fixture(scope="module")
 def prims():
-    return open_object_set(_protocol().objects)
+    return open_object_set(make_protocol(count=2).objects)
 
 
 def _heap(b, prims, names, friction=0.5):
@@ -54,11 +41,11 @@ def _grasps(objs):
 def test_recorded_verdict_is_what_quasi_static_execution_returns(prims, case):
     names = ["box_30x40x60", "cylinder_r20_h40"]
     friction = 0.03 if case == "low_friction" else 0.5
-    qs = make_backend(_protocol("quasi_static"))
+    qs = make_backend(make_protocol(count=2, backend={"execution": "quasi_static"}))
     g = _grasps(_heap(qs, prims, names, friction))[case]
     expected = qs.execute(g)
     qs.close()
-    dyn = make_backend(_protocol("dynamic"))
+    dyn = make_backend(make_protocol(count=2, backend={"execution": "dynamic"}))
     objs = _heap(dyn, prims, names, friction)
     assert np.allclose(_grasps(objs)[case].center, g.center)  # the same heap, so the same grasp
     out = dyn.execute(g)
@@ -73,7 +60,7 @@ def test_recorded_verdict_is_what_quasi_static_execution_returns(prims, case):
 
 
 def test_verdicts_of_the_known_cases(prims):
-    dyn = make_backend(_protocol("dynamic"))
+    dyn = make_backend(make_protocol(count=2, backend={"execution": "dynamic"}))
     g = _grasps(_heap(dyn, prims, ["box_30x40x60"]))
     air = dyn.execute(g["air"])
     assert air.reason == "missed" and air.info["quasi_static"]["reason"] == "missed" and not air.info["model_verdict"]
@@ -86,7 +73,7 @@ def test_verdicts_of_the_known_cases(prims):
 
 
 def test_verdict_can_be_turned_off(prims):
-    dyn = make_backend(_protocol("dynamic", model_verdict=False))
+    dyn = make_backend(make_protocol(count=2, backend={"execution": "dynamic", "params": {"model_verdict": False}}))
     g = _grasps(_heap(dyn, prims, ["box_30x40x60"]))["centre"]
     out = dyn.execute(g)
     assert out.success and "model_verdict" not in out.info and "quasi_static" not in out.info

@@ -6,28 +6,19 @@ from benchbin.backends.base import ObjectState
 from benchbin.grasping.collision import approach_collisions
 from benchbin.objects import open_object_set
 from benchbin.policy import PolicyContext, make_policy
-from benchbin.protocol.schema import Protocol
 from benchbin.sim.camera import sample_camera
 from benchbin.sim.heap import HeapSpec, sample_heap
 from benchbin.types import Grasp3D
+from builders import make_protocol
 
 
-def _protocol(**kw):
-    base = {
-        "benchbin": 2,
-        "name": "t",
-        "objects": {"set": "primitives"},
-        "backend": {"name": "pybullet", "execution": "quasi_static"},
-        "conditions": [{"name": "c", "heap": {"count": 5}, "trials": 1}],
-        "policies": ["supervisor"],
-    }
-    base.update(kw)
-    return Protocol.model_validate(base)
+# the supervisor in the quasi-static cell
+QUASI_STATIC = {"backend": {"name": "pybullet", "execution": "quasi_static"}, "policies": ["supervisor"]}
 
 
 @pytest.fixture(scope="module")
 def prims():
-    return open_object_set(_protocol().objects)
+    return open_object_set(make_protocol(QUASI_STATIC, count=5).objects)
 
 
 def _single(b, prims, name, friction=0.5):
@@ -40,7 +31,7 @@ def _single(b, prims, name, friction=0.5):
 
 
 def test_top_grasp_on_a_box(prims):
-    b = make_backend(_protocol())
+    b = make_backend(make_protocol(QUASI_STATIC, count=5))
     st, lo, hi = _single(b, prims, "box_30x40x60")
     down = np.array([0.0, 0.0, -1.0])
     x = st.pose[:3, 3]
@@ -56,7 +47,7 @@ def test_top_grasp_on_a_box(prims):
 
 
 def test_low_friction_fails_on_epsilon(prims):
-    b = make_backend(_protocol(quality={"uncertainty": {"friction_sigma": 0.0}}))
+    b = make_backend(make_protocol(QUASI_STATIC, count=5, quality={"uncertainty": {"friction_sigma": 0.0}}))
     st, lo, hi = _single(b, prims, "box_30x40x60", friction=0.02)
     x = st.pose[:3, 3]
     out = b.execute(Grasp3D(x.copy(), np.array([1.0, 0, 0]), np.array([0, 0, -1.0]), 0.05))
@@ -67,7 +58,7 @@ def test_low_friction_fails_on_epsilon(prims):
 
 
 def test_collision_with_a_neighbour(prims):
-    p = _protocol()
+    p = make_protocol(QUASI_STATIC, count=5)
     a = prims.asset("box_40x40x40")
     here = np.eye(4)
     here[:3, 3] = [0, 0, 0.02]
@@ -77,9 +68,9 @@ def test_collision_with_a_neighbour(prims):
     far[:3, 3] = [0.2, 0, 0.02]
     frame = Grasp3D(np.array([0, 0, 0.03]), np.array([1.0, 0, 0]), np.array([0, 0, -1.0]), 0.05).frame()
     objs = [ObjectState(1, "target", here, a), ObjectState(2, "neighbour", near, a)]
-    assert approach_collisions(frame, 0.05, p.gripper, p.gripper.finger_tip_beyond_m, objs) == ["neighbour"]
+    assert approach_collisions(frame, 0.05, p.gripper, objs) == ["neighbour"]
     objs[1] = ObjectState(2, "neighbour", far, a)
-    assert approach_collisions(frame, 0.05, p.gripper, p.gripper.finger_tip_beyond_m, objs) == []
+    assert approach_collisions(frame, 0.05, p.gripper, objs) == []
     # a box longer than the opening along the jaw axis: the open fingers come down on it
     long = prims.asset("box_25x50x80")
     lying = np.eye(4)
@@ -94,7 +85,7 @@ def test_collision_with_a_neighbour(prims):
 
 
 def test_supervisor_clears_heaps_under_its_own_model(prims):
-    p = _protocol()
+    p = make_protocol(QUASI_STATIC, count=5)
     b = make_backend(p)
     sup = make_policy("supervisor", {}, PolicyContext.from_protocol(p))
     attempts = successes = 0
@@ -120,7 +111,7 @@ def test_supervisor_clears_heaps_under_its_own_model(prims):
 
 
 def test_supervisor_noise_returns_database_grasps(prims):
-    p = _protocol()
+    p = make_protocol(QUASI_STATIC, count=5)
     b = make_backend(p)
     heap = sample_heap(p, p.conditions[0], prims.valid_names(), 3)
     obs = b.reset(heap, [prims.asset(n) for n in heap.objects])

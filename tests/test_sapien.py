@@ -13,12 +13,12 @@ from scipy import ndimage
 from benchbin.backends import make_backend
 from benchbin.errors import MissingDependencyError
 from benchbin.objects import open_object_set
-from benchbin.protocol.schema import Protocol
 from benchbin.sim.camera import sample_camera
 from benchbin.sim.heap import HeapSpec, sample_heap
 from benchbin.sim.render import render_depth, table_depth
 from benchbin.transforms import invert
 from benchbin.types import Grasp3D
+from builders import make_protocol
 from conftest import ROOT, write
 
 sapien = pytest.importorskip("sapien")
@@ -26,23 +26,16 @@ sapien = pytest.importorskip("sapien")
 BOX = "box_30x40x60"
 
 
-def _protocol(backend="sapien", execution="dynamic", **kw):
-    base = {
-        "benchbin": 2,
-        "name": "t",
-        "objects": {"set": "primitives"},
-        "backend": {"name": backend, "execution": execution},
-        "camera": {"width_px": 160, "height_px": 120, "focal_px": [130.0, 132.5]},
-        "conditions": [{"name": "c", "heap": {"count": 4}, "trials": 1}],
-        "policies": ["random"],
-    }
-    base.update(kw)
-    return Protocol.model_validate(base)
+# the dynamic sapien cell with a small camera
+SMALL = {
+    "backend": {"name": "sapien", "execution": "dynamic"},
+    "camera": {"width_px": 160, "height_px": 120, "focal_px": [130.0, 132.5]},
+}
 
 
 @pytest.fixture(scope="module")
 def prims():
-    return open_object_set(_protocol().objects)
+    return open_object_set(make_protocol(SMALL, count=4).objects)
 
 
 def _single(backend, objs, name=BOX, friction=0.5, seed=0):
@@ -63,7 +56,7 @@ def test_missing_sapien_names_the_extra(cli, tmp_path, monkeypatch):
     assert f"{proto}: backend.name: backend 'sapien' needs SAPIEN 3" in err
     assert "pip install 'benchbin[sapien]'" in err and "(got 'sapien')" in err
     with pytest.raises(MissingDependencyError, match=r"pip install 'benchbin\[sapien\]'"):
-        make_backend(_protocol())
+        make_backend(make_protocol(SMALL, count=4))
     code, out, err = cli("run", proto, "--out", tmp_path / "run", "--no-progress")
     assert code == 2 and "pip install 'benchbin[sapien]'" in err and not (tmp_path / "run" / "attempts.jsonl").exists()
 
@@ -71,15 +64,15 @@ def test_missing_sapien_names_the_extra(cli, tmp_path, monkeypatch):
 def test_sapien_2_is_refused(monkeypatch):
     monkeypatch.setitem(sys.modules, "sapien", types.SimpleNamespace(__version__="2.2.2"))
     with pytest.raises(MissingDependencyError, match=r"needs SAPIEN 3.x, found sapien 2.2.2"):
-        make_backend(_protocol())
+        make_backend(make_protocol(SMALL, count=4))
 
 
 def test_same_heap_spec_as_pybullet(prims):
     """Objects, friction and camera come from the engine-independent heap spec, not from the engine."""
-    p = _protocol(sim={"workspace_radius_m": 0.5})  # nothing leaves: every drawn object is there
+    p = make_protocol(SMALL, count=4, sim={"workspace_radius_m": 0.5})  # nothing leaves: every drawn object is there
     heap = sample_heap(p, p.conditions[0], prims.valid_names(), 11)
     for name in ("pybullet", "sapien"):
-        b = make_backend(_protocol(name, sim={"workspace_radius_m": 0.5}))
+        b = make_backend(make_protocol(SMALL, count=4, backend={"name": name}, sim={"workspace_radius_m": 0.5}))
         obs = b.reset(heap, [prims.asset(n) for n in heap.objects])
         st = b.state()
         assert sorted(o.name for o in st.objects) == sorted(prims.qualified(n) for n in heap.objects)
@@ -93,7 +86,7 @@ def test_observation_is_the_shared_renderer_and_noise_on_the_state(prims):
     seed's generator, exactly as pybullet's. The noise is rebuilt here from its definition (one
     Gamma factor, then a N(0, sigma) grid every gp_grid_px pixels upsampled bicubically by
     scipy's zoom and added to the pixels > 0, clamped at 0), not with ``apply_noise``."""
-    b = make_backend(_protocol(noise={"gp_prob": 1.0}))  # the field on every image
+    b = make_backend(make_protocol(SMALL, count=4, noise={"gp_prob": 1.0}))  # the field on every image
     heap = sample_heap(b.protocol, b.protocol.conditions[0], prims.valid_names(), 4)
     obs = b.reset(heap, [prims.asset(n) for n in heap.objects])
     cam_T_world = invert(heap.camera.pose)
@@ -119,7 +112,7 @@ def test_observation_is_the_shared_renderer_and_noise_on_the_state(prims):
 
 
 def test_gripper_has_the_protocol_geometry(prims):
-    b = make_backend(_protocol())
+    b = make_backend(make_protocol(SMALL, count=4))
     _single(b, prims)
     spec, g = b.protocol.gripper, b.gripper
     T = Grasp3D(np.array([0.1, -0.05, 0.2]), np.array([0.6, 0.8, 0.0]), np.array([0.0, 0.0, -1.0]), 0.03).frame()
@@ -142,7 +135,9 @@ def test_gripper_has_the_protocol_geometry(prims):
 
 @pytest.mark.parametrize("backend", ["pybullet", "sapien"])
 def test_same_failure_rules_as_pybullet(prims, backend):
-    b = make_backend(_protocol(backend, gripper={"force_n": 0.2}))  # 2 x 0.2 N x 0.5 < the box's 0.28 N
+    b = make_backend(
+        make_protocol(SMALL, count=4, backend={"name": backend}, gripper={"force_n": 0.2})
+    )  # 2 x 0.2 N x 0.5 < the box's 0.28 N
     _single(b, prims)
     centre = b.state().objects[0].pose[:3, 3]
     down = np.array([0.0, 0.0, -1.0])
@@ -159,7 +154,7 @@ def test_mesh_sapien_cannot_convexify_is_skipped_with_the_reason(prims, tmp_path
 
     bad = copy.copy(prims.asset("box_40x40x40"))
     bad._cache = {"collision": [write(tmp_path / "part_00.obj", "# no vertices\n")]}
-    b = make_backend(_protocol())
+    b = make_backend(make_protocol(SMALL, count=4))
     cam = sample_camera(b.protocol.camera, np.random.default_rng(0))
     heap = HeapSpec(
         0, [BOX, "box_40x40x40"], [np.zeros(2), np.array([0.06, 0.0])], [np.array([0, 0, 0, 1.0])] * 2, 0.5, cam

@@ -11,29 +11,18 @@ from benchbin.errors import ProtocolError
 from benchbin.objects import open_object_set
 from benchbin.objects.scaled import scaled_asset
 from benchbin.protocol.load import load_protocol
-from benchbin.protocol.schema import Protocol
 from benchbin.sim.heap import sample_heap
 from benchbin.sim.scenes import PACKED_MAX_ATTEMPTS, outside_square
+from builders import make_protocol
 
 
-def _protocol(scene=None, count=5, backend="pybullet", camera=None, sim=None, execution="dynamic"):
-    base = {
-        "benchbin": 2,
-        "name": "t",
-        "objects": {"set": "primitives"},
-        "conditions": [{"name": "c", "heap": {"count": count}, "trials": 1}],
-        "policies": ["random"],
-        "sim": {"scene": scene, **(sim or {})},
-        "backend": {"name": backend, "execution": execution},
-    }
-    if camera:
-        base["camera"] = camera
-    return Protocol.model_validate(base)
+# pybullet's dynamic cell
+CELL = {"backend": {"name": "pybullet", "execution": "dynamic"}}
 
 
 @pytest.fixture(scope="module")
 def prims():
-    return open_object_set(_protocol().objects)
+    return open_object_set(make_protocol(CELL, count=5).objects)
 
 
 def _build(p, prims, seed):
@@ -49,7 +38,10 @@ def _poses(b):
 
 def test_scene_specs_are_pure_and_follow_vgn(prims):
     names = prims.valid_names()
-    pile, packed = _protocol("pile"), _protocol("packed")
+    pile, packed = (
+        make_protocol(CELL, count=5, sim={"scene": "pile"}),
+        make_protocol(CELL, count=5, sim={"scene": "packed"}),
+    )
     h1, h2 = sample_heap(pile, pile.conditions[0], names, 7), sample_heap(pile, pile.conditions[0], names, 7)
     assert h1.objects == h2.objects and all(np.array_equal(a, b) for a, b in zip(h1.drop_xy, h2.drop_xy))
     assert len(h1.objects) == 5 and h1.scene == "pile" and h1.count is None
@@ -65,7 +57,7 @@ def test_scene_specs_are_pure_and_follow_vgn(prims):
 
 @pytest.mark.parametrize("scene", ["pile", "packed"])
 def test_same_scene_twice_under_one_seed(prims, scene):
-    p = _protocol(scene)
+    p = make_protocol(CELL, count=5, sim={"scene": scene})
     b1, heap, o1 = _build(p, prims, 3)
     first = _poses(b1)
     other = sample_heap(p, p.conditions[0], prims.valid_names(), 4)
@@ -85,7 +77,7 @@ def test_same_scene_twice_under_one_seed(prims, scene):
 
 @pytest.mark.parametrize("seed", [1, 2])
 def test_packed_objects_stand_upright_apart(prims, seed):
-    p = _protocol("packed")
+    p = make_protocol(CELL, count=5, sim={"scene": "packed"})
     b, heap, _ = _build(p, prims, seed)
     objs = b.state().objects
     assert 1 <= len(objs) <= 5
@@ -104,7 +96,7 @@ def test_packed_objects_stand_upright_apart(prims, seed):
 
 def test_packed_rejects_a_placement_on_a_placed_object(prims):
     """Two attempts at the same spot: the second is rejected, the third (elsewhere) accepted."""
-    p = _protocol("packed", count=3)
+    p = make_protocol(CELL, count=3, sim={"scene": "packed"})
     heap = sample_heap(p, p.conditions[0], prims.valid_names(), 0)
     heap.objects = ["box_40x40x40"] * 3 + heap.objects[3:]
     heap.drop_xy = [np.zeros(2), np.array([0.01, 0.0]), np.array([0.0, 0.065])] + heap.drop_xy[3:]
@@ -125,8 +117,8 @@ def test_packed_same_on_both_engines(prims, seed):
     """The same objects accepted in both engines (the overlap test is engine-independent); what
     stands on a flat face stands where it was placed in both (a toppling ellipsoid need not)."""
     pytest.importorskip("sapien")
-    pb, _, _ = _build(_protocol("packed"), prims, seed)
-    sp, _, _ = _build(_protocol("packed", backend="sapien"), prims, seed)
+    pb, _, _ = _build(make_protocol(CELL, count=5, sim={"scene": "packed"}), prims, seed)
+    sp, _, _ = _build(make_protocol(CELL, count=5, backend={"name": "sapien"}, sim={"scene": "packed"}), prims, seed)
     a, b = _poses(pb), _poses(sp)
     assert [n for n, _ in a] == [n for n, _ in b]
     assert pb.stats["placements_rejected"] == sp.stats["placements_rejected"]
@@ -169,7 +161,7 @@ def _looks_at(T, target):
 
 
 def test_vgn_views_circle_the_workspace(prims):
-    p = _protocol(count=2, camera={"views": "vgn_multi", "focal_px": [540, 540]})
+    p = make_protocol(CELL, count=2, camera={"views": "vgn_multi", "focal_px": [540, 540]})
     b, heap, obs = _build(p, prims, 0)
     views = obs.all_views()
     assert len(views) == 6 and obs.views is not None
@@ -193,7 +185,7 @@ def test_vgn_views_circle_the_workspace(prims):
 
 
 def test_giga_side_view_and_custom_views(prims):
-    p = _protocol(count=2, camera={"views": "giga_side"}, sim={"workspace_size_m": 0.3})
+    p = make_protocol(CELL, count=2, camera={"views": "giga_side"}, sim={"workspace_size_m": 0.3})
     b, heap, obs = _build(p, prims, 0)
     (v,) = obs.all_views()
     T = v.camera_pose
@@ -207,7 +199,7 @@ def test_giga_side_view_and_custom_views(prims):
         {"distance_m": 0.5, "polar_deg": 0.0},
         {"distance_m": 0.7, "polar_deg": 45.0, "azimuth_deg": 90.0, "target_m": [0.02, 0.0, 0.0]},
     ]
-    b2, _, obs2 = _build(_protocol(count=2, camera={"views": custom}), prims, 0)
+    b2, _, obs2 = _build(make_protocol(CELL, count=2, camera={"views": custom}), prims, 0)
     v0, v1 = obs2.all_views()
     assert np.allclose(v0.camera_pose[:3, 3], [0, 0, 0.5]) and _looks_at(v0.camera_pose, [0, 0, 0])
     assert _looks_at(v1.camera_pose, [0.02, 0, 0]) and v1.camera_pose[1, 3] > 0.4
@@ -216,7 +208,7 @@ def test_giga_side_view_and_custom_views(prims):
 
 
 def test_single_view_protocols_keep_one_view(prims):
-    b, _, obs = _build(_protocol(count=2), prims, 0)
+    b, _, obs = _build(make_protocol(CELL, count=2), prims, 0)
     assert obs.views is None and len(obs.all_views()) == 1
     b.close()
 

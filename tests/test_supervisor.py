@@ -11,22 +11,13 @@ from benchbin.grasping.raycast import Raycaster
 from benchbin.grasping.wrench import axis_in_cones
 from benchbin.objects import open_object_set
 from benchbin.policy import PolicyContext, make_policy
-from benchbin.protocol.schema import Protocol
 from benchbin.sim.heap import sample_heap
+from builders import make_protocol
 import trimesh
 
 
-def _protocol(**kw):
-    base = {
-        "benchbin": 2,
-        "name": "t",
-        "objects": {"set": "primitives"},
-        "backend": {"name": "pybullet", "execution": "quasi_static"},
-        "conditions": [{"name": "c", "heap": {"count": 4}, "trials": 1}],
-        "policies": ["supervisor"],
-    }
-    base.update(kw)
-    return Protocol.model_validate(base)
+# the supervisor in the quasi-static cell
+QUASI_STATIC = {"backend": {"name": "pybullet", "execution": "quasi_static"}, "policies": ["supervisor"]}
 
 
 def test_planar_directions_lie_in_the_plane_and_the_cone():
@@ -67,7 +58,7 @@ def test_planar_grasps_on_a_box_are_antipodal_and_perpendicular_to_the_approach(
 
 @pytest.fixture(scope="module")
 def heap_backend():
-    p = _protocol()
+    p = make_protocol(QUASI_STATIC, count=4)
     prims = open_object_set(p.objects)
     b = make_backend(p)
     heap = sample_heap(p, p.conditions[0], prims.valid_names(), 5)
@@ -97,7 +88,7 @@ def test_candidates_too_low_for_the_table_are_raised(heap_backend):
     """A grasp whose fingertips would end below the table plus table_offset_m (thin objects lying
     flat) is raised along its approach to clear it, and judged as raised; without the option it stays
     as it is and collides with the table."""
-    from benchbin.grasping.collision import fingertip_lowest_z
+    from benchbin.gripper_geometry import GripperGeometry
     from benchbin.grasping.judge import judge_grasp
 
     p, b, obs = heap_backend
@@ -113,8 +104,8 @@ def test_candidates_too_low_for_the_table_are_raised(heap_backend):
     spec = p.gripper
     for (g0, _, _, s0), (g1, r1, _, s1) in moved:
         assert s1 == s0 + " raised" and r1 is None
-        assert fingertip_lowest_z(g0.frame(), spec, g0.width_m, spec.finger_tip_beyond_m) < spec.table_offset_m
-        assert fingertip_lowest_z(g1.frame(), spec, g1.width_m, spec.finger_tip_beyond_m) >= spec.table_offset_m
+        assert GripperGeometry.of(spec).lowest_tip_z(g0.frame(), g0.width_m) < spec.table_offset_m
+        assert GripperGeometry.of(spec).lowest_tip_z(g1.frame(), g1.width_m) >= spec.table_offset_m
         assert np.allclose(np.cross(g1.center - g0.center, g0.approach), 0, atol=1e-9)  # moved along the approach
         j0 = judge_grasp(g0, st.objects, st.friction, spec, p.quality, st.table_z)
         assert j0.reason == "collision" and "table" in j0.info["collides_with"]
