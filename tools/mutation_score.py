@@ -145,8 +145,10 @@ def write_metadata(scratch: Path, mutants: Path) -> None:
     )
 
 
-def write_config(scratch: Path, module: str, tests: list[str]) -> None:
-    deselect = [arg for test in DESELECT if test.split("::")[0] in tests for arg in ("--deselect", test)]
+def write_config(scratch: Path, module: str, tests: list[str], extra_deselect: list[str] = ()) -> None:
+    deselect = [
+        arg for test in [*DESELECT, *extra_deselect] if test.split("::")[0] in tests for arg in ("--deselect", test)
+    ]
     cfg = configparser.ConfigParser()
     cfg["mutmut"] = {
         "source_paths": "benchbin",
@@ -188,7 +190,13 @@ def recount(prior: dict, new: dict[str, int]) -> dict:
 
 
 def run_module(
-    scratch: Path, key: str, max_children: int, survivors: bool, recheck: dict | None = None, tests: list[str] = ()
+    scratch: Path,
+    key: str,
+    max_children: int,
+    survivors: bool,
+    recheck: dict | None = None,
+    tests: list[str] = (),
+    deselect: list[str] = (),
 ) -> dict:
     """mutmut on one module with its covering tests; ``recheck`` (a prior result of this module):
     only its survivors are run again, and the counts are the prior ones with theirs updated;
@@ -198,7 +206,7 @@ def run_module(
     present = [f"tests/{t}" for t in test_files if (scratch / "tests" / t).exists()]
     missing = [t for t in test_files if t not in {Path(p).name for p in present}]
     mutants = link_into_mutants(scratch)
-    write_config(scratch, module, present)
+    write_config(scratch, module, present, deselect)
     env = dict(os.environ, PYTHONPATH=str(mutants), PYTHONDONTWRITEBYTECODE="1")
     names = sorted(recheck["survivors"]) if recheck else []
     cmd = ["nice", "-n", "10", str(MUTMUT), "run", "--max-children", str(max_children), *names]
@@ -238,6 +246,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--survivors", action="store_true", help="add each surviving mutant's diff")
     ap.add_argument("--overlay", action="append", default=[], metavar="REV:PATH", help="write this file over")
     ap.add_argument("--tests", nargs="+", default=[], help="these test files (names under tests/) for every module")
+    ap.add_argument(
+        "--deselect",
+        action="append",
+        default=[],
+        metavar="NODEID",
+        help="leave out this test (e.g. one that fails on the code commit's unmutated code)",
+    )
     ap.add_argument("--recheck", type=Path, help="a prior --survivors JSON: run only its survivors again")
     ap.add_argument("--keep", action="store_true", help="keep the scratch folder (its path is printed)")
     ap.add_argument("--scratch-parent", type=Path, help="make the scratch folder here (default: the temp dir)")
@@ -258,11 +273,13 @@ def main(argv: list[str] | None = None) -> int:
         if missing or any("survivors" not in prior[MODULES[k][0]] for k in args.modules):
             raise SystemExit(f"{args.recheck}: no survivors listed for {', '.join(missing) or 'a module'}")
     scratch = make_scratch(args.code_commit, args.tests_commit, args.scratch_parent, args.overlay)
-    report["overlay"] = args.overlay
+    report["overlay"], report["deselect"] = args.overlay, args.deselect
     print(f"scratch copy: {scratch} (code {report['code_commit']}, tests {report['tests_commit']})", flush=True)
     try:
         for key in args.modules:
-            row = run_module(scratch, key, args.max_children, args.survivors, prior.get(MODULES[key][0]), args.tests)
+            row = run_module(
+                scratch, key, args.max_children, args.survivors, prior.get(MODULES[key][0]), args.tests, args.deselect
+            )
             report["modules"].append(row)
             print(
                 f"{row['module']}: {row['killed']} killed, {row['survived']} survived, {row['timeout']} timeout, "
