@@ -3,7 +3,7 @@
 #   benchbin run protocols/sim2sim.yaml --out results/sim2sim-sapien
 #   benchbin run protocols/sim2sim.yaml --set backend.name=pybullet --out results/sim2sim-pybullet
 #   benchbin report results/sim2sim-pybullet results/sim2sim-sapien      # by condition and policy
-#   python bench/sim2sim_trials.py results/sim2sim-pybullet results/sim2sim-sapien   # trial by trial
+#   python -m bench.analysis.sim2sim_trials results/sim2sim-pybullet results/sim2sim-sapien   # trial by trial
 # (--set backend.execution=quasi_static compares the engines' settling alone: the judge is shared.)
 benchbin: 2
 include: quickstart.yaml

@@ -78,9 +78,7 @@ def test_collision_with_a_neighbour(prims):
     lying[:3, 3] = [0, 0, 0.0125]
     tips_1cm_up = 0.01 + p.gripper.finger_tip_beyond_m  # clear of the table, below the box's 25 mm top
     low = Grasp3D(np.array([0, 0, tips_1cm_up]), np.array([1.0, 0, 0]), np.array([0, 0, -1.0]), 0.05).frame()
-    hits = approach_collisions(
-        low, 0.05, p.gripper, p.gripper.finger_tip_beyond_m, [ObjectState(3, "long", lying, long)]
-    )
+    hits = approach_collisions(low, 0.05, p.gripper, [ObjectState(3, "long", lying, long)])
     assert hits == ["long"]
 
 

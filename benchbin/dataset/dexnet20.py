@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..backends.base import ObjectState
+from ..gripper_geometry import GripperGeometry
 from ..grasping.collision import approach_collisions
 from ..grasping.database import DatabaseConfig, load_or_build
 from ..grasping.planar_sampler import sample_planar_grasps
@@ -93,10 +94,10 @@ def _pose_grasps(asset, T: np.ndarray, db, db_cfg, spec, protocol, rng) -> tuple
     a = np.concatenate(axes)
     cw, aw = c @ R.T + t, a @ R.T
     obj = [ObjectState(0, asset.name, T, asset)]
-    tip = protocol.gripper.finger_tip_beyond_m
+    geometry = GripperGeometry.of(protocol.gripper)
     keep = np.array(
         [
-            not approach_collisions(Grasp3D(cw[i], aw[i], _DOWN, w).frame(), w, protocol.gripper, tip, obj, 0.0)
+            not approach_collisions(Grasp3D(cw[i], aw[i], _DOWN, w).frame(), w, geometry, obj, 0.0)
             for i in range(len(c))
         ],
         dtype=bool,

@@ -10,33 +10,9 @@ collides when a swept box intersects it (oriented-box separating-axis test, exac
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-
-@dataclass(frozen=True)
-class SweptBoxes:
-    centers: np.ndarray  # (k, 3) in the gripper frame
-    halves: np.ndarray  # (k, 3)
-
-
-def swept_boxes(spec, opening: float, tip_beyond: float, approach_m: float) -> SweptBoxes:
-    """Finger and palm boxes swept over the approach, gripper frame (x closing, z approach)."""
-    t, b, L = spec.finger_thickness_m, spec.finger_breadth_m, spec.finger_length_m
-    px, py, pz = spec.palm_size_m
-    x = opening / 2 + t / 2
-    fz_hi, fz_lo = tip_beyond, tip_beyond - L - approach_m
-    pz_hi, pz_lo = tip_beyond - L, tip_beyond - L - pz - approach_m
-    centers = np.array([[-x, 0, (fz_hi + fz_lo) / 2], [x, 0, (fz_hi + fz_lo) / 2], [0, 0, (pz_hi + pz_lo) / 2]])
-    halves = np.array(
-        [
-            [t / 2, b / 2, (fz_hi - fz_lo) / 2],
-            [t / 2, b / 2, (fz_hi - fz_lo) / 2],
-            [px / 2, py / 2, (pz_hi - pz_lo) / 2],
-        ]
-    )
-    return SweptBoxes(centers, halves)
+from ..gripper_geometry import GripperGeometry, SweptBoxes
 
 
 def points_in_boxes(points_g: np.ndarray, boxes: SweptBoxes, margin: float = 0.0) -> bool:
@@ -48,14 +24,6 @@ def points_in_boxes(points_g: np.ndarray, boxes: SweptBoxes, margin: float = 0.0
         return False
     d = np.abs(near[:, None, :] - boxes.centers[None]) - boxes.halves[None] + margin
     return bool((d < 0).all(axis=2).any())
-
-
-def fingertip_lowest_z(frame: np.ndarray, spec, opening: float, tip_beyond: float) -> float:
-    """Lowest world z of the finger boxes at the grasp pose."""
-    t, b = spec.finger_thickness_m, spec.finger_breadth_m
-    x0, x1 = opening / 2, opening / 2 + t
-    corners = np.array([[sx * x, sy * b / 2, tip_beyond] for sx in (-1, 1) for x in (x0, x1) for sy in (-1, 1)])
-    return float((corners @ frame[:3, :3].T + frame[:3, 3])[:, 2].min())
 
 
 def boxes_overlap(
@@ -92,15 +60,17 @@ def obstacle_collisions(frame: np.ndarray, boxes: SweptBoxes, obstacles) -> list
 
 
 def approach_collisions(
-    frame: np.ndarray, opening: float, spec, tip_beyond: float, objects, table_z: float = 0.0, obstacles=()
+    frame: np.ndarray, opening: float, gripper, objects, table_z: float = 0.0, obstacles=()
 ) -> list[str]:
-    """Names of what the gripper hits on its way to ``frame`` (world_T_gripper): objects are
-    ObjectStates (pose + asset); "table" when the fingertips end too low; static ``obstacles``
-    (WallBoxes, named "bin wall +x" and so on) when a swept finger or palm box meets one."""
+    """Names of what the gripper (a GripperGeometry, or the protocol's gripper section) hits on its
+    way to ``frame`` (world_T_gripper): objects are ObjectStates (pose + asset); "table" when the
+    fingertips end too low; static ``obstacles`` (WallBoxes, named "bin wall +x" and so on) when a
+    swept finger or palm box meets one."""
+    geometry = GripperGeometry.of(gripper)
     hits = []
-    if fingertip_lowest_z(frame, spec, opening, tip_beyond) < table_z + spec.table_offset_m:
+    if geometry.lowest_tip_z(frame, opening) < table_z + geometry.table_offset_m:
         hits.append("table")
-    boxes = swept_boxes(spec, opening, tip_beyond, spec.approach_m)
+    boxes = geometry.swept_boxes(opening)
     hits += obstacle_collisions(frame, boxes, obstacles)
     g_T_w = np.linalg.inv(frame)
     reach = np.linalg.norm(boxes.halves, axis=1).max() + np.linalg.norm(boxes.centers, axis=1).max()

@@ -74,10 +74,9 @@ def judge_grasp(
     """Judge one grasp on objects (ObjectStates) at their poses. The Monte-Carlo perturbations come
     from ``quality.uncertainty.seed`` on every call (common random numbers), so judging the same
     grasp twice gives the same answer: what the supervisor accepts, the executor accepts."""
-    tip_beyond = gripper.finger_tip_beyond_m
     rng = np.random.default_rng(quality.uncertainty.seed)
     frame = grasp.frame()
-    hits = approach_collisions(frame, grasp.width_m, gripper, tip_beyond, objects, table_z, obstacles)
+    hits = approach_collisions(frame, grasp.width_m, gripper, objects, table_z, obstacles)
     if hits:
         return Judgement(False, "collision", info={"collides_with": hits})
     first = first_contacted(grasp, objects, quality)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..gripper_geometry import GripperGeometry
 from ..types import Grasp3D
 
 
@@ -32,24 +33,14 @@ def raise_above_table(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Grasps sharing one approach and opening (the supervisor's candidates, or one grasp for
     ``clip_to_table``): (n, 3) centres and closing axes -> the centres moved back along the approach
-    until the lowest corner of the finger boxes (``collision.fingertip_lowest_z``'s, in closed form)
+    until the lowest corner of the finger boxes (``GripperGeometry.lowest_tip_zs``)
     ends at ``table_z + table_offset_m``, and the distance each moved (0 where it already ends
     above; a hair more than needed, so the collision check's strict "<" passes)."""
     centers = np.asarray(centers, dtype=float)
+    geometry = GripperGeometry.of(gripper)
     z = np.asarray(approach, dtype=float)
     z = z / np.linalg.norm(z)
-    x = np.asarray(axes, dtype=float)
-    x = x - (x @ z)[:, None] * z
-    x = x / np.linalg.norm(x, axis=1, keepdims=True)
-    y_z = z[0] * x[:, 1] - z[1] * x[:, 0]  # z component of y = z x x, the frame's breadth axis
-    x1 = width_m / 2 + gripper.finger_thickness_m
-    # the finger boxes' lowest corner: tip along z, the outer faces along x, the breadth along y
-    low = (
-        centers[:, 2]
-        + gripper.finger_tip_beyond_m * z[2]
-        - x1 * np.abs(x[:, 2])
-        - gripper.finger_breadth_m / 2 * np.abs(y_z)
-    )
-    need = table_z + gripper.table_offset_m - low
+    low = geometry.lowest_tip_zs(centers, axes, approach, width_m)  # normalises approach as z is
+    need = table_z + geometry.table_offset_m - low
     back = np.where(need > 0, need / -z[2] + 1e-7, 0.0)
     return centers - back[:, None] * z, back

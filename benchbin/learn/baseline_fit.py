@@ -21,7 +21,7 @@ classify grasp success:
   set): kernel SVM training is quadratic to cubic in the rows and its prediction cost linear in the
   support vectors, so 50 SVMs on 80k rows would take hours; 1000 bootstrap rows each (50k draws in
   all, about half the set) fit in seconds and predict about 500 rows/s on 2 busy cores
-  (``bench/bench_baselines.py``). Each SVM sees only its own rows: the bagging runs with
+  (``bench/perf/bench_baselines.py``). Each SVM sees only its own rows: the bagging runs with
   scikit-learn's metadata routing on, so rows are drawn by indexing (see ``fit_baseline_on_features``).
 * ``"rf"``: a random forest of 50 trees of maximum depth 10 (``RandomForestClassifier``, other
   parameters at scikit-learn's defaults: Gini, sqrt(100) = 10 features per split, bootstrap).

@@ -1,6 +1,6 @@
 """Batched GQ-CNN inference without autograd: ``Scorer(model).predict(crops, depth_m)``.
 
-What makes it fast on a CPU (figures in ``bench/bench_gqcnn.py``):
+What makes it fast on a CPU (figures in ``bench/perf/bench_gqcnn.py``):
 
 * bf16: the model is cast **once** when the scorer is made (a private copy; the caller's model is
   untouched). ``torch.autocast`` would re-cast every weight on every call, which dominates at

@@ -49,7 +49,7 @@ class TfLocalResponseNorm(nn.Module):
         d = F.conv2d(x * x, self.band.to(x.dtype), self.band_bias.to(x.dtype))  # bias + alpha * sqr_sum
         if self.beta == 0.75 and torch.compiler.is_compiling():
             # the GQ-CNN's beta: d^-3/4 = rsqrt(d) sqrt(rsqrt(d)), which the compiled (fused) CPU
-            # kernel runs faster than pow (CEM plan 266 -> 236 ms, bench/bench_cem.py); eager torch is
+            # kernel runs faster than pow (CEM plan 266 -> 236 ms, bench/perf/bench_cem.py); eager torch is
             # faster with the in-place pow below
             r = torch.rsqrt(d)
             return x * r * torch.sqrt(r)

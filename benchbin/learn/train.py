@@ -34,7 +34,7 @@ no random state needs saving: a resumed run recomputes the same streams.
 Precision and speed: ``bf16`` trains under ``torch.autocast`` (bf16 matrix products, fp32 master
 weights, momentum and loss); ``channels_last`` uses oneDNN's preferred layout; ``compile`` wraps the
 training forward in ``torch.compile`` (full training only; the first steps compile, tens of
-seconds). Figures in ``bench/bench_gqcnn.py``.
+seconds). Figures in ``bench/perf/bench_gqcnn.py``.
 
 Checkpoints (``checkpoint.py``: safetensors + JSON, atomic): every ``checkpoint_every_s`` seconds
 (after the step that crosses it; 0 = every step) and at each epoch end after validation (the

@@ -8,7 +8,7 @@ directly. (pybullet's own ``p.vhacd`` crashes on this machine; ``vhacdx`` is the
 ``MAX_EXACT_PIECES`` closed convex pieces (its connected components, each filling at least
 ``PIECE_CONVEXITY`` of its hull; 93 of the 100 ``random_urdfs`` test objects are such unions) collides
 as exactly those pieces, where V-HACD's parts stray from the surface by a median 1.2 mm and tilt its
-normals by a median 4.7 degrees (bench/bench_fidelity.py). Any other mesh gets the decomposition above.
+normals by a median 4.7 degrees (bench/experiments/bench_fidelity.py). Any other mesh gets the decomposition above.
 ``inset_m`` moves those pieces' faces that far inward, for an engine that pads convex meshes with a
 collision margin (pybullet: 1 mm), so that piece + margin is the surface again (edges and corners
 rounded by the margin); a piece too thin for it stays as it is. (V-HACD parts are left as they are:

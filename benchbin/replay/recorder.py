@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ReplayError
-from ..grasping.collision import swept_boxes
+from ..gripper_geometry import GripperGeometry
 
 POINT_STRIDE = 4  # point cloud: every 4th pixel in both directions (19,200 points at 640 x 480)
 INSTALL_HINT = "pip install 'benchbin[record]'"
@@ -179,8 +179,7 @@ class TrialRecorder:
         if obs.camera_pose is None:
             return
         frame = g.to_3d(intr, obs.camera_pose).frame()
-        spec = self.gripper
-        boxes = swept_boxes(spec, g.width_m, spec.finger_tip_beyond_m, 0.0)
+        boxes = GripperGeometry.of(self.gripper).swept_boxes(g.width_m, 0.0)
         rec.log("world/grasp", _transform(rr, frame))
         rec.log(
             "world/grasp/gripper",

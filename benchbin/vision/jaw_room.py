@@ -14,7 +14,7 @@ toward the grasp centre: the simulator's judge calls a jaw that grazes an object
 millimetre a collision, and a real robot's calibration error is millimetres.
 
 The paper's policies take the argmax over a constraint set "such as collisions"
-(Dex-Net 2.1, Sec. 3); the GQ-CNN policies use this as that constraint, and ``bench/real_images.py``
+(Dex-Net 2.1, Sec. 3); the GQ-CNN policies use this as that constraint, and ``bench/experiments/real_images.py``
 uses it to judge grasps on real images.
 """
 
@@ -25,6 +25,7 @@ import functools
 import numpy as np
 
 from ..types import CameraIntrinsics
+from ..gripper_geometry import GripperGeometry
 
 SAMPLES_ACROSS = 11  # footprint samples per jaw across the axis
 SAMPLES_ALONG = 7  # and along it
@@ -129,7 +130,8 @@ def jaws_free(
     inner_margin_m: float = 0.0,
 ) -> np.ndarray:
     """(n,) bool: both jaws of each grasp have room (see the module docstring); ``gripper`` is a
-    ``GripperSpec`` (finger thickness, breadth and tip)."""
+    GripperGeometry or the protocol's gripper section (finger thickness, breadth and tip)."""
+    geometry = GripperGeometry.of(gripper)
     frac = obstructed_fractions(
         depth,
         centers_px,
@@ -137,9 +139,9 @@ def jaws_free(
         depth_m,
         opening_m,
         intr,
-        gripper.finger_thickness_m,
-        gripper.finger_breadth_m,
-        gripper.finger_tip_beyond_m,
+        geometry.finger_thickness_m,
+        geometry.finger_breadth_m,
+        geometry.tip_beyond_m,
         margin_m,
         inner_margin_m,
     )

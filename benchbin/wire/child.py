@@ -38,7 +38,7 @@ _EXIT_WAIT_S = (0.1, 1.0)  # after the child closed its pipe: the least and most
 def _widen_pipe(fd: int) -> int | None:
     """Grow the request pipe to 1 MiB where Linux allows it (a 7.7 MB six-view request then takes
     ~8 wake-ups of the child instead of ~120: 4.4-4.9 ms per call instead of 11-12 ms, measured with
-    ``bench/bench_subprocess.py --views 6`` against the same with ``--pipe-bytes 65536``).
+    ``bench/perf/bench_subprocess.py --views 6`` against the same with ``--pipe-bytes 65536``).
     Speed only: the protocol is the same at any size. Returns the pipe's size (None: unknown)."""
     if not hasattr(fcntl, "F_SETPIPE_SZ"):
         return None

@@ -52,7 +52,7 @@ from .memory import FailedGraspMemory
 from .symmetries import symmetric_q
 
 # Scorer settings: eager, the 250 seeds in one pass of 256 rows, a round of 50 in one of 64 (bf16 runs
-# large batches several times faster per crop than 64-row micro-batches; bench/bench_cem.py
+# large batches several times faster per crop than 64-row micro-batches; bench/perf/bench_cem.py
 # --scorer-grid). Compiled (one fixed shape), passes of 50 rows: a round is one pass and the seeds
 # five, with no padded rows (64-row passes scored 448 rows for 400; 122 vs 129 ms of network a plan)
 CHANNELS_LAST = True

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...errors import ProtocolError
+from ...gripper_geometry import GripperGeometry
 
 
 def check_pad(spec, config, file: str | None = None) -> None:
@@ -43,9 +44,9 @@ def finger_boxes(spec, config, pad_half_m: float, inward: int) -> list[tuple[np.
     d, h = config.finger_pad_m, pad_half_m
     if d <= 0:
         return [(np.array([t / 2, b / 2, L / 2]), np.zeros(3))]
-    tip = spec.finger_tip_beyond_m
-    finger_z = tip - L / 2  # the finger centre along the approach, in the gripper frame
-    lo, hi = max(-h, tip - L), min(h, tip)  # the pad along the approach, in the gripper frame
+    geometry = GripperGeometry.of(spec)
+    finger_z = geometry.finger_center_z  # the finger centre along the approach, in the gripper frame
+    lo, hi = geometry.pad_span_z(h)  # the pad along the approach, in the gripper frame
     body = (np.array([(t - d) / 2, b / 2, L / 2]), np.array([-inward * d / 2, 0.0, 0.0]))
     pad = (
         np.array([d / 2, min(h, b / 2), (hi - lo) / 2]),

@@ -5,7 +5,7 @@ With an acceleration limit the speed ramps up and down (trapezoidal; triangular 
 too short to reach ``speed``). Without one (``accel`` None) the target moves at ``speed`` from the
 first step to the last, a velocity step no arm makes: the palm, pulled by a force-limited drive,
 then jerks with a hundred m/s^2 or so, and a 200 g object held at mu = 0.1 slips out of 20 N jaws that
-Coulomb friction says hold it (bench/bench_fidelity.py ``lowmu``).
+Coulomb friction says hold it (bench/experiments/bench_fidelity.py ``lowmu``).
 """
 
 from __future__ import annotations

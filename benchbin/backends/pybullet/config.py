@@ -33,5 +33,5 @@ class PybulletConfig(HeapSimConfig):
         True,
         description="finger contacts keep their anchor while they stick (static friction); off: Bullet's "
         "default velocity-level friction, under which 7 % more model-accepted grasps slip out "
-        "(bench/bench_fidelity.py)",
+        "(bench/experiments/bench_fidelity.py)",
     )

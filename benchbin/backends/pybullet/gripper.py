@@ -15,6 +15,7 @@ import numpy as np
 from ...transforms import matrix_to_quat
 from ..heap.finger_shape import finger_boxes
 from ..heap.motion import path_fractions
+from ...gripper_geometry import GripperGeometry
 
 PARK = np.array([0.0, 0.0, 5.0])
 
@@ -24,12 +25,12 @@ class Gripper:
         self.world, self.spec, self.config = world, spec, config
         self.pad_half_m = pad_half_m  # the finger pad's half-size (benchbin/backends/heap/finger_shape.py)
         c, p = world.client, world.p
-        t, L = spec.finger_thickness_m, spec.finger_length_m
-        tip = spec.finger_tip_beyond_m
+        geometry = GripperGeometry.of(spec)
+        t = spec.finger_thickness_m
         px, py, pz = spec.palm_size_m
-        self.finger_z = tip - L / 2.0  # finger centre along the approach
+        self.finger_z = geometry.finger_center_z  # finger centre along the approach
         palm = c.createCollisionShape(
-            p.GEOM_BOX, halfExtents=[px / 2, py / 2, pz / 2], collisionFramePosition=[0, 0, tip - L - pz / 2]
+            p.GEOM_BOX, halfExtents=[px / 2, py / 2, pz / 2], collisionFramePosition=[0, 0, geometry.palm_center_z]
         )
         fingers = [self._finger_shape(side) for side in (+1, -1)]
         x0 = spec.max_width_m / 2 + t / 2

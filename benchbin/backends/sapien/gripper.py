@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...grasping.collision import SweptBoxes, obstacle_collisions, points_in_boxes, swept_boxes
+from ...grasping.collision import SweptBoxes, obstacle_collisions, points_in_boxes
+from ...gripper_geometry import GripperGeometry
 from ..heap.finger_shape import finger_boxes
 from ..heap.motion import path_fractions
 from .world import GRIPPER_GROUPS, pose_to_matrix, to_pose
@@ -36,19 +37,19 @@ class Gripper:
     def __init__(self, world, spec, config, pad_half_m: float):
         self.world, self.spec, self.config = world, spec, config
         sapien, physx = world.sapien, world.physx
+        geometry = GripperGeometry.of(spec)
         t, b, L = spec.finger_thickness_m, spec.finger_breadth_m, spec.finger_length_m
-        tip = spec.finger_tip_beyond_m
         px, py, pz = spec.palm_size_m
         mat = world.material
         builder = world.scene.create_articulation_builder()
         palm = builder.create_link_builder()
         palm.set_name("palm")
-        palm_centre = sapien.Pose([0.0, 0.0, tip - L - pz / 2])
+        palm_centre = sapien.Pose([0.0, 0.0, geometry.palm_center_z])
         palm.add_box_collision(palm_centre, [px / 2, py / 2, pz / 2], mat)
         palm.set_mass_and_inertia(config.palm_mass_kg, palm_centre, _box_inertia(config.palm_mass_kg, (px, py, pz)))
         palm.collision_groups = list(GRIPPER_GROUPS)
         x0 = spec.max_width_m / 2 + t / 2
-        finger_z = tip - L / 2
+        finger_z = geometry.finger_center_z
         for i, sign in enumerate((-1.0, 1.0)):  # finger 0 at -x closes along +x, finger 1 at +x along -x
             finger = builder.create_link_builder(palm)
             finger.set_name(f"finger{i}")
@@ -170,7 +171,7 @@ class Gripper:
     def overlaps(self, margin: float = 0.0) -> list:
         """Heap bodies (keys), "table" and bin walls (their names) the open gripper penetrates by more
         than ``margin`` where it was placed."""
-        boxes = swept_boxes(self.spec, self._opening, self.spec.finger_tip_beyond_m, 0.0)
+        boxes = GripperGeometry.of(self.spec).swept_boxes(self._opening, 0.0)
         g_T_w = np.linalg.inv(self._T)
         hits = []
         corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
