@@ -1,4 +1,4 @@
-"""Misbehaving pipe-protocol children for tests/test_subprocess_policy.py: ``pipe_faults.py MODE [ARG]``.
+"""Misbehaving pipe-protocol children for tests/e2e/test_subprocess_policy.py: ``pipe_faults.py MODE [ARG]``.
 
 Modes: ``hang`` (never answers a plan), ``exit-after N`` (answers N plans per process, then exits 3),
 ``garbage`` (writes text instead of a frame), ``not-json`` (a frame holding text), ``bad-q`` (q = 2),

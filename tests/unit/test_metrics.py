@@ -2,6 +2,7 @@ import pytest
 
 from benchbin.report.metrics import average_precision, picks_per_hour_of, summarise
 from benchbin.results.store import RunData
+from builders import REPO_ROOT
 
 
 def test_average_precision_known_values():
@@ -79,8 +80,7 @@ def test_summarise_rows():
 
 
 def test_the_registry_names_each_metric_once_and_the_docs_list_it():
-    from pathlib import Path
-
+    
     from benchbin.report.metric_registry import METRIC, REGISTRY, metric, registry_markdown
 
     assert [m.name for m in REGISTRY] == ["success_rate", "ap", "percent_cleared", "pph"]  # report.json's keys
@@ -88,7 +88,7 @@ def test_the_registry_names_each_metric_once_and_the_docs_list_it():
     assert len(METRIC) == len(REGISTRY) and metric("pph") is METRIC["pph"]
     with pytest.raises(ValueError, match="unknown metric 'gsr'.*success_rate, ap, percent_cleared, pph"):
         metric("gsr")
-    docs = (Path(__file__).parents[1] / "docs" / "reports.md").read_text()
+    docs = (REPO_ROOT / "docs" / "reports.md").read_text()
     assert registry_markdown() in docs  # docs/reports.md shows the registry as it is
 
 

@@ -20,6 +20,7 @@ from benchbin.types import Observation
 from benchbin.vision.crop import grasp_crops
 from benchbin_policies.gqcnn import models
 from conftest import box_scene, one_blas_thread, plan_ok, registered_policies
+from builders import REPO_ROOT
 
 torch.set_num_threads(2)
 
@@ -287,6 +288,6 @@ def test_a_gqcnn_training_protocol_has_no_baseline(tmp_path):
     """kind and baseline are None in a GQ-CNN training protocol's dump."""
     from benchbin.protocol import load_protocol
 
-    proto = load_protocol(Path(__file__).resolve().parents[1] / "protocols" / "train-dexnet21-eps0.9.yaml")
+    proto = load_protocol(REPO_ROOT / "protocols" / "train-dexnet21-eps0.9.yaml")
     dumped = json.loads(proto.model_dump_json())["train"]
     assert dumped["kind"] is None and dumped["baseline"] is None

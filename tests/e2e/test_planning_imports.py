@@ -7,8 +7,9 @@ import ast
 import subprocess
 import sys
 from pathlib import Path
+from builders import REPO_ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = REPO_ROOT
 
 
 def _imported_modules(path: Path) -> set[str]:

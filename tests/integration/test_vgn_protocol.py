@@ -12,8 +12,9 @@ from benchbin.run.jobs import TrialJob
 from benchbin.run.trial import TrialContext, run_trial
 from benchbin.sim.stop import StopRule
 from benchbin.types import CameraIntrinsics, Grasp2D, GraspPlan, Observation, Outcome
+from builders import REPO_ROOT
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = REPO_ROOT
 
 
 # -- the round rules -----------------------------------------------------------------------------

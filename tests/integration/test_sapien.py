@@ -1,5 +1,5 @@
 """The SAPIEN backend: what it shares with pybullet, its gripper, its errors, its determinism.
-(The conformance suite, tests/test_backend_conformance.py, covers the contract.)"""
+(The conformance suite, tests/integration/test_backend_conformance.py, covers the contract.)"""
 
 import json
 import subprocess

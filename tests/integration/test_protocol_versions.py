@@ -2,7 +2,6 @@
 and --resume naming the first key that differs."""
 
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,10 +14,11 @@ from benchbin.protocol import load_protocol, validate_protocol
 from benchbin.protocol.defaults import overlay
 from benchbin.protocol.resolve import protocol_hash, resolve
 from benchbin.versions import CURRENT_PROTOCOL, PROTOCOL_VERSIONS
+from builders import DATA, REPO_ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = REPO_ROOT
 PROTOCOLS = ROOT / "protocols"
-SNAPSHOT = Path(__file__).resolve().parent / "data" / f"protocol-v{CURRENT_PROTOCOL}-defaults.json"
+SNAPSHOT = DATA / f"protocol-v{CURRENT_PROTOCOL}-defaults.json"
 
 # The pins the shipped models' protocols carried before version 1 had its overlay (git 5ecebfb).
 PINS = {
@@ -181,7 +181,7 @@ def test_current_defaults_are_the_recorded_ones():
     """A default changed without a new protocol version fails here. Then: give the old value to the
     version before in an overlay (benchbin/protocol/versions/vN.yaml), bump CURRENT_PROTOCOL
     (benchbin/versions.py), say in CHANGELOG.md what changed and whether the shipped models must be
-    retrained, and record the new defaults with `python tests/test_protocol_versions.py`."""
+    retrained, and record the new defaults with `PYTHONPATH=tests python tests/integration/test_protocol_versions.py`."""
     recorded = json.loads(SNAPSHOT.read_text())
     now = _kinds()
     for kind in recorded:

@@ -1,10 +1,10 @@
-from pathlib import Path
 
 import pytest
 
 from benchbin.errors import ProtocolError
 from benchbin.protocol import load_protocol
 from conftest import write
+from builders import REPO_ROOT
 
 BASE = """
 benchbin: 2
@@ -106,7 +106,7 @@ def test_missing_file_and_empty_file(tmp_path):
         load_protocol(write(tmp_path / "e.yaml", ""))
 
 
-SHIPPED = sorted((Path(__file__).resolve().parents[1] / "protocols").glob("*.yaml"))
+SHIPPED = sorted((REPO_ROOT / "protocols").glob("*.yaml"))
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=[p.name for p in SHIPPED])
@@ -118,7 +118,7 @@ def test_every_shipped_protocol_validates(path):
     check_protocol(load_protocol(path), str(path))
 
 
-CARDS = sorted((Path(__file__).resolve().parents[1] / "models").glob("*.json"))
+CARDS = sorted((REPO_ROOT / "models").glob("*.json"))
 
 
 @pytest.mark.parametrize("card_path", CARDS, ids=[p.stem for p in CARDS])
@@ -133,7 +133,7 @@ def test_shipped_models_training_protocols_are_unchanged(card_path):
     from benchbin.protocol.resolve import protocol_hash
 
     training = json.loads(card_path.read_text())["training"]
-    protocol = Path(__file__).resolve().parents[1] / training["protocol"]
+    protocol = REPO_ROOT / training["protocol"]
     assert protocol.is_file(), f"{card_path.name}: training protocol {training['protocol']} is not in the repository"
     assert protocol_hash(load_protocol(protocol)) == training["protocol_hash"], (
         f"{protocol.name} no longer hashes as when it built {card_path.name}"
@@ -146,7 +146,7 @@ def test_dataset_protocols_of_the_shipped_models_read_with_version_1s_defaults()
     current defaults differ."""
     from benchbin.protocol.schema import GripperSpec
 
-    root = Path(__file__).resolve().parents[1] / "protocols"
+    root = REPO_ROOT / "protocols"
     assert GripperSpec().finger_tip_beyond_m == 0.01
     for name in ("dataset-dexnet20.yaml", "dataset-dexnet21.yaml"):
         assert load_protocol(root / name).gripper.finger_tip_beyond_m == 0.005, name

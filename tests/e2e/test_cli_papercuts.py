@@ -1,6 +1,6 @@
 """Small things a first user trips on: --set errors that name --set and the nearest key, broken
 plugins (exit 2, marked in `list`), a missing run folder, and a report written over another (a
-policy that raised on every call: tests/test_run.py)."""
+policy that raised on every call: tests/e2e/test_run.py)."""
 
 import pytest
 
