@@ -181,7 +181,8 @@ def test_current_defaults_are_the_recorded_ones():
     """A default changed without a new protocol version fails here. Then: give the old value to the
     version before in an overlay (benchbin/protocol/versions/vN.yaml), bump CURRENT_PROTOCOL
     (benchbin/versions.py), say in CHANGELOG.md what changed and whether the shipped models must be
-    retrained, and record the new defaults with `PYTHONPATH=tests python tests/integration/test_protocol_versions.py`."""
+    retrained, and record the new defaults with
+    `PYTHONPATH=tests python tests/integration/test_protocol_versions.py`."""
     recorded = json.loads(SNAPSHOT.read_text())
     now = _kinds()
     for kind in recorded:

@@ -80,7 +80,7 @@ def test_summarise_rows():
 
 
 def test_the_registry_names_each_metric_once_and_the_docs_list_it():
-    
+
     from benchbin.report.metric_registry import METRIC, REGISTRY, metric, registry_markdown
 
     assert [m.name for m in REGISTRY] == ["success_rate", "ap", "percent_cleared", "pph"]  # report.json's keys

@@ -1,4 +1,3 @@
-
 import pytest
 
 from benchbin.errors import ProtocolError
