@@ -1,5 +1,5 @@
 # The documentation site: `mkdocs build --strict` (pip install -e '.[docs]'); `mkdocs serve` to preview.
-# docs/reference/ is generated: `python tools/gen_docs.py` (tests/test_docs_generated.py says when it is stale).
+# docs/reference/ is generated: `python tools/gen_docs.py` (tests/e2e/test_docs_generated.py says when it is stale).
 site_name: benchbin
 site_description: An open benchmark harness for robot bin-picking grasp policies (Dex-Net 2.1 rebuilt)
 docs_dir: docs

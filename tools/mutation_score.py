@@ -41,45 +41,56 @@ ROOT = Path(__file__).resolve().parents[1]
 PYTHON = Path(sys.executable)
 MUTMUT = PYTHON.parent / "mutmut"
 
-# module key: (source file, the test files that import it; found with grep for its module name)
+# module key: (source file, the test files that import it, as paths under tests/; found with grep for
+# its module name)
 MODULES: dict[str, tuple[str, list[str]]] = {
     "wrench": (
         "benchbin/grasping/wrench.py",
-        ["test_grasping.py", "test_epsilon_reference.py", "test_robust_mean.py", "test_supervisor.py"],
+        [
+            "unit/test_grasping.py",
+            "unit/test_epsilon_reference.py",
+            "unit/test_robust_mean.py",
+            "integration/test_supervisor.py",
+        ],
     ),
     "robust": (
         "benchbin/grasping/robust.py",
         [
-            "test_grasping.py",
-            "test_robust_batch.py",
-            "test_robust_mean.py",
-            "test_robust_perturbations.py",
-            "test_resistance.py",
-            "test_dynamic_fidelity.py",
-            "test_protocol.py",
+            "unit/test_grasping.py",
+            "unit/test_robust_batch.py",
+            "unit/test_robust_mean.py",
+            "unit/test_robust_perturbations.py",
+            "integration/test_resistance.py",
+            "integration/test_dynamic_fidelity.py",
+            "unit/test_protocol.py",
         ],
     ),
     "stop": (
         "benchbin/sim/stop.py",
-        ["test_stop_rule.py", "test_stop_table.py", "test_rig_journal.py", "test_vgn_protocol.py"],
+        [
+            "integration/test_stop_rule.py",
+            "unit/test_stop_table.py",
+            "unit/test_rig_journal.py",
+            "integration/test_vgn_protocol.py",
+        ],
     ),
-    "noise": ("benchbin/sim/noise.py", ["test_noise_reference.py", "test_sim.py"]),
-    "bootstrap": ("benchbin/report/bootstrap.py", ["test_bootstrap_reference.py", "test_report_stats.py"]),
+    "noise": ("benchbin/sim/noise.py", ["unit/test_noise_reference.py", "unit/test_sim.py"]),
+    "bootstrap": ("benchbin/report/bootstrap.py", ["unit/test_bootstrap_reference.py", "unit/test_report_stats.py"]),
     "crop": (
         "benchbin/vision/crop.py",
         [
-            "test_crop.py",
-            "test_crop_reference.py",
-            "test_gqcnn_policy.py",
-            "test_baseline_policies.py",
-            "test_datasets.py",
+            "unit/test_crop.py",
+            "unit/test_crop_reference.py",
+            "unit/test_gqcnn_policy.py",
+            "integration/test_baseline_policies.py",
+            "integration/test_datasets.py",
         ],
     ),
 }
 
 # tests that cannot pass in the scratch layout: it asserts the models package's path is the
 # checkout's models/ folder, and in mutants/ that package is a link of another name
-DESELECT = ["tests/test_gqcnn_policy.py::test_registry_points_at_the_repository_models_folder"]
+DESELECT = ["tests/unit/test_gqcnn_policy.py::test_registry_points_at_the_repository_models_folder"]
 # import name -> folder, as the editable install maps them (pyproject.toml's package-dir)
 PLUGIN_PACKAGES = {"benchbin_policies": "policies", "benchbin_models": "models", "benchbin_protocols": "protocols"}
 # what mutmut itself copies into mutants/ (the rest is linked)
@@ -203,8 +214,10 @@ def run_module(
     ``tests``: these test files instead of the module's covering ones."""
     module, test_files = MODULES[key]
     test_files = list(tests) or test_files
-    present = [f"tests/{t}" for t in test_files if (scratch / "tests" / t).exists()]
-    missing = [t for t in test_files if t not in {Path(p).name for p in present}]
+    # a tests commit from before tests/ had its unit/integration/e2e folders holds them by name
+    found = {t: next((c for c in (t, Path(t).name) if (scratch / "tests" / c).exists()), None) for t in test_files}
+    present = [f"tests/{c}" for c in found.values() if c is not None]
+    missing = [t for t, c in found.items() if c is None]
     mutants = link_into_mutants(scratch)
     write_config(scratch, module, present, deselect)
     env = dict(os.environ, PYTHONPATH=str(mutants), PYTHONDONTWRITEBYTECODE="1")
@@ -245,7 +258,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, help="write the results here")
     ap.add_argument("--survivors", action="store_true", help="add each surviving mutant's diff")
     ap.add_argument("--overlay", action="append", default=[], metavar="REV:PATH", help="write this file over")
-    ap.add_argument("--tests", nargs="+", default=[], help="these test files (names under tests/) for every module")
+    ap.add_argument(
+        "--tests",
+        nargs="+",
+        default=[],
+        help="these test files (paths under tests/, e.g. unit/test_crop.py) for every module",
+    )
     ap.add_argument(
         "--deselect",
         action="append",

@@ -5,7 +5,7 @@ was the hash of the protocol as written; since, it is the hash of the resolved p
 default filled in, benchbin/protocol/resolve.py), so a card made before holds a hash no protocol
 gives any more. This rewrites it with what the card's training protocol resolves to now; run it
 only where that protocol builds what the card's model was built from (for the shipped models,
-tests/test_protocol_versions.py shows that their protocols, now of version 1, resolve as their
+tests/integration/test_protocol_versions.py shows that their protocols, now of version 1, resolve as their
 pinned forms did). Prints each card's old and new hash.
 
     python tools/restamp_cards.py models/*.json
