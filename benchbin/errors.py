@@ -103,6 +103,12 @@ class HeapManifestError(InputError):
     manifest file, the field or object, and the value."""
 
 
+class IntrinsicsError(InputError, ValueError):
+    """Camera intrinsics that no camera has (benchbin.types.CameraIntrinsics): a focal length not
+    > 0, a size not a whole number > 0, a principal point outside the image. A ValueError too, so
+    pydantic reports it as the field's validation error where intrinsics are read from a file."""
+
+
 class DepthImageError(InputError):
     """A depth image (or its intrinsics / segmask) is unusable: wrong shape, units, NaN-only, ..."""
 

@@ -13,6 +13,8 @@ from typing import Any
 import numpy as np
 from pydantic import ConfigDict
 
+from .errors import IntrinsicsError
+
 
 def intrinsics_problem(fx, fy, cx, cy, width, height) -> str | None:
     """What is wrong with these camera intrinsics (None: nothing): the focal lengths must be finite
@@ -51,7 +53,7 @@ class CameraIntrinsics:
     def __post_init__(self):
         problem = intrinsics_problem(self.fx, self.fy, self.cx, self.cy, self.width, self.height)
         if problem:
-            raise ValueError(f"camera intrinsics: {problem}")
+            raise IntrinsicsError(f"camera intrinsics: {problem}")
 
     def to_dict(self) -> dict:
         return asdict(self)

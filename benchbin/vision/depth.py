@@ -13,7 +13,7 @@ import numpy as np
 from scipy import ndimage
 
 from ..errors import DepthImageError
-from ..types import CameraIntrinsics
+from ..types import CameraIntrinsics, intrinsics_problem
 
 MAX_DEPTH_M = 20.0
 
@@ -82,8 +82,9 @@ def load_intrinsics(path: str | Path) -> CameraIntrinsics:
         w, h = int(data["width"]), int(data["height"])
     except (TypeError, ValueError) as exc:
         raise DepthImageError(f"{path}: intrinsics must be numbers: {exc}") from None
-    if vals["fx"] <= 0 or vals["fy"] <= 0 or w <= 0 or h <= 0:
-        raise DepthImageError(f"{path}: fx, fy, width and height must be positive")
+    problem = intrinsics_problem(vals["fx"], vals["fy"], vals["cx"], vals["cy"], w, h)
+    if problem:  # the one rule of benchbin.types.CameraIntrinsics, as a typed error naming the file
+        raise DepthImageError(f"{path}: {problem}")
     return CameraIntrinsics(vals["fx"], vals["fy"], vals["cx"], vals["cy"], w, h)
 
 
