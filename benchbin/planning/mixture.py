@@ -16,7 +16,7 @@ the same steps on (k, d, d) stacks cost a fraction of that. The algorithm is sci
 - stop when the lower bound changes by less than ``tol`` (1e-3) or after ``max_iter`` (100) steps,
   keeping the last M step's parameters (not converging is not an error, as in the reference policy).
 
-``tests/test_mixture.py`` checks the result against scikit-learn's on random elites.
+``tests/unit/test_mixture.py`` checks the result against scikit-learn's on random elites.
 """
 
 from __future__ import annotations

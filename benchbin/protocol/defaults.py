@@ -6,7 +6,7 @@ sets (the older one winning), so it reads as it did when it was written. An over
 
 Every later change of a default is a new version: the schema gets the new default, the version
 before it gets an overlay holding the old value, CHANGELOG.md says what changed and whether the
-shipped models must be retrained (tests/test_protocol_versions.py holds the current defaults and
+shipped models must be retrained (tests/integration/test_protocol_versions.py holds the current defaults and
 fails when one changes without a new version).
 """
 

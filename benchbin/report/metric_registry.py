@@ -162,7 +162,7 @@ def metric(name: str) -> Metric:
 
 
 def registry_markdown() -> str:
-    """The registry as the Markdown table of docs/reports.md (tests/test_metrics.py checks it)."""
+    """The registry as the Markdown table of docs/reports.md (tests/unit/test_metrics.py checks it)."""
     lines = [
         "| key | column | computed as | interval | higher is better |",
         "|---|---|---|---|---|",

@@ -11,7 +11,7 @@ naming the first check that fails and why; a third-party backend's own tests cal
 Each check builds its backend from a small protocol of ``primitives`` objects (160x120 depth images,
 the protocol's other defaults) and closes it. A check that needs full state (``grants_state``) is
 skipped, with the reason, for a backend that does not grant it. benchbin's own suite
-(tests/test_backend_conformance.py) runs every check on every registered backend, skipping backends
+(tests/integration/test_backend_conformance.py) runs every check on every registered backend, skipping backends
 that set ``requires_external`` (a server or hardware it cannot start), whose params have no
 defaults, or whose engine is not installed (``skip_reason``).
 """

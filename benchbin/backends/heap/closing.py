@@ -10,7 +10,7 @@ When have the fingers stopped? ``close_stop`` (a backend param):
   engines report a joint velocity that carries the contact's penetration correction (tens of mm/s
   while the finger stands still), so this rule seldom fired on an object and most closes ran the
   whole ``close_max_s``: on a 30 mm box 96 steps against the stall rule's 33 in both engines
-  (tests/test_closing.py), the same grasp with 0.26 s more squeezing.
+  (tests/integration/test_closing.py), the same grasp with 0.26 s more squeezing.
 
 Checked every 4 steps after the first 12, as before.
 """
