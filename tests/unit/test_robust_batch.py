@@ -61,3 +61,30 @@ def test_a_miss_between_good_grasps_scores_zero_and_the_good_ones_what_they_scor
     # the miss stays 0 at either end of the batch, too
     assert _quality([MISS, GOOD, GOOD], u, seed=1).robust_epsilon[0] == 0.0
     assert _quality([GOOD, GOOD, MISS], u, seed=1).robust_epsilon[2] == 0.0
+
+
+def test_the_unperturbed_epsilon_of_grasps_with_an_approach_is_epsilon_of_their_jaw_contacts():
+    """Given approach directions (which orient the jaw pads), each grasp's unperturbed epsilon is
+    the wrench metric of the jaw contacts cast with that approach (contacts.jaw_contacts, then
+    wrench.epsilon); for the tilted third grasp that differs from the contacts cast without one.
+    No load test asked for: ``holds`` is None."""
+    from benchbin.grasping.contacts import jaw_contacts
+    from benchbin.grasping.wrench import epsilon
+
+    centres = np.array([[0.0, 0.012, 0.027], [0.0, 0.0, 0.0], [0.0, -0.013, 0.02]])
+    axes = np.array([[1.0, 0, 0]] * 3)
+    approach = np.array([[0, 0, -1.0], [0, 1.0, 0], [0, 0.6, -0.8]])
+    cfg = QualityConfig(uncertainty=UncertaintyConfig(samples=3))
+    caster = Raycaster(BOX)
+
+    def reference(app):
+        base = jaw_contacts(caster, centres, axes, 0.05, cfg.contacts, app)
+        out = np.zeros(len(centres))
+        out[base.found] = epsilon(base.points[base.found], base.normals[base.found], 0.5, cfg.metric)
+        return out
+
+    q = grasp_quality(caster, centres, axes, 0.05, 0.5, cfg, np.random.default_rng(0), approach=approach)
+    want = reference(approach)
+    assert (want > 0).all() and abs(want[2] - reference(None)[2]) > 0.1 * want[2]
+    np.testing.assert_allclose(q.epsilon, want, rtol=1e-12)
+    assert q.robust_epsilon.shape == (3,) and q.holds is None

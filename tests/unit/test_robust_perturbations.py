@@ -110,6 +110,9 @@ def test_truncated_friction_draws_are_scipys_truncated_normal():
         assert d.shape == (20_000,) and 0 <= d.min() and d.max() <= 1
         ref = stats.truncnorm((0 - mean) / sigma, (1 - mean) / sigma, loc=mean, scale=sigma)
         assert stats.kstest(d, ref.cdf).pvalue > 1e-3, (mean, sigma)
+    # a mean the redraws cannot bring into [0, 1] (100 rounds): the draws end clipped to it
+    assert sample_friction(rng, 3.0, 0.1, 50, "truncate").tolist() == [1.0] * 50
+    assert sample_friction(rng, -2.0, 0.1, 50, "truncate").tolist() == [0.0] * 50
     for mean, want in ((0.4, 0.4), (1.3, 1.0), (-0.2, 0.0)):
         assert sample_friction(rng, mean, 0.0, 4, "truncate").tolist() == [want] * 4
     assert sample_friction(rng, 0.4, 0.0, 2, "clip").tolist() == [0.4, 0.4]
