@@ -116,7 +116,8 @@ def export(commit: str, dest: Path, paths: list[str] | None = None) -> None:
 
 def make_scratch(code_commit: str, tests_commit: str, parent: Path | None, overlay: list[str] = ()) -> Path:
     """The code commit's tree with the tests commit's tests/, then each ``REV:PATH`` of ``overlay``
-    written over it (e.g. test files added since the code commit)."""
+    written over it (e.g. test files added since the code commit); ``REV:PATH=DEST`` writes it at
+    DEST (a file moved since)."""
     scratch = Path(tempfile.mkdtemp(prefix="mut-", dir=parent))
     export(code_commit, scratch)
     if git("rev-parse", tests_commit) != git("rev-parse", code_commit):
@@ -124,9 +125,13 @@ def make_scratch(code_commit: str, tests_commit: str, parent: Path | None, overl
         export(tests_commit, scratch, ["tests"])
     for item in overlay:
         rev, sep, path = item.partition(":")
+        path, _, dest = path.partition("=")
         if not sep or not path:
-            raise SystemExit(f"--overlay {item!r}: expected REV:PATH")
+            raise SystemExit(f"--overlay {item!r}: expected REV:PATH or REV:PATH=DEST")
         export(rev, scratch, [path])
+        if dest and dest != path:
+            (scratch / dest).parent.mkdir(parents=True, exist_ok=True)
+            (scratch / path).replace(scratch / dest)
     return scratch
 
 
@@ -262,7 +267,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--max-children", type=int, default=1, help="mutmut's parallel workers (default 1)")
     ap.add_argument("--json", type=Path, help="write the results here")
     ap.add_argument("--survivors", action="store_true", help="add each surviving mutant's diff")
-    ap.add_argument("--overlay", action="append", default=[], metavar="REV:PATH", help="write this file over")
+    ap.add_argument("--overlay", action="append", default=[], metavar="REV:PATH[=DEST]", help="write this file over")
     ap.add_argument(
         "--tests",
         nargs="+",
