@@ -165,9 +165,13 @@ def write_metadata(scratch: Path, mutants: Path) -> None:
 
 
 def write_config(scratch: Path, module: str, tests: list[str], extra_deselect: list[str] = ()) -> None:
-    deselect = [
-        arg for test in [*DESELECT, *extra_deselect] if test.split("::")[0] in tests for arg in ("--deselect", test)
-    ]
+    # a node id names its file by path or (a tests commit from before the folders) by file name
+    by_name = {Path(t).name: t for t in tests}
+    deselect = []
+    for test in [*DESELECT, *extra_deselect]:
+        path, _, rest = test.partition("::")
+        if Path(path).name in by_name:
+            deselect += ["--deselect", f"{by_name[Path(path).name]}::{rest}"]
     cfg = configparser.ConfigParser()
     cfg["mutmut"] = {
         "source_paths": "benchbin",
