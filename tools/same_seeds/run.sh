@@ -11,12 +11,14 @@ set -euo pipefail
 root="$(cd "$(dirname "$0")/../.." && pwd)"
 base="$1"; out="${2:-/tmp/same-seeds}"; here="$root/tools/same_seeds"
 rm -rf "$out"; mkdir -p "$out"
+git -C "$root" worktree prune
 git -C "$root" worktree add -q --detach "$out/base-tree" "$base"
 python3 -m venv "$out/base-venv"
 site="$("$root/.venv/bin/python" -c 'import site; print(site.getsitepackages()[0])')"
 echo "$site" > "$("$out/base-venv/bin/python" -c 'import site; print(site.getsitepackages()[0])')/zz_checkout.pth"
 "$out/base-venv/bin/python" -m pip install -q --no-deps -e "$out/base-tree"
-base_versions="$("$out/base-venv/bin/python" -c 'import benchbin.protocol.schema as s; print(getattr(s, "PROTOCOL_VERSIONS", None) or "1")' 2>/dev/null || echo 1)"
+# BASE predates protocol versions when it has no benchbin/versions.py
+if [ -f "$out/base-tree/benchbin/versions.py" ]; then base_versions=several; else base_versions=1; fi
 export BENCHBIN_CACHE="$out/cache"
 for which in base new; do
   if [ $which = base ]; then tree="$out/base-tree"; bb="$out/base-venv/bin/benchbin"; v=1
