@@ -91,9 +91,10 @@ MODULES: dict[str, tuple[str, list[str]]] = {
 # tests that cannot pass in the scratch layout: it asserts the models package's path is the
 # checkout's models/ folder, and in mutants/ that package is a link of another name
 DESELECT = ["tests/unit/test_gqcnn_policy.py::test_registry_points_at_the_repository_models_folder"]
-# modules whose covering tests run torch: a worker forked from the process that ran them hung at
-# 0 CPU s on crop.py (torch's OpenMP pool across the fork), so these run with one OpenMP thread
-ONE_THREAD = {"benchbin/vision/crop.py"}
+# modules whose covering tests run torch: a worker forked from the process that ran them hangs on a
+# lock (a futex at 0 CPU s on crop.py, with one OpenMP thread too: torch's thread pools across the
+# fork), so their workers come from mutmut's fork server, which has only collected the tests
+FORKSERVER = {"benchbin/vision/crop.py"}
 # import name -> folder, as the editable install maps them (pyproject.toml's package-dir)
 PLUGIN_PACKAGES = {"benchbin_policies": "policies", "benchbin_models": "models", "benchbin_protocols": "protocols"}
 # what mutmut itself copies into mutants/ (the rest is linked)
@@ -179,6 +180,8 @@ def write_config(scratch: Path, module: str, tests: list[str], extra_deselect: l
         "pytest_add_cli_args": "\n" + "\n".join(["-p", "no:cacheprovider", *deselect]),
         "pytest_add_cli_args_test_selection": "\n" + "\n".join(tests),
     }
+    if module in FORKSERVER:
+        cfg["mutmut"]["process_isolation"] = "forkserver"
     with open(scratch / "setup.cfg", "w") as f:
         cfg.write(f)
 
@@ -233,8 +236,6 @@ def run_module(
     mutants = link_into_mutants(scratch)
     write_config(scratch, module, present, deselect)
     env = dict(os.environ, PYTHONPATH=str(mutants), PYTHONDONTWRITEBYTECODE="1")
-    if module in ONE_THREAD:
-        env.update(OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")  # no thread pool to inherit across the fork
     names = sorted(recheck["survivors"]) if recheck else []
     cmd = ["nice", "-n", "10", str(MUTMUT), "run", "--max-children", str(max_children), *names]
     start = time.monotonic()
