@@ -110,6 +110,11 @@ def test_truncated_friction_draws_are_scipys_truncated_normal():
         assert d.shape == (20_000,) and 0 <= d.min() and d.max() <= 1
         ref = stats.truncnorm((0 - mean) / sigma, (1 - mean) / sigma, loc=mean, scale=sigma)
         assert stats.kstest(d, ref.cdf).pvalue > 1e-3, (mean, sigma)
+    # few draws (a grasp's 25 samples) near the upper bound: those above 1 are redrawn, not clipped
+    # to 1, even when none fell below 0 (KS on 400 such sets pooled)
+    small = np.concatenate([sample_friction(rng, 0.95, 0.1, 25, "truncate") for _ in range(400)])
+    assert (small < 1).all() and (small > 0).all()
+    assert stats.kstest(small, stats.truncnorm(-9.5, 0.5, loc=0.95, scale=0.1).cdf).pvalue > 1e-3
     # a mean the redraws cannot bring into [0, 1] (100 rounds): the draws end clipped to it
     assert sample_friction(rng, 3.0, 0.1, 50, "truncate").tolist() == [1.0] * 50
     assert sample_friction(rng, -2.0, 0.1, 50, "truncate").tolist() == [0.0] * 50
