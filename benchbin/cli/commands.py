@@ -31,7 +31,12 @@ def cmd_list(args) -> int:
         return EXIT_OK
     from ..errors import PluginLoadError
 
-    reg = {"policies": registry.policies, "backends": registry.backends, "objectsets": registry.objectsets}[args.what]
+    reg = {
+        "policies": registry.policies,
+        "backends": registry.backends,
+        "objectsets": registry.objectsets,
+        "kinds": registry.kinds,
+    }[args.what]
     broken = 0
     for name, e in sorted(reg.entries().items()):
         dist = f"{e.distribution} {e.version}" if e.distribution else "registered at run time"

@@ -24,11 +24,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser(
         "list",
-        help="list registered policies, backends or object sets, or the shipped protocols",
+        help="list registered policies, backends, object sets or protocol kinds, or the shipped protocols",
         description="List the plugins registered through entry points, or the protocols benchbin "
         "ships (with the path to run each by).",
     )
-    p.add_argument("what", choices=["policies", "backends", "objectsets", "protocols"])
+    p.add_argument("what", choices=["policies", "backends", "objectsets", "kinds", "protocols"])
     p.set_defaults(func=cmd_list)
 
     def protocol_args(p):
