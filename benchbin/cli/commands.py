@@ -10,7 +10,7 @@ from pathlib import Path
 
 from ..errors import BenchbinError, InputError
 from .exits import EXIT_OK
-from .report import _report
+from .report import report_runs
 
 
 def _load(args):
@@ -85,17 +85,17 @@ def cmd_run(args) -> int:
         record=args.record,
         heaps=heaps,
     )
-    outcome = load_kind(protocol).run(protocol, args.protocol, out, opts)
-    if args.json and outcome.payload is not None:
-        print(json.dumps(outcome.payload))
+    result = load_kind(protocol).run(protocol, args.protocol, out, opts)
+    if args.json and result.payload is not None:
+        print(json.dumps(result.payload))
     else:
-        for line in outcome.lines:
+        for line in result.lines:
             print(line)
-    for warning in outcome.warnings:
+    for warning in result.warnings:
         print(f"benchbin: warning: {warning}", file=sys.stderr)
-    for note in outcome.notes:
+    for note in result.notes:
         print(note, file=sys.stderr if args.json else sys.stdout)
-    return _report(outcome.report_dir, None, args.json) if outcome.report_dir is not None else EXIT_OK
+    return report_runs(result.report_dir, None, args.json) if result.report_dir is not None else EXIT_OK
 
 
 def cmd_view(args) -> int:

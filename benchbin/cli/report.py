@@ -11,7 +11,7 @@ from ..errors import InputError
 from .exits import EXIT_OK
 
 
-def _report(run_dir: Path, out_dir, as_json: bool, args=None) -> int:
+def report_runs(run_dir: Path, out_dir, as_json: bool, args=None) -> int:
     """Report one run (after ``run``) or the runs of ``benchbin report`` (``args``)."""
     from ..report.build import ReportOptions, build_report, write_report
 
@@ -98,4 +98,4 @@ def _report_classification(run_dir: Path, out_dir, as_json: bool) -> int:
 
 
 def cmd_report(args) -> int:
-    return _report(None, args.out, args.json, args)
+    return report_runs(None, args.out, args.json, args)

@@ -4,7 +4,7 @@ A kind is chosen by the protocol section that names it (``section``; the trials 
 protocol without a ``dataset``, ``train`` or ``classification`` section runs trials). Kinds are
 plugins in the ``benchbin.kinds`` registry (entry points, as backends), so the command line knows
 none of them by name: ``benchbin validate`` prints ``describe``, ``benchbin run`` calls ``run``
-and prints its ``Outcome``.
+and prints its ``RunResult``.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ class RunOptions:
 
 
 @dataclass
-class Outcome:
+class RunResult:
     """What a run made: ``lines`` for people, ``payload`` for ``--json``, ``warnings`` (stderr), and
     ``report_dir``, a run folder the command line reports right after (None: nothing to report)."""
 
@@ -51,5 +51,5 @@ class ProtocolKind:
         """What ``benchbin validate`` prints under ``FILE: ok``."""
         return [f"  name: {protocol.name}, seed {protocol.seed}"]
 
-    def run(self, protocol, source: str, out: Path, opts: RunOptions) -> Outcome:
+    def run(self, protocol, source: str, out: Path, opts: RunOptions) -> RunResult:
         raise NotImplementedError

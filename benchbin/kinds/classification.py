@@ -28,7 +28,7 @@ from ..protocol import load_protocol
 from ..protocol.resolve import protocol_hash, resolve
 from ..provenance import git_commit, versions
 from ..results.classification import PAPER_TABLE1, RESULTS, classification_markdown
-from .base import Outcome, ProtocolKind, RunOptions
+from .base import RunResult, ProtocolKind, RunOptions
 from .train import run_training
 from .train_inputs import array_data, ensure_dataset, resolve_path, split_rows
 
@@ -67,10 +67,10 @@ class ClassificationKind(ProtocolKind):
             f"{protocol.seed}"
         ]
 
-    def run(self, protocol, source: str, out: Path, opts: RunOptions) -> Outcome:
+    def run(self, protocol, source: str, out: Path, opts: RunOptions) -> RunResult:
         t0 = time.perf_counter()
         run_classification(protocol, source, out, workers=opts.workers, progress=opts.progress, executor=opts.executor)
-        return Outcome(
+        return RunResult(
             path=Path(out),
             lines=[f"classification run written to {out} in {time.perf_counter() - t0:.1f} s"],
             report_dir=Path(out),

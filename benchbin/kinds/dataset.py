@@ -10,7 +10,7 @@ from ..dataset.generate import generate_dataset
 from ..dataset.info import dataset_info
 from ..dataset.reader import Dataset
 from ..errors import ProtocolError
-from .base import Outcome, ProtocolKind, RunOptions
+from .base import RunResult, ProtocolKind, RunOptions
 from .check import open_objects
 
 
@@ -39,7 +39,7 @@ class DatasetKind(ProtocolKind):
             f"  valid objects: {', '.join(str(v) for v in summary['objects'].values())}",
         ]
 
-    def run(self, protocol, source: str, out: Path, opts: RunOptions) -> Outcome:
+    def run(self, protocol, source: str, out: Path, opts: RunOptions) -> RunResult:
         t0 = time.perf_counter()
         path = generate_dataset(
             protocol,
@@ -58,4 +58,4 @@ class DatasetKind(ProtocolKind):
             f"({info['kind']}), positive rate "
             f"{'n/a' if rate is None else f'{100 * rate:.1f} %'}, {info['shards']} shards"
         )
-        return Outcome(path=path, lines=[line], payload=info)
+        return RunResult(path=path, lines=[line], payload=info)

@@ -22,7 +22,7 @@ from ..errors import InputError, ProtocolError
 from ..learn.baselines import fit_params
 from ..learn.train import config_from_dict
 from ..protocol.resolve import protocol_hash
-from .base import Outcome, ProtocolKind, RunOptions
+from .base import RunResult, ProtocolKind, RunOptions
 from .train_baseline import run_baseline_fit
 from .train_inputs import load_split, protocol_label, resolve_path
 
@@ -58,7 +58,7 @@ class TrainKind(ProtocolKind):
             f"{t.dataset.path}{' from ' + t.init if t.init else ' from scratch'}, seed {protocol.seed}"
         ]
 
-    def run(self, protocol, source: str, out: Path, opts: RunOptions) -> Outcome:
+    def run(self, protocol, source: str, out: Path, opts: RunOptions) -> RunResult:
         t0 = time.perf_counter()
         card = run_training(
             protocol,
@@ -79,7 +79,7 @@ class TrainKind(ProtocolKind):
             f"model written to {card} in {time.perf_counter() - t0:.1f} s (run {out}): {which}validation "
             f"accuracy {final['val_accuracy']:.4f}, AP {final['val_ap']}"
         )
-        return Outcome(path=card, lines=[line], payload={"model_card": str(card), "run_dir": str(out), **final})
+        return RunResult(path=card, lines=[line], payload={"model_card": str(card), "run_dir": str(out), **final})
 
 
 def run_training(

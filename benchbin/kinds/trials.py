@@ -12,7 +12,7 @@ from ..run.heap_jobs import heap_warnings
 from ..report.sequential_section import sequential_markdown
 from ..results.store import load_run, read_meta
 from ..run.runner import run_protocol
-from .base import Outcome, ProtocolKind, RunOptions
+from .base import RunResult, ProtocolKind, RunOptions
 from .check import open_objects
 
 
@@ -51,7 +51,7 @@ class TrialsKind(ProtocolKind):
             f"  trials to run: {summary['trials']}",
         ]
 
-    def run(self, protocol, source: str, out: Path, opts: RunOptions) -> Outcome:
+    def run(self, protocol, source: str, out: Path, opts: RunOptions) -> RunResult:
         t0 = time.perf_counter()
         backend = make_backend(protocol)
         info = backend.info().to_dict()
@@ -70,7 +70,7 @@ class TrialsKind(ProtocolKind):
             heaps=opts.heaps,
         )
         sequential = sequential_markdown(read_meta(run_dir))
-        return Outcome(
+        return RunResult(
             path=run_dir,
             lines=[f"run written to {run_dir} in {time.perf_counter() - t0:.1f} s"],
             warnings=heap_warning_lines(run_dir) + failing_policy_warnings(run_dir),

@@ -7,7 +7,7 @@ import pytest
 
 from benchbin import registry
 from benchbin.errors import ProtocolError
-from benchbin.kinds.base import Outcome, ProtocolKind
+from benchbin.kinds.base import RunResult, ProtocolKind
 from benchbin.kinds.check import kind_of, load_kind
 
 DATASET = {"dataset": {"kind": "dexnet-2.0"}, "conditions": [], "policies": []}
@@ -38,7 +38,7 @@ class EchoKind(ProtocolKind):
 
     def run(self, protocol, source, out, opts):
         EchoKind.runs.append((protocol.name, opts.workers))
-        return Outcome(path=out, lines=["echo ran"], payload={"echo": True}, warnings=["echo warns"])
+        return RunResult(path=out, lines=["echo ran"], payload={"echo": True}, warnings=["echo warns"])
 
 
 @pytest.fixture

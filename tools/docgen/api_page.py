@@ -43,9 +43,9 @@ SECTIONS: list[tuple[str, str, str, list[str]]] = [
         "Protocol kinds",
         "A protocol kind (registered under `benchbin.kinds`) is what `benchbin run` does with a protocol: "
         "trials, a dataset, training or a classification, chosen by the section the protocol gives. It "
-        "checks the protocol, describes it for `benchbin validate`, and runs it into an `Outcome`.",
+        "checks the protocol, describes it for `benchbin validate`, and runs it into a `RunResult`.",
         "benchbin.kinds.base",
-        ["benchbin.kinds.base.ProtocolKind", "benchbin.kinds.base.RunOptions", "benchbin.kinds.base.Outcome"],
+        ["benchbin.kinds.base.ProtocolKind", "benchbin.kinds.base.RunOptions", "benchbin.kinds.base.RunResult"],
     ),
     (
         "Values",
