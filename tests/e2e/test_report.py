@@ -1,5 +1,5 @@
-"""``benchbin report``, ``benchbin power`` and ``benchbin.load_run`` on synthetic run folders
-written through the real result store (tests/synthetic_run.py)."""
+"""``benchbin report`` and ``benchbin.load_run`` on synthetic run folders written through the real result
+store (tests/synthetic_run.py): the tables, comparisons, files and sections of a report."""
 
 import json
 import re
@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 
 from benchbin.report.metrics import summarise
-from benchbin.report.power import assumed_sd, trials_needed
 from benchbin.report.stats import holm
 from benchbin.results.store import load_run as load_records
 from conftest import write
+from report_cli import report_json
 from synthetic_run import make_run
 
 CONDS = (("heap5", 5, 8), ("heap10", 10, 4))
@@ -25,14 +25,8 @@ def run_ab(tmp_path_factory):
     return make_run(tmp_path_factory.mktemp("runs") / "ab", {"a": 0.4, "b": 0.7}, conditions=CONDS)
 
 
-def _json(cli, *args):
-    code, out, err = cli("report", *args, "--json", "--bootstrap", 300)
-    assert code == 0, err
-    return json.loads(out)
-
-
 def test_json_rows_keep_todays_fields_and_add_intervals(cli, run_ab):
-    payload = _json(cli, run_ab)
+    payload = report_json(cli, run_ab)
     assert set(payload) == {"rows", "comparisons", "runs", "history"}
     rows = payload["rows"]
     today = summarise(load_records(run_ab))
@@ -95,7 +89,7 @@ def test_ap_undefined_is_na_with_the_reason(cli, tmp_path):
         q={"const": "constant", "noq": "none"},
         conditions=(("heap5", 5, 4),),
     )
-    payload = _json(cli, run)
+    payload = report_json(cli, run)
     by = {r["policy"]: r for r in payload["rows"]}
     assert by["a"]["ap"] is not None and by["a"]["ap_reason"] is None
     assert (
@@ -110,56 +104,6 @@ def test_ap_undefined_is_na_with_the_reason(cli, tmp_path):
     assert re.search(r"\| const \| [\d. \[\],]+ \| n/a \|", md)
 
 
-def test_incomplete_run_reports_what_is_there_and_what_is_missing(cli, tmp_path):
-    run = make_run(tmp_path / "r", {"a": 0.5, "b": 0.6}, conditions=(("heap5", 5, 4),), skip={"heap5/2/b", "heap5/3/b"})
-    code, out, err = cli("report", run, "--out", tmp_path / "rep", "--bootstrap", 200)
-    assert code == 0, err
-    assert "2 of 8 trials missing (heap5/2/b, heap5/3/b)" in err and "--resume" in err
-    md = (tmp_path / "rep" / "report.md").read_text()
-    assert "> incomplete run synthetic: 2 of 8 trials missing" in md
-    payload = _json(cli, run)
-    assert {r["policy"]: r["trials"] for r in payload["rows"]} == {"a": 4, "b": 2}
-    assert payload["comparisons"][0]["n_pairs"] == 2  # only the heaps both met
-    (run / "attempts.jsonl").unlink()
-    payload = _json(cli, run)
-    assert "attempts.jsonl is missing" in payload["runs"][0]["problems"]
-    (run / "run.json").unlink()
-    code, out, err = cli("report", run, "--json")
-    assert code == 2 and "no run.json" in err and str(run) in err
-
-
-@pytest.mark.parametrize(
-    "edit, words",
-    [
-        (lambda m: m["protocol"].update(benchbin=99), ["run.json", "protocol.benchbin", "(got 99)"]),
-        (lambda m: m.update(format=7), ["run.json", "format", "(got 7)"]),
-        (lambda m: m["protocol"]["timing"].pop("robot_cycle_s"), ["run.json", "protocol.timing.robot_cycle_s"]),
-    ],
-)
-def test_runs_of_other_versions_or_without_fields_are_named(cli, tmp_path, edit, words):
-    run = make_run(tmp_path / "r", {"a": 0.5}, conditions=(("heap5", 5, 2),))
-    meta = json.loads((run / "run.json").read_text())
-    edit(meta)
-    (run / "run.json").write_text(json.dumps(meta))
-    code, out, err = cli("report", run, "--json")
-    assert code == 2 and all(w in err for w in words), err
-
-
-def test_bad_attempt_records_name_file_field_and_value(cli, tmp_path):
-    run = make_run(tmp_path / "r", {"a": 0.5}, conditions=(("heap5", 5, 2),))
-    lines = (run / "attempts.jsonl").read_text().splitlines()
-    rec = json.loads(lines[0])
-    rec["info"]["model_verdict"] = "yes"
-    (run / "attempts.jsonl").write_text("\n".join([json.dumps(rec), *lines[1:]]) + "\n")
-    code, out, err = cli("report", run, "--json")
-    assert code == 2 and "attempts.jsonl" in err and "info.model_verdict" in err and "'yes'" in err
-    del rec["success"]
-    rec["info"] = {}
-    (run / "attempts.jsonl").write_text("\n".join([json.dumps(rec), *lines[1:]]) + "\n")
-    code, out, err = cli("report", run, "--json")
-    assert code == 2 and "attempts.jsonl" in err and "'success'" in err
-
-
 def test_several_runs_line_up_and_say_where_their_protocols_differ(cli, tmp_path):
     a = make_run(tmp_path / "A", {"a": 0.4, "b": 0.6}, name="one", conditions=CONDS)
     b = make_run(
@@ -169,7 +113,7 @@ def test_several_runs_line_up_and_say_where_their_protocols_differ(cli, tmp_path
     meta = json.loads((a / "run.json").read_text())
     assert meta["protocol"]["stop"].pop("failures_on") == "same_object"
     (a / "run.json").write_text(json.dumps(meta))
-    payload = _json(cli, a, b)
+    payload = report_json(cli, a, b)
     labels = [(r["condition"], r["label"]) for r in payload["rows"]]
     assert labels[:4] == [("heap5", "a (one)"), ("heap5", "b"), ("heap5", "a (two)"), ("heap5", "c")]
     pairs = {(c["policy"], c["reference"]) for c in payload["comparisons"]}
@@ -184,24 +128,24 @@ def test_several_runs_line_up_and_say_where_their_protocols_differ(cli, tmp_path
     assert '| stop.failures_on | (absent: "any", as before the setting) | "same_object" |' in diff
     # a new policy against a stored run: its heaps pair with the stored run's by seed
     new = make_run(tmp_path / "N", {"d": 0.5}, name="new", conditions=CONDS, gen_seed=2)
-    comps = _json(cli, a, new)["comparisons"]
+    comps = report_json(cli, a, new)["comparisons"]
     assert {(c["policy"], c["reference"]) for c in comps} == {("b", "a"), ("d", "a")}
     assert all(c["n_pairs"] > 0 for c in comps)
     # other heaps (another protocol seed): nothing pairs, and the report says so
     other = make_run(tmp_path / "O", {"d": 0.5}, name="other", seed=99, conditions=CONDS)
-    comps = [c for c in _json(cli, a, other)["comparisons"] if c["policy"] == "d"]
+    comps = [c for c in report_json(cli, a, other)["comparisons"] if c["policy"] == "d"]
     assert comps and all(c["n_pairs"] == 0 and c["p_value"] is None and "no paired trials" in c["note"] for c in comps)
 
 
 def test_reference_from_option_and_protocol(cli, tmp_path, run_ab):
-    comps = _json(cli, run_ab, "--reference", "b")["comparisons"]
+    comps = report_json(cli, run_ab, "--reference", "b")["comparisons"]
     assert {(c["policy"], c["reference"]) for c in comps} == {("a", "b")}
     code, out, err = cli("report", run_ab, "--json", "--reference", "zz")
     assert code == 2 and "'zz'" in err and "policies: a, b" in err
     run = make_run(
         tmp_path / "r", {"a": 0.4, "b": 0.6, "c": 0.5}, conditions=(("heap5", 5, 3),), report={"reference": "c"}
     )
-    assert {c["reference"] for c in _json(cli, run)["comparisons"]} == {"c"}
+    assert {c["reference"] for c in report_json(cli, run)["comparisons"]} == {"c"}
     bad = write(
         tmp_path / "p.yaml",
         "benchbin: 2\nname: x\nobjects: {set: primitives}\n"
@@ -227,7 +171,7 @@ def test_paper_numbers_beside_ours(cli, tmp_path):
         conditions=(("heap5", 5, 3), ("h7", 7, 2)),
         report={"paper": "table2"},
     )
-    rows = _json(cli, run)["rows"]
+    rows = report_json(cli, run)["rows"]
     fc = next(r for r in rows if r["policy"] == "force-closure" and r["condition"] == "heap5")
     assert fc["paper"] == {"success_rate": 0.54, "ap": None, "percent_cleared": 97.0, "pph": 271.0}
     assert fc["paper_row"] == "Force Closure"
@@ -325,82 +269,6 @@ def test_sequential_section_is_included_for_a_sequential_run(cli, tmp_path):
     assert code == 0 and "Sequential" not in (tmp_path / "rep2" / "report.md").read_text()
 
 
-def test_under_powered_comparisons_are_flagged(cli, tmp_path):
-    run = make_run(tmp_path / "r", {"a": 0.5, "b": 0.52}, conditions=(("heap5", 5, 3),))
-    comps = _json(cli, run)["comparisons"]
-    (succ,) = [c for c in comps if c["metric"] == "success_rate"]
-    assert abs(succ["difference"]) < succ["detectable_difference"]
-    code, out, err = cli("report", run, "--out", tmp_path / "rep", "--bootstrap", 100)
-    md = (tmp_path / "rep" / "report.md").read_text()
-    assert (
-        f"under-powered: heap5, b vs a: 3 paired trials detect a success-rate difference of "
-        f"{100 * succ['detectable_difference']:.1f} points" in md
-    )
-    assert f"would need {succ['trials_needed']} paired trials" in md
-
-
-def test_power_without_and_with_a_pilot(cli, tmp_path):
-    proto = write(
-        tmp_path / "p.yaml",
-        "benchbin: 2\nname: pw\nseed: 3\nobjects: {set: primitives}\n"
-        "conditions: [{name: heap5, heap: {count: 5}, trials: 20}]\nstop: {max_attempts: 20}\n"
-        "policies: [a, b]\n",
-    )
-    code, out, err = cli("power", proto, "--delta", 0.05, "--json")
-    assert code == 0, err
-    plan = json.loads(out)
-    (row,) = plan["rows"]
-    assert row["source"] == "assumption" and "no pilot" in plan["assumption"] and row["attempts_per_trial"] == 10
-    assert row["trials_needed"] == trials_needed(assumed_sd(0.5, 10), 0.05) and row["protocol_trials"] == 20
-    pilot = make_run(tmp_path / "pilot", {"a": 0.4, "b": 0.6}, conditions=(("heap5", 5, 6),), max_attempts=20)
-    code, out, err = cli("power", proto, "--delta", 0.1, "--pilot", pilot)
-    assert code == 0, err
-    assert "from the pilot run" in out and re.search(r"heap5: b vs a: \d+ trials \(sd per pair", out)
-    code, out, err = cli("power", proto, "--delta", 0.1, "--pilot", pilot, "--json")
-    (row,) = json.loads(out)["rows"]
-    assert row["source"] == "pilot" and row["pilot_pairs"] == 6
-    code, out, err = cli("power", proto, "--delta", 0)
-    assert code == 2 and "--delta" in err and "(got 0.0)" in err
-    other = make_run(tmp_path / "other", {"a": 0.4, "b": 0.6}, conditions=(("heap9", 9, 2),))
-    code, out, err = cli("power", proto, "--delta", 0.1, "--pilot", other)
-    assert code == 2 and "heap5" in err and str(other) in err
-
-
-def test_classification_run_gives_table1(cli, tmp_path):
-    d = tmp_path / "cls"
-    d.mkdir()
-    meta = {
-        "name": "t1",
-        "kind": "classification",
-        "dataset": "data",
-        "train_datapoints": 800,
-        "val_datapoints": 200,
-        "val_positive_rate": 0.2,
-        "protocol": {},
-    }
-    rows = [
-        {"label": "SVM", "kind": "svm", "accuracy": 0.9, "ap": 0.5, "paper_accuracy": 0.916, "paper_ap": 0.56},
-        {
-            "label": "GQ-CNN transfer",
-            "kind": "gqcnn",
-            "accuracy": 0.925,
-            "ap": None,
-            "paper_accuracy": 0.924,
-            "paper_ap": 0.64,
-        },
-    ]
-    (d / "run.json").write_text(json.dumps(meta))
-    (d / "classification.json").write_text(json.dumps({"meta": meta, "rows": rows}))
-    code, out, err = cli("report", d, "--json")
-    assert code == 0 and [r["label"] for r in json.loads(out)] == ["SVM", "GQ-CNN transfer"]  # as before
-    code, out, err = cli("report", d, "--out", tmp_path / "rep")
-    md = (tmp_path / "rep" / "report.md").read_text()
-    assert "## Table 1: grasp classifiers" in md
-    assert "| SVM | 90.0 [85.1, 93.4] | 0.50 | 91.6 | 0.56 |" in md  # Wilson over 200 datapoints
-    assert "| GQ-CNN transfer | 92.5 [" in md and "| N/A | 92.4 | 0.64 |" in md
-    assert (tmp_path / "rep" / "report.html").exists()
-
-
 def _chromium():
     return shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
 
@@ -451,20 +319,6 @@ def test_html_is_one_self_contained_file_that_chromium_renders(cli, run_ab, tmp_
 
     px = np.asarray(Image.open(shot).convert("L"))
     assert px.shape == (2400, 1200) and px.std() > 10  # something was drawn, not a blank page
-
-
-def test_report_names_the_machine_a_run_ran_on(cli, tmp_path):
-    run = make_run(tmp_path / "r", {"a": 0.5, "b": 0.6}, conditions=(("heap5", 5, 4),))
-    meta = json.loads((run / "run.json").read_text())
-    assert "machine" not in meta  # a run from before run.json recorded it reports without the line
-    code, out, err = cli("report", run, "--out", tmp_path / "rep0", "--bootstrap", 100)
-    assert code == 0, err
-    assert "- machine:" not in (tmp_path / "rep0" / "report.md").read_text()
-    meta["machine"] = {"cpu": "AMD EPYC 9B14", "arch": "x86_64", "cores": 2, "isa": ["avx2", "fma"]}
-    (run / "run.json").write_text(json.dumps(meta))
-    code, out, err = cli("report", run, "--out", tmp_path / "rep", "--bootstrap", 100)
-    assert code == 0, err
-    assert "- machine: AMD EPYC 9B14 (x86_64, 2 cores; avx2, fma)" in (tmp_path / "rep" / "report.md").read_text()
 
 
 def test_an_absent_setting_reads_as_its_value_of_before():
