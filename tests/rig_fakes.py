@@ -140,6 +140,16 @@ def robot_point(intr, u, v, depth):
     return T[:3, :3] @ intr.deproject_pixel(u, v, depth) + T[:3, 3]
 
 
+def console_arm(heaps=20, **kw):
+    """A FakeArm whose operator console answers "3" (objects in the heap) to ``heaps`` questions, then has no answer."""
+    return FakeArm(console=Console(io.StringIO("3\n" * heaps), io.StringIO()), **kw)
+
+
+def journal(server):
+    """The records of the server's state journal (``state.jsonl``), in order."""
+    return [json.loads(l) for l in server.service.state.path.read_text().splitlines()]
+
+
 __all__ = [
     "TOKEN",
     "BOX",
@@ -152,4 +162,6 @@ __all__ = [
     "camera_pose",
     "invert",
     "robot_point",
+    "console_arm",
+    "journal",
 ]

@@ -1,21 +1,19 @@
-"""The rig server over loopback: the token before anything else, idempotent executes, workspace
-refusals on both ends, malformed requests, restarts, stop, TLS, and the bind/token rules."""
+"""The rig server over loopback: idempotent executes, workspace refusals on both ends, malformed
+requests, restarts, stop, the operator's console, bin boxes and driver errors (the token, the bind
+rules and TLS: test_rig_auth.py)."""
 
 import io
 import json
-import shutil
-import subprocess
 
 import numpy as np
 import pytest
 
-from benchbin.errors import BackendUnavailable, InputError, RigAuthError, RigError
-from benchbin.cell.auth import bearer_matches, check_bind, read_token_file, server_token
+from benchbin.errors import InputError
 from benchbin.rig.console import Console
 from benchbin.rig.driver import ArmDriverConfig
 from benchbin.cell.messages import Refused, decode_observation
 from benchbin.types import Grasp3D
-from rig_fakes import TOKEN, FakeArm, execute_body, request, reset_body, serve
+from rig_fakes import TOKEN, FakeArm, execute_body, journal, request, reset_body, serve
 
 
 @pytest.fixture
@@ -24,33 +22,6 @@ def cell(tmp_path):
     server = serve(arm, tmp_path / "state")
     yield server, arm
     server.close()
-
-
-def _journal(server):
-    return [json.loads(l) for l in server.service.state.path.read_text().splitlines()]
-
-
-def test_status_needs_the_token(cell):
-    server, _ = cell
-    status, headers, body = request(server, "GET", "/v2/status", token=None)
-    assert status == 401 and body["error"] == "unauthorized" and "Bearer" in headers["WWW-Authenticate"]
-    assert request(server, "GET", "/v2/status", token=TOKEN[:-1] + "x")[0] == 401
-    assert request(server, "GET", "/v2/status", token=None, headers={"Authorization": TOKEN})[0] == 401  # no "Bearer"
-    status, headers, body = request(server, "GET", "/v2/status")
-    assert status == 200 and body["protocol"] == 2 and headers["Benchbin-Rig-Protocol"] == "2"
-    assert body["driver"]["name"] == "fake" and body["trial"] is None
-
-
-def test_wrong_or_missing_token_moves_nothing(cell):
-    server, arm = cell
-    for token in (None, "not-the-token-at-all-1234"):
-        assert request(server, "POST", "/v2/reset", reset_body(), token=token)[0] == 401
-        assert request(server, "POST", "/v2/execute", execute_body(), token=token)[0] == 401
-        assert request(server, "POST", "/v2/stop", {}, token=token)[0] == 401
-        assert request(server, "GET", "/v2/observe?trial_uid=trial0001&seq=0", token=token)[0] == 401
-    assert arm.calls == [] and not server.service.stopped
-    assert [r["op"] for r in _journal(server)] == ["server"]  # the journal's header, nothing else
-    assert request(server, "GET", "/v2/execute/x-1")[0] == 404  # nothing was stored under the id either
 
 
 def test_observe_is_a_zip_of_npy_arrays(cell):
@@ -139,24 +110,10 @@ def test_client_refuses_a_pose_outside_the_protocol_box(cell, monkeypatch, tiny_
     assert "x 0.1500 > 0.1000" in out.info["detail"]
     nan = rig.execute(Grasp3D(np.array([np.nan, 0.0, 0.02]), np.array([1.0, 0, 0]), down, 0.05))
     assert nan.reason == "invalid_grasp" and "NaN" in nan.info["detail"]
-    assert arm.motions() == [] and not any(r["op"] == "begin" for r in _journal(server))
+    assert arm.motions() == [] and not any(r["op"] == "begin" for r in journal(server))
     ok = rig.execute(Grasp3D(np.array([0.0, 0.0, 0.02]), np.array([1.0, 0, 0]), down, 0.05))
     assert ok.success and ok.info["rig"]["execute_id"].startswith("trial0002-a0-") and rig.num_objects() == 2
     rig.close()
-
-
-def test_wrong_token_at_the_client_is_an_input_error(cell, monkeypatch, tiny_protocol):
-    from benchbin.backends.rig import RigBackend, RigConfig
-    from benchbin.protocol import load_protocol
-
-    server, _ = cell
-    monkeypatch.setenv("RIG_T", "wrong-token-wrong-token")
-    rig = RigBackend(load_protocol(tiny_protocol), RigConfig(url=server.url, token_env="RIG_T"))
-    with pytest.raises(RigAuthError, match=r"refused the token on status \(401\): check \$RIG_T"):
-        rig.info()
-    monkeypatch.delenv("RIG_T")
-    with pytest.raises(InputError, match="environment variable RIG_T is not set"):
-        RigBackend(load_protocol(tiny_protocol), RigConfig(url=server.url, token_env="RIG_T"))
 
 
 GOOD = execute_body()
@@ -315,29 +272,6 @@ def test_driver_without_a_workspace_needs_one(tmp_path):
         open_server(FakeArm(), TOKEN, tmp_path / "s", None, port=0)
 
 
-def test_token_and_bind_rules(tmp_path, monkeypatch):
-    monkeypatch.delenv("BENCHBIN_RIG_TOKEN", raising=False)
-    with pytest.raises(InputError, match="needs a bearer token"):
-        server_token()
-    monkeypatch.setenv("BENCHBIN_RIG_TOKEN", "short")
-    with pytest.raises(InputError, match="has 5 characters; use at least 16"):
-        server_token()
-    f = tmp_path / "token"
-    f.write_text(TOKEN + "\n")
-    f.chmod(0o644)
-    with pytest.raises(InputError, match="readable by others"):
-        read_token_file(f)
-    f.chmod(0o600)
-    assert server_token(f) == TOKEN
-    assert bearer_matches(f"Bearer {TOKEN}", TOKEN) and bearer_matches(f"bearer {TOKEN}", TOKEN)
-    assert not bearer_matches(f"Basic {TOKEN}", TOKEN) and not bearer_matches(None, TOKEN)
-    with pytest.raises(InputError, match="needs TLS"):
-        check_bind("0.0.0.0", tls=False, allow_insecure_remote=False)
-    check_bind("0.0.0.0", tls=True, allow_insecure_remote=False)
-    check_bind("0.0.0.0", tls=False, allow_insecure_remote=True)
-    check_bind("::1", tls=False, allow_insecure_remote=False)
-
-
 def test_console_parses_answers_and_gives_up_at_the_end_of_input():
     out = io.StringIO()
     c = Console(io.StringIO("x\n4\n"), out)
@@ -358,62 +292,6 @@ def test_operator_labelled_arm(tmp_path):
         request(server, "POST", "/v2/reset", reset_body())
         out = request(server, "POST", "/v2/execute", execute_body())[2]
         assert out["outcome"]["reason"] == "collision" and out["outcome"]["info"]["labelled_by"] == "operator"
-    finally:
-        server.close()
-
-
-def _self_signed(folder):
-    cert, key = folder / "cert.pem", folder / "key.pem"
-    subprocess.run(
-        [
-            "openssl",
-            "req",
-            "-x509",
-            "-newkey",
-            "rsa:2048",
-            "-nodes",
-            "-days",
-            "1",
-            "-subj",
-            "/CN=127.0.0.1",
-            "-addext",
-            "subjectAltName=IP:127.0.0.1,DNS:localhost",
-            "-keyout",
-            str(key),
-            "-out",
-            str(cert),
-        ],
-        check=True,
-        capture_output=True,
-        timeout=120,
-    )
-    return cert, key
-
-
-@pytest.mark.skipif(
-    shutil.which("openssl") is None, reason="needs the openssl command to make a self-signed certificate"
-)
-def test_tls_with_a_self_signed_certificate(tmp_path):
-    from benchbin.backends.rig.client import RigClient
-
-    cert, key = _self_signed(tmp_path)
-    server = serve(FakeArm(), tmp_path / "state", cert=str(cert), key=str(key))
-    try:
-        assert server.url.startswith("https://127.0.0.1:")
-        client = RigClient(server.url, TOKEN, ca_file=str(cert), retries=0)
-        ans = client.call("GET", "/v2/status")
-        assert ans.status == 200 and json.loads(ans.body)["protocol"] == 2
-        assert (
-            RigClient(server.url, "wrong-token-wrong-token", ca_file=str(cert), retries=0)
-            .call("GET", "/v2/status")
-            .status
-            == 401
-        )
-        with pytest.raises(RigError, match="TLS certificate is not trusted"):
-            RigClient(server.url, TOKEN, retries=0).call("GET", "/v2/status")
-        plain = RigClient(server.url.replace("https", "http"), TOKEN, retries=0)
-        with pytest.raises(BackendUnavailable, match="got no answer after 1 tries"):  # plain HTTP to a TLS port
-            plain.call("GET", "/v2/status")
     finally:
         server.close()
 
