@@ -1,7 +1,11 @@
 """Paired comparisons of a policy against a reference on the same heaps.
 
 Trials pair by heap seed (every policy of a protocol meets the same heap for each (condition,
-trial); runs of one protocol seed share them too); unpaired trials are left out. Per metric:
+trial); runs of one protocol seed share them too); unpaired trials are left out. For a ratio
+metric, a pair in which either trial has no value (``metric_registry.paired_trial_values``: its
+denominator is 0, e.g. a trial that executed nothing has no success rate) is left out of that
+metric's comparison, from both arms: the sequential design (``run/rounds.trial_value``) uses the
+same definition. Per metric:
 
 - the difference (policy - reference) of the metric over the paired trials;
 - its 95 % interval by the paired cluster bootstrap (pairs resampled, both arms with the same draw);
@@ -18,7 +22,7 @@ import numpy as np
 
 from .bootstrap import metric_replicates, point_values, resample_counts, unit_weighted_ap
 from .cells import Cell
-from .metric_registry import RATIO, REGISTRY
+from .metric_registry import RATIO, REGISTRY, paired_trial_values
 from .power import detectable_difference, paired_sd, trials_needed
 from .stats import percentile_interval, permutation_p_value
 
@@ -77,13 +81,25 @@ def compare_cells(
     if len(ia) == 0:
         note = "no paired trials: the two never met the same heap (different protocol seeds or conditions)"
         return [{**base, "metric": m.name, **empty, "note": note} for m in REGISTRY]
-    pa, pr = a.subset(ia), r.subset(ir)
-    va, vr = point_values(pa), point_values(pr)
-    counts = resample_counts(rng, len(ia), b_boot)
-    swaps, exact = swap_matrix(rng, len(ia), b_perm)
+    pa0, pr0 = a.subset(ia), r.subset(ir)
+    counts0 = resample_counts(rng, len(ia), b_boot)
+    swaps0, exact0 = swap_matrix(rng, len(ia), b_perm)
     out = []
     for m in REGISTRY:
-        row = {**base, "metric": m.name, **empty, "note": None}
+        pa, pr, counts, swaps, exact = pa0, pr0, counts0, swaps0, exact0
+        row = {**base, "metric": m.name, **empty, "note": None, "pairs_left_out": 0}
+        if m.kind == RATIO:
+            keep = np.flatnonzero(np.isfinite(paired_trial_values(m, pa0)) & np.isfinite(paired_trial_values(m, pr0)))
+            if len(keep) < len(ia):  # fresh draws for fewer pairs; the shared ones otherwise
+                pa, pr = pa0.subset(keep), pr0.subset(keep)
+                counts = resample_counts(rng, len(keep), b_boot)
+                swaps, exact = swap_matrix(rng, len(keep), b_perm)
+                row.update(n_pairs=int(len(keep)), pairs_left_out=int(len(ia) - len(keep)))
+        if row["n_pairs"] == 0:
+            row["note"] = f"{m.name}: no pair in which both trials have a value (all {len(ia)} left out)"
+            out.append(row)
+            continue
+        va, vr = point_values(pa), point_values(pr)
         if va[m.name] is None or vr[m.name] is None:
             who, arm = (a.label, pa) if va[m.name] is None else (r.label, pr)
             row["note"] = f"{m.name} undefined for {who} on the paired trials: {m.undefined_reason(arm)}"
@@ -94,14 +110,16 @@ def compare_cells(
         null = _ratio_null(pa, pr, m.name, swaps) if m.kind == RATIO else _ap_null(pa, pr, swaps)
         row.update(
             difference=diff,
-            ci=percentile_interval(boot) if len(ia) >= 2 else None,
+            ci=percentile_interval(boot) if len(pa.seeds) >= 2 else None,
             p_value=permutation_p_value(diff, null, exact),
             exact=exact,
         )
         if m.power:
             sd = paired_sd(pa, pr)
             row["sd_per_pair"] = sd
-            row["detectable_difference"] = None if sd is None else detectable_difference(sd, len(ia), alpha, power)
+            row["detectable_difference"] = (
+                None if sd is None else detectable_difference(sd, len(pa.seeds), alpha, power)
+            )
             row["trials_needed"] = None if sd is None or diff == 0 else trials_needed(sd, abs(diff), alpha, power)
         out.append(row)
     return out

@@ -65,6 +65,7 @@ class Metric:
     in_paper: bool = True  # the paper's Tables 2-3 print it (their columns: the registry's order)
     power: bool = False  # its comparisons carry the power analysis (power.py: the success rate's)
     per_trial: str | None = None  # the sequential comparison's per-trial value, in words (None: not offered)
+    fraction: float = 1.0  # scale of a per-trial value to a fraction in [0, 1] (``paired_trial_values``)
 
     @property
     def ci_key(self) -> str:
@@ -136,6 +137,7 @@ PERCENT_CLEARED = Metric(
     decimals=1,
     parts=lambda c: (100.0 * c.removed, c.n0),
     per_trial="per-trial fraction of the heap cleared",
+    fraction=0.01,
 )
 PPH = Metric(
     "pph",
@@ -159,6 +161,29 @@ def metric(name: str) -> Metric:
     if name not in METRIC:
         raise ValueError(f"unknown metric {name!r} (known: {', '.join(NAMES)})")
     return METRIC[name]
+
+
+def paired_trial_values(m: Metric, x) -> np.ndarray:
+    """The value of each trial of ``x`` (a Cell, or per-trial arrays with its fields) for a paired
+    comparison of the ratio metric ``m``: its numerator / denominator times ``m.fraction`` (a
+    fraction in [0, 1] for the success rate and % cleared; PPH stays per hour); NaN where the
+    denominator is 0 (a trial that executed nothing has no success rate).
+
+    The one definition of a paired trial, used by the report's paired comparison
+    (``compare.compare_cells``) and the sequential design (``run/rounds.trial_value``): a pair in
+    which either trial's value is NaN is left out of that metric's comparison in both. Why not
+    score an empty trial 0: the success rate is a rate per executed attempt, and a trial that
+    executed nothing has no attempt to count; scoring it 0 would make the sequential mean a
+    different quantity from the report's successes / attempts and could reverse its sign. What such
+    a trial did (nothing) shows in % cleared and PPH, whose denominators are not 0."""
+    if m.kind != RATIO:
+        raise ValueError(f"{m.name}: paired trial values are defined for ratio metrics only")
+    num, den = (np.asarray(v, dtype=float) for v in m.parts(x))
+    num, den = np.broadcast_arrays(num, den)
+    out = np.full(den.shape, np.nan)
+    ok = den > 0
+    out[ok] = m.fraction * num[ok] / den[ok]
+    return out
 
 
 def registry_markdown() -> str:

@@ -14,6 +14,11 @@ or "equivalent" in the run is at most ``alpha``.
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
+import numpy as np
+
+from ..report.metric_registry import METRIC, paired_trial_values
 from .jobs import TrialJob, trial_seed
 from .sequential import assess_pair
 
@@ -24,18 +29,26 @@ TEST_NAME = (
 
 
 def trial_value(trial: dict, attempts: list[dict], metric: str) -> float | None:
-    """One trial's value for the comparison, in [0, 1]; None for a trial that ended in an error.
-    ``success_rate``: successes / executed attempts (calls that returned no grasp execute nothing;
-    a trial that executed nothing scores 0). ``percent_cleared``: the fraction of the heap removed."""
+    """One trial's value for the comparison, in [0, 1]; None for a trial that ended in an error or
+    whose value is undefined, so that its pair is left out (``metric_registry.paired_trial_values``,
+    the report's definition too). ``success_rate``: successes / executed attempts (calls that
+    returned no grasp execute nothing; a trial that executed nothing has none). ``percent_cleared``:
+    the fraction of the heap removed."""
     if trial.get("stop_reason") == "error":
         return None
-    if metric == "success_rate":
-        executed = [a for a in attempts if a["reason"] != "no_grasp"]
-        return sum(bool(a["success"]) for a in executed) / len(executed) if executed else 0.0
-    if metric == "percent_cleared":
-        n0 = trial["n_objects_initial"]
-        return (n0 - trial["n_objects_remaining"]) / n0 if n0 else None
-    raise ValueError(f"unknown sequential metric {metric!r}")
+    m = METRIC.get(metric)
+    if m is None or m.per_trial is None:
+        raise ValueError(f"unknown sequential metric {metric!r}")
+    executed = [a for a in attempts if a["reason"] != "no_grasp"]
+    n0 = trial["n_objects_initial"]
+    counts = SimpleNamespace(
+        successes=np.array([sum(bool(a["success"]) for a in executed)], dtype=float),
+        executed=np.array([len(executed)], dtype=float),
+        n0=np.array([n0], dtype=float),
+        removed=np.array([n0 - trial["n_objects_remaining"]], dtype=float),
+    )
+    v = float(paired_trial_values(m, counts)[0])
+    return v if np.isfinite(v) else None
 
 
 class SequentialPlan:
@@ -54,7 +67,8 @@ class SequentialPlan:
 
     def paired(self, values: dict, condition: str, policy: str, before: int | None = None) -> tuple[list, int]:
         """The differences policy - reference over the trials (below ``before``) both recorded, in
-        trial order, and how many such trials were left out because one of the two errored."""
+        trial order, and how many such trials were left out because one of the two has no value
+        (it errored, or its value is undefined: ``trial_value``)."""
         diffs, excluded = [], 0
         t = 0
         while (

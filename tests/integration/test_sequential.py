@@ -200,7 +200,9 @@ def test_trial_values():
     ]
     assert trial_value(trial, attempts, "success_rate") == 0.5  # no_grasp executes nothing
     assert trial_value(trial, attempts, "percent_cleared") == 0.75
-    assert trial_value(trial, [{"reason": "no_grasp", "success": False}], "success_rate") == 0.0
+    assert (
+        trial_value(trial, [{"reason": "no_grasp", "success": False}], "success_rate") is None
+    )  # no value: pair left out
     assert trial_value({**trial, "stop_reason": "error"}, attempts, "success_rate") is None
 
 
