@@ -10,7 +10,7 @@ from benchbin.policy import make_policy
 from benchbin.types import Observation
 from benchbin.wire.child_env import DENY_PATTERNS, RIG_TOKEN_ENV, Redactor, child_environment, withheld
 from conftest import box_scene
-from test_subprocess_policy import FAULTS, _proto, _trial
+from pipe_runs import FAULTS, pipe_protocol, pipe_trial
 
 RIG = "rig-0123456789abcdef-token"
 API = "api-fedcba9876543210-key"
@@ -90,7 +90,7 @@ def test_the_rig_token_cannot_be_given_to_a_child(params, field):
 
 # -- what the child says ----------------------------------------------------------------------------
 def test_secrets_a_crashing_child_prints_are_not_in_its_error(tmp_path, secrets_env):
-    _, attempts = _trial(tmp_path, FAULTS + ["leak", "crash", RIG], failures=1, attempts=1)
+    _, attempts = pipe_trial(tmp_path, FAULTS + ["leak", "crash", RIG], failures=1, attempts=1)
     err = attempts[0].error
     assert "exited with code 3 before it answered plan request" in err
     assert "rig token None, api token None, told [redacted BENCHBIN_RIG_TOKEN]" in err  # its stderr tail
@@ -108,7 +108,7 @@ def test_secrets_a_crashing_child_prints_are_not_in_its_error(tmp_path, secrets_
     ],
 )
 def test_a_secret_the_child_echoes_is_redacted_in_the_records(cli, tmp_path, secrets_env, where, shown):
-    proto = _proto(tmp_path, FAULTS + ["leak", where, RIG], failures=1, attempts=1, timeout=1)
+    proto = pipe_protocol(tmp_path, FAULTS + ["leak", where, RIG], failures=1, attempts=1, timeout=1)
     code, _, err = cli("run", proto, "--out", tmp_path / "r", "--no-progress")
     assert code == 0, err
     text = (tmp_path / "r" / "attempts.jsonl").read_text()
