@@ -1,4 +1,5 @@
-"""The GQ-CNN cross-entropy-method policies (gqcnn, dexnet-2.0, dexnet-2.1) and the method itself."""
+"""The GQ-CNN cross-entropy-method policies (gqcnn, dexnet-2.0, dexnet-2.1): candidates, plans, models, the
+command line and a trial (the method itself: test_cem.py; the symmetric views: test_gqcnn_symmetries.py)."""
 
 import json
 import math
@@ -17,9 +18,8 @@ from benchbin.types import Observation
 from benchbin.vision.crop import grasp_crops
 from benchbin.planning.candidates import candidate_features, feature_grasps
 from benchbin_policies.gqcnn import models
-from benchbin.planning.cem import CEMConfig, CEMError, cross_entropy_method, elite_indices
-from benchbin_policies.gqcnn.symmetries import symmetric_q, symmetric_views
-from conftest import box_scene, plan_ok, registered_policies, write
+from builders import protocol_file
+from conftest import box_scene, plan_ok, registered_policies
 
 torch.set_num_threads(2)
 
@@ -62,98 +62,6 @@ def depth_preferring(sign: float) -> GQCNN:
 def on_box(plan, inside) -> bool:
     u, v = plan.grasp.center_px
     return bool(inside[int(round(v)), int(round(u))])
-
-
-# -- the cross-entropy method on an analytic score -----------------------------------------------------
-PEAK = np.array([70.0, 30.0])
-
-
-def peak_score(x):
-    return np.exp(-0.5 * (((x - PEAK) / 8.0) ** 2).sum(axis=1))
-
-
-def everything(x):
-    return np.ones(len(x), dtype=bool)
-
-
-@pytest.mark.parametrize("seed", range(4))
-def test_cem_concentrates_on_the_peak(seed):
-    rng = np.random.default_rng(seed)
-    cand = rng.uniform(0, 100, (1000, 2))
-    calls = []
-
-    def score(x):
-        calls.append(len(x))
-        return peak_score(x)
-
-    res = cross_entropy_method(cand, score, everything, CEMConfig(), rng)
-    assert calls == [250, 50, 50, 50] and res.evaluated == 400
-    elite_q = [r.elite_mean_q for r in res.rounds[:-1]]
-    assert elite_q == sorted(elite_q) and elite_q[-1] > 2 * elite_q[0]
-    seed_spread = np.linalg.norm(cand - PEAK, axis=1).mean()  # about 45
-    assert np.linalg.norm(res.last_round - PEAK, axis=1).mean() < 0.25 * seed_spread
-    assert np.linalg.norm(res.features - PEAK) < 8.0
-    assert res.q == pytest.approx(peak_score(res.features[None])[0])
-    assert res.q == pytest.approx(peak_score(res.last_round).max())  # the final round's argmax
-
-
-def test_cem_select_all_keeps_the_best_scored_sample():
-    rng = np.random.default_rng(1)
-    cand = rng.uniform(0, 100, (1000, 2))
-    seen = []
-
-    def score(x):
-        seen.append(x.copy())
-        return peak_score(x)
-
-    res = cross_entropy_method(cand, score, everything, CEMConfig(select="all"), rng)
-    allx = np.concatenate(seen)
-    assert res.q == pytest.approx(peak_score(allx).max())
-
-
-def test_cem_keeps_only_accepted_samples():
-    rng = np.random.default_rng(2)
-    cand = rng.uniform(0, 100, (1000, 2))
-    seen = []
-
-    def score(x):
-        seen.append(x.copy())
-        return peak_score(x)
-
-    left = lambda x: x[:, 0] < 60.0  # the peak (x = 70) is outside
-    res = cross_entropy_method(cand, score, left, CEMConfig(), rng)
-    assert all((s[:, 0] < 60.0).all() for s in seen)
-    assert 50.0 < res.features[0] < 60.0 and abs(res.features[1] - PEAK[1]) < 12.0
-
-
-def test_cem_is_deterministic_under_a_seed():
-    cand = np.random.default_rng(0).uniform(0, 100, (500, 2))
-    a = cross_entropy_method(cand, peak_score, everything, CEMConfig(), np.random.default_rng(5))
-    b = cross_entropy_method(cand, peak_score, everything, CEMConfig(), np.random.default_rng(5))
-    c = cross_entropy_method(cand, peak_score, everything, CEMConfig(), np.random.default_rng(6))
-    assert np.array_equal(a.features, b.features) and a.q == b.q
-    assert not np.array_equal(a.features, c.features)
-
-
-def test_cem_fails_when_nothing_is_accepted():
-    cand = np.random.default_rng(0).uniform(0, 100, (100, 2))
-    with pytest.raises(CEMError, match="none of the 100 candidates"):
-        cross_entropy_method(cand, peak_score, lambda x: np.zeros(len(x), bool), CEMConfig(), np.random.default_rng(0))
-    only_seeds = lambda x: np.isin(x[:, 0], cand[:, 0])  # accepts the candidates, never a mixture sample
-    with pytest.raises(CEMError, match="no mixture sample was accepted in 10 draws of 50"):
-        cross_entropy_method(cand, peak_score, only_seeds, CEMConfig(), np.random.default_rng(0))
-
-
-def test_elite_is_the_top_quarter_rounded_up():
-    q = np.array([0.1, 0.9, 0.5, 0.9, 0.3])
-    assert elite_indices(q, 0.25).tolist() == [1, 3]  # ceil(1.25) = 2, ties by index
-    assert len(elite_indices(np.zeros(250), 0.25)) == 63
-    assert elite_indices(np.array([0.5, 0.2, 0.7]), 0.25).tolist() == [2, 0]  # a mixture needs two
-
-
-def test_cem_with_a_single_candidate_scores_it_and_stops():
-    res = cross_entropy_method(np.array([[70.0, 31.0]]), peak_score, everything, CEMConfig(), np.random.default_rng(0))
-    assert res.evaluated == 1 and res.features.tolist() == [70.0, 31.0] and len(res.rounds) == 1
 
 
 # -- the policy ------------------------------------------------------------------------------------
@@ -268,69 +176,6 @@ def test_missing_model_is_a_model_error_naming_the_path(tmp_path, card, monkeypa
         make_policy("gqcnn", {"model": str(tmp_path / "w.json")})
 
 
-def reference_crops(depth, centers, angles, out_px=32, crop_px=96):
-    """The crop as its docstring defines it, by scipy: output pixel (i, j) samples the image
-    bilinearly (the nearest border pixel outside) at centre + R(angle) @ (3 (j - 15.5), 3 (i - 15.5))."""
-    from scipy import ndimage
-
-    t = (np.arange(out_px) - (out_px - 1) / 2.0) * (crop_px / out_px)
-    y, x = np.meshgrid(t, t, indexing="ij")
-    img = np.asarray(depth, np.float64)
-    return np.asarray(
-        [
-            ndimage.map_coordinates(
-                img, [cv + np.sin(a) * x + np.cos(a) * y, cu + np.cos(a) * x - np.sin(a) * y], order=1, mode="nearest"
-            )
-            for (cu, cv), a in zip(centers, angles)
-        ]
-    )
-
-
-def test_the_rotated_view_is_the_same_grasp_with_the_jaws_swapped():
-    """The crop of a grasp at angle + pi is its crop turned by 180 degrees, which is why the view
-    ``symmetries: 2`` adds is an exact symmetry of the grasp."""
-    depth, _, _ = box_scene()
-    rng = np.random.default_rng(3)
-    centers = rng.uniform([150, 150], [350, 300], size=(6, 2))
-    angles = rng.uniform(0, np.pi, size=6)
-    a = grasp_crops(depth, centers, angles)
-    b = grasp_crops(depth, centers, angles + np.pi)
-    np.testing.assert_allclose(a, reference_crops(depth, centers, angles), atol=1e-5)
-    np.testing.assert_allclose(b, reference_crops(depth, centers, angles + np.pi), atol=1e-5)
-    np.testing.assert_allclose(b, a[:, ::-1, ::-1], atol=1e-6)
-    views = symmetric_views(a, 4)
-    assert views.shape == (24, 32, 32) and views.flags["C_CONTIGUOUS"]
-    np.testing.assert_array_equal(views[6:12], a[:, ::-1, ::-1])
-    np.testing.assert_array_equal(views[12:18], a[:, ::-1, :])
-    np.testing.assert_array_equal(views[18:], a[:, :, ::-1])
-    with pytest.raises(ValueError, match="1, 2 or 4"):
-        symmetric_views(a, 3)
-
-
-class CornerScorer:
-    """q = the crop's top-left pixel, so each view gives a different value."""
-
-    def __init__(self):
-        self.calls = []
-
-    def predict(self, crops, depth_m):
-        self.calls.append((len(crops), np.asarray(depth_m).copy()))
-        return crops[:, 0, 0].astype(np.float32)
-
-
-def test_symmetric_q_is_the_mean_over_the_views_in_one_pass():
-    crops = np.random.default_rng(0).random((5, 32, 32), dtype=np.float32)
-    z = np.arange(5, dtype=np.float32)
-    s = CornerScorer()
-    np.testing.assert_array_equal(symmetric_q(s, crops, z, 1), crops[:, 0, 0])
-    two = (crops[:, 0, 0] + crops[:, -1, -1]) / 2
-    np.testing.assert_allclose(symmetric_q(s, crops, z, 2), two, rtol=1e-6)
-    four = (crops[:, 0, 0] + crops[:, -1, -1] + crops[:, -1, 0] + crops[:, 0, -1]) / 4
-    np.testing.assert_allclose(symmetric_q(s, crops, z, 4), four, rtol=1e-6)
-    assert [n for n, _ in s.calls] == [5, 10, 20]  # one predict call each, every view with its depth
-    np.testing.assert_array_equal(s.calls[2][1], np.tile(z, 4))
-
-
 def test_a_symmetrised_policy_plans_with_the_mean_q(card):
     depth, intr, inside = box_scene()
     obs = Observation(depth, intr, None, inside)
@@ -427,22 +272,21 @@ def test_cli_plan_on_a_depth_file(cli, card, tmp_path):
     assert code == 2 and str(tmp_path / "none.json") in err
 
 
-PROTO = """
-benchbin: 2
-name: gqcnn-tiny
-seed: 3
-backend: {{name: pybullet, execution: quasi_static}}
-objects: {{set: primitives}}
-conditions:
-  - {{name: h2, heap: {{count: 2}}, trials: 1}}
-stop: {{consecutive_failures: 2, max_attempts: 2}}
-policies:
-  - {{name: gqcnn, params: {{model: {model}, seed_samples: 40, samples_per_round: 16}}}}
-"""
+def tiny_protocol(path, model):
+    """A protocol of one 2-object trial (2 attempts at most, seed 3, quasi-static) with a small search of ``model``."""
+    return protocol_file(
+        path,
+        name="gqcnn-tiny",
+        seed=3,
+        backend={"name": "pybullet", "execution": "quasi_static"},
+        conditions=[{"name": "h2", "heap": {"count": 2}, "trials": 1}],
+        stop={"consecutive_failures": 2, "max_attempts": 2},
+        policies=[{"name": "gqcnn", "params": {"model": str(model), "seed_samples": 40, "samples_per_round": 16}}],
+    )
 
 
 def test_a_trial_runs_with_the_gqcnn_policy(cli, card, tmp_path):
-    proto = write(tmp_path / "p.yaml", PROTO.format(model=card))
+    proto = tiny_protocol(tmp_path / "p.yaml", card)
     code, out, err = cli("run", proto, "--out", tmp_path / "run", "--workers", "1", "--no-progress")
     assert code == 0, err
     attempts = [json.loads(line) for line in (tmp_path / "run" / "attempts.jsonl").read_text().splitlines()]
@@ -458,7 +302,7 @@ def test_a_trial_runs_with_the_gqcnn_policy(cli, card, tmp_path):
     assert config["model"] == str(card)
     assert meta["machine"]["arch"] and meta["machine"]["cores"] >= 1
     assert meta["policy_context"] == {"table_clearance_m": 0.005}  # quasi_static: the model's table offset
-    bad = write(tmp_path / "bad.yaml", PROTO.format(model=tmp_path / "gone.json"))
+    bad = tiny_protocol(tmp_path / "bad.yaml", tmp_path / "gone.json")
     code, out, err = cli("validate", bad)
     assert code == 2 and str(tmp_path / "gone.json") in err
 
