@@ -1,4 +1,5 @@
-"""Dataset storage: sharded writer (atomic commits, resume, full disk), reader, splits, batches, CLI."""
+"""Dataset storage: sharded writer (atomic commits, resume, full disk), reader, refusals, CLI (splits and
+batches: test_dataset_splits.py)."""
 
 import errno
 import json
@@ -6,7 +7,6 @@ import os
 import stat
 
 import numpy as np
-import pandas as pd
 import pytest
 from PIL import Image
 
@@ -14,61 +14,7 @@ from benchbin.dataset import store
 from benchbin.dataset.reader import Dataset
 from benchbin.dataset.store import DatasetWriter
 from benchbin.errors import DatasetError
-
-META = {"protocol_hash": "h-aaa", "protocol_resolved": True, "seed": 7, "protocol": {"name": "t"}, "git": "abc123"}
-SAME = {"name": "t"}  # the resolved protocol META was made with
-SIZES = [3, 0, 5, 4, 1, 6, 0, 2, 7, 3, 4, 2]  # datapoints per job; zero-size jobs included
-
-
-def job(j: int, n: int):
-    """Job ``j`` with ``n`` datapoints; every value is a function of (j, i), so runs can be compared."""
-    i = np.arange(n)
-    uid = j * 100 + i
-    v, u = np.indices((32, 32))
-    crops = 0.7 - 0.03 * ((np.abs(u - 15.5) < 4 + j % 5) & (np.abs(v - 15.5) < 10))[None] + 1e-4 * uid[:, None, None]
-    arrays = {
-        "crops": crops,
-        "depth_m": 0.65 + 1e-3 * i,
-        "robust_epsilon": (uid % 7) / 1000.0,
-        "label": (uid % 3 == 0).astype(np.uint8),
-    }
-    columns = {
-        "object": [f"obj{j % 4}"] * n,
-        "image_id": j * 10 + i // 2,
-        "pose_id": np.full(n, j % 2),
-        "friction": np.full(n, 0.5 + 0.01 * j),
-    }
-    return arrays, columns
-
-
-def write_all(path, sizes=SIZES, shard_size=8, max_datapoints=None, start=0, writer=None):
-    w = writer or DatasetWriter.create(path, "dexnet2", META, shard_size=shard_size, max_datapoints=max_datapoints)
-    for j, n in enumerate(sizes):
-        if f"job{j}" in w.done_jobs() or j < start:
-            continue
-        if w.full:
-            break
-        w.add_job(f"job{j}", *job(j, n))
-    w.close()
-    return w
-
-
-def expected(sizes=SIZES):
-    parts = [job(j, n) for j, n in enumerate(sizes)]
-    crops = np.concatenate([a["crops"] for a, _ in parts]).astype(np.float32)
-    cols = pd.DataFrame({k: np.concatenate([np.asarray(c[k]) for _, c in parts]) for k in parts[0][1]})
-    cols["job"] = np.concatenate([[f"job{j}"] * n for j, n in enumerate(sizes)])
-    labels = np.concatenate([a["label"] for a, _ in parts])
-    return crops, cols, labels
-
-
-def assert_same_dataset(a: Dataset, b: Dataset):
-    pd.testing.assert_frame_equal(a.index, b.index)
-    rows = np.arange(len(a))
-    for k, v in a.arrays(rows).items():
-        np.testing.assert_array_equal(v, b.arrays(rows)[k])
-    assert a.counts == b.counts
-    assert [s.jobs for s in a.shards] == [s.jobs for s in b.shards]
+from dataset_jobs import META, SAME, SIZES, assert_same_dataset, expected, job, write_all
 
 
 # -- writing and reading back ----------------------------------------------------------------------
@@ -344,79 +290,6 @@ def test_verify_catches_a_changed_byte(tmp_path):
     f.write_bytes(bytes(data))
     with pytest.raises(DatasetError, match="00002/crops.npy: checksum"):
         Dataset.open(tmp_path / "ds").verify()
-
-
-# -- splits and batches ----------------------------------------------------------------------------
-@pytest.mark.parametrize("by, key", [("image", "image_id"), ("object", "object")])
-def test_split_keeps_groups_apart_and_is_seeded(tmp_path, by, key):
-    write_all(tmp_path / "ds")
-    ds = Dataset.open(tmp_path / "ds")
-    train, val = ds.split(by, 0.25, seed=3)
-    assert len(train) and len(val)
-    assert np.array_equal(np.sort(np.concatenate([train, val])), np.arange(len(ds)))
-    groups = ds.index[key].to_numpy()
-    assert not set(groups[train]) & set(groups[val])
-    n_groups = len(set(groups))
-    assert len(set(groups[val])) == max(1, round(0.25 * n_groups))
-    again = ds.split(by, 0.25, seed=3)
-    assert np.array_equal(again[1], val)
-    assert any(not np.array_equal(ds.split(by, 0.25, seed=s)[1], val) for s in range(4, 10))
-
-
-def test_split_refuses_image_ids_shared_by_jobs(tmp_path):
-    w = DatasetWriter.create(tmp_path / "ds", "dexnet21", META)
-    for j in range(2):
-        a, c = job(j, 2)
-        c["image_id"] = np.array([5, 6])  # a generator bug: ids restart in every job
-        w.add_job(f"r{j}", a, c)
-    w.close()
-    ds = Dataset.open(tmp_path / "ds")
-    with pytest.raises(DatasetError, match="image_id 5 appears in jobs 'r0' and 'r1'"):
-        ds.split("image")
-    assert [len(x) for x in ds.split("object")] == [2, 2]
-    with pytest.raises(DatasetError, match="val_fraction"):
-        ds.split("object", 1.0)
-    with pytest.raises(DatasetError, match="split by 'pose'"):
-        ds.split("pose")
-
-
-def test_batches_cover_rows_once_in_a_seeded_order(tmp_path):
-    write_all(tmp_path / "ds")
-    ds = Dataset.open(tmp_path / "ds")
-    crops, _, labels = expected()
-    rows = np.arange(3, 37)
-    first = list(ds.batches(rows, 5, shuffle=True, seed=1))
-    b = first[0]
-    assert b["crops"].shape == (5, 1, 32, 32) and str(b["crops"].dtype) == "torch.float32"
-    assert b["depth_m"].shape == (5, 1) and str(b["label"].dtype) == "torch.int64"
-    assert b["robust_epsilon"].shape == (5,)
-    assert [len(x["label"]) for x in first] == [5] * 6 + [4]
-    got = np.concatenate([x["crops"][:, 0].numpy() for x in first])
-    # crops are unique per datapoint: map each back to its row
-    flat = crops.reshape(len(crops), -1)
-    found = [int(np.flatnonzero((flat == g.ravel()).all(axis=1))[0]) for g in got]
-    assert sorted(found) == list(rows) and found != list(rows)
-    np.testing.assert_array_equal(np.concatenate([x["label"].numpy() for x in first]), labels[found])
-    again = np.concatenate([x["crops"].numpy() for x in ds.batches(rows, 5, shuffle=True, seed=1)])
-    np.testing.assert_array_equal(again[:, 0], got)
-    seq = list(ds.batches(rows, 5, shuffle=False, drop_last=True))
-    assert len(seq) == 6
-    np.testing.assert_array_equal(np.concatenate([x["crops"][:, 0].numpy() for x in seq]), crops[3:33])
-
-
-def test_batches_gather_in_chunks(tmp_path, monkeypatch):
-    """Many gather chunks (chunk smaller than the rows) give the same batches as one."""
-    from benchbin.dataset import reader
-
-    write_all(tmp_path / "ds")
-    ds = Dataset.open(tmp_path / "ds")
-    rows = np.arange(len(ds))
-    one = [x["crops"].numpy() for x in ds.batches(rows, 4, seed=2)]
-    monkeypatch.setattr(reader, "GATHER_ROWS", 8)
-    many = [x["crops"].numpy() for x in ds.batches(rows, 4, seed=2)]
-    assert len(one) == len(many) == 10
-    for a, b in zip(one, many):
-        np.testing.assert_array_equal(a, b)
 
 
 # -- CLI -------------------------------------------------------------------------------------------
