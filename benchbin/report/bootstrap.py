@@ -4,6 +4,11 @@ A replicate draws T trials with replacement; it is stored as a (B, T) matrix of 
 trial was drawn (integer draws counted with one ``bincount``), so every ratio metric of every
 replicate is two matrix-vector products and AP is a weighted step-function area computed for all
 replicates at once (attempts weighted by their trial's count; sorted once; two matrix products).
+
+A ratio metric's interval, and a paired difference of two, is the studentized (bootstrap-t)
+interval of ``stats.studentized_interval``: each replicate's standard error is the delta-method
+(linearised) one of the ratio estimator on its resampled trials. AP keeps the percentile interval
+(it has no such standard error). Their coverage at 5-60 trials: docs/findings/statistics.md.
 """
 
 from __future__ import annotations
@@ -12,7 +17,7 @@ import numpy as np
 
 from .cells import Cell
 from .metric_registry import RATIO, REGISTRY, Metric
-from .stats import percentile_interval
+from .stats import percentile_interval, studentized_interval
 
 BLOCK_ELEMENTS = 4_000_000  # replicates x thresholds held at once by the AP replicates
 
@@ -79,6 +84,71 @@ def ratio_replicates(num: np.ndarray, den: np.ndarray, counts: np.ndarray) -> np
     return np.divide(counts @ num, d, out=np.full(len(counts), np.nan), where=d > 0)
 
 
+def ratio_terms_se(terms: list[tuple[float, np.ndarray, np.ndarray]], counts: np.ndarray) -> tuple:
+    """(values, standard errors), each (B,), of sum_k sign_k x ratio_k for every row of ``counts``
+    (B, T): ``terms`` are (sign, per-trial numerator, per-trial denominator) on the same T trials
+    (one term: a rate; two: a paired difference). The standard error is the delta method's:
+    residuals u_i = sum_k sign_k (num_ki - ratio_k den_ki) / mean(den_k), weighted by the counts,
+    variance sum_i w_i u_i^2 / (T (T - 1)) (their weighted mean is 0). NaN where a denominator is 0."""
+    counts = np.atleast_2d(np.asarray(counts, dtype=float))
+    n = counts.shape[1]
+    value = np.zeros(len(counts))
+    u = np.zeros(counts.shape)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for sign, num, den in terms:
+            num, den = np.asarray(num, dtype=float), np.asarray(den, dtype=float)
+            d = counts @ den
+            r = np.where(d > 0, (counts @ num) / d, np.nan)
+            value += sign * r
+            u += sign * (num[None, :] - r[:, None] * den[None, :]) / (d[:, None] / n)
+        se = np.sqrt(np.sum(counts * u * u, axis=1) / (n * (n - 1))) if n > 1 else np.full(len(counts), np.nan)
+    return value, se
+
+
+def ratio_bounds(num: np.ndarray, den: np.ndarray) -> tuple[float, float]:
+    """The range of sum(num) / sum(den) over any weights: from 0 when the parts are non-negative; up to
+    1 (a fraction) or 100 (a percentage) when every trial's numerator is at most that times its
+    denominator; unbounded otherwise."""
+    num, den = np.asarray(num, dtype=float), np.asarray(den, dtype=float)
+    if np.any(num < 0) or np.any(den < 0):
+        return (-np.inf, np.inf)
+    top = next((c for c in (1.0, 100.0) if np.all(num <= c * den)), np.inf)
+    return (0.0, top)
+
+
+def terms_interval(terms: list[tuple[float, np.ndarray, np.ndarray]], counts: np.ndarray) -> tuple[float, float] | None:
+    """The 95 % studentized cluster-bootstrap interval of sum_k sign_k x ratio_k (see ``ratio_terms_se``)
+    from the bootstrap ``counts`` (B, T), clipped to the range the terms allow."""
+    n = np.asarray(counts).shape[1]
+    value, se = ratio_terms_se(terms, np.ones((1, n)))
+    star, se_star = ratio_terms_se(terms, counts)
+    lo = hi = 0.0
+    for sign, num, den in terms:
+        b = ratio_bounds(num, den)
+        lo, hi = (lo + sign * b[0], hi + sign * b[1]) if sign > 0 else (lo + sign * b[1], hi + sign * b[0])
+    return studentized_interval(float(value[0]), float(se[0]), star, se_star, n, (lo, hi))
+
+
+def ratio_interval(num: np.ndarray, den: np.ndarray, counts: np.ndarray) -> tuple[float, float] | None:
+    """The 95 % interval of the ratio metric sum(num) / sum(den) over bootstrap ``counts`` of its trials."""
+    return terms_interval([(1.0, num, den)], counts)
+
+
+def metric_interval(metric: Metric, cell: Cell, counts: np.ndarray) -> tuple[float, float] | None:
+    """The report's 95 % interval of a metric of a cell: studentized for ratios, percentile for AP."""
+    if metric.kind == RATIO:
+        return ratio_interval(*metric.parts(cell), counts)
+    return percentile_interval(ap_replicates(cell.q, cell.y, cell.a_trial, counts))
+
+
+def paired_difference_interval(metric: Metric, a: Cell, r: Cell, counts: np.ndarray) -> tuple[float, float] | None:
+    """The 95 % interval of metric(a) - metric(r) over paired trials (``a``'s trial i met the heap of
+    ``r``'s trial i; ``counts`` resample the pairs): studentized for ratios, percentile for AP."""
+    if metric.kind == RATIO:
+        return terms_interval([(1.0, *metric.parts(a)), (-1.0, *metric.parts(r))], counts)
+    return percentile_interval(metric_replicates(metric, a, counts) - metric_replicates(metric, r, counts))
+
+
 def point_values(cell: Cell) -> dict[str, float | None]:
     """Every metric of the registry for the cell (None where undefined)."""
     return {m.name: m.value(cell) for m in REGISTRY}
@@ -92,14 +162,11 @@ def metric_replicates(metric: Metric, cell: Cell, counts: np.ndarray) -> np.ndar
 
 
 def cell_intervals(cell: Cell, b: int, rng: np.random.Generator) -> dict[str, tuple[float, float] | None]:
-    """95 % percentile intervals of every metric by the cluster bootstrap over the cell's trials;
+    """95 % intervals of every metric by the cluster bootstrap over the cell's trials (``metric_interval``);
     None where the metric is undefined or the cell has fewer than 2 trials (one heap says nothing
     about the spread between heaps)."""
     point = point_values(cell)
     if cell.n_trials < 2:
         return {m: None for m in point}
     counts = resample_counts(rng, cell.n_trials, b)
-    return {
-        m.name: percentile_interval(metric_replicates(m, cell, counts)) if point[m.name] is not None else None
-        for m in REGISTRY
-    }
+    return {m.name: metric_interval(m, cell, counts) if point[m.name] is not None else None for m in REGISTRY}

@@ -1,6 +1,6 @@
 """Textbook pieces the report's statistics are built from: the Wilson score interval, Holm's
-step-down correction, percentile intervals of resampled statistics, Monte-Carlo and exact
-permutation p-values, and the seeding that makes every report reproducible."""
+step-down correction, percentile and studentized (bootstrap-t) intervals of resampled statistics,
+Monte-Carlo and exact permutation p-values, and the seeding that makes every report reproducible."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ import zlib
 import numpy as np
 
 LEVEL = 0.95  # every interval in a report
+MIN_TRIALS = 10  # fewer trials: the intervals' coverage is not checked (docs/findings/statistics.md)
 
 
 def z_quantile(p: float) -> float:
@@ -54,6 +55,60 @@ def percentile_interval(samples: np.ndarray, level: float = LEVEL) -> tuple[floa
     a = (1 - level) / 2
     lo, hi = np.quantile(s, [a, 1 - a])
     return (float(lo), float(hi))
+
+
+def t_quantile(p: float, df: int) -> float:
+    """Student's t quantile (2.262... for 0.975 with 9 degrees of freedom)."""
+    from scipy.stats import t
+
+    return float(t.ppf(p, df))
+
+
+def studentized_interval(
+    estimate: float,
+    se: float,
+    replicates: np.ndarray,
+    replicate_se: np.ndarray,
+    n: int,
+    bounds: tuple[float, float] = (-math.inf, math.inf),
+    level: float = LEVEL,
+) -> tuple[float, float] | None:
+    """The bootstrap-t interval of ``estimate`` (standard error ``se``, from ``n`` units) given its
+    resampled values and their standard errors: [estimate - t*_hi se, estimate - t*_lo se] with
+    t* = (replicate - estimate) / replicate_se and its quantiles taken no narrower than those of
+    t(n - 1) (at 10-20 units the bootstrap-t quantiles of a near-symmetric statistic are too
+    short: docs/findings/statistics.md). A replicate with standard error 0 counts as t* = 0 when
+    it equals the estimate, else as +-infinity. The interval is clipped to ``bounds`` (the range the
+    statistic can take); None when ``se`` is not finite, n < 2, fewer than half of the replicates
+    are defined, or a limit is infinite after clipping."""
+    r = np.asarray(replicates, dtype=float)
+    v = np.asarray(replicate_se, dtype=float)
+    if n < 2 or not math.isfinite(estimate) or not math.isfinite(se):
+        return None
+    ok = np.isfinite(r) & np.isfinite(v)
+    if 2 * np.count_nonzero(ok) < len(r):
+        return None
+    r, v = r[ok], v[ok]
+    dev = r - estimate
+    t = np.zeros_like(dev)
+    pos = v > 0
+    t[pos] = dev[pos] / v[pos]
+    tie = 1e-12 * max(1.0, abs(estimate))
+    t[~pos & (dev > tie)] = np.inf
+    t[~pos & (dev < -tie)] = -np.inf
+    a = (1 - level) / 2
+    t = np.sort(t)
+    lo, hi = (
+        t[max(0, math.ceil(f * len(t) - 1e-9) - 1)] for f in (a, 1 - a)
+    )  # smallest t* with >= f of them at or below
+    tq = t_quantile(1 - a, n - 1)
+    with np.errstate(invalid="ignore"):  # an infinite quantile times se = 0 stays the estimate
+        lo_lim = estimate - max(hi, tq) * se if se > 0 else estimate
+        hi_lim = estimate - min(lo, -tq) * se if se > 0 else estimate
+    lo_lim, hi_lim = max(lo_lim, bounds[0]), min(hi_lim, bounds[1])
+    if not (math.isfinite(lo_lim) and math.isfinite(hi_lim)):
+        return None
+    return (float(lo_lim), float(hi_lim))
 
 
 def permutation_p_value(observed: float, null: np.ndarray, exact: bool) -> float | None:

@@ -13,7 +13,7 @@ import pytest
 from benchbin.report.bootstrap import cell_intervals, point_values, ratio_replicates, resample_counts
 from benchbin.report.cells import RATIO_METRICS, Cell
 from benchbin.report.metrics import average_precision
-from benchbin.report.stats import percentile_interval
+from benchbin.report.stats import percentile_interval, studentized_interval
 
 CYCLE = 7.0
 
@@ -57,6 +57,26 @@ def brute_force(cell: Cell, draws: np.ndarray) -> dict[str, np.ndarray]:
     return {m: np.asarray(v, float) for m, v in out.items()}
 
 
+RANGE = {"success_rate": (0.0, 1.0), "percent_cleared": (0.0, 100.0), "pph": (0.0, np.inf)}
+
+
+def studentized_reference(cell: Cell, metric: str, draws: np.ndarray):
+    """The report's interval of a ratio metric (bootstrap-t, tests/unit/test_studentized_interval.py
+    checks its quantiles by hand) from each replicate's drawn trials, ratio and delta-method
+    standard error recomputed in a loop over the drawn trials."""
+    num, den = cell.parts(metric)
+
+    def value_se(idx):
+        r = sum(num[i] for i in idx) / sum(den[i] for i in idx)
+        mean_den = sum(den[i] for i in idx) / len(idx)
+        u = [(num[i] - r * den[i]) / mean_den for i in idx]
+        return r, np.sqrt(sum(x * x for x in u) / (len(idx) * (len(idx) - 1)))
+
+    theta, se = value_se(list(range(cell.n_trials)))
+    star, se_star = np.array([value_se(list(row)) for row in draws]).T
+    return studentized_interval(theta, se, star, se_star, cell.n_trials, RANGE[metric])
+
+
 def test_the_point_values_are_ratios_of_sums():
     c = unequal_cell()
     pv = point_values(c)
@@ -81,14 +101,15 @@ def test_replicates_equal_the_brute_force_bootstrap_with_the_same_draws():
     assert np.abs(mean_of_ratios - want["success_rate"]).max() > 0.05
 
 
-def test_cell_intervals_are_the_percentiles_of_the_brute_force_replicates():
+def test_cell_intervals_are_the_brute_force_intervals():
+    """Ratios: the studentized interval of the brute-force replicates; AP: their percentiles."""
     c = unequal_cell(1)
     b = 400
     draws = np.random.default_rng(9).integers(0, c.n_trials, size=(b, c.n_trials))
     want = brute_force(c, draws)
     got = cell_intervals(c, b, np.random.default_rng(9))
     for m in (*RATIO_METRICS, "ap"):
-        lo, hi = percentile_interval(want[m])
+        lo, hi = percentile_interval(want[m]) if m == "ap" else studentized_reference(c, m, draws)
         assert got[m] == pytest.approx((lo, hi), rel=1e-9), m
         assert lo < point_values(c)[m] < hi, m
 
@@ -141,7 +162,7 @@ def test_ap_replicates_computed_in_small_blocks_equal_the_brute_force(monkeypatc
 def test_one_trial_gives_no_intervals_and_an_undefined_ap_gives_none():
     """One trial says nothing about the spread between heaps: every interval is None. With no
     successful scored attempt AP is undefined: its interval is None, the ratios' are the brute
-    force's percentiles."""
+    force's studentized intervals."""
     c = unequal_cell()
     one = Cell(
         "run", "c", "p", "p", np.arange(1), c.executed[:1], c.successes[:1], c.plan_s[:1], c.n0[:1], c.removed[:1],
@@ -154,11 +175,10 @@ def test_one_trial_gives_no_intervals_and_an_undefined_ap_gives_none():
     )  # fmt: skip
     b = 300
     draws = np.random.default_rng(2).integers(0, c.n_trials, size=(b, c.n_trials))
-    want = brute_force(c, draws)
     got = cell_intervals(no_pos, b, np.random.default_rng(2))
     assert got["ap"] is None and point_values(no_pos)["ap"] is None
     for m in RATIO_METRICS:
-        assert got[m] == pytest.approx(percentile_interval(want[m]), rel=1e-9), m
+        assert got[m] == pytest.approx(studentized_reference(c, m, draws), rel=1e-9), m
 
 
 def test_weighted_ap_by_hand_and_rows_without_a_weighted_positive():
@@ -187,11 +207,14 @@ def test_two_trials_are_enough_for_intervals():
     )  # fmt: skip
     b = 200
     draws = np.random.default_rng(6).integers(0, 2, size=(b, 2))
-    want = brute_force(two, draws)
     got = cell_intervals(two, b, np.random.default_rng(6))
     assert got["ap"] is None
     for m in RATIO_METRICS:
-        assert got[m] == pytest.approx(percentile_interval(want[m]), rel=1e-9), m
+        want = studentized_reference(two, m, draws)
+        assert (got[m] is None and want is None) or got[m] == pytest.approx(want, rel=1e-9), m
+    # half the resamples draw one trial twice (t* infinite): the rate's interval is its whole range,
+    # PPH (no upper bound) has none
+    assert got["success_rate"] == (0.0, 1.0) and got["pph"] is None
 
 
 def test_a_replicate_with_a_single_executed_attempt_has_a_rate():
