@@ -61,11 +61,35 @@ def _ap_null(a: Cell, r: Cell, s: np.ndarray) -> np.ndarray:
     return unit_weighted_ap(q, y, unit, x) - unit_weighted_ap(q, y, unit, 1.0 - x)
 
 
+def _min_p(null: np.ndarray, exact: bool) -> float | None:
+    """The smallest p the test can give on these pairs: that of the most extreme swap."""
+    t = np.abs(np.asarray(null, dtype=float))
+    t = t[np.isfinite(t)]
+    return None if len(t) == 0 else permutation_p_value(float(t.max()), t, exact)
+
+
+def family_power(comparisons: list[dict], alpha: float = 0.05, power: float = 0.8) -> list[dict]:
+    """The power fields of a report's comparisons under Holm over the whole family (every
+    comparison with a p-value): ``holm_family``, ``detectable_difference`` and ``trials_needed`` at
+    level alpha / family for the exact test (``power.py``), in place; returns the list."""
+    family = max(1, sum(c["p_value"] is not None for c in comparisons))
+    for c in comparisons:
+        c["holm_family"] = family
+        sd = c.get("sd_per_pair")
+        if sd is None or c.get("difference") is None:
+            continue
+        c["detectable_difference"] = detectable_difference(sd, c["n_pairs"], alpha, power, family)
+        diff = abs(c["difference"])
+        c["trials_needed"] = None if diff == 0 else trials_needed(sd, diff, alpha, power, family)
+    return comparisons
+
+
 def compare_cells(
     a: Cell, r: Cell, b_boot: int, b_perm: int, rng: np.random.Generator, alpha: float = 0.05, power: float = 0.8
 ) -> list[dict]:
     """One comparison per metric of ``a`` against the reference ``r`` (same condition).
-    ``p_holm`` is left None for the caller's family-wide correction."""
+    ``p_holm``, ``detectable_difference`` and ``trials_needed`` are left None for the caller's
+    family (``stats.holm``, ``family_power``); ``alpha`` and ``power`` are kept for callers."""
     ia, ir = pair_indices(a, r)
     base = {"condition": a.condition, "policy": a.label, "reference": r.label, "n_pairs": int(len(ia))}
     empty = {
@@ -77,6 +101,7 @@ def compare_cells(
         "sd_per_pair": None,
         "detectable_difference": None,
         "trials_needed": None,
+        "min_p": None,
     }
     if len(ia) == 0:
         note = "no paired trials: the two never met the same heap (different protocol seeds or conditions)"
@@ -113,13 +138,9 @@ def compare_cells(
             ci=percentile_interval(boot) if len(pa.seeds) >= 2 else None,
             p_value=permutation_p_value(diff, null, exact),
             exact=exact,
+            min_p=_min_p(null, exact),
         )
-        if m.power:
-            sd = paired_sd(pa, pr)
-            row["sd_per_pair"] = sd
-            row["detectable_difference"] = (
-                None if sd is None else detectable_difference(sd, len(pa.seeds), alpha, power)
-            )
-            row["trials_needed"] = None if sd is None or diff == 0 else trials_needed(sd, abs(diff), alpha, power)
+        if m.power:  # detectable_difference and trials_needed need the family: family_power
+            row["sd_per_pair"] = paired_sd(pa, pr)
         out.append(row)
     return out

@@ -6,6 +6,12 @@ pilot's trials of that condition and pair of policies; without one, from the sta
 (every attempt an independent Bernoulli(``rate``), attempts per trial = heap size / rate capped by
 ``stop.max_attempts``). A protocol condition or policy the pilot lacks is an error: run the pilot
 with the protocol (fewer trials), or leave ``--pilot`` out.
+
+The trials are those of the report's own test: the exact paired sign-flip test at alpha / family,
+family being the report's Holm family for this protocol (every condition x policy against the
+reference x metric of the registry), never below the pairs whose smallest attainable p reaches that
+level. A condition whose protocol trials cannot reach p <= alpha (or alpha / family) is flagged,
+whatever the difference.
 """
 
 from __future__ import annotations
@@ -13,7 +19,8 @@ from __future__ import annotations
 from ..errors import InputError
 from .cells import build_cells
 from .compare import pair_indices
-from .power import assumed_attempts, assumed_sd, paired_sd, trials_needed
+from .metric_registry import REGISTRY
+from .power import assumed_attempts, assumed_sd, family_level, min_attainable_p, min_pairs, paired_sd, trials_needed
 
 
 def _reference(protocol, requested: str | None) -> str:
@@ -42,6 +49,7 @@ def power_plan(
         raise InputError(f"--rate: an assumed success rate between 0 and 1 (got {rate!r})")
     ref = _reference(protocol, reference)
     others = [p.key for p in protocol.policy_entries() if p.key != ref]
+    family = max(1, len(protocol.conditions) * len(others) * len(REGISTRY))
     rows = []
     if pilot is None:
         assumption = (
@@ -61,11 +69,12 @@ def power_plan(
                     "source": "assumption",
                     "attempts_per_trial": m,
                     "sd_per_pair": sd,
-                    "trials_needed": trials_needed(sd, delta, alpha, power),
+                    "trials_needed": trials_needed(sd, delta, alpha, power, family),
                     "protocol_trials": cond.trials,
                 }
             )
         return {
+            **_family(alpha, family, rows),
             "delta": delta,
             "alpha": alpha,
             "power": power,
@@ -104,11 +113,12 @@ def power_plan(
                         a.successes[ia].sum() / max(1.0, a.executed[ia].sum())
                         - r.successes[ir].sum() / max(1.0, r.executed[ir].sum())
                     ),
-                    "trials_needed": trials_needed(sd, delta, alpha, power),
+                    "trials_needed": trials_needed(sd, delta, alpha, power, family),
                     "protocol_trials": cond.trials,
                 }
             )
     return {
+        **_family(alpha, family, rows),
         "delta": delta,
         "alpha": alpha,
         "power": power,
@@ -119,11 +129,31 @@ def power_plan(
     }
 
 
+def _family(alpha: float, family: int, rows: list[dict]) -> dict:
+    """The Holm family and level of the plan; each row's smallest attainable p with the protocol's
+    trials and its flags (in place)."""
+    level = family_level(alpha, family)
+    for r in rows:
+        n, p = r["protocol_trials"], min_attainable_p(r["protocol_trials"])
+        r["protocol_min_p"] = p
+        r["flags"] = []
+        if p > alpha:
+            r["flags"].append(f"cannot reach p <= {alpha} with {n} pairs: the smallest p is {p:.3g}")
+        elif p > level:
+            r["flags"].append(
+                f"cannot reach Holm-adjusted p <= {alpha} over {family} tests with {n} pairs: the smallest p is "
+                f"{p:.3g}, above alpha / {family} = {level:.3g}"
+            )
+    return {"family": family, "level": level, "min_pairs": min_pairs(level)}
+
+
 def power_text(plan: dict) -> str:
     lines = [
         f"trials per condition to detect a difference of {100 * plan['delta']:.1f} points in success rate "
-        f"against {plan['reference']!r} at {100 * plan['power']:.0f} % power (two-sided, alpha "
-        f"{plan['alpha']}), paired by heap:"
+        f"against {plan['reference']!r} at {100 * plan['power']:.0f} % power, paired by heap, by the report's "
+        f"exact paired permutation test at alpha {plan['alpha']} / {plan['family']} (Holm over the report's "
+        f"{plan['family']} tests; never fewer than {plan['min_pairs']} pairs, the fewest whose smallest p reaches "
+        f"{plan['level']:.3g}):"
     ]
     lines.append(f"  from the pilot run {plan['pilot']}" if plan["pilot"] else f"  assumption: {plan['assumption']}")
     for r in plan["rows"]:
@@ -133,4 +163,5 @@ def power_text(plan: dict) -> str:
             f"(sd per pair {r['sd_per_pair']:.3f}, {r['attempts_per_trial']:.1f} attempts per trial; the "
             f"protocol has {r['protocol_trials']}: {enough})"
         )
+        lines += [f"    {r['condition']}: {flag}" for flag in r["flags"]]
     return "\n".join(lines)

@@ -8,6 +8,7 @@ from __future__ import annotations
 from .classification_section import ClassificationSection
 from .diff import protocol_differences
 from .history import wants_history
+from .compare import family_power
 from .metric_registry import METRIC
 from .paper import PAPER_TITLES
 from .section import ReportContext, Section
@@ -133,7 +134,7 @@ class ComparisonsSection(TrialSection):
     title = "Comparisons"
 
     def lines(self, ctx: ReportContext) -> list[str]:
-        opt, comparisons = ctx.options, ctx.comparisons
+        opt, comparisons = ctx.options, family_power(ctx.comparisons, ctx.options.alpha, ctx.options.power)
         out = [
             "",
             f"## Comparisons with {ctx.reference}",
@@ -149,24 +150,47 @@ class ComparisonsSection(TrialSection):
         return out + _comparison_notes(comparisons, opt)
 
     def payload(self, ctx: ReportContext) -> dict:
-        return {"comparisons": ctx.comparisons}
+        return {"comparisons": family_power(ctx.comparisons, ctx.options.alpha, ctx.options.power)}
 
 
 def _comparison_notes(comparisons, opt) -> list[str]:
     lines = []
     for c in comparisons:
+        who = f"{c['condition']}, {c['policy']} vs {c['reference']}"
         if c["note"]:
-            lines.append(f"- {c['condition']}, {c['policy']} vs {c['reference']}: {c['note']}")
+            lines.append(f"- {who}: {c['note']}")
+        lines += _reach_notes(c, who, opt.alpha)
         mdd = c.get("detectable_difference")
         if METRIC[c["metric"]].power and mdd is not None and c["difference"] is not None and abs(c["difference"]) < mdd:
             need = c["trials_needed"]
             lines.append(
-                f"- under-powered: {c['condition']}, {c['policy']} vs {c['reference']}: {c['n_pairs']} paired trials "
-                f"detect a success-rate difference of {100 * mdd:.1f} points at {100 * opt.power:.0f} % power "
-                f"(alpha {opt.alpha}); the observed {100 * c['difference']:+.1f} would need "
+                f"- under-powered: {who}: {c['n_pairs']} paired trials detect a success-rate difference of "
+                f"{100 * mdd:.1f} points at {100 * opt.power:.0f} % power (exact paired test at alpha "
+                f"{opt.alpha} / {c['holm_family']}, Holm's first step over the report's tests); the observed "
+                f"{100 * c['difference']:+.1f} would need "
                 + (f"{need} paired trials" if need else "no finite number (no difference observed)")
             )
     return lines + [""] if lines else []
+
+
+def _reach_notes(c: dict, who: str, alpha: float) -> list[str]:
+    """The flags of a comparison whose smallest attainable p (``min_p``) cannot reach alpha, or not
+    alpha / family (Holm's first step), whatever its difference."""
+    p, fam, name = c.get("min_p"), c.get("holm_family") or 1, METRIC[c["metric"]].short
+    if p is None:
+        return []
+    if p > alpha * (1 + 1e-12):
+        return [
+            f"- cannot reach p <= {alpha}: {who}, {name}: with {c['n_pairs']} pairs the smallest p is {p:.3g}, "
+            "whatever the difference"
+        ]
+    if fam > 1 and p * fam > alpha * (1 + 1e-12):
+        return [
+            f"- cannot reach Holm-adjusted p <= {alpha} unless other tests are rejected first: {who}, {name}: with "
+            f"{c['n_pairs']} pairs the smallest p is {p:.3g}, {fam} x {p:.3g} = {min(1.0, fam * p):.3g} over the "
+            f"{fam} tests"
+        ]
+    return []
 
 
 class DetailsSection(TrialSection):

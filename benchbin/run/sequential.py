@@ -24,8 +24,9 @@ import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from scipy import stats
 from scipy.special import logsumexp
+
+from ..report.power import trials_needed
 
 BET_FRACTIONS = (np.arange(1, 21) - 0.5) / 20  # 0.025, 0.075, ..., 0.975: the mixture's bet sizes
 CI_GRID = np.round(np.linspace(-0.995, 0.995, 399), 6)  # means scanned for the confidence sequence
@@ -78,25 +79,17 @@ def confidence_sequence(d, alpha: float) -> tuple[float, float] | None:
 
 def fixed_design_trials(d, alpha: float, power: float = 0.8) -> int | None:
     """Paired trials a fixed design would need to detect the observed mean difference of ``d`` with
-    its observed spread: the two-sided paired t-test at ``alpha`` with ``power``, solved for n by
-    iterating the t quantiles. None when there is no observed effect (mean 0 or fewer than 2 trials)."""
+    its observed spread: the report's exact paired sign-flip permutation test, two-sided at
+    ``alpha``, with ``power`` (simulated: ``report/power.trials_needed``); never fewer than the
+    pairs whose smallest attainable p reaches ``alpha`` (sd 0 gives that bound, not 2). None when
+    there is no observed effect (mean 0 or fewer than 2 trials)."""
     d = _check(d)
     if len(d) < 2:
         return None
     delta, sd = float(np.mean(d)), float(np.std(d, ddof=1))
     if abs(delta) <= 1e-12:  # no difference (up to rounding)
         return None
-    if sd == 0.0:
-        return 2
-    ratio = sd / abs(delta)
-    n = max(2, math.ceil(((stats.norm.ppf(1 - alpha / 2) + stats.norm.ppf(power)) * ratio) ** 2))
-    for _ in range(100):
-        df = float(n - 1)
-        nxt = max(2, math.ceil(((stats.t.ppf(1 - alpha / 2, df) + stats.t.ppf(power, df)) * ratio) ** 2))
-        if nxt == n:
-            break
-        n = nxt
-    return int(n)
+    return trials_needed(sd, abs(delta), alpha, power)
 
 
 @dataclass

@@ -13,6 +13,7 @@ from benchbin.policy import Policy
 from benchbin.protocol import load_protocol
 from benchbin.protocol.load import validate_protocol
 from benchbin.report.sequential_section import sequential_markdown
+from benchbin.report.power import trials_needed
 from benchbin.run.rounds import SequentialPlan, trial_value
 from benchbin.protocol.resolve import protocol_hash
 from benchbin.run.sequential import assess_pair, confidence_sequence, first_crossing, fixed_design_trials, log_e_process
@@ -116,9 +117,16 @@ def _with_moments(mean, sd, n=40):
 
 
 @pytest.mark.parametrize("dz, n", [(0.2, 199), (0.5, 34), (0.8, 15), (1.0, 10)])
-def test_fixed_design_matches_the_paired_t_test_tables(dz, n):
-    """G*Power / Cohen: a paired t-test, two-sided alpha 0.05, 80 % power, effect size dz."""
-    assert fixed_design_trials(_with_moments(0.2 * dz, 0.2), 0.05) == n
+def test_fixed_design_is_the_exact_test_near_the_paired_t_test_tables(dz, n):
+    """G*Power / Cohen's paired t-test (two-sided alpha 0.05, 80 % power, effect size dz) needs n;
+    the exact sign-flip test the report runs needs that or one more (simulated, report/power.py)."""
+    got = fixed_design_trials(_with_moments(0.2 * dz, 0.2), 0.05)
+    assert got == trials_needed(0.2, 0.2 * dz, 0.05, 0.8) and n <= got <= n + 1
+
+
+def test_fixed_design_with_no_spread_is_the_attainable_p_bound_not_2():
+    assert fixed_design_trials([0.2] * 5, 0.05) == 6  # 2^(1-6) = 0.031 <= 0.05 < 2^(1-5)
+    assert fixed_design_trials([0.2] * 5, 0.01) == 8
 
 
 def test_fixed_design_has_nothing_to_detect_without_a_difference():

@@ -16,7 +16,7 @@ from benchbin.report.bootstrap import (
 from benchbin.report.cells import Cell
 from benchbin.report.compare import compare_cells, pair_indices, swap_matrix
 from benchbin.report.metrics import average_precision
-from benchbin.report.power import assumed_sd, detectable_difference, paired_sd, trials_needed
+from benchbin.report.power import assumed_sd, detectable_difference, normal_trials_needed, paired_sd, trials_needed
 from benchbin.report.stats import holm, percentile_interval, permutation_p_value, seeded_rng, wilson
 
 
@@ -195,8 +195,9 @@ def test_pairing_by_seed_and_swap_matrix():
 
 def test_power_formulas():
     z = 1.959964 + 0.841621
-    assert trials_needed(1.0, 0.5) == math.ceil((z * 1.0 / 0.5) ** 2) == 32
-    assert detectable_difference(1.0, 32) == pytest.approx(z / math.sqrt(32))
+    assert normal_trials_needed(1.0, 0.5) == math.ceil((z * 1.0 / 0.5) ** 2) == 32
+    assert trials_needed(1.0, 0.5) in (33, 34)  # the exact test needs slightly more than the z test
+    assert detectable_difference(1.0, 32) == pytest.approx(z / math.sqrt(32), rel=0.06)
     assert assumed_sd(0.5, 10) == pytest.approx(math.sqrt(2 * 0.25 / 10))
     with pytest.raises(ValueError):
         trials_needed(1.0, 0.0)
