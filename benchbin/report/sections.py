@@ -12,6 +12,7 @@ from .compare import family_power
 from .metric_registry import METRIC
 from .paper import PAPER_TITLES
 from .section import ReportContext, Section
+from .stats import MIN_TRIALS
 from .sequential_section import sequential_markdown
 from .tables import (
     agreement_table,
@@ -74,16 +75,39 @@ class RunsSection(Section):
             out += _run_lines(run, name)
         cycle = sorted({r.protocol["timing"]["robot_cycle_s"] for r in ctx.runs})
         opt = ctx.options
-        return out + [
+        out += [
             "",
             "Success % and AP are over executed grasps (calls that returned no grasp are counted apart); PPH = "
             f"successes per hour at {', '.join(str(c) for c in cycle)} s of robot motion per attempt plus the measured "
             "planning time. Brackets: 95 % intervals from a cluster bootstrap over trials (attempts on one heap are "
-            f"not independent; {opt.bootstrap} resamples, percentile method, seed {opt.seed}); "
-            "the details table gives the Wilson interval of the success rate for reference, which treats "
-            "attempts as independent.",
+            f"not independent; {opt.bootstrap} resamples, seed {opt.seed}): studentized (bootstrap-t, quantiles no "
+            "narrower than t with trials - 1 degrees of freedom) for the rates and PPH, percentile for AP; the details "
+            "table gives the Wilson interval of the success rate for reference, which treats attempts as independent.",
             "",
         ]
+        return out + _small_n_notes(ctx)
+
+
+def _small_n_notes(ctx: ReportContext) -> list[str]:
+    """A note naming the rows and comparisons with 2 to MIN_TRIALS - 1 trials (pairs): their intervals'
+    coverage was simulated from MIN_TRIALS up only (docs/findings/statistics.md)."""
+    rows = [f"{r['condition']} / {r['policy']} ({r['trials']})" for r in ctx.rows if 2 <= r["trials"] < MIN_TRIALS]
+    pairs = sorted(
+        {
+            f"{c['condition']} / {c['policy']} vs {c['reference']} ({c['n_pairs']} pairs)"
+            for c in ctx.comparisons
+            if 2 <= c["n_pairs"] < MIN_TRIALS
+        }
+    )
+    if not rows and not pairs:
+        return []
+    return [
+        f"> Fewer than {MIN_TRIALS} trials: {', '.join(rows + pairs)}. Their intervals are shown but n is too small "
+        f"for them: coverage is checked from {MIN_TRIALS} trials up (below that the percentile bootstrap covered "
+        "0.80-0.85 and these intervals 0.95-0.97 in simulation, but nothing is promised); with 2-4 trials an "
+        "interval is often the whole range of the metric, or absent.",
+        "",
+    ]
 
     def payload(self, ctx: ReportContext) -> dict:
         return {"runs": ctx.run_info}
