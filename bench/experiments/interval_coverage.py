@@ -18,8 +18,10 @@ Intervals (all over trials, the unit that is resampled):
 - ``student``: the studentized (bootstrap-t) cluster bootstrap, each replicate's standard error by
   the delta method of the ratio estimator on its resampled trials;
 - ``student_jack``: the same with jackknife standard errors (of the sample and of each replicate);
-- ``student_floor``: ``student`` with its t* quantiles never inside those of t(n - 1) (the report's
-  interval since issue 35);
+- ``student_floor``: ``student`` with its t* quantiles never inside those of t(n - 1);
+- ``report``: the report's interval since issue 35 as it computes it (``benchbin.report.bootstrap.
+  terms_interval``, one call per replication with the same resamples: order-statistic quantiles,
+  clipped to the metric's range): ``student`` for a rate, ``student_floor`` for a difference;
 - ``delta_t``: the delta-method (linearised) standard error of the ratio estimator with the
   small-sample factor n / (n - 1), and a t(n - 1) quantile;
 - ``jack_t``: the leave-one-trial-out jackknife standard error with a t(n - 1) quantile.
@@ -41,8 +43,9 @@ import numpy as np
 from scipy import stats
 
 from bench.figures import Figures, add_json_argument
+from benchbin.report.bootstrap import terms_interval
 
-METHODS = ("percentile", "bca", "student", "student_jack", "student_floor", "delta_t", "jack_t")
+METHODS = ("percentile", "bca", "student", "student_jack", "student_floor", "delta_t", "jack_t", "report")
 LEVEL = 0.95
 CHUNK_ELEMENTS = 6_000_000  # replications x resamples x trials held at once
 
@@ -99,6 +102,19 @@ def _t_quantiles(star, theta, se_star, a2):
     t = np.where((se_star == 0) & (star == theta[:, None]), 0.0, t)
     t = np.where(np.isnan(star), np.nan, np.clip(t, -1e6, 1e6))
     return np.nanquantile(t, [a2, 1 - a2], axis=1)
+
+
+def _report_intervals(num_parts, den_parts, sign, idx):
+    """The report's own interval of every replication (None: no interval, counted as not covering)."""
+    reps, b, n = idx.shape
+    lo, hi = np.full(reps, np.nan), np.full(reps, np.nan)
+    for r in range(reps):
+        counts = np.bincount((idx[r] + n * np.arange(b)[:, None]).ravel(), minlength=b * n).reshape(b, n)
+        terms = [(s, nu[r], de[r]) for nu, de, s in zip(num_parts, den_parts, sign)]
+        got = terms_interval(terms, counts.astype(float), t_floor=len(terms) > 1)
+        if got is not None:
+            lo[r], hi[r] = got
+    return lo, hi
 
 
 def intervals(num_parts, den_parts, sign, b, rng):
@@ -164,6 +180,7 @@ def intervals(num_parts, den_parts, sign, b, rng):
     out["student_floor"] = (theta - np.maximum(thi, tq) * se, theta - np.minimum(tlo, -tq) * se)
     tlo, thi = _t_quantiles(star, theta, se_jstar, a2)
     out["student_jack"] = (theta - thi * se_j, theta - tlo * se_j)
+    out["report"] = _report_intervals(num_parts, den_parts, sign, idx)
     return out
 
 
@@ -205,6 +222,7 @@ def main(argv=None) -> int:
     with Figures(__spec__, args, argv) as fig:
         t0, c0 = time.perf_counter(), time.process_time()
         header = f"{'kind':5} {'p':>4} {'T':>3} " + " ".join(f"{m:>13}" for m in METHODS)
+        fig["design"] = {k: getattr(args, k) for k in ("attempts", "kappa", "rho", "delta", "resamples", "seed")}
         print(
             f"coverage of 95 % intervals, {args.replications} replications a cell (binomial se "
             f"{100 * np.sqrt(0.95 * 0.05 / args.replications):.2f} points at 95 %)"

@@ -7,8 +7,9 @@ replicates at once (attempts weighted by their trial's count; sorted once; two m
 
 A ratio metric's interval, and a paired difference of two, is the studentized (bootstrap-t)
 interval of ``stats.studentized_interval``: each replicate's standard error is the delta-method
-(linearised) one of the ratio estimator on its resampled trials. AP keeps the percentile interval
-(it has no such standard error). Their coverage at 5-60 trials: docs/findings/statistics.md.
+(linearised) one of the ratio estimator on its resampled trials; a difference's t quantiles are
+never narrower than t(n - 1)'s. AP keeps the percentile interval (it has no such standard error).
+Their coverage at 5-60 trials: docs/findings/statistics.md (bench/experiments/interval_coverage.py).
 """
 
 from __future__ import annotations
@@ -116,9 +117,12 @@ def ratio_bounds(num: np.ndarray, den: np.ndarray) -> tuple[float, float]:
     return (0.0, top)
 
 
-def terms_interval(terms: list[tuple[float, np.ndarray, np.ndarray]], counts: np.ndarray) -> tuple[float, float] | None:
+def terms_interval(
+    terms: list[tuple[float, np.ndarray, np.ndarray]], counts: np.ndarray, t_floor: bool
+) -> tuple[float, float] | None:
     """The 95 % studentized cluster-bootstrap interval of sum_k sign_k x ratio_k (see ``ratio_terms_se``)
-    from the bootstrap ``counts`` (B, T), clipped to the range the terms allow."""
+    from the bootstrap ``counts`` (B, T), clipped to the range the terms allow; ``t_floor``: quantiles
+    no narrower than t(T - 1)'s (``stats.studentized_interval``)."""
     n = np.asarray(counts).shape[1]
     value, se = ratio_terms_se(terms, np.ones((1, n)))
     star, se_star = ratio_terms_se(terms, counts)
@@ -126,12 +130,12 @@ def terms_interval(terms: list[tuple[float, np.ndarray, np.ndarray]], counts: np
     for sign, num, den in terms:
         b = ratio_bounds(num, den)
         lo, hi = (lo + sign * b[0], hi + sign * b[1]) if sign > 0 else (lo + sign * b[1], hi + sign * b[0])
-    return studentized_interval(float(value[0]), float(se[0]), star, se_star, n, (lo, hi))
+    return studentized_interval(float(value[0]), float(se[0]), star, se_star, n, (lo, hi), t_floor=t_floor)
 
 
 def ratio_interval(num: np.ndarray, den: np.ndarray, counts: np.ndarray) -> tuple[float, float] | None:
     """The 95 % interval of the ratio metric sum(num) / sum(den) over bootstrap ``counts`` of its trials."""
-    return terms_interval([(1.0, num, den)], counts)
+    return terms_interval([(1.0, num, den)], counts, t_floor=False)
 
 
 def metric_interval(metric: Metric, cell: Cell, counts: np.ndarray) -> tuple[float, float] | None:
@@ -143,9 +147,11 @@ def metric_interval(metric: Metric, cell: Cell, counts: np.ndarray) -> tuple[flo
 
 def paired_difference_interval(metric: Metric, a: Cell, r: Cell, counts: np.ndarray) -> tuple[float, float] | None:
     """The 95 % interval of metric(a) - metric(r) over paired trials (``a``'s trial i met the heap of
-    ``r``'s trial i; ``counts`` resample the pairs): studentized for ratios, percentile for AP."""
+    ``r``'s trial i; ``counts`` resample the pairs): studentized with the t(n - 1) floor for ratios,
+    percentile for AP. ``compare.compare_cells`` is to call it in place of the percentile interval of
+    the replicates' differences."""
     if metric.kind == RATIO:
-        return terms_interval([(1.0, *metric.parts(a)), (-1.0, *metric.parts(r))], counts)
+        return terms_interval([(1.0, *metric.parts(a)), (-1.0, *metric.parts(r))], counts, t_floor=True)
     return percentile_interval(metric_replicates(metric, a, counts) - metric_replicates(metric, r, counts))
 
 

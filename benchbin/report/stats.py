@@ -71,16 +71,18 @@ def studentized_interval(
     replicate_se: np.ndarray,
     n: int,
     bounds: tuple[float, float] = (-math.inf, math.inf),
+    t_floor: bool = False,
     level: float = LEVEL,
 ) -> tuple[float, float] | None:
     """The bootstrap-t interval of ``estimate`` (standard error ``se``, from ``n`` units) given its
     resampled values and their standard errors: [estimate - t*_hi se, estimate - t*_lo se] with
-    t* = (replicate - estimate) / replicate_se and its quantiles taken no narrower than those of
-    t(n - 1) (at 10-20 units the bootstrap-t quantiles of a near-symmetric statistic are too
-    short: docs/findings/statistics.md). A replicate with standard error 0 counts as t* = 0 when
-    it equals the estimate, else as +-infinity. The interval is clipped to ``bounds`` (the range the
-    statistic can take); None when ``se`` is not finite, n < 2, fewer than half of the replicates
-    are defined, or a limit is infinite after clipping."""
+    t* = (replicate - estimate) / replicate_se; with ``t_floor`` its quantiles are taken no narrower
+    than those of t(n - 1) (for a near-symmetric statistic such as a paired difference of rates the
+    bootstrap-t quantiles are too short at 10-20 units, while for a skewed one, a rate near 0 or 1,
+    the floor over-widens the short side: docs/findings/statistics.md). A replicate with standard
+    error 0 counts as t* = 0 when it equals the estimate, else as +-infinity. The interval is
+    clipped to ``bounds`` (the range the statistic can take); None when ``se`` is not finite,
+    n < 2, fewer than half of the replicates are defined, or a limit is infinite after clipping."""
     r = np.asarray(replicates, dtype=float)
     v = np.asarray(replicate_se, dtype=float)
     if n < 2 or not math.isfinite(estimate) or not math.isfinite(se):
@@ -101,7 +103,7 @@ def studentized_interval(
     lo, hi = (
         t[max(0, math.ceil(f * len(t) - 1e-9) - 1)] for f in (a, 1 - a)
     )  # smallest t* with >= f of them at or below
-    tq = t_quantile(1 - a, n - 1)
+    tq = t_quantile(1 - a, n - 1) if t_floor else 0.0
     with np.errstate(invalid="ignore"):  # an infinite quantile times se = 0 stays the estimate
         lo_lim = estimate - max(hi, tq) * se if se > 0 else estimate
         hi_lim = estimate - min(lo, -tq) * se if se > 0 else estimate

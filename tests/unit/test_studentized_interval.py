@@ -36,7 +36,7 @@ def brute_value_se(terms, idx):
     return value, math.sqrt(sum(x * x for x in u) / (n * (n - 1)))
 
 
-def brute_interval(terms, draws, bounds):
+def brute_interval(terms, draws, bounds, floor):
     """The studentized interval by loops; ``draws`` (B, n) holds each replicate's trial indices."""
     n = draws.shape[1]
     theta, se = brute_value_se(terms, list(range(n)))
@@ -51,7 +51,7 @@ def brute_interval(terms, draws, bounds):
     b = len(ts)
     lo_t = next(x for j, x in enumerate(ts) if (j + 1) / b >= 0.025 - 1e-12)  # at least 2.5 % at or below it
     hi_t = next(x for j, x in enumerate(ts) if (j + 1) / b >= 0.975 - 1e-12)
-    tq = stats.t.ppf(0.975, n - 1)
+    tq = stats.t.ppf(0.975, n - 1) if floor else 0.0
     lo = theta - max(hi_t, tq) * se
     hi = theta - min(lo_t, -tq) * se
     return max(lo, bounds[0]), min(hi, bounds[1])
@@ -83,7 +83,7 @@ def test_rate_interval_equals_the_brute_force_loop(name):
     counts = resample_counts(np.random.default_rng(4), A.n_trials, 400)
     num, den = m.parts(A)
     bounds = {"success_rate": (0, 1), "percent_cleared": (0, 100), "pph": (0, math.inf)}[name]
-    want = brute_interval([(1.0, num, den)], draws_of(counts), bounds)
+    want = brute_interval([(1.0, num, den)], draws_of(counts), bounds, floor=False)
     assert ratio_interval(num, den, counts) == pytest.approx(want, rel=1e-10)
 
 
@@ -93,7 +93,7 @@ def test_paired_difference_interval_equals_the_brute_force_loop(name):
     counts = resample_counts(np.random.default_rng(5), A.n_trials, 400)
     top = {"success_rate": 1, "percent_cleared": 100, "pph": math.inf}[name]
     terms = [(1.0, *m.parts(A)), (-1.0, *m.parts(R))]
-    want = brute_interval(terms, draws_of(counts), (-top, top))
+    want = brute_interval(terms, draws_of(counts), (-top, top), floor=True)
     assert paired_difference_interval(m, A, R, counts) == pytest.approx(want, rel=1e-10)
 
 
@@ -121,7 +121,7 @@ def test_cell_intervals_use_the_studentized_interval_for_ratios_and_percentiles_
     counts = resample_counts(np.random.default_rng(3), t, 300)
     for name in ("success_rate", "percent_cleared", "pph"):
         top = {"success_rate": 1, "percent_cleared": 100, "pph": math.inf}[name]
-        want = brute_interval([(1.0, *METRIC[name].parts(c))], draws_of(counts), (0, top))
+        want = brute_interval([(1.0, *METRIC[name].parts(c))], draws_of(counts), (0, top), floor=False)
         assert got[name] == pytest.approx(want, rel=1e-10), name
     from benchbin.report.bootstrap import ap_replicates
 
@@ -130,13 +130,16 @@ def test_cell_intervals_use_the_studentized_interval_for_ratios_and_percentiles_
 
 def test_the_t_floor_widens_short_bootstrap_quantiles_and_bounds_clip():
     # replicates with t* inside +-1: the t(4) quantile 2.776 sets both limits
-    got = studentized_interval(0.5, 0.1, np.linspace(0.45, 0.55, 101), np.full(101, 0.1), 5)
+    got = studentized_interval(0.5, 0.1, np.linspace(0.45, 0.55, 101), np.full(101, 0.1), 5, t_floor=True)
     assert got == pytest.approx((0.5 - 0.2776445, 0.5 + 0.2776445), rel=1e-6)
+    # without the floor: the bootstrap-t quantiles, t* from -0.5 to 0.5 (2.5 % and 97.5 % order statistics)
+    got = studentized_interval(0.5, 0.1, np.linspace(0.45, 0.55, 101), np.full(101, 0.1), 5)
+    assert got == pytest.approx((0.5 - 0.048 * 1.0, 0.5 + 0.048 * 1.0), rel=1e-6)
     # long bootstrap quantiles are kept; the range clips them
     star = np.r_[np.full(10, 0.9), np.full(91, 0.5)]  # t* = 4 for 10 % of the replicates
-    lo, hi = studentized_interval(0.5, 0.1, star, np.full(101, 0.1), 30, bounds=(0.0, 1.0))
+    lo, hi = studentized_interval(0.5, 0.1, star, np.full(101, 0.1), 30, bounds=(0.0, 1.0), t_floor=True)
     assert lo == pytest.approx(0.5 - 4 * 0.1) and hi == pytest.approx(0.5 + stats.t.ppf(0.975, 29) * 0.1)
-    assert studentized_interval(0.95, 0.1, star, np.full(101, 0.1), 30, bounds=(0.0, 1.0))[1] == 1.0
+    assert studentized_interval(0.95, 0.1, star, np.full(101, 0.1), 30, bounds=(0.0, 1.0), t_floor=True)[1] == 1.0
 
 
 def test_zero_standard_errors_and_undefined_replicates():
@@ -144,8 +147,8 @@ def test_zero_standard_errors_and_undefined_replicates():
     # (bootstrap-t: the upper tail of t* sets the lower limit) and only the range gives it
     star = np.r_[np.full(5, 0.9), np.linspace(0.4, 0.6, 95)]
     se_star = np.r_[np.zeros(5), np.full(95, 0.1)]
-    assert studentized_interval(0.5, 0.1, star, se_star, 10) is None
-    lo, hi = studentized_interval(0.5, 0.1, star, se_star, 10, bounds=(0.0, 1.0))
+    assert studentized_interval(0.5, 0.1, star, se_star, 10, t_floor=True) is None
+    lo, hi = studentized_interval(0.5, 0.1, star, se_star, 10, bounds=(0.0, 1.0), t_floor=True)
     assert lo == 0.0 and hi == pytest.approx(0.5 + stats.t.ppf(0.975, 9) * 0.1)
     # all trials alike: se = 0, the interval is the point
     assert studentized_interval(0.5, 0.0, np.full(20, 0.5), np.zeros(20), 10) == (0.5, 0.5)
