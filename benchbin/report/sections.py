@@ -87,6 +87,9 @@ class RunsSection(Section):
         ]
         return out + _small_n_notes(ctx)
 
+    def payload(self, ctx: ReportContext) -> dict:
+        return {"runs": ctx.run_info}
+
 
 def _small_n_notes(ctx: ReportContext) -> list[str]:
     """A note naming the rows and comparisons with 2 to MIN_TRIALS - 1 trials (pairs): their intervals'
@@ -104,13 +107,10 @@ def _small_n_notes(ctx: ReportContext) -> list[str]:
     return [
         f"> Fewer than {MIN_TRIALS} trials: {', '.join(rows + pairs)}. Their intervals are shown but n is too small "
         f"for them: coverage is checked from {MIN_TRIALS} trials up (below that the percentile bootstrap covered "
-        "0.80-0.85 and these intervals 0.95-0.97 in simulation, but nothing is promised); with 2-4 trials an "
+        "0.80-0.85 and these intervals 0.93-0.97 in simulation, but nothing is promised); with 2-4 trials an "
         "interval is often the whole range of the metric, or absent.",
         "",
     ]
-
-    def payload(self, ctx: ReportContext) -> dict:
-        return {"runs": ctx.run_info}
 
 
 class TrialSection(Section):
