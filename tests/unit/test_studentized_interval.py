@@ -181,3 +181,20 @@ def test_coverage_at_ten_trials_beats_the_percentile_interval():
         pct += plo <= 0.5 <= phi
     assert 0.925 <= hits / reps <= 0.975
     assert hits - pct >= 10
+
+
+def test_the_report_notes_rows_and_comparisons_below_ten_trials():
+    from types import SimpleNamespace
+
+    from benchbin.report.sections import _small_n_notes
+
+    rows = [
+        {"condition": "heap5", "policy": "a", "trials": 4},
+        {"condition": "heap5", "policy": "b", "trials": 10},
+        {"condition": "heap9", "policy": "a", "trials": 1},  # one trial: no interval at all, not noted
+    ]
+    comps = [{"condition": "heap5", "policy": "b", "reference": "a", "n_pairs": 4}] * 2  # two metrics, one note
+    note = _small_n_notes(SimpleNamespace(rows=rows, comparisons=comps))
+    assert note[0].startswith("> Fewer than 10 trials: heap5 / a (4), heap5 / b vs a (4 pairs). ")
+    assert "heap5 / b (10)" not in note[0] and "heap9" not in note[0] and note[1] == ""
+    assert _small_n_notes(SimpleNamespace(rows=rows[1:], comparisons=[])) == []
