@@ -20,7 +20,7 @@ from .bootstrap import cell_intervals
 from .cells import build_cells
 from .classification_section import ClassificationSection, classification_rows
 from .clutter import clutter_markdown, clutter_rows, wants_clutter
-from .compare import compare_cells
+from .compare import compare_cells, family_power
 from .history import history_rows
 from .html import html_page
 from .metric_registry import REGISTRY
@@ -208,6 +208,7 @@ def build_report(paths: list[str | Path], options: ReportOptions | None = None) 
                 comparisons += compare_cells(ca, cr, opt.bootstrap, opt.permutations, rng, opt.alpha, opt.power)
         for c, p in zip(comparisons, holm([c["p_value"] for c in comparisons])):
             c["p_holm"] = p
+        comparisons = family_power(comparisons, opt.alpha, opt.power)  # power of the test run, for the family
 
     attempts = pd.concat([r.attempts.assign(run=n) for r, n in zip(runs, names)], ignore_index=True) if runs else None
     trials = pd.concat([r.trials.assign(run=n) for r, n in zip(runs, names)], ignore_index=True) if runs else None

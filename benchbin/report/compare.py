@@ -20,11 +20,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .bootstrap import metric_replicates, point_values, resample_counts, unit_weighted_ap
+from .bootstrap import paired_difference_interval, point_values, resample_counts, unit_weighted_ap
 from .cells import Cell
 from .metric_registry import RATIO, REGISTRY, paired_trial_values
 from .power import detectable_difference, paired_sd, trials_needed
-from .stats import percentile_interval, permutation_p_value
+from .stats import permutation_p_value
 
 
 def pair_indices(a: Cell, r: Cell) -> tuple[np.ndarray, np.ndarray]:
@@ -131,11 +131,10 @@ def compare_cells(
             out.append(row)
             continue
         diff = va[m.name] - vr[m.name]
-        boot = metric_replicates(m, pa, counts) - metric_replicates(m, pr, counts)
         null = _ratio_null(pa, pr, m.name, swaps) if m.kind == RATIO else _ap_null(pa, pr, swaps)
         row.update(
             difference=diff,
-            ci=percentile_interval(boot) if len(pa.seeds) >= 2 else None,
+            ci=paired_difference_interval(m, pa, pr, counts) if len(pa.seeds) >= 2 else None,
             p_value=permutation_p_value(diff, null, exact),
             exact=exact,
             min_p=_min_p(null, exact),

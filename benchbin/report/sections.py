@@ -8,7 +8,6 @@ from __future__ import annotations
 from .classification_section import ClassificationSection
 from .diff import protocol_differences
 from .history import wants_history
-from .compare import family_power
 from .metric_registry import METRIC
 from .paper import PAPER_TITLES
 from .section import ReportContext, Section
@@ -158,7 +157,7 @@ class ComparisonsSection(TrialSection):
     title = "Comparisons"
 
     def lines(self, ctx: ReportContext) -> list[str]:
-        opt, comparisons = ctx.options, family_power(ctx.comparisons, ctx.options.alpha, ctx.options.power)
+        opt, comparisons = ctx.options, ctx.comparisons  # family_power ran in build_report
         out = [
             "",
             f"## Comparisons with {ctx.reference}",
@@ -174,7 +173,7 @@ class ComparisonsSection(TrialSection):
         return out + _comparison_notes(comparisons, opt)
 
     def payload(self, ctx: ReportContext) -> dict:
-        return {"comparisons": family_power(ctx.comparisons, ctx.options.alpha, ctx.options.power)}
+        return {"comparisons": ctx.comparisons}
 
 
 def _comparison_notes(comparisons, opt) -> list[str]:

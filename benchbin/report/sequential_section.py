@@ -73,8 +73,9 @@ def sequential_markdown(run) -> str | None:
         )
     lines += [
         "",
-        f"*Fixed design*: the paired trials a fixed-size two-sided paired t-test at the same alpha per "
-        f"comparison ({seq['alpha_per_pair']:.3g}) would need to detect the observed difference, with its "
-        f"observed spread, at {100 * seq['fixed_design_power']:.0f} % power.",
+        f"*Fixed design*: the paired trials the report's exact paired sign-flip test, two-sided at the "
+        f"same alpha per comparison ({seq['alpha_per_pair']:.3g}), would need to detect the observed "
+        f"difference, with its observed spread, at {100 * seq['fixed_design_power']:.0f} % power (never "
+        "fewer than the pairs whose smallest attainable p reaches that alpha).",
     ]
     return "\n".join(lines) + "\n"
