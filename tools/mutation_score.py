@@ -82,6 +82,7 @@ MODULES: dict[str, tuple[str, list[str]]] = {
             "unit/test_crop.py",
             "unit/test_crop_reference.py",
             "unit/test_gqcnn_policy.py",
+            "unit/test_gqcnn_symmetries.py",  # the rotated-view crop check (split from test_gqcnn_policy.py)
             "integration/test_baseline_policies.py",
             "integration/test_datasets.py",
         ],
