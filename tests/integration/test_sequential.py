@@ -286,7 +286,9 @@ conditions:
   - {name: h3, heap: {count: 3}, trials: 12}
 stop: {consecutive_failures: 2, max_attempts: 3}
 policies: [never, force-closure]
-sequential: {reference: never, alpha: 0.5, round_size: 2}
+# % cleared: a policy that never grasps has no success rate (it executed nothing: the pair is left
+# out, metric_registry.paired_trial_values) but clears nothing
+sequential: {reference: never, alpha: 0.5, round_size: 2, metric: percent_cleared}
 """
 
 
