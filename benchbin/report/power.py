@@ -32,6 +32,10 @@ import numpy as np
 from .stats import z_quantile
 
 EXACT_PAIRS = 12  # exact enumeration of the sign flips up to here
+# Above this many pairs the sign-flip test is its limit, the paired t test: the trials needed are
+# the t test's (``t_test_trials``), not simulated (a small effect would need thousands of pairs,
+# each a simulation of DRAWS x pairs).
+LARGE_PAIRS = 100
 DRAWS = 4000  # simulated experiments per power value
 SEED = 20260035
 _CHUNK = 500
@@ -119,7 +123,8 @@ def normal_trials_needed(sd: float, delta: float, alpha: float = 0.05, power: fl
 def trials_needed(sd: float, delta: float, alpha: float = 0.05, power: float = 0.8, family: int = 1) -> int:
     """Paired trials for the report's exact sign-flip test, at level alpha / ``family`` (Holm over
     that many tests), to detect ``delta`` with ``power`` (simulated); never fewer than the pairs
-    whose smallest attainable p reaches that level."""
+    whose smallest attainable p reaches that level. Above ``LARGE_PAIRS`` pairs, the paired t
+    test's n (the test's limit there)."""
     if delta <= 0:
         raise ValueError(f"delta must be > 0 (got {delta!r})")
     level = family_level(alpha, family)
@@ -127,8 +132,25 @@ def trials_needed(sd: float, delta: float, alpha: float = 0.05, power: float = 0
     n = min_pairs(level)
     if math.isinf(effect):
         return n
-    n = max(n, normal_trials_needed(sd, delta, level, power) - 2)
+    normal = normal_trials_needed(sd, delta, level, power)
+    if normal > LARGE_PAIRS:
+        return max(n, t_test_trials(effect, level, power, normal))
+    n = max(n, normal - 2)
     while simulated_power(n, effect, level) < power:
+        n += 1
+        if n > LARGE_PAIRS:
+            return max(n, t_test_trials(effect, level, power, n))
+    return n
+
+
+def t_test_trials(effect: float, level: float, power: float, start: int) -> int:
+    """The paired t test's trials for ``effect`` (sd units) at two-sided ``level`` with ``power``:
+    the least n >= ``start`` with ((t(1 - level/2; n-1) + t(power; n-1)) / effect)^2 <= n (G*Power's
+    paired-t figures, to a pair)."""
+    from scipy.stats import t  # scipy's import is heavy: only for the large-n case
+
+    n = max(2, start)
+    while ((t.ppf(1 - level / 2, n - 1) + t.ppf(power, n - 1)) / effect) ** 2 > n:
         n += 1
     return n
 
