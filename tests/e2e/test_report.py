@@ -104,6 +104,7 @@ def test_ap_undefined_is_na_with_the_reason(cli, tmp_path):
     assert re.search(r"\| const \| [\d. \[\],]+ \| n/a \|", md)
 
 
+@pytest.mark.slow  # a few seconds: CI runs it with the slow set
 def test_several_runs_line_up_and_say_where_their_protocols_differ(cli, tmp_path):
     a = make_run(tmp_path / "A", {"a": 0.4, "b": 0.6}, name="one", conditions=CONDS)
     b = make_run(

@@ -75,6 +75,7 @@ def _strip(rows, drop=("plan_time_s", "exec_time_s", "trial_uid", "wall_s", "inf
     ]
 
 
+@pytest.mark.slow  # a few seconds: CI runs it with the slow set
 def test_same_seed_same_results(cli, tmp_path):
     proto = write(tmp_path / "p.yaml", PROTO.format(name="det", trials=2, policies="[force-closure]"))
     for d in ("a", "b"):
@@ -166,6 +167,7 @@ def test_sigkill_then_resume_loses_and_duplicates_nothing(tmp_path):
     assert len(pairs) == len(set(pairs))
 
 
+@pytest.mark.slow  # a few seconds: CI runs it with the slow set
 def test_quasi_static_supervisor_runs_are_deterministic(cli, tmp_path):
     text = PROTO.format(name="qs", trials=1, policies="[supervisor, force-closure]").replace(
         "objects:", "backend: {name: pybullet, execution: quasi_static}\nobjects:"

@@ -30,6 +30,7 @@ def _strip(rows):
 
 
 # -- full runs through the reference client ---------------------------------------------------------
+@pytest.mark.slow  # a few seconds: CI runs it with the slow set
 def test_a_run_through_the_reference_client_is_complete_and_reproducible(cli, tmp_path):
     proto = pipe_protocol(tmp_path, CLIENT, trials=2)
     runs = {}

@@ -225,6 +225,7 @@ def test_cli_runs_a_dataset_protocol(cli, tmp_path):
     assert code == 0 and json.loads(out)["datapoints"] == info["datapoints"]
 
 
+@pytest.mark.slow  # a few seconds: CI runs it with the slow set
 def test_dexnet21_image_grasps_are_policy_candidates_labelled_as_quasi_static_execution(tmp_path):
     from benchbin.backends import make_backend
     from benchbin.dataset.dexnet21 import rollout_protocol

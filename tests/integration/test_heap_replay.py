@@ -108,6 +108,7 @@ def test_a_heap_the_engine_moves_is_refused(setup, tmp_path):
     assert poses[data["objects"][1]["name"]][2, 3] < data["objects"][1]["world_T_body"][2][3] - 0.04  # it fell
 
 
+@pytest.mark.slow  # a few seconds: CI runs it with the slow set
 def test_run_from_manifests_records_them_and_resumes(setup, tmp_path, cli):
     proto, protocol, root, job, _ = setup
     src = tmp_path / "src"

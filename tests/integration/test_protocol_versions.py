@@ -129,6 +129,7 @@ def test_shipped_version_1_protocols_resolve_as_their_pins_did(name):
     assert set(flat_diffs) <= allowed, flat_diffs
 
 
+@pytest.mark.slow  # a few seconds: CI runs it with the slow set
 def test_shipped_version_1_dataset_is_the_pinned_ones(tmp_path):
     """The quasi-static Dex-Net 2.1 dataset from the version-1 file equals the one from its old pins
     (close_stop, where they differ, is a setting of dynamic execution)."""
