@@ -12,7 +12,6 @@ manifest's sha256, and the validation accuracy and AP of the epoch it holds (the
 
 from __future__ import annotations
 
-import hashlib
 import json
 import sys
 import time
@@ -24,7 +23,7 @@ from ..learn.train import config_from_dict
 from ..protocol.resolve import protocol_hash
 from .base import RunResult, ProtocolKind, RunOptions
 from .train_baseline import run_baseline_fit
-from .train_inputs import load_split, protocol_label, resolve_path
+from .train_inputs import data_summary, load_split, manifest_sha256, protocol_label, resolve_path
 
 
 class TrainKind(ProtocolKind):
@@ -150,7 +149,7 @@ def run_training(
 
     result = train(model, tr, va, config, ckpt, resume=resume, log=report)
     final = result.chosen  # the epoch whose weights are saved: the last, or the best with keep_best
-    manifest_hash = hashlib.sha256((ds_path / "manifest.json").read_bytes()).hexdigest()
+    manifest_hash = manifest_sha256(ds_path)
     card = save_model(
         model,
         resolve_path(base, spec.out_dir),
@@ -164,13 +163,7 @@ def run_training(
     )
     summary = {
         "model_card": str(card),
-        "dataset": str(ds_path),
-        "dataset_manifest_sha256": manifest_hash,
-        "split": spec.split,
-        "train_datapoints": int(len(tr)),
-        "val_datapoints": int(len(va)),
-        "train_positive_rate": float(tr.label.mean()),
-        "val_positive_rate": float(va.label.mean()),
+        **data_summary(ds_path, manifest_hash, spec, tr, va),
         "config": json.loads(config.model_dump_json()),
         "steps": result.steps,
         "curve": [e.__dict__ for e in result.curve],

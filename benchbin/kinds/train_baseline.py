@@ -14,7 +14,6 @@ the validation accuracy and AP.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import sys
 import time
@@ -24,7 +23,7 @@ from ..errors import InputError
 from ..learn.baseline_card import save_baseline
 from ..learn.baselines import evaluate, fit_baseline, fit_params
 from ..protocol.resolve import protocol_hash
-from .train_inputs import load_split, protocol_label, resolve_path
+from .train_inputs import data_summary, load_split, manifest_sha256, protocol_label, resolve_path
 
 
 def run_baseline_fit(
@@ -56,7 +55,7 @@ def run_baseline_fit(
             file=sys.stderr,
             flush=True,
         )
-    manifest_hash = hashlib.sha256((ds_path / "manifest.json").read_bytes()).hexdigest()
+    manifest_hash = manifest_sha256(ds_path)
     card = save_baseline(
         baseline,
         resolve_path(base, spec.out_dir),
@@ -72,13 +71,7 @@ def run_baseline_fit(
         "model_card": str(card),
         "kind": spec.kind,
         "feature_model": str(feature_card),
-        "dataset": str(ds_path),
-        "dataset_manifest_sha256": manifest_hash,
-        "split": spec.split,
-        "train_datapoints": int(len(tr)),
-        "val_datapoints": int(len(va)),
-        "train_positive_rate": float(tr.label.mean()),
-        "val_positive_rate": float(va.label.mean()),
+        **data_summary(ds_path, manifest_hash, spec, tr, va),
         "config": baseline.config.model_dump(mode="json"),
         "feature_dtype": baseline.extractor.dtype,
         "fit_s": fit_s,

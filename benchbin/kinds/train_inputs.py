@@ -8,6 +8,7 @@ with the same seed, split and fraction scores on the rows a trained model was va
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import time
 from pathlib import Path
@@ -111,3 +112,22 @@ def load_split(protocol, base: Path, workers: int, executor: str, progress: bool
     va = array_data(ds, val_rows, f"{ds_path} (validation)")
     log.info("loaded %d training and %d validation datapoints in %.1f s", len(tr), len(va), time.perf_counter() - t0)
     return ds_path, tr, va
+
+
+def manifest_sha256(ds_path: Path) -> str:
+    """The dataset manifest's sha256, which cards and train.json record."""
+    return hashlib.sha256((ds_path / "manifest.json").read_bytes()).hexdigest()
+
+
+def data_summary(ds_path: Path, manifest_hash: str, spec, tr, va) -> dict:
+    """What train.json says of the data a model or baseline learned from: the dataset, its
+    manifest's hash, the split and both sides' sizes and positive rates."""
+    return {
+        "dataset": str(ds_path),
+        "dataset_manifest_sha256": manifest_hash,
+        "split": spec.split,
+        "train_datapoints": int(len(tr)),
+        "val_datapoints": int(len(va)),
+        "train_positive_rate": float(tr.label.mean()),
+        "val_positive_rate": float(va.label.mean()),
+    }
