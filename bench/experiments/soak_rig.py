@@ -52,6 +52,7 @@ from pathlib import Path
 from bench.experiments.soak_rig_arm import serve
 from bench.experiments.soak_rig_clients import Owner, intruder
 from bench.figures import Figures, add_json_argument
+from benchbin.rig.release import request_release
 
 ROOT = Path(__file__).resolve().parents[2]  # the repository: the server runs as python -m from there
 
@@ -111,9 +112,18 @@ def soak(
         t.start()
     next_server_kill = t0 + rng.uniform(*kill_every_s)
     next_owner_kill = t0 + rng.uniform(*kill_every_s)
+    released = {"at_restart": -1}
+
+    def free_the_cell() -> None:  # what the operator does: benchbin rig release
+        if owner.restarts != released["at_restart"] and owner.locked_out():
+            released["at_restart"] = owner.restarts
+            request_release(folder / "state", "soak: an intruder's reset took the free cell", wait_s=5.0)
+            stats["operator_releases"] += 1
+
     try:
         while time.monotonic() < until:
             owner.poll(more=True)
+            free_the_cell()
             now = time.monotonic()
             if now > next_server_kill:
                 server.kill()
@@ -129,6 +139,7 @@ def soak(
             t.join(10)
         deadline = time.monotonic() + settle_s
         while owner.poll(more=False):
+            free_the_cell()
             if time.monotonic() > deadline:
                 owner.kill()
                 raise RuntimeError(f"the owner's last run did not finish within {settle_s} s after the chaos")

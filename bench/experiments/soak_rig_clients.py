@@ -92,6 +92,13 @@ class Owner:
         self._start(resume=True)
         return True
 
+    def locked_out(self) -> bool:
+        """Did the current run's last attempt end on a cell an intruder's reset holds? (Between the
+        owner's trials the cell is free, and any client with the token may start a trial.)"""
+        path = self.folder / f"run-{len(self.runs) - 1}.stderr"
+        lines = path.read_text(errors="replace").splitlines() if path.exists() else []
+        return bool(lines) and "cell_held" in lines[-1] and "intruder" in lines[-1]
+
     def kill(self) -> None:
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGKILL)
