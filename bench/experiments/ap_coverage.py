@@ -13,14 +13,23 @@ grid over t); the AP of a finite sample is biased towards it from above at small
 
 Intervals of AP over trials (all share the bootstrap resamples of a replication):
 
-- ``report``: the report's own, ``bootstrap.metric_interval`` for the AP metric (the percentile
-  interval of the trial-weighted AP of ``bootstrap.ap_replicates``); None where the report has none;
+- ``percentile``: the report's interval before this change, the percentile interval of the
+  trial-weighted AP of ``bootstrap.ap_replicates``;
+- ``report``: the report's own, ``bootstrap.metric_interval`` for the AP metric (since issue 35 the
+  studentized (bootstrap-t) interval with the leave-one-trial-out jackknife's standard errors of the
+  sample and of each replicate, ``bootstrap.ap_interval``); None where the report has none;
 - ``basic``: the reflected percentile interval, 2 AP - the percentile limits;
 - ``expanded``: the percentile interval at the expanded level of Hesterberg (2015), tail
   Phi(-sqrt(n / (n - 1)) t(n - 1) quantile), which widens it at small n;
 - ``bca``: bias-corrected and accelerated, the acceleration from the leave-one-trial-out jackknife;
 - ``boot_t``: AP +- t(n - 1) quantile x the replicates' standard deviation;
-- ``jack_t``: AP +- t(n - 1) quantile x the leave-one-trial-out jackknife standard error.
+- ``jack_t``: AP +- t(n - 1) quantile x the leave-one-trial-out jackknife standard error;
+- ``student_jack_floor``: ``report`` with its t* quantiles no narrower than t(n - 1)'s.
+
+``--kinds apdiff``: the paired difference AP(policy) - AP(reference) on the same heaps
+(``draw_scored_pair``), with ``percentile`` (before), ``report`` (``bootstrap.paired_difference_interval``:
+the same studentized interval, one pair left out of both arms, t* no narrower than t(n - 1)'s) and
+``student_jack`` (``report`` without the floor).
 """
 
 from __future__ import annotations
@@ -31,10 +40,11 @@ import numpy as np
 from scipy import stats
 
 from benchbin.report.average_precision import average_precision
-from benchbin.report.bootstrap import metric_interval, resample_counts, unit_weighted_ap
+from benchbin.report.bootstrap import metric_interval, replicate_jackknife_se, resample_counts, unit_weighted_ap
+from benchbin.report.stats import studentized_interval
 from benchbin.report.metric_registry import METRIC
 
-AP_METHODS = ("report", "basic", "expanded", "bca", "boot_t", "jack_t")
+AP_METHODS = ("percentile", "report", "basic", "expanded", "bca", "boot_t", "jack_t", "student_jack_floor")
 LEVEL = 0.95
 
 
@@ -87,6 +97,7 @@ def ap_intervals(q, y, a_trial, counts) -> dict[str, tuple[float, float] | None]
     a2 = (1 - LEVEL) / 2
     tq = stats.t.ppf(1 - a2, n - 1)
     lo, hi = _quantiles(star, [a2, 1 - a2])
+    out["percentile"] = (lo, hi)
     out["basic"] = (2 * theta - hi, 2 * theta - lo)
     tail = stats.norm.cdf(-np.sqrt(n / (n - 1)) * tq)
     out["expanded"] = tuple(_quantiles(star, [tail, 1 - tail]))
@@ -103,6 +114,10 @@ def ap_intervals(q, y, a_trial, counts) -> dict[str, tuple[float, float] | None]
     k = len(jack)
     se_j = float(np.sqrt((k - 1) / k * np.sum(d**2)))
     out["jack_t"] = (theta - tq * se_j, theta + tq * se_j)
+    stat = lambda w: unit_weighted_ap(q, y, a_trial, w)  # noqa: E731
+    se = float(replicate_jackknife_se(stat, np.ones((1, n)))[0])
+    star_all, se_star = unit_weighted_ap(q, y, a_trial, counts), replicate_jackknife_se(stat, counts)
+    out["student_jack_floor"] = studentized_interval(theta, se, star_all, se_star, n, (0.0, 1.0), t_floor=True)
     return out
 
 
@@ -120,6 +135,75 @@ def ap_coverage_cell(n, p, args, rng):
         theta = average_precision(q, y)
         if theta is not None:
             est.append(theta)
+        for meth, ci in got.items():
+            if ci is not None:
+                covered[meth] += int(ci[0] <= truth + 1e-12 and truth - 1e-12 <= ci[1])
+                width[meth] += ci[1] - ci[0]
+    reps = args.replications
+    return covered, {m: w / reps for m, w in width.items()}, truth, float(np.mean(est))
+
+
+AP_DIFF_METHODS = ("percentile", "report", "student_jack")
+
+
+def draw_scored_pair(rng, n, p, delta, kappa, rho, lo, hi, sep, heap):
+    """Two policies' attempts on the same n heaps: ((q, y, a_trial) of the reference at mean p, the
+    same of the policy at mean p + delta). Each has its own heap normal score, correlated ``rho``
+    with the other's (a Gaussian copula, as ``interval_coverage.draw_pairs``), its own attempt
+    counts and scores; each marginal is ``draw_scored``'s, so the population difference is
+    ``population_ap(p + delta) - population_ap(p)``."""
+    z = rng.standard_normal(n)
+    arms = []
+    for mean in (p, p + delta):
+        zi = rho * z + np.sqrt(1 - rho**2) * rng.standard_normal(n)
+        pi = stats.beta.ppf(stats.norm.cdf(zi), mean * kappa, (1 - mean) * kappa)
+        m = rng.integers(lo, hi + 1, size=n)
+        a_trial = np.repeat(np.arange(n), m)
+        y = rng.random(len(a_trial)) < pi[a_trial]
+        arms.append((sep * y + heap * zi[a_trial] + rng.standard_normal(len(a_trial)), y, a_trial))
+    return arms[0], arms[1]
+
+
+def ap_diff_intervals(ref, pol, counts) -> dict[str, tuple[float, float] | None]:
+    """Every method's interval of AP(pol) - AP(ref) over paired trials from bootstrap ``counts``."""
+    from benchbin.report.bootstrap import paired_difference_interval
+
+    n = counts.shape[1]
+    out: dict[str, tuple[float, float] | None] = dict.fromkeys(AP_DIFF_METHODS)
+    ta, tr = average_precision(pol[0], pol[1]), average_precision(ref[0], ref[1])
+    if ta is None or tr is None:
+        return out
+    cells = [types.SimpleNamespace(q=q, y=y, a_trial=a) for q, y, a in (pol, ref)]
+    out["report"] = paired_difference_interval(METRIC["ap"], cells[0], cells[1], counts)
+
+    def stat(w):
+        return unit_weighted_ap(*pol, w) - unit_weighted_ap(*ref, w)
+
+    star = stat(counts)
+    fin = star[np.isfinite(star)]
+    if 2 * len(fin) >= len(star):
+        out["percentile"] = tuple(np.quantile(fin, [(1 - LEVEL) / 2, (1 + LEVEL) / 2]))
+    se = float(replicate_jackknife_se(stat, np.ones((1, n)))[0])
+    se_star = replicate_jackknife_se(stat, counts)
+    out["student_jack"] = studentized_interval(ta - tr, se, star, se_star, n, (-1.0, 1.0), t_floor=False)
+    return out
+
+
+def ap_diff_coverage_cell(n, p, args, rng):
+    """Coverage of every AP-difference method in one cell: (covered counts, mean widths, the
+    population difference, the mean sample difference)."""
+    sep, heap = args.ap_separation, args.ap_heap
+    truth = population_ap(p + args.delta, args.kappa, sep, heap) - population_ap(p, args.kappa, sep, heap)
+    covered = dict.fromkeys(AP_DIFF_METHODS, 0)
+    width = dict.fromkeys(AP_DIFF_METHODS, 0.0)
+    est = []
+    for _ in range(args.replications):
+        ref, pol = draw_scored_pair(rng, n, p, args.delta, args.kappa, args.rho, *args.attempts, sep, heap)
+        counts = resample_counts(rng, n, args.resamples)
+        got = ap_diff_intervals(ref, pol, counts)
+        ta, tr = average_precision(pol[0], pol[1]), average_precision(ref[0], ref[1])
+        if ta is not None and tr is not None:
+            est.append(ta - tr)
         for meth, ci in got.items():
             if ci is not None:
                 covered[meth] += int(ci[0] <= truth + 1e-12 and truth - 1e-12 <= ci[1])

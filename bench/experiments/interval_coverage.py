@@ -48,7 +48,7 @@ import time
 import numpy as np
 from scipy import stats
 
-from bench.experiments.ap_coverage import AP_METHODS, ap_coverage_cell
+from bench.experiments.ap_coverage import AP_DIFF_METHODS, AP_METHODS, ap_coverage_cell, ap_diff_coverage_cell
 from bench.figures import Figures, add_json_argument
 from benchbin.report.bootstrap import terms_interval
 
@@ -224,7 +224,9 @@ def main(argv=None) -> int:
     ap.add_argument("--rho", type=float, default=0.7, help="copula correlation of the two policies' rates")
     ap.add_argument("--delta", type=float, default=0.1, help="policy - reference rate")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--kinds", nargs="+", choices=("rate", "diff", "ap"), default=["rate", "diff"], help="cells to run")
+    ap.add_argument(
+        "--kinds", nargs="+", choices=("rate", "diff", "ap", "apdiff"), default=["rate", "diff"], help="cells to run"
+    )
     ap.add_argument("--ap-separation", type=float, default=1.0, help="AP cells: q's shift for a success")
     ap.add_argument("--ap-heap", type=float, default=0.5, help="AP cells: q's weight of the heap's normal score")
     add_json_argument(ap)
@@ -233,7 +235,7 @@ def main(argv=None) -> int:
         t0, c0 = time.perf_counter(), time.process_time()
         header = f"{'kind':5} {'p':>4} {'T':>3} " + " ".join(f"{m:>13}" for m in METHODS)
         fig["design"] = {k: getattr(args, k) for k in ("attempts", "kappa", "rho", "delta", "resamples", "seed")}
-        if "ap" in args.kinds:
+        if {"ap", "apdiff"} & set(args.kinds):
             fig["design"].update(ap_separation=args.ap_separation, ap_heap=args.ap_heap)
         print(
             f"coverage of 95 % intervals, {args.replications} replications a cell (binomial se "
@@ -254,25 +256,31 @@ def main(argv=None) -> int:
                     print(f"{kind:5} {p:4.1f} {n:3d} " + " ".join(f"{row[m]:13.3f}" for m in METHODS), flush=True)
         if "ap" in args.kinds:
             _ap_cells(args, fig)
+        if "apdiff" in args.kinds:
+            _ap_cells(args, fig, diff=True)
         fig["wall_s"] = time.perf_counter() - t0
         fig["cpu_s"] = time.process_time() - c0
         print(f"wall {fig['wall_s']:.0f} s, cpu {fig['cpu_s']:.0f} s")
     return 0
 
 
-def _ap_cells(args, fig) -> None:
-    """The AP cells: coverage of each AP method, with the population AP and the mean sample AP."""
-    print(f"{'kind':5} {'p':>4} {'T':>3} {'AP':>6} {'mean':>6} " + " ".join(f"{m:>9}" for m in AP_METHODS))
+def _ap_cells(args, fig, diff: bool = False) -> None:
+    """The AP cells (``diff``: the paired AP difference, policy at p + delta minus reference at p):
+    coverage of each method, with the population value and the mean sample value."""
+    methods, kind, cell = (
+        (AP_DIFF_METHODS, "apdiff", ap_diff_coverage_cell) if diff else (AP_METHODS, "ap", ap_coverage_cell)
+    )
+    print(f"{'kind':6} {'p':>4} {'T':>3} {'AP':>6} {'mean':>6} " + " ".join(f"{m:>9}" for m in methods))
     for p in args.rates:
         for n in args.trials:
-            rng = np.random.default_rng([args.seed, int(1000 * p), n, 2])
-            cov, wid, truth, mean = ap_coverage_cell(n, p, args, rng)
-            row = {"kind": "ap", "p": p, "trials": n, "replications": args.replications, "ap": truth, "mean_ap": mean}
-            row.update({m: cov[m] / args.replications for m in AP_METHODS})
-            row.update({f"{m}_width": wid[m] for m in AP_METHODS})
+            rng = np.random.default_rng([args.seed, int(1000 * p), n, 3 if diff else 2])
+            cov, wid, truth, mean = cell(n, p, args, rng)
+            row = {"kind": kind, "p": p, "trials": n, "replications": args.replications, "ap": truth, "mean_ap": mean}
+            row.update({m: cov[m] / args.replications for m in methods})
+            row.update({f"{m}_width": wid[m] for m in methods})
             fig.append("rows", row)
-            cells = " ".join(f"{row[m]:9.3f}" for m in AP_METHODS)
-            print(f"{'ap':5} {p:4.1f} {n:3d} {truth:6.3f} {mean:6.3f} {cells}", flush=True)
+            cells = " ".join(f"{row[m]:9.3f}" for m in methods)
+            print(f"{kind:6} {p:4.1f} {n:3d} {truth:6.3f} {mean:6.3f} {cells}", flush=True)
 
 
 if __name__ == "__main__":

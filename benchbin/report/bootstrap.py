@@ -5,11 +5,12 @@ trial was drawn (integer draws counted with one ``bincount``), so every ratio me
 replicate is two matrix-vector products and AP is a weighted step-function area computed for all
 replicates at once (attempts weighted by their trial's count; sorted once; two matrix products).
 
-A ratio metric's interval, and a paired difference of two, is the studentized (bootstrap-t)
-interval of ``stats.studentized_interval``: each replicate's standard error is the delta-method
-(linearised) one of the ratio estimator on its resampled trials; a difference's t quantiles are
-never narrower than t(n - 1)'s. AP keeps the percentile interval (it has no such standard error).
-Their coverage at 5-60 trials: docs/findings/statistics.md (bench/experiments/interval_coverage.py).
+Every metric's interval, and a paired difference's, is the studentized (bootstrap-t) interval of
+``stats.studentized_interval``. Each replicate's standard error is, for a ratio metric, the
+delta-method (linearised) one of the ratio estimator on its resampled trials; for AP, which has
+none in closed form, the leave-one-trial-out jackknife's on that replicate (``replicate_jackknife_se``).
+A difference's t quantiles are never narrower than t(n - 1)'s. Their coverage at 5-60 trials:
+docs/findings/statistics.md (bench/experiments/interval_coverage.py).
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import numpy as np
 
 from .cells import Cell
 from .metric_registry import RATIO, REGISTRY, Metric
-from .stats import percentile_interval, studentized_interval
+from .stats import studentized_interval
 
 BLOCK_ELEMENTS = 4_000_000  # replicates x thresholds held at once by the AP replicates
 
@@ -54,14 +55,14 @@ def unit_weighted_ap(scores: np.ndarray, labels: np.ndarray, unit: np.ndarray, u
     np.add.at(seen, (unit[keep], k[keep]), 1.0)
     hits = np.zeros((n_units, g))
     np.add.at(hits, (unit[y], k[y]), 1.0)
-    seen, hits = np.cumsum(seen, axis=1), np.cumsum(hits, axis=1)
+    seen, cum_hits = np.cumsum(seen, axis=1), np.cumsum(hits, axis=1)
     step = max(1, BLOCK_ELEMENTS // g)
     out = []
     for i in range(0, len(u), step):
         blk = u[i : i + step]
-        tp, n = blk @ hits, blk @ seen
+        tp, n = blk @ cum_hits, blk @ seen
         total = tp[:, -1:]
-        gain = np.diff(tp, axis=1, prepend=0.0)
+        gain = blk @ hits  # the recall step at each threshold: tp's increments, without a diff
         precision = np.divide(tp, n, out=np.zeros_like(tp), where=n > 0)
         ap = np.divide(
             np.sum(gain * precision, axis=1), total[:, 0], out=np.full(len(blk), np.nan), where=total[:, 0] > 0
@@ -78,6 +79,48 @@ def weighted_average_precision(scores: np.ndarray, labels: np.ndarray, weights: 
 def ap_replicates(q: np.ndarray, y: np.ndarray, a_trial: np.ndarray, counts: np.ndarray) -> np.ndarray:
     """AP of each bootstrap replicate: attempts weighted by their trial's count in ``counts`` (B, T)."""
     return unit_weighted_ap(q, y, a_trial, counts)
+
+
+JACKKNIFE_ROWS = 200_000  # leave-one-out rows (replicates x drawn trials) held at once
+
+
+def replicate_jackknife_se(stat, counts: np.ndarray) -> np.ndarray:
+    """The leave-one-draw-out jackknife standard error of ``stat`` in every row of ``counts`` (B, T):
+    ``stat`` maps a weights matrix (R, T) of trials to R values. A row with counts c_j leaves out one
+    draw of each drawn trial j (c_j identical leave-outs), se^2 = (T - 1) / T sum_j c_j (v_j - v)^2,
+    v = sum_j c_j v_j / T; undefined (NaN) leave-outs are left out of the sum and of v's weights.
+    With ``counts`` a row of ones it is the ordinary leave-one-trial-out jackknife of the sample."""
+    counts = np.atleast_2d(np.asarray(counts, dtype=float))
+    b, n = counts.shape
+    out = np.full(b, np.nan)
+    per = max(1, JACKKNIFE_ROWS // n)
+    for i in range(0, b, per):
+        blk = counts[i : i + per]
+        rep, unit = np.nonzero(blk > 0)
+        rows = blk[rep].copy()
+        rows[np.arange(len(rep)), unit] -= 1.0
+        v = np.asarray(stat(rows), dtype=float)
+        w = np.where(np.isfinite(v), blk[rep, unit], 0.0)
+        v = np.where(np.isfinite(v), v, 0.0)
+        wsum = np.bincount(rep, w, minlength=len(blk))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            mean = np.bincount(rep, w * v, minlength=len(blk)) / wsum
+            ss = np.bincount(rep, w * (v - mean[rep]) ** 2, minlength=len(blk))
+            out[i : i + len(blk)] = np.where(wsum > 1, np.sqrt((n - 1) / n * ss * n / wsum), np.nan)
+    return out
+
+
+def ap_interval(stat, n: int, counts: np.ndarray, t_floor: bool) -> tuple[float, float] | None:
+    """The 95 % studentized cluster-bootstrap interval of an AP statistic (an AP, or a paired
+    difference of two): ``stat`` maps trial weights (R, n) to R values; the sample's and every
+    replicate's standard error are leave-one-trial-out jackknife ones (``replicate_jackknife_se``).
+    Clipped to [0, 1] for an AP (``t_floor`` False), [-1, 1] for a difference."""
+    ones = np.ones((1, n))
+    value = float(stat(ones)[0])
+    se = float(replicate_jackknife_se(stat, ones)[0])
+    star, se_star = stat(counts), replicate_jackknife_se(stat, counts)
+    bounds = (-1.0, 1.0) if t_floor else (0.0, 1.0)
+    return studentized_interval(value, se, star, se_star, n, bounds, t_floor=t_floor)
 
 
 def ratio_replicates(num: np.ndarray, den: np.ndarray, counts: np.ndarray) -> np.ndarray:
@@ -139,20 +182,25 @@ def ratio_interval(num: np.ndarray, den: np.ndarray, counts: np.ndarray) -> tupl
 
 
 def metric_interval(metric: Metric, cell: Cell, counts: np.ndarray) -> tuple[float, float] | None:
-    """The report's 95 % interval of a metric of a cell: studentized for ratios, percentile for AP."""
+    """The report's 95 % interval of a metric of a cell: studentized, by the delta method's standard
+    errors for ratios and the jackknife's for AP (``ap_interval``)."""
     if metric.kind == RATIO:
         return ratio_interval(*metric.parts(cell), counts)
-    return percentile_interval(ap_replicates(cell.q, cell.y, cell.a_trial, counts))
+    return ap_interval(lambda w: ap_replicates(cell.q, cell.y, cell.a_trial, w), counts.shape[1], counts, t_floor=False)
 
 
 def paired_difference_interval(metric: Metric, a: Cell, r: Cell, counts: np.ndarray) -> tuple[float, float] | None:
     """The 95 % interval of metric(a) - metric(r) over paired trials (``a``'s trial i met the heap of
-    ``r``'s trial i; ``counts`` resample the pairs): studentized with the t(n - 1) floor for ratios,
-    percentile for AP. ``compare.compare_cells`` is to call it in place of the percentile interval of
-    the replicates' differences."""
+    ``r``'s trial i; ``counts`` resample the pairs, both arms with the same draw): studentized with the
+    t(n - 1) floor, the delta method's standard errors for ratios, the jackknife's (one pair left out
+    of both arms) for AP."""
     if metric.kind == RATIO:
         return terms_interval([(1.0, *metric.parts(a)), (-1.0, *metric.parts(r))], counts, t_floor=True)
-    return percentile_interval(metric_replicates(metric, a, counts) - metric_replicates(metric, r, counts))
+
+    def stat(w: np.ndarray) -> np.ndarray:
+        return metric_replicates(metric, a, w) - metric_replicates(metric, r, w)
+
+    return ap_interval(stat, counts.shape[1], counts, t_floor=True)
 
 
 def point_values(cell: Cell) -> dict[str, float | None]:

@@ -13,7 +13,7 @@ import pytest
 from benchbin.report.bootstrap import cell_intervals, point_values, ratio_replicates, resample_counts
 from benchbin.report.cells import RATIO_METRICS, Cell
 from benchbin.report.metrics import average_precision
-from benchbin.report.stats import percentile_interval, studentized_interval
+from benchbin.report.stats import studentized_interval
 
 CYCLE = 7.0
 
@@ -101,15 +101,74 @@ def test_replicates_equal_the_brute_force_bootstrap_with_the_same_draws():
     assert np.abs(mean_of_ratios - want["success_rate"]).max() > 0.05
 
 
+def ap_of_draw(cell: Cell, idx) -> float:
+    """AP of the attempts of the drawn trials ``idx`` (a trial drawn twice counts twice)."""
+    scored = np.concatenate([np.flatnonzero(cell.a_trial == t) for t in idx])
+    ap = average_precision(cell.q[scored], cell.y[scored])
+    return np.nan if ap is None else ap
+
+
+def loop_jackknife_se(stat, idx) -> float:
+    """The jackknife standard error of ``stat`` over the draw ``idx``, each drawn trial left out in
+    turn (a trial drawn twice, once each time), in a loop: sqrt((n - 1) / n sum (v_(i) - mean)^2), the
+    undefined (NaN) leave-outs left out and the sum scaled by n over those kept."""
+    idx = list(idx)
+    n = len(idx)
+    loo = np.array([stat(idx[:i] + idx[i + 1 :]) for i in range(n)])
+    loo = loo[np.isfinite(loo)]
+    return float(np.sqrt((n - 1) / n * np.sum((loo - loo.mean()) ** 2) * n / len(loo)))
+
+
+def jackknife_se_of_draw(cell: Cell, idx) -> float:
+    return loop_jackknife_se(lambda d: ap_of_draw(cell, d), idx)
+
+
+def ap_studentized_reference(cell: Cell, draws: np.ndarray):
+    """The report's AP interval (bootstrap-t, each replicate's standard error its own jackknife's),
+    every AP recomputed from the resampled attempts in loops."""
+    trials = list(range(cell.n_trials))
+    theta, se = ap_of_draw(cell, trials), jackknife_se_of_draw(cell, trials)
+    star = np.array([ap_of_draw(cell, row) for row in draws])
+    se_star = np.array([jackknife_se_of_draw(cell, row) for row in draws])
+    return studentized_interval(theta, se, star, se_star, cell.n_trials, (0.0, 1.0))
+
+
+def test_the_paired_ap_difference_interval_is_the_brute_force_one():
+    """AP(a) - AP(r) over pairs resampled together: the bootstrap-t of the difference, each
+    replicate's standard error the jackknife's with one pair left out of both arms, t* no narrower
+    than t(n - 1)'s, clipped to [-1, 1]; every AP recomputed from the drawn attempts in loops."""
+    from scipy import stats
+
+    from benchbin.report.bootstrap import paired_difference_interval
+    from benchbin.report.metric_registry import METRIC
+
+    a, r = unequal_cell(0), unequal_cell(0)
+    r.q[:] = np.random.default_rng(5).random(len(r.q))  # the same heaps, the reference ranks worse
+    n, b = a.n_trials, 300
+    counts = resample_counts(np.random.default_rng(11), n, b)
+    draws = [list(np.repeat(np.arange(n), row.astype(int))) for row in counts]
+
+    def diff(idx):
+        return ap_of_draw(a, idx) - ap_of_draw(r, idx)
+
+    theta, s0 = diff(list(range(n))), loop_jackknife_se(diff, list(range(n)))
+    t = np.sort([(diff(d) - theta) / loop_jackknife_se(diff, d) for d in draws])
+    assert np.isfinite(t).all()
+    tq = stats.t.ppf(0.975, n - 1)
+    lo_t, hi_t = t[int(np.ceil(0.025 * b)) - 1], t[int(np.ceil(0.975 * b)) - 1]
+    want = (max(-1.0, theta - max(hi_t, tq) * s0), min(1.0, theta - min(lo_t, -tq) * s0))
+    assert paired_difference_interval(METRIC["ap"], a, r, counts) == pytest.approx(want, rel=1e-9)
+
+
 def test_cell_intervals_are_the_brute_force_intervals():
-    """Ratios: the studentized interval of the brute-force replicates; AP: their percentiles."""
+    """Ratios: the studentized interval of the brute-force replicates (delta-method standard errors);
+    AP: the same with each replicate's jackknife standard error."""
     c = unequal_cell(1)
     b = 400
     draws = np.random.default_rng(9).integers(0, c.n_trials, size=(b, c.n_trials))
-    want = brute_force(c, draws)
     got = cell_intervals(c, b, np.random.default_rng(9))
     for m in (*RATIO_METRICS, "ap"):
-        lo, hi = percentile_interval(want[m]) if m == "ap" else studentized_reference(c, m, draws)
+        lo, hi = ap_studentized_reference(c, draws) if m == "ap" else studentized_reference(c, m, draws)
         assert got[m] == pytest.approx((lo, hi), rel=1e-9), m
         assert lo < point_values(c)[m] < hi, m
 

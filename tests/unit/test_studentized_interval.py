@@ -106,7 +106,7 @@ def test_vectorised_values_and_standard_errors_equal_the_loop():
         assert (v, s) == pytest.approx((bv, bs), rel=1e-10)
 
 
-def test_cell_intervals_use_the_studentized_interval_for_ratios_and_percentiles_for_ap():
+def test_cell_intervals_use_the_studentized_interval_for_ratios_and_the_jackknife_one_for_ap():
     rng = np.random.default_rng(8)
     t = 12
     executed = rng.integers(3, 15, t).astype(float)
@@ -123,9 +123,12 @@ def test_cell_intervals_use_the_studentized_interval_for_ratios_and_percentiles_
         top = {"success_rate": 1, "percent_cleared": 100, "pph": math.inf}[name]
         want = brute_interval([(1.0, *METRIC[name].parts(c))], draws_of(counts), (0, top), floor=False)
         assert got[name] == pytest.approx(want, rel=1e-10), name
-    from benchbin.report.bootstrap import ap_replicates
+    from benchbin.report.bootstrap import ap_interval, ap_replicates
 
-    assert got["ap"] == pytest.approx(percentile_interval(ap_replicates(c.q, c.y, c.a_trial, counts)), rel=1e-12)
+    want = ap_interval(lambda w: ap_replicates(c.q, c.y, c.a_trial, w), t, counts, t_floor=False)
+    assert got["ap"] == pytest.approx(want, rel=1e-12)
+    # the studentized interval, not the percentile one (test_bootstrap_reference checks it by loops)
+    assert got["ap"] != pytest.approx(percentile_interval(ap_replicates(c.q, c.y, c.a_trial, counts)), abs=1e-3)
 
 
 def test_the_t_floor_widens_short_bootstrap_quantiles_and_bounds_clip():
