@@ -2,9 +2,9 @@
 
 Trial runs line up by condition and policy (a policy label that appears in several runs is shown
 as ``label (run)``); classification runs give Table 1. Every metric gets its 95 % cluster-bootstrap
-interval (studentized for the ratio metrics, percentile for AP: bootstrap.py); every policy is
-compared with the reference on the heaps both met; Holm's correction runs over every comparison
-of the report. The same runs and options give byte-identical files.
+interval (studentized: delta-method standard errors for the ratio metrics, jackknife ones for AP:
+bootstrap.py); every policy is compared with the reference on the heaps both met; Holm's correction
+runs over every comparison of the report. The same runs and options give byte-identical files.
 """
 
 from __future__ import annotations

@@ -25,7 +25,8 @@ from .average_precision import ap_undefined_reason, average_precision
 RATIO = "ratio"  # sum over trials of a numerator / sum of a denominator (attempts on a heap are not independent)
 RANKING = "ranking"  # average precision of q against the outcomes of the scored executed attempts
 CLUSTER_BOOTSTRAP = "cluster bootstrap over trials (studentized)"  # bootstrap.ratio_interval
-CLUSTER_PERCENTILE = "cluster bootstrap over trials (percentile)"  # AP: no standard error to studentize by
+# AP: bootstrap.ap_interval
+CLUSTER_JACKKNIFE = "cluster bootstrap over trials (studentized, jackknife standard errors)"
 
 
 @dataclass(frozen=True)
@@ -124,7 +125,7 @@ AP = Metric(
     higher_is_better=True,
     scale=100,
     decimals=1,
-    interval=CLUSTER_PERCENTILE + ", attempts weighted by their trial's draws",
+    interval=CLUSTER_JACKKNIFE + ", attempts weighted by their trial's draws",
     undefined_key="ap_reason",
 )
 PERCENT_CLEARED = Metric(

@@ -81,10 +81,10 @@ class RunsSection(Section):
             "Success % and AP are over executed grasps (calls that returned no grasp are counted apart); PPH = "
             f"successes per hour at {', '.join(str(c) for c in cycle)} s of robot motion per attempt plus the measured "
             "planning time. Brackets: 95 % intervals from a cluster bootstrap over trials (attempts on one heap are "
-            f"not independent; {opt.bootstrap} resamples, seed {opt.seed}): studentized (bootstrap-t) for the rates "
-            "and PPH, for their paired differences with quantiles no narrower than t with pairs - 1 degrees of "
-            "freedom, percentile for AP (short: it covered 0.83-0.94 at 10-60 trials in simulation, "
-            "docs/findings/statistics.md); the details table gives the Wilson interval of the success rate for "
+            f"not independent; {opt.bootstrap} resamples, seed {opt.seed}): studentized (bootstrap-t), by delta-method "
+            "standard errors for the rates and PPH and by jackknife ones for AP, for paired differences with "
+            "quantiles no narrower than t with pairs - 1 degrees of freedom (coverage: docs/findings/statistics.md); "
+            "the details table gives the Wilson interval of the success rate for "
             "reference, which treats attempts as independent.",
             "",
         ]
@@ -110,8 +110,8 @@ def _small_n_notes(ctx: ReportContext) -> list[str]:
     return [
         f"> Fewer than {MIN_TRIALS} trials: {', '.join(rows + pairs)}. Their intervals are shown but n is too small "
         f"for them: coverage is checked from {MIN_TRIALS} trials up (below that the percentile bootstrap covered "
-        "0.80-0.85 and these intervals 0.93-0.97 in simulation, but nothing is promised); with 2-4 trials an "
-        "interval is often the whole range of the metric, or absent.",
+        "0.80-0.85 and these intervals of rates and differences 0.93-0.97 in simulation, but nothing is "
+        "promised); with 2-4 trials an interval is often the whole range of the metric, or absent.",
         "",
     ]
 
