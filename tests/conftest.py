@@ -10,11 +10,27 @@ from builders import REPO_ROOT
 ROOT = REPO_ROOT  # the name test modules import from here
 
 
+MAX_WORKERS = 8  # pytest-xdist's `-n auto` (pyproject addopts): one worker a core, at most this many
+
+
+def pytest_xdist_auto_num_workers(config):
+    """``-n auto``: a worker for each core this process may run on, at most MAX_WORKERS (each worker
+    holds its own imports, about 1 GB with torch and the engines)."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, min(cores, MAX_WORKERS))
+
+
 @pytest.fixture(scope="session", autouse=True)
 def _cache_dir(tmp_path_factory):
-    """A private cache (convex decompositions, grasp databases) for the whole test session."""
+    """A private cache (convex decompositions, grasp databases, object-set verdicts) for the whole
+    test session, one for all xdist workers (the cache's writes are atomic, a racing writer's copy
+    wins), so a 900-object split is validated and a mesh decomposed once per session, not per worker."""
     old = os.environ.get("BENCHBIN_CACHE")
-    os.environ["BENCHBIN_CACHE"] = str(tmp_path_factory.mktemp("cache"))
+    base = tmp_path_factory.getbasetemp()
+    shared = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
+    cache = shared / "benchbin-cache"
+    cache.mkdir(parents=True, exist_ok=True)
+    os.environ["BENCHBIN_CACHE"] = str(cache)
     yield
     if old is None:
         os.environ.pop("BENCHBIN_CACHE", None)

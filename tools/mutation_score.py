@@ -178,7 +178,7 @@ def write_config(scratch: Path, module: str, tests: list[str], extra_deselect: l
     cfg["mutmut"] = {
         "source_paths": "benchbin",
         "only_mutate": module,
-        "pytest_add_cli_args": "\n" + "\n".join(["-p", "no:cacheprovider", *deselect]),
+        "pytest_add_cli_args": "\n" + "\n".join(["-p", "no:cacheprovider", "-n", "0", *deselect]),
         "pytest_add_cli_args_test_selection": "\n" + "\n".join(tests),
     }
     if module in FORKSERVER:
