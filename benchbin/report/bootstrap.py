@@ -215,12 +215,34 @@ def metric_replicates(metric: Metric, cell: Cell, counts: np.ndarray) -> np.ndar
     return ap_replicates(cell.q, cell.y, cell.a_trial, counts)
 
 
+def contributing_trials(metric: Metric, cell: Cell) -> np.ndarray:
+    """Indices of the trials that add to the metric: a ratio's with a denominator above 0 (a trial
+    that executed nothing has no success rate), AP's with a scored attempt. The others change
+    neither the estimate nor any replicate's value, only how many trials a replicate draws that do."""
+    if metric.kind == RATIO:
+        return np.flatnonzero(np.asarray(metric.parts(cell)[1], dtype=float) > 0)
+    return np.unique(np.asarray(cell.a_trial, dtype=int))
+
+
 def cell_intervals(cell: Cell, b: int, rng: np.random.Generator) -> dict[str, tuple[float, float] | None]:
-    """95 % intervals of every metric by the cluster bootstrap over the cell's trials (``metric_interval``);
-    None where the metric is undefined or the cell has fewer than 2 trials (one heap says nothing
-    about the spread between heaps)."""
+    """95 % intervals of every metric by the cluster bootstrap over the cell's trials (``metric_interval``),
+    over the trials that add to it (``contributing_trials``: resampling the others too would make
+    the number of heaps behind a replicate random, and a resample of mostly empty trials has no
+    spread, so the interval ran to the metric's whole range); None where the metric is undefined
+    or fewer than 2 trials add to it (one heap says nothing about the spread between heaps).
+    Where every trial adds, every metric uses the same resamples; the others get their own draws
+    after those."""
     point = point_values(cell)
     if cell.n_trials < 2:
         return {m: None for m in point}
     counts = resample_counts(rng, cell.n_trials, b)
-    return {m.name: metric_interval(m, cell, counts) if point[m.name] is not None else None for m in REGISTRY}
+    out: dict[str, tuple[float, float] | None] = {}
+    for m in REGISTRY:
+        keep = contributing_trials(m, cell)
+        if point[m.name] is None or len(keep) < 2:
+            out[m.name] = None
+        elif len(keep) == cell.n_trials:
+            out[m.name] = metric_interval(m, cell, counts)
+        else:
+            out[m.name] = metric_interval(m, cell.subset(keep), resample_counts(rng, len(keep), b))
+    return out

@@ -186,6 +186,7 @@ def build_report(paths: list[str | Path], options: ReportOptions | None = None) 
                     "run": names[i],
                     "label": labels[(i, row["policy"])],
                     **row,
+                    "trials_with_attempts": 0 if cell is None else int((cell.executed > 0).sum()),
                     **{m.ci_key: None if cis[m.name] is None else list(cis[m.name]) for m in REGISTRY},
                     **{m.wilson_key: _wilson(row, *m.wilson) for m in REGISTRY if m.wilson},
                     "paper": paper,

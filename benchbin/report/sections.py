@@ -98,6 +98,12 @@ def _small_n_notes(ctx: ReportContext) -> list[str]:
     """A note naming the rows and comparisons with 2 to MIN_TRIALS - 1 trials (pairs): their intervals'
     coverage was simulated from MIN_TRIALS up only (docs/findings/statistics.md)."""
     rows = [f"{r['condition']} / {r['policy']} ({r['trials']})" for r in ctx.rows if 2 <= r["trials"] < MIN_TRIALS]
+    rows += [  # the success rate's and AP's intervals are over the trials that executed a grasp
+        f"{r['condition']} / {r['policy']} (success rate and AP: {r['trials_with_attempts']} of {r['trials']} "
+        "trials executed a grasp)"
+        for r in ctx.rows
+        if r["trials"] >= MIN_TRIALS and 2 <= r.get("trials_with_attempts", r["trials"]) < MIN_TRIALS
+    ]
     pairs = sorted(
         {
             f"{c['condition']} / {c['policy']} vs {c['reference']} ({c['n_pairs']} pairs)"

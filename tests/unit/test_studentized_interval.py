@@ -201,3 +201,24 @@ def test_the_report_notes_rows_and_comparisons_below_ten_trials():
     assert note[0].startswith("> Fewer than 10 trials: heap5 / a (4), heap5 / b vs a (4 pairs). ")
     assert "heap5 / b (10)" not in note[0] and "heap9" not in note[0] and note[1] == ""
     assert _small_n_notes(SimpleNamespace(rows=rows[1:], comparisons=[])) == []
+
+
+def test_trials_that_executed_nothing_are_left_out_of_the_rates_resamples():
+    """A cell of 24 trials of which 6 executed grasps: the success rate's interval is the one over
+    those 6 (its own draws, after the shared ones). Over all 24, a replicate drawing mostly empty
+    trials has no spread, and the interval was (0.068, 1.0); % cleared (every trial has objects)
+    keeps the shared draws of all 24."""
+    executed = np.array([0.0] * 18 + [6, 9, 4, 12, 7, 5])
+    successes = np.array([0.0] * 18 + [3, 8, 1, 9, 2, 4])
+    c = small_cell(successes, executed, seed=3)
+    got = cell_intervals(c, 999, np.random.default_rng(12))
+    rng = np.random.default_rng(12)
+    shared = resample_counts(rng, 24, 999)
+    own = resample_counts(rng, 6, 999)
+    keep = np.flatnonzero(executed > 0)
+    assert got["success_rate"] == pytest.approx(ratio_interval(successes[keep], executed[keep], own), rel=1e-12)
+    assert got["percent_cleared"] == pytest.approx(
+        ratio_interval(*METRIC["percent_cleared"].parts(c), shared), rel=1e-12
+    )
+    lo, hi = got["success_rate"]
+    assert 0.2 < lo < successes.sum() / executed.sum() < hi < 0.95
