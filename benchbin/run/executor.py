@@ -1,7 +1,9 @@
 """Executors: run trial jobs in this process (1 worker), in a pool of local worker processes, or on
 Ray actors (this machine, or a cluster when ``RAY_ADDRESS`` is set).
 
-Each worker keeps one TrialContext (backend, policies, object sets) for all the jobs it gets.
+Each worker keeps one TrialContext (backend, policies, object sets) for all the jobs it gets,
+except where a heap may hold a soft body (``isolation.soft_heaps``): then every job gets a worker
+process of its own (a local pool worker, or a Ray actor, started for it), even with one worker.
 Results stream back in completion order (or, with ``ordered=True``, in job order, which datasets
 use so that shards are the same whatever the executor); the caller writes them as they come.
 A job is a ``task(ctx, job)`` call: by default one trial (``trial_task``); dataset generation
@@ -17,6 +19,7 @@ from typing import Iterator
 
 from .. import registry
 from ..errors import InputError
+from .isolation import soft_heaps
 from .jobs import TrialJob
 from .trial import TrialContext, run_trial
 
@@ -56,14 +59,15 @@ _FORKSERVER_PRELOAD = (
 )
 
 
-def start_method() -> str:
+def start_method(clean: bool = False) -> str:
     """How the local pool starts its workers: fork (fast: the parent's imports are inherited) unless
-    this process has used Embree, whose TBB thread pool does not survive a fork (benchbin/embree.py);
-    then a forkserver (or spawn), which starts workers from a fresh process."""
+    this process has used Embree, whose TBB thread pool does not survive a fork (benchbin/embree.py),
+    or ``clean`` asks for workers that inherit no engine state (a soft heap: ``isolation``); then a
+    forkserver (or spawn), which starts workers from a fresh process."""
     from .. import embree
 
     methods = mp.get_all_start_methods()
-    if "fork" in methods and not embree.used():
+    if "fork" in methods and not embree.used() and not clean:
         return "fork"
     return "forkserver" if "forkserver" in methods else "spawn"
 
@@ -87,12 +91,13 @@ def _work(job):
 def run_jobs(
     protocol, base_dir: Path, jobs: list, workers: int, executor: str = "local", task=trial_task, ordered: bool = False
 ) -> Iterator:
-    if executor == "ray":
-        yield from _ray_jobs(protocol, base_dir, jobs, workers, task, ordered)
-        return
-    if executor != "local":
+    if executor not in ("local", "ray"):
         raise InputError(f"unknown executor {executor!r} (local or ray)")
-    if workers <= 1 or len(jobs) <= 1:
+    fresh = bool(jobs) and soft_heaps(protocol, base_dir)  # a worker process per trial
+    if executor == "ray":
+        yield from _ray_jobs(protocol, base_dir, jobs, workers, task, ordered, fresh)
+        return
+    if (workers <= 1 or len(jobs) <= 1) and not fresh:
         ctx = TrialContext(protocol, base_dir)
         try:
             for job in jobs:
@@ -100,12 +105,17 @@ def run_jobs(
         finally:
             ctx.close()
         return
-    method = start_method()
+    method = start_method(clean=fresh)
     snapshot = registry.runtime_snapshot(portable=True) if method != "fork" else None
     context = mp.get_context(method)
     if method == "forkserver":  # the server imports these once; its workers fork with them loaded
         context.set_forkserver_preload(list(_FORKSERVER_PRELOAD))
-    pool = context.Pool(min(workers, len(jobs)), initializer=_init, initargs=(protocol, str(base_dir), task, snapshot))
+    pool = context.Pool(
+        max(1, min(workers, len(jobs))),
+        initializer=_init,
+        initargs=(protocol, str(base_dir), task, snapshot),
+        maxtasksperchild=1 if fresh else None,
+    )
     try:
         mapper = pool.imap if ordered else pool.imap_unordered
         yield from mapper(_work, jobs, chunksize=1)
@@ -115,10 +125,11 @@ def run_jobs(
         pool.join()
 
 
-def _ray_jobs(protocol, base_dir: Path, jobs: list, workers: int, task, ordered: bool):
+def _ray_jobs(protocol, base_dir: Path, jobs: list, workers: int, task, ordered: bool, fresh: bool = False):
     """One Ray actor per worker, each with its own TrialContext; a new job goes to whichever actor
-    finishes first. Plugins must be installed (entry points) where the actors run. A job whose
-    actor dies is retried once on a fresh actor; if that dies too, the error propagates."""
+    finishes first (``fresh``: to a new actor in its place, the old one killed). Plugins must be
+    installed (entry points) where the actors run. A job whose actor dies is retried once on a
+    fresh actor; if that dies too, the error propagates."""
     try:
         import ray
     except ImportError:
@@ -169,6 +180,12 @@ def _ray_jobs(protocol, base_dir: Path, jobs: list, workers: int, task, ordered:
                 actors.append(actor)
                 pending[actor.run.remote(job)] = (actor, i, job)
                 continue
+            if fresh:  # the next job in a process of its own
+                actors.remove(actor)
+                ray.kill(actor)
+                actor = new_actor() if queue else None
+                if actor is not None:
+                    actors.append(actor)
             if queue:
                 j, nxt = queue.pop(0)
                 pending[actor.run.remote(nxt)] = (actor, j, nxt)
