@@ -125,21 +125,29 @@ def ap_coverage_cell(n, p, args, rng):
     """Coverage of every AP method in one cell: (covered counts, mean widths, the population AP, the
     mean sample AP)."""
     truth = population_ap(p, args.kappa, args.ap_separation, args.ap_heap)
-    covered = dict.fromkeys(AP_METHODS, 0)
-    width = dict.fromkeys(AP_METHODS, 0.0)
-    est = []
-    for _ in range(args.replications):
+
+    def one():
         q, y, a_trial = draw_scored(rng, n, p, args.kappa, *args.attempts, args.ap_separation, args.ap_heap)
         counts = resample_counts(rng, n, args.resamples)
-        got = ap_intervals(q, y, a_trial, counts)
-        theta = average_precision(q, y)
+        return ap_intervals(q, y, a_trial, counts), average_precision(q, y)
+
+    return _coverage(AP_METHODS, truth, args.replications, one)
+
+
+def _coverage(methods, truth, reps, one):
+    """(covered counts, mean widths, truth, mean estimate) of ``reps`` calls of ``one()``, each
+    giving (every method's interval or None, the sample estimate or None)."""
+    covered = dict.fromkeys(methods, 0)
+    width = dict.fromkeys(methods, 0.0)
+    est = []
+    for _ in range(reps):
+        got, theta = one()
         if theta is not None:
             est.append(theta)
         for meth, ci in got.items():
             if ci is not None:
                 covered[meth] += int(ci[0] <= truth + 1e-12 and truth - 1e-12 <= ci[1])
                 width[meth] += ci[1] - ci[0]
-    reps = args.replications
     return covered, {m: w / reps for m, w in width.items()}, truth, float(np.mean(est))
 
 
@@ -194,19 +202,11 @@ def ap_diff_coverage_cell(n, p, args, rng):
     population difference, the mean sample difference)."""
     sep, heap = args.ap_separation, args.ap_heap
     truth = population_ap(p + args.delta, args.kappa, sep, heap) - population_ap(p, args.kappa, sep, heap)
-    covered = dict.fromkeys(AP_DIFF_METHODS, 0)
-    width = dict.fromkeys(AP_DIFF_METHODS, 0.0)
-    est = []
-    for _ in range(args.replications):
+
+    def one():
         ref, pol = draw_scored_pair(rng, n, p, args.delta, args.kappa, args.rho, *args.attempts, sep, heap)
         counts = resample_counts(rng, n, args.resamples)
-        got = ap_diff_intervals(ref, pol, counts)
         ta, tr = average_precision(pol[0], pol[1]), average_precision(ref[0], ref[1])
-        if ta is not None and tr is not None:
-            est.append(ta - tr)
-        for meth, ci in got.items():
-            if ci is not None:
-                covered[meth] += int(ci[0] <= truth + 1e-12 and truth - 1e-12 <= ci[1])
-                width[meth] += ci[1] - ci[0]
-    reps = args.replications
-    return covered, {m: w / reps for m, w in width.items()}, truth, float(np.mean(est))
+        return ap_diff_intervals(ref, pol, counts), None if ta is None or tr is None else ta - tr
+
+    return _coverage(AP_DIFF_METHODS, truth, args.replications, one)
