@@ -6,10 +6,10 @@ supervisor, and how many policy pairs' 95 % intervals separate.
 
 Per run folder (``benchbin run protocols/object-sets.yaml --out RUN_DIR``, one object set and one
 judge each) and condition: each policy's metric with the report's interval (the studentized
-cluster bootstrap over trials, ``bootstrap.ratio_interval``); the spread, the ``--high`` policy's
-value minus the ``--low`` one's; and for every pair of policies the paired difference on the heaps
-they share with the report's paired interval (``bootstrap.paired_difference_interval``, pairs
-resampled): a pair *separates* when that interval excludes 0. Also how many pairs' two marginal
+cluster bootstrap over the trials that add to the metric, ``bootstrap.ratio_interval``); the
+spread, the ``--high`` policy's value minus the ``--low`` one's; and for every pair of policies the
+paired difference on the heaps they share with the report's paired interval
+(``bootstrap.paired_difference_interval``, pairs resampled): a pair *separates* when that interval excludes 0. Also how many pairs' two marginal
 intervals do not overlap (a stricter reading).
 """
 
@@ -21,7 +21,7 @@ import itertools
 import numpy as np
 
 from bench.figures import Figures, add_json_argument
-from benchbin.report.bootstrap import paired_difference_interval, ratio_interval, resample_counts
+from benchbin.report.bootstrap import contributing_trials, paired_difference_interval, ratio_interval, resample_counts
 from benchbin.report.cells import build_cells
 from benchbin.report.compare import pair_indices
 from benchbin.report.metric_registry import METRIC, paired_trial_values
@@ -42,7 +42,10 @@ def analyse(path: str, metric: str, low: str, high: str, b: int, seed: int) -> l
         for pol, c in here.items():
             num, den = m.parts(c)
             values[pol] = None if den.sum() == 0 else float(num.sum() / den.sum())
-            ci = ratio_interval(num, den, resample_counts(seeded_rng(seed, "disc", cond, pol), c.n_trials, b))
+            keep = contributing_trials(m, c)  # as the report: the trials with a denominator
+            rng = seeded_rng(seed, "disc", cond, pol)
+            part = m.parts(c.subset(keep))
+            ci = ratio_interval(*part, resample_counts(rng, len(keep), b)) if len(keep) >= 2 else None
             cis[pol] = None if ci is None else (float(ci[0]), float(ci[1]))
         pairs = []
         for a, r in itertools.combinations(here, 2):
