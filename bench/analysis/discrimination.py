@@ -1,16 +1,16 @@
 """How well an object set tells policies apart: the spread of success from ``random`` to the
 supervisor, and how many policy pairs' 95 % intervals separate.
 
-    python -m bench.analysis.discrimination RUN_DIR [RUN_DIR ...] [--metric success_rate]
-        [--low random] [--high supervisor] [--bootstrap 4000] [--json]
+python -m bench.analysis.discrimination RUN_DIR [RUN_DIR ...] [--metric success_rate] [--low random]
+[--high supervisor] [--bootstrap 4000] [--json]
 
 Per run folder (``benchbin run protocols/object-sets.yaml --out RUN_DIR``, one object set and one
-judge each) and condition: each policy's metric with the report's interval (the studentized
-cluster bootstrap over the trials that add to the metric, ``bootstrap.ratio_interval``); the
-spread, the ``--high`` policy's value minus the ``--low`` one's; and for every pair of policies the
-paired difference on the heaps they share with the report's paired interval
-(``bootstrap.paired_difference_interval``, pairs resampled): a pair *separates* when that interval excludes 0. Also how many pairs' two marginal
-intervals do not overlap (a stricter reading).
+judge each) and condition: each policy's metric with the report's interval (the studentized cluster
+bootstrap over the trials that add to the metric, ``bootstrap.ratio_interval``); the spread, the
+``--high`` policy's value minus the ``--low`` one's; and for every pair of policies the paired
+difference on the heaps they share with the report's paired interval
+(``bootstrap.paired_difference_interval``, pairs resampled): a pair *separates* when that interval
+excludes 0. Also how many pairs' two marginal intervals do not overlap (a stricter reading).
 """
 
 from __future__ import annotations
