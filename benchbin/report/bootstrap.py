@@ -81,7 +81,7 @@ def ap_replicates(q: np.ndarray, y: np.ndarray, a_trial: np.ndarray, counts: np.
     return unit_weighted_ap(q, y, a_trial, counts)
 
 
-JACKKNIFE_ROWS = 200_000  # leave-one-out rows (replicates x drawn trials) held at once
+JACKKNIFE_ELEMENTS = 8_000_000  # replicates x trials x trials: about 0.63 of it held as leave-out weights
 
 
 def replicate_jackknife_se(stat, counts: np.ndarray) -> np.ndarray:
@@ -93,7 +93,7 @@ def replicate_jackknife_se(stat, counts: np.ndarray) -> np.ndarray:
     counts = np.atleast_2d(np.asarray(counts, dtype=float))
     b, n = counts.shape
     out = np.full(b, np.nan)
-    per = max(1, JACKKNIFE_ROWS // n)
+    per = max(1, JACKKNIFE_ELEMENTS // (n * n))
     for i in range(0, b, per):
         blk = counts[i : i + per]
         rep, unit = np.nonzero(blk > 0)
@@ -110,17 +110,18 @@ def replicate_jackknife_se(stat, counts: np.ndarray) -> np.ndarray:
     return out
 
 
-def ap_interval(stat, n: int, counts: np.ndarray, t_floor: bool) -> tuple[float, float] | None:
-    """The 95 % studentized cluster-bootstrap interval of an AP statistic (an AP, or a paired
-    difference of two): ``stat`` maps trial weights (R, n) to R values; the sample's and every
-    replicate's standard error are leave-one-trial-out jackknife ones (``replicate_jackknife_se``).
-    Clipped to [0, 1] for an AP (``t_floor`` False), [-1, 1] for a difference."""
+def ap_interval(stat, n: int, counts: np.ndarray, difference: bool) -> tuple[float, float] | None:
+    """The 95 % studentized cluster-bootstrap interval of an AP (``difference`` False: clipped to
+    [0, 1]) or of a paired difference of two (True: t* no narrower than t(n - 1)'s, as for the
+    ratios' differences; clipped to [-1, 1]). ``stat`` maps trial weights (R, n) to R values; the
+    sample's and every replicate's standard error are leave-one-trial-out jackknife ones
+    (``replicate_jackknife_se``)."""
     ones = np.ones((1, n))
     value = float(stat(ones)[0])
     se = float(replicate_jackknife_se(stat, ones)[0])
     star, se_star = stat(counts), replicate_jackknife_se(stat, counts)
-    bounds = (-1.0, 1.0) if t_floor else (0.0, 1.0)
-    return studentized_interval(value, se, star, se_star, n, bounds, t_floor=t_floor)
+    bounds = (-1.0, 1.0) if difference else (0.0, 1.0)
+    return studentized_interval(value, se, star, se_star, n, bounds, t_floor=difference)
 
 
 def ratio_replicates(num: np.ndarray, den: np.ndarray, counts: np.ndarray) -> np.ndarray:
@@ -186,7 +187,11 @@ def metric_interval(metric: Metric, cell: Cell, counts: np.ndarray) -> tuple[flo
     errors for ratios and the jackknife's for AP (``ap_interval``)."""
     if metric.kind == RATIO:
         return ratio_interval(*metric.parts(cell), counts)
-    return ap_interval(lambda w: ap_replicates(cell.q, cell.y, cell.a_trial, w), counts.shape[1], counts, t_floor=False)
+
+    def stat(w: np.ndarray) -> np.ndarray:
+        return ap_replicates(cell.q, cell.y, cell.a_trial, w)
+
+    return ap_interval(stat, counts.shape[1], counts, difference=False)
 
 
 def paired_difference_interval(metric: Metric, a: Cell, r: Cell, counts: np.ndarray) -> tuple[float, float] | None:
@@ -200,7 +205,7 @@ def paired_difference_interval(metric: Metric, a: Cell, r: Cell, counts: np.ndar
     def stat(w: np.ndarray) -> np.ndarray:
         return metric_replicates(metric, a, w) - metric_replicates(metric, r, w)
 
-    return ap_interval(stat, counts.shape[1], counts, t_floor=True)
+    return ap_interval(stat, counts.shape[1], counts, difference=True)
 
 
 def point_values(cell: Cell) -> dict[str, float | None]:

@@ -125,7 +125,7 @@ def test_cell_intervals_use_the_studentized_interval_for_ratios_and_the_jackknif
         assert got[name] == pytest.approx(want, rel=1e-10), name
     from benchbin.report.bootstrap import ap_interval, ap_replicates
 
-    want = ap_interval(lambda w: ap_replicates(c.q, c.y, c.a_trial, w), t, counts, t_floor=False)
+    want = ap_interval(lambda w: ap_replicates(c.q, c.y, c.a_trial, w), t, counts, difference=False)
     assert got["ap"] == pytest.approx(want, rel=1e-12)
     # the studentized interval, not the percentile one (test_bootstrap_reference checks it by loops)
     assert got["ap"] != pytest.approx(percentile_interval(ap_replicates(c.q, c.y, c.a_trial, counts)), abs=1e-3)
