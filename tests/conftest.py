@@ -24,7 +24,8 @@ def pytest_xdist_auto_num_workers(config):
 def _cache_dir(tmp_path_factory):
     """A private cache (convex decompositions, grasp databases, object-set verdicts) for the whole
     test session, one for all xdist workers (the cache's writes are atomic, a racing writer's copy
-    wins), so a 900-object split is validated and a mesh decomposed once per session, not per worker."""
+    wins), so a 900-object split is validated and a mesh decomposed about once a session, not once a
+    worker."""
     old = os.environ.get("BENCHBIN_CACHE")
     base = tmp_path_factory.getbasetemp()
     shared = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
