@@ -6,8 +6,9 @@ costs to drop and settle, what an attempt costs, and the memory a heap holds.
 
 For each of ``--heaps`` sampled heaps (seeds 7000, 7001, ...) of ``--count`` objects on the Dex-Net
 2.1 drop (``sim.drop_height_m``, ``sim.planar_range_m``), ``reset`` drops and settles the heap and
-removes the objects that came to rest beyond the workspace radius W (or outside the bin's floor with
-``--bin``): a heap is **contained** when it removed none. Then ``--attempts`` dynamic grasps of the
+removes the objects that came to rest beyond the workspace radius W (or, with ``--bin``, off the bin's
+floor: ``sim.workspace_size_m`` is set to it, since the round W = 0.2 m would count the 40 cm floor's
+corners as outside): a heap is **contained** when it removed none. Then ``--attempts`` dynamic grasps of the
 ``random`` policy are timed (execute, the settle after it and any re-drop). Memory: the process's
 resident set (``/proc/self/statm``) after each reset, against the same before the first; the
 maximum resident set (``ru_maxrss``) at the end. Decompositions are cached before timing.
@@ -42,8 +43,8 @@ def protocol(args) -> Protocol:
         "conditions": [{"name": f"heap{args.count}", "heap": {"count": args.count}, "trials": 1}],
         "policies": ["random"],
     }
-    if args.bin:
-        data["sim"] = {"bin": dict(BIN)}
+    if args.bin:  # outside = off the bin's square floor (the round W would cut its corners off)
+        data["sim"] = {"bin": dict(BIN), "workspace_size_m": BIN["inner_size_m"][0]}
     for text in args.set:
         apply_override(data, *parse_override(text), text)
     return Protocol.model_validate(data)
