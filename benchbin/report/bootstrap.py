@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from .cells import Cell
-from .metric_registry import RATIO, REGISTRY, Metric
+from .metric_registry import RATIO, REGISTRY, Metric, paired_trial_values
 from .stats import studentized_interval
 
 BLOCK_ELEMENTS = 4_000_000  # replicates x thresholds held at once by the AP replicates
@@ -224,8 +224,8 @@ def contributing_trials(metric: Metric, cell: Cell) -> np.ndarray:
     """Indices of the trials that add to the metric: a ratio's with a denominator above 0 (a trial
     that executed nothing has no success rate), AP's with a scored attempt. The others change
     neither the estimate nor any replicate's value, only how many trials a replicate draws that do."""
-    if metric.kind == RATIO:
-        return np.flatnonzero(np.asarray(metric.parts(cell)[1], dtype=float) > 0)
+    if metric.kind == RATIO:  # the one definition of a trial's value (metric_registry.paired_trial_values)
+        return np.flatnonzero(np.isfinite(paired_trial_values(metric, cell)))
     return np.unique(np.asarray(cell.a_trial, dtype=int))
 
 

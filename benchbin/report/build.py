@@ -16,14 +16,14 @@ from pathlib import Path
 
 from ..errors import InputError
 from .agreement import agreement_rows
-from .bootstrap import cell_intervals
+from .bootstrap import cell_intervals, contributing_trials
 from .cells import build_cells
 from .classification_section import ClassificationSection, classification_rows
 from .clutter import clutter_markdown, clutter_rows, wants_clutter
 from .compare import compare_cells, family_power
 from .history import history_rows
 from .html import html_page
-from .metric_registry import REGISTRY
+from .metric_registry import REGISTRY, SUCCESS_RATE
 from .metrics import summarise
 from .paper import PAPER_TABLES, paper_row_name, paper_values
 from .section import ReportContext, Section
@@ -186,7 +186,7 @@ def build_report(paths: list[str | Path], options: ReportOptions | None = None) 
                     "run": names[i],
                     "label": labels[(i, row["policy"])],
                     **row,
-                    "trials_with_attempts": 0 if cell is None else int((cell.executed > 0).sum()),
+                    "trials_with_attempts": 0 if cell is None else len(contributing_trials(SUCCESS_RATE, cell)),
                     **{m.ci_key: None if cis[m.name] is None else list(cis[m.name]) for m in REGISTRY},
                     **{m.wilson_key: _wilson(row, *m.wilson) for m in REGISTRY if m.wilson},
                     "paper": paper,

@@ -66,7 +66,7 @@ def test_each_soft_trial_runs_in_a_process_of_its_own_even_with_one_worker(tmp_p
 
 
 @pytest.mark.slow
-def test_soft_heaps_are_the_same_in_every_run_of_one_process(tmp_path):
+def test_soft_heaps_are_the_same_in_every_run_of_one_process(tmp_path, monkeypatch):
     """The same two-trial protocol run twice through the executor in one process records the same
     attempts. Without a process per trial the second trial's heap (3 of sponge, soft toy duck, foam
     ball, banana) settled in 496 steps in the first run and 600 in the second, and the grasp planned
@@ -77,7 +77,7 @@ def test_soft_heaps_are_the_same_in_every_run_of_one_process(tmp_path):
     from benchbin.run.jobs import expand
 
     if os.environ.get("BENCHBIN_SOFT_SHARED") == "1":  # the check that this test can fail
-        executor.soft_heaps = lambda protocol, base_dir: False
+        monkeypatch.setattr(executor, "soft_heaps", lambda protocol, base_dir: False)
     p = make_protocol(
         SOFT,
         conditions=[{"name": "c", "heap": {"count": 3}, "trials": 2}],
