@@ -6,11 +6,7 @@
 # choices, including the ones it repeats after they failed, labelled by their reward: the data
 # DAgger collects (Ross et al. 2011), which the supervisor's rollouts never show.
 #   benchbin run protocols/dataset-dexnet21-onpolicy.yaml --out results/dexnet21-onpolicy --workers 2
-# Version 1: the defaults the shipped models were built with (the fingertips 5 mm past the grasp
-# centre, the judge's friction sigma 0.1 redrawn outside [0, 1], five failures in a row on any
-# object end a trial, pybullet's table a fixed multibody; benchbin/protocol/versions/v1.yaml). Say
-# `benchbin: 2` to build for today's defaults instead (docs/protocol-versions.md).
-benchbin: 1
+benchbin: 4
 name: dataset-dexnet21-onpolicy
 seed: 22
 backend: {name: pybullet, execution: quasi_static}

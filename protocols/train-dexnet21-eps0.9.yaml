@@ -4,16 +4,10 @@
 # candidates per state labelled by the quasi-static model (dataset.image_grasps: what the network
 # ranks at plan time; README "Training datasets"). Writes models/dexnet-2.1-eps0.9.json + .safetensors.
 #   benchbin run protocols/train-dexnet21-eps0.9.yaml --out results/train-dexnet21-eps0.9
-# Unlike the other shipped models, its data are made with the current default fingertips (10 mm
-# past the grasp centre; the base protocol pins the 5 mm of before), and it trains in fp32, which
-# every CPU runs (bf16 needs native support).
 include: train-dexnet21-base.yaml
 name: train-dexnet21-eps0.9
-gripper: {finger_tip_beyond_m: 0.01}
 train:
   model_name: dexnet-2.1-eps0.9
   dataset:
-    path: ../results/dexnet21-eps0.9-img4k-tip10
-    set: ["dataset.eps=0.9", "dataset.rollouts=4000", "noise.table_calibration=true", "dataset.image_grasps=5",
-          "gripper.finger_tip_beyond_m=0.01"]
-  config: {bf16: false}
+    path: ../results/dexnet21-eps0.9-img4k
+    set: ["dataset.eps=0.9", "dataset.rollouts=4000", "noise.table_calibration=true", "dataset.image_grasps=5"]

@@ -1,14 +1,11 @@
-# The 'rf' policy's baseline: a random forest of 50 trees of depth 10 on the first
+# The 'rf' policy's baseline: a random forest of 50 trees of depth 10 (features per split and leaf
+# size swept on a fifth of the training rows, train.baseline.tune) on the first
 # 100 principal components of the shipped Dex-Net 2.0 GQ-CNN's fc4 activations, fitted on the
 # training split of the Dex-Net 2.1 eps = 0.9 dataset that models/dexnet-2.1-eps0.9 fine-tunes on
 # (the same seed, so the same 80/20 image-wise split). Features in bf16, as the policy computes them.
 # Writes models/rf.json + models/rf.skops.
 #   benchbin run protocols/train-rf.yaml --out results/train-rf
-# Version 1: the defaults the shipped models were built with (the fingertips 5 mm past the grasp
-# centre, the judge's friction sigma 0.1 redrawn outside [0, 1], five failures in a row on any
-# object end a trial, pybullet's table a fixed multibody; benchbin/protocol/versions/v1.yaml). Say
-# `benchbin: 2` to build for today's defaults instead (docs/protocol-versions.md).
-benchbin: 1
+benchbin: 4
 name: train-rf
 seed: 21
 train:

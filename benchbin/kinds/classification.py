@@ -4,11 +4,13 @@ Every classifier is scored on the same validation split of one dataset (image-wi
 the protocol seed, the split the training protocols use when they share the seed): a ``gqcnn``
 entry is a trained GQ-CNN card (built first with its ``build`` training protocol when missing); an
 ``svm``/``rf`` entry is fitted here, on the training split's fc4 features of the GQ-CNN it names
-(100 principal components, then 50 bagged SVMs or a forest of 50 trees of depth 10). The run folder
-gets ``run.json`` (the protocol, its hash, versions), ``classification.json`` (one row per
-classifier: accuracy, AP, split sizes, fit/score times, the paper's numbers where it has them,
-``benchbin.results.classification``) and ``report.md``; ``benchbin report RUN_DIR`` prints the
-table again.
+(100 principal components, then 50 bagged SVMs or a forest of 50 trees of depth 10; with
+``classification.baseline.tune`` on, the settings the paper leaves unsaid are swept on a selection
+split of the training split first, ``benchbin.learn.baseline_fit``: the chosen values are printed
+and the row records the sweep under ``tuning``). The run folder gets ``run.json`` (the protocol, its
+hash, versions), ``classification.json`` (one row per classifier: accuracy, AP, split sizes,
+fit/score times, the paper's numbers where it has them, ``benchbin.results.classification``) and
+``report.md``; ``benchbin report RUN_DIR`` prints the table again.
 """
 
 from __future__ import annotations
@@ -133,6 +135,7 @@ def run_classification(
     for entry in spec.classifiers:
         card = _model_card(entry, base, workers, executor, progress)
         t0 = time.perf_counter()
+        tuning = None
         if entry.kind == "gqcnn":
             predictor = Scorer(load_model(card))
             fit_s = 0.0
@@ -140,6 +143,9 @@ def run_classification(
             params = fit_params(entry.kind, spec.baseline, protocol.seed, f"{source}: classification.baseline")
             predictor = fit_baseline(entry.kind, card, tr, **params)
             fit_s = time.perf_counter() - t0
+            tuning = predictor.fit_info.tuning
+            if progress and tuning is not None:
+                print(f"{entry.label}: {tuning.summary()}", file=sys.stderr, flush=True)
         t1 = time.perf_counter()
         scores = evaluate(predictor, va)
         paper = PAPER_TABLE1.get(entry.label) if spec.paper == "table1" else None
@@ -152,6 +158,7 @@ def run_classification(
                 "ap": scores["ap"],
                 "fit_s": fit_s,
                 "score_s": time.perf_counter() - t1,
+                "tuning": None if tuning is None else tuning.model_dump(mode="json"),
                 "paper_accuracy": None if paper is None else paper[0] / 100.0,
                 "paper_ap": None if paper is None else paper[1],
             }

@@ -108,11 +108,11 @@ def run_training(
     if not resume and ckpt.exists() and any(ckpt.iterdir()):
         raise InputError(f"{out_dir}: holds a training run already; continue it with --resume or pick another --out")
     config = config_from_dict({"seed": protocol.seed, **spec.config}, f"{source}: train.config")
-    ds_path, tr, va = load_split(protocol, base, workers, executor, progress)
+    ds_path, tr, va = load_split(protocol, base, workers, executor, progress, config.depth_noise == "if_clean")
     if spec.init is not None:
         model = load_model(resolve_path(base, spec.init))
     else:
-        model = GQCNN(torch.Generator().manual_seed(int(protocol.seed)))
+        model = GQCNN(torch.Generator().manual_seed(int(protocol.seed)), fc5_bias=config.fc5_bias)
     ckpt.mkdir(parents=True, exist_ok=True)
 
     last = {"t": time.perf_counter(), "step": 0}

@@ -2,14 +2,16 @@
 fc4 features of the GQ-CNN ``train.init`` for the protocol's training split, score it on the
 validation split, and write its card + skops parameters (``benchbin.learn.baseline_card``).
 
-The split is the one GQ-CNN training protocols use (``split_rows``, seeded by the protocol seed), so a
-baseline fitted on a Dex-Net 2.1 dataset is scored on the rows the fine-tuned GQ-CNN was validated
+The split is the one GQ-CNN training protocols use (``split_rows``, seeded by the protocol seed), so
+a baseline fitted on a Dex-Net 2.1 dataset is scored on the rows the fine-tuned GQ-CNN was validated
 on. ``train.baseline`` holds ``BaselineConfig`` fields (``seed`` defaults to the protocol seed) and
-``feature_dtype`` (``baselines.fit_params`` checks them; fp32 or bf16: the features it is fitted on and, recorded in
-the card, the ones
-the policy predicts with). A fit takes minutes and is deterministic, so there are no checkpoints:
-``--resume`` fits again. The run folder (``--out``) gets ``train.json``: what was fitted on what, and
-the validation accuracy and AP.
+``feature_dtype`` (``baselines.fit_params`` checks them; fp32 or bf16: the features it is fitted on
+and, recorded in the card, the ones the policy predicts with). With ``tune`` on (version 4's
+default) the fit sweeps the settings the paper leaves unsaid on a selection split of the training
+rows first (``baseline_fit``); the chosen values are printed, and recorded in the card
+(``training.tuning``) and ``train.json``. A fit takes minutes and is deterministic, so there are no
+checkpoints: ``--resume`` fits again. The run folder (``--out``) gets ``train.json``: what was
+fitted on what, the sweep, and the validation accuracy and AP.
 """
 
 from __future__ import annotations
@@ -47,6 +49,9 @@ def run_baseline_fit(
     t0 = time.perf_counter()
     baseline = fit_baseline(spec.kind, feature_card, tr, **params)
     fit_s = time.perf_counter() - t0
+    tuning = baseline.fit_info.tuning
+    if progress and tuning is not None:
+        print(f"{spec.kind}: {tuning.summary()}", file=sys.stderr, flush=True)
     scores = evaluate(baseline, va)
     if progress:
         print(
@@ -74,6 +79,7 @@ def run_baseline_fit(
         **data_summary(ds_path, manifest_hash, spec, tr, va),
         "config": baseline.config.model_dump(mode="json"),
         "feature_dtype": baseline.extractor.dtype,
+        "tuning": None if tuning is None else tuning.model_dump(mode="json"),
         "fit_s": fit_s,
         "validation": {"val_accuracy": scores["accuracy"], "val_ap": scores["ap"]},
     }

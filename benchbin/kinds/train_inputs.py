@@ -85,19 +85,34 @@ def split_rows(ds, spec, seed: int) -> tuple[np.ndarray, np.ndarray]:
     return np.sort(train), np.sort(val)
 
 
-def array_data(ds, rows: np.ndarray, name: str):
+def rendered_with_noise(ds) -> bool:
+    """Did the dataset's generation add the sensor's depth noise to its images? (Its manifest's
+    resolved protocol says: ``noise.enabled``.) DatasetError when the manifest does not say."""
+    meta = ds.manifest.get("meta") or {}
+    noise = (meta.get("protocol") or {}).get("noise") if meta.get("protocol_resolved") else None
+    if not isinstance(noise, dict) or not isinstance(noise.get("enabled"), bool):
+        raise DatasetError(
+            f"{ds.path}: manifest.json: meta.protocol.noise.enabled: not recorded, so whether the images hold "
+            "depth noise is unknown; set train.config.depth_noise to always or never"
+        )
+    return noise["enabled"]
+
+
+def array_data(ds, rows: np.ndarray, name: str, noisy: bool = False):
     v = ds.view(rows)
     return ArrayData(
         np.ascontiguousarray(v.crops, dtype=np.float32),
         np.asarray(v.depth_m, dtype=np.float32),
         np.asarray(v.label, dtype=np.uint8),
         name,
+        noisy=noisy,
     )
 
 
-def load_split(protocol, base: Path, workers: int, executor: str, progress: bool):
+def load_split(protocol, base: Path, workers: int, executor: str, progress: bool, noise_flag: bool = False):
     """(dataset folder, training ArrayData, validation ArrayData) of a training protocol: the
-    dataset (built first when missing) split by ``split_rows``; an empty side is a DatasetError."""
+    dataset (built first when missing) split by ``split_rows``; an empty side is a DatasetError.
+    ``noise_flag``: mark the arrays ``noisy`` as the manifest says (``rendered_with_noise``)."""
     spec = protocol.train
     ds_path = ensure_dataset(spec, base, workers, executor, progress)
     ds = Dataset.open(ds_path)
@@ -108,8 +123,9 @@ def load_split(protocol, base: Path, workers: int, executor: str, progress: bool
             f"({len(train_rows)} train, {len(val_rows)} validation)"
         )
     t0 = time.perf_counter()
-    tr = array_data(ds, train_rows, f"{ds_path} (train)")
-    va = array_data(ds, val_rows, f"{ds_path} (validation)")
+    noisy = rendered_with_noise(ds) if noise_flag else False
+    tr = array_data(ds, train_rows, f"{ds_path} (train)", noisy)
+    va = array_data(ds, val_rows, f"{ds_path} (validation)", noisy)
     log.info("loaded %d training and %d validation datapoints in %.1f s", len(tr), len(va), time.perf_counter() - t0)
     return ds_path, tr, va
 

@@ -40,6 +40,32 @@ class AugmentConfig(BaseModel):
     flip_ud_prob: float = Field(0.5, ge=0, le=1)
 
 
+SYMMETRIES = 4  # the crop, its left-right and up-down flips, and both (the 180-degree rotation)
+
+
+def without_noise(config: AugmentConfig) -> AugmentConfig:
+    """``config`` with its Gamma and Gaussian-process depth noise off (the symmetries kept)."""
+    return config.model_copy(update={"gamma_shape": None, "gp_prob": 0.0})
+
+
+def without_symmetries(config: AugmentConfig) -> AugmentConfig:
+    """``config`` with its flips and rotation off (the noise kept)."""
+    return config.model_copy(update={"rotate180_prob": 0.0, "flip_lr_prob": 0.0, "flip_ud_prob": 0.0})
+
+
+def symmetry(crops: np.ndarray, k: int) -> np.ndarray:
+    """Symmetry ``k`` of (n, H, W) crops: 0 as they are, 1 left-right flipped, 2 up-down flipped,
+    3 both (rotated 180 degrees). Each maps a grasp's crop onto a crop of the same grasp."""
+    if k not in range(SYMMETRIES):
+        raise InputError(f"symmetry: k must be 0-{SYMMETRIES - 1} (got {k!r})")
+    out = crops
+    if k & 1:
+        out = out[:, :, ::-1]
+    if k & 2:
+        out = out[:, ::-1, :]
+    return np.ascontiguousarray(out)
+
+
 def augment_crops(crops: np.ndarray, config: AugmentConfig, rng: np.random.Generator) -> np.ndarray:
     """An augmented float32 copy of ``crops`` (n, H, W), in metres."""
     crops = np.asarray(crops)

@@ -7,7 +7,9 @@
      "feature_model": {"card": "<model card file>" | null, "weights_sha256": ... | null,
                        "parameters_sha256": ..., "dtype": "fp32" | "bf16"},
      "training": {"protocol", "protocol_hash", "dataset_manifest_hash", "data", "samples",
-                  "positive_fraction", "max_samples_used"},
+                  "positive_fraction", "max_samples_used",
+                  "tuning": {"grid", "candidates": [{"values", "selection_ap"}, ...], "chosen",
+                             "fit_rows", "selection_rows", "sweep_estimators"} | null},
      "validation": {"accuracy": ..., "ap": ...},
      "parameters": {"file": "<name>.skops", "format": "skops", "sha256": ..., "sklearn_version": ...,
                     "skops_version": ...},
@@ -22,10 +24,17 @@ types and shapes, and that the feature model is the one recorded: the model card
 when the feature model comes from a card, and the sha256 of its parameters always. Every mismatch
 raises ``ModelError`` naming the file and what differs. Files are written atomically, the
 parameters first.
+
+Cards written before the parameter sweep existed still load: their config lacks ``tune``,
+``svm_gamma_scale``, ``rf_max_features`` and ``rf_min_samples_leaf`` and their training lacks
+``tuning``. ``config_hash`` is checked against the config as the card stores it (the fields it
+holds), and a config without ``tune`` is read with ``tune`` false (it was fitted untuned); the other
+new fields' defaults are the values those fits used.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -39,7 +48,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from ..versions import __version__
 from benchbin.errors import InputError, ModelError
-from benchbin.learn.baseline_predict import Baseline, BaselineConfig, FitInfo, config_hash
+from benchbin.learn.baseline_predict import Baseline, BaselineConfig, FitInfo, Tuning, config_hash
 from benchbin.learn.card import read_card, sha256_file, write_atomic
 from benchbin.learn.card_file import CardFormat, read_card_file
 from benchbin.learn.features import FEATURE_WIDTH, FeatureExtractor, parameters_sha256
@@ -81,6 +90,7 @@ class BaselineTraining(_Strict):
     samples: int = Field(ge=1)
     positive_fraction: float = Field(ge=0, le=1)
     max_samples_used: int | None
+    tuning: Tuning | None = None  # the parameter sweep; None: fitted untuned, or a card from before the sweep
 
 
 class BaselineValidation(_Strict):
@@ -174,6 +184,7 @@ def save_baseline(
             samples=info.samples,
             positive_fraction=info.positive_fraction,
             max_samples_used=info.max_samples_used,
+            tuning=info.tuning,
         ),
         validation=BaselineValidation(accuracy=val_accuracy, ap=val_ap),
         parameters=ParametersInfo(
@@ -216,11 +227,20 @@ def _read(card_path: str | Path, kind: str | None, companion: bool):
         raise ModelError(f"{card_path}: kind: a {card.kind} baseline card; the {kind} policy needs a {kind} one")
     if card.config.kind != card.kind:
         raise ModelError(f"{card_path}: config.kind: {card.config.kind!r} differs from kind {card.kind!r}{hint}")
-    if config_hash(card.config) != card.config_hash:
-        raise ModelError(
-            f"{card_path}: config_hash: {card.config_hash} is not the hash of config ({config_hash(card.config)}){hint}"
-        )
+    stored = _stored_config_hash(card.config)
+    if stored != card.config_hash:
+        raise ModelError(f"{card_path}: config_hash: {card.config_hash} is not the hash of config ({stored}){hint}")
+    if "tune" not in card.config.model_fields_set:  # a card from before the sweep: fitted untuned
+        card = card.model_copy(update={"config": card.config.model_copy(update={"tune": False})})
+        read = dataclasses.replace(read, card=card)
     return read
+
+
+def _stored_config_hash(config: BaselineConfig) -> str:
+    """``config_hash`` of the config as the card holds it: the fields it stores (all of them in a card
+    written now, the older fields only in one written before the sweep)."""
+    stored = config.model_dump(mode="json", exclude_unset=True)
+    return hashlib.sha256(json.dumps(stored, sort_keys=True).encode()).hexdigest()
 
 
 def _feature_extractor(card_path: Path, card: BaselineCard, feature_model, dtype: str, hint: str) -> FeatureExtractor:
@@ -363,6 +383,10 @@ def load_baseline(
     pca, clf = _check_objects(params_path, card, obj, hint)
     t = card.training
     info = FitInfo(
-        data=t.data, samples=t.samples, positive_fraction=t.positive_fraction, max_samples_used=t.max_samples_used
+        data=t.data,
+        samples=t.samples,
+        positive_fraction=t.positive_fraction,
+        max_samples_used=t.max_samples_used,
+        tuning=t.tuning,
     )
     return Baseline(card.config, pca, clf, extractor, info)

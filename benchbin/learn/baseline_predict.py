@@ -2,6 +2,8 @@
 the fitting (``baseline_fit.py``, which imports this).
 
 ``BaselineConfig`` says what a baseline was fitted with (its card stores it, ``baseline_card.py``);
+``Tuning`` records the parameter sweep on a selection split of the training rows that chose the
+settings the paper leaves unsaid (``baseline_fit.py``), ``FitInfo`` what it was fitted on;
 ``Baseline`` holds the fitted PCA and classifier with the ``FeatureExtractor`` its features come
 from, and predicts q from crops (``predict``) or fc4 features (``predict_features``). ``evaluate``
 scores anything with ``predict(crops, depth_m)`` (a baseline or a ``Scorer``) on an ``ArrayData``:
@@ -16,7 +18,7 @@ from dataclasses import dataclass
 from typing import Literal, Protocol
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from benchbin.errors import InputError, first_validation_problem
 from benchbin.learn.data import ArrayData
@@ -29,7 +31,12 @@ KINDS = ("svm", "rf")
 class BaselineConfig(BaseModel):
     """What a baseline is fitted with. ``n_components`` is the number asked for (see ``Baseline``
     for the number kept). ``max_samples`` (svm only): bootstrap rows per SVM, capped at the training
-    set's size. ``svm_kernel``: "rbf" (``SVC``) or "linear" (``LinearSVC``). ``max_depth`` (rf only)."""
+    set's size. ``svm_kernel``: "rbf" (``SVC``) or "linear" (``LinearSVC``). ``svm_gamma_scale``
+    (rbf only): the RBF gamma is this times scikit-learn's "scale" value, 1 / (n_features *
+    X.var()). ``max_depth``, ``rf_max_features`` ("sqrt" or a fraction of the components in (0, 1])
+    and ``rf_min_samples_leaf`` (rf only). ``tune``: choose the settings the paper leaves unsaid by a
+    sweep on a selection split of the training rows first (``baseline_fit.py``); the config of a
+    fitted baseline holds the chosen values."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
@@ -42,6 +49,17 @@ class BaselineConfig(BaseModel):
     svm_c: float = Field(1.0, gt=0)
     svm_kernel: Literal["rbf", "linear"] = "rbf"
     calibration_cv: int = Field(3, ge=2)
+    tune: bool = True
+    svm_gamma_scale: float = Field(1.0, gt=0, allow_inf_nan=False)
+    rf_max_features: Literal["sqrt"] | float = "sqrt"
+    rf_min_samples_leaf: int = Field(1, ge=1)
+
+    @field_validator("rf_max_features", mode="before")
+    @classmethod
+    def _max_features(cls, v):
+        if v == "sqrt" or (isinstance(v, (int, float)) and not isinstance(v, bool) and 0 < v <= 1):
+            return v
+        raise ValueError("must be 'sqrt' or a fraction of the components in (0, 1]")
 
 
 def check_features(features, name: str | None = None) -> np.ndarray:
@@ -68,15 +86,64 @@ def config_hash(config: BaselineConfig) -> str:
     return hashlib.sha256(json.dumps(config.model_dump(mode="json"), sort_keys=True).encode()).hexdigest()
 
 
+SweptValue = int | float | str
+
+
+class TuningCandidate(BaseModel):
+    """One setting of the sweep's grid and its average precision on the selection rows."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    values: dict[str, SweptValue]
+    selection_ap: float = Field(ge=0, le=1)
+
+
+class Tuning(BaseModel):
+    """The sweep that chose a baseline's unreported settings (``baseline_fit.py``): the ``grid``
+    (each swept field's values, in grid order), every ``candidates``' selection AP in that order, the
+    ``chosen`` values (the best AP, the first on ties), and the split: ``fit_rows`` the candidates
+    were fitted on (PCA included), ``selection_rows`` they were scored on, ``sweep_estimators`` per
+    candidate (SVMs per bag, or trees)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    grid: dict[str, list[SweptValue]]
+    candidates: list[TuningCandidate] = Field(min_length=1)
+    chosen: dict[str, SweptValue]
+    fit_rows: int = Field(ge=1)
+    selection_rows: int = Field(ge=1)
+    sweep_estimators: int = Field(ge=1)
+
+    @model_validator(mode="after")
+    def _chosen_is_a_candidate(self):
+        if self.chosen not in [c.values for c in self.candidates]:
+            raise ValueError(f"chosen {self.chosen} is none of the candidates")
+        return self
+
+    @property
+    def chosen_ap(self) -> float:
+        return next(c.selection_ap for c in self.candidates if c.values == self.chosen)
+
+    def summary(self) -> str:
+        """One line: what was swept on what, and what it chose."""
+        chosen = ", ".join(f"{k}={v}" for k, v in self.chosen.items())
+        return (
+            f"swept {len(self.candidates)} settings ({self.sweep_estimators} estimators each) on {self.fit_rows} "
+            f"rows, scored by AP on {self.selection_rows}: chose {chosen} (selection AP {self.chosen_ap:.4f})"
+        )
+
+
 @dataclass(frozen=True)
 class FitInfo:
-    """What the baseline was fitted on: the data's name, its size and positive fraction, and the
-    bootstrap rows per SVM actually used (None for the forest)."""
+    """What the baseline was fitted on: the data's name, its size and positive fraction, the
+    bootstrap rows per SVM actually used (None for the forest), and the sweep that chose its
+    settings (None when fitted with ``tune`` off, or stored before the sweep existed)."""
 
     data: str
     samples: int
     positive_fraction: float
     max_samples_used: int | None
+    tuning: Tuning | None = None
 
 
 class Predictor(Protocol):

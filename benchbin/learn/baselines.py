@@ -9,7 +9,7 @@ steps and for users of ``benchbin.learn.baselines``.
 
 from __future__ import annotations
 
-from benchbin.learn.baseline_fit import as_extractor, fit_baseline, fit_baseline_on_features, fit_params
+from benchbin.learn.baseline_fit import as_extractor, fit_baseline, fit_baseline_on_features, fit_params, sweep_grid
 from benchbin.learn.baseline_predict import (
     KINDS,
     Baseline,
@@ -17,6 +17,8 @@ from benchbin.learn.baseline_predict import (
     FitInfo,
     Kind,
     Predictor,
+    Tuning,
+    TuningCandidate,
     baseline_config,
     check_features,
     config_hash,
@@ -30,6 +32,8 @@ __all__ = [
     "FitInfo",
     "Kind",
     "Predictor",
+    "Tuning",
+    "TuningCandidate",
     "as_extractor",
     "baseline_config",
     "check_features",
@@ -38,4 +42,5 @@ __all__ = [
     "fit_baseline",
     "fit_baseline_on_features",
     "fit_params",
+    "sweep_grid",
 ]

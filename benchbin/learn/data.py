@@ -16,15 +16,20 @@ from benchbin.learn.gqcnn import IM_SIZE
 @dataclass(frozen=True)
 class ArrayData:
     """``crops`` (n, 32, 32) float32 depth (m), ``depth_m`` (n,) gripper depth (m), ``label`` (n,)
-    uint8 in {0, 1}. ``name`` labels error messages (e.g. the dataset folder and split)."""
+    uint8 in {0, 1}. ``name`` labels error messages (e.g. the dataset folder and split). ``noisy``:
+    the crops' depth already holds the sensor noise (a dataset rendered with it); training's
+    ``depth_noise: if_clean`` then adds none. Arrays made by hand are clean unless they say so."""
 
     crops: np.ndarray
     depth_m: np.ndarray
     label: np.ndarray
     name: str = "data"
+    noisy: bool = False
 
     def __post_init__(self):
         c, d, y = self.crops, self.depth_m, self.label
+        if not isinstance(self.noisy, bool):
+            raise InputError(f"{self.name}: noisy: must be true or false (got {self.noisy!r})")
         for field, arr in (("crops", c), ("depth_m", d), ("label", y)):
             if not isinstance(arr, np.ndarray):
                 raise InputError(f"{self.name}: {field}: must be a numpy array or memmap (got {type(arr).__name__})")

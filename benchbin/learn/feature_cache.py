@@ -34,6 +34,12 @@ class FeatureCache:
             return self._mem[k].index_select(0, torch.from_numpy(idx))
         return torch.from_numpy(np.ascontiguousarray(self._map[k][idx])).view(torch.bfloat16)
 
+    def read_rows(self, ks: np.ndarray, idx: np.ndarray) -> torch.Tensor:
+        """Row ``idx[i]`` of copy ``ks[i]``, for each i."""
+        if self._mem is not None:
+            return self._mem[torch.from_numpy(ks), torch.from_numpy(idx)]
+        return torch.from_numpy(np.ascontiguousarray(self._map[ks, idx])).view(torch.bfloat16)
+
     def close(self) -> None:
         self._mem = None
         if self._map is not None:

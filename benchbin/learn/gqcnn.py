@@ -12,8 +12,10 @@ Pose stream: pc1 1 -> 16, ReLU. Merge: fc4 = ReLU(W_im fc3 + W_pose pc1 + b), 10
 squares, beta 0.75, bias 1; see ``lrn.py``). No batch norm, no dropout. 18,025,826 parameters.
 
 Initialisation as the public gqcnn code does it: every weight *and bias* truncated normal (at 2
-standard deviations) with std sqrt(2 / fan_in); fan_in is k*k*C_in for a convolution, the input
-size for a fully connected layer, and fc3's plus pc1's sizes (1024 + 16) for both fc4 matrices.
+standard deviations) with std sqrt(2 / fan_in), except the output layer's bias, which gqcnn sets to
+zero (before protocol version 4 benchbin drew it too: ``fc5_bias="truncated_normal"``); fan_in is
+k*k*C_in for a convolution, the input size for a fully connected layer, and fc3's plus pc1's sizes
+(1024 + 16) for both fc4 matrices.
 
 The conv output is flattened in (H, W, C) order, as TensorFlow's NHWC reshape does: with
 channels-last tensors that is a free view, and it keeps fc3's columns in TF's order.
@@ -78,10 +80,10 @@ class GQCNN(nn.Module):
     architecture = ARCHITECTURE
     architecture_version = ARCHITECTURE_VERSION
 
-    def __init__(self, generator: torch.Generator | None = None, *, initialize: bool = True):
+    def __init__(self, generator: torch.Generator | None = None, *, initialize: bool = True, fc5_bias: str = "zero"):
         """``generator``: the initialisation's random stream (default: a generator seeded with 0; the
         global RNG is never touched). ``initialize=False`` leaves the weights uninitialised, for a
-        model whose weights are loaded next."""
+        model whose weights are loaded next. ``fc5_bias``: ``reset_parameters``'."""
         super().__init__()
         c = CONV_CHANNELS
         make = nn.utils.skip_init  # no default (global-RNG) initialisation
@@ -98,11 +100,15 @@ class GQCNN(nn.Module):
         for name in NORM_BUFFERS:
             self.register_buffer(name, torch.tensor([1.0 if name.endswith("std") else 0.0]))
         if initialize:
-            self.reset_parameters(generator if generator is not None else torch.Generator().manual_seed(0))
+            self.reset_parameters(generator if generator is not None else torch.Generator().manual_seed(0), fc5_bias)
 
     # -- initialisation and normalisation --------------------------------------------------------
-    def reset_parameters(self, generator: torch.Generator | None = None) -> None:
-        """Truncated normal (2 sigma), std sqrt(2 / fan_in), for every weight and bias."""
+    def reset_parameters(self, generator: torch.Generator | None = None, fc5_bias: str = "zero") -> None:
+        """Truncated normal (2 sigma), std sqrt(2 / fan_in), for every weight and bias but fc5's bias,
+        which is zero as in gqcnn (``fc5_bias="truncated_normal"``: drawn too, as benchbin did before
+        protocol version 4; the draws of every other tensor are the same either way)."""
+        if fc5_bias not in ("zero", "truncated_normal"):
+            raise InputError(f"fc5_bias must be 'zero' or 'truncated_normal' (got {fc5_bias!r})")
         fan_in = {
             "conv1_1": 7 * 7 * 1,
             "conv1_2": 5 * 5 * CONV_CHANNELS,
@@ -118,6 +124,8 @@ class GQCNN(nn.Module):
                 std = math.sqrt(2.0 / n)
                 for p in getattr(self, layer).parameters():
                     truncated_normal_(p, std, generator)
+            if fc5_bias == "zero":
+                self.fc5.bias.zero_()
 
     def set_normalization(self, im_mean: float, im_std: float, pose_mean: float, pose_std: float) -> None:
         """Set the input statistics (metres). Standard deviations must be positive and finite."""

@@ -141,7 +141,8 @@ def train(
     bad = [name for name, p in model.named_parameters() if p.dtype != torch.float32]
     if bad:
         raise InputError(f"train needs an fp32 model (master weights); {bad[0]} is {model.get_parameter(bad[0]).dtype}")
-    if config.frozen_conv and config.augment is None and config.feature_copies > 1:
+    symmetries = config.feature_copies == "symmetries"
+    if config.frozen_conv and config.augment is None and not symmetries and config.feature_copies > 1:
         raise InputError(
             f"train config: feature_copies: {config.feature_copies} identical copies without "
             f"augmentation; set augment or feature_copies: 1"

@@ -29,9 +29,24 @@ class TrainConfig(BaseModel):
     decay_rate: float = Field(0.95, gt=0, le=1)
     decay_epochs: float = Field(0.66, gt=0, description="epochs of samples between learning-rate decays")
     frozen_conv: bool = False
-    feature_copies: int = Field(1, ge=1, description="augmented copies of the cached conv features")
+    feature_copies: int | Literal["symmetries"] = Field(
+        1,
+        description="frozen conv: copies of the cached conv features, each an augmented draw of every "
+        "crop; 'symmetries': the crop and its three flips (180-degree rotation, left-right, up-down), "
+        "each training row drawing one of the four at random every epoch, as online augmentation does",
+    )
     feature_cache: Literal["memory", "disk"] = "memory"
     augment: AugmentConfig | None = AugmentConfig()
+    depth_noise: Literal["if_clean", "always", "never"] = Field(
+        "if_clean",
+        description="augment's Gamma and GP depth noise: if_clean only when the training images were "
+        "rendered without noise (ArrayData.noisy; a dataset's manifest says), so the network sees "
+        "the sensor noise once, as at plan time; always / never whatever the data",
+    )
+    fc5_bias: Literal["zero", "truncated_normal"] = Field(
+        "zero",
+        description="fc5's initial bias (a network trained from scratch): zero as gqcnn, or drawn as the weights",
+    )
     normalization: Literal["auto", "from_data", "keep"] = "auto"
     bf16: bool = False
     channels_last: bool = False
@@ -40,15 +55,19 @@ class TrainConfig(BaseModel):
     checkpoint_every_s: float = Field(180.0, ge=0)
     eval_batch_size: int = Field(256, ge=1)
     keep_best: Literal["val_ap", "val_loss"] | None = Field(
-        None,
-        description="end with the weights of the epoch with the best validation AP (or loss) instead of "
-        "the last epoch's; unset: the last epoch's, as the papers train",
+        "val_ap",
+        description="end with the weights of the epoch with the best validation AP (or loss), the model "
+        "selection the papers did by sweeping on validation; null: the last epoch's",
     )
 
 
 def fine_tune_config(**overrides: Any) -> TrainConfig:
-    """Dex-Net 2.1's fine-tuning: frozen conv layers, 10 epochs, lr 0.01 x0.95 per epoch."""
-    return config_from_dict({"frozen_conv": True, "epochs": 10, "decay_epochs": 1.0, **overrides})
+    """Dex-Net 2.1's fine-tuning: frozen conv layers, 10 epochs, lr 0.01 x0.95 per epoch, the four
+    symmetries of each crop cached (gqcnn's fine-tuning config keeps its flips and turns its noise
+    off: with depth_noise if_clean, a dataset rendered with noise gets none)."""
+    return config_from_dict(
+        {"frozen_conv": True, "epochs": 10, "decay_epochs": 1.0, "feature_copies": "symmetries", **overrides}
+    )
 
 
 def config_from_dict(values: dict[str, Any], source: str = "train config") -> TrainConfig:

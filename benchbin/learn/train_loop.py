@@ -14,7 +14,7 @@ import numpy as np
 import torch
 from torch.nn import functional as F
 
-from benchbin.learn.augment import AugmentConfig, augment_crops
+from benchbin.learn.augment import SYMMETRIES, AugmentConfig, augment_crops, symmetry, without_noise, without_symmetries
 from benchbin.learn.card import write_atomic
 from benchbin.learn.data import ArrayData
 from benchbin.learn.feature_cache import FeatureCache
@@ -27,6 +27,15 @@ from benchbin.report.metrics import average_precision
 
 def seeded(*key: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([int(k) for k in key]))
+
+
+def effective_augment(config: TrainConfig, data: ArrayData) -> AugmentConfig | None:
+    """The augmentation training applies: ``config.augment`` less its depth noise where
+    ``depth_noise`` says none (never; if_clean and the data rendered with noise)."""
+    if config.augment is None:
+        return None
+    noise = config.depth_noise == "always" or (config.depth_noise == "if_clean" and not data.noisy)
+    return config.augment if noise else without_noise(config.augment)
 
 
 class TrainingRun(RunCheckpoints):
@@ -43,6 +52,9 @@ class TrainingRun(RunCheckpoints):
     ):
         self.model, self.train_data, self.val_data, self.cfg = model, train_data, val_data, config
         self.dir, self.log = checkpoint_dir, log
+        self.augment = effective_augment(config, train_data)
+        self.symmetries = config.feature_copies == "symmetries"
+        self.copies = SYMMETRIES if self.symmetries else int(config.feature_copies)
         self.n = len(train_data)
         self.steps_per_epoch = self.n // config.batch_size
         self.fmt = torch.channels_last if config.channels_last else torch.contiguous_format
@@ -79,10 +91,16 @@ class TrainingRun(RunCheckpoints):
         )
 
     # -- frozen-conv feature caches --------------------------------------------------------------
-    def _fill_cache(self, data: ArrayData, copies: int, augment: AugmentConfig | None, tag: str) -> FeatureCache:
+    def _fill_cache(
+        self, data: ArrayData, copies: int, augment: AugmentConfig | None, tag: str, symmetries: bool = False
+    ) -> FeatureCache:
+        """``copies`` copies of ``data``'s conv features, each an augmented draw; with ``symmetries``
+        copy k is symmetry k of every crop (after the augmentation's noise, its own flips off)."""
         path = self.dir / f"conv_features_{tag}.npy" if self.cfg.feature_cache == "disk" else None
         cache = FeatureCache(copies, len(data), path)
         chunk = self.cfg.eval_batch_size
+        if symmetries and augment is not None:
+            augment = without_symmetries(augment)
         self.model.eval()
         with torch.inference_mode(), self.autocast():
             for k in range(copies):
@@ -90,6 +108,8 @@ class TrainingRun(RunCheckpoints):
                     crops = np.asarray(data.crops[start : start + chunk])
                     if augment is not None:
                         crops = augment_crops(crops, augment, seeded(self.cfg.seed, 3, k, ci))
+                    if symmetries:
+                        crops = symmetry(crops, k)
                     feats = self.model.flatten_conv(self.model.conv_features(self._images(crops)))
                     cache.write(k, start, feats.to(torch.bfloat16))
         self.log({"event": "features_cached", "data": data.name, "copies": copies, "samples": len(data)})
@@ -103,12 +123,16 @@ class TrainingRun(RunCheckpoints):
         self.model.train()
         with self.autocast():
             if cfg.frozen_conv:
-                feats = self.train_cache.read(self.epoch % cfg.feature_copies, idx)
+                if self.symmetries:  # each row one of its four symmetries, drawn afresh every step
+                    ks = seeded(cfg.seed, 4, self.global_step).integers(0, SYMMETRIES, len(idx))
+                    feats = self.train_cache.read_rows(ks, idx)
+                else:
+                    feats = self.train_cache.read(self.epoch % self.copies, idx)
                 logits = self.model.head(feats, z)
             else:
                 crops = np.asarray(self.train_data.crops[idx])
-                if cfg.augment is not None:
-                    crops = augment_crops(crops, cfg.augment, seeded(cfg.seed, 2, self.global_step))
+                if self.augment is not None:
+                    crops = augment_crops(crops, self.augment, seeded(cfg.seed, 2, self.global_step))
                 logits = self.forward(self._images(crops), z)
         loss = F.cross_entropy(logits.float(), y)
         self.opt.zero_grad(set_to_none=True)
@@ -143,7 +167,7 @@ class TrainingRun(RunCheckpoints):
     def run(self) -> None:
         cfg = self.cfg
         if cfg.frozen_conv:
-            self.train_cache = self._fill_cache(self.train_data, cfg.feature_copies, cfg.augment, "train")
+            self.train_cache = self._fill_cache(self.train_data, self.copies, self.augment, "train", self.symmetries)
             self.val_cache = self._fill_cache(self.val_data, 1, None, "val")
         last_ckpt = time.monotonic()
         while self.epoch < cfg.epochs:

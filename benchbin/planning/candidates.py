@@ -13,12 +13,12 @@ the grasps it will rank. Numpy only (dataset workers run it after a fork, where 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Literal
 
 import numpy as np
 from pydantic import Field
 
-from benchbin.errors import DepthImageError
+from benchbin.errors import DepthImageError, InputError
 from benchbin.grasping.image_antipodal import AntipodalConfig, Candidates, sample_antipodal
 from benchbin.types import Observation
 from benchbin.vision.depth import check_depth, fill_holes
@@ -57,13 +57,28 @@ class CandidateConfig(AntipodalConfig):
         description="fraction of a jaw's footprint that may be "
         "obstructed (scattered noisy pixels; a neighbour's edge covers more)",
     )
+    cem_endpoints: Literal["gripper_width", "contacts"] = Field(
+        "gripper_width",
+        description="where a candidate's endpoint features [p1, p2] lie on its axis: gripper_width, "
+        "the open jaws, the gripper's width apart in pixels at the candidate's depth (gqcnn's grasp "
+        "feature vector); contacts, at the two contact pixels (before protocol version 4)",
+    )
 
 
 def candidate_features(
-    c: Candidates, depth: np.ndarray, offset_m: tuple[float, float], rng: np.random.Generator
+    c: Candidates,
+    depth: np.ndarray,
+    offset_m: tuple[float, float],
+    rng: np.random.Generator,
+    endpoints: str = "contacts",
+    width_m: float | None = None,
+    fx: float | None = None,
 ) -> np.ndarray:
     """(n, 5) [p1_u, p1_v, p2_u, p2_v, depth_m] of the distinct sampler candidates (the sampler finds
-    a pair from either contact) on the hole-free ``depth``, each with its own random depth."""
+    a pair from either contact) on the hole-free ``depth``, each with its own random depth. The
+    endpoints are the contacts, or with ``endpoints="gripper_width"`` the jaws opened ``width_m``
+    apart, ``fx * width_m / depth`` pixels (gqcnn's ``Grasp2D.feature_vec``); centre, angle and
+    depth are the same either way."""
     h, w = depth.shape
     # the same pair of contact pixels, found from either end, is one candidate: keep its first
     a = np.round(c.p1[:, 1]).astype(np.int64) * w + np.round(c.p1[:, 0]).astype(np.int64)
@@ -72,12 +87,19 @@ def candidate_features(
     keep = np.sort(first)
     c = c.take(keep)
     axis = np.stack([np.cos(c.angle), np.sin(c.angle)], axis=1)
-    half = 0.5 * np.hypot(*(c.p2 - c.p1).T)[:, None]
     center = c.center
-    ends = np.concatenate([center - half * axis, center + half * axis], axis=1)
     cu = np.clip(np.round(center[:, 0]).astype(int), 0, w - 1)
     cv = np.clip(np.round(center[:, 1]).astype(int), 0, h - 1)
     z = depth[cv, cu].astype(np.float64) + rng.uniform(offset_m[0], offset_m[1], size=len(keep))
+    if endpoints == "gripper_width":
+        if width_m is None or fx is None:
+            raise InputError("candidate_features: endpoints gripper_width needs width_m and fx")
+        half = (0.5 * fx * width_m / z)[:, None]
+    elif endpoints == "contacts":
+        half = 0.5 * np.hypot(*(c.p2 - c.p1).T)[:, None]
+    else:
+        raise InputError(f"candidate_features: endpoints must be gripper_width or contacts (got {endpoints!r})")
+    ends = np.concatenate([center - half * axis, center + half * axis], axis=1)
     return np.concatenate([ends, z[:, None]], axis=1)
 
 
@@ -142,5 +164,7 @@ def candidate_space(
             )
         return ok
 
-    seeds = candidate_features(cands, depth, tuple(cfg.depth_offset_m), rng)
+    seeds = candidate_features(
+        cands, depth, tuple(cfg.depth_offset_m), rng, cfg.cem_endpoints, gripper.max_width_m, obs.intrinsics.fx
+    )
     return CandidateSpace(depth, mask, seeds, accept), None

@@ -1,8 +1,15 @@
 """One set of defaults per protocol version. A protocol's ``benchbin:`` names its version. The
 overlay ``versions/vN.yaml`` holds what version N had where version N + 1 differs; a protocol of
 version N is read with the overlays of N, N + 1, ... up to the current version laid under what it
-sets (the older one winning), so it reads as it did when it was written. An overlay's
-``backend_params`` go under ``backend.params`` of the backend they name. Overlays are frozen.
+sets (the older one winning), so it reads as it did when it was written. Overlays are frozen. Four
+keys of an overlay are no protocol section but go where the settings they hold live:
+
+- ``backend_params``, by backend name: under ``backend.params`` of the backend the protocol runs on;
+- ``policy_params``, by policy name: under the ``params`` of each policy entry of that name (the
+  policies list and a dataset's rollout policy);
+- ``train_config``: under ``train.config`` of a GQ-CNN training protocol (``train`` without ``kind``);
+- ``baseline_config``: under ``train.baseline`` of an SVM/RF training protocol and under
+  ``classification.baseline``.
 
 Every later change of a default is a new version: the schema gets the new default, the version
 before it gets an overlay holding the old value, CHANGELOG.md says what changed and whether the
@@ -50,6 +57,49 @@ def _under(base: dict, top: dict) -> dict:
     return out
 
 
+PLACED = frozenset({"backend_params", "policy_params", "train_config", "baseline_config"})
+
+
+def _under_at(holder: dict, key: str, base: dict) -> None:
+    """``holder[key]`` (a mapping, or missing) with ``base`` laid under it; anything else is left for
+    validation to report."""
+    value = holder.get(key)
+    if value is None:
+        holder[key] = copy.deepcopy(base)
+    elif isinstance(value, dict):
+        holder[key] = _under(base, value)
+
+
+def _place_settings(out: dict, extra: dict) -> None:
+    """Lay the overlay's policy, training and baseline settings where they live in ``out``."""
+    by_policy = extra.get("policy_params") or {}
+    entries = []
+    if isinstance(out.get("policies"), list):  # a bare name is an entry without params
+        named = [{"name": e} if isinstance(e, str) and e in by_policy else e for e in out["policies"]]
+        out["policies"] = [dict(e) if isinstance(e, dict) else e for e in named]
+        entries += [e for e in out["policies"] if isinstance(e, dict)]
+    dataset = out.get("dataset")
+    if isinstance(dataset, dict) and isinstance(dataset.get("rollout_policy"), dict):
+        out["dataset"] = dataset = dict(dataset)
+        dataset["rollout_policy"] = dict(dataset["rollout_policy"])
+        entries.append(dataset["rollout_policy"])
+    for entry in entries:
+        name = entry.get("name")
+        if isinstance(name, str) and name in by_policy:
+            _under_at(entry, "params", by_policy[name])
+    train = out.get("train")
+    if isinstance(train, dict):
+        out["train"] = train = dict(train)
+        if train.get("kind") is None and extra.get("train_config"):
+            _under_at(train, "config", extra["train_config"])
+        elif train.get("kind") is not None and extra.get("baseline_config"):
+            _under_at(train, "baseline", extra["baseline_config"])
+    classification = out.get("classification")
+    if isinstance(classification, dict) and extra.get("baseline_config"):
+        out["classification"] = classification = dict(classification)
+        _under_at(classification, "baseline", extra["baseline_config"])
+
+
 def with_version_defaults(data: dict, default_backend: str) -> dict:
     """The protocol mapping with its version's overlay laid under it (unchanged for the current
     version, an unknown one, or a mapping that is not a protocol: validation reports those);
@@ -62,8 +112,9 @@ def with_version_defaults(data: dict, default_backend: str) -> dict:
         extra = _under(extra, overlay(v))
     if not extra:
         return data
-    sections = {k: v for k, v in extra.items() if k != "backend_params"}
+    sections = {k: v for k, v in extra.items() if k not in PLACED}
     out = _under(sections, data)
+    _place_settings(out, extra)
     by_backend = extra.get("backend_params", {})
     backend = out.get("backend")
     if isinstance(backend, dict) or backend is None:

@@ -4,7 +4,8 @@ shipped protocol (after the chain's own overrides: its object sets, its folders 
 - ``smoke``: the whole chain in minutes on 2 cores, for tests and a first look: a few objects of each
   set, a few hundred datapoints, a handful of rollouts, 1 epoch, 1 trial per heap size of 2-3
   objects. Its numbers mean nothing; it checks that every stage runs and hands on what the next needs.
-- ``reduced``: the shipped protocols as they are (Dex-Net 2.0 on 150,000 datapoints, the 2.1
+- ``reduced``: the shipped protocols as they are (Dex-Net 2.0 on every household train object, 30
+  cameras and 100 grasps per stable pose: 155,280 datapoints; the 2.1
   datasets at 2,000 / 2,000 / 4,000 rollouts with 5 image candidates per state, 10 epochs, Table 2's
   5 x 20 and 10 x 10 trials, Table 3's 5 + 5): today's shipped scale, on the chain's objects.
 - ``paper``: the paper's sizes: Dex-Net 2.0 data toward 6.7 million datapoints (10 stable poses,
@@ -57,7 +58,7 @@ SMOKE_TYPICAL = ["toothbrush", "soap_bar", "toy_block", "tv_remote"]
 
 # fp32: every CPU runs it; batches of 16: the smoke datasets hold a few hundred datapoints
 _SMOKE_TRAIN_GQCNN = ("train.config.epochs=1", "train.config.bf16=false", "train.config.batch_size=16")
-_SMOKE_FINETUNE = (*_SMOKE_TRAIN_GQCNN, "train.config.feature_copies=1")
+_SMOKE_FINETUNE = _SMOKE_TRAIN_GQCNN  # the four symmetries cached, as the fine-tunes at every scale
 _SMOKE_ROLLOUTS = (
     _names(SMOKE_TRAIN_OBJECTS),
     "dataset.rollouts=16",
@@ -107,7 +108,7 @@ SMOKE = Scale(
 
 REDUCED = Scale(
     "reduced",
-    "the shipped protocols' sizes: Dex-Net 2.0 on 150,000 datapoints, 2,000 / 2,000 / 4,000 rollouts with "
+    "the shipped protocols' sizes: Dex-Net 2.0 on 155,280 datapoints, 2,000 / 2,000 / 4,000 rollouts with "
     "image candidates, 10 epochs, the tables' shipped trials",
 )
 

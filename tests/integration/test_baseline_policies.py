@@ -28,7 +28,12 @@ TARGETS = {
     "rf": "benchbin_policies.gqcnn:RFPolicy",
 }
 FAST = {"seed_samples": 60, "samples_per_round": 20}
-SMALL = {"svm": dict(n_estimators=5, max_samples=100, n_components=20), "rf": dict(n_estimators=10, n_components=20)}
+# the svm untuned (its 100 rows per SVM are below the sweep's), the forest swept where fit_baseline is called
+SMALL = {
+    "svm": dict(n_estimators=5, max_samples=100, n_components=20, tune=False),
+    "rf": dict(n_estimators=10, n_components=20),
+}
+TUNED_RF = {**SMALL["rf"], "tune": True}
 BOX_TOP, DEEP = 0.66, 0.678  # box_scene's box top; the depth the classifiers below learn to split at
 
 
@@ -197,7 +202,8 @@ def _training_files(tmp_path: Path, baseline_kind: str, **train) -> Path:
 @pytest.mark.parametrize("kind", ["svm", "rf"])
 @pytest.mark.train
 def test_a_training_protocol_fits_the_baseline_and_writes_its_card(cli, tmp_path, kind):
-    path = _training_files(tmp_path, kind)
+    # the svm as a version-3 protocol reads it (tune: false), the forest with the sweep asked for
+    path = _training_files(tmp_path, kind) if kind == "svm" else _training_files(tmp_path, kind, baseline=TUNED_RF)
     code, out, err = cli("validate", path)
     assert code == 0 and f"fits the {kind} baseline" in out, err
     code, out, err = cli("run", path, "--out", tmp_path / "run", "--workers", 1, "--no-progress", "--json")
@@ -215,6 +221,13 @@ def test_a_training_protocol_fits_the_baseline_and_writes_its_card(cli, tmp_path
     summary = json.loads((tmp_path / "run" / "train.json").read_text())
     assert summary["train_datapoints"] + summary["val_datapoints"] == 400
     assert res["val_accuracy"] == card.validation.accuracy == summary["validation"]["val_accuracy"]
+    if kind == "svm":
+        assert card.config.tune is False and card.training.tuning is None and summary["tuning"] is None
+    else:  # the sweep's record in the card and train.json; the card's config holds the chosen values
+        tuning = card.training.tuning
+        assert card.config.tune is True and summary["tuning"] == tuning.model_dump(mode="json")
+        assert len(tuning.candidates) == 4 and tuning.fit_rows + tuning.selection_rows == summary["train_datapoints"]
+        assert {k: getattr(card.config, k) for k in tuning.chosen} == tuning.chosen
     # the card's figures are the loaded baseline's on the protocol's validation split
     from benchbin.dataset.reader import Dataset
     from benchbin.learn.baseline_predict import evaluate

@@ -53,6 +53,7 @@ def test_classification_protocol_scores_every_classifier(cli, tmp_path):
     for r in rows:
         assert 0 <= r["accuracy"] <= 1 and (r["ap"] is None or 0 <= r["ap"] <= 1)
     assert rows[0]["paper_accuracy"] == pytest.approx(0.916) and rows[2]["paper_ap"] == 0.64
+    assert [r["tuning"] for r in rows] == [None, None, None]  # a version-2 protocol fits its baselines untuned
     meta = json.loads((tmp_path / "run" / "run.json").read_text())
     assert meta["train_datapoints"] + meta["val_datapoints"] == 300
 

@@ -27,15 +27,16 @@ PINS = {
     "stop": {"failures_on": "any"},
 }
 TABLE_PIN = {"static_maximal_coordinates": False}  # the two heap datasets pinned it too
-SHIPPED_V1 = [
-    "dataset-dexnet20",
-    "dataset-dexnet21",
-    "dataset-dexnet21-onpolicy",
-    "train-dexnet20",
-    "train-dexnet21-base",
-    "train-rf",
-    "train-svm",
-]
+# protocols/dataset-dexnet21.yaml as version 1 shipped it (before the household objects and version 4)
+V1_DATASET = {
+    "benchbin": 1,
+    "name": "dataset-dexnet21",
+    "seed": 21,
+    "backend": {"name": "pybullet", "execution": "quasi_static"},
+    "objects": {"set": "random_urdfs", "split": "train"},
+    "stop": {"consecutive_failures": 5, "max_attempts": 50},
+    "dataset": {"kind": "dexnet-2.1", "eps": 0.9, "rollouts": 10000, "heap_poisson": 5, "shard_size": 10000},
+}
 
 
 def _minimal(version, **extra):
@@ -43,21 +44,12 @@ def _minimal(version, **extra):
     return protocol_dict(benchbin=version, name="v", count=2, **extra)
 
 
-def _as_pinned_v2(name: str) -> dict:
-    """The shipped protocol as it was written before: today's defaults (version 2) and the pins."""
-    data = yaml.safe_load((PROTOCOLS / f"{name}.yaml").read_text())
-    data.pop("include", None)
-    data = merged(data, {**PINS, "benchbin": 2})
-    if name in ("dataset-dexnet21", "dataset-dexnet21-onpolicy"):
-        data = merged(data, {"backend": {"params": TABLE_PIN}})
-    return data
-
-
 def test_versions_known_and_current():
-    assert PROTOCOL_VERSIONS == (1, 2, 3) and CURRENT_PROTOCOL == 3
-    assert overlay(3) == {} and overlay(2) == {"sim": {"bin_floor_workspace": None}}
+    assert PROTOCOL_VERSIONS == (1, 2, 3, 4) and CURRENT_PROTOCOL == 4
+    assert overlay(4) == {} and overlay(2) == {"sim": {"bin_floor_workspace": None}}
+    assert set(overlay(3)) == {"train_config", "baseline_config", "policy_params"}
     with pytest.raises(KeyError):
-        overlay(4)
+        overlay(5)
 
 
 def test_version_1_reads_with_the_defaults_before_24_december_2026():
@@ -88,38 +80,24 @@ def test_version_1_reads_with_the_defaults_before_24_december_2026():
 
 
 def test_an_unknown_version_is_refused_naming_the_field():
-    with pytest.raises(ProtocolError, match=r"benchbin: Input should be 1, 2 or 3 \(got 4\)"):
-        validate_protocol(_minimal(4))
+    with pytest.raises(ProtocolError, match=r"benchbin: Input should be 1, 2, 3 or 4 \(got 5\)"):
+        validate_protocol(_minimal(5))
 
 
-@pytest.mark.parametrize("name", SHIPPED_V1)
-def test_shipped_version_1_protocols_resolve_as_their_pins_did(name):
-    """The pin blocks became `benchbin: 1`: each resolves as the pinned protocol of today's defaults
-    did, but for the version and the backend settings that version 1 also holds (close_stop, and the
-    table of backends these kinds never step: training and the Dex-Net 2.0 dataset, which rests
-    objects by trimesh's stable poses)."""
-    new = resolve(load_protocol(PROTOCOLS / f"{name}.yaml"))
-    old = resolve(validate_protocol(_as_pinned_v2(name)))
-    assert new["benchbin"] == 1 and old["benchbin"] == 2
-    flat_diffs = []
-    a, b = dict(new), dict(old)
-    while (d := first_difference(a, b)) is not None:
-        flat_diffs.append(d[0])
-        *sections, leaf = d[0].split(".")
-        for node in (a, b):
-            for s in sections:
-                node = node[s]
-            node.pop(leaf, None)
-    allowed = {"benchbin", "backend.params.close_stop"}
-    if name not in ("dataset-dexnet21", "dataset-dexnet21-onpolicy"):
-        allowed.add("backend.params.static_maximal_coordinates")
-    assert set(flat_diffs) <= allowed, flat_diffs
+def test_no_shipped_protocol_pins_an_older_version():
+    """Every shipped protocol is read with today's defaults (the models' dataset and training
+    protocols moved from version 1 to 4 for the reproduction's era of models)."""
+    for path in sorted(PROTOCOLS.glob("*.yaml")):
+        data = yaml.safe_load(path.read_text())
+        if "benchbin" in data:
+            assert data["benchbin"] == CURRENT_PROTOCOL, path.name
 
 
 @pytest.mark.slow  # a few seconds: CI runs it with the slow set
-def test_shipped_version_1_dataset_is_the_pinned_ones(tmp_path):
-    """The quasi-static Dex-Net 2.1 dataset from the version-1 file equals the one from its old pins
-    (close_stop, where they differ, is a setting of dynamic execution)."""
+def test_a_version_1_dataset_protocol_is_its_old_pins(tmp_path):
+    """The quasi-static Dex-Net 2.1 dataset of a version-1 protocol equals the one of today's
+    defaults with the pins version 1 stands for (close_stop, where they differ, is a setting of
+    dynamic execution)."""
     from benchbin.dataset.generate import generate_dataset
 
     small = {
@@ -127,10 +105,10 @@ def test_shipped_version_1_dataset_is_the_pinned_ones(tmp_path):
         "stop": {"consecutive_failures": 3, "max_attempts": 6},
         "dataset": {"rollouts": 2, "heap_poisson": 3, "shard_size": 4, "eps": 0.5},
     }
-    new_data = merged(yaml.safe_load((PROTOCOLS / "dataset-dexnet21.yaml").read_text()), small)
-    old_data = merged(_as_pinned_v2("dataset-dexnet21"), small)
+    v1 = merged(V1_DATASET, small)
+    pinned = merged(merged(V1_DATASET, {**PINS, "benchbin": CURRENT_PROTOCOL, "backend": {"params": TABLE_PIN}}), small)
     out = []
-    for tag, data in (("v1", new_data), ("pinned", old_data)):
+    for tag, data in (("v1", v1), ("pinned", pinned)):
         path = tmp_path / f"{tag}.yaml"
         path.write_text(yaml.safe_dump(data))
         protocol = load_protocol(path)
@@ -142,6 +120,42 @@ def test_shipped_version_1_dataset_is_the_pinned_ones(tmp_path):
         assert np.array_equal(a1[k], a2[k]), k
     cols = ["object", "image_id", "rollout", "step", "random_action", "label"]
     assert one.index[cols].equals(two.index[cols])
+
+
+def test_version_3_trains_and_plans_as_before_version_4():
+    """Version 4 changed training (depth noise once, fc5's bias zero, the best epoch kept), the
+    baselines (a parameter sweep) and the CEM's endpoint features; version 3 reads as before, and a
+    setting the protocol writes wins over its version's."""
+    from benchbin.learn.train_config import config_from_dict
+
+    def train_protocol(version, **config):
+        data = {"benchbin": version, "name": "t", "seed": 1, "train": {"model_name": "m", "dataset": {"path": "d"}}}
+        if config:
+            data["train"]["config"] = config
+        return validate_protocol(data)
+
+    old, new = train_protocol(3).train.config, train_protocol(4).train.config
+    assert old == {"depth_noise": "always", "fc5_bias": "truncated_normal", "keep_best": None} and new == {}
+    c3, c4 = config_from_dict(old), config_from_dict(new)
+    assert (c3.depth_noise, c3.fc5_bias, c3.keep_best) == ("always", "truncated_normal", None)
+    assert (c4.depth_noise, c4.fc5_bias, c4.keep_best) == ("if_clean", "zero", "val_ap")
+    assert train_protocol(3, keep_best="val_loss").train.config["keep_best"] == "val_loss"
+    fit = validate_protocol(
+        {
+            "benchbin": 3,
+            "name": "t",
+            "seed": 1,
+            "train": {"model_name": "m", "dataset": {"path": "d"}, "kind": "svm", "init": "c.json"},
+        }
+    )
+    assert fit.train.baseline == {"tune": False} and fit.train.config == {}
+    trials = resolve(
+        validate_protocol(_minimal(3, policies=["dexnet-2.0", {"name": "dexnet-2.1", "params": {"eps": 0.5}}]))
+    )
+    assert [p["params"]["cem_endpoints"] for p in trials["policies"]] == ["contacts", "contacts"]
+    assert trials["policies"][1]["params"]["eps"] == 0.5
+    now = resolve(validate_protocol(_minimal(4, policies=["dexnet-2.0"])))
+    assert now["policies"][0]["params"]["cem_endpoints"] == "gripper_width"
 
 
 def test_the_hash_covers_backend_and_policy_defaults():
@@ -162,7 +176,24 @@ def _kinds(version: int = CURRENT_PROTOCOL) -> dict:
     base = _minimal(version)
     trials = resolve(validate_protocol(base))
     dataset = resolve(validate_protocol(protocol_dict(base, NO_TRIALS, dataset={"kind": "dexnet-2.1"})))
-    return {"trials": trials, "dataset": dataset}
+    return {"trials": trials, "dataset": dataset, **_settings_defaults()}
+
+
+def _settings_defaults() -> dict:
+    """The defaults a protocol does not resolve itself: a GQ-CNN training config, the baselines'
+    settings, a GQ-CNN policy's params (less the dtype, which follows the CPU)."""
+    from benchbin import registry
+    from benchbin.learn.baseline_predict import BaselineConfig
+    from benchbin.learn.train_config import TrainConfig
+
+    policy = registry.policies.load("dexnet-2.0").Config().model_dump(mode="json")
+    policy.pop("dtype")
+    return {
+        "train_config": TrainConfig().model_dump(mode="json"),
+        "baseline_svm": BaselineConfig(kind="svm").model_dump(mode="json"),
+        "baseline_rf": BaselineConfig(kind="rf").model_dump(mode="json"),
+        "gqcnn_policy": policy,
+    }
 
 
 def test_current_defaults_are_the_recorded_ones():
@@ -235,7 +266,7 @@ def test_resume_names_the_first_differing_key(tmp_path):
         )
     with pytest.raises(ResultsError, match=r"first difference at benchbin"):
         p1 = tmp_path / "p1.yaml"
-        p1.write_text(path.read_text().replace("benchbin: 3", "benchbin: 1"))
+        p1.write_text(path.read_text().replace("benchbin: 4", "benchbin: 1"))
         run_protocol(load_protocol(p1), str(p1), out, resume=True, progress=False)
     # a run made before protocol versions holds the protocol as written: not resumed, still read
     del meta["protocol_resolved"]

@@ -20,7 +20,7 @@ SMALL = (
     "dataset.cameras_per_pose=2",
     "dataset.pose_grasps=20",
     "dataset.shard_size=10",
-    "dataset.max_datapoints=100",
+    "dataset.max_datapoints=90",
 )
 
 
@@ -42,7 +42,7 @@ def test_a_killed_dataset_stage_resumes_to_the_uninterrupted_dataset(tmp_path):
     assert [o.status for o in reproduce(chain)] == ["ran"]
     data = chain.out / "dataset-dexnet20"
     crops, index = _rows(data)
-    assert len(index) == 100
+    assert len(index) == 90
     # a kill after the first shard: later shards gone, the manifest incomplete, the state 'running'
     shards = sorted((data / "shards").iterdir())
     assert len(shards) >= 2

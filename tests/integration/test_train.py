@@ -57,7 +57,7 @@ def test_training_learns_a_separable_task(trained):
     assert result.final.val_accuracy >= 0.9
     assert result.final.val_loss < result.curve[0].train_loss
     p = Scorer(model).predict(val_data.crops, val_data.depth_m)
-    assert np.mean((p >= 0.5) == (val_data.label == 1)) == pytest.approx(result.final.val_accuracy)
+    assert np.mean((p >= 0.5) == (val_data.label == 1)) == pytest.approx(result.chosen.val_accuracy)
 
 
 @pytest.mark.train
@@ -66,7 +66,7 @@ def test_validation_ap_is_scikit_learns(trained):
 
     model, result, _, _, val_data = trained
     p = Scorer(model).predict(val_data.crops, val_data.depth_m)
-    assert result.final.val_ap == pytest.approx(average_precision_score(val_data.label, p), abs=1e-6)
+    assert result.chosen.val_ap == pytest.approx(average_precision_score(val_data.label, p), abs=1e-6)
 
 
 @pytest.mark.train
@@ -249,9 +249,9 @@ def test_compiled_training_follows_eager_training(tmp_path):
 def test_keep_best_ends_with_the_best_epochs_weights_and_resumes(tmp_path):
     """keep_best: val_loss: the model ends with the weights of the epoch of lowest validation loss
     (its validation loss is that epoch's), also when the run is killed after that epoch and
-    resumed; unset, the dump (and so every config hash) is what it was. The validation labels are
+    resumed (the default since protocol version 4 is val_ap). The validation labels are
     the training task's inverted, so learning makes validation worse and the first epoch is best."""
-    assert TrainConfig().model_dump()["keep_best"] is None
+    assert TrainConfig().keep_best == "val_ap"
     data, v = bump_data(128, 1), bump_data(64, 2)
     val = ArrayData(v.crops, v.depth_m, (1 - v.label).astype(np.uint8), name="inverted")
     conf = cfg(epochs=4, keep_best="val_loss", checkpoint_every_s=0)

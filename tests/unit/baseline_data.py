@@ -1,6 +1,7 @@
 """What the baseline tests share: separable depth crops, a GQ-CNN card with its features
-(``make_store``) and the SVM / random-forest baselines fitted on them (``fit_all``); each test module
-wraps them in its own module fixtures ``store`` and ``fitted``."""
+(``make_store``) and the SVM / random-forest baselines fitted on them with fixed settings
+(``fit_all``, ``tune`` off; the sweep: test_baseline_tuning.py); each test module wraps them in its
+own module fixtures ``store`` and ``fitted``."""
 
 import numpy as np
 import torch
@@ -13,7 +14,8 @@ from benchbin.learn.features import FeatureExtractor
 from benchbin.learn.gqcnn import GQCNN
 
 NORM = (0.69, 0.012, 0.68, 0.011)
-FAST_SVM = dict(n_estimators=10, max_samples=100)  # the shape of the real thing, sized for a test
+UNTUNED = dict(tune=False)  # the configured values as they are, no sweep
+FAST_SVM = dict(n_estimators=10, max_samples=100, **UNTUNED)  # the shape of the real thing, sized for a test
 
 
 def separable(n: int, seed: int, name: str) -> ArrayData:
@@ -53,10 +55,10 @@ def make_store(folder):
 
 
 def fit_all(store):
-    """The baselines "svm", "rf" and "svm-linear" fitted on ``store``'s training features."""
+    """The baselines "svm", "rf" and "svm-linear" fitted untuned on ``store``'s training features."""
     cfg = {
         "svm": baseline_config(kind="svm", **FAST_SVM),
-        "rf": baseline_config(kind="rf"),
+        "rf": baseline_config(kind="rf", **UNTUNED),
         "svm-linear": baseline_config(kind="svm", svm_kernel="linear", **FAST_SVM),
     }
     return {

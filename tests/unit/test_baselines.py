@@ -9,7 +9,7 @@ import pytest
 import torch
 from sklearn.metrics import average_precision_score
 
-from baseline_data import FAST_SVM, NORM, fit_all, make_store
+from baseline_data import FAST_SVM, NORM, UNTUNED, fit_all, make_store
 from benchbin.errors import InputError
 from benchbin.learn.baseline_fit import fit_baseline, fit_baseline_on_features
 from benchbin.learn.baseline_predict import baseline_config, evaluate
@@ -119,7 +119,7 @@ def test_the_models_are_the_papers(fitted):
 
 @pytest.mark.parametrize("kind", ["svm", "rf"])
 def test_same_seed_same_predictions_other_seed_other(store, fitted, kind):
-    extra = FAST_SVM if kind == "svm" else {}
+    extra = FAST_SVM if kind == "svm" else UNTUNED
     args = (store["f_train"], store["train"].label, store["extractor"])
     again = fit_baseline_on_features(baseline_config(kind=kind, **extra), *args)
     other = fit_baseline_on_features(baseline_config(kind=kind, seed=1, **extra), *args)
@@ -129,7 +129,7 @@ def test_same_seed_same_predictions_other_seed_other(store, fitted, kind):
 
 
 def test_fit_baseline_from_a_model_card_end_to_end(store, fitted):
-    b = fit_baseline("rf", store["card"], store["train"], seed=0)
+    b = fit_baseline("rf", store["card"], store["train"], seed=0, tune=False)
     assert b.feature_model == store["extractor"].identity
     np.testing.assert_array_equal(b.predict_features(store["f_test"]), fitted["rf"].predict_features(store["f_test"]))
     q, y = fitted["rf"].predict_features(store["f_test"]), store["test"].label
@@ -146,19 +146,23 @@ def test_pca_keeps_min_of_asked_features_and_samples(store):
         match=r"sub: PCA keeps 40 components, not the 100 asked: "
         r"min\(100, 1024 features, 40 samples\)",
     ):
-        b = fit_baseline_on_features(baseline_config(kind="rf", n_estimators=5), f[:40], y[:40], ex, name="sub")
+        b = fit_baseline_on_features(
+            baseline_config(kind="rf", n_estimators=5, **UNTUNED), f[:40], y[:40], ex, name="sub"
+        )
     assert b.n_components == 40 and b.config.n_components == 100
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert (
-            fit_baseline_on_features(baseline_config(kind="rf", n_components=7, n_estimators=5), f, y, ex).n_components
+            fit_baseline_on_features(
+                baseline_config(kind="rf", n_components=7, n_estimators=5, **UNTUNED), f, y, ex
+            ).n_components
             == 7
         )
     rng = np.random.default_rng(0)
     wide = rng.random((1030, 1024), dtype=np.float32)
     with pytest.warns(UserWarning, match=r"PCA keeps 1024 components, not the 2000 asked"):
         b = fit_baseline_on_features(
-            baseline_config(kind="rf", n_components=2000, n_estimators=2, max_depth=2),
+            baseline_config(kind="rf", n_components=2000, n_estimators=2, max_depth=2, **UNTUNED),
             wide,
             (np.arange(1030) % 2).astype(np.uint8),
             ex,

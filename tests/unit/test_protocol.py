@@ -99,14 +99,14 @@ def test_missing_file_and_empty_file(tmp_path):
         load_protocol(write(tmp_path / "e.yaml", ""))
 
 
-SHIPPED = sorted((REPO_ROOT / "protocols").glob("*.yaml"))
+SHIPPED = sorted((REPO_ROOT / "protocols").glob("*.yaml")) + sorted((REPO_ROOT / "protocols" / "legacy").glob("*.yaml"))
 
 
 # the Dex-Net 2.0 dataset protocol validates every random_urdfs object (9 s on a fresh cache): slow set
 @pytest.mark.parametrize(
     "path",
     [pytest.param(p, marks=pytest.mark.slow) if p.name == "dataset-dexnet20.yaml" else p for p in SHIPPED],
-    ids=[p.name for p in SHIPPED],
+    ids=[p.relative_to(REPO_ROOT / "protocols").as_posix() for p in SHIPPED],
 )
 def test_every_shipped_protocol_validates(path):
     """What the README tells a user to run loads and passes the second-stage checks (plugins,
@@ -144,7 +144,7 @@ def test_dataset_protocols_of_the_shipped_models_read_with_version_1s_defaults()
     current defaults differ."""
     from benchbin.protocol.schema import GripperSpec
 
-    root = REPO_ROOT / "protocols"
+    root = REPO_ROOT / "protocols" / "legacy"  # what the shipped cards name (protocols/legacy/README.md)
     assert GripperSpec().finger_tip_beyond_m == 0.01
     for name in ("dataset-dexnet20.yaml", "dataset-dexnet21.yaml"):
         assert load_protocol(root / name).gripper.finger_tip_beyond_m == 0.005, name
@@ -152,7 +152,7 @@ def test_dataset_protocols_of_the_shipped_models_read_with_version_1s_defaults()
     from benchbin.backends.pybullet.config import PybulletConfig
 
     assert PybulletConfig().static_maximal_coordinates is True
-    for name in ("dataset-dexnet21.yaml", "dataset-dexnet21-onpolicy.yaml"):
+    for name in ("dataset-dexnet21.yaml",):
         assert load_protocol(root / name).backend.params["static_maximal_coordinates"] is False, name
     # and label with the judge's friction draws of before (sigma 0.1, truncated to [0, 1]), as does
     # every protocol a shipped model's card names
@@ -168,24 +168,13 @@ def test_dataset_protocols_of_the_shipped_models_read_with_version_1s_defaults()
 
     assert draws(UncertaintyConfig()) != FRICTION_2026
     trained = {json.loads(c.read_text())["training"]["protocol"].split("/")[-1] for c in CARDS}
-    for name in sorted(
-        {"dataset-dexnet20.yaml", "dataset-dexnet21.yaml", "dataset-dexnet21-onpolicy.yaml", "train-dexnet21-base.yaml"}
-        | trained
-    ):
+    for name in sorted({"dataset-dexnet20.yaml", "dataset-dexnet21.yaml", "train-dexnet21-base.yaml"} | trained):
         assert draws(load_protocol(root / name).quality.uncertainty) == FRICTION_2026, name
     # and end their rollouts by the stop rule of before (5 failures in a row on any object)
     from benchbin.protocol.schema import StopSpec
 
     assert StopSpec().failures_on == "same_object"
-    for name in sorted(
-        {
-            "dataset-dexnet20.yaml",
-            "dataset-dexnet21.yaml",
-            "dataset-dexnet21-onpolicy.yaml",
-            "train-dexnet21-base.yaml",
-            "vgn-pile.yaml",
-            "vgn-packed.yaml",
-        }
-        | trained
-    ):
+    for name in sorted({"dataset-dexnet20.yaml", "dataset-dexnet21.yaml", "train-dexnet21-base.yaml"} | trained):
         assert load_protocol(root / name).stop.failures_on == "any", name
+    for name in ("vgn-pile.yaml", "vgn-packed.yaml"):  # VGN's protocols set it themselves
+        assert load_protocol(root.parent / name).stop.failures_on == "any", name

@@ -337,8 +337,9 @@ def test_the_scales_differ_where_they_say():
     d21 = {s: c.stage("dataset-dexnet21-eps0.9").load(c).dataset for s, c in chains.items()}
     assert (d21["smoke"].rollouts, d21["reduced"].rollouts, d21["paper"].rollouts) == (16, 4000, 10000)
     assert d21["reduced"].image_grasps == 5 and d21["paper"].image_grasps is None
-    d20 = {s: c.stage("dataset-dexnet20").load(c).dataset.max_datapoints for s, c in chains.items()}
-    assert d20 == {"smoke": 400, "reduced": 150000, "paper": 6700000}
+    d20 = {s: c.stage("dataset-dexnet20").load(c).dataset for s, c in chains.items()}
+    assert {s: d.max_datapoints for s, d in d20.items()} == {"smoke": 400, "reduced": None, "paper": 6700000}
+    assert {s: d.cameras_per_pose for s, d in d20.items()} == {"smoke": 3, "reduced": 30, "paper": 50}
     epochs = {s: c.stage("train-dexnet20").load(c).train.config["epochs"] for s, c in chains.items()}
     assert epochs == {"smoke": 1, "reduced": 10, "paper": 5}
     assert chains["smoke"].stage("dataset-dexnet20").load(chains["smoke"]).objects.names

@@ -1,0 +1,25 @@
+# The 'rf' policy's baseline: a random forest of 50 trees of depth 10 on the first
+# 100 principal components of the shipped Dex-Net 2.0 GQ-CNN's fc4 activations, fitted on the
+# training split of the Dex-Net 2.1 eps = 0.9 dataset that models/dexnet-2.1-eps0.9 fine-tunes on
+# (the same seed, so the same 80/20 image-wise split). Features in bf16, as the policy computes them.
+# Writes models/rf.json + models/rf.skops.
+#   benchbin run protocols/train-rf.yaml --out results/train-rf
+# Version 1: the defaults the shipped models were built with (the fingertips 5 mm past the grasp
+# centre, the judge's friction sigma 0.1 redrawn outside [0, 1], five failures in a row on any
+# object end a trial, pybullet's table a fixed multibody; benchbin/protocol/versions/v1.yaml). Say
+# `benchbin: 2` to build for today's defaults instead (docs/protocol-versions.md).
+benchbin: 1
+name: train-rf
+seed: 21
+train:
+  kind: rf
+  model_name: rf
+  out_dir: ../../models
+  init: ../../models/dexnet-2.0.json
+  dataset:
+    path: ../../results/dexnet21-eps0.9-img4k
+    protocol: dataset-dexnet21.yaml
+    set: ["dataset.eps=0.9", "dataset.rollouts=4000", "noise.table_calibration=true", "dataset.image_grasps=5"]
+  split: image
+  val_fraction: 0.2
+  baseline: {feature_dtype: bf16}
