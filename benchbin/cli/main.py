@@ -49,6 +49,13 @@ def main(argv: list[str] | None = None) -> int:
         _mute_pybullet_exit_banner()
 
 
+# what an interrupted command kept, and how to go on, for the commands that keep something
+RESUME_HINTS = {
+    "run": "; finished trials are saved (continue with --resume)",
+    "reproduce": "; finished stages are kept and the stage it was in resumes (run the same command again)",
+}
+
+
 def _main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(
@@ -63,7 +70,7 @@ def _main(argv: list[str] | None = None) -> int:
         return EXIT_INPUT
     except KeyboardInterrupt as exc:
         how = "terminated" if isinstance(exc, Terminated) else "interrupted"
-        print(f"benchbin: {how}; finished trials are saved (continue with --resume)", file=sys.stderr)
+        print(f"benchbin: {how}{RESUME_HINTS.get(args.cmd, '')}", file=sys.stderr)
         return 143 if isinstance(exc, Terminated) else 130
     except BrokenPipeError:  # stdout closed early (`benchbin ... | head`): stop quietly, as Unix tools do
         if _AS_SCRIPT:

@@ -222,4 +222,7 @@ def build_parser() -> argparse.ArgumentParser:
     from .reproduce import add_parser as add_reproduce
 
     add_reproduce(sub, _Parser)
+    from .verify import add_parser as add_verify
+
+    add_verify(sub, _Parser)
     return ap

@@ -12,6 +12,7 @@ from typing import Iterator
 
 from .object_meta import object_properties
 from .. import registry
+from ..cache import file_sha256
 from ..policy import judge_table_clearance
 from ..progress import progress_bar
 from ..provenance import git_commit, versions
@@ -26,23 +27,43 @@ from .trial import in_run_dir
 log = logging.getLogger("benchbin.run")
 
 
-def _resolved_config(entry) -> dict:
+def _policy_config(entry):
     """The policy's params with every default filled in, as its plan will use them (a default may
     depend on the machine: a GQ-CNN's ``dtype``). check_protocol has validated them already."""
-    return registry.policies.load(entry.name).Config.model_validate(entry.params).model_dump(mode="json")
+    return registry.policies.load(entry.name).Config.model_validate(entry.params)
+
+
+def model_card(config) -> dict | None:
+    """``{"card", "sha256"}`` of the model card a policy's config names (the GQ-CNN and baseline
+    policies' configs have ``card()``; the card holds its weights' sha256), None for a policy
+    without one. ``benchbin verify`` refuses a card whose content changed since the run."""
+    card = getattr(config, "card", None)
+    if not callable(card):
+        return None
+    try:
+        path = Path(card())
+    except NotImplementedError:
+        return None
+    if not path.is_file():
+        return None
+    return {"card": str(path.resolve()), "sha256": file_sha256(path)}
 
 
 def _plugins(protocol) -> dict:
     out = {}
     for p in protocol.policy_entries():
         e = registry.policies.entry(p.name)
+        config = _policy_config(p)
         out[p.key] = {
             "policy": p.name,
             "entry_point": e.target,
             "distribution": e.distribution,
             "version": e.version,
-            "config": _resolved_config(p),
+            "config": config.model_dump(mode="json"),
         }
+        model = model_card(config)
+        if model is not None:
+            out[p.key]["model"] = model
     e = registry.backends.entry(protocol.backend.name)
     out["backend"] = {
         "name": protocol.backend.name,
@@ -51,6 +72,12 @@ def _plugins(protocol) -> dict:
         "version": e.version,
     }
     return out
+
+
+def _effective_workers(protocol, workers: int) -> int:
+    """The worker count a run gets: ``workers``, capped at the backend's ``max_workers``."""
+    limit = registry.backends.load(protocol.backend.name).max_workers
+    return workers if limit is None else min(workers, limit)
 
 
 def run_protocol(
@@ -108,6 +135,8 @@ def run_protocol(
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
             "host": platform.node(),
             "machine": machine_info(),
+            # >1: trials ran in worker processes, one BLAS/torch thread each (benchbin verify does too)
+            "workers": _effective_workers(protocol, workers),
             "record": record,
         }
         if heaps is not None:
@@ -127,7 +156,7 @@ def run_protocol(
         task = recording_task(out_dir, protocol.name)
     task = functools.partial(in_run_dir, task=task, run_dir=str(out_dir))
     limit = registry.backends.load(protocol.backend.name).max_workers
-    if limit is not None and workers > limit:
+    if workers > _effective_workers(protocol, workers):
         log.warning(
             "backend %r runs %d trial(s) at a time: using %d worker(s), not %d",
             protocol.backend.name,
