@@ -4,8 +4,8 @@ shipped protocol (after the chain's own overrides: its object sets, its folders 
 - ``smoke``: the whole chain in minutes on 2 cores, for tests and a first look: a few objects of each
   set, a few hundred datapoints, a handful of rollouts, 1 epoch, 1 trial per heap size of 2-3
   objects. Its numbers mean nothing; it checks that every stage runs and hands on what the next needs.
-- ``reduced``: the shipped protocols as they are (Dex-Net 2.0 on every household train object, 30
-  cameras and 100 grasps per stable pose: 155,280 datapoints; the 2.1
+- ``reduced``: the shipped protocols as they are (Dex-Net 2.0 on every random_urdfs train object, 5
+  cameras and 50 grasps per stable pose: 239,605 datapoints; the 2.1
   datasets at 2,000 / 2,000 / 4,000 rollouts with 5 image candidates per state, 10 epochs, Table 2's
   5 x 20 and 10 x 10 trials, Table 3's 5 + 5): today's shipped scale, on the chain's objects.
 - ``paper``: the paper's sizes: Dex-Net 2.0 data toward 6.7 million datapoints (10 stable poses,
@@ -14,8 +14,9 @@ shipped protocol (after the chain's own overrides: its object sets, its folders 
   fine-tunes' 10 epochs and the scratch network's 25 (as the shipped protocols); the tables' trials
   as the paper's (the shipped protocols').
 
-Every scale trains on the household set's train split and evaluates on its test split (Table 2),
-random_urdfs' test split (Table 2's second set) and the typical set (Table 3): the stages hold those
+Every scale trains on random_urdfs' train split (fitted to the gripper, as the paper's training
+meshes) and evaluates on the household set's test split (Table 2), random_urdfs' test split
+(Table 2's second set) and the typical set (Table 3): the stages hold those
 (``stages.py``); ``smoke`` narrows each to a few named objects.
 """
 
@@ -41,17 +42,8 @@ def _names(names: list[str]) -> str:
     return "objects.names=" + json.dumps(names)  # JSON, so that YAML reads '000' as a name, not 0
 
 
-# smoke's objects: small rigid ones (they fit the 5 cm jaws), so that a few trials grasp something
-SMOKE_TRAIN_OBJECTS = [
-    "toothbrush_02",
-    "marker_02",
-    "soap_02",
-    "toy_block_02",
-    "remote_02",
-    "banana_02",
-    "mouse_02",
-    "apple_02",
-]
+# smoke's objects: a few of each set (random_urdfs' fitted to the 5 cm jaws), so that a few trials grasp something
+SMOKE_TRAIN_OBJECTS = ["001", "002", "003", "004", "005", "006", "007", "009"]
 SMOKE_TEST_OBJECTS = ["toothbrush_00", "marker_00", "soap_00", "toy_block_00"]
 SMOKE_RANDOM_URDFS = ["000", "010", "020", "030"]
 SMOKE_TYPICAL = ["toothbrush", "soap_bar", "toy_block", "tv_remote"]
@@ -108,7 +100,7 @@ SMOKE = Scale(
 
 REDUCED = Scale(
     "reduced",
-    "the shipped protocols' sizes: Dex-Net 2.0 on 155,280 datapoints, 2,000 / 2,000 / 4,000 rollouts with "
+    "the shipped protocols' sizes: Dex-Net 2.0 on 239,605 datapoints, 2,000 / 2,000 / 4,000 rollouts with "
     "image candidates, 10 epochs, the tables' shipped trials",
 )
 

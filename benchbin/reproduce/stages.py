@@ -3,9 +3,9 @@
 
 | stage | protocol | objects | consumes |
 |---|---|---|---|
-| ``dataset-dexnet20`` | ``dataset-dexnet20.yaml`` (+ ``train-dexnet20.yaml``'s dataset ``set``) | household train | |
+| ``dataset-dexnet20`` | ``dataset-dexnet20.yaml`` (+ ``train-dexnet20.yaml``'s dataset ``set``) | random_urdfs train | |
 | ``train-dexnet20`` | ``train-dexnet20.yaml`` | (the dataset's) | dataset-dexnet20 |
-| ``dataset-dexnet21-epsE`` | ``dataset-dexnet21.yaml`` (+ ``train-dexnet21-epsE.yaml``'s ``set``) | household train | |
+| ``dataset-dexnet21-epsE`` | ``dataset-dexnet21.yaml`` (+ ``train-dexnet21-epsE.yaml``'s ``set``) | random_urdfs train | |
 | ``train-dexnet21-epsE`` | ``train-dexnet21-epsE.yaml`` (fine-tuned, conv frozen) | | the 2.0 card, its dataset |
 | ``train-dexnet21-supervised`` | ``train-dexnet21-supervised.yaml`` (scratch) | | the eps 0.9 dataset |
 | ``train-svm``, ``train-rf`` | ``train-svm.yaml``, ``train-rf.yaml`` | | the 2.0 card, the eps 0.9 dataset |
@@ -272,7 +272,11 @@ class TrialsStage(ProtocolStage):
 
 # --- the shipped chain --------------------------------------------------------------------------
 
-HOUSEHOLD_TRAIN = ("objects.set=household", "objects.split=train")
+# The paper's models learned from 1,500 meshes scaled to fit the 5 cm gripper (Dex-Net 2.0): the chain
+# trains on random_urdfs' train split, fitted the same way. The household set is at real size, most of
+# it wider than the jaws: its supervisor rollouts executed 1.1 actions per rollout and its image
+# candidates were 0.5 % positive (docs/findings/reproduction.md), so it is evaluated on, not trained on.
+TRAIN_OBJECTS = ("objects.set=random_urdfs", "objects.split=train")
 HOUSEHOLD_TEST = ("objects.set=household", "objects.split=test")
 
 
@@ -361,8 +365,8 @@ def shipped_stages() -> list[Stage]:
             d20_protocol,
             family="dexnet20-datapoint",
             unit="datapoints",
-            objects="household train",
-            overrides=lambda chain, s=d20_set: [*s, *HOUSEHOLD_TRAIN],
+            objects="random_urdfs train",
+            overrides=lambda chain, s=d20_set: [*s, *TRAIN_OBJECTS],
         ),
         TrainStage(
             "train-dexnet20",
@@ -371,7 +375,7 @@ def shipped_stages() -> list[Stage]:
             dataset="dataset-dexnet20",
             family="train-scratch",
             unit="crop-epochs",
-            objects="household train (its dataset)",
+            objects="random_urdfs train (its dataset)",
             overrides=_train_overrides("dataset-dexnet20", None),
         ),
     ]
@@ -384,8 +388,8 @@ def shipped_stages() -> list[Stage]:
                 protocol,
                 family="dexnet21-rollout+image" if image else "dexnet21-rollout",
                 unit="rollouts",
-                objects="household train",
-                overrides=lambda chain, s=dset: [*s, *HOUSEHOLD_TRAIN],
+                objects="random_urdfs train",
+                overrides=lambda chain, s=dset: [*s, *TRAIN_OBJECTS],
             )
         )
     for eps in DEXNET21_EPS:
@@ -397,7 +401,7 @@ def shipped_stages() -> list[Stage]:
                 dataset=f"dataset-dexnet21-eps{eps}",
                 family="train-frozen",
                 unit="crop-epochs",
-                objects="household train (its dataset)",
+                objects="random_urdfs train (its dataset)",
                 overrides=_train_overrides(f"dataset-dexnet21-eps{eps}", "dexnet-2.0.json"),
             )
         )
@@ -409,7 +413,7 @@ def shipped_stages() -> list[Stage]:
             dataset="dataset-dexnet21-eps0.9",
             family="train-scratch",
             unit="crop-epochs",
-            objects="household train (the eps 0.9 dataset)",
+            objects="random_urdfs train (the eps 0.9 dataset)",
             overrides=_train_overrides("dataset-dexnet21-eps0.9", None),
         )
     )
@@ -422,7 +426,7 @@ def shipped_stages() -> list[Stage]:
                 dataset="dataset-dexnet21-eps0.9",
                 family="baseline-fit",
                 unit="training rows",
-                objects="household train (the eps 0.9 dataset)",
+                objects="random_urdfs train (the eps 0.9 dataset)",
                 overrides=_train_overrides("dataset-dexnet21-eps0.9", "dexnet-2.0.json"),
             )
         )
@@ -435,7 +439,7 @@ def shipped_stages() -> list[Stage]:
             dataset="dataset-dexnet21-eps0.9",
             family="classification",
             unit="datapoints",
-            objects="household train (the eps 0.9 dataset's validation split)",
+            objects="random_urdfs train (the eps 0.9 dataset's validation split)",
             overrides=_table1_overrides,
         ),
         TrialsStage(

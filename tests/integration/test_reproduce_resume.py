@@ -15,12 +15,12 @@ from benchbin.reproduce.cache import read_state, state_path
 from benchbin.reproduce.scales import SMOKE
 
 SMALL = (
-    'objects.names=["toothbrush_02", "marker_02", "soap_02", "toy_block_02", "remote_02", "banana_02"]',
+    'objects.names=["001", "002", "003", "004", "005", "006"]',
     "dataset.max_poses=2",
-    "dataset.cameras_per_pose=2",
-    "dataset.pose_grasps=20",
+    "dataset.cameras_per_pose=3",
+    "dataset.pose_grasps=50",
     "dataset.shard_size=10",
-    "dataset.max_datapoints=90",
+    "dataset.max_datapoints=60",
 )
 
 
@@ -42,7 +42,7 @@ def test_a_killed_dataset_stage_resumes_to_the_uninterrupted_dataset(tmp_path):
     assert [o.status for o in reproduce(chain)] == ["ran"]
     data = chain.out / "dataset-dexnet20"
     crops, index = _rows(data)
-    assert len(index) == 90
+    assert len(index) == 60
     # a kill after the first shard: later shards gone, the manifest incomplete, the state 'running'
     shards = sorted((data / "shards").iterdir())
     assert len(shards) >= 2
@@ -65,7 +65,7 @@ def test_a_killed_dataset_stage_resumes_to_the_uninterrupted_dataset(tmp_path):
     assert [o.status for o in reproduce(_chain(tmp_path / "c"))] == ["cached"]
 
     # another override: a new key, the folder made again from nothing
-    outcomes = reproduce(_chain(tmp_path / "c", ["dataset.max_datapoints=60"]), say=lines.append)
+    outcomes = reproduce(_chain(tmp_path / "c", ["dataset.max_datapoints=40"]), say=lines.append)
     assert [o.status for o in outcomes] == ["ran"]
-    assert len(Dataset.open(data).index) == 60
+    assert len(Dataset.open(data).index) == 40
     assert any("its key changed at protocol_hash" in line for line in lines)

@@ -311,7 +311,7 @@ def test_every_shipped_stage_loads_with_its_scale_and_writes_into_the_chain(tmp_
             assert t.init is None or Path(t.init) == models / "dexnet-2.0.json"
             assert stage.card(chain).parent == models
         if isinstance(stage, DatasetStage):
-            assert protocol.objects.set == "household" and protocol.objects.split == "train"
+            assert protocol.objects.set == "random_urdfs" and protocol.objects.split == "train"
     by = {s.name: s.load(chain) for s in chain.stages}
     assert by["table2"].objects.set == "household" and by["table2"].objects.split == "test"
     assert by["table2-random_urdfs"].objects.set == "random_urdfs"
@@ -339,7 +339,7 @@ def test_the_scales_differ_where_they_say():
     assert d21["reduced"].image_grasps == 5 and d21["paper"].image_grasps is None
     d20 = {s: c.stage("dataset-dexnet20").load(c).dataset for s, c in chains.items()}
     assert {s: d.max_datapoints for s, d in d20.items()} == {"smoke": 400, "reduced": None, "paper": 6700000}
-    assert {s: d.cameras_per_pose for s, d in d20.items()} == {"smoke": 3, "reduced": 30, "paper": 50}
+    assert {s: d.cameras_per_pose for s, d in d20.items()} == {"smoke": 3, "reduced": 5, "paper": 50}
     epochs = {s: c.stage("train-dexnet20").load(c).train.config["epochs"] for s, c in chains.items()}
     assert epochs == {"smoke": 1, "reduced": 10, "paper": 5}
     assert chains["smoke"].stage("dataset-dexnet20").load(chains["smoke"]).objects.names
