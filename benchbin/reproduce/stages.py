@@ -3,9 +3,9 @@
 
 | stage | protocol | objects | consumes |
 |---|---|---|---|
-| ``dataset-dexnet20`` | ``dataset-dexnet20.yaml`` (+ ``train-dexnet20.yaml``'s dataset ``set``) | random_urdfs train | |
+| ``dataset-dexnet20`` | ``dataset-dexnet20.yaml`` (+ ``train-dexnet20.yaml``'s dataset ``set``) | urdfs train | |
 | ``train-dexnet20`` | ``train-dexnet20.yaml`` | (the dataset's) | dataset-dexnet20 |
-| ``dataset-dexnet21-epsE`` | ``dataset-dexnet21.yaml`` (+ ``train-dexnet21-epsE.yaml``'s ``set``) | random_urdfs train | |
+| ``dataset-dexnet21-epsE`` | ``dataset-dexnet21.yaml`` (+ ``train-dexnet21-epsE.yaml``'s ``set``) | urdfs train | |
 | ``train-dexnet21-epsE`` | ``train-dexnet21-epsE.yaml`` (fine-tuned, conv frozen) | | the 2.0 card, its dataset |
 | ``train-dexnet21-supervised`` | ``train-dexnet21-supervised.yaml`` (scratch) | | the eps 0.9 dataset |
 | ``train-svm``, ``train-rf`` | ``train-svm.yaml``, ``train-rf.yaml`` | | the 2.0 card, the eps 0.9 dataset |
@@ -14,7 +14,8 @@
 | ``table2-random_urdfs`` | ``table2.yaml`` | random_urdfs test | the 2.0 and 2.1 cards |
 | ``table3`` | ``table3.yaml`` | typical | the 2.0 and 2.1 eps 0.9 cards |
 
-(E = 0.1, 0.5, 0.9.) The grasp databases are no stage of their own: the dataset stages build the
+(E = 0.1, 0.5, 0.9; "urdfs train": random_urdfs' train split.) The grasp databases are no stage of
+their own: the dataset stages build the
 entries they need into benchbin's content-addressed cache (``benchbin.grasping.database``, keyed
 by mesh and settings), as ``benchbin run`` of a dataset protocol does.
 

@@ -40,8 +40,8 @@ has no native bf16 re-runs in fp32). Then:
 
 Threads: the re-run runs as the run did, in worker processes of one BLAS/torch thread each when
 run.json's ``workers`` is above 1, else in this process (a run that recorded no worker count is
-re-run in this process, with a note). Library versions and the git commit are not compared; where they differ from the record's, the
-result says so. Errors are typed (``benchbin.errors``) and name the file and field.
+re-run in this process, with a note). Library versions and the git commit are not compared; where
+they differ from the record's, the result says so. Errors are typed (``benchbin.errors``) and name the file and field.
 """
 
 from __future__ import annotations
