@@ -52,6 +52,7 @@ nav:
       - datasets-and-training.md
       - tables.md
       - reproduce.md
+      - claims.md
       - real-images.md
       - reports.md
       - results-store.md
