@@ -21,15 +21,17 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from ..dataset.reader import Dataset
 from ..errors import InputError, ModelError, ProtocolError
-from ..learn.baselines import evaluate, fit_baseline, fit_params
+from ..learn.baselines import fit_baseline, fit_params, prediction_scores, predictions
 from ..learn.card import load_model
 from ..learn.infer import Scorer
 from ..protocol import load_protocol
 from ..protocol.resolve import protocol_hash, resolve
 from ..provenance import git_commit, versions
-from ..results.classification import PAPER_TABLE1, RESULTS, classification_markdown
+from ..results.classification import PAPER_TABLE1, PREDICTIONS, RESULTS, classification_markdown
 from .base import RunResult, ProtocolKind, RunOptions
 from .train import run_training
 from .train_inputs import array_data, ensure_dataset, resolve_path, split_rows
@@ -131,7 +133,7 @@ def run_classification(
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
     (out_dir / "run.json").write_text(json.dumps(meta, indent=2) + "\n")
-    rows = []
+    rows, scored = [], []
     for entry in spec.classifiers:
         card = _model_card(entry, base, workers, executor, progress)
         t0 = time.perf_counter()
@@ -147,7 +149,9 @@ def run_classification(
             if progress and tuning is not None:
                 print(f"{entry.label}: {tuning.summary()}", file=sys.stderr, flush=True)
         t1 = time.perf_counter()
-        scores = evaluate(predictor, va)
+        q = predictions(predictor, va)
+        scores = prediction_scores(q, va.label)
+        scored.append(q)
         paper = PAPER_TABLE1.get(entry.label) if spec.paper == "table1" else None
         rows.append(
             {
@@ -165,6 +169,15 @@ def run_classification(
         )
         if progress:
             print(f"{entry.label}: accuracy {scores['accuracy']:.4f}, AP {scores['ap']}", file=sys.stderr, flush=True)
+    # every classifier's q per validation row, with the rows' labels and images: what a paired
+    # bootstrap of AP over images needs (benchbin.reproduce.claims)
+    np.savez_compressed(
+        out_dir / PREDICTIONS,
+        label=va.label,
+        group=ds.index["image_id"].to_numpy()[val_rows],
+        classifiers=json.dumps([e.label for e in spec.classifiers]),
+        **{f"q{i}": q for i, q in enumerate(scored)},
+    )
     (out_dir / RESULTS).write_text(json.dumps({"meta": meta, "rows": rows}, indent=2) + "\n")
     (out_dir / "report.md").write_text(classification_markdown(meta, rows))
     return rows

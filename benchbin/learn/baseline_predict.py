@@ -197,8 +197,20 @@ def evaluate(predictor: Predictor, data: ArrayData, *, chunk: int = 8192) -> dic
     """``{"accuracy", "ap"}`` of a baseline or a ``Scorer`` (anything with ``predict(crops, depth_m)``)
     on ``data``: accuracy at q >= 0.5; AP = ``sklearn.metrics.average_precision_score`` (None when the
     data has no positive). Rows are scored ``chunk`` at a time."""
+    return prediction_scores(predictions(predictor, data, chunk=chunk), data.label)
+
+
+def prediction_scores(q: np.ndarray, labels: np.ndarray) -> dict[str, float | None]:
+    """``{"accuracy", "ap"}`` of probabilities ``q`` against 0/1 ``labels`` (as ``evaluate``)."""
     from sklearn.metrics import average_precision_score
 
+    y = np.asarray(labels) == 1
+    ap = float(average_precision_score(y, q)) if y.any() else None
+    return {"accuracy": float(np.mean((q >= 0.5) == y)), "ap": ap}
+
+
+def predictions(predictor: Predictor, data: ArrayData, *, chunk: int = 8192) -> np.ndarray:
+    """(n,) float64 probabilities of ``predictor`` for ``data``'s rows, ``chunk`` at a time."""
     if not callable(getattr(predictor, "predict", None)):
         raise InputError(f"evaluate needs something with predict(crops, depth_m) (got {type(predictor).__name__})")
     if not isinstance(data, ArrayData):
@@ -216,6 +228,4 @@ def evaluate(predictor: Predictor, data: ArrayData, *, chunk: int = 8192) -> dic
                 f"[0, 1] (got shape {p.shape})"
             )
         q[start:stop] = p
-    y = np.asarray(data.label) == 1
-    ap = float(average_precision_score(y, q)) if y.any() else None
-    return {"accuracy": float(np.mean((q >= 0.5) == y)), "ap": ap}
+    return q

@@ -23,6 +23,8 @@ from benchbin.learn.baseline_predict import (
     check_features,
     config_hash,
     evaluate,
+    prediction_scores,
+    predictions,
 )
 
 __all__ = [
@@ -42,5 +44,7 @@ __all__ = [
     "fit_baseline",
     "fit_baseline_on_features",
     "fit_params",
+    "prediction_scores",
+    "predictions",
     "sweep_grid",
 ]

@@ -36,6 +36,7 @@ REFERENCE_RATES: dict[str, tuple[float, str]] = {
         100.0,
         "table3: 30 trials of heaps of 10 and 20 in 50 min (soft bodies; findings/object-sets.md)",
     ),
+    "claims": (2.0, "the six verdicts' bootstraps: seconds"),
 }
 
 #: datapoints a Dex-Net 2.1 rollout gives (findings/datasets-and-training.md), for the size of a

@@ -242,7 +242,9 @@ class ClassificationStage(ProtocolStage):
         self.dataset = dataset
 
     def outputs(self, chain: Chain) -> list[Path]:
-        return [self.work(chain) / "classification.json", self.work(chain) / "report.md"]
+        from ..results.classification import PREDICTIONS
+
+        return [self.work(chain) / name for name in ("classification.json", PREDICTIONS, "report.md")]
 
     def run(self, chain: Chain, resume: bool) -> list[str]:
         return self.run_kind(chain, self.work(chain), False)
@@ -269,6 +271,34 @@ class TrialsStage(ProtocolStage):
     def units(self, chain: Chain) -> float | None:
         p = self.load(chain)
         return float(sum(c.trials for c in p.conditions) * len(p.policy_entries()))
+
+
+class ClaimsStage(Stage):
+    """The six claims' verdicts (``claims.py``, by the tests of docs/claims.md) from the tables."""
+
+    name = "claims"
+    inputs = ("table1", "table2", "table3")
+    family = "claims"
+    unit = "claims"
+    resumable = False
+    objects = "(the tables' results)"
+
+    def key_material(self, chain: Chain) -> dict:
+        from .claims import RESAMPLES
+
+        return {"claims": 1, "resamples": RESAMPLES}
+
+    def outputs(self, chain: Chain) -> list[Path]:
+        return [self.work(chain) / "CLAIMS.md", self.work(chain) / "claims.json"]
+
+    def run(self, chain: Chain, resume: bool) -> list[str]:
+        from .claims import write_claims
+
+        verdicts = write_claims(chain.out, self.work(chain))
+        return [f"{v.claim} {v.verdict}: {v.title}" for v in verdicts]
+
+    def units(self, chain: Chain) -> float | None:
+        return 6.0
 
 
 # --- the shipped chain --------------------------------------------------------------------------
@@ -470,5 +500,6 @@ def shipped_stages() -> list[Stage]:
             objects="typical",
             overrides=_policies_overrides("table3.yaml", ()),
         ),
+        ClaimsStage(),
     ]
     return stages

@@ -15,6 +15,7 @@ PAPER_TABLE1 = {
     "GQ-CNN transfer": (92.4, 0.64),
 }
 RESULTS = "classification.json"
+PREDICTIONS = "predictions.npz"  # each classifier's q per validation row, labels and images
 
 
 def classification_table(rows: list[dict]) -> str:

@@ -61,6 +61,11 @@ def test_the_smoke_chain_makes_every_stage_and_a_second_run_skips_them_all(cli, 
     for table in ("table2", "table2-random_urdfs", "table3"):
         report = (out / table / "report" / "report.md").read_text()
         assert "Force Closure" in report and "Dex-Net 2.1 eps=0.9" in report, table
+    # the claims' verdicts (smoke's few trials decide nothing, but every claim gets one)
+    claims = json.loads((out / "claims" / "claims.json").read_text())["claims"]
+    assert [c["claim"] for c in claims] == ["C1", "C2", "C3", "C4", "C5", "C6"]
+    assert all(c["verdict"] in ("reproduced", "refuted", "unresolved") for c in claims)
+    assert "## C6" in (out / "claims" / "CLAIMS.md").read_text()
 
     keys = {n: read_state(out, n)["key"] for n in names}
     code, stdout, err = cli("reproduce", "--scale", "smoke", "--out", out, "--workers", 2, "--no-progress")
@@ -104,5 +109,5 @@ def test_a_dry_run_of_the_paper_scale_estimates_every_stage_and_makes_nothing(cl
     assert not (tmp_path / "p").exists()
     assert "[1/15] dataset-dexnet20: would run (not run before); datapoints: 6,700,000" in err
     lines = [line for line in out.splitlines() if "would run" in line]
-    assert len(lines) == 15 and all("no estimate" not in line for line in lines)
+    assert len(lines) == 16 and all("no estimate" not in line for line in lines)
     assert out.splitlines()[-1].startswith("chain: ~")

@@ -56,6 +56,16 @@ def test_classification_protocol_scores_every_classifier(cli, tmp_path):
     assert [r["tuning"] for r in rows] == [None, None, None]  # a version-2 protocol fits its baselines untuned
     meta = json.loads((tmp_path / "run" / "run.json").read_text())
     assert meta["train_datapoints"] + meta["val_datapoints"] == 300
+    # every classifier's q per validation row, whose scores are the rows' (what the claims bootstrap)
+    import numpy as np
+    from sklearn.metrics import average_precision_score
+
+    with np.load(tmp_path / "run" / "predictions.npz") as z:
+        assert json.loads(str(z["classifiers"])) == ["SVM", "RF", "GQ-CNN transfer"]
+        assert len(z["label"]) == len(z["group"]) == len(z["q0"]) == meta["val_datapoints"]
+        for i, r in enumerate(rows):
+            if r["ap"] is not None:
+                assert average_precision_score(z["label"], z[f"q{i}"]) == pytest.approx(r["ap"])
 
 
 def test_classification_protocol_needs_its_models(cli, tmp_path):

@@ -300,7 +300,7 @@ def test_every_shipped_stage_loads_with_its_scale_and_writes_into_the_chain(tmp_
     chain = Chain(out=tmp_path / "out", scale=SCALES[scale], stages=shipped_stages())
     models = chain.out / "models"
     names = [s.name for s in chain.stages]
-    assert len(names) == len(set(names)) == 15
+    assert len(names) == len(set(names)) == 16
     for stage in chain.stages:
         protocol = stage.load(chain)
         assert all(d in names[: names.index(stage.name)] for d in stage.inputs), stage.name
