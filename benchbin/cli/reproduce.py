@@ -1,5 +1,5 @@
 """``benchbin reproduce [--scale smoke|reduced|paper] [--only STAGE ...] [--workers N] [--executor
-local|ray] [--out DIR] [--dry-run] [--no-progress]``: the chain from nothing to the paper's Tables 1-3
+local|ray] [--out DIR] [--dry-run] [--no-progress] [--publish DIR]``: the chain from nothing to the paper's Tables 1-3
 (``benchbin.reproduce``), each stage cached in OUT and resumable; progress lines on stderr, what
 each stage did on stdout at the end."""
 
@@ -32,6 +32,12 @@ def cmd_reproduce(args) -> int:
     def say(line: str) -> None:
         print(f"reproduce {line}", file=sys.stderr, flush=True)
 
+    if args.publish is not None:
+        from ..reproduce.publish import publish
+
+        files = publish(chain, Path(args.publish), ["benchbin", *sys.argv[1:]])
+        print(f"published {len(files)} files to {args.publish} (the chain's folder: {chain.out})")
+        return EXIT_OK
     outcomes = reproduce(chain, only=args.only, dry_run=args.dry_run, say=say)
     width = max(len(o.stage) for o in outcomes)
     for o in outcomes:
@@ -94,4 +100,10 @@ def add_parser(sub, parser_class) -> None:
         help="say what would run or be skipped, with estimates, and run nothing",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bars inside the stages")
+    p.add_argument(
+        "--publish",
+        metavar="DIR",
+        help="run nothing: write the finished chain's tables, verdicts and compressed trial records to DIR "
+        "(e.g. reports/paper), each file under 5 MiB",
+    )
     p.set_defaults(func=cmd_reproduce)

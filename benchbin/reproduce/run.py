@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 from ..dotted import first_difference, show
+from ..provenance import git_commit
 from ..errors import BenchbinError, InputError
 from .cache import (
     CHAIN_FILE,
@@ -124,7 +125,14 @@ def reproduce(
             continue
         if not resume:
             stage.clean(chain)
-        attempts = (state.get("attempts", 0) if state is not None and state.get("key") == key else 0) + 1
+        same = state is not None and state.get("key") == key
+        attempts = (state.get("attempts", 0) if same else 0) + 1
+        # the sittings before this one (a killed process records none: its time is lost)
+        before = (
+            float(state.get("elapsed_before_s") or 0.0) + float(state.get("elapsed_s") or 0.0)
+            if same and resume
+            else 0.0
+        )
         started = time.time()
         common = dict(
             key=key,
@@ -135,6 +143,8 @@ def reproduce(
             family=stage.family,
             resumed=resume,
             attempts=attempts,
+            elapsed_before_s=before,
+            git_commit=git_commit(),
         )
         states[stage.name] = write_state(out, stage.name, status="running", ended=None, outputs={}, **common)
         say(

@@ -87,12 +87,22 @@ def _parse_line(path: Path, n: int, line: bytes, fields) -> dict:
 
 
 def _read_records(path: Path) -> tuple[list[dict], bool]:
-    """The records of ``path`` (none when it does not exist) and whether its last line is torn."""
-    if not path.exists():
+    """The records of ``path`` (none when it does not exist) and whether its last line is torn. A
+    published run (``benchbin reproduce --publish``) holds ``X.jsonl.gz`` instead of ``X.jsonl``."""
+    packed = path.with_name(path.name + ".gz")
+    if not path.exists() and not packed.exists():
         return [], False
     fields = _FIELDS.get(path.name, ())
-    with path.open("rb") as f:
-        data = f.read()
+    if path.exists():
+        data = path.read_bytes()
+    else:
+        import gzip
+
+        try:
+            data = gzip.decompress(packed.read_bytes())
+        except (OSError, EOFError) as exc:
+            raise ResultsError(f"{packed}: not a readable gzip file ({exc}); {_DAMAGED}") from None
+        path = packed
     lines = data.split(b"\n")
     torn = bool(lines) and lines[-1] != b""
     if torn:

@@ -12,7 +12,7 @@ import pytest
 from benchbin.errors import InputError
 from benchbin.reproduce import Chain, Scale, Stage, reproduce
 from benchbin.reproduce.cache import fingerprint, read_state, stage_key, state_path
-from benchbin.reproduce.stages import DatasetStage, TrainStage, shipped_stages
+from benchbin.reproduce.stages import DatasetStage, ProtocolStage, TrainStage, shipped_stages
 from benchbin.reproduce.scales import SCALES
 
 
@@ -301,7 +301,10 @@ def test_every_shipped_stage_loads_with_its_scale_and_writes_into_the_chain(tmp_
     models = chain.out / "models"
     names = [s.name for s in chain.stages]
     assert len(names) == len(set(names)) == 16
-    for stage in chain.stages:
+    assert names[-1] == "claims" and set(chain.stage("claims").inputs) == {"table1", "table2", "table3"}
+    protocol_stages = [s for s in chain.stages if isinstance(s, ProtocolStage)]
+    assert len(protocol_stages) == 15
+    for stage in protocol_stages:
         protocol = stage.load(chain)
         assert all(d in names[: names.index(stage.name)] for d in stage.inputs), stage.name
         if isinstance(stage, TrainStage):
@@ -312,7 +315,7 @@ def test_every_shipped_stage_loads_with_its_scale_and_writes_into_the_chain(tmp_
             assert stage.card(chain).parent == models
         if isinstance(stage, DatasetStage):
             assert protocol.objects.set == "random_urdfs" and protocol.objects.split == "train"
-    by = {s.name: s.load(chain) for s in chain.stages}
+    by = {s.name: s.load(chain) for s in protocol_stages}
     assert by["table2"].objects.set == "household" and by["table2"].objects.split == "test"
     assert by["table2-random_urdfs"].objects.set == "random_urdfs"
     assert by["table3"].objects.set == "typical"
