@@ -175,6 +175,21 @@ class Dataset:
                 out[n][dest] = m[local[0] : local[-1] + 1] if contiguous else m[local]
         return out
 
+    def pack(self, rows, path: Path, name: str = "crops", chunk: int = GATHER_ROWS) -> np.ndarray:
+        """The array ``name`` of ``rows``, written to the .npy file ``path`` ``chunk`` rows at a time
+        and returned as a read-only memmap: a split larger than memory, read from disk (the page
+        cache) as training visits it, in flat memory."""
+        rows = self._check_rows(rows)
+        shape = (len(rows), *(self.crop_shape or (0, 0))) if name == "crops" else (len(rows),)
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        out = np.lib.format.open_memmap(path, mode="w+", dtype=ARRAYS[name], shape=shape)
+        for start in range(0, len(rows), chunk):
+            out[start : start + chunk] = self.arrays(rows[start : start + chunk], (name,))[name]
+        out.flush()
+        del out
+        return np.load(path, mmap_mode="r")
+
     def view(self, rows) -> ArrayView:
         """The datapoints of ``rows`` materialised in memory."""
         rows = self._check_rows(rows)

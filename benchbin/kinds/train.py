@@ -108,7 +108,9 @@ def run_training(
     if not resume and ckpt.exists() and any(ckpt.iterdir()):
         raise InputError(f"{out_dir}: holds a training run already; continue it with --resume or pick another --out")
     config = config_from_dict({"seed": protocol.seed, **spec.config}, f"{source}: train.config")
-    ds_path, tr, va = load_split(protocol, base, workers, executor, progress, config.depth_noise == "if_clean")
+    ds_path, tr, va = load_split(
+        protocol, base, workers, executor, progress, config.depth_noise == "if_clean", pack_dir=out_dir
+    )
     if spec.init is not None:
         model = load_model(resolve_path(base, spec.init))
     else:
@@ -147,7 +149,13 @@ def run_training(
                 flush=True,
             )
 
-    result = train(model, tr, va, config, ckpt, resume=resume, log=report)
+    summary_of_data = data_summary(ds_path, manifest_sha256(ds_path), spec, tr, va)
+    try:
+        result = train(model, tr, va, config, ckpt, resume=resume, log=report)
+    finally:  # a split packed to disk (train_inputs.array_data) is remade from the dataset if needed
+        del tr, va
+        for packed in out_dir.glob("crops-*.npy"):
+            packed.unlink()
     final = result.chosen  # the epoch whose weights are saved: the last, or the best with keep_best
     manifest_hash = manifest_sha256(ds_path)
     card = save_model(
@@ -163,7 +171,7 @@ def run_training(
     )
     summary = {
         "model_card": str(card),
-        **data_summary(ds_path, manifest_hash, spec, tr, va),
+        **summary_of_data,
         "config": json.loads(config.model_dump_json()),
         "steps": result.steps,
         "curve": [e.__dict__ for e in result.curve],

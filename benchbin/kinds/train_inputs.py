@@ -98,21 +98,41 @@ def rendered_with_noise(ds) -> bool:
     return noise["enabled"]
 
 
-def array_data(ds, rows: np.ndarray, name: str, noisy: bool = False):
-    v = ds.view(rows)
-    return ArrayData(
-        np.ascontiguousarray(v.crops, dtype=np.float32),
-        np.asarray(v.depth_m, dtype=np.float32),
-        np.asarray(v.label, dtype=np.uint8),
-        name,
-        noisy=noisy,
-    )
+# a split whose crops exceed this is read from a memmap file (Dataset.pack) instead of memory: the
+# paper's 6.7 million Dex-Net 2.0 crops are 27 GB; the numbers trained on are the same either way
+STREAM_ABOVE_BYTES = 4 * 2**30
 
 
-def load_split(protocol, base: Path, workers: int, executor: str, progress: bool, noise_flag: bool = False):
+def array_data(ds, rows: np.ndarray, name: str, noisy: bool = False, pack_to: Path | None = None):
+    """The rows as ArrayData: in memory, or with ``pack_to`` set and the crops over
+    ``STREAM_ABOVE_BYTES``, their crops in the memmap file ``pack_to`` (written chunk by chunk)."""
+    h, w = ds.crop_shape or (0, 0)
+    if pack_to is not None and len(rows) * h * w * 4 > STREAM_ABOVE_BYTES:
+        log.warning(
+            "%s: %d crops (%.1f GB) read from %s, not memory", name, len(rows), len(rows) * h * w * 4e-9, pack_to
+        )
+        crops = ds.pack(rows, pack_to)
+        small = ds.arrays(rows, ("depth_m", "label"))
+        depth, label = small["depth_m"], small["label"]
+    else:
+        v = ds.view(rows)
+        crops, depth, label = np.ascontiguousarray(v.crops, dtype=np.float32), v.depth_m, v.label
+    return ArrayData(crops, np.asarray(depth, dtype=np.float32), np.asarray(label, dtype=np.uint8), name, noisy=noisy)
+
+
+def load_split(
+    protocol,
+    base: Path,
+    workers: int,
+    executor: str,
+    progress: bool,
+    noise_flag: bool = False,
+    pack_dir: Path | None = None,
+):
     """(dataset folder, training ArrayData, validation ArrayData) of a training protocol: the
     dataset (built first when missing) split by ``split_rows``; an empty side is a DatasetError.
-    ``noise_flag``: mark the arrays ``noisy`` as the manifest says (``rendered_with_noise``)."""
+    ``noise_flag``: mark the arrays ``noisy`` as the manifest says (``rendered_with_noise``);
+    ``pack_dir``: where a split too large for memory is written (``array_data``)."""
     spec = protocol.train
     ds_path = ensure_dataset(spec, base, workers, executor, progress)
     ds = Dataset.open(ds_path)
@@ -124,8 +144,9 @@ def load_split(protocol, base: Path, workers: int, executor: str, progress: bool
         )
     t0 = time.perf_counter()
     noisy = rendered_with_noise(ds) if noise_flag else False
-    tr = array_data(ds, train_rows, f"{ds_path} (train)", noisy)
-    va = array_data(ds, val_rows, f"{ds_path} (validation)", noisy)
+    packs = (None, None) if pack_dir is None else (Path(pack_dir) / "crops-train.npy", Path(pack_dir) / "crops-val.npy")
+    tr = array_data(ds, train_rows, f"{ds_path} (train)", noisy, packs[0])
+    va = array_data(ds, val_rows, f"{ds_path} (validation)", noisy, packs[1])
     log.info("loaded %d training and %d validation datapoints in %.1f s", len(tr), len(va), time.perf_counter() - t0)
     return ds_path, tr, va
 

@@ -152,3 +152,40 @@ def test_the_dataset_protocol_it_builds_is_checked_before_any_job(cli, tmp_path)
     code, _, err = cli("run", path, "--out", tmp_path / "run", "--workers", 1, "--no-progress")
     assert code == 2 and "data.yaml" in err and "dataset.rollout_policy.name" in err and "no-such-policy" in err
     assert not (tmp_path / "data" / "d20").exists()
+
+
+@pytest.mark.train
+def test_a_split_too_large_for_memory_trains_from_disk_to_the_same_model(cli, tmp_path, monkeypatch):
+    """Above STREAM_ABOVE_BYTES a split's crops are packed into a memmap file in the run folder
+    (removed after training); the model is the same bit for bit."""
+    import benchbin.kinds.train_inputs as train_inputs
+    from benchbin.dataset.reader import Dataset
+
+    path = _training_files(tmp_path)
+    code, _, err = cli("run", path, "--out", tmp_path / "memory", "--workers", 1, "--no-progress")
+    assert code == 0, err
+    in_memory = (tmp_path / "models" / "tiny.safetensors").read_bytes()
+    packed = []
+    real_pack = Dataset.pack
+    monkeypatch.setattr(
+        Dataset, "pack", lambda self, rows, to, **kw: packed.append(to) or real_pack(self, rows, to, **kw)
+    )
+    monkeypatch.setattr(train_inputs, "STREAM_ABOVE_BYTES", 0)
+    code, _, err = cli("run", path, "--out", tmp_path / "disk", "--workers", 1, "--no-progress")
+    assert code == 0, err
+    assert [p.name for p in packed] == ["crops-train.npy", "crops-val.npy"]
+    assert not list((tmp_path / "disk").glob("crops-*.npy"))
+    assert (tmp_path / "models" / "tiny.safetensors").read_bytes() == in_memory
+
+
+def test_pack_writes_the_rows_crops_chunk_by_chunk(tmp_path):
+    from benchbin.dataset.reader import Dataset
+    from benchbin.dataset.generate import generate_dataset
+    from benchbin.protocol import load_protocol
+
+    protocol_file(tmp_path / "data.yaml", NO_TRIALS, TINY_DEXNET20_DATASET)
+    p = load_protocol(tmp_path / "data.yaml", ["dataset.max_datapoints=60"])
+    ds = Dataset.open(generate_dataset(p, str(tmp_path / "data.yaml"), tmp_path / "d", progress=False))
+    rows = np.array([5, 1, 40, 2, 2])
+    mm = ds.pack(rows, tmp_path / "p" / "c.npy", chunk=2)
+    assert isinstance(mm, np.memmap) and np.array_equal(mm, ds.arrays(rows, ("crops",))["crops"])
