@@ -27,6 +27,7 @@ def cmd_reproduce(args) -> int:
         workers=args.workers if args.workers is not None else (os.cpu_count() or 1),
         executor=args.executor,
         progress=not args.no_progress,
+        device=args.device,
     )
 
     def say(line: str) -> None:
@@ -93,6 +94,12 @@ def add_parser(sub, parser_class) -> None:
         help="worker processes, at least 1 (default: the machine's CPU count)",
     )
     p.add_argument("--executor", choices=["local", "ray"], default="local", help="local process pool, or Ray actors")
+    p.add_argument(
+        "--device",
+        choices=["cpu", "cuda"],
+        default="cpu",
+        help="where the GQ-CNNs train and plan (cuda: a GPU torch sees; refused without one); default cpu",
+    )
     p.add_argument("--out", help="the chain's folder (default results/reproduce/<scale>)")
     p.add_argument(
         "--dry-run",

@@ -41,10 +41,11 @@ def check_bf16_supported() -> None:
         )
 
 
-def torch_dtype(dtype: str) -> torch.dtype:
+def torch_dtype(dtype: str, device: str = "cpu") -> torch.dtype:
+    """The torch dtype; bf16 on the CPU needs native support (``check_bf16_supported``)."""
     if dtype not in _TORCH_DTYPES:
         raise InputError(f"dtype must be one of {sorted(_TORCH_DTYPES)} (got {dtype!r})")
-    if dtype == "bf16":
+    if dtype == "bf16" and device == "cpu":
         check_bf16_supported()
     return _TORCH_DTYPES[dtype]
 
@@ -72,7 +73,9 @@ class Scorer:
 
     ``dtype``: "fp32" or "bf16" (cast once; raises if the CPU lacks bf16). ``channels_last``: use the
     channels-last memory format. ``micro_batch``: rows per forward pass (fixed shapes, see above).
-    ``compile``: wrap the model in ``torch.compile`` (inductor, weights frozen).
+    ``compile``: wrap the model in ``torch.compile`` (inductor, weights frozen). ``device``: "cpu", or
+    "cuda" (a GPU torch sees; InputError otherwise): the crops go there a micro-batch at a time and
+    the probabilities come back; bf16 runs there whatever the CPU.
     """
 
     def __init__(
@@ -83,14 +86,20 @@ class Scorer:
         channels_last: bool = False,
         micro_batch: int = 64,
         compile: bool = False,
+        device: str = "cpu",
     ):
+        if device not in ("cpu", "cuda"):
+            raise InputError(f"Scorer: device must be cpu or cuda (got {device!r})")
+        if device == "cuda" and not torch.cuda.is_available():
+            raise InputError("Scorer: device cuda, but torch sees no CUDA device; use device cpu")
+        self.device = torch.device(device)
         if not isinstance(model, GQCNN):
             raise InputError(f"Scorer needs a GQCNN (got {type(model).__name__})")
         if micro_batch < 1:
             raise InputError(f"micro_batch must be >= 1 (got {micro_batch})")
         self.dtype, self.channels_last, self.micro_batch, self.compiled = dtype, channels_last, micro_batch, compile
-        tdtype = torch_dtype(dtype)
-        m = copy.deepcopy(model).eval().requires_grad_(False).to(dtype=tdtype)
+        tdtype = torch_dtype(dtype, self.device.type)
+        m = copy.deepcopy(model).eval().requires_grad_(False).to(device=self.device, dtype=tdtype)
         if channels_last:
             m = m.to(memory_format=torch.channels_last)
         self.model = m
@@ -117,8 +126,11 @@ class Scorer:
                 if size != rows:  # pad with copies of the first row: fixed shapes, finite values
                     x = torch.cat([x, x[:1].expand(size - rows, -1, -1, -1)])
                     z = torch.cat([z, z[:1].expand(size - rows)])
-                y = fn(x.contiguous(memory_format=fmt), z)
-                out[start : start + rows] = y[:rows].float().numpy()
+                x, z = x.contiguous(memory_format=fmt), z
+                if self.device.type != "cpu":
+                    x, z = x.to(self.device), z.to(self.device)
+                y = fn(x, z)
+                out[start : start + rows] = y[:rows].float().cpu().numpy()
         return out
 
     def logits(self, crops: np.ndarray, depth_m: np.ndarray) -> np.ndarray:

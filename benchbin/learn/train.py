@@ -109,6 +109,15 @@ def data_statistics(data: ArrayData, chunk: int = 8192) -> dict[str, float]:
     return stats
 
 
+def check_cuda_available() -> None:
+    """InputError unless torch sees a CUDA device (``device: cuda``)."""
+    if not torch.cuda.is_available():
+        raise InputError(
+            "train config: device: cuda, but torch sees no CUDA device (a CPU build of torch, or no GPU); "
+            "use device: cpu"
+        )
+
+
 def train(
     model: GQCNN,
     train_data: ArrayData,
@@ -154,7 +163,9 @@ def train(
         )
     if not config.frozen_conv and config.feature_copies != 1:
         raise InputError(f"train config: feature_copies: only used with frozen_conv (got {config.feature_copies})")
-    if config.bf16:
+    if config.device == "cuda":
+        check_cuda_available()
+    elif config.bf16:
         check_bf16_supported()
     checkpoint_dir = Path(checkpoint_dir)
     if resume and not has_checkpoint(checkpoint_dir):
@@ -172,6 +183,7 @@ def train(
             p.requires_grad_(False)
     if config.channels_last:
         model.to(memory_format=torch.channels_last)
+    model.to(config.device)
     run = TrainingRun(model, train_data, val_data, config, checkpoint_dir, log)
     try:
         if resume:
@@ -187,6 +199,7 @@ def train(
             run.restore_best()
     finally:
         run.close()
+        model.to("cpu")
         if config.channels_last:
             model.to(memory_format=torch.contiguous_format)
         for name, p in model.named_parameters():

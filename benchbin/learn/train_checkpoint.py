@@ -101,7 +101,7 @@ class RunCheckpoints:
 
     def save_best(self) -> None:
         """Keep the model's weights now as the best epoch's (keep_best)."""
-        tensors = {k: v.detach().contiguous() for k, v in self.model.state_dict().items()}
+        tensors = {k: v.detach().to("cpu").contiguous() for k, v in self.model.state_dict().items()}
         write_atomic(self.dir / BEST, save(tensors))
 
     def restore_best(self) -> None:

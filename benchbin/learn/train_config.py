@@ -49,6 +49,11 @@ class TrainConfig(BaseModel):
     )
     normalization: Literal["auto", "from_data", "keep"] = "auto"
     bf16: bool = False
+    device: Literal["cpu", "cuda"] = Field(
+        "cpu",
+        description="where the network trains: cpu (bit-exact resumption), or cuda, a GPU torch sees "
+        "(refused without one; bf16 autocast runs there whatever the CPU)",
+    )
     channels_last: bool = False
     compile: bool = Field(False, description="torch.compile the training forward (full training only)")
     seed: int = 0

@@ -52,6 +52,7 @@ class TrainingRun(RunCheckpoints):
     ):
         self.model, self.train_data, self.val_data, self.cfg = model, train_data, val_data, config
         self.dir, self.log = checkpoint_dir, log
+        self.device = torch.device(config.device)
         self.augment = effective_augment(config, train_data)
         self.symmetries = config.feature_copies == "symmetries"
         self.copies = SYMMETRIES if self.symmetries else int(config.feature_copies)
@@ -81,10 +82,14 @@ class TrainingRun(RunCheckpoints):
         return c.lr * c.decay_rate ** math.floor(step * c.batch_size / (c.decay_epochs * self.n))
 
     def autocast(self):
-        return torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.cfg.bf16)
+        return torch.autocast(self.device.type, dtype=torch.bfloat16, enabled=self.cfg.bf16)
+
+    def _on(self, t: torch.Tensor) -> torch.Tensor:
+        """``t`` on the training device (the data and the feature caches stay in host memory)."""
+        return t if self.device.type == "cpu" else t.to(self.device, non_blocking=True)
 
     def _images(self, crops: np.ndarray) -> torch.Tensor:
-        return (
+        return self._on(
             torch.from_numpy(np.ascontiguousarray(crops, dtype=np.float32))
             .unsqueeze(1)
             .contiguous(memory_format=self.fmt)
@@ -111,15 +116,15 @@ class TrainingRun(RunCheckpoints):
                     if symmetries:
                         crops = symmetry(crops, k)
                     feats = self.model.flatten_conv(self.model.conv_features(self._images(crops)))
-                    cache.write(k, start, feats.to(torch.bfloat16))
+                    cache.write(k, start, feats.to("cpu", torch.bfloat16))
         self.log({"event": "features_cached", "data": data.name, "copies": copies, "samples": len(data)})
         return cache
 
     # -- steps and validation --------------------------------------------------------------------
     def step(self, idx: np.ndarray) -> float:
         cfg = self.cfg
-        z = torch.from_numpy(np.asarray(self.train_data.depth_m[idx], dtype=np.float32))
-        y = torch.from_numpy(np.asarray(self.train_data.label[idx]).astype(np.int64))
+        z = self._on(torch.from_numpy(np.asarray(self.train_data.depth_m[idx], dtype=np.float32)))
+        y = self._on(torch.from_numpy(np.asarray(self.train_data.label[idx]).astype(np.int64)))
         self.model.train()
         with self.autocast():
             if cfg.frozen_conv:
@@ -128,7 +133,7 @@ class TrainingRun(RunCheckpoints):
                     feats = self.train_cache.read_rows(ks, idx)
                 else:
                     feats = self.train_cache.read(self.epoch % self.copies, idx)
-                logits = self.model.head(feats, z)
+                logits = self.model.head(self._on(feats), z)
             else:
                 crops = np.asarray(self.train_data.crops[idx])
                 if self.augment is not None:
@@ -148,13 +153,13 @@ class TrainingRun(RunCheckpoints):
         self.model.eval()
         with torch.inference_mode(), self.autocast():
             for start in range(0, len(data), bs):
-                z = torch.from_numpy(np.asarray(data.depth_m[start : start + bs], dtype=np.float32))
+                z = self._on(torch.from_numpy(np.asarray(data.depth_m[start : start + bs], dtype=np.float32)))
                 if self.cfg.frozen_conv:
                     idx = np.arange(start, min(start + bs, len(data)))
-                    out = self.model.head(self.val_cache.read(0, idx), z)
+                    out = self.model.head(self._on(self.val_cache.read(0, idx)), z)
                 else:
                     out = self.model(self._images(data.crops[start : start + bs]), z)
-                logits.append(out.float())
+                logits.append(out.float().cpu())
         lg = torch.cat(logits)
         y = torch.from_numpy(np.asarray(data.label).astype(np.int64))
         loss = float(F.cross_entropy(lg, y).item())

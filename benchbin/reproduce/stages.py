@@ -55,6 +55,7 @@ class Chain:
     workers: int = 1
     executor: str = "local"
     progress: bool = True
+    device: str = "cpu"  # where the GQ-CNNs train and plan: cpu, or cuda (--device)
     _memo: dict = field(default_factory=dict, repr=False)
 
     def __post_init__(self):
@@ -132,7 +133,11 @@ class ProtocolStage(Stage):
         return protocols_dir() / self.protocol
 
     def overrides(self, chain: Chain) -> list[str]:
-        return [*self._overrides(chain), *chain.scale.for_stage(self.name)]
+        return [*self._overrides(chain), *chain.scale.for_stage(self.name), *self.device_overrides(chain)]
+
+    def device_overrides(self, chain: Chain) -> list[str]:
+        """With ``chain.device`` cuda: what puts this stage's networks there (none by default)."""
+        return []
 
     def load(self, chain: Chain):
         """The protocol with every override (schema-checked; plugins are checked before a run)."""
@@ -205,6 +210,15 @@ class TrainStage(ProtocolStage):
     def __init__(self, *args, dataset: str, **kwargs):
         super().__init__(*args, **kwargs)
         self.dataset = dataset
+
+    def device_overrides(self, chain: Chain) -> list[str]:
+        if chain.device == "cpu" or self.dataset is None:
+            return []
+        from ..protocol import load_protocol
+
+        if load_protocol(self.path).train.kind is not None:  # a baseline: no network to move
+            return []
+        return [f"train.config.device={chain.device}"]
 
     def card(self, chain: Chain) -> Path:
         return chain.models / f"{self.load(chain).train.model_name}.json"
@@ -361,7 +375,10 @@ def _policies_overrides(table: str, objects: tuple[str, ...]):
                 params = dict(e["params"])
                 eps = params.pop("eps", 0.9)
                 card = "dexnet-2.0" if e["name"] == "dexnet-2.0" else f"dexnet-2.1-eps{float(eps):g}"
-                e = {"name": "gqcnn", "label": entry.key, "params": {**params, "model": _card(card)(chain)}}
+                params = {**params, "model": _card(card)(chain)}
+                if chain.device != "cpu":
+                    params["device"] = chain.device
+                e = {"name": "gqcnn", "label": entry.key, "params": params}
             policies.append(e)
         report = shipped.report.model_dump() if shipped.report is not None else {}
         return [

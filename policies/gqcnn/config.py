@@ -55,6 +55,11 @@ class GQCNNBaseConfig(CEMConfig, CandidateConfig, FailedGraspMemoryConfig):
         description="torch.compile the network (inductor, frozen weights): faster "
         "plans after a one-off compilation of seconds per batch shape, on the first plan",
     )
+    device: Literal["cpu", "cuda"] = Field(
+        "cpu",
+        description="where the network runs: cpu, or cuda (a GPU torch sees; refused without one); "
+        "the sampler and the CEM stay on the CPU",
+    )
     symmetries: Literal[1, 2, 4] = Field(
         1,
         description="q is the mean over this many of the grasp's symmetries "

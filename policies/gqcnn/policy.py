@@ -90,6 +90,7 @@ class GQCNNPolicy(Policy):
             channels_last=CHANNELS_LAST,
             micro_batch=MICRO_BATCH_COMPILED if self.config.compile else MICRO_BATCH,
             compile=self.config.compile,
+            device=self.config.device,
         )
         return scorer, self.config.dtype
 
