@@ -107,7 +107,7 @@ def test_a_dry_run_of_the_paper_scale_estimates_every_stage_and_makes_nothing(cl
     code, out, err = cli("reproduce", "--scale", "paper", "--out", tmp_path / "p", "--dry-run")
     assert code == 0, err
     assert not (tmp_path / "p").exists()
-    assert "[1/15] dataset-dexnet20: would run (not run before); datapoints: 6,700,000" in err
+    assert "[1/16] dataset-dexnet20: would run (not run before); datapoints: 6,700,000" in err
     lines = [line for line in out.splitlines() if "would run" in line]
     assert len(lines) == 16 and all("no estimate" not in line for line in lines)
     assert out.splitlines()[-1].startswith("chain: ~")
