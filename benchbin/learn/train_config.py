@@ -84,7 +84,8 @@ def config_from_dict(values: dict[str, Any], source: str = "train config") -> Tr
 
 
 def config_hash(config: TrainConfig) -> str:
-    # unset, keep_best stays out, as in checkpoints written before it existed, so they still resume
-    unset = {"keep_best"} if config.keep_best is None else set()
+    # fields added later stay out at their old meaning (keep_best unset, device cpu), as in the
+    # checkpoints written before they existed, so those still resume
+    unset = ({"keep_best"} if config.keep_best is None else set()) | ({"device"} if config.device == "cpu" else set())
     values = config.model_dump(mode="json", exclude=set(RESUMABLE_CHANGES) | unset)
     return hashlib.sha256(json.dumps(values, sort_keys=True).encode()).hexdigest()
