@@ -18,7 +18,7 @@ def agreement_of_runs(paths, by: str = "policy") -> list[dict]:
     import pandas as pd
 
     from ..report.agreement import agreement_rows
-    from ..report.build import policy_labels, unique_run_names
+    from ..report.run_names import policy_labels, unique_run_names
     from ..results.frames import load_run
 
     runs = [load_run(p) for p in paths]

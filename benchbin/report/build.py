@@ -28,9 +28,11 @@ from .metrics import summarise
 from .paper import PAPER_TABLES, paper_row_name, paper_values
 from .section import ReportContext, Section
 from .sections import FIGURE_CAPTIONS, PAYLOAD_ORDER, SECTIONS
+from .run_names import policy_labels, unique_run_names  # re-exported: the report API names them
 from .stats import holm, seeded_rng, wilson
 
 # FIGURE_CAPTIONS moved to sections.py (the figures section): tests and users import it from here
+
 __all__ = ["FIGURE_CAPTIONS", "Report", "ReportOptions", "build_report", "policy_labels", "unique_run_names"]
 __all__ += ["write_report"]
 
@@ -76,21 +78,6 @@ def _open(path: Path):
 
     res = ClassificationSection.read(path)
     return ("classification", res) if res is not None else ("trials", load_run(path))
-
-
-def unique_run_names(names: list[str], paths: list[Path]) -> list[str]:
-    """Run names made unique: a repeated name becomes its folder's name, then gets ``#k``."""
-    count = Counter(names)
-    out = [n if count[n] == 1 else p.name for n, p in zip(names, paths)]
-    count = Counter(out)
-    return [n if count[n] == 1 else f"{n} #{i + 1}" for i, n in enumerate(out)]
-
-
-def policy_labels(runs, names: list[str]) -> dict[tuple[int, str], str]:
-    """(run index, policy label) -> the label a report shows: the policy's own, suffixed with its
-    run's name when several runs have a policy of that label."""
-    count = Counter(p for r in runs for p in r.policy_labels())
-    return {(i, p): p if count[p] == 1 else f"{p} ({names[i]})" for i, r in enumerate(runs) for p in r.policy_labels()}
 
 
 def _reference_pairs(runs, names, labels, requested: str | None):

@@ -417,7 +417,7 @@ def ranking_agreement(
     """``ranking_of_runs`` of run folders. ``reference``: a run folder (one of ``paths``, or another,
     which is then read first), ``paper:table2`` / ``paper:table3``, or None for the first run."""
     from ..results.frames import load_run
-    from .build import unique_run_names
+    from .run_names import unique_run_names
 
     paths = [Path(p) for p in paths]
     ref_index: int | str = 0
