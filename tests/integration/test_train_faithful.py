@@ -144,3 +144,14 @@ def test_cem_endpoints_lie_the_gripper_width_apart():
         assert np.allclose(a, b)  # the same grasps: centre, angle and depth
     with pytest.raises(InputError, match="gripper_width needs width_m and fx"):
         candidate_features(_Pairs(), depth, (0.01, 0.01), np.random.default_rng(0), "gripper_width")
+
+
+def test_the_config_hash_leaves_out_fields_at_their_old_meaning():
+    """A checkpoint written before ``device`` (or ``keep_best``) existed still resumes: at cpu (unset)
+    they stay out of the hash; set otherwise, they change it."""
+    from benchbin.learn.train_config import config_hash
+
+    plain = config_from_dict({"keep_best": None})
+    assert config_hash(plain) == config_hash(config_from_dict({"keep_best": None, "device": "cpu"}))
+    assert config_hash(config_from_dict({"keep_best": None, "device": "cuda"})) != config_hash(plain)
+    assert config_hash(config_from_dict({})) != config_hash(plain)  # keep_best val_ap, the default now
