@@ -26,22 +26,15 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from benchbin.learn.data import ArrayData
+from benchbin.testing.bump_crops import bump_data as _bump_data
 from benchbin.learn.gqcnn import GQCNN
 from benchbin.learn.infer import Scorer
 from benchbin.learn.train import config_from_dict, fine_tune_config, train
 
 
-def bump_data(n: int, seed: int) -> ArrayData:
-    rng = np.random.default_rng(seed)
-    yy, xx = np.mgrid[:32, :32]
-    label = (np.arange(n) % 2).astype(np.uint8)
-    rng.shuffle(label)
-    table = 0.7 + rng.normal(0, 0.01, n)
-    h = rng.uniform(0.02, 0.04, n) * label
-    blob = np.exp(-((yy - 12.0) ** 2 + (xx - 18.0) ** 2) / (2 * 4.0**2))
-    crops = (table[:, None, None] - h[:, None, None] * blob).astype(np.float32)
-    return ArrayData(crops, (table - 0.01).astype(np.float32), label, name=f"bump-{seed}")
+def bump_data(n, seed, name="synthetic", noisy=False):
+    """Separable crops with an off-centre bump, so that the flips change the crop."""
+    return _bump_data(n, seed, name, centre=(12.0, 18.0), noisy=noisy)
 
 
 def main(argv=None) -> int:

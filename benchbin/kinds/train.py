@@ -149,7 +149,8 @@ def run_training(
                 flush=True,
             )
 
-    summary_of_data = data_summary(ds_path, manifest_sha256(ds_path), spec, tr, va)
+    manifest_hash = manifest_sha256(ds_path)
+    summary_of_data = data_summary(ds_path, manifest_hash, spec, tr, va)
     try:
         result = train(model, tr, va, config, ckpt, resume=resume, log=report)
     finally:  # a split packed to disk (train_inputs.array_data) is remade from the dataset if needed
@@ -157,7 +158,6 @@ def run_training(
         for packed in out_dir.glob("crops-*.npy"):
             packed.unlink()
     final = result.chosen  # the epoch whose weights are saved: the last, or the best with keep_best
-    manifest_hash = manifest_sha256(ds_path)
     card = save_model(
         model,
         resolve_path(base, spec.out_dir),

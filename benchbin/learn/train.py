@@ -24,7 +24,9 @@ memmap file in ``checkpoint_dir``), so training touches only the head. Per-step 
 then impossible; instead ``feature_copies`` K copies of the training set's features are cached,
 each copy an independently augmented draw of every crop (when ``augment`` is set), and epoch e
 trains on copy e mod K. K = 1 with augmentation = one fixed augmented draw; ``augment: null`` =
-the raw crops (then K must be 1). Memory: K x 32 KiB per training crop.
+the raw crops (then K must be 1). ``feature_copies: "symmetries"``: the four symmetries of each
+crop (after the augmentation's noise, if any), each row drawing one per step from ``[seed, 4,
+step]``, which is online flipping exactly. Memory: K x 32 KiB per training crop.
 
 Determinism: the weights come from the model passed in; the epoch order from
 ``SeedSequence([seed, 1, epoch])``, the augmentation of global step s from ``[seed, 2, s]``, the

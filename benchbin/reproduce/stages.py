@@ -212,7 +212,7 @@ class TrainStage(ProtocolStage):
         self.dataset = dataset
 
     def device_overrides(self, chain: Chain) -> list[str]:
-        if chain.device == "cpu" or self.dataset is None:
+        if chain.device == "cpu":
             return []
         from ..protocol import load_protocol
 

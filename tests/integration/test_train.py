@@ -10,24 +10,12 @@ import torch
 from benchbin.errors import InputError
 from benchbin.learn.augment import AugmentConfig, augment_crops
 from benchbin.learn.data import ArrayData
+from benchbin.testing.bump_crops import bump_data
 from benchbin.learn.gqcnn import GQCNN
 from benchbin.learn.infer import Scorer
 from benchbin.learn.train import TrainConfig, config_from_dict, data_statistics, fine_tune_config, train
 
 torch.set_num_threads(2)
-
-
-def bump_data(n, seed, name="synthetic"):
-    """Separable crops: label 1 = an object (a bump 2-4 cm high) under the grasp centre, 0 = flat table."""
-    rng = np.random.default_rng(seed)
-    yy, xx = np.mgrid[:32, :32]
-    label = (np.arange(n) % 2).astype(np.uint8)
-    rng.shuffle(label)
-    table = 0.7 + rng.normal(0, 0.01, n)
-    h = rng.uniform(0.02, 0.04, n) * label
-    blob = np.exp(-((yy - 15.5) ** 2 + (xx - 15.5) ** 2) / (2 * 4.0**2))
-    crops = (table[:, None, None] - h[:, None, None] * blob).astype(np.float32)
-    return ArrayData(crops, (table - 0.01).astype(np.float32), label, name=name)
 
 
 def fresh_model(seed=0):

@@ -9,6 +9,7 @@ import torch
 from benchbin.errors import InputError
 from benchbin.learn.augment import AugmentConfig, symmetry, without_noise
 from benchbin.learn.data import ArrayData
+from benchbin.testing.bump_crops import bump_data as _bump_data
 from benchbin.learn.gqcnn import GQCNN
 from benchbin.learn.train import config_from_dict, fine_tune_config, train
 from benchbin.learn.train_loop import effective_augment
@@ -18,16 +19,8 @@ torch.set_num_threads(2)
 
 
 def bump_data(n, seed, name="synthetic", noisy=False):
-    """Separable crops (an off-centre bump, so that the flips change the crop) and their labels."""
-    rng = np.random.default_rng(seed)
-    yy, xx = np.mgrid[:32, :32]
-    label = (np.arange(n) % 2).astype(np.uint8)
-    rng.shuffle(label)
-    table = 0.7 + rng.normal(0, 0.01, n)
-    h = rng.uniform(0.02, 0.04, n) * label
-    blob = np.exp(-((yy - 12.0) ** 2 + (xx - 18.0) ** 2) / (2 * 4.0**2))
-    crops = (table[:, None, None] - h[:, None, None] * blob).astype(np.float32)
-    return ArrayData(crops, (table - 0.01).astype(np.float32), label, name=name, noisy=noisy)
+    """Separable crops with an off-centre bump, so that the flips change the crop."""
+    return _bump_data(n, seed, name, centre=(12.0, 18.0), noisy=noisy)
 
 
 def test_the_depth_noise_is_added_only_to_clean_images():

@@ -109,28 +109,15 @@ def test_c1_transfer_against_the_others_on_paired_validation_images(tmp_path):
     good = np.clip(0.5 * label + rng.normal(0.3, 0.15, n), 0, 1)
     weak = np.clip(0.15 * label + rng.normal(0.3, 0.15, n), 0, 1)
     names = ["SVM", "RF", "GQ-CNN supervised", "GQ-CNN transfer"]
-    np.savez_compressed(
-        tmp_path / claims.PREDICTIONS,
-        label=label,
-        group=group,
-        classifiers=json.dumps(names),
-        q0=weak,
-        q1=weak,
-        q2=weak,
-        q3=good,
-    )
+
+    def save(*scores):  # Table 1's predictions.npz with these q per classifier
+        q = {f"q{i}": v for i, v in enumerate(scores)}
+        np.savez_compressed(tmp_path / claims.PREDICTIONS, label=label, group=group, classifiers=json.dumps(names), **q)
+
+    save(weak, weak, weak, good)
     c1 = claims.c1_transfer(tmp_path)
     assert c1.verdict == "reproduced" and [t.holds for t in c1.tests] == [True, True, True]
-    np.savez_compressed(
-        tmp_path / claims.PREDICTIONS,
-        label=label,
-        group=group,
-        classifiers=json.dumps(names),
-        q0=good,
-        q1=weak,
-        q2=weak,
-        q3=weak,
-    )
+    save(good, weak, weak, weak)
     assert claims.c1_transfer(tmp_path).verdict == "refuted"
 
 
