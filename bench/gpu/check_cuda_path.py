@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from benchbin.testing.bump_crops import bump_data as _bump_data
+from benchbin.learn.synthetic_crops import bump_data as _bump_data
 from benchbin.learn.gqcnn import GQCNN
 from benchbin.learn.infer import Scorer
 from benchbin.learn.train import config_from_dict, fine_tune_config, train

@@ -10,7 +10,7 @@ import torch
 from benchbin.errors import InputError
 from benchbin.learn.augment import AugmentConfig, augment_crops
 from benchbin.learn.data import ArrayData
-from benchbin.testing.bump_crops import bump_data
+from benchbin.learn.synthetic_crops import bump_data
 from benchbin.learn.gqcnn import GQCNN
 from benchbin.learn.infer import Scorer
 from benchbin.learn.train import TrainConfig, config_from_dict, data_statistics, fine_tune_config, train

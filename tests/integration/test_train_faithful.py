@@ -9,7 +9,7 @@ import torch
 from benchbin.errors import InputError
 from benchbin.learn.augment import AugmentConfig, symmetry, without_noise
 from benchbin.learn.data import ArrayData
-from benchbin.testing.bump_crops import bump_data as _bump_data
+from benchbin.learn.synthetic_crops import bump_data as _bump_data
 from benchbin.learn.gqcnn import GQCNN
 from benchbin.learn.train import config_from_dict, fine_tune_config, train
 from benchbin.learn.train_loop import effective_augment

@@ -1,5 +1,6 @@
-"""Synthetic separable GQ-CNN training crops, for the training tests and bench/gpu: label 1 is an
-object (a bump 2-4 cm high) on the table at ``centre``, label 0 the flat table."""
+"""Synthetic separable GQ-CNN training crops, for the training tests and bench/gpu (here, beside
+ArrayData, because benchbin.testing may not import learn): label 1 is an object (a bump 2-4 cm high)
+on the table at ``centre``, label 0 the flat table."""
 
 from __future__ import annotations
 
