@@ -10,5 +10,5 @@ from __future__ import annotations
 
 __version__ = "0.1.0"  # benchbin's own (pyproject.toml says the same; benchbin.__version__ is this)
 
-PROTOCOL_VERSIONS: tuple[int, ...] = (1, 2, 3, 4)
+PROTOCOL_VERSIONS: tuple[int, ...] = (1, 2, 3, 4, 5)
 CURRENT_PROTOCOL: int = PROTOCOL_VERSIONS[-1]

@@ -4,7 +4,7 @@
 # same grasp on the same heap (info.model_verdict, info.quasi_static).
 #   benchbin run protocols/agreement.yaml --out results/agreement
 #   benchbin agreement results/agreement [--by condition|friction]
-benchbin: 4
+benchbin: 5
 name: agreement
 seed: 13
 backend: {name: pybullet, execution: dynamic}

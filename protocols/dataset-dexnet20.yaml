@@ -7,7 +7,7 @@
 # 2.0's dataset, whose training adds the Gamma and Gaussian-process noise to each crop online
 # (train-dexnet20.yaml), so the network sees the sensor noise once, freshly drawn every epoch.
 #   benchbin run protocols/dataset-dexnet20.yaml --out results/dexnet20
-benchbin: 4
+benchbin: 5
 name: dataset-dexnet20
 seed: 20
 objects: {set: random_urdfs, split: train}

@@ -6,7 +6,7 @@
 # choices, including the ones it repeats after they failed, labelled by their reward: the data
 # DAgger collects (Ross et al. 2011), which the supervisor's rollouts never show.
 #   benchbin run protocols/dataset-dexnet21-onpolicy.yaml --out results/dexnet21-onpolicy --workers 2
-benchbin: 4
+benchbin: 5
 name: dataset-dexnet21-onpolicy
 seed: 22
 backend: {name: pybullet, execution: quasi_static}

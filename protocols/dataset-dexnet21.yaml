@@ -5,7 +5,7 @@
 # rendered with the sensor noise of the POMDP's observation model, so training adds none
 # (train.config.depth_noise: if_clean).
 #   benchbin run protocols/dataset-dexnet21.yaml --set dataset.eps=0.9 --set dataset.rollouts=10000 --out results/dexnet21-eps0.9
-benchbin: 4
+benchbin: 5
 name: dataset-dexnet21
 seed: 21
 backend: {name: pybullet, execution: quasi_static}

@@ -9,7 +9,7 @@
 # the supervisor and how many policy pairs' paired 95 % intervals exclude 0 (docs/findings/object-sets.md).
 # Objects are at their own size: household and typical at household scale, random_urdfs fitted to
 # the gripper (its only size).
-benchbin: 4
+benchbin: 5
 name: object-sets
 seed: 34
 backend: {name: pybullet, execution: dynamic}

@@ -1,7 +1,7 @@
 # The quickstart: two policies on the same simulated heaps (paired trials) of objects from
 # random_urdfs' test split, dynamic grasp execution in pybullet. About a minute on 2 cores
 # (plus ~20 s the first time, for convex decompositions that are then cached).
-benchbin: 4
+benchbin: 5
 name: quickstart
 seed: 7
 backend: {name: pybullet, execution: dynamic}

@@ -5,7 +5,7 @@
 #   benchbin report results/sim2sim-pybullet results/sim2sim-sapien      # by condition and policy
 #   python -m bench.analysis.sim2sim_trials results/sim2sim-pybullet results/sim2sim-sapien   # trial by trial
 # (--set backend.execution=quasi_static compares the engines' settling alone: the judge is shared.)
-benchbin: 4
+benchbin: 5
 include: quickstart.yaml
 name: sim2sim
 backend: {name: sapien, execution: dynamic}

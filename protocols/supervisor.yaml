@@ -1,7 +1,7 @@
 # The algorithmic supervisor (full state + grasp database) against the image baselines, judged by
 # the paper's quasi-static wrench-space model. Run the same heaps physically with
 # `--set backend.execution=dynamic` to see how well the model predicts a simulated lift.
-benchbin: 4
+benchbin: 5
 name: supervisor
 seed: 11
 backend: {name: pybullet, execution: quasi_static}

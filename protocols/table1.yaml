@@ -5,7 +5,7 @@
 # first when missing), "transfer" the Dex-Net 2.0 model fine-tuned on the same data (built first when
 # missing; the shipped dexnet-2.1 policy model also trains on image candidates, so it is not this one).
 #   benchbin run protocols/table1.yaml --out results/table1 ; benchbin report results/table1
-benchbin: 4
+benchbin: 5
 name: table1
 seed: 21
 classification:

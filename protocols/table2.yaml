@@ -4,7 +4,7 @@
 #   benchbin run protocols/table2.yaml --out results/table2
 #   benchbin run protocols/table2.yaml --set backend.execution=quasi_static --out results/table2-qs
 #   benchbin report results/table2
-benchbin: 4
+benchbin: 5
 name: table2
 seed: 2
 backend: {name: pybullet, execution: dynamic}

@@ -18,7 +18,7 @@
 # The heaps are dropped into a bin, as the paper's were: a 40 x 40 cm floor inside 12 cm walls. Since
 # version 3 an object is outside the workspace when it leaves the bin's floor (without a bin, 30 % of
 # heaps of 20 lost an object beyond W = 0.2 m at the drop; docs/findings/object-sets.md).
-benchbin: 4
+benchbin: 5
 name: table3
 seed: 3
 backend: {name: pybullet, execution: dynamic}

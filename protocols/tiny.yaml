@@ -1,5 +1,5 @@
 # A tiny protocol for tests: 3 primitives, 1 trial per policy, a short horizon.
-benchbin: 4
+benchbin: 5
 name: tiny
 seed: 1
 backend: {name: pybullet, execution: dynamic}

@@ -3,7 +3,7 @@
 # 64, online Gamma/GP noise, flips and 180-degree rotations, 80/20 image-wise split, 10 epochs,
 # keeping the epoch of the best validation AP. Writes models/dexnet-2.0.json + .safetensors.
 #   benchbin run protocols/train-dexnet20.yaml --out results/train-dexnet20      (--resume continues)
-benchbin: 4
+benchbin: 5
 name: train-dexnet20
 seed: 20
 train:

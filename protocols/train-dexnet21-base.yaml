@@ -4,7 +4,7 @@
 # fc4 and fc5 for 10 epochs, SGD momentum 0.9, lr 0.01 x0.95 per epoch, 80/20 image-wise split,
 # no added depth noise (the datasets are rendered with it; gqcnn's fine-tuning config turns its
 # noise off), keeping the epoch of the best validation AP.
-benchbin: 4
+benchbin: 5
 name: train-dexnet21
 seed: 21
 train:

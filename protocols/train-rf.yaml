@@ -5,7 +5,7 @@
 # (the same seed, so the same 80/20 image-wise split). Features in bf16, as the policy computes them.
 # Writes models/rf.json + models/rf.skops.
 #   benchbin run protocols/train-rf.yaml --out results/train-rf
-benchbin: 4
+benchbin: 5
 name: train-rf
 seed: 21
 train:

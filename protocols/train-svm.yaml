@@ -5,7 +5,7 @@
 # (the same seed, so the same 80/20 image-wise split). Features in bf16, as the policy computes them.
 # Writes models/svm.json + models/svm.skops.
 #   benchbin run protocols/train-svm.yaml --out results/train-svm
-benchbin: 4
+benchbin: 5
 name: train-svm
 seed: 21
 train:

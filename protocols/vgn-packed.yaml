@@ -40,7 +40,7 @@
 # workspace); pre-grasp 0.05 m back along the approach; retreat 0.1 m; 0.1 m/s; 20 N per finger (the
 # URDF's effort limit). Finger breadth, thickness and the palm box are approximations of
 # franka_description's hand and finger meshes (VGN's own hand meshes come with its data download).
-benchbin: 4
+benchbin: 5
 name: vgn-packed
 seed: 14
 backend: {name: pybullet, execution: dynamic}

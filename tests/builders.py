@@ -27,7 +27,7 @@ REPO_ROOT = TESTS.parent
 DATA = TESTS / "data"
 
 BASE = {
-    "benchbin": 4,
+    "benchbin": 5,
     "name": "t",
     "objects": {"set": "primitives"},
     "conditions": [{"name": "c", "heap": {"count": 3}, "trials": 1}],

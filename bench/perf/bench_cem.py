@@ -262,9 +262,9 @@ def measure(args, fig) -> None:
         return
     for variant in args.dtypes.split(","):
         bench_policy(gqcnn_policy(card, variant, args), variant, obs_list, args, fig)
-    from benchbin_policies.gqcnn.config import default_dtype
+    from benchbin.learn.auto_dtype import native_bf16
 
-    if default_dtype() == "bf16":
+    if native_bf16():
         bf16_cost(card, obs_list[0], fig)
     else:
         print("bf16's accuracy cost: not measured, this CPU has no native bf16 (AVX512-BF16 / AMX)")

@@ -225,4 +225,7 @@ def build_parser() -> argparse.ArgumentParser:
     from .verify import add_parser as add_verify
 
     add_verify(sub, _Parser)
+    from .quantize import add_parser as add_quantize
+
+    add_quantize(sub, _Parser)
     return ap

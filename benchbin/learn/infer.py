@@ -15,6 +15,8 @@ What makes it fast on a CPU (figures in ``bench/perf/bench_gqcnn.py``):
   ever triggers a recompilation).
 
 bf16 changes probabilities by about 1e-3 at most; ``bf16_prob_delta`` measures it on given crops.
+int8 (``int8.py``: conv1_2, conv2_x and fc3 as oneDNN int8 kernels, from a calibration's activation
+maxima) by a few hundredths; ``int8_calibration.py`` records its cost per model.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ import torch
 from benchbin.errors import InputError
 from benchbin.learn.gqcnn import FC4, GQCNN, IM_SIZE
 
-Dtype = Literal["fp32", "bf16"]
+Dtype = Literal["fp32", "bf16", "int8"]
 _TORCH_DTYPES = {"fp32": torch.float32, "bf16": torch.bfloat16}
 
 
@@ -71,7 +73,8 @@ def _bucket(n: int, micro_batch: int) -> int:
 class Scorer:
     """Probability of grasp success for crops, from a GQ-CNN, in inference mode.
 
-    ``dtype``: "fp32" or "bf16" (cast once; raises if the CPU lacks bf16). ``channels_last``: use the
+    ``dtype``: "fp32", "bf16" (cast once; raises if the CPU lacks bf16) or "int8" (``Int8GQCNN``
+    from the activation maxima ``int8_maxima``, a calibration's; CPU only). ``channels_last``: use the
     channels-last memory format. ``micro_batch``: rows per forward pass (fixed shapes, see above).
     ``compile``: wrap the model in ``torch.compile`` (inductor, weights frozen). ``device``: "cpu", or
     "cuda" (a GPU torch sees; InputError otherwise): the crops go there a micro-batch at a time and
@@ -87,6 +90,7 @@ class Scorer:
         micro_batch: int = 64,
         compile: bool = False,
         device: str = "cpu",
+        int8_maxima: dict[str, float] | None = None,
     ):
         if device not in ("cpu", "cuda"):
             raise InputError(f"Scorer: device must be cpu or cuda (got {device!r})")
@@ -98,14 +102,26 @@ class Scorer:
         if micro_batch < 1:
             raise InputError(f"micro_batch must be >= 1 (got {micro_batch})")
         self.dtype, self.channels_last, self.micro_batch, self.compiled = dtype, channels_last, micro_batch, compile
-        tdtype = torch_dtype(dtype, self.device.type)
-        m = copy.deepcopy(model).eval().requires_grad_(False).to(device=self.device, dtype=tdtype)
-        if channels_last:
-            m = m.to(memory_format=torch.channels_last)
+        if dtype == "int8":
+            m = self._int8(model, int8_maxima)
+        else:
+            tdtype = torch_dtype(dtype, self.device.type)
+            m = copy.deepcopy(model).eval().requires_grad_(False).to(device=self.device, dtype=tdtype)
+            if channels_last:
+                m = m.to(memory_format=torch.channels_last)
         self.model = m
         self._forward = m
         if compile:
             self._forward = torch.compile(m, dynamic=False, options={"freezing": True})
+
+    def _int8(self, model: GQCNN, maxima: dict[str, float] | None):
+        from benchbin.learn.int8 import Int8GQCNN
+
+        if self.device.type != "cpu":
+            raise InputError("Scorer: int8 runs on the CPU only (device cpu)")
+        if maxima is None:
+            raise InputError("Scorer: dtype int8 needs int8_maxima (a calibration's, int8_calibration.py)")
+        return Int8GQCNN(model, maxima)
 
     def _batched(self, fn, width: int, crops: np.ndarray, depth_m: np.ndarray) -> np.ndarray:
         crops, depth_m = check_inputs(crops, depth_m)

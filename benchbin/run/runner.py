@@ -64,6 +64,9 @@ def _plugins(protocol) -> dict:
         model = model_card(config)
         if model is not None:
             out[p.key]["model"] = model
+        inference = getattr(config, "inference", None)
+        if callable(inference):  # a GQ-CNN policy: its network's dtype, compile and why
+            out[p.key]["inference"] = inference()
     e = registry.backends.entry(protocol.backend.name)
     out["backend"] = {
         "name": protocol.backend.name,

@@ -10,7 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import ClassVar, Literal
 
-from pydantic import Field, field_validator, model_validator
+from pydantic import Field, PrivateAttr, field_validator, model_validator
 
 from benchbin.errors import InputError
 from benchbin.planning.candidates import CandidateConfig
@@ -19,7 +19,7 @@ from benchbin.planning.cem import CEMConfig
 from .memory import FailedGraspMemoryConfig
 from .models import baseline, check_eps, dexnet20, dexnet21
 
-Dtype = Literal["fp32", "bf16"]
+Dtype = Literal["auto", "fp32", "bf16", "int8", "bf16-or-fp32"]
 
 
 def _bf16_supported() -> bool:
@@ -40,21 +40,26 @@ def dtype_runs_here(v: str | None) -> str | None:
     return v
 
 
-def default_dtype() -> Dtype:
-    return "bf16" if _bf16_supported() else "fp32"
-
-
 class GQCNNBaseConfig(CEMConfig, CandidateConfig, FailedGraspMemoryConfig):
     """The sampler's and the cross-entropy method's params, and the inference dtype."""
 
     dtype: Dtype = Field(
-        default_factory=default_dtype, description="inference precision (default bf16 where the CPU runs it natively)"
+        "auto",
+        description="inference precision: auto (protocol version 5: bf16 where the CPU runs it natively, "
+        "else int8 where the model's int8 calibration meets its bound, else fp32; compiled where a C++ "
+        "compiler is found), fp32, bf16, int8 (needs <card stem>.int8.json: benchbin quantize), or "
+        "bf16-or-fp32 (version 4's default: bf16 where native, else fp32); resolved when the params are "
+        "validated, so run.json records what ran",
     )
-    compile: bool = Field(
-        False,
+    compile: bool | None = Field(
+        None,
         description="torch.compile the network (inductor, frozen weights): faster "
-        "plans after a one-off compilation of seconds per batch shape, on the first plan",
+        "plans after a one-off compilation of seconds per batch shape, on the first plan; "
+        "default: as dtype auto decides, false with any other dtype",
     )
+    # why dtype and compile are what they are (set when the params are validated; run.json's
+    # plugins.<label>.inference records it, beside the resolved params)
+    _dtype_reason: str | None = PrivateAttr(None)
     device: Literal["cpu", "cuda"] = Field(
         "cpu",
         description="where the network runs: cpu, or cuda (a GPU torch sees; refused without one); "
@@ -72,6 +77,45 @@ class GQCNNBaseConfig(CEMConfig, CandidateConfig, FailedGraspMemoryConfig):
     @classmethod
     def _dtype_runs_here(cls, v: str) -> str:
         return dtype_runs_here(v)
+
+    @model_validator(mode="after")
+    def _resolve_dtype(self):
+        """dtype auto and bf16-or-fp32 become what runs here; an int8 calibration is checked."""
+        if self.dtype == "auto":
+            if self.device != "cpu":
+                self.dtype, reason = "bf16", f"auto on {self.device}: bf16"
+                self.compile = bool(self.compile)
+            else:
+                # torch (benchbin.learn) is imported when a dtype is resolved, not when the policies are listed
+                from benchbin.learn.auto_dtype import auto_dtype
+
+                choice = auto_dtype(self.card())
+                self.dtype, reason = choice.dtype, f"auto: {choice.reason}"
+                if self.compile is None:
+                    self.compile = choice.compile
+        elif self.dtype == "bf16-or-fp32":
+            self.dtype = "bf16" if _bf16_supported() else "fp32"
+            reason = f"bf16-or-fp32: {'native' if self.dtype == 'bf16' else 'no native'} bf16"
+        else:
+            reason = "as given"
+        if self.dtype == "int8":
+            if self.device != "cpu":
+                raise ValueError("dtype int8 runs on the CPU only (device cpu)")
+            from benchbin.learn.int8 import check_int8_supported
+            from benchbin.learn.int8_calibration import read_calibration
+
+            try:
+                check_int8_supported()
+                read_calibration(self.card())
+            except InputError as e:
+                raise ValueError(str(e)) from None
+        self.compile = bool(self.compile)
+        self._dtype_reason = reason
+        return self
+
+    def inference(self) -> dict:
+        """What the network runs in here and why (run.json's ``plugins.<label>.inference``)."""
+        return {"dtype": self.dtype, "compile": self.compile, "device": self.device, "reason": self._dtype_reason}
 
     def card(self) -> Path:
         raise NotImplementedError

@@ -32,9 +32,11 @@ A plan, on the observation's depth image (metres; 0 and NaN are holes; steps 1-3
    ``symmetries.py``.
 
 No candidate, an empty region, or a round with no accepted mixture sample: ``None``, with
-``last_failure`` saying which. ``dtype``: ``bf16`` (default where the CPU runs it natively;
-probabilities move by about 1e-3) or ``fp32``. The model is loaded when the policy is made; its
-card is checked when the params are validated, so ``benchbin validate`` reports a missing model.
+``last_failure`` saying which. ``dtype``: ``auto`` (the default: ``benchbin.learn.auto_dtype``'s
+rule, resolved when the params are validated), ``bf16`` (probabilities move by about 1e-3),
+``int8`` (``benchbin.learn.int8``, from the model's calibration; a few hundredths) or ``fp32``.
+The model is loaded when the policy is made; its card is checked when the params are validated, so
+``benchbin validate`` reports a missing model.
 """
 
 from __future__ import annotations
@@ -83,6 +85,7 @@ class GQCNNPolicy(Policy):
         """(what scores crops: anything with ``predict(crops, depth_m)``, its dtype)."""
         from benchbin.learn.card import load_model
         from benchbin.learn.infer import Scorer
+        from benchbin.learn.int8_calibration import read_calibration
 
         scorer = Scorer(
             load_model(self.card_path),
@@ -91,6 +94,7 @@ class GQCNNPolicy(Policy):
             micro_batch=MICRO_BATCH_COMPILED if self.config.compile else MICRO_BATCH,
             compile=self.config.compile,
             device=self.config.device,
+            int8_maxima=read_calibration(self.card_path).maxima if self.config.dtype == "int8" else None,
         )
         return scorer, self.config.dtype
 
@@ -128,6 +132,7 @@ class GQCNNPolicy(Policy):
             "n_candidates": len(seeds),
             "n_scored": res.evaluated,
             "dtype": self.inference_dtype,
+            "compiled": bool(getattr(self.config, "compile", False)),
             "round_best_q": [r.best_q for r in res.rounds],
             **({"memory_forgotten": forgotten} if forgotten else {}),
             "candidates": {"center_px": s_center, "angle_rad": s_angle, "depth_m": s_depth, "q": res.seed_q},

@@ -45,11 +45,12 @@ def _minimal(version, **extra):
 
 
 def test_versions_known_and_current():
-    assert PROTOCOL_VERSIONS == (1, 2, 3, 4) and CURRENT_PROTOCOL == 4
-    assert overlay(4) == {} and overlay(2) == {"sim": {"bin_floor_workspace": None}}
+    assert PROTOCOL_VERSIONS == (1, 2, 3, 4, 5) and CURRENT_PROTOCOL == 5
+    assert overlay(5) == {} and overlay(2) == {"sim": {"bin_floor_workspace": None}}
+    assert set(overlay(4)) == {"policy_params"}
     assert set(overlay(3)) == {"train_config", "baseline_config", "policy_params"}
     with pytest.raises(KeyError):
-        overlay(5)
+        overlay(6)
 
 
 def test_version_1_reads_with_the_defaults_before_24_december_2026():
@@ -80,8 +81,8 @@ def test_version_1_reads_with_the_defaults_before_24_december_2026():
 
 
 def test_an_unknown_version_is_refused_naming_the_field():
-    with pytest.raises(ProtocolError, match=r"benchbin: Input should be 1, 2, 3 or 4 \(got 5\)"):
-        validate_protocol(_minimal(5))
+    with pytest.raises(ProtocolError, match=r"benchbin: Input should be 1, 2, 3, 4 or 5 \(got 6\)"):
+        validate_protocol(_minimal(6))
 
 
 def test_no_shipped_protocol_pins_an_older_version():
@@ -158,6 +159,42 @@ def test_version_3_trains_and_plans_as_before_version_4():
     assert now["policies"][0]["params"]["cem_endpoints"] == "gripper_width"
 
 
+def test_version_4_plans_in_bf16_or_fp32_eager_and_version_5_auto(monkeypatch):
+    """Version 5 made a GQ-CNN policy's inference variant dtype auto (bf16 + compile where bf16 is
+    native, else int8 + compile where the model's calibration meets its bound, else fp32); version 4
+    reads as bf16 where native, else fp32, eager."""
+    from benchbin import registry
+    from benchbin.learn.auto_dtype import auto_dtype
+    from benchbin_policies.gqcnn.models import dexnet20
+
+    from benchbin.learn.auto_dtype import native_bf16
+
+    four = validate_protocol(_minimal(4, policies=["dexnet-2.0", {"name": "dexnet-2.1", "params": {"compile": True}}]))
+    assert [e.params for e in four.policy_entries()] == [
+        {"dtype": "bf16-or-fp32", "compile": False},
+        {"compile": True, "dtype": "bf16-or-fp32"},
+    ]  # what the protocol sets wins over its version's
+    old = resolve(four)
+    native = "bf16" if native_bf16() else "fp32"
+    assert [(p["params"]["dtype"], p["params"]["compile"]) for p in old["policies"]] == [
+        (native, False),
+        (native, True),
+    ]
+    five = validate_protocol(_minimal(5, policies=["dexnet-2.0"]))
+    assert five.policy_entries()[0].params == {}  # auto: the schema's default
+    Config = registry.policies.load("dexnet-2.0").Config
+    v4 = Config.model_validate(four.policy_entries()[0].params)
+    assert v4.inference()["reason"].startswith("bf16-or-fp32: ")
+    v5, choice = Config.model_validate({}), auto_dtype(dexnet20().resolve())
+    assert v5.inference() == {
+        "dtype": choice.dtype,
+        "compile": choice.compile,
+        "device": "cpu",
+        "reason": f"auto: {choice.reason}",
+    }
+    assert resolve(five)["policies"][0]["params"]["dtype"] == choice.dtype
+
+
 def test_the_hash_covers_backend_and_policy_defaults():
     plain = validate_protocol(_minimal(2))
     resolved = resolve(plain)
@@ -181,13 +218,14 @@ def _kinds(version: int = CURRENT_PROTOCOL) -> dict:
 
 def _settings_defaults() -> dict:
     """The defaults a protocol does not resolve itself: a GQ-CNN training config, the baselines'
-    settings, a GQ-CNN policy's params (less the dtype, which follows the CPU)."""
+    settings, a GQ-CNN policy's params (less the dtype and compile, which dtype auto resolves from the CPU)."""
     from benchbin import registry
     from benchbin.learn.baseline_predict import BaselineConfig
     from benchbin.learn.train_config import TrainConfig
 
     policy = registry.policies.load("dexnet-2.0").Config().model_dump(mode="json")
-    policy.pop("dtype")
+    for machine_dependent in ("dtype", "compile"):  # dtype auto, resolved
+        policy.pop(machine_dependent)
     return {
         "train_config": TrainConfig().model_dump(mode="json"),
         "baseline_svm": BaselineConfig(kind="svm").model_dump(mode="json"),
@@ -266,7 +304,7 @@ def test_resume_names_the_first_differing_key(tmp_path):
         )
     with pytest.raises(ResultsError, match=r"first difference at benchbin"):
         p1 = tmp_path / "p1.yaml"
-        p1.write_text(path.read_text().replace("benchbin: 4", "benchbin: 1"))
+        p1.write_text(path.read_text().replace("benchbin: 5", "benchbin: 1"))
         run_protocol(load_protocol(p1), str(p1), out, resume=True, progress=False)
     # a run made before protocol versions holds the protocol as written: not resumed, still read
     del meta["protocol_resolved"]

@@ -294,12 +294,15 @@ def test_a_trial_runs_with_the_gqcnn_policy(cli, card, tmp_path):
     assert attempts and all(a["policy"] == "gqcnn" and a["reason"] != "policy_error" for a in attempts)
     planned = [a for a in attempts if a["plan"] is not None]
     assert planned and all(0 <= a["q"] <= 1 and a["plan_time_s"] > 0 for a in planned)
-    # the machine-dependent default (bf16 only where the CPU runs it natively) is recorded as resolved
-    from benchbin_policies.gqcnn.config import default_dtype
+    # the machine-dependent default (dtype auto) is recorded as resolved, with its reason
+    from benchbin.learn.auto_dtype import auto_dtype
 
     meta = json.loads((tmp_path / "run" / "run.json").read_text())
     config = meta["plugins"]["gqcnn"]["config"]
-    assert config["dtype"] == default_dtype() and config["seed_samples"] == 40 and config["iterations"] == 3
+    choice = auto_dtype(card)
+    assert (config["dtype"], config["compile"]) == (choice.dtype, choice.compile)
+    assert meta["plugins"]["gqcnn"]["inference"]["reason"] == f"auto: {choice.reason}"
+    assert config["seed_samples"] == 40 and config["iterations"] == 3
     assert config["model"] == str(card)
     assert meta["machine"]["arch"] and meta["machine"]["cores"] >= 1
     assert meta["policy_context"] == {"table_clearance_m": 0.005}  # quasi_static: the model's table offset
