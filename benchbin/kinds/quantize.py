@@ -39,10 +39,9 @@ def _arrays(ds: Dataset, rows: np.ndarray, noise: bool, rng: np.random.Generator
     return x, np.asarray(v.depth_m, dtype=np.float32), np.asarray(v.label, dtype=np.uint8)
 
 
-def quantize_from_dataset(
-    card_path: str | Path, dataset: str | Path, *, rows: int = 2000, val_rows: int = 20000, seed: int = 0
-) -> Int8Calibration:
-    """The int8 calibration of the card's model from ``dataset``'s rows (see the module docstring)."""
+def dataset_rows(dataset: str | Path, rows: int, val_rows: int, seed: int = 0):
+    """((crops, depths) to calibrate on, (crops, depths, labels) to measure on, the source's
+    fields) of ``dataset`` (see the module docstring)."""
     if rows < 1 or val_rows < 1:
         raise InputError(f"quantize: rows and val_rows must be >= 1 (got {rows}, {val_rows})")
     ds_path = Path(dataset)
@@ -64,4 +63,12 @@ def quantize_from_dataset(
         "depth_noise": noise,
         "seed": seed,
     }
-    return calibrate(card_path, load_model(card_path), (cx, cz), (vx, vz, vy), source)
+    return (cx, cz), (vx, vz, vy), source
+
+
+def quantize_from_dataset(
+    card_path: str | Path, dataset: str | Path, *, rows: int = 2000, val_rows: int = 20000, seed: int = 0
+) -> Int8Calibration:
+    """The int8 calibration of the card's model from ``dataset``'s rows (see the module docstring)."""
+    calib, val, source = dataset_rows(dataset, rows, val_rows, seed)
+    return calibrate(card_path, load_model(card_path), calib, val, source)
