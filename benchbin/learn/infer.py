@@ -112,7 +112,10 @@ class Scorer:
         self.model = m
         self._forward = m
         if compile:
-            self._forward = torch.compile(m, dynamic=False, options={"freezing": True})
+            # int8: no freezing. Its weights are packed already, and inductor's freezing pass gave
+            # garbage (NaN) with int8 and AVX2 code (ATEN_CPU_CAPABILITY=avx2, bench/perf/bench_int8.py)
+            options = {} if dtype == "int8" else {"freezing": True}
+            self._forward = torch.compile(m, dynamic=False, options=options)
 
     def _int8(self, model: GQCNN, maxima: dict[str, float] | None):
         from benchbin.learn.int8 import Int8GQCNN
