@@ -3,15 +3,18 @@
 From what the CPU and the model offer, never from a timing (so the same machine, torch and model
 always pick the same variant):
 
-1. the CPU runs bf16 natively (AMX, or AVX512-BF16, as oneDNN reports it): **bf16**, compiled;
+1. the CPU runs bf16 natively (AMX, or AVX512-BF16, as oneDNN reports it): **bf16**, compiled
+   (``torch.compile``, inductor, which needs a C++ compiler on the PATH; without one, eager, and
+   the reason says so);
 2. else, where the model's int8 calibration (``int8_calibration.py``, ``<card stem>.int8.json``)
-   exists and met its accuracy bound: **int8**, compiled;
-3. else **fp32**, compiled.
+   exists and met its accuracy bound: **int8**, eager;
+3. else **fp32**, eager.
 
-"Compiled" (``torch.compile``, inductor) needs a C++ compiler on the PATH (inductor writes C++);
-without one the variant runs eager, and the reason says so. Measured on 2 cores
-(docs/findings/plan-time.md): bf16 + compile is the fastest variant where bf16 is native, int8 +
-compile where it is not.
+Why only bf16 compiles (docs/findings/plan-time.md, 25 December 2026, torch 2.13.0, 2 cores): bf16
++ compile planned in 294 ms against 386 eager. Compiled fp32 and compiled int8 aborted the
+process on the AVX-512 machine ("malloc(): unaligned tcache chunk detected", in
+``bench/perf/bench_cem.py``, each variant in a process of its own). On AVX2 code, int8 compiled
+planned no faster than eager (922 against 933-1,050 ms) and fp32 5 % faster.
 """
 
 from __future__ import annotations
@@ -74,6 +77,8 @@ def auto_dtype(card_path: str | Path) -> AutoChoice:
                     dtype, why = "int8", f"no native bf16; int8 calibration {path.name} meets its AP bound"
                 else:
                     why += f", int8 calibration {path.name} misses its AP bound ({cal.accuracy.ap_delta:+.4f})"
+    if dtype != "bf16":
+        return AutoChoice(dtype, False, f"{why}; eager")
     cxx = cxx_compiler()
     if cxx is None:
         return AutoChoice(dtype, False, f"{why}; eager: no C++ compiler for torch.compile")

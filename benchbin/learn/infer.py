@@ -103,7 +103,7 @@ class Scorer:
             raise InputError(f"micro_batch must be >= 1 (got {micro_batch})")
         self.dtype, self.channels_last, self.micro_batch, self.compiled = dtype, channels_last, micro_batch, compile
         if dtype == "int8":
-            m = self._int8(model, int8_maxima)
+            m = self._int8(model, int8_maxima, compile)
         else:
             tdtype = torch_dtype(dtype, self.device.type)
             m = copy.deepcopy(model).eval().requires_grad_(False).to(device=self.device, dtype=tdtype)
@@ -112,16 +112,18 @@ class Scorer:
         self.model = m
         self._forward = m
         if compile:
-            # int8: no freezing. Its weights are packed already, and inductor's freezing pass gave
-            # garbage (NaN) with int8 and AVX2 code (ATEN_CPU_CAPABILITY=avx2, bench/perf/bench_int8.py)
-            options = {} if dtype == "int8" else {"freezing": True}
-            self._forward = torch.compile(m, dynamic=False, options=options)
+            self._forward = torch.compile(m, dynamic=False, options={"freezing": True})
 
-    def _int8(self, model: GQCNN, maxima: dict[str, float] | None):
+    def _int8(self, model: GQCNN, maxima: dict[str, float] | None, compile: bool):
         from benchbin.learn.int8 import Int8GQCNN
 
         if self.device.type != "cpu":
             raise InputError("Scorer: int8 runs on the CPU only (device cpu)")
+        if compile:
+            # measured (docs/findings/plan-time.md): compiled int8 aborted the process on an AVX-512
+            # CPU (malloc corruption), gave non-finite scores with inductor's freezing on AVX2 code,
+            # and planned no faster than eager there
+            raise InputError("Scorer: int8 runs eager (compile false); compiled, it crashed or gave garbage")
         if maxima is None:
             raise InputError("Scorer: dtype int8 needs int8_maxima (a calibration's, int8_calibration.py)")
         return Int8GQCNN(model, maxima)

@@ -43,13 +43,27 @@ def _run_lines(run, name: str) -> list[str]:
     be = m.get("backend") or {}
     objs = p.get("objects") or {}
     engine = f" / {be.get('engine')} {be.get('version')} / {be.get('renderer')}" if be.get("engine") else ""
-    return [
-        f"- **{name}**: `{run.path}` (created {m.get('created', '?')}, git {m.get('git_commit') or 'unknown'}, "
-        f"benchbin {(m.get('versions') or {}).get('benchbin', '?')})",
-        f"- backend: {be.get('name', p.get('backend', {}).get('name'))} / execution "
-        f"`{p.get('backend', {}).get('execution')}`{engine}; objects: {objs.get('set') or objs.get('path')} "
-        f"({objs.get('split')}); seed {m.get('seed')}; trials done {len(run.trials)} of {m.get('n_jobs', '?')}",
-    ] + _machine_line(m.get("machine"))
+    return (
+        [
+            f"- **{name}**: `{run.path}` (created {m.get('created', '?')}, git {m.get('git_commit') or 'unknown'}, "
+            f"benchbin {(m.get('versions') or {}).get('benchbin', '?')})",
+            f"- backend: {be.get('name', p.get('backend', {}).get('name'))} / execution "
+            f"`{p.get('backend', {}).get('execution')}`{engine}; objects: {objs.get('set') or objs.get('path')} "
+            f"({objs.get('split')}); seed {m.get('seed')}; trials done {len(run.trials)} of {m.get('n_jobs', '?')}",
+        ]
+        + _machine_line(m.get("machine"))
+        + _inference_line(m.get("plugins"))
+    )
+
+
+def _inference_line(plugins: dict | None) -> list[str]:
+    """What each GQ-CNN policy's network ran in (runs before run.json recorded it: nothing)."""
+    parts = [
+        f"{label} {inf['dtype']}{' + compile' if inf.get('compile') else ''} ({inf.get('reason') or 'no reason'})"
+        for label, p in sorted((plugins or {}).items())
+        if isinstance(p, dict) and isinstance(inf := p.get("inference"), dict) and inf.get("dtype")
+    ]
+    return [f"- inference: {'; '.join(parts)}"] if parts else []
 
 
 def _machine_line(machine: dict | None) -> list[str]:

@@ -46,8 +46,8 @@ class GQCNNBaseConfig(CEMConfig, CandidateConfig, FailedGraspMemoryConfig):
     dtype: Dtype = Field(
         "auto",
         description="inference precision: auto (protocol version 5: bf16 where the CPU runs it natively, "
-        "else int8 where the model's int8 calibration meets its bound, else fp32; compiled where a C++ "
-        "compiler is found), fp32, bf16, int8 (needs <card stem>.int8.json: benchbin quantize), or "
+        "else int8 where the model's int8 calibration meets its bound, else fp32; bf16 compiled where a "
+        "C++ compiler is found), fp32, bf16, int8 (needs <card stem>.int8.json: benchbin quantize), or "
         "bf16-or-fp32 (version 4's default: bf16 where native, else fp32); resolved when the params are "
         "validated, so run.json records what ran",
     )
@@ -101,6 +101,11 @@ class GQCNNBaseConfig(CEMConfig, CandidateConfig, FailedGraspMemoryConfig):
         if self.dtype == "int8":
             if self.device != "cpu":
                 raise ValueError("dtype int8 runs on the CPU only (device cpu)")
+            if self.compile:
+                raise ValueError(
+                    "dtype int8 runs eager (compile false): compiled, it aborted the process on an AVX-512 CPU "
+                    "(docs/findings/plan-time.md)"
+                )
             from benchbin.learn.int8 import check_int8_supported
             from benchbin.learn.int8_calibration import read_calibration
 

@@ -72,3 +72,15 @@ def test_report_names_the_machine_a_run_ran_on(cli, tmp_path):
     code, out, err = cli("report", run, "--out", tmp_path / "rep", "--bootstrap", 100)
     assert code == 0, err
     assert "- machine: AMD EPYC 9B14 (x86_64, 2 cores; avx2, fma)" in (tmp_path / "rep" / "report.md").read_text()
+    # and what a GQ-CNN policy's network ran in, where run.json says (dtype auto's choice and why)
+    meta["plugins"] = {
+        "a": {
+            "policy": "dexnet-2.1",
+            "inference": {"dtype": "int8", "compile": True, "reason": "auto: no native bf16"},
+        },
+        "b": {"policy": "random"},
+    }
+    (run / "run.json").write_text(json.dumps(meta))
+    code, out, err = cli("report", run, "--out", tmp_path / "rep2", "--bootstrap", 100)
+    assert code == 0, err
+    assert "- inference: a int8 + compile (auto: no native bf16)\n" in (tmp_path / "rep2" / "report.md").read_text()

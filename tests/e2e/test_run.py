@@ -244,3 +244,48 @@ def test_ray_executor_gives_the_same_results(cli, tmp_path):
     a = sorted(_jsonl(tmp_path / "local" / "attempts.jsonl"), key=lambda r: (r["run_key"], r["attempt"]))
     b = sorted(_jsonl(tmp_path / "ray" / "attempts.jsonl"), key=lambda r: (r["run_key"], r["attempt"]))
     assert _strip(a) == _strip(b) and len(_jsonl(tmp_path / "ray" / "trials.jsonl")) == 4
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.slow
+def test_a_two_node_ray_cluster_on_loopback_runs_as_the_local_executor(cli, tmp_path, monkeypatch):
+    """The multi-node recipe of docs/platforms.md, on one machine: a head and a worker node started
+    with `ray start` on 127.0.0.1, benchbin run --executor ray with RAY_ADDRESS, the same attempts
+    as the local executor. It proves the wiring, not the scaling."""
+    import subprocess
+    import sys
+
+    import ray
+
+    ray_cli = str(Path(sys.executable).parent / "ray")
+    address = f"127.0.0.1:{_free_port()}"
+    head = [ray_cli, "start", "--head", "--node-ip-address=127.0.0.1", f"--port={address.split(':')[1]}",
+            "--num-cpus=1", "--include-dashboard=false", "--disable-usage-stats"]  # fmt: skip
+    node = [ray_cli, "start", f"--address={address}", "--num-cpus=1", "--disable-usage-stats"]
+    proto = _run_file(tmp_path, "cluster", 2, ["force-closure", "random"])
+    assert cli("run", proto, "--out", tmp_path / "local", "--workers", "1", "--no-progress")[0] == 0
+    try:
+        for cmd in (head, node):
+            subprocess.run(cmd, check=True, capture_output=True, timeout=120)
+        monkeypatch.setenv("RAY_ADDRESS", address)
+        ray.init(logging_level="ERROR")
+        try:
+            assert len([n for n in ray.nodes() if n["Alive"]]) == 2 and ray.cluster_resources()["CPU"] == 2
+        finally:
+            ray.shutdown()
+        code, out, err = cli(
+            "run", proto, "--out", tmp_path / "ray", "--workers", "2", "--executor", "ray", "--no-progress"
+        )
+        assert code == 0, err
+    finally:
+        subprocess.run([ray_cli, "stop", "--force"], capture_output=True, timeout=120)
+    a = sorted(_jsonl(tmp_path / "local" / "attempts.jsonl"), key=lambda r: (r["run_key"], r["attempt"]))
+    b = sorted(_jsonl(tmp_path / "ray" / "attempts.jsonl"), key=lambda r: (r["run_key"], r["attempt"]))
+    assert _strip(a) == _strip(b) and len(_jsonl(tmp_path / "ray" / "trials.jsonl")) == 4

@@ -95,6 +95,8 @@ def test_the_scorer_refuses_int8_without_maxima_or_off_the_cpu(model):
         Scorer(model, dtype="int8", int8_maxima=dict.fromkeys(POINTS, 0.0))
     with pytest.raises(InputError, match="no maximum for"):
         Scorer(model, dtype="int8", int8_maxima={"conv1_1": 1.0})
+    with pytest.raises(InputError, match="int8 runs eager"):
+        Scorer(model, dtype="int8", int8_maxima=dict.fromkeys(POINTS, 1.0), compile=True)
 
 
 # -- the calibration file --------------------------------------------------------------------------
@@ -163,7 +165,7 @@ def test_quantize_refuses_what_is_not_a_dataset(cli, card, tmp_path):
 
 
 # -- dtype auto -------------------------------------------------------------------------------------
-def test_auto_picks_bf16_then_int8_then_fp32_and_compiles_where_a_compiler_is(monkeypatch, card, tmp_path):
+def test_auto_picks_bf16_compiled_then_int8_then_fp32(monkeypatch, card, tmp_path):
     import benchbin.learn.auto_dtype as auto
     from benchbin.kinds.quantize import quantize_from_dataset
     from benchbin.learn.int8_calibration import write_calibration
@@ -173,16 +175,17 @@ def test_auto_picks_bf16_then_int8_then_fp32_and_compiles_where_a_compiler_is(mo
     assert (auto.auto_dtype(card).dtype, auto.auto_dtype(card).compile) == ("bf16", True)
     monkeypatch.setattr(auto, "native_bf16", lambda: False)
     choice = auto.auto_dtype(card)
-    assert (choice.dtype, choice.compile) == ("fp32", True) and "no int8 calibration (m.int8.json)" in choice.reason
+    assert (choice.dtype, choice.compile) == ("fp32", False) and "no int8 calibration (m.int8.json)" in choice.reason
     cal = quantize_from_dataset(card, _dataset(tmp_path / "ds", False), rows=40, val_rows=40)
     write_calibration(card, cal.model_copy(update={"meets_bounds": True}))
-    assert auto.auto_dtype(card).dtype == "int8"
+    assert (auto.auto_dtype(card).dtype, auto.auto_dtype(card).compile) == ("int8", False)
     write_calibration(card, cal.model_copy(update={"meets_bounds": False}))
     choice = auto.auto_dtype(card)
     assert choice.dtype == "fp32" and "misses its AP bound" in choice.reason
     monkeypatch.setattr(auto, "cxx_compiler", lambda: None)
+    monkeypatch.setattr(auto, "native_bf16", lambda: True)
     choice = auto.auto_dtype(card)
-    assert choice.compile is False and "no C++ compiler" in choice.reason
+    assert (choice.dtype, choice.compile) == ("bf16", False) and "no C++ compiler" in choice.reason
 
 
 def test_a_policy_with_dtype_int8_and_no_calibration_is_refused_at_validation(card):

@@ -7,8 +7,7 @@
 # laid under the params of each policy of that name
 policy_params:
   # bf16 where the CPU runs it natively, else fp32, eager (version 5, auto: bf16 + compile where bf16
-  # is native, else int8 + compile where the model's int8 calibration meets its bound, else fp32 +
-  # compile; eager without a C++ compiler)
+  # is native, else int8 where the model's int8 calibration meets its bound, else fp32, both eager)
   gqcnn: {dtype: bf16-or-fp32, compile: false}
   dexnet-2.0: {dtype: bf16-or-fp32, compile: false}
   dexnet-2.1: {dtype: bf16-or-fp32, compile: false}
