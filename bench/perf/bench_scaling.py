@@ -2,10 +2,11 @@
 
     python -m bench.perf.bench_scaling [--workers 1,2] [--executors local,ray]
         [--trials protocols/quickstart.yaml] [--trials-set conditions.0.trials=6 ...]
-        [--dataset protocols/dataset-dexnet21.yaml] [--dataset-set dataset.rollouts=12 ...]
+        [--dataset protocols/dataset-dexnet21.yaml] [--dataset-set dataset.rollouts=40 ...]
 
-Each (protocol, executor, workers) is one ``benchbin run PROTOCOL --out TMP --workers W --executor
-E`` in a fresh process, timed as a whole (Python start, imports, backend start, Ray's start where
+Each protocol first runs once untimed (local, the most workers), so the caches its jobs fill on
+first use are full. Then each (protocol, executor, workers) is one ``benchbin run PROTOCOL --out TMP
+--workers W --executor E`` in a fresh process, timed as a whole (Python start, imports, backend start, Ray's start where
 it is used, every job, the records). Printed per row: wall time, jobs (trials, or dataset jobs),
 jobs per second, efficiency against one worker of the same executor (rate(W) / (W x rate(1))),
 and for Ray the overhead per job against the local executor at the same worker count: (wall_ray -
@@ -61,6 +62,9 @@ def timed_run(protocol: str, sets: list[str], executor: str, workers: int) -> tu
 
 
 def measure(kind: str, protocol: str, sets: list[str], executors, workers, fig) -> None:
+    # untimed, first: the caches the jobs fill on first use (grasp databases, convex decompositions)
+    wall, jobs = timed_run(protocol, sets, "local", max(workers))
+    print(f"{kind} warm-up (local x{max(workers)}, not counted): {wall:.1f} s, {jobs} jobs", flush=True)
     rows = {}
     for e in executors:
         for w in workers:
@@ -99,7 +103,7 @@ def main() -> None:
     ap.add_argument("--trials", default="protocols/quickstart.yaml")
     ap.add_argument("--trials-set", nargs="*", default=[])
     ap.add_argument("--dataset", default="protocols/dataset-dexnet21.yaml")
-    ap.add_argument("--dataset-set", nargs="*", default=["dataset.rollouts=12"])
+    ap.add_argument("--dataset-set", nargs="*", default=["dataset.rollouts=40"])
     ap.add_argument("--skip", nargs="*", default=[], choices=["trials", "dataset"])
     add_json_argument(ap)
     args = ap.parse_args()
