@@ -102,9 +102,10 @@ class GQCNNBaseConfig(CEMConfig, CandidateConfig, FailedGraspMemoryConfig):
             if self.device != "cpu":
                 raise ValueError("dtype int8 runs on the CPU only (device cpu)")
             if self.compile:
+                picked = f" ({reason})" if reason != "as given" else ""
                 raise ValueError(
-                    "dtype int8 runs eager (compile false): compiled, it aborted the process on an AVX-512 CPU "
-                    "(docs/findings/plan-time.md)"
+                    f"dtype int8{picked} runs eager: set compile false (or dtype fp32 to compile); compiled, "
+                    "int8 aborted the process on an AVX-512 CPU (docs/findings/plan-time.md)"
                 )
             from benchbin.learn.int8 import check_int8_supported
             from benchbin.learn.int8_calibration import read_calibration

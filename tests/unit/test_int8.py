@@ -220,3 +220,19 @@ def test_int8_planning_on_the_shipped_model_agrees_with_fp32(data):
     p32 = Scorer(m, dtype="fp32").predict(x.squeeze(1).numpy(), z.numpy())
     p8 = Scorer(m, dtype="int8", int8_maxima=read_calibration(card).maxima).predict(x.squeeze(1).numpy(), z.numpy())
     assert np.abs(p8 - p32).max() < 0.1
+
+
+def test_auto_picking_int8_with_compile_asked_says_so(monkeypatch, card, tmp_path):
+    from pydantic import ValidationError
+
+    import benchbin.learn.auto_dtype as auto
+    from benchbin.kinds.quantize import quantize_from_dataset
+    from benchbin.learn.int8_calibration import write_calibration
+    from benchbin_policies.gqcnn.config import GQCNNConfig
+
+    monkeypatch.setattr(auto, "native_bf16", lambda: False)
+    cal = quantize_from_dataset(card, _dataset(tmp_path / "ds", False), rows=40, val_rows=40)
+    write_calibration(card, cal.model_copy(update={"meets_bounds": True}))
+    assert GQCNNConfig.model_validate({"model": str(card)}).inference()["dtype"] == "int8"
+    with pytest.raises(ValidationError, match=r"dtype int8 \(auto: no native bf16.*\) runs eager: set compile false"):
+        GQCNNConfig.model_validate({"model": str(card), "compile": True})

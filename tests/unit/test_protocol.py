@@ -116,7 +116,8 @@ def test_every_shipped_protocol_validates(path):
     check_protocol(load_protocol(path), str(path))
 
 
-CARDS = sorted((REPO_ROOT / "models").glob("*.json"))
+# the model and baseline cards (not the GQ-CNNs' int8 calibrations beside them)
+CARDS = sorted(p for p in (REPO_ROOT / "models").glob("*.json") if not p.name.endswith(".int8.json"))
 
 
 @pytest.mark.parametrize("card_path", CARDS, ids=[p.stem for p in CARDS])
