@@ -136,7 +136,10 @@ def save_model(
         k: p.detach().to(device="cpu", dtype=WEIGHT_DTYPES[weights_dtype]).contiguous()
         for k, p in model.named_parameters()
     }
-    blob = save(tensors, metadata={"format": CARD_FORMAT, "architecture": ARCHITECTURE})
+    # one metadata entry: safetensors writes the metadata from a hash map whose order changes from
+    # one map to the next, so two entries made identical weights files with different bytes (and
+    # sha256s) now and then; the card holds the architecture
+    blob = save(tensors, metadata={"format": CARD_FORMAT})
     weights_path = folder / f"{name}.safetensors"
     write_atomic(weights_path, blob)
     card = ModelCard(

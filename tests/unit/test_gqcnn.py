@@ -367,3 +367,19 @@ def test_compiled_lrn_equals_tf_formula():
         eager = lrn(x)
     assert torch.allclose(compiled, expected, rtol=1e-5, atol=1e-6)
     assert torch.allclose(eager, expected, rtol=1e-5, atol=1e-6)
+
+
+def test_saving_the_same_weights_twice_writes_the_same_bytes(tmp_path):
+    """The weights file's sha256 is in the card: identical weights must give identical files (with
+    two metadata entries, safetensors' hash-map order made their headers differ now and then)."""
+    import torch
+
+    from benchbin.learn.card import save_model
+    from benchbin.learn.gqcnn import GQCNN
+
+    model = GQCNN(torch.Generator().manual_seed(1))
+    blobs = set()
+    for i in range(20):
+        save_model(model, tmp_path / str(i), name="m")
+        blobs.add((tmp_path / str(i) / "m.safetensors").read_bytes())
+    assert len(blobs) == 1
