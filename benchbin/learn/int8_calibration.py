@@ -144,13 +144,13 @@ def calibrate(
     ap32, ap8 = average_precision(p32, vy), average_precision(p8, vy)
     if ap32 is None or ap8 is None:
         raise InputError("int8 calibration: the validation rows hold no positive label, so AP is undefined")
-    machine = machine_info()
+    machine, card = machine_info(), read_card(card_path)
     delta = np.abs(p8 - p32)
     return Int8Calibration(
         format=FORMAT,
         format_version=FORMAT_VERSION,
-        model=read_card(card_path).name,
-        weights_sha256=read_card(card_path).weights.sha256,
+        model=card.name,
+        weights_sha256=card.weights.sha256,
         maxima=maxima,
         source=CalibrationSource(**source),
         accuracy=Int8Accuracy(
