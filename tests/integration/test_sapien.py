@@ -107,6 +107,26 @@ def test_observation_is_the_shared_renderer_and_noise_on_the_state(prims):
     b.close()
 
 
+def test_rest_offset_rests_objects_a_skin_apart_and_the_fingers_still_touch(prims):
+    """backend.params.rest_offset_m: a box comes to rest twice the offset above the table (its
+    shape's and the table's), the fingers' touch test allows for it, and a centre grasp still lifts
+    the box; an offset not below contact_offset_m is refused naming both."""
+    rests = {}
+    for offset in (0.0, 0.0005):
+        b = make_backend(make_protocol(SMALL, count=4, backend={"name": "sapien", "params": {"rest_offset_m": offset}}))
+        _single(b, prims)
+        o = b.state().objects[0]
+        low = float((np.asarray(o.asset.mesh.vertices) @ o.pose[:3, :3].T + o.pose[:3, 3])[:, 2].min())
+        rests[offset] = low - b.state().table_z
+        g = Grasp3D(o.pose[:3, 3].copy(), o.pose[:3, 0].copy(), np.array([0, 0, -1.0]), 0.05)
+        assert b.execute(g).success, offset
+        b.close()
+    assert abs(rests[0.0]) < 2e-4
+    assert abs(rests[0.0005] - 0.001) < 3e-4
+    with pytest.raises(Exception, match=r"rest_offset_m \(0.005\) must be less than contact_offset_m \(0.004\)"):
+        make_backend(make_protocol(SMALL, count=4, backend={"name": "sapien", "params": {"rest_offset_m": 0.005}}))
+
+
 def test_gripper_has_the_protocol_geometry(prims):
     b = make_backend(make_protocol(SMALL, count=4))
     _single(b, prims)

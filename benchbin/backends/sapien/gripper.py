@@ -158,7 +158,7 @@ class Gripper:
     def touching(self) -> dict[int, set[int]]:
         """Heap bodies in contact with the fingers: {body key: {finger index}}."""
         out: dict[int, set[int]] = {}
-        tol = self.config.touch_distance_m
+        tol = self.config.touch_distance_m + 2 * self.config.rest_offset_m  # shapes rest that far apart
         for contact in self.world.contacts():
             a, b = contact.bodies
             for finger, other in ((a, b), (b, a)):

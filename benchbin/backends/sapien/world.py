@@ -57,7 +57,7 @@ class World:
             enable_friction_every_iteration=True,
             cpu_workers=0,
         )
-        physx.set_shape_config(contact_offset=cfg.contact_offset_m, rest_offset=0.0)
+        physx.set_shape_config(contact_offset=cfg.contact_offset_m, rest_offset=cfg.rest_offset_m)
         physx.set_body_config(
             solver_position_iterations=cfg.solver_iterations,
             solver_velocity_iterations=cfg.solver_velocity_iterations,
