@@ -58,7 +58,9 @@ def test_the_smoke_chain_makes_every_stage_and_a_second_run_skips_them_all(cli, 
     assert table2["objects"]["set"] == "household" and table2["objects"]["split"] == "test"
     rows = json.loads((out / "table1" / "classification.json").read_text())["rows"]
     assert [r["label"] for r in rows] == ["SVM", "RF", "GQ-CNN supervised", "GQ-CNN transfer"]
-    for table in ("table2", "table2-random_urdfs", "table3"):
+    qs = json.loads((out / "table2-qs" / "run" / "run.json").read_text())["protocol"]
+    assert qs["backend"]["execution"] == "quasi_static" and qs["seed"] == table2["seed"]
+    for table in ("table2", "table2-qs", "table2-random_urdfs", "table3"):
         report = (out / table / "report" / "report.md").read_text()
         assert "Force Closure" in report and "Dex-Net 2.1 eps=0.9" in report, table
     # the claims' verdicts (smoke's few trials decide nothing, but every claim gets one)
@@ -66,6 +68,11 @@ def test_the_smoke_chain_makes_every_stage_and_a_second_run_skips_them_all(cli, 
     assert [c["claim"] for c in claims] == ["C1", "C2", "C3", "C4", "C5", "C6"]
     assert all(c["verdict"] in ("reproduced", "refuted", "unresolved") for c in claims)
     assert "## C6" in (out / "claims" / "CLAIMS.md").read_text()
+    c5 = next(c for c in claims if c["claim"] == "C5")  # its ranking part reads table2-qs, per condition
+    assert [t["name"] for t in c5["tests"] if "Kendall" in t["name"]] == [
+        "heap5: per policy: Kendall tau_b, quasi-static against dynamic",
+        "heap10: per policy: Kendall tau_b, quasi-static against dynamic",
+    ]
 
     keys = {n: read_state(out, n)["key"] for n in names}
     code, stdout, err = cli("reproduce", "--scale", "smoke", "--out", out, "--workers", 2, "--no-progress")
@@ -107,7 +114,7 @@ def test_a_dry_run_of_the_paper_scale_estimates_every_stage_and_makes_nothing(cl
     code, out, err = cli("reproduce", "--scale", "paper", "--out", tmp_path / "p", "--dry-run")
     assert code == 0, err
     assert not (tmp_path / "p").exists()
-    assert "[1/16] dataset-dexnet20: would run (not run before); datapoints: 6,700,000" in err
+    assert "[1/17] dataset-dexnet20: would run (not run before); datapoints: 6,700,000" in err
     lines = [line for line in out.splitlines() if "would run" in line]
-    assert len(lines) == 16 and all("no estimate" not in line for line in lines)
+    assert len(lines) == 17 and all("no estimate" not in line for line in lines)
     assert out.splitlines()[-1].startswith("chain: ~")

@@ -79,6 +79,30 @@ def test_c5_per_grasp_holds_when_the_model_s_verdict_agrees_with_the_outcome(tmp
     assert c5.verdict == "unresolved"
 
 
+def test_c5_ranking_holds_refutes_or_names_the_mismatch_with_the_quasi_static_run(tmp_path):
+    """C5's ranking part: Kendall tau_b of the policies' success under the quasi-static run of the
+    same heaps (the chain's table2-qs) against the dynamic run, per condition, decided by its
+    cluster-bootstrap interval over heaps."""
+    rates = {FC: 0.1, D20: 0.3, E01: 0.5, E05: 0.7, E09: 0.9}
+    dynamic = _table2(tmp_path / "dyn", rates, verdict=True)
+
+    def qs(name, r, **kw):
+        return load_run(
+            make_run(tmp_path / name, r, conditions=TABLE2, name="table2", heap_sd=0.5, execution="quasi_static", **kw)
+        )
+
+    same = claims.c5_quasi_static(dynamic, 0, qs("same", {k: v * 0.5 for k, v in rates.items()}, gen_seed=3))
+    ranking = same.tests[1:]
+    assert [t.name.split(":")[0] for t in ranking] == ["heap5", "heap10"]
+    assert all(t.holds is True and t.estimate > 0.5 and t.ci[0] > 0 for t in ranking)
+    assert same.verdict == "reproduced"
+    reversed_ = claims.c5_quasi_static(dynamic, 0, qs("rev", {k: 1.0 - v for k, v in rates.items()}, gen_seed=4))
+    assert all(t.holds is False and t.ci[1] < 0 for t in reversed_.tests[1:]) and reversed_.verdict == "refuted"
+    other = claims.c5_quasi_static(dynamic, 0, qs("other", rates, gen_seed=5, seed=9))
+    (t,) = other.tests[1:]
+    assert t.holds is None and "heap seed" in t.note and other.verdict == "unresolved"
+
+
 def test_c6_compares_the_heap_drop_with_the_category_gap(tmp_path):
     path = make_run(tmp_path / "t3", {E09: 0.6, D20: 0.5}, conditions=(("heap10", 10, 8), ("heap20", 20, 8)))
     lines = (path / "attempts.jsonl").read_text().splitlines()

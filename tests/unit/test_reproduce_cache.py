@@ -300,10 +300,15 @@ def test_every_shipped_stage_loads_with_its_scale_and_writes_into_the_chain(tmp_
     chain = Chain(out=tmp_path / "out", scale=SCALES[scale], stages=shipped_stages())
     models = chain.out / "models"
     names = [s.name for s in chain.stages]
-    assert len(names) == len(set(names)) == 16
-    assert names[-1] == "claims" and set(chain.stage("claims").inputs) == {"table1", "table2", "table3"}
+    assert len(names) == len(set(names)) == 17
+    assert names[-1] == "claims" and set(chain.stage("claims").inputs) == {"table1", "table2", "table2-qs", "table3"}
     protocol_stages = [s for s in chain.stages if isinstance(s, ProtocolStage)]
-    assert len(protocol_stages) == 15
+    assert len(protocol_stages) == 16
+    # table2-qs is table2 (its seed, so its heaps; its objects, policies and trials) under the quasi-static judge
+    t2, qs = chain.stage("table2").load(chain), chain.stage("table2-qs").load(chain)
+    assert (t2.backend.execution, qs.backend.execution) == ("dynamic", "quasi_static")
+    assert qs.seed == t2.seed and qs.objects == t2.objects and qs.conditions == t2.conditions
+    assert qs.policy_entries() == t2.policy_entries()
     for stage in protocol_stages:
         protocol = stage.load(chain)
         assert all(d in names[: names.index(stage.name)] for d in stage.inputs), stage.name
