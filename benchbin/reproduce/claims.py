@@ -1,7 +1,8 @@
 """The six claims' verdicts, by the tests ``docs/claims.md`` wrote down before the run.
 
 ``claim_verdicts(chain_out)`` reads what the chain's table stages left (``table1/``: its
-``classification.json`` and ``predictions.npz``; ``table2/run``, ``table3/run``: the trials) and
+``classification.json`` and ``predictions.npz``; ``table2/run``, ``table2-qs/run`` (the same heaps
+under the quasi-static judge), ``table3/run``: the trials) and
 gives one ``Verdict`` per claim, each made of ``Test`` s. A test is an estimate, its 95 % interval and
 the bound the claim needs it above: ``holds`` is True when the whole interval is above the bound,
 False when it is wholly below, None (unresolved) otherwise, with ``needed``: the trials (or
@@ -216,7 +217,38 @@ def c4_eps(run, seed: int = 0) -> Verdict:
     return v
 
 
-def c5_quasi_static(run, seed: int = 0) -> Verdict:
+def c5_ranking_tests(dynamic, quasi_static, seed: int = 0) -> list[Test]:
+    """Per condition: Kendall tau_b of the policies' success under the quasi-static judge against
+    the dynamic one, on the same heaps, with its cluster-bootstrap interval over heaps (the ranking
+    agreement of ``benchbin agreement --ranking``, the dynamic run the reference). Holds above 0."""
+    from ..errors import InputError
+    from ..report.judge_ranking import ranking_of_runs
+
+    try:
+        res = ranking_of_runs([dynamic, quasi_static], ["dynamic", "quasi-static"], 0, "success_rate", RESAMPLES, seed)
+    except InputError as exc:
+        name = "per policy: Kendall tau_b, quasi-static against dynamic"
+        return [Test(name, None, None, 0.0, "heaps", note=str(exc))]
+    tests = []
+    for cond in res["conditions"]:
+        (cmp,) = cond["comparisons"]
+        tau = cmp["measures"]["kendall_tau_b"]
+        ci = None if tau["ci"] is None else (tau["ci"][0], tau["ci"][1])
+        t = Test(
+            f"{cond['condition']}: per policy: Kendall tau_b, quasi-static against dynamic",
+            tau["value"],
+            ci,
+            0.0,
+            "heaps",
+            note=tau["reason"],
+        )
+        tests.append(t.decide(None))
+    return tests
+
+
+def c5_quasi_static(run, seed: int = 0, quasi_static=None) -> Verdict:
+    """Per grasp (the quasi-static verdict each dynamic attempt records) and, given the quasi-static
+    run of the same heaps (the chain's table2-qs), per policy ranking."""
     v = Verdict("C5", "the quasi-static model predicts the dynamic outcome (Table 2)")
     a = run.attempts
     a = a[(a["reason"] != "no_grasp") & a["model_verdict"].notna()]
@@ -241,16 +273,19 @@ def c5_quasi_static(run, seed: int = 0) -> Verdict:
         se = float(np.nanstd(diff, ddof=1)) if np.isfinite(diff).any() else None
         t = Test("per grasp: P(lift | model accepts) - P(lift | model rejects)", est, _interval(diff), 0.10, "heaps")
         v.tests.append(t.decide(None if se is None else se * math.sqrt(len(keys)), paired=False))
-    v.tests.append(
-        Test(
-            "per policy: Kendall tau_b, quasi-static against dynamic",
-            None,
-            None,
-            0.0,
-            "heaps",
-            note="no quasi-static Table 2 run on the same heaps in the chain yet",
+    if quasi_static is None:
+        v.tests.append(
+            Test(
+                "per policy: Kendall tau_b, quasi-static against dynamic",
+                None,
+                None,
+                0.0,
+                "heaps",
+                note="no quasi-static Table 2 run on the same heaps (the chain's table2-qs stage)",
+            )
         )
-    )
+    else:
+        v.tests += c5_ranking_tests(run, quasi_static, seed)
     return v
 
 
@@ -300,12 +335,13 @@ def claim_verdicts(chain_out: Path, seed: int = 0) -> list[Verdict]:
     """The six verdicts of a chain whose table stages have run (ResultsError naming what is missing)."""
     out = Path(chain_out)
     table2, table3 = _run(out / "table2" / "run"), _run(out / "table3" / "run")
+    table2_qs = _run(out / "table2-qs" / "run")
     return [
         c1_transfer(out / "table1", seed),
         c2_dexnet21(table2, seed),
         c3_heap_size(table2, table3, seed),
         c4_eps(table2, seed),
-        c5_quasi_static(table2, seed),
+        c5_quasi_static(table2, seed, table2_qs),
         c6_heap_over_properties(table3, seed),
     ]
 

@@ -32,6 +32,11 @@ REFERENCE_RATES: dict[str, tuple[float, str]] = {
     "baseline-fit": (0.0012, "train-svm: 2.7 min and train-rf: 2.4 min on 136,735 training rows, features included"),
     "classification": (0.006, "table1: two fits and four scorings, about 6 min on 59,053 datapoints"),
     "trials": (2.2, "table2 rows: 180 trials of heaps of 5 in 6.5 min on 2 workers (findings/table2-analysis.md)"),
+    "trials-qs": (
+        3.2,
+        "table2 under quasi_static: 300 trials of heaps of 5 in 16.1 min on 2 workers, sharing the cores "
+        "(findings/judges.md)",
+    ),
     "trials-typical": (
         100.0,
         "table3: 30 trials of heaps of 10 and 20 in 50 min (soft bodies; findings/object-sets.md)",

@@ -93,6 +93,7 @@ SMOKE = Scale(
         "train-rf": _SMOKE_BASELINE,
         "table1": ("classification.baseline.n_estimators=5",),
         "table2": (*_SMOKE_TRIALS, _names(SMOKE_TEST_OBJECTS)),
+        "table2-qs": (*_SMOKE_TRIALS, _names(SMOKE_TEST_OBJECTS)),
         "table2-random_urdfs": (*_SMOKE_TRIALS, _names(SMOKE_RANDOM_URDFS)),
         "table3": (*_SMOKE_TRIALS_T3, _names(SMOKE_TYPICAL)),
     },

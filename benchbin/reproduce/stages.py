@@ -11,6 +11,7 @@
 | ``train-svm``, ``train-rf`` | ``train-svm.yaml``, ``train-rf.yaml`` | | the 2.0 card, the eps 0.9 dataset |
 | ``table1`` | ``table1.yaml`` | | the eps 0.9 dataset, the 2.0 card, the scratch and eps 0.9 cards |
 | ``table2`` | ``table2.yaml`` | household test | the 2.0 and 2.1 cards |
+| ``table2-qs`` | ``table2.yaml``, quasi-static | household test (table2's heaps) | the 2.0 and 2.1 cards |
 | ``table2-random_urdfs`` | ``table2.yaml`` | random_urdfs test | the 2.0 and 2.1 cards |
 | ``table3`` | ``table3.yaml`` | typical | the 2.0 and 2.1 eps 0.9 cards |
 
@@ -291,7 +292,7 @@ class ClaimsStage(Stage):
     """The six claims' verdicts (``claims.py``, by the tests of docs/claims.md) from the tables."""
 
     name = "claims"
-    inputs = ("table1", "table2", "table3")
+    inputs = ("table1", "table2", "table2-qs", "table3")
     family = "claims"
     unit = "claims"
     resumable = False
@@ -300,7 +301,7 @@ class ClaimsStage(Stage):
     def key_material(self, chain: Chain) -> dict:
         from .claims import RESAMPLES
 
-        return {"claims": 1, "resamples": RESAMPLES}
+        return {"claims": 2, "resamples": RESAMPLES}  # 2: C5's ranking part reads table2-qs
 
     def outputs(self, chain: Chain) -> list[Path]:
         return [self.work(chain) / "CLAIMS.md", self.work(chain) / "claims.json"]
@@ -323,6 +324,13 @@ class ClaimsStage(Stage):
 # candidates were 0.5 % positive (docs/findings/reproduction.md), so it is evaluated on, not trained on.
 TRAIN_OBJECTS = ("objects.set=random_urdfs", "objects.split=train")
 HOUSEHOLD_TEST = ("objects.set=household", "objects.split=test")
+# table2-qs: table2's protocol, seed and so its heaps (a slot's heap seed, dropped alike whatever
+# judges the grasps) under the paper's quasi-static model, for C5's ranking part
+QUASI_STATIC = ("backend.execution=quasi_static",)
+
+
+def _with(make: Callable[[Chain], list[str]], extra: tuple[str, ...]) -> Callable[[Chain], list[str]]:
+    return lambda chain: [*make(chain), *extra]
 
 
 def _dataset_of(train_protocol: str) -> tuple[str, list[str]]:
@@ -498,6 +506,15 @@ def shipped_stages() -> list[Stage]:
             unit="trials",
             objects="household test",
             overrides=_policies_overrides("table2.yaml", HOUSEHOLD_TEST),
+        ),
+        TrialsStage(
+            "table2-qs",
+            "table2.yaml",
+            inputs=dexnet_cards,
+            family="trials-qs",
+            unit="trials",
+            objects="household test (table2's heaps, the quasi-static judge)",
+            overrides=_with(_policies_overrides("table2.yaml", HOUSEHOLD_TEST), QUASI_STATIC),
         ),
         TrialsStage(
             "table2-random_urdfs",
