@@ -95,6 +95,9 @@ class _Linear(nn.Module):
         )  # fmt: skip
 
 
+QUANTIZED = ("conv1_2", "conv2_1", "conv2_2", "fc3")  # the layers that run as int8 kernels
+
+
 class Int8GQCNN(nn.Module):
     """``forward(x, z)`` -> (n, 2) fp32 logits, as ``GQCNN.forward``, with int8 conv1_2, conv2_x
     and fc3. ``maxima``: each of ``POINTS``'s largest calibrated value (``Int8Calibration.maxima``)."""
@@ -116,6 +119,8 @@ class Int8GQCNN(nn.Module):
         self.conv2_1 = _Conv(model.conv2_1, scale["pool1"])
         self.conv2_2 = _Conv(model.conv2_2, scale["conv2_1"])
         self.fc3 = _Linear(model.fc3, scale["lrn2"])
+        for name in QUANTIZED:  # their fp32 weights (fc3's 67 MB) are not kept beside the int8 ones
+            setattr(self.float_model, name, None)
 
     def _quantize(self, x: torch.Tensor, point: str) -> torch.Tensor:
         """uint8 of ``x`` (>= 0) at ``point``'s scale, clamped to its calibrated range."""

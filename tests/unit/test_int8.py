@@ -11,7 +11,7 @@ from benchbin.errors import InputError, ModelError
 from benchbin.learn.card import load_model, save_model
 from benchbin.learn.gqcnn import GQCNN
 from benchbin.learn.infer import Scorer
-from benchbin.learn.int8 import POINTS, WEIGHT_LEVELS, Int8GQCNN, activation_maxima
+from benchbin.learn.int8 import POINTS, QUANTIZED, WEIGHT_LEVELS, Int8GQCNN, activation_maxima
 from benchbin.learn.synthetic_crops import bump_data
 
 
@@ -74,6 +74,10 @@ def test_weights_are_7_bit_and_the_maxima_are_the_calibration_crops_largest_valu
     q = Int8GQCNN(model, activation_maxima(model, x, z))
     for layer in (q.conv1_2, q.conv2_1, q.conv2_2, q.fc3):
         assert layer.weight.dtype == torch.int8 and int(layer.weight.abs().max()) == WEIGHT_LEVELS
+    # the quantized layers' fp32 weights are not kept: the fp32 part is the rest of the network
+    fp32 = {n.split(".")[0] for n, _ in q.float_model.named_parameters()}
+    assert fp32.isdisjoint(QUANTIZED) and fp32 and "fc4" in fp32
+    assert all(getattr(model, n) is not None for n in QUANTIZED)  # the model given is left whole
     with torch.inference_mode():
         first = F.relu(model.conv1_1((x - model.im_mean) / model.im_std))
     assert activation_maxima(model, x, z)["conv1_1"] == pytest.approx(float(first.max()))
