@@ -60,7 +60,8 @@ def test_the_smoke_chain_makes_every_stage_and_a_second_run_skips_them_all(cli, 
     assert [r["label"] for r in rows] == ["SVM", "RF", "GQ-CNN supervised", "GQ-CNN transfer"]
     qs = json.loads((out / "table2-qs" / "run" / "run.json").read_text())["protocol"]
     assert qs["backend"]["execution"] == "quasi_static" and qs["seed"] == table2["seed"]
-    for table in ("table2", "table2-qs", "table2-random_urdfs", "table3"):
+    assert "Supervisor" in (out / "table2-supervisor" / "report" / "report.md").read_text()
+    for table in ("table2", "table2-qs", "table2-mu0.5", "table2-uncalibrated", "table2-random_urdfs", "table3"):
         report = (out / table / "report" / "report.md").read_text()
         assert "Force Closure" in report and "Dex-Net 2.1 eps=0.9" in report, table
     # the claims' verdicts (smoke's few trials decide nothing, but every claim gets one)
@@ -114,7 +115,7 @@ def test_a_dry_run_of_the_paper_scale_estimates_every_stage_and_makes_nothing(cl
     code, out, err = cli("reproduce", "--scale", "paper", "--out", tmp_path / "p", "--dry-run")
     assert code == 0, err
     assert not (tmp_path / "p").exists()
-    assert "[1/17] dataset-dexnet20: would run (not run before); datapoints: 6,700,000" in err
+    assert "[1/20] dataset-dexnet20: would run (not run before); datapoints: 6,700,000" in err
     lines = [line for line in out.splitlines() if "would run" in line]
-    assert len(lines) == 17 and all("no estimate" not in line for line in lines)
+    assert len(lines) == 20 and all("no estimate" not in line for line in lines)
     assert out.splitlines()[-1].startswith("chain: ~")

@@ -300,15 +300,23 @@ def test_every_shipped_stage_loads_with_its_scale_and_writes_into_the_chain(tmp_
     chain = Chain(out=tmp_path / "out", scale=SCALES[scale], stages=shipped_stages())
     models = chain.out / "models"
     names = [s.name for s in chain.stages]
-    assert len(names) == len(set(names)) == 17
+    assert len(names) == len(set(names)) == 20
     assert names[-1] == "claims" and set(chain.stage("claims").inputs) == {"table1", "table2", "table2-qs", "table3"}
     protocol_stages = [s for s in chain.stages if isinstance(s, ProtocolStage)]
-    assert len(protocol_stages) == 16
+    assert len(protocol_stages) == 19
     # table2-qs is table2 (its seed, so its heaps; its objects, policies and trials) under the quasi-static judge
     t2, qs = chain.stage("table2").load(chain), chain.stage("table2-qs").load(chain)
     assert (t2.backend.execution, qs.backend.execution) == ("dynamic", "quasi_static")
     assert qs.seed == t2.seed and qs.objects == t2.objects and qs.conditions == t2.conditions
     assert qs.policy_entries() == t2.policy_entries()
+    # and its other variants: friction fixed at the prior's mean, uncalibrated depth, the supervisor alone
+    mu, uncal, sup = (chain.stage(f"table2-{v}").load(chain) for v in ("mu0.5", "uncalibrated", "supervisor"))
+    assert mu.sim.friction.variance == 0 and mu.sim.friction.mean == 0.5 and t2.sim.friction.variance > 0
+    assert (t2.noise.table_calibration, uncal.noise.table_calibration) == (True, False)
+    for variant in (mu, uncal, sup):
+        assert variant.seed == t2.seed and variant.objects == t2.objects and variant.conditions == t2.conditions
+    assert mu.policy_entries() == uncal.policy_entries() == t2.policy_entries()
+    assert [e.name for e in sup.policy_entries()] == ["supervisor"] and sup.report.reference == "Supervisor"
     for stage in protocol_stages:
         protocol = stage.load(chain)
         assert all(d in names[: names.index(stage.name)] for d in stage.inputs), stage.name
