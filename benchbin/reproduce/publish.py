@@ -8,7 +8,8 @@ What goes where (``DIR``):
   wall time and their sum, and the date it was published;
 - ``CLAIMS.md``, ``claims.json``: the six verdicts (the ``claims`` stage);
 - ``table1/``: ``classification.json``, ``predictions.npz``, ``report.md`` and its ``run.json``;
-- ``table2/``, ``table2-qs/``, ``table2-random_urdfs/``, ``table3/``: ``report/`` (report.md, report.html,
+- ``table2/`` and its variants (``table2-qs/``, ``table2-mu0.5/``, ``table2-uncalibrated/``,
+  ``table2-supervisor/``), ``table2-random_urdfs/``, ``table3/``: ``report/`` (report.md, report.html,
   summary.json, the figures) and ``run/`` (run.json, ``trials.jsonl.gz``, ``attempts.jsonl.gz``,
   the settled heaps' manifests ``heaps/``), which ``benchbin report`` and ``benchbin verify`` read
   as they read a run folder.
@@ -31,7 +32,15 @@ from ..errors import ResultsError
 from .cache import outputs_intact, read_state
 from .stages import Chain
 
-TABLE_STAGES = ("table2", "table2-qs", "table2-random_urdfs", "table3")
+TABLE_STAGES = (
+    "table2",
+    "table2-qs",
+    "table2-mu0.5",
+    "table2-uncalibrated",
+    "table2-supervisor",
+    "table2-random_urdfs",
+    "table3",
+)
 PUBLISHED = ("table1", *TABLE_STAGES, "claims")
 MAX_FILE_BYTES = 5 * 1024 * 1024
 REPORT_FILES = ("report.md", "report.html", "summary.json")

@@ -12,6 +12,9 @@
 | ``table1`` | ``table1.yaml`` | | the eps 0.9 dataset, the 2.0 card, the scratch and eps 0.9 cards |
 | ``table2`` | ``table2.yaml`` | household test | the 2.0 and 2.1 cards |
 | ``table2-qs`` | ``table2.yaml``, quasi-static | household test (table2's heaps) | the 2.0 and 2.1 cards |
+| ``table2-mu0.5`` | ``table2.yaml``, friction 0.5 | household test (table2's heap seeds) | the 2.0 and 2.1 cards |
+| ``table2-uncalibrated`` | ``table2.yaml``, uncalibrated | household test (table2's heaps) | the 2.0 and 2.1 cards |
+| ``table2-supervisor`` | ``table2.yaml``, the supervisor alone | household test (table2's heaps) | |
 | ``table2-random_urdfs`` | ``table2.yaml`` | random_urdfs test | the 2.0 and 2.1 cards |
 | ``table3`` | ``table3.yaml`` | typical | the 2.0 and 2.1 eps 0.9 cards |
 
@@ -327,6 +330,12 @@ HOUSEHOLD_TEST = ("objects.set=household", "objects.split=test")
 # table2-qs: table2's protocol, seed and so its heaps (a slot's heap seed, dropped alike whatever
 # judges the grasps) under the paper's quasi-static model, for C5's ranking part
 QUASI_STATIC = ("backend.execution=quasi_static",)
+# Table 2's other variants, with its seed (so its heap seeds): the friction fixed at the prior's mean
+# 0.5 (the heaps then settle at that friction), the depth without the table-plane calibration (the
+# paper's POMDP as it is; the same heaps), and the supervisor alone as the upper bound (the same heaps)
+FIXED_FRICTION = ("sim.friction.variance=0",)
+UNCALIBRATED = ("noise.table_calibration=false",)
+SUPERVISOR_ONLY = ('policies=[{"name": "supervisor", "label": "Supervisor"}]', "report.reference=Supervisor")
 
 
 def _with(make: Callable[[Chain], list[str]], extra: tuple[str, ...]) -> Callable[[Chain], list[str]]:
@@ -515,6 +524,32 @@ def shipped_stages() -> list[Stage]:
             unit="trials",
             objects="household test (table2's heaps, the quasi-static judge)",
             overrides=_with(_policies_overrides("table2.yaml", HOUSEHOLD_TEST), QUASI_STATIC),
+        ),
+        TrialsStage(
+            "table2-mu0.5",
+            "table2.yaml",
+            inputs=dexnet_cards,
+            family="trials",
+            unit="trials",
+            objects="household test (table2's heap seeds, friction fixed at 0.5)",
+            overrides=_with(_policies_overrides("table2.yaml", HOUSEHOLD_TEST), FIXED_FRICTION),
+        ),
+        TrialsStage(
+            "table2-uncalibrated",
+            "table2.yaml",
+            inputs=dexnet_cards,
+            family="trials",
+            unit="trials",
+            objects="household test (table2's heaps, depth as the camera gives it)",
+            overrides=_with(_policies_overrides("table2.yaml", HOUSEHOLD_TEST), UNCALIBRATED),
+        ),
+        TrialsStage(
+            "table2-supervisor",
+            "table2.yaml",
+            family="trials",
+            unit="trials",
+            objects="household test (table2's heaps)",
+            overrides=lambda chain: [*HOUSEHOLD_TEST, *SUPERVISOR_ONLY],
         ),
         TrialsStage(
             "table2-random_urdfs",
