@@ -101,6 +101,11 @@ def test_c5_ranking_holds_refutes_or_names_the_mismatch_with_the_quasi_static_ru
     other = claims.c5_quasi_static(dynamic, 0, qs("other", rates, gen_seed=5, seed=9))
     (t,) = other.tests[1:]
     assert t.holds is None and "heap seed" in t.note and other.verdict == "unresolved"
+    # close policies: tau's interval holds 0, and the heaps that would decide it are given
+    close = {FC: 0.5, D20: 0.55, E01: 0.6, E05: 0.5, E09: 0.55}
+    near = claims.c5_quasi_static(_table2(tmp_path / "dyn2", close, verdict=True), 0, qs("near", close, gen_seed=6))
+    unresolved = [t for t in near.tests[1:] if t.holds is None]
+    assert unresolved and all(t.needed is not None and t.needed > 0 for t in unresolved if t.estimate)
 
 
 def test_c6_compares_the_heap_drop_with_the_category_gap(tmp_path):
