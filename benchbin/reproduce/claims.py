@@ -220,7 +220,9 @@ def c4_eps(run, seed: int = 0) -> Verdict:
 def c5_ranking_tests(dynamic, quasi_static, seed: int = 0) -> list[Test]:
     """Per condition: Kendall tau_b of the policies' success under the quasi-static judge against
     the dynamic one, on the same heaps, with its cluster-bootstrap interval over heaps (the ranking
-    agreement of ``benchbin agreement --ranking``, the dynamic run the reference). Holds above 0."""
+    agreement of ``benchbin agreement --ranking``, the dynamic run the reference). Holds above 0.
+    Unresolved, the heaps needed come from the spread per heap that the interval's width implies
+    (width / 3.92 * sqrt(heaps)), as for the other independent tests."""
     from ..errors import InputError
     from ..report.judge_ranking import ranking_of_runs
 
@@ -242,7 +244,9 @@ def c5_ranking_tests(dynamic, quasi_static, seed: int = 0) -> list[Test]:
             "heaps",
             note=tau["reason"],
         )
-        tests.append(t.decide(None))
+        # the spread per heap, from the interval's width (a normal approximation), for the heaps needed
+        sd = None if ci is None else (ci[1] - ci[0]) / (2 * 1.959964) * math.sqrt(cond["trials"])
+        tests.append(t.decide(sd or None, paired=False))
     return tests
 
 
