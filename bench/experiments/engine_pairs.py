@@ -75,12 +75,13 @@ def protocol(engine: str, params: dict, gripper: dict, seed: int):
     return load_protocol(protocols_dir() / "table2.yaml", sets)
 
 
-def _job(ctx, path: Path, label: str) -> TrialJob:
+def _job(path: Path) -> TrialJob:
+    """The trial job that places the manifest at ``path`` (read once per heap)."""
     from benchbin.heaps.manifest import read_manifest
 
     m = read_manifest(path)
     src = HeapSource(str(path), file_sha256(path), tolerance_m=1.0, moved="warn")
-    return TrialJob(m.condition, m.trial, label, m.heap_seed, src)
+    return TrialJob(m.condition, m.trial, "", m.heap_seed, src)
 
 
 def _place(ctx, job):
@@ -110,22 +111,23 @@ def heap_rows(args_tuple) -> list[dict]:
     path, seed = args_tuple
     ctxs = _contexts(seed)
     base = ctxs["pybullet"]
-    labels = [e.key for e in base.protocol.policy_entries()]
-    rows = []
-    for label in labels:
-        job = _job(base, path, label)
-        obs, placed = _place(base, job)
+    job = _job(path)
+    obs, _ = _place(base, job)  # one placement: every policy plans on the same first image and state
+    state = base.backend.state()
+    geo = GripperGeometry.of(base.protocol.gripper)
+    grasps = []
+    for label in [e.key for e in base.protocol.policy_entries()]:
         policy = base.policy(label)
         policy.reset(policy_seed(job.seed, label))
         if policy.needs_state:
-            obs.state = base.backend.state()
+            obs.state = state
         plan = policy.plan(obs)
-        if plan is None:
-            continue
-        g = plan.executed(obs.intrinsics, obs.camera_pose)
-        geo = GripperGeometry.of(base.protocol.gripper)
+        if plan is not None:
+            grasps.append((label, plan.executed(obs.intrinsics, obs.camera_pose)))
+    rows = []
+    for label, g in grasps:
         low = float(geo.lowest_tip_zs(g.center[None], g.axis[None], g.approach, g.width_m)[0])
-        tip = low - base.backend.state().table_z
+        tip = low - state.table_z
         row = {"heap": path.name, "trial": job.trial, "policy": label, "tip_above_table_m": tip, "shift": {}}
         rng = np.random.default_rng([seed, job.trial, 7])
         for v, (_, _, _, jitter) in VARIANTS.items():

@@ -162,6 +162,21 @@ def stage_times(card: Path, fig, n: int = 256, repeats: int = 6) -> None:
     print(f"  total: {1000 * sum(total.values()) / repeats:.1f}")
 
 
+def weights_size(card: Path, fig) -> None:
+    """MB of parameters and buffers: the fp32 network against its int8 form (int8 layers plus the fp32 rest)."""
+    from benchbin.learn.card import load_model
+    from benchbin.learn.int8 import Int8GQCNN
+    from benchbin.learn.int8_calibration import read_calibration
+
+    def size(module) -> float:
+        return sum(t.numel() * t.element_size() for t in [*module.parameters(), *module.buffers()]) / 1e6
+
+    model = load_model(card)
+    q = Int8GQCNN(model, read_calibration(card).maxima)
+    print(f"weights: fp32 network {size(model):.1f} MB; int8 network {size(q):.1f} MB ({size(q.float_model):.1f} fp32)")
+    fig["weights_mb"] = {"fp32": size(model), "int8": size(q), "int8_fp32_part": size(q.float_model)}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--card", required=True, help="a model card with its <stem>.int8.json calibration")
@@ -179,6 +194,7 @@ def main() -> None:
         torch.set_num_threads(args.threads)
         card = Path(args.card).resolve()
         variants = [v for v in args.variants.split(",") if v]
+        weights_size(card, fig)
         if args.stages:
             stage_times(card, fig)
         if args.dataset:

@@ -92,11 +92,11 @@ SMOKE = Scale(
         "train-svm": _SMOKE_BASELINE,
         "train-rf": _SMOKE_BASELINE,
         "table1": ("classification.baseline.n_estimators=5",),
-        "table2": (*_SMOKE_TRIALS, _names(SMOKE_TEST_OBJECTS)),
-        "table2-qs": (*_SMOKE_TRIALS, _names(SMOKE_TEST_OBJECTS)),
-        "table2-mu0.5": (*_SMOKE_TRIALS, _names(SMOKE_TEST_OBJECTS)),
-        "table2-uncalibrated": (*_SMOKE_TRIALS, _names(SMOKE_TEST_OBJECTS)),
-        "table2-supervisor": (*_SMOKE_TRIALS, _names(SMOKE_TEST_OBJECTS)),
+        # Table 2 and its variants on the household test split
+        **dict.fromkeys(
+            ("table2", "table2-qs", "table2-mu0.5", "table2-uncalibrated", "table2-supervisor"),
+            (*_SMOKE_TRIALS, _names(SMOKE_TEST_OBJECTS)),
+        ),
         "table2-random_urdfs": (*_SMOKE_TRIALS, _names(SMOKE_RANDOM_URDFS)),
         "table3": (*_SMOKE_TRIALS_T3, _names(SMOKE_TYPICAL)),
     },

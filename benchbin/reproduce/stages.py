@@ -421,6 +421,19 @@ def _table1_overrides(chain: Chain) -> list[str]:
     ]
 
 
+def _household_table2(name: str, objects: str, inputs, extra: tuple[str, ...] = (), family: str = "trials"):
+    """Table 2 on the household test split with the chain's cards, plus ``extra`` overrides."""
+    return TrialsStage(
+        name,
+        "table2.yaml",
+        inputs=inputs,
+        family=family,
+        unit="trials",
+        objects=objects,
+        overrides=_with(_policies_overrides("table2.yaml", HOUSEHOLD_TEST), extra),
+    )
+
+
 def shipped_stages() -> list[Stage]:
     """The chain of ``benchbin reproduce``, in order."""
     d20_protocol, d20_set = _dataset_of("train-dexnet20.yaml")
@@ -507,41 +520,22 @@ def shipped_stages() -> list[Stage]:
             objects="random_urdfs train (the eps 0.9 dataset's validation split)",
             overrides=_table1_overrides,
         ),
-        TrialsStage(
-            "table2",
-            "table2.yaml",
-            inputs=dexnet_cards,
-            family="trials",
-            unit="trials",
-            objects="household test",
-            overrides=_policies_overrides("table2.yaml", HOUSEHOLD_TEST),
-        ),
-        TrialsStage(
+        _household_table2("table2", "household test", dexnet_cards),
+        _household_table2(
             "table2-qs",
-            "table2.yaml",
-            inputs=dexnet_cards,
-            family="trials-qs",
-            unit="trials",
-            objects="household test (table2's heaps, the quasi-static judge)",
-            overrides=_with(_policies_overrides("table2.yaml", HOUSEHOLD_TEST), QUASI_STATIC),
+            "household test (table2's heaps, the quasi-static judge)",
+            dexnet_cards,
+            QUASI_STATIC,
+            "trials-qs",
         ),
-        TrialsStage(
-            "table2-mu0.5",
-            "table2.yaml",
-            inputs=dexnet_cards,
-            family="trials",
-            unit="trials",
-            objects="household test (table2's heap seeds, friction fixed at 0.5)",
-            overrides=_with(_policies_overrides("table2.yaml", HOUSEHOLD_TEST), FIXED_FRICTION),
+        _household_table2(
+            "table2-mu0.5", "household test (table2's heap seeds, friction fixed at 0.5)", dexnet_cards, FIXED_FRICTION
         ),
-        TrialsStage(
+        _household_table2(
             "table2-uncalibrated",
-            "table2.yaml",
-            inputs=dexnet_cards,
-            family="trials",
-            unit="trials",
-            objects="household test (table2's heaps, depth as the camera gives it)",
-            overrides=_with(_policies_overrides("table2.yaml", HOUSEHOLD_TEST), UNCALIBRATED),
+            "household test (table2's heaps, depth as the camera gives it)",
+            dexnet_cards,
+            UNCALIBRATED,
         ),
         TrialsStage(
             "table2-supervisor",
